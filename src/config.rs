@@ -1,0 +1,217 @@
+//! Validated map configuration. Defaults follow OctoMap so maps are comparable:
+//! p_hit 0.7, p_miss 0.4, clamping to [0.1192, 0.971], occupied above 0.5.
+
+use crate::error::{Error, Result};
+use crate::fixed::{self, LOGODDS_SCALE, MAX_RAY_CELLS, MAX_SCANS_PER_BATCH};
+use crate::key::BrickShape;
+use serde::{Deserialize, Serialize};
+
+/// How one batch of rays changes a cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Policy {
+    /// OctoMap's semantics: a cell is updated at most once per scan; a hit in
+    /// the scan wins over a free pass. Scans are applied in order, each clamped.
+    PerScan,
+    /// Every ray adds its increment; the sum over a batch of scans is clamped
+    /// once per batch (`batch_scans` scans per batch).
+    PerRay,
+}
+
+impl Policy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Policy::PerScan => "per-scan",
+            Policy::PerRay => "per-ray",
+        }
+    }
+}
+
+impl std::str::FromStr for Policy {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "per-scan" | "per_scan" => Ok(Policy::PerScan),
+            "per-ray" | "per_ray" => Ok(Policy::PerRay),
+            _ => Err(format!("unknown policy `{s}` (expected per-scan or per-ray)")),
+        }
+    }
+}
+
+/// 2D maps are 3D maps one cell thick; the only differences are the brick
+/// shape and that sensors put every ray in layer z = 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Dims {
+    #[serde(rename = "2d")]
+    Two,
+    #[serde(rename = "3d")]
+    Three,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapConfig {
+    /// Cell edge length in metres.
+    pub resolution: f64,
+    pub dims: Dims,
+    /// Probability that a cell at a measured hit is occupied.
+    pub p_hit: f64,
+    /// Probability that a cell a beam passed through is occupied.
+    pub p_miss: f64,
+    /// Log-odds are clamped to [logit(clamp_min), logit(clamp_max)].
+    pub clamp_min: f64,
+    pub clamp_max: f64,
+    /// A cell is occupied when its probability is above this.
+    pub occupied_threshold: f64,
+    /// Rays shorter than this are dropped (metres).
+    pub min_range: f64,
+    /// Rays longer than this are cut here and only clear free space (metres).
+    pub max_range: f64,
+    pub policy: Policy,
+    /// Scans per batch: the unit of GPU work, and for `per-ray` the unit of clamping.
+    pub batch_scans: u32,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        MapConfig {
+            resolution: 0.05,
+            dims: Dims::Two,
+            p_hit: 0.7,
+            p_miss: 0.4,
+            clamp_min: 0.1192,
+            clamp_max: 0.971,
+            occupied_threshold: 0.5,
+            min_range: 0.0,
+            max_range: 30.0,
+            policy: Policy::PerScan,
+            batch_scans: MAX_SCANS_PER_BATCH,
+        }
+    }
+}
+
+/// The integer form of a configuration: what both backends actually use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FixedParams {
+    pub l_hit: i32,
+    pub l_miss: i32,
+    pub l_min: i32,
+    pub l_max: i32,
+    pub l_occupied: i32,
+}
+
+fn check(ok: bool, field: &'static str, reason: impl FnOnce() -> String) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Config {
+            field,
+            reason: reason(),
+        })
+    }
+}
+
+fn open_unit(p: f64) -> bool {
+    p.is_finite() && p > 0.0 && p < 1.0
+}
+
+impl MapConfig {
+    pub fn new_2d(resolution: f64) -> Self {
+        MapConfig {
+            resolution,
+            ..Default::default()
+        }
+    }
+
+    pub fn new_3d(resolution: f64) -> Self {
+        MapConfig {
+            resolution,
+            dims: Dims::Three,
+            ..Default::default()
+        }
+    }
+
+    pub fn brick_shape(&self) -> BrickShape {
+        match self.dims {
+            Dims::Two => BrickShape::TWO_D,
+            Dims::Three => BrickShape::THREE_D,
+        }
+    }
+
+    /// Checks every field; the error names the field and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        let r = self.resolution;
+        check(r.is_finite() && (1e-4..=100.0).contains(&r), "resolution", || {
+            format!("{r} m is not in [0.0001, 100] m")
+        })?;
+        let max_l = fixed::MAX_INCREMENT as f64 / LOGODDS_SCALE;
+        check(
+            open_unit(self.p_hit) && self.p_hit > 0.5 && fixed::logit(self.p_hit) <= max_l,
+            "p_hit",
+            || format!("{} is not in (0.5, {:.5}]", self.p_hit, fixed::sigmoid(max_l)),
+        )?;
+        check(
+            open_unit(self.p_miss) && self.p_miss < 0.5 && -fixed::logit(self.p_miss) <= max_l,
+            "p_miss",
+            || format!("{} is not in [{:.5}, 0.5)", self.p_miss, fixed::sigmoid(-max_l)),
+        )?;
+        check(
+            open_unit(self.clamp_min) && self.clamp_min <= 0.5,
+            "clamp_min",
+            || format!("{} is not in (0, 0.5]", self.clamp_min),
+        )?;
+        check(
+            open_unit(self.clamp_max) && self.clamp_max >= 0.5,
+            "clamp_max",
+            || format!("{} is not in [0.5, 1)", self.clamp_max),
+        )?;
+        check(
+            fixed::logit(self.clamp_max) - fixed::logit(self.clamp_min) < 60.0,
+            "clamp_max",
+            || "clamping range is wider than 60 nats".into(),
+        )?;
+        check(
+            open_unit(self.occupied_threshold),
+            "occupied_threshold",
+            || format!("{} is not in (0, 1)", self.occupied_threshold),
+        )?;
+        check(
+            self.min_range.is_finite() && self.min_range >= 0.0,
+            "min_range",
+            || format!("{} m must be finite and >= 0", self.min_range),
+        )?;
+        let max_cells = self.max_range / r;
+        check(
+            self.max_range.is_finite()
+                && self.max_range > self.min_range
+                && max_cells <= MAX_RAY_CELLS as f64,
+            "max_range",
+            || {
+                format!(
+                    "{} m must be above min_range ({} m) and at most {} cells ({:.1} m at {} m resolution)",
+                    self.max_range,
+                    self.min_range,
+                    MAX_RAY_CELLS,
+                    MAX_RAY_CELLS as f64 * r,
+                    r
+                )
+            },
+        )?;
+        check(
+            (1..=MAX_SCANS_PER_BATCH).contains(&self.batch_scans),
+            "batch_scans",
+            || format!("{} is not in [1, {MAX_SCANS_PER_BATCH}]", self.batch_scans),
+        )?;
+        Ok(())
+    }
+
+    /// The fixed-point parameters (units of 1/1024 nat).
+    pub fn fixed(&self) -> FixedParams {
+        FixedParams {
+            l_hit: fixed::to_fixed(fixed::logit(self.p_hit)),
+            l_miss: fixed::to_fixed(fixed::logit(self.p_miss)),
+            l_min: fixed::to_fixed(fixed::logit(self.clamp_min)),
+            l_max: fixed::to_fixed(fixed::logit(self.clamp_max)),
+            l_occupied: fixed::to_fixed(fixed::logit(self.occupied_threshold)),
+        }
+    }
+}

@@ -1,0 +1,24 @@
+//! occmap: occupancy grid mapping with known poses, on the GPU (WGSL through
+//! wgpu) and on the CPU, with bit-exact parity between the two.
+//!
+//! Data flow: sensor -> rays -> `bricks` (allocate) -> `traverse` (per ray,
+//! marks per cell) -> `update` (per cell, inverse sensor model, clamp) -> map.
+//! Each stage has one WGSL file in `shaders/` and a CPU twin of the same name
+//! in `cpu/`.
+
+pub mod config;
+pub mod cpu;
+pub mod error;
+pub mod fixed;
+pub mod gpu;
+pub mod io;
+pub mod key;
+pub mod map;
+pub mod mapper;
+pub mod ray;
+pub mod sensor;
+
+pub use config::{Dims, MapConfig, Policy};
+pub use error::{Error, Result};
+pub use map::{compare, CellState, Map, MapDiff};
+pub use ray::{Ray, RayKind, Scan};

@@ -1,0 +1,287 @@
+//! The brick map: a hash from brick keys to fixed blocks of cells.
+//!
+//! Cells of brick `slot` live at `cells[slot * cells_per_brick ..]`, in the
+//! same layout the GPU pool uses, so a map downloaded from the GPU is the same
+//! bytes as one the CPU built (up to slot order, which the comparison and the
+//! file format do not depend on).
+
+use crate::config::MapConfig;
+use crate::fixed::{self, UNKNOWN};
+use crate::key::{BrickKey, BrickShape, CellKey};
+use std::collections::HashMap;
+
+#[derive(Clone, Debug, Default)]
+pub struct BrickIndex {
+    slots: HashMap<BrickKey, u32>,
+    keys: Vec<BrickKey>,
+}
+
+impl BrickIndex {
+    pub fn get(&self, key: &BrickKey) -> Option<u32> {
+        self.slots.get(key).copied()
+    }
+
+    /// The slot of `key`, allocating the next one if the brick is new.
+    pub fn get_or_insert(&mut self, key: BrickKey) -> (u32, bool) {
+        let next = self.keys.len() as u32;
+        match self.slots.entry(key) {
+            std::collections::hash_map::Entry::Occupied(e) => (*e.get(), false),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(next);
+                self.keys.push(key);
+                (next, true)
+            }
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.keys.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.keys.is_empty()
+    }
+
+    pub fn keys(&self) -> &[BrickKey] {
+        &self.keys
+    }
+}
+
+/// What a cell is, read with the map's occupancy threshold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CellState {
+    Unknown,
+    Free,
+    Occupied,
+}
+
+#[derive(Clone, Debug)]
+pub struct Map {
+    pub config: MapConfig,
+    pub shape: BrickShape,
+    index: BrickIndex,
+    cells: Vec<i32>,
+}
+
+/// Counts and extent of a map, as `occmap info` reports them.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MapSummary {
+    pub resolution: f64,
+    pub dims: crate::config::Dims,
+    pub bricks: usize,
+    pub cells_per_brick: usize,
+    pub known_cells: u64,
+    pub occupied_cells: u64,
+    pub free_cells: u64,
+    pub memory_bytes: u64,
+    /// Min and max corner (metres) of the known cells; None for an empty map.
+    pub bounds_min: Option<[f64; 3]>,
+    pub bounds_max: Option<[f64; 3]>,
+}
+
+impl Map {
+    pub fn new(config: MapConfig) -> Self {
+        let shape = config.brick_shape();
+        Map {
+            config,
+            shape,
+            index: BrickIndex::default(),
+            cells: Vec::new(),
+        }
+    }
+
+    /// Builds a map from an index and its slot-major cells (the GPU download).
+    pub fn from_parts(config: MapConfig, index: BrickIndex, cells: Vec<i32>) -> Self {
+        let shape = config.brick_shape();
+        assert_eq!(cells.len(), index.len() * shape.cells_per_brick());
+        Map {
+            config,
+            shape,
+            index,
+            cells,
+        }
+    }
+
+    pub fn index(&self) -> &BrickIndex {
+        &self.index
+    }
+
+    /// Index and cells together, for the CPU stages that allocate and update.
+    pub fn parts_mut(&mut self) -> (&mut BrickIndex, &mut Vec<i32>) {
+        (&mut self.index, &mut self.cells)
+    }
+
+    pub fn cells(&self) -> &[i32] {
+        &self.cells
+    }
+
+    /// Adds a brick of unknown cells if it is not there; returns its slot.
+    pub fn ensure_brick(&mut self, key: BrickKey) -> u32 {
+        let (slot, new) = self.index.get_or_insert(key);
+        if new {
+            let cpb = self.shape.cells_per_brick();
+            self.cells.resize(self.cells.len() + cpb, UNKNOWN);
+        }
+        slot
+    }
+
+    /// Raw fixed-point log-odds of a cell; None when unknown.
+    pub fn get(&self, cell: CellKey) -> Option<i32> {
+        let slot = self.index.get(&self.shape.brick_of(cell))? as usize;
+        let v = self.cells[slot * self.shape.cells_per_brick() + self.shape.index_in_brick(cell)];
+        (v != UNKNOWN).then_some(v)
+    }
+
+    /// Sets a cell's raw log-odds (UNKNOWN clears it).
+    pub fn set(&mut self, cell: CellKey, value: i32) {
+        let slot = self.ensure_brick(self.shape.brick_of(cell)) as usize;
+        let i = slot * self.shape.cells_per_brick() + self.shape.index_in_brick(cell);
+        self.cells[i] = value;
+    }
+
+    pub fn probability(&self, cell: CellKey) -> Option<f64> {
+        self.get(cell).map(fixed::probability)
+    }
+
+    pub fn state_of_value(&self, v: i32) -> CellState {
+        if v == UNKNOWN {
+            CellState::Unknown
+        } else if v > self.config.fixed().l_occupied {
+            CellState::Occupied
+        } else {
+            CellState::Free
+        }
+    }
+
+    pub fn state(&self, cell: CellKey) -> CellState {
+        self.state_of_value(self.get(cell).unwrap_or(UNKNOWN))
+    }
+
+    /// Every brick with its key and cells, in slot order.
+    pub fn bricks(&self) -> impl Iterator<Item = (BrickKey, &[i32])> {
+        let cpb = self.shape.cells_per_brick();
+        self.index
+            .keys()
+            .iter()
+            .copied()
+            .zip(self.cells.chunks_exact(cpb))
+    }
+
+    /// Every known cell with its raw log-odds, in slot order.
+    pub fn known_cells(&self) -> impl Iterator<Item = (CellKey, i32)> + '_ {
+        let shape = self.shape;
+        self.bricks().flat_map(move |(key, cells)| {
+            cells
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v != UNKNOWN)
+                .map(move |(i, v)| (shape.cell_at(key, i), *v))
+        })
+    }
+
+    pub fn summary(&self) -> MapSummary {
+        let l_occ = self.config.fixed().l_occupied;
+        let (mut known, mut occ) = (0u64, 0u64);
+        let mut lo = [i32::MAX; 3];
+        let mut hi = [i32::MIN; 3];
+        for (c, v) in self.known_cells() {
+            known += 1;
+            occ += (v > l_occ) as u64;
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        let r = self.config.resolution;
+        let bounds = (known > 0).then(|| {
+            (
+                lo.map(|v| v as f64 * r),
+                hi.map(|v| (v as f64 + 1.0) * r),
+            )
+        });
+        MapSummary {
+            resolution: r,
+            dims: self.config.dims,
+            bricks: self.index.len(),
+            cells_per_brick: self.shape.cells_per_brick(),
+            known_cells: known,
+            occupied_cells: occ,
+            free_cells: known - occ,
+            memory_bytes: self.memory_bytes(),
+            bounds_min: bounds.map(|b| b.0),
+            bounds_max: bounds.map(|b| b.1),
+        }
+    }
+
+    /// Bytes of cell storage plus the brick index.
+    pub fn memory_bytes(&self) -> u64 {
+        let cells = (self.cells.len() * std::mem::size_of::<i32>()) as u64;
+        // key (12 B) + slot (4 B) in the hash map, plus the key list.
+        let index = (self.index.len() * (16 + 12)) as u64;
+        cells + index
+    }
+}
+
+/// How two maps differ, cell by cell, in both directions.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct MapDiff {
+    /// Cells known in both with the same value.
+    pub agree: u64,
+    /// Cells known in both with different values.
+    pub differ: u64,
+    /// Cells known only in the first map.
+    pub only_a: u64,
+    /// Cells known only in the second map.
+    pub only_b: u64,
+    /// A few differing cells, for messages: (cell, a, b), None = unknown.
+    pub examples: Vec<(CellKey, Option<i32>, Option<i32>)>,
+}
+
+impl MapDiff {
+    pub fn is_exact(&self) -> bool {
+        self.differ == 0 && self.only_a == 0 && self.only_b == 0
+    }
+
+    /// Share of the cells known in either map that agree.
+    pub fn agreement(&self) -> f64 {
+        let total = self.agree + self.differ + self.only_a + self.only_b;
+        if total == 0 {
+            1.0
+        } else {
+            self.agree as f64 / total as f64
+        }
+    }
+}
+
+/// Compares two maps cell by cell: every known cell of `a` is looked up in `b`
+/// and every known cell of `b` in `a`, so no cell missing and none extra goes
+/// unnoticed. Maps of different resolution never agree.
+pub fn compare(a: &Map, b: &Map) -> MapDiff {
+    let mut d = MapDiff::default();
+    let note = |d: &mut MapDiff, c, x, y| {
+        if d.examples.len() < 8 {
+            d.examples.push((c, x, y));
+        }
+    };
+    let same_grid = a.config.resolution == b.config.resolution;
+    for (c, va) in a.known_cells() {
+        match b.get(c).filter(|_| same_grid) {
+            Some(vb) if vb == va => d.agree += 1,
+            Some(vb) => {
+                d.differ += 1;
+                note(&mut d, c, Some(va), Some(vb));
+            }
+            None => {
+                d.only_a += 1;
+                note(&mut d, c, Some(va), None);
+            }
+        }
+    }
+    for (c, vb) in b.known_cells() {
+        if a.get(c).filter(|_| same_grid).is_none() {
+            d.only_b += 1;
+            note(&mut d, c, None, Some(vb));
+        }
+    }
+    d
+}

@@ -1,0 +1,1 @@
+//! Batches scans and runs them on a backend.

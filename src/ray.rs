@@ -1,0 +1,138 @@
+//! Rays: what every sensor turns its measurements into.
+
+use crate::config::{Dims, MapConfig};
+use crate::error::{Error, Result};
+use crate::fixed::{FRAC_BITS, MAX_COORD_CELLS};
+use glam::DVec3;
+
+/// What the end of a ray saw.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RayKind {
+    /// The end cell saw an obstacle; cells before it are free.
+    Hit,
+    /// No return (or beyond max range): the cells up to the end are free, the
+    /// end cell itself is not updated (OctoMap's `computeRay` convention).
+    Miss,
+}
+
+/// A ray in the map frame, metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub origin: DVec3,
+    pub end: DVec3,
+    pub kind: RayKind,
+}
+
+impl Ray {
+    pub fn hit(origin: DVec3, end: DVec3) -> Self {
+        Ray {
+            origin,
+            end,
+            kind: RayKind::Hit,
+        }
+    }
+    pub fn miss(origin: DVec3, end: DVec3) -> Self {
+        Ray {
+            origin,
+            end,
+            kind: RayKind::Miss,
+        }
+    }
+}
+
+/// One scan: the rays of one measurement at one pose. Under the per-scan
+/// policy a cell is updated at most once per scan.
+#[derive(Clone, Debug, Default)]
+pub struct Scan {
+    pub rays: Vec<Ray>,
+    /// Readings the sensor dropped (NaN, inf, negative, below min range).
+    pub dropped: u64,
+}
+
+/// A ray as the traversal stages see it: fixed-point cell coordinates
+/// (`FRAC_BITS` fractional bits). Mirrors `struct Ray` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FixedRay {
+    pub origin: [i32; 3],
+    /// Bit 0: the end cell is a hit.
+    pub flags: u32,
+    pub end: [i32; 3],
+    /// Index of the ray's scan inside its batch (0..32).
+    pub scan: u32,
+}
+
+pub const FLAG_HIT: u32 = 1;
+
+impl FixedRay {
+    pub fn is_hit(&self) -> bool {
+        self.flags & FLAG_HIT != 0
+    }
+
+    /// Number of cells the traversal visits: 1 + the face steps on each axis.
+    pub fn cell_count(&self) -> u64 {
+        let mut n = 1u64;
+        for a in 0..3 {
+            n += ((self.end[a] >> FRAC_BITS) - (self.origin[a] >> FRAC_BITS)).unsigned_abs() as u64;
+        }
+        n
+    }
+}
+
+/// The outcome of preparing one ray for the map.
+#[derive(Debug, PartialEq)]
+pub enum Prepared {
+    Ray(FixedRay),
+    /// Shorter than min_range: dropped.
+    TooShort,
+}
+
+/// Cuts a ray to the map's range limits and converts it to fixed point.
+///
+/// A ray longer than `max_range` is cut there and becomes a `Miss`. In a 2D map
+/// every ray is moved to the middle of layer z = 0.
+pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
+    if !ray.origin.is_finite() || !ray.end.is_finite() {
+        return Err(Error::Invalid {
+            what: "ray",
+            reason: format!(
+                "non-finite coordinates (origin {:?}, end {:?})",
+                ray.origin, ray.end
+            ),
+        });
+    }
+    let (mut origin, mut end) = (ray.origin, ray.end);
+    if config.dims == Dims::Two {
+        origin.z = 0.5 * config.resolution;
+        end.z = origin.z;
+    }
+    let length = (end - origin).length();
+    if length < config.min_range {
+        return Ok(Prepared::TooShort);
+    }
+    let mut kind = ray.kind;
+    if length > config.max_range {
+        end = origin + (end - origin) * (config.max_range / length);
+        kind = RayKind::Miss;
+    }
+    let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
+    let to_fixed = |p: DVec3, what: &str| -> Result<[i32; 3]> {
+        let limit = (MAX_COORD_CELLS << FRAC_BITS) as f64;
+        let q = [p.x * scale, p.y * scale, p.z * scale].map(|v| v.round());
+        if q.iter().any(|v| v.abs() >= limit) {
+            return Err(Error::Invalid {
+                what: "ray",
+                reason: format!(
+                    "{what} {p:?} is more than {MAX_COORD_CELLS} cells from the map origin"
+                ),
+            });
+        }
+        Ok(q.map(|v| v as i32))
+    };
+    Ok(Prepared::Ray(FixedRay {
+        origin: to_fixed(origin, "origin")?,
+        flags: if kind == RayKind::Hit { FLAG_HIT } else { 0 },
+        end: to_fixed(end, "end")?,
+        scan,
+    }))
+}

@@ -1,0 +1,49 @@
+//! A 3D point cloud measured from a sensor origin at a 6-DoF pose.
+
+use crate::error::{Error, Result};
+use crate::ray::{Ray, Scan};
+use glam::{DQuat, DVec3};
+
+/// Points in the sensor frame; the pose takes the sensor frame to the map frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointCloud {
+    pub points: Vec<DVec3>,
+    /// Sensor origin in the sensor frame (usually zero).
+    pub sensor_origin: DVec3,
+    pub translation: DVec3,
+    pub rotation: DQuat,
+}
+
+impl PointCloud {
+    /// Every point is a hit seen from the sensor origin. Non-finite points are
+    /// dropped and counted; a non-finite pose is an error.
+    pub fn to_scan(&self) -> Result<Scan> {
+        if !(self.translation.is_finite()
+            && self.rotation.is_finite()
+            && self.sensor_origin.is_finite())
+        {
+            return Err(Error::Invalid {
+                what: "pose",
+                reason: format!(
+                    "not finite: translation {:?}, rotation {:?}, origin {:?}",
+                    self.translation, self.rotation, self.sensor_origin
+                ),
+            });
+        }
+        let q = self.rotation.normalize();
+        let to_map = |p: DVec3| q * p + self.translation;
+        let origin = to_map(self.sensor_origin);
+        let mut scan = Scan {
+            rays: Vec::with_capacity(self.points.len()),
+            dropped: 0,
+        };
+        for p in &self.points {
+            if p.is_finite() {
+                scan.rays.push(Ray::hit(origin, to_map(*p)));
+            } else {
+                scan.dropped += 1;
+            }
+        }
+        Ok(scan)
+    }
+}

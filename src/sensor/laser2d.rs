@@ -1,0 +1,84 @@
+//! A planar laser scanner: ranges at evenly spaced angles from a 2D pose.
+
+use crate::error::{Error, Result};
+use crate::ray::{Ray, Scan};
+use glam::DVec3;
+
+/// A planar pose: position in metres, heading in radians.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Pose2 {
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+}
+
+impl Pose2 {
+    pub fn new(x: f64, y: f64, theta: f64) -> Self {
+        Pose2 { x, y, theta }
+    }
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.theta.is_finite()
+    }
+}
+
+/// One laser scan. Beam `i` points at `pose.theta + angle_min + i * angle_increment`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LaserScan {
+    pub pose: Pose2,
+    pub angle_min: f64,
+    pub angle_increment: f64,
+    pub ranges: Vec<f64>,
+    /// Readings below this are dropped.
+    pub range_min: f64,
+    /// Readings at or past this saw nothing: they clear free space only.
+    pub range_max: f64,
+    pub timestamp: f64,
+}
+
+impl LaserScan {
+    /// The scan's rays. NaN, infinite, negative and below-min readings are
+    /// dropped and counted in `Scan::dropped`; a pose that is not finite is an error.
+    pub fn to_scan(&self) -> Result<Scan> {
+        if !self.pose.is_finite() {
+            return Err(Error::Invalid {
+                what: "pose",
+                reason: format!("not finite: {:?}", self.pose),
+            });
+        }
+        if !(self.angle_min.is_finite() && self.angle_increment.is_finite()) {
+            return Err(Error::Invalid {
+                what: "laser geometry",
+                reason: format!(
+                    "angle_min {} / angle_increment {} not finite",
+                    self.angle_min, self.angle_increment
+                ),
+            });
+        }
+        if !(self.range_max.is_finite() && self.range_max > 0.0) {
+            return Err(Error::Invalid {
+                what: "laser range_max",
+                reason: format!("{} must be finite and > 0", self.range_max),
+            });
+        }
+        let origin = DVec3::new(self.pose.x, self.pose.y, 0.0);
+        let mut scan = Scan {
+            rays: Vec::with_capacity(self.ranges.len()),
+            dropped: 0,
+        };
+        for (i, &r) in self.ranges.iter().enumerate() {
+            // NaN fails every comparison, so it is dropped here too.
+            if !(r.is_finite() && r >= 0.0 && r >= self.range_min) {
+                scan.dropped += 1;
+                continue;
+            }
+            let a = self.pose.theta + self.angle_min + i as f64 * self.angle_increment;
+            let dir = DVec3::new(a.cos(), a.sin(), 0.0);
+            scan.rays.push(if r >= self.range_max {
+                Ray::miss(origin, origin + dir * self.range_max)
+            } else {
+                Ray::hit(origin, origin + dir * r)
+            });
+        }
+        Ok(scan)
+    }
+}
