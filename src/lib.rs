@@ -17,8 +17,10 @@ pub mod map;
 pub mod mapper;
 pub mod ray;
 pub mod sensor;
+pub mod stage;
 
 pub use config::{Dims, MapConfig, Policy};
 pub use error::{Error, Result};
 pub use map::{compare, CellState, Map, MapDiff};
+pub use mapper::{Backend, Mapper, MapperStats};
 pub use ray::{Ray, RayKind, Scan};

@@ -1,1 +1,9 @@
-//! The wgpu side.
+//! The wgpu side: a headless device ([`GpuContext`]) and the engine that runs
+//! the stages on it ([`GpuEngine`]). Device creation is separate from the work
+//! so tests and tools can share one device.
+
+mod context;
+mod engine;
+
+pub use context::{adapters, AdapterReport, GpuContext, LAVAPIPE_HINT};
+pub use engine::GpuEngine;

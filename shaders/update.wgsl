@@ -1,0 +1,47 @@
+// Stage `update`: one invocation per cell of the batch's bricks. Applies the
+// inverse sensor model to the stored log-odds and clamps. Each invocation owns
+// its cell, so no atomics are needed. CPU twin: src/cpu/update.rs.
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> marks: array<u32>;
+// Batch-local brick -> slot in the map's cell pool.
+@group(0) @binding(2) var<storage, read> slots: array<u32>;
+@group(0) @binding(3) var<storage, read_write> cells: array<i32>;
+
+// One Bayes step in log-odds: unknown cells start from the prior (0).
+fn apply(l: i32, increment: i32) -> i32 {
+    let base = select(l, 0i, l == UNKNOWN);
+    return clamp(base + increment, params.l_min, params.l_max);
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= params.n_cells) {
+        return;
+    }
+    let hits = marks[2u * i];
+    let frees = marks[2u * i + 1u];
+    if ((hits | frees) == 0u) {
+        return;
+    }
+    let cells_log2 = params.log2_x + params.log2_y + params.log2_z;
+    let j = (slots[i >> cells_log2] << cells_log2) | (i & ((1u << cells_log2) - 1u));
+    var l = cells[j];
+    if (params.policy == POLICY_PER_SCAN) {
+        // Scans in order; within a scan a hit wins over a free pass.
+        for (var s = 0u; s < params.n_scans; s++) {
+            let bit = 1u << s;
+            if ((hits & bit) != 0u) {
+                l = apply(l, params.l_hit);
+            } else if ((frees & bit) != 0u) {
+                l = apply(l, params.l_miss);
+            }
+        }
+    } else {
+        let h = i32(min(hits, params.max_count));
+        let m = i32(min(frees, params.max_count));
+        l = apply(l, h * params.l_hit + m * params.l_miss);
+    }
+    cells[j] = l;
+}

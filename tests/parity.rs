@@ -1,0 +1,85 @@
+//! GPU (lavapipe or a real GPU) and CPU build the same map, cell for cell,
+//! bit for bit, compared in both directions.
+
+mod common;
+
+use occmap::{compare, Backend, Dims, Map, MapConfig, Mapper, Policy};
+
+fn build(config: &MapConfig, scans: &[occmap::Scan], gpu: bool) -> Map {
+    let mut m = if gpu {
+        Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
+    } else {
+        Mapper::new(config.clone(), Backend::Cpu).unwrap()
+    };
+    m.insert_scans(scans).unwrap();
+    m.finish().unwrap().0
+}
+
+fn check(config: MapConfig, seed: u64, scans: usize, rays: usize) {
+    let data = common::random_scans(&config, seed, scans, rays);
+    let cpu = build(&config, &data, false);
+    let gpu = build(&config, &data, true);
+    let d = compare(&cpu, &gpu);
+    assert!(
+        d.is_exact(),
+        "{:?} {:?} seed {seed}: {} differ, {} only on CPU, {} only on GPU (of {} agreeing); e.g. {:?}",
+        config.dims, config.policy, d.differ, d.only_a, d.only_b, d.agree, d.examples
+    );
+    assert!(
+        d.agree > 1000,
+        "too few cells to mean anything: {}",
+        d.agree
+    );
+    // Both directions again through the map API, as a user would.
+    assert_eq!(cpu.summary().known_cells, gpu.summary().known_cells);
+}
+
+fn config(dims: Dims, policy: Policy, resolution: f64, max_range: f64) -> MapConfig {
+    MapConfig {
+        resolution,
+        dims,
+        policy,
+        max_range,
+        ..MapConfig::default()
+    }
+}
+
+#[test]
+fn parity_2d_per_scan() {
+    for seed in 0..3 {
+        check(config(Dims::Two, Policy::PerScan, 0.05, 6.0), seed, 70, 300);
+    }
+}
+
+#[test]
+fn parity_2d_per_ray() {
+    for seed in 10..13 {
+        check(config(Dims::Two, Policy::PerRay, 0.05, 6.0), seed, 70, 300);
+    }
+}
+
+#[test]
+fn parity_3d_per_scan() {
+    for seed in 20..22 {
+        check(
+            config(Dims::Three, Policy::PerScan, 0.1, 4.0),
+            seed,
+            40,
+            400,
+        );
+    }
+}
+
+#[test]
+fn parity_3d_per_ray() {
+    for seed in 30..32 {
+        check(config(Dims::Three, Policy::PerRay, 0.1, 4.0), seed, 40, 400);
+    }
+}
+
+#[test]
+fn parity_small_batches_and_odd_resolution() {
+    let mut c = config(Dims::Two, Policy::PerRay, 0.037, 3.0);
+    c.batch_scans = 3;
+    check(c, 40, 20, 500);
+}
