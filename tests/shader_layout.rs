@@ -1,0 +1,157 @@
+//! Every shader parses and validates with naga, and every WGSL struct has the
+//! layout of the #[repr(C)] Rust struct it mirrors.
+
+use occmap::ray::FixedRay;
+use occmap::stage::{stages, BrickEntry, Params};
+use std::mem::{offset_of, size_of};
+
+fn module(src: &str) -> naga::Module {
+    naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)))
+}
+
+#[test]
+fn every_stage_parses_and_validates() {
+    for (name, src) in stages() {
+        let m = module(&src);
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&m)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
+        assert!(
+            m.entry_points.iter().any(|e| e.name == "main"),
+            "{name} has no main"
+        );
+    }
+}
+
+/// (member name, offset) of a WGSL struct, and its size.
+fn wgsl_layout(m: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
+    for (_, ty) in m.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                let fields = members
+                    .iter()
+                    .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset))
+                    .collect();
+                return (fields, *span);
+            }
+        }
+    }
+    panic!("struct {name} not found in WGSL");
+}
+
+fn check(name: &str, rust: &[(&str, usize)], rust_size: usize) {
+    let src = &stages()[0].1;
+    let m = module(src);
+    let (fields, size) = wgsl_layout(&m, name);
+    let wgsl: Vec<(String, u32)> = fields;
+    let rust: Vec<(String, u32)> = rust
+        .iter()
+        .map(|(n, o)| (n.to_string(), *o as u32))
+        .collect();
+    assert_eq!(
+        wgsl, rust,
+        "{name}: member names/offsets differ between WGSL and Rust"
+    );
+    assert_eq!(size as usize, rust_size, "{name}: size differs");
+}
+
+#[test]
+fn params_layout_matches() {
+    check(
+        "Params",
+        &[
+            ("n_rays", offset_of!(Params, n_rays)),
+            ("n_cells", offset_of!(Params, n_cells)),
+            ("table_mask", offset_of!(Params, table_mask)),
+            ("policy", offset_of!(Params, policy)),
+            ("log2_x", offset_of!(Params, log2_x)),
+            ("log2_y", offset_of!(Params, log2_y)),
+            ("log2_z", offset_of!(Params, log2_z)),
+            ("n_scans", offset_of!(Params, n_scans)),
+            ("l_hit", offset_of!(Params, l_hit)),
+            ("l_miss", offset_of!(Params, l_miss)),
+            ("l_min", offset_of!(Params, l_min)),
+            ("l_max", offset_of!(Params, l_max)),
+            ("frac_bits", offset_of!(Params, frac_bits)),
+            ("max_count", offset_of!(Params, max_count)),
+            ("_pad0", offset_of!(Params, _pad0)),
+            ("_pad1", offset_of!(Params, _pad1)),
+        ],
+        size_of::<Params>(),
+    );
+}
+
+#[test]
+fn ray_layout_matches() {
+    check(
+        "Ray",
+        &[
+            ("origin", offset_of!(FixedRay, origin)),
+            ("flags", offset_of!(FixedRay, flags)),
+            ("end", offset_of!(FixedRay, end)),
+            ("scan", offset_of!(FixedRay, scan)),
+        ],
+        size_of::<FixedRay>(),
+    );
+}
+
+#[test]
+fn brick_entry_layout_matches() {
+    check(
+        "BrickEntry",
+        &[
+            ("key", offset_of!(BrickEntry, key)),
+            ("index", offset_of!(BrickEntry, index)),
+        ],
+        size_of::<BrickEntry>(),
+    );
+}
+
+/// The constants both sides hard-code agree.
+#[test]
+fn shared_constants_match() {
+    let src = &stages()[0].1;
+    let m = module(src);
+    let consts: std::collections::HashMap<String, naga::Handle<naga::Expression>> = m
+        .constants
+        .iter()
+        .filter_map(|(_, c)| c.name.clone().map(|n| (n, c.init)))
+        .collect();
+    let value = |name: &str| -> i64 {
+        let h = consts[name];
+        match m.global_expressions[h] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => v as i64,
+            naga::Expression::Literal(naga::Literal::I32(v)) => v as i64,
+            ref e => panic!("{name}: not a literal after const evaluation: {e:?}"),
+        }
+    };
+    assert_eq!(
+        value("POLICY_PER_SCAN"),
+        occmap::stage::POLICY_PER_SCAN as i64
+    );
+    assert_eq!(
+        value("POLICY_PER_RAY"),
+        occmap::stage::POLICY_PER_RAY as i64
+    );
+    assert_eq!(value("EMPTY"), occmap::stage::EMPTY as i64);
+    assert_eq!(value("UNKNOWN"), occmap::fixed::UNKNOWN as i64);
+    assert_eq!(value("WORKGROUP"), occmap::stage::WORKGROUP as i64);
+    assert_eq!(value("FLAG_HIT"), occmap::ray::FLAG_HIT as i64);
+}
+
+/// The hash the CPU builds the brick table with is the one the shader probes.
+#[test]
+fn brick_hash_matches_wgsl_text() {
+    let src = occmap::stage::COMMON_WGSL;
+    for k in ["73856093u", "19349663u", "83492791u"] {
+        assert!(src.contains(k), "brick_hash constant {k} missing in WGSL");
+    }
+    assert_eq!(
+        occmap::key::brick_hash([1, 0, 0]),
+        73_856_093,
+        "CPU hash changed"
+    );
+}
