@@ -16,6 +16,7 @@ pub mod key;
 pub mod map;
 pub mod mapper;
 pub mod ray;
+pub mod render;
 pub mod sensor;
 
 pub use config::{Dims, MapConfig, Policy};

@@ -1,6 +1,9 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
+pub mod occ;
+
 use crate::error::{Error, Result};
+use crate::map::Map;
 use std::io::Write;
 use std::path::Path;
 
@@ -33,4 +36,19 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         return Err(Error::io(path, e));
     }
     Ok(())
+}
+
+/// Reads a map file of any supported format, told apart by its content (the
+/// magic bytes), not by its extension.
+pub fn read_map(path: &Path) -> Result<Map> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if occ::is_occ(&bytes) {
+        return occ::decode_occ(&bytes, path);
+    }
+    Err(Error::input(
+        path,
+        0,
+        "format",
+        "unknown map format (supported: .occ)",
+    ))
 }

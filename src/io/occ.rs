@@ -1,0 +1,345 @@
+//! The native map file, `.occ`: a lossless dump of a [`Map`] and its config.
+//!
+//! Layout, all integers little endian:
+//!
+//! | offset          | size            | field                                     |
+//! |-----------------|-----------------|-------------------------------------------|
+//! | 0               | 8               | magic `b"OCCMAP\0\0"`                     |
+//! | 8               | 4               | format version, u32 (= 1)                 |
+//! | 12              | 4               | header length `H` in bytes, u32           |
+//! | 16              | H               | header: the [`MapConfig`] as JSON         |
+//! | 16 + H          | 8               | brick count `N`, u64                      |
+//! | 24 + H          | N * (12 + 4 C)  | bricks: key 3 x i32 (x, y, z), then the   |
+//! |                 |                 | C = cells_per_brick cells as i32 log-odds |
+//! |                 |                 | in the map's in-brick order               |
+//! | 24 + H + N(..)  | 4               | CRC32 (crc32fast) of every byte before it |
+//!
+//! The header is compact JSON with sorted keys. Besides the config fields it
+//! holds `"f64_bits"`: the exact bit pattern (16 hex digits) of every float
+//! field, because serde_json's default float parser can be one ulp off and the
+//! config must round-trip exactly. Readers that ignore it still get the
+//! decimal value; a header without it (hand-written) is accepted.
+//!
+//! Bricks are sorted by key as (z, y, x) so equal maps give byte-identical
+//! files whatever order their bricks were allocated in, and bricks whose cells
+//! are all unknown are left out. A cell value of `i32::MIN` inside a brick is
+//! an unknown cell; every other value is stored as is.
+//!
+//! Reading checks the magic and version first (a later version may move the
+//! checksum), then the checksum, then the contents, and every failure is an
+//! [`Error::Input`] naming the byte offset. The brick count is checked against
+//! the file size before anything is allocated.
+
+use crate::config::MapConfig;
+use crate::error::{Error, Result};
+use crate::fixed::UNKNOWN;
+use crate::key::BrickKey;
+use crate::map::Map;
+use serde_json::Value;
+use std::path::Path;
+
+pub const MAGIC: &[u8; 8] = b"OCCMAP\0\0";
+pub const VERSION: u32 = 1;
+/// Versions this reader understands, for the error message.
+pub const SUPPORTED_VERSIONS: &[u32] = &[1];
+
+/// Key of the exact-float block in the header.
+const F64_BITS: &str = "f64_bits";
+const HEADER_START: usize = 16;
+/// Magic, version, header length, brick count and checksum.
+const MIN_SIZE: usize = HEADER_START + 8 + 4;
+
+/// True when `bytes` start like an `.occ` file (used to detect the format).
+pub fn is_occ(bytes: &[u8]) -> bool {
+    bytes.starts_with(MAGIC)
+}
+
+/// Writes `map` to `path` atomically. The config is validated first: the
+/// reader rejects an invalid config, so such a file could never be read back
+/// and the existing file is left alone.
+pub fn write_occ(map: &Map, path: &Path) -> Result<()> {
+    map.config.validate()?;
+    super::write_atomic(path, &encode_occ(map))
+}
+
+pub fn read_occ(path: &Path) -> Result<Map> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode_occ(&bytes, path)
+}
+
+pub fn encode_occ(map: &Map) -> Vec<u8> {
+    let header = encode_header(&map.config);
+    let cpb = map.shape.cells_per_brick();
+    let mut bricks: Vec<(BrickKey, &[i32])> = map
+        .bricks()
+        .filter(|(_, cells)| cells.iter().any(|&v| v != UNKNOWN))
+        .collect();
+    bricks.sort_unstable_by_key(|(k, _)| [k[2], k[1], k[0]]);
+
+    let mut out =
+        Vec::with_capacity(MIN_SIZE + header.len() + bricks.len() * brick_bytes(cpb) as usize);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    out.extend_from_slice(&header);
+    out.extend_from_slice(&(bricks.len() as u64).to_le_bytes());
+    for (key, cells) in bricks {
+        for k in key {
+            out.extend_from_slice(&k.to_le_bytes());
+        }
+        for v in cells {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+/// Bytes of one brick record: key plus cells.
+fn brick_bytes(cells_per_brick: usize) -> u64 {
+    12 + 4 * cells_per_brick as u64
+}
+
+fn encode_header(config: &MapConfig) -> Vec<u8> {
+    // MapConfig only holds numbers, strings and enums: serializing cannot fail.
+    let mut v = serde_json::to_value(config).expect("MapConfig serializes to JSON");
+    if let Value::Object(obj) = &mut v {
+        let bits: serde_json::Map<String, Value> = obj
+            .iter()
+            .filter_map(|(k, n)| {
+                let f = n.as_f64().filter(|_| n.is_f64())?;
+                Some((k.clone(), Value::String(format!("{:016x}", f.to_bits()))))
+            })
+            .collect();
+        obj.insert(F64_BITS.into(), Value::Object(bits));
+    }
+    serde_json::to_vec(&v).expect("a JSON value serializes")
+}
+
+fn u32_at(b: &[u8], off: usize) -> u32 {
+    u32::from_le_bytes(b[off..off + 4].try_into().unwrap())
+}
+
+fn u64_at(b: &[u8], off: usize) -> u64 {
+    u64::from_le_bytes(b[off..off + 8].try_into().unwrap())
+}
+
+fn i32_at(b: &[u8], off: usize) -> i32 {
+    i32::from_le_bytes(b[off..off + 4].try_into().unwrap())
+}
+
+fn truncated(path: &Path, len: usize, expected: impl std::fmt::Display) -> Error {
+    Error::input(
+        path,
+        0,
+        "size",
+        format!("file is truncated at byte {len}: expected {expected} bytes, found {len}"),
+    )
+}
+
+pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
+    let len = bytes.len();
+    let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
+
+    // A short prefix of the magic is a truncated .occ file, anything else is
+    // some other file.
+    let head = &bytes[..len.min(MAGIC.len())];
+    if head != &MAGIC[..head.len()] {
+        return Err(err(
+            "magic",
+            format!(
+                "not an occmap .occ file (bad magic at byte 0: expected {:?}, found {:?})",
+                String::from_utf8_lossy(MAGIC),
+                String::from_utf8_lossy(head)
+            ),
+        ));
+    }
+    if len < 12 {
+        return Err(truncated(path, len, format_args!("at least {MIN_SIZE}")));
+    }
+    let version = u32_at(bytes, 8);
+    if !SUPPORTED_VERSIONS.contains(&version) {
+        return Err(err(
+            "version",
+            format!(
+                "unsupported format version {version} at byte 8 (supported: {})",
+                SUPPORTED_VERSIONS
+                    .iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
+    if len < MIN_SIZE {
+        return Err(truncated(path, len, format_args!("at least {MIN_SIZE}")));
+    }
+    let header_len = u32_at(bytes, 12) as usize;
+    // header_len < 2^32, so this cannot overflow a 64-bit usize.
+    let header_end = HEADER_START as u64 + header_len as u64;
+    if header_end + 12 > len as u64 {
+        return Err(truncated(
+            path,
+            len,
+            format_args!(
+                "at least {} (header of {header_len} bytes)",
+                header_end + 12
+            ),
+        ));
+    }
+    let header_end = header_end as usize;
+    let header = &bytes[HEADER_START..header_end];
+    let count = u64_at(bytes, header_end);
+    let bricks_start = header_end + 8;
+    let crc_at = len - 4;
+
+    let stored = u32_at(bytes, crc_at);
+    let computed = crc32fast::hash(&bytes[..crc_at]);
+    if stored != computed {
+        // The commonest cause is a cut-off file; say so when the header
+        // still tells how long the file should be.
+        if let Ok(config) = decode_header(header, path) {
+            let bb = brick_bytes(config.brick_shape().cells_per_brick()) as u128;
+            let expected = bricks_start as u128 + count as u128 * bb + 4;
+            if expected > len as u128 {
+                return Err(truncated(
+                    path,
+                    len,
+                    format_args!("{expected} ({count} bricks)"),
+                ));
+            }
+        }
+        return Err(err(
+            "checksum",
+            format!(
+                "checksum mismatch at byte {crc_at}: stored {stored:08x}, computed {computed:08x} \
+                 (the file is corrupt)"
+            ),
+        ));
+    }
+
+    let config = decode_header(header, path)?;
+    let shape = config.brick_shape();
+    let cpb = shape.cells_per_brick();
+    let bb = brick_bytes(cpb);
+    let room = (crc_at - bricks_start) as u64;
+    if count > room / bb {
+        return Err(err(
+            "brick_count",
+            format!(
+                "brick count {count} at byte {header_end} is larger than the file can hold: \
+                 {room} bytes of brick data hold at most {} bricks of {bb} bytes",
+                room / bb
+            ),
+        ));
+    }
+    let end = bricks_start + (count * bb) as usize;
+    if end != crc_at {
+        return Err(err(
+            "size",
+            format!(
+                "{} unexpected bytes at byte {end} after the last of {count} bricks",
+                crc_at - end
+            ),
+        ));
+    }
+
+    let mut map = Map::new(config);
+    for i in 0..count as usize {
+        let off = bricks_start + i * bb as usize;
+        let key: BrickKey = [
+            i32_at(bytes, off),
+            i32_at(bytes, off + 4),
+            i32_at(bytes, off + 8),
+        ];
+        // A brick key whose cells fall outside i32 would wrap in cell_at.
+        for a in 0..3 {
+            let (lo, hi) = (i32::MIN >> shape.log2[a], i32::MAX >> shape.log2[a]);
+            if !(lo..=hi).contains(&key[a]) {
+                return Err(err(
+                    "brick_key",
+                    format!(
+                        "brick key {key:?} at byte {off} is out of range (axis {a} must be in [{lo}, {hi}])"
+                    ),
+                ));
+            }
+        }
+        if map.index().get(&key).is_some() {
+            return Err(err(
+                "brick_key",
+                format!("duplicate brick key {key:?} at byte {off}"),
+            ));
+        }
+        let slot = map.ensure_brick(key) as usize;
+        let (_, cells) = map.parts_mut();
+        let dst = &mut cells[slot * cpb..(slot + 1) * cpb];
+        let src = &bytes[off + 12..off + bb as usize];
+        for (d, s) in dst.iter_mut().zip(src.chunks_exact(4)) {
+            *d = i32::from_le_bytes(s.try_into().unwrap());
+        }
+    }
+    Ok(map)
+}
+
+/// Parses and validates the JSON header, restoring exact floats.
+fn decode_header(header: &[u8], path: &Path) -> Result<MapConfig> {
+    let err = |reason: String| Error::input(path, 0, "header", reason);
+    let mut v: Value = serde_json::from_slice(header).map_err(|e| {
+        // The header is written on one line, so the column is the byte.
+        let at = if e.line() <= 1 {
+            HEADER_START + e.column().saturating_sub(1)
+        } else {
+            HEADER_START
+        };
+        err(format!("header is not valid JSON at byte {at}: {e}"))
+    })?;
+    let Value::Object(obj) = &mut v else {
+        return Err(err(format!(
+            "header at byte {HEADER_START} is not a JSON object"
+        )));
+    };
+    if let Some(bits) = obj.remove(F64_BITS) {
+        let Value::Object(bits) = bits else {
+            return Err(err(format!(
+                "header `{F64_BITS}` at byte {HEADER_START} is not an object"
+            )));
+        };
+        for (k, b) in bits {
+            let exact = b
+                .as_str()
+                .filter(|s| s.len() == 16)
+                .and_then(|s| u64::from_str_radix(s, 16).ok())
+                .map(f64::from_bits)
+                .filter(|f| f.is_finite());
+            let decimal = obj.get(&k).and_then(Value::as_f64);
+            match (exact, decimal) {
+                // The decimal is the shortest round-trip form of the bits, so
+                // parsed approximately it is within an ulp or two.
+                (Some(x), Some(d)) if (x - d).abs() <= 4.0 * f64::EPSILON * x.abs() => {
+                    obj.insert(k, Value::from(x));
+                }
+                _ => {
+                    return Err(err(format!(
+                        "header `{F64_BITS}.{k}` at byte {HEADER_START} does not match field `{k}`"
+                    )))
+                }
+            }
+        }
+    }
+    let config: MapConfig = serde_json::from_value(v).map_err(|e| {
+        err(format!(
+            "header at byte {HEADER_START} is not a valid map config: {e}"
+        ))
+    })?;
+    config.validate().map_err(|e| match e {
+        Error::Config { field, reason } => Error::input(
+            path,
+            0,
+            field,
+            format!("header config at byte {HEADER_START} is invalid: {reason}"),
+        ),
+        other => other,
+    })?;
+    Ok(config)
+}
