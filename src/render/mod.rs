@@ -23,6 +23,10 @@ use std::path::Path;
 pub const MARGIN: u32 = 2;
 /// Default pixel limit: 10^8 pixels is a 300 MB RGB image.
 pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
+/// Limit that applies whatever `max_pixels` says: 2^31 pixels is a 6 GiB RGB
+/// buffer, and beyond it a stray far-away cell would abort the process on
+/// allocation instead of giving an error.
+pub const ABSOLUTE_MAX_PIXELS: u64 = 1 << 31;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Style {
@@ -37,7 +41,8 @@ pub struct RenderOptions {
     pub style: Style,
     /// Height of the layer to draw, in metres; None = layer 0 (see module docs).
     pub slice_z: Option<f64>,
-    /// Largest image, in pixels, that `render` will allocate.
+    /// Largest image, in pixels, that `render` will allocate (capped at
+    /// [`ABSOLUTE_MAX_PIXELS`]).
     pub max_pixels: u64,
 }
 
@@ -102,21 +107,14 @@ pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
     let w = (hi[0] - lo[0] + 1 + 2 * m) as u64;
     let h = (hi[1] - lo[1] + 1 + 2 * m) as u64;
     let pixels = w as u128 * h as u128;
-    if pixels > opts.max_pixels as u128 {
+    let limit = opts.max_pixels.min(ABSOLUTE_MAX_PIXELS);
+    // Below the absolute limit both sides fit u32, as the image needs.
+    if pixels > limit as u128 {
         return Err(Error::Invalid {
             what: "render size",
             reason: format!(
-                "the image would be {w} x {h} = {pixels} pixels, over the limit of {} pixels \
-                 (raise max_pixels or use a coarser map)",
-                opts.max_pixels
-            ),
-        });
-    }
-    if w > u32::MAX as u64 || h > u32::MAX as u64 {
-        return Err(Error::Invalid {
-            what: "render size",
-            reason: format!(
-                "the image would be {w} x {h} pixels; PNG allows at most 2^32 - 1 a side"
+                "the image would be {w} x {h} = {pixels} pixels, over the limit of {limit} pixels \
+                 (raise max_pixels, at most {ABSOLUTE_MAX_PIXELS}, or use a coarser map)"
             ),
         });
     }
