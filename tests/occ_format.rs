@@ -425,6 +425,11 @@ fn failed_writes_leave_existing_files_alone() {
     assert_eq!(std::fs::read(&path).unwrap(), before);
     no_temp_files(&dir);
 
+    let mut bad = small_map();
+    bad.config.dims = occmap::Dims::Two;
+    assert!(write_occ(&bad, &path).is_err());
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+
     // A write that fails at the rename (target is a non-empty directory)
     // removes its temp file and leaves the directory as it was.
     let blocker = dir.join("blocked.occ");

@@ -56,9 +56,22 @@ pub fn is_occ(bytes: &[u8]) -> bool {
 
 /// Writes `map` to `path` atomically. The config is validated first: the
 /// reader rejects an invalid config, so such a file could never be read back
-/// and the existing file is left alone.
+/// and the existing file is left alone. The same goes for a map whose
+/// `config.dims` was changed after it was built (its bricks no longer have
+/// the shape the header announces).
 pub fn write_occ(map: &Map, path: &Path) -> Result<()> {
     map.config.validate()?;
+    if map.shape != map.config.brick_shape() {
+        return Err(Error::Invalid {
+            what: "map",
+            reason: format!(
+                "its bricks have shape {:?} but its config ({:?}) says {:?}",
+                map.shape.log2,
+                map.config.dims,
+                map.config.brick_shape().log2
+            ),
+        });
+    }
     super::write_atomic(path, &encode_occ(map))
 }
 
