@@ -6,12 +6,15 @@
 //! Each stage has one WGSL file in `shaders/` and a CPU twin of the same name
 //! in `cpu/`.
 
+pub mod bench;
+mod bench_octomap;
 pub mod config;
 pub mod cpu;
 pub mod error;
 pub mod fixed;
 pub mod gpu;
 pub mod io;
+pub mod job;
 pub mod key;
 pub mod map;
 pub mod mapper;

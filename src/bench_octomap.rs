@@ -1,0 +1,94 @@
+//! The OctoMap row of the benchmark: builds `benches/octomap_baseline.cpp`
+//! against the system's liboctomap (Debian: `liboctomap-dev`) and runs it on
+//! the same rays. OctoMap is an optional comparison, so every failure here is
+//! a note in the report, not an error.
+
+use crate::bench::BenchRow;
+use crate::ray::RayKind;
+use crate::sensor::LaserScan;
+use crate::MapConfig;
+use std::path::Path;
+use std::process::Command;
+
+const SOURCE: &str = include_str!("../benches/octomap_baseline.cpp");
+
+/// The scans as the baseline reads them. OctoMap has no "miss" ray: a
+/// no-return is given as a point beyond max range, which OctoMap clears up to
+/// max range and does not mark, as occmap does.
+fn encode(config: &MapConfig, scans: &[LaserScan]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    out.extend_from_slice(&config.resolution.to_le_bytes());
+    out.extend_from_slice(&config.max_range.to_le_bytes());
+    out.extend_from_slice(&(scans.len() as u32).to_le_bytes());
+    let z = 0.5 * config.resolution;
+    for s in scans {
+        let scan = s.to_scan().map_err(|e| e.to_string())?;
+        out.extend_from_slice(&s.pose.x.to_le_bytes());
+        out.extend_from_slice(&s.pose.y.to_le_bytes());
+        out.extend_from_slice(&z.to_le_bytes());
+        out.extend_from_slice(&(scan.rays.len() as u32).to_le_bytes());
+        for r in &scan.rays {
+            let mut end = r.end;
+            if r.kind == RayKind::Miss {
+                let d = (r.end - r.origin).normalize_or_zero();
+                end = r.origin + d * (2.0 * config.max_range + 1.0);
+            }
+            for v in [end.x, end.y, z] {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// `cell_updates`: occmap's count for the same rays (OctoMap walks the same cells).
+pub fn measure(
+    config: &MapConfig,
+    scans: &[LaserScan],
+    cell_updates: u64,
+    work_dir: &Path,
+) -> Result<BenchRow, String> {
+    std::fs::create_dir_all(work_dir).map_err(|e| format!("{}: {e}", work_dir.display()))?;
+    let src = work_dir.join("octomap_baseline.cpp");
+    let exe = work_dir.join("octomap_baseline");
+    std::fs::write(&src, SOURCE).map_err(|e| e.to_string())?;
+    let built = Command::new("g++")
+        .args(["-O2", "-std=c++17", "-o"])
+        .arg(&exe)
+        .arg(&src)
+        .args(["-loctomap", "-loctomath"])
+        .output()
+        .map_err(|e| format!("g++ not found ({e}); install g++ and liboctomap-dev"))?;
+    if !built.status.success() {
+        return Err(format!(
+            "could not build the OctoMap baseline (install liboctomap-dev): {}",
+            String::from_utf8_lossy(&built.stderr).lines().next().unwrap_or("")
+        ));
+    }
+    let rays = work_dir.join("rays.bin");
+    std::fs::write(&rays, encode(config, scans)?).map_err(|e| e.to_string())?;
+    let out = Command::new(&exe)
+        .arg(&rays)
+        .output()
+        .map_err(|e| e.to_string())?;
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).map_err(|e| format!("baseline output: {e}"))?;
+    let get = |k: &str| v[k].as_f64().unwrap_or(0.0);
+    let secs = get("seconds").max(1e-9);
+    let rays = get("rays");
+    Ok(BenchRow {
+        backend: "octomap".into(),
+        device: "OctoMap 1.9 OcTree::insertPointCloud, 1 thread".into(),
+        seconds: secs,
+        rays_per_second: rays / secs,
+        cell_updates_per_second: cell_updates as f64 / secs,
+        known_cells: get("known_cells") as u64,
+        memory_bytes: get("memory_bytes") as u64,
+        bytes_per_known_cell: get("memory_bytes") / get("known_cells").max(1.0),
+        vs_cpu1: None,
+        vs_octomap: None,
+    })
+}

@@ -1,0 +1,167 @@
+//! Flags and subcommands (clap).
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use occmap::job::InputFormat;
+use occmap::{Backend, Policy};
+use std::path::PathBuf;
+
+/// Occupancy grid mapping with known poses, on the GPU (WGSL via wgpu) or the
+/// CPU, with bit-exact parity between the two.
+///
+/// With no subcommand: maps the embedded default scene (a 48 m x 40 m office
+/// floor) on the `auto` backend and writes occmap-out/map.png and
+/// occmap-out/map-probability.png.
+#[derive(Parser, Debug)]
+#[command(name = "occmap", version, about, long_about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Output folder of the default job.
+    #[arg(long, default_value = "occmap-out")]
+    pub out_dir: PathBuf,
+    #[command(flatten)]
+    pub map: MapFlags,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Simulate a scene file and write its scans as a CARMEN log (ROBOTLASER1 lines).
+    Simulate {
+        /// Scene file (TOML; see scenes/README.md).
+        scene: PathBuf,
+        /// Output scan set (CARMEN log).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Build a map from scan sets (CARMEN logs) or scene files (simulated on the fly).
+    Map {
+        /// Inputs, mapped in order into one map.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        #[command(flatten)]
+        map: MapFlags,
+        /// Force the input format instead of detecting it.
+        #[arg(long)]
+        format: Option<InputFormat>,
+        /// CARMEN no-return reading in metres (default: 81.83 for FLASER, the line's max_range for ROBOTLASER1).
+        #[arg(long)]
+        no_return: Option<f64>,
+        /// Native map file to write (.occ).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Also write a picture of the map (map_server style).
+        #[arg(long)]
+        png: Option<PathBuf>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Render a map (any format occmap reads) to PNG.
+    Render {
+        map: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long, value_enum, default_value_t = StyleArg::MapServer)]
+        style: StyleArg,
+        /// Horizontal slice of a 3D map, e.g. `z=1.2` (metres).
+        #[arg(long, value_parser = parse_slice)]
+        slice: Option<f64>,
+        /// Refuse pictures with more pixels than this.
+        #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
+        max_pixels: u64,
+    },
+    /// Facts about a map (resolution, bricks, cells, memory, bounds), or about the GPU.
+    Info {
+        /// Map file (any format occmap reads); not needed with --gpu.
+        #[arg(required_unless_present = "gpu")]
+        map: Option<PathBuf>,
+        /// Report GPU adapters, backend and limits instead.
+        #[arg(long)]
+        gpu: bool,
+        /// Machine-readable output (keys documented in README.md).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Compare two maps cell by cell, in both directions.
+    Compare {
+        a: PathBuf,
+        b: PathBuf,
+        /// Exit with status 1 if any cell differs.
+        #[arg(long)]
+        exact: bool,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure mapping throughput on each backend (and OctoMap, when installed).
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scan set or scene; default: the embedded floor scene.
+    pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub map: MapFlags,
+    /// Backends to measure, comma separated: cpu1 (one thread), cpu, gpu.
+    #[arg(long, value_delimiter = ',', default_value = "cpu1,cpu,gpu")]
+    pub backends: Vec<String>,
+    /// Runs per backend; the best is reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: u32,
+    /// Also measure OctoMap on the same rays (needs liboctomap-dev and g++).
+    #[arg(long)]
+    pub octomap: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StyleArg {
+    /// ROS map_server colours: occupied black, free white, unknown grey.
+    MapServer,
+    /// Occupancy probability as a colour map; unknown dark grey.
+    Probability,
+}
+
+/// Map configuration flags (OctoMap's defaults).
+#[derive(Args, Debug, Clone)]
+pub struct MapFlags {
+    /// Cell size in metres.
+    #[arg(long, default_value_t = 0.05)]
+    pub resolution: f64,
+    #[arg(long, default_value = "auto")]
+    pub backend: Backend,
+    #[arg(long, default_value = "per-scan")]
+    pub policy: Policy,
+    /// Rays are cut here and only clear free space (metres).
+    #[arg(long, default_value_t = 30.0)]
+    pub max_range: f64,
+    /// Rays shorter than this are dropped (metres).
+    #[arg(long, default_value_t = 0.0)]
+    pub min_range: f64,
+    #[arg(long, default_value_t = 0.7)]
+    pub p_hit: f64,
+    #[arg(long, default_value_t = 0.4)]
+    pub p_miss: f64,
+    #[arg(long, default_value_t = 0.1192)]
+    pub clamp_min: f64,
+    #[arg(long, default_value_t = 0.971)]
+    pub clamp_max: f64,
+    /// Scans per batch (per-ray clamps once per batch).
+    #[arg(long, default_value_t = 32)]
+    pub batch_scans: u32,
+}
+
+fn parse_slice(s: &str) -> Result<f64, String> {
+    let v = s
+        .strip_prefix("z=")
+        .ok_or_else(|| format!("`{s}`: expected z=HEIGHT, e.g. z=1.2"))?;
+    let z: f64 = v
+        .parse()
+        .map_err(|_| format!("`{v}` is not a number (expected z=HEIGHT in metres)"))?;
+    if z.is_finite() {
+        Ok(z)
+    } else {
+        Err(format!("`{v}` is not a finite height"))
+    }
+}

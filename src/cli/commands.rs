@@ -1,0 +1,279 @@
+//! What each subcommand does.
+
+use super::args::{BenchArgs, Cli, Command, MapFlags, StyleArg};
+use occmap::io::carmen::{write_carmen, CarmenOptions};
+use occmap::job::{self, InputOptions, MapRun};
+use occmap::render::{render_png, RenderOptions, Style};
+use occmap::{Dims, Error, MapConfig, Result};
+use std::path::{Path, PathBuf};
+
+pub fn run(cli: Cli) -> Result<i32> {
+    match cli.command {
+        None => default_job(&cli.out_dir, &cli.map),
+        Some(Command::Simulate { scene, output }) => {
+            let scans = job::load_laser_scans(
+                &scene,
+                &InputOptions {
+                    format: Some(job::InputFormat::Scene),
+                    ..Default::default()
+                },
+            )?;
+            write_carmen(&output, &scans)?;
+            let rays: usize = scans.iter().map(|s| s.ranges.len()).sum();
+            println!(
+                "simulated {} scans, {} beams -> {}",
+                job::s_int(scans.len() as u64),
+                job::s_int(rays as u64),
+                output.display()
+            );
+            Ok(0)
+        }
+        Some(Command::Map {
+            inputs,
+            map,
+            format,
+            no_return,
+            output,
+            png,
+            json,
+        }) => {
+            let opts = InputOptions {
+                format,
+                carmen: CarmenOptions { no_return },
+            };
+            let config = map_config(&map)?;
+            let mut scans = Vec::new();
+            for path in &inputs {
+                scans.extend(job::load_laser_scans(path, &opts)?);
+            }
+            let run = job::map_laser_scans(&config, map.backend, &scans)?;
+            if let Some(out) = &output {
+                occmap::io::occ::write_occ(&run.map, out)?;
+            }
+            if let Some(p) = &png {
+                render_png(&run.map, &RenderOptions::default(), p)?;
+            }
+            if json {
+                print_json(&serde_json::json!({
+                    "stats": run.stats,
+                    "map": run.map.summary(),
+                    "backend": run.backend,
+                    "seconds": run.elapsed.as_secs_f64(),
+                    "rays_per_second": run.rays_per_second(),
+                }));
+            } else {
+                println!("{}", run.summary_line());
+                for (what, p) in [("map", &output), ("picture", &png)] {
+                    if let Some(p) = p {
+                        println!("wrote {what} {}", p.display());
+                    }
+                }
+            }
+            Ok(0)
+        }
+        Some(Command::Render {
+            map,
+            output,
+            style,
+            slice,
+            max_pixels,
+        }) => {
+            let m = occmap::io::read_map(&map)?;
+            let opts = RenderOptions {
+                style: match style {
+                    StyleArg::MapServer => Style::MapServer,
+                    StyleArg::Probability => Style::Probability,
+                },
+                slice_z: slice,
+                max_pixels,
+            };
+            let (w, h) = render_png(&m, &opts, &output)?;
+            println!("wrote {} ({w} x {h} pixels)", output.display());
+            Ok(0)
+        }
+        Some(Command::Info { map, gpu, json }) => {
+            if gpu {
+                return gpu_info(json);
+            }
+            let path = map.expect("clap requires MAP unless --gpu");
+            let m = occmap::io::read_map(&path)?;
+            let s = m.summary();
+            if json {
+                print_json(&serde_json::to_value(&s).map_err(json_err)?);
+            } else {
+                println!("{}", path.display());
+                println!("  resolution      {} m ({:?})", s.resolution, s.dims);
+                println!("  bricks          {} of {} cells", job::s_int(s.bricks as u64), s.cells_per_brick);
+                println!("  known cells     {}", job::s_int(s.known_cells));
+                println!("  occupied cells  {}", job::s_int(s.occupied_cells));
+                println!("  free cells      {}", job::s_int(s.free_cells));
+                println!("  memory          {} bytes", job::s_int(s.memory_bytes));
+                match (s.bounds_min, s.bounds_max) {
+                    (Some(lo), Some(hi)) => println!(
+                        "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
+                        lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
+                    ),
+                    _ => println!("  bounds          (empty map)"),
+                }
+            }
+            Ok(0)
+        }
+        Some(Command::Compare { a, b, exact, json }) => {
+            let ma = occmap::io::read_map(&a)?;
+            let mb = occmap::io::read_map(&b)?;
+            let d = occmap::compare(&ma, &mb);
+            if json {
+                print_json(&serde_json::json!({
+                    "agree": d.agree,
+                    "differ": d.differ,
+                    "only_a": d.only_a,
+                    "only_b": d.only_b,
+                    "agreement": d.agreement(),
+                    "exact": d.is_exact(),
+                }));
+            } else {
+                println!(
+                    "{} cells agree, {} differ, {} only in {}, {} only in {}; {:.6} agree{}",
+                    job::s_int(d.agree),
+                    job::s_int(d.differ),
+                    job::s_int(d.only_a),
+                    a.display(),
+                    job::s_int(d.only_b),
+                    b.display(),
+                    d.agreement(),
+                    if ma.config.resolution != mb.config.resolution {
+                        " (different resolutions: no cell can agree)"
+                    } else {
+                        ""
+                    }
+                );
+                for (c, x, y) in &d.examples {
+                    println!("  cell {c:?}: {x:?} vs {y:?}");
+                }
+            }
+            Ok(if exact && !d.is_exact() { 1 } else { 0 })
+        }
+        Some(Command::Bench(args)) => bench(args),
+    }
+}
+
+fn json_err(e: serde_json::Error) -> Error {
+    Error::Invalid {
+        what: "json",
+        reason: e.to_string(),
+    }
+}
+
+fn print_json(v: &serde_json::Value) {
+    println!(
+        "{}",
+        serde_json::to_string_pretty(v).unwrap_or_else(|e| e.to_string())
+    );
+}
+
+/// The map configuration from flags, validated (2D: lasers are planar).
+pub fn map_config(f: &MapFlags) -> Result<MapConfig> {
+    let c = MapConfig {
+        resolution: f.resolution,
+        dims: Dims::Two,
+        p_hit: f.p_hit,
+        p_miss: f.p_miss,
+        clamp_min: f.clamp_min,
+        clamp_max: f.clamp_max,
+        min_range: f.min_range,
+        max_range: f.max_range,
+        policy: f.policy,
+        batch_scans: f.batch_scans,
+        ..MapConfig::default()
+    };
+    c.validate()?;
+    Ok(c)
+}
+
+/// No subcommand: the embedded floor scene, mapped and pictured.
+fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
+    let config = map_config(flags)?;
+    let scene = occmap::sim::default_scene();
+    let scans = occmap::sim::simulate(&scene)?;
+    let run: MapRun = job::map_laser_scans(&config, flags.backend, &scans)?;
+    let png = out_dir.join("map.png");
+    let prob = out_dir.join("map-probability.png");
+    let occ = out_dir.join("map.occ");
+    render_png(&run.map, &RenderOptions::default(), &png)?;
+    render_png(
+        &run.map,
+        &RenderOptions {
+            style: Style::Probability,
+            ..Default::default()
+        },
+        &prob,
+    )?;
+    occmap::io::occ::write_occ(&run.map, &occ)?;
+    println!("occmap: scene `{}`: {}", scene.name, run.summary_line());
+    println!(
+        "wrote {}, {}, {}",
+        png.display(),
+        prob.display(),
+        occ.display()
+    );
+    Ok(0)
+}
+
+fn gpu_info(json: bool) -> Result<i32> {
+    let adapters = occmap::gpu::adapters();
+    if json {
+        print_json(&serde_json::json!({ "adapters": adapters }));
+    } else if adapters.is_empty() {
+        println!("{}", occmap::gpu::LAVAPIPE_HINT);
+    } else {
+        for a in &adapters {
+            println!("adapter  {}", a.name);
+            println!("  backend       {}", a.backend);
+            println!("  device type   {}", a.device_type);
+            println!("  driver        {}", a.driver);
+            println!(
+                "  limits        storage binding {} B, buffer {} B, {} workgroups per dimension, {} invocations per workgroup",
+                job::s_int(a.max_storage_buffer_binding_size),
+                job::s_int(a.max_buffer_size),
+                a.max_compute_workgroups_per_dimension,
+                a.max_compute_invocations_per_workgroup
+            );
+        }
+        let auto = if adapters.iter().any(|a| a.device_type != "Cpu") {
+            "gpu"
+        } else {
+            "cpu (only software adapters; `--backend gpu` uses them)"
+        };
+        println!("auto backend picks: {auto}");
+    }
+    Ok(if adapters.is_empty() { 1 } else { 0 })
+}
+
+fn bench(args: BenchArgs) -> Result<i32> {
+    let config = map_config(&args.map)?;
+    let (name, scans) = match &args.input {
+        Some(p) => (
+            p.display().to_string(),
+            job::load_laser_scans(p, &InputOptions::default())?,
+        ),
+        None => {
+            let scene = occmap::sim::default_scene();
+            (format!("embedded scene `{}`", scene.name), occmap::sim::simulate(&scene)?)
+        }
+    };
+    let report = occmap::bench::run(
+        &name,
+        &config,
+        &scans,
+        &args.backends,
+        args.repeats,
+        args.octomap,
+        &PathBuf::from("target/occmap-bench"),
+    )?;
+    if args.json {
+        print_json(&serde_json::to_value(&report).map_err(json_err)?);
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(0)
+}

@@ -1,0 +1,151 @@
+//! The jobs the CLI runs, as library functions: load scan inputs, map them.
+
+use crate::error::{Error, Result};
+use crate::io::carmen::{self, CarmenOptions};
+use crate::map::Map;
+use crate::mapper::{Backend, Mapper, MapperStats};
+use crate::sensor::LaserScan;
+use crate::sim::{self, Scene};
+use crate::MapConfig;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Where a scan set came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputFormat {
+    /// A scene file, simulated on the fly.
+    Scene,
+    /// A CARMEN log (FLASER / ROBOTLASER1).
+    Carmen,
+}
+
+impl std::str::FromStr for InputFormat {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "scene" => Ok(InputFormat::Scene),
+            "carmen" => Ok(InputFormat::Carmen),
+            _ => Err(format!("unknown input format `{s}` (expected scene or carmen)")),
+        }
+    }
+}
+
+/// Guesses the format: `.toml` is a scene; text whose first data line is a
+/// CARMEN record is a CARMEN log.
+pub fn detect_format(path: &Path, text: &str) -> Result<InputFormat> {
+    if path.extension().is_some_and(|e| e == "toml") {
+        return Ok(InputFormat::Scene);
+    }
+    let first = text
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'));
+    match first.and_then(|l| l.split_whitespace().next()) {
+        Some(
+            "FLASER" | "RLASER" | "ROBOTLASER1" | "ODOM" | "PARAM" | "SYNC" | "NEFF" | "TRUEPOS",
+        ) => Ok(InputFormat::Carmen),
+        None => Err(Error::input(path, 0, "", "file is empty")),
+        Some(_) => Err(Error::input(
+            path,
+            0,
+            "format",
+            "unknown scan format (supported: scene .toml, CARMEN log); use --format to force one",
+        )),
+    }
+}
+
+/// Options for reading scan inputs.
+#[derive(Clone, Debug, Default)]
+pub struct InputOptions {
+    pub format: Option<InputFormat>,
+    pub carmen: CarmenOptions,
+}
+
+/// Reads (or simulates) the laser scans of one input file.
+pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserScan>> {
+    let text = carmen::read_text(path)?;
+    let format = match opts.format {
+        Some(f) => f,
+        None => detect_format(path, &text)?,
+    };
+    match format {
+        InputFormat::Scene => sim::simulate(&Scene::parse(&text, path)?),
+        InputFormat::Carmen => carmen::read_carmen(path, &text, &opts.carmen),
+    }
+}
+
+/// What a mapping run did.
+#[derive(Clone, Debug)]
+pub struct MapRun {
+    pub map: Map,
+    pub stats: MapperStats,
+    pub backend: String,
+    /// Wall time of the mapping itself (rays to finished map), without I/O.
+    pub elapsed: Duration,
+}
+
+impl MapRun {
+    pub fn rays_per_second(&self) -> f64 {
+        self.stats.rays as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+
+    /// One line for people: what went in, what came out, how fast.
+    pub fn summary_line(&self) -> String {
+        let s = self.map.summary();
+        format!(
+            "{} scans, {} rays ({} dropped) -> {} cells known, {} occupied, {} free; backend {}; {:.3} s, {:.2} M rays/s, {:.1} M cell updates/s",
+            s_int(self.stats.scans),
+            s_int(self.stats.rays),
+            s_int(self.stats.dropped),
+            s_int(s.known_cells),
+            s_int(s.occupied_cells),
+            s_int(s.free_cells),
+            self.backend,
+            self.elapsed.as_secs_f64(),
+            self.rays_per_second() / 1e6,
+            self.stats.cell_updates as f64 / self.elapsed.as_secs_f64().max(1e-9) / 1e6,
+        )
+    }
+}
+
+/// 1234567 -> "1,234,567".
+pub fn s_int(v: u64) -> String {
+    let s = v.to_string();
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// Maps laser scans with a new mapper on `backend`.
+pub fn map_laser_scans(config: &MapConfig, backend: Backend, scans: &[LaserScan]) -> Result<MapRun> {
+    let mapper = Mapper::new(config.clone(), backend)?;
+    run_mapper(mapper, scans)
+}
+
+/// Feeds laser scans to a mapper and times it.
+pub fn run_mapper(mut mapper: Mapper, scans: &[LaserScan]) -> Result<MapRun> {
+    let backend = mapper.backend_name();
+    let start = Instant::now();
+    for (i, ls) in scans.iter().enumerate() {
+        let scan = ls.to_scan().map_err(|e| match e {
+            Error::Invalid { what, reason } => Error::Invalid {
+                what,
+                reason: format!("scan {i}: {reason}"),
+            },
+            e => e,
+        })?;
+        mapper.insert_scan(&scan)?;
+    }
+    let (map, stats) = mapper.finish()?;
+    Ok(MapRun {
+        map,
+        stats,
+        backend,
+        elapsed: start.elapsed(),
+    })
+}
