@@ -33,7 +33,9 @@ impl std::str::FromStr for Policy {
         match s {
             "per-scan" | "per_scan" => Ok(Policy::PerScan),
             "per-ray" | "per_ray" => Ok(Policy::PerRay),
-            _ => Err(format!("unknown policy `{s}` (expected per-scan or per-ray)")),
+            _ => Err(format!(
+                "unknown policy `{s}` (expected per-scan or per-ray)"
+            )),
         }
     }
 }
@@ -140,19 +142,33 @@ impl MapConfig {
     /// Checks every field; the error names the field and the allowed range.
     pub fn validate(&self) -> Result<()> {
         let r = self.resolution;
-        check(r.is_finite() && (1e-4..=100.0).contains(&r), "resolution", || {
-            format!("{r} m is not in [0.0001, 100] m")
-        })?;
+        check(
+            r.is_finite() && (1e-4..=100.0).contains(&r),
+            "resolution",
+            || format!("{r} m is not in [0.0001, 100] m"),
+        )?;
         let max_l = fixed::MAX_INCREMENT as f64 / LOGODDS_SCALE;
         check(
             open_unit(self.p_hit) && self.p_hit > 0.5 && fixed::logit(self.p_hit) <= max_l,
             "p_hit",
-            || format!("{} is not in (0.5, {:.5}]", self.p_hit, fixed::sigmoid(max_l)),
+            || {
+                format!(
+                    "{} is not in (0.5, {:.5}]",
+                    self.p_hit,
+                    fixed::sigmoid(max_l)
+                )
+            },
         )?;
         check(
             open_unit(self.p_miss) && self.p_miss < 0.5 && -fixed::logit(self.p_miss) <= max_l,
             "p_miss",
-            || format!("{} is not in [{:.5}, 0.5)", self.p_miss, fixed::sigmoid(-max_l)),
+            || {
+                format!(
+                    "{} is not in [{:.5}, 0.5)",
+                    self.p_miss,
+                    fixed::sigmoid(-max_l)
+                )
+            },
         )?;
         check(
             open_unit(self.clamp_min) && self.clamp_min <= 0.5,

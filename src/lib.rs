@@ -17,6 +17,7 @@ pub mod map;
 pub mod mapper;
 pub mod ray;
 pub mod sensor;
+pub mod sim;
 
 pub use config::{Dims, MapConfig, Policy};
 pub use error::{Error, Result};

@@ -193,12 +193,8 @@ impl Map {
             }
         }
         let r = self.config.resolution;
-        let bounds = (known > 0).then(|| {
-            (
-                lo.map(|v| v as f64 * r),
-                hi.map(|v| (v as f64 + 1.0) * r),
-            )
-        });
+        let bounds =
+            (known > 0).then(|| (lo.map(|v| v as f64 * r), hi.map(|v| (v as f64 + 1.0) * r)));
         MapSummary {
             resolution: r,
             dims: self.config.dims,

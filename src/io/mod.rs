@@ -1,5 +1,7 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
+pub mod carmen;
+
 use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::Path;

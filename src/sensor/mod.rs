@@ -1,7 +1,7 @@
 //! Sensors turn measurements at poses into rays in the map frame.
 
-pub mod laser2d;
 pub mod cloud;
+pub mod laser2d;
 
 pub use cloud::PointCloud;
 pub use laser2d::{LaserScan, Pose2};

@@ -1,0 +1,330 @@
+//! CARMEN laser logs: `FLASER` (old front laser, fixed 180° geometry) and
+//! `ROBOTLASER1` (general geometry) lines. Other line types (ODOM, PARAM,
+//! NEFF, ...), blank lines and `#` comments are skipped.
+//!
+//! CARMEN has no minimum-range field, so the writer records a scan's
+//! `range_min` in a comment, `# occmap range_min <metres>`, whenever it
+//! changes; the reader applies it to the scans that follow (other CARMEN
+//! readers skip it as a comment). Without one, `range_min` is 0.
+
+use crate::error::{Error, Result};
+use crate::sensor::{LaserScan, Pose2};
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The reading a SICK LMS reports for "no return": 81.83 m. FLASER lines do
+/// not say their maximum range, so this is the default for them.
+pub const SICK_NO_RETURN: f64 = 81.83;
+
+/// Beam counts above this are taken as a corrupt line, not a laser.
+pub const MAX_BEAMS: usize = 100_000;
+
+const RANGE_MIN_TAG: &str = "# occmap range_min";
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CarmenOptions {
+    /// The no-return reading (metres): readings at or past it saw nothing.
+    /// `None`: `SICK_NO_RETURN` for FLASER, the line's max_range for ROBOTLASER1.
+    pub no_return: Option<f64>,
+}
+
+/// Reads a text input file. A file that is not UTF-8 text (or holds NUL
+/// bytes) is an input error giving the first bad byte's offset.
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bad = match std::str::from_utf8(&bytes) {
+        Ok(s) => s.bytes().position(|b| b == 0),
+        Err(e) => Some(e.valid_up_to()),
+    };
+    if let Some(offset) = bad {
+        let line = bytes[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
+        let reason = format!("binary file passed as text (not UTF-8 text at byte offset {offset})");
+        return Err(Error::input(path, line, "", reason));
+    }
+    String::from_utf8(bytes).map_err(|e| Error::input(path, 0, "", e.to_string()))
+}
+
+/// Reads a CARMEN log file.
+pub fn load_carmen(path: &Path, opts: &CarmenOptions) -> Result<Vec<LaserScan>> {
+    read_carmen(path, &read_text(path)?, opts)
+}
+
+/// Parses CARMEN log text; `path` is only used in error messages.
+pub fn read_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<Vec<LaserScan>> {
+    if let Some(v) = opts.no_return {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::Invalid {
+                what: "no_return",
+                reason: format!("{v} must be finite and > 0"),
+            });
+        }
+    }
+    let mut scans = Vec::new();
+    let mut range_min = 0.0;
+    for (i, line) in text.lines().enumerate() {
+        let tokens: Vec<&str> = line.split_whitespace().collect();
+        let mut f = Fields {
+            tokens: &tokens,
+            pos: 1,
+            path,
+            line: i + 1,
+        };
+        match tokens.first() {
+            Some(&"FLASER") => scans.push(f.flaser(opts, range_min)?),
+            Some(&"ROBOTLASER1") => scans.push(f.robotlaser(opts, range_min)?),
+            Some(_) if line.trim_start().starts_with(RANGE_MIN_TAG) => {
+                range_min = f.range_min_comment()?;
+            }
+            _ => {}
+        }
+    }
+    Ok(scans)
+}
+
+/// Writes scans as `ROBOTLASER1` lines, atomically. `{}` formatting of an f64
+/// is the shortest text that reads back to the same value, so a round trip
+/// through [`read_carmen`] is lossless.
+pub fn write_carmen(path: &Path, scans: &[LaserScan]) -> Result<()> {
+    let mut out = String::from("# occmap simulate: ROBOTLASER1 laser scans\n");
+    let mut range_min = 0.0;
+    for s in scans {
+        if s.range_min.to_bits() != f64::to_bits(range_min) {
+            range_min = s.range_min;
+            let _ = writeln!(out, "{RANGE_MIN_TAG} {range_min}");
+        }
+        let n = s.ranges.len();
+        let fov = if n > 0 {
+            s.angle_increment * (n - 1) as f64
+        } else {
+            0.0
+        };
+        // type 0, accuracy 0, remission_mode 0.
+        let _ = write!(
+            out,
+            "ROBOTLASER1 0 {} {} {} {} 0 0 {}",
+            s.angle_min, fov, s.angle_increment, s.range_max, n
+        );
+        for r in &s.ranges {
+            let _ = write!(out, " {r}");
+        }
+        let p = s.pose;
+        // No remissions; robot pose = laser pose; tv rv forward_safety side_safety turn_axis = 0.
+        let _ = writeln!(
+            out,
+            " 0 {x} {y} {t} {x} {y} {t} 0 0 0 0 0 {ts} occmap {ts}",
+            x = p.x,
+            y = p.y,
+            t = p.theta,
+            ts = s.timestamp
+        );
+    }
+    super::write_atomic(path, out.as_bytes())
+}
+
+/// A cursor over one line's whitespace-separated fields.
+struct Fields<'a> {
+    tokens: &'a [&'a str],
+    pos: usize,
+    path: &'a Path,
+    line: usize,
+}
+
+impl<'a> Fields<'a> {
+    fn err(&self, field: impl Into<String>, reason: impl Into<String>) -> Error {
+        Error::input(self.path, self.line, field, reason)
+    }
+
+    fn token(&mut self, field: &str) -> Result<&'a str> {
+        let t = self.tokens.get(self.pos).copied().ok_or_else(|| {
+            let tag = self.tokens.first().copied().unwrap_or("");
+            self.err(field, format!("truncated {tag} line: `{field}` is missing"))
+        })?;
+        self.pos += 1;
+        Ok(t)
+    }
+
+    fn number(&mut self, field: &str) -> Result<f64> {
+        let t = self.token(field)?;
+        // Rust reads "nan", "inf" and "infinity" (any case) too: the sensor
+        // reports those and `LaserScan::to_scan` drops them.
+        t.parse::<f64>()
+            .map_err(|_| self.err(field, format!("`{t}` is not a number")))
+    }
+
+    fn pose_part(&mut self, field: &str) -> Result<f64> {
+        let v = self.number(field)?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("pose value {v} is not finite")))
+        }
+    }
+
+    fn count(&mut self, field: &str) -> Result<usize> {
+        let t = self.token(field)?;
+        let n = t.parse::<usize>().map_err(|_| {
+            self.err(
+                field,
+                format!("`{t}` is not a beam count (a whole number >= 0)"),
+            )
+        })?;
+        if n > MAX_BEAMS {
+            return Err(self.err(
+                field,
+                format!("{n} beams is absurd (more than {MAX_BEAMS})"),
+            ));
+        }
+        Ok(n)
+    }
+
+    /// Checks the field count before reading values, so that a beam count that
+    /// does not match the ranges is reported as such and not as some value in
+    /// the wrong place. `host_at` is where the (non-numeric) host name belongs.
+    fn check_length(&self, expected: usize, host_at: usize, count_field: &str) -> Result<()> {
+        let len = self.tokens.len();
+        if len == expected {
+            return Ok(());
+        }
+        // The host is the only non-numeric field after the tag.
+        let host = (2..len)
+            .rev()
+            .find(|&i| self.tokens[i].parse::<f64>().is_err());
+        match host {
+            Some(h) if h != host_at => {
+                let ranges_off = h as isize - host_at as isize;
+                Err(self.err(
+                    count_field,
+                    format!(
+                        "declared beam count does not match the line: it holds {} {} ranges than declared",
+                        ranges_off.unsigned_abs(),
+                        if ranges_off > 0 { "more" } else { "fewer" }
+                    ),
+                ))
+            }
+            _ if len > expected => Err(self.err(
+                "logger_timestamp",
+                format!(
+                    "{} unexpected extra field(s) at the end of the line",
+                    len - expected
+                ),
+            )),
+            // Short: reading field by field names the first missing one.
+            _ => Ok(()),
+        }
+    }
+
+    fn ranges(&mut self, n: usize) -> Result<Vec<f64>> {
+        (0..n)
+            .map(|i| self.number(&format!("range[{i}]")))
+            .collect()
+    }
+
+    /// `FLASER n r1 … rn x y θ odom_x odom_y odom_θ ipc_timestamp host logger_timestamp`.
+    fn flaser(&mut self, opts: &CarmenOptions, range_min: f64) -> Result<LaserScan> {
+        let n = self.count("n")?;
+        self.check_length(n + 11, n + 9, "n")?;
+        let ranges = self.ranges(n)?;
+        // The first pose: the corrected one in GMapping's .gfs.log files.
+        let pose = Pose2::new(
+            self.pose_part("x")?,
+            self.pose_part("y")?,
+            self.pose_part("theta")?,
+        );
+        for f in ["odom_x", "odom_y", "odom_theta"] {
+            self.number(f)?;
+        }
+        let timestamp = self.number("ipc_timestamp")?;
+        self.token("host")?;
+        self.number("logger_timestamp")?;
+        let (angle_min, angle_increment) = flaser_angles(n);
+        Ok(LaserScan {
+            pose,
+            angle_min,
+            angle_increment,
+            ranges,
+            range_min,
+            range_max: opts.no_return.unwrap_or(SICK_NO_RETURN),
+            timestamp,
+        })
+    }
+
+    /// `ROBOTLASER1 type start_angle fov angular_res max_range accuracy
+    /// remission_mode n r1 … rn n_remissions rem… laser_x laser_y laser_theta
+    /// robot_x robot_y robot_theta tv rv forward_safety side_safety turn_axis
+    /// ipc_timestamp host logger_timestamp`.
+    fn robotlaser(&mut self, opts: &CarmenOptions, range_min: f64) -> Result<LaserScan> {
+        self.number("type")?;
+        let angle_min = self.pose_part("start_angle")?;
+        self.number("fov")?;
+        let angle_increment = self.pose_part("angular_res")?;
+        let max_range = self.number("max_range")?;
+        self.number("accuracy")?;
+        self.number("remission_mode")?;
+        let n = self.count("n")?;
+        // n_remissions follows the ranges; peek at it to know the line length.
+        let m = match self.tokens.get(self.pos + n).map(|t| t.parse::<usize>()) {
+            Some(Ok(m)) if m <= MAX_BEAMS => m,
+            _ => 0,
+        };
+        self.check_length(n + m + 24, n + m + 22, "n")?;
+        let ranges = self.ranges(n)?;
+        let m = self.count("n_remissions")?;
+        for i in 0..m {
+            self.number(&format!("remission[{i}]"))?;
+        }
+        let pose = Pose2::new(
+            self.pose_part("laser_x")?,
+            self.pose_part("laser_y")?,
+            self.pose_part("laser_theta")?,
+        );
+        for f in ["robot_x", "robot_y", "robot_theta", "tv", "rv"] {
+            self.number(f)?;
+        }
+        for f in ["forward_safety", "side_safety", "turn_axis"] {
+            self.number(f)?;
+        }
+        let timestamp = self.number("ipc_timestamp")?;
+        self.token("host")?;
+        self.number("logger_timestamp")?;
+        let range_max = match opts.no_return {
+            Some(v) => v,
+            None if max_range.is_finite() && max_range > 0.0 => max_range,
+            None => {
+                return Err(self.err("max_range", format!("{max_range} must be finite and > 0")))
+            }
+        };
+        Ok(LaserScan {
+            pose,
+            angle_min,
+            angle_increment,
+            ranges,
+            range_min,
+            range_max,
+            timestamp,
+        })
+    }
+
+    /// `# occmap range_min <metres>`.
+    fn range_min_comment(&mut self) -> Result<f64> {
+        // Tokens: "#", "occmap", "range_min", value.
+        self.pos = 3;
+        let v = self.number("range_min")?;
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err("range_min", format!("{v} must be finite and >= 0")))
+        }
+    }
+}
+
+/// FLASER geometry: 180° starting at −90°. 180 and 360 beams are spaced π/n
+/// (the last beam stops one step short of +90°), every other count spans the
+/// full π with n − 1 gaps; a single beam looks straight ahead.
+pub fn flaser_angles(n: usize) -> (f64, f64) {
+    match n {
+        0 | 1 => (if n == 0 { -PI / 2.0 } else { 0.0 }, 0.0),
+        180 | 360 => (-PI / 2.0, PI / n as f64),
+        _ => (-PI / 2.0, PI / (n - 1) as f64),
+    }
+}

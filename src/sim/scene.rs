@@ -1,0 +1,462 @@
+//! Scene files: a 2D world and a laser run through it, as readable TOML.
+//!
+//! ```toml
+//! name = "floor"           # optional, default ""
+//! seed = 42                # optional, default 0: seeds the range noise
+//!
+//! [laser]
+//! beams = 720              # number of beams, >= 1
+//! fov_deg = 360.0          # field of view in (0, 360], centred on the heading
+//! range_min = 0.05         # optional, default 0
+//! range_max = 30.0         # > range_min; no return reads exactly range_max
+//! sigma = 0.01             # optional, default 0: Gaussian range noise (metres)
+//!
+//! [trajectory]
+//! waypoints = [[2.0, 2.0], [40.0, 2.0]]   # polyline (metres), >= 2 points
+//! step = 0.25              # one scan every `step` metres; heading = direction of travel
+//! speed = 1.0              # optional, default 1 m/s: scan timestamps are distance / speed
+//!
+//! [[wall]]                 # a thin wall (line segment); repeat the table for more
+//! from = [0.0, 0.0]
+//! to = [48.0, 0.0]
+//!
+//! [[polygon]]              # a closed outline (box, pillar), >= 3 points
+//! points = [[5.0, 5.0], [6.0, 5.0], [6.0, 6.0]]
+//!
+//! [[circle]]               # a round pillar
+//! center = [10.0, 10.0]
+//! radius = 0.3
+//! ```
+//!
+//! Every problem (TOML syntax, a missing or unknown key, a wrong type, a value
+//! out of range, a non-finite number) is an [`Error::Input`] that names the
+//! file, the 1-based line and the field, e.g. `circle[2].radius`.
+
+use super::raycast::{Circle, Obstacles, Segment};
+use crate::error::{Error, Result};
+use serde::Deserialize;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// A parsed and checked scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    pub name: String,
+    pub seed: u64,
+    pub laser: Laser,
+    pub trajectory: Trajectory,
+    /// Walls and polygon edges as segments, pillars as circles.
+    pub obstacles: Obstacles,
+    /// The file it came from (for messages).
+    pub path: PathBuf,
+}
+
+/// The simulated scanner.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Laser {
+    pub beams: u32,
+    pub fov_deg: f64,
+    pub range_min: f64,
+    pub range_max: f64,
+    pub sigma: f64,
+}
+
+/// The path the scanner drives along.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    pub waypoints: Vec<[f64; 2]>,
+    pub step: f64,
+    pub speed: f64,
+}
+
+/// At most this many scans per scene.
+pub const MAX_SCANS: usize = 1_000_000;
+/// At most this many beams over all scans of a scene.
+pub const MAX_RAYS: usize = 50_000_000;
+
+impl Trajectory {
+    /// Length of the waypoint polyline in metres.
+    pub fn length(&self) -> f64 {
+        self.waypoints.windows(2).map(|w| dist(w[0], w[1])).sum()
+    }
+}
+
+pub(crate) fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (b[0] - a[0]).hypot(b[1] - a[1])
+}
+
+// The file as written. `Spanned` keeps each value's byte range so that checks
+// made after deserializing can still name the line.
+type Point = Spanned<[f64; 2]>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    #[serde(default)]
+    name: String,
+    #[serde(default)]
+    seed: u64,
+    laser: RawLaser,
+    trajectory: RawTrajectory,
+    #[serde(default)]
+    wall: Vec<RawWall>,
+    #[serde(default)]
+    polygon: Vec<RawPolygon>,
+    #[serde(default)]
+    circle: Vec<RawCircle>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLaser {
+    beams: Spanned<u32>,
+    fov_deg: Spanned<f64>,
+    range_min: Option<Spanned<f64>>,
+    range_max: Spanned<f64>,
+    sigma: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTrajectory {
+    waypoints: Spanned<Vec<Point>>,
+    step: Spanned<f64>,
+    speed: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWall {
+    from: Point,
+    to: Point,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPolygon {
+    points: Spanned<Vec<Point>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCircle {
+    center: Point,
+    radius: Spanned<f64>,
+}
+
+impl Scene {
+    /// Reads and parses a scene file.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = crate::io::carmen::read_text(path)?;
+        Scene::parse(&text, path)
+    }
+
+    /// Parses scene text; `path` is only used in error messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Scene> {
+        let raw: RawScene = toml::from_str(text).map_err(|e| toml_error(text, path, &e))?;
+        Checker { text, path }.scene(raw)
+    }
+
+    /// The bounding box of the obstacles and the trajectory: (min, max) corners.
+    pub fn extent(&self) -> ([f64; 2], [f64; 2]) {
+        let o = &self.obstacles;
+        let points = o
+            .segments
+            .iter()
+            .flat_map(|s| [s.a, s.b])
+            .chain(o.circles.iter().flat_map(|c| {
+                let [x, y] = c.center;
+                [[x - c.radius, y - c.radius], [x + c.radius, y + c.radius]]
+            }))
+            .chain(self.trajectory.waypoints.iter().copied());
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for p in points {
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        (lo, hi)
+    }
+}
+
+/// Turns a TOML error into an input error at the line of its span, naming
+/// the key there (or the missing / unknown key the message quotes).
+fn toml_error(text: &str, path: &Path, e: &toml::de::Error) -> Error {
+    let offset = e.span().map_or(0, |s| s.start);
+    let line = if e.span().is_some() {
+        line_of(text, offset)
+    } else {
+        0
+    };
+    let msg = e.message().trim();
+    let quoted = ["missing field `", "unknown field `"]
+        .iter()
+        .find_map(|p| msg.strip_prefix(p))
+        .and_then(|rest| rest.split('`').next());
+    let (table, key) = key_at(text, offset);
+    let field = match (quoted, key) {
+        (Some(q), _) => join(&table, q),
+        (None, Some(k)) => join(&table, &k),
+        (None, None) => table,
+    };
+    Error::input(path, line, field, msg)
+}
+
+fn join(table: &str, key: &str) -> String {
+    if table.is_empty() {
+        key.to_string()
+    } else {
+        format!("{table}.{key}")
+    }
+}
+
+/// 1-based line of a byte offset.
+fn line_of(text: &str, offset: usize) -> usize {
+    let end = offset.min(text.len());
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// The table (`laser`, `circle[2]`) in effect at `offset`, and the key whose
+/// value is there: the `key =` on that line, or on the line a multi-line
+/// value started. A plain scan is enough for the flat layout scenes use.
+fn key_at(text: &str, offset: usize) -> (String, Option<String>) {
+    let target = line_of(text, offset);
+    let mut table = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    let mut key = None;
+    for raw in text.lines().take(target) {
+        let l = raw.trim();
+        if let Some(name) = l.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
+            let name = name.trim().to_string();
+            let n = match counts.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, n)) => {
+                    *n += 1;
+                    *n
+                }
+                None => {
+                    counts.push((name.clone(), 0));
+                    0
+                }
+            };
+            table = format!("{name}[{n}]");
+            key = None;
+        } else if let Some(name) = header(l) {
+            table = name;
+            key = None;
+        } else if let Some((k, _)) = l.split_once('=') {
+            let k = k.trim();
+            if !k.is_empty() && !k.starts_with('#') {
+                key = Some(k.trim_matches('"').to_string());
+            }
+        }
+    }
+    (table, key)
+}
+
+/// The name in a `[table]` header line. A line of a multi-line array such as
+/// `[2.0, 3.0],` is not one: a table name starts like a key and the line ends
+/// after the bracket (or in a comment).
+fn header(l: &str) -> Option<String> {
+    let (name, rest) = l.strip_prefix('[')?.split_once(']')?;
+    let name = name.trim();
+    let starts_like_key = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_' || c == '"' || c == '\'');
+    let rest = rest.trim();
+    (starts_like_key && (rest.is_empty() || rest.starts_with('#'))).then(|| name.to_string())
+}
+
+/// The semantic checks, with the text at hand to turn spans into lines.
+struct Checker<'a> {
+    text: &'a str,
+    path: &'a Path,
+}
+
+impl Checker<'_> {
+    fn err(
+        &self,
+        span: Range<usize>,
+        field: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Error {
+        Error::input(self.path, line_of(self.text, span.start), field, reason)
+    }
+
+    fn finite(&self, v: &Spanned<f64>, field: &str) -> Result<f64> {
+        let x = *v.get_ref();
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.err(v.span(), field, format!("{x} is not a finite number")))
+        }
+    }
+
+    fn positive(&self, v: &Spanned<f64>, field: &str) -> Result<f64> {
+        let x = self.finite(v, field)?;
+        if x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(v.span(), field, format!("{x} must be > 0")))
+        }
+    }
+
+    fn point(&self, p: &Point, field: &str) -> Result<[f64; 2]> {
+        let [x, y] = *p.get_ref();
+        if x.is_finite() && y.is_finite() {
+            Ok([x, y])
+        } else {
+            Err(self.err(p.span(), field, format!("[{x}, {y}] is not a finite point")))
+        }
+    }
+
+    fn scene(&self, raw: RawScene) -> Result<Scene> {
+        let laser = self.laser(&raw.laser)?;
+        let trajectory = self.trajectory(&raw.trajectory)?;
+        // Caps that keep a typo (step = 0.0001) from asking for gigabytes.
+        let scans = (trajectory.length() / trajectory.step).floor() + 1.0;
+        if scans > MAX_SCANS as f64 {
+            let span = raw.trajectory.step.span();
+            let reason = format!("gives {scans} scans, more than {MAX_SCANS}");
+            return Err(self.err(span, "trajectory.step", reason));
+        }
+        if scans * laser.beams as f64 > MAX_RAYS as f64 {
+            let span = raw.laser.beams.span();
+            let reason = format!(
+                "{scans} scans x {} beams is more than {MAX_RAYS} rays",
+                laser.beams
+            );
+            return Err(self.err(span, "laser.beams", reason));
+        }
+        let mut obstacles = Obstacles::default();
+        for (i, w) in raw.wall.iter().enumerate() {
+            let a = self.point(&w.from, &format!("wall[{i}].from"))?;
+            let b = self.point(&w.to, &format!("wall[{i}].to"))?;
+            if a == b {
+                return Err(self.err(w.to.span(), format!("wall[{i}].to"), "wall has zero length"));
+            }
+            obstacles.segments.push(Segment { a, b });
+        }
+        for (i, p) in raw.polygon.iter().enumerate() {
+            let field = format!("polygon[{i}].points");
+            if p.points.get_ref().len() < 3 {
+                return Err(self.err(p.points.span(), field, "a polygon needs at least 3 points"));
+            }
+            let pts = p
+                .points
+                .get_ref()
+                .iter()
+                .enumerate()
+                .map(|(j, q)| self.point(q, &format!("{field}[{j}]")))
+                .collect::<Result<Vec<_>>>()?;
+            // Closed outline: the last point connects back to the first.
+            for (j, &a) in pts.iter().enumerate() {
+                let b = pts[(j + 1) % pts.len()];
+                if a != b {
+                    obstacles.segments.push(Segment { a, b });
+                }
+            }
+        }
+        for (i, c) in raw.circle.iter().enumerate() {
+            let center = self.point(&c.center, &format!("circle[{i}].center"))?;
+            let radius = self.positive(&c.radius, &format!("circle[{i}].radius"))?;
+            obstacles.circles.push(Circle { center, radius });
+        }
+        Ok(Scene {
+            name: raw.name,
+            seed: raw.seed,
+            laser,
+            trajectory,
+            obstacles,
+            path: self.path.to_path_buf(),
+        })
+    }
+
+    fn laser(&self, l: &RawLaser) -> Result<Laser> {
+        let beams = *l.beams.get_ref();
+        if beams == 0 {
+            return Err(self.err(l.beams.span(), "laser.beams", "must be at least 1"));
+        }
+        let fov_deg = self.finite(&l.fov_deg, "laser.fov_deg")?;
+        if !(fov_deg > 0.0 && fov_deg <= 360.0) {
+            return Err(self.err(
+                l.fov_deg.span(),
+                "laser.fov_deg",
+                format!("{fov_deg} is not in (0, 360]"),
+            ));
+        }
+        let range_min = match &l.range_min {
+            Some(v) => self.finite(v, "laser.range_min")?,
+            None => 0.0,
+        };
+        if range_min < 0.0 {
+            let span = l.range_min.as_ref().map_or(0..0, |v| v.span());
+            return Err(self.err(span, "laser.range_min", format!("{range_min} must be >= 0")));
+        }
+        let range_max = self.finite(&l.range_max, "laser.range_max")?;
+        if range_max <= range_min {
+            return Err(self.err(
+                l.range_max.span(),
+                "laser.range_max",
+                format!("{range_max} must be above range_min ({range_min})"),
+            ));
+        }
+        let sigma = match &l.sigma {
+            Some(v) => {
+                let s = self.finite(v, "laser.sigma")?;
+                if s < 0.0 {
+                    return Err(self.err(v.span(), "laser.sigma", format!("{s} must be >= 0")));
+                }
+                s
+            }
+            None => 0.0,
+        };
+        Ok(Laser {
+            beams,
+            fov_deg,
+            range_min,
+            range_max,
+            sigma,
+        })
+    }
+
+    fn trajectory(&self, t: &RawTrajectory) -> Result<Trajectory> {
+        let raw_points = t.waypoints.get_ref();
+        if raw_points.len() < 2 {
+            return Err(self.err(
+                t.waypoints.span(),
+                "trajectory.waypoints",
+                "needs at least 2 waypoints",
+            ));
+        }
+        let waypoints = raw_points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| self.point(p, &format!("trajectory.waypoints[{i}]")))
+            .collect::<Result<Vec<_>>>()?;
+        if waypoints.windows(2).all(|w| w[0] == w[1]) {
+            return Err(self.err(
+                t.waypoints.span(),
+                "trajectory.waypoints",
+                "the trajectory has zero length",
+            ));
+        }
+        let step = self.positive(&t.step, "trajectory.step")?;
+        let speed = match &t.speed {
+            Some(v) => self.positive(v, "trajectory.speed")?,
+            None => 1.0,
+        };
+        Ok(Trajectory {
+            waypoints,
+            step,
+            speed,
+        })
+    }
+}

@@ -1,0 +1,119 @@
+//! Turns a scene into laser scans: poses along the trajectory, exact ranges
+//! from the ray caster, Gaussian noise from a seeded generator.
+
+use super::scene::{dist, Laser, Scene, Trajectory};
+use crate::error::{Error, Result};
+use crate::sensor::{LaserScan, Pose2};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+/// Slack when deciding whether the path end is one more step away, so that
+/// a length that is a whole number of steps keeps its last pose despite rounding.
+const STEP_EPS: f64 = 1e-9;
+
+impl Trajectory {
+    /// Poses every `step` metres along the polyline, starting at the first
+    /// waypoint, each heading along the segment it lies on (at a waypoint, the
+    /// segment that starts there; at the very end, the last one).
+    pub fn poses(&self) -> Vec<Pose2> {
+        // Zero-length segments (repeated waypoints) have no heading: skip them.
+        let segs: Vec<([f64; 2], [f64; 2], f64)> = self
+            .waypoints
+            .windows(2)
+            .map(|w| (w[0], w[1], dist(w[0], w[1])))
+            .filter(|s| s.2 > 0.0)
+            .collect();
+        let total: f64 = segs.iter().map(|s| s.2).sum();
+        let mut poses = Vec::new();
+        let (mut seg, mut seg_start) = (0usize, 0.0f64);
+        for k in 0usize.. {
+            let d = k as f64 * self.step;
+            if segs.is_empty() || d > total + STEP_EPS {
+                break;
+            }
+            while seg + 1 < segs.len() && d >= seg_start + segs[seg].2 {
+                seg_start += segs[seg].2;
+                seg += 1;
+            }
+            let (a, b, len) = segs[seg];
+            let u = ((d - seg_start) / len).clamp(0.0, 1.0);
+            poses.push(Pose2::new(
+                a[0] + u * (b[0] - a[0]),
+                a[1] + u * (b[1] - a[1]),
+                (b[1] - a[1]).atan2(b[0] - a[0]),
+            ));
+        }
+        poses
+    }
+}
+
+impl Laser {
+    /// (angle_min, angle_increment) in radians, relative to the heading. A full
+    /// circle spreads the beams over fov / beams so the first and last beam do
+    /// not coincide; a partial fov puts beams on both of its edges.
+    pub fn angles(&self) -> (f64, f64) {
+        let fov = self.fov_deg.to_radians();
+        if self.beams <= 1 {
+            (0.0, 0.0)
+        } else if self.fov_deg >= 360.0 {
+            (-fov / 2.0, fov / self.beams as f64)
+        } else {
+            (-fov / 2.0, fov / (self.beams - 1) as f64)
+        }
+    }
+}
+
+/// Simulates the scene's laser run: one scan per trajectory pose.
+///
+/// Each reading is the exact distance to the nearest obstacle plus N(0, sigma)
+/// noise, drawn from a `StdRng` seeded with the scene's seed, one draw per beam
+/// in order (also for beams that see nothing, so the noise of one beam does not
+/// depend on the others). A beam with no obstacle within `range_max`, or whose
+/// noisy reading reaches `range_max`, reads exactly `range_max` (a no-return).
+/// Noisy readings below `range_min` (or even below 0) are kept as they are: a
+/// real sensor reports them and [`LaserScan::to_scan`] drops them.
+/// Timestamps are distance travelled / `trajectory.speed`.
+pub fn simulate(scene: &Scene) -> Result<Vec<LaserScan>> {
+    let laser = &scene.laser;
+    let noise = Normal::new(0.0, laser.sigma).map_err(|e| {
+        Error::input(
+            &scene.path,
+            0,
+            "laser.sigma",
+            format!("{}: {e}", laser.sigma),
+        )
+    })?;
+    let mut rng = StdRng::seed_from_u64(scene.seed);
+    let (angle_min, angle_increment) = laser.angles();
+    let t = &scene.trajectory;
+    let scans = t
+        .poses()
+        .into_iter()
+        .enumerate()
+        .map(|(k, pose)| {
+            let ranges = (0..laser.beams)
+                .map(|i| {
+                    let a = pose.theta + angle_min + i as f64 * angle_increment;
+                    let truth = scene.obstacles.cast([pose.x, pose.y], a, laser.range_max);
+                    let r = truth.unwrap_or(laser.range_max) + noise.sample(&mut rng);
+                    if truth.is_none() || r >= laser.range_max {
+                        laser.range_max
+                    } else {
+                        r
+                    }
+                })
+                .collect();
+            LaserScan {
+                pose,
+                angle_min,
+                angle_increment,
+                ranges,
+                range_min: laser.range_min,
+                range_max: laser.range_max,
+                timestamp: k as f64 * t.step / t.speed,
+            }
+        })
+        .collect();
+    Ok(scans)
+}
