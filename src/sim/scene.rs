@@ -196,11 +196,14 @@ fn toml_error(text: &str, path: &Path, e: &toml::de::Error) -> Error {
         .iter()
         .find_map(|p| msg.strip_prefix(p))
         .and_then(|rest| rest.split('`').next());
-    let (table, key) = key_at(text, offset);
-    let field = match (quoted, key) {
-        (Some(q), _) => join(&table, q),
-        (None, Some(k)) => join(&table, &k),
-        (None, None) => table,
+    let at = key_at(text, offset);
+    let unknown = msg.starts_with("unknown field");
+    let field = match (quoted, at.key, at.header) {
+        // An unknown table: the header itself is the bad key.
+        (Some(_), _, Some(h)) if unknown => h,
+        (Some(q), _, _) => join(&at.table, q),
+        (None, Some(k), _) => join(&at.table, &k),
+        (None, None, _) => at.table,
     };
     Error::input(path, line, field, msg)
 }
@@ -223,16 +226,27 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
-/// The table (`laser`, `circle[2]`) in effect at `offset`, and the key whose
-/// value is there: the `key =` on that line, or on the line a multi-line
-/// value started. A plain scan is enough for the flat layout scenes use.
-fn key_at(text: &str, offset: usize) -> (String, Option<String>) {
+/// Where an offset is in terms of keys.
+struct KeyAt {
+    /// The table in effect (`laser`, `circle[2]`; empty at the top).
+    table: String,
+    /// The key whose value is there: the `key =` on that line, or on the line
+    /// a multi-line value started.
+    key: Option<String>,
+    /// The header's name when the offset is on a table header line.
+    header: Option<String>,
+}
+
+/// A plain line scan: enough for the flat layout scenes use.
+fn key_at(text: &str, offset: usize) -> KeyAt {
     let target = line_of(text, offset);
     let mut table = String::new();
     let mut counts: Vec<(String, usize)> = Vec::new();
     let mut key = None;
-    for raw in text.lines().take(target) {
+    let mut header_line = None;
+    for (i, raw) in text.lines().enumerate().take(target) {
         let l = raw.trim();
+        let last = i + 1 == target;
         if let Some(name) = l.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
             let name = name.trim().to_string();
             let n = match counts.iter_mut().find(|(k, _)| *k == name) {
@@ -247,9 +261,11 @@ fn key_at(text: &str, offset: usize) -> (String, Option<String>) {
             };
             table = format!("{name}[{n}]");
             key = None;
+            header_line = last.then_some(name);
         } else if let Some(name) = header(l) {
-            table = name;
+            table = name.clone();
             key = None;
+            header_line = last.then_some(name);
         } else if let Some((k, _)) = l.split_once('=') {
             let k = k.trim();
             if !k.is_empty() && !k.starts_with('#') {
@@ -257,7 +273,11 @@ fn key_at(text: &str, offset: usize) -> (String, Option<String>) {
             }
         }
     }
-    (table, key)
+    KeyAt {
+        table,
+        key,
+        header: header_line,
+    }
 }
 
 /// The name in a `[table]` header line. A line of a multi-line array such as
