@@ -181,7 +181,13 @@ impl<'a> Fields<'a> {
     /// Checks the field count before reading values, so that a beam count that
     /// does not match the ranges is reported as such and not as some value in
     /// the wrong place. `host_at` is where the (non-numeric) host name belongs.
-    fn check_length(&self, expected: usize, host_at: usize, count_field: &str) -> Result<()> {
+    fn check_length(
+        &self,
+        n: usize,
+        expected: usize,
+        host_at: usize,
+        count_field: &str,
+    ) -> Result<()> {
         let len = self.tokens.len();
         if len == expected {
             return Ok(());
@@ -192,14 +198,10 @@ impl<'a> Fields<'a> {
             .find(|&i| self.tokens[i].parse::<f64>().is_err());
         match host {
             Some(h) if h != host_at => {
-                let ranges_off = h as isize - host_at as isize;
+                let held = n as isize + h as isize - host_at as isize;
                 Err(self.err(
                     count_field,
-                    format!(
-                        "declared beam count does not match the line: it holds {} {} ranges than declared",
-                        ranges_off.unsigned_abs(),
-                        if ranges_off > 0 { "more" } else { "fewer" }
-                    ),
+                    format!("declares {n} beams but the line holds {held} ranges"),
                 ))
             }
             _ if len > expected => Err(self.err(
@@ -223,7 +225,7 @@ impl<'a> Fields<'a> {
     /// `FLASER n r1 … rn x y θ odom_x odom_y odom_θ ipc_timestamp host logger_timestamp`.
     fn flaser(&mut self, opts: &CarmenOptions, range_min: f64) -> Result<LaserScan> {
         let n = self.count("n")?;
-        self.check_length(n + 11, n + 9, "n")?;
+        self.check_length(n, n + 11, n + 9, "n")?;
         let ranges = self.ranges(n)?;
         // The first pose: the corrected one in GMapping's .gfs.log files.
         let pose = Pose2::new(
@@ -267,7 +269,7 @@ impl<'a> Fields<'a> {
             Some(Ok(m)) if m <= MAX_BEAMS => m,
             _ => 0,
         };
-        self.check_length(n + m + 24, n + m + 22, "n")?;
+        self.check_length(n, n + m + 24, n + m + 22, "n")?;
         let ranges = self.ranges(n)?;
         let m = self.count("n_remissions")?;
         for i in 0..m {
