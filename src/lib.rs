@@ -22,6 +22,7 @@ pub mod ray;
 pub mod render;
 pub mod sensor;
 pub mod stage;
+pub mod sim;
 
 pub use config::{Dims, MapConfig, Policy};
 pub use error::{Error, Result};
