@@ -4,9 +4,9 @@
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
+use crate::job::Measurement;
 use crate::job::{self, MapRun};
 use crate::mapper::{Backend, Mapper};
-use crate::sensor::LaserScan;
 use crate::MapConfig;
 use std::path::Path;
 use std::sync::Arc;
@@ -55,7 +55,14 @@ impl BenchReport {
         );
         s += &format!(
             "{:<8} {:>9} {:>12} {:>14} {:>12} {:>10} {:>9} {:>9}  device\n",
-            "backend", "seconds", "M rays/s", "M updates/s", "known cells", "B/cell", "vs cpu1", "vs octo"
+            "backend",
+            "seconds",
+            "M rays/s",
+            "M updates/s",
+            "known cells",
+            "B/cell",
+            "vs cpu1",
+            "vs octo"
         );
         let ratio = |r: Option<f64>| r.map(|v| format!("{v:.2}x")).unwrap_or_else(|| "-".into());
         for r in &self.rows {
@@ -112,7 +119,7 @@ fn row(name: &str, run: &MapRun) -> BenchRow {
 pub fn run(
     input: &str,
     config: &MapConfig,
-    scans: &[LaserScan],
+    scans: &[Measurement],
     backends: &[String],
     repeats: u32,
     octomap: bool,
@@ -126,12 +133,19 @@ pub fn run(
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(1)
                     .build()
-                    .map_err(|e| Error::Invalid { what: "thread pool", reason: e.to_string() })?;
+                    .map_err(|e| Error::Invalid {
+                        what: "thread pool",
+                        reason: e.to_string(),
+                    })?;
                 pool.install(|| {
-                    best_of(repeats, || job::map_laser_scans(config, Backend::Cpu, scans))
+                    best_of(repeats, || {
+                        job::map_measurements(config, Backend::Cpu, scans)
+                    })
                 })?
             }
-            "cpu" => best_of(repeats, || job::map_laser_scans(config, Backend::Cpu, scans))?,
+            "cpu" => best_of(repeats, || {
+                job::map_measurements(config, Backend::Cpu, scans)
+            })?,
             "gpu" => {
                 // Device creation is not part of the measurement.
                 let ctx = Arc::new(GpuContext::new()?);
@@ -157,7 +171,11 @@ pub fn run(
             Err(e) => octomap_note = Some(e),
         }
     }
-    let base = |name: &str| rows.iter().find(|r| r.backend == name).map(|r| r.rays_per_second);
+    let base = |name: &str| {
+        rows.iter()
+            .find(|r| r.backend == name)
+            .map(|r| r.rays_per_second)
+    };
     let (cpu1, octo) = (base("cpu1"), base("octomap"));
     for r in &mut rows {
         r.vs_cpu1 = cpu1.map(|b| r.rays_per_second / b);

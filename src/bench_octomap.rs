@@ -4,8 +4,8 @@
 //! a note in the report, not an error.
 
 use crate::bench::BenchRow;
+use crate::job::Measurement;
 use crate::ray::RayKind;
-use crate::sensor::LaserScan;
 use crate::MapConfig;
 use std::path::Path;
 use std::process::Command;
@@ -15,17 +15,27 @@ const SOURCE: &str = include_str!("../benches/octomap_baseline.cpp");
 /// The scans as the baseline reads them. OctoMap has no "miss" ray: a
 /// no-return is given as a point beyond max range, which OctoMap clears up to
 /// max range and does not mark, as occmap does.
-fn encode(config: &MapConfig, scans: &[LaserScan]) -> Result<Vec<u8>, String> {
+fn encode(config: &MapConfig, scans: &[Measurement]) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
     out.extend_from_slice(&config.resolution.to_le_bytes());
     out.extend_from_slice(&config.max_range.to_le_bytes());
-    out.extend_from_slice(&(scans.len() as u32).to_le_bytes());
-    let z = 0.5 * config.resolution;
+    let nonempty = scans
+        .iter()
+        .filter(|s| s.to_scan().is_ok_and(|s| !s.rays.is_empty()))
+        .count();
+    out.extend_from_slice(&(nonempty as u32).to_le_bytes());
+    // occmap puts 2D rays in the middle of layer 0; so does the baseline.
+    let flat = config.dims == crate::Dims::Two;
+    let z = |v: f64| if flat { 0.5 * config.resolution } else { v };
     for s in scans {
         let scan = s.to_scan().map_err(|e| e.to_string())?;
-        out.extend_from_slice(&s.pose.x.to_le_bytes());
-        out.extend_from_slice(&s.pose.y.to_le_bytes());
-        out.extend_from_slice(&z.to_le_bytes());
+        let Some(first) = scan.rays.first() else {
+            continue;
+        };
+        let o = first.origin;
+        for v in [o.x, o.y, z(o.z)] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
         out.extend_from_slice(&(scan.rays.len() as u32).to_le_bytes());
         for r in &scan.rays {
             let mut end = r.end;
@@ -33,7 +43,7 @@ fn encode(config: &MapConfig, scans: &[LaserScan]) -> Result<Vec<u8>, String> {
                 let d = (r.end - r.origin).normalize_or_zero();
                 end = r.origin + d * (2.0 * config.max_range + 1.0);
             }
-            for v in [end.x, end.y, z] {
+            for v in [end.x, end.y, z(end.z)] {
                 out.extend_from_slice(&v.to_le_bytes());
             }
         }
@@ -44,7 +54,7 @@ fn encode(config: &MapConfig, scans: &[LaserScan]) -> Result<Vec<u8>, String> {
 /// `cell_updates`: occmap's count for the same rays (OctoMap walks the same cells).
 pub fn measure(
     config: &MapConfig,
-    scans: &[LaserScan],
+    scans: &[Measurement],
     cell_updates: u64,
     work_dir: &Path,
 ) -> Result<BenchRow, String> {
@@ -62,7 +72,10 @@ pub fn measure(
     if !built.status.success() {
         return Err(format!(
             "could not build the OctoMap baseline (install liboctomap-dev): {}",
-            String::from_utf8_lossy(&built.stderr).lines().next().unwrap_or("")
+            String::from_utf8_lossy(&built.stderr)
+                .lines()
+                .next()
+                .unwrap_or("")
         ));
     }
     let rays = work_dir.join("rays.bin");

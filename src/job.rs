@@ -4,8 +4,10 @@ use crate::error::{Error, Result};
 use crate::io::carmen::{self, CarmenOptions};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats};
-use crate::sensor::LaserScan;
+use crate::ray::Scan;
+use crate::sensor::{LaserScan, PointCloud};
 use crate::sim::{self, Scene};
+use crate::Dims;
 use crate::MapConfig;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -25,7 +27,9 @@ impl std::str::FromStr for InputFormat {
         match s {
             "scene" => Ok(InputFormat::Scene),
             "carmen" => Ok(InputFormat::Carmen),
-            _ => Err(format!("unknown input format `{s}` (expected scene or carmen)")),
+            _ => Err(format!(
+                "unknown input format `{s}` (expected scene or carmen)"
+            )),
         }
     }
 }
@@ -71,6 +75,53 @@ pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserSca
     match format {
         InputFormat::Scene => sim::simulate(&Scene::parse(&text, path)?),
         InputFormat::Carmen => carmen::read_carmen(path, &text, &opts.carmen),
+    }
+}
+
+/// One measurement at one pose, as the readers produce them.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Measurement {
+    Laser(LaserScan),
+    Cloud(PointCloud),
+}
+
+impl Measurement {
+    pub fn to_scan(&self) -> Result<Scan> {
+        match self {
+            Measurement::Laser(l) => l.to_scan(),
+            Measurement::Cloud(c) => c.to_scan(),
+        }
+    }
+
+    /// The map a measurement belongs in: lasers are planar, clouds are 3D.
+    pub fn dims(&self) -> Dims {
+        match self {
+            Measurement::Laser(_) => Dims::Two,
+            Measurement::Cloud(_) => Dims::Three,
+        }
+    }
+}
+
+impl From<LaserScan> for Measurement {
+    fn from(l: LaserScan) -> Self {
+        Measurement::Laser(l)
+    }
+}
+
+/// Reads (or simulates) the measurements of one input file.
+pub fn load_measurements(path: &Path, opts: &InputOptions) -> Result<Vec<Measurement>> {
+    Ok(load_laser_scans(path, opts)?
+        .into_iter()
+        .map(Measurement::Laser)
+        .collect())
+}
+
+/// The dimensionality of a map for these measurements: 3D if any is 3D.
+pub fn dims_of(ms: &[Measurement]) -> Dims {
+    if ms.iter().any(|m| m.dims() == Dims::Three) {
+        Dims::Three
+    } else {
+        Dims::Two
     }
 }
 
@@ -121,14 +172,28 @@ pub fn s_int(v: u64) -> String {
     out
 }
 
-/// Maps laser scans with a new mapper on `backend`.
-pub fn map_laser_scans(config: &MapConfig, backend: Backend, scans: &[LaserScan]) -> Result<MapRun> {
+/// Maps measurements with a new mapper on `backend`.
+pub fn map_measurements(
+    config: &MapConfig,
+    backend: Backend,
+    scans: &[Measurement],
+) -> Result<MapRun> {
     let mapper = Mapper::new(config.clone(), backend)?;
     run_mapper(mapper, scans)
 }
 
-/// Feeds laser scans to a mapper and times it.
-pub fn run_mapper(mut mapper: Mapper, scans: &[LaserScan]) -> Result<MapRun> {
+/// Maps laser scans with a new mapper on `backend`.
+pub fn map_laser_scans(
+    config: &MapConfig,
+    backend: Backend,
+    scans: &[LaserScan],
+) -> Result<MapRun> {
+    let ms: Vec<Measurement> = scans.iter().cloned().map(Measurement::Laser).collect();
+    map_measurements(config, backend, &ms)
+}
+
+/// Feeds measurements to a mapper and times it (conversion to rays included).
+pub fn run_mapper(mut mapper: Mapper, scans: &[Measurement]) -> Result<MapRun> {
     let backend = mapper.backend_name();
     let start = Instant::now();
     for (i, ls) in scans.iter().enumerate() {

@@ -21,8 +21,8 @@ pub mod mapper;
 pub mod ray;
 pub mod render;
 pub mod sensor;
-pub mod stage;
 pub mod sim;
+pub mod stage;
 
 pub use config::{Dims, MapConfig, Policy};
 pub use error::{Error, Result};

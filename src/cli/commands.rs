@@ -41,12 +41,12 @@ pub fn run(cli: Cli) -> Result<i32> {
                 format,
                 carmen: CarmenOptions { no_return },
             };
-            let config = map_config(&map)?;
             let mut scans = Vec::new();
             for path in &inputs {
-                scans.extend(job::load_laser_scans(path, &opts)?);
+                scans.extend(job::load_measurements(path, &opts)?);
             }
-            let run = job::map_laser_scans(&config, map.backend, &scans)?;
+            let config = map_config(&map, job::dims_of(&scans))?;
+            let run = job::map_measurements(&config, map.backend, &scans)?;
             if let Some(out) = &output {
                 occmap::io::occ::write_occ(&run.map, out)?;
             }
@@ -103,7 +103,11 @@ pub fn run(cli: Cli) -> Result<i32> {
             } else {
                 println!("{}", path.display());
                 println!("  resolution      {} m ({:?})", s.resolution, s.dims);
-                println!("  bricks          {} of {} cells", job::s_int(s.bricks as u64), s.cells_per_brick);
+                println!(
+                    "  bricks          {} of {} cells",
+                    job::s_int(s.bricks as u64),
+                    s.cells_per_brick
+                );
                 println!("  known cells     {}", job::s_int(s.known_cells));
                 println!("  occupied cells  {}", job::s_int(s.occupied_cells));
                 println!("  free cells      {}", job::s_int(s.free_cells));
@@ -171,11 +175,11 @@ fn print_json(v: &serde_json::Value) {
     );
 }
 
-/// The map configuration from flags, validated (2D: lasers are planar).
-pub fn map_config(f: &MapFlags) -> Result<MapConfig> {
+/// The map configuration from flags, validated.
+pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
     let c = MapConfig {
         resolution: f.resolution,
-        dims: Dims::Two,
+        dims,
         p_hit: f.p_hit,
         p_miss: f.p_miss,
         clamp_min: f.clamp_min,
@@ -192,7 +196,7 @@ pub fn map_config(f: &MapFlags) -> Result<MapConfig> {
 
 /// No subcommand: the embedded floor scene, mapped and pictured.
 fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
-    let config = map_config(flags)?;
+    let config = map_config(flags, Dims::Two)?;
     let scene = occmap::sim::default_scene();
     let scans = occmap::sim::simulate(&scene)?;
     let run: MapRun = job::map_laser_scans(&config, flags.backend, &scans)?;
@@ -250,17 +254,21 @@ fn gpu_info(json: bool) -> Result<i32> {
 }
 
 fn bench(args: BenchArgs) -> Result<i32> {
-    let config = map_config(&args.map)?;
     let (name, scans) = match &args.input {
         Some(p) => (
             p.display().to_string(),
-            job::load_laser_scans(p, &InputOptions::default())?,
+            job::load_measurements(p, &InputOptions::default())?,
         ),
         None => {
             let scene = occmap::sim::default_scene();
-            (format!("embedded scene `{}`", scene.name), occmap::sim::simulate(&scene)?)
+            let scans = occmap::sim::simulate(&scene)?;
+            (
+                format!("embedded scene `{}`", scene.name),
+                scans.into_iter().map(job::Measurement::Laser).collect(),
+            )
         }
     };
+    let config = map_config(&args.map, job::dims_of(&scans))?;
     let report = occmap::bench::run(
         &name,
         &config,

@@ -1,7 +1,7 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
-pub mod occ;
 pub mod carmen;
+pub mod occ;
 
 use crate::error::{Error, Result};
 use crate::map::Map;
