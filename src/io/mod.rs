@@ -1,5 +1,6 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
+pub mod bt;
 pub mod carmen;
 pub mod occ;
 
@@ -46,10 +47,13 @@ pub fn read_map(path: &Path) -> Result<Map> {
     if occ::is_occ(&bytes) {
         return occ::decode_occ(&bytes, path);
     }
+    if bt::is_bt(&bytes) {
+        return bt::decode_bt(&bytes, path)?.to_map(path);
+    }
     Err(Error::input(
         path,
         0,
         "format",
-        "unknown map format (supported: .occ)",
+        "unknown map format (supported: occmap .occ, OctoMap .bt)",
     ))
 }

@@ -1,0 +1,494 @@
+//! OctoMap's binary octree, `.bt` (`OcTree::writeBinary` / `readBinary`).
+//!
+//! The file is a text header, then the tree depth first:
+//!
+//! ```text
+//! # Octomap OcTree binary file
+//! # (comments)
+//! id OcTree
+//! size N          every node of the tree, the root and inner nodes included
+//! res R           leaf edge at the deepest level (16), metres
+//! data
+//! <tree>
+//! ```
+//!
+//! Each node is two bytes, children 0–3 then 4–7, two bits per child: the
+//! value `(byte >> 2i) & 3` is 0 for an unknown child (none), 1 for a free
+//! leaf, 2 for an occupied leaf, 3 for an inner node. (OctoMap's comments
+//! write the pair as (bit 2i, bit 2i+1), so its "01 occupied" is value 2.)
+//! The bytes of a node's inner children follow in child order,
+//! recursively. Child `i` sits at `+x` when bit 0 of `i` is set, `+y` for bit
+//! 1, `+z` for bit 2. The tree is 16 levels deep: a key is
+//! `floor(coordinate / res) + 32768` in 0..65536 per axis, so occmap cell `c`
+//! is OctoMap key `c + 32768`, and a leaf at depth `d` covers `2^(16-d)` cells
+//! per axis.
+//!
+//! `.bt` keeps only max-likelihood states, so cells read back as the clamping
+//! bounds (occupied = `l_max`, free = `l_min`), as OctoMap's reader does.
+
+use crate::config::MapConfig;
+use crate::error::{Error, Result};
+use crate::map::{CellState, Map};
+use std::collections::HashMap;
+use std::path::Path;
+
+pub const FILE_HEADER: &str = "# Octomap OcTree binary file";
+pub const TREE_DEPTH: u32 = 16;
+/// OctoMap key of occmap cell 0.
+pub const KEY_OFFSET: i32 = 1 << (TREE_DEPTH - 1);
+/// A `.bt` expands into at most this many occmap cells (4 GiB of log-odds):
+/// beyond it `read_map` refuses, and `info` still reports the tree.
+pub const MAX_EXPANDED_CELLS: u64 = 1 << 30;
+
+/// What OctoMap itself would report for a tree.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BtInfo {
+    pub id: String,
+    pub resolution: f64,
+    /// Nodes in the tree (OctoMap's `size()`): root, inner nodes and leaves.
+    pub nodes: u64,
+    pub inner_nodes: u64,
+    pub occupied_leaves: u64,
+    pub free_leaves: u64,
+    /// Sum of the occupied leaves' volumes, `(res * 2^(16-depth))^3`.
+    pub occupied_volume_m3: f64,
+    pub free_volume_m3: f64,
+    /// Cells at `resolution` the leaves cover (what a map read from it holds).
+    pub occupied_cells: u64,
+    pub free_cells: u64,
+    /// Leaves per depth, 0..=16.
+    pub leaves_per_depth: Vec<u64>,
+    /// Metric bounds of the known leaves (min corner, max corner).
+    pub bounds_min: Option<[f64; 3]>,
+    pub bounds_max: Option<[f64; 3]>,
+}
+
+/// A leaf: the OctoMap key of its min corner, its depth, and its state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Leaf {
+    pub key: [u32; 3],
+    pub depth: u8,
+    pub occupied: bool,
+}
+
+impl Leaf {
+    /// Cells per axis the leaf covers.
+    pub fn edge(&self) -> u32 {
+        1 << (TREE_DEPTH - self.depth as u32)
+    }
+}
+
+/// A `.bt` file as read: its facts and its leaves.
+#[derive(Clone, Debug)]
+pub struct BtTree {
+    pub info: BtInfo,
+    pub leaves: Vec<Leaf>,
+}
+
+/// True when `bytes` start like a `.bt` file.
+pub fn is_bt(bytes: &[u8]) -> bool {
+    bytes.starts_with(FILE_HEADER.as_bytes())
+}
+
+pub fn read_bt(path: &Path) -> Result<BtTree> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode_bt(&bytes, path)
+}
+
+/// Parses the header the way OctoMap's `readHeader` does: keyword lines
+/// `id`, `size`, `res` in any order, `#` comments, until `data`.
+fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)> {
+    let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
+    let mut pos = 0;
+    let (mut id, mut size, mut res) = (None, None, None);
+    let mut line_no = 0;
+    loop {
+        if pos >= bytes.len() {
+            return Err(err(
+                line_no,
+                "data",
+                format!("header ends at byte {pos} without a `data` line"),
+            ));
+        }
+        let end = bytes[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |i| pos + i);
+        line_no += 1;
+        let raw = &bytes[pos..end];
+        let start = pos;
+        pos = (end + 1).min(bytes.len());
+        let Ok(line) = std::str::from_utf8(raw) else {
+            return Err(err(
+                line_no,
+                "",
+                format!("header line at byte {start} is not text (a binary file, or the header is cut off)"),
+            ));
+        };
+        let line = line.trim();
+        if line_no == 1 {
+            if !line.starts_with(FILE_HEADER) {
+                return Err(err(
+                    1,
+                    "",
+                    format!("not an OctoMap .bt file (first line must start with `{FILE_HEADER}`)"),
+                ));
+            }
+            continue;
+        }
+        let mut t = line.split_whitespace();
+        match t.next() {
+            None => {}
+            Some(c) if c.starts_with('#') => {}
+            Some("data") => break,
+            Some("id") => id = t.next().map(str::to_string),
+            Some("size") => {
+                let v = t.next().unwrap_or("");
+                size = Some(
+                    v.parse::<u64>()
+                        .map_err(|_| err(line_no, "size", format!("`{v}` is not a node count")))?,
+                );
+            }
+            Some("res") => {
+                let v = t.next().unwrap_or("");
+                let r = v.parse::<f64>().ok().filter(|r| r.is_finite() && *r > 0.0);
+                res = Some(r.ok_or_else(|| {
+                    err(
+                        line_no,
+                        "res",
+                        format!("`{v}` is not a resolution (finite metres > 0)"),
+                    )
+                })?);
+            }
+            // OctoMap warns about unknown keywords and goes on.
+            Some(_) => {}
+        }
+    }
+    let id = id.ok_or_else(|| err(0, "id", "header has no `id` line".into()))?;
+    if id != "OcTree" {
+        return Err(err(
+            0,
+            "id",
+            format!("tree type `{id}` is not supported (only `OcTree` .bt files)"),
+        ));
+    }
+    let size = size.ok_or_else(|| err(0, "size", "header has no `size` line".into()))?;
+    let res = res.ok_or_else(|| err(0, "res", "header has no `res` line".into()))?;
+    Ok((id, size, res, pos))
+}
+
+pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
+    let (id, size, res, data_start) = decode_header(bytes, path)?;
+    let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
+    let mut info = BtInfo {
+        id,
+        resolution: res,
+        nodes: 0,
+        inner_nodes: 0,
+        occupied_leaves: 0,
+        free_leaves: 0,
+        occupied_volume_m3: 0.0,
+        free_volume_m3: 0.0,
+        occupied_cells: 0,
+        free_cells: 0,
+        leaves_per_depth: vec![0; TREE_DEPTH as usize + 1],
+        bounds_min: None,
+        bounds_max: None,
+    };
+    let mut leaves = Vec::new();
+    let mut pos = data_start;
+    if size > 0 {
+        info.nodes = 1;
+        info.inner_nodes = 1;
+        // Depth-first with an explicit stack: (key of the node, its depth).
+        let mut stack = vec![([0u32; 3], 0u32)];
+        while let Some((key, depth)) = stack.pop() {
+            if pos + 2 > bytes.len() {
+                return Err(err(
+                    "data",
+                    format!(
+                        "tree data is truncated at byte {pos} after {} of {size} nodes \
+                         (the size field or the file is wrong)",
+                        info.nodes
+                    ),
+                ));
+            }
+            let codes = u16::from_le_bytes([bytes[pos], bytes[pos + 1]]);
+            let node_at = pos;
+            pos += 2;
+            if depth >= TREE_DEPTH {
+                return Err(err(
+                    "data",
+                    format!("node at byte {node_at} is deeper than the tree's {TREE_DEPTH} levels"),
+                ));
+            }
+            let half = 1u32 << (TREE_DEPTH - depth - 1);
+            let mut inner = Vec::new();
+            for i in 0..8u32 {
+                let code = (codes >> (2 * i)) & 3;
+                if code == 0 {
+                    continue;
+                }
+                info.nodes += 1;
+                let child = [
+                    key[0] + (i & 1) * half,
+                    key[1] + ((i >> 1) & 1) * half,
+                    key[2] + ((i >> 2) & 1) * half,
+                ];
+                if code == 3 {
+                    info.inner_nodes += 1;
+                    inner.push((child, depth + 1));
+                } else {
+                    leaves.push(Leaf {
+                        key: child,
+                        depth: (depth + 1) as u8,
+                        occupied: code == OCC_CODE as u16,
+                    });
+                }
+            }
+            if codes == 0 {
+                // OctoMap would make this "inner" node a leaf of no value.
+                return Err(err(
+                    "data",
+                    format!("inner node at byte {node_at} has no children (corrupt tree)"),
+                ));
+            }
+            // Visit children in order: push in reverse.
+            stack.extend(inner.into_iter().rev());
+            if info.nodes > size {
+                return Err(err(
+                    "size",
+                    format!(
+                        "the tree holds more nodes than its size field ({size}) says \
+                         (reading node at byte {node_at})"
+                    ),
+                ));
+            }
+        }
+    }
+    if info.nodes != size {
+        return Err(err(
+            "size",
+            format!(
+                "size field says {size} nodes but the tree data holds {}",
+                info.nodes
+            ),
+        ));
+    }
+    if pos != bytes.len() {
+        return Err(err(
+            "data",
+            format!(
+                "{} unexpected bytes at byte {pos} after the tree's {size} nodes \
+                 (the size field or the file is wrong)",
+                bytes.len() - pos
+            ),
+        ));
+    }
+    let mut lo = [u32::MAX; 3];
+    let mut hi = [0u32; 3];
+    for l in &leaves {
+        let edge = l.edge() as f64;
+        let vol = (res * edge).powi(3);
+        let cells = 1u64 << (3 * (TREE_DEPTH - l.depth as u32));
+        info.leaves_per_depth[l.depth as usize] += 1;
+        if l.occupied {
+            info.occupied_leaves += 1;
+            info.occupied_volume_m3 += vol;
+            info.occupied_cells += cells;
+        } else {
+            info.free_leaves += 1;
+            info.free_volume_m3 += vol;
+            info.free_cells += cells;
+        }
+        for a in 0..3 {
+            lo[a] = lo[a].min(l.key[a]);
+            hi[a] = hi[a].max(l.key[a] + l.edge());
+        }
+    }
+    if !leaves.is_empty() {
+        let m = |k: u32| (k as f64 - KEY_OFFSET as f64) * res;
+        info.bounds_min = Some(lo.map(m));
+        info.bounds_max = Some(hi.map(m));
+    }
+    Ok(BtTree { info, leaves })
+}
+
+/// The occmap config a `.bt` map gets: 3D at the file's resolution, OctoMap's
+/// defaults for everything else.
+pub fn config_for(res: f64) -> MapConfig {
+    MapConfig::new_3d(res)
+}
+
+impl BtTree {
+    /// Expands every leaf into cells at the tree's resolution. Refuses trees
+    /// whose leaves cover more than [`MAX_EXPANDED_CELLS`].
+    pub fn to_map(&self, path: &Path) -> Result<Map> {
+        let config = config_for(self.info.resolution);
+        config
+            .validate()
+            .map_err(|e| Error::input(path, 0, "res", format!("not usable as a map: {e}")))?;
+        let total = self.info.occupied_cells + self.info.free_cells;
+        if total > MAX_EXPANDED_CELLS {
+            return Err(Error::input(
+                path,
+                0,
+                "",
+                format!(
+                    "the tree's leaves cover {total} cells, more than the {MAX_EXPANDED_CELLS} \
+                     a map read from a .bt may hold; `occmap info` still reports it"
+                ),
+            ));
+        }
+        let f = config.fixed();
+        let mut map = Map::new(config);
+        for l in &self.leaves {
+            let v = if l.occupied { f.l_max } else { f.l_min };
+            fill_leaf(&mut map, l, v);
+        }
+        Ok(map)
+    }
+}
+
+/// Sets every cell of a leaf, a brick at a time where the leaf covers whole
+/// bricks (large free leaves are most of a building's volume).
+fn fill_leaf(map: &mut Map, l: &Leaf, v: i32) {
+    let shape = map.shape;
+    let edge = l.edge() as i32;
+    let base = l.key.map(|k| k as i32 - KEY_OFFSET);
+    let be = [shape.edge(0), shape.edge(1), shape.edge(2)];
+    if (0..3).all(|a| edge >= be[a]) {
+        let cpb = shape.cells_per_brick();
+        for bz in 0..edge / be[2] {
+            for by in 0..edge / be[1] {
+                for bx in 0..edge / be[0] {
+                    let key = [
+                        (base[0] >> shape.log2[0]) + bx,
+                        (base[1] >> shape.log2[1]) + by,
+                        (base[2] >> shape.log2[2]) + bz,
+                    ];
+                    let slot = map.ensure_brick(key) as usize;
+                    let (_, cells) = map.parts_mut();
+                    cells[slot * cpb..(slot + 1) * cpb].fill(v);
+                }
+            }
+        }
+    } else {
+        for z in 0..edge {
+            for y in 0..edge {
+                for x in 0..edge {
+                    map.set([base[0] + x, base[1] + y, base[2] + z], v);
+                }
+            }
+        }
+    }
+}
+
+/// Reads a `.bt` into a map.
+pub fn read_bt_map(path: &Path) -> Result<Map> {
+    read_bt(path)?.to_map(path)
+}
+
+/// Child codes as numbers `(byte >> 2i) & 3`. OctoMap's comments write the
+/// pair as (bit 2i, bit 2i+1), so its "01 occupied" is the value 2 here.
+const UNKNOWN_CODE: u8 = 0;
+const FREE_CODE: u8 = 1;
+const OCC_CODE: u8 = 2;
+const INNER_CODE: u8 = 3;
+
+/// Encodes a map as OctoMap would write it after `toMaxLikelihood()` and
+/// `prune()`: every known cell becomes an occupied or free leaf at depth 16,
+/// and eight equal leaf siblings merge into their parent, level by level.
+/// A 2D map becomes a one-cell-thick tree at z in [0, res).
+pub fn encode_bt(map: &Map) -> Result<Vec<u8>> {
+    // codes[d]: for each node at depth d (key prefix at that depth), the codes
+    // of its 8 children (at depth d + 1).
+    let depth = TREE_DEPTH as usize;
+    let mut codes: Vec<HashMap<[u32; 3], [u8; 8]>> = vec![HashMap::new(); depth];
+    for (c, v) in map.known_cells() {
+        let mut key = [0u32; 3];
+        for a in 0..3 {
+            let k = c[a] as i64 + KEY_OFFSET as i64;
+            if !(0..(1i64 << TREE_DEPTH)).contains(&k) {
+                return Err(Error::Invalid {
+                    what: "map for .bt",
+                    reason: format!(
+                        "cell {c:?} lies outside OctoMap's key range (cells -32768..32767 per axis, \
+                         ±{:.1} m at {} m)",
+                        KEY_OFFSET as f64 * map.config.resolution,
+                        map.config.resolution
+                    ),
+                });
+            }
+            key[a] = k as u32;
+        }
+        let code = match map.state_of_value(v) {
+            CellState::Occupied => OCC_CODE,
+            _ => FREE_CODE,
+        };
+        let parent = key.map(|k| k >> 1);
+        let i = child_index(key);
+        codes[depth - 1].entry(parent).or_insert([UNKNOWN_CODE; 8])[i] = code;
+    }
+    // Prune bottom-up: a node whose 8 children are equal leaves becomes a
+    // leaf in its parent; otherwise it is an inner node there.
+    for d in (1..depth).rev() {
+        let level = std::mem::take(&mut codes[d]);
+        let mut kept = HashMap::with_capacity(level.len());
+        for (node, ch) in level {
+            let c0 = ch[0];
+            let merged = (c0 == OCC_CODE || c0 == FREE_CODE) && ch.iter().all(|&c| c == c0);
+            let parent = node.map(|k| k >> 1);
+            codes[d - 1].entry(parent).or_insert([UNKNOWN_CODE; 8])[child_index(node)] =
+                if merged { c0 } else { INNER_CODE };
+            if !merged {
+                kept.insert(node, ch);
+            }
+        }
+        codes[d] = kept;
+    }
+    let mut data = Vec::new();
+    let mut nodes = 0u64;
+    if let Some(root) = codes[0].get(&[0, 0, 0]) {
+        nodes = 1;
+        // Depth-first, children in order, as writeBinaryNode recurses.
+        let mut stack = vec![(0usize, [0u32; 3], *root)];
+        while let Some((d, key, ch)) = stack.pop() {
+            let mut bytes = [0u8; 2];
+            for (i, &c) in ch.iter().enumerate() {
+                bytes[i / 4] |= c << (2 * (i % 4));
+                nodes += (c != UNKNOWN_CODE) as u64;
+            }
+            data.extend_from_slice(&bytes);
+            for i in (0..8u32).rev() {
+                if ch[i as usize] == INNER_CODE {
+                    let child = [
+                        (key[0] << 1) | (i & 1),
+                        (key[1] << 1) | ((i >> 1) & 1),
+                        (key[2] << 1) | ((i >> 2) & 1),
+                    ];
+                    stack.push((d + 1, child, codes[d + 1][&child]));
+                }
+            }
+        }
+    }
+    let mut out = format!(
+        "{FILE_HEADER}\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n\
+         # written by occmap {}\nid OcTree\nsize {nodes}\nres {}\ndata\n",
+        env!("CARGO_PKG_VERSION"),
+        map.config.resolution
+    )
+    .into_bytes();
+    out.extend_from_slice(&data);
+    Ok(out)
+}
+
+/// The index of a node among its siblings: the low bit of each axis' key.
+fn child_index(key: [u32; 3]) -> usize {
+    ((key[0] & 1) | ((key[1] & 1) << 1) | ((key[2] & 1) << 2)) as usize
+}
+
+/// Writes `map` as an OctoMap `.bt`, atomically.
+pub fn write_bt(map: &Map, path: &Path) -> Result<()> {
+    super::write_atomic(path, &encode_bt(map)?)
+}
