@@ -17,8 +17,23 @@ use std::time::{Duration, Instant};
 pub enum InputFormat {
     /// A scene file, simulated on the fly.
     Scene,
-    /// A CARMEN log (FLASER / ROBOTLASER1).
+    /// A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2.
     Carmen,
+    /// An OctoMap binary scan graph (`.graph`).
+    Graph,
+    /// OctoMap's plain-text scan log (`NODE x y z roll pitch yaw`, then points).
+    GraphLog,
+    /// A PCD point cloud (ascii or binary).
+    Pcd,
+    /// A PLY point cloud (ascii or binary little/big endian).
+    Ply,
+    /// 16-bit depth PNGs with 4x4 pose files and camera intrinsics (a
+    /// directory, or one frame's PNG).
+    Depth,
+}
+
+impl InputFormat {
+    pub const NAMES: &'static str = "scene, carmen, graph, graph-log, pcd, ply, depth";
 }
 
 impl std::str::FromStr for InputFormat {
@@ -27,33 +42,89 @@ impl std::str::FromStr for InputFormat {
         match s {
             "scene" => Ok(InputFormat::Scene),
             "carmen" => Ok(InputFormat::Carmen),
+            "graph" => Ok(InputFormat::Graph),
+            "graph-log" | "log" => Ok(InputFormat::GraphLog),
+            "pcd" => Ok(InputFormat::Pcd),
+            "ply" => Ok(InputFormat::Ply),
+            "depth" => Ok(InputFormat::Depth),
             _ => Err(format!(
-                "unknown input format `{s}` (expected scene or carmen)"
+                "unknown input format `{s}` (expected {})",
+                InputFormat::NAMES
             )),
         }
     }
 }
 
-/// Guesses the format: `.toml` is a scene; text whose first data line is a
-/// CARMEN record is a CARMEN log.
-pub fn detect_format(path: &Path, text: &str) -> Result<InputFormat> {
-    if path.extension().is_some_and(|e| e == "toml") {
+const CARMEN_TAGS: &[&str] = &[
+    "FLASER",
+    "RLASER",
+    "ROBOTLASER1",
+    "ODOM",
+    "PARAM",
+    "SYNC",
+    "NEFF",
+    "TRUEPOS",
+];
+
+/// Guesses the format from a file's (decompressed) bytes first and its name
+/// second: the content is what the readers depend on, and `.log` alone is
+/// both a CARMEN log and an OctoMap scan log.
+pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
+    if path.is_dir() {
+        return Ok(InputFormat::Depth);
+    }
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() == Some("toml") {
         return Ok(InputFormat::Scene);
     }
-    let first = text
+    if bytes.is_empty() {
+        return Err(Error::input(path, 0, "", "file is empty"));
+    }
+    if bytes.starts_with(b"\x89PNG") {
+        return Ok(InputFormat::Depth);
+    }
+    if bytes.starts_with(b"ply") {
+        return Ok(InputFormat::Ply);
+    }
+    if crate::io::bt::is_bt(bytes) || crate::io::occ::is_occ(bytes) {
+        return Err(Error::input(
+            path,
+            0,
+            "format",
+            "this is a map, not scans: read it with `occmap info`, `render` or `export`",
+        ));
+    }
+    if crate::io::graph::looks_like_graph(bytes) || ext.as_deref() == Some("graph") {
+        return Ok(InputFormat::Graph);
+    }
+    // Text formats: look at the first data line.
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64 * 1024)]);
+    let first = head
         .lines()
         .map(str::trim)
-        .find(|l| !l.is_empty() && !l.starts_with('#'));
-    match first.and_then(|l| l.split_whitespace().next()) {
-        Some(
-            "FLASER" | "RLASER" | "ROBOTLASER1" | "ODOM" | "PARAM" | "SYNC" | "NEFF" | "TRUEPOS",
-        ) => Ok(InputFormat::Carmen),
+        .find(|l| !l.is_empty() && !(l.starts_with('#') && !l.starts_with("# .PCD")));
+    let word = first.and_then(|l| l.split_whitespace().next());
+    match word {
+        Some("# .PCD" | "#" | "VERSION" | "FIELDS") => return Ok(InputFormat::Pcd),
+        Some("NODE") => return Ok(InputFormat::GraphLog),
+        Some(w) if CARMEN_TAGS.contains(&w) => return Ok(InputFormat::Carmen),
+        _ => {}
+    }
+    if first.is_some_and(|l| l.starts_with("# .PCD")) || ext.as_deref() == Some("pcd") {
+        return Ok(InputFormat::Pcd);
+    }
+    match word {
         None => Err(Error::input(path, 0, "", "file is empty")),
         Some(_) => Err(Error::input(
             path,
             0,
             "format",
-            "unknown scan format (supported: scene .toml, CARMEN log); use --format to force one",
+            format!(
+                "unknown scan format (supported: {}); use --format to force one",
+                InputFormat::NAMES
+            ),
         )),
     }
 }
@@ -63,18 +134,101 @@ pub fn detect_format(path: &Path, text: &str) -> Result<InputFormat> {
 pub struct InputOptions {
     pub format: Option<InputFormat>,
     pub carmen: CarmenOptions,
+    pub depth: crate::io::depth::DepthOptions,
+    /// Skip readings that do not parse (lines, frames, files in a directory)
+    /// instead of failing; they are counted in [`Loaded::skipped`].
+    pub skip_bad: bool,
+}
+
+/// What reading one input gave.
+#[derive(Debug, Default)]
+pub struct Loaded {
+    pub measurements: Vec<Measurement>,
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user (e.g. the no-return value chosen).
+    pub notes: Vec<String>,
+}
+
+impl Loaded {
+    fn of(ms: impl IntoIterator<Item = Measurement>) -> Self {
+        Loaded {
+            measurements: ms.into_iter().collect(),
+            ..Default::default()
+        }
+    }
 }
 
 /// Reads (or simulates) the laser scans of one input file.
 pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserScan>> {
-    let text = carmen::read_text(path)?;
+    let mut out = Vec::new();
+    for m in load_input(path, opts)?.measurements {
+        match m {
+            Measurement::Laser(l) => out.push(l),
+            Measurement::Cloud(_) => {
+                return Err(Error::input(
+                    path,
+                    0,
+                    "format",
+                    "holds 3D point clouds, not planar laser scans",
+                ))
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Reads (or simulates) one input, with what was skipped.
+pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
+    use crate::io::{depth, graph, pcd, ply};
     let format = match opts.format {
         Some(f) => f,
-        None => detect_format(path, &text)?,
+        None if path.is_dir() => InputFormat::Depth,
+        None => detect_format(path, &carmen::read_bytes(path)?)?,
     };
+    let clouds = |v: Vec<PointCloud>| Loaded::of(v.into_iter().map(Measurement::Cloud));
     match format {
-        InputFormat::Scene => sim::simulate(&Scene::parse(&text, path)?),
-        InputFormat::Carmen => carmen::read_carmen(path, &text, &opts.carmen),
+        InputFormat::Scene => {
+            let text = carmen::read_text(path)?;
+            Ok(Loaded::of(
+                sim::simulate(&Scene::parse(&text, path)?)?
+                    .into_iter()
+                    .map(Measurement::Laser),
+            ))
+        }
+        InputFormat::Carmen => {
+            let text = carmen::read_text(path)?;
+            let copts = CarmenOptions {
+                skip_bad: opts.skip_bad || opts.carmen.skip_bad,
+                ..opts.carmen.clone()
+            };
+            let log = carmen::parse_carmen(path, &text, &copts)?;
+            let mut l = Loaded::of(log.scans.into_iter().map(Measurement::Laser));
+            l.skipped = log.skipped;
+            if let (Some(v), None) = (log.flaser_no_return, opts.carmen.no_return) {
+                l.notes.push(format!(
+                    "{}: FLASER no-return reading {v} m",
+                    path.display()
+                ));
+            }
+            Ok(l)
+        }
+        InputFormat::Graph => Ok(clouds(graph::read_graph(path, &carmen::read_bytes(path)?)?)),
+        InputFormat::GraphLog => {
+            let (v, skipped) =
+                graph::read_graph_log(path, &carmen::read_text(path)?, opts.skip_bad)?;
+            let mut l = clouds(v);
+            l.skipped = skipped;
+            Ok(l)
+        }
+        InputFormat::Pcd => Ok(clouds(vec![pcd::load_pcd(path)?])),
+        InputFormat::Ply => Ok(clouds(vec![ply::load_ply(path)?])),
+        InputFormat::Depth => {
+            let (v, skipped) = depth::load_depth(path, &opts.depth, opts.skip_bad)?;
+            let mut l = clouds(v);
+            l.skipped = skipped;
+            Ok(l)
+        }
     }
 }
 
@@ -108,12 +262,10 @@ impl From<LaserScan> for Measurement {
     }
 }
 
-/// Reads (or simulates) the measurements of one input file.
+/// Reads (or simulates) the measurements of one input file (failing on the
+/// first bad reading unless `opts.skip_bad`).
 pub fn load_measurements(path: &Path, opts: &InputOptions) -> Result<Vec<Measurement>> {
-    Ok(load_laser_scans(path, opts)?
-        .into_iter()
-        .map(Measurement::Laser)
-        .collect())
+    Ok(load_input(path, opts)?.measurements)
 }
 
 /// The dimensionality of a map for these measurements: 3D if any is 3D.
@@ -196,7 +348,13 @@ pub fn map_laser_scans(
 pub fn run_mapper(mut mapper: Mapper, scans: &[Measurement]) -> Result<MapRun> {
     let backend = mapper.backend_name();
     let start = Instant::now();
+    let bar = crate::progress::mapping(scans.len() as u64);
     for (i, ls) in scans.iter().enumerate() {
+        if i % 16 == 0 {
+            bar.set_position(i as u64);
+            let rate = mapper.stats().rays as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            bar.set_message(format!("{:.2} M", rate / 1e6));
+        }
         let scan = ls.to_scan().map_err(|e| match e {
             Error::Invalid { what, reason } => Error::Invalid {
                 what,
@@ -207,6 +365,7 @@ pub fn run_mapper(mut mapper: Mapper, scans: &[Measurement]) -> Result<MapRun> {
         mapper.insert_scan(&scan)?;
     }
     let (map, stats) = mapper.finish()?;
+    bar.finish_and_clear();
     Ok(MapRun {
         map,
         stats,

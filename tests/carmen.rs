@@ -132,6 +132,7 @@ fn flaser_geometry_and_defaults() {
     }
     let opts = CarmenOptions {
         no_return: Some(50.0),
+        ..Default::default()
     };
     let s = &read_carmen(Path::new("t"), &flaser(180), &opts).unwrap()[0];
     assert_eq!(s.range_max, 50.0);

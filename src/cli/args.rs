@@ -1,6 +1,7 @@
 //! Flags and subcommands (clap).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use occmap::io::carmen::PoseSource;
 use occmap::job::InputFormat;
 use occmap::{Backend, Policy};
 use std::path::PathBuf;
@@ -33,22 +34,46 @@ pub enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Build a map from scan sets (CARMEN logs) or scene files (simulated on the fly).
+    /// Build a map from scan sets: CARMEN logs (.log, .clf, .gfs.log, also
+    /// .bz2), OctoMap scan graphs (.graph) and scan logs, PCD/PLY clouds,
+    /// depth image directories, or scene files (simulated on the fly).
+    /// Planar lasers make a 2D map, anything 3D a 3D map.
     Map {
         /// Inputs, mapped in order into one map.
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
         #[command(flatten)]
         map: MapFlags,
-        /// Force the input format instead of detecting it.
+        /// Force the input format instead of detecting it (scene, carmen,
+        /// graph, graph-log, pcd, ply, depth).
         #[arg(long)]
         format: Option<InputFormat>,
-        /// CARMEN no-return reading in metres (default: 81.83 for FLASER, the line's max_range for ROBOTLASER1).
+        /// CARMEN no-return reading in metres (default: the log's saturation
+        /// reading for FLASER, else 81.83; the line's max_range for ROBOTLASER1).
         #[arg(long)]
         no_return: Option<f64>,
+        /// Which CARMEN pose places the laser: laser (the first triple; corrected
+        /// in .gfs.log) or odom (the odometry triple).
+        #[arg(long, default_value = "laser")]
+        pose: PoseSource,
+        /// Skip readings (lines, frames) that do not parse, and report how many.
+        #[arg(long)]
+        skip_bad: bool,
+        /// Depth images: metres per raw unit (3DMatch: millimetres).
+        #[arg(long, default_value_t = 0.001)]
+        depth_scale: f64,
+        /// Depth images: drop depths beyond this (metres).
+        #[arg(long)]
+        depth_trunc: Option<f64>,
+        /// Depth images: use every N-th pixel in each direction.
+        #[arg(long, default_value_t = 1)]
+        depth_stride: u32,
         /// Native map file to write (.occ).
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Also write the map as an OctoMap .bt.
+        #[arg(long)]
+        bt: Option<PathBuf>,
         /// Also write a picture of the map (map_server style).
         #[arg(long)]
         png: Option<PathBuf>,
@@ -81,6 +106,19 @@ pub enum Command {
         /// Machine-readable output (keys documented in README.md).
         #[arg(long)]
         json: bool,
+    },
+    /// Write a map (any format occmap reads) as another format, by the output's
+    /// extension: .bt (OctoMap), .pgm (ROS map_server, with .yaml beside it),
+    /// .npy (NumPy probabilities, with .npy.json beside it), .occ.
+    Export {
+        map: PathBuf,
+        output: PathBuf,
+        /// Layer of a 3D map for .pgm, e.g. `z=1.2` (metres); default layer 0.
+        #[arg(long, value_parser = parse_slice)]
+        slice: Option<f64>,
+        /// .npy: write log-odds (nats) instead of probabilities.
+        #[arg(long)]
+        log_odds: bool,
     },
     /// Compare two maps cell by cell, in both directions.
     Compare {

@@ -2,6 +2,7 @@
 
 use super::args::{BenchArgs, Cli, Command, MapFlags, StyleArg};
 use occmap::io::carmen::{write_carmen, CarmenOptions};
+use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
 use occmap::render::{render_png, RenderOptions, Style};
 use occmap::{Dims, Error, MapConfig, Result};
@@ -33,25 +34,69 @@ pub fn run(cli: Cli) -> Result<i32> {
             map,
             format,
             no_return,
+            pose,
+            skip_bad,
+            depth_scale,
+            depth_trunc,
+            depth_stride,
             output,
+            bt,
             png,
             json,
         }) => {
             let opts = InputOptions {
                 format,
-                carmen: CarmenOptions { no_return },
+                carmen: CarmenOptions {
+                    no_return,
+                    pose,
+                    skip_bad,
+                },
+                depth: DepthOptions {
+                    scale: depth_scale,
+                    trunc: depth_trunc,
+                    stride: depth_stride,
+                },
+                skip_bad,
             };
             let mut scans = Vec::new();
+            let mut skipped = Vec::new();
             for path in &inputs {
-                scans.extend(job::load_measurements(path, &opts)?);
+                let bar = occmap::progress::reading(&path.display().to_string());
+                let loaded = job::load_input(path, &opts);
+                bar.finish_and_clear();
+                let loaded = loaded?;
+                for n in &loaded.notes {
+                    eprintln!("occmap: {n}");
+                }
+                scans.extend(loaded.measurements);
+                skipped.extend(loaded.skipped);
+            }
+            if !skipped.is_empty() {
+                eprintln!(
+                    "occmap: skipped {} bad reading(s) (--skip-bad); the first:",
+                    skipped.len()
+                );
+                for e in skipped.iter().take(5) {
+                    eprintln!("  {e}");
+                }
             }
             let config = map_config(&map, job::dims_of(&scans))?;
             let run = job::map_measurements(&config, map.backend, &scans)?;
             if let Some(out) = &output {
                 occmap::io::occ::write_occ(&run.map, out)?;
             }
+            if let Some(p) = &bt {
+                occmap::io::bt::write_bt(&run.map, p)?;
+            }
             if let Some(p) = &png {
-                render_png(&run.map, &RenderOptions::default(), p)?;
+                let opts = RenderOptions {
+                    // A 3D map's picture: the layer at the first sensor's height.
+                    slice_z: (config.dims == Dims::Three)
+                        .then(|| first_origin_z(&scans))
+                        .flatten(),
+                    ..Default::default()
+                };
+                render_png(&run.map, &opts, p)?;
             }
             if json {
                 print_json(&serde_json::json!({
@@ -60,10 +105,14 @@ pub fn run(cli: Cli) -> Result<i32> {
                     "backend": run.backend,
                     "seconds": run.elapsed.as_secs_f64(),
                     "rays_per_second": run.rays_per_second(),
+                    "skipped_readings": skipped.len(),
                 }));
             } else {
                 println!("{}", run.summary_line());
-                for (what, p) in [("map", &output), ("picture", &png)] {
+                if !skipped.is_empty() {
+                    println!("skipped {} bad reading(s)", skipped.len());
+                }
+                for (what, p) in [("map", &output), ("OctoMap tree", &bt), ("picture", &png)] {
                     if let Some(p) = p {
                         println!("wrote {what} {}", p.display());
                     }
@@ -71,6 +120,12 @@ pub fn run(cli: Cli) -> Result<i32> {
             }
             Ok(0)
         }
+        Some(Command::Export {
+            map,
+            output,
+            slice,
+            log_odds,
+        }) => export(&map, &output, slice, log_odds),
         Some(Command::Render {
             map,
             output,
@@ -96,12 +151,49 @@ pub fn run(cli: Cli) -> Result<i32> {
                 return gpu_info(json);
             }
             let path = map.expect("clap requires MAP unless --gpu");
-            let m = occmap::io::read_map(&path)?;
+            let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+            // A .bt: OctoMap's own counts first, then the map it expands to.
+            let bt = if occmap::io::bt::is_bt(&bytes) {
+                Some(occmap::io::bt::decode_bt(&bytes, &path)?)
+            } else {
+                None
+            };
+            let m = match &bt {
+                Some(t) => t.to_map(&path)?,
+                None => occmap::io::read_map(&path)?,
+            };
             let s = m.summary();
             if json {
-                print_json(&serde_json::to_value(&s).map_err(json_err)?);
+                let v = match &bt {
+                    Some(t) => {
+                        let mut v = serde_json::to_value(&t.info).map_err(json_err)?;
+                        v["format"] = "bt".into();
+                        v["map"] = serde_json::to_value(&s).map_err(json_err)?;
+                        v
+                    }
+                    None => serde_json::to_value(&s).map_err(json_err)?,
+                };
+                print_json(&v);
             } else {
                 println!("{}", path.display());
+                if let Some(t) = &bt {
+                    let i = &t.info;
+                    println!(
+                        "  OctoMap .bt     id {}, resolution {} m",
+                        i.id, i.resolution
+                    );
+                    println!("  nodes           {}", job::s_int(i.nodes));
+                    println!(
+                        "  leaves          {} occupied, {} free",
+                        job::s_int(i.occupied_leaves),
+                        job::s_int(i.free_leaves)
+                    );
+                    println!(
+                        "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
+                        i.occupied_volume_m3, i.free_volume_m3
+                    );
+                    println!("  as an occmap map:");
+                }
                 println!("  resolution      {} m ({:?})", s.resolution, s.dims);
                 println!(
                     "  bricks          {} of {} cells",
@@ -283,5 +375,69 @@ fn bench(args: BenchArgs) -> Result<i32> {
     } else {
         print!("{}", report.table());
     }
+    Ok(0)
+}
+
+/// The height of the first measurement's sensor, for a 3D map's picture.
+fn first_origin_z(scans: &[job::Measurement]) -> Option<f64> {
+    scans
+        .iter()
+        .find_map(|m| m.to_scan().ok()?.rays.first().map(|r| r.origin.z))
+}
+
+/// `occmap export`: the output's extension picks the writer.
+fn export(input: &Path, output: &Path, slice: Option<f64>, log_odds: bool) -> Result<i32> {
+    use occmap::io;
+    let m = io::read_map(input)?;
+    let ext = output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "bt" => io::bt::write_bt(&m, output)?,
+        "occ" => io::occ::write_occ(&m, output)?,
+        "pgm" | "yaml" => {
+            let pgm = output.with_extension("pgm");
+            let layer = occmap::render::layer_of(
+                &m,
+                &RenderOptions {
+                    slice_z: slice,
+                    ..Default::default()
+                },
+            )?;
+            let s = io::pgm::write_map_server(&m, &pgm, layer)?;
+            println!(
+                "wrote {} ({} x {} pixels) and {}",
+                pgm.display(),
+                s.width,
+                s.height,
+                io::pgm::yaml_path(&pgm).display()
+            );
+            return Ok(0);
+        }
+        "npy" => {
+            let values = if log_odds {
+                io::npy::NpyValues::LogOdds
+            } else {
+                io::npy::NpyValues::Probability
+            };
+            io::npy::write_npy(&m, output, values)?;
+            println!(
+                "wrote {} and {}",
+                output.display(),
+                io::npy::sidecar_path(output).display()
+            );
+            return Ok(0);
+        }
+        _ => {
+            return Err(Error::input(
+                output,
+                0,
+                "extension",
+                "unknown export format (expected .bt, .pgm, .yaml, .npy or .occ)",
+            ))
+        }
+    }
+    println!("wrote {}", output.display());
     Ok(0)
 }

@@ -17,6 +17,10 @@ use std::path::Path;
 /// not say their maximum range, so this is the default for them.
 pub const SICK_NO_RETURN: f64 = 81.83;
 
+/// Shortest reading taken as a scanner's saturation value (metres): the
+/// Hokuyo URG-04LX, one of the shortest-range scanners in CARMEN logs, reads 5.6 m.
+pub const MIN_NO_RETURN: f64 = 4.0;
+
 /// Beam counts above this are taken as a corrupt line, not a laser.
 pub const MAX_BEAMS: usize = 100_000;
 
@@ -25,14 +29,84 @@ const RANGE_MIN_TAG: &str = "# occmap range_min";
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CarmenOptions {
     /// The no-return reading (metres): readings at or past it saw nothing.
-    /// `None`: `SICK_NO_RETURN` for FLASER, the line's max_range for ROBOTLASER1.
+    /// `None`: for FLASER the log's saturation reading (see
+    /// [`detect_no_return`]), else `SICK_NO_RETURN`; the line's max_range for
+    /// ROBOTLASER1.
     pub no_return: Option<f64>,
+    /// Which of a line's two poses places the laser.
+    pub pose: PoseSource,
+    /// Skip lines that do not parse (counted in [`CarmenLog::skipped`])
+    /// instead of failing on the first.
+    pub skip_bad: bool,
 }
 
-/// Reads a text input file. A file that is not UTF-8 text (or holds NUL
-/// bytes) is an input error giving the first bad byte's offset.
-pub fn read_text(path: &Path) -> Result<String> {
+/// FLASER and ROBOTLASER1 lines carry two poses: the laser's (corrected, in
+/// GMapping's `.gfs.log`; odometry plus the laser offset in a raw `.clf`) and
+/// the robot's odometry.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PoseSource {
+    /// The first triple: FLASER `x y theta`, ROBOTLASER1 `laser_x laser_y laser_theta`.
+    #[default]
+    Laser,
+    /// The second: FLASER `odom_x odom_y odom_theta`, ROBOTLASER1 `robot_x ...`.
+    Odometry,
+}
+
+impl std::str::FromStr for PoseSource {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "laser" | "corrected" => Ok(PoseSource::Laser),
+            "odom" | "odometry" => Ok(PoseSource::Odometry),
+            _ => Err(format!("unknown pose `{s}` (expected laser or odom)")),
+        }
+    }
+}
+
+/// A parsed log: the scans, the lines skipped under `skip_bad` (their
+/// errors), and the no-return value FLASER scans got.
+#[derive(Debug, Default)]
+pub struct CarmenLog {
+    pub scans: Vec<LaserScan>,
+    pub skipped: Vec<Error>,
+    pub flaser_no_return: Option<f64>,
+}
+
+/// The bzip2 stream magic, `BZh` and a block size digit.
+fn is_bzip2(bytes: &[u8]) -> bool {
+    bytes.len() >= 4 && bytes.starts_with(b"BZh") && (b'1'..=b'9').contains(&bytes[3])
+}
+
+/// Reads a file's bytes, decompressing bzip2 (told by its magic, not its
+/// name) transparently. A corrupt stream is an input error that says how
+/// far decompression got.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if !is_bzip2(&bytes) {
+        return Ok(bytes);
+    }
+    use std::io::Read;
+    let mut out = Vec::new();
+    let mut dec = bzip2::read::MultiBzDecoder::new(&bytes[..]);
+    match dec.read_to_end(&mut out) {
+        Ok(_) => Ok(out),
+        Err(e) => Err(Error::input(
+            path,
+            0,
+            "bzip2",
+            format!(
+                "corrupt .bz2 stream ({e}) after {} decompressed bytes; the compressed file is {} bytes",
+                out.len(),
+                bytes.len()
+            ),
+        )),
+    }
+}
+
+/// Reads a text input file (bzip2 decompressed). A file that is not UTF-8
+/// text (or holds NUL bytes) is an input error giving the first bad byte's offset.
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = read_bytes(path)?;
     let bad = match std::str::from_utf8(&bytes) {
         Ok(s) => s.bytes().position(|b| b == 0),
         Err(e) => Some(e.valid_up_to()),
@@ -52,6 +126,11 @@ pub fn load_carmen(path: &Path, opts: &CarmenOptions) -> Result<Vec<LaserScan>> 
 
 /// Parses CARMEN log text; `path` is only used in error messages.
 pub fn read_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<Vec<LaserScan>> {
+    Ok(parse_carmen(path, text, opts)?.scans)
+}
+
+/// Parses CARMEN log text, with the skipped lines and the no-return used.
+pub fn parse_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<CarmenLog> {
     if let Some(v) = opts.no_return {
         if !(v.is_finite() && v > 0.0) {
             return Err(Error::Invalid {
@@ -60,7 +139,8 @@ pub fn read_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<Vec<
             });
         }
     }
-    let mut scans = Vec::new();
+    let mut log = CarmenLog::default();
+    let mut flaser_at = Vec::new();
     let mut range_min = 0.0;
     for (i, line) in text.lines().enumerate() {
         let tokens: Vec<&str> = line.split_whitespace().collect();
@@ -70,16 +150,60 @@ pub fn read_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<Vec<
             path,
             line: i + 1,
         };
-        match tokens.first() {
-            Some(&"FLASER") => scans.push(f.flaser(opts, range_min)?),
-            Some(&"ROBOTLASER1") => scans.push(f.robotlaser(opts, range_min)?),
+        let parsed = match tokens.first() {
+            Some(&"FLASER") => f.flaser(opts, range_min).map(|s| {
+                flaser_at.push(log.scans.len());
+                Some(s)
+            }),
+            Some(&"ROBOTLASER1") => f.robotlaser(opts, range_min).map(Some),
             Some(_) if line.trim_start().starts_with(RANGE_MIN_TAG) => {
-                range_min = f.range_min_comment()?;
+                f.range_min_comment().map(|v| {
+                    range_min = v;
+                    None
+                })
             }
-            _ => {}
+            _ => Ok(None),
+        };
+        match parsed {
+            Ok(Some(s)) => log.scans.push(s),
+            Ok(None) => {}
+            Err(e) if opts.skip_bad => log.skipped.push(e),
+            Err(e) => return Err(e),
         }
     }
-    Ok(scans)
+    if !flaser_at.is_empty() {
+        let v = opts
+            .no_return
+            .unwrap_or_else(|| detect_no_return(flaser_at.iter().map(|&i| &log.scans[i])));
+        for &i in &flaser_at {
+            log.scans[i].range_max = v;
+        }
+        log.flaser_no_return = Some(v);
+    }
+    Ok(log)
+}
+
+/// FLASER lines do not say what "no return" reads as. A scanner reports it
+/// as its saturation value, so it is the largest reading when that reading
+/// recurs (at least 1 in 2000 beams, and at least 3 times) and is at least
+/// [`MIN_NO_RETURN`] (no scanner saturates closer; a small test log whose
+/// beams all read the same short range is not saturation). A log without
+/// such a value gets the SICK LMS default, 81.83 m.
+pub fn detect_no_return<'a>(scans: impl Iterator<Item = &'a LaserScan>) -> f64 {
+    let (mut max, mut count, mut total) = (f64::NEG_INFINITY, 0u64, 0u64);
+    for r in scans.flat_map(|s| &s.ranges).filter(|r| r.is_finite()) {
+        total += 1;
+        if *r > max {
+            (max, count) = (*r, 1);
+        } else if *r == max {
+            count += 1;
+        }
+    }
+    if max >= MIN_NO_RETURN && count >= 3 && count * 2000 >= total {
+        max
+    } else {
+        SICK_NO_RETURN
+    }
 }
 
 /// Writes scans as `ROBOTLASER1` lines, atomically. `{}` formatting of an f64
@@ -228,14 +352,20 @@ impl<'a> Fields<'a> {
         self.check_length(n, n + 11, n + 9, "n")?;
         let ranges = self.ranges(n)?;
         // The first pose: the corrected one in GMapping's .gfs.log files.
-        let pose = Pose2::new(
+        let laser = Pose2::new(
             self.pose_part("x")?,
             self.pose_part("y")?,
             self.pose_part("theta")?,
         );
-        for f in ["odom_x", "odom_y", "odom_theta"] {
-            self.number(f)?;
-        }
+        let odom = Pose2::new(
+            self.pose_part("odom_x")?,
+            self.pose_part("odom_y")?,
+            self.pose_part("odom_theta")?,
+        );
+        let pose = match opts.pose {
+            PoseSource::Laser => laser,
+            PoseSource::Odometry => odom,
+        };
         let timestamp = self.number("ipc_timestamp")?;
         self.token("host")?;
         self.number("logger_timestamp")?;
@@ -275,12 +405,21 @@ impl<'a> Fields<'a> {
         for i in 0..m {
             self.number(&format!("remission[{i}]"))?;
         }
-        let pose = Pose2::new(
+        let laser = Pose2::new(
             self.pose_part("laser_x")?,
             self.pose_part("laser_y")?,
             self.pose_part("laser_theta")?,
         );
-        for f in ["robot_x", "robot_y", "robot_theta", "tv", "rv"] {
+        let robot = Pose2::new(
+            self.pose_part("robot_x")?,
+            self.pose_part("robot_y")?,
+            self.pose_part("robot_theta")?,
+        );
+        let pose = match opts.pose {
+            PoseSource::Laser => laser,
+            PoseSource::Odometry => robot,
+        };
+        for f in ["tv", "rv"] {
             self.number(f)?;
         }
         for f in ["forward_safety", "side_safety", "turn_axis"] {

@@ -2,7 +2,14 @@
 
 pub mod bt;
 pub mod carmen;
+pub mod depth;
+pub mod graph;
+pub mod npy;
 pub mod occ;
+pub mod pcd;
+pub mod pgm;
+pub mod ply;
+pub mod pose;
 
 use crate::error::{Error, Result};
 use crate::map::Map;

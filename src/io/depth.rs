@@ -1,0 +1,200 @@
+//! Depth image sequences (the 3DMatch / SUN3D layout): `frame-*.depth.png`
+//! 16-bit greyscale depth, `frame-*.pose.txt` 4x4 camera-to-world matrices
+//! beside them, and `camera-intrinsics.txt` (3x3 K) in the directory.
+//!
+//! A pixel (u, v) with raw depth d > 0 is the camera-frame point (x right,
+//! y down, z forward) `z = d * scale, x = (u - cx) z / fx, y = (v - cy) z / fy`,
+//! as the dataset's own fusion code back-projects (see [`backproject`]). Raw 0 is "no reading"; depths past `trunc` are dropped.
+
+use super::pose::{pose_file_beside, read_pose_matrix};
+use crate::error::{Error, Result};
+use crate::sensor::PointCloud;
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DepthOptions {
+    /// Metres per raw depth unit (3DMatch: millimetres, 0.001).
+    pub scale: f64,
+    /// Depths beyond this (metres) are dropped; None keeps all.
+    pub trunc: Option<f64>,
+    /// Use every `stride`-th pixel in each direction.
+    pub stride: u32,
+}
+
+impl Default for DepthOptions {
+    fn default() -> Self {
+        DepthOptions {
+            scale: 0.001,
+            trunc: None,
+            stride: 1,
+        }
+    }
+}
+
+/// Pinhole intrinsics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+pub const INTRINSICS_FILE: &str = "camera-intrinsics.txt";
+
+pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
+    let text = super::carmen::read_text(path)?;
+    let mut k = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        for t in line.split_whitespace() {
+            let v: f64 = t
+                .parse()
+                .map_err(|_| Error::input(path, i + 1, "K", format!("`{t}` is not a number")))?;
+            k.push(v);
+        }
+    }
+    if k.len() != 9 {
+        return Err(Error::input(
+            path,
+            0,
+            "K",
+            format!(
+                "intrinsics hold a 3x3 matrix (9 numbers), this file {}",
+                k.len()
+            ),
+        ));
+    }
+    let ki = Intrinsics {
+        fx: k[0],
+        fy: k[4],
+        cx: k[2],
+        cy: k[5],
+    };
+    if !(ki.fx.is_finite()
+        && ki.fy.is_finite()
+        && ki.fx > 0.0
+        && ki.fy > 0.0
+        && ki.cx.is_finite()
+        && ki.cy.is_finite())
+    {
+        return Err(Error::input(
+            path,
+            0,
+            "K",
+            format!("focal lengths must be finite and > 0: {ki:?}"),
+        ));
+    }
+    Ok(ki)
+}
+
+/// The camera-frame point of pixel (u, v) at depth z (metres), as 3DMatch's
+/// own TSDF fusion back-projects: `x = (u - cx) z / fx`.
+pub fn backproject(k: &Intrinsics, u: u32, v: u32, z: f64) -> DVec3 {
+    DVec3::new(
+        (u as f64 - k.cx) * z / k.fx,
+        (v as f64 - k.cy) * z / k.fy,
+        z,
+    )
+}
+
+/// The depth PNGs of a directory (sorted), or the one given.
+fn frames(path: &Path) -> Result<(PathBuf, Vec<PathBuf>)> {
+    if path.is_dir() {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(path)
+            .map_err(|e| Error::io(path, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.to_string_lossy().ends_with(".depth.png"))
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            return Err(Error::input(
+                path,
+                0,
+                "",
+                "directory holds no *.depth.png frames",
+            ));
+        }
+        Ok((path.to_path_buf(), v))
+    } else {
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        Ok((dir.to_path_buf(), vec![path.to_path_buf()]))
+    }
+}
+
+/// Reads a directory of frames (or one frame's PNG). Under `skip_bad`, a
+/// frame that fails (bad PNG, wrong bit depth, bad pose) is skipped.
+pub fn load_depth(
+    path: &Path,
+    opts: &DepthOptions,
+    skip_bad: bool,
+) -> Result<(Vec<PointCloud>, Vec<Error>)> {
+    if !(opts.scale.is_finite() && opts.scale > 0.0) {
+        return Err(Error::Invalid {
+            what: "depth scale",
+            reason: format!("{} must be finite and > 0", opts.scale),
+        });
+    }
+    if opts.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || opts.stride == 0 {
+        return Err(Error::Invalid {
+            what: "depth options",
+            reason: format!("trunc must be > 0 and stride >= 1: {opts:?}"),
+        });
+    }
+    let (dir, list) = frames(path)?;
+    let k = read_intrinsics(&dir.join(INTRINSICS_FILE))?;
+    let mut clouds = Vec::new();
+    let mut skipped = Vec::new();
+    for f in list {
+        match load_frame(&f, &k, opts) {
+            Ok(c) => clouds.push(c),
+            Err(e) if skip_bad => skipped.push(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((clouds, skipped))
+}
+
+/// One frame: its PNG (must be 16-bit greyscale) and its pose file.
+pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<PointCloud> {
+    let bytes = std::fs::read(png).map_err(|e| Error::io(png, e))?;
+    let reader =
+        image::ImageReader::with_format(std::io::Cursor::new(&bytes), image::ImageFormat::Png);
+    let img = reader
+        .decode()
+        .map_err(|e| Error::input(png, 0, "png", format!("not a readable PNG: {e}")))?;
+    let color = img.color();
+    let Some(depth) = img.as_luma16() else {
+        return Err(Error::input(
+            png,
+            0,
+            "png",
+            format!("depth images must be 16-bit greyscale (L16), this one is {color:?}"),
+        ));
+    };
+    let pose = read_pose_matrix(&pose_file_beside(png))?;
+    let (w, h) = depth.dimensions();
+    let mut points = Vec::with_capacity((w as usize * h as usize) / (opts.stride as usize).pow(2));
+    for v in (0..h).step_by(opts.stride as usize) {
+        for u in (0..w).step_by(opts.stride as usize) {
+            let d = depth.get_pixel(u, v).0[0];
+            if d == 0 {
+                continue;
+            }
+            let z = d as f64 * opts.scale;
+            if opts.trunc.is_some_and(|t| z > t) {
+                continue;
+            }
+            points.push(backproject(k, u, v, z));
+        }
+    }
+    Ok(PointCloud {
+        points,
+        sensor_origin: DVec3::ZERO,
+        translation: pose.translation,
+        rotation: pose.rotation,
+    })
+}

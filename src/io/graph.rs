@@ -1,0 +1,281 @@
+//! OctoMap scan graphs: the binary `.graph` (`ScanGraph::writeBinary`) and
+//! the plain-text log that `log2graph` reads (`ScanGraph::readPlainASCII`).
+//!
+//! Binary layout, little endian (OctoMap writes its native ints and doubles):
+//!
+//! ```text
+//! u32 n_nodes
+//! n_nodes x node:
+//!   u32 n_points, n_points x (i32 3, f64 x, f64 y, f64 z)   points, sensor frame
+//!   i32 3, f64 x, f64 y, f64 z                              pose translation
+//!   i32 4, f64 w, f64 x, f64 y, f64 z                       pose rotation
+//!   u32 id
+//! u32 n_edges, then edges (u32 first, u32 second, pose 64 bytes, f64 weight)
+//! ```
+//!
+//! OctoMap stores the points as `float`, so they are rounded to f32 here as
+//! OctoMap does when it reads them. Each node becomes one point cloud seen
+//! from the pose's translation (`graph2tree` inserts it the same way).
+//!
+//! The text log: `NODE x y z roll pitch yaw` starts a scan, each following
+//! `x y z` line is a point of it; `#` comments and blank lines are skipped.
+
+use crate::error::{Error, Result};
+use crate::sensor::PointCloud;
+use glam::{DQuat, DVec3, EulerRot};
+use std::path::Path;
+
+/// Bytes of a node's pose: translation (4 + 24) and rotation (4 + 32).
+const POSE_BYTES: usize = 28 + 36;
+const POINT_BYTES: usize = 28;
+const EDGE_BYTES: usize = 8 + POSE_BYTES + 8;
+
+/// A `.graph` starts with a node count, then the first node's point count,
+/// then that point's dimension tag 3 (or, with no points, the pose's 3).
+pub fn looks_like_graph(bytes: &[u8]) -> bool {
+    bytes.len() >= 12 && u32_at(bytes, 8) == 3 && u32_at(bytes, 0) > 0
+}
+
+fn u32_at(b: &[u8], off: usize) -> u32 {
+    u32::from_le_bytes(b[off..off + 4].try_into().unwrap())
+}
+
+fn f64_at(b: &[u8], off: usize) -> f64 {
+    f64::from_le_bytes(b[off..off + 8].try_into().unwrap())
+}
+
+struct Reader<'a> {
+    b: &'a [u8],
+    pos: usize,
+    path: &'a Path,
+}
+
+impl Reader<'_> {
+    fn need(&self, n: usize, what: &str) -> Result<()> {
+        if self.b.len() - self.pos < n {
+            return Err(Error::input(
+                self.path,
+                0,
+                what,
+                format!(
+                    "truncated at byte {}: {what} needs {n} bytes, {} left",
+                    self.pos,
+                    self.b.len() - self.pos
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32> {
+        self.need(4, what)?;
+        let v = u32_at(self.b, self.pos);
+        self.pos += 4;
+        Ok(v)
+    }
+
+    fn vector<const N: usize>(&mut self, what: &str) -> Result<[f64; N]> {
+        let at = self.pos;
+        self.need(4 + 8 * N, what)?;
+        let tag = u32_at(self.b, at);
+        if tag != N as u32 {
+            return Err(Error::input(
+                self.path,
+                0,
+                what,
+                format!("dimension tag at byte {at} is {tag}, expected {N} (not an OctoMap .graph, or corrupt)"),
+            ));
+        }
+        let mut v = [0.0; N];
+        for (i, x) in v.iter_mut().enumerate() {
+            *x = f64_at(self.b, at + 4 + 8 * i);
+        }
+        self.pos += 4 + 8 * N;
+        Ok(v)
+    }
+}
+
+/// Parses a binary scan graph.
+pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
+    let mut r = Reader {
+        b: bytes,
+        pos: 0,
+        path,
+    };
+    let n = r.u32("node count")? as usize;
+    // Every node is at least 4 + 64 + 4 bytes: refuse counts the file cannot hold.
+    if n > bytes.len() / (8 + POSE_BYTES) {
+        return Err(Error::input(
+            path,
+            0,
+            "node count",
+            format!(
+                "node count {n} at byte 0 is more than a {}-byte file can hold",
+                bytes.len()
+            ),
+        ));
+    }
+    let mut clouds = Vec::with_capacity(n);
+    for i in 0..n {
+        let at = r.pos;
+        let np = r.u32("point count")? as usize;
+        if np > (bytes.len() - r.pos) / POINT_BYTES {
+            return Err(Error::input(
+                path,
+                0,
+                "point count",
+                format!(
+                    "node {i} at byte {at} declares {np} points but only {} bytes are left",
+                    bytes.len() - r.pos
+                ),
+            ));
+        }
+        let mut points = Vec::with_capacity(np);
+        for _ in 0..np {
+            let p = r.vector::<3>("point")?;
+            points.push(DVec3::from(p.map(|v| v as f32 as f64)));
+        }
+        let t = r.vector::<3>("pose translation")?;
+        let q = r.vector::<4>("pose rotation")?;
+        r.u32("node id")?;
+        let translation = DVec3::from(t.map(|v| v as f32 as f64));
+        let q = q.map(|v| v as f32 as f64);
+        let rotation = DQuat::from_xyzw(q[1], q[2], q[3], q[0]);
+        if !(translation.is_finite() && rotation.is_finite()) || rotation.length() < 1e-9 {
+            return Err(Error::input(
+                path,
+                0,
+                "pose",
+                format!("node {i} at byte {at}: pose {t:?} {q:?} is not finite or not a rotation"),
+            ));
+        }
+        clouds.push(PointCloud {
+            points,
+            sensor_origin: DVec3::ZERO,
+            translation,
+            rotation: rotation.normalize(),
+        });
+    }
+    // Edges are optional trailing data for mapping; check they fit.
+    if r.pos < bytes.len() {
+        let at = r.pos;
+        let m = r.u32("edge count")? as usize;
+        let left = bytes.len() - r.pos;
+        if m.checked_mul(EDGE_BYTES) != Some(left) {
+            return Err(Error::input(
+                path,
+                0,
+                "edge count",
+                format!(
+                    "{m} edges at byte {at} need {} bytes but {left} follow",
+                    m as u128 * EDGE_BYTES as u128
+                ),
+            ));
+        }
+    }
+    Ok(clouds)
+}
+
+/// Parses OctoMap's plain-text scan log. Under `skip_bad` a bad point line
+/// is skipped; a bad NODE line skips its whole scan.
+pub fn read_graph_log(
+    path: &Path,
+    text: &str,
+    skip_bad: bool,
+) -> Result<(Vec<PointCloud>, Vec<Error>)> {
+    let mut clouds: Vec<PointCloud> = Vec::new();
+    let mut skipped = Vec::new();
+    // None: no NODE yet, or the current NODE line was bad (skip its points).
+    let mut current: Option<bool> = None;
+    for (i, line) in text.lines().enumerate() {
+        let line_no = i + 1;
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        let mut toks = t.split_whitespace();
+        let is_node = t.starts_with("NODE");
+        if is_node {
+            toks.next();
+        }
+        let names: &[&str] = if is_node {
+            &["x", "y", "z", "roll", "pitch", "yaw"]
+        } else {
+            &["x", "y", "z"]
+        };
+        let parsed: Result<Vec<f64>> = names
+            .iter()
+            .map(|&f| {
+                let tok = toks.next().ok_or_else(|| {
+                    Error::input(
+                        path,
+                        line_no,
+                        f,
+                        format!("truncated line: `{f}` is missing"),
+                    )
+                })?;
+                let v: f64 = tok.parse().map_err(|_| {
+                    Error::input(path, line_no, f, format!("`{tok}` is not a number"))
+                })?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(Error::input(path, line_no, f, format!("{v} is not finite")))
+                }
+            })
+            .collect();
+        let parsed = parsed.and_then(|v| match toks.next() {
+            Some(extra) => Err(Error::input(
+                path,
+                line_no,
+                "",
+                format!("unexpected extra field `{extra}`"),
+            )),
+            None => Ok(v),
+        });
+        let v = match parsed {
+            Ok(v) => v,
+            Err(e) if skip_bad => {
+                skipped.push(e);
+                if is_node {
+                    current = Some(false);
+                }
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        if is_node {
+            clouds.push(PointCloud {
+                points: Vec::new(),
+                sensor_origin: DVec3::ZERO,
+                translation: DVec3::new(v[0], v[1], v[2]),
+                // OctoMap's Quaternion(roll, pitch, yaw) is Rz(yaw) Ry(pitch) Rx(roll).
+                rotation: DQuat::from_euler(EulerRot::ZYX, v[5], v[4], v[3]),
+            });
+            current = Some(true);
+        } else {
+            match current {
+                Some(true) => clouds
+                    .last_mut()
+                    .expect("a NODE came first")
+                    .points
+                    .push(DVec3::new(v[0], v[1], v[2])),
+                Some(false) => {}
+                None => {
+                    let e = Error::input(
+                        path,
+                        line_no,
+                        "NODE",
+                        "a point before the first `NODE x y z roll pitch yaw` line",
+                    );
+                    if skip_bad {
+                        skipped.push(e);
+                    } else {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+    }
+    Ok((clouds, skipped))
+}

@@ -1,0 +1,257 @@
+//! PCD point clouds (PCL's format), `DATA ascii` and `DATA binary`.
+//!
+//! The header names the fields; occmap reads `x y z` (float, 4 or 8 bytes)
+//! and skips the rest. `VIEWPOINT tx ty tz qw qx qy qz` is the sensor pose;
+//! a `NAME.pose.txt` 4x4 matrix beside the file overrides it. Every
+//! disagreement between header and data (point count, row length, data
+//! size) is an error naming the line or byte.
+
+use super::pose::{pose_file_beside, read_pose_matrix, Pose3};
+use crate::error::{Error, Result};
+use crate::sensor::PointCloud;
+use glam::{DQuat, DVec3};
+use std::path::Path;
+
+pub fn load_pcd(path: &Path) -> Result<PointCloud> {
+    let bytes = super::carmen::read_bytes(path)?;
+    let mut cloud = decode_pcd(path, &bytes)?;
+    let pf = pose_file_beside(path);
+    if pf.is_file() {
+        let p = read_pose_matrix(&pf)?;
+        cloud.translation = p.translation;
+        cloud.rotation = p.rotation;
+    }
+    Ok(cloud)
+}
+
+struct Field {
+    name: String,
+    size: usize,
+    kind: char,
+    count: usize,
+}
+
+pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
+    let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
+    let mut pos = 0;
+    let mut line_no = 0;
+    let mut names: Vec<String> = Vec::new();
+    let (mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut width, mut height, mut points) = (None, None, None);
+    let mut pose = Pose3 {
+        translation: DVec3::ZERO,
+        rotation: DQuat::IDENTITY,
+    };
+    let data_kind;
+    loop {
+        if pos >= bytes.len() {
+            return Err(err(
+                line_no,
+                "DATA",
+                format!("header ends at byte {pos} without a DATA line"),
+            ));
+        }
+        let end = bytes[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |i| pos + i);
+        line_no += 1;
+        let line = std::str::from_utf8(&bytes[pos..end]).map_err(|_| {
+            err(
+                line_no,
+                "",
+                format!("header line at byte {pos} is not text (a binary file passed as PCD?)"),
+            )
+        })?;
+        pos = (end + 1).min(bytes.len());
+        let mut t = line.split_whitespace();
+        let Some(key) = t.next() else { continue };
+        if key.starts_with('#') {
+            continue;
+        }
+        let rest: Vec<&str> = t.collect();
+        let num = |f: &str, v: &str| -> Result<usize> {
+            v.parse()
+                .map_err(|_| err(line_no, f, format!("`{v}` is not a whole number")))
+        };
+        match key {
+            "VERSION" => {}
+            "FIELDS" => names = rest.iter().map(|s| s.to_string()).collect(),
+            "SIZE" => sizes = rest.iter().map(|v| num("SIZE", v)).collect::<Result<_>>()?,
+            "TYPE" => {
+                types = rest
+                    .iter()
+                    .map(|v| v.chars().next().unwrap_or('?'))
+                    .collect()
+            }
+            "COUNT" => {
+                counts = rest
+                    .iter()
+                    .map(|v| num("COUNT", v))
+                    .collect::<Result<_>>()?
+            }
+            "WIDTH" => width = Some(num("WIDTH", rest.first().unwrap_or(&""))?),
+            "HEIGHT" => height = Some(num("HEIGHT", rest.first().unwrap_or(&""))?),
+            "POINTS" => points = Some(num("POINTS", rest.first().unwrap_or(&""))?),
+            "VIEWPOINT" => {
+                let v: Vec<f64> = rest
+                    .iter()
+                    .map(|s| s.parse::<f64>().ok().filter(|v| v.is_finite()))
+                    .collect::<Option<_>>()
+                    .filter(|v: &Vec<f64>| v.len() == 7)
+                    .ok_or_else(|| {
+                        err(
+                            line_no,
+                            "VIEWPOINT",
+                            "expected 7 finite numbers: tx ty tz qw qx qy qz".into(),
+                        )
+                    })?;
+                let q = DQuat::from_xyzw(v[4], v[5], v[6], v[3]);
+                if q.length() < 1e-9 {
+                    return Err(err(line_no, "VIEWPOINT", "the quaternion is zero".into()));
+                }
+                pose = Pose3 {
+                    translation: DVec3::new(v[0], v[1], v[2]),
+                    rotation: q.normalize(),
+                };
+            }
+            "DATA" => {
+                data_kind = rest.first().map(|s| s.to_string()).unwrap_or_default();
+                break;
+            }
+            other => {
+                return Err(err(
+                    line_no,
+                    other,
+                    format!("unknown PCD header keyword `{other}`"),
+                ))
+            }
+        }
+    }
+    let header_lines = line_no;
+    let n_fields = names.len();
+    if counts.is_empty() {
+        counts = vec![1; n_fields];
+    }
+    if sizes.len() != n_fields || types.len() != n_fields || counts.len() != n_fields {
+        return Err(err(
+            0,
+            "FIELDS",
+            format!(
+                "FIELDS names {n_fields} fields but SIZE has {}, TYPE {}, COUNT {}",
+                sizes.len(),
+                types.len(),
+                counts.len()
+            ),
+        ));
+    }
+    let fields: Vec<Field> = (0..n_fields)
+        .map(|i| Field {
+            name: names[i].clone(),
+            size: sizes[i],
+            kind: types[i],
+            count: counts[i],
+        })
+        .collect();
+    let (w, h) = (width.unwrap_or(0), height.unwrap_or(1));
+    let n = match points {
+        Some(p) => p,
+        None => w * h,
+    };
+    if width.is_some() && w.checked_mul(h) != Some(n) {
+        return Err(err(
+            0,
+            "POINTS",
+            format!("POINTS {n} disagrees with WIDTH x HEIGHT = {w} x {h}"),
+        ));
+    }
+    // Offsets of x, y, z in a binary record and their index in an ascii row.
+    let mut at = [None; 3];
+    let (mut off, mut col) = (0usize, 0usize);
+    for f in &fields {
+        if let Some(a) = ["x", "y", "z"].iter().position(|&c| c == f.name) {
+            if f.kind != 'F' || !(f.size == 4 || f.size == 8) || f.count != 1 {
+                return Err(err(
+                    0,
+                    &f.name,
+                    format!(
+                        "field `{}` must be a single float (TYPE F, SIZE 4 or 8), not {} {} x{}",
+                        f.name, f.kind, f.size, f.count
+                    ),
+                ));
+            }
+            at[a] = Some((off, col, f.size));
+        }
+        off += f.size * f.count;
+        col += f.count;
+    }
+    let Some(xyz) = at.iter().copied().collect::<Option<Vec<_>>>() else {
+        return Err(err(
+            0,
+            "FIELDS",
+            "the cloud has no x, y and z fields".into(),
+        ));
+    };
+    let (record, columns) = (off, col);
+    let mut pts = Vec::with_capacity(n.min(bytes.len()));
+    match data_kind.as_str() {
+        "ascii" => {
+            let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
+                err(0, "DATA", format!("ascii data is not text at byte {}", pos + e.valid_up_to()))
+            })?;
+            for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+                let ln = header_lines + i + 1;
+                if pts.len() == n {
+                    return Err(err(ln, "POINTS", format!("more data rows than the header's POINTS {n}")));
+                }
+                let toks: Vec<&str> = line.split_whitespace().collect();
+                if toks.len() != columns {
+                    return Err(err(ln, "", format!("row has {} values, the header declares {columns}", toks.len())));
+                }
+                let mut p = [0.0; 3];
+                for (a, &(_, c, _)) in xyz.iter().enumerate() {
+                    p[a] = toks[c].parse::<f64>().map_err(|_| {
+                        err(ln, ["x", "y", "z"][a], format!("`{}` is not a number", toks[c]))
+                    })?;
+                }
+                pts.push(DVec3::from(p));
+            }
+            if pts.len() != n {
+                return Err(err(0, "POINTS", format!("header declares {n} points, the data holds {}", pts.len())));
+            }
+        }
+        "binary" => {
+            let need = n as u128 * record as u128;
+            let have = (bytes.len() - pos) as u128;
+            if need != have {
+                return Err(err(0, "POINTS", format!(
+                    "header declares {n} points of {record} bytes ({need} bytes from byte {pos}), the file holds {have}"
+                )));
+            }
+            for i in 0..n {
+                let base = pos + i * record;
+                let mut p = [0.0; 3];
+                for (a, &(o, _, size)) in xyz.iter().enumerate() {
+                    let b = &bytes[base + o..base + o + size];
+                    p[a] = if size == 4 {
+                        f32::from_le_bytes(b.try_into().unwrap()) as f64
+                    } else {
+                        f64::from_le_bytes(b.try_into().unwrap())
+                    };
+                }
+                pts.push(DVec3::from(p));
+            }
+        }
+        other => {
+            return Err(err(header_lines, "DATA", format!(
+                "DATA `{other}` is not supported (ascii or binary; convert binary_compressed with pcl_convert_pcd_ascii_binary)"
+            )))
+        }
+    }
+    Ok(PointCloud {
+        points: pts,
+        sensor_origin: DVec3::ZERO,
+        translation: pose.translation,
+        rotation: pose.rotation,
+    })
+}

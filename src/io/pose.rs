@@ -1,0 +1,83 @@
+//! Pose files: a 4x4 camera-to-world (sensor-to-map) matrix as text, four
+//! rows of four numbers (the 3DMatch / SUN3D `*.pose.txt` layout).
+
+use crate::error::{Error, Result};
+use glam::{DMat3, DQuat, DVec3};
+use std::path::{Path, PathBuf};
+
+/// A rigid pose: `p_map = rotation * p_sensor + translation`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose3 {
+    pub translation: DVec3,
+    pub rotation: DQuat,
+}
+
+/// `dir/stem.pose.txt` for `dir/stem.ext` (also `frame-000000.depth.png` ->
+/// `frame-000000.pose.txt`: every extension is stripped).
+pub fn pose_file_beside(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let stem = name.split('.').next().unwrap_or("");
+    path.with_file_name(format!("{stem}.pose.txt"))
+}
+
+/// Reads a 4x4 matrix pose file. The rotation block must be a rotation (to
+/// 1e-3), and the last row `0 0 0 1`.
+pub fn read_pose_matrix(path: &Path) -> Result<Pose3> {
+    let text = super::carmen::read_text(path)?;
+    let mut m = Vec::with_capacity(16);
+    for (i, line) in text.lines().enumerate() {
+        for (j, t) in line.split_whitespace().enumerate() {
+            let v: f64 = t.parse().map_err(|_| {
+                Error::input(
+                    path,
+                    i + 1,
+                    format!("m[{}][{j}]", m.len() / 4),
+                    format!("`{t}` is not a number"),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(Error::input(
+                    path,
+                    i + 1,
+                    "",
+                    format!("pose value {v} is not finite"),
+                ));
+            }
+            m.push(v);
+        }
+    }
+    if m.len() != 16 {
+        return Err(Error::input(
+            path,
+            0,
+            "",
+            format!(
+                "a pose file holds a 4x4 matrix (16 numbers), this one {}",
+                m.len()
+            ),
+        ));
+    }
+    let r = DMat3::from_cols_array(&[m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10]]);
+    let ortho = (r.transpose() * r - DMat3::IDENTITY)
+        .to_cols_array()
+        .iter()
+        .all(|e| e.abs() < 1e-3);
+    if !ortho || r.determinant() < 0.0 {
+        return Err(Error::input(
+            path,
+            0,
+            "",
+            "the 3x3 block is not a rotation matrix",
+        ));
+    }
+    if (m[12], m[13], m[14], m[15]) != (0.0, 0.0, 0.0, 1.0) {
+        return Err(Error::input(path, 4, "", "the last row must be `0 0 0 1`"));
+    }
+    Ok(Pose3 {
+        translation: DVec3::new(m[3], m[7], m[11]),
+        rotation: DQuat::from_mat3(&r).normalize(),
+    })
+}
