@@ -138,6 +138,60 @@ pub struct InputOptions {
     /// Skip readings that do not parse (lines, frames, files in a directory)
     /// instead of failing; they are counted in [`Loaded::skipped`].
     pub skip_bad: bool,
+    /// The input world's up axis for 3D inputs: clouds are turned so it
+    /// becomes +z (map layers are horizontal). SUN3D / 3DMatch: +y.
+    pub up: Up,
+}
+
+/// An axis of the input's world frame that points up.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Up {
+    X,
+    NegX,
+    Y,
+    NegY,
+    #[default]
+    Z,
+    NegZ,
+}
+
+impl Up {
+    /// The rotation that takes this axis to +z (shortest arc).
+    pub fn to_z(self) -> glam::DQuat {
+        use glam::DVec3;
+        let from = match self {
+            Up::X => DVec3::X,
+            Up::NegX => -DVec3::X,
+            Up::Y => DVec3::Y,
+            Up::NegY => -DVec3::Y,
+            Up::Z => DVec3::Z,
+            Up::NegZ => -DVec3::Z,
+        };
+        if self == Up::NegZ {
+            // Opposite vectors: any half turn about a horizontal axis.
+            return glam::DQuat::from_rotation_x(std::f64::consts::PI);
+        }
+        glam::DQuat::from_rotation_arc(from, DVec3::Z)
+    }
+}
+
+impl std::str::FromStr for Up {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Ok(match s {
+            "x" | "+x" => Up::X,
+            "-x" => Up::NegX,
+            "y" | "+y" => Up::Y,
+            "-y" => Up::NegY,
+            "z" | "+z" => Up::Z,
+            "-z" => Up::NegZ,
+            _ => {
+                return Err(format!(
+                    "unknown axis `{s}` (expected x, y, z, -x, -y or -z)"
+                ))
+            }
+        })
+    }
 }
 
 /// What reading one input gave.
@@ -186,7 +240,16 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
         None if path.is_dir() => InputFormat::Depth,
         None => detect_format(path, &carmen::read_bytes(path)?)?,
     };
-    let clouds = |v: Vec<PointCloud>| Loaded::of(v.into_iter().map(Measurement::Cloud));
+    let turn = opts.up.to_z();
+    let clouds = |v: Vec<PointCloud>| {
+        Loaded::of(v.into_iter().map(|mut c| {
+            if opts.up != Up::Z {
+                c.translation = turn * c.translation;
+                c.rotation = (turn * c.rotation).normalize();
+            }
+            Measurement::Cloud(c)
+        }))
+    };
     match format {
         InputFormat::Scene => {
             let text = carmen::read_text(path)?;

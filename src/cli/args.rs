@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use occmap::io::carmen::PoseSource;
-use occmap::job::InputFormat;
+use occmap::job::{InputFormat, Up};
 use occmap::{Backend, Policy};
 use std::path::PathBuf;
 
@@ -68,6 +68,10 @@ pub enum Command {
         /// Depth images: use every N-th pixel in each direction.
         #[arg(long, default_value_t = 1)]
         depth_stride: u32,
+        /// 3D inputs: the axis of their world frame that points up; it
+        /// becomes the map's +z (SUN3D / 3DMatch depth frames: y).
+        #[arg(long, default_value = "z", allow_hyphen_values = true)]
+        up: Up,
         /// Native map file to write (.occ).
         #[arg(short, long)]
         output: Option<PathBuf>,

@@ -39,6 +39,7 @@ pub fn run(cli: Cli) -> Result<i32> {
             depth_scale,
             depth_trunc,
             depth_stride,
+            up,
             output,
             bt,
             png,
@@ -57,6 +58,7 @@ pub fn run(cli: Cli) -> Result<i32> {
                     stride: depth_stride,
                 },
                 skip_bad,
+                up,
             };
             let mut scans = Vec::new();
             let mut skipped = Vec::new();
