@@ -1,0 +1,662 @@
+//! The readers and writers of issue 4 on real data and on bad input: CARMEN
+//! (.gfs.log, .clf.bz2), OctoMap scan graphs and logs, PCD, PLY, depth image
+//! directories, map_server PGM+YAML and .npy. Bad inputs are generated here.
+
+use occmap::io::{carmen, depth, graph, npy, pcd, pgm, ply};
+use occmap::job::{self, InputFormat, InputOptions, Measurement};
+use occmap::{Backend, CellState, Error, MapConfig};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
+
+fn data(p: &str) -> PathBuf {
+    Path::new(DATA).join(p)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("occmap-io-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn write(name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
+    let p = tmp(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+fn load(path: &Path, opts: &InputOptions) -> occmap::Result<job::Loaded> {
+    job::load_input(path, opts)
+}
+
+/// The error text of a load that must fail with an input error; it must
+/// name the file.
+fn load_err(path: &Path, opts: &InputOptions) -> String {
+    match load(path, opts) {
+        Err(e @ Error::Input { .. }) => {
+            let s = e.to_string();
+            assert!(
+                s.contains(&*path.to_string_lossy()),
+                "no file name in `{s}`"
+            );
+            s
+        }
+        other => panic!(
+            "expected an input error for {}, got {other:?}",
+            path.display()
+        ),
+    }
+}
+
+fn occmap(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .args(args)
+        .env("OCCMAP_NO_PROGRESS", "1")
+        .output()
+        .unwrap()
+}
+
+fn flaser(n: usize, pose: &str) -> String {
+    let ranges = vec!["1.5"; n].join(" ");
+    format!("FLASER {n} {ranges} {pose} 1.1 2.1 0.6 12.5 host 12.5\n")
+}
+
+/// Share of occupied cells with occupied neighbours on both sides in x and
+/// in y: the inside of walls thicker than two cells, or of smeared walls.
+fn thick_share(m: &occmap::Map) -> f64 {
+    let occ = |c: [i32; 3]| m.state(c) == CellState::Occupied;
+    let (mut n, mut thick) = (0u64, 0u64);
+    for (c, _) in m.known_cells() {
+        if !occ(c) {
+            continue;
+        }
+        n += 1;
+        let [x, y, z] = c;
+        if occ([x - 1, y, z]) && occ([x + 1, y, z]) && occ([x, y - 1, z]) && occ([x, y + 1, z]) {
+            thick += 1;
+        }
+    }
+    thick as f64 / n.max(1) as f64
+}
+
+#[test]
+fn intel_lab_maps_with_thin_walls_and_clf_is_blurred() {
+    let opts = InputOptions::default();
+    let config = MapConfig::new_2d(0.05);
+    let gfs = load(&data("2d/intel.gfs.log"), &opts).unwrap();
+    assert_eq!(gfs.measurements.len(), 910);
+    let run = job::map_measurements(&config, Backend::Cpu, &gfs.measurements).unwrap();
+    let s = run.map.summary();
+    let share = thick_share(&run.map);
+    eprintln!(
+        "intel.gfs.log: {} occupied, {} free, thick share {share:.4}",
+        s.occupied_cells, s.free_cells
+    );
+    // Walls one or two cells thick: 95 % of the occupied cells have at most
+    // two occupied cells in a row through them on some axis (measured 4.6 %
+    // inside 3x3 crosses: corners, pillars, furniture).
+    assert!(share < 0.06, "{share}");
+    // The lab is about 30 m across: occupied cells stay within it.
+    let occ: Vec<_> = run
+        .map
+        .known_cells()
+        .filter(|(_, v)| run.map.state_of_value(*v) == CellState::Occupied)
+        .collect();
+    let span = |a: usize| {
+        let lo = occ.iter().map(|(c, _)| c[a]).min().unwrap();
+        let hi = occ.iter().map(|(c, _)| c[a]).max().unwrap();
+        (hi - lo) as f64 * 0.05
+    };
+    assert!(
+        span(0) < 45.0 && span(1) < 45.0,
+        "{} x {}",
+        span(0),
+        span(1)
+    );
+
+    // The full raw log, bzip2, odometry only: the same lab, smeared.
+    let clf = load(&data("2d/intel.clf.bz2"), &opts).unwrap();
+    assert_eq!(clf.measurements.len(), 13_631);
+    let Measurement::Laser(first) = &clf.measurements[0] else {
+        panic!()
+    };
+    assert_eq!(first.range_max, 81.83, "no-return detected from the data");
+    let run_clf = job::map_measurements(&config, Backend::Cpu, &clf.measurements).unwrap();
+    let c = run_clf.map.summary();
+    let clf_share = thick_share(&run_clf.map);
+    eprintln!(
+        "intel.clf.bz2: {} occupied, {} free, thick share {clf_share:.4}",
+        c.occupied_cells, c.free_cells
+    );
+    // Odometry drift spreads the walls over more cells and a larger area.
+    assert!(c.occupied_cells > s.occupied_cells);
+    assert!(c.known_cells > 2 * s.known_cells);
+    // ... and thickens them (measured 11.9 % against 4.6 %).
+    assert!(clf_share > 2.0 * share, "{clf_share} vs {share}");
+}
+
+#[test]
+fn carmen_bad_input_names_file_and_line() {
+    let opts = InputOptions::default();
+    let good = flaser(3, "1.0 2.0 0.5");
+    let cases = [
+        (
+            "truncated.log",
+            format!("{good}FLASER 3 1.5 1.5 1.5 1.0 2.0\n"),
+            "line 2",
+            "missing",
+        ),
+        (
+            "nonnum.log",
+            format!("{good}{}", flaser(3, "1.0 abc 0.5")),
+            ":2",
+            "`abc` is not a number",
+        ),
+        (
+            "count.log",
+            format!(
+                "{good}{}",
+                flaser(3, "1.0 2.0 0.5").replacen("FLASER 3", "FLASER 4", 1)
+            ),
+            ":2",
+            "declares 4 beams but the line holds 3",
+        ),
+        (
+            "nanpose.log",
+            format!("{good}{}", flaser(3, "nan 2.0 0.5")),
+            ":2",
+            "not finite",
+        ),
+        (
+            "infpose.log",
+            format!("{}{good}", flaser(3, "1.0 2.0 inf")),
+            ":1",
+            "not finite",
+        ),
+    ];
+    for (name, text, at, what) in &cases {
+        let p = write(name, text);
+        let e = load_err(&p, &opts);
+        let at = if *at == "line 2" { ":2" } else { at };
+        assert!(e.contains(&format!("{}{at}", p.display())), "{name}: {e}");
+        assert!(e.contains(what), "{name}: {e}");
+        // --skip-bad maps the rest and counts the bad line.
+        let l = load(
+            &p,
+            &InputOptions {
+                skip_bad: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!((l.measurements.len(), l.skipped.len()), (1, 1), "{name}");
+    }
+    // Empty file; binary file as text; binary file forced to CARMEN.
+    let e = load_err(&write("empty.log", ""), &opts);
+    assert!(e.contains("empty"), "{e}");
+    let bin = write(
+        "bin.log",
+        b"\x7fELF\x02\x01\x01\x00\x00\x00\xff\xfe\x00\x01",
+    );
+    let e = load_err(&bin, &opts);
+    assert!(e.contains("unknown scan format"), "{e}");
+    let forced = InputOptions {
+        format: Some(InputFormat::Carmen),
+        ..Default::default()
+    };
+    let e = load_err(&bin, &forced);
+    assert!(
+        e.contains("binary file passed as text") && e.contains("byte offset"),
+        "{e}"
+    );
+}
+
+#[test]
+fn corrupt_bz2_is_an_error() {
+    let real = std::fs::read(data("2d/intel.clf.bz2")).unwrap();
+    // Cut off: the stream ends early.
+    let cut = write("cut.clf.bz2", &real[..200_000]);
+    let e = load_err(&cut, &InputOptions::default());
+    assert!(e.contains("bz2"), "{e}");
+    // Bytes flipped inside the first block: the block CRC fails.
+    let mut bad = real[..300_000].to_vec();
+    for b in &mut bad[1000..1100] {
+        *b ^= 0x5a;
+    }
+    let flipped = write("flipped.clf.bz2", &bad);
+    let e = load_err(&flipped, &InputOptions::default());
+    assert!(e.contains("corrupt .bz2"), "{e}");
+}
+
+#[test]
+fn cli_skip_bad_reports_the_count() {
+    let good = flaser(3, "1.0 2.0 0.5");
+    let p = write("mixed.log", format!("{good}{good}FLASER 3 x\n{good}"));
+    let out = occmap(&["map", p.to_str().unwrap(), "--backend", "cpu"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&format!("{}:3", p.display())), "{err}");
+    let out = occmap(&[
+        "map",
+        p.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--skip-bad",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["skipped_readings"], 1);
+    assert_eq!(v["stats"]["scans"], 3);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("skipped 1 bad reading"));
+}
+
+#[test]
+fn octomap_scan_graph_and_log() {
+    let g = load(
+        &data("octomap/spherical_scan.graph"),
+        &InputOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(g.measurements.len(), 1);
+    let Measurement::Cloud(c) = &g.measurements[0] else {
+        panic!()
+    };
+    assert_eq!(c.points.len(), 10_201);
+    assert_eq!(c.translation, glam::DVec3::new(1.0, 0.0, -0.5));
+    // Truncated: names the byte.
+    let bytes = std::fs::read(data("octomap/spherical_scan.graph")).unwrap();
+    let cut = write("cut.graph", &bytes[..5000]);
+    let e = load_err(&cut, &InputOptions::default());
+    assert!(
+        e.contains("byte 4") && e.contains("declares 10201 points"),
+        "{e}"
+    );
+    let e = graph::read_graph(Path::new("x.graph"), &bytes[..bytes.len() - 2])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("truncated at byte"), "{e}");
+
+    // The plain-text log: two nodes, the second turned 90° about z.
+    let log = "# log\nNODE 0 0 0 0 0 0\n1 0 0\n2 0 0\nNODE 1 1 0 0 0 1.5707963267948966\n1 0 0\n";
+    let p = write("scans.log", log);
+    let l = load(&p, &InputOptions::default()).unwrap();
+    assert_eq!(l.measurements.len(), 2);
+    let Measurement::Cloud(c) = &l.measurements[1] else {
+        panic!()
+    };
+    let s = c.to_scan().unwrap();
+    assert!(
+        (s.rays[0].end - glam::DVec3::new(1.0, 2.0, 0.0)).length() < 1e-9,
+        "{:?}",
+        s.rays[0].end
+    );
+    let bad = write(
+        "bad-scans.log",
+        "NODE 0 0 0 0 0 0\n1 0\n1 2 x\nNODE 1 1 nan 0 0 0\n3 3 3\n",
+    );
+    let e = load_err(&bad, &InputOptions::default());
+    assert!(e.contains(":2") && e.contains("missing"), "{e}");
+    let l = load(
+        &bad,
+        &InputOptions {
+            skip_bad: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(l.skipped.len(), 3);
+    assert_eq!(l.measurements.len(), 1);
+}
+
+fn pcd_header(n: usize, data: &str) -> String {
+    format!(
+        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 1 2 3 0.7071067811865476 0 0 0.7071067811865476\nPOINTS {n}\nDATA {data}\n"
+    )
+}
+
+#[test]
+fn pcd_ascii_and_binary_with_viewpoint() {
+    let pts = [[1.0f32, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]];
+    let mut ascii = pcd_header(3, "ascii");
+    for p in &pts {
+        ascii += &format!("{} {} {} 7\n", p[0], p[1], p[2]);
+    }
+    let mut bin = pcd_header(3, "binary").into_bytes();
+    for p in &pts {
+        for v in [p[0], p[1], p[2], 7.0] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    for (name, bytes) in [
+        ("a.pcd", ascii.clone().into_bytes()),
+        ("b.pcd", bin.clone()),
+    ] {
+        let p = write(name, &bytes);
+        let l = load(&p, &InputOptions::default()).unwrap();
+        let Measurement::Cloud(c) = &l.measurements[0] else {
+            panic!()
+        };
+        assert_eq!(c.points.len(), 3, "{name}");
+        assert_eq!(c.translation, glam::DVec3::new(1.0, 2.0, 3.0));
+        // VIEWPOINT turns 90° about z: x -> y.
+        let s = c.to_scan().unwrap();
+        assert!(
+            (s.rays[0].end - glam::DVec3::new(1.0, 3.0, 3.0)).length() < 1e-9,
+            "{:?}",
+            s.rays[0].end
+        );
+    }
+    // Header and data disagree.
+    let short = ascii
+        .replacen("POINTS 3", "POINTS 4", 1)
+        .replacen("WIDTH 3", "WIDTH 4", 1);
+    let e = load_err(&write("short.pcd", short), &InputOptions::default());
+    assert!(e.contains("declares 4 points, the data holds 3"), "{e}");
+    let e = load_err(
+        &write("wh.pcd", ascii.replacen("WIDTH 3", "WIDTH 2", 1)),
+        &InputOptions::default(),
+    );
+    assert!(e.contains("disagrees with WIDTH"), "{e}");
+    let e = load_err(
+        &write("cut.pcd", &bin[..bin.len() - 4]),
+        &InputOptions::default(),
+    );
+    assert!(e.contains("the file holds 44"), "{e}");
+    let row = ascii.replacen("0 2 0 7", "0 2 0", 1);
+    let e = load_err(&write("row.pcd", row), &InputOptions::default());
+    assert!(e.contains(":13") && e.contains("row has 3 values"), "{e}");
+    let nn = ascii.replacen("0 2 0 7", "0 two 0 7", 1);
+    let e = load_err(&write("nn.pcd", nn), &InputOptions::default());
+    assert!(e.contains("`two` is not a number"), "{e}");
+    let _ = pcd::decode_pcd(Path::new("x"), b"VERSION 0.7\n").unwrap_err();
+}
+
+#[test]
+fn ply_ascii_and_binary() {
+    let head = |f: &str| {
+        format!("ply\nformat {f} 1.0\ncomment test\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n")
+    };
+    let ascii = head("ascii") + "1 2 3 255\n4 5 6 0\n";
+    let mut le = head("binary_little_endian").into_bytes();
+    let mut be = head("binary_big_endian").into_bytes();
+    for p in [[1.0f32, 2.0, 3.0], [4.0, 5.0, 6.0]] {
+        for v in p {
+            le.extend_from_slice(&v.to_le_bytes());
+            be.extend_from_slice(&v.to_be_bytes());
+        }
+        le.push(9);
+        be.push(9);
+    }
+    for (name, b) in [
+        ("a.ply", ascii.clone().into_bytes()),
+        ("le.ply", le.clone()),
+        ("be.ply", be),
+    ] {
+        let c = ply::decode_ply(Path::new(name), &b).unwrap();
+        assert_eq!(
+            c.points,
+            vec![
+                glam::DVec3::new(1.0, 2.0, 3.0),
+                glam::DVec3::new(4.0, 5.0, 6.0)
+            ],
+            "{name}"
+        );
+    }
+    let p = write("cut.ply", &le[..le.len() - 3]);
+    let e = load_err(&p, &InputOptions::default());
+    assert!(e.contains("declares 2 vertices"), "{e}");
+}
+
+fn depth_dir(name: &str, frames: &[(&str, image::DynamicImage)]) -> PathBuf {
+    let dir = tmp(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("camera-intrinsics.txt"),
+        "100 0 2\n0 100 2\n0 0 1\n",
+    )
+    .unwrap();
+    for (f, img) in frames {
+        img.save(dir.join(format!("{f}.depth.png"))).unwrap();
+        std::fs::write(
+            dir.join(format!("{f}.pose.txt")),
+            "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n",
+        )
+        .unwrap();
+    }
+    dir
+}
+
+#[test]
+fn depth_frames_synthetic_and_bad_bit_depth() {
+    let d16 = image::DynamicImage::ImageLuma16(image::ImageBuffer::from_fn(4, 4, |u, v| {
+        image::Luma([if u == 0 && v == 0 { 0 } else { 2000 }])
+    }));
+    let d8 =
+        image::DynamicImage::ImageLuma8(image::ImageBuffer::from_pixel(4, 4, image::Luma([20])));
+    let dir = depth_dir("depth-ok", &[("frame-000000", d16.clone())]);
+    let l = load(&dir, &InputOptions::default()).unwrap();
+    let Measurement::Cloud(c) = &l.measurements[0] else {
+        panic!()
+    };
+    assert_eq!(c.points.len(), 15, "raw 0 is no reading");
+    // Pixel (2, 2) is the principal point: straight ahead at 2 m.
+    assert!(c.points.contains(&glam::DVec3::new(0.0, 0.0, 2.0)));
+    let trunc = InputOptions {
+        depth: depth::DepthOptions {
+            trunc: Some(1.5),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let Measurement::Cloud(c) = &load(&dir, &trunc).unwrap().measurements[0] else {
+        panic!()
+    };
+    assert!(c.points.is_empty());
+
+    let dir = depth_dir("depth-bad", &[("frame-000000", d16), ("frame-000001", d8)]);
+    let e = load_err(&dir, &InputOptions::default());
+    assert!(
+        e.contains("frame-000001.depth.png") && e.contains("16-bit") && e.contains("L8"),
+        "{e}"
+    );
+    let l = load(
+        &dir,
+        &InputOptions {
+            skip_bad: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((l.measurements.len(), l.skipped.len()), (1, 1));
+}
+
+#[test]
+fn rgbd_studyroom_maps_to_a_room() {
+    let opts = InputOptions {
+        depth: depth::DepthOptions {
+            stride: 4,
+            ..Default::default()
+        },
+        up: "y".parse().unwrap(),
+        ..Default::default()
+    };
+    let l = load(&data("3d/rgbd_studyroom"), &opts).unwrap();
+    assert_eq!(l.measurements.len(), 5);
+    assert_eq!(job::dims_of(&l.measurements), occmap::Dims::Three);
+    let run =
+        job::map_measurements(&MapConfig::new_3d(0.05), Backend::Cpu, &l.measurements).unwrap();
+    let s = run.map.summary();
+    let (lo, hi) = (s.bounds_min.unwrap(), s.bounds_max.unwrap());
+    eprintln!("studyroom: {s:?}");
+    // A room: a few metres across, about 2.5-4 m from floor to ceiling.
+    assert!(s.occupied_cells > 10_000, "{s:?}");
+    let height = hi[2] - lo[2];
+    assert!((2.0..4.5).contains(&height), "{height}");
+    assert!(
+        hi[0] - lo[0] < 12.0 && hi[1] - lo[1] < 12.0,
+        "{lo:?} {hi:?}"
+    );
+}
+
+/// A ROS map_server style reader: YAML keys, P5 PGM, trinary thresholds.
+fn read_map_server(yaml: &Path) -> (f64, [f64; 3], u32, u32, Vec<Option<bool>>) {
+    let text = std::fs::read_to_string(yaml).unwrap();
+    let get = |k: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(&format!("{k}: ")))
+            .unwrap_or_else(|| panic!("no {k}"))
+            .to_string()
+    };
+    let res: f64 = get("resolution").parse().unwrap();
+    let o: Vec<f64> = get("origin")
+        .trim_matches(|c| c == '[' || c == ']')
+        .split(',')
+        .map(|v| v.trim().parse().unwrap())
+        .collect();
+    let occ_t: f64 = get("occupied_thresh").parse().unwrap();
+    let free_t: f64 = get("free_thresh").parse().unwrap();
+    assert_eq!(get("negate"), "0");
+    let pgm = std::fs::read(yaml.with_file_name(get("image"))).unwrap();
+    // P5 header: magic, comments, width height, maxval, one whitespace byte.
+    let mut fields = Vec::new();
+    let mut i = 0;
+    while fields.len() < 4 {
+        while pgm[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        if pgm[i] == b'#' {
+            while pgm[i] != b'\n' {
+                i += 1;
+            }
+            continue;
+        }
+        let s = i;
+        while !pgm[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        fields.push(String::from_utf8_lossy(&pgm[s..i]).into_owned());
+    }
+    assert_eq!(fields[0], "P5");
+    let (w, h): (u32, u32) = (fields[1].parse().unwrap(), fields[2].parse().unwrap());
+    let px = &pgm[i + 1..];
+    assert_eq!(px.len(), (w * h) as usize);
+    let cells = px
+        .iter()
+        .map(|&v| {
+            let p = (255.0 - v as f64) / 255.0;
+            if p > occ_t {
+                Some(true)
+            } else if p < free_t {
+                Some(false)
+            } else {
+                None
+            }
+        })
+        .collect();
+    (res, [o[0], o[1], o[2]], w, h, cells)
+}
+
+#[test]
+fn pgm_yaml_export_reads_back_like_map_server() {
+    let l = load(&data("2d/intel.gfs.log"), &InputOptions::default()).unwrap();
+    let run = job::map_measurements(
+        &MapConfig::new_2d(0.05),
+        Backend::Cpu,
+        &l.measurements[..200],
+    )
+    .unwrap();
+    let occ = tmp("intel200.occ");
+    occmap::io::occ::write_occ(&run.map, &occ).unwrap();
+    let out = tmp("intel200.pgm");
+    let o = occmap(&["export", occ.to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (res, origin, w, h, cells) = read_map_server(&pgm::yaml_path(&out));
+    assert_eq!(res, 0.05);
+    let s = run.map.summary();
+    let lo = s.bounds_min.unwrap();
+    assert!(
+        (origin[0] - lo[0]).abs() < 1e-9 && (origin[1] - lo[1]).abs() < 1e-9,
+        "{origin:?} {lo:?}"
+    );
+    // Every pixel: the state of the cell under its centre.
+    let mut known = 0;
+    for row in 0..h {
+        for col in 0..w {
+            let x = origin[0] + (col as f64 + 0.5) * res;
+            let y = origin[1] + ((h - 1 - row) as f64 + 0.5) * res;
+            let c = occmap::key::cell_of([x, y, 0.0], res);
+            let want = match run.map.state(c) {
+                CellState::Occupied => Some(true),
+                CellState::Free => Some(false),
+                CellState::Unknown => None,
+            };
+            known += want.is_some() as u64;
+            assert_eq!(cells[(row * w + col) as usize], want, "pixel {col},{row}");
+        }
+    }
+    assert_eq!(known, s.known_cells);
+}
+
+#[test]
+fn npy_export_has_numpy_header_and_values() {
+    let mut m = occmap::Map::new(MapConfig::new_3d(0.1));
+    let f = m.config.fixed();
+    m.set([-1, 2, 3], f.l_max);
+    m.set([1, 2, 4], f.l_min);
+    let p = tmp("m.npy");
+    npy::write_npy(&m, &p, npy::NpyValues::Probability).unwrap();
+    let b = std::fs::read(&p).unwrap();
+    assert_eq!(&b[..8], b"\x93NUMPY\x01\x00");
+    let hl = u16::from_le_bytes([b[8], b[9]]) as usize;
+    assert_eq!((10 + hl) % 64, 0);
+    let header = std::str::from_utf8(&b[10..10 + hl]).unwrap();
+    assert!(
+        header.contains("'descr': '<f4'") && header.contains("'shape': (2, 1, 3)"),
+        "{header}"
+    );
+    let vals: Vec<f32> = b[10 + hl..]
+        .chunks(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(vals.len(), 6);
+    assert!((vals[0] as f64 - 0.971).abs() < 1e-3, "{vals:?}"); // z=3, x=-1
+    assert!(vals[1].is_nan() && vals[2].is_nan());
+    assert!((vals[5] as f64 - 0.1192).abs() < 1e-3, "{vals:?}"); // z=4, x=1
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(npy::sidecar_path(&p)).unwrap()).unwrap();
+    assert_eq!(meta["axes"], "zyx");
+    let o = meta["origin"].as_array().unwrap();
+    assert!(
+        (o[0].as_f64().unwrap() + 0.1).abs() < 1e-12
+            && (o[2].as_f64().unwrap() - 0.3).abs() < 1e-12
+    );
+}
+
+#[test]
+fn carmen_pose_conventions() {
+    let line = flaser(3, "1.0 2.0 0.5");
+    let p = write("poses.log", &line);
+    let odom = InputOptions {
+        carmen: carmen::CarmenOptions {
+            pose: carmen::PoseSource::Odometry,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let Measurement::Laser(l) = &load(&p, &odom).unwrap().measurements[0] else {
+        panic!()
+    };
+    assert_eq!((l.pose.x, l.pose.y, l.pose.theta), (1.1, 2.1, 0.6));
+    let Measurement::Laser(l) = &load(&p, &InputOptions::default()).unwrap().measurements[0] else {
+        panic!()
+    };
+    assert_eq!((l.pose.x, l.pose.y, l.pose.theta), (1.0, 2.0, 0.5));
+    // No saturation value in a tiny log: the SICK default.
+    assert_eq!(l.range_max, carmen::SICK_NO_RETURN);
+}
