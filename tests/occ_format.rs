@@ -397,10 +397,18 @@ fn read_map_detects_the_format() {
     assert_exact(&small_map(), &read_map(&occ).unwrap());
 
     let other = dir.join("map.occ");
+    std::fs::write(&other, b"P5\n1 1\n255\n\0").unwrap();
+    match read_map(&other) {
+        Err(Error::Input { reason, .. }) => {
+            assert!(reason.contains("unknown map format (supported: occmap .occ, OctoMap .bt)"))
+        }
+        r => panic!("expected an Input error, got {:?}", r.map(|_| ())),
+    }
+    // An OctoMap header is read as a .bt, whatever the name: this one is cut off.
     std::fs::write(&other, b"# Octomap OcTree binary file\n").unwrap();
     match read_map(&other) {
         Err(Error::Input { reason, .. }) => {
-            assert!(reason.contains("unknown map format (supported: .occ)"))
+            assert!(reason.contains("without a `data` line"), "{reason}")
         }
         r => panic!("expected an Input error, got {:?}", r.map(|_| ())),
     }
