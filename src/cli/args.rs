@@ -127,25 +127,25 @@ pub enum StyleArg {
 #[derive(Args, Debug, Clone)]
 pub struct MapFlags {
     /// Cell size in metres.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     pub resolution: f64,
     #[arg(long, default_value = "auto")]
     pub backend: Backend,
     #[arg(long, default_value = "per-scan")]
     pub policy: Policy,
     /// Rays are cut here and only clear free space (metres).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub max_range: f64,
     /// Rays shorter than this are dropped (metres).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub min_range: f64,
-    #[arg(long, default_value_t = 0.7)]
+    #[arg(long, default_value_t = 0.7, allow_negative_numbers = true)]
     pub p_hit: f64,
-    #[arg(long, default_value_t = 0.4)]
+    #[arg(long, default_value_t = 0.4, allow_negative_numbers = true)]
     pub p_miss: f64,
-    #[arg(long, default_value_t = 0.1192)]
+    #[arg(long, default_value_t = 0.1192, allow_negative_numbers = true)]
     pub clamp_min: f64,
-    #[arg(long, default_value_t = 0.971)]
+    #[arg(long, default_value_t = 0.971, allow_negative_numbers = true)]
     pub clamp_max: f64,
     /// Scans per batch (per-ray clamps once per batch).
     #[arg(long, default_value_t = 32)]

@@ -41,6 +41,8 @@ pub fn run(cli: Cli) -> Result<i32> {
                 format,
                 carmen: CarmenOptions { no_return },
             };
+            // Bad flags are reported before any input is read.
+            map_config(&map, Dims::Two)?;
             let mut scans = Vec::new();
             for path in &inputs {
                 scans.extend(job::load_measurements(path, &opts)?);

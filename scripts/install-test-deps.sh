@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs what the tests need on a fresh Debian/Ubuntu machine, when missing:
+#  - Mesa's software Vulkan driver (lavapipe) and the Vulkan loader, so the GPU
+#    tests run without a GPU;
+#  - OctoMap (library + tools), which the format tests compare against.
+# Safe to run again: it installs nothing that is already there.
+set -euo pipefail
+
+need=()
+have_lavapipe() {
+    ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 &&
+        { ldconfig -p 2>/dev/null | grep -q 'libvulkan\.so\.1'; }
+}
+have_lavapipe || need+=(mesa-vulkan-drivers libvulkan1)
+[ -f /usr/include/octomap/octomap.h ] || need+=(liboctomap-dev)
+command -v g++ >/dev/null || need+=(g++)
+
+if [ ${#need[@]} -eq 0 ]; then
+    exit 0
+fi
+echo "install-test-deps: installing ${need[*]}" >&2
+sudo=""
+if [ "$(id -u)" -ne 0 ]; then
+    sudo="sudo"
+fi
+export DEBIAN_FRONTEND=noninteractive
+$sudo apt-get update -qq
+$sudo apt-get install -y -qq "${need[@]}" >/dev/null

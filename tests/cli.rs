@@ -1,0 +1,257 @@
+//! The `occmap` binary as a user runs it: the default job, the pipeline
+//! simulate -> map -> render/info/compare, GPU/CPU parity through files, and
+//! bad input giving exit status 2 with file, line and field.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn occmap(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run occmap")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("occmap-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn scene(name: &str) -> String {
+    format!("{}/scenes/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn default_job_writes_pictures_and_summary() {
+    let d = tmp("default");
+    let o = occmap(&d, &["--backend", "cpu"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("scans") && out.contains("rays/s") && out.contains("backend cpu"),
+        "{out}"
+    );
+    for f in ["map.png", "map-probability.png", "map.occ"] {
+        assert!(d.join("occmap-out").join(f).exists(), "{f} missing");
+    }
+    let img = image::open(d.join("occmap-out/map.png"))
+        .unwrap()
+        .to_luma8();
+    // 48 m x 40 m at 5 cm: about 1000 x 800 pixels.
+    assert!(
+        img.width() > 900 && img.height() > 700,
+        "{}x{}",
+        img.width(),
+        img.height()
+    );
+    let black = img.pixels().filter(|p| p.0[0] == 0).count();
+    let white = img.pixels().filter(|p| p.0[0] == 254).count();
+    assert!(black > 5000, "walls: {black} occupied pixels");
+    assert!(white > 400_000, "rooms: {white} free pixels");
+}
+
+#[test]
+fn simulate_map_render_info_compare() {
+    let d = tmp("pipeline");
+    let o = occmap(&d, &["simulate", &scene("small.toml"), "-o", "small.log"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for backend in ["cpu", "gpu"] {
+        let o = occmap(
+            &d,
+            &[
+                "map",
+                "small.log",
+                "--backend",
+                backend,
+                "-o",
+                &format!("{backend}.occ"),
+                "--png",
+                &format!("{backend}.png"),
+            ],
+        );
+        assert!(o.status.success(), "{backend}: {}", text(&o));
+    }
+    // A scene file maps directly, simulated on the fly, to the same map.
+    let o = occmap(
+        &d,
+        &[
+            "map",
+            &scene("small.toml"),
+            "--backend",
+            "cpu",
+            "-o",
+            "scene.occ",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+
+    let o = occmap(&d, &["compare", "cpu.occ", "gpu.occ", "--exact"]);
+    assert!(o.status.success(), "GPU and CPU maps differ: {}", text(&o));
+    let o = occmap(
+        &d,
+        &["compare", "cpu.occ", "scene.occ", "--exact", "--json"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["exact"], true);
+    assert!(v["agree"].as_u64().unwrap() > 10_000);
+
+    let o = occmap(&d, &["info", "cpu.occ", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "resolution",
+        "bricks",
+        "known_cells",
+        "occupied_cells",
+        "free_cells",
+        "memory_bytes",
+        "bounds_min",
+        "bounds_max",
+    ] {
+        assert!(!v[k].is_null(), "info --json lacks {k}: {v}");
+    }
+    assert_eq!(v["resolution"], 0.05);
+    assert_eq!(
+        v["known_cells"].as_u64().unwrap(),
+        v["occupied_cells"].as_u64().unwrap() + v["free_cells"].as_u64().unwrap()
+    );
+
+    let o = occmap(
+        &d,
+        &[
+            "render",
+            "cpu.occ",
+            "-o",
+            "prob.png",
+            "--style",
+            "probability",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(d.join("prob.png").exists());
+}
+
+#[test]
+fn compare_exact_fails_on_different_maps() {
+    let d = tmp("compare");
+    let s = scene("small.toml");
+    assert!(occmap(&d, &["map", &s, "--backend", "cpu", "-o", "a.occ"])
+        .status
+        .success());
+    assert!(occmap(
+        &d,
+        &[
+            "map",
+            &s,
+            "--backend",
+            "cpu",
+            "--policy",
+            "per-ray",
+            "-o",
+            "b.occ"
+        ]
+    )
+    .status
+    .success());
+    let o = occmap(&d, &["compare", "a.occ", "b.occ", "--exact"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("differ"));
+    // Without --exact a difference is a report, not a failure.
+    assert!(occmap(&d, &["compare", "a.occ", "b.occ"]).status.success());
+}
+
+#[test]
+fn bad_input_is_exit_2_with_file_line_and_field() {
+    let d = tmp("bad");
+    std::fs::write(
+        d.join("bad.toml"),
+        "name = \"x\"\n[laser]\nbeams = 10\nfov_deg = 90.0\nrange_max = -4.0\n[trajectory]\nwaypoints = [[0.0, 0.0], [1.0, 0.0]]\nstep = 0.5\n",
+    )
+    .unwrap();
+    let o = occmap(&d, &["map", "bad.toml"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.toml:5") && err.contains("range_max"),
+        "{err}"
+    );
+
+    std::fs::write(d.join("bad.log"), "FLASER 3 1.0 2.0\n").unwrap();
+    let o = occmap(&d, &["map", "bad.log"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("bad.log:1"),
+        "{}",
+        text(&o)
+    );
+
+    for args in [
+        vec!["map", "bad.log", "--resolution", "-1"],
+        vec!["map", "bad.log", "--resolution", "abc"],
+        vec!["map", "bad.log", "--backend", "quantum"],
+        vec!["map", "bad.log", "--p-hit", "0.3"],
+        vec!["render", "nope.occ", "-o", "x.png"],
+        vec!["render", "bad.log", "-o", "x.png", "--slice", "1.0"],
+        vec!["info", "bad.toml"],
+        vec!["no-such-command"],
+    ] {
+        let o = occmap(&d, &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(
+            !text(&o).contains("panicked"),
+            "{args:?} panicked: {}",
+            text(&o)
+        );
+    }
+    let o = occmap(&d, &["map", "bad.log", "--resolution", "-1"]);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("resolution"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn help_everywhere() {
+    let d = tmp("help");
+    for sub in ["", "simulate", "map", "render", "info", "compare", "bench"] {
+        let args: Vec<&str> = if sub.is_empty() {
+            vec!["--help"]
+        } else {
+            vec![sub, "--help"]
+        };
+        let o = occmap(&d, &args);
+        assert!(o.status.success(), "{sub} --help: {}", text(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains("Usage"),
+            "{sub}"
+        );
+    }
+}
+
+#[test]
+fn info_gpu_reports_the_adapter() {
+    let d = tmp("gpu");
+    let o = occmap(&d, &["info", "--gpu", "--json"]);
+    assert!(
+        o.status.success(),
+        "no GPU adapter: install lavapipe (apt-get install mesa-vulkan-drivers libvulkan1): {}",
+        text(&o)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let a = &v["adapters"][0];
+    assert!(a["name"].as_str().is_some_and(|n| !n.is_empty()));
+    assert!(a["max_storage_buffer_binding_size"].as_u64().unwrap() >= 1 << 27);
+}
