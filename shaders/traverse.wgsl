@@ -75,7 +75,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 let cell = u32(l.x) | (u32(l.y) << log2.x) | (u32(l.z) << (log2.x + log2.y));
                 let w = 2u * ((brick_index << cells_log2) | cell) + select(1u, 0u, last);
                 if (params.policy == POLICY_PER_SCAN) {
-                    atomicOr(&marks[w], bit);
+                    // Rays of one scan share the cells near the sensor: a
+                    // load skips most read-modify-writes (same result).
+                    if ((atomicLoad(&marks[w]) & bit) == 0u) {
+                        atomicOr(&marks[w], bit);
+                    }
                 } else {
                     atomicAdd(&marks[w], 1u);
                 }

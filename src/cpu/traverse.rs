@@ -150,7 +150,11 @@ fn traverse_ray(
         let w = 2 * ((brick_index << cells_log2) | cell) + if last { 0 } else { 1 };
         let m = &marks[w as usize];
         if params.policy == POLICY_PER_SCAN {
-            m.fetch_or(bit, Ordering::Relaxed);
+            // Rays of one scan share the cells near the sensor: a plain load
+            // skips most read-modify-writes. Same result, fewer atomics.
+            if m.load(Ordering::Relaxed) & bit == 0 {
+                m.fetch_or(bit, Ordering::Relaxed);
+            }
         } else {
             m.fetch_add(1, Ordering::Relaxed);
         }
