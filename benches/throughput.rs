@@ -28,7 +28,7 @@ fn main() {
             policy == Policy::PerScan,
             Path::new("target/occmap-bench"),
         ) {
-            Ok(report) => print!("{}\n", report.table()),
+            Ok(report) => println!("{}", report.table()),
             Err(e) => {
                 eprintln!("bench failed: {e}");
                 std::process::exit(1);

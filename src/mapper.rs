@@ -127,7 +127,15 @@ impl Mapper {
     /// "cpu (N threads)" or "gpu (adapter name, backend)".
     pub fn backend_name(&self) -> String {
         match &self.engine {
-            Engine::Cpu(_) => format!("cpu ({} threads)", rayon::current_num_threads()),
+            Engine::Cpu(_) => format!(
+                "cpu ({} thread{})",
+                rayon::current_num_threads(),
+                if rayon::current_num_threads() == 1 {
+                    ""
+                } else {
+                    "s"
+                }
+            ),
             Engine::Gpu(g) => format!("gpu ({})", g.context().describe()),
         }
     }
