@@ -60,6 +60,8 @@ pub fn run(cli: Cli) -> Result<i32> {
                 skip_bad,
                 up,
             };
+            // Bad flags are reported before any input is read.
+            map_config(&map, Dims::Two)?;
             let mut scans = Vec::new();
             let mut skipped = Vec::new();
             for path in &inputs {
