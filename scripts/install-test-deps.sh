@@ -13,6 +13,8 @@ have_lavapipe() {
 }
 have_lavapipe || need+=(mesa-vulkan-drivers libvulkan1)
 [ -f /usr/include/octomap/octomap.h ] || need+=(liboctomap-dev)
+# graph2tree: OctoMap's own map of a scan graph, which the .bt tests compare against.
+command -v graph2tree >/dev/null || need+=(octomap-tools)
 command -v g++ >/dev/null || need+=(g++)
 
 if [ ${#need[@]} -eq 0 ]; then

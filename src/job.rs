@@ -104,15 +104,16 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
     let first = head
         .lines()
         .map(str::trim)
-        .find(|l| !l.is_empty() && !(l.starts_with('#') && !l.starts_with("# .PCD")));
+        .find(|l| !l.is_empty() && (!l.starts_with('#') || l.starts_with("# .PCD")));
     let word = first.and_then(|l| l.split_whitespace().next());
     match word {
-        Some("# .PCD" | "#" | "VERSION" | "FIELDS") => return Ok(InputFormat::Pcd),
+        // "# .PCD v0.7" is the only comment line kept above.
+        Some("#" | "VERSION" | "FIELDS") => return Ok(InputFormat::Pcd),
         Some("NODE") => return Ok(InputFormat::GraphLog),
         Some(w) if CARMEN_TAGS.contains(&w) => return Ok(InputFormat::Carmen),
         _ => {}
     }
-    if first.is_some_and(|l| l.starts_with("# .PCD")) || ext.as_deref() == Some("pcd") {
+    if ext.as_deref() == Some("pcd") {
         return Ok(InputFormat::Pcd);
     }
     match word {
