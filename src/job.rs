@@ -236,6 +236,10 @@ pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserSca
 /// Reads (or simulates) one input, with what was skipped.
 pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
     use crate::io::{depth, graph, pcd, ply};
+    // A directory without camera intrinsics: every cloud file in it, in name order.
+    if path.is_dir() && !path.join(depth::INTRINSICS_FILE).is_file() && opts.format.is_none() {
+        return load_cloud_dir(path, opts);
+    }
     let format = match opts.format {
         Some(f) => f,
         None if path.is_dir() => InputFormat::Depth,
@@ -324,6 +328,43 @@ impl From<LaserScan> for Measurement {
     fn from(l: LaserScan) -> Self {
         Measurement::Laser(l)
     }
+}
+
+/// The `.pcd` and `.ply` files of a directory, sorted by name; under
+/// `skip_bad` a file that fails is skipped.
+fn load_cloud_dir(dir: &Path, opts: &InputOptions) -> Result<Loaded> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pcd") || e.eq_ignore_ascii_case("ply"))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::input(
+            dir,
+            0,
+            "",
+            format!(
+                "directory holds neither {} (depth frames) nor .pcd/.ply clouds",
+                crate::io::depth::INTRINSICS_FILE
+            ),
+        ));
+    }
+    let mut all = Loaded::default();
+    for f in files {
+        match load_input(&f, opts) {
+            Ok(l) => {
+                all.measurements.extend(l.measurements);
+                all.skipped.extend(l.skipped);
+            }
+            Err(e) if opts.skip_bad => all.skipped.push(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(all)
 }
 
 /// Reads (or simulates) the measurements of one input file (failing on the

@@ -375,6 +375,34 @@ fn pcd_ascii_and_binary_with_viewpoint() {
     let e = load_err(&write("nn.pcd", nn), &InputOptions::default());
     assert!(e.contains("`two` is not a number"), "{e}");
     let _ = pcd::decode_pcd(Path::new("x"), b"VERSION 0.7\n").unwrap_err();
+
+    // A directory of clouds, one with a 4x4 pose file beside it that
+    // overrides its VIEWPOINT; a bad one is skipped under --skip-bad.
+    let dir = tmp("clouds");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("a.pcd"), &ascii).unwrap();
+    std::fs::write(dir.join("b.pcd"), &bin).unwrap();
+    std::fs::write(
+        dir.join("b.pose.txt"),
+        "1 0 0 5\n0 1 0 6\n0 0 1 7\n0 0 0 1\n",
+    )
+    .unwrap();
+    std::fs::write(dir.join("c.pcd"), "VERSION 0.7\nFIELDS x\n").unwrap();
+    let e = load_err(&dir, &InputOptions::default());
+    assert!(e.contains("c.pcd"), "{e}");
+    let l = load(
+        &dir,
+        &InputOptions {
+            skip_bad: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((l.measurements.len(), l.skipped.len()), (2, 1));
+    let Measurement::Cloud(b) = &l.measurements[1] else {
+        panic!()
+    };
+    assert_eq!(b.translation, glam::DVec3::new(5.0, 6.0, 7.0));
 }
 
 #[test]
