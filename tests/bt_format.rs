@@ -285,3 +285,73 @@ fn a_2d_map_exports_as_a_flat_tree_octomap_reads() {
     m.set([40_000, 0, 0], f.l_max);
     assert!(bt::encode_bt(&m).is_err());
 }
+
+#[test]
+fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
+    use occmap::job::{self, InputOptions, Measurement};
+    // The five real depth frames, every 4th pixel, as a scan graph both
+    // mappers read: the same f32 points and poses on both sides.
+    let dir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/3d/rgbd_studyroom"
+    );
+    let opts = InputOptions {
+        depth: occmap::io::depth::DepthOptions {
+            stride: 4,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let clouds: Vec<_> = job::load_measurements(Path::new(dir), &opts)
+        .unwrap()
+        .into_iter()
+        .map(|m| match m {
+            Measurement::Cloud(c) => c,
+            _ => unreachable!(),
+        })
+        .collect();
+    let graph = tmp("room.graph");
+    occmap::io::graph::write_graph(&graph, &clouds).unwrap();
+    let (ours, theirs) = (tmp("room-occmap.bt"), tmp("room-octomap.bt"));
+    let out = occmap(&[
+        "map",
+        graph.to_str().unwrap(),
+        "--resolution",
+        "0.05",
+        "--max-range",
+        "10",
+        "--backend",
+        "cpu",
+        "--bt",
+        ours.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let g2t = Command::new("graph2tree")
+        .args([
+            "-i",
+            graph.to_str().unwrap(),
+            "-res",
+            "0.05",
+            "-m",
+            "10",
+            "-o",
+        ])
+        .arg(&theirs)
+        .output()
+        .unwrap_or_else(|e| panic!("graph2tree not found ({e}); {INSTALL}"));
+    assert!(
+        g2t.status.success(),
+        "{}",
+        String::from_utf8_lossy(&g2t.stderr)
+    );
+    let c = octomap_json(&[&ours, &theirs], "compare");
+    let n = |k: &str| c[k].as_u64().unwrap();
+    let total = n("agree") + n("differ") + n("only_a") + n("only_b");
+    let agreement = n("agree") as f64 / total as f64;
+    eprintln!("occmap vs OctoMap on the RGB-D room at 5 cm: {c} ({agreement:.5})");
+    assert!(agreement > 0.99, "{c}");
+}

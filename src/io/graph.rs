@@ -176,6 +176,46 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
     Ok(clouds)
 }
 
+/// Writes clouds as a binary scan graph OctoMap reads (`graph2tree`), with
+/// no edges: each cloud's points in its sensor frame, its pose as the node's.
+/// OctoMap keeps f32 coordinates; a cloud whose sensor origin is not zero is
+/// refused (a node's scan is seen from its pose's translation).
+pub fn encode_graph(clouds: &[PointCloud]) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    let vec3 = |out: &mut Vec<u8>, v: [f64; 3]| {
+        out.extend_from_slice(&3u32.to_le_bytes());
+        for x in v {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    };
+    out.extend_from_slice(&(clouds.len() as u32).to_le_bytes());
+    for (id, c) in clouds.iter().enumerate() {
+        if c.sensor_origin != DVec3::ZERO {
+            return Err(Error::Invalid {
+                what: "scan graph",
+                reason: format!("cloud {id} has a sensor origin off its pose"),
+            });
+        }
+        out.extend_from_slice(&(c.points.len() as u32).to_le_bytes());
+        for p in &c.points {
+            vec3(&mut out, p.to_array());
+        }
+        vec3(&mut out, c.translation.to_array());
+        out.extend_from_slice(&4u32.to_le_bytes());
+        let q = c.rotation;
+        for x in [q.w, q.x, q.y, q.z] {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out.extend_from_slice(&(id as u32).to_le_bytes());
+    }
+    out.extend_from_slice(&0u32.to_le_bytes());
+    Ok(out)
+}
+
+pub fn write_graph(path: &Path, clouds: &[PointCloud]) -> Result<()> {
+    super::write_atomic(path, &encode_graph(clouds)?)
+}
+
 /// Parses OctoMap's plain-text scan log. Under `skip_bad` a bad point line
 /// is skipped; a bad NODE line skips its whole scan.
 pub fn read_graph_log(
