@@ -688,3 +688,43 @@ fn carmen_pose_conventions() {
     // No saturation value in a tiny log: the SICK default.
     assert_eq!(l.range_max, carmen::SICK_NO_RETURN);
 }
+
+#[test]
+fn decoders_never_panic_on_cut_or_scrambled_input() {
+    use occmap::io::bt;
+    let mut pcd_bin = pcd_header(2, "binary").into_bytes();
+    pcd_bin.extend_from_slice(&[0u8; 32]);
+    let ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
+    let mut ply = ply;
+    ply.extend_from_slice(&[0u8; 24]);
+    let graph = std::fs::read(data("octomap/spherical_scan.graph")).unwrap()[..2000].to_vec();
+    let bt_bytes = std::fs::read(data("octomap/geb079.bt")).unwrap()[..3000].to_vec();
+    let p = Path::new("fuzz");
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    for input in [&pcd_bin, &ply, &graph, &bt_bytes] {
+        for cut in 0..input.len().min(400) {
+            let b = &input[..cut];
+            let _ = pcd::decode_pcd(p, b);
+            let _ = ply::decode_ply(p, b);
+            let _ = graph::read_graph(p, b);
+            let _ = bt::decode_bt(b, p);
+        }
+        // Scrambled bytes at random places (xorshift: deterministic).
+        for _ in 0..300 {
+            let mut b = input.clone();
+            for _ in 0..4 {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                let i = (seed as usize) % b.len();
+                b[i] = (seed >> 32) as u8;
+            }
+            let _ = pcd::decode_pcd(p, &b);
+            let _ = ply::decode_ply(p, &b);
+            let _ = graph::read_graph(p, &b);
+            if let Ok(t) = bt::decode_bt(&b, p) {
+                let _ = t.to_map(p);
+            }
+        }
+    }
+}
