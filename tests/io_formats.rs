@@ -254,6 +254,14 @@ fn cli_skip_bad_reports_the_count() {
     assert_eq!(v["skipped_readings"], 1);
     assert_eq!(v["stats"]["scans"], 3);
     assert!(String::from_utf8_lossy(&out.stderr).contains("skipped 1 bad reading"));
+    // stderr is a pipe here: no progress bar, no escape codes, even unasked.
+    let out = Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .args(["map", p.to_str().unwrap(), "--backend", "cpu", "--skip-bad"])
+        .env_remove("OCCMAP_NO_PROGRESS")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(!out.stderr.contains(&0x1b) && !out.stdout.contains(&0x1b));
 }
 
 #[test]
@@ -352,6 +360,37 @@ fn pcd_ascii_and_binary_with_viewpoint() {
             s.rays[0].end
         );
     }
+    // binary_compressed: columns (x x x, y y y, z z z, i i i), LZF with
+    // literal runs and one back reference (the last two 7.0 intensities).
+    let mut cols = Vec::new();
+    for a in 0..3 {
+        for p in &pts {
+            cols.extend_from_slice(&p[a].to_le_bytes());
+        }
+    }
+    cols.extend_from_slice(&7.0f32.to_le_bytes());
+    // Literal runs hold at most 32 bytes.
+    let mut lzf = Vec::new();
+    for chunk in cols.chunks(32) {
+        lzf.push((chunk.len() - 1) as u8);
+        lzf.extend_from_slice(chunk);
+    }
+    // Copy 8 bytes from 4 back (overlapping): two more 7.0s.
+    lzf.extend_from_slice(&[((8 - 2) << 5) as u8, 3]);
+    let mut comp = pcd_header(3, "binary_compressed").into_bytes();
+    comp.extend_from_slice(&(lzf.len() as u32).to_le_bytes());
+    comp.extend_from_slice(&48u32.to_le_bytes());
+    comp.extend_from_slice(&lzf);
+    let c = pcd::decode_pcd(Path::new("c.pcd"), &comp).unwrap();
+    assert_eq!(c.points[1], glam::DVec3::new(0.0, 2.0, 0.0));
+    assert_eq!(c.points[2], glam::DVec3::new(0.0, 0.0, 3.0));
+    let mut bad = comp.clone();
+    let last = bad.len() - 1;
+    bad[last] = 200;
+    let e = pcd::decode_pcd(Path::new("c.pcd"), &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("corrupt LZF"), "{e}");
     // Header and data disagree.
     let short = ascii
         .replacen("POINTS 3", "POINTS 4", 1)

@@ -1,4 +1,5 @@
-//! PCD point clouds (PCL's format), `DATA ascii` and `DATA binary`.
+//! PCD point clouds (PCL's format), `DATA ascii`, `binary` and
+//! `binary_compressed` (LZF).
 //!
 //! The header names the fields; occmap reads `x y z` (float, 4 or 8 bytes)
 //! and skips the rest. `VIEWPOINT tx ty tz qw qx qy qz` is the sensor pose;
@@ -197,27 +198,54 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     match data_kind.as_str() {
         "ascii" => {
             let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
-                err(0, "DATA", format!("ascii data is not text at byte {}", pos + e.valid_up_to()))
+                err(
+                    0,
+                    "DATA",
+                    format!("ascii data is not text at byte {}", pos + e.valid_up_to()),
+                )
             })?;
-            for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            for (i, line) in text
+                .lines()
+                .enumerate()
+                .filter(|(_, l)| !l.trim().is_empty())
+            {
                 let ln = header_lines + i + 1;
                 if pts.len() == n {
-                    return Err(err(ln, "POINTS", format!("more data rows than the header's POINTS {n}")));
+                    return Err(err(
+                        ln,
+                        "POINTS",
+                        format!("more data rows than the header's POINTS {n}"),
+                    ));
                 }
                 let toks: Vec<&str> = line.split_whitespace().collect();
                 if toks.len() != columns {
-                    return Err(err(ln, "", format!("row has {} values, the header declares {columns}", toks.len())));
+                    return Err(err(
+                        ln,
+                        "",
+                        format!(
+                            "row has {} values, the header declares {columns}",
+                            toks.len()
+                        ),
+                    ));
                 }
                 let mut p = [0.0; 3];
                 for (a, &(_, c, _)) in xyz.iter().enumerate() {
                     p[a] = toks[c].parse::<f64>().map_err(|_| {
-                        err(ln, ["x", "y", "z"][a], format!("`{}` is not a number", toks[c]))
+                        err(
+                            ln,
+                            ["x", "y", "z"][a],
+                            format!("`{}` is not a number", toks[c]),
+                        )
                     })?;
                 }
                 pts.push(DVec3::from(p));
             }
             if pts.len() != n {
-                return Err(err(0, "POINTS", format!("header declares {n} points, the data holds {}", pts.len())));
+                return Err(err(
+                    0,
+                    "POINTS",
+                    format!("header declares {n} points, the data holds {}", pts.len()),
+                ));
             }
         }
         "binary" => {
@@ -242,10 +270,62 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                 pts.push(DVec3::from(p));
             }
         }
+        "binary_compressed" => {
+            // u32 compressed size, u32 raw size, LZF data; the raw data holds
+            // each field's column in turn (all x, then all y, ...).
+            let left = bytes.len() - pos;
+            if left < 8 {
+                return Err(err(
+                    0,
+                    "DATA",
+                    format!("compressed data at byte {pos} is truncated: {left} bytes"),
+                ));
+            }
+            let csize = u32::from_le_bytes(bytes[pos..pos + 4].try_into().unwrap()) as usize;
+            let usize_ = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
+            let need = n as u128 * record as u128;
+            if usize_ as u128 != need {
+                return Err(err(0, "POINTS", format!(
+                    "header declares {n} points of {record} bytes ({need} bytes), the compressed block at byte {pos} holds {usize_}"
+                )));
+            }
+            if csize > left - 8 {
+                return Err(err(
+                    0,
+                    "DATA",
+                    format!(
+                        "compressed block at byte {pos} declares {csize} bytes, {} follow",
+                        left - 8
+                    ),
+                ));
+            }
+            let raw = lzf_decompress(&bytes[pos + 8..pos + 8 + csize], usize_).map_err(|r| {
+                err(
+                    0,
+                    "DATA",
+                    format!("corrupt LZF data after byte {}: {r}", pos + 8),
+                )
+            })?;
+            for i in 0..n {
+                let mut p = [0.0; 3];
+                for (a, &(o, _, size)) in xyz.iter().enumerate() {
+                    let at = o * n + i * size;
+                    let b = &raw[at..at + size];
+                    p[a] = if size == 4 {
+                        f32::from_le_bytes(b.try_into().unwrap()) as f64
+                    } else {
+                        f64::from_le_bytes(b.try_into().unwrap())
+                    };
+                }
+                pts.push(DVec3::from(p));
+            }
+        }
         other => {
-            return Err(err(header_lines, "DATA", format!(
-                "DATA `{other}` is not supported (ascii or binary; convert binary_compressed with pcl_convert_pcd_ascii_binary)"
-            )))
+            return Err(err(
+                header_lines,
+                "DATA",
+                format!("DATA `{other}` is not supported (ascii, binary or binary_compressed)"),
+            ))
         }
     }
     Ok(PointCloud {
@@ -254,4 +334,53 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
         translation: pose.translation,
         rotation: pose.rotation,
     })
+}
+
+/// LZF (liblzf, as PCL uses it): a control byte below 32 copies that many
+/// plus one literal bytes; otherwise its top 3 bits (7: plus the next byte)
+/// plus 2 is a length to copy from `1 + (low 5 bits << 8 | next byte)` bytes
+/// back. The output must come out exactly `expected` bytes long.
+pub fn lzf_decompress(input: &[u8], expected: usize) -> std::result::Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(expected);
+    let mut ip = 0;
+    while ip < input.len() {
+        let ctrl = input[ip] as usize;
+        ip += 1;
+        if ctrl < 32 {
+            let len = ctrl + 1;
+            if ip + len > input.len() {
+                return Err(format!("literal run of {len} bytes passes the end"));
+            }
+            out.extend_from_slice(&input[ip..ip + len]);
+            ip += len;
+        } else {
+            let mut len = ctrl >> 5;
+            if len == 7 {
+                len += *input.get(ip).ok_or("length byte missing")? as usize;
+                ip += 1;
+            }
+            let back =
+                ((ctrl & 0x1f) << 8) + *input.get(ip).ok_or("offset byte missing")? as usize + 1;
+            ip += 1;
+            if back > out.len() {
+                return Err(format!("back reference {back} before the start"));
+            }
+            let start = out.len() - back;
+            // Byte by byte: the copy may overlap what it writes.
+            for k in 0..len + 2 {
+                let b = out[start + k];
+                out.push(b);
+            }
+        }
+        if out.len() > expected {
+            return Err(format!("more than the {expected} bytes declared"));
+        }
+    }
+    if out.len() != expected {
+        return Err(format!(
+            "{} bytes instead of the {expected} declared",
+            out.len()
+        ));
+    }
+    Ok(out)
 }
