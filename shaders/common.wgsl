@@ -16,9 +16,13 @@ struct Params {
     l_min: i32,
     l_max: i32,
     frac_bits: u32,
-    max_count: u32,
+    mark_words: u32,
+    model: u32,
+    table_len: u32,
+    counts: u32,
     _pad0: u32,
     _pad1: u32,
+    _pad2: u32,
 }
 
 // Fixed-point ray: endpoints in cells * 2^frac_bits.
@@ -27,6 +31,10 @@ struct Ray {
     flags: u32,
     end: vec3<i32>,
     scan: u32,
+    hit_step: u32,
+    step_len: u32,
+    weight: u32,
+    fan: u32,
 }
 
 // One slot of the per-batch brick hash table (open addressing, linear probing).
@@ -37,6 +45,10 @@ struct BrickEntry {
 
 const POLICY_PER_SCAN: u32 = 0u;
 const POLICY_PER_RAY: u32 = 1u;
+const MODEL_CONSTANT: u32 = 0u;
+const MODEL_GAUSSIAN: u32 = 1u;
+const WEIGHT_ONE: u32 = 1024u;
+const TABLE_SHIFT: u32 = 4u;
 const FLAG_HIT: u32 = 1u;
 const EMPTY: u32 = 0xffffffffu;
 const UNKNOWN: i32 = -2147483647i - 1i;

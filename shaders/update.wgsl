@@ -1,12 +1,16 @@
 // Stage `update`: one invocation per cell of the batch's bricks. Applies the
-// inverse sensor model to the stored log-odds and clamps. Each invocation owns
-// its cell, so no atomics are needed. CPU twin: src/cpu/update.rs.
+// batch's evidence to the stored log-odds (and hit/miss counts) and clamps.
+// Each invocation owns its cell, so no atomics are needed.
+// CPU twin: src/cpu/update.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> marks: array<u32>;
 // Batch-local brick -> slot in the map's cell pool.
 @group(0) @binding(2) var<storage, read> slots: array<u32>;
 @group(0) @binding(3) var<storage, read_write> cells: array<i32>;
+// Hit and miss counts per cell (written only when params.counts == 1).
+@group(0) @binding(4) var<storage, read_write> hits: array<u32>;
+@group(0) @binding(5) var<storage, read_write> misses: array<u32>;
 
 // One Bayes step in log-odds: unknown cells start from the prior (0).
 fn apply(l: i32, increment: i32) -> i32 {
@@ -20,28 +24,41 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (i >= params.n_cells) {
         return;
     }
-    let hits = marks[2u * i];
-    let frees = marks[2u * i + 1u];
-    if ((hits | frees) == 0u) {
+    let m = params.mark_words * i;
+    let hit_mark = marks[m];
+    let free_mark = marks[m + 1u];
+    var touched = (hit_mark | free_mark) != 0u;
+    if (params.policy == POLICY_PER_RAY) {
+        touched = touched || marks[m + 2u] != 0u;
+    }
+    if (!touched) {
         return;
     }
     let cells_log2 = params.log2_x + params.log2_y + params.log2_z;
     let j = (slots[i >> cells_log2] << cells_log2) | (i & ((1u << cells_log2) - 1u));
     var l = cells[j];
+    var dh = 0u;
+    var dm = 0u;
     if (params.policy == POLICY_PER_SCAN) {
         // Scans in order; within a scan a hit wins over a free pass.
         for (var s = 0u; s < params.n_scans; s++) {
             let bit = 1u << s;
-            if ((hits & bit) != 0u) {
+            if ((hit_mark & bit) != 0u) {
                 l = apply(l, params.l_hit);
-            } else if ((frees & bit) != 0u) {
+            } else if ((free_mark & bit) != 0u) {
                 l = apply(l, params.l_miss);
             }
         }
+        dh = countOneBits(hit_mark);
+        dm = countOneBits(free_mark & ~hit_mark);
     } else {
-        let h = i32(min(hits, params.max_count));
-        let m = i32(min(frees, params.max_count));
-        l = apply(l, h * params.l_hit + m * params.l_miss);
+        l = apply(l, bitcast<i32>(marks[m + 2u]));
+        dh = hit_mark;
+        dm = free_mark;
     }
     cells[j] = l;
+    if (params.counts == 1u) {
+        hits[j] = hits[j] + dh;
+        misses[j] = misses[j] + dm;
+    }
 }

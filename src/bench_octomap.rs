@@ -21,14 +21,14 @@ fn encode(config: &MapConfig, scans: &[Measurement]) -> Result<Vec<u8>, String> 
     out.extend_from_slice(&config.max_range.to_le_bytes());
     let nonempty = scans
         .iter()
-        .filter(|s| s.to_scan().is_ok_and(|s| !s.rays.is_empty()))
+        .filter(|s| s.to_scan(config).is_ok_and(|s| !s.rays.is_empty()))
         .count();
     out.extend_from_slice(&(nonempty as u32).to_le_bytes());
     // occmap puts 2D rays in the middle of layer 0; so does the baseline.
     let flat = config.dims == crate::Dims::Two;
     let z = |v: f64| if flat { 0.5 * config.resolution } else { v };
     for s in scans {
-        let scan = s.to_scan().map_err(|e| e.to_string())?;
+        let scan = s.to_scan(config).map_err(|e| e.to_string())?;
         let Some(first) = scan.rays.first() else {
             continue;
         };

@@ -40,6 +40,48 @@ impl std::str::FromStr for Policy {
     }
 }
 
+/// The inverse sensor model: what one ray says about the cells it crosses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorModel {
+    /// OctoMap's: `logit(p_hit)` at the measured cell, `logit(p_miss)` on the way.
+    #[default]
+    Constant,
+    /// For a sensor with range noise `sigma`: the occupied increment spread
+    /// around the measured range by a Gaussian, free before it, unknown beyond
+    /// (3 sigma past the measurement). Needs the per-ray policy.
+    Gaussian,
+    /// Sonar cones: each reading is a fan of rays over the opening angle,
+    /// free inside the cone, occupied on the arc, weighted by the angle off
+    /// the axis and by how densely the fan covers each cell (per-ray policy
+    /// for the weights; per-scan maps the cone unweighted).
+    Sonar,
+}
+
+impl SensorModel {
+    pub fn name(self) -> &'static str {
+        match self {
+            SensorModel::Constant => "constant",
+            SensorModel::Gaussian => "gaussian",
+            SensorModel::Sonar => "sonar",
+        }
+    }
+}
+
+impl std::str::FromStr for SensorModel {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "constant" => Ok(SensorModel::Constant),
+            "gaussian" => Ok(SensorModel::Gaussian),
+            "sonar" => Ok(SensorModel::Sonar),
+            _ => Err(format!(
+                "unknown sensor model `{s}` (expected constant, gaussian or sonar)"
+            )),
+        }
+    }
+}
+
 /// 2D maps are 3D maps one cell thick; the only differences are the brick
 /// shape and that sensors put every ray in layer z = 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -71,6 +113,19 @@ pub struct MapConfig {
     pub policy: Policy,
     /// Scans per batch: the unit of GPU work, and for `per-ray` the unit of clamping.
     pub batch_scans: u32,
+    /// The inverse sensor model.
+    #[serde(default)]
+    pub model: SensorModel,
+    /// Range noise of the sensor (metres), used by the Gaussian model.
+    #[serde(default = "default_sigma")]
+    pub sigma: f64,
+    /// Keep hit and miss counts per cell (for the counting and Beta estimators).
+    #[serde(default)]
+    pub counts: bool,
+}
+
+fn default_sigma() -> f64 {
+    0.05
 }
 
 impl Default for MapConfig {
@@ -87,6 +142,9 @@ impl Default for MapConfig {
             max_range: 30.0,
             policy: Policy::PerScan,
             batch_scans: MAX_SCANS_PER_BATCH,
+            model: SensorModel::Constant,
+            sigma: default_sigma(),
+            counts: false,
         }
     }
 }
@@ -209,6 +267,37 @@ impl MapConfig {
                     MAX_RAY_CELLS,
                     MAX_RAY_CELLS as f64 * r,
                     r
+                )
+            },
+        )?;
+        check(
+            self.sigma.is_finite() && self.sigma > 0.0 && self.sigma / r <= 80.0,
+            "sigma",
+            || {
+                format!(
+                    "{} m must be > 0 and at most 80 cells ({} m at {r} m resolution)",
+                    self.sigma,
+                    80.0 * r
+                )
+            },
+        )?;
+        check(
+            self.model != SensorModel::Gaussian || self.policy == Policy::PerRay,
+            "model",
+            || {
+                "the gaussian model gives every ray its own increments; it needs --policy per-ray \
+                 (per-scan updates each cell once per scan with the constant model)"
+                    .into()
+            },
+        )?;
+        check(
+            self.model != SensorModel::Gaussian
+                || (self.max_range + 3.0 * self.sigma) / r <= MAX_RAY_CELLS as f64,
+            "max_range",
+            || {
+                format!(
+                    "max_range + 3 sigma ({} m) is more than {MAX_RAY_CELLS} cells",
+                    self.max_range + 3.0 * self.sigma
                 )
             },
         )?;

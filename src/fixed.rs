@@ -26,9 +26,10 @@ pub const MAX_RAY_CELLS: i64 = 8000;
 pub const MAX_COORD_CELLS: i64 = 1 << 22;
 /// Scans per batch are bits of a `u32` under the per-scan policy.
 pub const MAX_SCANS_PER_BATCH: u32 = 32;
-/// Per-ray counts are saturated here before they are multiplied by an
-/// increment, so `count * increment` fits `i32` (2^17 * 2^13 = 2^30).
-pub const MAX_COUNT: u32 = 1 << 17;
+/// Most rays in one per-ray batch: each ray adds at most MAX_INCREMENT to a
+/// cell's sum, so the sum fits `i32` (2^17 * 2^13 = 2^30). Larger scans are
+/// split into several batches (per-ray has no per-scan semantics to keep).
+pub const MAX_RAYS_PER_RAY_BATCH: usize = 1 << 17;
 
 pub fn logit(p: f64) -> f64 {
     (p / (1.0 - p)).ln()

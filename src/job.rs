@@ -5,7 +5,7 @@ use crate::io::carmen::{self, CarmenOptions};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats};
 use crate::ray::Scan;
-use crate::sensor::{LaserScan, PointCloud};
+use crate::sensor::{LaserScan, PointCloud, SonarReading};
 use crate::sim::{self, Scene};
 use crate::Dims;
 use crate::MapConfig;
@@ -83,20 +83,33 @@ pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserSca
 pub enum Measurement {
     Laser(LaserScan),
     Cloud(PointCloud),
+    /// One measurement of a sonar ring: a reading per sonar.
+    Sonar(Vec<SonarReading>),
 }
 
 impl Measurement {
-    pub fn to_scan(&self) -> Result<Scan> {
+    /// The rays of the measurement for a map with `config` (the sonar cone
+    /// depends on the model and the resolution).
+    pub fn to_scan(&self, config: &MapConfig) -> Result<Scan> {
         match self {
             Measurement::Laser(l) => l.to_scan(),
             Measurement::Cloud(c) => c.to_scan(),
+            Measurement::Sonar(readings) => {
+                let mut scan = Scan::default();
+                for r in readings {
+                    let s = r.to_scan(config.model, config.resolution)?;
+                    scan.rays.extend(s.rays);
+                    scan.dropped += s.dropped;
+                }
+                Ok(scan)
+            }
         }
     }
 
-    /// The map a measurement belongs in: lasers are planar, clouds are 3D.
+    /// The map a measurement belongs in: lasers and sonars are planar, clouds 3D.
     pub fn dims(&self) -> Dims {
         match self {
-            Measurement::Laser(_) => Dims::Two,
+            Measurement::Laser(_) | Measurement::Sonar(_) => Dims::Two,
             Measurement::Cloud(_) => Dims::Three,
         }
     }
@@ -195,9 +208,10 @@ pub fn map_laser_scans(
 /// Feeds measurements to a mapper and times it (conversion to rays included).
 pub fn run_mapper(mut mapper: Mapper, scans: &[Measurement]) -> Result<MapRun> {
     let backend = mapper.backend_name();
+    let config = mapper.config().clone();
     let start = Instant::now();
     for (i, ls) in scans.iter().enumerate() {
-        let scan = ls.to_scan().map_err(|e| match e {
+        let scan = ls.to_scan(&config).map_err(|e| match e {
             Error::Invalid { what, reason } => Error::Invalid {
                 what,
                 reason: format!("scan {i}: {reason}"),

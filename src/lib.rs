@@ -11,6 +11,7 @@ mod bench_octomap;
 pub mod config;
 pub mod cpu;
 pub mod error;
+pub mod estimate;
 pub mod fixed;
 pub mod gpu;
 pub mod io;
@@ -24,7 +25,7 @@ pub mod sensor;
 pub mod sim;
 pub mod stage;
 
-pub use config::{Dims, MapConfig, Policy};
+pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
 pub use map::{compare, CellState, Map, MapDiff};
 pub use mapper::{Backend, Mapper, MapperStats};

@@ -47,6 +47,21 @@ impl BrickIndex {
     }
 }
 
+/// A map's cell layers, slot-major.
+#[derive(Clone, Debug, Default)]
+pub struct MapLayers {
+    pub cells: Vec<i32>,
+    pub hits: Vec<u32>,
+    pub misses: Vec<u32>,
+}
+
+/// Mutable views of a map's layers (slot-major).
+pub struct LayersMut<'a> {
+    pub cells: &'a mut [i32],
+    pub hits: &'a mut [u32],
+    pub misses: &'a mut [u32],
+}
+
 /// What a cell is, read with the map's occupancy threshold.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CellState {
@@ -61,6 +76,10 @@ pub struct Map {
     pub shape: BrickShape,
     index: BrickIndex,
     cells: Vec<i32>,
+    /// Hit and miss counts per cell, same layout as `cells`; empty unless
+    /// `config.counts`.
+    hits: Vec<u32>,
+    misses: Vec<u32>,
 }
 
 /// Counts and extent of a map, as `occmap info` reports them.
@@ -87,28 +106,66 @@ impl Map {
             shape,
             index: BrickIndex::default(),
             cells: Vec::new(),
+            hits: Vec::new(),
+            misses: Vec::new(),
         }
     }
 
-    /// Builds a map from an index and its slot-major cells (the GPU download).
-    pub fn from_parts(config: MapConfig, index: BrickIndex, cells: Vec<i32>) -> Self {
+    /// Builds a map from an index and its slot-major layers (the GPU
+    /// download). Count layers are empty unless `config.counts`.
+    pub fn from_parts(config: MapConfig, index: BrickIndex, layers: MapLayers) -> Self {
         let shape = config.brick_shape();
-        assert_eq!(cells.len(), index.len() * shape.cells_per_brick());
+        let n = index.len() * shape.cells_per_brick();
+        let counts = if config.counts { n } else { 0 };
+        assert!(
+            layers.cells.len() == n && layers.hits.len() == counts && layers.misses.len() == counts,
+            "layer sizes do not match the brick index"
+        );
         Map {
             config,
             shape,
             index,
-            cells,
+            cells: layers.cells,
+            hits: layers.hits,
+            misses: layers.misses,
         }
+    }
+
+    /// Hit and miss counts of a cell, when the map keeps them.
+    pub fn counts(&self, cell: CellKey) -> Option<(u32, u32)> {
+        if !self.config.counts {
+            return None;
+        }
+        let slot = self.index.get(&self.shape.brick_of(cell))? as usize;
+        let i = slot * self.shape.cells_per_brick() + self.shape.index_in_brick(cell);
+        Some((self.hits[i], self.misses[i]))
+    }
+
+    /// The count layers (empty unless `config.counts`).
+    pub fn count_layers(&self) -> (&[u32], &[u32]) {
+        (&self.hits, &self.misses)
+    }
+
+    /// Sets a cell's counts (the map must keep counts).
+    pub fn set_counts(&mut self, cell: CellKey, hits: u32, misses: u32) {
+        assert!(self.config.counts, "this map keeps no counts");
+        let slot = self.ensure_brick(self.shape.brick_of(cell)) as usize;
+        let i = slot * self.shape.cells_per_brick() + self.shape.index_in_brick(cell);
+        self.hits[i] = hits;
+        self.misses[i] = misses;
     }
 
     pub fn index(&self) -> &BrickIndex {
         &self.index
     }
 
-    /// Index and cells together, for the CPU stages that allocate and update.
-    pub fn parts_mut(&mut self) -> (&mut BrickIndex, &mut Vec<i32>) {
-        (&mut self.index, &mut self.cells)
+    /// The cell layers, for readers that fill a map brick by brick.
+    pub fn layers_mut(&mut self) -> LayersMut<'_> {
+        LayersMut {
+            cells: &mut self.cells,
+            hits: &mut self.hits,
+            misses: &mut self.misses,
+        }
     }
 
     pub fn cells(&self) -> &[i32] {
@@ -121,6 +178,10 @@ impl Map {
         if new {
             let cpb = self.shape.cells_per_brick();
             self.cells.resize(self.cells.len() + cpb, UNKNOWN);
+            if self.config.counts {
+                self.hits.resize(self.cells.len(), 0);
+                self.misses.resize(self.cells.len(), 0);
+            }
         }
         slot
     }
@@ -209,9 +270,9 @@ impl Map {
         }
     }
 
-    /// Bytes of cell storage plus the brick index.
+    /// Bytes of cell storage (log-odds and counts) plus the brick index.
     pub fn memory_bytes(&self) -> u64 {
-        let cells = (self.cells.len() * std::mem::size_of::<i32>()) as u64;
+        let cells = ((self.cells.len() + self.hits.len() + self.misses.len()) * 4) as u64;
         // key (12 B) + slot (4 B) in the hash map, plus the key list.
         let index = (self.index.len() * (16 + 12)) as u64;
         cells + index
@@ -262,7 +323,15 @@ pub fn compare(a: &Map, b: &Map) -> MapDiff {
     let same_grid = a.config.resolution == b.config.resolution;
     for (c, va) in a.known_cells() {
         match b.get(c).filter(|_| same_grid) {
-            Some(vb) if vb == va => d.agree += 1,
+            // Counts take part when both maps keep them.
+            Some(vb)
+                if vb == va
+                    && (a.counts(c).is_none()
+                        || b.counts(c).is_none()
+                        || a.counts(c) == b.counts(c)) =>
+            {
+                d.agree += 1
+            }
             Some(vb) => {
                 d.differ += 1;
                 note(&mut d, c, Some(va), Some(vb));

@@ -3,13 +3,16 @@
 //! never of the backend, so both backends build the same map.
 
 use crate::config::MapConfig;
+use crate::config::{Policy, SensorModel};
 use crate::cpu::bricks::{bricks_of_ray, BrickTable};
 use crate::error::{Error, Result};
+use crate::fixed::MAX_RAYS_PER_RAY_BATCH;
 use crate::gpu::{GpuContext, GpuEngine};
 use crate::key::BrickKey;
+use crate::map::MapLayers;
 use crate::map::{BrickIndex, Map};
 use crate::ray::{prepare, FixedRay, Prepared, Scan};
-use crate::stage::Params;
+use crate::stage::{Params, TABLE_SHIFT, WEIGHT_ONE};
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -59,6 +62,26 @@ pub struct BatchInput<'a> {
     pub table: &'a BrickTable,
     /// Batch-local brick index -> slot in the map's pool.
     pub slots: &'a [u32],
+    /// The Gaussian model's table (at least one entry, unused otherwise).
+    pub gauss: &'a [i32],
+}
+
+/// The Gaussian model's table: `exp(-d^2 / 2 sigma^2)` in 1/1024 at
+/// d = i / 16 cell, out to 3 sigma. Computed once in f64 and shared by both
+/// backends, so they agree bit for bit.
+pub fn gauss_table(config: &MapConfig) -> Vec<i32> {
+    if config.model != SensorModel::Gaussian {
+        return vec![0];
+    }
+    let sigma_cells = config.sigma / config.resolution;
+    let step = (1u32 << TABLE_SHIFT) as f64 / 256.0;
+    let len = (3.0 * sigma_cells / step).ceil() as usize + 1;
+    (0..len)
+        .map(|i| {
+            let d = i as f64 * step;
+            (WEIGHT_ONE as f64 * (-d * d / (2.0 * sigma_cells * sigma_cells)).exp()).round() as i32
+        })
+        .collect()
 }
 
 enum Engine {
@@ -84,6 +107,7 @@ pub struct Mapper {
     /// Scratch for one scan's rays and new bricks.
     scan_rays: Vec<FixedRay>,
     scan_keys: Vec<BrickKey>,
+    gauss: Vec<i32>,
 }
 
 impl Mapper {
@@ -112,8 +136,14 @@ impl Mapper {
     }
 
     fn with_engine(config: MapConfig, engine: Engine) -> Self {
+        let gauss = gauss_table(&config);
+        let mut params = Params::new(&config);
+        if config.model == SensorModel::Gaussian {
+            params.table_len = gauss.len() as u32;
+        }
         Mapper {
-            params: Params::new(&config),
+            gauss,
+            params,
             config,
             index: BrickIndex::default(),
             engine,
@@ -150,10 +180,29 @@ impl Mapper {
 
     /// Adds one scan. It joins the current batch unless the batch is full.
     pub fn insert_scan(&mut self, scan: &Scan) -> Result<()> {
+        self.stats.scans += 1;
+        self.stats.dropped += scan.dropped;
+        // Per-ray sums must fit i32: a scan with more rays than a per-ray batch
+        // holds goes in as several parts (per-ray has no per-scan semantics).
+        if self.config.policy == Policy::PerRay && scan.rays.len() > MAX_RAYS_PER_RAY_BATCH {
+            for part in scan.rays.chunks(MAX_RAYS_PER_RAY_BATCH) {
+                self.insert_rays(part)?;
+            }
+            return Ok(());
+        }
+        self.insert_rays(&scan.rays)
+    }
+
+    /// Adds the rays of one scan (or of one part of a large per-ray scan).
+    fn insert_rays(&mut self, rays: &[crate::ray::Ray]) -> Result<()> {
+        let full = |b: &Batch, policy: Policy, rays: usize, bricks: usize, cpb: usize| {
+            (b.keys.len() + bricks) * cpb > MAX_BATCH_CELLS
+                || (policy == Policy::PerRay && b.rays.len() + rays > MAX_RAYS_PER_RAY_BATCH)
+        };
         let scan_index = self.batch.scans;
         self.scan_rays.clear();
-        let mut dropped = scan.dropped;
-        for ray in &scan.rays {
+        let mut dropped = 0;
+        for ray in rays {
             match prepare(ray, &self.config, scan_index)? {
                 Prepared::Ray(r) => self.scan_rays.push(r),
                 Prepared::TooShort => dropped += 1,
@@ -179,16 +228,24 @@ impl Mapper {
                 MAX_BATCH_CELLS
             )));
         }
-        if (self.batch.keys.len() + self.scan_keys.len()) * cpb > MAX_BATCH_CELLS {
+        let policy = self.config.policy;
+        if self.batch.scans > 0
+            && full(
+                &self.batch,
+                policy,
+                self.scan_rays.len(),
+                self.scan_keys.len(),
+                cpb,
+            )
+        {
             self.flush()?;
             // The scan now opens a new batch: renumber it and recollect its bricks.
-            return self.insert_scan(scan);
+            return self.insert_rays(rays);
         }
         for &k in &self.scan_keys {
             self.batch.local.insert(k, self.batch.keys.len() as u32);
             self.batch.keys.push(k);
         }
-        self.stats.scans += 1;
         self.stats.rays += self.scan_rays.len() as u64;
         self.stats.dropped += dropped;
         self.stats.cell_updates += self
@@ -236,6 +293,7 @@ impl Mapper {
             rays: &batch.rays,
             table: &table,
             slots: &slots,
+            gauss: &self.gauss,
         };
         let total_slots = self.index.len();
         match &mut self.engine {
@@ -249,11 +307,11 @@ impl Mapper {
     /// Runs what is left and returns the map.
     pub fn finish(mut self) -> Result<(Map, MapperStats)> {
         self.flush()?;
-        let cells = match &mut self.engine {
-            Engine::Cpu(e) => std::mem::take(&mut e.cells),
-            Engine::Gpu(e) => e.download(self.index.len())?,
+        let layers: MapLayers = match &mut self.engine {
+            Engine::Cpu(e) => std::mem::take(&mut e.layers),
+            Engine::Gpu(e) => e.download(self.index.len(), self.config.counts)?,
         };
-        let map = Map::from_parts(self.config, self.index, cells);
+        let map = Map::from_parts(self.config, self.index, layers);
         Ok((map, self.stats))
     }
 }

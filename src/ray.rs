@@ -1,8 +1,9 @@
 //! Rays: what every sensor turns its measurements into.
 
-use crate::config::{Dims, MapConfig};
+use crate::config::{Dims, MapConfig, SensorModel};
 use crate::error::{Error, Result};
 use crate::fixed::{FRAC_BITS, MAX_COORD_CELLS};
+use crate::stage::WEIGHT_ONE;
 use glam::DVec3;
 
 /// What the end of a ray saw.
@@ -21,6 +22,11 @@ pub struct Ray {
     pub origin: DVec3,
     pub end: DVec3,
     pub kind: RayKind,
+    /// Weight of the ray's evidence in [0, 1] (per-ray policy only; 1 for lasers).
+    pub weight: f64,
+    /// Angle to the neighbouring rays of the fan this ray belongs to
+    /// (radians; 0 = not a fan). See `SensorModel::Sonar`.
+    pub fan: f64,
 }
 
 impl Ray {
@@ -29,13 +35,14 @@ impl Ray {
             origin,
             end,
             kind: RayKind::Hit,
+            weight: 1.0,
+            fan: 0.0,
         }
     }
     pub fn miss(origin: DVec3, end: DVec3) -> Self {
         Ray {
-            origin,
-            end,
             kind: RayKind::Miss,
+            ..Ray::hit(origin, end)
         }
     }
 }
@@ -60,9 +67,22 @@ pub struct FixedRay {
     pub end: [i32; 3],
     /// Index of the ray's scan inside its batch (0..32).
     pub scan: u32,
+    /// Traversal step (0 = origin cell) of the measured cell. Equals the last
+    /// step unless the Gaussian model extends hit rays past the measurement.
+    pub hit_step: u32,
+    /// Mean length of one traversal step, 1/256 cell: the Gaussian model's
+    /// distance from the measured cell is `steps * step_len`.
+    pub step_len: u32,
+    /// Weight of every increment of this ray, 1/1024 (sonar: by angle off axis).
+    pub weight: u32,
+    /// Angle between neighbouring rays of a fan (sonar cone), 2^-16 rad; 0 =
+    /// not a fan. Increments are scaled by the fan's density where rays crowd.
+    pub fan: u32,
 }
 
 pub const FLAG_HIT: u32 = 1;
+/// Largest fan spacing (2^-16 rad units) that keeps the density term in range.
+pub const MAX_FAN: u32 = 1 << 15;
 
 impl FixedRay {
     pub fn is_hit(&self) -> bool {
@@ -90,7 +110,8 @@ pub enum Prepared {
 /// Cuts a ray to the map's range limits and converts it to fixed point.
 ///
 /// A ray longer than `max_range` is cut there and becomes a `Miss`. In a 2D map
-/// every ray is moved to the middle of layer z = 0.
+/// every ray is moved to the middle of layer z = 0. Under the Gaussian model a
+/// hit ray is extended 3 sigma past the measurement, where its tail ends.
 pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
     if !ray.origin.is_finite() || !ray.end.is_finite() {
         return Err(Error::Invalid {
@@ -98,6 +119,17 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
             reason: format!(
                 "non-finite coordinates (origin {:?}, end {:?})",
                 ray.origin, ray.end
+            ),
+        });
+    }
+    if !(ray.weight.is_finite() && (0.0..=1.0).contains(&ray.weight))
+        || !(ray.fan.is_finite() && ray.fan >= 0.0 && ray.fan <= 0.5)
+    {
+        return Err(Error::Invalid {
+            what: "ray",
+            reason: format!(
+                "weight {} must be in [0, 1] and fan {} rad in [0, 0.5]",
+                ray.weight, ray.fan
             ),
         });
     }
@@ -129,10 +161,31 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
         }
         Ok(q.map(|v| v as i32))
     };
-    Ok(Prepared::Ray(FixedRay {
-        origin: to_fixed(origin, "origin")?,
+    let o = to_fixed(origin, "origin")?;
+    let measured = FixedRay {
+        origin: o,
         flags: if kind == RayKind::Hit { FLAG_HIT } else { 0 },
         end: to_fixed(end, "end")?,
         scan,
-    }))
+        hit_step: 0,
+        step_len: 1 << FRAC_BITS,
+        weight: (ray.weight * WEIGHT_ONE as f64).round() as u32,
+        fan: ((ray.fan * 65536.0).round() as u32).min(MAX_FAN),
+    };
+    let steps = measured.cell_count() - 1;
+    let mut fixed = FixedRay {
+        hit_step: steps as u32,
+        ..measured
+    };
+    if steps > 0 {
+        // Mean length of a step, so that `steps * step_len` measures distance.
+        fixed.step_len = ((length.min(config.max_range) * scale) / steps as f64)
+            .round()
+            .clamp(1.0, 512.0) as u32;
+    }
+    if config.model == SensorModel::Gaussian && kind == RayKind::Hit && length > 0.0 {
+        let tail = end + (end - origin) * (3.0 * config.sigma / length);
+        fixed.end = to_fixed(tail, "end")?;
+    }
+    Ok(Prepared::Ray(fixed))
 }

@@ -2,12 +2,19 @@
 //! WGSL sources. Every struct here mirrors one in `shaders/common.wgsl`;
 //! `tests/shader_layout.rs` checks the layouts through naga.
 
+use crate::config::SensorModel;
 use crate::config::{MapConfig, Policy};
-use crate::fixed::{FRAC_BITS, MAX_COUNT};
+use crate::fixed::FRAC_BITS;
 use crate::key::BrickShape;
 
 pub const POLICY_PER_SCAN: u32 = 0;
 pub const POLICY_PER_RAY: u32 = 1;
+pub const MODEL_CONSTANT: u32 = 0;
+pub const MODEL_GAUSSIAN: u32 = 1;
+/// Fixed-point one for weights and table values.
+pub const WEIGHT_ONE: u32 = 1024;
+/// log2 of the Gaussian table's step in 1/256 cell: 1/16 cell.
+pub const TABLE_SHIFT: u32 = 4;
 /// Marks an empty slot of the brick table.
 pub const EMPTY: u32 = u32::MAX;
 /// Invocations per workgroup in every stage.
@@ -32,9 +39,18 @@ pub struct Params {
     pub l_min: i32,
     pub l_max: i32,
     pub frac_bits: u32,
-    pub max_count: u32,
+    /// Words of marks per cell: 2 under per-scan (hit bits, free bits), 3
+    /// under per-ray (hit count, free count, sum of increments).
+    pub mark_words: u32,
+    /// MODEL_CONSTANT or MODEL_GAUSSIAN: how a ray's base increments are made.
+    pub model: u32,
+    /// Entries of the Gaussian table (0 for other models).
+    pub table_len: u32,
+    /// 1: keep hit/miss count layers (for the counting and Beta estimators).
+    pub counts: u32,
     pub _pad0: u32,
     pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 impl Params {
@@ -59,9 +75,19 @@ impl Params {
             l_min: f.l_min,
             l_max: f.l_max,
             frac_bits: FRAC_BITS,
-            max_count: MAX_COUNT,
+            mark_words: match config.policy {
+                Policy::PerScan => 2,
+                Policy::PerRay => 3,
+            },
+            model: match config.model {
+                SensorModel::Gaussian => MODEL_GAUSSIAN,
+                SensorModel::Constant | SensorModel::Sonar => MODEL_CONSTANT,
+            },
+            table_len: 0,
+            counts: config.counts as u32,
             _pad0: 0,
             _pad1: 0,
+            _pad2: 0,
         }
     }
 

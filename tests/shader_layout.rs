@@ -76,9 +76,13 @@ fn params_layout_matches() {
             ("l_min", offset_of!(Params, l_min)),
             ("l_max", offset_of!(Params, l_max)),
             ("frac_bits", offset_of!(Params, frac_bits)),
-            ("max_count", offset_of!(Params, max_count)),
+            ("mark_words", offset_of!(Params, mark_words)),
+            ("model", offset_of!(Params, model)),
+            ("table_len", offset_of!(Params, table_len)),
+            ("counts", offset_of!(Params, counts)),
             ("_pad0", offset_of!(Params, _pad0)),
             ("_pad1", offset_of!(Params, _pad1)),
+            ("_pad2", offset_of!(Params, _pad2)),
         ],
         size_of::<Params>(),
     );
@@ -93,6 +97,10 @@ fn ray_layout_matches() {
             ("flags", offset_of!(FixedRay, flags)),
             ("end", offset_of!(FixedRay, end)),
             ("scan", offset_of!(FixedRay, scan)),
+            ("hit_step", offset_of!(FixedRay, hit_step)),
+            ("step_len", offset_of!(FixedRay, step_len)),
+            ("weight", offset_of!(FixedRay, weight)),
+            ("fan", offset_of!(FixedRay, fan)),
         ],
         size_of::<FixedRay>(),
     );
@@ -140,6 +148,16 @@ fn shared_constants_match() {
     assert_eq!(value("UNKNOWN"), occmap::fixed::UNKNOWN as i64);
     assert_eq!(value("WORKGROUP"), occmap::stage::WORKGROUP as i64);
     assert_eq!(value("FLAG_HIT"), occmap::ray::FLAG_HIT as i64);
+    assert_eq!(
+        value("MODEL_CONSTANT"),
+        occmap::stage::MODEL_CONSTANT as i64
+    );
+    assert_eq!(
+        value("MODEL_GAUSSIAN"),
+        occmap::stage::MODEL_GAUSSIAN as i64
+    );
+    assert_eq!(value("WEIGHT_ONE"), occmap::stage::WEIGHT_ONE as i64);
+    assert_eq!(value("TABLE_SHIFT"), occmap::stage::TABLE_SHIFT as i64);
 }
 
 /// The hash the CPU builds the brick table with is the one the shader probes.

@@ -16,6 +16,10 @@ fn ray(o: [i32; 3], e: [i32; 3]) -> FixedRay {
         flags: 1,
         end: e,
         scan: 0,
+        hit_step: 0,
+        step_len: 256,
+        weight: 1024,
+        fan: 0,
     }
 }
 

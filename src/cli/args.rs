@@ -1,8 +1,9 @@
 //! Flags and subcommands (clap).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use occmap::estimate::Estimate;
 use occmap::job::InputFormat;
-use occmap::{Backend, Policy};
+use occmap::{Backend, Policy, SensorModel};
 use std::path::PathBuf;
 
 /// Occupancy grid mapping with known poses, on the GPU (WGSL via wgpu) or the
@@ -69,6 +70,17 @@ pub enum Command {
         /// Refuse pictures with more pixels than this.
         #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
         max_pixels: u64,
+        /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
+        /// map (Beta posterior mode), mean (Beta posterior mean). The last
+        /// three need a map built with --counts.
+        #[arg(long, default_value = "logodds")]
+        estimate: Estimate,
+        /// Beta prior alpha (map, mean).
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        prior_alpha: f64,
+        /// Beta prior beta (map, mean).
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        prior_beta: f64,
     },
     /// Facts about a map (resolution, bricks, cells, memory, bounds), or about the GPU.
     Info {
@@ -150,6 +162,15 @@ pub struct MapFlags {
     /// Scans per batch (per-ray clamps once per batch).
     #[arg(long, default_value_t = 32)]
     pub batch_scans: u32,
+    /// Inverse sensor model: constant (OctoMap's), gaussian (needs --policy per-ray), sonar.
+    #[arg(long, default_value = "constant")]
+    pub model: SensorModel,
+    /// Range noise sigma of the sensor in metres (gaussian model).
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    pub sigma: f64,
+    /// Keep hit/miss counts per cell (for `render --estimate ml|map|mean`).
+    #[arg(long)]
+    pub counts: bool,
 }
 
 fn parse_slice(s: &str) -> Result<f64, String> {

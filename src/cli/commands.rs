@@ -79,6 +79,9 @@ pub fn run(cli: Cli) -> Result<i32> {
             style,
             slice,
             max_pixels,
+            estimate,
+            prior_alpha,
+            prior_beta,
         }) => {
             let m = occmap::io::read_map(&map)?;
             let opts = RenderOptions {
@@ -88,6 +91,11 @@ pub fn run(cli: Cli) -> Result<i32> {
                 },
                 slice_z: slice,
                 max_pixels,
+                estimate,
+                prior: occmap::estimate::BetaPrior {
+                    alpha: prior_alpha,
+                    beta: prior_beta,
+                },
             };
             let (w, h) = render_png(&m, &opts, &output)?;
             println!("wrote {} ({w} x {h} pixels)", output.display());
@@ -190,6 +198,9 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         max_range: f.max_range,
         policy: f.policy,
         batch_scans: f.batch_scans,
+        model: f.model,
+        sigma: f.sigma,
+        counts: f.counts,
         ..MapConfig::default()
     };
     c.validate()?;

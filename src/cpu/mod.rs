@@ -7,13 +7,14 @@ pub mod traverse;
 pub mod update;
 
 use crate::fixed::UNKNOWN;
+use crate::map::MapLayers;
 use crate::mapper::BatchInput;
 use std::sync::atomic::AtomicU32;
 
 /// Runs batches with the CPU twins; holds the map's cell pool.
 #[derive(Default)]
 pub struct CpuEngine {
-    pub cells: Vec<i32>,
+    pub layers: MapLayers,
     marks: Vec<AtomicU32>,
 }
 
@@ -21,12 +22,24 @@ impl CpuEngine {
     pub fn run(&mut self, batch: &BatchInput, total_slots: usize) -> crate::Result<()> {
         let p = &batch.params;
         let cpb = 1usize << p.cells_log2();
-        self.cells.resize(total_slots * cpb, UNKNOWN);
-        let words = 2 * p.n_cells as usize;
+        let n = total_slots * cpb;
+        self.layers.cells.resize(n, UNKNOWN);
+        if p.counts == 1 {
+            self.layers.hits.resize(n, 0);
+            self.layers.misses.resize(n, 0);
+        }
+        let words = p.mark_words as usize * p.n_cells as usize;
         self.marks.truncate(0);
         self.marks.resize_with(words, || AtomicU32::new(0));
         let status = [AtomicU32::new(0)];
-        traverse::traverse(p, batch.rays, &batch.table.entries, &self.marks, &status);
+        traverse::traverse(
+            p,
+            batch.rays,
+            &batch.table.entries,
+            &self.marks,
+            &status,
+            batch.gauss,
+        );
         let missing = status[0].load(std::sync::atomic::Ordering::Relaxed);
         if missing != 0 {
             return Err(crate::Error::Invalid {
@@ -34,7 +47,12 @@ impl CpuEngine {
                 reason: format!("internal error: {missing} cells had no brick in the table"),
             });
         }
-        update::update(p, &self.marks, batch.slots, &mut self.cells);
+        let layers = update::Layers {
+            cells: &mut self.layers.cells,
+            hits: &mut self.layers.hits,
+            misses: &mut self.layers.misses,
+        };
+        update::update(p, &self.marks, batch.slots, layers);
         Ok(())
     }
 }

@@ -23,7 +23,10 @@
 
 use crate::fixed::FRAC_BITS;
 use crate::ray::FixedRay;
-use crate::stage::{BrickEntry, Params, EMPTY, POLICY_PER_SCAN};
+use crate::stage::{
+    BrickEntry, Params, EMPTY, MODEL_GAUSSIAN, POLICY_PER_RAY, POLICY_PER_SCAN, TABLE_SHIFT,
+    WEIGHT_ONE,
+};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -105,6 +108,55 @@ pub fn lookup(table: &[BrickEntry], mask: u32, key: [i32; 3]) -> u32 {
     EMPTY
 }
 
+/// What a cell at step k of a ray is.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Hit,
+    Free,
+    /// Past the measured cell of a Gaussian hit ray.
+    Tail,
+}
+
+/// The Gaussian at `steps` traversal steps from the measured cell.
+#[inline]
+fn gauss_at(params: &Params, gauss: &[i32], steps: u32, step_len: u32) -> i32 {
+    let i = (steps * step_len) >> TABLE_SHIFT;
+    if i < params.table_len {
+        gauss[i as usize]
+    } else {
+        0
+    }
+}
+
+/// The per-ray increment of a cell (inverse sensor model, weighted).
+#[inline]
+pub fn increment(params: &Params, gauss: &[i32], ray: &FixedRay, k: u32, kind: Kind) -> i32 {
+    let mut base = if kind == Kind::Hit {
+        params.l_hit
+    } else {
+        params.l_miss
+    };
+    if params.model == MODEL_GAUSSIAN && ray.is_hit() {
+        match kind {
+            Kind::Free => {
+                let g = gauss_at(params, gauss, ray.hit_step - k, ray.step_len);
+                base = params.l_miss + (((params.l_hit - params.l_miss) * g) >> 10);
+            }
+            Kind::Tail => {
+                let g = gauss_at(params, gauss, k - ray.hit_step, ray.step_len);
+                base = (params.l_hit * g) >> 10;
+            }
+            Kind::Hit => {}
+        }
+    }
+    let density = if ray.fan != 0 {
+        (WEIGHT_ONE as i32).min(((((k * ray.step_len) >> 8) * ray.fan) >> 6) as i32)
+    } else {
+        WEIGHT_ONE as i32
+    };
+    (((base * ray.weight as i32) >> 10) * density) >> 10
+}
+
 /// The stage: marks every cell of every ray. `status[0]` counts cells whose
 /// brick was missing from the table (an internal error; must stay 0).
 pub fn traverse(
@@ -113,11 +165,12 @@ pub fn traverse(
     table: &[BrickEntry],
     marks: &[AtomicU32],
     status: &[AtomicU32],
+    gauss: &[i32],
 ) {
     let rays = &rays[..params.n_rays as usize];
     rays.par_iter()
         .with_min_len(64)
-        .for_each(|ray| traverse_ray(params, ray, table, marks, status));
+        .for_each(|ray| traverse_ray(params, ray, table, marks, status, gauss));
 }
 
 fn traverse_ray(
@@ -126,6 +179,7 @@ fn traverse_ray(
     table: &[BrickEntry],
     marks: &[AtomicU32],
     status: &[AtomicU32],
+    gauss: &[i32],
 ) {
     let shape = params.shape();
     let cells_log2 = params.cells_log2();
@@ -133,9 +187,28 @@ fn traverse_ray(
     let is_hit = ray.is_hit();
     let mut brick = [0i32; 3];
     let mut brick_index = EMPTY;
+    let mut k = 0u32;
     walk(ray.origin, ray.end, [params.frac_bits; 3], |c, last| {
+        let step = k;
+        k += 1;
+        let kind = if is_hit && step == ray.hit_step {
+            Kind::Hit
+        } else if is_hit && step > ray.hit_step {
+            Kind::Tail
+        } else {
+            Kind::Free
+        };
+        // A miss ray does not update its end cell.
         if last && !is_hit {
             return;
+        }
+        let mut inc = 0;
+        if params.policy == POLICY_PER_RAY {
+            inc = increment(params, gauss, ray, step, kind);
+            // A zero increment carries no evidence: the cell stays as it is.
+            if inc == 0 {
+                return;
+            }
         }
         let b = shape.brick_of(c);
         if brick_index == EMPTY || b != brick {
@@ -147,16 +220,20 @@ fn traverse_ray(
             return;
         }
         let cell = shape.index_in_brick(c) as u32;
-        let w = 2 * ((brick_index << cells_log2) | cell) + if last { 0 } else { 1 };
-        let m = &marks[w as usize];
+        let w = (params.mark_words * ((brick_index << cells_log2) | cell)) as usize;
+        let hit_word = if kind == Kind::Hit { 0 } else { 1 };
         if params.policy == POLICY_PER_SCAN {
+            let m = &marks[w + hit_word];
             // Rays of one scan share the cells near the sensor: a plain load
             // skips most read-modify-writes. Same result, fewer atomics.
             if m.load(Ordering::Relaxed) & bit == 0 {
                 m.fetch_or(bit, Ordering::Relaxed);
             }
         } else {
-            m.fetch_add(1, Ordering::Relaxed);
+            if kind != Kind::Tail {
+                marks[w + hit_word].fetch_add(1, Ordering::Relaxed);
+            }
+            marks[w + 2].fetch_add(inc as u32, Ordering::Relaxed);
         }
     });
 }

@@ -6,6 +6,7 @@
 use super::GpuContext;
 use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
+use crate::map::MapLayers;
 use crate::mapper::BatchInput;
 use crate::ray::FixedRay;
 use crate::stage::{Params, WORKGROUP};
@@ -71,6 +72,9 @@ impl Grow {
 pub struct GpuEngine {
     ctx: Arc<GpuContext>,
     cells: Grow,
+    hits: Grow,
+    misses: Grow,
+    gauss: Grow,
     rays: Grow,
     table: Grow,
     marks: Grow,
@@ -96,6 +100,9 @@ impl GpuEngine {
         let src = wgpu::BufferUsages::COPY_SRC;
         GpuEngine {
             cells: Grow::new(d, "map cells", src),
+            hits: Grow::new(d, "hit counts", src),
+            misses: Grow::new(d, "miss counts", src),
+            gauss: Grow::new(d, "gaussian table", wgpu::BufferUsages::empty()),
             rays: Grow::new(d, "rays", wgpu::BufferUsages::empty()),
             table: Grow::new(d, "brick table", wgpu::BufferUsages::empty()),
             marks: Grow::new(d, "marks", wgpu::BufferUsages::empty()),
@@ -143,16 +150,31 @@ impl GpuEngine {
         let cpb = 1u64 << p.cells_log2();
         let cell_bytes = total_slots as u64 * cpb * 4;
         self.cells.reserve(&ctx, cell_bytes, true)?;
-        // New bricks start unknown.
+        if p.counts == 1 {
+            self.hits.reserve(&ctx, cell_bytes, true)?;
+            self.misses.reserve(&ctx, cell_bytes, true)?;
+        }
+        // New bricks start unknown, with no counts.
         if total_slots > self.initialised_slots {
             let first = self.initialised_slots as u64 * cpb * 4;
-            let fresh =
-                vec![UNKNOWN; ((total_slots - self.initialised_slots) as u64 * cpb) as usize];
+            let n = ((total_slots - self.initialised_slots) as u64 * cpb) as usize;
+            let fresh = vec![UNKNOWN; n];
             ctx.queue
                 .write_buffer(&self.cells.buffer, first, bytemuck::cast_slice(&fresh));
+            if p.counts == 1 {
+                let zero = vec![0u32; n];
+                for b in [&self.hits.buffer, &self.misses.buffer] {
+                    ctx.queue
+                        .write_buffer(b, first, bytemuck::cast_slice(&zero));
+                }
+            }
             self.initialised_slots = total_slots;
         }
-        let mark_bytes = 2 * p.n_cells as u64 * 4;
+        let gauss_bytes = std::mem::size_of_val(batch.gauss) as u64;
+        self.gauss.reserve(&ctx, gauss_bytes, false)?;
+        ctx.queue
+            .write_buffer(&self.gauss.buffer, 0, bytemuck::cast_slice(batch.gauss));
+        let mark_bytes = p.mark_words as u64 * p.n_cells as u64 * 4;
         self.marks.reserve(&ctx, mark_bytes, false)?;
         let table_bytes = std::mem::size_of_val(batch.table.entries.as_slice()) as u64;
         self.table.reserve(&ctx, table_bytes, false)?;
@@ -194,6 +216,7 @@ impl GpuEngine {
                     &self.table.buffer,
                     &self.marks.buffer,
                     &self.status,
+                    &self.gauss.buffer,
                 ],
             );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -208,6 +231,8 @@ impl GpuEngine {
                 &self.marks.buffer,
                 &self.slots.buffer,
                 &self.cells.buffer,
+                &self.hits.buffer,
+                &self.misses.buffer,
             ],
         );
         let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -287,8 +312,8 @@ impl GpuEngine {
         Ok(data)
     }
 
-    /// The map's cells, slot-major, after checking the traversal found every brick.
-    pub fn download(&mut self, total_slots: usize) -> Result<Vec<i32>> {
+    /// The map's layers, slot-major, after checking the traversal found every brick.
+    pub fn download(&mut self, total_slots: usize, counts: bool) -> Result<MapLayers> {
         let status: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read(&self.status, 16)?);
         if status[0] != 0 {
             return Err(Error::Gpu(format!(
@@ -296,8 +321,20 @@ impl GpuEngine {
                 status[0]
             )));
         }
-        let cpb = 1u64 << self.cells_log2;
-        let bytes = self.read(&self.cells.buffer, total_slots as u64 * cpb * 4)?;
-        Ok(bytemuck::pod_collect_to_vec(&bytes))
+        let bytes = total_slots as u64 * (1u64 << self.cells_log2) * 4;
+        let layer = |b: &wgpu::Buffer| -> Result<Vec<u8>> { self.read(b, bytes) };
+        Ok(MapLayers {
+            cells: bytemuck::pod_collect_to_vec(&layer(&self.cells.buffer)?),
+            hits: if counts {
+                bytemuck::pod_collect_to_vec(&layer(&self.hits.buffer)?)
+            } else {
+                Vec::new()
+            },
+            misses: if counts {
+                bytemuck::pod_collect_to_vec(&layer(&self.misses.buffer)?)
+            } else {
+                Vec::new()
+            },
+        })
     }
 }

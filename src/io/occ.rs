@@ -11,7 +11,9 @@
 //! | 16 + H          | 8               | brick count `N`, u64                      |
 //! | 24 + H          | N * (12 + 4 C)  | bricks: key 3 x i32 (x, y, z), then the   |
 //! |                 |                 | C = cells_per_brick cells as i32 log-odds |
-//! |                 |                 | in the map's in-brick order               |
+//! |                 |                 | in the map's in-brick order; when the     |
+//! |                 |                 | config has `counts`, then C u32 hit and   |
+//! |                 |                 | C u32 miss counts (record 12 + 12 C)      |
 //! | 24 + H + N(..)  | 4               | CRC32 (crc32fast) of every byte before it |
 //!
 //! The header is compact JSON with sorted keys. Besides the config fields it
@@ -83,25 +85,36 @@ pub fn read_occ(path: &Path) -> Result<Map> {
 pub fn encode_occ(map: &Map) -> Vec<u8> {
     let header = encode_header(&map.config);
     let cpb = map.shape.cells_per_brick();
-    let mut bricks: Vec<(BrickKey, &[i32])> = map
+    let (hits, misses) = map.count_layers();
+    let mut bricks: Vec<(usize, BrickKey, &[i32])> = map
         .bricks()
-        .filter(|(_, cells)| cells.iter().any(|&v| v != UNKNOWN))
+        .enumerate()
+        .map(|(slot, (k, c))| (slot, k, c))
+        .filter(|(_, _, cells)| cells.iter().any(|&v| v != UNKNOWN))
         .collect();
-    bricks.sort_unstable_by_key(|(k, _)| [k[2], k[1], k[0]]);
+    bricks.sort_unstable_by_key(|(_, k, _)| [k[2], k[1], k[0]]);
 
-    let mut out =
-        Vec::with_capacity(MIN_SIZE + header.len() + bricks.len() * brick_bytes(cpb) as usize);
+    let mut out = Vec::with_capacity(
+        MIN_SIZE + header.len() + bricks.len() * brick_bytes(cpb, map.config.counts) as usize,
+    );
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
     out.extend_from_slice(&(header.len() as u32).to_le_bytes());
     out.extend_from_slice(&header);
     out.extend_from_slice(&(bricks.len() as u64).to_le_bytes());
-    for (key, cells) in bricks {
+    for (slot, key, cells) in bricks {
         for k in key {
             out.extend_from_slice(&k.to_le_bytes());
         }
         for v in cells {
             out.extend_from_slice(&v.to_le_bytes());
+        }
+        if map.config.counts {
+            for layer in [hits, misses] {
+                for v in &layer[slot * cpb..(slot + 1) * cpb] {
+                    out.extend_from_slice(&v.to_le_bytes());
+                }
+            }
         }
     }
     let crc = crc32fast::hash(&out);
@@ -109,9 +122,9 @@ pub fn encode_occ(map: &Map) -> Vec<u8> {
     out
 }
 
-/// Bytes of one brick record: key plus cells.
-fn brick_bytes(cells_per_brick: usize) -> u64 {
-    12 + 4 * cells_per_brick as u64
+/// Bytes of one brick record: key plus cells (plus hit and miss counts).
+fn brick_bytes(cells_per_brick: usize, counts: bool) -> u64 {
+    12 + if counts { 12 } else { 4 } * cells_per_brick as u64
 }
 
 fn encode_header(config: &MapConfig) -> Vec<u8> {
@@ -213,7 +226,7 @@ pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
         // The commonest cause is a cut-off file; say so when the header
         // still tells how long the file should be.
         if let Ok(config) = decode_header(header, path) {
-            let bb = brick_bytes(config.brick_shape().cells_per_brick()) as u128;
+            let bb = brick_bytes(config.brick_shape().cells_per_brick(), config.counts) as u128;
             let expected = bricks_start as u128 + count as u128 * bb + 4;
             if expected > len as u128 {
                 return Err(truncated(
@@ -235,7 +248,7 @@ pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
     let config = decode_header(header, path)?;
     let shape = config.brick_shape();
     let cpb = shape.cells_per_brick();
-    let bb = brick_bytes(cpb);
+    let bb = brick_bytes(cpb, config.counts);
     let room = (crc_at - bricks_start) as u64;
     if count > room / bb {
         return Err(err(
@@ -285,11 +298,18 @@ pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
             ));
         }
         let slot = map.ensure_brick(key) as usize;
-        let (_, cells) = map.parts_mut();
-        let dst = &mut cells[slot * cpb..(slot + 1) * cpb];
-        let src = &bytes[off + 12..off + bb as usize];
-        for (d, s) in dst.iter_mut().zip(src.chunks_exact(4)) {
-            *d = i32::from_le_bytes(s.try_into().unwrap());
+        let word = |j: usize| -> [u8; 4] {
+            let at = off + 12 + 4 * j;
+            bytes[at..at + 4].try_into().unwrap()
+        };
+        let counts = map.config.counts;
+        let layers = map.layers_mut();
+        for c in 0..cpb {
+            layers.cells[slot * cpb + c] = i32::from_le_bytes(word(c));
+            if counts {
+                layers.hits[slot * cpb + c] = u32::from_le_bytes(word(cpb + c));
+                layers.misses[slot * cpb + c] = u32::from_le_bytes(word(2 * cpb + c));
+            }
         }
     }
     Ok(map)

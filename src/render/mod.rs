@@ -14,8 +14,9 @@
 pub mod colormap;
 
 use crate::error::{Error, Result};
+use crate::estimate::{self, BetaPrior, Estimate};
 use crate::fixed::{self, UNKNOWN};
-use crate::map::Map;
+use crate::map::{CellState, Map};
 use image::RgbImage;
 use std::path::Path;
 
@@ -44,6 +45,10 @@ pub struct RenderOptions {
     /// Largest image, in pixels, that `render` will allocate (capped at
     /// [`ABSOLUTE_MAX_PIXELS`]).
     pub max_pixels: u64,
+    /// What to read out of each cell (log-odds, or a counting estimator).
+    pub estimate: Estimate,
+    /// Prior of the Beta-posterior estimators.
+    pub prior: BetaPrior,
 }
 
 impl Default for RenderOptions {
@@ -52,6 +57,8 @@ impl Default for RenderOptions {
             style: Style::MapServer,
             slice_z: None,
             max_pixels: DEFAULT_MAX_PIXELS,
+            estimate: Estimate::LogOdds,
+            prior: BetaPrior::default(),
         }
     }
 }
@@ -71,32 +78,35 @@ pub fn layer_of(map: &Map, opts: &RenderOptions) -> Result<i32> {
     Ok(layer as i32)
 }
 
-/// Every known cell of one layer as (x, y, value), reading only the bricks
-/// that intersect the layer.
-fn layer_cells(map: &Map, layer: i32) -> impl Iterator<Item = (i32, i32, i32)> + '_ {
+/// Every known cell of one layer as (x, y, value, index in the map's
+/// layers), reading only the bricks that intersect the layer.
+fn layer_cells(map: &Map, layer: i32) -> impl Iterator<Item = (i32, i32, i32, usize)> + '_ {
     let shape = map.shape;
+    let cpb = shape.cells_per_brick();
     let plane = (shape.edge(0) * shape.edge(1)) as usize;
     let lz = (layer & (shape.edge(2) - 1)) as usize;
     let brick_z = layer >> shape.log2[2];
     map.bricks()
-        .filter(move |(key, _)| key[2] == brick_z)
-        .flat_map(move |(key, cells)| {
+        .enumerate()
+        .filter(move |(_, (key, _))| key[2] == brick_z)
+        .flat_map(move |(slot, (key, cells))| {
             cells[lz * plane..(lz + 1) * plane]
                 .iter()
                 .enumerate()
                 .filter(|(_, v)| **v != UNKNOWN)
                 .map(move |(i, v)| {
                     let c = shape.cell_at(key, lz * plane + i);
-                    (c[0], c[1], *v)
+                    (c[0], c[1], *v, slot * cpb + lz * plane + i)
                 })
         })
 }
 
 pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
+    estimate::check(map, opts.estimate, opts.prior)?;
     let layer = layer_of(map, opts)?;
     let mut lo = [i64::MAX; 2];
     let mut hi = [i64::MIN; 2];
-    for (x, y, _) in layer_cells(map, layer) {
+    for (x, y, _, _) in layer_cells(map, layer) {
         lo = [lo[0].min(x as i64), lo[1].min(y as i64)];
         hi = [hi[0].max(x as i64), hi[1].max(y as i64)];
     }
@@ -123,13 +133,31 @@ pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
         Style::Probability => colormap::PROBABILITY_UNKNOWN,
     };
     let mut img = RgbImage::from_pixel(w as u32, h as u32, unknown);
-    for (x, y, v) in layer_cells(map, layer) {
+    let (hits, misses) = map.count_layers();
+    let threshold = map.config.occupied_threshold;
+    for (x, y, v, i) in layer_cells(map, layer) {
         let px = (x as i64 - lo[0] + m) as u32;
         // Row 0 is the top of the picture, the largest y.
         let py = (hi[1] + m - y as i64) as u32;
-        let colour = match opts.style {
-            Style::MapServer => colormap::map_server(map.state_of_value(v)),
-            Style::Probability => colormap::viridis(fixed::probability(v)),
+        let colour = if opts.estimate == Estimate::LogOdds {
+            match opts.style {
+                Style::MapServer => colormap::map_server(map.state_of_value(v)),
+                Style::Probability => colormap::viridis(fixed::probability(v)),
+            }
+        } else {
+            let (h, ms) = (hits[i], misses[i]);
+            match (
+                estimate::of_cell(v, h, ms, opts.estimate, opts.prior),
+                opts.style,
+            ) {
+                (None, _) => unknown,
+                (Some(p), Style::Probability) => colormap::viridis(p),
+                (Some(p), Style::MapServer) => colormap::map_server(if p > threshold {
+                    CellState::Occupied
+                } else {
+                    CellState::Free
+                }),
+            }
         };
         img.put_pixel(px, py, colour);
     }
