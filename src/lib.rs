@@ -18,6 +18,7 @@ pub mod job;
 pub mod key;
 pub mod map;
 pub mod mapper;
+pub mod prob;
 pub mod ray;
 pub mod render;
 pub mod sensor;
