@@ -18,6 +18,7 @@ pub mod job;
 pub mod key;
 pub mod map;
 pub mod mapper;
+pub mod one_d;
 pub mod prob;
 pub mod ray;
 pub mod render;

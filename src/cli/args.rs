@@ -94,6 +94,38 @@ pub enum Command {
     },
     /// Measure mapping throughput on each backend (and OctoMap, when installed).
     Bench(BenchArgs),
+    /// The 1-D teaching case: Bayes updates of cells along a line from noisy
+    /// readings of one obstacle; writes a picture per step, final.png and one-d.csv.
+    OneD(OneDArgs),
+}
+
+/// Flags of `occmap one-d` (see occmap::one_d for the model).
+#[derive(Args, Debug)]
+pub struct OneDArgs {
+    /// Distance x of the obstacle from the sensor (m), in [0, length].
+    #[arg(long, default_value_t = 5.0)]
+    pub obstacle: f64,
+    /// Standard deviation σ of a reading (m), > 0.
+    #[arg(long, default_value_t = 0.3)]
+    pub sigma: f64,
+    /// Cell size c (m), in (0, length].
+    #[arg(long, default_value_t = 0.1)]
+    pub cell: f64,
+    /// Covered length d (m), > 0.
+    #[arg(long, default_value_t = 10.0)]
+    pub length: f64,
+    /// Number of readings (one picture each), 1 to 100.
+    #[arg(long, short = 'n', default_value_t = 8)]
+    pub samples: u32,
+    /// Seeds the readings.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// P(m^O) of every cell before the first reading, in (0, 1).
+    #[arg(long, default_value_t = 0.5)]
+    pub prior: f64,
+    /// Output folder.
+    #[arg(long, default_value = occmap::one_d::DEFAULT_OUT_DIR)]
+    pub out_dir: PathBuf,
 }
 
 #[derive(Args, Debug)]

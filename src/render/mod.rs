@@ -12,6 +12,7 @@
 //! which layers do hold cells, so picking another is one step.
 
 pub mod colormap;
+pub mod plot;
 
 use crate::error::{Error, Result};
 use crate::fixed::{self, UNKNOWN};
