@@ -314,10 +314,24 @@ impl OneD {
         i.min(self.centres.len().saturating_sub(1))
     }
 
-    /// The cell with the highest final P(m^O) (the first of equals).
+    /// Final log-odds of every cell: logit(prior) + sum over readings of
+    /// ln(P(z|m^O) / P(z|m^E)). Unlike the probabilities, these do not round
+    /// to exactly 1 for several cells, so they rank cells the belief cannot.
+    pub fn final_log_odds(&self) -> Vec<f64> {
+        let mut l = vec![prob::log_odds(self.params.prior); self.centres.len()];
+        for s in &self.steps {
+            for (li, &q) in l.iter_mut().zip(&s.p_z_occ) {
+                *li += (q / (1.0 - q)).ln();
+            }
+        }
+        l
+    }
+
+    /// The cell with the highest final P(m^O), ranked by [`Self::final_log_odds`]
+    /// (the first of equals).
     pub fn peak_cell(&self) -> usize {
-        let p = self.final_posterior();
-        (0..p.len()).fold(0, |best, i| if p[i] > p[best] { i } else { best })
+        let l = self.final_log_odds();
+        (0..l.len()).fold(0, |best, i| if l[i] > l[best] { i } else { best })
     }
 
     /// The numbers as CSV: one row per step and cell, with a header.
