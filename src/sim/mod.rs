@@ -2,10 +2,12 @@
 //! exact ray caster, and simulated scans along a trajectory. It gives test
 //! data whose ground truth is known exactly.
 
+pub mod beam;
 pub mod raycast;
 pub mod scene;
 pub mod simulate;
 
+pub use beam::BeamModel;
 pub use raycast::{Circle, Obstacles, Segment};
 pub use scene::{Laser, Scene, Trajectory};
 pub use simulate::simulate;

@@ -11,6 +11,13 @@
 //! range_max = 30.0         # > range_min; no return reads exactly range_max
 //! sigma = 0.01             # optional, default 0: Gaussian range noise (metres)
 //!
+//! [laser.beam_model]       # optional: the beam mixture of `sim::beam`
+//! z_hit = 0.8              # weights, each optional (default 0), >= 0, sum > 0;
+//! z_short = 0.1            # normalised to sum 1
+//! z_rand = 0.05
+//! z_max = 0.05
+//! lambda_short = 1.0       # optional, default 1 (1/m), > 0
+//!
 //! [trajectory]
 //! waypoints = [[2.0, 2.0], [40.0, 2.0]]   # polyline (metres), >= 2 points
 //! step = 0.25              # one scan every `step` metres; heading = direction of travel
@@ -32,6 +39,7 @@
 //! out of range, a non-finite number) is an [`Error::Input`] that names the
 //! file, the 1-based line and the field, e.g. `circle[2].radius`.
 
+use super::beam::{BeamModel, DEFAULT_LAMBDA_SHORT};
 use super::raycast::{Circle, Obstacles, Segment};
 use crate::error::{Error, Result};
 use serde::Deserialize;
@@ -60,6 +68,9 @@ pub struct Laser {
     pub range_min: f64,
     pub range_max: f64,
     pub sigma: f64,
+    /// The `[laser.beam_model]` mixture; None: plain Gaussian noise as
+    /// scenes without the table always had.
+    pub beam_model: Option<BeamModel>,
 }
 
 /// The path the scanner drives along.
@@ -115,6 +126,17 @@ struct RawLaser {
     range_min: Option<Spanned<f64>>,
     range_max: Spanned<f64>,
     sigma: Option<Spanned<f64>>,
+    beam_model: Option<Spanned<RawBeamModel>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBeamModel {
+    z_hit: Option<Spanned<f64>>,
+    z_short: Option<Spanned<f64>>,
+    z_rand: Option<Spanned<f64>>,
+    z_max: Option<Spanned<f64>>,
+    lambda_short: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -438,13 +460,69 @@ impl Checker<'_> {
             }
             None => 0.0,
         };
+        let beam_model = match &l.beam_model {
+            Some(b) => Some(self.beam_model(b, sigma, l.sigma.as_ref())?),
+            None => None,
+        };
         Ok(Laser {
             beams,
             fov_deg,
             range_min,
             range_max,
             sigma,
+            beam_model,
         })
+    }
+
+    fn beam_model(
+        &self,
+        b: &Spanned<RawBeamModel>,
+        sigma: f64,
+        sigma_raw: Option<&Spanned<f64>>,
+    ) -> Result<BeamModel> {
+        let raw = b.get_ref();
+        let weight = |v: &Option<Spanned<f64>>, name: &str| -> Result<f64> {
+            let field = format!("laser.beam_model.{name}");
+            match v {
+                None => Ok(0.0),
+                Some(v) => {
+                    let x = self.finite(v, &field)?;
+                    if x < 0.0 {
+                        Err(self.err(v.span(), field, format!("{x} must be >= 0")))
+                    } else {
+                        Ok(x)
+                    }
+                }
+            }
+        };
+        let z_hit = weight(&raw.z_hit, "z_hit")?;
+        let z_short = weight(&raw.z_short, "z_short")?;
+        let z_rand = weight(&raw.z_rand, "z_rand")?;
+        let z_max = weight(&raw.z_max, "z_max")?;
+        let lambda_short = match &raw.lambda_short {
+            Some(v) => self.positive(v, "laser.beam_model.lambda_short")?,
+            None => DEFAULT_LAMBDA_SHORT,
+        };
+        let sum = z_hit + z_short + z_rand + z_max;
+        if !(sum > 0.0 && sum.is_finite()) {
+            return Err(self.err(
+                b.span(),
+                "laser.beam_model",
+                format!("the weights z_hit + z_short + z_rand + z_max sum to {sum}: need > 0"),
+            ));
+        }
+        // The hit component is a Gaussian of width sigma; with sigma = 0 it
+        // would be a point mass that the mixture's density cannot describe.
+        if z_hit > 0.0 && sigma <= 0.0 {
+            let span = sigma_raw.map_or(b.span(), |v| v.span());
+            return Err(self.err(
+                span,
+                "laser.sigma",
+                format!("{sigma} must be > 0 when laser.beam_model.z_hit > 0"),
+            ));
+        }
+        BeamModel::new(z_hit, z_short, z_rand, z_max, lambda_short)
+            .map_err(|e| self.err(b.span(), "laser.beam_model", e.to_string()))
     }
 
     fn trajectory(&self, t: &RawTrajectory) -> Result<Trajectory> {

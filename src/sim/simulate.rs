@@ -1,11 +1,12 @@
 //! Turns a scene into laser scans: poses along the trajectory, exact ranges
-//! from the ray caster, Gaussian noise from a seeded generator.
+//! from the ray caster, noise (Gaussian, or the beam mixture) from a seeded
+//! generator.
 
 use super::scene::{dist, Laser, Scene, Trajectory};
 use crate::error::{Error, Result};
 use crate::sensor::{LaserScan, Pose2};
 use rand::rngs::StdRng;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 /// Slack when deciding whether the path end is one more step away, so that
@@ -66,6 +67,11 @@ impl Laser {
 
 /// Simulates the scene's laser run: one scan per trajectory pose.
 ///
+/// With a `[laser.beam_model]` each reading is drawn from that mixture (see
+/// [`super::beam`]), from a generator of its own per beam seeded by one
+/// `u64` drawn in beam order from the scene's `StdRng`. Without one (below),
+/// the original pure-Gaussian sampling, bit for bit as before:
+///
 /// Each reading is the exact distance to the nearest obstacle plus N(0, sigma)
 /// noise, drawn from a `StdRng` seeded with the scene's seed, one draw per beam
 /// in order (also for beams that see nothing, so the noise of one beam does not
@@ -96,6 +102,13 @@ pub fn simulate(scene: &Scene) -> Result<Vec<LaserScan>> {
                 .map(|i| {
                     let a = pose.theta + angle_min + i as f64 * angle_increment;
                     let truth = scene.obstacles.cast([pose.x, pose.y], a, laser.range_max);
+                    if let Some(model) = &laser.beam_model {
+                        // The mixture draws a varying number of numbers per
+                        // beam, so each beam gets its own generator, seeded by
+                        // one draw from the scene's.
+                        let mut beam_rng = StdRng::seed_from_u64(rng.next_u64());
+                        return model.sample(truth, laser.sigma, laser.range_max, &mut beam_rng);
+                    }
                     let r = truth.unwrap_or(laser.range_max) + noise.sample(&mut rng);
                     if truth.is_none() || r >= laser.range_max {
                         laser.range_max
