@@ -384,8 +384,13 @@ impl OneD {
 
     /// The picture of step `k` (0-based): belief before and after, the
     /// forward model of the reading, the reading and the obstacle.
+    /// A `k` past the last step draws the last one; a run without steps
+    /// (only possible when built by hand) gives an empty plot.
     pub fn step_plot(&self, k: usize) -> Plot {
-        let s = &self.steps[k.min(self.steps.len() - 1)];
+        let k = k.min(self.steps.len().saturating_sub(1));
+        let Some(s) = self.steps.get(k) else {
+            return self.plot("no readings".into());
+        };
         let mut p = self.plot(format!(
             "Step {} of {}: z = {:.3} m",
             k + 1,
