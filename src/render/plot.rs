@@ -289,7 +289,9 @@ fn line(
     }
 }
 
-/// Legend in the top-right corner of the plot area, on a white box.
+/// Legend on a white box in the corner of the plot area that hides the
+/// fewest drawn data pixels (top-right first among equals), so it covers
+/// the curves as little as it can.
 fn legend(img: &mut RgbImage, series: &[Series], clip: &Clip) {
     let entries: Vec<&Series> = series.iter().filter(|s| !s.label.is_empty()).collect();
     if entries.is_empty() {
@@ -304,8 +306,26 @@ fn legend(img: &mut RgbImage, series: &[Series], clip: &Clip) {
         .unwrap_or(0) as i64;
     let w = 8 + swatch + 6 + text_w + 8;
     let h = 6 + row * entries.len() as i64 + 2;
-    let x0 = clip.x1 - 8 - w;
-    let y0 = clip.y0 + 8;
+    let (left, right) = (clip.x0 + 8, clip.x1 - 8 - w);
+    let (top, bottom) = (clip.y0 + 8, clip.y1 - 8 - h);
+    let covered = |x0: i64, y0: i64| -> usize {
+        let mut n = 0;
+        for y in y0.max(0)..=(y0 + h).min(img.height() as i64 - 1) {
+            for x in x0.max(0)..=(x0 + w).min(img.width() as i64 - 1) {
+                let p = *img.get_pixel(x as u32, y as u32);
+                if p != WHITE && p != GRID {
+                    n += 1;
+                }
+            }
+        }
+        n
+    };
+    let corners = [(right, top), (left, top), (right, bottom), (left, bottom)];
+    let (x0, y0) = corners
+        .iter()
+        .copied()
+        .min_by_key(|&(x, y)| covered(x, y))
+        .unwrap_or((right, top));
     for y in y0..y0 + h {
         hline(img, x0, x0 + w, y, WHITE, clip);
     }
@@ -349,7 +369,7 @@ pub fn nice_ticks(lo: f64, hi: f64, max_ticks: usize) -> Ticks {
 /// A tick label with as many decimals as the step needs ("0.25", "10").
 pub fn format_tick(v: f64, step: f64) -> String {
     let decimals = if step > 0.0 && step.is_finite() {
-        (-(step.log10() - 1e-9).floor()).max(0.0) as usize
+        (-step.log10() - 1e-9).ceil().max(0.0) as usize
     } else {
         2
     };
