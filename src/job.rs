@@ -121,8 +121,24 @@ impl From<LaserScan> for Measurement {
     }
 }
 
-/// Reads (or simulates) the measurements of one input file.
+/// Reads (or simulates) the measurements of one input file. A scene with a
+/// `[sonar]` ring gives the ring's readings.
 pub fn load_measurements(path: &Path, opts: &InputOptions) -> Result<Vec<Measurement>> {
+    let text = carmen::read_text(path)?;
+    let format = match opts.format {
+        Some(f) => f,
+        None => detect_format(path, &text)?,
+    };
+    if format == InputFormat::Scene {
+        let scene = Scene::parse(&text, path)?;
+        if let Some(rings) = sim::simulate_sonar(&scene)? {
+            return Ok(rings.into_iter().map(Measurement::Sonar).collect());
+        }
+        return Ok(sim::simulate(&scene)?
+            .into_iter()
+            .map(Measurement::Laser)
+            .collect());
+    }
     Ok(load_laser_scans(path, opts)?
         .into_iter()
         .map(Measurement::Laser)

@@ -9,8 +9,8 @@ pub mod simulate;
 
 pub use beam::BeamModel;
 pub use raycast::{Circle, Obstacles, Segment};
-pub use scene::{Laser, Scene, Trajectory};
-pub use simulate::simulate;
+pub use scene::{Laser, Scene, Sonar, Trajectory};
+pub use simulate::{simulate, simulate_sonar};
 
 /// The built-in office floor scene (`scenes/floor.toml`).
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/floor.toml");

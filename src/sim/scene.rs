@@ -23,6 +23,13 @@
 //! step = 0.25              # one scan every `step` metres; heading = direction of travel
 //! speed = 1.0              # optional, default 1 m/s: scan timestamps are distance / speed
 //!
+//! [sonar]                  # optional: the robot also carries a sonar ring;
+//! count = 24               # `occmap map SCENE` then maps the ring's readings
+//! radius = 0.25            # (`simulate` still writes the laser's log)
+//! opening_deg = 15.0       # full cone angle, (0, 57)
+//! range_max = 6.0          # no echo in the cone reads range_max
+//! sigma = 0.02             # optional, default 0: range noise
+//!
 //! [[wall]]                 # a thin wall (line segment); repeat the table for more
 //! from = [0.0, 0.0]
 //! to = [48.0, 0.0]
@@ -56,8 +63,17 @@ pub struct Scene {
     pub trajectory: Trajectory,
     /// Walls and polygon edges as segments, pillars as circles.
     pub obstacles: Obstacles,
+    /// The `[sonar]` ring, when the scene has one.
+    pub sonar: Option<Sonar>,
     /// The file it came from (for messages).
     pub path: PathBuf,
+}
+
+/// A simulated sonar ring (see `sensor::SonarRing`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sonar {
+    pub ring: crate::sensor::SonarRing,
+    pub sigma: f64,
 }
 
 /// The simulated scanner.
@@ -116,6 +132,17 @@ struct RawScene {
     polygon: Vec<RawPolygon>,
     #[serde(default)]
     circle: Vec<RawCircle>,
+    sonar: Option<RawSonar>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSonar {
+    count: Spanned<u32>,
+    radius: Spanned<f64>,
+    opening_deg: Spanned<f64>,
+    range_max: Spanned<f64>,
+    sigma: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -411,13 +438,65 @@ impl Checker<'_> {
             let radius = self.positive(&c.radius, &format!("circle[{i}].radius"))?;
             obstacles.circles.push(Circle { center, radius });
         }
+        let sonar = match &raw.sonar {
+            Some(s) => Some(self.sonar(s)?),
+            None => None,
+        };
         Ok(Scene {
             name: raw.name,
             seed: raw.seed,
             laser,
             trajectory,
             obstacles,
+            sonar,
             path: self.path.to_path_buf(),
+        })
+    }
+
+    fn sonar(&self, s: &RawSonar) -> Result<Sonar> {
+        let count = *s.count.get_ref();
+        if !(1..=256).contains(&count) {
+            return Err(self.err(
+                s.count.span(),
+                "sonar.count",
+                format!("{count} is not in [1, 256]"),
+            ));
+        }
+        let radius = self.finite(&s.radius, "sonar.radius")?;
+        if radius < 0.0 {
+            return Err(self.err(
+                s.radius.span(),
+                "sonar.radius",
+                format!("{radius} must be >= 0"),
+            ));
+        }
+        let opening = self.positive(&s.opening_deg, "sonar.opening_deg")?;
+        if opening >= 57.0 {
+            return Err(self.err(
+                s.opening_deg.span(),
+                "sonar.opening_deg",
+                format!("{opening} must be below 57 degrees (1 rad)"),
+            ));
+        }
+        let range_max = self.positive(&s.range_max, "sonar.range_max")?;
+        let sigma = match &s.sigma {
+            Some(v) => {
+                let x = self.finite(v, "sonar.sigma")?;
+                if x < 0.0 {
+                    return Err(self.err(v.span(), "sonar.sigma", format!("{x} must be >= 0")));
+                }
+                x
+            }
+            None => 0.0,
+        };
+        Ok(Sonar {
+            ring: crate::sensor::SonarRing {
+                count: count as usize,
+                radius,
+                opening: opening.to_radians(),
+                range_max,
+            },
+            sigma,
         })
     }
 

@@ -4,7 +4,7 @@
 
 use super::scene::{dist, Laser, Scene, Trajectory};
 use crate::error::{Error, Result};
-use crate::sensor::{LaserScan, Pose2};
+use crate::sensor::{LaserScan, Pose2, SonarReading};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -129,4 +129,55 @@ pub fn simulate(scene: &Scene) -> Result<Vec<LaserScan>> {
         })
         .collect();
     Ok(scans)
+}
+
+/// Rays cast across one sonar cone to find its nearest echo.
+const SONAR_PROBES: usize = 31;
+
+/// Simulates the scene's sonar ring along the trajectory: per pose, one
+/// reading per sonar, the nearest obstacle anywhere in its cone (a sonar
+/// hears the first echo) plus N(0, sigma) noise; no echo reads range_max.
+/// None when the scene has no `[sonar]`.
+pub fn simulate_sonar(scene: &Scene) -> Result<Option<Vec<Vec<SonarReading>>>> {
+    let Some(sonar) = &scene.sonar else {
+        return Ok(None);
+    };
+    let ring = sonar.ring;
+    let noise = Normal::new(0.0, sonar.sigma).map_err(|e| {
+        Error::input(
+            &scene.path,
+            0,
+            "sonar.sigma",
+            format!("{}: {e}", sonar.sigma),
+        )
+    })?;
+    // A stream of its own, so adding a ring does not change the laser's noise.
+    let mut rng = StdRng::seed_from_u64(scene.seed ^ 0x5012_A125);
+    let readings = scene
+        .trajectory
+        .poses()
+        .into_iter()
+        .map(|robot| {
+            let ranges: Vec<f64> = (0..ring.count)
+                .map(|i| {
+                    let p = ring.sensor_pose(robot, i);
+                    let nearest = (0..SONAR_PROBES)
+                        .filter_map(|j| {
+                            let u = j as f64 / (SONAR_PROBES - 1) as f64 - 0.5;
+                            let a = p.theta + u * ring.opening;
+                            scene.obstacles.cast([p.x, p.y], a, ring.range_max)
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    let r = nearest + noise.sample(&mut rng);
+                    if nearest.is_finite() && r < ring.range_max {
+                        r.max(0.0)
+                    } else {
+                        ring.range_max
+                    }
+                })
+                .collect();
+            ring.readings(robot, &ranges)
+        })
+        .collect();
+    Ok(Some(readings))
 }
