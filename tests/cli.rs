@@ -255,3 +255,97 @@ fn info_gpu_reports_the_adapter() {
     assert!(a["name"].as_str().is_some_and(|n| !n.is_empty()));
     assert!(a["max_storage_buffer_binding_size"].as_u64().unwrap() >= 1 << 27);
 }
+
+#[test]
+fn models_and_estimators_from_the_command_line() {
+    let d = tmp("models");
+    let small = scene("small.toml");
+    let o = occmap(&d, &["map", &small, "--model", "gaussian"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("per-ray"),
+        "{}",
+        text(&o)
+    );
+
+    for (name, input, flags) in [
+        (
+            "gauss",
+            small.as_str(),
+            vec![
+                "--model", "gaussian", "--policy", "per-ray", "--sigma", "0.1",
+            ],
+        ),
+        (
+            "sonar",
+            &scene("sonar-ring.toml"),
+            vec!["--model", "sonar", "--policy", "per-ray"],
+        ),
+    ] {
+        for backend in ["cpu", "gpu"] {
+            let out = format!("{name}-{backend}.occ");
+            let mut args = vec!["map", input, "--counts", "--backend", backend, "-o", &out];
+            args.extend(&flags);
+            let o = occmap(&d, &args);
+            assert!(o.status.success(), "{name} {backend}: {}", text(&o));
+        }
+        let o = occmap(
+            &d,
+            &[
+                "compare",
+                &format!("{name}-cpu.occ"),
+                &format!("{name}-gpu.occ"),
+                "--exact",
+            ],
+        );
+        assert!(
+            o.status.success(),
+            "{name}: GPU and CPU differ: {}",
+            text(&o)
+        );
+        for e in ["logodds", "ml", "map", "mean"] {
+            let png = format!("{name}-{e}.png");
+            let o = occmap(
+                &d,
+                &[
+                    "render",
+                    &format!("{name}-cpu.occ"),
+                    "-o",
+                    &png,
+                    "--estimate",
+                    e,
+                    "--style",
+                    "probability",
+                ],
+            );
+            assert!(o.status.success(), "{name} {e}: {}", text(&o));
+        }
+    }
+    assert!(occmap(&d, &["map", &small, "-o", "plain.occ"])
+        .status
+        .success());
+    let o = occmap(
+        &d,
+        &["render", "plain.occ", "-o", "x.png", "--estimate", "ml"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--counts"),
+        "{}",
+        text(&o)
+    );
+    let o = occmap(
+        &d,
+        &[
+            "render",
+            "gauss-cpu.occ",
+            "-o",
+            "x.png",
+            "--estimate",
+            "map",
+            "--prior-alpha",
+            "-1",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}
