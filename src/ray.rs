@@ -122,9 +122,9 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
             ),
         });
     }
-    if !(ray.weight.is_finite() && (0.0..=1.0).contains(&ray.weight))
-        || !(ray.fan.is_finite() && ray.fan >= 0.0 && ray.fan <= 0.5)
-    {
+    let weight_ok = (0.0..=1.0).contains(&ray.weight);
+    let fan_ok = (0.0..=0.5).contains(&ray.fan);
+    if !(weight_ok && fan_ok) {
         return Err(Error::Invalid {
             what: "ray",
             reason: format!(
