@@ -1,0 +1,241 @@
+//! Inputs at and past the limits: a clear error, never a panic or a wrong map.
+
+mod common;
+
+use glam::DVec3;
+use occmap::sensor::{LaserScan, Pose2};
+use occmap::{Backend, Dims, Error, MapConfig, Mapper, Ray, Scan};
+
+#[test]
+fn a_map_beyond_the_gpu_binding_limit_is_a_clear_error() {
+    // 3D at 1 cm with 78 m rays: each ray crosses ~1450 bricks of 8^3 cells.
+    let config = MapConfig {
+        resolution: 0.01,
+        dims: Dims::Three,
+        max_range: 79.0,
+        ..MapConfig::default()
+    };
+    let ctx = common::gpu();
+    let limit = ctx.max_binding();
+    let brick_bytes = 512 * 4;
+    let mut scans = Vec::new();
+    let mut bricks_needed = 0u64;
+    let mut s = 0;
+    while bricks_needed * brick_bytes <= limit + (1 << 24) {
+        let o = DVec3::new(0.0, 0.0, s as f64 * 0.5);
+        let rays = (0..8)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 8.0 + s as f64 * 0.1;
+                Ray::hit(o, o + DVec3::new(a.cos(), a.sin(), 0.3) * 78.0)
+            })
+            .collect();
+        scans.push(Scan { rays, dropped: 0 });
+        bricks_needed += 8 * 1400;
+        s += 1;
+    }
+    let mut m = Mapper::with_gpu(config.clone(), ctx).unwrap();
+    let err = m
+        .insert_scans(&scans)
+        .and_then(|_| m.finish().map(|_| ()))
+        .unwrap_err();
+    assert!(matches!(err, Error::GpuLimit(_)), "{err}");
+    assert!(err.to_string().contains("per storage binding"), "{err}");
+    // The CPU path has no such limit.
+    let mut c = Mapper::new(config, Backend::Cpu).unwrap();
+    c.insert_scans(&scans).unwrap();
+    let (map, _) = c.finish().unwrap();
+    assert!(map.summary().bricks as u64 * brick_bytes > limit);
+}
+
+#[test]
+fn non_finite_rays_and_poses_are_errors() {
+    let config = MapConfig::default();
+    for backend in [Backend::Cpu] {
+        let mut m = Mapper::new(config.clone(), backend).unwrap();
+        let bad = Scan {
+            rays: vec![Ray::hit(DVec3::new(f64::NAN, 0.0, 0.0), DVec3::ONE)],
+            dropped: 0,
+        };
+        let e = m.insert_scan(&bad).unwrap_err();
+        assert!(e.to_string().contains("non-finite"), "{e}");
+        let far = Scan {
+            rays: vec![Ray::hit(
+                DVec3::new(1e9, 0.0, 0.0),
+                DVec3::new(1e9 + 1.0, 0.0, 0.0),
+            )],
+            dropped: 0,
+        };
+        let e = m.insert_scan(&far).unwrap_err();
+        assert!(e.to_string().contains("cells from the map origin"), "{e}");
+    }
+    let scan = LaserScan {
+        pose: Pose2::new(0.0, f64::NAN, 0.0),
+        angle_min: 0.0,
+        angle_increment: 0.01,
+        ranges: vec![1.0],
+        range_min: 0.0,
+        range_max: 10.0,
+        timestamp: 0.0,
+    };
+    assert!(scan.to_scan().unwrap_err().to_string().contains("pose"));
+}
+
+#[test]
+fn bad_readings_are_dropped_and_counted() {
+    let scan = LaserScan {
+        pose: Pose2::new(0.0, 0.0, 0.0),
+        angle_min: 0.0,
+        angle_increment: 0.1,
+        ranges: vec![
+            1.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -1.0,
+            0.01,
+            20.0,
+            2.0,
+        ],
+        range_min: 0.05,
+        range_max: 10.0,
+        timestamp: 0.0,
+    };
+    let s = scan.to_scan().unwrap();
+    // NaN, +inf, -inf, negative, below min: dropped. 20 m >= range_max: a miss ray.
+    assert_eq!(s.dropped, 5);
+    assert_eq!(s.rays.len(), 3);
+    assert_eq!(s.rays[1].kind, occmap::RayKind::Miss);
+    for gpu in [false, true] {
+        let mut m = if gpu {
+            Mapper::with_gpu(MapConfig::default(), common::gpu()).unwrap()
+        } else {
+            Mapper::new(MapConfig::default(), Backend::Cpu).unwrap()
+        };
+        m.insert_scan(&s).unwrap();
+        let (map, stats) = m.finish().unwrap();
+        assert_eq!(stats.dropped, 5);
+        assert_eq!(stats.rays, 3);
+        assert!(map.summary().known_cells > 0);
+    }
+}
+
+#[test]
+fn every_config_field_is_validated() {
+    let ok = MapConfig::default();
+    ok.validate().unwrap();
+    let cases: Vec<(&str, MapConfig)> = vec![
+        (
+            "resolution",
+            MapConfig {
+                resolution: 0.0,
+                ..ok.clone()
+            },
+        ),
+        (
+            "resolution",
+            MapConfig {
+                resolution: f64::NAN,
+                ..ok.clone()
+            },
+        ),
+        (
+            "p_hit",
+            MapConfig {
+                p_hit: 0.5,
+                ..ok.clone()
+            },
+        ),
+        (
+            "p_hit",
+            MapConfig {
+                p_hit: 1.0,
+                ..ok.clone()
+            },
+        ),
+        (
+            "p_miss",
+            MapConfig {
+                p_miss: 0.5,
+                ..ok.clone()
+            },
+        ),
+        (
+            "p_miss",
+            MapConfig {
+                p_miss: 0.0,
+                ..ok.clone()
+            },
+        ),
+        (
+            "clamp_min",
+            MapConfig {
+                clamp_min: 0.7,
+                ..ok.clone()
+            },
+        ),
+        (
+            "clamp_max",
+            MapConfig {
+                clamp_max: 0.3,
+                ..ok.clone()
+            },
+        ),
+        (
+            "occupied_threshold",
+            MapConfig {
+                occupied_threshold: 1.0,
+                ..ok.clone()
+            },
+        ),
+        (
+            "min_range",
+            MapConfig {
+                min_range: -1.0,
+                ..ok.clone()
+            },
+        ),
+        (
+            "max_range",
+            MapConfig {
+                max_range: 1e6,
+                ..ok.clone()
+            },
+        ),
+        (
+            "max_range",
+            MapConfig {
+                max_range: f64::INFINITY,
+                ..ok.clone()
+            },
+        ),
+        (
+            "batch_scans",
+            MapConfig {
+                batch_scans: 0,
+                ..ok.clone()
+            },
+        ),
+        (
+            "batch_scans",
+            MapConfig {
+                batch_scans: 33,
+                ..ok.clone()
+            },
+        ),
+        (
+            "sigma",
+            MapConfig {
+                sigma: -0.1,
+                ..ok.clone()
+            },
+        ),
+    ];
+    for (field, c) in cases {
+        let e = c.validate().unwrap_err();
+        assert!(
+            matches!(&e, Error::Config { field: f, .. } if *f == field),
+            "{field}: {e}"
+        );
+        assert!(Mapper::new(c, Backend::Cpu).is_err());
+    }
+}
