@@ -1,9 +1,10 @@
 //! Flags and subcommands (clap).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use occmap::estimate::Estimate;
 use occmap::io::carmen::PoseSource;
 use occmap::job::{InputFormat, Up};
-use occmap::{Backend, Policy};
+use occmap::{Backend, Policy, SensorModel};
 use std::path::PathBuf;
 
 /// Occupancy grid mapping with known poses, on the GPU (WGSL via wgpu) or the
@@ -98,6 +99,17 @@ pub enum Command {
         /// Refuse pictures with more pixels than this.
         #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
         max_pixels: u64,
+        /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
+        /// map (Beta posterior mode), mean (Beta posterior mean). The last
+        /// three need a map built with --counts.
+        #[arg(long, default_value = "logodds")]
+        estimate: Estimate,
+        /// Beta prior alpha (map, mean).
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        prior_alpha: f64,
+        /// Beta prior beta (map, mean).
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        prior_beta: f64,
     },
     /// Facts about a map (resolution, bricks, cells, memory, bounds), or about the GPU.
     Info {
@@ -136,6 +148,40 @@ pub enum Command {
     },
     /// Measure mapping throughput on each backend (and OctoMap, when installed).
     Bench(BenchArgs),
+    /// The 1-D teaching case: Bayes updates of cells along a line from noisy
+    /// readings of one obstacle; writes a picture per step, final.png and one-d.csv.
+    OneD(OneDArgs),
+}
+
+/// Flags of `occmap one-d` (see occmap::one_d for the model). Numbers may be
+/// negative on the command line so that `--sigma -1` reaches the library's
+/// check and its message, instead of being taken for a flag.
+#[derive(Args, Debug)]
+pub struct OneDArgs {
+    /// Distance x of the obstacle from the sensor (m), in [0, length].
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    pub obstacle: f64,
+    /// Standard deviation σ of a reading (m), > 0.
+    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
+    pub sigma: f64,
+    /// Cell size c (m), in (0, length].
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub cell: f64,
+    /// Covered length d (m), > 0.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    pub length: f64,
+    /// Number of readings (one picture each), 1 to 100.
+    #[arg(long, short = 'n', default_value_t = 8)]
+    pub samples: u32,
+    /// Seeds the readings.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// P(m^O) of every cell before the first reading, in (0, 1).
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub prior: f64,
+    /// Output folder.
+    #[arg(long, default_value = occmap::one_d::DEFAULT_OUT_DIR)]
+    pub out_dir: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -192,6 +238,15 @@ pub struct MapFlags {
     /// Scans per batch (per-ray clamps once per batch).
     #[arg(long, default_value_t = 32)]
     pub batch_scans: u32,
+    /// Inverse sensor model: constant (OctoMap's), gaussian (needs --policy per-ray), sonar.
+    #[arg(long, default_value = "constant")]
+    pub model: SensorModel,
+    /// Range noise sigma of the sensor in metres (gaussian model).
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    pub sigma: f64,
+    /// Keep hit/miss counts per cell (for `render --estimate ml|map|mean`).
+    #[arg(long)]
+    pub counts: bool,
 }
 
 fn parse_slice(s: &str) -> Result<f64, String> {

@@ -1,6 +1,6 @@
 //! What each subcommand does.
 
-use super::args::{BenchArgs, Cli, Command, MapFlags, StyleArg};
+use super::args::{BenchArgs, Cli, Command, MapFlags, OneDArgs, StyleArg};
 use occmap::io::carmen::{write_carmen, CarmenOptions};
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
@@ -96,7 +96,7 @@ pub fn run(cli: Cli) -> Result<i32> {
                 let opts = RenderOptions {
                     // A 3D map's picture: the layer at the first sensor's height.
                     slice_z: (config.dims == Dims::Three)
-                        .then(|| first_origin_z(&scans))
+                        .then(|| first_origin_z(&scans, &config))
                         .flatten(),
                     ..Default::default()
                 };
@@ -136,6 +136,9 @@ pub fn run(cli: Cli) -> Result<i32> {
             style,
             slice,
             max_pixels,
+            estimate,
+            prior_alpha,
+            prior_beta,
         }) => {
             let m = occmap::io::read_map(&map)?;
             let opts = RenderOptions {
@@ -145,6 +148,11 @@ pub fn run(cli: Cli) -> Result<i32> {
                 },
                 slice_z: slice,
                 max_pixels,
+                estimate,
+                prior: occmap::estimate::BetaPrior {
+                    alpha: prior_alpha,
+                    beta: prior_beta,
+                },
             };
             let (w, h) = render_png(&m, &opts, &output)?;
             println!("wrote {} ({w} x {h} pixels)", output.display());
@@ -254,7 +262,42 @@ pub fn run(cli: Cli) -> Result<i32> {
             Ok(if exact && !d.is_exact() { 1 } else { 0 })
         }
         Some(Command::Bench(args)) => bench(args),
+        Some(Command::OneD(args)) => one_d(args),
     }
+}
+
+/// `occmap one-d`: warnings go to stderr before anything is written.
+fn one_d(a: OneDArgs) -> Result<i32> {
+    let params = occmap::one_d::OneDParams {
+        obstacle: a.obstacle,
+        sigma: a.sigma,
+        cell: a.cell,
+        length: a.length,
+        samples: a.samples,
+        seed: a.seed,
+        prior: a.prior,
+    };
+    let run = occmap::one_d::simulate(&params)?;
+    for w in &run.warnings {
+        eprintln!("occmap: warning: {w}");
+    }
+    let files = run.write(&a.out_dir)?;
+    let zs: Vec<String> = run.steps.iter().map(|s| format!("{:.3}", s.z)).collect();
+    let peak = run.peak_cell();
+    println!(
+        "one-d: {} cells of {} m; readings z = [{}] m",
+        run.centres.len(),
+        params.cell,
+        zs.join(", ")
+    );
+    println!(
+        "final P(m^O) peaks at cell {peak} (centre {:.3} m, P = {:.4}); the obstacle is in cell {}",
+        run.centres[peak],
+        run.final_posterior()[peak],
+        run.obstacle_cell()
+    );
+    println!("wrote {} files to {}", files.len(), a.out_dir.display());
+    Ok(0)
 }
 
 fn json_err(e: serde_json::Error) -> Error {
@@ -284,6 +327,9 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         max_range: f.max_range,
         policy: f.policy,
         batch_scans: f.batch_scans,
+        model: f.model,
+        sigma: f.sigma,
+        counts: f.counts,
         ..MapConfig::default()
     };
     c.validate()?;
@@ -383,10 +429,10 @@ fn bench(args: BenchArgs) -> Result<i32> {
 }
 
 /// The height of the first measurement's sensor, for a 3D map's picture.
-fn first_origin_z(scans: &[job::Measurement]) -> Option<f64> {
+fn first_origin_z(scans: &[job::Measurement], config: &MapConfig) -> Option<f64> {
     scans
         .iter()
-        .find_map(|m| m.to_scan().ok()?.rays.first().map(|r| r.origin.z))
+        .find_map(|m| m.to_scan(config).ok()?.rays.first().map(|r| r.origin.z))
 }
 
 /// `occmap export`: the output's extension picks the writer.

@@ -368,8 +368,7 @@ fn fill_leaf(map: &mut Map, l: &Leaf, v: i32) {
                         (base[2] >> shape.log2[2]) + bz,
                     ];
                     let slot = map.ensure_brick(key) as usize;
-                    let (_, cells) = map.parts_mut();
-                    cells[slot * cpb..(slot + 1) * cpb].fill(v);
+                    map.layers_mut().cells[slot * cpb..(slot + 1) * cpb].fill(v);
                 }
             }
         }

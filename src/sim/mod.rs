@@ -2,13 +2,15 @@
 //! exact ray caster, and simulated scans along a trajectory. It gives test
 //! data whose ground truth is known exactly.
 
+pub mod beam;
 pub mod raycast;
 pub mod scene;
 pub mod simulate;
 
+pub use beam::BeamModel;
 pub use raycast::{Circle, Obstacles, Segment};
-pub use scene::{Laser, Scene, Trajectory};
-pub use simulate::simulate;
+pub use scene::{Laser, Scene, Sonar, Trajectory};
+pub use simulate::{simulate, simulate_sonar};
 
 /// The built-in office floor scene (`scenes/floor.toml`).
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/floor.toml");

@@ -11,10 +11,24 @@
 //! range_max = 30.0         # > range_min; no return reads exactly range_max
 //! sigma = 0.01             # optional, default 0: Gaussian range noise (metres)
 //!
+//! [laser.beam_model]       # optional: the beam mixture of `sim::beam`
+//! z_hit = 0.8              # weights, each optional (default 0), >= 0, sum > 0;
+//! z_short = 0.1            # normalised to sum 1
+//! z_rand = 0.05
+//! z_max = 0.05
+//! lambda_short = 1.0       # optional, default 1 (1/m), > 0
+//!
 //! [trajectory]
 //! waypoints = [[2.0, 2.0], [40.0, 2.0]]   # polyline (metres), >= 2 points
 //! step = 0.25              # one scan every `step` metres; heading = direction of travel
 //! speed = 1.0              # optional, default 1 m/s: scan timestamps are distance / speed
+//!
+//! [sonar]                  # optional: the robot also carries a sonar ring;
+//! count = 24               # `occmap map SCENE` then maps the ring's readings
+//! radius = 0.25            # (`simulate` still writes the laser's log)
+//! opening_deg = 15.0       # full cone angle, (0, 57)
+//! range_max = 6.0          # no echo in the cone reads range_max
+//! sigma = 0.02             # optional, default 0: range noise
 //!
 //! [[wall]]                 # a thin wall (line segment); repeat the table for more
 //! from = [0.0, 0.0]
@@ -32,6 +46,7 @@
 //! out of range, a non-finite number) is an [`Error::Input`] that names the
 //! file, the 1-based line and the field, e.g. `circle[2].radius`.
 
+use super::beam::{BeamModel, DEFAULT_LAMBDA_SHORT};
 use super::raycast::{Circle, Obstacles, Segment};
 use crate::error::{Error, Result};
 use serde::Deserialize;
@@ -48,8 +63,17 @@ pub struct Scene {
     pub trajectory: Trajectory,
     /// Walls and polygon edges as segments, pillars as circles.
     pub obstacles: Obstacles,
+    /// The `[sonar]` ring, when the scene has one.
+    pub sonar: Option<Sonar>,
     /// The file it came from (for messages).
     pub path: PathBuf,
+}
+
+/// A simulated sonar ring (see `sensor::SonarRing`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sonar {
+    pub ring: crate::sensor::SonarRing,
+    pub sigma: f64,
 }
 
 /// The simulated scanner.
@@ -60,6 +84,9 @@ pub struct Laser {
     pub range_min: f64,
     pub range_max: f64,
     pub sigma: f64,
+    /// The `[laser.beam_model]` mixture; None: plain Gaussian noise as
+    /// scenes without the table always had.
+    pub beam_model: Option<BeamModel>,
 }
 
 /// The path the scanner drives along.
@@ -105,6 +132,17 @@ struct RawScene {
     polygon: Vec<RawPolygon>,
     #[serde(default)]
     circle: Vec<RawCircle>,
+    sonar: Option<RawSonar>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSonar {
+    count: Spanned<u32>,
+    radius: Spanned<f64>,
+    opening_deg: Spanned<f64>,
+    range_max: Spanned<f64>,
+    sigma: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -115,6 +153,17 @@ struct RawLaser {
     range_min: Option<Spanned<f64>>,
     range_max: Spanned<f64>,
     sigma: Option<Spanned<f64>>,
+    beam_model: Option<Spanned<RawBeamModel>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBeamModel {
+    z_hit: Option<Spanned<f64>>,
+    z_short: Option<Spanned<f64>>,
+    z_rand: Option<Spanned<f64>>,
+    z_max: Option<Spanned<f64>>,
+    lambda_short: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -389,13 +438,65 @@ impl Checker<'_> {
             let radius = self.positive(&c.radius, &format!("circle[{i}].radius"))?;
             obstacles.circles.push(Circle { center, radius });
         }
+        let sonar = match &raw.sonar {
+            Some(s) => Some(self.sonar(s)?),
+            None => None,
+        };
         Ok(Scene {
             name: raw.name,
             seed: raw.seed,
             laser,
             trajectory,
             obstacles,
+            sonar,
             path: self.path.to_path_buf(),
+        })
+    }
+
+    fn sonar(&self, s: &RawSonar) -> Result<Sonar> {
+        let count = *s.count.get_ref();
+        if !(1..=256).contains(&count) {
+            return Err(self.err(
+                s.count.span(),
+                "sonar.count",
+                format!("{count} is not in [1, 256]"),
+            ));
+        }
+        let radius = self.finite(&s.radius, "sonar.radius")?;
+        if radius < 0.0 {
+            return Err(self.err(
+                s.radius.span(),
+                "sonar.radius",
+                format!("{radius} must be >= 0"),
+            ));
+        }
+        let opening = self.positive(&s.opening_deg, "sonar.opening_deg")?;
+        if opening >= 57.0 {
+            return Err(self.err(
+                s.opening_deg.span(),
+                "sonar.opening_deg",
+                format!("{opening} must be below 57 degrees (1 rad)"),
+            ));
+        }
+        let range_max = self.positive(&s.range_max, "sonar.range_max")?;
+        let sigma = match &s.sigma {
+            Some(v) => {
+                let x = self.finite(v, "sonar.sigma")?;
+                if x < 0.0 {
+                    return Err(self.err(v.span(), "sonar.sigma", format!("{x} must be >= 0")));
+                }
+                x
+            }
+            None => 0.0,
+        };
+        Ok(Sonar {
+            ring: crate::sensor::SonarRing {
+                count: count as usize,
+                radius,
+                opening: opening.to_radians(),
+                range_max,
+            },
+            sigma,
         })
     }
 
@@ -438,13 +539,69 @@ impl Checker<'_> {
             }
             None => 0.0,
         };
+        let beam_model = match &l.beam_model {
+            Some(b) => Some(self.beam_model(b, sigma, l.sigma.as_ref())?),
+            None => None,
+        };
         Ok(Laser {
             beams,
             fov_deg,
             range_min,
             range_max,
             sigma,
+            beam_model,
         })
+    }
+
+    fn beam_model(
+        &self,
+        b: &Spanned<RawBeamModel>,
+        sigma: f64,
+        sigma_raw: Option<&Spanned<f64>>,
+    ) -> Result<BeamModel> {
+        let raw = b.get_ref();
+        let weight = |v: &Option<Spanned<f64>>, name: &str| -> Result<f64> {
+            let field = format!("laser.beam_model.{name}");
+            match v {
+                None => Ok(0.0),
+                Some(v) => {
+                    let x = self.finite(v, &field)?;
+                    if x < 0.0 {
+                        Err(self.err(v.span(), field, format!("{x} must be >= 0")))
+                    } else {
+                        Ok(x)
+                    }
+                }
+            }
+        };
+        let z_hit = weight(&raw.z_hit, "z_hit")?;
+        let z_short = weight(&raw.z_short, "z_short")?;
+        let z_rand = weight(&raw.z_rand, "z_rand")?;
+        let z_max = weight(&raw.z_max, "z_max")?;
+        let lambda_short = match &raw.lambda_short {
+            Some(v) => self.positive(v, "laser.beam_model.lambda_short")?,
+            None => DEFAULT_LAMBDA_SHORT,
+        };
+        let sum = z_hit + z_short + z_rand + z_max;
+        if !(sum > 0.0 && sum.is_finite()) {
+            return Err(self.err(
+                b.span(),
+                "laser.beam_model",
+                format!("the weights z_hit + z_short + z_rand + z_max sum to {sum}: need > 0"),
+            ));
+        }
+        // The hit component is a Gaussian of width sigma; with sigma = 0 it
+        // would be a point mass that the mixture's density cannot describe.
+        if z_hit > 0.0 && sigma <= 0.0 {
+            let span = sigma_raw.map_or(b.span(), |v| v.span());
+            return Err(self.err(
+                span,
+                "laser.sigma",
+                format!("{sigma} must be > 0 when laser.beam_model.z_hit > 0"),
+            ));
+        }
+        BeamModel::new(z_hit, z_short, z_rand, z_max, lambda_short)
+            .map_err(|e| self.err(b.span(), "laser.beam_model", e.to_string()))
     }
 
     fn trajectory(&self, t: &RawTrajectory) -> Result<Trajectory> {

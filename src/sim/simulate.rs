@@ -1,11 +1,12 @@
 //! Turns a scene into laser scans: poses along the trajectory, exact ranges
-//! from the ray caster, Gaussian noise from a seeded generator.
+//! from the ray caster, noise (Gaussian, or the beam mixture) from a seeded
+//! generator.
 
 use super::scene::{dist, Laser, Scene, Trajectory};
 use crate::error::{Error, Result};
-use crate::sensor::{LaserScan, Pose2};
+use crate::sensor::{LaserScan, Pose2, SonarReading};
 use rand::rngs::StdRng;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 /// Slack when deciding whether the path end is one more step away, so that
@@ -66,6 +67,11 @@ impl Laser {
 
 /// Simulates the scene's laser run: one scan per trajectory pose.
 ///
+/// With a `[laser.beam_model]` each reading is drawn from that mixture (see
+/// [`super::beam`]), from a generator of its own per beam seeded by one
+/// `u64` drawn in beam order from the scene's `StdRng`. Without one (below),
+/// the original pure-Gaussian sampling, bit for bit as before:
+///
 /// Each reading is the exact distance to the nearest obstacle plus N(0, sigma)
 /// noise, drawn from a `StdRng` seeded with the scene's seed, one draw per beam
 /// in order (also for beams that see nothing, so the noise of one beam does not
@@ -96,6 +102,13 @@ pub fn simulate(scene: &Scene) -> Result<Vec<LaserScan>> {
                 .map(|i| {
                     let a = pose.theta + angle_min + i as f64 * angle_increment;
                     let truth = scene.obstacles.cast([pose.x, pose.y], a, laser.range_max);
+                    if let Some(model) = &laser.beam_model {
+                        // The mixture draws a varying number of numbers per
+                        // beam, so each beam gets its own generator, seeded by
+                        // one draw from the scene's.
+                        let mut beam_rng = StdRng::seed_from_u64(rng.next_u64());
+                        return model.sample(truth, laser.sigma, laser.range_max, &mut beam_rng);
+                    }
                     let r = truth.unwrap_or(laser.range_max) + noise.sample(&mut rng);
                     if truth.is_none() || r >= laser.range_max {
                         laser.range_max
@@ -116,4 +129,55 @@ pub fn simulate(scene: &Scene) -> Result<Vec<LaserScan>> {
         })
         .collect();
     Ok(scans)
+}
+
+/// Rays cast across one sonar cone to find its nearest echo.
+const SONAR_PROBES: usize = 31;
+
+/// Simulates the scene's sonar ring along the trajectory: per pose, one
+/// reading per sonar, the nearest obstacle anywhere in its cone (a sonar
+/// hears the first echo) plus N(0, sigma) noise; no echo reads range_max.
+/// None when the scene has no `[sonar]`.
+pub fn simulate_sonar(scene: &Scene) -> Result<Option<Vec<Vec<SonarReading>>>> {
+    let Some(sonar) = &scene.sonar else {
+        return Ok(None);
+    };
+    let ring = sonar.ring;
+    let noise = Normal::new(0.0, sonar.sigma).map_err(|e| {
+        Error::input(
+            &scene.path,
+            0,
+            "sonar.sigma",
+            format!("{}: {e}", sonar.sigma),
+        )
+    })?;
+    // A stream of its own, so adding a ring does not change the laser's noise.
+    let mut rng = StdRng::seed_from_u64(scene.seed ^ 0x5012_A125);
+    let readings = scene
+        .trajectory
+        .poses()
+        .into_iter()
+        .map(|robot| {
+            let ranges: Vec<f64> = (0..ring.count)
+                .map(|i| {
+                    let p = ring.sensor_pose(robot, i);
+                    let nearest = (0..SONAR_PROBES)
+                        .filter_map(|j| {
+                            let u = j as f64 / (SONAR_PROBES - 1) as f64 - 0.5;
+                            let a = p.theta + u * ring.opening;
+                            scene.obstacles.cast([p.x, p.y], a, ring.range_max)
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    let r = nearest + noise.sample(&mut rng);
+                    if nearest.is_finite() && r < ring.range_max {
+                        r.max(0.0)
+                    } else {
+                        ring.range_max
+                    }
+                })
+                .collect();
+            ring.readings(robot, &ranges)
+        })
+        .collect();
+    Ok(Some(readings))
 }
