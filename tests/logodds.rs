@@ -9,19 +9,9 @@ use occmap::{Backend, Map, MapConfig, Mapper, Policy, Ray, Scan};
 
 const RES: f64 = 0.1;
 
-fn map_with(config: MapConfig, scans: &[Scan], gpu: bool) -> Map {
-    let mut m = if gpu {
-        Mapper::with_gpu(config, common::gpu()).unwrap()
-    } else {
-        Mapper::new(config, Backend::Cpu).unwrap()
-    };
-    m.insert_scans(scans).unwrap();
-    m.finish().unwrap().0
-}
-
 fn both(config: MapConfig, scans: &[Scan], f: impl Fn(&Map)) {
     for gpu in [false, true] {
-        f(&map_with(config.clone(), scans, gpu));
+        f(&common::build(&config, scans, gpu));
     }
 }
 

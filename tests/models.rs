@@ -3,20 +3,12 @@
 
 mod common;
 
+use common::build;
+
 use glam::DVec3;
 use occmap::estimate::{self, BetaPrior, Estimate};
 use occmap::sensor::{Pose2, SonarReading};
-use occmap::{compare, Backend, Dims, Map, MapConfig, Mapper, Policy, Ray, Scan, SensorModel};
-
-fn build(config: &MapConfig, scans: &[Scan], gpu: bool) -> Map {
-    let mut m = if gpu {
-        Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
-    } else {
-        Mapper::new(config.clone(), Backend::Cpu).unwrap()
-    };
-    m.insert_scans(scans).unwrap();
-    m.finish().unwrap().0
-}
+use occmap::{compare, Dims, Map, MapConfig, Policy, Ray, Scan, SensorModel};
 
 fn parity(config: MapConfig, scans: &[Scan]) {
     let cpu = build(&config, scans, false);

@@ -3,17 +3,9 @@
 
 mod common;
 
-use occmap::{compare, Backend, Dims, Map, MapConfig, Mapper, Policy};
+use common::build;
 
-fn build(config: &MapConfig, scans: &[occmap::Scan], gpu: bool) -> Map {
-    let mut m = if gpu {
-        Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
-    } else {
-        Mapper::new(config.clone(), Backend::Cpu).unwrap()
-    };
-    m.insert_scans(scans).unwrap();
-    m.finish().unwrap().0
-}
+use occmap::{compare, Dims, MapConfig, Policy};
 
 fn check(config: MapConfig, seed: u64, scans: usize, rays: usize) {
     let data = common::random_scans(&config, seed, scans, rays);

@@ -4,7 +4,7 @@
 
 use glam::DVec3;
 use occmap::gpu::GpuContext;
-use occmap::{Dims, MapConfig, Ray, Scan};
+use occmap::{Backend, Dims, Map, MapConfig, Mapper, Ray, Scan};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use std::sync::{Arc, OnceLock};
@@ -17,6 +17,17 @@ pub fn gpu() -> Arc<GpuContext> {
         Ok(c) => c.clone(),
         Err(e) => panic!("GPU test cannot run: {e}"),
     }
+}
+
+/// The map of `scans` on the GPU (`gpu`) or the multi-threaded CPU path.
+pub fn build(config: &MapConfig, scans: &[Scan], gpu: bool) -> Map {
+    let mut m = if gpu {
+        Mapper::with_gpu(config.clone(), self::gpu()).unwrap()
+    } else {
+        Mapper::new(config.clone(), Backend::Cpu).unwrap()
+    };
+    m.insert_scans(scans).unwrap();
+    m.finish().unwrap().0
 }
 
 /// Random scans around the origin (negative coordinates included), with
