@@ -50,8 +50,12 @@ fn a_map_beyond_the_gpu_binding_limit_is_a_clear_error() {
 #[test]
 fn non_finite_rays_and_poses_are_errors() {
     let config = MapConfig::default();
-    for backend in [Backend::Cpu] {
-        let mut m = Mapper::new(config.clone(), backend).unwrap();
+    for gpu in [false, true] {
+        let mut m = if gpu {
+            Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
+        } else {
+            Mapper::new(config.clone(), Backend::Cpu).unwrap()
+        };
         let bad = Scan {
             rays: vec![Ray::hit(DVec3::new(f64::NAN, 0.0, 0.0), DVec3::ONE)],
             dropped: 0,
