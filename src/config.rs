@@ -122,6 +122,10 @@ pub struct MapConfig {
     /// Keep hit and miss counts per cell (for the counting and Beta estimators).
     #[serde(default)]
     pub counts: bool,
+    /// Drop readings that saw nothing (laser no-returns, sonars without an
+    /// echo) instead of letting them clear free space up to max range.
+    #[serde(default)]
+    pub ignore_no_return: bool,
 }
 
 fn default_sigma() -> f64 {
@@ -145,6 +149,7 @@ impl Default for MapConfig {
             model: SensorModel::Constant,
             sigma: default_sigma(),
             counts: false,
+            ignore_no_return: false,
         }
     }
 }

@@ -4,7 +4,7 @@ use crate::error::{Error, Result};
 use crate::io::carmen::{self, CarmenOptions};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats};
-use crate::ray::Scan;
+use crate::ray::{RayKind, Scan};
 use crate::sensor::{LaserScan, PointCloud, SonarReading};
 use crate::sim::{self, Scene};
 use crate::Dims;
@@ -322,11 +322,13 @@ pub enum Measurement {
 
 impl Measurement {
     /// The rays of the measurement for a map with `config` (the sonar cone
-    /// depends on the model and the resolution).
+    /// depends on the model and the resolution). With
+    /// `config.ignore_no_return`, readings that saw nothing are dropped (and
+    /// counted) instead of clearing free space.
     pub fn to_scan(&self, config: &MapConfig) -> Result<Scan> {
-        match self {
-            Measurement::Laser(l) => l.to_scan(),
-            Measurement::Cloud(c) => c.to_scan(),
+        let mut scan = match self {
+            Measurement::Laser(l) => l.to_scan()?,
+            Measurement::Cloud(c) => c.to_scan()?,
             Measurement::Sonar(readings) => {
                 let mut scan = Scan::default();
                 for r in readings {
@@ -334,9 +336,15 @@ impl Measurement {
                     scan.rays.extend(s.rays);
                     scan.dropped += s.dropped;
                 }
-                Ok(scan)
+                scan
             }
+        };
+        if config.ignore_no_return {
+            let before = scan.rays.len();
+            scan.rays.retain(|r| r.kind == RayKind::Hit);
+            scan.dropped += (before - scan.rays.len()) as u64;
         }
+        Ok(scan)
     }
 
     /// The map a measurement belongs in: lasers and sonars are planar, clouds 3D.

@@ -121,6 +121,16 @@ fn bad_readings_are_dropped_and_counted() {
         assert_eq!(stats.rays, 3);
         assert!(map.summary().known_cells > 0);
     }
+    // --ignore-no-return: the no-return reading is dropped too.
+    let config = MapConfig {
+        ignore_no_return: true,
+        ..MapConfig::default()
+    };
+    let s = occmap::job::Measurement::Laser(scan)
+        .to_scan(&config)
+        .unwrap();
+    assert_eq!((s.rays.len(), s.dropped), (2, 6));
+    assert!(s.rays.iter().all(|r| r.kind == occmap::RayKind::Hit));
 }
 
 #[test]

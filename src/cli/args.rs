@@ -247,6 +247,9 @@ pub struct MapFlags {
     /// Keep hit/miss counts per cell (for `render --estimate ml|map|mean`).
     #[arg(long)]
     pub counts: bool,
+    /// Drop readings that saw nothing (no-returns) instead of clearing free space with them.
+    #[arg(long)]
+    pub ignore_no_return: bool,
 }
 
 fn parse_slice(s: &str) -> Result<f64, String> {

@@ -330,6 +330,7 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         model: f.model,
         sigma: f.sigma,
         counts: f.counts,
+        ignore_no_return: f.ignore_no_return,
         ..MapConfig::default()
     };
     c.validate()?;
