@@ -8,7 +8,7 @@
 use crate::config::MapConfig;
 use crate::fixed::{self, UNKNOWN};
 use crate::key::{BrickKey, BrickShape, CellKey};
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 #[derive(Clone, Debug, Default)]
 pub struct BrickIndex {

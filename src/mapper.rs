@@ -13,7 +13,8 @@ use crate::map::MapLayers;
 use crate::map::{BrickIndex, Map};
 use crate::ray::{prepare, FixedRay, Prepared, Scan};
 use crate::stage::{Params, TABLE_SHIFT, WEIGHT_ONE};
-use std::collections::HashMap;
+use rayon::prelude::*;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet};
 use std::sync::Arc;
 
 /// Most cells (bricks x cells per brick) one batch may touch: two mark words
@@ -200,25 +201,45 @@ impl Mapper {
                 || (policy == Policy::PerRay && b.rays.len() + rays > MAX_RAYS_PER_RAY_BATCH)
         };
         let scan_index = self.batch.scans;
+        let config = &self.config;
+        let prepared: Vec<Prepared> = rays
+            .par_iter()
+            .map(|ray| prepare(ray, config, scan_index))
+            .collect::<Result<_>>()?;
         self.scan_rays.clear();
         let mut dropped = 0;
-        for ray in rays {
-            match prepare(ray, &self.config, scan_index)? {
+        for p in prepared {
+            match p {
                 Prepared::Ray(r) => self.scan_rays.push(r),
                 Prepared::TooShort => dropped += 1,
             }
         }
-        // The bricks this scan adds to the batch.
+        // The bricks this scan adds to the batch, found in parallel and
+        // sorted, so slot order does not depend on thread timing.
         let shape = self.config.brick_shape();
-        self.scan_keys.clear();
-        let mut seen = std::collections::HashSet::new();
-        for r in &self.scan_rays {
-            bricks_of_ray(r, shape, |b| {
-                if !self.batch.local.contains_key(&b) && seen.insert(b) {
-                    self.scan_keys.push(b);
+        let local = &self.batch.local;
+        let new: FxHashSet<BrickKey> = self
+            .scan_rays
+            .par_iter()
+            .with_min_len(4096)
+            .fold(FxHashSet::default, |mut set, r| {
+                bricks_of_ray(r, shape, |b| {
+                    if !local.contains_key(&b) {
+                        set.insert(b);
+                    }
+                });
+                set
+            })
+            .reduce(FxHashSet::default, |mut a, mut b| {
+                if a.len() < b.len() {
+                    std::mem::swap(&mut a, &mut b);
                 }
+                a.extend(b);
+                a
             });
-        }
+        self.scan_keys.clear();
+        self.scan_keys.extend(new);
+        self.scan_keys.sort_unstable();
         let cpb = shape.cells_per_brick();
         if self.scan_keys.len() * cpb > MAX_BATCH_CELLS {
             return Err(Error::GpuLimit(format!(
