@@ -26,6 +26,7 @@
 //! `.bt` keeps only max-likelihood states, so cells read back as the clamping
 //! bounds (occupied = `l_max`, free = `l_min`), as OctoMap's reader does.
 
+use super::header::HeaderLines;
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
 use crate::map::{CellState, Map};
@@ -99,30 +100,28 @@ pub fn read_bt(path: &Path) -> Result<BtTree> {
 /// `id`, `size`, `res` in any order, `#` comments, until `data`.
 fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
-    let mut pos = 0;
+    let mut lines = HeaderLines::new(bytes);
     let (mut id, mut size, mut res) = (None, None, None);
-    let mut line_no = 0;
     loop {
-        if pos >= bytes.len() {
+        let Some(l) = lines.next_line() else {
             return Err(err(
-                line_no,
+                lines.number(),
                 "data",
-                format!("header ends at byte {pos} without a `data` line"),
+                format!(
+                    "header ends at byte {} without a `data` line",
+                    lines.offset()
+                ),
             ));
-        }
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |i| pos + i);
-        line_no += 1;
-        let raw = &bytes[pos..end];
-        let start = pos;
-        pos = (end + 1).min(bytes.len());
-        let Ok(line) = std::str::from_utf8(raw) else {
+        };
+        let line_no = l.number;
+        let Ok(line) = std::str::from_utf8(l.bytes) else {
             return Err(err(
                 line_no,
                 "",
-                format!("header line at byte {start} is not text (a binary file, or the header is cut off)"),
+                format!(
+                    "header line at byte {} is not text (a binary file, or the header is cut off)",
+                    l.start
+                ),
             ));
         };
         let line = line.trim();
@@ -174,7 +173,7 @@ fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)>
     }
     let size = size.ok_or_else(|| err(0, "size", "header has no `size` line".into()))?;
     let res = res.ok_or_else(|| err(0, "res", "header has no `res` line".into()))?;
-    Ok((id, size, res, pos))
+    Ok((id, size, res, lines.offset()))
 }
 
 pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {

@@ -346,22 +346,23 @@ impl<'a> Fields<'a> {
             .collect()
     }
 
+    /// A pose triple (x, y, theta) of finite numbers, fields named as given.
+    fn pose(&mut self, names: [&str; 3]) -> Result<Pose2> {
+        Ok(Pose2::new(
+            self.pose_part(names[0])?,
+            self.pose_part(names[1])?,
+            self.pose_part(names[2])?,
+        ))
+    }
+
     /// `FLASER n r1 … rn x y θ odom_x odom_y odom_θ ipc_timestamp host logger_timestamp`.
     fn flaser(&mut self, opts: &CarmenOptions, range_min: f64) -> Result<LaserScan> {
         let n = self.count("n")?;
         self.check_length(n, n + 11, n + 9, "n")?;
         let ranges = self.ranges(n)?;
         // The first pose: the corrected one in GMapping's .gfs.log files.
-        let laser = Pose2::new(
-            self.pose_part("x")?,
-            self.pose_part("y")?,
-            self.pose_part("theta")?,
-        );
-        let odom = Pose2::new(
-            self.pose_part("odom_x")?,
-            self.pose_part("odom_y")?,
-            self.pose_part("odom_theta")?,
-        );
+        let laser = self.pose(["x", "y", "theta"])?;
+        let odom = self.pose(["odom_x", "odom_y", "odom_theta"])?;
         let pose = match opts.pose {
             PoseSource::Laser => laser,
             PoseSource::Odometry => odom,
@@ -405,16 +406,8 @@ impl<'a> Fields<'a> {
         for i in 0..m {
             self.number(&format!("remission[{i}]"))?;
         }
-        let laser = Pose2::new(
-            self.pose_part("laser_x")?,
-            self.pose_part("laser_y")?,
-            self.pose_part("laser_theta")?,
-        );
-        let robot = Pose2::new(
-            self.pose_part("robot_x")?,
-            self.pose_part("robot_y")?,
-            self.pose_part("robot_theta")?,
-        );
+        let laser = self.pose(["laser_x", "laser_y", "laser_theta"])?;
+        let robot = self.pose(["robot_x", "robot_y", "robot_theta"])?;
         let pose = match opts.pose {
             PoseSource::Laser => laser,
             PoseSource::Odometry => robot,

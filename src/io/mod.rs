@@ -4,6 +4,7 @@ pub mod bt;
 pub mod carmen;
 pub mod depth;
 pub mod graph;
+pub mod header;
 pub mod npy;
 pub mod occ;
 pub mod pcd;

@@ -7,6 +7,7 @@
 //! disagreement between header and data (point count, row length, data
 //! size) is an error naming the line or byte.
 
+use super::header::HeaderLines;
 use super::pose::{pose_file_beside, read_pose_matrix, Pose3};
 use crate::error::{Error, Result};
 use crate::sensor::PointCloud;
@@ -34,8 +35,8 @@ struct Field {
 
 pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
-    let mut pos = 0;
-    let mut line_no = 0;
+    let mut lines = HeaderLines::new(bytes);
+    let mut pos;
     let mut names: Vec<String> = Vec::new();
     let (mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new());
     let (mut width, mut height, mut points) = (None, None, None);
@@ -45,26 +46,25 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     };
     let data_kind;
     loop {
-        if pos >= bytes.len() {
+        let Some(l) = lines.next_line() else {
             return Err(err(
-                line_no,
+                lines.number(),
                 "DATA",
-                format!("header ends at byte {pos} without a DATA line"),
+                format!("header ends at byte {} without a DATA line", lines.offset()),
             ));
-        }
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |i| pos + i);
-        line_no += 1;
-        let line = std::str::from_utf8(&bytes[pos..end]).map_err(|_| {
+        };
+        let line_no = l.number;
+        let line = std::str::from_utf8(l.bytes).map_err(|_| {
             err(
                 line_no,
                 "",
-                format!("header line at byte {pos} is not text (a binary file passed as PCD?)"),
+                format!(
+                    "header line at byte {} is not text (a binary file passed as PCD?)",
+                    l.start
+                ),
             )
         })?;
-        pos = (end + 1).min(bytes.len());
+        pos = lines.offset();
         let mut t = line.split_whitespace();
         let Some(key) = t.next() else { continue };
         if key.starts_with('#') {
@@ -129,7 +129,7 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
             }
         }
     }
-    let header_lines = line_no;
+    let header_lines = lines.number();
     let n_fields = names.len();
     if counts.is_empty() {
         counts = vec![1; n_fields];

@@ -4,6 +4,7 @@
 //! identity, the points seen from the origin). Elements after `vertex` (faces)
 //! are ignored; list properties before or in `vertex` are refused.
 
+use super::header::HeaderLines;
 use super::pose::{pose_file_beside, read_pose_matrix};
 use crate::error::{Error, Result};
 use crate::sensor::PointCloud;
@@ -34,7 +35,8 @@ fn type_size(t: &str) -> Option<usize> {
 
 pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
-    let (mut pos, mut line_no) = (0usize, 0usize);
+    let mut lines = HeaderLines::new(bytes);
+    let mut pos;
     let mut format = String::new();
     let mut n_vertex = None;
     let mut in_vertex = false;
@@ -42,28 +44,27 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     // (name, size) of the vertex properties, in order.
     let mut props: Vec<(String, usize, bool)> = Vec::new();
     loop {
-        if pos >= bytes.len() {
+        let Some(l) = lines.next_line() else {
             return Err(err(
-                line_no,
+                lines.number(),
                 "end_header",
-                format!("header ends at byte {pos} without `end_header`"),
+                format!(
+                    "header ends at byte {} without `end_header`",
+                    lines.offset()
+                ),
             ));
-        }
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |i| pos + i);
-        line_no += 1;
-        let line = std::str::from_utf8(&bytes[pos..end])
+        };
+        let line_no = l.number;
+        let line = std::str::from_utf8(l.bytes)
             .map_err(|_| {
                 err(
                     line_no,
                     "",
-                    format!("header line at byte {pos} is not text"),
+                    format!("header line at byte {} is not text", l.start),
                 )
             })?
             .trim_end_matches('\r');
-        pos = (end + 1).min(bytes.len());
+        pos = lines.offset();
         let t: Vec<&str> = line.split_whitespace().collect();
         match t.as_slice() {
             ["ply"] if line_no == 1 => {}
@@ -116,7 +117,7 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
             _ => return Err(err(line_no, "", format!("unexpected header line `{line}`"))),
         }
     }
-    let header_lines = line_no;
+    let header_lines = lines.number();
     let n =
         n_vertex.ok_or_else(|| err(0, "element", "no `element vertex` in the header".into()))?;
     let mut xyz = [None; 3];
