@@ -251,7 +251,7 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
     let format = match opts.format {
         Some(f) => f,
         None if path.is_dir() => InputFormat::Depth,
-        None => detect_format(path, &carmen::read_bytes(path)?)?,
+        None => detect_format(path, &crate::io::read_bytes(path)?)?,
     };
     let turn = opts.up.to_z();
     let clouds = |v: Vec<PointCloud>| {
@@ -266,7 +266,7 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
     match format {
         InputFormat::Scene => {
             // A scene with a `[sonar]` ring gives the ring's readings.
-            let text = carmen::read_text(path)?;
+            let text = crate::io::read_text(path)?;
             let scene = Scene::parse(&text, path)?;
             if let Some(rings) = sim::simulate_sonar(&scene)? {
                 return Ok(Loaded::of(rings.into_iter().map(Measurement::Sonar)));
@@ -276,7 +276,7 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
             ))
         }
         InputFormat::Carmen => {
-            let text = carmen::read_text(path)?;
+            let text = crate::io::read_text(path)?;
             let copts = CarmenOptions {
                 skip_bad: opts.skip_bad || opts.carmen.skip_bad,
                 ..opts.carmen.clone()
@@ -292,10 +292,13 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
             }
             Ok(l)
         }
-        InputFormat::Graph => Ok(clouds(graph::read_graph(path, &carmen::read_bytes(path)?)?)),
+        InputFormat::Graph => Ok(clouds(graph::read_graph(
+            path,
+            &crate::io::read_bytes(path)?,
+        )?)),
         InputFormat::GraphLog => {
             let (v, skipped) =
-                graph::read_graph_log(path, &carmen::read_text(path)?, opts.skip_bad)?;
+                graph::read_graph_log(path, &crate::io::read_text(path)?, opts.skip_bad)?;
             let mut l = clouds(v);
             l.skipped = skipped;
             Ok(l)

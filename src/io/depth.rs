@@ -44,7 +44,7 @@ pub struct Intrinsics {
 pub const INTRINSICS_FILE: &str = "camera-intrinsics.txt";
 
 pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
-    let text = super::carmen::read_text(path)?;
+    let text = super::read_text(path)?;
     let mut k = Vec::new();
     for (i, line) in text.lines().enumerate() {
         for t in line.split_whitespace() {

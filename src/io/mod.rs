@@ -65,3 +65,50 @@ pub fn read_map(path: &Path) -> Result<Map> {
         "unknown map format (supported: occmap .occ, OctoMap .bt)",
     ))
 }
+
+/// The bzip2 stream magic, `BZh` and a block size digit.
+fn is_bzip2(bytes: &[u8]) -> bool {
+    bytes.len() >= 4 && bytes.starts_with(b"BZh") && (b'1'..=b'9').contains(&bytes[3])
+}
+
+/// Reads a file's bytes, decompressing bzip2 (told by its magic, not its
+/// name) transparently. A corrupt stream is an input error that says how
+/// far decompression got.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if !is_bzip2(&bytes) {
+        return Ok(bytes);
+    }
+    use std::io::Read;
+    let mut out = Vec::new();
+    let mut dec = bzip2::read::MultiBzDecoder::new(&bytes[..]);
+    match dec.read_to_end(&mut out) {
+        Ok(_) => Ok(out),
+        Err(e) => Err(Error::input(
+            path,
+            0,
+            "bzip2",
+            format!(
+                "corrupt .bz2 stream ({e}) after {} decompressed bytes; the compressed file is {} bytes",
+                out.len(),
+                bytes.len()
+            ),
+        )),
+    }
+}
+
+/// Reads a text input file (bzip2 decompressed). A file that is not UTF-8
+/// text (or holds NUL bytes) is an input error giving the first bad byte's offset.
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = read_bytes(path)?;
+    let bad = match std::str::from_utf8(&bytes) {
+        Ok(s) => s.bytes().position(|b| b == 0),
+        Err(e) => Some(e.valid_up_to()),
+    };
+    if let Some(offset) = bad {
+        let line = bytes[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
+        let reason = format!("binary file passed as text (not UTF-8 text at byte offset {offset})");
+        return Err(Error::input(path, line, "", reason));
+    }
+    String::from_utf8(bytes).map_err(|e| Error::input(path, 0, "", e.to_string()))
+}

@@ -8,22 +8,15 @@
 //! size) is an error naming the line or byte.
 
 use super::header::HeaderLines;
-use super::pose::{pose_file_beside, read_pose_matrix, Pose3};
+use super::pose::{with_pose_beside, Pose3};
 use crate::error::{Error, Result};
 use crate::sensor::PointCloud;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 
 pub fn load_pcd(path: &Path) -> Result<PointCloud> {
-    let bytes = super::carmen::read_bytes(path)?;
-    let mut cloud = decode_pcd(path, &bytes)?;
-    let pf = pose_file_beside(path);
-    if pf.is_file() {
-        let p = read_pose_matrix(&pf)?;
-        cloud.translation = p.translation;
-        cloud.rotation = p.rotation;
-    }
-    Ok(cloud)
+    let bytes = super::read_bytes(path)?;
+    with_pose_beside(path, decode_pcd(path, &bytes)?)
 }
 
 struct Field {

@@ -5,22 +5,15 @@
 //! are ignored; list properties before or in `vertex` are refused.
 
 use super::header::HeaderLines;
-use super::pose::{pose_file_beside, read_pose_matrix};
+use super::pose::with_pose_beside;
 use crate::error::{Error, Result};
 use crate::sensor::PointCloud;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 
 pub fn load_ply(path: &Path) -> Result<PointCloud> {
-    let bytes = super::carmen::read_bytes(path)?;
-    let mut cloud = decode_ply(path, &bytes)?;
-    let pf = pose_file_beside(path);
-    if pf.is_file() {
-        let p = read_pose_matrix(&pf)?;
-        cloud.translation = p.translation;
-        cloud.rotation = p.rotation;
-    }
-    Ok(cloud)
+    let bytes = super::read_bytes(path)?;
+    with_pose_beside(path, decode_ply(path, &bytes)?)
 }
 
 fn type_size(t: &str) -> Option<usize> {

@@ -26,7 +26,7 @@ pub fn pose_file_beside(path: &Path) -> PathBuf {
 /// Reads a 4x4 matrix pose file. The rotation block must be a rotation (to
 /// 1e-3), and the last row `0 0 0 1`.
 pub fn read_pose_matrix(path: &Path) -> Result<Pose3> {
-    let text = super::carmen::read_text(path)?;
+    let text = super::read_text(path)?;
     let mut m = Vec::with_capacity(16);
     for (i, line) in text.lines().enumerate() {
         for (j, t) in line.split_whitespace().enumerate() {
@@ -80,4 +80,18 @@ pub fn read_pose_matrix(path: &Path) -> Result<Pose3> {
         translation: DVec3::new(m[3], m[7], m[11]),
         rotation: DQuat::from_mat3(&r).normalize(),
     })
+}
+
+/// `cloud` with the pose of a `NAME.pose.txt` beside `path`, when there is one.
+pub fn with_pose_beside(
+    path: &Path,
+    mut cloud: crate::sensor::PointCloud,
+) -> Result<crate::sensor::PointCloud> {
+    let pf = pose_file_beside(path);
+    if pf.is_file() {
+        let p = read_pose_matrix(&pf)?;
+        cloud.translation = p.translation;
+        cloud.rotation = p.rotation;
+    }
+    Ok(cloud)
 }

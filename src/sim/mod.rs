@@ -6,6 +6,7 @@ pub mod beam;
 pub mod raycast;
 pub mod scene;
 pub mod simulate;
+mod toml_location;
 
 pub use beam::BeamModel;
 pub use raycast::{Circle, Obstacles, Segment};
