@@ -85,6 +85,8 @@ pub struct GpuEngine {
     initialised_slots: usize,
     /// log2 of cells per brick, known from the first batch.
     cells_log2: u32,
+    /// The last batch's submission, not yet waited for.
+    in_flight: Option<wgpu::SubmissionIndex>,
 }
 
 fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
@@ -117,6 +119,7 @@ impl GpuEngine {
             params: Vec::new(),
             initialised_slots: 0,
             cells_log2: 0,
+            in_flight: None,
             ctx,
         }
     }
@@ -237,11 +240,19 @@ impl GpuEngine {
         );
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         self.pass(&mut enc, &ctx.update, &bind, p.n_cells);
-        ctx.queue.submit([enc.finish()]);
-        // Wait, so uploads do not pile up ahead of the device.
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(e.to_string()))?;
+        let done = ctx.queue.submit([enc.finish()]);
+        // Wait for the batch before this one only: the CPU prepares the next
+        // batch while the device runs this one, and uploads never pile up
+        // more than one batch ahead. (Queue order keeps the reused buffers
+        // safe: a write lands after the submissions before it.)
+        if let Some(previous) = self.in_flight.replace(done) {
+            ctx.device
+                .poll(wgpu::PollType::Wait {
+                    submission_index: Some(previous),
+                    timeout: None,
+                })
+                .map_err(|e| Error::Gpu(e.to_string()))?;
+        }
         ctx.check_errors()
     }
 
