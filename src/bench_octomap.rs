@@ -61,7 +61,7 @@ pub fn measure(
     std::fs::create_dir_all(work_dir).map_err(|e| format!("{}: {e}", work_dir.display()))?;
     let src = work_dir.join("octomap_baseline.cpp");
     let exe = work_dir.join("octomap_baseline");
-    std::fs::write(&src, SOURCE).map_err(|e| e.to_string())?;
+    crate::io::write_atomic(&src, SOURCE.as_bytes()).map_err(|e| e.to_string())?;
     let built = Command::new("g++")
         .args(["-O2", "-std=c++17", "-o"])
         .arg(&exe)
@@ -79,7 +79,7 @@ pub fn measure(
         ));
     }
     let rays = work_dir.join("rays.bin");
-    std::fs::write(&rays, encode(config, scans)?).map_err(|e| e.to_string())?;
+    crate::io::write_atomic(&rays, &encode(config, scans)?).map_err(|e| e.to_string())?;
     let out = Command::new(&exe)
         .arg(&rays)
         .output()
