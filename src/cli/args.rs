@@ -45,34 +45,8 @@ pub enum Command {
         inputs: Vec<PathBuf>,
         #[command(flatten)]
         map: MapFlags,
-        /// Force the input format instead of detecting it (scene, carmen,
-        /// graph, graph-log, pcd, ply, depth).
-        #[arg(long)]
-        format: Option<InputFormat>,
-        /// CARMEN no-return reading in metres (default: the log's saturation
-        /// reading for FLASER, else 81.83; the line's max_range for ROBOTLASER1).
-        #[arg(long)]
-        no_return: Option<f64>,
-        /// Which CARMEN pose places the laser: laser (the first triple; corrected
-        /// in .gfs.log) or odom (the odometry triple).
-        #[arg(long, default_value = "laser")]
-        pose: PoseSource,
-        /// Skip readings (lines, frames) that do not parse, and report how many.
-        #[arg(long)]
-        skip_bad: bool,
-        /// Depth images: metres per raw unit (3DMatch: millimetres).
-        #[arg(long, default_value_t = 0.001)]
-        depth_scale: f64,
-        /// Depth images: drop depths beyond this (metres).
-        #[arg(long)]
-        depth_trunc: Option<f64>,
-        /// Depth images: use every N-th pixel in each direction.
-        #[arg(long, default_value_t = 1)]
-        depth_stride: u32,
-        /// 3D inputs: the axis of their world frame that points up; it
-        /// becomes the map's +z (SUN3D / 3DMatch depth frames: y).
-        #[arg(long, default_value = "z", allow_hyphen_values = true)]
-        up: Up,
+        #[command(flatten)]
+        input: InputFlags,
         /// Native map file to write (.occ).
         #[arg(short, long)]
         output: Option<PathBuf>,
@@ -184,12 +158,47 @@ pub struct OneDArgs {
     pub out_dir: PathBuf,
 }
 
+/// How to read scan inputs (`map`, `bench`).
+#[derive(Args, Debug, Clone)]
+pub struct InputFlags {
+    /// Force the input format instead of detecting it (scene, carmen,
+    /// graph, graph-log, pcd, ply, depth).
+    #[arg(long)]
+    pub format: Option<InputFormat>,
+    /// CARMEN no-return reading in metres (default: the log's saturation
+    /// reading for FLASER, else 81.83; the line's max_range for ROBOTLASER1).
+    #[arg(long)]
+    pub no_return: Option<f64>,
+    /// Which CARMEN pose places the laser: laser (the first triple; corrected
+    /// in .gfs.log) or odom (the odometry triple).
+    #[arg(long, default_value = "laser")]
+    pub pose: PoseSource,
+    /// Skip readings (lines, frames) that do not parse, and report how many.
+    #[arg(long)]
+    pub skip_bad: bool,
+    /// Depth images: metres per raw unit (3DMatch: millimetres).
+    #[arg(long, default_value_t = 0.001)]
+    pub depth_scale: f64,
+    /// Depth images: drop depths beyond this (metres).
+    #[arg(long)]
+    pub depth_trunc: Option<f64>,
+    /// Depth images: use every N-th pixel in each direction.
+    #[arg(long, default_value_t = 1)]
+    pub depth_stride: u32,
+    /// 3D inputs: the axis of their world frame that points up; it
+    /// becomes the map's +z (SUN3D / 3DMatch depth frames: y).
+    #[arg(long, default_value = "z", allow_hyphen_values = true)]
+    pub up: Up,
+}
+
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Scan set or scene; default: the embedded floor scene.
     pub input: Option<PathBuf>,
     #[command(flatten)]
     pub map: MapFlags,
+    #[command(flatten)]
+    pub read: InputFlags,
     /// Backends to measure, comma separated: cpu1 (one thread), cpu, gpu.
     #[arg(long, value_delimiter = ',', default_value = "cpu1,cpu,gpu")]
     pub backends: Vec<String>,

@@ -1,6 +1,6 @@
 //! What each subcommand does.
 
-use super::args::{BenchArgs, Cli, Command, MapFlags, OneDArgs, StyleArg};
+use super::args::{BenchArgs, Cli, Command, InputFlags, MapFlags, OneDArgs, StyleArg};
 use occmap::io::carmen::{write_carmen, CarmenOptions};
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
@@ -32,34 +32,13 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Map {
             inputs,
             map,
-            format,
-            no_return,
-            pose,
-            skip_bad,
-            depth_scale,
-            depth_trunc,
-            depth_stride,
-            up,
+            input,
             output,
             bt,
             png,
             json,
         }) => {
-            let opts = InputOptions {
-                format,
-                carmen: CarmenOptions {
-                    no_return,
-                    pose,
-                    skip_bad,
-                },
-                depth: DepthOptions {
-                    scale: depth_scale,
-                    trunc: depth_trunc,
-                    stride: depth_stride,
-                },
-                skip_bad,
-                up,
-            };
+            let opts = input_options(&input);
             // Bad flags are reported before any input is read.
             map_config(&map, Dims::Two)?;
             let mut scans = Vec::new();
@@ -396,11 +375,30 @@ fn gpu_info(json: bool) -> Result<i32> {
     Ok(if adapters.is_empty() { 1 } else { 0 })
 }
 
+/// Reading options from the input flags.
+fn input_options(f: &InputFlags) -> InputOptions {
+    InputOptions {
+        format: f.format,
+        carmen: CarmenOptions {
+            no_return: f.no_return,
+            pose: f.pose,
+            skip_bad: f.skip_bad,
+        },
+        depth: DepthOptions {
+            scale: f.depth_scale,
+            trunc: f.depth_trunc,
+            stride: f.depth_stride,
+        },
+        skip_bad: f.skip_bad,
+        up: f.up,
+    }
+}
+
 fn bench(args: BenchArgs) -> Result<i32> {
     let (name, scans) = match &args.input {
         Some(p) => (
             p.display().to_string(),
-            job::load_measurements(p, &InputOptions::default())?,
+            job::load_measurements(p, &input_options(&args.read))?,
         ),
         None => {
             let scene = occmap::sim::default_scene();
