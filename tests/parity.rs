@@ -75,3 +75,38 @@ fn parity_small_batches_and_odd_resolution() {
     c.batch_scans = 3;
     check(c, 40, 20, 500);
 }
+
+/// Real data, GPU vs CPU: the Intel lab log (2D, both policies) and the five
+/// RGB-D frames (3D, every 4th pixel).
+#[test]
+fn parity_on_real_data() {
+    use occmap::job::{load_measurements, InputOptions, Measurement};
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
+    let to_scans = |ms: &[Measurement], c: &MapConfig| -> Vec<occmap::Scan> {
+        ms.iter().map(|m| m.to_scan(c).unwrap()).collect()
+    };
+    let intel = load_measurements(
+        std::path::Path::new(&format!("{data}/2d/intel.gfs.log")),
+        &InputOptions::default(),
+    )
+    .unwrap();
+    for policy in [Policy::PerScan, Policy::PerRay] {
+        let c = config(Dims::Two, policy, 0.05, 30.0);
+        let scans = to_scans(&intel, &c);
+        let (cpu, gpu) = (build(&c, &scans, false), build(&c, &scans, true));
+        let d = compare(&cpu, &gpu);
+        assert!(d.is_exact() && d.agree > 500_000, "intel {policy:?}: {d:?}");
+    }
+    let mut opts = InputOptions::default();
+    opts.depth.stride = 4;
+    let rgbd = load_measurements(
+        std::path::Path::new(&format!("{data}/3d/rgbd_studyroom")),
+        &opts,
+    )
+    .unwrap();
+    let c = config(Dims::Three, Policy::PerScan, 0.05, 8.0);
+    let scans = to_scans(&rgbd, &c);
+    let (cpu, gpu) = (build(&c, &scans, false), build(&c, &scans, true));
+    let d = compare(&cpu, &gpu);
+    assert!(d.is_exact() && d.agree > 100_000, "rgbd: {d:?}");
+}
