@@ -9,7 +9,7 @@ pub enum Error {
     #[error("invalid {field}: {reason}")]
     Config { field: &'static str, reason: String },
 
-    /// Bad input data: a file (or "<embedded>"), a 1-based line (0 = whole file),
+    /// Bad input data: a file (or `<embedded>`), a 1-based line (0 = whole file),
     /// the field that is wrong, and why.
     #[error("{}: {}", location(path, *line), reason_with_field(field, reason))]
     Input {

@@ -4,7 +4,7 @@
 //! corner (row 0 is the smallest y, unlike a picture). The values are
 //! occupancy probabilities, or log-odds in nats with [`NpyValues::LogOdds`].
 //! A JSON file beside it (`F.npy.json`) gives the origin (world coordinates
-//! of the min corner of cell [0][0][0]), resolution and axes.
+//! of the min corner of cell `[0][0][0]`), resolution and axes.
 
 use crate::config::Dims;
 use crate::error::{Error, Result};

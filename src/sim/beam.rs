@@ -175,7 +175,7 @@ impl Laser {
     /// The beam model in effect: the scene's `[laser.beam_model]`, or
     /// [`BeamModel::GAUSSIAN`] without one. (Without one the simulator keeps
     /// its original sampling: Gaussian noise clipped at range_max rather than
-    /// truncated; see [`crate::sim::simulate`].)
+    /// truncated; see [`crate::sim::simulate()`].)
     pub fn beam(&self) -> BeamModel {
         self.beam_model.unwrap_or(BeamModel::GAUSSIAN)
     }
