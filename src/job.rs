@@ -241,27 +241,102 @@ pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserSca
     Ok(out)
 }
 
+/// What reading an input reported besides its measurements.
+#[derive(Debug, Default)]
+pub struct LoadReport {
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user (e.g. the no-return value chosen).
+    pub notes: Vec<String>,
+}
+
 /// Reads (or simulates) one input, with what was skipped.
 pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
-    use crate::io::{depth, graph, pcd, ply};
+    let mut measurements = Vec::new();
+    let report = stream_input(path, opts, &mut |m| {
+        measurements.push(m);
+        Ok(())
+    })?;
+    Ok(Loaded {
+        measurements,
+        skipped: report.skipped,
+        notes: report.notes,
+    })
+}
+
+/// Reads (or simulates) one input and hands each measurement to `sink` as it
+/// comes. Directories of depth frames or clouds are read one file at a time,
+/// so a long sequence never has to fit in memory; other inputs are compact
+/// and are read whole first. An error from `sink` ends the read.
+pub fn stream_input(
+    path: &Path,
+    opts: &InputOptions,
+    sink: &mut dyn FnMut(Measurement) -> Result<()>,
+) -> Result<LoadReport> {
+    use crate::io::depth;
     // A directory without camera intrinsics: every cloud file in it, in name order.
     if path.is_dir() && !path.join(depth::INTRINSICS_FILE).is_file() && opts.format.is_none() {
-        return load_cloud_dir(path, opts);
+        return stream_cloud_dir(path, opts, sink);
     }
     let format = match opts.format {
         Some(f) => f,
         None if path.is_dir() => InputFormat::Depth,
         None => detect_format(path, &crate::io::read_bytes(path)?)?,
     };
-    let turn = opts.up.to_z();
+    if format == InputFormat::Depth {
+        let skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
+            sink(Measurement::Cloud(upright(c, opts.up)))
+        })?;
+        return Ok(LoadReport {
+            skipped,
+            notes: Vec::new(),
+        });
+    }
+    let loaded = read_whole(path, format, opts)?;
+    for m in loaded.measurements {
+        sink(m)?;
+    }
+    Ok(LoadReport {
+        skipped: loaded.skipped,
+        notes: loaded.notes,
+    })
+}
+
+/// A cloud turned so that the input's up axis becomes the map's +z.
+fn upright(mut c: PointCloud, up: Up) -> PointCloud {
+    if up != Up::Z {
+        let turn = up.to_z();
+        c.translation = turn * c.translation;
+        c.rotation = (turn * c.rotation).normalize();
+    }
+    c
+}
+
+/// The map an input belongs in, told from its format without reading it
+/// whole: scenes and CARMEN logs are planar, everything else is 3D. An input
+/// whose format cannot be told counts as planar; reading it reports why.
+pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
+    if path.is_dir() {
+        return Dims::Three;
+    }
+    let format = opts.format.or_else(|| {
+        let head = crate::io::read_prefix(path, 64 * 1024).ok()?;
+        detect_format(path, &head).ok()
+    });
+    match format {
+        None | Some(InputFormat::Scene | InputFormat::Carmen) => Dims::Two,
+        Some(_) => Dims::Three,
+    }
+}
+
+/// Reads a single-file input (not a depth sequence) whole.
+fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<Loaded> {
+    use crate::io::{graph, pcd, ply};
     let clouds = |v: Vec<PointCloud>| {
-        Loaded::of(v.into_iter().map(|mut c| {
-            if opts.up != Up::Z {
-                c.translation = turn * c.translation;
-                c.rotation = (turn * c.rotation).normalize();
-            }
-            Measurement::Cloud(c)
-        }))
+        Loaded::of(
+            v.into_iter()
+                .map(|c| Measurement::Cloud(upright(c, opts.up))),
+        )
     };
     match format {
         InputFormat::Scene => {
@@ -306,7 +381,7 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
         InputFormat::Pcd => Ok(clouds(vec![pcd::load_pcd(path)?])),
         InputFormat::Ply => Ok(clouds(vec![ply::load_ply(path)?])),
         InputFormat::Depth => {
-            let (v, skipped) = depth::load_depth(path, &opts.depth, opts.skip_bad)?;
+            let (v, skipped) = crate::io::depth::load_depth(path, &opts.depth, opts.skip_bad)?;
             let mut l = clouds(v);
             l.skipped = skipped;
             Ok(l)
@@ -367,7 +442,11 @@ impl From<LaserScan> for Measurement {
 
 /// The `.pcd` and `.ply` files of a directory, sorted by name; under
 /// `skip_bad` a file that fails is skipped.
-fn load_cloud_dir(dir: &Path, opts: &InputOptions) -> Result<Loaded> {
+fn stream_cloud_dir(
+    dir: &Path,
+    opts: &InputOptions,
+    sink: &mut dyn FnMut(Measurement) -> Result<()>,
+) -> Result<LoadReport> {
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -388,18 +467,24 @@ fn load_cloud_dir(dir: &Path, opts: &InputOptions) -> Result<Loaded> {
             ),
         ));
     }
-    let mut all = Loaded::default();
+    let mut report = LoadReport::default();
     for f in files {
+        // Each file is read whole before its clouds go to the sink, so a
+        // file skipped under skip_bad never half-reached the map, and an
+        // error of the sink is never taken for a bad file.
         match load_input(&f, opts) {
             Ok(l) => {
-                all.measurements.extend(l.measurements);
-                all.skipped.extend(l.skipped);
+                report.skipped.extend(l.skipped);
+                report.notes.extend(l.notes);
+                for m in l.measurements {
+                    sink(m)?;
+                }
             }
-            Err(e) if opts.skip_bad => all.skipped.push(e),
+            Err(e) if opts.skip_bad => report.skipped.push(e),
             Err(e) => return Err(e),
         }
     }
-    Ok(all)
+    Ok(report)
 }
 
 /// Reads (or simulates) the measurements of one input file (failing on the
@@ -485,32 +570,83 @@ pub fn map_laser_scans(
 }
 
 /// Feeds measurements to a mapper and times it (conversion to rays included).
-pub fn run_mapper(mut mapper: Mapper, scans: &[Measurement]) -> Result<MapRun> {
-    let backend = mapper.backend_name();
-    let config = mapper.config().clone();
-    let start = Instant::now();
-    let bar = crate::progress::mapping(scans.len() as u64);
-    for (i, ls) in scans.iter().enumerate() {
-        if i % 16 == 0 {
-            bar.set_position(i as u64);
-            let rate = mapper.stats().rays as f64 / start.elapsed().as_secs_f64().max(1e-9);
-            bar.set_message(format!("{:.2} M", rate / 1e6));
+pub fn run_mapper(mapper: Mapper, scans: &[Measurement]) -> Result<MapRun> {
+    let mut runner = Runner::new(mapper, Some(scans.len() as u64));
+    for m in scans {
+        runner.insert(m)?;
+    }
+    runner.finish()
+}
+
+/// A mapping run fed one measurement at a time (as inputs stream in), timing
+/// only the mapping itself: conversion to rays, the stages, the download.
+pub struct Runner {
+    mapper: Mapper,
+    config: MapConfig,
+    backend: String,
+    busy: Duration,
+    scans: u64,
+    first_origin: Option<glam::DVec3>,
+    bar: indicatif::ProgressBar,
+}
+
+impl Runner {
+    /// `total`: the number of measurements, when known (for the progress bar).
+    pub fn new(mapper: Mapper, total: Option<u64>) -> Self {
+        Runner {
+            config: mapper.config().clone(),
+            backend: mapper.backend_name(),
+            mapper,
+            busy: Duration::ZERO,
+            scans: 0,
+            first_origin: None,
+            bar: crate::progress::mapping(total),
         }
-        let scan = ls.to_scan(&config).map_err(|e| match e {
+    }
+
+    pub fn config(&self) -> &MapConfig {
+        &self.config
+    }
+
+    /// The sensor origin of the first ray mapped, if any.
+    pub fn first_origin(&self) -> Option<glam::DVec3> {
+        self.first_origin
+    }
+
+    pub fn insert(&mut self, m: &Measurement) -> Result<()> {
+        let start = Instant::now();
+        let i = self.scans;
+        let scan = m.to_scan(&self.config).map_err(|e| match e {
             Error::Invalid { what, reason } => Error::Invalid {
                 what,
                 reason: format!("scan {i}: {reason}"),
             },
             e => e,
         })?;
-        mapper.insert_scan(&scan)?;
+        if self.first_origin.is_none() {
+            self.first_origin = scan.rays.first().map(|r| r.origin);
+        }
+        self.mapper.insert_scan(&scan)?;
+        self.scans += 1;
+        self.busy += start.elapsed();
+        if i.is_multiple_of(16) {
+            self.bar.set_position(self.scans);
+            let rate = self.mapper.stats().rays as f64 / self.busy.as_secs_f64().max(1e-9);
+            self.bar.set_message(format!("{:.2} M", rate / 1e6));
+        }
+        Ok(())
     }
-    let (map, stats) = mapper.finish()?;
-    bar.finish_and_clear();
-    Ok(MapRun {
-        map,
-        stats,
-        backend,
-        elapsed: start.elapsed(),
-    })
+
+    /// Runs what is left and returns the map.
+    pub fn finish(self) -> Result<MapRun> {
+        let start = Instant::now();
+        let (map, stats) = self.mapper.finish()?;
+        self.bar.finish_and_clear();
+        Ok(MapRun {
+            map,
+            stats,
+            backend: self.backend,
+            elapsed: self.busy + start.elapsed(),
+        })
+    }
 }

@@ -26,12 +26,19 @@ fn bar(len: Option<u64>, template: &str) -> ProgressBar {
     pb
 }
 
-/// Scans mapped out of `total`: position, rays/s (set as the message) and ETA.
-pub fn mapping(total: u64) -> ProgressBar {
-    bar(
-        Some(total),
-        "mapping [{bar:30}] {pos}/{len} scans, {msg} rays/s, ETA {eta}",
-    )
+/// Scans mapped (out of `total` when known): position, rays/s (set as the
+/// message) and, with a total, the ETA.
+pub fn mapping(total: Option<u64>) -> ProgressBar {
+    match total {
+        Some(_) => bar(
+            total,
+            "mapping [{bar:30}] {pos}/{len} scans, {msg} rays/s, ETA {eta}",
+        ),
+        None => bar(
+            None,
+            "{spinner} mapping {pos} scans, {msg} rays/s ({elapsed})",
+        ),
+    }
 }
 
 /// An input being read (no length known up front).

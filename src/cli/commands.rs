@@ -5,7 +5,7 @@ use occmap::io::carmen::{write_carmen, CarmenOptions};
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
 use occmap::render::{render_png, RenderOptions, Style};
-use occmap::{Dims, Error, MapConfig, Result};
+use occmap::{Dims, Error, MapConfig, Mapper, Result};
 use std::path::{Path, PathBuf};
 
 pub fn run(cli: Cli) -> Result<i32> {
@@ -41,18 +41,26 @@ pub fn run(cli: Cli) -> Result<i32> {
             let opts = input_options(&input);
             // Bad flags are reported before any input is read.
             map_config(&map, Dims::Two)?;
-            let mut scans = Vec::new();
+            // Planar inputs make a 2D map; any 3D input makes it 3D.
+            let dims = if inputs
+                .iter()
+                .any(|p| job::input_dims(p, &opts) == Dims::Three)
+            {
+                Dims::Three
+            } else {
+                Dims::Two
+            };
+            let config = map_config(&map, dims)?;
+            let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, None);
             let mut skipped = Vec::new();
             for path in &inputs {
-                let bar = occmap::progress::reading(&path.display().to_string());
-                let loaded = job::load_input(path, &opts);
-                bar.finish_and_clear();
-                let loaded = loaded?;
-                for n in &loaded.notes {
+                // Measurements go to the map as they are read: a long depth
+                // sequence never has to fit in memory.
+                let report = job::stream_input(path, &opts, &mut |m| runner.insert(&m))?;
+                for n in &report.notes {
                     eprintln!("occmap: {n}");
                 }
-                scans.extend(loaded.measurements);
-                skipped.extend(loaded.skipped);
+                skipped.extend(report.skipped);
             }
             if !skipped.is_empty() {
                 eprintln!(
@@ -63,8 +71,9 @@ pub fn run(cli: Cli) -> Result<i32> {
                     eprintln!("  {e}");
                 }
             }
-            let config = map_config(&map, job::dims_of(&scans))?;
-            let run = job::map_measurements(&config, map.backend, &scans)?;
+            // A 3D map's picture: the layer at the first sensor's height.
+            let slice_z = runner.first_origin().map(|o| o.z);
+            let run = runner.finish()?;
             if let Some(out) = &output {
                 occmap::io::occ::write_occ(&run.map, out)?;
             }
@@ -73,10 +82,7 @@ pub fn run(cli: Cli) -> Result<i32> {
             }
             if let Some(p) = &png {
                 let opts = RenderOptions {
-                    // A 3D map's picture: the layer at the first sensor's height.
-                    slice_z: (config.dims == Dims::Three)
-                        .then(|| first_origin_z(&scans, &config))
-                        .flatten(),
+                    slice_z: slice_z.filter(|_| config.dims == Dims::Three),
                     ..Default::default()
                 };
                 render_png(&run.map, &opts, p)?;
@@ -425,13 +431,6 @@ fn bench(args: BenchArgs) -> Result<i32> {
         print!("{}", report.table());
     }
     Ok(0)
-}
-
-/// The height of the first measurement's sensor, for a 3D map's picture.
-fn first_origin_z(scans: &[job::Measurement], config: &MapConfig) -> Option<f64> {
-    scans
-        .iter()
-        .find_map(|m| m.to_scan(config).ok()?.rays.first().map(|r| r.origin.z))
 }
 
 /// `occmap export`: the output's extension picks the writer.

@@ -132,6 +132,23 @@ pub fn load_depth(
     opts: &DepthOptions,
     skip_bad: bool,
 ) -> Result<(Vec<PointCloud>, Vec<Error>)> {
+    let mut clouds = Vec::new();
+    let skipped = for_each_frame(path, opts, skip_bad, |c| {
+        clouds.push(c);
+        Ok(())
+    })?;
+    Ok((clouds, skipped))
+}
+
+/// Like [`load_depth`], but hands each frame's cloud to `f` as soon as it is
+/// read, so a long sequence never has to fit in memory at once. Returns the
+/// frames skipped under `skip_bad`.
+pub fn for_each_frame(
+    path: &Path,
+    opts: &DepthOptions,
+    skip_bad: bool,
+    mut f: impl FnMut(PointCloud) -> Result<()>,
+) -> Result<Vec<Error>> {
     if !(opts.scale.is_finite() && opts.scale > 0.0) {
         return Err(Error::Invalid {
             what: "depth scale",
@@ -146,16 +163,15 @@ pub fn load_depth(
     }
     let (dir, list) = frames(path)?;
     let k = read_intrinsics(&dir.join(INTRINSICS_FILE))?;
-    let mut clouds = Vec::new();
     let mut skipped = Vec::new();
-    for f in list {
-        match load_frame(&f, &k, opts) {
-            Ok(c) => clouds.push(c),
+    for png in list {
+        match load_frame(&png, &k, opts) {
+            Ok(c) => f(c)?,
             Err(e) if skip_bad => skipped.push(e),
             Err(e) => return Err(e),
         }
     }
-    Ok((clouds, skipped))
+    Ok(skipped)
 }
 
 /// One frame: its PNG (must be 16-bit greyscale) and its pose file.

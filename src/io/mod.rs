@@ -66,6 +66,26 @@ pub fn read_map(path: &Path) -> Result<Map> {
     ))
 }
 
+/// Up to `n` bytes from the start of a file, decompressed when it is bzip2:
+/// enough to tell its format without reading (or decompressing) all of it.
+/// A stream that fails to decompress gives what came out before the failure.
+pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let mut raw = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(n as u64).read_to_end(&mut raw))
+        .map_err(|e| Error::io(path, e))?;
+    if !is_bzip2(&raw) {
+        return Ok(raw);
+    }
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    let _ = bzip2::read::MultiBzDecoder::new(std::io::BufReader::new(file))
+        .take(n as u64)
+        .read_to_end(&mut out);
+    Ok(out)
+}
+
 /// The bzip2 stream magic, `BZh` and a block size digit.
 fn is_bzip2(bytes: &[u8]) -> bool {
     bytes.len() >= 4 && bytes.starts_with(b"BZh") && (b'1'..=b'9').contains(&bytes[3])

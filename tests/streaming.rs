@@ -1,0 +1,88 @@
+//! Inputs stream into the map one measurement at a time, giving the same map
+//! as reading them whole; errors of the map side are never taken for bad files.
+
+use occmap::job::{self, InputOptions, Runner};
+use occmap::{compare, Backend, Dims, Error, MapConfig, Mapper};
+use std::path::Path;
+
+fn rgbd() -> &'static Path {
+    Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/3d/rgbd_studyroom"
+    ))
+}
+
+fn opts() -> InputOptions {
+    let mut o = InputOptions::default();
+    o.depth.stride = 4;
+    o
+}
+
+#[test]
+fn streamed_depth_frames_give_the_same_map_as_read_whole() {
+    let config = MapConfig {
+        dims: Dims::Three,
+        max_range: 8.0,
+        ..MapConfig::default()
+    };
+    let whole = job::load_measurements(rgbd(), &opts()).unwrap();
+    assert_eq!(whole.len(), 5);
+    let a = job::run_mapper(Mapper::new(config.clone(), Backend::Cpu).unwrap(), &whole).unwrap();
+
+    let mut runner = Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
+    let mut seen = 0;
+    let report = job::stream_input(rgbd(), &opts(), &mut |m| {
+        seen += 1;
+        runner.insert(&m)
+    })
+    .unwrap();
+    assert_eq!((seen, report.skipped.len()), (5, 0));
+    let b = runner.finish().unwrap();
+    let d = compare(&a.map, &b.map);
+    assert!(d.is_exact() && d.agree > 100_000, "{d:?}");
+    assert_eq!(a.stats, b.stats);
+}
+
+#[test]
+fn an_error_of_the_sink_ends_the_read_even_with_skip_bad() {
+    let mut o = opts();
+    o.skip_bad = true;
+    let mut calls = 0;
+    let err = job::stream_input(rgbd(), &o, &mut |_| {
+        calls += 1;
+        Err(Error::Invalid {
+            what: "test",
+            reason: "the map is full".into(),
+        })
+    })
+    .unwrap_err();
+    assert_eq!(calls, 1);
+    assert!(err.to_string().contains("the map is full"), "{err}");
+}
+
+#[test]
+fn input_dims_are_told_without_reading_everything() {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
+    let o = InputOptions::default();
+    assert_eq!(
+        job::input_dims(Path::new(&format!("{data}/2d/intel.gfs.log")), &o),
+        Dims::Two
+    );
+    assert_eq!(
+        job::input_dims(Path::new(&format!("{data}/2d/intel.clf.bz2")), &o),
+        Dims::Two
+    );
+    assert_eq!(
+        job::input_dims(Path::new(&format!("{data}/3d/rgbd_studyroom")), &o),
+        Dims::Three
+    );
+    assert_eq!(
+        job::input_dims(
+            Path::new(&format!("{data}/octomap/spherical_scan.graph")),
+            &o
+        ),
+        Dims::Three
+    );
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small.toml");
+    assert_eq!(job::input_dims(Path::new(scene), &o), Dims::Two);
+}
