@@ -40,10 +40,3 @@ pub fn mapping(total: Option<u64>) -> ProgressBar {
         ),
     }
 }
-
-/// An input being read (no length known up front).
-pub fn reading(what: &str) -> ProgressBar {
-    let pb = bar(None, "{spinner} reading {msg} ({elapsed})");
-    pb.set_message(what.to_string());
-    pb
-}
