@@ -14,6 +14,7 @@ pub mod error;
 pub mod estimate;
 pub mod fixed;
 pub mod gpu;
+pub mod input;
 pub mod io;
 pub mod job;
 pub mod key;

@@ -1,0 +1,501 @@
+//! Scan inputs: which format a file is, and reading (or simulating) its
+//! measurements, streamed one at a time where a sequence could be long.
+
+use crate::error::{Error, Result};
+use crate::io::carmen::{self, CarmenOptions};
+use crate::ray::{RayKind, Scan};
+use crate::sensor::{LaserScan, PointCloud, SonarReading};
+use crate::sim::{self, Scene};
+use crate::Dims;
+use crate::MapConfig;
+use std::path::Path;
+
+/// Where a scan set came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputFormat {
+    /// A scene file, simulated on the fly.
+    Scene,
+    /// A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2.
+    Carmen,
+    /// An OctoMap binary scan graph (`.graph`).
+    Graph,
+    /// OctoMap's plain-text scan log (`NODE x y z roll pitch yaw`, then points).
+    GraphLog,
+    /// A PCD point cloud (ascii or binary).
+    Pcd,
+    /// A PLY point cloud (ascii or binary little/big endian).
+    Ply,
+    /// 16-bit depth PNGs with 4x4 pose files and camera intrinsics (a
+    /// directory, or one frame's PNG).
+    Depth,
+}
+
+impl InputFormat {
+    pub const NAMES: &'static str = "scene, carmen, graph, graph-log, pcd, ply, depth";
+}
+
+impl std::str::FromStr for InputFormat {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "scene" => Ok(InputFormat::Scene),
+            "carmen" => Ok(InputFormat::Carmen),
+            "graph" => Ok(InputFormat::Graph),
+            "graph-log" | "log" => Ok(InputFormat::GraphLog),
+            "pcd" => Ok(InputFormat::Pcd),
+            "ply" => Ok(InputFormat::Ply),
+            "depth" => Ok(InputFormat::Depth),
+            _ => Err(format!(
+                "unknown input format `{s}` (expected {})",
+                InputFormat::NAMES
+            )),
+        }
+    }
+}
+
+const CARMEN_TAGS: &[&str] = &[
+    "FLASER",
+    "RLASER",
+    "ROBOTLASER1",
+    "ODOM",
+    "PARAM",
+    "SYNC",
+    "NEFF",
+    "TRUEPOS",
+];
+
+/// Guesses the format from a file's (decompressed) bytes first and its name
+/// second: the content is what the readers depend on, and `.log` alone is
+/// both a CARMEN log and an OctoMap scan log.
+pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
+    if path.is_dir() {
+        return Ok(InputFormat::Depth);
+    }
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() == Some("toml") {
+        return Ok(InputFormat::Scene);
+    }
+    if bytes.is_empty() {
+        return Err(Error::input(path, 0, "", "file is empty"));
+    }
+    if bytes.starts_with(b"\x89PNG") {
+        return Ok(InputFormat::Depth);
+    }
+    if bytes.starts_with(b"ply") {
+        return Ok(InputFormat::Ply);
+    }
+    if crate::io::bt::is_bt(bytes) || crate::io::occ::is_occ(bytes) {
+        return Err(Error::input(
+            path,
+            0,
+            "format",
+            "this is a map, not scans: read it with `occmap info`, `render` or `export`",
+        ));
+    }
+    if crate::io::graph::looks_like_graph(bytes) || ext.as_deref() == Some("graph") {
+        return Ok(InputFormat::Graph);
+    }
+    // Text formats: look at the first data line.
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64 * 1024)]);
+    let first = head
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && (!l.starts_with('#') || l.starts_with("# .PCD")));
+    let word = first.and_then(|l| l.split_whitespace().next());
+    match word {
+        // "# .PCD v0.7" is the only comment line kept above.
+        Some("#" | "VERSION" | "FIELDS") => return Ok(InputFormat::Pcd),
+        Some("NODE") => return Ok(InputFormat::GraphLog),
+        Some(w) if CARMEN_TAGS.contains(&w) => return Ok(InputFormat::Carmen),
+        _ => {}
+    }
+    if ext.as_deref() == Some("pcd") {
+        return Ok(InputFormat::Pcd);
+    }
+    match word {
+        None => Err(Error::input(path, 0, "", "file is empty")),
+        Some(_) => Err(Error::input(
+            path,
+            0,
+            "format",
+            format!(
+                "unknown scan format (supported: {}); use --format to force one",
+                InputFormat::NAMES
+            ),
+        )),
+    }
+}
+
+/// Options for reading scan inputs.
+#[derive(Clone, Debug, Default)]
+pub struct InputOptions {
+    pub format: Option<InputFormat>,
+    pub carmen: CarmenOptions,
+    pub depth: crate::io::depth::DepthOptions,
+    /// Skip readings that do not parse (lines, frames, files in a directory)
+    /// instead of failing; they are counted in [`Loaded::skipped`].
+    pub skip_bad: bool,
+    /// The input world's up axis for 3D inputs: clouds are turned so it
+    /// becomes +z (map layers are horizontal). SUN3D / 3DMatch: +y.
+    pub up: Up,
+}
+
+/// An axis of the input's world frame that points up.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Up {
+    X,
+    NegX,
+    Y,
+    NegY,
+    #[default]
+    Z,
+    NegZ,
+}
+
+impl Up {
+    /// The rotation that takes this axis to +z (shortest arc).
+    pub fn to_z(self) -> glam::DQuat {
+        use glam::DVec3;
+        let from = match self {
+            Up::X => DVec3::X,
+            Up::NegX => -DVec3::X,
+            Up::Y => DVec3::Y,
+            Up::NegY => -DVec3::Y,
+            Up::Z => DVec3::Z,
+            Up::NegZ => -DVec3::Z,
+        };
+        if self == Up::NegZ {
+            // Opposite vectors: any half turn about a horizontal axis.
+            return glam::DQuat::from_rotation_x(std::f64::consts::PI);
+        }
+        glam::DQuat::from_rotation_arc(from, DVec3::Z)
+    }
+}
+
+impl std::str::FromStr for Up {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Ok(match s {
+            "x" | "+x" => Up::X,
+            "-x" => Up::NegX,
+            "y" | "+y" => Up::Y,
+            "-y" => Up::NegY,
+            "z" | "+z" => Up::Z,
+            "-z" => Up::NegZ,
+            _ => {
+                return Err(format!(
+                    "unknown axis `{s}` (expected x, y, z, -x, -y or -z)"
+                ))
+            }
+        })
+    }
+}
+
+/// What reading one input gave.
+#[derive(Debug, Default)]
+pub struct Loaded {
+    pub measurements: Vec<Measurement>,
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user (e.g. the no-return value chosen).
+    pub notes: Vec<String>,
+}
+
+impl Loaded {
+    fn of(ms: impl IntoIterator<Item = Measurement>) -> Self {
+        Loaded {
+            measurements: ms.into_iter().collect(),
+            ..Default::default()
+        }
+    }
+}
+
+/// Reads (or simulates) the laser scans of one input file.
+pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserScan>> {
+    let mut out = Vec::new();
+    for m in load_input(path, opts)?.measurements {
+        match m {
+            Measurement::Laser(l) => out.push(l),
+            Measurement::Cloud(_) => {
+                return Err(Error::input(
+                    path,
+                    0,
+                    "format",
+                    "holds 3D point clouds, not planar laser scans",
+                ))
+            }
+            Measurement::Sonar(_) => {
+                return Err(Error::input(
+                    path,
+                    0,
+                    "format",
+                    "holds sonar ring readings, not laser scans",
+                ))
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// What reading an input reported besides its measurements.
+#[derive(Debug, Default)]
+pub struct LoadReport {
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user (e.g. the no-return value chosen).
+    pub notes: Vec<String>,
+}
+
+/// Reads (or simulates) one input, with what was skipped.
+pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
+    let mut measurements = Vec::new();
+    let report = stream_input(path, opts, &mut |m| {
+        measurements.push(m);
+        Ok(())
+    })?;
+    Ok(Loaded {
+        measurements,
+        skipped: report.skipped,
+        notes: report.notes,
+    })
+}
+
+/// Reads (or simulates) one input and hands each measurement to `sink` as it
+/// comes. Directories of depth frames or clouds are read one file at a time,
+/// so a long sequence never has to fit in memory; other inputs are compact
+/// and are read whole first. An error from `sink` ends the read.
+pub fn stream_input(
+    path: &Path,
+    opts: &InputOptions,
+    sink: &mut dyn FnMut(Measurement) -> Result<()>,
+) -> Result<LoadReport> {
+    use crate::io::depth;
+    // A directory without camera intrinsics: every cloud file in it, in name order.
+    if path.is_dir() && !path.join(depth::INTRINSICS_FILE).is_file() && opts.format.is_none() {
+        return stream_cloud_dir(path, opts, sink);
+    }
+    let format = match opts.format {
+        Some(f) => f,
+        None if path.is_dir() => InputFormat::Depth,
+        None => detect_format(path, &crate::io::read_bytes(path)?)?,
+    };
+    if format == InputFormat::Depth {
+        let skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
+            sink(Measurement::Cloud(upright(c, opts.up)))
+        })?;
+        return Ok(LoadReport {
+            skipped,
+            notes: Vec::new(),
+        });
+    }
+    let loaded = read_whole(path, format, opts)?;
+    for m in loaded.measurements {
+        sink(m)?;
+    }
+    Ok(LoadReport {
+        skipped: loaded.skipped,
+        notes: loaded.notes,
+    })
+}
+
+/// A cloud turned so that the input's up axis becomes the map's +z.
+fn upright(mut c: PointCloud, up: Up) -> PointCloud {
+    if up != Up::Z {
+        let turn = up.to_z();
+        c.translation = turn * c.translation;
+        c.rotation = (turn * c.rotation).normalize();
+    }
+    c
+}
+
+/// The map an input belongs in, told from its format without reading it
+/// whole: scenes and CARMEN logs are planar, everything else is 3D. An input
+/// whose format cannot be told counts as planar; reading it reports why.
+pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
+    if path.is_dir() {
+        return Dims::Three;
+    }
+    let format = opts.format.or_else(|| {
+        let head = crate::io::read_prefix(path, 64 * 1024).ok()?;
+        detect_format(path, &head).ok()
+    });
+    match format {
+        None | Some(InputFormat::Scene | InputFormat::Carmen) => Dims::Two,
+        Some(_) => Dims::Three,
+    }
+}
+
+/// Reads a single-file input (not a depth sequence) whole.
+fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<Loaded> {
+    use crate::io::{graph, pcd, ply};
+    let clouds = |v: Vec<PointCloud>| {
+        Loaded::of(
+            v.into_iter()
+                .map(|c| Measurement::Cloud(upright(c, opts.up))),
+        )
+    };
+    match format {
+        InputFormat::Scene => {
+            // A scene with a `[sonar]` ring gives the ring's readings.
+            let text = crate::io::read_text(path)?;
+            let scene = Scene::parse(&text, path)?;
+            if let Some(rings) = sim::simulate_sonar(&scene)? {
+                return Ok(Loaded::of(rings.into_iter().map(Measurement::Sonar)));
+            }
+            Ok(Loaded::of(
+                sim::simulate(&scene)?.into_iter().map(Measurement::Laser),
+            ))
+        }
+        InputFormat::Carmen => {
+            let text = crate::io::read_text(path)?;
+            let copts = CarmenOptions {
+                skip_bad: opts.skip_bad || opts.carmen.skip_bad,
+                ..opts.carmen.clone()
+            };
+            let log = carmen::parse_carmen(path, &text, &copts)?;
+            let mut l = Loaded::of(log.scans.into_iter().map(Measurement::Laser));
+            l.skipped = log.skipped;
+            if let (Some(v), None) = (log.flaser_no_return, opts.carmen.no_return) {
+                l.notes.push(format!(
+                    "{}: FLASER no-return reading {v} m",
+                    path.display()
+                ));
+            }
+            Ok(l)
+        }
+        InputFormat::Graph => Ok(clouds(graph::read_graph(
+            path,
+            &crate::io::read_bytes(path)?,
+        )?)),
+        InputFormat::GraphLog => {
+            let (v, skipped) =
+                graph::read_graph_log(path, &crate::io::read_text(path)?, opts.skip_bad)?;
+            let mut l = clouds(v);
+            l.skipped = skipped;
+            Ok(l)
+        }
+        InputFormat::Pcd => Ok(clouds(vec![pcd::load_pcd(path)?])),
+        InputFormat::Ply => Ok(clouds(vec![ply::load_ply(path)?])),
+        InputFormat::Depth => {
+            let (v, skipped) = crate::io::depth::load_depth(path, &opts.depth, opts.skip_bad)?;
+            let mut l = clouds(v);
+            l.skipped = skipped;
+            Ok(l)
+        }
+    }
+}
+
+/// One measurement at one pose, as the readers produce them.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Measurement {
+    Laser(LaserScan),
+    Cloud(PointCloud),
+    /// One measurement of a sonar ring: a reading per sonar.
+    Sonar(Vec<SonarReading>),
+}
+
+impl Measurement {
+    /// The rays of the measurement for a map with `config` (the sonar cone
+    /// depends on the model and the resolution). With
+    /// `config.ignore_no_return`, readings that saw nothing are dropped (and
+    /// counted) instead of clearing free space.
+    pub fn to_scan(&self, config: &MapConfig) -> Result<Scan> {
+        let mut scan = match self {
+            Measurement::Laser(l) => l.to_scan()?,
+            Measurement::Cloud(c) => c.to_scan()?,
+            Measurement::Sonar(readings) => {
+                let mut scan = Scan::default();
+                for r in readings {
+                    let s = r.to_scan(config.model, config.resolution)?;
+                    scan.rays.extend(s.rays);
+                    scan.dropped += s.dropped;
+                }
+                scan
+            }
+        };
+        if config.ignore_no_return {
+            let before = scan.rays.len();
+            scan.rays.retain(|r| r.kind == RayKind::Hit);
+            scan.dropped += (before - scan.rays.len()) as u64;
+        }
+        Ok(scan)
+    }
+
+    /// The map a measurement belongs in: lasers and sonars are planar, clouds 3D.
+    pub fn dims(&self) -> Dims {
+        match self {
+            Measurement::Laser(_) | Measurement::Sonar(_) => Dims::Two,
+            Measurement::Cloud(_) => Dims::Three,
+        }
+    }
+}
+
+impl From<LaserScan> for Measurement {
+    fn from(l: LaserScan) -> Self {
+        Measurement::Laser(l)
+    }
+}
+
+/// The `.pcd` and `.ply` files of a directory, sorted by name; under
+/// `skip_bad` a file that fails is skipped.
+fn stream_cloud_dir(
+    dir: &Path,
+    opts: &InputOptions,
+    sink: &mut dyn FnMut(Measurement) -> Result<()>,
+) -> Result<LoadReport> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pcd") || e.eq_ignore_ascii_case("ply"))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::input(
+            dir,
+            0,
+            "",
+            format!(
+                "directory holds neither {} (depth frames) nor .pcd/.ply clouds",
+                crate::io::depth::INTRINSICS_FILE
+            ),
+        ));
+    }
+    let mut report = LoadReport::default();
+    for f in files {
+        // Each file is read whole before its clouds go to the sink, so a
+        // file skipped under skip_bad never half-reached the map, and an
+        // error of the sink is never taken for a bad file.
+        match load_input(&f, opts) {
+            Ok(l) => {
+                report.skipped.extend(l.skipped);
+                report.notes.extend(l.notes);
+                for m in l.measurements {
+                    sink(m)?;
+                }
+            }
+            Err(e) if opts.skip_bad => report.skipped.push(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(report)
+}
+
+/// Reads (or simulates) the measurements of one input file (failing on the
+/// first bad reading unless `opts.skip_bad`).
+pub fn load_measurements(path: &Path, opts: &InputOptions) -> Result<Vec<Measurement>> {
+    Ok(load_input(path, opts)?.measurements)
+}
+
+/// The dimensionality of a map for these measurements: 3D if any is 3D.
+pub fn dims_of(ms: &[Measurement]) -> Dims {
+    if ms.iter().any(|m| m.dims() == Dims::Three) {
+        Dims::Three
+    } else {
+        Dims::Two
+    }
+}
