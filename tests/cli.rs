@@ -349,3 +349,27 @@ fn models_and_estimators_from_the_command_line() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
 }
+
+#[test]
+fn no_adapter_is_a_failure_that_says_how_to_install_lavapipe() {
+    let d = tmp("noadapter");
+    // No adapter has this name, so the GPU path finds none.
+    let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(&d)
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .args(["map", &scene("small.toml"), "--backend", "gpu"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("mesa-vulkan-drivers libvulkan1"), "{err}");
+    // auto falls back to the CPU instead.
+    let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(&d)
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .args(["map", &scene("small.toml"), "--backend", "auto"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("backend cpu"));
+}
