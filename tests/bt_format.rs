@@ -63,6 +63,27 @@ fn octomap(args: &[&Path], mode: &str) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
+/// Builds OctoMap's own map with `graph2tree ARGS -o theirs` and compares it
+/// cell by cell with `ours`: the checker's counts and the share that agree.
+fn against_graph2tree(args: &[&str], theirs: &Path, ours: &Path) -> (serde_json::Value, f64) {
+    let g2t = Command::new("graph2tree")
+        .args(args)
+        .arg("-o")
+        .arg(theirs)
+        .output()
+        .unwrap_or_else(|e| panic!("graph2tree not found ({e}); {INSTALL}"));
+    assert!(
+        g2t.status.success(),
+        "{}",
+        String::from_utf8_lossy(&g2t.stderr)
+    );
+    let c = octomap_json(&[ours, theirs], "compare");
+    let n = |k: &str| c[k].as_u64().unwrap();
+    let total = n("agree") + n("differ") + n("only_a") + n("only_b");
+    let agreement = n("agree") as f64 / total as f64;
+    (c, agreement)
+}
+
 fn octomap_json(args: &[&Path], mode: &str) -> serde_json::Value {
     serde_json::from_str(&octomap(args, mode)).unwrap()
 }
@@ -169,20 +190,7 @@ fn occmap_map_matches_octomaps_map_of_the_same_scans() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let g2t = Command::new("graph2tree")
-        .args(["-i", SPHERE, "-res", "0.05", "-o"])
-        .arg(&theirs)
-        .output()
-        .unwrap_or_else(|e| panic!("graph2tree not found ({e}); {INSTALL}"));
-    assert!(
-        g2t.status.success(),
-        "{}",
-        String::from_utf8_lossy(&g2t.stderr)
-    );
-    let c = octomap_json(&[&ours, &theirs], "compare");
-    let n = |k: &str| c[k].as_u64().unwrap();
-    let total = n("agree") + n("differ") + n("only_a") + n("only_b");
-    let agreement = n("agree") as f64 / total as f64;
+    let (c, agreement) = against_graph2tree(&["-i", SPHERE, "-res", "0.05"], &theirs, &ours);
     eprintln!("occmap vs OctoMap on spherical_scan.graph at 5 cm: {c} ({agreement:.5})");
     // Float vs fixed-point ray walks differ in a few grazing cells only.
     assert!(agreement > 0.999, "{c}");
@@ -330,28 +338,8 @@ fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let g2t = Command::new("graph2tree")
-        .args([
-            "-i",
-            graph.to_str().unwrap(),
-            "-res",
-            "0.05",
-            "-m",
-            "10",
-            "-o",
-        ])
-        .arg(&theirs)
-        .output()
-        .unwrap_or_else(|e| panic!("graph2tree not found ({e}); {INSTALL}"));
-    assert!(
-        g2t.status.success(),
-        "{}",
-        String::from_utf8_lossy(&g2t.stderr)
-    );
-    let c = octomap_json(&[&ours, &theirs], "compare");
-    let n = |k: &str| c[k].as_u64().unwrap();
-    let total = n("agree") + n("differ") + n("only_a") + n("only_b");
-    let agreement = n("agree") as f64 / total as f64;
+    let args = ["-i", graph.to_str().unwrap(), "-res", "0.05", "-m", "10"];
+    let (c, agreement) = against_graph2tree(&args, &theirs, &ours);
     eprintln!("occmap vs OctoMap on the RGB-D room at 5 cm: {c} ({agreement:.5})");
     assert!(agreement > 0.99, "{c}");
 }
