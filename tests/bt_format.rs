@@ -12,11 +12,11 @@ use std::sync::OnceLock;
 
 const GEB079: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/octomap/geb079.bt"
+    "/tests/data/octomap/geb079.bt"
 );
 const SPHERE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/octomap/spherical_scan.graph"
+    "/tests/data/octomap/spherical_scan.graph"
 );
 const INSTALL: &str =
     "this test needs OctoMap: apt-get install -y liboctomap-dev octomap-tools g++";
@@ -301,7 +301,7 @@ fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
     // mappers read: the same f32 points and poses on both sides.
     let dir = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/3d/rgbd_studyroom"
+        "/tests/data/3d/rgbd_studyroom"
     );
     let opts = InputOptions {
         depth: occmap::io::depth::DepthOptions {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 const INTEL: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/2d/intel.gfs.log"
+    "/tests/data/2d/intel.gfs.log"
 );
 
 fn tmp(name: &str) -> PathBuf {

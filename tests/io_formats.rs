@@ -8,7 +8,7 @@ use occmap::{Backend, CellState, Error, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 
 fn data(p: &str) -> PathBuf {
     Path::new(DATA).join(p)

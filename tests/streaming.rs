@@ -8,7 +8,7 @@ use std::path::Path;
 fn rgbd() -> &'static Path {
     Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/3d/rgbd_studyroom"
+        "/tests/data/3d/rgbd_studyroom"
     ))
 }
 
@@ -62,7 +62,7 @@ fn an_error_of_the_sink_ends_the_read_even_with_skip_bad() {
 
 #[test]
 fn input_dims_are_told_without_reading_everything() {
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
     let o = InputOptions::default();
     assert_eq!(
         job::input_dims(Path::new(&format!("{data}/2d/intel.gfs.log")), &o),
