@@ -325,6 +325,21 @@ impl Mapper {
         Ok(())
     }
 
+    /// The map so far: runs the pending batch and copies the map out, leaving
+    /// the mapper usable. Equal to `finish` on the scans inserted until now.
+    pub fn snapshot(&mut self) -> Result<Map> {
+        self.flush()?;
+        let layers: MapLayers = match &mut self.engine {
+            Engine::Cpu(e) => e.layers.clone(),
+            Engine::Gpu(e) => e.download(self.index.len(), self.config.counts)?,
+        };
+        Ok(Map::from_parts(
+            self.config.clone(),
+            self.index.clone(),
+            layers,
+        ))
+    }
+
     /// Runs what is left and returns the map.
     pub fn finish(mut self) -> Result<(Map, MapperStats)> {
         self.flush()?;

@@ -1,7 +1,6 @@
 //! Flags and subcommands (clap).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use occmap::estimate::Estimate;
 use occmap::io::carmen::PoseSource;
 use occmap::job::{InputFormat, Up};
 use occmap::{Backend, Policy, SensorModel};
@@ -28,98 +27,22 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Simulate a scene file and write its scans as a CARMEN log (ROBOTLASER1 lines).
-    Simulate {
-        /// Scene file (TOML; see scenes/README.md).
-        scene: PathBuf,
-        /// Output scan set (CARMEN log).
-        #[arg(short, long)]
-        output: PathBuf,
-    },
+    Simulate(super::simulate::SimulateArgs),
     /// Build a map from scan sets: CARMEN logs (.log, .clf, .gfs.log, also
     /// .bz2), OctoMap scan graphs (.graph) and scan logs, PCD/PLY clouds,
     /// depth image directories, or scene files (simulated on the fly).
     /// Planar lasers make a 2D map, anything 3D a 3D map.
-    Map {
-        /// Inputs, mapped in order into one map.
-        #[arg(required = true)]
-        inputs: Vec<PathBuf>,
-        #[command(flatten)]
-        map: MapFlags,
-        #[command(flatten)]
-        input: InputFlags,
-        /// Native map file to write (.occ).
-        #[arg(short, long)]
-        output: Option<PathBuf>,
-        /// Also write the map as an OctoMap .bt.
-        #[arg(long)]
-        bt: Option<PathBuf>,
-        /// Also write a picture of the map (map_server style).
-        #[arg(long)]
-        png: Option<PathBuf>,
-        /// Print the summary as JSON.
-        #[arg(long)]
-        json: bool,
-    },
+    Map(super::map::MapArgs),
     /// Render a map (any format occmap reads) to PNG.
-    Render {
-        map: PathBuf,
-        #[arg(short, long)]
-        output: PathBuf,
-        #[arg(long, value_enum, default_value_t = StyleArg::MapServer)]
-        style: StyleArg,
-        /// Horizontal slice of a 3D map, e.g. `z=1.2` (metres).
-        #[arg(long, value_parser = parse_slice)]
-        slice: Option<f64>,
-        /// Refuse pictures with more pixels than this.
-        #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
-        max_pixels: u64,
-        /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
-        /// map (Beta posterior mode), mean (Beta posterior mean). The last
-        /// three need a map built with --counts.
-        #[arg(long, default_value = "logodds")]
-        estimate: Estimate,
-        /// Beta prior alpha (map, mean).
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-        prior_alpha: f64,
-        /// Beta prior beta (map, mean).
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-        prior_beta: f64,
-    },
+    Render(super::render::RenderArgs),
     /// Facts about a map (resolution, bricks, cells, memory, bounds), or about the GPU.
-    Info {
-        /// Map file (any format occmap reads); not needed with --gpu.
-        #[arg(required_unless_present = "gpu")]
-        map: Option<PathBuf>,
-        /// Report GPU adapters, backend and limits instead.
-        #[arg(long)]
-        gpu: bool,
-        /// Machine-readable output (keys documented in README.md).
-        #[arg(long)]
-        json: bool,
-    },
+    Info(super::info::InfoArgs),
     /// Write a map (any format occmap reads) as another format, by the output's
     /// extension: .bt (OctoMap), .pgm (ROS map_server, with .yaml beside it),
     /// .npy (NumPy probabilities, with .npy.json beside it), .occ.
-    Export {
-        map: PathBuf,
-        output: PathBuf,
-        /// Layer of a 3D map for .pgm, e.g. `z=1.2` (metres); default layer 0.
-        #[arg(long, value_parser = parse_slice)]
-        slice: Option<f64>,
-        /// .npy: write log-odds (nats) instead of probabilities.
-        #[arg(long)]
-        log_odds: bool,
-    },
+    Export(super::export::ExportArgs),
     /// Compare two maps cell by cell, in both directions.
-    Compare {
-        a: PathBuf,
-        b: PathBuf,
-        /// Exit with status 1 if any cell differs.
-        #[arg(long)]
-        exact: bool,
-        #[arg(long)]
-        json: bool,
-    },
+    Compare(super::compare::CompareArgs),
     /// Measure mapping throughput on each backend (and OctoMap, when installed).
     Bench(BenchArgs),
     /// The 1-D teaching case: Bayes updates of cells along a line from noisy
@@ -261,7 +184,7 @@ pub struct MapFlags {
     pub ignore_no_return: bool,
 }
 
-fn parse_slice(s: &str) -> Result<f64, String> {
+pub fn parse_slice(s: &str) -> Result<f64, String> {
     let v = s
         .strip_prefix("z=")
         .ok_or_else(|| format!("`{s}`: expected z=HEIGHT, e.g. z=1.2"))?;

@@ -3,7 +3,17 @@
 //! flags (as clap does for usage errors).
 
 mod args;
-mod commands;
+mod bench;
+mod compare;
+mod export;
+mod info;
+mod map;
+mod one_d;
+mod output;
+mod render;
+mod simulate;
+
+use args::{Cli, Command};
 
 use clap::Parser;
 
@@ -16,7 +26,7 @@ pub fn main() -> i32 {
             return code;
         }
     };
-    match commands::run(cli) {
+    match run(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("occmap: error: {e}");
@@ -26,5 +36,20 @@ pub fn main() -> i32 {
                 1
             }
         }
+    }
+}
+
+/// One subcommand, one file: each has its flags and its `run`.
+fn run(cli: Cli) -> occmap::Result<i32> {
+    match cli.command {
+        None => map::default_job(&cli.out_dir, &cli.map),
+        Some(Command::Simulate(a)) => simulate::run(a),
+        Some(Command::Map(a)) => map::run(a),
+        Some(Command::Render(a)) => render::run(a),
+        Some(Command::Info(a)) => info::run(a),
+        Some(Command::Export(a)) => export::run(a),
+        Some(Command::Compare(a)) => compare::run(a),
+        Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::OneD(a)) => one_d::run(a),
     }
 }

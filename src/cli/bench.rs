@@ -1,0 +1,41 @@
+//! `occmap bench`: mapping throughput per backend (and OctoMap's).
+
+use super::args::BenchArgs;
+use super::map::{input_options, map_config};
+use super::output::{json_err, print_json};
+use occmap::job;
+use occmap::Result;
+use std::path::PathBuf;
+
+pub fn run(args: BenchArgs) -> Result<i32> {
+    let (name, scans) = match &args.input {
+        Some(p) => (
+            p.display().to_string(),
+            job::load_measurements(p, &input_options(&args.read))?,
+        ),
+        None => {
+            let scene = occmap::sim::default_scene();
+            let scans = occmap::sim::simulate(&scene)?;
+            (
+                format!("embedded scene `{}`", scene.name),
+                scans.into_iter().map(job::Measurement::Laser).collect(),
+            )
+        }
+    };
+    let config = map_config(&args.map, job::dims_of(&scans))?;
+    let report = occmap::bench::run(
+        &name,
+        &config,
+        &scans,
+        &args.backends,
+        args.repeats,
+        args.octomap,
+        &PathBuf::from("target/occmap-bench"),
+    )?;
+    if args.json {
+        print_json(&serde_json::to_value(&report).map_err(json_err)?);
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(0)
+}

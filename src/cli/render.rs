@@ -1,0 +1,54 @@
+//! `occmap render`: a map (any format occmap reads) to PNG.
+
+use super::args::{parse_slice, StyleArg};
+use clap::Args;
+use occmap::estimate::Estimate;
+use occmap::render::{render_png, RenderOptions, Style};
+use occmap::Result;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    pub map: PathBuf,
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[arg(long, value_enum, default_value_t = StyleArg::MapServer)]
+    pub style: StyleArg,
+    /// Horizontal slice of a 3D map, e.g. `z=1.2` (metres).
+    #[arg(long, value_parser = parse_slice)]
+    pub slice: Option<f64>,
+    /// Refuse pictures with more pixels than this.
+    #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
+    pub max_pixels: u64,
+    /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
+    /// map (Beta posterior mode), mean (Beta posterior mean). The last
+    /// three need a map built with --counts.
+    #[arg(long, default_value = "logodds")]
+    pub estimate: Estimate,
+    /// Beta prior alpha (map, mean).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub prior_alpha: f64,
+    /// Beta prior beta (map, mean).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub prior_beta: f64,
+}
+
+pub fn run(a: RenderArgs) -> Result<i32> {
+    let m = occmap::io::read_map(&a.map)?;
+    let opts = RenderOptions {
+        style: match a.style {
+            StyleArg::MapServer => Style::MapServer,
+            StyleArg::Probability => Style::Probability,
+        },
+        slice_z: a.slice,
+        max_pixels: a.max_pixels,
+        estimate: a.estimate,
+        prior: occmap::estimate::BetaPrior {
+            alpha: a.prior_alpha,
+            beta: a.prior_beta,
+        },
+    };
+    let (w, h) = render_png(&m, &opts, &a.output)?;
+    println!("wrote {} ({w} x {h} pixels)", a.output.display());
+    Ok(0)
+}
