@@ -10,10 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-const GEB079: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/tests/data/octomap/geb079.bt"
-);
+const GEB079: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/octomap/geb079.bt");
 const SPHERE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/tests/data/octomap/spherical_scan.graph"
@@ -299,10 +296,7 @@ fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
     use occmap::job::{self, InputOptions, Measurement};
     // The five real depth frames, every 4th pixel, as a scan graph both
     // mappers read: the same f32 points and poses on both sides.
-    let dir = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/3d/rgbd_studyroom"
-    );
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/3d/rgbd_studyroom");
     let opts = InputOptions {
         depth: occmap::io::depth::DepthOptions {
             stride: 4,

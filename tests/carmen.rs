@@ -7,10 +7,7 @@ use occmap::Error;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-const INTEL: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/tests/data/2d/intel.gfs.log"
-);
+const INTEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/2d/intel.gfs.log");
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("occmap-carmen-{}", std::process::id()));
