@@ -35,6 +35,12 @@ pub enum Error {
     #[error("GPU error: {0}")]
     Gpu(String),
 
+    /// An output could not be written (disk full, no permission, a FIFO
+    /// without a reader, a directory in the way): not the input's fault.
+    #[error("cannot write {}: {reason}", path.display())]
+    Write { path: PathBuf, reason: String },
+
+    /// A reading file could not be opened or read.
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -81,7 +87,15 @@ impl Error {
         }
     }
 
-    /// True when the error is the user's input (exit status 2 in the CLI).
+    pub fn write(path: impl Into<PathBuf>, reason: impl std::fmt::Display) -> Self {
+        Error::Write {
+            path: path.into(),
+            reason: reason.to_string(),
+        }
+    }
+
+    /// True when the error is the user's input (exit status 2 in the CLI);
+    /// a failed write or a GPU fault is not (exit status 1).
     pub fn is_user_input(&self) -> bool {
         matches!(
             self,

@@ -80,18 +80,29 @@ pub fn run(a: MapArgs) -> Result<i32> {
     // A 3D map's picture: the layer at the first sensor's height.
     let slice_z = runner.first_origin().map(|o| o.z);
     let run = runner.finish()?;
+    // Every output is made before any is written: one that cannot be made
+    // (a map OctoMap cannot hold, an empty picture) leaves no file behind.
+    let bt_bytes = bt
+        .as_ref()
+        .map(|p| occmap::io::bt::encode_bt(&run.map).map_err(|e| occmap::Error::write(p, e)))
+        .transpose()?;
+    let png_bytes = png
+        .as_ref()
+        .map(|p| {
+            let opts = RenderOptions {
+                slice_z: slice_z.filter(|_| config.dims == Dims::Three),
+                ..Default::default()
+            };
+            png_encode(&occmap::render::render(&run.map, &opts)?, p)
+        })
+        .transpose()?;
     if let Some(out) = &output {
-        occmap::io::occ::write_occ(&run.map, out)?;
+        occmap::io::write_atomic(out, &occmap::io::occ::encode_occ(&run.map))?;
     }
-    if let Some(p) = &bt {
-        occmap::io::bt::write_bt(&run.map, p)?;
-    }
-    if let Some(p) = &png {
-        let opts = RenderOptions {
-            slice_z: slice_z.filter(|_| config.dims == Dims::Three),
-            ..Default::default()
-        };
-        render_png(&run.map, &opts, p)?;
+    for (p, bytes) in [(&bt, bt_bytes), (&png, png_bytes)] {
+        if let (Some(p), Some(bytes)) = (p, bytes) {
+            occmap::io::write_atomic(p, &bytes)?;
+        }
     }
     if json {
         print_json(&serde_json::json!({
@@ -114,6 +125,13 @@ pub fn run(a: MapArgs) -> Result<i32> {
         }
     }
     Ok(0)
+}
+
+fn png_encode(img: &image::RgbImage, path: &Path) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|e| occmap::Error::write(path, e))?;
+    Ok(bytes)
 }
 
 /// The map configuration from flags, validated.

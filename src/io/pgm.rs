@@ -51,7 +51,8 @@ pub fn to_map_server(map: &Map, layer: i32) -> Result<MapServerMap> {
         }
     }
     let (w, h) = ((hi[0] - lo[0] + 1) as u64, (hi[1] - lo[1] + 1) as u64);
-    if w * h > MAX_PIXELS {
+    // Far-apart cells make w * h overflow u64: checked, not wrapped.
+    if w.checked_mul(h).is_none_or(|n| n > MAX_PIXELS) {
         return Err(Error::Invalid {
             what: "map_server export",
             reason: format!("the picture would be {w} x {h} pixels, over {MAX_PIXELS}"),
