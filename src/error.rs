@@ -58,11 +58,30 @@ fn location(path: &std::path::Path, line: usize) -> String {
 }
 
 fn reason_with_field(field: &str, reason: &str) -> String {
+    // Whatever a reader quoted from the file, a control byte is never
+    // printed raw (it could move the cursor or clear the terminal).
+    let reason = escape_controls(reason);
     if field.is_empty() {
-        reason.to_string()
+        reason
     } else {
-        format!("field `{field}`: {reason}")
+        format!("field `{}`: {reason}", escape_controls(field))
     }
+}
+
+fn escape_controls(s: &str) -> String {
+    if !s.chars().any(char::is_control) {
+        return s.to_string();
+    }
+    s.chars()
+        .flat_map(|c| {
+            let e: Vec<char> = if c.is_control() {
+                c.escape_debug().collect()
+            } else {
+                vec![c]
+            };
+            e
+        })
+        .collect()
 }
 
 impl Error {
@@ -105,3 +124,26 @@ impl Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// A number for a message: as written when short, in exponent form when
+/// `{}` would print hundreds of digits (1e200 is "1e200", not 201 digits).
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-6..1e15).contains(&a) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// A token from an input file, quoted for a message: control bytes and
+/// other invisible characters escaped (`\u{1b}`, never raw), and cut after
+/// 40 characters.
+pub fn shown(token: &str) -> String {
+    const MAX: usize = 40;
+    let mut out: String = token.chars().take(MAX).flat_map(char::escape_debug).collect();
+    if token.chars().count() > MAX {
+        out.push('…');
+    }
+    format!("`{out}`")
+}

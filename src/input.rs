@@ -98,6 +98,7 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
         return Ok(InputFormat::Graph);
     }
     // Text formats: look at the first data line.
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64 * 1024)]);
     let first = head
         .lines()
@@ -140,6 +141,32 @@ pub struct InputOptions {
     /// The input world's up axis for 3D inputs: clouds are turned so it
     /// becomes +z (map layers are horizontal). SUN3D / 3DMatch: +y.
     pub up: Up,
+    /// How far from the map origin (metres, per axis) a sensor may be: see
+    /// [`pose_reach`]. Readers that know lines report a pose past it as a
+    /// bad line (skipped under `skip_bad`). None: checked only by the mapper.
+    pub reach: Option<f64>,
+}
+
+/// An error about a reading of `path` (from `Runner::rays_of`) as an input
+/// error naming the file; others unchanged.
+pub fn in_file(path: &Path, e: Error) -> Error {
+    match e {
+        Error::Invalid { what, reason } => Error::input(path, 0, what, reason),
+        e => e,
+    }
+}
+
+/// How far from the map origin (metres, per axis) a sensor may stand for
+/// every ray from it, cut at max range, to fit the map's fixed-point
+/// coordinates: the map's extent less the longest ray and one cell.
+pub fn pose_reach(config: &MapConfig) -> f64 {
+    let tail = if config.model == crate::SensorModel::Gaussian {
+        3.0 * config.sigma
+    } else {
+        0.0
+    };
+    let extent = crate::fixed::MAX_COORD_CELLS as f64 * config.resolution;
+    (extent - config.max_range - tail - config.resolution).max(0.0)
 }
 
 /// An axis of the input's world frame that points up.
@@ -279,7 +306,7 @@ pub fn stream_input(
     let format = match opts.format {
         Some(f) => f,
         None if path.is_dir() => InputFormat::Depth,
-        None => detect_format(path, &crate::io::read_bytes(path)?)?,
+        None => detect_format(path, &crate::io::read_prefix(path, 64 * 1024)?)?,
     };
     if format == InputFormat::Depth {
         let skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
@@ -349,12 +376,12 @@ fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<L
             ))
         }
         InputFormat::Carmen => {
-            let text = crate::io::read_text(path)?;
             let copts = CarmenOptions {
                 skip_bad: opts.skip_bad || opts.carmen.skip_bad,
+                reach: opts.carmen.reach.or(opts.reach),
                 ..opts.carmen.clone()
             };
-            let log = carmen::parse_carmen(path, &text, &copts)?;
+            let log = carmen::parse_carmen_file(path, &copts)?;
             let mut l = Loaded::of(log.scans.into_iter().map(Measurement::Laser));
             l.skipped = log.skipped;
             if let (Some(v), None) = (log.flaser_no_return, opts.carmen.no_return) {

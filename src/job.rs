@@ -3,7 +3,8 @@
 
 pub use crate::input::*;
 
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
+use crate::ray::Scan;
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats};
 use crate::sensor::LaserScan;
@@ -121,7 +122,16 @@ impl Runner {
         self.first_origin
     }
 
+    /// Maps one measurement: [`Runner::rays_of`], then [`Runner::insert_rays`].
     pub fn insert(&mut self, m: &Measurement) -> Result<()> {
+        let scan = self.rays_of(m)?;
+        self.insert_rays(&scan)
+    }
+
+    /// The rays of a measurement, checked: an error here is the reading's
+    /// fault (a bad pose, one beyond the map's reach), nothing reached the
+    /// map, and the run may go on without it (`--skip-bad`).
+    pub fn rays_of(&mut self, m: &Measurement) -> Result<Scan> {
         let start = Instant::now();
         let i = self.scans;
         let scan = m.to_scan(&self.config).map_err(|e| match e {
@@ -131,10 +141,40 @@ impl Runner {
             },
             e => e,
         })?;
+        let reach = pose_reach(&self.config);
+        let mut last = None;
+        for r in &scan.rays {
+            if last == Some(r.origin) {
+                continue;
+            }
+            last = Some(r.origin);
+            if r.origin.abs().max_element() > reach {
+                return Err(Error::Invalid {
+                    what: "pose",
+                    reason: format!(
+                        "scan {i}: sensor at ({}, {}, {}) m is farther from the map origin than the map reaches (±{} m at {} m resolution and {} m max range)",
+                        num(r.origin.x),
+                        num(r.origin.y),
+                        num(r.origin.z),
+                        num(reach),
+                        num(self.config.resolution),
+                        num(self.config.max_range)
+                    ),
+                });
+            }
+        }
+        self.busy += start.elapsed();
+        Ok(scan)
+    }
+
+    /// Maps rays that [`Runner::rays_of`] made.
+    pub fn insert_rays(&mut self, scan: &Scan) -> Result<()> {
+        let start = Instant::now();
+        let i = self.scans;
         if self.first_origin.is_none() {
             self.first_origin = scan.rays.first().map(|r| r.origin);
         }
-        self.mapper.insert_scan(&scan)?;
+        self.mapper.insert_scan(scan)?;
         self.scans += 1;
         self.busy += start.elapsed();
         if i.is_multiple_of(16) {

@@ -18,6 +18,7 @@ pub mod input;
 pub mod io;
 pub mod job;
 pub mod key;
+pub mod limits;
 pub mod map;
 pub mod mapper;
 pub mod one_d;

@@ -107,6 +107,31 @@ pub enum Prepared {
     TooShort,
 }
 
+/// `|end - origin|`, finite for every finite pair: past about 1.3e154 m the
+/// squared length overflows to infinity, so such rays are measured scaled
+/// down (the plain formula, and so every ordinary ray, is unchanged).
+fn length_of(end: DVec3, origin: DVec3) -> f64 {
+    let plain = (end - origin).length();
+    if plain.is_finite() {
+        return plain;
+    }
+    let half = end * 0.5 - origin * 0.5;
+    let m = half.abs().max_element();
+    2.0 * m * (half / m).length()
+}
+
+/// The point `max_range` along the ray from `origin` towards `end`, which
+/// is `length` away. A far end (whose difference to the origin overflows)
+/// is cut along its scaled-down direction.
+fn cut(origin: DVec3, end: DVec3, length: f64, max_range: f64) -> DVec3 {
+    let d = end - origin;
+    if d.is_finite() && (length * length).is_finite() {
+        return origin + d * (max_range / length);
+    }
+    let half = end * 0.5 - origin * 0.5;
+    origin + half * (max_range / (0.5 * length))
+}
+
 /// Cuts a ray to the map's range limits and converts it to fixed point.
 ///
 /// A ray longer than `max_range` is cut there and becomes a `Miss`. In a 2D map
@@ -138,13 +163,13 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
         origin.z = 0.5 * config.resolution;
         end.z = origin.z;
     }
-    let length = (end - origin).length();
+    let length = length_of(end, origin);
     if length < config.min_range {
         return Ok(Prepared::TooShort);
     }
     let mut kind = ray.kind;
     if length > config.max_range {
-        end = origin + (end - origin) * (config.max_range / length);
+        end = cut(origin, end, length, config.max_range);
         kind = RayKind::Miss;
     }
     let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;

@@ -44,7 +44,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         png,
         json,
     } = a;
-    let opts = input_options(&input);
+    let mut opts = input_options(&input);
     // Bad flags are reported before any input is read.
     map_config(&map, Dims::Two)?;
     // Planar inputs make a 2D map; any 3D input makes it 3D.
@@ -57,12 +57,26 @@ pub fn run(a: MapArgs) -> Result<i32> {
         Dims::Two
     };
     let config = map_config(&map, dims)?;
+    opts.reach = Some(job::pose_reach(&config));
     let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, None);
     let mut skipped = Vec::new();
     for path in &inputs {
         // Measurements go to the map as they are read: a long depth
         // sequence never has to fit in memory.
-        let report = job::stream_input(path, &opts, &mut |m| runner.insert(&m))?;
+        let report = job::stream_input(path, &opts, &mut |m| match runner.rays_of(&m) {
+            Ok(scan) => runner.insert_rays(&scan),
+            // A reading the mapper cannot take (a pose beyond the map's
+            // reach) is a bad reading like one that does not parse.
+            Err(e) => {
+                let e = job::in_file(path, e);
+                if opts.skip_bad {
+                    skipped.push(e);
+                    Ok(())
+                } else {
+                    Err(e)
+                }
+            }
+        })?;
         for n in &report.notes {
             eprintln!("occmap: {n}");
         }
@@ -194,6 +208,7 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
             no_return: f.no_return,
             pose: f.pose,
             skip_bad: f.skip_bad,
+            reach: None,
         },
         depth: DepthOptions {
             scale: f.depth_scale,
@@ -202,5 +217,6 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
         },
         skip_bad: f.skip_bad,
         up: f.up,
+        reach: None,
     }
 }

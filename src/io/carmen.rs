@@ -7,7 +7,8 @@
 //! changes; the reader applies it to the scans that follow (other CARMEN
 //! readers skip it as a comment). Without one, `range_min` is 0.
 
-use crate::error::{Error, Result};
+use crate::error::{num, shown, Error, Result};
+use crate::limits::Limit;
 use crate::sensor::{LaserScan, Pose2};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -21,8 +22,10 @@ pub const SICK_NO_RETURN: f64 = 81.83;
 /// Hokuyo URG-04LX, one of the shortest-range scanners in CARMEN logs, reads 5.6 m.
 pub const MIN_NO_RETURN: f64 = 4.0;
 
-/// Beam counts above this are taken as a corrupt line, not a laser.
-pub const MAX_BEAMS: usize = 100_000;
+/// Largest pose heading or start angle (radians) taken as real: past it an
+/// f64 angle has lost the precision that tells one beam from the next
+/// (at 1e6 rad one ulp is 1e-10 rad).
+pub const MAX_ANGLE: f64 = 1e6;
 
 const RANGE_MIN_TAG: &str = "# occmap range_min";
 
@@ -38,6 +41,10 @@ pub struct CarmenOptions {
     /// Skip lines that do not parse (counted in [`CarmenLog::skipped`])
     /// instead of failing on the first.
     pub skip_bad: bool,
+    /// How far from the map origin (metres) a pose may be for every ray
+    /// from it to fit the map (see `input::pose_reach`); a pose farther is
+    /// a bad line. None: not checked here (the mapper still refuses it).
+    pub reach: Option<f64>,
 }
 
 /// FLASER and ROBOTLASER1 lines carry two poses: the laser's (corrected, in
@@ -74,7 +81,7 @@ pub struct CarmenLog {
 
 /// Reads a CARMEN log file.
 pub fn load_carmen(path: &Path, opts: &CarmenOptions) -> Result<Vec<LaserScan>> {
-    read_carmen(path, &super::read_text(path)?, opts)
+    Ok(parse_carmen_file(path, opts)?.scans)
 }
 
 /// Parses CARMEN log text; `path` is only used in error messages.
@@ -84,67 +91,111 @@ pub fn read_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<Vec<
 
 /// Parses CARMEN log text, with the skipped lines and the no-return used.
 pub fn parse_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<CarmenLog> {
-    if let Some(v) = opts.no_return {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(Error::Invalid {
-                what: "no_return",
-                reason: format!("{v} must be finite and > 0"),
-            });
-        }
-    }
-    let mut log = CarmenLog::default();
-    let mut flaser_at = Vec::new();
-    let mut range_min = 0.0;
+    let mut p = Parser::new(path, opts)?;
     for (i, line) in text.lines().enumerate() {
+        p.line(i + 1, line)?;
+    }
+    Ok(p.finish())
+}
+
+/// Parses a CARMEN log file as it is read (bzip2 decompressed on the way):
+/// the text is never held whole, only the scans.
+pub fn parse_carmen_file(path: &Path, opts: &CarmenOptions) -> Result<CarmenLog> {
+    let mut p = Parser::new(path, opts)?;
+    super::for_each_line(path, &mut |i, line| p.line(i, line))?;
+    Ok(p.finish())
+}
+
+/// A log read one line at a time.
+struct Parser<'a> {
+    path: &'a Path,
+    opts: &'a CarmenOptions,
+    log: CarmenLog,
+    flaser_at: Vec<usize>,
+    range_min: f64,
+}
+
+impl<'a> Parser<'a> {
+    fn new(path: &'a Path, opts: &'a CarmenOptions) -> Result<Self> {
+        if let Some(v) = opts.no_return {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::Invalid {
+                    what: "no_return",
+                    reason: format!("{} must be finite and > 0", num(v)),
+                });
+            }
+        }
+        Ok(Parser {
+            path,
+            opts,
+            log: CarmenLog::default(),
+            flaser_at: Vec::new(),
+            range_min: 0.0,
+        })
+    }
+
+    fn line(&mut self, number: usize, line: &str) -> Result<()> {
         let tokens: Vec<&str> = line.split_whitespace().collect();
         let mut f = Fields {
             tokens: &tokens,
             pos: 1,
-            path,
-            line: i + 1,
+            path: self.path,
+            line: number,
+            reach: self.opts.reach,
         };
         let parsed = match tokens.first() {
-            Some(&"FLASER") => f.flaser(opts, range_min).map(|s| {
-                flaser_at.push(log.scans.len());
-                Some(s)
-            }),
-            Some(&"ROBOTLASER1") => f.robotlaser(opts, range_min).map(Some),
+            Some(&"FLASER") => f.flaser(self.opts, self.range_min).map(Some),
+            Some(&"ROBOTLASER1") => f.robotlaser(self.opts, self.range_min).map(Some),
             Some(_) if line.trim_start().starts_with(RANGE_MIN_TAG) => {
                 f.range_min_comment().map(|v| {
-                    range_min = v;
+                    self.range_min = v;
                     None
                 })
             }
             _ => Ok(None),
         };
         match parsed {
-            Ok(Some(s)) => log.scans.push(s),
+            Ok(Some(s)) => {
+                if tokens[0] == "FLASER" {
+                    self.flaser_at.push(self.log.scans.len());
+                }
+                self.log.scans.push(s);
+            }
             Ok(None) => {}
-            Err(e) if opts.skip_bad => log.skipped.push(e),
+            Err(e) if self.opts.skip_bad => self.log.skipped.push(e),
             Err(e) => return Err(e),
         }
+        Ok(())
     }
-    if !flaser_at.is_empty() {
-        let v = opts
-            .no_return
-            .unwrap_or_else(|| detect_no_return(flaser_at.iter().map(|&i| &log.scans[i])));
-        for &i in &flaser_at {
-            log.scans[i].range_max = v;
+
+    fn finish(mut self) -> CarmenLog {
+        let log = &mut self.log;
+        if !self.flaser_at.is_empty() {
+            let v = self.opts.no_return.unwrap_or_else(|| {
+                detect_no_return(self.flaser_at.iter().map(|&i| &log.scans[i]))
+            });
+            for &i in &self.flaser_at {
+                log.scans[i].range_max = v;
+            }
+            log.flaser_no_return = Some(v);
         }
-        log.flaser_no_return = Some(v);
+        self.log
     }
-    Ok(log)
 }
 
 /// FLASER lines do not say what "no return" reads as. A scanner reports it
 /// as its saturation value, so it is the largest reading when that reading
-/// recurs (at least 1 in 2000 beams, and at least 3 times) and is at least
+/// recurs (at least 1 in 2000 beams, and at least 3 times), is at least
 /// [`MIN_NO_RETURN`] (no scanner saturates closer; a small test log whose
-/// beams all read the same short range is not saturation). A log without
-/// such a value gets the SICK LMS default, 81.83 m.
-pub fn detect_no_return<'a>(scans: impl Iterator<Item = &'a LaserScan>) -> f64 {
+/// beams all read the same short range is not saturation), and readings
+/// pile up at it: at least as many read exactly it as read anything in the
+/// 5 % below it. A wall seen again and again at one range is not
+/// saturation: the readings of the room around it fill that band. A log
+/// without such a value gets the SICK LMS default, 81.83 m.
+pub fn detect_no_return<'a>(scans: impl Iterator<Item = &'a LaserScan> + Clone) -> f64 {
     let (mut max, mut count, mut total) = (f64::NEG_INFINITY, 0u64, 0u64);
-    for r in scans.flat_map(|s| &s.ranges).filter(|r| r.is_finite()) {
+    let finite = |s: &'a LaserScan| s.ranges.iter().filter(|r| r.is_finite());
+    for r in scans.clone().flat_map(finite) {
         total += 1;
         if *r > max {
             (max, count) = (*r, 1);
@@ -152,7 +203,11 @@ pub fn detect_no_return<'a>(scans: impl Iterator<Item = &'a LaserScan>) -> f64 {
             count += 1;
         }
     }
-    if max >= MIN_NO_RETURN && count >= 3 && count * 2000 >= total {
+    let below = scans
+        .flat_map(finite)
+        .filter(|r| **r < max && **r >= 0.95 * max)
+        .count() as u64;
+    if max >= MIN_NO_RETURN && count >= 3 && count * 2000 >= total && count >= below {
         max
     } else {
         SICK_NO_RETURN
@@ -205,6 +260,7 @@ struct Fields<'a> {
     pos: usize,
     path: &'a Path,
     line: usize,
+    reach: Option<f64>,
 }
 
 impl<'a> Fields<'a> {
@@ -226,16 +282,15 @@ impl<'a> Fields<'a> {
         // Rust reads "nan", "inf" and "infinity" (any case) too: the sensor
         // reports those and `LaserScan::to_scan` drops them.
         t.parse::<f64>()
-            .map_err(|_| self.err(field, format!("`{t}` is not a number")))
+            .map_err(|_| self.err(field, format!("{} is not a number", shown(t))))
     }
 
     fn pose_part(&mut self, field: &str) -> Result<f64> {
         let v = self.number(field)?;
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(self.err(field, format!("pose value {v} is not finite")))
+        if !v.is_finite() {
+            return Err(self.err(field, format!("pose value {v} is not finite")));
         }
+        Ok(v)
     }
 
     fn count(&mut self, field: &str) -> Result<usize> {
@@ -243,13 +298,14 @@ impl<'a> Fields<'a> {
         let n = t.parse::<usize>().map_err(|_| {
             self.err(
                 field,
-                format!("`{t}` is not a beam count (a whole number >= 0)"),
+                format!("{} is not a beam count (a whole number >= 0)", shown(t)),
             )
         })?;
-        if n > MAX_BEAMS {
+        let max = Limit::Beams.value();
+        if n as u64 > max {
             return Err(self.err(
                 field,
-                format!("{n} beams is absurd (more than {MAX_BEAMS})"),
+                format!("{n} beams is more than a laser line may hold; {}", Limit::Beams.hint()),
             ));
         }
         Ok(n)
@@ -299,13 +355,42 @@ impl<'a> Fields<'a> {
             .collect()
     }
 
-    /// A pose triple (x, y, theta) of finite numbers, fields named as given.
+    /// A pose triple (x, y, theta) of finite numbers, fields named as given:
+    /// the position within the map's reach, the heading within [`MAX_ANGLE`].
     fn pose(&mut self, names: [&str; 3]) -> Result<Pose2> {
-        Ok(Pose2::new(
-            self.pose_part(names[0])?,
-            self.pose_part(names[1])?,
-            self.pose_part(names[2])?,
-        ))
+        let mut p = [0.0; 3];
+        for (v, name) in p.iter_mut().zip(names) {
+            *v = self.pose_part(name)?;
+        }
+        for (v, name) in p[..2].iter().zip(names) {
+            if let Some(reach) = self.reach.filter(|r| v.abs() > *r) {
+                return Err(self.err(
+                    name,
+                    format!(
+                        "pose {} m is farther from the map origin than the map reaches (±{} m at this resolution and max range)",
+                        num(*v),
+                        num(reach)
+                    ),
+                ));
+            }
+        }
+        self.angle(p[2], names[2])?;
+        Ok(Pose2::new(p[0], p[1], p[2]))
+    }
+
+    /// An angle small enough to tell neighbouring beams apart.
+    fn angle(&self, v: f64, field: &str) -> Result<f64> {
+        if v.abs() > MAX_ANGLE {
+            return Err(self.err(
+                field,
+                format!(
+                    "angle {} rad is beyond ±{} rad: every beam would point the same way",
+                    num(v),
+                    num(MAX_ANGLE)
+                ),
+            ));
+        }
+        Ok(v)
     }
 
     /// `FLASER n r1 … rn x y θ odom_x odom_y odom_θ ipc_timestamp host logger_timestamp`.
@@ -342,6 +427,7 @@ impl<'a> Fields<'a> {
     fn robotlaser(&mut self, opts: &CarmenOptions, range_min: f64) -> Result<LaserScan> {
         self.number("type")?;
         let angle_min = self.pose_part("start_angle")?;
+        self.angle(angle_min, "start_angle")?;
         self.number("fov")?;
         let angle_increment = self.pose_part("angular_res")?;
         let max_range = self.number("max_range")?;
@@ -350,10 +436,23 @@ impl<'a> Fields<'a> {
         let n = self.count("n")?;
         // n_remissions follows the ranges; peek at it to know the line length.
         let m = match self.tokens.get(self.pos + n).map(|t| t.parse::<usize>()) {
-            Some(Ok(m)) if m <= MAX_BEAMS => m,
+            Some(Ok(m)) if m as u64 <= Limit::Beams.value() => m,
             _ => 0,
         };
         self.check_length(n, n + m + 24, n + m + 22, "n")?;
+        // More than a full turn between the first and the last beam: the
+        // step is not an angular resolution.
+        let span = angle_increment.abs() * n.saturating_sub(1) as f64;
+        if span > 2.0 * PI * (1.0 + 1e-9) {
+            return Err(self.err(
+                "angular_res",
+                format!(
+                    "{} rad between beams spans {} rad over {n} beams, more than a full turn",
+                    num(angle_increment),
+                    num(span)
+                ),
+            ));
+        }
         let ranges = self.ranges(n)?;
         let m = self.count("n_remissions")?;
         for i in 0..m {
@@ -378,7 +477,10 @@ impl<'a> Fields<'a> {
             Some(v) => v,
             None if max_range.is_finite() && max_range > 0.0 => max_range,
             None => {
-                return Err(self.err("max_range", format!("{max_range} must be finite and > 0")))
+                return Err(self.err(
+                    "max_range",
+                    format!("{} must be finite and > 0", num(max_range)),
+                ))
             }
         };
         Ok(LaserScan {
@@ -400,7 +502,7 @@ impl<'a> Fields<'a> {
         if v.is_finite() && v >= 0.0 {
             Ok(v)
         } else {
-            Err(self.err("range_min", format!("{v} must be finite and >= 0")))
+            Err(self.err("range_min", format!("{} must be finite and >= 0", num(v))))
         }
     }
 }

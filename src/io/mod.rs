@@ -15,6 +15,9 @@ pub mod pose;
 
 use crate::error::{Error, Result};
 use crate::map::Map;
+use crate::limits::Limit;
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 pub use atomic::write_atomic;
@@ -41,19 +44,8 @@ pub fn read_map(path: &Path) -> Result<Map> {
 /// enough to tell its format without reading (or decompressing) all of it.
 /// A stream that fails to decompress gives what came out before the failure.
 pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
-    use std::io::Read;
-    let mut raw = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(n as u64).read_to_end(&mut raw))
-        .map_err(|e| Error::io(path, e))?;
-    if !is_bzip2(&raw) {
-        return Ok(raw);
-    }
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut out = Vec::new();
-    let _ = bzip2::read::MultiBzDecoder::new(std::io::BufReader::new(file))
-        .take(n as u64)
-        .read_to_end(&mut out);
+    let _ = open(path)?.take(n as u64).read_to_end(&mut out);
     Ok(out)
 }
 
@@ -62,44 +54,131 @@ fn is_bzip2(bytes: &[u8]) -> bool {
     bytes.len() >= 4 && bytes.starts_with(b"BZh") && (b'1'..=b'9').contains(&bytes[3])
 }
 
-/// Reads a file's bytes, decompressing bzip2 (told by its magic, not its
-/// name) transparently. A corrupt stream is an input error that says how
-/// far decompression got.
-pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if !is_bzip2(&bytes) {
-        return Ok(bytes);
+/// A UTF-8 byte order mark: some editors start text files with it.
+const BOM: &[u8] = b"\xEF\xBB\xBF";
+
+/// Opens a file for reading, decompressing bzip2 (told by its magic, not its
+/// name) as it is read. Decompressed bytes past the limit
+/// (`OCCMAP_MAX_DECOMPRESSED_BYTES`) are a read error, so a bzip2 bomb
+/// never fills memory.
+pub fn open(path: &Path) -> Result<Box<dyn BufRead>> {
+    let mut f = BufReader::new(File::open(path).map_err(|e| Error::io(path, e))?);
+    let head = f.fill_buf().map_err(|e| Error::io(path, e))?;
+    if !is_bzip2(head) {
+        return Ok(Box::new(f));
     }
-    use std::io::Read;
-    let mut out = Vec::new();
-    let mut dec = bzip2::read::MultiBzDecoder::new(&bytes[..]);
-    match dec.read_to_end(&mut out) {
-        Ok(_) => Ok(out),
-        Err(e) => Err(Error::input(
-            path,
-            0,
-            "bzip2",
-            format!(
-                "corrupt .bz2 stream ({e}) after {} decompressed bytes; the compressed file is {} bytes",
-                out.len(),
-                bytes.len()
-            ),
-        )),
+    let limit = Limit::DecompressedBytes.value();
+    Ok(Box::new(BufReader::new(Capped {
+        inner: bzip2::read::MultiBzDecoder::new(f),
+        left: limit,
+    })))
+}
+
+/// A reader that fails once more than `left` bytes have come out of it.
+struct Capped<R> {
+    inner: R,
+    left: u64,
+}
+
+/// The message of the error [`Capped`] fails with.
+const OVER_LIMIT: &str = "decompressed size over the limit";
+
+impl<R: Read> Read for Capped<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if n as u64 > self.left {
+            return Err(std::io::Error::other(OVER_LIMIT));
+        }
+        self.left -= n as u64;
+        Ok(n)
     }
 }
 
-/// Reads a text input file (bzip2 decompressed). A file that is not UTF-8
-/// text (or holds NUL bytes) is an input error giving the first bad byte's offset.
-pub fn read_text(path: &Path) -> Result<String> {
-    let bytes = read_bytes(path)?;
-    let bad = match std::str::from_utf8(&bytes) {
-        Ok(s) => s.bytes().position(|b| b == 0),
-        Err(e) => Some(e.valid_up_to()),
-    };
-    if let Some(offset) = bad {
-        let line = bytes[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
-        let reason = format!("binary file passed as text (not UTF-8 text at byte offset {offset})");
-        return Err(Error::input(path, line, "", reason));
+/// The input error for a read that failed after `done` decompressed bytes.
+fn read_error(path: &Path, line: usize, done: u64, e: std::io::Error) -> Error {
+    if e.to_string() == OVER_LIMIT {
+        let l = Limit::DecompressedBytes;
+        return Error::input(
+            path,
+            line,
+            "bzip2",
+            format!(
+                "decompresses to more than {} bytes; {}",
+                l.value(),
+                l.hint()
+            ),
+        );
     }
-    String::from_utf8(bytes).map_err(|e| Error::input(path, 0, "", e.to_string()))
+    let compressed = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    Error::input(
+        path,
+        line,
+        "bzip2",
+        format!(
+            "corrupt .bz2 stream ({e}) after {done} decompressed bytes; the compressed file is {compressed} bytes"
+        ),
+    )
+}
+
+/// Reads a file's bytes, decompressing bzip2 transparently (see [`open`]).
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    match open(path)?.read_to_end(&mut out) {
+        Ok(_) => Ok(out),
+        Err(e) => Err(read_error(path, 0, out.len() as u64, e)),
+    }
+}
+
+/// Reads a text input file whole (bzip2 decompressed, a leading BOM
+/// dropped). A file that is not UTF-8 text (or holds NUL bytes) is an input
+/// error giving the first bad byte's line and offset.
+pub fn read_text(path: &Path) -> Result<String> {
+    let mut text = String::new();
+    for_each_line(path, &mut |_, line| {
+        text.push_str(line);
+        text.push('\n');
+        Ok(())
+    })?;
+    Ok(text)
+}
+
+/// Streams a text input file line by line (bzip2 decompressed as it is
+/// read, a leading BOM dropped): `f(line number, line)` with the line
+/// without its `\n` (or `\r\n`). Memory stays one line however long the
+/// file; text that is not UTF-8 (or holds NUL bytes) is an input error
+/// giving the line and byte offset.
+pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) -> Result<()> {
+    let mut r = open(path)?;
+    let mut buf = Vec::new();
+    let (mut offset, mut line) = (0u64, 0usize);
+    loop {
+        buf.clear();
+        let n = r
+            .read_until(b'\n', &mut buf)
+            .map_err(|e| read_error(path, line + 1, offset, e))?;
+        if n == 0 {
+            return Ok(());
+        }
+        line += 1;
+        let mut bytes = &buf[..];
+        if line == 1 && bytes.starts_with(BOM) {
+            bytes = &bytes[BOM.len()..];
+            offset += BOM.len() as u64;
+        }
+        let bad = match std::str::from_utf8(bytes) {
+            Ok(s) => s.bytes().position(|b| b == 0),
+            Err(e) => Some(e.valid_up_to()),
+        };
+        if let Some(at) = bad {
+            let reason = format!(
+                "binary file passed as text (not UTF-8 text at byte offset {})",
+                offset + at as u64
+            );
+            return Err(Error::input(path, line, "", reason));
+        }
+        offset += bytes.len() as u64;
+        let text = std::str::from_utf8(bytes).expect("checked above");
+        let text = text.strip_suffix('\n').unwrap_or(text);
+        f(line, text.strip_suffix('\r').unwrap_or(text))?;
+    }
 }

@@ -15,8 +15,9 @@ pub struct PointCloud {
 }
 
 impl PointCloud {
-    /// Every point is a hit seen from the sensor origin. Non-finite points are
-    /// dropped and counted; a non-finite pose is an error.
+    /// Every point is a hit seen from the sensor origin (a far one is cut at
+    /// max range when mapped). Non-finite points are dropped and counted; a
+    /// non-finite pose is an error.
     pub fn to_scan(&self) -> Result<Scan> {
         if !(self.translation.is_finite()
             && self.rotation.is_finite()
@@ -38,8 +39,11 @@ impl PointCloud {
             dropped: 0,
         };
         for p in &self.points {
-            if p.is_finite() {
-                scan.rays.push(Ray::hit(origin, to_map(*p)));
+            // A point so far out that turning it into the map frame
+            // overflows is dropped with the non-finite ones.
+            let end = to_map(*p);
+            if p.is_finite() && end.is_finite() {
+                scan.rays.push(Ray::hit(origin, end));
             } else {
                 scan.dropped += 1;
             }

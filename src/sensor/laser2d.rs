@@ -54,6 +54,26 @@ impl LaserScan {
                 ),
             });
         }
+        // Past this an f64 angle cannot tell neighbouring beams apart.
+        const MAX_ANGLE: f64 = crate::io::carmen::MAX_ANGLE;
+        let span = self.angle_increment.abs() * self.ranges.len().saturating_sub(1) as f64;
+        if self.pose.theta.abs() > MAX_ANGLE
+            || self.angle_min.abs() > MAX_ANGLE
+            || span > 2.0 * std::f64::consts::PI * (1.0 + 1e-9)
+        {
+            return Err(Error::Invalid {
+                what: "laser geometry",
+                reason: format!(
+                    "heading {} rad, angle_min {} rad or a fan of {} rad (angle_increment {}) is out of range: \
+                     angles must be within ±{} rad and the fan at most a full turn",
+                    crate::error::num(self.pose.theta),
+                    crate::error::num(self.angle_min),
+                    crate::error::num(span),
+                    crate::error::num(self.angle_increment),
+                    crate::error::num(MAX_ANGLE)
+                ),
+            });
+        }
         if !(self.range_max.is_finite() && self.range_max > 0.0) {
             return Err(Error::Invalid {
                 what: "laser range_max",
