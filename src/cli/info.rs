@@ -32,11 +32,13 @@ pub fn run(a: InfoArgs) -> Result<i32> {
     } else {
         None
     };
+    // A tree too large to expand is still reported: its own facts, no map.
     let m = match &bt {
-        Some(t) => t.to_map(&path)?,
-        None => occmap::io::read_map(&path)?,
+        Some(t) if !t.expands() => None,
+        Some(t) => Some(t.to_map(&path)?),
+        None => Some(occmap::io::read_map(&path)?),
     };
-    let s = m.summary();
+    let s = m.as_ref().map(|m| m.summary());
     if json {
         let v = match &bt {
             Some(t) => {
@@ -66,27 +68,40 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
                 i.occupied_volume_m3, i.free_volume_m3
             );
-            println!("  as an occmap map:");
+            match &s {
+                Some(_) => println!("  as an occmap map:"),
+                None => println!(
+                    "  as an occmap map: not expanded ({} cells, over {}; set OCCMAP_MAX_CELLS to expand it)",
+                    job::s_int(i.occupied_cells.saturating_add(i.free_cells)),
+                    job::s_int(occmap::limits::Limit::Cells.value())
+                ),
+            }
         }
-        println!("  resolution      {} m ({:?})", s.resolution, s.dims);
-        println!(
-            "  bricks          {} of {} cells",
-            job::s_int(s.bricks as u64),
-            s.cells_per_brick
-        );
-        println!("  known cells     {}", job::s_int(s.known_cells));
-        println!("  occupied cells  {}", job::s_int(s.occupied_cells));
-        println!("  free cells      {}", job::s_int(s.free_cells));
-        println!("  memory          {} bytes", job::s_int(s.memory_bytes));
-        match (s.bounds_min, s.bounds_max) {
-            (Some(lo), Some(hi)) => println!(
-                "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
-                lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
-            ),
-            _ => println!("  bounds          (empty map)"),
+        if let Some(s) = &s {
+            print_summary(s);
         }
     }
     Ok(0)
+}
+
+fn print_summary(s: &occmap::map::MapSummary) {
+    println!("  resolution      {} m ({:?})", s.resolution, s.dims);
+    println!(
+        "  bricks          {} of {} cells",
+        job::s_int(s.bricks as u64),
+        s.cells_per_brick
+    );
+    println!("  known cells     {}", job::s_int(s.known_cells));
+    println!("  occupied cells  {}", job::s_int(s.occupied_cells));
+    println!("  free cells      {}", job::s_int(s.free_cells));
+    println!("  memory          {} bytes", job::s_int(s.memory_bytes));
+    match (s.bounds_min, s.bounds_max) {
+        (Some(lo), Some(hi)) => println!(
+            "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
+            lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
+        ),
+        _ => println!("  bounds          (empty map)"),
+    }
 }
 
 fn gpu_info(json: bool) -> Result<i32> {

@@ -29,6 +29,7 @@
 use super::header::HeaderLines;
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
+use crate::limits::Limit;
 use crate::map::{CellState, Map};
 use std::collections::HashMap;
 use std::path::Path;
@@ -39,7 +40,7 @@ pub const TREE_DEPTH: u32 = 16;
 pub const KEY_OFFSET: i32 = 1 << (TREE_DEPTH - 1);
 /// A `.bt` expands into at most this many occmap cells (4 GiB of log-odds):
 /// beyond it `read_map` refuses, and `info` still reports the tree.
-pub const MAX_EXPANDED_CELLS: u64 = 1 << 30;
+pub const MAX_EXPANDED_CELLS: u64 = 1 << 30; // the default of `OCCMAP_MAX_CELLS`
 
 /// What OctoMap itself would report for a tree.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -320,22 +321,32 @@ pub fn config_for(res: f64) -> MapConfig {
 }
 
 impl BtTree {
+    /// True when the leaves cover few enough cells to expand into a map
+    /// (the `OCCMAP_MAX_CELLS` limit).
+    pub fn expands(&self) -> bool {
+        self.info
+            .occupied_cells
+            .checked_add(self.info.free_cells)
+            .is_some_and(|n| n <= Limit::Cells.value())
+    }
+
     /// Expands every leaf into cells at the tree's resolution. Refuses trees
-    /// whose leaves cover more than [`MAX_EXPANDED_CELLS`].
+    /// whose leaves cover more than the cell limit (see [`BtTree::expands`]).
     pub fn to_map(&self, path: &Path) -> Result<Map> {
         let config = config_for(self.info.resolution);
         config
             .validate()
             .map_err(|e| Error::input(path, 0, "res", format!("not usable as a map: {e}")))?;
-        let total = self.info.occupied_cells + self.info.free_cells;
-        if total > MAX_EXPANDED_CELLS {
+        if !self.expands() {
+            let total = self.info.occupied_cells.saturating_add(self.info.free_cells);
             return Err(Error::input(
                 path,
                 0,
                 "",
                 format!(
-                    "the tree's leaves cover {total} cells, more than the {MAX_EXPANDED_CELLS} \
-                     a map read from a .bt may hold; `occmap info` still reports it"
+                    "the tree's leaves cover {total} cells, more than a map read from a .bt may hold; \
+                     `occmap info` still reports the tree; {}",
+                    Limit::Cells.hint()
                 ),
             ));
         }

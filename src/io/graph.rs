@@ -20,7 +20,7 @@
 //! The text log: `NODE x y z roll pitch yaw` starts a scan, each following
 //! `x y z` line is a point of it; `#` comments and blank lines are skipped.
 
-use crate::error::{Error, Result};
+use crate::error::{shown, Error, Result};
 use crate::sensor::PointCloud;
 use glam::{DQuat, DVec3, EulerRot};
 use std::path::Path;
@@ -128,6 +128,15 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
                     "node {i} at byte {at} declares {np} points but only {} bytes are left",
                     bytes.len() - r.pos
                 ),
+            ));
+        }
+        let limit = crate::limits::Limit::Points;
+        if np as u64 > limit.value() {
+            return Err(Error::input(
+                path,
+                0,
+                "point count",
+                format!("node {i} at byte {at} declares {np} points; {}", limit.hint()),
             ));
         }
         let mut points = Vec::with_capacity(np);
@@ -255,7 +264,7 @@ pub fn read_graph_log(
                     )
                 })?;
                 let v: f64 = tok.parse().map_err(|_| {
-                    Error::input(path, line_no, f, format!("`{tok}` is not a number"))
+                    Error::input(path, line_no, f, format!("{} is not a number", shown(tok)))
                 })?;
                 if v.is_finite() {
                     Ok(v)
@@ -269,7 +278,7 @@ pub fn read_graph_log(
                 path,
                 line_no,
                 "",
-                format!("unexpected extra field `{extra}`"),
+                format!("unexpected extra field {}", shown(extra)),
             )),
             None => Ok(v),
         });
@@ -295,11 +304,19 @@ pub fn read_graph_log(
             current = Some(true);
         } else {
             match current {
-                Some(true) => clouds
-                    .last_mut()
-                    .expect("a NODE came first")
-                    .points
-                    .push(DVec3::new(v[0], v[1], v[2])),
+                Some(true) => {
+                    let points = &mut clouds.last_mut().expect("a NODE came first").points;
+                    let limit = crate::limits::Limit::Points;
+                    if points.len() as u64 >= limit.value() {
+                        return Err(Error::input(
+                            path,
+                            line_no,
+                            "",
+                            format!("more points in one NODE than a cloud may hold; {}", limit.hint()),
+                        ));
+                    }
+                    points.push(DVec3::new(v[0], v[1], v[2]));
+                }
                 Some(false) => {}
                 None => {
                     let e = Error::input(

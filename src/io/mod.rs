@@ -43,10 +43,13 @@ pub fn read_map(path: &Path) -> Result<Map> {
 /// Up to `n` bytes from the start of a file, decompressed when it is bzip2:
 /// enough to tell its format without reading (or decompressing) all of it.
 /// A stream that fails to decompress gives what came out before the failure.
+/// One that fails before giving anything is an error.
 pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
     let mut out = Vec::new();
-    let _ = open(path)?.take(n as u64).read_to_end(&mut out);
-    Ok(out)
+    match open(path)?.take(n as u64).read_to_end(&mut out) {
+        Err(e) if out.is_empty() => Err(read_error(path, 0, 0, e)),
+        _ => Ok(out),
+    }
 }
 
 /// The bzip2 stream magic, `BZh` and a block size digit.
@@ -148,6 +151,22 @@ pub fn read_text(path: &Path) -> Result<String> {
 /// file; text that is not UTF-8 (or holds NUL bytes) is an input error
 /// giving the line and byte offset.
 pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) -> Result<()> {
+    // A binary file is told as such before its first line is parsed (a
+    // parse error on it would say less): the first 64 KiB are checked whole.
+    let head = read_prefix(path, 64 * 1024)?;
+    let body = head.strip_prefix(BOM).unwrap_or(&head);
+    let bad = match std::str::from_utf8(body) {
+        Ok(s) => s.bytes().position(|b| b == 0),
+        // A character cut by the end of the prefix is not an error.
+        Err(e) if e.error_len().is_none() => body[..e.valid_up_to()].iter().position(|&b| b == 0),
+        Err(e) => Some(e.valid_up_to()),
+    };
+    if let Some(at) = bad {
+        let line = body[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        let at = at + (head.len() - body.len());
+        let reason = format!("binary file passed as text (not UTF-8 text at byte offset {at})");
+        return Err(Error::input(path, line, "", reason));
+    }
     let mut r = open(path)?;
     let mut buf = Vec::new();
     let (mut offset, mut line) = (0u64, 0usize);

@@ -18,7 +18,7 @@ pub const FREE: u8 = 254;
 pub const UNKNOWN: u8 = 205;
 pub const OCCUPIED_THRESH: f64 = 0.65;
 pub const FREE_THRESH: f64 = 0.196;
-/// Largest picture written (pixels).
+/// Largest picture written (pixels) by default: `OCCMAP_MAX_CELLS`.
 pub const MAX_PIXELS: u64 = 1 << 30;
 
 /// A map_server map as written (or parsed back).
@@ -52,10 +52,11 @@ pub fn to_map_server(map: &Map, layer: i32) -> Result<MapServerMap> {
     }
     let (w, h) = ((hi[0] - lo[0] + 1) as u64, (hi[1] - lo[1] + 1) as u64);
     // Far-apart cells make w * h overflow u64: checked, not wrapped.
-    if w.checked_mul(h).is_none_or(|n| n > MAX_PIXELS) {
+    let limit = crate::limits::Limit::Cells;
+    if w.checked_mul(h).is_none_or(|n| n > limit.value()) {
         return Err(Error::Invalid {
             what: "map_server export",
-            reason: format!("the picture would be {w} x {h} pixels, over {MAX_PIXELS}"),
+            reason: format!("the picture would be {w} x {h} pixels; {}", limit.hint()),
         });
     }
     let mut pixels = vec![UNKNOWN; (w * h) as usize];
