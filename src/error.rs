@@ -129,7 +129,7 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// `{}` would print hundreds of digits (1e200 is "1e200", not 201 digits).
 pub fn num(v: f64) -> String {
     let a = v.abs();
-    if a != 0.0 && a.is_finite() && !(1e-6..1e15).contains(&a) {
+    if a != 0.0 && a.is_finite() && !(1e-6..1e9).contains(&a) {
         format!("{v:e}")
     } else {
         v.to_string()

@@ -156,7 +156,7 @@ impl Runner {
                         num(r.origin.x),
                         num(r.origin.y),
                         num(r.origin.z),
-                        num(reach),
+                        num(reach.floor()),
                         num(self.config.resolution),
                         num(self.config.max_range)
                     ),

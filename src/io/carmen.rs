@@ -369,7 +369,7 @@ impl<'a> Fields<'a> {
                     format!(
                         "pose {} m is farther from the map origin than the map reaches (±{} m at this resolution and max range)",
                         num(*v),
-                        num(reach)
+                        num(reach.floor())
                     ),
                 ));
             }

@@ -1,0 +1,431 @@
+//! Issue 12's defects, each as it was reported: far rays, bad poses under
+//! `--skip-bad`, the far-apart `.occ` that panicked `export .pgm`, a `.bt`
+//! too large to expand, BOMs, control bytes and long numbers in messages,
+//! angles that lose beam precision, and the no-return rule. Map outcomes
+//! are checked on both backends and must be equal.
+
+mod common;
+
+use glam::DVec3;
+use occmap::sensor::{LaserScan, Pose2};
+use occmap::{Backend, Error, Map, MapConfig, Mapper, Ray, Scan};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn occmap(dir: &Path, args: &[&str]) -> Output {
+    occmap_env(dir, args, &[])
+}
+
+fn occmap_env(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_occmap"));
+    c.current_dir(dir).args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run occmap")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("occmap-bad-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A FLASER line of 180 beams, each reading `r`, at pose (x, 0, theta).
+fn flaser(x: f64, theta: f64, r: &str) -> String {
+    let ranges = vec![r; 180].join(" ");
+    format!("FLASER 180 {ranges} {x} 0 {theta} {x} 0 {theta} 1.0 host 1.0\n")
+}
+
+fn both(config: &MapConfig, scans: &[Scan]) -> Map {
+    let cpu = common::build(config, scans, false);
+    let gpu = common::build(config, scans, true);
+    let d = occmap::compare(&cpu, &gpu);
+    assert!(d.is_exact(), "GPU and CPU maps differ: {d:?}");
+    let d = occmap::compare(&gpu, &cpu);
+    assert!(d.is_exact(), "GPU and CPU maps differ: {d:?}");
+    cpu
+}
+
+#[test]
+fn far_rays_are_cut_at_max_range_on_both_backends() {
+    let config = MapConfig {
+        max_range: 10.0,
+        ..MapConfig::default()
+    };
+    let o = DVec3::ZERO;
+    // A plain long ray, and ends whose squared length overflows: 1e200,
+    // and 1e308 seen from -1e308 (the difference itself overflows).
+    let want = both(&config, &[Scan {
+        rays: vec![Ray::hit(o, DVec3::new(1000.0, 0.0, 0.0))],
+        dropped: 0,
+    }]);
+    assert!(want.summary().free_cells >= 190, "{:?}", want.summary());
+    for end in [DVec3::new(1e200, 0.0, 0.0), DVec3::new(f64::MAX, 0.0, 0.0)] {
+        let got = both(&config, &[Scan {
+            rays: vec![Ray::hit(o, end)],
+            dropped: 0,
+        }]);
+        assert!(occmap::compare(&want, &got).is_exact(), "end {end:?}");
+    }
+    // The same through a laser: 180 beams of 1e200 m clear a 10 m disc.
+    let scan = LaserScan {
+        pose: Pose2::new(0.0, 0.0, 0.0),
+        angle_min: 0.0,
+        angle_increment: std::f64::consts::TAU / 180.0,
+        ranges: vec![1e200; 180],
+        range_min: 0.0,
+        range_max: 1e300,
+        timestamp: 0.0,
+    };
+    let map = both(&config, &[scan.to_scan().unwrap()]);
+    let s = map.summary();
+    // pi * (10 m / 5 cm)^2 = 125,664 cells; the beams leave gaps far out.
+    assert!(s.free_cells > 20_000 && s.occupied_cells == 0, "{s:?}");
+}
+
+#[test]
+fn far_readings_of_every_sensor_clear_space() {
+    let d = tmp("far");
+    // FLASER: 180 x 1e200 (taken as the no-return value, so misses).
+    std::fs::write(d.join("far.log"), flaser(0.0, 0.0, "1e200")).unwrap();
+    let o = occmap(&d, &["map", "far.log", "--backend", "cpu", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["map"]["free_cells"].as_u64().unwrap() > 20_000, "{v}");
+
+    // A scene whose laser reaches 1e160 m.
+    let scene = std::fs::read_to_string(format!(
+        "{}/scenes/small.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+    .replace("range_max = 12.0", "range_max = 1e160");
+    std::fs::write(d.join("far.toml"), scene).unwrap();
+    let o = occmap(&d, &["map", "far.toml", "--backend", "cpu", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["map"]["free_cells"].as_u64().unwrap() > 10_000, "{v}");
+
+    // Depth frames: fx = 1e-300 and --depth-scale 1e300 put points past
+    // 1e154 m (or past f64 when turned into the map frame: dropped).
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/3d/rgbd_studyroom");
+    let frames = d.join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    for f in ["frame-000000.depth.png", "frame-000000.pose.txt"] {
+        std::fs::copy(src.join(f), frames.join(f)).unwrap();
+    }
+    let k = std::fs::read_to_string(src.join("camera-intrinsics.txt")).unwrap();
+    for (intrinsics, scale) in [(k.clone(), "1e300"), (tiny_fx(&k), "0.001")] {
+        std::fs::write(frames.join("camera-intrinsics.txt"), intrinsics).unwrap();
+        let args = [
+            "map",
+            "frames",
+            "--backend",
+            "cpu",
+            "--resolution",
+            "0.1",
+            "--depth-scale",
+            scale,
+            "--json",
+        ];
+        let o = occmap(&d, &args);
+        assert!(o.status.success(), "{}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let free = v["map"]["free_cells"].as_u64().unwrap();
+        let dropped = v["stats"]["dropped"].as_u64().unwrap();
+        assert!(free > 1000 || dropped > 0, "scale {scale}: {v}");
+        assert!(free > 0, "nothing cleared: {v}");
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// The intrinsics with fx (the first number) replaced by 1e-300.
+fn tiny_fx(k: &str) -> String {
+    let mut nums: Vec<String> = k.split_whitespace().map(String::from).collect();
+    nums[0] = "1e-300".into();
+    format!(
+        "{} {} {}\n{} {} {}\n{} {} {}\n",
+        nums[0], nums[1], nums[2], nums[3], nums[4], nums[5], nums[6], nums[7], nums[8]
+    )
+}
+
+#[test]
+fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
+    let d = tmp("poses");
+    let good = flaser(1.0, 0.0, "3.0");
+    let log = format!("{good}{}{good}", flaser(1e12, 0.0, "3.0"));
+    std::fs::write(d.join("p.log"), log).unwrap();
+    let o = occmap(&d, &["map", "p.log", "--backend", "cpu", "-o", "m.occ"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("p.log:2") && t.contains("field `x`"), "{t}");
+    assert!(t.contains("1e12"), "{t}");
+    assert!(!t.contains("000000000000"), "a number printed digit by digit: {t}");
+
+    // --skip-bad: the two good scans are mapped, the bad one counted, and
+    // the map equals the map of the good lines alone (both backends).
+    std::fs::write(d.join("good.log"), format!("{good}{good}")).unwrap();
+    for backend in ["cpu", "gpu"] {
+        let o = occmap(
+            &d,
+            &["map", "p.log", "--backend", backend, "--skip-bad", "-o", "skip.occ"],
+        );
+        assert!(o.status.success(), "{}", text(&o));
+        assert!(text(&o).contains("skipped 1 bad reading"), "{}", text(&o));
+        let o = occmap(&d, &["map", "good.log", "--backend", backend, "-o", "good.occ"]);
+        assert!(o.status.success(), "{}", text(&o));
+        let o = occmap(&d, &["compare", "skip.occ", "good.occ", "--exact"]);
+        assert!(o.status.success(), "{backend}: {}", text(&o));
+    }
+
+    // A 3D input (a scan graph log) whose NODE is far out: named by file.
+    let glog = "NODE 1e12 0 0 0 0 0\n1 0 0\nNODE 0 0 0 0 0 0\n1 0 0\n";
+    std::fs::write(d.join("far.graph.log"), glog).unwrap();
+    let o = occmap(&d, &["map", "far.graph.log", "--backend", "cpu"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("far.graph.log"), "{}", text(&o));
+    assert!(text(&o).contains("farther from the map origin"), "{}", text(&o));
+    let o = occmap(&d, &["map", "far.graph.log", "--backend", "cpu", "--skip-bad"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("skipped 1 bad reading"), "{}", text(&o));
+
+    // The library backstop: a mapper never gets such a scan silently.
+    let config = MapConfig::default();
+    let mut runner = occmap::job::Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
+    let far = occmap::job::Measurement::Laser(LaserScan {
+        pose: Pose2::new(1e12, 0.0, 0.0),
+        angle_min: 0.0,
+        angle_increment: 0.1,
+        ranges: vec![1.0; 3],
+        range_min: 0.0,
+        range_max: 30.0,
+        timestamp: 0.0,
+    });
+    match runner.rays_of(&far) {
+        Err(Error::Invalid { what: "pose", reason }) => {
+            assert!(reason.contains("scan 0"), "{reason}")
+        }
+        r => panic!("expected a pose error, got {:?}", r.map(|_| ())),
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn far_apart_bricks_give_clean_errors_in_every_export() {
+    let d = tmp("far-occ");
+    let mut map = Map::new(MapConfig::default());
+    // Brick keys (-2^26, -2^26, 0) and (2^26 - 1, 2^26 - 1, 0) of 32 x 32 cells.
+    map.set([i32::MIN, i32::MIN, 0], 100);
+    map.set([i32::MAX, i32::MAX, 0], -100);
+    occmap::io::occ::write_occ(&map, &d.join("far.occ")).unwrap();
+    for (args, want) in [
+        (vec!["export", "far.occ", "far.pgm"], "pixels"),
+        (vec!["export", "far.occ", "far.npy"], ""),
+        (vec!["render", "far.occ", "-o", "far.png"], ""),
+    ] {
+        let o = occmap(&d, &args);
+        let t = text(&o);
+        assert!(!t.contains("panicked"), "{args:?}: {t}");
+        assert!(matches!(o.status.code(), Some(1 | 2)), "{args:?}: {t}");
+        assert!(t.contains(want), "{args:?}: {t}");
+    }
+    // The PGM limit is the cell limit, and it is configurable.
+    let o = occmap_env(
+        &d,
+        &["export", "far.occ", "far.pgm"],
+        &[("OCCMAP_MAX_CELLS", "64")],
+    );
+    assert!(text(&o).contains("OCCMAP_MAX_CELLS"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn info_reports_a_bt_too_large_to_expand() {
+    let d = tmp("big-bt");
+    let bt = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/octomap/geb079.bt");
+    let bt = bt.to_str().unwrap();
+    // With the cell limit below the tree's cells, the tree is not expanded
+    // but still reported (as it is over 2^30 cells at the default limit).
+    let env = [("OCCMAP_MAX_CELLS", "1000")];
+    let o = occmap_env(&d, &["info", bt], &env);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("not expanded"), "{}", text(&o));
+    let o = occmap_env(&d, &["info", bt, "--json"], &env);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["format"], "bt");
+    assert!(v["map"].is_null(), "{v}");
+    assert!(v["occupied_cells"].as_u64().unwrap() > 1000, "{v}");
+    // Commands that need the cells say which limit stops them.
+    let o = occmap_env(&d, &["render", bt, "-o", "x.png"], &env);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("OCCMAP_MAX_CELLS"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_bom_is_accepted_in_every_text_input() {
+    let d = tmp("bom");
+    let log = flaser(1.0, 0.0, "3.0");
+    std::fs::write(d.join("plain.log"), &log).unwrap();
+    std::fs::write(d.join("bom.log"), format!("\u{feff}{log}")).unwrap();
+    std::fs::write(d.join("bom.graph.log"), "\u{feff}NODE 0 0 0 0 0 0\n1 0 0\n").unwrap();
+    for f in ["plain.log", "bom.log"] {
+        let o = occmap(&d, &["map", f, "--backend", "cpu", "-o", &format!("{f}.occ")]);
+        assert!(o.status.success(), "{f}: {}", text(&o));
+    }
+    let o = occmap(&d, &["compare", "plain.log.occ", "bom.log.occ", "--exact"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&d, &["map", "bom.graph.log", "--backend", "cpu"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // Camera intrinsics and poses with a BOM.
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/3d/rgbd_studyroom");
+    let frames = d.join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    std::fs::copy(
+        src.join("frame-000000.depth.png"),
+        frames.join("frame-000000.depth.png"),
+    )
+    .unwrap();
+    for f in ["camera-intrinsics.txt", "frame-000000.pose.txt"] {
+        let t = std::fs::read_to_string(src.join(f)).unwrap();
+        std::fs::write(frames.join(f), format!("\u{feff}{t}")).unwrap();
+    }
+    let o = occmap(&d, &["map", "frames", "--backend", "cpu", "--resolution", "0.1"]);
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn control_bytes_are_never_echoed_raw() {
+    let d = tmp("controls");
+    std::fs::write(d.join("c.log"), "FLASER 3 1.0 \x1b[2J 2.0 0 0 0 0 0 0 1 h 1\n").unwrap();
+    let o = occmap(&d, &["map", "c.log", "--backend", "cpu"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(!t.contains('\x1b'), "raw escape byte in {t:?}");
+    assert!(t.contains("\\u{1b}"), "{t}");
+    assert!(t.contains("c.log:1") && t.contains("range[1]"), "{t}");
+    // A 300-character token is cut, not echoed whole.
+    let long = "x".repeat(300);
+    std::fs::write(d.join("l.log"), format!("FLASER 1 {long} 0 0 0 0 0 0 1 h 1\n")).unwrap();
+    let o = occmap(&d, &["map", "l.log", "--backend", "cpu"]);
+    assert!(text(&o).len() < 400, "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn large_numbers_are_printed_short() {
+    assert_eq!(occmap::error::num(1e200), "1e200");
+    assert_eq!(occmap::error::num(-2.5e-300), "-2.5e-300");
+    assert_eq!(occmap::error::num(30.0), "30");
+    assert_eq!(occmap::error::num(0.05), "0.05");
+    let d = tmp("numbers");
+    let line = "ROBOTLASER1 0 0 1 0.1 1e200 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 1 h 1\n";
+    std::fs::write(d.join("r.log"), line.replace("1e200", "-1e200")).unwrap();
+    let o = occmap(&d, &["map", "r.log", "--backend", "cpu"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("-1e200"), "{}", text(&o));
+    assert!(!text(&o).contains("0000000000"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn angles_that_lose_beam_precision_are_refused() {
+    let d = tmp("angles");
+    std::fs::write(d.join("t.log"), flaser(0.0, 1e30, "3.0")).unwrap();
+    let o = occmap(&d, &["map", "t.log", "--backend", "cpu"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("t.log:1") && t.contains("field `theta`"), "{t}");
+    assert!(t.contains("1e30"), "{t}");
+    // ROBOTLASER1 with an angular step of 1e30 over 3 beams.
+    let line = "ROBOTLASER1 0 0 1 1e30 30 0 0 3 1 1 1 0 0 0 0 0 0 0 0 0 0 0 0 1 h 1\n";
+    std::fs::write(d.join("s.log"), line).unwrap();
+    let o = occmap(&d, &["map", "s.log", "--backend", "cpu"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("field `angular_res`"), "{}", text(&o));
+    // --skip-bad skips such a line like any other bad one.
+    let log = format!("{}{}", flaser(0.0, 1e30, "3.0"), flaser(0.0, 0.0, "3.0"));
+    std::fs::write(d.join("m.log"), log).unwrap();
+    let o = occmap(&d, &["map", "m.log", "--backend", "cpu", "--skip-bad"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // The library says so too.
+    let scan = LaserScan {
+        pose: Pose2::new(0.0, 0.0, 1e30),
+        angle_min: 0.0,
+        angle_increment: 0.01,
+        ranges: vec![1.0; 10],
+        range_min: 0.0,
+        range_max: 30.0,
+        timestamp: 0.0,
+    };
+    assert!(scan.to_scan().is_err());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_wall_at_one_range_is_not_the_no_return_value() {
+    // A robot facing a short wall at exactly 5.0 m, seen again and again:
+    // the beams near straight ahead read 5.00 (cm quantised), the rest hit
+    // the room around it at 1-4.99 m. 5.0 is the largest reading and
+    // recurs, but readings do not pile up at it: it is a wall.
+    let mut scans = Vec::new();
+    for s in 0..200 {
+        let (angle_min, angle_increment) = occmap::io::carmen::flaser_angles(180);
+        let ranges = (0..180)
+            .map(|i| {
+                let a: f64 = angle_min + i as f64 * angle_increment;
+                if a.abs() < 0.02 {
+                    5.0
+                } else {
+                    let r = 1.0 + ((i * 7 + s * 3) % 400) as f64 / 100.0;
+                    (r.min(4.99) * 100.0).round() / 100.0
+                }
+            })
+            .collect();
+        scans.push(LaserScan {
+            pose: Pose2::new(0.0, 0.0, 0.0),
+            angle_min,
+            angle_increment,
+            ranges,
+            range_min: 0.0,
+            range_max: 81.83,
+            timestamp: s as f64,
+        });
+    }
+    assert_eq!(
+        occmap::io::carmen::detect_no_return(scans.iter()),
+        occmap::io::carmen::SICK_NO_RETURN
+    );
+    // Saturation proper: many beams read the same maximum, few just below.
+    for s in &mut scans {
+        for r in s.ranges.iter_mut().skip(100) {
+            *r = 5.6;
+        }
+    }
+    assert_eq!(occmap::io::carmen::detect_no_return(scans.iter()), 5.6);
+}
+
+#[test]
+fn cloud_points_past_f64_in_the_map_frame_are_dropped() {
+    // A cloud's point past f64 in the map frame is dropped and counted.
+    let c = occmap::sensor::PointCloud {
+        points: vec![DVec3::new(1.0, 0.0, 0.0), DVec3::new(f64::MAX, f64::MAX, 0.0)],
+        sensor_origin: DVec3::ZERO,
+        translation: DVec3::new(f64::MAX, 0.0, 0.0),
+        rotation: glam::DQuat::IDENTITY,
+    };
+    let s = c.to_scan().unwrap();
+    assert_eq!((s.rays.len(), s.dropped), (1, 1));
+}
