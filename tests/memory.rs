@@ -68,13 +68,13 @@ fn run_measured(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> (i32, u64, S
 fn a_bzip2_log_is_streamed_in_bounded_memory() {
     let d = tmp("stream");
     let log = d.join("big.log.bz2");
-    bz2_log(&log, 64);
+    bz2_log(&log, 24);
     let (code, rss, err) = run_measured(&d, &["map", "big.log.bz2", "--backend", "cpu"], &[]);
     assert_eq!(code, 0, "{err}");
-    // Held whole, the 64 MB text alone would take 64 MB (it took 4x the
+    // Held whole, the 24 MB text alone would take 24 MB (it took 4x the
     // log's size before); streamed, the process stays far below.
-    eprintln!("peak RSS {} MB for a 64 MB log", rss >> 20);
-    assert!(rss < 48 << 20, "peak RSS {} MB", rss >> 20);
+    eprintln!("peak RSS {} MB for a 24 MB log", rss >> 20);
+    assert!(rss < 16 << 20, "peak RSS {} MB", rss >> 20);
 
     // Past the decompression limit: an input error naming the limit.
     let env = [("OCCMAP_MAX_DECOMPRESSED_BYTES", "1M")];

@@ -10,6 +10,49 @@ on a machine without a GPU install Mesa's software rasteriser lavapipe: \
 `sudo apt-get install -y mesa-vulkan-drivers libvulkan1` (Debian/Ubuntu), \
 or run with `--backend cpu`";
 
+/// Test hook: `OCCMAP_GPU_FAULT` forces a GPU fault so that its path can be
+/// tested on any machine (lavapipe included). Each fault is a real one, not
+/// a made-up error:
+/// - `create`: the device is asked for a limit no adapter has, so device
+///   creation fails;
+/// - `lost`: the device is destroyed once made, so it is lost;
+/// - `oom`: the device gets 64 KiB storage bindings, so the map's buffers
+///   cannot be allocated;
+/// - `validation`: an invalid copy is submitted, so wgpu reports a
+///   validation error.
+///
+/// It also makes `--backend auto` treat software adapters as hardware, so
+/// that its fallback to the CPU can be seen.
+pub const FAULT_VAR: &str = "OCCMAP_GPU_FAULT";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Fault {
+    Create,
+    Lost,
+    Oom,
+    Validation,
+}
+
+/// Fails on an `OCCMAP_GPU_FAULT` that names no fault (the CLI checks it
+/// first, so that `--backend auto` does not take it for a GPU failure).
+pub fn check_fault_var() -> Result<()> {
+    fault().map(|_| ())
+}
+
+fn fault() -> Result<Option<Fault>> {
+    match std::env::var(FAULT_VAR).as_deref() {
+        Err(_) | Ok("") => Ok(None),
+        Ok("create") => Ok(Some(Fault::Create)),
+        Ok("lost") => Ok(Some(Fault::Lost)),
+        Ok("oom") => Ok(Some(Fault::Oom)),
+        Ok("validation") => Ok(Some(Fault::Validation)),
+        Ok(other) => Err(Error::Config {
+            field: FAULT_VAR,
+            reason: format!("unknown fault `{other}` (create, lost, oom or validation)"),
+        }),
+    }
+}
+
 /// One adapter as `occmap info --gpu` reports it.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct AdapterReport {
@@ -93,51 +136,86 @@ impl GpuContext {
         Self::open(false)?.ok_or_else(|| Error::NoGpu(LAVAPIPE_HINT.into()))
     }
 
-    /// A hardware adapter, or None (for the `auto` backend).
+    /// A hardware adapter, or None (for the `auto` backend). A hardware
+    /// adapter that is there but cannot be opened is said out loud (on
+    /// stderr) before the caller falls back to the CPU.
     pub fn new_hardware() -> Option<Self> {
-        Self::open(true).ok().flatten()
+        match Self::open(true) {
+            Ok(ctx) => ctx,
+            Err(e) => {
+                eprintln!("occmap: {e}; --backend auto falls back to the CPU");
+                None
+            }
+        }
     }
 
     fn open(hardware_only: bool) -> Result<Option<Self>> {
+        let fault = fault()?;
         let inst = instance();
         let mut list = pollster::block_on(inst.enumerate_adapters(backends()));
         if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
             let want = want.to_lowercase();
             list.retain(|a| a.get_info().name.to_lowercase().contains(&want));
         }
-        if hardware_only {
+        if hardware_only && fault.is_none() {
             list.retain(|a| a.get_info().device_type != wgpu::DeviceType::Cpu);
         }
         list.sort_by_key(|a| rank(a.get_info().device_type));
         let Some(adapter) = list.into_iter().next() else {
             return Ok(None);
         };
-        Self::from_adapter(adapter).map(Some)
+        Self::from_adapter(adapter, fault).map(Some)
     }
 
-    fn from_adapter(adapter: wgpu::Adapter) -> Result<Self> {
+    fn from_adapter(adapter: wgpu::Adapter, fault: Option<Fault>) -> Result<Self> {
         let info = adapter.get_info();
         let alimits = adapter.limits();
         // Ask for the adapter's own buffer limits: large maps need them.
-        let limits = wgpu::Limits {
+        let mut limits = wgpu::Limits {
             max_storage_buffer_binding_size: alimits.max_storage_buffer_binding_size,
             max_buffer_size: alimits.max_buffer_size,
             ..wgpu::Limits::default()
         };
+        match fault {
+            Some(Fault::Create) => limits.max_compute_workgroups_per_dimension = u32::MAX,
+            Some(Fault::Oom) => {
+                limits.max_storage_buffer_binding_size = 64 << 10;
+                limits.max_buffer_size = 64 << 10;
+            }
+            _ => {}
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("occmap"),
             required_features: wgpu::Features::empty(),
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .map_err(|e| Error::NoGpu(format!("could not open {}: {e}", info.name)))?;
+        .map_err(|e| Error::NoGpu(format!("could not open GPU {}: {e}", info.name)))?;
         let errors = Arc::new(Mutex::new(Vec::new()));
         let sink = errors.clone();
         device.on_uncaptured_error(Arc::new(move |e| {
+            let what = match e {
+                wgpu::Error::OutOfMemory { .. } => "out of GPU memory",
+                wgpu::Error::Validation { .. } => "validation error",
+                wgpu::Error::Internal { .. } => "internal error",
+            };
             if let Ok(mut v) = sink.lock() {
-                v.push(e.to_string());
+                v.push(format!("{what}: {e}"));
             }
         }));
+        let sink = errors.clone();
+        let name = info.name.clone();
+        // (Dropping the device at the end of a run also calls this; nobody
+        // reads the errors then.)
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut v) = sink.lock() {
+                let sep = if message.is_empty() { "" } else { ": " };
+                v.insert(
+                    0,
+                    format!("the device {name} was lost ({reason:?}{sep}{message})"),
+                );
+            }
+        });
         let pipeline = |name: &str, src: String| {
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(name),
@@ -164,8 +242,33 @@ impl GpuContext {
             update,
             errors,
         };
+        match fault {
+            Some(Fault::Lost) => ctx.device.destroy(),
+            Some(Fault::Validation) => ctx.invalid_copy(),
+            _ => {}
+        }
+        // Runs the callbacks (device lost, errors) of what happened so far:
+        // a device that is already lost is never handed out.
+        let _ = ctx.device.poll(wgpu::PollType::Poll);
         ctx.check_errors()?;
         Ok(ctx)
+    }
+
+    /// A copy of 3 bytes (copies must be multiples of 4): a validation error.
+    fn invalid_copy(&self) {
+        let buffer = |usage| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("fault"),
+                size: 256,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let src = buffer(wgpu::BufferUsages::COPY_SRC);
+        let dst = buffer(wgpu::BufferUsages::COPY_DST);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&src, 0, &dst, 0, 3);
+        self.queue.submit([enc.finish()]);
     }
 
     /// "llvmpipe (LLVM 15.0.6, 256 bits), Vulkan, Cpu"

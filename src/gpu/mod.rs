@@ -5,5 +5,5 @@
 mod context;
 mod engine;
 
-pub use context::{adapters, AdapterReport, GpuContext, LAVAPIPE_HINT};
+pub use context::{adapters, check_fault_var, AdapterReport, GpuContext, FAULT_VAR, LAVAPIPE_HINT};
 pub use engine::GpuEngine;
