@@ -51,21 +51,28 @@ impl Limit {
         }
     }
 
-    /// The limit in force: the variable's value, or the default.
+    /// The limit in force: [`set_override`]'s, else the variable's value,
+    /// else the default.
     pub fn value(self) -> u64 {
-        let d = Limits::default();
-        let default = match self {
-            Limit::Beams => d.max_beams,
-            Limit::Points => d.max_points,
-            Limit::DecompressedBytes => d.max_decompressed_bytes,
-            Limit::Cells => d.max_cells,
-        };
+        if let Some(o) = OVERRIDE.lock().ok().and_then(|o| *o) {
+            return self.of(&o);
+        }
+        let default = self.of(&Limits::default());
         // A malformed variable is reported by `check_env` (the CLI calls it
         // first); here it falls back to the default.
         std::env::var(self.var())
             .ok()
             .and_then(|v| parse_size(&v))
             .unwrap_or(default)
+    }
+
+    fn of(self, l: &Limits) -> u64 {
+        match self {
+            Limit::Beams => l.max_beams,
+            Limit::Points => l.max_points,
+            Limit::DecompressedBytes => l.max_decompressed_bytes,
+            Limit::Cells => l.max_cells,
+        }
     }
 
     /// The sentence that ends every "over the limit" message.
@@ -75,6 +82,17 @@ impl Limit {
             self.value(),
             self.var()
         )
+    }
+}
+
+static OVERRIDE: std::sync::Mutex<Option<Limits>> = std::sync::Mutex::new(None);
+
+/// Sets the limits for this process from code, over the variables (None:
+/// back to the variables). For programs that embed occmap, and the fuzz
+/// driver, which must not change the environment while threads read it.
+pub fn set_override(limits: Option<Limits>) {
+    if let Ok(mut o) = OVERRIDE.lock() {
+        *o = limits;
     }
 }
 
