@@ -141,7 +141,11 @@ pub fn num(v: f64) -> String {
 /// 40 characters.
 pub fn shown(token: &str) -> String {
     const MAX: usize = 40;
-    let mut out: String = token.chars().take(MAX).flat_map(char::escape_debug).collect();
+    let mut out: String = token
+        .chars()
+        .take(MAX)
+        .flat_map(char::escape_debug)
+        .collect();
     if token.chars().count() > MAX {
         out.push('…');
     }

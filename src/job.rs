@@ -4,9 +4,9 @@
 pub use crate::input::*;
 
 use crate::error::{num, Error, Result};
-use crate::ray::Scan;
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats};
+use crate::ray::Scan;
 use crate::sensor::LaserScan;
 use crate::MapConfig;
 use std::time::{Duration, Instant};

@@ -151,7 +151,15 @@ mod tests {
         assert_eq!(parse_size("100000"), Some(100_000));
         assert_eq!(parse_size("64K"), Some(65_536));
         assert_eq!(parse_size("4g"), Some(4 << 30));
-        for bad in ["", "0", "-1", "1.5G", "G", "99999999999999999999", "16777216T"] {
+        for bad in [
+            "",
+            "0",
+            "-1",
+            "1.5G",
+            "G",
+            "99999999999999999999",
+            "16777216T",
+        ] {
             assert_eq!(parse_size(bad), None, "{bad}");
         }
     }

@@ -65,16 +65,22 @@ fn far_rays_are_cut_at_max_range_on_both_backends() {
     let o = DVec3::ZERO;
     // A plain long ray, and ends whose squared length overflows: 1e200,
     // and 1e308 seen from -1e308 (the difference itself overflows).
-    let want = both(&config, &[Scan {
-        rays: vec![Ray::hit(o, DVec3::new(1000.0, 0.0, 0.0))],
-        dropped: 0,
-    }]);
+    let want = both(
+        &config,
+        &[Scan {
+            rays: vec![Ray::hit(o, DVec3::new(1000.0, 0.0, 0.0))],
+            dropped: 0,
+        }],
+    );
     assert!(want.summary().free_cells >= 190, "{:?}", want.summary());
     for end in [DVec3::new(1e200, 0.0, 0.0), DVec3::new(f64::MAX, 0.0, 0.0)] {
-        let got = both(&config, &[Scan {
-            rays: vec![Ray::hit(o, end)],
-            dropped: 0,
-        }]);
+        let got = both(
+            &config,
+            &[Scan {
+                rays: vec![Ray::hit(o, end)],
+                dropped: 0,
+            }],
+        );
         assert!(occmap::compare(&want, &got).is_exact(), "end {end:?}");
     }
     // The same through a laser: 180 beams of 1e200 m clear a 10 m disc.
@@ -104,12 +110,10 @@ fn far_readings_of_every_sensor_clear_space() {
     assert!(v["map"]["free_cells"].as_u64().unwrap() > 20_000, "{v}");
 
     // A scene whose laser reaches 1e160 m.
-    let scene = std::fs::read_to_string(format!(
-        "{}/scenes/small.toml",
-        env!("CARGO_MANIFEST_DIR")
-    ))
-    .unwrap()
-    .replace("range_max = 12.0", "range_max = 1e160");
+    let scene =
+        std::fs::read_to_string(format!("{}/scenes/small.toml", env!("CARGO_MANIFEST_DIR")))
+            .unwrap()
+            .replace("range_max = 12.0", "range_max = 1e160");
     std::fs::write(d.join("far.toml"), scene).unwrap();
     let o = occmap(&d, &["map", "far.toml", "--backend", "cpu", "--json"]);
     assert!(o.status.success(), "{}", text(&o));
@@ -170,7 +174,10 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     let t = text(&o);
     assert!(t.contains("p.log:2") && t.contains("field `x`"), "{t}");
     assert!(t.contains("1e12"), "{t}");
-    assert!(!t.contains("000000000000"), "a number printed digit by digit: {t}");
+    assert!(
+        !t.contains("000000000000"),
+        "a number printed digit by digit: {t}"
+    );
 
     // --skip-bad: the two good scans are mapped, the bad one counted, and
     // the map equals the map of the good lines alone (both backends).
@@ -178,11 +185,22 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     for backend in ["cpu", "gpu"] {
         let o = occmap(
             &d,
-            &["map", "p.log", "--backend", backend, "--skip-bad", "-o", "skip.occ"],
+            &[
+                "map",
+                "p.log",
+                "--backend",
+                backend,
+                "--skip-bad",
+                "-o",
+                "skip.occ",
+            ],
         );
         assert!(o.status.success(), "{}", text(&o));
         assert!(text(&o).contains("skipped 1 bad reading"), "{}", text(&o));
-        let o = occmap(&d, &["map", "good.log", "--backend", backend, "-o", "good.occ"]);
+        let o = occmap(
+            &d,
+            &["map", "good.log", "--backend", backend, "-o", "good.occ"],
+        );
         assert!(o.status.success(), "{}", text(&o));
         let o = occmap(&d, &["compare", "skip.occ", "good.occ", "--exact"]);
         assert!(o.status.success(), "{backend}: {}", text(&o));
@@ -194,8 +212,15 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     let o = occmap(&d, &["map", "far.graph.log", "--backend", "cpu"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("far.graph.log"), "{}", text(&o));
-    assert!(text(&o).contains("farther from the map origin"), "{}", text(&o));
-    let o = occmap(&d, &["map", "far.graph.log", "--backend", "cpu", "--skip-bad"]);
+    assert!(
+        text(&o).contains("farther from the map origin"),
+        "{}",
+        text(&o)
+    );
+    let o = occmap(
+        &d,
+        &["map", "far.graph.log", "--backend", "cpu", "--skip-bad"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("skipped 1 bad reading"), "{}", text(&o));
 
@@ -212,7 +237,10 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
         timestamp: 0.0,
     });
     match runner.rays_of(&far) {
-        Err(Error::Invalid { what: "pose", reason }) => {
+        Err(Error::Invalid {
+            what: "pose",
+            reason,
+        }) => {
             assert!(reason.contains("scan 0"), "{reason}")
         }
         r => panic!("expected a pose error, got {:?}", r.map(|_| ())),
@@ -281,7 +309,10 @@ fn a_bom_is_accepted_in_every_text_input() {
     std::fs::write(d.join("bom.log"), format!("\u{feff}{log}")).unwrap();
     std::fs::write(d.join("bom.graph.log"), "\u{feff}NODE 0 0 0 0 0 0\n1 0 0\n").unwrap();
     for f in ["plain.log", "bom.log"] {
-        let o = occmap(&d, &["map", f, "--backend", "cpu", "-o", &format!("{f}.occ")]);
+        let o = occmap(
+            &d,
+            &["map", f, "--backend", "cpu", "-o", &format!("{f}.occ")],
+        );
         assert!(o.status.success(), "{f}: {}", text(&o));
     }
     let o = occmap(&d, &["compare", "plain.log.occ", "bom.log.occ", "--exact"]);
@@ -301,7 +332,10 @@ fn a_bom_is_accepted_in_every_text_input() {
         let t = std::fs::read_to_string(src.join(f)).unwrap();
         std::fs::write(frames.join(f), format!("\u{feff}{t}")).unwrap();
     }
-    let o = occmap(&d, &["map", "frames", "--backend", "cpu", "--resolution", "0.1"]);
+    let o = occmap(
+        &d,
+        &["map", "frames", "--backend", "cpu", "--resolution", "0.1"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     std::fs::remove_dir_all(&d).unwrap();
 }
@@ -309,7 +343,11 @@ fn a_bom_is_accepted_in_every_text_input() {
 #[test]
 fn control_bytes_are_never_echoed_raw() {
     let d = tmp("controls");
-    std::fs::write(d.join("c.log"), "FLASER 3 1.0 \x1b[2J 2.0 0 0 0 0 0 0 1 h 1\n").unwrap();
+    std::fs::write(
+        d.join("c.log"),
+        "FLASER 3 1.0 \x1b[2J 2.0 0 0 0 0 0 0 1 h 1\n",
+    )
+    .unwrap();
     let o = occmap(&d, &["map", "c.log", "--backend", "cpu"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
@@ -318,7 +356,11 @@ fn control_bytes_are_never_echoed_raw() {
     assert!(t.contains("c.log:1") && t.contains("range[1]"), "{t}");
     // A 300-character token is cut, not echoed whole.
     let long = "x".repeat(300);
-    std::fs::write(d.join("l.log"), format!("FLASER 1 {long} 0 0 0 0 0 0 1 h 1\n")).unwrap();
+    std::fs::write(
+        d.join("l.log"),
+        format!("FLASER 1 {long} 0 0 0 0 0 0 1 h 1\n"),
+    )
+    .unwrap();
     let o = occmap(&d, &["map", "l.log", "--backend", "cpu"]);
     assert!(text(&o).len() < 400, "{}", text(&o));
     std::fs::remove_dir_all(&d).unwrap();
@@ -421,7 +463,10 @@ fn a_wall_at_one_range_is_not_the_no_return_value() {
 fn cloud_points_past_f64_in_the_map_frame_are_dropped() {
     // A cloud's point past f64 in the map frame is dropped and counted.
     let c = occmap::sensor::PointCloud {
-        points: vec![DVec3::new(1.0, 0.0, 0.0), DVec3::new(f64::MAX, f64::MAX, 0.0)],
+        points: vec![
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(f64::MAX, f64::MAX, 0.0),
+        ],
         sensor_origin: DVec3::ZERO,
         translation: DVec3::new(f64::MAX, 0.0, 0.0),
         rotation: glam::DQuat::IDENTITY,

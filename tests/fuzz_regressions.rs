@@ -85,7 +85,9 @@ fn map_loaded(loaded: job::Loaded, three: bool) {
             if rays > 200_000 {
                 break;
             }
-            runner.insert_rays(&scan).expect("mapping checked rays fails");
+            runner
+                .insert_rays(&scan)
+                .expect("mapping checked rays fails");
         }
     }
     let run = runner.finish().expect("finishing a CPU map fails");
@@ -213,7 +215,11 @@ fn flags(input: &[u8], dir: &Path) {
     if !["map", "render", "export", "info", "compare", "simulate"].contains(&sub) {
         return;
     }
-    let backend: &[&str] = if sub == "map" { &["--backend=cpu"] } else { &[] };
+    let backend: &[&str] = if sub == "map" {
+        &["--backend=cpu"]
+    } else {
+        &[]
+    };
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_occmap"))
         .args(&args)
         .args(backend)
@@ -261,15 +267,86 @@ impl Rng {
 
 /// Values that break readers: extremes, non-numbers, separators, flags.
 const TOKENS: &[&str] = &[
-    "0", "-0", "1", "-1", "nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "1e200", "4294967295",
-    "4294967296", "18446744073709551615", "99999999999999999999", "2147483648", "-2147483649",
-    "0x10", "", " ", "\t", "\r\n", "\n", "#", "\u{feff}", "\x1b[2J", "\u{0}", "é", "FLASER",
-    "ROBOTLASER1", "NODE", "DATA", "ascii", "binary", "binary_compressed", "end_header",
-    "element", "property", "float", "double", "uchar", "list", "POINTS", "WIDTH", "HEIGHT",
-    "[[wall]]", "[laser]", "=", "[", "]", "\"", "--resolution", "--max-range", "--batch-scans",
-    "--policy", "per-ray", "--model", "gaussian", "sonar", "--skip-bad", "--format", "--slice",
-    "z=1e300", "--depth-scale", "1e300", "--png", "@OUT", "@LOG", "@OCC", "map", "render",
-    "export", "info", "compare", "simulate", "--json", "-o", "--bt", "--counts", "--sigma",
+    "0",
+    "-0",
+    "1",
+    "-1",
+    "nan",
+    "inf",
+    "-inf",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "1e200",
+    "4294967295",
+    "4294967296",
+    "18446744073709551615",
+    "99999999999999999999",
+    "2147483648",
+    "-2147483649",
+    "0x10",
+    "",
+    " ",
+    "\t",
+    "\r\n",
+    "\n",
+    "#",
+    "\u{feff}",
+    "\x1b[2J",
+    "\u{0}",
+    "é",
+    "FLASER",
+    "ROBOTLASER1",
+    "NODE",
+    "DATA",
+    "ascii",
+    "binary",
+    "binary_compressed",
+    "end_header",
+    "element",
+    "property",
+    "float",
+    "double",
+    "uchar",
+    "list",
+    "POINTS",
+    "WIDTH",
+    "HEIGHT",
+    "[[wall]]",
+    "[laser]",
+    "=",
+    "[",
+    "]",
+    "\"",
+    "--resolution",
+    "--max-range",
+    "--batch-scans",
+    "--policy",
+    "per-ray",
+    "--model",
+    "gaussian",
+    "sonar",
+    "--skip-bad",
+    "--format",
+    "--slice",
+    "z=1e300",
+    "--depth-scale",
+    "1e300",
+    "--png",
+    "@OUT",
+    "@LOG",
+    "@OCC",
+    "map",
+    "render",
+    "export",
+    "info",
+    "compare",
+    "simulate",
+    "--json",
+    "-o",
+    "--bt",
+    "--counts",
+    "--sigma",
 ];
 
 fn mutate(rng: &mut Rng, seed: &[u8], others: &[(String, Vec<u8>)]) -> Vec<u8> {
@@ -311,7 +388,9 @@ fn mutate(rng: &mut Rng, seed: &[u8], others: &[(String, Vec<u8>)]) -> Vec<u8> {
                     .collect();
                 if !starts.is_empty() {
                     let s = starts[rng.below(starts.len())];
-                    let e = (s..len).find(|&i| b[i].is_ascii_whitespace()).unwrap_or(len);
+                    let e = (s..len)
+                        .find(|&i| b[i].is_ascii_whitespace())
+                        .unwrap_or(len);
                     let t = TOKENS[rng.below(TOKENS.len())].as_bytes().to_vec();
                     b.splice(s..e, t);
                 }
@@ -319,8 +398,16 @@ fn mutate(rng: &mut Rng, seed: &[u8], others: &[(String, Vec<u8>)]) -> Vec<u8> {
             6 if len >= 4 => {
                 // An awkward 32-bit value over four bytes (binary formats).
                 let i = rng.below(len - 3);
-                let v: u32 = [0, 1, 3, 0x7fff_ffff, 0x8000_0000, 0xffff_ffff, 1 << 20, 1 << 30]
-                    [rng.below(8)];
+                let v: u32 = [
+                    0,
+                    1,
+                    3,
+                    0x7fff_ffff,
+                    0x8000_0000,
+                    0xffff_ffff,
+                    1 << 20,
+                    1 << 30,
+                ][rng.below(8)];
                 b[i..i + 4].copy_from_slice(&v.to_le_bytes());
             }
             7 if !others.is_empty() => {
@@ -496,7 +583,11 @@ fn write_seed_corpus() {
     let flaser = format!("FLASER 180 {ranges} 1.5 2.5 0.3 1.5 2.5 0.3 1.0 host 1.0\n");
     let robot = "ROBOTLASER1 0 -1.57 3.14 0.785 30 0.1 0 5 1.0 2.0 31 3.5 0.2 0 1 2 0.5 1 2 0.5 0 0 0.5 0.5 0 1.0 host 1.0\n";
     put("carmen", "flaser.log", flaser.as_bytes());
-    put("carmen", "robotlaser.log", format!("# occmap range_min 0.1\n{robot}ODOM 1 2 3 0 0 0 1 h 1\n").as_bytes());
+    put(
+        "carmen",
+        "robotlaser.log",
+        format!("# occmap range_min 0.1\n{robot}ODOM 1 2 3 0 0 0 1 h 1\n").as_bytes(),
+    );
     let mut z = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::fast());
     std::io::Write::write_all(&mut z, flaser.as_bytes()).unwrap();
     put("carmen", "flaser.log.bz2", &z.finish().unwrap());
@@ -507,8 +598,16 @@ fn write_seed_corpus() {
         translation: DVec3::new(0.5, 0.0, 1.0),
         rotation: DQuat::from_rotation_z(0.3),
     };
-    put("graph", "two.graph", &occmap::io::graph::encode_graph(&[cloud.clone(), cloud]).unwrap());
-    put("graphlog", "scan.log", b"# comment\nNODE 0.5 0 1 0 0 0.3\n1 0.5 0.2\n2 -1 0\nNODE 1 1 1 0.1 0.2 0.3\n3 3 3\n");
+    put(
+        "graph",
+        "two.graph",
+        &occmap::io::graph::encode_graph(&[cloud.clone(), cloud]).unwrap(),
+    );
+    put(
+        "graphlog",
+        "scan.log",
+        b"# comment\nNODE 0.5 0 1 0 0 0.3\n1 0.5 0.2\n2 -1 0\nNODE 1 1 1 0.1 0.2 0.3\n3 3 3\n",
+    );
 
     let mut map = occmap::Map::new(MapConfig::new_3d(0.1));
     for i in 0..40 {
@@ -516,7 +615,10 @@ fn write_seed_corpus() {
     }
     put("bt", "small.bt", &occmap::io::bt::encode_bt(&map).unwrap());
     put("occ", "small3d.occ", &occmap::io::occ::encode_occ(&map));
-    let mut map2 = occmap::Map::new(MapConfig { counts: true, ..MapConfig::default() });
+    let mut map2 = occmap::Map::new(MapConfig {
+        counts: true,
+        ..MapConfig::default()
+    });
     map2.set([3, -4, 0], 300);
     map2.set_counts([3, -4, 0], 2, 1);
     put("occ", "counts2d.occ", &occmap::io::occ::encode_occ(&map2));
@@ -536,7 +638,11 @@ fn write_seed_corpus() {
 
     let mut png = Vec::new();
     let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(8, 6, |x, y| {
-        image::Luma([if (x + y) % 5 == 0 { 0 } else { 1000 + 100 * x as u16 }])
+        image::Luma([if (x + y) % 5 == 0 {
+            0
+        } else {
+            1000 + 100 * x as u16
+        }])
     });
     img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .unwrap();
@@ -545,14 +651,23 @@ fn write_seed_corpus() {
     depth.extend_from_slice(&png);
     put("depth", "frame", &depth);
 
-    let scene = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small.toml")).unwrap();
+    let scene =
+        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small.toml")).unwrap();
     put("scene", "small.toml", &scene);
 
     put("flags", "map", b"map\n@LOG\n--resolution\n0.1\n-o\n@OUT\n");
-    put("flags", "render", b"render\n@OCC\n-o\n@OUT\n--style\nprobability\n");
+    put(
+        "flags",
+        "render",
+        b"render\n@OCC\n-o\n@OUT\n--style\nprobability\n",
+    );
     put("flags", "export", b"export\n@OCC\n@OUT.pgm\n");
     put("flags", "info", b"info\n@OCC\n--json\n");
-    put("flags", "per-ray", b"map\n@LOG\n--policy\nper-ray\n--model\ngaussian\n--sigma\n0.1\n--counts\n--png\n@OUT\n");
+    put(
+        "flags",
+        "per-ray",
+        b"map\n@LOG\n--policy\nper-ray\n--model\ngaussian\n--sigma\n0.1\n--counts\n--png\n@OUT\n",
+    );
 }
 
 /// The seeds are valid inputs, so mutations start deep inside each reader.
@@ -569,12 +684,16 @@ fn seeds_are_valid_inputs() {
                 "bt" | "occ" => {
                     let p = dir.join(format!("seed.{target}"));
                     std::fs::write(&p, &input).unwrap();
-                    occmap::io::read_map(&p).map(|_| ()).map_err(|e| e.to_string())
+                    occmap::io::read_map(&p)
+                        .map(|_| ())
+                        .map_err(|e| e.to_string())
                 }
                 "scene" => {
                     let p = dir.join("seed.toml");
                     std::fs::write(&p, &input).unwrap();
-                    occmap::sim::Scene::load(&p).map(|_| ()).map_err(|e| e.to_string())
+                    occmap::sim::Scene::load(&p)
+                        .map(|_| ())
+                        .map_err(|e| e.to_string())
                 }
                 "flags" => Ok(()),
                 "depth" => {

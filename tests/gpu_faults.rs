@@ -62,7 +62,10 @@ fn gpu_faults_are_clear_errors() {
         let (code, text) = map_with("gpu", &[("OCCMAP_GPU_FAULT", fault)]);
         assert_eq!(code, 1, "{fault}: {text}");
         assert!(text.contains(want), "{fault}: {text}");
-        assert!(text.lines().count() <= 12, "{fault}: a message, not a dump: {text}");
+        assert!(
+            text.lines().count() <= 12,
+            "{fault}: a message, not a dump: {text}"
+        );
     }
     // No adapter at all: the install hint.
     let (code, text) = map_with("gpu", &[("WGPU_ADAPTER_NAME", "no-such-adapter")]);

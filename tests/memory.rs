@@ -24,7 +24,11 @@ fn bz2_log(path: &Path, mb: usize) {
     let mut written = 0;
     let mut i = 0;
     while written < mb << 20 {
-        let line = if i % 10_000 == 0 { laser.as_str() } else { odom };
+        let line = if i % 10_000 == 0 {
+            laser.as_str()
+        } else {
+            odom
+        };
         z.write_all(line.as_bytes()).unwrap();
         written += line.len();
         i += 1;
@@ -43,6 +47,8 @@ fn run_measured(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> (i32, u64, S
     for (k, v) in env {
         c.env(k, v);
     }
+    // Reaped by wait4 below, which Child::wait cannot replace (no rusage).
+    #[allow(clippy::zombie_processes)]
     let child = c.spawn().unwrap();
     let mut status = 0;
     // SAFETY: an all-zero rusage is valid; wait4 fills it for this child.

@@ -33,7 +33,11 @@ fn config() -> impl Strategy<Value = MapConfig> {
                         Policy::PerScan
                     },
                     // The Gaussian model needs the per-ray policy.
-                    model: if per_ray { model } else { SensorModel::Constant },
+                    model: if per_ray {
+                        model
+                    } else {
+                        SensorModel::Constant
+                    },
                     sigma: 2.0 * resolution,
                     max_range,
                     min_range,

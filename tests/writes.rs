@@ -101,7 +101,10 @@ fn device_nodes_are_written_through_by_every_writer() {
     }
     // /dev/null itself stays a device.
     let before = std::fs::metadata("/dev/null").unwrap();
-    let o = occmap(&d, &["map", "small.log", "--backend", "cpu", "-o", "/dev/null"]);
+    let o = occmap(
+        &d,
+        &["map", "small.log", "--backend", "cpu", "-o", "/dev/null"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let after = std::fs::metadata("/dev/null").unwrap();
     assert!(after.file_type().is_char_device());
@@ -117,7 +120,10 @@ fn a_full_device_is_a_write_error_with_exit_status_1() {
         panic!("/dev/full is missing: the write-failure path cannot be tested");
     }
     let d = tmp("full");
-    let o = occmap(&d, &["map", &scene(), "--backend", "cpu", "-o", "/dev/full"]);
+    let o = occmap(
+        &d,
+        &["map", &scene(), "--backend", "cpu", "-o", "/dev/full"],
+    );
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let t = text(&o);
     assert!(
@@ -132,7 +138,11 @@ fn a_full_device_is_a_write_error_with_exit_status_1() {
     std::fs::create_dir(d.join("dir.occ")).unwrap();
     let o = occmap(&d, &["map", &scene(), "--backend", "cpu", "-o", "dir.occ"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("dir.occ: it is a directory"), "{}", text(&o));
+    assert!(
+        text(&o).contains("dir.occ: it is a directory"),
+        "{}",
+        text(&o)
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }
 
@@ -149,7 +159,11 @@ fn fifos_are_written_through_or_refused_without_waiting() {
     let start = std::time::Instant::now();
     let o = occmap(&d, &["map", &scene(), "--backend", "cpu", "-o", "pipe"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("no process is reading it"), "{}", text(&o));
+    assert!(
+        text(&o).contains("no process is reading it"),
+        "{}",
+        text(&o)
+    );
     assert!(start.elapsed() < Duration::from_secs(30));
 
     // A reader: it gets the same bytes as a plain file, the FIFO stays.
@@ -288,7 +302,16 @@ fn a_failing_bt_leaves_no_file_and_exits_1() {
     let o = occmap(
         &d,
         &[
-            "map", "far.log", "--backend", "cpu", "-o", "m.occ", "--bt", "m.bt", "--png", "m.png",
+            "map",
+            "far.log",
+            "--backend",
+            "cpu",
+            "-o",
+            "m.occ",
+            "--bt",
+            "m.bt",
+            "--png",
+            "m.png",
         ],
     );
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));

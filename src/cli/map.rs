@@ -143,8 +143,11 @@ pub fn run(a: MapArgs) -> Result<i32> {
 
 fn png_encode(img: &image::RgbImage, path: &Path) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| occmap::Error::write(path, e))?;
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| occmap::Error::write(path, e))?;
     Ok(bytes)
 }
 

@@ -338,7 +338,10 @@ impl BtTree {
             .validate()
             .map_err(|e| Error::input(path, 0, "res", format!("not usable as a map: {e}")))?;
         if !self.expands() {
-            let total = self.info.occupied_cells.saturating_add(self.info.free_cells);
+            let total = self
+                .info
+                .occupied_cells
+                .saturating_add(self.info.free_cells);
             return Err(Error::input(
                 path,
                 0,

@@ -171,9 +171,10 @@ impl<'a> Parser<'a> {
     fn finish(mut self) -> CarmenLog {
         let log = &mut self.log;
         if !self.flaser_at.is_empty() {
-            let v = self.opts.no_return.unwrap_or_else(|| {
-                detect_no_return(self.flaser_at.iter().map(|&i| &log.scans[i]))
-            });
+            let v = self
+                .opts
+                .no_return
+                .unwrap_or_else(|| detect_no_return(self.flaser_at.iter().map(|&i| &log.scans[i])));
             for &i in &self.flaser_at {
                 log.scans[i].range_max = v;
             }
@@ -305,7 +306,10 @@ impl<'a> Fields<'a> {
         if n as u64 > max {
             return Err(self.err(
                 field,
-                format!("{n} beams is more than a laser line may hold; {}", Limit::Beams.hint()),
+                format!(
+                    "{n} beams is more than a laser line may hold; {}",
+                    Limit::Beams.hint()
+                ),
             ));
         }
         Ok(n)

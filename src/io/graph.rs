@@ -136,7 +136,10 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
                 path,
                 0,
                 "point count",
-                format!("node {i} at byte {at} declares {np} points; {}", limit.hint()),
+                format!(
+                    "node {i} at byte {at} declares {np} points; {}",
+                    limit.hint()
+                ),
             ));
         }
         let mut points = Vec::with_capacity(np);
@@ -312,7 +315,10 @@ pub fn read_graph_log(
                             path,
                             line_no,
                             "",
-                            format!("more points in one NODE than a cloud may hold; {}", limit.hint()),
+                            format!(
+                                "more points in one NODE than a cloud may hold; {}",
+                                limit.hint()
+                            ),
                         ));
                     }
                     points.push(DVec3::new(v[0], v[1], v[2]));

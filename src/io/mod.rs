@@ -14,8 +14,8 @@ pub mod ply;
 pub mod pose;
 
 use crate::error::{Error, Result};
-use crate::map::Map;
 use crate::limits::Limit;
+use crate::map::Map;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
