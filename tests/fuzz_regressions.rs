@@ -451,8 +451,13 @@ fn drive(target: &str, seed: u64, budget: Duration, max_execs: u64, save: bool) 
     let watch = current.clone();
     let hang_dir = corpus_dir(target);
     let t = target.to_string();
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let finished = done.clone();
     std::thread::spawn(move || loop {
         std::thread::sleep(Duration::from_secs(5));
+        if finished.load(std::sync::atomic::Ordering::Relaxed) {
+            return;
+        }
         let (input, since) = watch.lock().unwrap().clone();
         if since.elapsed() > Duration::from_secs(120) {
             let name = format!("crash-hang-{:016x}", fxhash(&input));
@@ -488,6 +493,7 @@ fn drive(target: &str, seed: u64, budget: Duration, max_execs: u64, save: bool) 
             report.crashes.push((format!("{name} -> {file}"), msg));
         }
     }
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
     let _ = std::fs::remove_dir_all(&dir);
     report
 }
