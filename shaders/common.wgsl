@@ -1,10 +1,11 @@
 // Definitions shared by every stage; prepended to each stage's source.
 // Each struct mirrors a #[repr(C)] Rust struct (src/stage.rs, src/ray.rs);
-// tests/shader_layout.rs checks offsets and sizes through naga.
+// tests/shader_layout.rs checks offsets and sizes through naga, and the
+// constants below against their Rust twins by value.
 
 struct Params {
     n_rays: u32,
-    n_cells: u32,
+    batch: u32,
     table_mask: u32,
     policy: u32,
     log2_x: u32,
@@ -15,17 +16,21 @@ struct Params {
     l_miss: i32,
     l_min: i32,
     l_max: i32,
-    frac_bits: u32,
+    max_slots: u32,
     mark_words: u32,
     model: u32,
     table_len: u32,
     counts: u32,
+    group_first: u32,
+    group_bricks: u32,
+    page_first: u32,
+    page_slots: u32,
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
 }
 
-// Fixed-point ray: endpoints in cells * 2^frac_bits.
+// Fixed-point ray: endpoints in cells * 2^FRAC_BITS.
 struct Ray {
     origin: vec3<i32>,
     flags: u32,
@@ -37,28 +42,109 @@ struct Ray {
     fan: u32,
 }
 
-// One slot of the per-batch brick hash table (open addressing, linear probing).
-struct BrickEntry {
-    key: vec3<i32>,
-    index: u32,
-}
-
 const POLICY_PER_SCAN: u32 = 0u;
 const POLICY_PER_RAY: u32 = 1u;
 const MODEL_CONSTANT: u32 = 0u;
 const MODEL_GAUSSIAN: u32 = 1u;
+const FRAC_BITS: u32 = 8u;
+const WEIGHT_SHIFT: u32 = 10u;
 const WEIGHT_ONE: u32 = 1024u;
 const TABLE_SHIFT: u32 = 4u;
+const FAN_SHIFT: u32 = 6u;
 const FLAG_HIT: u32 = 1u;
 const EMPTY: u32 = 0xffffffffu;
 const UNKNOWN: i32 = -2147483647i - 1i;
 const WORKGROUP: u32 = 64u;
+const ENTRY_WORDS: u32 = 4u;
+const KEY_BIAS: i32 = 8388608i;
+const COUNTER_SLOTS: u32 = 0u;
+const COUNTER_BATCH_BRICKS: u32 = 1u;
+const COUNTER_OVERFLOW: u32 = 2u;
+const COUNTER_MISSING: u32 = 3u;
 
 // Dispatches are 2D when one row of workgroups is not enough (65535 max).
 fn linear_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.x + gid.y * nwg.x * WORKGROUP;
 }
 
-fn brick_hash(b: vec3<i32>) -> u32 {
-    return (bitcast<u32>(b.x) * 73856093u) ^ (bitcast<u32>(b.y) * 19349663u) ^ (bitcast<u32>(b.z) * 83492791u);
+fn key_words(b: vec3<i32>) -> vec3<u32> {
+    return bitcast<vec3<u32>>(b + vec3<i32>(KEY_BIAS));
+}
+
+fn brick_hash(w: vec3<u32>) -> u32 {
+    return (w.x * 73856093u) ^ (w.y * 19349663u) ^ (w.z * 83492791u);
+}
+
+fn brick_shape() -> vec3<u32> {
+    return vec3<u32>(params.log2_x, params.log2_y, params.log2_z);
+}
+
+fn cells_log2() -> u32 {
+    return params.log2_x + params.log2_y + params.log2_z;
+}
+
+// Index of a cell inside its brick: x fastest, then y, then z.
+fn index_in_brick(c: vec3<i32>, b: vec3<i32>) -> u32 {
+    let log2 = brick_shape();
+    let l = vec3<u32>(c - (b << log2));
+    return l.x | (l.y << log2.x) | (l.z << (log2.x + log2.y));
+}
+
+// The cell walk, an integer Amanatides-Woo DDA on fixed-point endpoints that
+// moves one face at a time. CPU twin: `Walk` in src/cpu/walk.rs, where the
+// proof that these i32 terms never overflow is written down.
+struct Walk {
+    c: vec3<i32>,
+    step: vec3<i32>,
+    ad: vec3<i32>,
+    // Face crossings left on each axis.
+    n: vec3<i32>,
+    // t_a <= t_b  <=>  db_a * ad_b <= db_b * ad_a; kept incrementally.
+    exy: i32,
+    exz: i32,
+    eyz: i32,
+}
+
+fn walk_start(o: vec3<i32>, e: vec3<i32>) -> Walk {
+    let f = vec3<u32>(FRAC_BITS);
+    let c = o >> f;
+    let d = e - o;
+    let ad = abs(d);
+    // Distance (fixed units) from the origin to the first face on each axis.
+    let db = select(select(vec3<i32>(0), o - (c << f), d < vec3<i32>(0)), ((c + vec3<i32>(1)) << f) - o, d > vec3<i32>(0));
+    var w: Walk;
+    w.c = c;
+    w.step = sign(d);
+    w.ad = ad;
+    w.n = abs((e >> f) - c);
+    w.exy = db.x * ad.y - db.y * ad.x;
+    w.exz = db.x * ad.z - db.z * ad.x;
+    w.eyz = db.y * ad.z - db.z * ad.y;
+    return w;
+}
+
+fn walk_done(w: Walk) -> bool {
+    return all(w.n == vec3<i32>(0));
+}
+
+// Crosses the next face (corner ties: x, then y, then z).
+fn walk_step(w: ptr<function, Walk>) {
+    let unit = 1i << FRAC_BITS;
+    let n = (*w).n;
+    if (n.x > 0 && (n.y == 0 || (*w).exy <= 0) && (n.z == 0 || (*w).exz <= 0)) {
+        (*w).c.x += (*w).step.x;
+        (*w).n.x -= 1;
+        (*w).exy += unit * (*w).ad.y;
+        (*w).exz += unit * (*w).ad.z;
+    } else if (n.y > 0 && (n.z == 0 || (*w).eyz <= 0)) {
+        (*w).c.y += (*w).step.y;
+        (*w).n.y -= 1;
+        (*w).exy -= unit * (*w).ad.x;
+        (*w).eyz += unit * (*w).ad.z;
+    } else {
+        (*w).c.z += (*w).step.z;
+        (*w).n.z -= 1;
+        (*w).exz -= unit * (*w).ad.x;
+        (*w).eyz -= unit * (*w).ad.y;
+    }
 }

@@ -1,31 +1,33 @@
 // Stage `traverse`: one invocation per ray. Walks the cells the ray crosses
-// (integer Amanatides-Woo DDA on fixed-point endpoints, one face at a time)
 // and records per cell what this batch saw. Under per-scan: a bit per scan
 // (atomicOr) for "hit" and for "free". Under per-ray: a hit count, a free
 // count and the sum of the inverse sensor model's increments (atomicAdd).
 // Marks are order-independent integers, so the result does not depend on
-// thread scheduling. CPU twin: src/cpu/traverse.rs (same arithmetic; the
-// proof that these i32 terms never overflow is there).
+// thread scheduling. Only cells of the current group of batch bricks are
+// marked: a batch whose marks do not fit one binding runs in several groups,
+// each cell in exactly one. CPU twin: src/cpu/traverse.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> rays: array<Ray>;
-@group(0) @binding(2) var<storage, read> table: array<BrickEntry>;
-// mark_words words per cell of the batch's bricks.
-@group(0) @binding(3) var<storage, read_write> marks: array<atomic<u32>>;
-// [0]: cells whose brick was missing from the table (must stay 0).
-@group(0) @binding(4) var<storage, read_write> status: array<atomic<u32>>;
-// Gaussian model: exp(-d^2 / 2 sigma^2) * 1024 at d = i / 16 cell.
-@group(0) @binding(5) var<storage, read> gauss: array<i32>;
+@group(0) @binding(2) var<storage, read> table: array<u32>;
+@group(0) @binding(3) var<storage, read> slot_local: array<u32>;
+// mark_words words per cell of the group's bricks.
+@group(0) @binding(4) var<storage, read_write> marks: array<atomic<u32>>;
+@group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
+// Gaussian model: exp(-d^2 / 2 sigma^2) * WEIGHT_ONE at d = i / 16 cell.
+@group(0) @binding(6) var<storage, read> gauss: array<i32>;
 
-fn lookup(b: vec3<i32>) -> u32 {
-    var h = brick_hash(b) & params.table_mask;
+// The slot of a brick (its key words), or EMPTY.
+fn lookup(w: vec3<u32>) -> u32 {
+    var h = brick_hash(w) & params.table_mask;
     for (var probe = 0u; probe <= params.table_mask; probe++) {
-        let e = table[h];
-        if (e.index == EMPTY) {
+        let e = h * ENTRY_WORDS;
+        let k0 = table[e];
+        if (k0 == EMPTY) {
             return EMPTY;
         }
-        if (all(e.key == b)) {
-            return e.index;
+        if (k0 == w.x && table[e + 1u] == w.y && table[e + 2u] == w.z) {
+            return table[e + 3u];
         }
         h = (h + 1u) & params.table_mask;
     }
@@ -41,10 +43,21 @@ fn gauss_at(steps: u32, step_len: u32) -> i32 {
     return 0i;
 }
 
-// What a cell at step k of a ray is: 0 hit, 1 free, 2 tail (past a Gaussian hit).
+// What a cell at step k of a ray is: hit, free, or tail (past a Gaussian hit).
 const KIND_HIT: u32 = 0u;
 const KIND_FREE: u32 = 1u;
 const KIND_TAIL: u32 = 2u;
+
+fn kind_at(ray: Ray, k: u32) -> u32 {
+    let is_hit = (ray.flags & FLAG_HIT) != 0u;
+    if (is_hit && k == ray.hit_step) {
+        return KIND_HIT;
+    }
+    if (is_hit && k > ray.hit_step) {
+        return KIND_TAIL;
+    }
+    return KIND_FREE;
+}
 
 // The per-ray increment of a cell (inverse sensor model, weighted).
 fn increment(ray: Ray, k: u32, kind: u32) -> i32 {
@@ -54,16 +67,34 @@ fn increment(ray: Ray, k: u32, kind: u32) -> i32 {
     }
     if (params.model == MODEL_GAUSSIAN && (ray.flags & FLAG_HIT) != 0u) {
         if (kind == KIND_FREE) {
-            base = params.l_miss + (((params.l_hit - params.l_miss) * gauss_at(ray.hit_step - k, ray.step_len)) >> 10u);
+            base = params.l_miss + (((params.l_hit - params.l_miss) * gauss_at(ray.hit_step - k, ray.step_len)) >> WEIGHT_SHIFT);
         } else if (kind == KIND_TAIL) {
-            base = (params.l_hit * gauss_at(k - ray.hit_step, ray.step_len)) >> 10u;
+            base = (params.l_hit * gauss_at(k - ray.hit_step, ray.step_len)) >> WEIGHT_SHIFT;
         }
     }
     var density = i32(WEIGHT_ONE);
     if (ray.fan != 0u) {
-        density = min(i32(WEIGHT_ONE), i32((((k * ray.step_len) >> 8u) * ray.fan) >> 6u));
+        density = min(i32(WEIGHT_ONE), i32((((k * ray.step_len) >> FRAC_BITS) * ray.fan) >> FAN_SHIFT));
     }
-    return (((base * i32(ray.weight)) >> 10u) * density) >> 10u;
+    return (((base * i32(ray.weight)) >> WEIGHT_SHIFT) * density) >> WEIGHT_SHIFT;
+}
+
+// Records one cell's evidence in its marks (word index `w`).
+fn mark(w: u32, ray: Ray, kind: u32, inc: i32) {
+    if (params.policy == POLICY_PER_SCAN) {
+        let word = w + select(1u, 0u, kind == KIND_HIT);
+        let bit = 1u << ray.scan;
+        // Rays of one scan share the cells near the sensor: a load skips
+        // most read-modify-writes (same result).
+        if ((atomicLoad(&marks[word]) & bit) == 0u) {
+            atomicOr(&marks[word], bit);
+        }
+    } else {
+        if (kind != KIND_TAIL) {
+            atomicAdd(&marks[w + select(1u, 0u, kind == KIND_HIT)], 1u);
+        }
+        atomicAdd(&marks[w + 2u], bitcast<u32>(inc));
+    }
 }
 
 @compute @workgroup_size(WORKGROUP)
@@ -73,38 +104,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let ray = rays[i];
-    let f = vec3<u32>(params.frac_bits);
-    let unit = 1i << params.frac_bits;
-    let log2 = vec3<u32>(params.log2_x, params.log2_y, params.log2_z);
-    let cells_log2 = params.log2_x + params.log2_y + params.log2_z;
     let is_hit = (ray.flags & FLAG_HIT) != 0u;
-    let bit = 1u << ray.scan;
-
-    let d = ray.end - ray.origin;
-    var c = ray.origin >> f;
-    let end_cell = ray.end >> f;
-    let step = sign(d);
-    let ad = abs(d);
-    // Face crossings left on each axis.
-    var n = abs(end_cell - c);
-    // Distance (fixed units) from the origin to the first face on each axis.
-    let db = select(select(vec3<i32>(0), ray.origin - (c << f), d < vec3<i32>(0)), ((c + vec3<i32>(1)) << f) - ray.origin, d > vec3<i32>(0));
-    // t_a <= t_b  <=>  db_a * ad_b <= db_b * ad_a; kept incrementally.
-    var exy = db.x * ad.y - db.y * ad.x;
-    var exz = db.x * ad.z - db.z * ad.x;
-    var eyz = db.y * ad.z - db.z * ad.y;
-
+    let shape = brick_shape();
+    var w = walk_start(ray.origin, ray.end);
     var brick = vec3<i32>(0);
-    var brick_index = EMPTY;
+    // The current brick's index in the group, EMPTY before the first cell
+    // and outside the group.
+    var group_index = EMPTY;
+    var first = true;
     var k = 0u;
     loop {
-        let last = all(n == vec3<i32>(0));
-        var kind = KIND_FREE;
-        if (is_hit && k == ray.hit_step) {
-            kind = KIND_HIT;
-        } else if (is_hit && k > ray.hit_step) {
-            kind = KIND_TAIL;
-        }
+        let last = walk_done(w);
+        let kind = kind_at(ray, k);
         // A miss ray does not update its end cell.
         var skip = last && !is_hit;
         var inc = 0i;
@@ -114,51 +125,29 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             skip = inc == 0i;
         }
         if (!skip) {
-            let b = c >> log2;
-            if (brick_index == EMPTY || any(b != brick)) {
+            let b = w.c >> shape;
+            if (first || any(b != brick)) {
+                first = false;
                 brick = b;
-                brick_index = lookup(b);
-            }
-            if (brick_index == EMPTY) {
-                atomicAdd(&status[0], 1u);
-            } else {
-                let l = c - (b << log2);
-                let cell = u32(l.x) | (u32(l.y) << log2.x) | (u32(l.z) << (log2.x + log2.y));
-                let w = params.mark_words * ((brick_index << cells_log2) | cell);
-                if (params.policy == POLICY_PER_SCAN) {
-                    let word = w + select(1u, 0u, kind == KIND_HIT);
-                    // Rays of one scan share the cells near the sensor: a
-                    // load skips most read-modify-writes (same result).
-                    if ((atomicLoad(&marks[word]) & bit) == 0u) {
-                        atomicOr(&marks[word], bit);
-                    }
+                let slot = lookup(key_words(b));
+                if (slot == EMPTY) {
+                    atomicAdd(&counters[COUNTER_MISSING], 1u);
+                    group_index = EMPTY;
                 } else {
-                    if (kind != KIND_TAIL) {
-                        atomicAdd(&marks[w + select(1u, 0u, kind == KIND_HIT)], 1u);
-                    }
-                    atomicAdd(&marks[w + 2u], bitcast<u32>(inc));
+                    // Unsigned: a brick before the group wraps past its end.
+                    let g = slot_local[slot] - params.group_first;
+                    group_index = select(EMPTY, g, g < params.group_bricks);
                 }
+            }
+            if (group_index != EMPTY) {
+                let cell = index_in_brick(w.c, b);
+                mark(params.mark_words * ((group_index << cells_log2()) | cell), ray, kind, inc);
             }
         }
         if (last) {
             break;
         }
         k += 1u;
-        if (n.x > 0 && (n.y == 0 || exy <= 0) && (n.z == 0 || exz <= 0)) {
-            c.x += step.x;
-            n.x -= 1;
-            exy += unit * ad.y;
-            exz += unit * ad.z;
-        } else if (n.y > 0 && (n.z == 0 || eyz <= 0)) {
-            c.y += step.y;
-            n.y -= 1;
-            exy -= unit * ad.x;
-            eyz += unit * ad.z;
-        } else {
-            c.z += step.z;
-            n.z -= 1;
-            exz -= unit * ad.x;
-            eyz -= unit * ad.y;
-        }
+        walk_step(&w);
     }
 }

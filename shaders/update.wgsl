@@ -1,12 +1,14 @@
-// Stage `update`: one invocation per cell of the batch's bricks. Applies the
+// Stage `update`: one invocation per cell of the group's bricks. Applies the
 // batch's evidence to the stored log-odds (and hit/miss counts) and clamps.
-// Each invocation owns its cell, so no atomics are needed.
-// CPU twin: src/cpu/update.rs.
+// Each invocation owns its cell, so no atomics are needed. The cell pool is
+// split into pages (each within one binding); a dispatch binds one page and
+// updates the cells whose slot lies in it. CPU twin: src/cpu/update.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> marks: array<u32>;
-// Batch-local brick -> slot in the map's cell pool.
-@group(0) @binding(2) var<storage, read> slots: array<u32>;
+// The batch's brick list: batch index -> slot in the cell pool.
+@group(0) @binding(2) var<storage, read> batch_slots: array<u32>;
+// The page's cells, slot-major from slot page_first.
 @group(0) @binding(3) var<storage, read_write> cells: array<i32>;
 // Hit and miss counts per cell (written only when params.counts == 1).
 @group(0) @binding(4) var<storage, read_write> hits: array<u32>;
@@ -21,7 +23,12 @@ fn apply(l: i32, increment: i32) -> i32 {
 @compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = linear_index(gid, nwg);
-    if (i >= params.n_cells) {
+    if (i >= params.group_bricks << cells_log2()) {
+        return;
+    }
+    // Unsigned: a slot before the page wraps past its end.
+    let page_slot = batch_slots[params.group_first + (i >> cells_log2())] - params.page_first;
+    if (page_slot >= params.page_slots) {
         return;
     }
     let m = params.mark_words * i;
@@ -34,8 +41,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (!touched) {
         return;
     }
-    let cells_log2 = params.log2_x + params.log2_y + params.log2_z;
-    let j = (slots[i >> cells_log2] << cells_log2) | (i & ((1u << cells_log2) - 1u));
+    let j = (page_slot << cells_log2()) | (i & ((1u << cells_log2()) - 1u));
     var l = cells[j];
     var dh = 0u;
     var dm = 0u;

@@ -35,6 +35,14 @@ pub enum Error {
     #[error("GPU error: {0}")]
     Gpu(String),
 
+    /// A bug in occmap, not the input's fault (exit status 1).
+    #[error("internal error: {0}")]
+    Internal(String),
+
+    /// Host memory ran out; the message says how much was needed.
+    #[error("out of memory: {0}")]
+    OutOfMemory(String),
+
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,

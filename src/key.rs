@@ -58,14 +58,6 @@ impl BrickShape {
     }
 }
 
-/// The hash both backends use for the per-batch brick table (see
-/// `shaders/common.wgsl`, `brick_hash`). Wrapping u32 arithmetic.
-pub fn brick_hash(b: BrickKey) -> u32 {
-    (b[0] as u32).wrapping_mul(73_856_093)
-        ^ (b[1] as u32).wrapping_mul(19_349_663)
-        ^ (b[2] as u32).wrapping_mul(83_492_791)
-}
-
 /// Cell key of a world point.
 pub fn cell_of(p: [f64; 3], resolution: f64) -> CellKey {
     [

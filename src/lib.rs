@@ -1,15 +1,17 @@
 //! occmap: occupancy grid mapping with known poses, on the GPU (WGSL through
 //! wgpu) and on the CPU, with bit-exact parity between the two.
 //!
-//! Data flow: sensor -> rays -> `bricks` (allocate) -> `traverse` (per ray,
-//! marks per cell) -> `update` (per cell, inverse sensor model, clamp) -> map.
-//! Each stage has one WGSL file in `shaders/` and a CPU twin of the same name
-//! in `cpu/`.
+//! Data flow: sensor -> rays -> `bricks` (per ray, insert bricks in the
+//! map's table) -> `traverse` (per ray, marks per cell) -> `update` (per cell,
+//! inverse sensor model, clamp) -> map. Each stage has one WGSL file in
+//! `shaders/` and a CPU twin of the same name in `cpu/`; `engine` has the
+//! pipeline and its two executors.
 
 pub mod bench;
 mod bench_octomap;
 pub mod config;
 pub mod cpu;
+pub mod engine;
 pub mod error;
 pub mod estimate;
 pub mod fixed;

@@ -34,6 +34,16 @@ impl BrickIndex {
         }
     }
 
+    /// The index of bricks given in slot order (slot i holds `keys[i]`).
+    pub fn from_keys(keys: Vec<BrickKey>) -> Self {
+        let slots = keys
+            .iter()
+            .enumerate()
+            .map(|(i, &k)| (k, i as u32))
+            .collect();
+        BrickIndex { slots, keys }
+    }
+
     pub fn len(&self) -> usize {
         self.keys.len()
     }

@@ -1,25 +1,19 @@
-//! The `Mapper`: cuts a stream of scans into batches and runs each batch on a
-//! backend. Batching is a pure function of the scans and the configuration,
-//! never of the backend, so both backends build the same map.
+//! The `Mapper`: cuts a stream of scans into batches and runs each batch on
+//! an engine (see `engine` for the stages). Batching is a pure function of
+//! the scans and the configuration, never of the backend, so every backend
+//! builds the same map.
 
-use crate::config::MapConfig;
-use crate::config::{Policy, SensorModel};
-use crate::cpu::bricks::{bricks_of_ray, BrickTable};
-use crate::error::{Error, Result};
-use crate::fixed::MAX_RAYS_PER_RAY_BATCH;
+use crate::config::{MapConfig, Policy, SensorModel};
+use crate::engine::cpu::CpuEngine;
+use crate::engine::Engine;
+use crate::error::Result;
+use crate::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::gpu::{GpuContext, GpuEngine};
-use crate::key::BrickKey;
-use crate::map::MapLayers;
 use crate::map::{BrickIndex, Map};
-use crate::ray::{prepare, FixedRay, Prepared, Scan};
-use crate::stage::{Params, TABLE_SHIFT, WEIGHT_ONE};
+use crate::ray::{prepare, FixedRay, Prepared, Ray, Scan};
+use crate::stage::{gauss_table, BatchInput, Params};
 use rayon::prelude::*;
-use rustc_hash::{FxHashMap as HashMap, FxHashSet};
 use std::sync::Arc;
-
-/// Most cells (bricks x cells per brick) one batch may touch: two mark words
-/// per cell must fit one GPU storage binding (64 MiB here, under lavapipe's 128).
-pub const MAX_BATCH_CELLS: usize = 1 << 23;
 
 /// Which engine runs the stages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,58 +50,14 @@ pub struct MapperStats {
     pub batches: u64,
 }
 
-/// A batch's work, the same for every backend.
-pub struct BatchInput<'a> {
-    pub params: Params,
-    pub rays: &'a [FixedRay],
-    pub table: &'a BrickTable,
-    /// Batch-local brick index -> slot in the map's pool.
-    pub slots: &'a [u32],
-    /// The Gaussian model's table (at least one entry, unused otherwise).
-    pub gauss: &'a [i32],
-}
-
-/// The Gaussian model's table: `exp(-d^2 / 2 sigma^2)` in 1/1024 at
-/// d = i / 16 cell, out to 3 sigma. Computed once in f64 and shared by both
-/// backends, so they agree bit for bit.
-pub fn gauss_table(config: &MapConfig) -> Vec<i32> {
-    if config.model != SensorModel::Gaussian {
-        return vec![0];
-    }
-    let sigma_cells = config.sigma / config.resolution;
-    let step = (1u32 << TABLE_SHIFT) as f64 / 256.0;
-    let len = (3.0 * sigma_cells / step).ceil() as usize + 1;
-    (0..len)
-        .map(|i| {
-            let d = i as f64 * step;
-            (WEIGHT_ONE as f64 * (-d * d / (2.0 * sigma_cells * sigma_cells)).exp()).round() as i32
-        })
-        .collect()
-}
-
-enum Engine {
-    Cpu(crate::cpu::CpuEngine),
-    Gpu(Box<GpuEngine>),
-}
-
-#[derive(Default)]
-struct Batch {
-    rays: Vec<FixedRay>,
-    scans: u32,
-    keys: Vec<BrickKey>,
-    local: HashMap<BrickKey, u32>,
-}
-
 pub struct Mapper {
     config: MapConfig,
     params: Params,
-    index: BrickIndex,
-    engine: Engine,
-    batch: Batch,
+    engine: Box<dyn Engine>,
+    /// The open batch: its rays (scan index in each) and its scan count.
+    rays: Vec<FixedRay>,
+    scans: u32,
     stats: MapperStats,
-    /// Scratch for one scan's rays and new bricks.
-    scan_rays: Vec<FixedRay>,
-    scan_keys: Vec<BrickKey>,
     gauss: Vec<i32>,
 }
 
@@ -116,27 +66,30 @@ impl Mapper {
     /// adapter is found; `Auto` falls back to the CPU when no hardware GPU is.
     pub fn new(config: MapConfig, backend: Backend) -> Result<Self> {
         config.validate()?;
-        let engine = match backend {
-            Backend::Cpu => Engine::Cpu(crate::cpu::CpuEngine::default()),
-            Backend::Gpu => Engine::Gpu(Box::new(GpuEngine::new(Arc::new(GpuContext::new()?)))),
+        let engine: Box<dyn Engine> = match backend {
+            Backend::Cpu => Box::new(CpuEngine::default()),
+            Backend::Gpu => Box::new(GpuEngine::new(Arc::new(GpuContext::new()?))?),
             Backend::Auto => match GpuContext::new_hardware() {
-                Some(ctx) => Engine::Gpu(Box::new(GpuEngine::new(Arc::new(ctx)))),
-                None => Engine::Cpu(crate::cpu::CpuEngine::default()),
+                Some(ctx) => Box::new(GpuEngine::new(Arc::new(ctx))?),
+                None => Box::new(CpuEngine::default()),
             },
         };
-        Ok(Self::with_engine(config, engine))
+        Ok(Self::build(config, engine))
     }
 
     /// A GPU mapper on a device the caller already has (tests share one).
     pub fn with_gpu(config: MapConfig, ctx: Arc<GpuContext>) -> Result<Self> {
-        config.validate()?;
-        Ok(Self::with_engine(
-            config,
-            Engine::Gpu(Box::new(GpuEngine::new(ctx))),
-        ))
+        Self::with_engine(config, Box::new(GpuEngine::new(ctx)?))
     }
 
-    fn with_engine(config: MapConfig, engine: Engine) -> Self {
+    /// A mapper on an engine the caller made (e.g. with a smaller binding
+    /// cap or mark budget).
+    pub fn with_engine(config: MapConfig, engine: Box<dyn Engine>) -> Result<Self> {
+        config.validate()?;
+        Ok(Self::build(config, engine))
+    }
+
+    fn build(config: MapConfig, engine: Box<dyn Engine>) -> Self {
         let gauss = gauss_table(&config);
         let mut params = Params::new(&config);
         if config.model == SensorModel::Gaussian {
@@ -146,29 +99,16 @@ impl Mapper {
             gauss,
             params,
             config,
-            index: BrickIndex::default(),
             engine,
-            batch: Batch::default(),
+            rays: Vec::new(),
+            scans: 0,
             stats: MapperStats::default(),
-            scan_rays: Vec::new(),
-            scan_keys: Vec::new(),
         }
     }
 
     /// "cpu (N threads)" or "gpu (adapter name, backend)".
     pub fn backend_name(&self) -> String {
-        match &self.engine {
-            Engine::Cpu(_) => format!(
-                "cpu ({} thread{})",
-                rayon::current_num_threads(),
-                if rayon::current_num_threads() == 1 {
-                    ""
-                } else {
-                    "s"
-                }
-            ),
-            Engine::Gpu(g) => format!("gpu ({})", g.context().describe()),
-        }
+        self.engine.describe()
     }
 
     pub fn config(&self) -> &MapConfig {
@@ -179,14 +119,23 @@ impl Mapper {
         &self.stats
     }
 
-    /// Adds one scan. It joins the current batch unless the batch is full.
+    /// Scans per batch: the configuration's, at most the bits of a mark.
+    fn batch_scans(&self) -> u32 {
+        self.config.batch_scans.min(MAX_SCANS_PER_BATCH)
+    }
+
+    /// Adds one scan. It joins the open batch, which runs when full.
     pub fn insert_scan(&mut self, scan: &Scan) -> Result<()> {
         self.stats.scans += 1;
         self.stats.dropped += scan.dropped;
-        // Per-ray sums must fit i32: a scan with more rays than a per-ray batch
-        // holds goes in as several parts (per-ray has no per-scan semantics).
-        if self.config.policy == Policy::PerRay && scan.rays.len() > MAX_RAYS_PER_RAY_BATCH {
+        if self.config.policy == Policy::PerRay {
+            // Per-ray sums must fit i32: a batch holds at most
+            // MAX_RAYS_PER_RAY_BATCH rays, and a larger scan goes in as
+            // several parts (per-ray has no per-scan semantics to keep).
             for part in scan.rays.chunks(MAX_RAYS_PER_RAY_BATCH) {
+                if self.rays.len() + part.len() > MAX_RAYS_PER_RAY_BATCH {
+                    self.flush()?;
+                }
                 self.insert_rays(part)?;
             }
             return Ok(());
@@ -194,89 +143,28 @@ impl Mapper {
         self.insert_rays(&scan.rays)
     }
 
-    /// Adds the rays of one scan (or of one part of a large per-ray scan).
-    fn insert_rays(&mut self, rays: &[crate::ray::Ray]) -> Result<()> {
-        let full = |b: &Batch, policy: Policy, rays: usize, bricks: usize, cpb: usize| {
-            (b.keys.len() + bricks) * cpb > MAX_BATCH_CELLS
-                || (policy == Policy::PerRay && b.rays.len() + rays > MAX_RAYS_PER_RAY_BATCH)
-        };
-        let scan_index = self.batch.scans;
+    /// Adds the rays of one scan (or one part of a large per-ray scan) as
+    /// the open batch's next scan.
+    fn insert_rays(&mut self, rays: &[Ray]) -> Result<()> {
+        let scan = self.scans;
         let config = &self.config;
         let prepared: Vec<Prepared> = rays
             .par_iter()
-            .map(|ray| prepare(ray, config, scan_index))
+            .with_min_len(1024)
+            .map(|ray| prepare(ray, config, scan))
             .collect::<Result<_>>()?;
-        self.scan_rays.clear();
-        let mut dropped = 0;
         for p in prepared {
             match p {
-                Prepared::Ray(r) => self.scan_rays.push(r),
-                Prepared::TooShort => dropped += 1,
+                Prepared::Ray(r) => {
+                    self.stats.cell_updates += r.cell_count() - (!r.is_hit()) as u64;
+                    self.stats.rays += 1;
+                    self.rays.push(r);
+                }
+                Prepared::TooShort => self.stats.dropped += 1,
             }
         }
-        // The bricks this scan adds to the batch, found in parallel and
-        // sorted, so slot order does not depend on thread timing.
-        let shape = self.config.brick_shape();
-        let local = &self.batch.local;
-        let new: FxHashSet<BrickKey> = self
-            .scan_rays
-            .par_iter()
-            .with_min_len(4096)
-            .fold(FxHashSet::default, |mut set, r| {
-                bricks_of_ray(r, shape, |b| {
-                    if !local.contains_key(&b) {
-                        set.insert(b);
-                    }
-                });
-                set
-            })
-            .reduce(FxHashSet::default, |mut a, mut b| {
-                if a.len() < b.len() {
-                    std::mem::swap(&mut a, &mut b);
-                }
-                a.extend(b);
-                a
-            });
-        self.scan_keys.clear();
-        self.scan_keys.extend(new);
-        self.scan_keys.sort_unstable();
-        let cpb = shape.cells_per_brick();
-        if self.scan_keys.len() * cpb > MAX_BATCH_CELLS {
-            return Err(Error::GpuLimit(format!(
-                "one scan touches {} bricks ({} cells); a batch holds at most {} cells",
-                self.scan_keys.len(),
-                self.scan_keys.len() * cpb,
-                MAX_BATCH_CELLS
-            )));
-        }
-        let policy = self.config.policy;
-        if self.batch.scans > 0
-            && full(
-                &self.batch,
-                policy,
-                self.scan_rays.len(),
-                self.scan_keys.len(),
-                cpb,
-            )
-        {
-            self.flush()?;
-            // The scan now opens a new batch: renumber it and recollect its bricks.
-            return self.insert_rays(rays);
-        }
-        for &k in &self.scan_keys {
-            self.batch.local.insert(k, self.batch.keys.len() as u32);
-            self.batch.keys.push(k);
-        }
-        self.stats.rays += self.scan_rays.len() as u64;
-        self.stats.dropped += dropped;
-        self.stats.cell_updates += self
-            .scan_rays
-            .iter()
-            .map(|r| r.cell_count() - (!r.is_hit()) as u64)
-            .sum::<u64>();
-        self.batch.rays.extend_from_slice(&self.scan_rays);
-        self.batch.scans += 1;
-        if self.batch.scans >= self.config.batch_scans {
+        self.scans += 1;
+        if self.scans >= self.batch_scans() {
             self.flush()?;
         }
         Ok(())
@@ -289,65 +177,44 @@ impl Mapper {
         Ok(())
     }
 
-    /// Runs the current batch, if any.
+    /// Runs the open batch, if any.
     pub fn flush(&mut self) -> Result<()> {
-        if self.batch.scans == 0 {
+        if self.scans == 0 {
             return Ok(());
         }
-        let batch = std::mem::take(&mut self.batch);
-        let slots: Vec<u32> = batch
-            .keys
-            .iter()
-            .map(|&k| self.index.get_or_insert(k).0)
-            .collect();
-        let table = BrickTable::build(&batch.keys);
-        let cpb = self.config.brick_shape().cells_per_brick();
-        let params = Params {
-            n_rays: batch.rays.len() as u32,
-            n_cells: (batch.keys.len() * cpb) as u32,
-            table_mask: table.mask,
-            n_scans: batch.scans,
-            ..self.params
-        };
         let input = BatchInput {
-            params,
-            rays: &batch.rays,
-            table: &table,
-            slots: &slots,
+            params: Params {
+                n_rays: self.rays.len() as u32,
+                n_scans: self.scans,
+                ..self.params
+            },
+            rays: &self.rays,
             gauss: &self.gauss,
         };
-        let total_slots = self.index.len();
-        match &mut self.engine {
-            Engine::Cpu(e) => e.run(&input, total_slots)?,
-            Engine::Gpu(e) => e.run(&input, total_slots)?,
-        }
+        self.engine.run(&input)?;
+        self.rays.clear();
+        self.scans = 0;
         self.stats.batches += 1;
         Ok(())
     }
 
-    /// The map so far: runs the pending batch and copies the map out, leaving
-    /// the mapper usable. Equal to `finish` on the scans inserted until now.
+    /// The map so far: runs the open batch and copies the map out, leaving
+    /// the mapper usable. Equal to `finish` on the scans inserted until now
+    /// (under per-ray, an early flush also ends a batch early, which moves
+    /// where later sums are clamped).
     pub fn snapshot(&mut self) -> Result<Map> {
         self.flush()?;
-        let layers: MapLayers = match &mut self.engine {
-            Engine::Cpu(e) => e.layers.clone(),
-            Engine::Gpu(e) => e.download(self.index.len(), self.config.counts)?,
-        };
+        let (keys, layers) = self.engine.snapshot(self.config.counts)?;
         Ok(Map::from_parts(
             self.config.clone(),
-            self.index.clone(),
+            BrickIndex::from_keys(keys),
             layers,
         ))
     }
 
     /// Runs what is left and returns the map.
     pub fn finish(mut self) -> Result<(Map, MapperStats)> {
-        self.flush()?;
-        let layers: MapLayers = match &mut self.engine {
-            Engine::Cpu(e) => std::mem::take(&mut e.layers),
-            Engine::Gpu(e) => e.download(self.index.len(), self.config.counts)?,
-        };
-        let map = Map::from_parts(self.config, self.index, layers);
+        let map = self.snapshot()?;
         Ok((map, self.stats))
     }
 }

@@ -4,48 +4,7 @@ mod common;
 
 use glam::DVec3;
 use occmap::sensor::{LaserScan, Pose2};
-use occmap::{Backend, Dims, Error, MapConfig, Mapper, Ray, Scan};
-
-#[test]
-fn a_map_beyond_the_gpu_binding_limit_is_a_clear_error() {
-    // 3D at 1 cm with 78 m rays: each ray crosses ~1450 bricks of 8^3 cells.
-    let config = MapConfig {
-        resolution: 0.01,
-        dims: Dims::Three,
-        max_range: 79.0,
-        ..MapConfig::default()
-    };
-    let ctx = common::gpu();
-    let limit = ctx.max_binding();
-    let brick_bytes = 512 * 4;
-    let mut scans = Vec::new();
-    let mut bricks_needed = 0u64;
-    let mut s = 0;
-    while bricks_needed * brick_bytes <= limit + (1 << 24) {
-        let o = DVec3::new(0.0, 0.0, s as f64 * 0.5);
-        let rays = (0..8)
-            .map(|i| {
-                let a = i as f64 * std::f64::consts::TAU / 8.0 + s as f64 * 0.1;
-                Ray::hit(o, o + DVec3::new(a.cos(), a.sin(), 0.3) * 78.0)
-            })
-            .collect();
-        scans.push(Scan { rays, dropped: 0 });
-        bricks_needed += 8 * 1400;
-        s += 1;
-    }
-    let mut m = Mapper::with_gpu(config.clone(), ctx).unwrap();
-    let err = m
-        .insert_scans(&scans)
-        .and_then(|_| m.finish().map(|_| ()))
-        .unwrap_err();
-    assert!(matches!(err, Error::GpuLimit(_)), "{err}");
-    assert!(err.to_string().contains("per storage binding"), "{err}");
-    // The CPU path has no such limit.
-    let mut c = Mapper::new(config, Backend::Cpu).unwrap();
-    c.insert_scans(&scans).unwrap();
-    let (map, _) = c.finish().unwrap();
-    assert!(map.summary().bricks as u64 * brick_bytes > limit);
-}
+use occmap::{Backend, Error, MapConfig, Mapper, Ray, Scan};
 
 #[test]
 fn non_finite_rays_and_poses_are_errors() {

@@ -2,7 +2,7 @@
 //! layout of the #[repr(C)] Rust struct it mirrors.
 
 use occmap::ray::FixedRay;
-use occmap::stage::{stages, BrickEntry, Params};
+use occmap::stage::{stages, Params};
 use std::mem::{offset_of, size_of};
 
 fn module(src: &str) -> naga::Module {
@@ -64,7 +64,7 @@ fn params_layout_matches() {
         "Params",
         &[
             ("n_rays", offset_of!(Params, n_rays)),
-            ("n_cells", offset_of!(Params, n_cells)),
+            ("batch", offset_of!(Params, batch)),
             ("table_mask", offset_of!(Params, table_mask)),
             ("policy", offset_of!(Params, policy)),
             ("log2_x", offset_of!(Params, log2_x)),
@@ -75,11 +75,15 @@ fn params_layout_matches() {
             ("l_miss", offset_of!(Params, l_miss)),
             ("l_min", offset_of!(Params, l_min)),
             ("l_max", offset_of!(Params, l_max)),
-            ("frac_bits", offset_of!(Params, frac_bits)),
+            ("max_slots", offset_of!(Params, max_slots)),
             ("mark_words", offset_of!(Params, mark_words)),
             ("model", offset_of!(Params, model)),
             ("table_len", offset_of!(Params, table_len)),
             ("counts", offset_of!(Params, counts)),
+            ("group_first", offset_of!(Params, group_first)),
+            ("group_bricks", offset_of!(Params, group_bricks)),
+            ("page_first", offset_of!(Params, page_first)),
+            ("page_slots", offset_of!(Params, page_slots)),
             ("_pad0", offset_of!(Params, _pad0)),
             ("_pad1", offset_of!(Params, _pad1)),
             ("_pad2", offset_of!(Params, _pad2)),
@@ -103,18 +107,6 @@ fn ray_layout_matches() {
             ("fan", offset_of!(FixedRay, fan)),
         ],
         size_of::<FixedRay>(),
-    );
-}
-
-#[test]
-fn brick_entry_layout_matches() {
-    check(
-        "BrickEntry",
-        &[
-            ("key", offset_of!(BrickEntry, key)),
-            ("index", offset_of!(BrickEntry, index)),
-        ],
-        size_of::<BrickEntry>(),
     );
 }
 
@@ -158,6 +150,26 @@ fn shared_constants_match() {
     );
     assert_eq!(value("WEIGHT_ONE"), occmap::stage::WEIGHT_ONE as i64);
     assert_eq!(value("TABLE_SHIFT"), occmap::stage::TABLE_SHIFT as i64);
+    assert_eq!(value("WEIGHT_SHIFT"), occmap::stage::WEIGHT_SHIFT as i64);
+    assert_eq!(value("FAN_SHIFT"), occmap::stage::FAN_SHIFT as i64);
+    assert_eq!(value("FRAC_BITS"), occmap::fixed::FRAC_BITS as i64);
+    assert_eq!(value("ENTRY_WORDS"), occmap::stage::ENTRY_WORDS as i64);
+    assert_eq!(value("KEY_BIAS"), occmap::stage::KEY_BIAS as i64);
+    assert_eq!(value("COUNTER_SLOTS"), occmap::stage::COUNTER_SLOTS as i64);
+    assert_eq!(
+        value("COUNTER_BATCH_BRICKS"),
+        occmap::stage::COUNTER_BATCH_BRICKS as i64
+    );
+    assert_eq!(
+        value("COUNTER_OVERFLOW"),
+        occmap::stage::COUNTER_OVERFLOW as i64
+    );
+    assert_eq!(
+        value("COUNTER_MISSING"),
+        occmap::stage::COUNTER_MISSING as i64
+    );
+    // The Rust side derives WEIGHT_ONE from WEIGHT_SHIFT; so must the WGSL.
+    assert_eq!(1 << value("WEIGHT_SHIFT"), value("WEIGHT_ONE"));
 }
 
 /// The hash the CPU builds the brick table with is the one the shader probes.
@@ -168,7 +180,7 @@ fn brick_hash_matches_wgsl_text() {
         assert!(src.contains(k), "brick_hash constant {k} missing in WGSL");
     }
     assert_eq!(
-        occmap::key::brick_hash([1, 0, 0]),
+        occmap::stage::brick_hash([1, 0, 0]),
         73_856_093,
         "CPU hash changed"
     );

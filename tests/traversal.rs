@@ -1,6 +1,6 @@
 //! The traversal by its invariants, on seeded random and degenerate rays.
 
-use occmap::cpu::traverse::{ray_cells, walk};
+use occmap::cpu::common::{ray_cells, walk};
 use occmap::fixed::FRAC_BITS;
 use occmap::key::BrickShape;
 use occmap::ray::FixedRay;

@@ -1,57 +1,110 @@
-//! Stage `bricks` (CPU only for now): which bricks a batch of rays touches,
-//! and the hash table the traversal looks them up in.
+//! CPU twin of `shaders/bricks.wgsl`: inserts the bricks of every ray into
+//! the map's brick table (compare-exchange, a slot from a counter) and lists
+//! the bricks the batch touches. Same table layout, keys and hash as the GPU.
 //!
-//! It walks each ray at brick resolution (the same DDA as `traverse`, with
-//! brick-sized steps), which visits exactly the bricks of the cells the
-//! cell-level walk visits, at a fraction of the cost.
+//! The one difference is the walk: this twin walks at brick resolution (i64
+//! error terms), which visits exactly the bricks the GPU's cell walk changes
+//! into (see `cpu::common`), at an eighth of the steps.
 
-use crate::cpu::traverse::walk;
+use super::common::Walk;
 use crate::fixed::FRAC_BITS;
-use crate::key::{brick_hash, BrickKey, BrickShape};
 use crate::ray::FixedRay;
-use crate::stage::{BrickEntry, EMPTY};
+use crate::stage::{
+    brick_hash, key_words, Params, COUNTER_BATCH_BRICKS, COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
+    ENTRY_WORDS,
+};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
-/// Calls `f` for each brick the ray's updated cells lie in (consecutive
-/// duplicates removed; a brick may still repeat if the ray leaves and re-enters).
-pub fn bricks_of_ray(ray: &FixedRay, shape: BrickShape, mut f: impl FnMut(BrickKey)) {
-    let shift = shape.log2.map(|l| FRAC_BITS + l);
-    // A miss ray does not update its end cell; when that cell is alone in its
-    // brick the brick is still allocated, which is harmless: it stays unknown,
-    // and unknown bricks are not written to files or compared.
-    walk(ray.origin, ray.end, shift, |b, _| f(b));
+/// The stage's buffers, in binding order after the params and rays.
+pub struct BrickBuffers<'a> {
+    pub table: &'a [AtomicU32],
+    pub counters: &'a [AtomicU32],
+    pub slot_keys: &'a [AtomicU32],
+    pub stamps: &'a [AtomicU32],
+    pub slot_local: &'a [AtomicU32],
+    pub batch_slots: &'a [AtomicU32],
 }
 
-/// An open-addressing table from brick key to batch-local index.
-#[derive(Clone, Debug)]
-pub struct BrickTable {
-    pub entries: Vec<BrickEntry>,
-    pub mask: u32,
-}
-
-impl BrickTable {
-    /// Builds the table for `keys`; key i gets local index i. The capacity is
-    /// a power of two at least twice the key count, so probes stay short and
-    /// an empty slot always ends a probe sequence.
-    pub fn build(keys: &[BrickKey]) -> Self {
-        let capacity = (keys.len() * 2).next_power_of_two().max(16);
-        let mask = (capacity - 1) as u32;
-        let mut entries = vec![
-            BrickEntry {
-                key: [0; 3],
-                index: EMPTY
-            };
-            capacity
-        ];
-        for (i, &key) in keys.iter().enumerate() {
-            let mut h = brick_hash(key) & mask;
-            while entries[h as usize].index != EMPTY {
-                h = (h + 1) & mask;
-            }
-            entries[h as usize] = BrickEntry {
-                key,
-                index: i as u32,
-            };
-        }
-        BrickTable { entries, mask }
+/// `claim`: word `i` holds `v` now — 0 it holds another value, 1 it did
+/// already, 2 this call wrote it.
+#[inline]
+fn claim(table: &[AtomicU32], i: usize, v: u32) -> u32 {
+    // Most words a ray meets are set already: a load, no read-modify-write.
+    let now = table[i].load(Relaxed);
+    if now != EMPTY {
+        return (now == v) as u32;
     }
+    match table[i].compare_exchange(EMPTY, v, Relaxed, Relaxed) {
+        Ok(_) => 2,
+        Err(old) if old == v => 1,
+        Err(_) => 0,
+    }
+}
+
+/// `insert`: the slot of brick `w`, inserting it when new; EMPTY when another
+/// thread is giving it a slot right now or the table is full (overflow set).
+pub fn insert(params: &Params, b: &BrickBuffers, w: [u32; 3]) -> u32 {
+    let mask = params.table_mask;
+    let mut h = brick_hash(w) & mask;
+    for _ in 0..=mask {
+        let e = h as usize * ENTRY_WORDS;
+        if claim(b.table, e, w[0]) != 0 && claim(b.table, e + 1, w[1]) != 0 {
+            match claim(b.table, e + 2, w[2]) {
+                2 => {
+                    let slot = b.counters[COUNTER_SLOTS].fetch_add(1, Relaxed);
+                    if slot >= params.max_slots {
+                        b.counters[COUNTER_OVERFLOW].store(1, Relaxed);
+                        return EMPTY;
+                    }
+                    for (a, &v) in w.iter().enumerate() {
+                        b.slot_keys[slot as usize * 4 + a].store(v, Relaxed);
+                    }
+                    b.table[e + 3].store(slot, Relaxed);
+                    return slot;
+                }
+                1 => return b.table[e + 3].load(Relaxed),
+                _ => {}
+            }
+        }
+        h = (h + 1) & mask;
+    }
+    b.counters[COUNTER_OVERFLOW].store(1, Relaxed);
+    EMPTY
+}
+
+/// `touch`: lists a slot in this batch's bricks, once.
+#[inline]
+fn touch(params: &Params, b: &BrickBuffers, slot: u32) {
+    let stamp = &b.stamps[slot as usize];
+    if stamp.load(Relaxed) == params.batch {
+        return;
+    }
+    if stamp.swap(params.batch, Relaxed) != params.batch {
+        let i = b.counters[COUNTER_BATCH_BRICKS].fetch_add(1, Relaxed);
+        b.batch_slots[i as usize].store(slot, Relaxed);
+        b.slot_local[slot as usize].store(i, Relaxed);
+    }
+}
+
+/// The stage over every ray of the batch.
+pub fn bricks(params: &Params, rays: &[FixedRay], b: &BrickBuffers) {
+    let shape = params.shape();
+    let shift = shape.log2.map(|l| FRAC_BITS + l);
+    rays[..params.n_rays as usize]
+        .par_iter()
+        .with_min_len(256)
+        .for_each(|ray| {
+            let mut w = Walk::start(ray.origin, ray.end, shift);
+            loop {
+                let slot = insert(params, b, key_words(w.cell()));
+                if slot != EMPTY {
+                    touch(params, b, slot);
+                }
+                if w.done() {
+                    break;
+                }
+                w.step();
+            }
+        });
 }

@@ -1,111 +1,24 @@
-//! CPU twin of `shaders/traverse.wgsl`.
-//!
-//! # The walk
-//! [`walk`] is an Amanatides-Woo DDA on fixed-point endpoints that moves one
-//! face at a time (a supercover that breaks corner ties x, then y, then z).
-//! Instead of comparing crossing times `t_a = db_a / ad_a` it compares
-//! `db_a * ad_b` with `db_b * ad_a` and keeps the three differences
-//! incrementally, so it only adds, subtracts and compares integers and gives
-//! the same cells on every machine.
-//!
-//! # Why the GPU's i32 never overflows
-//! Endpoints are at most `MAX_COORD_CELLS * 256 = 2^30` in magnitude and a ray
-//! spans at most `MAX_RAY_CELLS` (8000) cells, so `|d_a| < 2^21`. While two
-//! axes both still have crossings left, both next crossing times lie within
-//! one cell step (`unit / ad`) after the last crossing, so
-//! `|e_ab| = ad_a * ad_b * |t_a - t_b| <= unit * max(ad_a, ad_b) < 2^29`, and
-//! after one increment `< 2^30`. Once an axis has no crossings left its error
-//! terms are no longer read (the GPU's may wrap harmlessly; the CPU uses i64).
-//!
-//! The same walk with `shift = FRAC_BITS + brick log2` visits exactly the
-//! bricks of the cells the cell-level walk visits: both cross the same planes
-//! at the same times in the same tie order (tested in tests/traversal.rs).
+//! CPU twin of `shaders/traverse.wgsl`: walks every ray's cells and marks
+//! what the batch saw in them, for the cells of the current group of batch
+//! bricks. Functions are named and shaped as in the shader.
 
+use super::common::{lookup, Walk};
 use crate::fixed::FRAC_BITS;
 use crate::ray::FixedRay;
 use crate::stage::{
-    BrickEntry, Params, EMPTY, MODEL_GAUSSIAN, POLICY_PER_RAY, POLICY_PER_SCAN, TABLE_SHIFT,
-    WEIGHT_ONE,
+    key_words, Params, COUNTER_MISSING, EMPTY, FAN_SHIFT, MODEL_GAUSSIAN, POLICY_PER_RAY,
+    POLICY_PER_SCAN, TABLE_SHIFT, WEIGHT_ONE, WEIGHT_SHIFT,
 };
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
-/// Visits every cell of the segment `o -> e` (fixed-point), in order.
-/// `shift[a]` is log2 of a cell's edge in fixed units on axis a.
-/// `visit(cell, is_last)`; the last cell is the end point's cell.
-#[inline]
-pub fn walk(o: [i32; 3], e: [i32; 3], shift: [u32; 3], mut visit: impl FnMut([i32; 3], bool)) {
-    let mut c = [0i64; 3];
-    let mut n = [0i64; 3];
-    let mut step = [0i64; 3];
-    let mut ad = [0i64; 3];
-    let mut db = [0i64; 3];
-    let mut unit = [0i64; 3];
-    for a in 0..3 {
-        let (oa, ea) = (o[a] as i64, e[a] as i64);
-        c[a] = oa >> shift[a];
-        unit[a] = 1 << shift[a];
-        let d = ea - oa;
-        step[a] = d.signum();
-        ad[a] = d.abs();
-        n[a] = ((ea >> shift[a]) - c[a]).abs();
-        db[a] = match d.signum() {
-            1 => ((c[a] + 1) << shift[a]) - oa,
-            -1 => oa - (c[a] << shift[a]),
-            _ => 0,
-        };
-    }
-    let mut exy = db[0] * ad[1] - db[1] * ad[0];
-    let mut exz = db[0] * ad[2] - db[2] * ad[0];
-    let mut eyz = db[1] * ad[2] - db[2] * ad[1];
-    loop {
-        let last = n == [0, 0, 0];
-        visit([c[0] as i32, c[1] as i32, c[2] as i32], last);
-        if last {
-            return;
-        }
-        if n[0] > 0 && (n[1] == 0 || exy <= 0) && (n[2] == 0 || exz <= 0) {
-            c[0] += step[0];
-            n[0] -= 1;
-            exy += unit[0] * ad[1];
-            exz += unit[0] * ad[2];
-        } else if n[1] > 0 && (n[2] == 0 || eyz <= 0) {
-            c[1] += step[1];
-            n[1] -= 1;
-            exy -= unit[1] * ad[0];
-            eyz += unit[1] * ad[2];
-        } else {
-            c[2] += step[2];
-            n[2] -= 1;
-            exz -= unit[2] * ad[0];
-            eyz -= unit[2] * ad[1];
-        }
-    }
-}
-
-/// The cells of one ray, in order (for tests and tools).
-pub fn ray_cells(ray: &FixedRay) -> Vec<[i32; 3]> {
-    let mut cells = Vec::new();
-    walk(ray.origin, ray.end, [FRAC_BITS; 3], |c, _| cells.push(c));
-    cells
-}
-
-/// CPU twin of the `lookup` function in traverse.wgsl: linear probing,
-/// at most `mask + 1` probes.
-#[inline]
-pub fn lookup(table: &[BrickEntry], mask: u32, key: [i32; 3]) -> u32 {
-    let mut h = crate::key::brick_hash(key) & mask;
-    for _ in 0..=mask {
-        let e = &table[h as usize];
-        if e.index == EMPTY {
-            return EMPTY;
-        }
-        if e.key == key {
-            return e.index;
-        }
-        h = (h + 1) & mask;
-    }
-    EMPTY
+/// The stage's buffers, in binding order after the params and rays.
+pub struct TraverseBuffers<'a> {
+    pub table: &'a [AtomicU32],
+    pub slot_local: &'a [AtomicU32],
+    pub marks: &'a [AtomicU32],
+    pub counters: &'a [AtomicU32],
+    pub gauss: &'a [i32],
 }
 
 /// What a cell at step k of a ray is.
@@ -115,6 +28,17 @@ pub enum Kind {
     Free,
     /// Past the measured cell of a Gaussian hit ray.
     Tail,
+}
+
+#[inline]
+pub fn kind_at(ray: &FixedRay, k: u32) -> Kind {
+    if ray.is_hit() && k == ray.hit_step {
+        Kind::Hit
+    } else if ray.is_hit() && k > ray.hit_step {
+        Kind::Tail
+    } else {
+        Kind::Free
+    }
 }
 
 /// The Gaussian at `steps` traversal steps from the measured cell.
@@ -140,100 +64,104 @@ pub fn increment(params: &Params, gauss: &[i32], ray: &FixedRay, k: u32, kind: K
         match kind {
             Kind::Free => {
                 let g = gauss_at(params, gauss, ray.hit_step - k, ray.step_len);
-                base = params.l_miss + (((params.l_hit - params.l_miss) * g) >> 10);
+                base = params.l_miss + (((params.l_hit - params.l_miss) * g) >> WEIGHT_SHIFT);
             }
             Kind::Tail => {
                 let g = gauss_at(params, gauss, k - ray.hit_step, ray.step_len);
-                base = (params.l_hit * g) >> 10;
+                base = (params.l_hit * g) >> WEIGHT_SHIFT;
             }
             Kind::Hit => {}
         }
     }
     let density = if ray.fan != 0 {
-        (WEIGHT_ONE as i32).min(((((k * ray.step_len) >> 8) * ray.fan) >> 6) as i32)
+        (WEIGHT_ONE as i32).min(((((k * ray.step_len) >> FRAC_BITS) * ray.fan) >> FAN_SHIFT) as i32)
     } else {
         WEIGHT_ONE as i32
     };
-    (((base * ray.weight as i32) >> 10) * density) >> 10
+    (((base * ray.weight as i32) >> WEIGHT_SHIFT) * density) >> WEIGHT_SHIFT
 }
 
-/// The stage: marks every cell of every ray. `status[0]` counts cells whose
-/// brick was missing from the table (an internal error; must stay 0).
-pub fn traverse(
-    params: &Params,
-    rays: &[FixedRay],
-    table: &[BrickEntry],
-    marks: &[AtomicU32],
-    status: &[AtomicU32],
-    gauss: &[i32],
-) {
-    let rays = &rays[..params.n_rays as usize];
-    rays.par_iter()
+/// Records one cell's evidence in its marks (word index `w`).
+#[inline]
+fn mark(params: &Params, marks: &[AtomicU32], w: usize, ray: &FixedRay, kind: Kind, inc: i32) {
+    let hit_word = if kind == Kind::Hit { 0 } else { 1 };
+    if params.policy == POLICY_PER_SCAN {
+        let m = &marks[w + hit_word];
+        let bit = 1u32 << ray.scan;
+        // Rays of one scan share the cells near the sensor: a plain load
+        // skips most read-modify-writes. Same result, fewer atomics.
+        if m.load(Relaxed) & bit == 0 {
+            m.fetch_or(bit, Relaxed);
+        }
+    } else {
+        if kind != Kind::Tail {
+            marks[w + hit_word].fetch_add(1, Relaxed);
+        }
+        marks[w + 2].fetch_add(inc as u32, Relaxed);
+    }
+}
+
+/// The stage over every ray of the batch.
+pub fn traverse(params: &Params, rays: &[FixedRay], b: &TraverseBuffers) {
+    rays[..params.n_rays as usize]
+        .par_iter()
         .with_min_len(64)
-        .for_each(|ray| traverse_ray(params, ray, table, marks, status, gauss));
+        .for_each(|ray| traverse_ray(params, ray, b));
 }
 
-fn traverse_ray(
-    params: &Params,
-    ray: &FixedRay,
-    table: &[BrickEntry],
-    marks: &[AtomicU32],
-    status: &[AtomicU32],
-    gauss: &[i32],
-) {
+/// `main`: one ray.
+fn traverse_ray(params: &Params, ray: &FixedRay, b: &TraverseBuffers) {
     let shape = params.shape();
     let cells_log2 = params.cells_log2();
-    let bit = 1u32 << ray.scan;
-    let is_hit = ray.is_hit();
+    let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
     let mut brick = [0i32; 3];
-    let mut brick_index = EMPTY;
+    // The current brick's index in the group; EMPTY outside the group.
+    let mut group_index = EMPTY;
+    let mut first = true;
     let mut k = 0u32;
-    walk(ray.origin, ray.end, [params.frac_bits; 3], |c, last| {
-        let step = k;
-        k += 1;
-        let kind = if is_hit && step == ray.hit_step {
-            Kind::Hit
-        } else if is_hit && step > ray.hit_step {
-            Kind::Tail
-        } else {
-            Kind::Free
-        };
+    loop {
+        let last = w.done();
+        let kind = kind_at(ray, k);
         // A miss ray does not update its end cell.
-        if last && !is_hit {
-            return;
-        }
+        let mut skip = last && !ray.is_hit();
         let mut inc = 0;
-        if params.policy == POLICY_PER_RAY {
-            inc = increment(params, gauss, ray, step, kind);
+        if !skip && params.policy == POLICY_PER_RAY {
+            inc = increment(params, b.gauss, ray, k, kind);
             // A zero increment carries no evidence: the cell stays as it is.
-            if inc == 0 {
-                return;
+            skip = inc == 0;
+        }
+        if !skip {
+            let c = w.cell();
+            let bk = shape.brick_of(c);
+            if first || bk != brick {
+                first = false;
+                brick = bk;
+                let slot = lookup(b.table, params.table_mask, key_words(bk));
+                group_index = if slot == EMPTY {
+                    b.counters[COUNTER_MISSING].fetch_add(1, Relaxed);
+                    EMPTY
+                } else {
+                    // Wrapping: a brick before the group lands past its end.
+                    let g = b.slot_local[slot as usize]
+                        .load(Relaxed)
+                        .wrapping_sub(params.group_first);
+                    if g < params.group_bricks {
+                        g
+                    } else {
+                        EMPTY
+                    }
+                };
+            }
+            if group_index != EMPTY {
+                let cell = shape.index_in_brick(c) as u32;
+                let word = params.mark_words * ((group_index << cells_log2) | cell);
+                mark(params, b.marks, word as usize, ray, kind, inc);
             }
         }
-        let b = shape.brick_of(c);
-        if brick_index == EMPTY || b != brick {
-            brick = b;
-            brick_index = lookup(table, params.table_mask, b);
-        }
-        if brick_index == EMPTY {
-            status[0].fetch_add(1, Ordering::Relaxed);
+        if last {
             return;
         }
-        let cell = shape.index_in_brick(c) as u32;
-        let w = (params.mark_words * ((brick_index << cells_log2) | cell)) as usize;
-        let hit_word = if kind == Kind::Hit { 0 } else { 1 };
-        if params.policy == POLICY_PER_SCAN {
-            let m = &marks[w + hit_word];
-            // Rays of one scan share the cells near the sensor: a plain load
-            // skips most read-modify-writes. Same result, fewer atomics.
-            if m.load(Ordering::Relaxed) & bit == 0 {
-                m.fetch_or(bit, Ordering::Relaxed);
-            }
-        } else {
-            if kind != Kind::Tail {
-                marks[w + hit_word].fetch_add(1, Ordering::Relaxed);
-            }
-            marks[w + 2].fetch_add(inc as u32, Ordering::Relaxed);
-        }
-    });
+        k += 1;
+        w.step();
+    }
 }

@@ -1,9 +1,10 @@
-//! CPU twin of `shaders/update.wgsl`.
+//! CPU twin of `shaders/update.wgsl`: applies the group's marks to its
+//! bricks' cells. The CPU's pool is one page holding every slot.
 
 use crate::fixed::UNKNOWN;
 use crate::stage::{Params, POLICY_PER_RAY, POLICY_PER_SCAN};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// One Bayes step in log-odds: unknown cells start from the prior (0).
 #[inline]
@@ -41,51 +42,72 @@ pub fn update_cell(params: &Params, marks: &[u32], mut l: i32) -> Option<(i32, u
     }
 }
 
-/// The map's cell storage the update stage writes: slot-major log-odds and,
-/// when the map keeps them, hit and miss counts.
+/// The cell storage the stage writes (bindings 3 to 5): slot-major
+/// log-odds and, when the map keeps them, hit and miss counts (else empty).
 pub struct Layers<'a> {
     pub cells: &'a mut [i32],
     pub hits: &'a mut [u32],
     pub misses: &'a mut [u32],
 }
 
-/// The stage: updates every touched cell of the batch's bricks. `slots[i]` is
-/// batch brick i's slot in the pool.
-pub fn update(params: &Params, marks: &[AtomicU32], slots: &[u32], layers: Layers) {
+/// Cuts `layer` into the `cpb`-long chunks of `sorted` slots (ascending,
+/// distinct), so each brick can be updated on its own thread.
+fn chunks_of<'a, T>(mut layer: &'a mut [T], sorted: &[u32], cpb: usize) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(sorted.len());
+    if layer.is_empty() {
+        return out;
+    }
+    let mut next = 0usize;
+    for &slot in sorted {
+        let rest = std::mem::take(&mut layer);
+        let (_, tail) = rest.split_at_mut((slot as usize - next) * cpb);
+        let (chunk, tail) = tail.split_at_mut(cpb);
+        out.push(chunk);
+        layer = tail;
+        next = slot as usize + 1;
+    }
+    out
+}
+
+/// The stage: updates every touched cell of the group's bricks.
+pub fn update(params: &Params, marks: &[AtomicU32], batch_slots: &[AtomicU32], layers: Layers) {
     let cpb = 1usize << params.cells_log2();
     let words = params.mark_words as usize;
     let counts = params.counts == 1;
-    // Hand each batch brick its own slices of the pool, so bricks update in parallel.
-    let mut cells: Vec<Option<&mut [i32]>> = layers.cells.chunks_mut(cpb).map(Some).collect();
-    let mut hits: Vec<Option<&mut [u32]>> = layers.hits.chunks_mut(cpb).map(Some).collect();
-    let mut misses: Vec<Option<&mut [u32]>> = layers.misses.chunks_mut(cpb).map(Some).collect();
-    let mut work: Vec<_> = slots
-        .iter()
-        .enumerate()
-        .map(|(i, &s)| {
-            let s = s as usize;
-            let c = cells[s].take().expect("slots are distinct");
-            let h = hits.get_mut(s).and_then(Option::take);
-            let m = misses.get_mut(s).and_then(Option::take);
-            (i, c, h, m)
-        })
+    let first = params.group_first as usize;
+    // (slot, index in the group), by slot: each brick's cells are its own.
+    let mut order: Vec<(u32, usize)> = (0..params.group_bricks as usize)
+        .map(|g| (batch_slots[first + g].load(Relaxed), g))
+        .filter(|&(s, _)| s.wrapping_sub(params.page_first) < params.page_slots)
+        .map(|(s, g)| (s - params.page_first, g))
         .collect();
-    work.par_iter_mut().for_each(|(i, cells, hits, misses)| {
-        let base = *i * cpb * words;
-        let mut m = [0u32; 3];
-        for c in 0..cpb {
-            for (w, v) in m.iter_mut().enumerate().take(words) {
-                *v = marks[base + c * words + w].load(Ordering::Relaxed);
-            }
-            if let Some((l, dh, dm)) = update_cell(params, &m, cells[c]) {
-                cells[c] = l;
-                if counts {
-                    if let (Some(h), Some(ms)) = (hits.as_deref_mut(), misses.as_deref_mut()) {
-                        h[c] += dh;
-                        ms[c] += dm;
+    order.sort_unstable();
+    let slots: Vec<u32> = order.iter().map(|&(s, _)| s).collect();
+    let cells = chunks_of(layers.cells, &slots, cpb);
+    let mut hits = chunks_of(layers.hits, &slots, cpb).into_iter();
+    let mut misses = chunks_of(layers.misses, &slots, cpb).into_iter();
+    let work: Vec<_> = order
+        .iter()
+        .zip(cells)
+        .map(|(&(_, g), c)| (g, c, hits.next(), misses.next()))
+        .collect();
+    work.into_par_iter()
+        .for_each(|(g, cells, mut hits, mut misses)| {
+            let base = g * cpb * words;
+            let mut m = [0u32; 3];
+            for c in 0..cpb {
+                for (w, v) in m.iter_mut().enumerate().take(words) {
+                    *v = marks[base + c * words + w].load(Relaxed);
+                }
+                if let Some((l, dh, dm)) = update_cell(params, &m, cells[c]) {
+                    cells[c] = l;
+                    if counts {
+                        if let (Some(h), Some(ms)) = (hits.as_deref_mut(), misses.as_deref_mut()) {
+                            h[c] += dh;
+                            ms[c] += dm;
+                        }
                     }
                 }
             }
-        }
-    });
+        });
 }

@@ -81,6 +81,7 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    pub(crate) bricks: wgpu::ComputePipeline,
     pub(crate) traverse: wgpu::ComputePipeline,
     pub(crate) update: wgpu::ComputePipeline,
     errors: Arc<Mutex<Vec<String>>>,
@@ -152,7 +153,8 @@ impl GpuContext {
                 cache: None,
             })
         };
-        let [(tn, ts), (un, us)] = stage::stages();
+        let [(bn, bs), (tn, ts), (un, us)] = stage::stages();
+        let bricks = pipeline(bn, bs);
         let traverse = pipeline(tn, ts);
         let update = pipeline(un, us);
         let ctx = GpuContext {
@@ -160,6 +162,7 @@ impl GpuContext {
             queue,
             info,
             limits,
+            bricks,
             traverse,
             update,
             errors,

@@ -1,20 +1,22 @@
-//! Runs batches on the GPU. The map's cell pool lives on the device for the
-//! whole run (one buffer, grown by doubling up to the binding limit); the CPU
-//! keeps only the brick index. Per batch: upload rays, brick table and slots;
-//! clear the marks; dispatch `traverse` (in chunks of rays) then `update`.
+//! The GPU executor: runs the WGSL stages with the map on the device for the
+//! whole run. The brick table, the slot arrays and the cell pool grow as
+//! bricks are added; the pool is split into pages of at most one storage
+//! binding each, so a map is limited by device memory, not by a binding.
+//! Per batch the host uploads rays and reads back four counters.
 
 use super::GpuContext;
+use crate::engine::cpu::check_missing;
+use crate::engine::{groups, keys_of_slots, rebuild_table, Capacity, Engine};
 use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
+use crate::key::BrickKey;
 use crate::map::MapLayers;
-use crate::mapper::BatchInput;
 use crate::ray::FixedRay;
-use crate::stage::{Params, WORKGROUP};
+use crate::stage::{
+    BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
+    COUNTER_SLOTS, WORKGROUP,
+};
 use std::sync::Arc;
-use wgpu::util::DeviceExt;
-
-/// Rays per traverse dispatch: 32 MiB of rays, well under any binding limit.
-const CHUNK_RAYS: usize = 1 << 20;
 
 /// A storage buffer that grows (by doubling) when a batch needs more.
 struct Grow {
@@ -24,10 +26,12 @@ struct Grow {
 }
 
 impl Grow {
-    fn new(device: &wgpu::Device, label: &'static str, usage: wgpu::BufferUsages) -> Self {
-        let usage = usage | wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+    fn new(ctx: &GpuContext, label: &'static str) -> Self {
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
         Grow {
-            buffer: device.create_buffer(&wgpu::BufferDescriptor {
+            buffer: ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size: 256,
                 usage,
@@ -38,17 +42,16 @@ impl Grow {
         }
     }
 
-    /// Makes room for `bytes`; returns whether the buffer was replaced. The
-    /// old contents are copied over when `keep` is set.
-    fn reserve(&mut self, ctx: &GpuContext, bytes: u64, keep: bool) -> Result<()> {
+    /// Makes room for `bytes`, at most `max`. New bytes are zero (wgpu
+    /// zero-initialises buffers); old ones are copied over when `keep`.
+    fn reserve(&mut self, ctx: &GpuContext, bytes: u64, max: u64, keep: bool) -> Result<()> {
         if bytes <= self.buffer.size() {
             return Ok(());
         }
-        let max = ctx.max_binding() & !255;
         if bytes > max {
             return Err(Error::GpuLimit(format!(
-                "{} needs {bytes} bytes but {} allows {max} per storage binding; \
-                 use a coarser resolution, fewer scans per batch, or --backend cpu",
+                "the {} need {bytes} bytes, more than one storage binding of {} holds \
+                 ({max} bytes); use a coarser resolution or --backend cpu",
                 self.label, ctx.info.name
             )));
         }
@@ -69,24 +72,38 @@ impl Grow {
     }
 }
 
-pub struct GpuEngine {
-    ctx: Arc<GpuContext>,
+/// One page of the cell pool: the cells of slots `first..first + page_slots`.
+struct Page {
     cells: Grow,
     hits: Grow,
     misses: Grow,
-    gauss: Grow,
-    rays: Grow,
+}
+
+pub struct GpuEngine {
+    ctx: Arc<GpuContext>,
+    capacity: Capacity,
     table: Grow,
+    counters: wgpu::Buffer,
+    slot_keys: Grow,
+    stamps: Grow,
+    slot_local: Grow,
+    batch_slots: Grow,
     marks: Grow,
-    slots: Grow,
-    status: wgpu::Buffer,
+    rays: Grow,
+    gauss: Grow,
+    pages: Vec<Page>,
     params: Vec<wgpu::Buffer>,
-    /// Slots whose cells on the device are initialised (to UNKNOWN).
-    initialised_slots: usize,
-    /// log2 of cells per brick, known from the first batch.
+    /// Slots in use (known after each batch's `bricks`).
+    slots: u32,
+    /// Slots whose cells are initialised (to UNKNOWN) on the device.
+    initialised: u32,
+    /// The last batch number stamped.
+    batch: u32,
     cells_log2: u32,
-    /// The last batch's submission, not yet waited for.
-    in_flight: Option<wgpu::SubmissionIndex>,
+    /// Uniform buffers used so far in this batch.
+    dispatches: usize,
+    /// A binding size below the device's, if set (see `with_binding_cap`).
+    binding_cap: Option<u64>,
 }
 
 fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
@@ -97,40 +114,93 @@ fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
 }
 
 impl GpuEngine {
-    pub fn new(ctx: Arc<GpuContext>) -> Self {
-        let d = &ctx.device;
-        let src = wgpu::BufferUsages::COPY_SRC;
-        GpuEngine {
-            cells: Grow::new(d, "map cells", src),
-            hits: Grow::new(d, "hit counts", src),
-            misses: Grow::new(d, "miss counts", src),
-            gauss: Grow::new(d, "gaussian table", wgpu::BufferUsages::empty()),
-            rays: Grow::new(d, "rays", wgpu::BufferUsages::empty()),
-            table: Grow::new(d, "brick table", wgpu::BufferUsages::empty()),
-            marks: Grow::new(d, "marks", wgpu::BufferUsages::empty()),
-            slots: Grow::new(d, "slots", wgpu::BufferUsages::empty()),
-            status: d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("status"),
-                contents: &[0u8; 16],
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-            }),
+    pub fn new(ctx: Arc<GpuContext>) -> Result<Self> {
+        let c = &ctx;
+        let counters = c.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("counters"),
+            size: (COUNTERS * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut e = GpuEngine {
+            capacity: Capacity::INITIAL,
+            table: Grow::new(c, "brick table"),
+            counters,
+            slot_keys: Grow::new(c, "slot keys"),
+            stamps: Grow::new(c, "slot stamps"),
+            slot_local: Grow::new(c, "slot batch indices"),
+            batch_slots: Grow::new(c, "batch brick list"),
+            marks: Grow::new(c, "marks"),
+            rays: Grow::new(c, "rays"),
+            gauss: Grow::new(c, "gaussian table"),
+            pages: Vec::new(),
             params: Vec::new(),
-            initialised_slots: 0,
+            slots: 0,
+            initialised: 0,
+            batch: 0,
             cells_log2: 0,
-            in_flight: None,
-            ctx,
-        }
+            dispatches: 0,
+            binding_cap: None,
+            ctx: ctx.clone(),
+        };
+        e.reserve_slot_arrays(Capacity::INITIAL)?;
+        e.upload_table(&[], 0, Capacity::INITIAL)?;
+        Ok(e)
     }
 
     pub fn context(&self) -> &GpuContext {
         &self.ctx
     }
 
-    /// A uniform buffer per dispatch of a batch: each traverse chunk has its
-    /// own ray count, and all of them are in flight in one submission.
-    fn params_buffer(&mut self, i: usize, p: &Params) -> &wgpu::Buffer {
+    /// An engine that binds at most `bytes` per buffer, as a device with a
+    /// smaller limit would: tests force many pages, groups and ray chunks on
+    /// small maps with it. The map does not change.
+    pub fn with_binding_cap(mut self, bytes: u64) -> Self {
+        self.binding_cap = Some(bytes.max(4096));
+        self
+    }
+
+    fn max_binding(&self) -> u64 {
+        let device = self.ctx.max_binding();
+        self.binding_cap.map_or(device, |c| c.min(device)) & !255
+    }
+
+    fn reserve_slot_arrays(&mut self, c: Capacity) -> Result<()> {
+        let (ctx, max, s) = (self.ctx.clone(), self.max_binding(), c.slots as u64);
+        self.slot_keys.reserve(&ctx, s * 16, max, true)?;
+        self.stamps.reserve(&ctx, s * 4, max, true)?;
+        self.slot_local.reserve(&ctx, s * 4, max, false)?;
+        self.batch_slots.reserve(&ctx, s * 4, max, false)
+    }
+
+    fn upload_table(&mut self, slot_keys: &[u32], n: usize, c: Capacity) -> Result<()> {
+        let table = rebuild_table(slot_keys, n, c);
+        let bytes = (table.len() * 4) as u64;
+        let (ctx, max) = (self.ctx.clone(), self.max_binding());
+        self.table.reserve(&ctx, bytes, max, false)?;
+        ctx.queue
+            .write_buffer(&self.table.buffer, 0, bytemuck::cast_slice(&table));
+        Ok(())
+    }
+
+    /// Grows the slot arrays and rebuilds the table (on the host, from the
+    /// slots' keys) for `to`.
+    fn grow(&mut self, to: Capacity) -> Result<()> {
+        let n = self.slots.min(self.capacity.slots) as usize;
+        let keys: Vec<u32> =
+            bytemuck::pod_collect_to_vec(&self.read(&self.slot_keys.buffer, n as u64 * 16)?);
+        self.reserve_slot_arrays(to)?;
+        self.upload_table(&keys, n, to)?;
+        self.capacity = to;
+        Ok(())
+    }
+
+    /// A uniform buffer per dispatch of a batch (all in flight at once).
+    fn params_buffer(&mut self, p: &Params) -> wgpu::Buffer {
+        let i = self.dispatches;
+        self.dispatches += 1;
         while self.params.len() <= i {
             self.params
                 .push(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -143,117 +213,133 @@ impl GpuEngine {
         self.ctx
             .queue
             .write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
-        &self.params[i]
+        self.params[i].clone()
     }
 
-    pub fn run(&mut self, batch: &BatchInput, total_slots: usize) -> Result<()> {
-        let ctx = self.ctx.clone();
-        let p = batch.params;
-        self.cells_log2 = p.cells_log2();
-        let cpb = 1u64 << p.cells_log2();
-        let cell_bytes = total_slots as u64 * cpb * 4;
-        self.cells.reserve(&ctx, cell_bytes, true)?;
-        if p.counts == 1 {
-            self.hits.reserve(&ctx, cell_bytes, true)?;
-            self.misses.reserve(&ctx, cell_bytes, true)?;
-        }
-        // New bricks start unknown, with no counts.
-        if total_slots > self.initialised_slots {
-            let first = self.initialised_slots as u64 * cpb * 4;
-            let n = ((total_slots - self.initialised_slots) as u64 * cpb) as usize;
-            let fresh = vec![UNKNOWN; n];
-            ctx.queue
-                .write_buffer(&self.cells.buffer, first, bytemuck::cast_slice(&fresh));
-            if p.counts == 1 {
-                let zero = vec![0u32; n];
-                for b in [&self.hits.buffer, &self.misses.buffer] {
-                    ctx.queue
-                        .write_buffer(b, first, bytemuck::cast_slice(&zero));
-                }
-            }
-            self.initialised_slots = total_slots;
-        }
-        let gauss_bytes = std::mem::size_of_val(batch.gauss) as u64;
-        self.gauss.reserve(&ctx, gauss_bytes, false)?;
-        ctx.queue
-            .write_buffer(&self.gauss.buffer, 0, bytemuck::cast_slice(batch.gauss));
-        let mark_bytes = p.mark_words as u64 * p.n_cells as u64 * 4;
-        self.marks.reserve(&ctx, mark_bytes, false)?;
-        let table_bytes = std::mem::size_of_val(batch.table.entries.as_slice()) as u64;
-        self.table.reserve(&ctx, table_bytes, false)?;
-        ctx.queue.write_buffer(
-            &self.table.buffer,
-            0,
-            bytemuck::cast_slice(&batch.table.entries),
-        );
-        self.slots
-            .reserve(&ctx, (batch.slots.len() as u64 * 4).max(4), false)?;
-        ctx.queue
-            .write_buffer(&self.slots.buffer, 0, bytemuck::cast_slice(batch.slots));
-        let chunk_bytes =
-            (CHUNK_RAYS.min(batch.rays.len()) * std::mem::size_of::<FixedRay>()) as u64;
-        self.rays.reserve(&ctx, chunk_bytes.max(32), false)?;
+    fn read_counters(&self) -> Result<[u32; COUNTERS]> {
+        let v: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read(&self.counters, 16)?);
+        Ok([v[0], v[1], v[2], v[3]])
+    }
 
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(
-            &self.marks.buffer,
-            0,
-            Some(mark_bytes.max(4).next_multiple_of(4)),
-        );
-        ctx.queue.submit([enc.finish()]);
-        // One submission per chunk: the ray buffer is rewritten between them,
-        // and queue writes land before the submissions that follow them.
-        for (i, chunk) in batch.rays.chunks(CHUNK_RAYS).enumerate() {
-            ctx.queue
-                .write_buffer(&self.rays.buffer, 0, bytemuck::cast_slice(chunk));
-            let cp = Params {
-                n_rays: chunk.len() as u32,
-                ..p
+    /// Sets the first three counters. The missing count is left alone: the
+    /// previous batch's `traverse` may still add to it.
+    fn write_counters(&self, c: [u32; COUNTER_MISSING]) {
+        self.ctx
+            .queue
+            .write_buffer(&self.counters, 0, bytemuck::cast_slice(&c));
+    }
+
+    /// Rays per dispatch: as many as one binding holds.
+    fn chunk_rays(&self) -> usize {
+        (self.max_binding() / std::mem::size_of::<FixedRay>() as u64) as usize
+    }
+
+    /// Runs `bricks` over every chunk of rays until no insertion overflows;
+    /// returns the params that held and the batch's brick count.
+    fn run_bricks(&mut self, batch: &BatchInput) -> Result<(Params, u32)> {
+        let ctx = self.ctx.clone();
+        loop {
+            self.batch += 1;
+            let params = Params {
+                batch: self.batch,
+                table_mask: self.capacity.table_mask(),
+                max_slots: self.capacity.slots,
+                ..batch.params
             };
-            let params = self.params_buffer(i + 1, &cp).clone();
-            let bind = self.bind(
-                &ctx.traverse,
-                &[
-                    &params,
-                    &self.rays.buffer,
-                    &self.table.buffer,
-                    &self.marks.buffer,
-                    &self.status,
-                    &self.gauss.buffer,
-                ],
+            self.write_counters([self.slots, 0, 0]);
+            for chunk in batch.rays.chunks(self.chunk_rays()) {
+                self.upload_rays(chunk)?;
+                let p = self.params_buffer(&Params {
+                    n_rays: chunk.len() as u32,
+                    ..params
+                });
+                let bind = self.bind(
+                    &ctx.bricks,
+                    &[
+                        &p,
+                        &self.rays.buffer,
+                        &self.table.buffer,
+                        &self.counters,
+                        &self.slot_keys.buffer,
+                        &self.stamps.buffer,
+                        &self.slot_local.buffer,
+                        &self.batch_slots.buffer,
+                    ],
+                );
+                self.submit(&ctx.bricks, &bind, chunk.len() as u32);
+            }
+            let c = self.read_counters()?;
+            check_missing(c[COUNTER_MISSING])?;
+            self.slots = c[COUNTER_SLOTS].min(self.capacity.slots);
+            if c[COUNTER_OVERFLOW] == 0 {
+                return Ok((params, c[COUNTER_BATCH_BRICKS]));
+            }
+            self.grow(self.capacity.doubled())?;
+        }
+    }
+
+    fn upload_rays(&mut self, chunk: &[FixedRay]) -> Result<()> {
+        let (ctx, max) = (self.ctx.clone(), self.max_binding());
+        self.rays.reserve(
+            &ctx,
+            (std::mem::size_of_val(chunk) as u64).max(32),
+            max,
+            false,
+        )?;
+        ctx.queue
+            .write_buffer(&self.rays.buffer, 0, bytemuck::cast_slice(chunk));
+        Ok(())
+    }
+
+    /// Slots one page holds.
+    fn page_slots(&self) -> u32 {
+        (self.max_binding() >> (self.cells_log2 + 2)).min(u32::MAX as u64) as u32
+    }
+
+    /// Adds pages and grows the last one so the pool holds `self.slots`
+    /// slots; new slots' cells become UNKNOWN (counts start at zero, as new
+    /// buffer bytes do).
+    fn reserve_pool(&mut self, counts: bool) -> Result<()> {
+        let ctx = self.ctx.clone();
+        let per_page = self.page_slots();
+        let max = (per_page as u64) << (self.cells_log2 + 2);
+        let pages_needed = self.slots.div_ceil(per_page) as usize;
+        while self.pages.len() < pages_needed {
+            self.pages.push(Page {
+                cells: Grow::new(&ctx, "map cells"),
+                hits: Grow::new(&ctx, "hit counts"),
+                misses: Grow::new(&ctx, "miss counts"),
+            });
+        }
+        for (p, page) in self.pages.iter_mut().enumerate() {
+            let first = p as u32 * per_page;
+            let used = self.slots.saturating_sub(first).min(per_page) as u64;
+            let bytes = used << (self.cells_log2 + 2);
+            page.cells.reserve(&ctx, bytes, max, true)?;
+            if counts {
+                page.hits.reserve(&ctx, bytes, max, true)?;
+                page.misses.reserve(&ctx, bytes, max, true)?;
+            }
+        }
+        // UNKNOWN into the new slots, a few MiB per write.
+        const CHUNK: usize = 1 << 20;
+        let fresh = vec![UNKNOWN; CHUNK];
+        let mut cell = (self.initialised as u64) << self.cells_log2;
+        let end = (self.slots as u64) << self.cells_log2;
+        let page_cells = (per_page as u64) << self.cells_log2;
+        while cell < end {
+            let page = (cell / page_cells) as usize;
+            let offset = cell % page_cells;
+            let n = (end - cell).min(page_cells - offset).min(CHUNK as u64);
+            ctx.queue.write_buffer(
+                &self.pages[page].cells.buffer,
+                offset * 4,
+                bytemuck::cast_slice(&fresh[..n as usize]),
             );
-            let mut enc = ctx.device.create_command_encoder(&Default::default());
-            self.pass(&mut enc, &ctx.traverse, &bind, chunk.len() as u32);
-            ctx.queue.submit([enc.finish()]);
+            cell += n;
         }
-        let params = self.params_buffer(0, &p).clone();
-        let bind = self.bind(
-            &ctx.update,
-            &[
-                &params,
-                &self.marks.buffer,
-                &self.slots.buffer,
-                &self.cells.buffer,
-                &self.hits.buffer,
-                &self.misses.buffer,
-            ],
-        );
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        self.pass(&mut enc, &ctx.update, &bind, p.n_cells);
-        let done = ctx.queue.submit([enc.finish()]);
-        // Wait for the batch before this one only: the CPU prepares the next
-        // batch while the device runs this one, and uploads never pile up
-        // more than one batch ahead. (Queue order keeps the reused buffers
-        // safe: a write lands after the submissions before it.)
-        if let Some(previous) = self.in_flight.replace(done) {
-            ctx.device
-                .poll(wgpu::PollType::Wait {
-                    submission_index: Some(previous),
-                    timeout: None,
-                })
-                .map_err(|e| Error::Gpu(e.to_string()))?;
-        }
-        ctx.check_errors()
+        self.initialised = self.slots;
+        Ok(())
     }
 
     fn bind(&self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
@@ -274,21 +360,19 @@ impl GpuEngine {
             })
     }
 
-    fn pass(
-        &self,
-        enc: &mut wgpu::CommandEncoder,
-        pipeline: &wgpu::ComputePipeline,
-        bind: &wgpu::BindGroup,
-        invocations: u32,
-    ) {
-        let (x, y) = dispatch_size(&self.ctx, invocations);
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, bind, &[]);
-        pass.dispatch_workgroups(x, y, 1);
+    fn submit(&self, pipeline: &wgpu::ComputePipeline, bind: &wgpu::BindGroup, invocations: u32) {
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        {
+            let (x, y) = dispatch_size(&self.ctx, invocations);
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        self.ctx.queue.submit([enc.finish()]);
     }
 
-    /// Reads a buffer back to the host.
+    /// Reads a buffer back to the host (waits for the work before it).
     fn read(&self, src: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
         if bytes == 0 {
             return Ok(Vec::new());
@@ -322,30 +406,123 @@ impl GpuEngine {
         ctx.check_errors()?;
         Ok(data)
     }
+}
 
-    /// The map's layers, slot-major, after checking the traversal found every brick.
-    pub fn download(&mut self, total_slots: usize, counts: bool) -> Result<MapLayers> {
-        let status: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read(&self.status, 16)?);
-        if status[0] != 0 {
-            return Err(Error::Gpu(format!(
-                "internal error: {} cells had no brick in the table",
-                status[0]
-            )));
+impl Engine for GpuEngine {
+    fn run(&mut self, batch: &BatchInput) -> Result<()> {
+        let ctx = self.ctx.clone();
+        self.cells_log2 = batch.params.cells_log2();
+        let grown = self.capacity.for_slots(self.slots);
+        if grown != self.capacity {
+            self.grow(grown)?;
         }
-        let bytes = total_slots as u64 * (1u64 << self.cells_log2) * 4;
-        let layer = |b: &wgpu::Buffer| -> Result<Vec<u8>> { self.read(b, bytes) };
-        Ok(MapLayers {
-            cells: bytemuck::pod_collect_to_vec(&layer(&self.cells.buffer)?),
-            hits: if counts {
-                bytemuck::pod_collect_to_vec(&layer(&self.hits.buffer)?)
-            } else {
-                Vec::new()
-            },
-            misses: if counts {
-                bytemuck::pod_collect_to_vec(&layer(&self.misses.buffer)?)
-            } else {
-                Vec::new()
-            },
-        })
+        self.dispatches = 0;
+        let (mut params, n) = self.run_bricks(batch)?;
+        let counts = params.counts == 1;
+        self.reserve_pool(counts)?;
+        let (max, cpb) = (self.max_binding(), 1u64 << self.cells_log2);
+        let gauss_bytes = std::mem::size_of_val(batch.gauss) as u64;
+        self.gauss.reserve(&ctx, gauss_bytes, max, false)?;
+        ctx.queue
+            .write_buffer(&self.gauss.buffer, 0, bytemuck::cast_slice(batch.gauss));
+        let words = params.mark_words as u64;
+        let max_group = (max / (words * cpb * 4)) as u32;
+        let chunks: Vec<&[FixedRay]> = batch.rays.chunks(self.chunk_rays()).collect();
+        let per_page = self.page_slots();
+        let pages: Vec<[wgpu::Buffer; 3]> = self
+            .pages
+            .iter()
+            .map(|p| {
+                [
+                    p.cells.buffer.clone(),
+                    p.hits.buffer.clone(),
+                    p.misses.buffer.clone(),
+                ]
+            })
+            .collect();
+        for (first, count) in groups(n, max_group) {
+            params.group_first = first;
+            params.group_bricks = count;
+            let mark_bytes = count as u64 * cpb * words * 4;
+            self.marks.reserve(&ctx, mark_bytes, max, false)?;
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            enc.clear_buffer(&self.marks.buffer, 0, Some(mark_bytes));
+            ctx.queue.submit([enc.finish()]);
+            for chunk in &chunks {
+                // One chunk stays in the ray buffer from `bricks`.
+                if chunks.len() > 1 {
+                    self.upload_rays(chunk)?;
+                }
+                let p = self.params_buffer(&Params {
+                    n_rays: chunk.len() as u32,
+                    ..params
+                });
+                let bind = self.bind(
+                    &ctx.traverse,
+                    &[
+                        &p,
+                        &self.rays.buffer,
+                        &self.table.buffer,
+                        &self.slot_local.buffer,
+                        &self.marks.buffer,
+                        &self.counters,
+                        &self.gauss.buffer,
+                    ],
+                );
+                self.submit(&ctx.traverse, &bind, chunk.len() as u32);
+            }
+            for (i, [cells, hits, misses]) in pages.iter().enumerate() {
+                let p = self.params_buffer(&Params {
+                    page_first: i as u32 * per_page,
+                    page_slots: per_page,
+                    ..params
+                });
+                let bind = self.bind(
+                    &ctx.update,
+                    &[
+                        &p,
+                        &self.marks.buffer,
+                        &self.batch_slots.buffer,
+                        cells,
+                        hits,
+                        misses,
+                    ],
+                );
+                self.submit(&ctx.update, &bind, ((count as u64) * cpb) as u32);
+            }
+        }
+        ctx.check_errors()
+    }
+
+    fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        let c = self.read_counters()?;
+        check_missing(c[COUNTER_MISSING])?;
+        let n = self.slots as usize;
+        let words: Vec<u32> =
+            bytemuck::pod_collect_to_vec(&self.read(&self.slot_keys.buffer, n as u64 * 16)?);
+        let per_page = self.page_slots() as u64;
+        let mut layers = MapLayers::default();
+        for (i, page) in self.pages.iter().enumerate() {
+            let used = (n as u64).saturating_sub(i as u64 * per_page).min(per_page);
+            let bytes = used << (self.cells_log2 + 2);
+            layers.cells.extend(bytemuck::pod_collect_to_vec::<u8, i32>(
+                &self.read(&page.cells.buffer, bytes)?,
+            ));
+            if counts {
+                layers.hits.extend(bytemuck::pod_collect_to_vec::<u8, u32>(
+                    &self.read(&page.hits.buffer, bytes)?,
+                ));
+                layers
+                    .misses
+                    .extend(bytemuck::pod_collect_to_vec::<u8, u32>(
+                        &self.read(&page.misses.buffer, bytes)?,
+                    ));
+            }
+        }
+        Ok((keys_of_slots(&words, n), layers))
+    }
+
+    fn describe(&self) -> String {
+        format!("gpu ({})", self.ctx.describe())
     }
 }

@@ -1,0 +1,111 @@
+//! The pipeline and its two executors.
+//!
+//! Every batch (whole scans, their rays in fixed point) runs the same list
+//! of stages, each a WGSL file in `shaders/` with a CPU twin of the same name
+//! in `cpu/`:
+//!
+//! ```text
+//! bricks    per ray    insert the ray's bricks in the map's brick table
+//!                      (new ones get a pool slot) and list the batch's bricks
+//!           -- the executor reads the counters: slots in use, batch bricks,
+//!              overflow (grow the table and run `bricks` again) --
+//! for each group of batch bricks whose marks fit one binding:
+//!   clear the marks
+//!   traverse  per ray   mark what the batch saw in the group's cells
+//!   update    per cell  apply the marks to the log-odds (once per pool page)
+//! ```
+//!
+//! [`cpu::CpuEngine`] runs the twins, [`crate::gpu::GpuEngine`] the shaders;
+//! both implement [`Engine`] and keep the same host-side bookkeeping
+//! ([`Capacity`], [`groups`], [`rebuild_table`]), so they build the same map
+//! bit for bit, whatever the thread count or scheduling.
+
+pub mod cpu;
+
+use crate::error::Result;
+use crate::key::BrickKey;
+use crate::map::MapLayers;
+use crate::stage::{brick_hash, key_of_words, BatchInput, EMPTY, ENTRY_WORDS};
+
+/// What the mapper needs from an executor.
+pub trait Engine {
+    /// Runs one batch through every stage.
+    fn run(&mut self, batch: &BatchInput) -> Result<()>;
+    /// The map so far: the brick of each slot, and the slot-major layers.
+    fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)>;
+    /// "cpu (2 threads)" or "gpu (adapter, backend, type)".
+    fn describe(&self) -> String;
+}
+
+/// Slots the slot arrays hold and the brick table's size. The table has
+/// twice as many entries as slots, so it is at most half full and every
+/// probe sequence ends at an empty entry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Capacity {
+    pub slots: u32,
+}
+
+impl Capacity {
+    pub const INITIAL: Capacity = Capacity { slots: 1 << 10 };
+
+    pub fn table_entries(self) -> usize {
+        2 * self.slots as usize
+    }
+
+    pub fn table_mask(self) -> u32 {
+        (self.table_entries() - 1) as u32
+    }
+
+    /// The capacity to grow to before a batch: at most half the slots in
+    /// use, so a batch has room to add as many bricks as the map holds.
+    pub fn for_slots(self, used: u32) -> Capacity {
+        let mut c = self;
+        while used as u64 * 2 > c.slots as u64 {
+            c.slots *= 2;
+        }
+        c
+    }
+
+    /// Twice this capacity (after an overflow).
+    pub fn doubled(self) -> Capacity {
+        Capacity {
+            slots: self.slots * 2,
+        }
+    }
+}
+
+/// The groups `(first, bricks)` of a batch's `n` bricks that fit
+/// `max_bricks` each.
+pub fn groups(n: u32, max_bricks: u32) -> impl Iterator<Item = (u32, u32)> {
+    let max = max_bricks.max(1);
+    (0..n.div_ceil(max)).map(move |g| (g * max, max.min(n - g * max)))
+}
+
+/// A brick table of `capacity` holding the bricks of slots `0..n` (key words
+/// from `slot_keys`, four per slot), as `bricks` would have inserted them.
+pub fn rebuild_table(slot_keys: &[u32], n: usize, capacity: Capacity) -> Vec<u32> {
+    let mask = capacity.table_mask();
+    let mut table = vec![EMPTY; capacity.table_entries() * ENTRY_WORDS];
+    for slot in 0..n {
+        let w = [
+            slot_keys[slot * 4],
+            slot_keys[slot * 4 + 1],
+            slot_keys[slot * 4 + 2],
+        ];
+        let mut h = brick_hash(w) & mask;
+        while table[h as usize * ENTRY_WORDS] != EMPTY {
+            h = (h + 1) & mask;
+        }
+        let e = h as usize * ENTRY_WORDS;
+        table[e..e + 3].copy_from_slice(&w);
+        table[e + 3] = slot as u32;
+    }
+    table
+}
+
+/// The bricks of slots `0..n`.
+pub fn keys_of_slots(slot_keys: &[u32], n: usize) -> Vec<BrickKey> {
+    (0..n)
+        .map(|s| key_of_words([slot_keys[s * 4], slot_keys[s * 4 + 1], slot_keys[s * 4 + 2]]))
+        .collect()
+}
