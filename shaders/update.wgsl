@@ -46,14 +46,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var dh = 0u;
     var dm = 0u;
     if (params.policy == POLICY_PER_SCAN) {
-        // Scans in order; within a scan a hit wins over a free pass.
-        for (var s = 0u; s < params.n_scans; s++) {
-            let bit = 1u << s;
-            if ((hit_mark & bit) != 0u) {
-                l = apply(l, params.l_hit);
-            } else if ((free_mark & bit) != 0u) {
-                l = apply(l, params.l_miss);
-            }
+        // The scans that saw the cell, in order; within a scan a hit wins
+        // over a free pass.
+        var seen = hit_mark | free_mark;
+        while (seen != 0u) {
+            let bit = seen & (~seen + 1u);
+            seen ^= bit;
+            l = apply(l, select(params.l_miss, params.l_hit, (hit_mark & bit) != 0u));
         }
         dh = countOneBits(hit_mark);
         dm = countOneBits(free_mark & ~hit_mark);

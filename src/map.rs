@@ -103,6 +103,8 @@ pub struct MapSummary {
     pub occupied_cells: u64,
     pub free_cells: u64,
     pub memory_bytes: u64,
+    /// `memory_bytes` per known cell (0 for an empty map).
+    pub bytes_per_known_cell: f64,
     /// Min and max corner (metres) of the known cells; None for an empty map.
     pub bounds_min: Option<[f64; 3]>,
     pub bounds_max: Option<[f64; 3]>,
@@ -275,6 +277,11 @@ impl Map {
             occupied_cells: occ,
             free_cells: known - occ,
             memory_bytes: self.memory_bytes(),
+            bytes_per_known_cell: if known == 0 {
+                0.0
+            } else {
+                self.memory_bytes() as f64 / known as f64
+            },
             bounds_min: bounds.map(|b| b.0),
             bounds_max: bounds.map(|b| b.1),
         }

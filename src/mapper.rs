@@ -48,6 +48,11 @@ pub struct MapperStats {
     /// Cell visits of all rays (each is one mark; the end cell of a miss ray excluded).
     pub cell_updates: u64,
     pub batches: u64,
+    /// Host time spent turning rays into the stages' fixed-point rays.
+    pub prepare_seconds: f64,
+    /// Time spent in the engine's batches (for the GPU: uploads, dispatches
+    /// and the wait for each batch's brick counters).
+    pub engine_seconds: f64,
 }
 
 pub struct Mapper {
@@ -146,6 +151,7 @@ impl Mapper {
     /// Adds the rays of one scan (or one part of a large per-ray scan) as
     /// the open batch's next scan.
     fn insert_rays(&mut self, rays: &[Ray]) -> Result<()> {
+        let t = std::time::Instant::now();
         let scan = self.scans;
         let config = &self.config;
         let prepared: Vec<Prepared> = rays
@@ -164,6 +170,7 @@ impl Mapper {
             }
         }
         self.scans += 1;
+        self.stats.prepare_seconds += t.elapsed().as_secs_f64();
         if self.scans >= self.batch_scans() {
             self.flush()?;
         }
@@ -191,7 +198,9 @@ impl Mapper {
             rays: &self.rays,
             gauss: &self.gauss,
         };
+        let t = std::time::Instant::now();
         self.engine.run(&input)?;
+        self.stats.engine_seconds += t.elapsed().as_secs_f64();
         self.rays.clear();
         self.scans = 0;
         self.stats.batches += 1;

@@ -23,14 +23,18 @@ pub fn update_cell(params: &Params, marks: &[u32], mut l: i32) -> Option<(i32, u
         return None;
     }
     if params.policy == POLICY_PER_SCAN {
-        // Scans in order; within a scan a hit wins over a free pass.
-        for s in 0..params.n_scans {
-            let bit = 1u32 << s;
-            if hit_mark & bit != 0 {
-                l = apply(params, l, params.l_hit);
-            } else if free_mark & bit != 0 {
-                l = apply(params, l, params.l_miss);
-            }
+        // The scans that saw the cell, in order; within a scan a hit wins
+        // over a free pass.
+        let mut seen = hit_mark | free_mark;
+        while seen != 0 {
+            let bit = seen & seen.wrapping_neg();
+            seen ^= bit;
+            let inc = if hit_mark & bit != 0 {
+                params.l_hit
+            } else {
+                params.l_miss
+            };
+            l = apply(params, l, inc);
         }
         Some((
             l,
