@@ -2,7 +2,6 @@
 
 use super::args::parse_slice;
 use clap::Args;
-use occmap::render::RenderOptions;
 use occmap::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -35,13 +34,7 @@ fn export(input: &Path, output: &Path, slice: Option<f64>, log_odds: bool) -> Re
         "occ" => io::occ::write_occ(&m, output)?,
         "pgm" | "yaml" => {
             let pgm = output.with_extension("pgm");
-            let layer = occmap::render::layer_of(
-                &m,
-                &RenderOptions {
-                    slice_z: slice,
-                    ..Default::default()
-                },
-            )?;
+            let layer = occmap::render::layer_of(&m, slice)?;
             let s = io::pgm::write_map_server(&m, &pgm, layer)?;
             println!(
                 "wrote {} ({} x {} pixels) and {}",

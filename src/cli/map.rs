@@ -7,7 +7,7 @@ use clap::Args;
 use occmap::io::carmen::CarmenOptions;
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
-use occmap::render::{render_png, RenderOptions, Style};
+use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
 use occmap::{Dims, MapConfig, Mapper, Result};
 use std::path::{Path, PathBuf};
 
@@ -87,11 +87,22 @@ pub fn run(a: MapArgs) -> Result<i32> {
         occmap::io::bt::write_bt(&run.map, p)?;
     }
     if let Some(p) = &png {
+        let view = match slice_z.filter(|_| config.dims == Dims::Three) {
+            Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
+            None => View::Auto,
+        };
         let opts = RenderOptions {
-            slice_z: slice_z.filter(|_| config.dims == Dims::Three),
+            view,
             ..Default::default()
         };
-        render_png(&run.map, &opts, p)?;
+        let pic = picture(&run.map, &opts)?;
+        write_picture(&pic, p)?;
+        if config.dims == Dims::Three {
+            eprintln!(
+                "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
+                pic.caption
+            );
+        }
     }
     if json {
         print_json(&serde_json::json!({

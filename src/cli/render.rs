@@ -1,54 +1,205 @@
 //! `occmap render`: a map (any format occmap reads) to PNG.
 
-use super::args::{parse_slice, StyleArg};
-use clap::Args;
-use occmap::estimate::Estimate;
-use occmap::render::{render_png, RenderOptions, Style};
-use occmap::Result;
-use std::path::PathBuf;
+use super::args::StyleArg;
+use clap::{Args, ValueEnum};
+use occmap::estimate::{BetaPrior, Estimate};
+use occmap::render::{self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View};
+use occmap::{Map, Result};
+use std::path::{Path, PathBuf};
 
+/// Render a map to PNG: one pixel per cell, with a band under it that gives
+/// the resolution, what is shown, a scale bar in metres and a colour key
+/// (`--no-annotations` leaves the cells alone).
+///
+/// A 2D map needs no view flag. A 3D map shows one of: `--slice AXIS=M`,
+/// `--slices AXIS=START:STOP:STEP`, `--project AXIS` or `--heightmap`;
+/// without one, the horizontal layer nearest the middle of the map's known
+/// heights, and the command says which.
 #[derive(Args, Debug)]
 pub struct RenderArgs {
+    /// The map: .occ, OctoMap .bt, or any map format occmap reads.
     pub map: PathBuf,
-    #[arg(short, long)]
+    /// The PNG to write. With --slices, the name the slices' PNGs are made
+    /// from: `-o room.png --slices z=0.2:1.0:0.2` writes room-z0.20.png,
+    /// room-z0.40.png, ... room-z1.00.png.
+    #[arg(short, long, value_name = "PNG")]
     pub output: PathBuf,
+    /// Cell colours (--heightmap colours by height instead).
     #[arg(long, value_enum, default_value_t = StyleArg::MapServer)]
     pub style: StyleArg,
-    /// Horizontal slice of a 3D map, e.g. `z=1.2` (metres).
-    #[arg(long, value_parser = parse_slice)]
-    pub slice: Option<f64>,
-    /// Refuse pictures with more pixels than this.
-    #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
+    /// One slice across an axis at a coordinate in metres: `z=1.2` (a
+    /// horizontal slice, +x right, +y up), `y=0.5` (+x right, +z up) or
+    /// `x=-2` (+y right, +z up). The slice is the cell layer holding that
+    /// coordinate.
+    #[arg(long, value_name = "AXIS=METRES", group = "view")]
+    pub slice: Option<Slice>,
+    /// Many slices, one PNG each (see -o for the names), from START to STOP
+    /// inclusive every STEP metres, e.g. `z=0.2:2.0:0.2`; at most 1000. All
+    /// share one frame (the whole map's extent) so they line up.
+    #[arg(long, value_name = "AXIS=START:STOP:STEP", group = "view")]
+    pub slices: Option<SliceRange>,
+    /// Max projection along an axis: each pixel shows the most occupied
+    /// cell of its column (occupied over free over unknown; in the
+    /// probability style the highest probability).
+    #[arg(long, value_enum, value_name = "AXIS", group = "view")]
+    pub project: Option<AxisArg>,
+    /// Height map: each (x, y) column coloured by the height (metres, the
+    /// voxel's lower face) of its top occupied voxel, with a colour bar;
+    /// known columns with nothing occupied light grey, unknown dark grey.
+    #[arg(long, group = "view")]
+    pub heightmap: bool,
+    /// Draw only the cells: no resolution text, scale bar or colour key.
+    #[arg(long)]
+    pub no_annotations: bool,
+    /// Also write a file beside the PNG that places it in the world: yaml
+    /// (ROS map_server: resolution, origin of the lower-left corner) or pgw
+    /// (ESRI world file). For map_server loading, add --no-annotations.
+    #[arg(long, value_enum, value_name = "KIND")]
+    pub world_file: Option<WorldFileArg>,
+    /// Refuse pictures with more map pixels than this (pixels).
+    #[arg(long, value_name = "PIXELS", default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
     pub max_pixels: u64,
-    /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
-    /// map (Beta posterior mode), mean (Beta posterior mean). The last
-    /// three need a map built with --counts.
-    #[arg(long, default_value = "logodds")]
-    pub estimate: Estimate,
-    /// Beta prior alpha (map, mean).
+    /// What each cell shows. ml, map and mean need a map built with
+    /// --counts. The map-server style thresholds the estimate at the map's
+    /// occupied threshold; the probability style shows its value.
+    #[arg(long, value_enum, default_value_t = EstimateArg::Logodds)]
+    pub estimate: EstimateArg,
+    /// Beta prior alpha (pseudo hits) of the map and mean estimates, > 0.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub prior_alpha: f64,
-    /// Beta prior beta (map, mean).
+    /// Beta prior beta (pseudo misses) of the map and mean estimates, > 0.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub prior_beta: f64,
 }
 
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AxisArg {
+    X,
+    Y,
+    Z,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum WorldFileArg {
+    /// ROS map_server YAML (image, resolution, origin, thresholds).
+    Yaml,
+    /// ESRI world file (pixel size and top-left pixel centre).
+    Pgw,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EstimateArg {
+    /// The Bayes filter's log-odds, as the map holds them.
+    Logodds,
+    /// Maximum likelihood: hits / (hits + misses).
+    Ml,
+    /// Mode of the Beta posterior.
+    Map,
+    /// Mean of the Beta posterior.
+    Mean,
+}
+
+impl From<EstimateArg> for Estimate {
+    fn from(e: EstimateArg) -> Estimate {
+        match e {
+            EstimateArg::Logodds => Estimate::LogOdds,
+            EstimateArg::Ml => Estimate::Ml,
+            EstimateArg::Map => Estimate::Map,
+            EstimateArg::Mean => Estimate::Mean,
+        }
+    }
+}
+
+pub fn style_of(s: StyleArg) -> Style {
+    match s {
+        StyleArg::MapServer => Style::MapServer,
+        StyleArg::Probability => Style::Probability,
+    }
+}
+
+fn axis_of(a: AxisArg) -> Axis {
+    match a {
+        AxisArg::X => Axis::X,
+        AxisArg::Y => Axis::Y,
+        AxisArg::Z => Axis::Z,
+    }
+}
+
 pub fn run(a: RenderArgs) -> Result<i32> {
     let m = occmap::io::read_map(&a.map)?;
+    let view = match (a.slice, a.project, a.heightmap) {
+        (Some(s), _, _) => View::Slice(s),
+        (_, Some(axis), _) => View::Project(axis_of(axis)),
+        (_, _, true) => View::HeightMap,
+        _ => View::Auto,
+    };
     let opts = RenderOptions {
-        style: match a.style {
-            StyleArg::MapServer => Style::MapServer,
-            StyleArg::Probability => Style::Probability,
-        },
-        slice_z: a.slice,
+        style: style_of(a.style),
+        view,
         max_pixels: a.max_pixels,
-        estimate: a.estimate,
-        prior: occmap::estimate::BetaPrior {
+        estimate: a.estimate.into(),
+        prior: BetaPrior {
             alpha: a.prior_alpha,
             beta: a.prior_beta,
         },
+        annotations: !a.no_annotations,
     };
-    let (w, h) = render_png(&m, &opts, &a.output)?;
-    println!("wrote {} ({w} x {h} pixels)", a.output.display());
+    let world = a.world_file.map(|w| match w {
+        WorldFileArg::Yaml => world_file::WorldFile::Yaml,
+        WorldFileArg::Pgw => world_file::WorldFile::Pgw,
+    });
+    if let Some(range) = a.slices {
+        let pictures = render::slices(&m, &opts, &range)?;
+        let decimals = range.decimals();
+        for (pic, at) in pictures.iter().zip(range.positions()) {
+            write(pic, &render::slice_path(&a.output, range.axis, at, decimals), world)?;
+        }
+    } else {
+        let pic = render::picture(&m, &opts)?;
+        if view == View::Auto && m.config.dims == occmap::Dims::Three {
+            println!(
+                "rendered {} of a 3D map, the known layer nearest the middle of its heights; \
+                 choose with --slice, --slices, --project or --heightmap",
+                pic.caption
+            );
+        }
+        write(&pic, &a.output, world)?;
+    }
+    if let Some(note) = estimate_note(&m, &opts) {
+        println!("note: {note}");
+    }
     Ok(0)
+}
+
+fn write(pic: &Picture, path: &Path, world: Option<world_file::WorldFile>) -> Result<()> {
+    render::write_picture(pic, path)?;
+    let (w, h) = pic.image.dimensions();
+    print!("wrote {} ({w} x {h} pixels, {})", path.display(), pic.caption);
+    if let Some(kind) = world {
+        let p = world_file::write(&pic.placement, path, kind)?;
+        print!(" and {}", p.display());
+    }
+    println!();
+    Ok(())
+}
+
+/// When the map-server style cannot show a difference between counting
+/// estimates, says so: with a uniform prior and a threshold of 0.5, ml, map
+/// and mean are each above 0.5 exactly when hits > misses.
+fn estimate_note(m: &Map, o: &RenderOptions) -> Option<String> {
+    let uniform = o.prior.alpha == 1.0 && o.prior.beta == 1.0;
+    (o.style == Style::MapServer
+        && o.view != View::HeightMap
+        && o.estimate.needs_counts()
+        && uniform
+        && m.config.occupied_threshold == 0.5)
+        .then(|| {
+            format!(
+                "the map-server style shows only estimate > 0.5, and with the uniform prior \
+                 ml, map and mean are all above 0.5 exactly where hits > misses: their \
+                 map-server pictures are the same cells. --style probability shows the {} \
+                 estimate itself",
+                o.estimate.name()
+            )
+        })
 }

@@ -96,10 +96,15 @@ pub fn write_map_server(map: &Map, pgm: &Path, layer: i32) -> Result<MapServerMa
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let yaml = format!(
-        "image: {name}\nresolution: {}\norigin: [{}, {}, {}]\nnegate: 0\noccupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\nmode: trinary\n",
-        m.resolution, m.origin[0], m.origin[1], m.origin[2]
-    );
+    let yaml = map_server_yaml(&name, m.resolution, m.origin);
     super::write_atomic(&yaml_path(pgm), yaml.as_bytes())?;
     Ok(m)
+}
+
+/// map_server's YAML for `image`: `origin` is the pose of its lower-left corner.
+pub fn map_server_yaml(image: &str, resolution: f64, origin: [f64; 3]) -> String {
+    format!(
+        "image: {image}\nresolution: {resolution}\norigin: [{}, {}, {}]\nnegate: 0\noccupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\nmode: trinary\n",
+        origin[0], origin[1], origin[2]
+    )
 }

@@ -48,3 +48,7 @@ pub fn viridis(p: f64) -> Rgb<u8> {
         (a[c] as f64 + (b[c] as f64 - a[c] as f64) * f).round() as u8
     }))
 }
+
+/// Height map columns that are known but hold no occupied voxel: a light
+/// grey, apart from both the ramp and the unknown grey.
+pub const HEIGHT_FREE: Rgb<u8> = Rgb([230, 230, 230]);

@@ -1,25 +1,39 @@
-//! Renders one horizontal layer of a map to an image, one pixel per cell.
+//! Pictures of maps, one pixel per cell: a slice across any axis, a series
+//! of slices, a projection along an axis, or a height map (see [`View`]),
+//! with a band under the map that explains it (resolution, what is shown, a
+//! scale bar in metres and a colour key; see [`annotate`]).
 //!
-//! The picture covers the bounding box of the layer's known cells plus a
-//! [`MARGIN`] of unknown cells on every side, +x to the right and +y up (row 0
-//! is the largest y), as ROS map_server images are.
+//! The map part of a picture covers the bounding box of the shown cells plus
+//! a [`MARGIN`] of unknown cells on every side, "right" and "up" as
+//! [`Axis::plane`] says (for a z slice +x right, +y up; row 0 is the largest
+//! y, as ROS map_server images are). It is the top-left part of the image;
+//! annotations only add rows below it (and columns to its right when the
+//! text is wider than the map), so a cell is at the same pixel with or
+//! without them.
 //!
-//! The layer is the cell layer `floor(z / resolution)` of
-//! [`RenderOptions::slice_z`]. Without a slice both 2D and 3D maps render
-//! layer 0 (the cells with 0 <= z < resolution): it is the only layer of a 2D
-//! map and, for a 3D map built in a frame whose z = 0 is the sensor or floor
-//! height, a useful default. When the chosen layer is empty the error says
-//! which layers do hold cells, so picking another is one step.
+//! A 2D map, or a 3D map with [`View::Auto`], shows the layer that
+//! [`chosen_view`] picks: layer 0 of a 2D map, and for a 3D map the known
+//! layer nearest the middle of the known heights (the picture's caption
+//! says which). When a chosen slice is empty the error says which layers do
+//! hold cells, so picking another is one step.
 
+pub mod annotate;
 pub mod colormap;
 pub mod plot;
+pub mod view;
+pub mod world_file;
 
+pub use view::{Axis, Slice, SliceRange, View};
+pub use world_file::{Placement, WorldFile};
+
+use crate::config::Dims;
 use crate::error::{Error, Result};
 use crate::estimate::{self, BetaPrior, Estimate};
-use crate::fixed::{self, UNKNOWN};
+use crate::fixed;
 use crate::map::{CellState, Map};
-use image::RgbImage;
-use std::path::Path;
+use image::{Rgb, RgbImage};
+use std::path::{Path, PathBuf};
+use view::CellRef;
 
 /// Unknown cells drawn around the known ones, so the edge of the map is visible.
 pub const MARGIN: u32 = 2;
@@ -41,162 +55,487 @@ pub enum Style {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderOptions {
     pub style: Style,
-    /// Height of the layer to draw, in metres; None = layer 0 (see module docs).
-    pub slice_z: Option<f64>,
-    /// Largest image, in pixels, that `render` will allocate (capped at
+    /// What the picture shows.
+    pub view: View,
+    /// Largest map part, in pixels, that `render` will allocate (capped at
     /// [`ABSOLUTE_MAX_PIXELS`]).
     pub max_pixels: u64,
     /// What to read out of each cell (log-odds, or a counting estimator).
     pub estimate: Estimate,
     /// Prior of the Beta-posterior estimators.
     pub prior: BetaPrior,
+    /// Draw the band under the map (resolution, caption, scale bar, colour
+    /// key). Without it the picture is the cells alone.
+    pub annotations: bool,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             style: Style::MapServer,
-            slice_z: None,
+            view: View::Auto,
             max_pixels: DEFAULT_MAX_PIXELS,
             estimate: Estimate::LogOdds,
             prior: BetaPrior::default(),
+            annotations: true,
         }
     }
 }
 
-/// The cell layer that `opts` selects.
-pub fn layer_of(map: &Map, opts: &RenderOptions) -> Result<i32> {
-    let Some(z) = opts.slice_z else {
-        return Ok(0);
+/// A rendered picture and what is needed to explain and place it.
+#[derive(Clone, Debug)]
+pub struct Picture {
+    pub image: RgbImage,
+    /// The view actually drawn ([`View::Auto`] resolved).
+    pub view: View,
+    /// What the picture shows, in words: `slice z=1.20..1.25 m (layer 24)`.
+    pub caption: String,
+    /// Width and height of the map part (the image's top-left corner).
+    pub map_size: (u32, u32),
+    /// Where the image lies in the world (for world files).
+    pub placement: Placement,
+    /// Where the overlays were drawn; None without annotations.
+    pub layout: Option<annotate::Layout>,
+}
+
+/// The cell layer of a horizontal slice at `z` metres; None = layer 0 (the
+/// layer a 2D map has). For writers that take one horizontal layer.
+pub fn layer_of(map: &Map, z: Option<f64>) -> Result<i32> {
+    match z {
+        None => Ok(0),
+        Some(z) => view::layer_at(z, map.config.resolution, "slice_z"),
+    }
+}
+
+/// The view [`View::Auto`] stands for: layer 0 of a 2D map; for a 3D map the
+/// known z layer nearest the middle of the lowest and highest known layers
+/// (the lower one on a tie), so the default picture of a room cuts its walls
+/// rather than its floor. Other views are returned as they are.
+pub fn chosen_view(map: &Map, view: View) -> View {
+    match view {
+        View::Auto => View::Slice(auto_slice(map)),
+        v => v,
+    }
+}
+
+fn auto_slice(map: &Map) -> Slice {
+    let r = map.config.resolution;
+    let z_slice = |layer: i32| Slice {
+        axis: Axis::Z,
+        at: (layer as f64 + 0.5) * r,
     };
-    let layer = (z / map.config.resolution).floor();
-    if !layer.is_finite() || layer < i32::MIN as f64 || layer > i32::MAX as f64 {
-        return Err(Error::Invalid {
-            what: "slice_z",
-            reason: format!("{z} m is not a height inside the map's grid"),
-        });
+    if map.config.dims == Dims::Two {
+        return z_slice(0);
     }
-    Ok(layer as i32)
+    let layers: std::collections::BTreeSet<i32> = map.known_cells().map(|(c, _)| c[2]).collect();
+    let (Some(&lo), Some(&hi)) = (layers.first(), layers.last()) else {
+        return z_slice(0);
+    };
+    let mid = (lo as i64 + hi as i64).div_euclid(2);
+    let nearest = layers
+        .iter()
+        .copied()
+        .min_by_key(|&l| ((l as i64 - mid).abs(), l))
+        .unwrap_or(0);
+    z_slice(nearest)
 }
 
-/// Every known cell of one layer as (x, y, value, index in the map's
-/// layers), reading only the bricks that intersect the layer.
-fn layer_cells(map: &Map, layer: i32) -> impl Iterator<Item = (i32, i32, i32, usize)> + '_ {
-    let shape = map.shape;
-    let cpb = shape.cells_per_brick();
-    let plane = (shape.edge(0) * shape.edge(1)) as usize;
-    let lz = (layer & (shape.edge(2) - 1)) as usize;
-    let brick_z = layer >> shape.log2[2];
-    map.bricks()
-        .enumerate()
-        .filter(move |(_, (key, _))| key[2] == brick_z)
-        .flat_map(move |(slot, (key, cells))| {
-            cells[lz * plane..(lz + 1) * plane]
-                .iter()
-                .enumerate()
-                .filter(|(_, v)| **v != UNKNOWN)
-                .map(move |(i, v)| {
-                    let c = shape.cell_at(key, lz * plane + i);
-                    (c[0], c[1], *v, slot * cpb + lz * plane + i)
-                })
-        })
-}
-
-pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
+/// The picture `opts` asks for, with its annotations when they are on.
+pub fn picture(map: &Map, opts: &RenderOptions) -> Result<Picture> {
     estimate::check(map, opts.estimate, opts.prior)?;
-    let layer = layer_of(map, opts)?;
-    let mut lo = [i64::MAX; 2];
-    let mut hi = [i64::MIN; 2];
-    for (x, y, _, _) in layer_cells(map, layer) {
-        lo = [lo[0].min(x as i64), lo[1].min(y as i64)];
-        hi = [hi[0].max(x as i64), hi[1].max(y as i64)];
-    }
-    if lo[0] > hi[0] {
-        return Err(empty_layer(map, layer));
-    }
-    let m = MARGIN as i64;
-    let w = (hi[0] - lo[0] + 1 + 2 * m) as u64;
-    let h = (hi[1] - lo[1] + 1 + 2 * m) as u64;
-    let pixels = w as u128 * h as u128;
-    let limit = opts.max_pixels.min(ABSOLUTE_MAX_PIXELS);
-    // Below the absolute limit both sides fit u32, as the image needs.
-    if pixels > limit as u128 {
+    let view = chosen_view(map, opts.view);
+    let grid = match view {
+        View::Auto => slice_picture_grid(map, opts, auto_slice(map))?,
+        View::Slice(s) => slice_picture_grid(map, opts, s)?,
+        View::Project(axis) => project_grid(map, opts, axis, whole_frame(map, axis)?)?,
+        View::HeightMap => heightmap_grid(map, opts, whole_frame(map, Axis::Z)?)?,
+    };
+    Ok(finish(map, opts, view, grid))
+}
+
+/// A single slice, framed by its own known cells.
+fn slice_picture_grid(map: &Map, opts: &RenderOptions, s: Slice) -> Result<Grid> {
+    let layer = view::layer_at(s.at, map.config.resolution, "slice")?;
+    let frame =
+        Frame::around(view::cells(map, s.axis, Some(layer)).map(|c| plane_of(s.axis, c.c)))
+            .ok_or_else(|| empty_slice(map, s.axis, layer))?;
+    slice_grid(map, opts, s.axis, layer, frame)
+}
+
+/// Renders the picture's image.
+pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
+    Ok(picture(map, opts)?.image)
+}
+
+/// One picture per slice position of `range`, all with the same frame (the
+/// bounding box of every known cell, seen along the axis), so they line up
+/// and an empty slice is an all-unknown picture rather than an error.
+pub fn slices(map: &Map, opts: &RenderOptions, range: &SliceRange) -> Result<Vec<Picture>> {
+    estimate::check(map, opts.estimate, opts.prior)?;
+    let r = map.config.resolution;
+    if range.step < r * (1.0 - 1e-9) {
         return Err(Error::Invalid {
-            what: "render size",
+            what: "slices",
             reason: format!(
-                "the image would be {w} x {h} = {pixels} pixels, over the limit of {limit} pixels \
-                 (raise max_pixels, at most {ABSOLUTE_MAX_PIXELS}, or use a coarser map)"
+                "the step {} m is finer than the map's {r} m cells: slices would repeat",
+                range.step
             ),
         });
     }
-    let unknown = match opts.style {
-        Style::MapServer => colormap::MAP_SERVER_UNKNOWN,
-        Style::Probability => colormap::PROBABILITY_UNKNOWN,
+    let frame = whole_frame(map, range.axis)?;
+    range
+        .positions()
+        .into_iter()
+        .map(|at| {
+            let layer = view::layer_at(at, r, "slices")?;
+            let grid = slice_grid(map, opts, range.axis, layer, frame)?;
+            let view = View::Slice(Slice {
+                axis: range.axis,
+                at,
+            });
+            Ok(finish(map, opts, view, grid))
+        })
+        .collect()
+}
+
+/// The file of the slice at `at` in a series written to `out`:
+/// `OUT-z1.20.png` beside `out` (its stem, the axis, the position with
+/// `decimals` decimals, its extension).
+pub fn slice_path(out: &Path, axis: Axis, at: f64, decimals: usize) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "png".into());
+    // "-0.00" names the same slice as "0.00".
+    let at = if at.abs() < 0.5 * 10f64.powi(-(decimals as i32)) {
+        0.0
+    } else {
+        at
     };
-    let mut img = RgbImage::from_pixel(w as u32, h as u32, unknown);
-    let (hits, misses) = map.count_layers();
-    let threshold = map.config.occupied_threshold;
-    for (x, y, v, i) in layer_cells(map, layer) {
-        let px = (x as i64 - lo[0] + m) as u32;
-        // Row 0 is the top of the picture, the largest y.
-        let py = (hi[1] + m - y as i64) as u32;
-        let colour = if opts.estimate == Estimate::LogOdds {
-            match opts.style {
-                Style::MapServer => colormap::map_server(map.state_of_value(v)),
-                Style::Probability => colormap::viridis(fixed::probability(v)),
-            }
-        } else {
-            let (h, ms) = (hits[i], misses[i]);
-            match (
-                estimate::of_cell(v, h, ms, opts.estimate, opts.prior),
-                opts.style,
-            ) {
-                (None, _) => unknown,
-                (Some(p), Style::Probability) => colormap::viridis(p),
-                (Some(p), Style::MapServer) => colormap::map_server(if p > threshold {
-                    CellState::Occupied
-                } else {
-                    CellState::Free
-                }),
-            }
-        };
-        img.put_pixel(px, py, colour);
-    }
-    Ok(img)
+    out.with_file_name(format!("{stem}-{axis}{at:.decimals$}.{ext}"))
+}
+
+/// Writes a picture as PNG atomically.
+pub fn write_picture(pic: &Picture, path: &Path) -> Result<()> {
+    plot::write_png(&pic.image, path)
 }
 
 /// Renders and writes a PNG atomically; returns (width, height).
 pub fn render_png(map: &Map, opts: &RenderOptions, path: &Path) -> Result<(u32, u32)> {
-    let img = render(map, opts)?;
-    let mut png = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| Error::io(path, std::io::Error::other(e)))?;
-    crate::io::write_atomic(path, &png)?;
-    Ok(img.dimensions())
+    let pic = picture(map, opts)?;
+    write_picture(&pic, path)?;
+    Ok(pic.image.dimensions())
 }
 
-/// The error for a layer without known cells, naming the layers that have some.
-fn empty_layer(map: &Map, layer: i32) -> Error {
-    let r = map.config.resolution;
-    let (zmin, zmax) = map
-        .known_cells()
-        .fold(None, |acc: Option<(i32, i32)>, (c, _)| {
-            Some(acc.map_or((c[2], c[2]), |(a, b)| (a.min(c[2]), b.max(c[2]))))
+/// (right, up) cell coordinates of a cell seen along `axis`.
+fn plane_of(axis: Axis, c: [i32; 3]) -> [i32; 2] {
+    let (u, v) = axis.plane();
+    [c[u.index()], c[v.index()]]
+}
+
+/// The cells shown, in plane coordinates: inclusive bounds, without margin.
+#[derive(Clone, Copy, Debug)]
+struct Frame {
+    lo: [i64; 2],
+    hi: [i64; 2],
+}
+
+impl Frame {
+    fn around(cells: impl Iterator<Item = [i32; 2]>) -> Option<Frame> {
+        cells.fold(None, |acc, c| {
+            let c = [c[0] as i64, c[1] as i64];
+            Some(match acc {
+                None => Frame { lo: c, hi: c },
+                Some(f) => Frame {
+                    lo: [f.lo[0].min(c[0]), f.lo[1].min(c[1])],
+                    hi: [f.hi[0].max(c[0]), f.hi[1].max(c[1])],
+                },
+            })
         })
-        .unzip();
+    }
+
+    /// Image size with the margin, checked against the pixel limit.
+    fn size(&self, opts: &RenderOptions) -> Result<(u32, u32)> {
+        let m = MARGIN as i64;
+        let w = (self.hi[0] - self.lo[0] + 1 + 2 * m) as u64;
+        let h = (self.hi[1] - self.lo[1] + 1 + 2 * m) as u64;
+        let pixels = w as u128 * h as u128;
+        let limit = opts.max_pixels.min(ABSOLUTE_MAX_PIXELS);
+        // Below the absolute limit both sides fit u32, as the image needs.
+        if pixels > limit as u128 {
+            return Err(Error::Invalid {
+                what: "render size",
+                reason: format!(
+                    "the image would be {w} x {h} = {pixels} pixels, over the limit of {limit} pixels \
+                     (raise max_pixels, at most {ABSOLUTE_MAX_PIXELS}, or use a coarser map)"
+                ),
+            });
+        }
+        Ok((w as u32, h as u32))
+    }
+
+    /// Pixel of a plane cell (row 0 is the largest "up" coordinate).
+    fn pixel(&self, p: [i32; 2]) -> (u32, u32) {
+        let m = MARGIN as i64;
+        (
+            (p[0] as i64 - self.lo[0] + m) as u32,
+            (self.hi[1] + m - p[1] as i64) as u32,
+        )
+    }
+}
+
+/// Every known cell's plane bounds: the frame of projections and series.
+fn whole_frame(map: &Map, axis: Axis) -> Result<Frame> {
+    Frame::around(view::cells(map, axis, None).map(|c| plane_of(axis, c.c))).ok_or_else(|| {
+        Error::Invalid {
+            what: "render",
+            reason: "the map is empty: it has no known cells to draw".into(),
+        }
+    })
+}
+
+/// A cell as the picture reads it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Reading {
+    p: f64,
+    occupied: bool,
+}
+
+/// The estimate of a cell; None when the estimator has no value for it.
+fn reading(map: &Map, opts: &RenderOptions, c: &CellRef) -> Option<Reading> {
+    if opts.estimate == Estimate::LogOdds {
+        return Some(Reading {
+            p: fixed::probability(c.v),
+            occupied: map.state_of_value(c.v) == CellState::Occupied,
+        });
+    }
+    let (hits, misses) = map.count_layers();
+    let p = estimate::of_cell(c.v, hits[c.i], misses[c.i], opts.estimate, opts.prior)?;
+    Some(Reading {
+        p,
+        occupied: p > map.config.occupied_threshold,
+    })
+}
+
+fn unknown_colour(style: Style) -> Rgb<u8> {
+    match style {
+        Style::MapServer => colormap::MAP_SERVER_UNKNOWN,
+        Style::Probability => colormap::PROBABILITY_UNKNOWN,
+    }
+}
+
+fn colour(r: Option<Reading>, style: Style) -> Rgb<u8> {
+    match (r, style) {
+        (None, _) => unknown_colour(style),
+        (Some(r), Style::Probability) => colormap::viridis(r.p),
+        (Some(r), Style::MapServer) => colormap::map_server(if r.occupied {
+            CellState::Occupied
+        } else {
+            CellState::Free
+        }),
+    }
+}
+
+/// The map part of a picture, and what the key needs to explain it.
+struct Grid {
+    image: RgbImage,
+    frame: Frame,
+    axis: Axis,
+    key: annotate::Key,
+}
+
+fn slice_grid(
+    map: &Map,
+    opts: &RenderOptions,
+    axis: Axis,
+    layer: i32,
+    frame: Frame,
+) -> Result<Grid> {
+    let (w, h) = frame.size(opts)?;
+    let mut image = RgbImage::from_pixel(w, h, unknown_colour(opts.style));
+    for c in view::cells(map, axis, Some(layer)) {
+        let (px, py) = frame.pixel(plane_of(axis, c.c));
+        image.put_pixel(px, py, colour(reading(map, opts, &c), opts.style));
+    }
+    Ok(Grid {
+        image,
+        frame,
+        axis,
+        key: annotate::Key::of_style(opts.style),
+    })
+}
+
+/// For every pixel of `frame`, the cell along `axis` that ranks highest
+/// (the first of equals): its index in `found`, or None.
+fn fold_columns<R: PartialOrd>(
+    map: &Map,
+    axis: Axis,
+    frame: Frame,
+    (w, h): (u32, u32),
+    rank: impl Fn(&CellRef) -> Option<R>,
+) -> (Vec<Option<u32>>, Vec<CellRef>) {
+    let mut best: Vec<Option<u32>> = vec![None; w as usize * h as usize];
+    let mut found: Vec<CellRef> = Vec::new();
+    let mut ranks: Vec<R> = Vec::new();
+    for c in view::cells(map, axis, None) {
+        let Some(r) = rank(&c) else { continue };
+        let (px, py) = frame.pixel(plane_of(axis, c.c));
+        let slot = &mut best[py as usize * w as usize + px as usize];
+        match slot {
+            Some(b) if ranks[*b as usize] >= r => {}
+            Some(b) => {
+                found[*b as usize] = c;
+                ranks[*b as usize] = r;
+            }
+            None => {
+                *slot = Some(found.len() as u32);
+                found.push(c);
+                ranks.push(r);
+            }
+        }
+    }
+    (best, found)
+}
+
+fn project_grid(map: &Map, opts: &RenderOptions, axis: Axis, frame: Frame) -> Result<Grid> {
+    let (w, h) = frame.size(opts)?;
+    // Occupied first, then the probability: "occupied wins" even where the
+    // estimate's threshold and its probability could disagree.
+    let (best, found) = fold_columns(map, axis, frame, (w, h), |c| {
+        reading(map, opts, c).map(|r| (r.occupied, r.p))
+    });
+    let image = RgbImage::from_fn(w, h, |x, y| {
+        let r = best[(y * w + x) as usize].and_then(|b| reading(map, opts, &found[b as usize]));
+        colour(r, opts.style)
+    });
+    Ok(Grid {
+        image,
+        frame,
+        axis,
+        key: annotate::Key::of_style(opts.style),
+    })
+}
+
+fn heightmap_grid(map: &Map, opts: &RenderOptions, frame: Frame) -> Result<Grid> {
+    let (w, h) = frame.size(opts)?;
+    // A column's top occupied cell, else any known cell (free, nothing
+    // occupied); cells the estimator has no value for are not known.
+    let (best, found) = fold_columns(map, Axis::Z, frame, (w, h), |c| {
+        reading(map, opts, c).map(|r| (r.occupied, if r.occupied { c.c[2] } else { 0 }))
+    });
+    let top = |b: &Option<u32>| {
+        b.map(|b| &found[b as usize])
+            .filter(|c| reading(map, opts, c).is_some_and(|r| r.occupied))
+            .map(|c| c.c[2])
+    };
+    let (lo, hi) = best
+        .iter()
+        .filter_map(top)
+        .fold((i32::MAX, i32::MIN), |(a, b), z| (a.min(z), b.max(z)));
+    let t = |z: i32| {
+        if hi > lo {
+            (z - lo) as f64 / (hi - lo) as f64
+        } else {
+            0.5
+        }
+    };
+    let image = RgbImage::from_fn(w, h, |x, y| {
+        let b = &best[(y * w + x) as usize];
+        match (b, top(b)) {
+            (_, Some(z)) => colormap::viridis(t(z)),
+            (Some(_), None) => colormap::HEIGHT_FREE,
+            (None, None) => colormap::PROBABILITY_UNKNOWN,
+        }
+    });
+    let r = map.config.resolution;
+    let key = annotate::Key::Height {
+        range: (lo <= hi).then(|| (lo as f64 * r, hi as f64 * r)),
+    };
+    Ok(Grid {
+        image,
+        frame,
+        axis: Axis::Z,
+        key,
+    })
+}
+
+/// Caption, placement and annotations of a drawn grid.
+fn finish(map: &Map, opts: &RenderOptions, view: View, grid: Grid) -> Picture {
+    let r = map.config.resolution;
+    let caption = caption(view, r);
+    let map_size = grid.image.dimensions();
+    let m = MARGIN as i64;
+    let (right, up) = grid.axis.plane();
+    let (image, layout) = if opts.annotations {
+        let lines = [
+            annotate::describe_resolution(r, right, up, opts.estimate),
+            caption.clone(),
+        ];
+        let (img, layout) = annotate::annotate(&grid.image, r, &lines, &grid.key);
+        (img, Some(layout))
+    } else {
+        (grid.image, None)
+    };
+    let placement = Placement {
+        resolution: r,
+        right,
+        up,
+        left: (grid.frame.lo[0] - m) as f64 * r,
+        top: (grid.frame.hi[1] + m + 1) as f64 * r,
+        width: image.width(),
+        height: image.height(),
+        caption: caption.clone(),
+        map_server_greys: opts.style == Style::MapServer && !matches!(view, View::HeightMap),
+    };
+    Picture {
+        image,
+        view,
+        caption,
+        map_size,
+        placement,
+        layout,
+    }
+}
+
+/// What a view shows, in words, with the cell layer of a slice.
+pub fn caption(view: View, resolution: f64) -> String {
+    let r = resolution;
+    match view {
+        View::Auto => "layer 0".into(),
+        View::Slice(s) => match view::layer_at(s.at, r, "slice") {
+            Ok(l) => format!(
+                "slice {}={}..{} m (layer {l})",
+                s.axis,
+                plot::format_tick(l as f64 * r, r),
+                plot::format_tick((l as f64 + 1.0) * r, r)
+            ),
+            Err(_) => format!("slice {}={} m", s.axis, s.at),
+        },
+        View::Project(a) => format!("projection along {a}: the most occupied cell of each column"),
+        View::HeightMap => "height map: top occupied voxel of each z column".into(),
+    }
+}
+
+/// The error for a slice without known cells, naming the layers that have some.
+fn empty_slice(map: &Map, axis: Axis, layer: i32) -> Error {
+    let r = map.config.resolution;
     let here = format!(
-        "map has no known cells in layer z={layer} ({:.4} to {:.4} m)",
+        "map has no known cells in layer {axis}={layer} ({:.4} to {:.4} m)",
         layer as f64 * r,
         (layer as f64 + 1.0) * r
     );
-    let reason = match (zmin, zmax) {
-        (Some(a), Some(b)) => format!(
-            "{here}; its known cells are in layers z={a}..={b} ({:.4} to {:.4} m): \
-             pick one with --slice z=H (metres)",
+    let reason = match view::known_range(map, axis) {
+        Some((a, b)) => format!(
+            "{here}; its known cells are in layers {axis}={a}..={b} ({:.4} to {:.4} m): \
+             pick one with --slice {axis}=M (metres)",
             a as f64 * r,
             (b as f64 + 1.0) * r
         ),
-        _ => format!("{here}: the map is empty"),
+        None => format!("{here}: the map is empty"),
     };
     Error::Invalid {
         what: "render slice",

@@ -1,0 +1,281 @@
+//! The band under a map picture that explains it: the resolution and the
+//! picture's axes, a caption (what is shown), a scale bar in metres and a
+//! colour key (a colour bar for probability and height pictures, swatches
+//! for map_server greys).
+//!
+//! The band is white, drawn below the map part; when its contents are wider
+//! than the map the image grows to the right (white as well). The map's
+//! pixels are never drawn over.
+
+use super::colormap;
+use super::plot::{self, draw_text, text_width, BLACK, WHITE};
+use super::view::Axis;
+use super::Style;
+use crate::estimate::Estimate;
+use image::{Rgb, RgbImage};
+
+/// Space around and between the band's rows, in pixels.
+const PAD: u32 = 6;
+/// Height of a text row (8-pixel glyphs plus spacing).
+const LINE: u32 = 14;
+/// Thickness of the scale bar.
+pub const BAR_HEIGHT: u32 = 4;
+/// Size of a colour bar.
+pub const RAMP_WIDTH: u32 = 128;
+pub const RAMP_HEIGHT: u32 = 10;
+/// Edge of a colour swatch, its 1-pixel black border included.
+const SWATCH: u32 = 10;
+/// The scale bar is at most this long, or a quarter of the map, if longer.
+const BAR_TARGET: u32 = 60;
+
+/// What the colour key explains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Key {
+    /// Occupied, free and unknown greys.
+    MapServer,
+    /// A colour bar from P = 0 to 1, and the unknown colour.
+    Probability,
+    /// A colour bar over the height range (metres) of the top occupied
+    /// voxels (None when no column has one), plus the colours of columns
+    /// with nothing occupied and of unknown columns.
+    Height { range: Option<(f64, f64)> },
+}
+
+impl Key {
+    pub fn of_style(style: Style) -> Key {
+        match style {
+            Style::MapServer => Key::MapServer,
+            Style::Probability => Key::Probability,
+        }
+    }
+}
+
+/// A rectangle of pixels: left, top, width, height.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Rect {
+    pub x: u32,
+    pub y: u32,
+    pub w: u32,
+    pub h: u32,
+}
+
+/// Where the overlays were drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layout {
+    /// First row of the band (the map part's height).
+    pub band_top: u32,
+    /// The scale bar (black, `BAR_HEIGHT` rows) and the metres it stands for.
+    pub scale_bar: Rect,
+    pub scale_metres: f64,
+    /// The colour bar: column k has the ramp colour at k / (w - 1).
+    pub colour_bar: Option<Rect>,
+}
+
+/// The first text row: cell size, the picture's axes and the estimator.
+pub fn describe_resolution(resolution: f64, right: Axis, up: Axis, est: Estimate) -> String {
+    let mut s = format!("{resolution} m/cell, +{right} right, +{up} up");
+    if est != Estimate::LogOdds {
+        s += &format!(", estimate {}", est.name());
+    }
+    s
+}
+
+/// The scale bar for a map part `map_width` pixels wide: the longest
+/// 1, 2 or 5 x 10^k metres that fits in max(60 px, a quarter of the map),
+/// and its length in pixels, `round(metres / resolution)` (at least 1).
+pub fn scale_bar(resolution: f64, map_width: u32) -> (f64, u32) {
+    let target = BAR_TARGET.max(map_width / 4) as f64 * resolution;
+    let mag = 10f64.powf(target.log10().floor());
+    let metres = [5.0, 2.0, 1.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|m| *m <= target * (1.0 + 1e-9))
+        .unwrap_or(mag);
+    let px = ((metres / resolution).round() as u32).max(1);
+    (metres, px)
+}
+
+/// "2 m", "0.5 m": as many decimals as the length needs.
+fn metres_label(m: f64) -> String {
+    format!("{} m", plot::format_tick(m, m))
+}
+
+/// One piece of a key row, left to right.
+enum Item {
+    Text(String),
+    /// A colour bar.
+    Ramp,
+    Swatch(Rgb<u8>),
+    Gap,
+}
+
+impl Item {
+    fn width(&self) -> u32 {
+        match self {
+            Item::Text(s) => text_width(s, 1),
+            Item::Ramp => RAMP_WIDTH,
+            Item::Swatch(_) => SWATCH,
+            Item::Gap => 4,
+        }
+    }
+}
+
+fn key_items(key: &Key) -> Vec<Item> {
+    use Item::*;
+    let t = |s: &str| Text(s.to_string());
+    match *key {
+        Key::MapServer => vec![
+            Swatch(colormap::MAP_SERVER_OCCUPIED),
+            Gap,
+            t("occupied"),
+            Gap,
+            Gap,
+            Swatch(colormap::MAP_SERVER_FREE),
+            Gap,
+            t("free"),
+            Gap,
+            Gap,
+            Swatch(colormap::MAP_SERVER_UNKNOWN),
+            Gap,
+            t("unknown"),
+        ],
+        Key::Probability => vec![
+            t("P(occupied) 0"),
+            Gap,
+            Ramp,
+            Gap,
+            t("1"),
+            Gap,
+            Gap,
+            Swatch(colormap::PROBABILITY_UNKNOWN),
+            Gap,
+            t("unknown"),
+        ],
+        Key::Height { range } => {
+            let mut v = match range {
+                Some((lo, hi)) => vec![
+                    t(&format!("top occupied z (m) {lo:.2}")),
+                    Gap,
+                    Ramp,
+                    Gap,
+                    t(&format!("{hi:.2}")),
+                ],
+                None => vec![t("no occupied voxel")],
+            };
+            v.extend([
+                Gap,
+                Gap,
+                Swatch(colormap::HEIGHT_FREE),
+                Gap,
+                t("none occupied"),
+                Gap,
+                Gap,
+                Swatch(colormap::PROBABILITY_UNKNOWN),
+                Gap,
+                t("unknown"),
+            ]);
+            v
+        }
+    }
+}
+
+fn fill(img: &mut RgbImage, r: Rect, c: Rgb<u8>) {
+    for y in r.y..(r.y + r.h).min(img.height()) {
+        for x in r.x..(r.x + r.w).min(img.width()) {
+            img.put_pixel(x, y, c);
+        }
+    }
+}
+
+/// The map part with the band under it.
+pub fn annotate(map: &RgbImage, resolution: f64, lines: &[String], key: &Key) -> (RgbImage, Layout) {
+    let (mw, mh) = map.dimensions();
+    let items = key_items(key);
+    let key_w: u32 = items.iter().map(Item::width).sum();
+    let (metres, bar_px) = scale_bar(resolution, mw);
+    let label = metres_label(metres);
+    let bar_w = bar_px + 6 + text_width(&label, 1);
+    let content = lines
+        .iter()
+        .map(|l| text_width(l, 1))
+        .chain([key_w, bar_w])
+        .max()
+        .unwrap_or(0);
+    let width = mw.max(content + 2 * PAD);
+    let text_top = mh + PAD;
+    let bar_top = text_top + lines.len() as u32 * LINE + 4;
+    let key_top = bar_top + BAR_HEIGHT + 3 + PAD;
+    let height = key_top + RAMP_HEIGHT + PAD;
+
+    let mut img = RgbImage::from_pixel(width, height, WHITE);
+    image::imageops::replace(&mut img, map, 0, 0);
+    for (i, l) in lines.iter().enumerate() {
+        let y = text_top + i as u32 * LINE;
+        draw_text(&mut img, PAD as i64, y as i64, l, 1, BLACK);
+    }
+
+    let scale_bar = Rect {
+        x: PAD,
+        y: bar_top,
+        w: bar_px,
+        h: BAR_HEIGHT,
+    };
+    fill(&mut img, scale_bar, BLACK);
+    // End ticks, 3 px beyond the bar on either side, inside its length.
+    for x in [PAD, PAD + bar_px - 1] {
+        fill(&mut img, Rect { x, y: bar_top - 3, w: 1, h: BAR_HEIGHT + 6 }, BLACK);
+    }
+    let label_x = PAD + bar_px + 6;
+    draw_text(&mut img, label_x as i64, bar_top as i64 - 2, &label, 1, BLACK);
+
+    let mut x = PAD;
+    let mut colour_bar = None;
+    for item in &items {
+        match item {
+            Item::Text(s) => {
+                draw_text(&mut img, x as i64, key_top as i64 + 1, s, 1, BLACK);
+            }
+            Item::Ramp => {
+                let r = Rect {
+                    x,
+                    y: key_top,
+                    w: RAMP_WIDTH,
+                    h: RAMP_HEIGHT,
+                };
+                for k in 0..RAMP_WIDTH {
+                    let c = colormap::viridis(k as f64 / (RAMP_WIDTH - 1) as f64);
+                    fill(&mut img, Rect { x: x + k, w: 1, ..r }, c);
+                }
+                colour_bar = Some(r);
+            }
+            Item::Swatch(c) => {
+                let r = Rect {
+                    x,
+                    y: key_top,
+                    w: SWATCH,
+                    h: SWATCH,
+                };
+                fill(&mut img, r, BLACK);
+                fill(
+                    &mut img,
+                    Rect {
+                        x: x + 1,
+                        y: key_top + 1,
+                        w: SWATCH - 2,
+                        h: SWATCH - 2,
+                    },
+                    *c,
+                );
+            }
+            Item::Gap => {}
+        }
+        x += item.width();
+    }
+    let layout = Layout {
+        band_top: mh,
+        scale_bar,
+        scale_metres: metres,
+        colour_bar,
+    };
+    (img, layout)
+}
