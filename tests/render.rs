@@ -1,19 +1,35 @@
 //! Rendering: exact colours at exact pixels (with +y up), the colour map's
-//! order, slicing 3D maps, and the errors for empty and oversized pictures.
+//! order, slices across every axis, slice series, projections and height
+//! maps of 3D maps, the band that explains a picture (scale bar, colour
+//! bar), world files, estimates, the `render` command's flags, and the
+//! errors for empty and oversized pictures.
 
-use occmap::render::colormap::{self, PROBABILITY_UNKNOWN};
-use occmap::render::{render, render_png, RenderOptions, Style, MARGIN};
+use occmap::estimate::{BetaPrior, Estimate};
+use occmap::render::colormap::{self, HEIGHT_FREE, PROBABILITY_UNKNOWN};
+use occmap::render::world_file::{self, WorldFile};
+use occmap::render::{
+    annotate, chosen_view, picture, render, render_png, slice_path, slices, Axis, RenderOptions,
+    Slice, SliceRange, Style, View, MARGIN,
+};
 use occmap::{Error, Map, MapConfig};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 const OCC: [u8; 3] = [0, 0, 0];
 const FREE: [u8; 3] = [254, 254, 254];
 const UNK: [u8; 3] = [205, 205, 205];
 
+/// The cells alone: the pictures these exact-pixel tests look at.
 fn opts(style: Style) -> RenderOptions {
     RenderOptions {
         style,
+        annotations: false,
         ..Default::default()
     }
+}
+
+fn z_slice(at: f64) -> View {
+    View::Slice(Slice { axis: Axis::Z, at })
 }
 
 /// Occupied at (3, 5), free at (-2, 1), p = 0.5 (free: not above the
@@ -137,7 +153,7 @@ fn slice_picks_the_right_layer_of_a_3d_map() {
 
     let one_cell = |slice: Option<f64>, colour: [u8; 3]| {
         let o = RenderOptions {
-            slice_z: slice,
+            view: slice.map_or(View::Auto, z_slice),
             ..opts(Style::MapServer)
         };
         let img = render(&map, &o).unwrap();
@@ -156,11 +172,12 @@ fn slice_picks_the_right_layer_of_a_3d_map() {
     one_cell(Some(0.2), FREE);
     one_cell(Some(-0.25), OCC);
     one_cell(Some(0.05), OCC);
-    one_cell(None, OCC);
+    // No slice: the known layer nearest the middle of -3..=9 (3) is 2.
+    one_cell(None, FREE);
     one_cell(Some(0.95), OCC);
 
     let o = RenderOptions {
-        slice_z: Some(0.5),
+        view: z_slice(0.5),
         ..opts(Style::MapServer)
     };
     let reason = invalid_reason(render(&map, &o));
@@ -169,7 +186,7 @@ fn slice_picks_the_right_layer_of_a_3d_map() {
     assert!(reason.contains("--slice"), "{reason}");
 
     let o = RenderOptions {
-        slice_z: Some(f64::NAN),
+        view: z_slice(f64::NAN),
         ..opts(Style::MapServer)
     };
     assert!(matches!(render(&map, &o), Err(Error::Invalid { .. })));
@@ -242,4 +259,694 @@ fn png_file_matches_render() {
     assert!(render_png(&empty, &opts(Style::MapServer), &path).is_err());
     assert_eq!(std::fs::read(&path).unwrap(), before);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn annotated(style: Style) -> RenderOptions {
+    RenderOptions {
+        annotations: true,
+        ..opts(style)
+    }
+}
+
+/// Asserts a picture is exactly `unknown` except at the listed pixels.
+fn assert_pixels(
+    img: &image::RgbImage,
+    unknown: [u8; 3],
+    cells: &[((u32, u32), [u8; 3])],
+    what: &str,
+) {
+    for (px, py, rgb) in img.enumerate_pixels() {
+        let want = cells
+            .iter()
+            .find(|(p, _)| *p == (px, py))
+            .map_or(unknown, |(_, c)| *c);
+        assert_eq!(rgb.0, want, "{what}: pixel ({px}, {py})");
+    }
+}
+
+/// A 3D map at 0.1 m: occupied (1, 2, 3), free (4, 2, 3) and (1, 5, 3),
+/// occupied (1, 2, 6) in another brick.
+fn cube_map() -> Map {
+    let config = MapConfig::new_3d(0.1);
+    let f = config.fixed();
+    let mut map = Map::new(config);
+    map.set([1, 2, 3], f.l_max);
+    map.set([4, 2, 3], f.l_min);
+    map.set([1, 5, 3], f.l_min);
+    map.set([1, 2, 6], f.l_max);
+    map
+}
+
+fn slice(axis: Axis, at: f64) -> RenderOptions {
+    RenderOptions {
+        view: View::Slice(Slice { axis, at }),
+        ..opts(Style::MapServer)
+    }
+}
+
+#[test]
+fn slices_across_each_axis_land_the_right_pixels() {
+    let map = cube_map();
+    let m = MARGIN;
+    // z = 0.35: layer 3, +x right, +y up. Cells x 1..=4, y 2..=5.
+    let img = render(&map, &slice(Axis::Z, 0.35)).unwrap();
+    assert_eq!(img.dimensions(), (4 + 2 * m, 4 + 2 * m));
+    let at = |x: u32, y: u32| (x - 1 + m, 5 - y + m);
+    let cells = [(at(1, 2), OCC), (at(4, 2), FREE), (at(1, 5), FREE)];
+    assert_pixels(&img, UNK, &cells, "z slice");
+
+    // y = 0.2: layer 2, +x right, +z up. Cells x 1..=4, z 3..=6.
+    let img = render(&map, &slice(Axis::Y, 0.2)).unwrap();
+    assert_eq!(img.dimensions(), (4 + 2 * m, 4 + 2 * m));
+    let at = |x: u32, z: u32| (x - 1 + m, 6 - z + m);
+    let cells = [(at(1, 3), OCC), (at(4, 3), FREE), (at(1, 6), OCC)];
+    assert_pixels(&img, UNK, &cells, "y slice");
+
+    // x = 0.15: layer 1, +y right, +z up. Cells y 2..=5, z 3..=6.
+    let img = render(&map, &slice(Axis::X, 0.15)).unwrap();
+    assert_eq!(img.dimensions(), (4 + 2 * m, 4 + 2 * m));
+    let at = |y: u32, z: u32| (y - 2 + m, 6 - z + m);
+    let cells = [(at(2, 3), OCC), (at(5, 3), FREE), (at(2, 6), OCC)];
+    assert_pixels(&img, UNK, &cells, "x slice");
+
+    // An x slice with nothing in it names the layers that hold cells.
+    let reason = invalid_reason(render(&map, &slice(Axis::X, 0.95)));
+    assert!(reason.contains("layer x=9"), "{reason}");
+    assert!(reason.contains("x=1..=4"), "{reason}");
+    assert!(reason.contains("--slice x="), "{reason}");
+}
+
+#[test]
+fn the_default_slice_of_a_3d_map_is_the_known_layer_nearest_the_middle() {
+    let map = cube_map();
+    // Known layers 3 and 6: the middle 4 is empty; 3 is as near as 6... no:
+    // |3 - 4| = 1 < |6 - 4| = 2.
+    let View::Slice(s) = chosen_view(&map, View::Auto) else {
+        panic!("Auto must become a slice");
+    };
+    assert_eq!(s.axis, Axis::Z);
+    assert_eq!((s.at / 0.1).floor() as i32, 3);
+    let pic = picture(&map, &opts(Style::MapServer)).unwrap();
+    assert_eq!(pic.caption, "slice z=0.3..0.4 m (layer 3)");
+    assert_eq!(pic.image, render(&map, &slice(Axis::Z, 0.35)).unwrap());
+    // A 2D map: layer 0.
+    let View::Slice(s) = chosen_view(&hand_map(), View::Auto) else {
+        panic!("Auto must become a slice");
+    };
+    assert_eq!((s.at / 0.05).floor() as i32, 0);
+}
+
+#[test]
+fn projection_keeps_the_most_occupied_cell_of_each_column() {
+    let config = MapConfig::new_3d(0.1);
+    let f = config.fixed();
+    let mut map = Map::new(config);
+    // Column (0, 0): free at z 0, occupied at z 9 (another brick).
+    map.set([0, 0, 0], f.l_min);
+    map.set([0, 0, 9], f.l_max);
+    // Column (2, 0): free twice, p(-100) above p(l_min).
+    map.set([2, 0, 1], f.l_min);
+    map.set([2, 0, 4], -100);
+    // Column (0, 3): one occupied cell, just above the threshold.
+    map.set([0, 3, -5], f.l_occupied + 1);
+    let m = MARGIN;
+    let at = |x: u32, y: u32| (x + m, 3 - y + m);
+    let o = RenderOptions {
+        view: View::Project(Axis::Z),
+        ..opts(Style::MapServer)
+    };
+    let img = render(&map, &o).unwrap();
+    assert_eq!(img.dimensions(), (3 + 2 * m, 4 + 2 * m));
+    let cells = [(at(0, 0), OCC), (at(2, 0), FREE), (at(0, 3), OCC)];
+    assert_pixels(&img, UNK, &cells, "map-server projection");
+
+    let o = RenderOptions {
+        style: Style::Probability,
+        ..o
+    };
+    let img = render(&map, &o).unwrap();
+    let p = |v: i32| colormap::viridis(occmap::fixed::probability(v)).0;
+    let cells = [
+        (at(0, 0), p(f.l_max)),
+        (at(2, 0), p(-100)),
+        (at(0, 3), p(f.l_occupied + 1)),
+    ];
+    assert_pixels(
+        &img,
+        PROBABILITY_UNKNOWN.0,
+        &cells,
+        "probability projection",
+    );
+
+    // Along x the picture is +y right, +z up: column (y 0, z 9) is occupied.
+    let o = RenderOptions {
+        view: View::Project(Axis::X),
+        ..opts(Style::MapServer)
+    };
+    let img = render(&map, &o).unwrap();
+    // y 0..=3, z -5..=9.
+    assert_eq!(img.dimensions(), (4 + 2 * m, 15 + 2 * m));
+    let at = |y: u32, z: i32| (y + m, (9 - z) as u32 + m);
+    let cells = [
+        (at(0, 9), OCC),
+        (at(0, 0), FREE),
+        (at(0, 1), FREE),
+        (at(0, 4), FREE),
+        (at(3, -5), OCC),
+    ];
+    assert_pixels(&img, UNK, &cells, "projection along x");
+}
+
+#[test]
+fn heightmap_colours_the_top_occupied_voxel_of_each_column() {
+    let config = MapConfig::new_3d(0.1);
+    let f = config.fixed();
+    let mut map = Map::new(config);
+    // Tops at z layers 1, 3 (below a free cell) and 5; one free column.
+    map.set([0, 0, 1], f.l_max);
+    map.set([1, 0, 1], f.l_max);
+    map.set([1, 0, 3], f.l_max);
+    map.set([1, 0, 4], f.l_min);
+    map.set([2, 0, 5], f.l_max);
+    map.set([2, 0, 0], f.l_max);
+    map.set([3, 0, 2], f.l_min);
+    let o = RenderOptions {
+        view: View::HeightMap,
+        ..opts(Style::MapServer)
+    };
+    let pic = picture(&map, &o).unwrap();
+    let m = MARGIN;
+    assert_eq!(pic.image.dimensions(), (4 + 2 * m, 1 + 2 * m));
+    let at = |x: u32| (x + m, m);
+    let cells = [
+        (at(0), colormap::viridis(0.0).0),
+        (at(1), colormap::viridis(0.5).0),
+        (at(2), colormap::viridis(1.0).0),
+        (at(3), HEIGHT_FREE.0),
+    ];
+    assert_pixels(&pic.image, PROBABILITY_UNKNOWN.0, &cells, "height map");
+
+    // The legend: a colour bar over 0.10 .. 0.50 m.
+    let pic = picture(
+        &map,
+        &RenderOptions {
+            annotations: true,
+            ..o
+        },
+    )
+    .unwrap();
+    let bar = pic.layout.unwrap().colour_bar.expect("a height colour bar");
+    for k in [0, bar.w / 2, bar.w - 1] {
+        let want = colormap::viridis(k as f64 / (bar.w - 1) as f64);
+        assert_eq!(
+            *pic.image.get_pixel(bar.x + k, bar.y),
+            want,
+            "bar column {k}"
+        );
+    }
+}
+
+/// Pixels of row `y` from `x0` on that are black, until the first that is not.
+fn black_run(img: &image::RgbImage, x0: u32, y: u32) -> u32 {
+    (x0..img.width())
+        .take_while(|&x| img.get_pixel(x, y).0 == OCC)
+        .count() as u32
+}
+
+#[test]
+fn scale_bar_is_n_metres_over_the_resolution() {
+    // 10 pixels wide at 5 cm: 60 px is 3 m, the nicest below is 2 m, 40 px.
+    assert_eq!(annotate::scale_bar(0.05, 10), (2.0, 40));
+    // 1000 px wide: a quarter is 250 px, 12.5 m; 10 m is 200 px.
+    assert_eq!(annotate::scale_bar(0.05, 1000), (10.0, 200));
+    // 8 cm, 491 px: 122 px is 9.76 m; 5 m is 62.5 px, drawn 63 (rounded).
+    assert_eq!(annotate::scale_bar(0.08, 491), (5.0, 63));
+    // 1 mm cells: 60 px is 6 cm; 5 cm is 50 px.
+    let (metres, px) = annotate::scale_bar(0.001, 10);
+    assert!((metres - 0.05).abs() < 1e-12 && px == 50, "{metres} {px}");
+
+    let map = hand_map();
+    let pic = picture(&map, &annotated(Style::MapServer)).unwrap();
+    let layout = pic.layout.unwrap();
+    let bar = layout.scale_bar;
+    assert_eq!((layout.scale_metres, bar.w), (2.0, 40));
+    // Every row of the bar is exactly 40 black pixels, white on both sides
+    // (the end ticks stand above and below it).
+    for y in bar.y..bar.y + bar.h {
+        assert_eq!(pic.image.get_pixel(bar.x - 1, y).0, [255; 3], "row {y}");
+        assert_eq!(black_run(&pic.image, bar.x, y), 40, "row {y}");
+    }
+    assert!(bar.y >= pic.map_size.1, "the bar is under the map");
+}
+
+#[test]
+fn annotations_add_a_band_and_keep_the_map_pixels() {
+    let map = hand_map();
+    for style in [Style::MapServer, Style::Probability] {
+        let plain = render(&map, &opts(style)).unwrap();
+        let pic = picture(&map, &annotated(style)).unwrap();
+        assert_eq!(pic.map_size, plain.dimensions());
+        assert!(pic.image.height() > plain.height() && pic.image.width() >= plain.width());
+        for (x, y, p) in plain.enumerate_pixels() {
+            assert_eq!(pic.image.get_pixel(x, y), p, "{style:?} ({x}, {y})");
+        }
+        // The default options annotate.
+        assert_eq!(
+            render(
+                &map,
+                &RenderOptions {
+                    style,
+                    ..Default::default()
+                }
+            )
+            .unwrap(),
+            pic.image
+        );
+        let layout = pic.layout.unwrap();
+        match style {
+            // Map-server pictures get swatches, not a colour bar.
+            Style::MapServer => assert_eq!(layout.colour_bar, None),
+            Style::Probability => {
+                let bar = layout.colour_bar.expect("a probability colour bar");
+                assert_eq!(
+                    (bar.w, bar.h),
+                    (annotate::RAMP_WIDTH, annotate::RAMP_HEIGHT)
+                );
+                for k in 0..bar.w {
+                    let want = colormap::viridis(k as f64 / (bar.w - 1) as f64);
+                    for y in bar.y..bar.y + bar.h {
+                        assert_eq!(*pic.image.get_pixel(bar.x + k, y), want);
+                    }
+                }
+            }
+        }
+        // Without annotations: no band, no bar, no layout.
+        let off = picture(&map, &opts(style)).unwrap();
+        assert!(off.layout.is_none());
+        assert_eq!(off.image, plain);
+        assert_eq!(off.image.dimensions(), off.map_size);
+    }
+}
+
+#[test]
+fn slice_series_share_one_frame() {
+    let map = cube_map();
+    let range: SliceRange = "z=0.0:0.7:0.1".parse().unwrap();
+    assert_eq!(range.positions().len(), 8);
+    let pics = slices(&map, &opts(Style::MapServer), &range).unwrap();
+    assert_eq!(pics.len(), 8);
+    let m = MARGIN;
+    for (k, pic) in pics.iter().enumerate() {
+        // The whole map seen from above: x 1..=4, y 2..=5.
+        assert_eq!(pic.image.dimensions(), (4 + 2 * m, 4 + 2 * m), "slice {k}");
+        let at = |x: u32, y: u32| (x - 1 + m, 5 - y + m);
+        let cells: Vec<((u32, u32), [u8; 3])> = match k {
+            3 => vec![(at(1, 2), OCC), (at(4, 2), FREE), (at(1, 5), FREE)],
+            6 => vec![(at(1, 2), OCC)],
+            _ => vec![],
+        };
+        assert_pixels(&pic.image, UNK, &cells, &format!("slice {k}"));
+    }
+    // A step finer than a cell would repeat layers.
+    let fine: SliceRange = "z=0:1:0.05".parse().unwrap();
+    let reason = match slices(&map, &opts(Style::MapServer), &fine) {
+        Err(Error::Invalid { reason, .. }) => reason,
+        other => panic!("expected an error, got {:?}", other.map(|p| p.len())),
+    };
+    assert!(reason.contains("finer than"), "{reason}");
+
+    let out = Path::new("/d/room.png");
+    assert_eq!(
+        slice_path(out, Axis::Z, 1.2, 2),
+        PathBuf::from("/d/room-z1.20.png")
+    );
+    assert_eq!(
+        slice_path(out, Axis::X, -0.4, 2),
+        PathBuf::from("/d/room-x-0.40.png")
+    );
+    assert_eq!(
+        slice_path(out, Axis::Y, -0.0001, 2),
+        PathBuf::from("/d/room-y0.00.png")
+    );
+    assert_eq!("z=0:1:0.05".parse::<SliceRange>().unwrap().decimals(), 2);
+    assert_eq!("z=0:1:0.125".parse::<SliceRange>().unwrap().decimals(), 3);
+}
+
+#[test]
+fn slice_flags_parse_or_say_why_not() {
+    let s: Slice = "y=-1.5".parse().unwrap();
+    assert_eq!(
+        s,
+        Slice {
+            axis: Axis::Y,
+            at: -1.5
+        }
+    );
+    for (bad, says) in [
+        ("1.2", "expected AXIS=METRES"),
+        ("w=1", "not an axis"),
+        ("z=abc", "not a number"),
+        ("z=inf", "not a finite"),
+    ] {
+        let e = bad.parse::<Slice>().unwrap_err();
+        assert!(e.contains(says), "{bad}: {e}");
+    }
+    let r: SliceRange = "z=0.2:2.0:0.2".parse().unwrap();
+    assert_eq!(r.positions().len(), 10);
+    assert!((r.positions()[9] - 2.0).abs() < 1e-9);
+    for (bad, says) in [
+        ("z=0:1", "START:STOP:STEP"),
+        ("z=1:0:0.1", "below the start"),
+        ("z=0:1:0", "above 0"),
+        ("z=0:1:-1", "above 0"),
+        ("z=0:1000:0.1", "more than 1000"),
+    ] {
+        let e = bad.parse::<SliceRange>().unwrap_err();
+        assert!(e.contains(says), "{bad}: {e}");
+    }
+}
+
+/// A counts map: (0, 0) 1 hit, (1, 0) 2 hits 1 miss, (2, 0) 0 hits 3 misses.
+fn counts_map() -> Map {
+    let mut config = MapConfig::new_2d(0.05);
+    config.counts = true;
+    let f = config.fixed();
+    let mut map = Map::new(config);
+    for (x, v, h, m) in [(0, f.l_max, 1, 0), (1, f.l_max, 2, 1), (2, f.l_min, 0, 3)] {
+        map.set([x, 0, 0], v);
+        map.set_counts([x, 0, 0], h, m);
+    }
+    map
+}
+
+#[test]
+fn estimate_pictures_differ() {
+    let map = counts_map();
+    let px = |x: u32| (x + MARGIN, MARGIN);
+    let with = |estimate, style, prior| RenderOptions {
+        estimate,
+        prior,
+        ..opts(style)
+    };
+    let uniform = BetaPrior::default();
+    // Probability style shows each estimate's value.
+    let mut seen = Vec::new();
+    for (e, p0, p1, p2) in [
+        (Estimate::Ml, 1.0, 2.0 / 3.0, 0.0),
+        (Estimate::Map, 1.0, 2.0 / 3.0, 0.0),
+        (Estimate::Mean, 2.0 / 3.0, 3.0 / 5.0, 1.0 / 5.0),
+    ] {
+        let img = render(&map, &with(e, Style::Probability, uniform)).unwrap();
+        for (x, p) in [(0, p0), (1, p1), (2, p2)] {
+            assert_eq!(
+                *img.get_pixel(px(x).0, px(x).1),
+                colormap::viridis(p),
+                "{e:?} cell {x}"
+            );
+        }
+        seen.push(img);
+    }
+    assert_ne!(seen[0], seen[2], "ml and mean pictures must differ");
+    let logodds = render(&map, &with(Estimate::LogOdds, Style::Probability, uniform)).unwrap();
+    assert_ne!(logodds, seen[0]);
+    // Map-server style thresholds the estimate: with a prior of 1 pseudo
+    // hit and 3 pseudo misses the mean of cell 1 is 3/7, free, while its ml
+    // 2/3 is occupied.
+    let prior = BetaPrior {
+        alpha: 1.0,
+        beta: 3.0,
+    };
+    let ml = render(&map, &with(Estimate::Ml, Style::MapServer, prior)).unwrap();
+    let mean = render(&map, &with(Estimate::Mean, Style::MapServer, prior)).unwrap();
+    assert_eq!(ml.get_pixel(px(1).0, px(1).1).0, OCC);
+    assert_eq!(mean.get_pixel(px(1).0, px(1).1).0, FREE);
+    // The annotation names the estimate, so even identical cells make
+    // different pictures.
+    let a = picture(
+        &map,
+        &RenderOptions {
+            annotations: true,
+            ..with(Estimate::Ml, Style::MapServer, uniform)
+        },
+    )
+    .unwrap();
+    let b = picture(
+        &map,
+        &RenderOptions {
+            annotations: true,
+            ..with(Estimate::Mean, Style::MapServer, uniform)
+        },
+    )
+    .unwrap();
+    assert_ne!(a.image, b.image);
+}
+
+fn yaml_field<'a>(yaml: &'a str, key: &str) -> &'a str {
+    yaml.lines()
+        .find_map(|l| l.strip_prefix(&format!("{key}: ")))
+        .unwrap_or_else(|| panic!("no {key} in {yaml}"))
+}
+
+#[test]
+fn world_files_place_a_known_cell_at_its_pixel() {
+    // hand_map: occupied cell (3, 5) at 5 cm, its centre (0.175, 0.275).
+    let map = hand_map();
+    let centre = [0.175, 0.275];
+    for annotations in [false, true] {
+        let o = RenderOptions {
+            annotations,
+            ..opts(Style::MapServer)
+        };
+        let pic = picture(&map, &o).unwrap();
+        let (w, h) = pic.image.dimensions();
+
+        let yaml = world_file::contents(&pic.placement, "m.png", WorldFile::Yaml);
+        assert_eq!(yaml_field(&yaml, "image"), "m.png");
+        let r: f64 = yaml_field(&yaml, "resolution").parse().unwrap();
+        assert_eq!(r, 0.05);
+        let origin: Vec<f64> = yaml_field(&yaml, "origin")
+            .trim_matches(['[', ']'])
+            .split(',')
+            .map(|v| v.trim().parse().unwrap())
+            .collect();
+        // map_server: origin is the lower-left corner of the image.
+        let col = ((centre[0] - origin[0]) / r).floor() as u32;
+        let row = h - 1 - ((centre[1] - origin[1]) / r).floor() as u32;
+        assert_eq!(
+            (col, row),
+            pixel_of(3, 5),
+            "yaml, annotations {annotations}"
+        );
+        assert_eq!(pic.image.get_pixel(col, row).0, OCC);
+
+        let pgw = world_file::contents(&pic.placement, "m.png", WorldFile::Pgw);
+        let v: Vec<f64> = pgw.lines().map(|l| l.parse().unwrap()).collect();
+        assert_eq!(v.len(), 6);
+        assert_eq!((v[0], v[1], v[2], v[3]), (r, 0.0, 0.0, -r));
+        // v[4], v[5]: centre of the top-left pixel.
+        let col = ((centre[0] - v[4]) / v[0] + 0.5).floor() as u32;
+        let row = ((centre[1] - v[5]) / v[3] + 0.5).floor() as u32;
+        assert_eq!((col, row), pixel_of(3, 5), "pgw, annotations {annotations}");
+        assert_eq!(pic.placement.pixel_of(centre), Some(pixel_of(3, 5)));
+        assert!(col < w);
+    }
+}
+
+fn occmap_cli(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run occmap")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("occmap-render-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn render_command_views_files_and_notes() {
+    let d = tmp("cli");
+    occmap::io::occ::write_occ(&cube_map(), &d.join("cube.occ")).unwrap();
+    occmap::io::occ::write_occ(&counts_map(), &d.join("counts.occ")).unwrap();
+
+    // A 3D map without a view says which slice it drew.
+    let o = occmap_cli(&d, &["render", "cube.occ", "-o", "a.png"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("rendered slice z=0.3..0.4 m (layer 3) of a 3D map")
+            && text(&o).contains("--slice"),
+        "{}",
+        text(&o)
+    );
+    let a = image::open(d.join("a.png")).unwrap().to_rgb8();
+    let want = picture(&cube_map(), &annotated(Style::MapServer)).unwrap();
+    assert_eq!(a, want.image);
+
+    // --slices: one file per slice, named by position.
+    let o = occmap_cli(
+        &d,
+        &[
+            "render",
+            "cube.occ",
+            "-o",
+            "s.png",
+            "--slices",
+            "z=0.3:0.6:0.1",
+            "--world-file",
+            "yaml",
+            "--no-annotations",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    for z in ["0.30", "0.40", "0.50", "0.60"] {
+        assert!(
+            d.join(format!("s-z{z}.png")).exists(),
+            "s-z{z}.png: {}",
+            text(&o)
+        );
+        assert!(d.join(format!("s-z{z}.yaml")).exists(), "s-z{z}.yaml");
+    }
+    assert!(!d.join("s-z0.70.png").exists() && !d.join("s.png").exists());
+    let top = image::open(d.join("s-z0.60.png")).unwrap().to_rgb8();
+    assert_eq!(top.get_pixel(MARGIN, 3 + MARGIN).0, OCC, "cell (1, 2, 6)");
+
+    // Other views and a world file.
+    for (flags, file) in [
+        (vec!["--project", "x"], "p.png"),
+        (vec!["--heightmap", "--world-file", "pgw"], "h.png"),
+        (vec!["--slice", "y=0.25"], "y.png"),
+    ] {
+        let mut args = vec!["render", "cube.occ", "-o", file];
+        args.extend(&flags);
+        let o = occmap_cli(&d, &args);
+        assert!(o.status.success(), "{flags:?}: {}", text(&o));
+        assert!(d.join(file).exists());
+    }
+    assert!(d.join("h.pgw").exists());
+
+    // One view at a time.
+    let o = occmap_cli(
+        &d,
+        &[
+            "render",
+            "cube.occ",
+            "-o",
+            "x.png",
+            "--heightmap",
+            "--project",
+            "z",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    for bad in [
+        ["--slice", "q=1"],
+        ["--slices", "z=1:0:1"],
+        ["--project", "w"],
+        ["--world-file", "tiff"],
+    ] {
+        let o = occmap_cli(&d, &["render", "cube.occ", "-o", "x.png", bad[0], bad[1]]);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o));
+        assert!(!text(&o).contains("panicked"), "{bad:?}");
+    }
+
+    // The map-server style hides the difference between ml and mean: said.
+    let o = occmap_cli(
+        &d,
+        &["render", "counts.occ", "-o", "ml.png", "--estimate", "ml"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("note: the map-server style"),
+        "{}",
+        text(&o)
+    );
+    let o = occmap_cli(
+        &d,
+        &[
+            "render",
+            "counts.occ",
+            "-o",
+            "mlp.png",
+            "--estimate",
+            "ml",
+            "--style",
+            "probability",
+        ],
+    );
+    assert!(
+        o.status.success() && !text(&o).contains("note:"),
+        "{}",
+        text(&o)
+    );
+    let o = occmap_cli(
+        &d,
+        &[
+            "render",
+            "counts.occ",
+            "-o",
+            "meanp.png",
+            "--estimate",
+            "mean",
+            "--style",
+            "probability",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert_ne!(
+        std::fs::read(d.join("mlp.png")).unwrap(),
+        std::fs::read(d.join("meanp.png")).unwrap()
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn every_render_flag_says_what_it_takes() {
+    let d = tmp("help");
+    let o = occmap_cli(&d, &["render", "--help"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let help = String::from_utf8_lossy(&o.stdout).to_string();
+    // Each option's help text follows its name on the same line or the next.
+    let lines: Vec<&str> = help.lines().collect();
+    for (i, l) in lines.iter().enumerate() {
+        let t = l.trim_start();
+        if !(t.starts_with("--") || t.starts_with("-o"))
+            || t.starts_with("--help")
+            || t.starts_with("-h")
+        {
+            continue;
+        }
+        let next = lines.get(i + 1).map_or("", |n| n.trim());
+        assert!(
+            !next.is_empty() && !next.starts_with('-'),
+            "no help for `{t}`:\n{help}"
+        );
+    }
+    for words in [
+        "<PNG>",
+        "<AXIS=METRES>",
+        "<AXIS=START:STOP:STEP>",
+        "room-z0.20.png",
+        "[possible values: x, y, z]",
+        "map-server",
+        "probability",
+        "logodds",
+        "yaml",
+        "pgw",
+        "metres",
+        "--no-annotations",
+    ] {
+        assert!(help.contains(words), "help lacks `{words}`:\n{help}");
+    }
 }

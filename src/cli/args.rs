@@ -33,7 +33,16 @@ pub enum Command {
     /// depth image directories, or scene files (simulated on the fly).
     /// Planar lasers make a 2D map, anything 3D a 3D map.
     Map(super::map::MapArgs),
-    /// Render a map (any format occmap reads) to PNG.
+    /// Render a map (any format occmap reads) to PNG, with its resolution,
+    /// a scale bar and a colour key under it.
+    ///
+    /// One pixel per cell. The band under the map gives the resolution and
+    /// axes, what is shown, a scale bar in metres and a colour key
+    /// (`--no-annotations` leaves the cells alone). A 2D map needs no view
+    /// flag. A 3D map shows one of `--slice AXIS=M`, `--slices
+    /// AXIS=START:STOP:STEP`, `--project AXIS` or `--heightmap`; with none,
+    /// the horizontal layer nearest the middle of its known heights, and the
+    /// command prints which.
     Render(super::render::RenderArgs),
     /// Facts about a map (resolution, bricks, cells, memory, bounds), or about the GPU.
     Info(super::info::InfoArgs),

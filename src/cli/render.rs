@@ -3,18 +3,13 @@
 use super::args::StyleArg;
 use clap::{Args, ValueEnum};
 use occmap::estimate::{BetaPrior, Estimate};
-use occmap::render::{self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View};
+use occmap::render::{
+    self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View,
+};
 use occmap::{Map, Result};
 use std::path::{Path, PathBuf};
 
-/// Render a map to PNG: one pixel per cell, with a band under it that gives
-/// the resolution, what is shown, a scale bar in metres and a colour key
-/// (`--no-annotations` leaves the cells alone).
-///
-/// A 2D map needs no view flag. A 3D map shows one of: `--slice AXIS=M`,
-/// `--slices AXIS=START:STOP:STEP`, `--project AXIS` or `--heightmap`;
-/// without one, the horizontal layer nearest the middle of the map's known
-/// heights, and the command says which.
+/// Flags of `occmap render` (its description is on `Command::Render`).
 #[derive(Args, Debug)]
 pub struct RenderArgs {
     /// The map: .occ, OctoMap .bt, or any map format occmap reads.
@@ -152,7 +147,11 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         let pictures = render::slices(&m, &opts, &range)?;
         let decimals = range.decimals();
         for (pic, at) in pictures.iter().zip(range.positions()) {
-            write(pic, &render::slice_path(&a.output, range.axis, at, decimals), world)?;
+            write(
+                pic,
+                &render::slice_path(&a.output, range.axis, at, decimals),
+                world,
+            )?;
         }
     } else {
         let pic = render::picture(&m, &opts)?;
@@ -174,7 +173,11 @@ pub fn run(a: RenderArgs) -> Result<i32> {
 fn write(pic: &Picture, path: &Path, world: Option<world_file::WorldFile>) -> Result<()> {
     render::write_picture(pic, path)?;
     let (w, h) = pic.image.dimensions();
-    print!("wrote {} ({w} x {h} pixels, {})", path.display(), pic.caption);
+    print!(
+        "wrote {} ({w} x {h} pixels, {})",
+        path.display(),
+        pic.caption
+    );
     if let Some(kind) = world {
         let p = world_file::write(&pic.placement, path, kind)?;
         print!(" and {}", p.display());

@@ -188,7 +188,12 @@ fn fill(img: &mut RgbImage, r: Rect, c: Rgb<u8>) {
 }
 
 /// The map part with the band under it.
-pub fn annotate(map: &RgbImage, resolution: f64, lines: &[String], key: &Key) -> (RgbImage, Layout) {
+pub fn annotate(
+    map: &RgbImage,
+    resolution: f64,
+    lines: &[String],
+    key: &Key,
+) -> (RgbImage, Layout) {
     let (mw, mh) = map.dimensions();
     let items = key_items(key);
     let key_w: u32 = items.iter().map(Item::width).sum();
@@ -223,10 +228,26 @@ pub fn annotate(map: &RgbImage, resolution: f64, lines: &[String], key: &Key) ->
     fill(&mut img, scale_bar, BLACK);
     // End ticks, 3 px beyond the bar on either side, inside its length.
     for x in [PAD, PAD + bar_px - 1] {
-        fill(&mut img, Rect { x, y: bar_top - 3, w: 1, h: BAR_HEIGHT + 6 }, BLACK);
+        fill(
+            &mut img,
+            Rect {
+                x,
+                y: bar_top - 3,
+                w: 1,
+                h: BAR_HEIGHT + 6,
+            },
+            BLACK,
+        );
     }
     let label_x = PAD + bar_px + 6;
-    draw_text(&mut img, label_x as i64, bar_top as i64 - 2, &label, 1, BLACK);
+    draw_text(
+        &mut img,
+        label_x as i64,
+        bar_top as i64 - 2,
+        &label,
+        1,
+        BLACK,
+    );
 
     let mut x = PAD;
     let mut colour_bar = None;
@@ -244,7 +265,15 @@ pub fn annotate(map: &RgbImage, resolution: f64, lines: &[String], key: &Key) ->
                 };
                 for k in 0..RAMP_WIDTH {
                     let c = colormap::viridis(k as f64 / (RAMP_WIDTH - 1) as f64);
-                    fill(&mut img, Rect { x: x + k, w: 1, ..r }, c);
+                    fill(
+                        &mut img,
+                        Rect {
+                            x: x + k,
+                            w: 1,
+                            ..r
+                        },
+                        c,
+                    );
                 }
                 colour_bar = Some(r);
             }

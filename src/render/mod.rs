@@ -156,9 +156,8 @@ pub fn picture(map: &Map, opts: &RenderOptions) -> Result<Picture> {
 /// A single slice, framed by its own known cells.
 fn slice_picture_grid(map: &Map, opts: &RenderOptions, s: Slice) -> Result<Grid> {
     let layer = view::layer_at(s.at, map.config.resolution, "slice")?;
-    let frame =
-        Frame::around(view::cells(map, s.axis, Some(layer)).map(|c| plane_of(s.axis, c.c)))
-            .ok_or_else(|| empty_slice(map, s.axis, layer))?;
+    let frame = Frame::around(view::cells(map, s.axis, Some(layer)).map(|c| plane_of(s.axis, c.c)))
+        .ok_or_else(|| empty_slice(map, s.axis, layer))?;
     slice_grid(map, opts, s.axis, layer, frame)
 }
 
@@ -369,47 +368,54 @@ fn slice_grid(
     })
 }
 
-/// For every pixel of `frame`, the cell along `axis` that ranks highest
-/// (the first of equals): its index in `found`, or None.
+/// No cell in [`fold_columns`]' result.
+const NO_CELL: u32 = u32::MAX;
+
+/// For every pixel of `frame`, the cell along `axis` that ranks highest (the
+/// first of equals): its index in the map's layers, or [`NO_CELL`]. Four
+/// bytes a pixel; ranks are recomputed rather than stored.
 fn fold_columns<R: PartialOrd>(
     map: &Map,
     axis: Axis,
     frame: Frame,
     (w, h): (u32, u32),
     rank: impl Fn(&CellRef) -> Option<R>,
-) -> (Vec<Option<u32>>, Vec<CellRef>) {
-    let mut best: Vec<Option<u32>> = vec![None; w as usize * h as usize];
-    let mut found: Vec<CellRef> = Vec::new();
-    let mut ranks: Vec<R> = Vec::new();
+) -> Result<Vec<u32>> {
+    if map.cells().len() >= NO_CELL as usize {
+        return Err(Error::Invalid {
+            what: "render",
+            reason: format!(
+                "the map has {} cells, more than a projection can index ({NO_CELL})",
+                map.cells().len()
+            ),
+        });
+    }
+    let mut best = vec![NO_CELL; w as usize * h as usize];
     for c in view::cells(map, axis, None) {
         let Some(r) = rank(&c) else { continue };
         let (px, py) = frame.pixel(plane_of(axis, c.c));
         let slot = &mut best[py as usize * w as usize + px as usize];
-        match slot {
-            Some(b) if ranks[*b as usize] >= r => {}
-            Some(b) => {
-                found[*b as usize] = c;
-                ranks[*b as usize] = r;
-            }
-            None => {
-                *slot = Some(found.len() as u32);
-                found.push(c);
-                ranks.push(r);
-            }
+        if *slot == NO_CELL || rank(&view::cell_ref(map, *slot as usize)).is_none_or(|b| r > b) {
+            *slot = c.i as u32;
         }
     }
-    (best, found)
+    Ok(best)
+}
+
+/// The cell a [`fold_columns`] entry names.
+fn folded(map: &Map, b: u32) -> Option<CellRef> {
+    (b != NO_CELL).then(|| view::cell_ref(map, b as usize))
 }
 
 fn project_grid(map: &Map, opts: &RenderOptions, axis: Axis, frame: Frame) -> Result<Grid> {
     let (w, h) = frame.size(opts)?;
     // Occupied first, then the probability: "occupied wins" even where the
     // estimate's threshold and its probability could disagree.
-    let (best, found) = fold_columns(map, axis, frame, (w, h), |c| {
+    let best = fold_columns(map, axis, frame, (w, h), |c| {
         reading(map, opts, c).map(|r| (r.occupied, r.p))
-    });
+    })?;
     let image = RgbImage::from_fn(w, h, |x, y| {
-        let r = best[(y * w + x) as usize].and_then(|b| reading(map, opts, &found[b as usize]));
+        let r = folded(map, best[(y * w + x) as usize]).and_then(|c| reading(map, opts, &c));
         colour(r, opts.style)
     });
     Ok(Grid {
@@ -424,11 +430,11 @@ fn heightmap_grid(map: &Map, opts: &RenderOptions, frame: Frame) -> Result<Grid>
     let (w, h) = frame.size(opts)?;
     // A column's top occupied cell, else any known cell (free, nothing
     // occupied); cells the estimator has no value for are not known.
-    let (best, found) = fold_columns(map, Axis::Z, frame, (w, h), |c| {
+    let best = fold_columns(map, Axis::Z, frame, (w, h), |c| {
         reading(map, opts, c).map(|r| (r.occupied, if r.occupied { c.c[2] } else { 0 }))
-    });
-    let top = |b: &Option<u32>| {
-        b.map(|b| &found[b as usize])
+    })?;
+    let top = |b: &u32| {
+        folded(map, *b)
             .filter(|c| reading(map, opts, c).is_some_and(|r| r.occupied))
             .map(|c| c.c[2])
     };
@@ -445,15 +451,15 @@ fn heightmap_grid(map: &Map, opts: &RenderOptions, frame: Frame) -> Result<Grid>
     };
     let image = RgbImage::from_fn(w, h, |x, y| {
         let b = &best[(y * w + x) as usize];
-        match (b, top(b)) {
+        match (*b != NO_CELL, top(b)) {
             (_, Some(z)) => colormap::viridis(t(z)),
-            (Some(_), None) => colormap::HEIGHT_FREE,
-            (None, None) => colormap::PROBABILITY_UNKNOWN,
+            (true, None) => colormap::HEIGHT_FREE,
+            (false, None) => colormap::PROBABILITY_UNKNOWN,
         }
     });
     let r = map.config.resolution;
     let key = annotate::Key::Height {
-        range: (lo <= hi).then(|| (lo as f64 * r, hi as f64 * r)),
+        range: (lo <= hi).then_some((lo as f64 * r, hi as f64 * r)),
     };
     Ok(Grid {
         image,

@@ -209,6 +209,17 @@ pub struct CellRef {
     pub i: usize,
 }
 
+/// The cell at index `i` of the map's slot-major layers.
+pub fn cell_ref(map: &Map, i: usize) -> CellRef {
+    let cpb = map.shape.cells_per_brick();
+    let key = map.index().keys()[i / cpb];
+    CellRef {
+        c: map.shape.cell_at(key, i % cpb),
+        v: map.cells()[i],
+        i,
+    }
+}
+
 /// Every known cell of the map with `c[axis] == layer` (all cells when
 /// `layer` is None), reading only the bricks that can hold such cells.
 pub fn cells(map: &Map, axis: Axis, layer: Option<i32>) -> impl Iterator<Item = CellRef> + '_ {

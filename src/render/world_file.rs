@@ -71,6 +71,17 @@ pub fn path_beside(png: &Path, kind: WorldFile) -> PathBuf {
     })
 }
 
+/// A coordinate without the float noise of `(cell - margin) * resolution`
+/// (`-6.64`, not `-6.640000000000001`).
+fn tidy(v: f64) -> f64 {
+    let t = (v * 1e9).round() / 1e9;
+    if t == 0.0 {
+        0.0
+    } else {
+        t
+    }
+}
+
 /// The world file's text.
 pub fn contents(p: &Placement, image_name: &str, kind: WorldFile) -> String {
     let r = p.resolution;
@@ -85,13 +96,13 @@ pub fn contents(p: &Placement, image_name: &str, kind: WorldFile) -> String {
                 s += "# its colours are not map_server greys: this file places the picture, \
                       map_server would not read its cells\n";
             }
-            s + &pgm::map_server_yaml(image_name, r, [x, y, 0.0])
+            s + &pgm::map_server_yaml(image_name, r, [tidy(x), tidy(y), 0.0])
         }
         WorldFile::Pgw => format!(
             "{r}\n0\n0\n{}\n{}\n{}\n",
             -r,
-            p.left + 0.5 * r,
-            p.top - 0.5 * r
+            tidy(p.left + 0.5 * r),
+            tidy(p.top - 0.5 * r)
         ),
     }
 }
