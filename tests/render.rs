@@ -950,3 +950,48 @@ fn every_render_flag_says_what_it_takes() {
         assert!(help.contains(words), "help lacks `{words}`:\n{help}");
     }
 }
+
+#[test]
+fn map_png_of_a_3d_map_says_which_slice_it_drew() {
+    let d = tmp("map3d");
+    let graph = format!(
+        "{}/tests/data/octomap/spherical_scan.graph",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = occmap_cli(
+        &d,
+        &[
+            "map",
+            &graph,
+            "--backend",
+            "cpu",
+            "-o",
+            "m.occ",
+            "--png",
+            "m.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let out = text(&o);
+    // "picture: slice z=A..B m (layer N) (the first sensor's height ...)"
+    let layer: i32 = out
+        .split("picture: slice z=")
+        .nth(1)
+        .and_then(|s| s.split("(layer ").nth(1))
+        .and_then(|s| s.split(')').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no slice named: {out}"));
+    let map = occmap::io::read_map(&d.join("m.occ")).unwrap();
+    let r = map.config.resolution;
+    let want = picture(
+        &map,
+        &RenderOptions {
+            view: z_slice((layer as f64 + 0.5) * r),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(want.layout.is_some());
+    assert_eq!(image::open(d.join("m.png")).unwrap().to_rgb8(), want.image);
+    std::fs::remove_dir_all(&d).unwrap();
+}

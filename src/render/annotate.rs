@@ -120,7 +120,8 @@ impl Item {
     }
 }
 
-fn key_items(key: &Key) -> Vec<Item> {
+/// The key's pieces; heights get the decimals of the cell size.
+fn key_items(key: &Key, resolution: f64) -> Vec<Item> {
     use Item::*;
     let t = |s: &str| Text(s.to_string());
     match *key {
@@ -154,11 +155,14 @@ fn key_items(key: &Key) -> Vec<Item> {
         Key::Height { range } => {
             let mut v = match range {
                 Some((lo, hi)) => vec![
-                    t(&format!("top occupied z (m) {lo:.2}")),
+                    t(&format!(
+                        "top occupied z (m) {}",
+                        plot::format_tick(lo, resolution)
+                    )),
                     Gap,
                     Ramp,
                     Gap,
-                    t(&format!("{hi:.2}")),
+                    t(&plot::format_tick(hi, resolution)),
                 ],
                 None => vec![t("no occupied voxel")],
             };
@@ -195,7 +199,7 @@ pub fn annotate(
     key: &Key,
 ) -> (RgbImage, Layout) {
     let (mw, mh) = map.dimensions();
-    let items = key_items(key);
+    let items = key_items(key, resolution);
     let key_w: u32 = items.iter().map(Item::width).sum();
     let (metres, bar_px) = scale_bar(resolution, mw);
     let label = metres_label(metres);
