@@ -155,6 +155,7 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         }
     } else {
         let pic = render::picture(&m, &opts)?;
+        write(&pic, &a.output, world)?;
         if view == View::Auto && m.config.dims == occmap::Dims::Three {
             println!(
                 "rendered {} of a 3D map, the known layer nearest the middle of its heights; \
@@ -162,7 +163,6 @@ pub fn run(a: RenderArgs) -> Result<i32> {
                 pic.caption
             );
         }
-        write(&pic, &a.output, world)?;
     }
     if let Some(note) = estimate_note(&m, &opts) {
         println!("note: {note}");
