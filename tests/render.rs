@@ -995,3 +995,39 @@ fn map_png_of_a_3d_map_says_which_slice_it_drew() {
     assert_eq!(image::open(d.join("m.png")).unwrap().to_rgb8(), want.image);
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn wide_pictures_get_a_larger_band() {
+    assert_eq!(
+        [799, 1599, 1600, 2400, 99_999].map(annotate::band_scale),
+        [1, 1, 2, 3, 4]
+    );
+    // 1996 cells + margin = 2000 pixels wide at 5 cm: scale 2.
+    let mut map = Map::new(MapConfig::new_2d(0.05));
+    map.set([0, 0, 0], 0);
+    map.set([1995, 0, 0], 0);
+    let pic = picture(&map, &annotated(Style::Probability)).unwrap();
+    assert_eq!(pic.map_size, (2000, 1 + 2 * MARGIN));
+    let layout = pic.layout.unwrap();
+    assert_eq!(layout.scale, 2);
+    // A quarter of 2000 px is 25 m; 20 m is 400 px, drawn 8 rows thick.
+    let bar = layout.scale_bar;
+    assert_eq!((layout.scale_metres, bar.w, bar.h), (20.0, 400, 8));
+    for y in bar.y..bar.y + bar.h {
+        assert_eq!(black_run(&pic.image, bar.x, y), 400, "row {y}");
+    }
+    let ramp = layout.colour_bar.unwrap();
+    assert_eq!((ramp.w, ramp.h), (256, 20));
+    for i in 0..ramp.w {
+        let want = colormap::viridis(i as f64 / 255.0);
+        assert_eq!(*pic.image.get_pixel(ramp.x + i, ramp.y + ramp.h - 1), want);
+    }
+}
+
+#[test]
+fn a_2d_map_is_captioned_as_itself() {
+    let pic = picture(&hand_map(), &annotated(Style::MapServer)).unwrap();
+    assert_eq!(pic.caption, "2D map");
+    let pic = picture(&cube_map(), &slice(Axis::Z, 0.35)).unwrap();
+    assert_eq!(pic.caption, "slice z=0.3..0.4 m (layer 3)");
+}

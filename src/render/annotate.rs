@@ -20,7 +20,7 @@ const PAD: u32 = 6;
 const LINE: u32 = 14;
 /// Thickness of the scale bar.
 pub const BAR_HEIGHT: u32 = 4;
-/// Size of a colour bar.
+/// Size of a colour bar (at band scale 1).
 pub const RAMP_WIDTH: u32 = 128;
 pub const RAMP_HEIGHT: u32 = 10;
 /// Edge of a colour swatch, its 1-pixel black border included.
@@ -64,6 +64,8 @@ pub struct Rect {
 pub struct Layout {
     /// First row of the band (the map part's height).
     pub band_top: u32,
+    /// The band's enlargement ([`band_scale`]).
+    pub scale: u32,
     /// The scale bar (black, `BAR_HEIGHT` rows) and the metres it stands for.
     pub scale_bar: Rect,
     pub scale_metres: f64,
@@ -110,17 +112,24 @@ enum Item {
 }
 
 impl Item {
-    fn width(&self) -> u32 {
+    /// Width at band scale `k`.
+    fn width(&self, k: u32) -> u32 {
         match self {
-            Item::Text(s) => text_width(s, 1),
-            Item::Ramp => RAMP_WIDTH,
-            Item::Swatch(_) => SWATCH,
-            Item::Gap => 4,
+            Item::Text(s) => text_width(s, k),
+            Item::Ramp => RAMP_WIDTH * k,
+            Item::Swatch(_) => SWATCH * k,
+            Item::Gap => 4 * k,
         }
     }
 }
 
-/// The key's pieces; heights get the decimals of the cell size.
+/// How many times the band's text and keys are enlarged: 1 up to a map
+/// 1599 pixels wide, then one more per 800 pixels, at most 4, so the band
+/// stays readable when a wide picture is shown shrunk to a screen.
+pub fn band_scale(map_width: u32) -> u32 {
+    (map_width / 800).clamp(1, 4)
+}
+
 fn key_items(key: &Key, resolution: f64) -> Vec<Item> {
     use Item::*;
     let t = |s: &str| Text(s.to_string());
@@ -199,80 +208,74 @@ pub fn annotate(
     key: &Key,
 ) -> (RgbImage, Layout) {
     let (mw, mh) = map.dimensions();
+    let k = band_scale(mw);
+    let (pad, line) = (PAD * k, LINE * k);
     let items = key_items(key, resolution);
-    let key_w: u32 = items.iter().map(Item::width).sum();
+    let key_w: u32 = items.iter().map(|i| i.width(k)).sum();
     let (metres, bar_px) = scale_bar(resolution, mw);
     let label = metres_label(metres);
-    let bar_w = bar_px + 6 + text_width(&label, 1);
+    let bar_w = bar_px + 6 * k + text_width(&label, k);
     let content = lines
         .iter()
-        .map(|l| text_width(l, 1))
+        .map(|l| text_width(l, k))
         .chain([key_w, bar_w])
         .max()
         .unwrap_or(0);
-    let width = mw.max(content + 2 * PAD);
-    let text_top = mh + PAD;
-    let bar_top = text_top + lines.len() as u32 * LINE + 4;
-    let key_top = bar_top + BAR_HEIGHT + 3 + PAD;
-    let height = key_top + RAMP_HEIGHT + PAD;
+    let width = mw.max(content + 2 * pad);
+    let text_top = mh + pad;
+    let bar_top = text_top + lines.len() as u32 * line + 4 * k;
+    let bar_h = BAR_HEIGHT * k;
+    let key_top = bar_top + bar_h + 3 * k + pad;
+    let height = key_top + RAMP_HEIGHT * k + pad;
 
     let mut img = RgbImage::from_pixel(width, height, WHITE);
     image::imageops::replace(&mut img, map, 0, 0);
     for (i, l) in lines.iter().enumerate() {
-        let y = text_top + i as u32 * LINE;
-        draw_text(&mut img, PAD as i64, y as i64, l, 1, BLACK);
+        let y = text_top + i as u32 * line;
+        draw_text(&mut img, pad as i64, y as i64, l, k, BLACK);
     }
 
     let scale_bar = Rect {
-        x: PAD,
+        x: pad,
         y: bar_top,
         w: bar_px,
-        h: BAR_HEIGHT,
+        h: bar_h,
     };
     fill(&mut img, scale_bar, BLACK);
-    // End ticks, 3 px beyond the bar on either side, inside its length.
-    for x in [PAD, PAD + bar_px - 1] {
-        fill(
-            &mut img,
-            Rect {
-                x,
-                y: bar_top - 3,
-                w: 1,
-                h: BAR_HEIGHT + 6,
-            },
-            BLACK,
-        );
+    // End ticks stand out above and below the bar, inside its length.
+    for x in [pad, pad + bar_px - 1] {
+        let tick = Rect {
+            x,
+            y: bar_top - 3 * k,
+            w: 1,
+            h: bar_h + 6 * k,
+        };
+        fill(&mut img, tick, BLACK);
     }
-    let label_x = PAD + bar_px + 6;
-    draw_text(
-        &mut img,
-        label_x as i64,
-        bar_top as i64 - 2,
-        &label,
-        1,
-        BLACK,
-    );
+    let label_x = pad + bar_px + 6 * k;
+    let label_y = bar_top as i64 + (bar_h as i64 - 8 * k as i64) / 2;
+    draw_text(&mut img, label_x as i64, label_y, &label, k, BLACK);
 
-    let mut x = PAD;
+    let mut x = pad;
     let mut colour_bar = None;
     for item in &items {
         match item {
             Item::Text(s) => {
-                draw_text(&mut img, x as i64, key_top as i64 + 1, s, 1, BLACK);
+                draw_text(&mut img, x as i64, (key_top + k) as i64, s, k, BLACK);
             }
             Item::Ramp => {
                 let r = Rect {
                     x,
                     y: key_top,
-                    w: RAMP_WIDTH,
-                    h: RAMP_HEIGHT,
+                    w: RAMP_WIDTH * k,
+                    h: RAMP_HEIGHT * k,
                 };
-                for k in 0..RAMP_WIDTH {
-                    let c = colormap::viridis(k as f64 / (RAMP_WIDTH - 1) as f64);
+                for i in 0..r.w {
+                    let c = colormap::viridis(i as f64 / (r.w - 1) as f64);
                     fill(
                         &mut img,
                         Rect {
-                            x: x + k,
+                            x: x + i,
                             w: 1,
                             ..r
                         },
@@ -282,30 +285,29 @@ pub fn annotate(
                 colour_bar = Some(r);
             }
             Item::Swatch(c) => {
-                let r = Rect {
+                let (w, b) = (SWATCH * k, k);
+                let outer = Rect {
                     x,
                     y: key_top,
-                    w: SWATCH,
-                    h: SWATCH,
+                    w,
+                    h: w,
                 };
-                fill(&mut img, r, BLACK);
-                fill(
-                    &mut img,
-                    Rect {
-                        x: x + 1,
-                        y: key_top + 1,
-                        w: SWATCH - 2,
-                        h: SWATCH - 2,
-                    },
-                    *c,
-                );
+                fill(&mut img, outer, BLACK);
+                let inner = Rect {
+                    x: x + b,
+                    y: key_top + b,
+                    w: w - 2 * b,
+                    h: w - 2 * b,
+                };
+                fill(&mut img, inner, *c);
             }
             Item::Gap => {}
         }
-        x += item.width();
+        x += item.width(k);
     }
     let layout = Layout {
         band_top: mh,
+        scale: k,
         scale_bar,
         scale_metres: metres,
         colour_bar,

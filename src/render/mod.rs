@@ -233,7 +233,14 @@ pub fn render_png(map: &Map, opts: &RenderOptions, path: &Path) -> Result<(u32, 
 /// Caption, placement and annotations of a drawn grid.
 fn finish(map: &Map, opts: &RenderOptions, view: View, grid: Grid) -> Picture {
     let r = map.config.resolution;
-    let caption = caption(view, r);
+    // A 2D map's only layer is the map itself, not a slice of it.
+    let whole_2d = map.config.dims == Dims::Two
+        && matches!(view, View::Slice(s) if s.axis == Axis::Z && s.at >= 0.0 && s.at < r);
+    let caption = if whole_2d {
+        "2D map".to_string()
+    } else {
+        caption(view, r)
+    };
     let map_size = grid.image.dimensions();
     let m = MARGIN as i64;
     let (right, up) = grid.axis.plane();
