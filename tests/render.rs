@@ -553,7 +553,15 @@ fn slice_series_share_one_frame() {
     let map = cube_map();
     let range: SliceRange = "z=0.0:0.7:0.1".parse().unwrap();
     assert_eq!(range.positions().len(), 8);
-    let pics = slices(&map, &opts(Style::MapServer), &range).unwrap();
+    let mut pics = Vec::new();
+    slices(&map, &opts(Style::MapServer), &range, |at, pic| {
+        pics.push((at, pic));
+        Ok(())
+    })
+    .unwrap();
+    let positions: Vec<f64> = pics.iter().map(|p| p.0).collect();
+    assert_eq!(positions, range.positions());
+    let pics: Vec<_> = pics.into_iter().map(|p| p.1).collect();
     assert_eq!(pics.len(), 8);
     let m = MARGIN;
     for (k, pic) in pics.iter().enumerate() {
@@ -569,9 +577,9 @@ fn slice_series_share_one_frame() {
     }
     // A step finer than a cell would repeat layers.
     let fine: SliceRange = "z=0:1:0.05".parse().unwrap();
-    let reason = match slices(&map, &opts(Style::MapServer), &fine) {
+    let reason = match slices(&map, &opts(Style::MapServer), &fine, |_, _| Ok(())) {
         Err(Error::Invalid { reason, .. }) => reason,
-        other => panic!("expected an error, got {:?}", other.map(|p| p.len())),
+        other => panic!("expected an error, got {other:?}"),
     };
     assert!(reason.contains("finer than"), "{reason}");
 
@@ -590,6 +598,30 @@ fn slice_series_share_one_frame() {
     );
     assert_eq!("z=0:1:0.05".parse::<SliceRange>().unwrap().decimals(), 2);
     assert_eq!("z=0:1:0.125".parse::<SliceRange>().unwrap().decimals(), 3);
+}
+
+#[test]
+fn a_slice_on_a_layer_boundary_is_the_layer_that_starts_there() {
+    use occmap::render::view::layer_at;
+    // 1.2 / 0.05 and 0.7 / 0.05 fall just short of 24 and 14 in floating point.
+    assert_eq!(layer_at(1.2, 0.05, "z").unwrap(), 24);
+    assert_eq!(layer_at(0.7, 0.05, "z").unwrap(), 14);
+    assert_eq!(layer_at(-0.3, 0.1, "z").unwrap(), -3);
+    assert_eq!(layer_at(1.2499, 0.05, "z").unwrap(), 24);
+    assert_eq!(layer_at(-0.0001, 0.05, "z").unwrap(), -1);
+    let config = MapConfig::new_3d(0.05);
+    let f = config.fixed();
+    let mut map = Map::new(config);
+    map.set([0, 0, 24], f.l_max);
+    let pic = picture(
+        &map,
+        &RenderOptions {
+            view: z_slice(1.2),
+            ..opts(Style::MapServer)
+        },
+    )
+    .unwrap();
+    assert_eq!(pic.caption, "slice z=1.20..1.25 m (layer 24)");
 }
 
 #[test]

@@ -144,15 +144,11 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         WorldFileArg::Pgw => world_file::WorldFile::Pgw,
     });
     if let Some(range) = a.slices {
-        let pictures = render::slices(&m, &opts, &range)?;
         let decimals = range.decimals();
-        for (pic, at) in pictures.iter().zip(range.positions()) {
-            write(
-                pic,
-                &render::slice_path(&a.output, range.axis, at, decimals),
-                world,
-            )?;
-        }
+        render::slices(&m, &opts, &range, |at, pic| {
+            let path = render::slice_path(&a.output, range.axis, at, decimals);
+            write(&pic, &path, world)
+        })?;
     } else {
         let pic = render::picture(&m, &opts)?;
         write(&pic, &a.output, world)?;

@@ -166,10 +166,17 @@ pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
     Ok(picture(map, opts)?.image)
 }
 
-/// One picture per slice position of `range`, all with the same frame (the
-/// bounding box of every known cell, seen along the axis), so they line up
+/// One picture per slice position of `range`, handed to `each` with its
+/// position in order
+/// (so a long series is never all in memory), all with the same frame (the
+/// bounding box of every known cell, seen along the axis): they line up,
 /// and an empty slice is an all-unknown picture rather than an error.
-pub fn slices(map: &Map, opts: &RenderOptions, range: &SliceRange) -> Result<Vec<Picture>> {
+pub fn slices(
+    map: &Map,
+    opts: &RenderOptions,
+    range: &SliceRange,
+    mut each: impl FnMut(f64, Picture) -> Result<()>,
+) -> Result<()> {
     estimate::check(map, opts.estimate, opts.prior)?;
     let r = map.config.resolution;
     if range.step < r * (1.0 - 1e-9) {
@@ -182,19 +189,16 @@ pub fn slices(map: &Map, opts: &RenderOptions, range: &SliceRange) -> Result<Vec
         });
     }
     let frame = whole_frame(map, range.axis)?;
-    range
-        .positions()
-        .into_iter()
-        .map(|at| {
-            let layer = view::layer_at(at, r, "slices")?;
-            let grid = slice_grid(map, opts, range.axis, layer, frame)?;
-            let view = View::Slice(Slice {
-                axis: range.axis,
-                at,
-            });
-            Ok(finish(map, opts, view, grid))
-        })
-        .collect()
+    for at in range.positions() {
+        let layer = view::layer_at(at, r, "slices")?;
+        let grid = slice_grid(map, opts, range.axis, layer, frame)?;
+        let view = View::Slice(Slice {
+            axis: range.axis,
+            at,
+        });
+        each(at, finish(map, opts, view, grid))?;
+    }
+    Ok(())
 }
 
 /// The file of the slice at `at` in a series written to `out`:

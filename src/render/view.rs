@@ -186,9 +186,13 @@ pub enum View {
     HeightMap,
 }
 
-/// The cell layer of `at` metres on a grid of `resolution`.
+/// The cell layer of `at` metres on a grid of `resolution`: `floor(at /
+/// resolution)`, where a position on a layer boundary up to the rounding of
+/// decimal metres (1e-9 of a cell) is the layer that starts there, so
+/// `z=1.2` at 5 cm is layer 24 (1.20 to 1.25 m) although 1.2 / 0.05 is
+/// 23.999999999999996 in floating point.
 pub fn layer_at(at: f64, resolution: f64, what: &'static str) -> Result<i32> {
-    let layer = (at / resolution).floor();
+    let layer = (at / resolution + 1e-9).floor();
     if !layer.is_finite() || layer < i32::MIN as f64 || layer > i32::MAX as f64 {
         return Err(Error::Invalid {
             what,
