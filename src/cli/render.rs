@@ -25,7 +25,7 @@ pub struct RenderArgs {
     /// One slice across an axis at a coordinate in metres: `z=1.2` (a
     /// horizontal slice, +x right, +y up), `y=0.5` (+x right, +z up) or
     /// `x=-2` (+y right, +z up). The slice is the cell layer holding that
-    /// coordinate.
+    /// coordinate; on a boundary, the layer above (z=1.2 at 5 cm: 1.20 to 1.25 m).
     #[arg(long, value_name = "AXIS=METRES", group = "view")]
     pub slice: Option<Slice>,
     /// Many slices, one PNG each (see -o for the names), from START to STOP
