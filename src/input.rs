@@ -386,8 +386,9 @@ fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<L
             l.skipped = log.skipped;
             if let (Some(v), None) = (log.flaser_no_return, opts.carmen.no_return) {
                 l.notes.push(format!(
-                    "{}: FLASER no-return reading {v} m",
-                    path.display()
+                    "{}: FLASER no-return reading {} m",
+                    path.display(),
+                    crate::error::num(v)
                 ));
             }
             Ok(l)

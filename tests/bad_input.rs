@@ -108,6 +108,12 @@ fn far_readings_of_every_sensor_clear_space() {
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["map"]["free_cells"].as_u64().unwrap() > 20_000, "{v}");
+    // The note about the no-return value is short too.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("1e200") && !err.contains("0000000000"),
+        "{err}"
+    );
 
     // A scene whose laser reaches 1e160 m.
     let scene =
@@ -138,6 +144,10 @@ fn far_readings_of_every_sensor_clear_space() {
             "cpu",
             "--resolution",
             "0.1",
+            "--max-range",
+            "3",
+            "--depth-stride",
+            "8",
             "--depth-scale",
             scale,
             "--json",
@@ -147,7 +157,7 @@ fn far_readings_of_every_sensor_clear_space() {
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         let free = v["map"]["free_cells"].as_u64().unwrap();
         let dropped = v["stats"]["dropped"].as_u64().unwrap();
-        assert!(free > 1000 || dropped > 0, "scale {scale}: {v}");
+        assert!(free > 100 || dropped > 0, "scale {scale}: {v}");
         assert!(free > 0, "nothing cleared: {v}");
     }
     std::fs::remove_dir_all(&d).unwrap();

@@ -210,9 +210,10 @@ fn flags(input: &[u8], dir: &Path) {
         })
         .filter(|a| !a.contains('\0'))
         .collect();
-    // Subcommands that finish fast; `map` on the CPU (lavapipe is slow).
+    // Not the slow ones (the default job maps a whole floor, `bench` and
+    // `one-d` run for seconds); `map` on the CPU (lavapipe is slow).
     let sub = args.first().map(String::as_str).unwrap_or("");
-    if !["map", "render", "export", "info", "compare", "simulate"].contains(&sub) {
+    if sub.is_empty() || sub.starts_with('-') || ["bench", "one-d"].contains(&sub) {
         return;
     }
     let backend: &[&str] = if sub == "map" {

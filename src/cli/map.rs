@@ -7,7 +7,7 @@ use clap::Args;
 use occmap::io::carmen::CarmenOptions;
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
-use occmap::render::{render_png, RenderOptions, Style};
+use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
 use occmap::{Dims, MapConfig, Mapper, Result};
 use std::path::{Path, PathBuf};
 
@@ -100,22 +100,33 @@ pub fn run(a: MapArgs) -> Result<i32> {
         .as_ref()
         .map(|p| occmap::io::bt::encode_bt(&run.map).map_err(|e| occmap::Error::write(p, e)))
         .transpose()?;
-    let png_bytes = png
+    let pic = png
         .as_ref()
-        .map(|p| {
+        .map(|_| {
+            let view = match slice_z.filter(|_| config.dims == Dims::Three) {
+                Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
+                None => View::Auto,
+            };
             let opts = RenderOptions {
-                slice_z: slice_z.filter(|_| config.dims == Dims::Three),
+                view,
                 ..Default::default()
             };
-            png_encode(&occmap::render::render(&run.map, &opts)?, p)
+            picture(&run.map, &opts)
         })
         .transpose()?;
     if let Some(out) = &output {
         occmap::io::write_atomic(out, &occmap::io::occ::encode_occ(&run.map))?;
     }
-    for (p, bytes) in [(&bt, bt_bytes), (&png, png_bytes)] {
-        if let (Some(p), Some(bytes)) = (p, bytes) {
-            occmap::io::write_atomic(p, &bytes)?;
+    if let (Some(p), Some(bytes)) = (&bt, bt_bytes) {
+        occmap::io::write_atomic(p, &bytes)?;
+    }
+    if let (Some(p), Some(pic)) = (&png, pic) {
+        write_picture(&pic, p)?;
+        if config.dims == Dims::Three {
+            eprintln!(
+                "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
+                pic.caption
+            );
         }
     }
     if json {
@@ -139,16 +150,6 @@ pub fn run(a: MapArgs) -> Result<i32> {
         }
     }
     Ok(0)
-}
-
-fn png_encode(img: &image::RgbImage, path: &Path) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| occmap::Error::write(path, e))?;
-    Ok(bytes)
 }
 
 /// The map configuration from flags, validated.

@@ -16,8 +16,8 @@ or run with `--backend cpu`";
 /// - `create`: the device is asked for a limit no adapter has, so device
 ///   creation fails;
 /// - `lost`: the device is destroyed once made, so it is lost;
-/// - `oom`: the device gets 64 KiB storage bindings, so the map's buffers
-///   cannot be allocated;
+/// - `oom`: the device gets 256-byte buffers, so the map's buffers cannot
+///   be allocated;
 /// - `validation`: an invalid copy is submitted, so wgpu reports a
 ///   validation error.
 ///
@@ -124,6 +124,7 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    pub(crate) bricks: wgpu::ComputePipeline,
     pub(crate) traverse: wgpu::ComputePipeline,
     pub(crate) update: wgpu::ComputePipeline,
     errors: Arc<Mutex<Vec<String>>>,
@@ -179,8 +180,8 @@ impl GpuContext {
         match fault {
             Some(Fault::Create) => limits.max_compute_workgroups_per_dimension = u32::MAX,
             Some(Fault::Oom) => {
-                limits.max_storage_buffer_binding_size = 64 << 10;
-                limits.max_buffer_size = 64 << 10;
+                limits.max_storage_buffer_binding_size = 256;
+                limits.max_buffer_size = 256;
             }
             _ => {}
         }
@@ -230,7 +231,8 @@ impl GpuContext {
                 cache: None,
             })
         };
-        let [(tn, ts), (un, us)] = stage::stages();
+        let [(bn, bs), (tn, ts), (un, us)] = stage::stages();
+        let bricks = pipeline(bn, bs);
         let traverse = pipeline(tn, ts);
         let update = pipeline(un, us);
         let ctx = GpuContext {
@@ -238,6 +240,7 @@ impl GpuContext {
             queue,
             info,
             limits,
+            bricks,
             traverse,
             update,
             errors,
