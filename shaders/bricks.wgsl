@@ -47,10 +47,15 @@ fn claim(i: u32, v: u32) -> u32 {
 
 // The slot of brick `w`, inserting it when new. EMPTY when another
 // invocation is giving it a slot right now (that one lists it), or when the
-// table or the slot arrays are full (the overflow counter is set).
+// slot arrays are full or MAX_PROBES entries are taken (the overflow counter
+// is set).
 fn insert(w: vec3<u32>) -> u32 {
+    // Once full, stop claiming entries: the batch runs again on a grown table.
+    if (atomicLoad(&counters[COUNTER_OVERFLOW]) != 0u) {
+        return EMPTY;
+    }
     var h = brick_hash(w) & params.table_mask;
-    for (var probe = 0u; probe <= params.table_mask; probe++) {
+    for (var probe = 0u; probe < min(MAX_PROBES, params.table_mask + 1u); probe++) {
         let e = h * ENTRY_WORDS;
         let c0 = claim(e, w.x);
         if (c0 != 0u) {

@@ -56,6 +56,7 @@ const EMPTY: u32 = 0xffffffffu;
 const UNKNOWN: i32 = -2147483647i - 1i;
 const WORKGROUP: u32 = 64u;
 const ENTRY_WORDS: u32 = 4u;
+const MAX_PROBES: u32 = 64u;
 const KEY_BIAS: i32 = 8388608i;
 const COUNTER_SLOTS: u32 = 0u;
 const COUNTER_BATCH_BRICKS: u32 = 1u;
@@ -72,7 +73,15 @@ fn key_words(b: vec3<i32>) -> vec3<u32> {
 }
 
 fn brick_hash(w: vec3<u32>) -> u32 {
-    return (w.x * 73856093u) ^ (w.y * 19349663u) ^ (w.z * 83492791u);
+    var h = (w.x * 73856093u) ^ (w.y * 19349663u) ^ (w.z * 83492791u);
+    // Neighbouring bricks differ in their low bits only: mix the high bits
+    // into the low ones the table mask keeps, or probe runs grow long.
+    h ^= h >> 16u;
+    h *= 0x7feb352du;
+    h ^= h >> 15u;
+    h *= 0x846ca68bu;
+    h ^= h >> 16u;
+    return h;
 }
 
 fn brick_shape() -> vec3<u32> {

@@ -34,5 +34,5 @@ pub mod stage;
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
 pub use map::{compare, CellState, Map, MapDiff};
-pub use mapper::{Backend, Mapper, MapperStats};
+pub use mapper::{Backend, Mapper, MapperStats, MapperTimes};
 pub use ray::{Ray, RayKind, Scan};

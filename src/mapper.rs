@@ -48,6 +48,12 @@ pub struct MapperStats {
     /// Cell visits of all rays (each is one mark; the end cell of a miss ray excluded).
     pub cell_updates: u64,
     pub batches: u64,
+}
+
+/// Where a mapper's time went (apart from `MapperStats`, which holds only
+/// what does not change from run to run).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct MapperTimes {
     /// Host time spent turning rays into the stages' fixed-point rays.
     pub prepare_seconds: f64,
     /// Time spent in the engine's batches (for the GPU: uploads, dispatches
@@ -63,6 +69,7 @@ pub struct Mapper {
     rays: Vec<FixedRay>,
     scans: u32,
     stats: MapperStats,
+    times: MapperTimes,
     gauss: Vec<i32>,
 }
 
@@ -108,6 +115,7 @@ impl Mapper {
             rays: Vec::new(),
             scans: 0,
             stats: MapperStats::default(),
+            times: MapperTimes::default(),
         }
     }
 
@@ -122,6 +130,10 @@ impl Mapper {
 
     pub fn stats(&self) -> &MapperStats {
         &self.stats
+    }
+
+    pub fn times(&self) -> MapperTimes {
+        self.times
     }
 
     /// Scans per batch: the configuration's, at most the bits of a mark.
@@ -170,7 +182,7 @@ impl Mapper {
             }
         }
         self.scans += 1;
-        self.stats.prepare_seconds += t.elapsed().as_secs_f64();
+        self.times.prepare_seconds += t.elapsed().as_secs_f64();
         if self.scans >= self.batch_scans() {
             self.flush()?;
         }
@@ -200,7 +212,7 @@ impl Mapper {
         };
         let t = std::time::Instant::now();
         self.engine.run(&input)?;
-        self.stats.engine_seconds += t.elapsed().as_secs_f64();
+        self.times.engine_seconds += t.elapsed().as_secs_f64();
         self.rays.clear();
         self.scans = 0;
         self.stats.batches += 1;

@@ -30,6 +30,9 @@ pub const WORKGROUP: u32 = 64;
 
 /// Words per entry of the brick table: three key words, then the slot.
 pub const ENTRY_WORDS: usize = 4;
+/// Longest probe an insertion makes before it reports the table full. A
+/// table at most half full rarely needs more than a few.
+pub const MAX_PROBES: u32 = 64;
 /// Added to each brick coordinate to make a key word: brick coordinates are
 /// within ±2^22 (cells are, see `fixed::MAX_COORD_CELLS`), so a key word lies
 /// in (2^22, 3 * 2^22) and can never be EMPTY.
@@ -156,7 +159,17 @@ pub fn key_of_words(w: [u32; 3]) -> BrickKey {
 /// The hash both executors use for the brick table (`brick_hash` in
 /// `shaders/common.wgsl`). Wrapping u32 arithmetic on the key words.
 pub fn brick_hash(w: [u32; 3]) -> u32 {
-    w[0].wrapping_mul(73_856_093) ^ w[1].wrapping_mul(19_349_663) ^ w[2].wrapping_mul(83_492_791)
+    let mut h = w[0].wrapping_mul(73_856_093)
+        ^ w[1].wrapping_mul(19_349_663)
+        ^ w[2].wrapping_mul(83_492_791);
+    // Neighbouring bricks differ in their low bits only: mix the high bits
+    // into the low ones the table mask keeps, or probe runs grow long.
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7feb_352d);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846c_a68b);
+    h ^= h >> 16;
+    h
 }
 
 /// One batch, the same for every executor: whole scans (up to 32, bits of a

@@ -11,7 +11,7 @@ use crate::fixed::FRAC_BITS;
 use crate::ray::FixedRay;
 use crate::stage::{
     brick_hash, key_words, Params, COUNTER_BATCH_BRICKS, COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
-    ENTRY_WORDS,
+    ENTRY_WORDS, MAX_PROBES,
 };
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
@@ -43,11 +43,16 @@ fn claim(table: &[AtomicU32], i: usize, v: u32) -> u32 {
 }
 
 /// `insert`: the slot of brick `w`, inserting it when new; EMPTY when another
-/// thread is giving it a slot right now or the table is full (overflow set).
+/// thread is giving it a slot right now, or the slot arrays are full or
+/// MAX_PROBES entries are taken (overflow set).
 pub fn insert(params: &Params, b: &BrickBuffers, w: [u32; 3]) -> u32 {
+    // Once full, stop claiming entries: the batch runs again on a grown table.
+    if b.counters[COUNTER_OVERFLOW].load(Relaxed) != 0 {
+        return EMPTY;
+    }
     let mask = params.table_mask;
     let mut h = brick_hash(w) & mask;
-    for _ in 0..=mask {
+    for _ in 0..MAX_PROBES.min(mask + 1) {
         let e = h as usize * ENTRY_WORDS;
         if claim(b.table, e, w[0]) != 0 && claim(b.table, e + 1, w[1]) != 0 {
             match claim(b.table, e + 2, w[2]) {

@@ -138,7 +138,7 @@ impl CpuEngine {
             if self.counters[COUNTER_OVERFLOW].load(Relaxed) == 0 {
                 return Ok(params);
             }
-            self.grow(self.capacity.doubled())?;
+            self.grow(self.capacity.after_overflow())?;
         }
     }
 

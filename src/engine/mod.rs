@@ -66,10 +66,11 @@ impl Capacity {
         c
     }
 
-    /// Twice this capacity (after an overflow).
-    pub fn doubled(self) -> Capacity {
+    /// The capacity after an overflow: eight times as large, so a batch
+    /// that adds many bricks to a small map runs `bricks` again few times.
+    pub fn after_overflow(self) -> Capacity {
         Capacity {
-            slots: self.slots * 2,
+            slots: self.slots.saturating_mul(8),
         }
     }
 }

@@ -274,7 +274,7 @@ impl GpuEngine {
             if c[COUNTER_OVERFLOW] == 0 {
                 return Ok((params, c[COUNTER_BATCH_BRICKS]));
             }
-            self.grow(self.capacity.doubled())?;
+            self.grow(self.capacity.after_overflow())?;
         }
     }
 
