@@ -4,8 +4,8 @@
 use crate::error::{Error, Result};
 use crate::io::carmen::{self, CarmenOptions};
 use crate::ray::{RayKind, Scan};
-use crate::sensor::{LaserScan, PointCloud, SonarReading};
-use crate::sim::{self, Scene};
+use crate::sensor::{DepthImage, LaserScan, LidarScan, PointCloud, SonarReading};
+use crate::sim::{self, Scene, Scene3d};
 use crate::Dims;
 use crate::MapConfig;
 use std::path::Path;
@@ -218,12 +218,12 @@ pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserSca
     for m in load_input(path, opts)?.measurements {
         match m {
             Measurement::Laser(l) => out.push(l),
-            Measurement::Cloud(_) => {
+            Measurement::Cloud(_) | Measurement::Lidar(_) | Measurement::Depth(_) => {
                 return Err(Error::input(
                     path,
                     0,
                     "format",
-                    "holds 3D point clouds, not planar laser scans",
+                    "holds 3D scans, not planar laser scans",
                 ))
             }
             Measurement::Sonar(_) => {
@@ -281,6 +281,14 @@ pub fn stream_input(
         None if path.is_dir() => InputFormat::Depth,
         None => detect_format(path, &crate::io::read_bytes(path)?)?,
     };
+    if format == InputFormat::Scene {
+        // A 3D scene is simulated and mapped one scan at a time.
+        let text = crate::io::read_text(path)?;
+        if sim::is_3d_scene(&text) {
+            Scene3d::parse(&text, path)?.for_each_scan(sink)?;
+            return Ok(LoadReport::default());
+        }
+    }
     if format == InputFormat::Depth {
         let skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
             sink(Measurement::Cloud(upright(c, opts.up)))
@@ -311,8 +319,9 @@ fn upright(mut c: PointCloud, up: Up) -> PointCloud {
 }
 
 /// The map an input belongs in, told from its format without reading it
-/// whole: scenes and CARMEN logs are planar, everything else is 3D. An input
-/// whose format cannot be told counts as planar; reading it reports why.
+/// whole: CARMEN logs and scenes without a 3D sensor are planar, everything
+/// else is 3D. An input whose format cannot be told counts as planar;
+/// reading it reports why.
 pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
     if path.is_dir() {
         return Dims::Three;
@@ -321,7 +330,9 @@ pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
         let head = crate::io::read_prefix(path, 64 * 1024).ok()?;
         detect_format(path, &head).ok()
     });
+    let scene_3d = || crate::io::read_text(path).is_ok_and(|t| sim::is_3d_scene(&t));
     match format {
+        Some(InputFormat::Scene) if scene_3d() => Dims::Three,
         None | Some(InputFormat::Scene | InputFormat::Carmen) => Dims::Two,
         Some(_) => Dims::Three,
     }
@@ -394,6 +405,10 @@ pub enum Measurement {
     Cloud(PointCloud),
     /// One measurement of a sonar ring: a reading per sonar.
     Sonar(Vec<SonarReading>),
+    /// One turn of a spinning lidar.
+    Lidar(LidarScan),
+    /// One depth camera image.
+    Depth(DepthImage),
 }
 
 impl Measurement {
@@ -405,6 +420,8 @@ impl Measurement {
         let mut scan = match self {
             Measurement::Laser(l) => l.to_scan()?,
             Measurement::Cloud(c) => c.to_scan()?,
+            Measurement::Lidar(l) => l.to_scan()?,
+            Measurement::Depth(d) => d.to_scan()?,
             Measurement::Sonar(readings) => {
                 let mut scan = Scan::default();
                 for r in readings {
@@ -423,11 +440,12 @@ impl Measurement {
         Ok(scan)
     }
 
-    /// The map a measurement belongs in: lasers and sonars are planar, clouds 3D.
+    /// The map a measurement belongs in: lasers and sonars are planar,
+    /// clouds, lidar scans and depth images 3D.
     pub fn dims(&self) -> Dims {
         match self {
             Measurement::Laser(_) | Measurement::Sonar(_) => Dims::Two,
-            Measurement::Cloud(_) => Dims::Three,
+            Measurement::Cloud(_) | Measurement::Lidar(_) | Measurement::Depth(_) => Dims::Three,
         }
     }
 }

@@ -4,10 +4,12 @@
 //!
 //! A pixel (u, v) with raw depth d > 0 is the camera-frame point (x right,
 //! y down, z forward) `z = d * scale, x = (u - cx) z / fx, y = (v - cy) z / fy`,
-//! as the dataset's own fusion code back-projects (see [`backproject`]). Raw 0 is "no reading"; depths past `trunc` are dropped.
+//! as the dataset's own fusion code back-projects (the camera sensor's
+//! [`Intrinsics::backproject`], the one formula). Raw 0 is "no reading"; depths past `trunc` are dropped.
 
 use super::pose::{pose_file_beside, read_pose_matrix};
 use crate::error::{Error, Result};
+pub use crate::sensor::Intrinsics;
 use crate::sensor::PointCloud;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -32,14 +34,6 @@ impl Default for DepthOptions {
     }
 }
 
-/// Pinhole intrinsics.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Intrinsics {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-}
 
 pub const INTRINSICS_FILE: &str = "camera-intrinsics.txt";
 
@@ -71,31 +65,8 @@ pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
         cx: k[2],
         cy: k[5],
     };
-    if !(ki.fx.is_finite()
-        && ki.fy.is_finite()
-        && ki.fx > 0.0
-        && ki.fy > 0.0
-        && ki.cx.is_finite()
-        && ki.cy.is_finite())
-    {
-        return Err(Error::input(
-            path,
-            0,
-            "K",
-            format!("focal lengths must be finite and > 0: {ki:?}"),
-        ));
-    }
+    ki.validate().map_err(|e| Error::input(path, 0, "K", e.to_string()))?;
     Ok(ki)
-}
-
-/// The camera-frame point of pixel (u, v) at depth z (metres), as 3DMatch's
-/// own TSDF fusion back-projects: `x = (u - cx) z / fx`.
-pub fn backproject(k: &Intrinsics, u: u32, v: u32, z: f64) -> DVec3 {
-    DVec3::new(
-        (u as f64 - k.cx) * z / k.fx,
-        (v as f64 - k.cy) * z / k.fy,
-        z,
-    )
 }
 
 /// The depth PNGs of a directory (sorted), or the one given.
@@ -204,7 +175,7 @@ pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<Poi
             if opts.trunc.is_some_and(|t| z > t) {
                 continue;
             }
-            points.push(backproject(k, u, v, z));
+            points.push(k.backproject(u, v, z));
         }
     }
     Ok(PointCloud {

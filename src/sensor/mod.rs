@@ -1,9 +1,14 @@
 //! Sensors turn measurements at poses into rays in the map frame.
 
 pub mod cloud;
+pub mod depth_camera;
 pub mod laser2d;
+pub mod lidar;
 pub mod sonar;
 
+pub use crate::io::pose::Pose3;
 pub use cloud::PointCloud;
+pub use depth_camera::{DepthImage, Intrinsics, PinholeCamera};
 pub use laser2d::{LaserScan, Pose2};
+pub use lidar::{beam_direction, LidarScan, SpinningLidar};
 pub use sonar::{SonarReading, SonarRing};

@@ -1,16 +1,23 @@
-//! A 2D laser simulator: scenes of walls, boxes and pillars (TOML files), an
-//! exact ray caster, and simulated scans along a trajectory. It gives test
-//! data whose ground truth is known exactly.
+//! Simulators: 2D scenes of walls, boxes and pillars with a planar laser or
+//! sonar ring, and 3D scenes of solid boxes, cylinders and planes with a
+//! spinning lidar or depth camera (TOML files); exact ray casters, and
+//! simulated scans along a trajectory. They give test data whose ground
+//! truth is known exactly.
 
 pub mod beam;
 pub mod raycast;
 pub mod scene;
+pub mod scene3d;
 pub mod simulate;
+mod simulate3d;
+pub mod solid;
 mod toml_location;
 
 pub use beam::BeamModel;
 pub use raycast::{Circle, Obstacles, Segment};
 pub use scene::{Laser, Scene, Sonar, Trajectory};
+pub use scene3d::{is_3d_scene, Scene3d, Sensor3d, Trajectory3d};
+pub use solid::{Cuboid, Cylinder, Plane, Solids};
 pub use simulate::{simulate, simulate_sonar};
 
 /// The built-in office floor scene (`scenes/floor.toml`).

@@ -159,7 +159,7 @@ struct RawLaser {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawBeamModel {
+pub(super) struct RawBeamModel {
     z_hit: Option<Spanned<f64>>,
     z_short: Option<Spanned<f64>>,
     z_rand: Option<Spanned<f64>>,
@@ -232,14 +232,15 @@ impl Scene {
     }
 }
 
-/// The semantic checks, with the text at hand to turn spans into lines.
-struct Checker<'a> {
-    text: &'a str,
-    path: &'a Path,
+/// The semantic checks, with the text at hand to turn spans into lines
+/// (also used by the 3D scenes of [`super::scene3d`]).
+pub(super) struct Checker<'a> {
+    pub(super) text: &'a str,
+    pub(super) path: &'a Path,
 }
 
 impl Checker<'_> {
-    fn err(
+    pub(super) fn err(
         &self,
         span: Range<usize>,
         field: impl Into<String>,
@@ -248,7 +249,7 @@ impl Checker<'_> {
         Error::input(self.path, line_of(self.text, span.start), field, reason)
     }
 
-    fn finite(&self, v: &Spanned<f64>, field: &str) -> Result<f64> {
+    pub(super) fn finite(&self, v: &Spanned<f64>, field: &str) -> Result<f64> {
         let x = *v.get_ref();
         if x.is_finite() {
             Ok(x)
@@ -257,7 +258,7 @@ impl Checker<'_> {
         }
     }
 
-    fn positive(&self, v: &Spanned<f64>, field: &str) -> Result<f64> {
+    pub(super) fn positive(&self, v: &Spanned<f64>, field: &str) -> Result<f64> {
         let x = self.finite(v, field)?;
         if x > 0.0 {
             Ok(x)
@@ -266,7 +267,7 @@ impl Checker<'_> {
         }
     }
 
-    fn point(&self, p: &Point, field: &str) -> Result<[f64; 2]> {
+    pub(super) fn point(&self, p: &Point, field: &str) -> Result<[f64; 2]> {
         let [x, y] = *p.get_ref();
         if x.is_finite() && y.is_finite() {
             Ok([x, y])
@@ -429,7 +430,7 @@ impl Checker<'_> {
             None => 0.0,
         };
         let beam_model = match &l.beam_model {
-            Some(b) => Some(self.beam_model(b, sigma, l.sigma.as_ref())?),
+            Some(b) => Some(self.beam_model("laser", b, sigma, l.sigma.as_ref())?),
             None => None,
         };
         Ok(Laser {
@@ -442,15 +443,17 @@ impl Checker<'_> {
         })
     }
 
-    fn beam_model(
+    /// The `[SENSOR.beam_model]` table of a sensor with range noise `sigma`.
+    pub(super) fn beam_model(
         &self,
+        sensor: &str,
         b: &Spanned<RawBeamModel>,
         sigma: f64,
         sigma_raw: Option<&Spanned<f64>>,
     ) -> Result<BeamModel> {
         let raw = b.get_ref();
         let weight = |v: &Option<Spanned<f64>>, name: &str| -> Result<f64> {
-            let field = format!("laser.beam_model.{name}");
+            let field = format!("{sensor}.beam_model.{name}");
             match v {
                 None => Ok(0.0),
                 Some(v) => {
@@ -468,14 +471,14 @@ impl Checker<'_> {
         let z_rand = weight(&raw.z_rand, "z_rand")?;
         let z_max = weight(&raw.z_max, "z_max")?;
         let lambda_short = match &raw.lambda_short {
-            Some(v) => self.positive(v, "laser.beam_model.lambda_short")?,
+            Some(v) => self.positive(v, &format!("{sensor}.beam_model.lambda_short"))?,
             None => DEFAULT_LAMBDA_SHORT,
         };
         let sum = z_hit + z_short + z_rand + z_max;
         if !(sum > 0.0 && sum.is_finite()) {
             return Err(self.err(
                 b.span(),
-                "laser.beam_model",
+                format!("{sensor}.beam_model"),
                 format!("the weights z_hit + z_short + z_rand + z_max sum to {sum}: need > 0"),
             ));
         }
@@ -485,12 +488,12 @@ impl Checker<'_> {
             let span = sigma_raw.map_or(b.span(), |v| v.span());
             return Err(self.err(
                 span,
-                "laser.sigma",
-                format!("{sigma} must be > 0 when laser.beam_model.z_hit > 0"),
+                format!("{sensor}.sigma"),
+                format!("{sigma} must be > 0 when {sensor}.beam_model.z_hit > 0"),
             ));
         }
         BeamModel::new(z_hit, z_short, z_rand, z_max, lambda_short)
-            .map_err(|e| self.err(b.span(), "laser.beam_model", e.to_string()))
+            .map_err(|e| self.err(b.span(), format!("{sensor}.beam_model"), e.to_string()))
     }
 
     fn trajectory(&self, t: &RawTrajectory) -> Result<Trajectory> {

@@ -25,28 +25,41 @@ impl Trajectory {
             .map(|w| (w[0], w[1], dist(w[0], w[1])))
             .filter(|s| s.2 > 0.0)
             .collect();
-        let total: f64 = segs.iter().map(|s| s.2).sum();
-        let mut poses = Vec::new();
-        let (mut seg, mut seg_start) = (0usize, 0.0f64);
-        for k in 0usize.. {
-            let d = k as f64 * self.step;
-            if segs.is_empty() || d > total + STEP_EPS {
-                break;
-            }
-            while seg + 1 < segs.len() && d >= seg_start + segs[seg].2 {
-                seg_start += segs[seg].2;
-                seg += 1;
-            }
-            let (a, b, len) = segs[seg];
-            let u = ((d - seg_start) / len).clamp(0.0, 1.0);
-            poses.push(Pose2::new(
-                a[0] + u * (b[0] - a[0]),
-                a[1] + u * (b[1] - a[1]),
-                (b[1] - a[1]).atan2(b[0] - a[0]),
-            ));
-        }
-        poses
+        let lengths: Vec<f64> = segs.iter().map(|s| s.2).collect();
+        stations(&lengths, self.step)
+            .into_iter()
+            .map(|(seg, u)| {
+                let (a, b, _) = segs[seg];
+                Pose2::new(
+                    a[0] + u * (b[0] - a[0]),
+                    a[1] + u * (b[1] - a[1]),
+                    (b[1] - a[1]).atan2(b[0] - a[0]),
+                )
+            })
+            .collect()
     }
+}
+
+/// The places every `step` metres along a path of segments of `lengths`
+/// (each > 0), from its start: per place, the segment it lies on and the
+/// fraction of that segment in [0, 1] (at a joint, the segment that starts
+/// there; at the very end, the last one).
+pub(super) fn stations(lengths: &[f64], step: f64) -> Vec<(usize, f64)> {
+    let total: f64 = lengths.iter().sum();
+    let mut out = Vec::new();
+    let (mut seg, mut seg_start) = (0usize, 0.0f64);
+    for k in 0usize.. {
+        let d = k as f64 * step;
+        if lengths.is_empty() || d > total + STEP_EPS {
+            break;
+        }
+        while seg + 1 < lengths.len() && d >= seg_start + lengths[seg] {
+            seg_start += lengths[seg];
+            seg += 1;
+        }
+        out.push((seg, ((d - seg_start) / lengths[seg]).clamp(0.0, 1.0)));
+    }
+    out
 }
 
 impl Laser {

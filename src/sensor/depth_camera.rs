@@ -1,0 +1,203 @@
+//! A pinhole depth camera (Kinect, RealSense, the 3DMatch / SUN3D frames):
+//! a `width x height` image of raw depths, `depth_scale` metres per unit,
+//! raw 0 = no reading.
+//!
+//! Camera frame: x right, y down, z forward (the optical frame). Pixel
+//! (u, v) at depth z is the point [`Intrinsics::backproject`]: `x = (u - cx)
+//! z / fx, y = (v - cy) z / fy`, the formula of 3DMatch's own TSDF fusion.
+
+use crate::error::{Error, Result};
+use crate::io::pose::Pose3;
+use crate::ray::{Ray, Scan};
+use glam::{DMat3, DQuat, DVec3};
+
+/// Most pixels on a side.
+pub const MAX_SIDE: u32 = 16384;
+
+/// Pinhole intrinsics: focal lengths and principal point, pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// The camera-frame point of pixel (u, v) at depth z (metres). The one
+    /// back-projection of the project: depth files and simulated cameras both use it.
+    pub fn backproject(&self, u: u32, v: u32, z: f64) -> DVec3 {
+        DVec3::new(
+            (u as f64 - self.cx) * z / self.fx,
+            (v as f64 - self.cy) * z / self.fy,
+            z,
+        )
+    }
+
+    /// Focal lengths finite and > 0, principal point finite; the error names
+    /// the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        for (field, v) in [("camera.fx", self.fx), ("camera.fy", self.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::Config {
+                    field,
+                    reason: format!("{v} must be finite and > 0"),
+                });
+            }
+        }
+        for (field, v) in [("camera.cx", self.cx), ("camera.cy", self.cy)] {
+            if !v.is_finite() {
+                return Err(Error::Config {
+                    field,
+                    reason: format!("{v} is not finite"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A validated depth camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PinholeCamera {
+    k: Intrinsics,
+    width: u32,
+    height: u32,
+    depth_scale: f64,
+    range_max: Option<f64>,
+}
+
+/// The rotation from the optical frame (x right, y down, z forward) to a body
+/// frame (x forward, y left, z up): a camera looking along the body's +x.
+pub fn optical_to_body() -> DQuat {
+    DQuat::from_mat3(&DMat3::from_cols(
+        DVec3::new(0.0, -1.0, 0.0),
+        DVec3::new(0.0, 0.0, -1.0),
+        DVec3::new(1.0, 0.0, 0.0),
+    ))
+}
+
+impl PinholeCamera {
+    /// Checks every field: intrinsics as [`Intrinsics::validate`], width and
+    /// height in [1, MAX_SIDE], depth_scale finite and > 0, range_max (a
+    /// depth, metres, when given) finite and > 0.
+    pub fn new(
+        k: Intrinsics,
+        width: u32,
+        height: u32,
+        depth_scale: f64,
+        range_max: Option<f64>,
+    ) -> Result<Self> {
+        k.validate()?;
+        for (field, v) in [("camera.width", width), ("camera.height", height)] {
+            if !(1..=MAX_SIDE).contains(&v) {
+                return Err(Error::Config {
+                    field,
+                    reason: format!("{v} is not in [1, {MAX_SIDE}]"),
+                });
+            }
+        }
+        if !(depth_scale.is_finite() && depth_scale > 0.0) {
+            return Err(Error::Config {
+                field: "camera.depth_scale",
+                reason: format!("{depth_scale} must be finite and > 0"),
+            });
+        }
+        if let Some(r) = range_max.filter(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err(Error::Config {
+                field: "camera.range_max",
+                reason: format!("{r} must be finite and > 0"),
+            });
+        }
+        Ok(PinholeCamera {
+            k,
+            width,
+            height,
+            depth_scale,
+            range_max,
+        })
+    }
+
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.k
+    }
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+    pub fn depth_scale(&self) -> f64 {
+        self.depth_scale
+    }
+    pub fn range_max(&self) -> Option<f64> {
+        self.range_max
+    }
+    pub fn pixels(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+
+    /// Unit direction of pixel (u, v)'s ray in the optical frame.
+    pub fn pixel_direction(&self, u: u32, v: u32) -> DVec3 {
+        self.k.backproject(u, v, 1.0).normalize()
+    }
+}
+
+/// One depth image at one pose (the pose takes the optical frame to the map).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthImage {
+    pub camera: PinholeCamera,
+    /// Raw depths, row-major `depth[v * width + u]`; 0 = no reading.
+    pub depth: Vec<u16>,
+    pub pose: Pose3,
+}
+
+impl DepthImage {
+    /// The image's rays in the map frame: each reading is a hit at its
+    /// back-projected point; raw 0 is dropped and counted; with a range_max,
+    /// a depth at or past it clears free space up to depth range_max along
+    /// its pixel's ray (a miss). A non-finite pose or a wrong number of
+    /// pixels is an error.
+    pub fn to_scan(&self) -> Result<Scan> {
+        let c = &self.camera;
+        if self.depth.len() != c.pixels() {
+            return Err(Error::Invalid {
+                what: "depth image",
+                reason: format!(
+                    "{} pixels, but the camera is {} x {}",
+                    self.depth.len(),
+                    c.width,
+                    c.height
+                ),
+            });
+        }
+        let Pose3 {
+            translation: origin,
+            rotation,
+        } = self.pose;
+        if !(origin.is_finite() && rotation.is_finite() && rotation.length() > 1e-9) {
+            return Err(Error::Invalid {
+                what: "pose",
+                reason: format!("not finite: translation {origin:?}, rotation {rotation:?}"),
+            });
+        }
+        let q = rotation.normalize();
+        let mut scan = Scan {
+            rays: Vec::with_capacity(self.depth.len()),
+            dropped: 0,
+        };
+        for (i, &d) in self.depth.iter().enumerate() {
+            if d == 0 {
+                scan.dropped += 1;
+                continue;
+            }
+            let (u, v) = ((i % c.width as usize) as u32, (i / c.width as usize) as u32);
+            let z = d as f64 * c.depth_scale;
+            scan.rays.push(match c.range_max {
+                Some(m) if z >= m => Ray::miss(origin, origin + q * c.k.backproject(u, v, m)),
+                _ => Ray::hit(origin, origin + q * c.k.backproject(u, v, z)),
+            });
+        }
+        Ok(scan)
+    }
+}
