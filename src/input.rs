@@ -440,6 +440,28 @@ impl Measurement {
         Ok(scan)
     }
 
+    /// The end points of a 3D measurement as a cloud in its sensor frame,
+    /// for formats that hold end points only; None for planar ones.
+    pub fn to_cloud(&self) -> Option<PointCloud> {
+        match self {
+            Measurement::Cloud(c) => Some(c.clone()),
+            Measurement::Lidar(l) => Some(l.to_cloud()),
+            Measurement::Depth(d) => Some(d.to_cloud()),
+            Measurement::Laser(_) | Measurement::Sonar(_) => None,
+        }
+    }
+
+    /// Readings in the measurement (hits, no-returns and dropped ones alike).
+    pub fn readings(&self) -> usize {
+        match self {
+            Measurement::Laser(l) => l.ranges.len(),
+            Measurement::Cloud(c) => c.points.len(),
+            Measurement::Sonar(s) => s.len(),
+            Measurement::Lidar(l) => l.ranges.len(),
+            Measurement::Depth(d) => d.depth.len(),
+        }
+    }
+
     /// The map a measurement belongs in: lasers and sonars are planar,
     /// clouds, lidar scans and depth images 3D.
     pub fn dims(&self) -> Dims {

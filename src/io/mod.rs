@@ -8,6 +8,7 @@ pub mod header;
 pub mod npy;
 pub mod occ;
 pub mod pcd;
+pub mod pcd_write;
 pub mod pgm;
 pub mod ply;
 pub mod pose;

@@ -9,6 +9,7 @@
 use crate::error::{Error, Result};
 use crate::io::pose::Pose3;
 use crate::ray::{Ray, Scan};
+use crate::sensor::PointCloud;
 use glam::{DMat3, DQuat, DVec3};
 
 /// Most pixels on a side.
@@ -199,5 +200,27 @@ impl DepthImage {
             });
         }
         Ok(scan)
+    }
+
+    /// The readings as a point cloud in the optical frame at the image's
+    /// pose (0 and, with a range_max, depths at or past it left out).
+    pub fn to_cloud(&self) -> PointCloud {
+        let c = &self.camera;
+        let w = c.width as usize;
+        let points = self
+            .depth
+            .iter()
+            .enumerate()
+            .filter(|(_, &d)| d != 0)
+            .map(|(i, &d)| ((i % w) as u32, (i / w) as u32, d as f64 * c.depth_scale))
+            .filter(|&(_, _, z)| c.range_max.is_none_or(|m| z < m))
+            .map(|(u, v, z)| c.k.backproject(u, v, z))
+            .collect();
+        PointCloud {
+            points,
+            sensor_origin: DVec3::ZERO,
+            translation: self.pose.translation,
+            rotation: self.pose.rotation,
+        }
     }
 }

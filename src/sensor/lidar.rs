@@ -9,6 +9,7 @@
 use crate::error::{Error, Result};
 use crate::io::pose::Pose3;
 use crate::ray::{Ray, Scan};
+use crate::sensor::PointCloud;
 use glam::DVec3;
 
 /// Most beams a lidar may have (the largest sold have 128).
@@ -222,5 +223,25 @@ impl LidarScan {
             });
         }
         Ok(scan)
+    }
+
+    /// The hits as a point cloud in the sensor frame at the scan's pose, for
+    /// formats that hold end points only (OctoMap `.graph`, PCD): no-returns,
+    /// over-range and below-min readings are left out.
+    pub fn to_cloud(&self) -> PointCloud {
+        let l = &self.lidar;
+        let points = self
+            .ranges
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| (l.range_min..l.range_max).contains(*r))
+            .map(|(i, &r)| l.direction(i) * r)
+            .collect();
+        PointCloud {
+            points,
+            sensor_origin: DVec3::ZERO,
+            translation: self.pose.translation,
+            rotation: self.pose.rotation,
+        }
     }
 }
