@@ -101,7 +101,9 @@ fn lidar_config_is_checked_field_by_field() {
         ),
     ];
     for (i, (r, field)) in cases.into_iter().enumerate() {
-        let e = r.err().unwrap_or_else(|| panic!("case {i} ({field}) accepted"));
+        let e = r
+            .err()
+            .unwrap_or_else(|| panic!("case {i} ({field}) accepted"));
         assert_eq!(config_field(e), field, "case {i}");
     }
     assert!(SpinningLidar::new(vec![FRAC_PI_2, -FRAC_PI_2], 1, 0.0, 1.0).is_ok());
@@ -113,8 +115,14 @@ fn lidar_elevations_and_azimuths() {
     assert_eq!(l.beams(), 64);
     assert_eq!(l.rays_per_scan(), 65_536);
     let e = l.elevations();
-    assert!((e[0] - 16.6f64.to_radians()).abs() < EPS, "first beam is the top");
-    assert!((e[63] + 16.6f64.to_radians()).abs() < EPS, "last beam is the bottom");
+    assert!(
+        (e[0] - 16.6f64.to_radians()).abs() < EPS,
+        "first beam is the top"
+    );
+    assert!(
+        (e[63] + 16.6f64.to_radians()).abs() < EPS,
+        "last beam is the bottom"
+    );
     assert!(e.windows(2).all(|w| w[1] < w[0]));
     assert_eq!(l.azimuth(0), 0.0);
     assert!((l.azimuth(256) - FRAC_PI_2).abs() < EPS);
@@ -269,8 +277,17 @@ fn k() -> Intrinsics {
 
 #[test]
 fn camera_config_is_checked_field_by_field() {
-    let cases: Vec<(Intrinsics, u32, u32, f64, Option<f64>, &str)> = vec![
-        (Intrinsics { fx: 0.0, ..k() }, 640, 480, 0.001, None, "camera.fx"),
+    // (intrinsics, width, height, depth_scale, range_max, the field named)
+    type Case = (Intrinsics, u32, u32, f64, Option<f64>, &'static str);
+    let cases: Vec<Case> = vec![
+        (
+            Intrinsics { fx: 0.0, ..k() },
+            640,
+            480,
+            0.001,
+            None,
+            "camera.fx",
+        ),
         (
             Intrinsics {
                 fy: f64::NAN,
@@ -309,7 +326,14 @@ fn camera_config_is_checked_field_by_field() {
         (k(), 640, 480, 0.0, None, "camera.depth_scale"),
         (k(), 640, 480, f64::NAN, None, "camera.depth_scale"),
         (k(), 640, 480, 0.001, Some(-1.0), "camera.range_max"),
-        (k(), 640, 480, 0.001, Some(f64::INFINITY), "camera.range_max"),
+        (
+            k(),
+            640,
+            480,
+            0.001,
+            Some(f64::INFINITY),
+            "camera.range_max",
+        ),
     ];
     for (i, (k, w, h, s, r, field)) in cases.into_iter().enumerate() {
         let e = PinholeCamera::new(k, w, h, s, r).expect_err(field);

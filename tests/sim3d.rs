@@ -18,7 +18,9 @@ use std::process::Command;
 const EPS: f64 = 1e-12;
 
 fn scene_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name)
 }
 
 fn load(name: &str) -> Scene3d {
@@ -109,17 +111,57 @@ fn base_scene_parses() {
 fn errors_name_line_and_field() {
     let cases: &[(&str, &str, &str, &str)] = &[
         // (replace, with, the line holding, field)
-        ("azimuth_steps = 16", "azimuth_steps = 0", "azimuth_steps", "lidar.azimuth_steps"),
-        ("range_max = 20.0", "range_max = 0.05", "range_max", "lidar.range_max"),
-        ("range_min = 0.1", "range_min = -0.1", "range_min", "lidar.range_min"),
-        ("fov_down_deg = -10.0", "fov_down_deg = 20.0", "fov_down_deg", "lidar.fov_down_deg"),
-        ("fov_up_deg = 10.0", "fov_up_deg = 100.0", "fov_up_deg", "lidar.fov_up_deg"),
+        (
+            "azimuth_steps = 16",
+            "azimuth_steps = 0",
+            "azimuth_steps",
+            "lidar.azimuth_steps",
+        ),
+        (
+            "range_max = 20.0",
+            "range_max = 0.05",
+            "range_max",
+            "lidar.range_max",
+        ),
+        (
+            "range_min = 0.1",
+            "range_min = -0.1",
+            "range_min",
+            "lidar.range_min",
+        ),
+        (
+            "fov_down_deg = -10.0",
+            "fov_down_deg = 20.0",
+            "fov_down_deg",
+            "lidar.fov_down_deg",
+        ),
+        (
+            "fov_up_deg = 10.0",
+            "fov_up_deg = 100.0",
+            "fov_up_deg",
+            "lidar.fov_up_deg",
+        ),
         ("beams = 4", "beams = 0", "beams", "lidar.beams"),
         ("sigma = 0.0", "sigma = -1.0", "sigma", "lidar.sigma"),
-        ("max = [6.0, 3.0, 2.0]", "max = [6.0, -3.0, 2.0]", "max = [6.0", "box[0].max"),
-        ("radius = 0.5", "radius = -0.5", "radius", "cylinder[0].radius"),
+        (
+            "max = [6.0, 3.0, 2.0]",
+            "max = [6.0, -3.0, 2.0]",
+            "max = [6.0",
+            "box[0].max",
+        ),
+        (
+            "radius = 0.5",
+            "radius = -0.5",
+            "radius",
+            "cylinder[0].radius",
+        ),
         ("z = [0.0, 3.0]", "z = [3.0, 0.0]", "z = [", "cylinder[0].z"),
-        ("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 0.0]", "normal", "plane[0].normal"),
+        (
+            "normal = [0.0, 0.0, 1.0]",
+            "normal = [0.0, 0.0, 0.0]",
+            "normal",
+            "plane[0].normal",
+        ),
         ("step = 1.0", "step = 0.0", "step =", "trajectory.step"),
         (
             "[3.0, 1.0, 1.0]]",
@@ -127,9 +169,19 @@ fn errors_name_line_and_field() {
             "waypoints",
             "trajectory.waypoints[1]",
         ),
-        ("step = 1.0", "step = 0.0000001", "step =", "trajectory.step"),
+        (
+            "step = 1.0",
+            "step = 0.0000001",
+            "step =",
+            "trajectory.step",
+        ),
         ("seed = 1", "seed = 1\ncolour = 3", "colour", "colour"),
-        ("sigma = 0.0", "sigma = 0.0\nmirror = true", "mirror", "lidar.mirror"),
+        (
+            "sigma = 0.0",
+            "sigma = 0.0\nmirror = true",
+            "mirror",
+            "lidar.mirror",
+        ),
     ];
     for (from, to, at, field) in cases {
         let text = BASE.replacen(from, to, 1);
@@ -157,8 +209,13 @@ fn sensor_tables_are_checked() {
         1,
     );
     let (line, f, _) = input_error(&camera);
-    assert_eq!((line, f.as_str()), (line_of(&camera, "fy"), "depth_camera.fy"));
-    let deep = camera.replace("fy = 0.0", "fy = 2.0").replace("range_max = 5.0", "range_max = 70.0");
+    assert_eq!(
+        (line, f.as_str()),
+        (line_of(&camera, "fy"), "depth_camera.fy")
+    );
+    let deep = camera
+        .replace("fy = 0.0", "fy = 2.0")
+        .replace("range_max = 5.0", "range_max = 70.0");
     let (_, f, r) = input_error(&deep);
     assert_eq!(f, "depth_camera.range_max", "{r}");
     assert!(parse(&deep.replace("range_max = 70.0", "range_max = 5.0")).is_ok());
@@ -169,12 +226,21 @@ fn sensor_tables_are_checked() {
         1,
     );
     let (line, f, _) = input_error(&explicit);
-    assert_eq!((line, f.as_str()), (line_of(&explicit, "elevations"), "lidar.elevations_deg"));
+    assert_eq!(
+        (line, f.as_str()),
+        (line_of(&explicit, "elevations"), "lidar.elevations_deg")
+    );
 }
 
 #[test]
 fn garbage_never_panics() {
-    for junk in ["", "[lidar", "lidar = 3", "[lidar]\nbeams = \"x\"", "\u{0}\u{1}"] {
+    for junk in [
+        "",
+        "[lidar",
+        "lidar = 3",
+        "[lidar]\nbeams = \"x\"",
+        "\u{0}\u{1}",
+    ] {
         let _ = parse(junk);
     }
     let mut text = BASE.to_string();
@@ -193,7 +259,11 @@ fn box_cylinder_plane_distances_by_hand() {
     let o = DVec3::new(0.0, 0.0, 1.0);
     assert_eq!(ray_box(o, DVec3::X, &b), Some(2.0));
     assert_eq!(ray_box(o, -DVec3::X, &b), None);
-    assert_eq!(ray_box(o, DVec3::Y, &b), None, "parallel to a slab, outside");
+    assert_eq!(
+        ray_box(o, DVec3::Y, &b),
+        None,
+        "parallel to a slab, outside"
+    );
     // 45 degrees up in x-z: enters the x slab at t = 2 sqrt 2 (z = 3, above the box).
     let d = DVec3::new(1.0, 0.0, 1.0).normalize();
     assert_eq!(ray_box(o, d, &b), None);
@@ -215,7 +285,10 @@ fn box_cylinder_plane_distances_by_hand() {
     assert!((t - 5.0).abs() < 1e-7, "{t}");
     assert_eq!(ray_cylinder(DVec3::new(0.0, 1.5, 1.0), DVec3::X, &c), None);
     // Straight down onto the top disc, and past its edge.
-    assert_eq!(ray_cylinder(DVec3::new(5.5, 0.0, 4.0), -DVec3::Z, &c), Some(2.0));
+    assert_eq!(
+        ray_cylinder(DVec3::new(5.5, 0.0, 4.0), -DVec3::Z, &c),
+        Some(2.0)
+    );
     assert_eq!(ray_cylinder(DVec3::new(6.5, 0.0, 4.0), -DVec3::Z, &c), None);
     // Over the top: from (0, 0, 3) level, never in the slab.
     assert_eq!(ray_cylinder(DVec3::new(0.0, 0.0, 3.0), DVec3::X, &c), None);
@@ -263,7 +336,10 @@ fn trajectory_poses_and_orientations() {
     assert_eq!(poses.len(), 3);
     for (i, p) in poses.iter().enumerate() {
         assert_eq!(p.translation, DVec3::new(1.0 + i as f64, 1.0, 1.0));
-        assert!((p.rotation * DVec3::X - DVec3::X).length() < EPS, "heading +x");
+        assert!(
+            (p.rotation * DVec3::X - DVec3::X).length() < EPS,
+            "heading +x"
+        );
     }
     // Along +y: turned 90 degrees.
     let north = BASE.replacen("[3.0, 1.0, 1.0]]", "[1.0, 3.0, 1.0]]", 1);
@@ -357,7 +433,10 @@ fn simulation_is_seeded_and_independent_of_threads() {
         .collect();
     let mean = errs.iter().sum::<f64>() / errs.len() as f64;
     let sd = (errs.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / errs.len() as f64).sqrt();
-    assert!(mean.abs() < 0.001 && (sd - 0.01).abs() < 0.001, "{mean} {sd}");
+    assert!(
+        mean.abs() < 0.001 && (sd - 0.01).abs() < 0.001,
+        "{mean} {sd}"
+    );
     // The depth camera too.
     let d = load("room-depth.toml");
     let a = d.simulate().unwrap();
@@ -378,10 +457,16 @@ fn beam_mixture_draws_short_random_and_max_readings() {
     );
     let s = parse(&text).unwrap();
     let scans = s.simulate().unwrap();
-    let ranges: Vec<f64> = scans.iter().flat_map(|m| lidar_ranges(m).to_vec()).collect();
+    let ranges: Vec<f64> = scans
+        .iter()
+        .flat_map(|m| lidar_ranges(m).to_vec())
+        .collect();
     let at_max = ranges.iter().filter(|&&r| r == 20.0).count();
     // Half the beams read max by the mixture, and the up beams that see nothing.
-    assert!(at_max > ranges.len() / 3 && at_max < ranges.len(), "{at_max}");
+    assert!(
+        at_max > ranges.len() / 3 && at_max < ranges.len(),
+        "{at_max}"
+    );
     let (line, f, _) = input_error(&BASE.replacen(
         "sigma = 0.0\n",
         "sigma = 0.0\n\n[lidar.beam_model]\nz_hit = 1.0\n",
@@ -404,7 +489,10 @@ fn shipped_scenes_are_what_they_say() {
     assert_eq!(b.scan_count() * l.lidar.rays_per_scan(), 655_360);
     let (lo, hi) = extent(&b.solids);
     assert!(hi.x - lo.x >= 40.0 && hi.y - lo.y >= 40.0, "{lo} {hi}");
-    assert!(b.solids.planes.iter().any(|p| p.offset.abs() >= 6.0), "a 6 m ceiling");
+    assert!(
+        b.solids.planes.iter().any(|p| p.offset.abs() >= 6.0),
+        "a 6 m ceiling"
+    );
     assert!(b.solids.cylinders.len() >= 4);
     // The warehouse: >= 40 x 40 x 6 m, >= 100 scans, >= 6.5 M rays.
     let w = load("warehouse.toml");
@@ -574,11 +662,19 @@ fn assert_agrees(what: &str, a: &Agreement, min_samples: usize) {
         ("occupied cells on surfaces", &a.precise),
     ] {
         assert!(t.n >= min_samples, "{what}: too few {name} samples: {t:?}");
-        assert!(t.share() >= 0.95, "{what}: {name} agree {:.3}: {t:?}", t.share());
+        assert!(
+            t.share() >= 0.95,
+            "{what}: {name} agree {:.3}: {t:?}",
+            t.share()
+        );
     }
     let p = &a.planes;
     assert!(p.n >= min_samples, "{what}: too few plane samples: {p:?}");
-    assert!(p.share() >= 0.85, "{what}: planes agree {:.3}: {p:?}", p.share());
+    assert!(
+        p.share() >= 0.85,
+        "{what}: planes agree {:.3}: {p:?}",
+        p.share()
+    );
 }
 
 #[test]
@@ -674,7 +770,10 @@ fn warehouse_prefix_maps_on_the_command_line() {
 #[test]
 fn scene_input_is_3d() {
     let opts = InputOptions::default();
-    assert_eq!(job::input_dims(&scene_path("room-lidar.toml"), &opts), Dims::Three);
+    assert_eq!(
+        job::input_dims(&scene_path("room-lidar.toml"), &opts),
+        Dims::Three
+    );
     assert_eq!(job::input_dims(&scene_path("small.toml"), &opts), Dims::Two);
     let ms = job::load_measurements(&scene_path("room-depth.toml"), &opts).unwrap();
     assert_eq!(ms.len(), 5);
@@ -704,18 +803,34 @@ fn simulate_writes_a_graph_that_octomap_reads() {
         let want = m.to_cloud().unwrap();
         assert_eq!(c.points.len(), want.points.len());
         assert!((c.translation - want.translation).length() < 1e-6);
-        assert!(c.rotation.abs_diff_eq(want.rotation, 1e-6) || c.rotation.abs_diff_eq(-want.rotation, 1e-6));
+        assert!(
+            c.rotation.abs_diff_eq(want.rotation, 1e-6)
+                || c.rotation.abs_diff_eq(-want.rotation, 1e-6)
+        );
         assert!(c.points.len() > 60_000 / 4, "{}", c.points.len());
     }
     // OctoMap's own graph2tree reads it and builds a tree.
     let bt = dir.join("room.bt");
     let g2t = Command::new("graph2tree")
-        .args(["-i", graph.to_str().unwrap(), "-o", bt.to_str().unwrap(), "-res", "0.2"])
+        .args([
+            "-i",
+            graph.to_str().unwrap(),
+            "-o",
+            bt.to_str().unwrap(),
+            "-res",
+            "0.2",
+        ])
         .output()
         .unwrap_or_else(|e| {
-            panic!("graph2tree not found ({e}): install octomap-tools (scripts/install-test-deps.sh)")
+            panic!(
+                "graph2tree not found ({e}): install octomap-tools (scripts/install-test-deps.sh)"
+            )
         });
-    assert!(g2t.status.success(), "{}", String::from_utf8_lossy(&g2t.stderr));
+    assert!(
+        g2t.status.success(),
+        "{}",
+        String::from_utf8_lossy(&g2t.stderr)
+    );
     assert!(std::fs::metadata(&bt).unwrap().len() > 1000);
 }
 
@@ -723,7 +838,12 @@ fn simulate_writes_a_graph_that_octomap_reads() {
 fn simulate_writes_a_pcd_directory_with_viewpoints() {
     let dir = tmp("pcd");
     let out = format!("{}/", dir.join("scans").display());
-    ok(&occmap_cli(&["simulate", "scenes/room-depth.toml", "-o", &out]));
+    ok(&occmap_cli(&[
+        "simulate",
+        "scenes/room-depth.toml",
+        "-o",
+        &out,
+    ]));
     let mut files: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -744,7 +864,14 @@ fn simulate_writes_a_pcd_directory_with_viewpoints() {
         }
     }
     // The directory maps as a 3D input.
-    ok(&occmap_cli(&["map", &out, "--resolution", "0.1", "--backend", "cpu"]));
+    ok(&occmap_cli(&[
+        "map",
+        &out,
+        "--resolution",
+        "0.1",
+        "--backend",
+        "cpu",
+    ]));
     // Wrong outputs are refused with the reason.
     let o = occmap_cli(&["simulate", "scenes/room-lidar.toml", "-o", "x.log"]);
     assert_eq!(o.status.code(), Some(2));

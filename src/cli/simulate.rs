@@ -52,7 +52,8 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
 }
 
 fn is_graph(p: &Path) -> bool {
-    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("graph"))
+    p.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("graph"))
 }
 
 /// A directory output: an existing directory, or a path ending in `/`.

@@ -34,7 +34,6 @@ impl Default for DepthOptions {
     }
 }
 
-
 pub const INTRINSICS_FILE: &str = "camera-intrinsics.txt";
 
 pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
@@ -65,7 +64,8 @@ pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
         cx: k[2],
         cy: k[5],
     };
-    ki.validate().map_err(|e| Error::input(path, 0, "K", e.to_string()))?;
+    ki.validate()
+        .map_err(|e| Error::input(path, 0, "K", e.to_string()))?;
     Ok(ki)
 }
 

@@ -17,8 +17,8 @@ pub use beam::BeamModel;
 pub use raycast::{Circle, Obstacles, Segment};
 pub use scene::{Laser, Scene, Sonar, Trajectory};
 pub use scene3d::{is_3d_scene, Scene3d, Sensor3d, Trajectory3d};
-pub use solid::{Cuboid, Cylinder, Plane, Solids};
 pub use simulate::{simulate, simulate_sonar};
+pub use solid::{Cuboid, Cylinder, Plane, Solids};
 
 /// The built-in office floor scene (`scenes/floor.toml`).
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/floor.toml");

@@ -359,10 +359,7 @@ impl Checker<'_> {
             ("range_max", l.range_max.span()),
             ("fov_up", sp(&l.fov_up_deg)),
             ("fov_down", sp(&l.fov_down_deg)),
-            (
-                "beams",
-                l.beams.as_ref().map_or(span.clone(), |v| v.span()),
-            ),
+            ("beams", l.beams.as_ref().map_or(span.clone(), |v| v.span())),
             (
                 "elevations",
                 l.elevations_deg.as_ref().map_or(span.clone(), |v| v.span()),

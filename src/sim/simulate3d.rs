@@ -26,8 +26,9 @@ impl Trajectory3d {
     /// none, level and heading along the segment (straight up or down: +x).
     pub fn poses(&self) -> Vec<Pose3> {
         let own = |w: &super::scene3d::Waypoint, heading: glam::DVec3| {
-            w.orientation
-                .unwrap_or_else(|| super::scene3d::orientation(heading.y.atan2(heading.x), 0.0, 0.0))
+            w.orientation.unwrap_or_else(|| {
+                super::scene3d::orientation(heading.y.atan2(heading.x), 0.0, 0.0)
+            })
         };
         let Some(step) = self.step else {
             return self
@@ -36,7 +37,11 @@ impl Trajectory3d {
                 .enumerate()
                 .map(|(i, w)| {
                     // The heading toward the next waypoint (the last: from the previous).
-                    let j = if i + 1 < self.waypoints.len() { i + 1 } else { i };
+                    let j = if i + 1 < self.waypoints.len() {
+                        i + 1
+                    } else {
+                        i
+                    };
                     let i0 = j.saturating_sub(1).min(i);
                     let d = self.waypoints[j].position - self.waypoints[i0].position;
                     Pose3 {
@@ -192,22 +197,25 @@ impl Scene3d {
         };
         let width = cam.width() as usize;
         let mut depth = vec![0u16; cam.pixels()];
-        depth.par_chunks_mut(width).enumerate().for_each(|(v, row)| {
-            let mut rng = row_rng(self.seed, k, v);
-            for (u, d) in row.iter_mut().enumerate() {
-                let ray = cam.pixel_direction(u as u32, v as u32);
-                let dir = optical.rotation * ray;
-                let truth = self
-                    .solids
-                    .cast(optical.translation, dir, range_max / ray.z);
-                let z = truth.map_or(f64::NAN, |t| t * ray.z) + noise.sample(&mut rng);
-                *d = if z > 0.0 && z < range_max {
-                    (z / scale).round().min(u16::MAX as f64) as u16
-                } else {
-                    0
-                };
-            }
-        });
+        depth
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(v, row)| {
+                let mut rng = row_rng(self.seed, k, v);
+                for (u, d) in row.iter_mut().enumerate() {
+                    let ray = cam.pixel_direction(u as u32, v as u32);
+                    let dir = optical.rotation * ray;
+                    let truth = self
+                        .solids
+                        .cast(optical.translation, dir, range_max / ray.z);
+                    let z = truth.map_or(f64::NAN, |t| t * ray.z) + noise.sample(&mut rng);
+                    *d = if z > 0.0 && z < range_max {
+                        (z / scale).round().min(u16::MAX as f64) as u16
+                    } else {
+                        0
+                    };
+                }
+            });
         DepthImage {
             camera: cam,
             depth,

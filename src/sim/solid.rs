@@ -155,7 +155,10 @@ impl Solids {
             .planes
             .iter()
             .map(|pl| (pl.normal.dot(p) - pl.offset).abs());
-        boxes.chain(cyls).chain(planes).fold(f64::INFINITY, f64::min)
+        boxes
+            .chain(cyls)
+            .chain(planes)
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// True when `p` is inside (or on) a box or cylinder.
