@@ -902,3 +902,29 @@ fn geometry_check_catches_a_wrong_map() {
     assert!(a.boxes.share() < 0.8, "{a:?}");
     assert!(a.precise.share() < 0.9, "{a:?}");
 }
+
+/// The per-origin caster the simulator uses (nearest solids first, early
+/// stop) gives exactly what casting against every solid gives.
+#[test]
+fn ordered_cast_equals_the_full_cast() {
+    use rand::{RngExt, SeedableRng};
+    let w = load("warehouse.toml");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let mut hits = 0;
+    for pose in w.trajectory.poses().iter().step_by(10) {
+        let from = w.solids.from_origin(pose.translation);
+        for _ in 0..2000 {
+            let d = DVec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-0.5..0.5),
+            )
+            .normalize();
+            let max = rng.random_range(1.0..90.0);
+            let want = w.solids.cast(pose.translation, d, max);
+            assert_eq!(from.cast(d, max), want, "{pose:?} {d}");
+            hits += want.is_some() as usize;
+        }
+    }
+    assert!(hits > 10_000, "{hits}");
+}

@@ -26,6 +26,10 @@ pub struct SpinningLidar {
     azimuth_steps: u32,
     range_min: f64,
     range_max: f64,
+    /// (sin, cos) of each elevation and each azimuth step: [`Self::direction`]
+    /// then gives bit for bit what [`beam_direction`] would, without the trigonometry.
+    elevation_sin_cos: Vec<(f64, f64)>,
+    azimuth_sin_cos: Vec<(f64, f64)>,
 }
 
 /// The unit direction of a beam at `elevation` (up from the horizontal
@@ -35,6 +39,11 @@ pub fn beam_direction(elevation: f64, azimuth: f64) -> DVec3 {
     let (se, ce) = elevation.sin_cos();
     let (sa, ca) = azimuth.sin_cos();
     DVec3::new(ce * ca, ce * sa, se)
+}
+
+/// Azimuth of step `a` of `steps`, radians.
+fn azimuth(a: u32, steps: u32) -> f64 {
+    std::f64::consts::TAU * a as f64 / steps as f64
 }
 
 fn config_err(field: &'static str, reason: String) -> Error {
@@ -84,11 +93,17 @@ impl SpinningLidar {
                 format!("{range_max} must be finite and above range_min ({range_min})"),
             ));
         }
+        let elevation_sin_cos = elevations.iter().map(|e| e.sin_cos()).collect();
+        let azimuth_sin_cos = (0..azimuth_steps)
+            .map(|a| azimuth(a, azimuth_steps).sin_cos())
+            .collect();
         Ok(SpinningLidar {
             elevations,
             azimuth_steps,
             range_min,
             range_max,
+            elevation_sin_cos,
+            azimuth_sin_cos,
         })
     }
 
@@ -154,14 +169,16 @@ impl SpinningLidar {
 
     /// Azimuth of step `a`, radians: 2 pi a / azimuth_steps.
     pub fn azimuth(&self, a: u32) -> f64 {
-        std::f64::consts::TAU * a as f64 / self.azimuth_steps as f64
+        azimuth(a, self.azimuth_steps)
     }
 
     /// Sensor-frame direction of reading `i` (row-major: beam i / steps,
-    /// azimuth step i % steps).
+    /// azimuth step i % steps): `beam_direction(elevation, azimuth)`.
     pub fn direction(&self, i: usize) -> DVec3 {
         let steps = self.azimuth_steps as usize;
-        beam_direction(self.elevations[i / steps], self.azimuth((i % steps) as u32))
+        let (se, ce) = self.elevation_sin_cos[i / steps];
+        let (sa, ca) = self.azimuth_sin_cos[i % steps];
+        DVec3::new(ce * ca, ce * sa, se)
     }
 }
 

@@ -153,6 +153,7 @@ impl Scene3d {
         let steps = lidar.azimuth_steps() as usize;
         let range_max = lidar.range_max();
         let q = pose.rotation;
+        let solids = self.solids.from_origin(pose.translation);
         let mut ranges = vec![0.0; lidar.rays_per_scan()];
         ranges
             .par_chunks_mut(steps)
@@ -161,7 +162,7 @@ impl Scene3d {
                 let mut rng = row_rng(self.seed, k, b);
                 for (a, r) in row.iter_mut().enumerate() {
                     let dir = q * lidar.direction(b * steps + a);
-                    let truth = self.solids.cast(pose.translation, dir, range_max);
+                    let truth = solids.cast(dir, range_max);
                     *r = if let Some(model) = &l.beam_model {
                         let mut beam_rng = StdRng::seed_from_u64(rng.next_u64());
                         model.sample(truth, l.sigma, range_max, &mut beam_rng)
@@ -196,6 +197,7 @@ impl Scene3d {
             rotation: (pose.rotation * optical_to_body()).normalize(),
         };
         let width = cam.width() as usize;
+        let solids = self.solids.from_origin(optical.translation);
         let mut depth = vec![0u16; cam.pixels()];
         depth
             .par_chunks_mut(width)
@@ -205,9 +207,7 @@ impl Scene3d {
                 for (u, d) in row.iter_mut().enumerate() {
                     let ray = cam.pixel_direction(u as u32, v as u32);
                     let dir = optical.rotation * ray;
-                    let truth = self
-                        .solids
-                        .cast(optical.translation, dir, range_max / ray.z);
+                    let truth = solids.cast(dir, range_max / ray.z);
                     let z = truth.map_or(f64::NAN, |t| t * ray.z) + noise.sample(&mut rng);
                     *d = if z > 0.0 && z < range_max {
                         (z / scale).round().min(u16::MAX as f64) as u16

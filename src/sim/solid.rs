@@ -134,17 +134,17 @@ impl Solids {
     /// Distance from `origin` along the unit vector `dir` to the nearest
     /// surface, or `None` when nothing is within `max_range` metres.
     pub fn cast(&self, origin: DVec3, dir: DVec3, max_range: f64) -> Option<f64> {
-        let boxes = self.boxes.iter().filter_map(|b| ray_box(origin, dir, b));
-        let cyls = self
-            .cylinders
-            .iter()
-            .filter_map(|c| ray_cylinder(origin, dir, c));
-        let planes = self.planes.iter().filter_map(|p| ray_plane(origin, dir, p));
-        boxes
-            .chain(cyls)
-            .chain(planes)
-            .filter(|&t| t <= max_range)
-            .min_by(f64::total_cmp)
+        let mut best: Option<f64> = None;
+        for p in &self.planes {
+            keep(&mut best, ray_plane(origin, dir, p), max_range);
+        }
+        for b in &self.boxes {
+            keep(&mut best, ray_box(origin, dir, b), max_range);
+        }
+        for c in &self.cylinders {
+            keep(&mut best, ray_cylinder(origin, dir, c), max_range);
+        }
+        best
     }
 
     /// Distance from `p` to the nearest surface (infinite when there is none).
@@ -171,6 +171,92 @@ impl Solids {
                 dx * dx + dy * dy <= c.radius * c.radius && p.z >= c.z_min && p.z <= c.z_max
             })
     }
+}
+
+/// Keeps `t` in `best` when it is the nearest crossing so far within `max_range`.
+fn keep(best: &mut Option<f64>, t: Option<f64>, max_range: f64) {
+    if let Some(t) = t.filter(|&t| t <= best.unwrap_or(max_range)) {
+        *best = Some(t);
+    }
+}
+
+/// A solid of [`Solids`] other than a plane.
+#[derive(Clone, Copy, Debug)]
+enum Shape<'a> {
+    Box(&'a Cuboid),
+    Cylinder(&'a Cylinder),
+}
+
+/// The solids seen from one origin, nearest first, for the many casts of
+/// one scan: a cast stops at the first solid farther away than the nearest
+/// hit so far (a ray meets a solid no nearer than the solid is). Gives what
+/// [`Solids::cast`] gives.
+#[derive(Clone, Debug)]
+pub struct SolidsFrom<'a> {
+    origin: DVec3,
+    planes: &'a [Plane],
+    /// (distance from the origin, solid), ascending.
+    order: Vec<(f64, Shape<'a>)>,
+}
+
+/// Relative slack on the early stop, so that rounding in a distance never
+/// skips a solid that a cast would meet first.
+const STOP_SLACK: f64 = 1e-9;
+
+impl Solids {
+    /// The solids ordered by distance from `origin`, to cast many rays from there.
+    pub fn from_origin(&self, origin: DVec3) -> SolidsFrom<'_> {
+        let boxes = self
+            .boxes
+            .iter()
+            .map(|b| (box_distance_outside(origin, b), Shape::Box(b)));
+        let cyls = self
+            .cylinders
+            .iter()
+            .map(|c| (cylinder_distance_outside(origin, c), Shape::Cylinder(c)));
+        let mut order: Vec<_> = boxes.chain(cyls).collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        SolidsFrom {
+            origin,
+            planes: &self.planes,
+            order,
+        }
+    }
+}
+
+impl SolidsFrom<'_> {
+    /// As [`Solids::cast`] from this origin.
+    pub fn cast(&self, dir: DVec3, max_range: f64) -> Option<f64> {
+        let o = self.origin;
+        let mut best: Option<f64> = None;
+        for p in self.planes {
+            keep(&mut best, ray_plane(o, dir, p), max_range);
+        }
+        for &(d, shape) in &self.order {
+            let limit = best.unwrap_or(max_range);
+            if d > limit * (1.0 + STOP_SLACK) + STOP_SLACK {
+                break;
+            }
+            let t = match shape {
+                Shape::Box(b) => ray_box(o, dir, b),
+                Shape::Cylinder(c) => ray_cylinder(o, dir, c),
+            };
+            keep(&mut best, t, max_range);
+        }
+        best
+    }
+}
+
+/// Distance from `p` to a box, 0 inside it.
+fn box_distance_outside(p: DVec3, b: &Cuboid) -> f64 {
+    (b.min - p).max(p - b.max).max(DVec3::ZERO).length()
+}
+
+/// Distance from `p` to an upright cylinder, 0 inside it.
+fn cylinder_distance_outside(p: DVec3, c: &Cylinder) -> f64 {
+    let r = (p.x - c.center[0]).hypot(p.y - c.center[1]);
+    let dz = (c.z_min - p.z).max(p.z - c.z_max);
+    (r - c.radius).max(0.0).hypot(dz.max(0.0))
 }
 
 /// Distance from `p` to the surface of a box (from inside: to the nearest face).
