@@ -467,6 +467,32 @@ fn beam_mixture_draws_short_random_and_max_readings() {
         at_max > ranges.len() / 3 && at_max < ranges.len(),
         "{at_max}"
     );
+    // The camera's mixture: max readings are 0 (no reading).
+    let room = std::fs::read_to_string(scene_path("room-depth.toml")).unwrap();
+    let zeros = |text: &str| -> usize {
+        parse(text)
+            .unwrap()
+            .simulate()
+            .unwrap()
+            .iter()
+            .map(|m| match m {
+                Measurement::Depth(d) => d.depth.iter().filter(|&&z| z == 0).count(),
+                _ => panic!("a depth image"),
+            })
+            .sum()
+    };
+    let plain = zeros(&room);
+    let mixed = zeros(&room.replacen(
+        "sigma = 0.005\n",
+        "sigma = 0.005\n\n[depth_camera.beam_model]\nz_hit = 0.7\nz_max = 0.3\n",
+        1,
+    ));
+    let pixels = 5 * 160 * 120;
+    let want = plain as f64 + 0.3 * (pixels - plain) as f64;
+    assert!(
+        (mixed as f64 - want).abs() < 0.02 * pixels as f64,
+        "{plain} {mixed}"
+    );
     let (line, f, _) = input_error(&BASE.replacen(
         "sigma = 0.0\n",
         "sigma = 0.0\n\n[lidar.beam_model]\nz_hit = 1.0\n",

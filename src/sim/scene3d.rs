@@ -56,11 +56,13 @@ pub struct SimLidar {
     pub beam_model: Option<BeamModel>,
 }
 
-/// A depth camera and its N(0, sigma) depth noise.
+/// A depth camera and its noise: N(0, sigma) on each depth, or the beam
+/// mixture on depths (a max reading is a 0: no reading).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimCamera {
     pub camera: PinholeCamera,
     pub sigma: f64,
+    pub beam_model: Option<BeamModel>,
 }
 
 impl Sensor3d {
@@ -69,19 +71,6 @@ impl Sensor3d {
         match self {
             Sensor3d::Lidar(l) => l.lidar.rays_per_scan(),
             Sensor3d::Camera(c) => c.camera.pixels(),
-        }
-    }
-
-    /// Farthest reach of a reading, metres (camera: along its corner pixel).
-    pub fn reach(&self) -> f64 {
-        match self {
-            Sensor3d::Lidar(l) => l.lidar.range_max(),
-            Sensor3d::Camera(c) => {
-                let cam = &c.camera;
-                let depth = cam.range_max().unwrap_or(0.0);
-                let corner = cam.pixel_direction(0, 0);
-                depth / corner.z
-            }
         }
     }
 }
@@ -101,7 +90,6 @@ pub struct Trajectory3d {
     /// One scan every `step` metres along the polyline; `None`: one scan at
     /// each waypoint.
     pub step: Option<f64>,
-    pub speed: f64,
 }
 
 /// The body orientation of yaw (about z), then pitch (about the new y), then
@@ -157,6 +145,7 @@ struct RawCamera {
     depth_scale: Option<Spanned<f64>>,
     range_max: Spanned<f64>,
     sigma: Option<Spanned<f64>>,
+    beam_model: Option<Spanned<RawBeamModel>>,
 }
 
 #[derive(Deserialize)]
@@ -164,7 +153,6 @@ struct RawCamera {
 struct RawTrajectory3d {
     waypoints: Spanned<Vec<Spanned<Vec<f64>>>>,
     step: Option<Spanned<f64>>,
-    speed: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -465,7 +453,15 @@ impl Checker<'_> {
             ));
         }
         let sigma = self.non_negative(&c.sigma, "depth_camera.sigma")?;
-        Ok(SimCamera { camera, sigma })
+        let beam_model = match &c.beam_model {
+            Some(b) => Some(self.beam_model("depth_camera", b, sigma, c.sigma.as_ref())?),
+            None => None,
+        };
+        Ok(SimCamera {
+            camera,
+            sigma,
+            beam_model,
+        })
     }
 
     fn trajectory3d(&self, t: &RawTrajectory3d) -> Result<Trajectory3d> {
@@ -514,14 +510,6 @@ impl Checker<'_> {
                 "the trajectory has zero length",
             ));
         }
-        let speed = match &t.speed {
-            Some(v) => self.positive(v, "trajectory.speed")?,
-            None => 1.0,
-        };
-        Ok(Trajectory3d {
-            waypoints,
-            step,
-            speed,
-        })
+        Ok(Trajectory3d { waypoints, step })
     }
 }

@@ -185,9 +185,11 @@ impl Scene3d {
 
     /// One depth image: the camera looks along the pose's +x (its optical
     /// frame turned by [`optical_to_body`]). Each pixel's depth is the exact
-    /// depth of the nearest surface plus N(0, sigma), rounded to the raw
-    /// unit; nothing seen before depth range_max, or a noisy depth outside
-    /// (0, range_max), reads 0 (no reading), as real depth cameras report.
+    /// depth of the nearest surface plus N(0, sigma) (one draw per pixel in
+    /// row order), or with a beam model a draw from the mixture on depths
+    /// (by a generator of its own per pixel), rounded to the raw unit;
+    /// nothing seen before depth range_max, or a depth outside (0,
+    /// range_max), reads 0 (no reading), as real depth cameras report.
     fn depth_image(&self, c: &SimCamera, k: usize, pose: Pose3, noise: Normal<f64>) -> DepthImage {
         let cam = c.camera;
         let scale = cam.depth_scale();
@@ -208,7 +210,14 @@ impl Scene3d {
                     let ray = cam.pixel_direction(u as u32, v as u32);
                     let dir = optical.rotation * ray;
                     let truth = solids.cast(dir, range_max / ray.z);
-                    let z = truth.map_or(f64::NAN, |t| t * ray.z) + noise.sample(&mut rng);
+                    let depth = truth.map(|t| t * ray.z);
+                    let z = match &c.beam_model {
+                        Some(model) => {
+                            let mut pixel_rng = StdRng::seed_from_u64(rng.next_u64());
+                            model.sample(depth, c.sigma, range_max, &mut pixel_rng)
+                        }
+                        None => depth.unwrap_or(f64::NAN) + noise.sample(&mut rng),
+                    };
                     *d = if z > 0.0 && z < range_max {
                         (z / scale).round().min(u16::MAX as f64) as u16
                     } else {
