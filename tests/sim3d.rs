@@ -219,6 +219,14 @@ fn sensor_tables_are_checked() {
     let (_, f, r) = input_error(&deep);
     assert_eq!(f, "depth_camera.range_max", "{r}");
     assert!(parse(&deep.replace("range_max = 70.0", "range_max = 5.0")).is_ok());
+    // One scan of too many readings names the sensor.
+    let huge = BASE.replacen("beams = 4", "beams = 1024", 1).replacen(
+        "azimuth_steps = 16",
+        "azimuth_steps = 65536",
+        1,
+    );
+    let (_, f, r) = input_error(&huge);
+    assert_eq!(f, "lidar", "{r}");
     // Explicit elevations.
     let explicit = BASE.replacen(
         "beams = 4\nfov_up_deg = 10.0\nfov_down_deg = -10.0",

@@ -262,12 +262,20 @@ impl Checker<'_> {
             let reason = format!("gives {scans} scans, more than {MAX_SCANS}");
             return Err(self.err(step_span, "trajectory.step", reason));
         }
-        let rays = scans * sensor.rays_per_scan() as f64;
+        let per_scan = sensor.rays_per_scan();
+        if per_scan > MAX_RAYS {
+            let (span, table) = match (&raw.lidar, &raw.depth_camera) {
+                (Some(l), _) => (l.span(), "lidar"),
+                (_, Some(c)) => (c.span(), "depth_camera"),
+                _ => (0..0, "lidar"),
+            };
+            let reason = format!("{per_scan} readings per scan, more than {MAX_RAYS}");
+            return Err(self.err(span, table, reason));
+        }
+        let rays = scans * per_scan as f64;
         if rays > MAX_RAYS as f64 {
-            let reason = format!(
-                "{scans} scans x {} readings is {rays} rays, more than {MAX_RAYS}",
-                sensor.rays_per_scan()
-            );
+            let reason =
+                format!("{scans} scans x {per_scan} readings is {rays} rays, more than {MAX_RAYS}");
             return Err(self.err(step_span, "trajectory.step", reason));
         }
         let mut solids = Solids::default();
