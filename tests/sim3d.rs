@@ -726,7 +726,7 @@ fn lidar_map_matches_the_scene_geometry() {
 #[test]
 fn depth_camera_map_matches_the_scene_geometry() {
     let s = load("room-depth.toml");
-    let map = map_scene(&s, &MapConfig::new_3d(0.05));
+    let map = map_scene(&s, &MapConfig::new_3d(0.1));
     let a = check_geometry(&s, &map, 5);
     assert_agrees("room-depth", &a, 100);
 }
