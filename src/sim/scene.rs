@@ -267,7 +267,7 @@ impl Checker<'_> {
         }
     }
 
-    pub(super) fn point(&self, p: &Point, field: &str) -> Result<[f64; 2]> {
+    fn point(&self, p: &Point, field: &str) -> Result<[f64; 2]> {
         let [x, y] = *p.get_ref();
         if x.is_finite() && y.is_finite() {
             Ok([x, y])
