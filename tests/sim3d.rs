@@ -732,19 +732,21 @@ fn depth_camera_map_matches_the_scene_geometry() {
 }
 
 #[test]
-fn lidar_scene_maps_the_same_on_the_gpu() {
-    let s = load("room-lidar.toml");
-    let config = MapConfig::new_3d(0.1);
-    let scans: Vec<_> = s
-        .simulate()
-        .unwrap()
-        .iter()
-        .map(|m| m.to_scan(&config).unwrap())
-        .collect();
-    let cpu = common::build(&config, &scans, false);
-    let gpu = common::build(&config, &scans, true);
-    let d = occmap::compare(&cpu, &gpu);
-    assert!(d.is_exact(), "{d:?}");
+fn scenes_map_the_same_on_the_gpu() {
+    for name in ["room-lidar.toml", "room-depth.toml"] {
+        let s = load(name);
+        let config = MapConfig::new_3d(0.1);
+        let scans: Vec<_> = s
+            .simulate()
+            .unwrap()
+            .iter()
+            .map(|m| m.to_scan(&config).unwrap())
+            .collect();
+        let cpu = common::build(&config, &scans, false);
+        let gpu = common::build(&config, &scans, true);
+        let d = occmap::compare(&cpu, &gpu);
+        assert!(d.is_exact() && d.agree > 100_000, "{name}: {d:?}");
+    }
 }
 
 fn occmap_cli(args: &[&str]) -> std::process::Output {
