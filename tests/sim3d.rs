@@ -964,3 +964,26 @@ fn ordered_cast_equals_the_full_cast() {
     }
     assert!(hits > 10_000, "{hits}");
 }
+
+/// A bad 3D scene on the command line: exit status 2, the file, line and field.
+#[test]
+fn bad_3d_scene_on_the_command_line() {
+    let dir = tmp("bad");
+    let bad = BASE.replacen("radius = 0.5", "radius = -0.5", 1);
+    let f = dir.join("bad.toml");
+    std::fs::write(&f, &bad).unwrap();
+    let want = format!(
+        "{}:{}: field `cylinder[0].radius`",
+        f.display(),
+        line_of(&bad, "radius")
+    );
+    for args in [
+        vec!["map", f.to_str().unwrap()],
+        vec!["simulate", f.to_str().unwrap(), "-o", "x.graph"],
+    ] {
+        let o = occmap_cli(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(&want), "{args:?}: {err}");
+    }
+}
