@@ -34,25 +34,6 @@ impl InputFormat {
     pub const NAMES: &'static str = "scene, carmen, graph, graph-log, pcd, ply, depth";
 }
 
-impl std::str::FromStr for InputFormat {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "scene" => Ok(InputFormat::Scene),
-            "carmen" => Ok(InputFormat::Carmen),
-            "graph" => Ok(InputFormat::Graph),
-            "graph-log" | "log" => Ok(InputFormat::GraphLog),
-            "pcd" => Ok(InputFormat::Pcd),
-            "ply" => Ok(InputFormat::Ply),
-            "depth" => Ok(InputFormat::Depth),
-            _ => Err(format!(
-                "unknown input format `{s}` (expected {})",
-                InputFormat::NAMES
-            )),
-        }
-    }
-}
-
 const CARMEN_TAGS: &[&str] = &[
     "FLASER",
     "RLASER",
@@ -86,7 +67,7 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
     if bytes.starts_with(b"ply") {
         return Ok(InputFormat::Ply);
     }
-    if crate::io::bt::is_bt(bytes) || crate::io::occ::is_occ(bytes) {
+    if crate::io::bt::is_bt(bytes) || crate::io::ot::is_ot(bytes) || crate::io::occ::is_occ(bytes) {
         return Err(Error::input(
             path,
             0,
@@ -140,6 +121,38 @@ pub struct InputOptions {
     /// The input world's up axis for 3D inputs: clouds are turned so it
     /// becomes +z (map layers are horizontal). SUN3D / 3DMatch: +y.
     pub up: Up,
+    /// What a PCD's VIEWPOINT (or a pose file beside a PCD / PLY) means.
+    pub cloud_frame: CloudFrame,
+    /// Largest point data one cloud file may declare (bytes); None: the
+    /// reader's default ([`crate::io::pcd::DEFAULT_MAX_DATA_BYTES`]).
+    pub max_cloud_bytes: Option<u64>,
+}
+
+/// The frame the points of a PCD or PLY file are in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CloudFrame {
+    /// PCL's meaning: the points are in the sensor frame, and the pose
+    /// (`VIEWPOINT`, or a pose file) takes them to the world.
+    #[default]
+    Sensor,
+    /// The points are already in the world frame; the pose gives only the
+    /// sensor's origin, where every ray starts.
+    World,
+}
+
+impl CloudFrame {
+    /// The cloud as a sensor-frame cloud the mapper can use.
+    pub fn apply(self, c: PointCloud) -> PointCloud {
+        match self {
+            CloudFrame::Sensor => c,
+            CloudFrame::World => PointCloud {
+                sensor_origin: c.rotation * c.sensor_origin + c.translation,
+                translation: glam::DVec3::ZERO,
+                rotation: glam::DQuat::IDENTITY,
+                points: c.points,
+            },
+        }
+    }
 }
 
 /// An axis of the input's world frame that points up.
@@ -174,25 +187,6 @@ impl Up {
     }
 }
 
-impl std::str::FromStr for Up {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Ok(match s {
-            "x" | "+x" => Up::X,
-            "-x" => Up::NegX,
-            "y" | "+y" => Up::Y,
-            "-y" => Up::NegY,
-            "z" | "+z" => Up::Z,
-            "-z" => Up::NegZ,
-            _ => {
-                return Err(format!(
-                    "unknown axis `{s}` (expected x, y, z, -x, -y or -z)"
-                ))
-            }
-        })
-    }
-}
-
 /// What reading one input gave.
 #[derive(Debug, Default)]
 pub struct Loaded {
@@ -201,6 +195,8 @@ pub struct Loaded {
     pub skipped: Vec<Error>,
     /// Facts worth telling the user (e.g. the no-return value chosen).
     pub notes: Vec<String>,
+    /// Facts for a user who asks (`--verbose`): padding ignored, and such.
+    pub details: Vec<String>,
 }
 
 impl Loaded {
@@ -246,6 +242,8 @@ pub struct LoadReport {
     pub skipped: Vec<Error>,
     /// Facts worth telling the user (e.g. the no-return value chosen).
     pub notes: Vec<String>,
+    /// Facts for a user who asks (`--verbose`).
+    pub details: Vec<String>,
 }
 
 /// Reads (or simulates) one input, with what was skipped.
@@ -259,6 +257,7 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
         measurements,
         skipped: report.skipped,
         notes: report.notes,
+        details: report.details,
     })
 }
 
@@ -287,7 +286,7 @@ pub fn stream_input(
         })?;
         return Ok(LoadReport {
             skipped,
-            notes: Vec::new(),
+            ..Default::default()
         });
     }
     let loaded = read_whole(path, format, opts)?;
@@ -297,6 +296,7 @@ pub fn stream_input(
     Ok(LoadReport {
         skipped: loaded.skipped,
         notes: loaded.notes,
+        details: loaded.details,
     })
 }
 
@@ -376,8 +376,16 @@ fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<L
             l.skipped = skipped;
             Ok(l)
         }
-        InputFormat::Pcd => Ok(clouds(vec![pcd::load_pcd(path)?])),
-        InputFormat::Ply => Ok(clouds(vec![ply::load_ply(path)?])),
+        InputFormat::Pcd => {
+            let limit = opts.max_cloud_bytes.unwrap_or(pcd::DEFAULT_MAX_DATA_BYTES);
+            let d = pcd::load_pcd(path, limit)?;
+            let mut l = clouds(vec![opts.cloud_frame.apply(d.cloud)]);
+            l.details = d.notes;
+            Ok(l)
+        }
+        InputFormat::Ply => Ok(clouds(vec![opts
+            .cloud_frame
+            .apply(ply::load_ply(path)?)])),
         InputFormat::Depth => {
             let (v, skipped) = crate::io::depth::load_depth(path, &opts.depth, opts.skip_bad)?;
             let mut l = clouds(v);
@@ -438,6 +446,30 @@ impl From<LaserScan> for Measurement {
     }
 }
 
+/// How many measurements a directory will give, told from its file names
+/// without reading them: a depth frame or a cloud file is one each. None
+/// for anything else.
+pub fn count_measurements(path: &Path, opts: &InputOptions) -> Option<u64> {
+    if !path.is_dir() {
+        return None;
+    }
+    let depth = opts.format == Some(InputFormat::Depth)
+        || path.join(crate::io::depth::INTRINSICS_FILE).is_file();
+    let n = std::fs::read_dir(path)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().to_ascii_lowercase();
+            if depth {
+                name.ends_with(".depth.png")
+            } else {
+                name.ends_with(".pcd") || name.ends_with(".ply")
+            }
+        })
+        .count();
+    Some(n as u64)
+}
+
 /// The `.pcd` and `.ply` files of a directory, sorted by name; under
 /// `skip_bad` a file that fails is skipped.
 fn stream_cloud_dir(
@@ -474,6 +506,7 @@ fn stream_cloud_dir(
             Ok(l) => {
                 report.skipped.extend(l.skipped);
                 report.notes.extend(l.notes);
+                report.details.extend(l.details);
                 for m in l.measurements {
                     sink(m)?;
                 }

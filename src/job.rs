@@ -29,11 +29,11 @@ impl MapRun {
     pub fn summary_line(&self) -> String {
         let s = self.map.summary();
         format!(
-            "{} scans, {} rays ({} dropped) -> {} cells known, {} occupied, {} free; backend {}; {:.3} s, {:.2} M rays/s, {:.1} M cell updates/s",
-            s_int(self.stats.scans),
-            s_int(self.stats.rays),
+            "{}, {} ({} dropped) -> {} known, {} occupied, {} free; backend {}; {:.2} s, {:.2} M rays/s, {:.1} M cell updates/s",
+            count(self.stats.scans, "scan"),
+            count(self.stats.rays, "ray"),
             s_int(self.stats.dropped),
-            s_int(s.known_cells),
+            count(s.known_cells, "cell"),
             s_int(s.occupied_cells),
             s_int(s.free_cells),
             self.backend,
@@ -55,6 +55,27 @@ pub fn s_int(v: u64) -> String {
         out.push(c);
     }
     out
+}
+
+/// "1 scan", "2 scans", "1,234 cells": a count with its noun.
+pub fn count(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{} {noun}s", s_int(n))
+    }
+}
+
+/// `v` rounded to `digits` decimals, for output meant for people and
+/// scripts alike: 50.050000000000004 -> 50.05, -19.900000000000002 -> -19.9.
+pub fn round_to(v: f64, digits: i32) -> f64 {
+    let f = 10f64.powi(digits);
+    let r = (v * f).round() / f;
+    if r == 0.0 {
+        0.0
+    } else {
+        r
+    }
 }
 
 /// Maps measurements with a new mapper on `backend`.
@@ -116,6 +137,16 @@ impl Runner {
         &self.config
     }
 
+    /// More measurements to come than the bar counted so far.
+    pub fn add_total(&mut self, n: u64) {
+        self.bar.inc_length(n);
+    }
+
+    /// Prints a line on stderr above the progress bar (not into it).
+    pub fn note(&self, line: &str) {
+        self.bar.suspend(|| eprintln!("{line}"));
+    }
+
     /// The sensor origin of the first ray mapped, if any.
     pub fn first_origin(&self) -> Option<glam::DVec3> {
         self.first_origin
@@ -139,8 +170,11 @@ impl Runner {
         self.busy += start.elapsed();
         if i.is_multiple_of(16) {
             self.bar.set_position(self.scans);
-            let rate = self.mapper.stats().rays as f64 / self.busy.as_secs_f64().max(1e-9);
-            self.bar.set_message(format!("{:.2} M", rate / 1e6));
+            // A rate needs some time behind it to mean anything.
+            if self.busy.as_secs_f64() > 0.2 {
+                let rate = self.mapper.stats().rays as f64 / self.busy.as_secs_f64();
+                self.bar.set_message(format!("{:.2} M rays/s", rate / 1e6));
+            }
         }
         Ok(())
     }

@@ -8,6 +8,7 @@
 
 pub mod bench;
 mod bench_octomap;
+pub mod compare;
 pub mod config;
 pub mod cpu;
 pub mod error;
@@ -31,6 +32,7 @@ pub mod stage;
 
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
-pub use map::{compare, CellState, Map, MapDiff};
+pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
+pub use map::{CellState, Map};
 pub use mapper::{Backend, Mapper, MapperStats};
 pub use ray::{Ray, RayKind, Scan};

@@ -26,17 +26,17 @@ fn bar(len: Option<u64>, template: &str) -> ProgressBar {
     pb
 }
 
-/// Scans mapped (out of `total` when known): position, rays/s (set as the
-/// message) and, with a total, the ETA.
+/// Scans mapped out of `total` (which may grow as inputs are read, see
+/// `ProgressBar::inc_length`), with the rate (the message) and the ETA; a
+/// spinner when the total is unknown.
 pub fn mapping(total: Option<u64>) -> ProgressBar {
-    match total {
+    let pb = match total {
         Some(_) => bar(
             total,
-            "mapping [{bar:30}] {pos}/{len} scans, {msg} rays/s, ETA {eta}",
+            "mapping [{bar:30}] {human_pos}/{human_len} scans, {msg}, ETA {eta}",
         ),
-        None => bar(
-            None,
-            "{spinner} mapping {pos} scans, {msg} rays/s ({elapsed})",
-        ),
-    }
+        None => bar(None, "{spinner} mapping {human_pos} scans, {msg} ({elapsed})"),
+    };
+    pb.set_message("measuring the rate");
+    pb
 }

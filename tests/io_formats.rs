@@ -550,7 +550,7 @@ fn rgbd_studyroom_maps_to_a_room() {
             stride: 4,
             ..Default::default()
         },
-        up: "y".parse().unwrap(),
+        up: occmap::job::Up::Y,
         ..Default::default()
     };
     let l = load(&data("3d/rgbd_studyroom"), &opts).unwrap();
@@ -677,7 +677,7 @@ fn npy_export_has_numpy_header_and_values() {
     m.set([-1, 2, 3], f.l_max);
     m.set([1, 2, 4], f.l_min);
     let p = tmp("m.npy");
-    npy::write_npy(&m, &p, npy::NpyValues::Probability).unwrap();
+    npy::write_npy(&m, &p, npy::NpyValues::Probability, None).unwrap();
     let b = std::fs::read(&p).unwrap();
     assert_eq!(&b[..8], b"\x93NUMPY\x01\x00");
     let hl = u16::from_le_bytes([b[8], b[9]]) as usize;

@@ -1,18 +1,25 @@
-//! `occmap compare`: two maps cell by cell, in both directions.
+//! `occmap compare`: two maps cell by cell, in both directions, by class
+//! (the default) or bit for bit (`--exact`).
 
 use super::output::print_json;
 use clap::Args;
-use occmap::job;
+use occmap::compare::{class_name, CellDifference, CLASSES};
+use occmap::job::s_int;
 use occmap::Result;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct CompareArgs {
+    /// First map (any format occmap reads: .occ, .bt, .ot).
     pub a: PathBuf,
+    /// Second map, of the same resolution.
     pub b: PathBuf,
-    /// Exit with status 1 if any cell differs.
+    /// Compare the stored log-odds (and counts) bit for bit instead of the
+    /// classes, and exit with status 1 if any cell differs.
     #[arg(long)]
     pub exact: bool,
+    /// Print the comparison as JSON (keys in README.md: `confusion`,
+    /// `agreement`, `agree`, `known_in_either`, `exact`, `examples`, ...).
     #[arg(long)]
     pub json: bool,
 }
@@ -21,35 +28,116 @@ pub fn run(args: CompareArgs) -> Result<i32> {
     let CompareArgs { a, b, exact, json } = args;
     let ma = occmap::io::read_map(&a)?;
     let mb = occmap::io::read_map(&b)?;
-    let d = occmap::compare(&ma, &mb);
+    let classes = occmap::compare_classes(&ma, &mb)?;
+    let bits = occmap::compare(&ma, &mb);
     if json {
-        print_json(&serde_json::json!({
-            "agree": d.agree,
-            "differ": d.differ,
-            "only_a": d.only_a,
-            "only_b": d.only_b,
-            "agreement": d.agreement(),
-            "exact": d.is_exact(),
-        }));
+        let confusion: serde_json::Map<String, serde_json::Value> = CLASSES
+            .iter()
+            .enumerate()
+            .map(|(i, &ca)| {
+                let row: serde_json::Map<String, serde_json::Value> = CLASSES
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &cb)| (class_name(cb).to_string(), classes.confusion[i][j].into()))
+                    .collect();
+                (class_name(ca).to_string(), row.into())
+            })
+            .collect();
+        let mut v = serde_json::json!({
+            "resolution": ma.config.resolution,
+            "confusion": confusion,
+            "agree": classes.agree(),
+            "known_in_either": classes.known_in_either(),
+            "agreement": classes.agreement(),
+            "exact": bits.is_exact(),
+            "examples": classes.examples,
+        });
+        if exact {
+            v["exact_cells"] = serde_json::json!({
+                "agree": bits.agree,
+                "differ": bits.differ,
+                "only_a": bits.only_a,
+                "only_b": bits.only_b,
+                "agreement": bits.agreement(),
+                "examples": bits.examples,
+            });
+        }
+        print_json(&v);
+    } else if exact {
+        println!(
+            "{} vs {}, bit for bit: {} cells agree, {} differ, {} known only in the first, {} only in the second ({})",
+            a.display(),
+            b.display(),
+            s_int(bits.agree),
+            s_int(bits.differ),
+            s_int(bits.only_a),
+            s_int(bits.only_b),
+            if bits.is_exact() { "identical".to_string() } else { percent(bits.agreement()) + " agree" }
+        );
+        print_examples(&bits.examples);
     } else {
         println!(
-            "{} cells agree, {} differ, {} only in {}, {} only in {}; {:.6} agree{}",
-            job::s_int(d.agree),
-            job::s_int(d.differ),
-            job::s_int(d.only_a),
+            "{} vs {} at {} m: {} of {} cells known in either agree by class ({}){}",
             a.display(),
-            job::s_int(d.only_b),
             b.display(),
-            d.agreement(),
-            if ma.config.resolution != mb.config.resolution {
-                " (different resolutions: no cell can agree)"
-            } else {
-                ""
-            }
+            ma.config.resolution,
+            s_int(classes.agree()),
+            s_int(classes.known_in_either()),
+            percent(classes.agreement()),
+            if bits.is_exact() { "; the maps are identical" } else { "" }
         );
-        for (c, x, y) in &d.examples {
-            println!("  cell {c:?}: {x:?} vs {y:?}");
+        let head: Vec<String> = CLASSES
+            .iter()
+            .map(|&c| format!("{:>12}", class_name(c)))
+            .collect();
+        println!("  {:<22}{}", "first \\ second", head.join(""));
+        for (i, &c) in CLASSES.iter().enumerate() {
+            let row: Vec<String> = (0..3)
+                .map(|j| {
+                    if i == 2 && j == 2 {
+                        format!("{:>12}", "-")
+                    } else {
+                        format!("{:>12}", s_int(classes.confusion[i][j]))
+                    }
+                })
+                .collect();
+            println!("  {:<22}{}", class_name(c), row.join(""));
         }
+        print_examples(&classes.examples);
     }
-    Ok(if exact && !d.is_exact() { 1 } else { 0 })
+    Ok(if exact && !bits.is_exact() { 1 } else { 0 })
+}
+
+/// 0.99971 -> "99.97 %"; never rounds a difference away to 100 %.
+fn percent(share: f64) -> String {
+    let p = share * 100.0;
+    if share < 1.0 && p >= 99.995 {
+        "99.99+ %".into()
+    } else {
+        format!("{p:.2} %")
+    }
+}
+
+fn print_examples(examples: &[CellDifference]) {
+    if examples.is_empty() {
+        return;
+    }
+    println!("  first differences:");
+    let side = |p: Option<f64>, class: &str| match p {
+        Some(p) => format!("{class} (p = {p:.3})"),
+        None => class.to_string(),
+    };
+    for e in examples {
+        println!(
+            "    cell [{}, {}, {}] at ({:.3}, {:.3}, {:.3}) m: {} vs {}",
+            e.cell[0],
+            e.cell[1],
+            e.cell[2],
+            e.centre[0],
+            e.centre[1],
+            e.centre[2],
+            side(e.a, e.a_class),
+            side(e.b, e.b_class)
+        );
+    }
 }

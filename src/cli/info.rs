@@ -42,10 +42,13 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             Some(t) => {
                 let mut v = serde_json::to_value(&t.info).map_err(json_err)?;
                 v["format"] = "bt".into();
-                v["map"] = serde_json::to_value(&s).map_err(json_err)?;
+                v["map"] = summary_json(&s);
+                for k in ["bounds_min", "bounds_max"] {
+                    v[k] = rounded(&v[k]);
+                }
                 v
             }
-            None => serde_json::to_value(&s).map_err(json_err)?,
+            None => summary_json(&s),
         };
         print_json(&v);
     } else {
@@ -68,11 +71,15 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             );
             println!("  as an occmap map:");
         }
-        println!("  resolution      {} m ({:?})", s.resolution, s.dims);
+        let dims = match s.dims {
+            occmap::Dims::Two => "2D",
+            occmap::Dims::Three => "3D",
+        };
+        println!("  resolution      {} m, {dims}", s.resolution);
         println!(
-            "  bricks          {} of {} cells",
+            "  bricks          {} of {} cells each",
             job::s_int(s.bricks as u64),
-            s.cells_per_brick
+            job::s_int(s.cells_per_brick as u64)
         );
         println!("  known cells     {}", job::s_int(s.known_cells));
         println!("  occupied cells  {}", job::s_int(s.occupied_cells));
@@ -87,6 +94,27 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         }
     }
     Ok(0)
+}
+
+/// A map's summary as JSON, its bounds rounded to what a cell edge means
+/// (no float noise such as 50.050000000000004).
+pub fn summary_json(s: &occmap::map::MapSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap_or_default();
+    for k in ["bounds_min", "bounds_max"] {
+        v[k] = rounded(&v[k]);
+    }
+    v
+}
+
+/// Numbers (or arrays of them) rounded to 9 decimals; anything else as is.
+fn rounded(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Array(a) => a.iter().map(rounded).collect(),
+        serde_json::Value::Number(n) => n
+            .as_f64()
+            .map_or(v.clone(), |f| job::round_to(f, 9).into()),
+        _ => v.clone(),
+    }
 }
 
 fn gpu_info(json: bool) -> Result<i32> {

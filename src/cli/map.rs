@@ -20,16 +20,20 @@ pub struct MapArgs {
     pub map: MapFlags,
     #[command(flatten)]
     pub input: InputFlags,
-    /// Native map file to write (.occ).
-    #[arg(short, long)]
+    /// Native map file to write (.occ: lossless, log-odds and counts).
+    #[arg(short, long, value_name = "FILE.occ")]
     pub output: Option<PathBuf>,
-    /// Also write the map as an OctoMap .bt.
-    #[arg(long)]
+    /// Also write the map as an OctoMap .bt (occupied / free leaves).
+    #[arg(long, value_name = "FILE.bt")]
     pub bt: Option<PathBuf>,
-    /// Also write a picture of the map (map_server style).
-    #[arg(long)]
+    /// Also write the map as an OctoMap .ot (log-odds per node).
+    #[arg(long, value_name = "FILE.ot")]
+    pub ot: Option<PathBuf>,
+    /// Also write a picture of the map (map_server colours; a 3D map: the
+    /// layer at the first sensor's height).
+    #[arg(long, value_name = "FILE.png")]
     pub png: Option<PathBuf>,
-    /// Print the summary as JSON.
+    /// Print the summary as JSON (alone, it is the only output).
     #[arg(long)]
     pub json: bool,
 }
@@ -41,9 +45,18 @@ pub fn run(a: MapArgs) -> Result<i32> {
         input,
         output,
         bt,
+        ot,
         png,
         json,
     } = a;
+    if output.is_none() && bt.is_none() && ot.is_none() && png.is_none() && !json {
+        return Err(occmap::Error::Invalid {
+            what: "outputs",
+            reason: "`occmap map` writes nothing without one of -o FILE.occ, --bt FILE.bt, \
+                     --ot FILE.ot, --png FILE.png (or --json for the summary alone)"
+                .into(),
+        });
+    }
     let opts = input_options(&input);
     // Bad flags are reported before any input is read.
     map_config(&map, Dims::Two)?;
@@ -57,24 +70,46 @@ pub fn run(a: MapArgs) -> Result<i32> {
         Dims::Two
     };
     let config = map_config(&map, dims)?;
-    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, None);
+    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend.into())?, Some(0));
     let mut skipped = Vec::new();
     for path in &inputs {
-        // Measurements go to the map as they are read: a long depth
-        // sequence never has to fit in memory.
-        let report = job::stream_input(path, &opts, &mut |m| runner.insert(&m))?;
+        // A directory is streamed, a frame at a time (a long depth sequence
+        // never has to fit in memory), its length counted from its files;
+        // a single file is read whole, so its measurements are counted.
+        let report = if path.is_dir() {
+            if let Some(n) = job::count_measurements(path, &opts) {
+                runner.add_total(n);
+            }
+            job::stream_input(path, &opts, &mut |m| runner.insert(&m))?
+        } else {
+            let l = job::load_input(path, &opts)?;
+            runner.add_total(l.measurements.len() as u64);
+            for m in &l.measurements {
+                runner.insert(m)?;
+            }
+            job::LoadReport {
+                skipped: l.skipped,
+                notes: l.notes,
+                details: l.details,
+            }
+        };
         for n in &report.notes {
-            eprintln!("occmap: {n}");
+            runner.note(&format!("occmap: {n}"));
+        }
+        if input.verbose {
+            for n in &report.details {
+                runner.note(&format!("occmap: {n}"));
+            }
         }
         skipped.extend(report.skipped);
     }
     if !skipped.is_empty() {
-        eprintln!(
-            "occmap: skipped {} bad reading(s) (--skip-bad); the first:",
-            skipped.len()
-        );
+        runner.note(&format!(
+            "occmap: skipped {} (--skip-bad); the first:",
+            job::count(skipped.len() as u64, "bad reading")
+        ));
         for e in skipped.iter().take(5) {
-            eprintln!("  {e}");
+            runner.note(&format!("  {e}"));
         }
     }
     // A 3D map's picture: the layer at the first sensor's height.
@@ -86,6 +121,9 @@ pub fn run(a: MapArgs) -> Result<i32> {
     if let Some(p) = &bt {
         occmap::io::bt::write_bt(&run.map, p)?;
     }
+    if let Some(p) = &ot {
+        occmap::io::ot::write_ot(&run.map, p)?;
+    }
     if let Some(p) = &png {
         let opts = RenderOptions {
             slice_z: slice_z.filter(|_| config.dims == Dims::Three),
@@ -96,18 +134,23 @@ pub fn run(a: MapArgs) -> Result<i32> {
     if json {
         print_json(&serde_json::json!({
             "stats": run.stats,
-            "map": run.map.summary(),
+            "map": super::info::summary_json(&run.map.summary()),
             "backend": run.backend,
-            "seconds": run.elapsed.as_secs_f64(),
-            "rays_per_second": run.rays_per_second(),
+            "seconds": job::round_to(run.elapsed.as_secs_f64(), 3),
+            "rays_per_second": run.rays_per_second().round(),
             "skipped_readings": skipped.len(),
         }));
     } else {
         println!("{}", run.summary_line());
         if !skipped.is_empty() {
-            println!("skipped {} bad reading(s)", skipped.len());
+            println!("skipped {}", job::count(skipped.len() as u64, "bad reading"));
         }
-        for (what, p) in [("map", &output), ("OctoMap tree", &bt), ("picture", &png)] {
+        for (what, p) in [
+            ("map", &output),
+            ("OctoMap tree", &bt),
+            ("OctoMap full tree", &ot),
+            ("picture", &png),
+        ] {
             if let Some(p) = p {
                 println!("wrote {what} {}", p.display());
             }
@@ -127,9 +170,9 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         clamp_max: f.clamp_max,
         min_range: f.min_range,
         max_range: f.max_range,
-        policy: f.policy,
+        policy: f.policy.into(),
         batch_scans: f.batch_scans,
-        model: f.model,
+        model: f.model.into(),
         sigma: f.sigma,
         counts: f.counts,
         ignore_no_return: f.ignore_no_return,
@@ -144,7 +187,7 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
     let config = map_config(flags, Dims::Two)?;
     let scene = occmap::sim::default_scene();
     let scans = occmap::sim::simulate(&scene)?;
-    let run: MapRun = job::map_laser_scans(&config, flags.backend, &scans)?;
+    let run: MapRun = job::map_laser_scans(&config, flags.backend.into(), &scans)?;
     let png = out_dir.join("map.png");
     let prob = out_dir.join("map-probability.png");
     let occ = out_dir.join("map.occ");
@@ -171,10 +214,10 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
 /// Reading options from the input flags.
 pub fn input_options(f: &InputFlags) -> InputOptions {
     InputOptions {
-        format: f.format,
+        format: f.format.map(Into::into),
         carmen: CarmenOptions {
             no_return: f.no_return,
-            pose: f.pose,
+            pose: f.pose.into(),
             skip_bad: f.skip_bad,
         },
         depth: DepthOptions {
@@ -183,6 +226,8 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
             stride: f.depth_stride,
         },
         skip_bad: f.skip_bad,
-        up: f.up,
+        up: f.up.into(),
+        cloud_frame: f.cloud_frame.into(),
+        max_cloud_bytes: Some(f.max_cloud_bytes),
     }
 }

@@ -18,6 +18,7 @@ use args::{Cli, Command};
 use clap::Parser;
 
 pub fn main() -> i32 {
+    end_quietly_on_closed_pipe();
     let cli = match args::Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -51,5 +52,18 @@ fn run(cli: Cli) -> occmap::Result<i32> {
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::OneD(a)) => one_d::run(a),
+    }
+}
+
+/// `occmap info x.bt | head -1`: when the reader of stdout goes away, end
+/// at once and quietly, as other command-line tools do, instead of
+/// panicking in `println!`. Rust ignores SIGPIPE by default; this restores
+/// the default action (end the process) for it.
+fn end_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to SIG_DFL at start-up, before
+    // any other thread exists, has no memory-safety preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

@@ -1,8 +1,7 @@
 //! `occmap render`: a map (any format occmap reads) to PNG.
 
-use super::args::{parse_slice, StyleArg};
+use super::args::{parse_slice, EstimateArg, StyleArg};
 use clap::Args;
-use occmap::estimate::Estimate;
 use occmap::render::{render_png, RenderOptions, Style};
 use occmap::Result;
 use std::path::PathBuf;
@@ -23,8 +22,8 @@ pub struct RenderArgs {
     /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
     /// map (Beta posterior mode), mean (Beta posterior mean). The last
     /// three need a map built with --counts.
-    #[arg(long, default_value = "logodds")]
-    pub estimate: Estimate,
+    #[arg(long, value_enum, default_value_t = EstimateArg::Logodds)]
+    pub estimate: EstimateArg,
     /// Beta prior alpha (map, mean).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub prior_alpha: f64,
@@ -42,7 +41,7 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         },
         slice_z: a.slice,
         max_pixels: a.max_pixels,
-        estimate: a.estimate,
+        estimate: a.estimate.into(),
         prior: occmap::estimate::BetaPrior {
             alpha: a.prior_alpha,
             beta: a.prior_beta,

@@ -97,8 +97,14 @@ pub fn read_bt(path: &Path) -> Result<BtTree> {
 }
 
 /// Parses the header the way OctoMap's `readHeader` does: keyword lines
-/// `id`, `size`, `res` in any order, `#` comments, until `data`.
-fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)> {
+/// `id`, `size`, `res` in any order, `#` comments, until `data`. `first` is
+/// the first line (`.bt` and `.ot` differ only there), `ext` names the kind.
+pub(crate) fn decode_header(
+    bytes: &[u8],
+    path: &Path,
+    first: &str,
+    ext: &str,
+) -> Result<(String, u64, f64, usize)> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
     let mut lines = HeaderLines::new(bytes);
     let (mut id, mut size, mut res) = (None, None, None);
@@ -126,11 +132,11 @@ fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)>
         };
         let line = line.trim();
         if line_no == 1 {
-            if !line.starts_with(FILE_HEADER) {
+            if !line.starts_with(first) {
                 return Err(err(
                     1,
                     "",
-                    format!("not an OctoMap .bt file (first line must start with `{FILE_HEADER}`)"),
+                    format!("not an OctoMap {ext} file (first line must start with `{first}`)"),
                 ));
             }
             continue;
@@ -168,7 +174,7 @@ fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)>
         return Err(err(
             0,
             "id",
-            format!("tree type `{id}` is not supported (only `OcTree` .bt files)"),
+            format!("tree type `{id}` is not supported (only `OcTree` {ext} files)"),
         ));
     }
     let size = size.ok_or_else(|| err(0, "size", "header has no `size` line".into()))?;
@@ -177,7 +183,7 @@ fn decode_header(bytes: &[u8], path: &Path) -> Result<(String, u64, f64, usize)>
 }
 
 pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
-    let (id, size, res, data_start) = decode_header(bytes, path)?;
+    let (id, size, res, data_start) = decode_header(bytes, path, FILE_HEADER, ".bt")?;
     let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
     let mut info = BtInfo {
         id,
@@ -351,7 +357,7 @@ impl BtTree {
 
 /// Sets every cell of a leaf, a brick at a time where the leaf covers whole
 /// bricks (large free leaves are most of a building's volume).
-fn fill_leaf(map: &mut Map, l: &Leaf, v: i32) {
+pub(crate) fn fill_leaf(map: &mut Map, l: &Leaf, v: i32) {
     let shape = map.shape;
     let edge = l.edge() as i32;
     let base = l.key.map(|k| k as i32 - KEY_OFFSET);

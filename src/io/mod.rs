@@ -7,10 +7,12 @@ pub mod graph;
 pub mod header;
 pub mod npy;
 pub mod occ;
+pub mod ot;
 pub mod pcd;
 pub mod pgm;
 pub mod ply;
 pub mod pose;
+pub mod voxels;
 
 use crate::error::{Error, Result};
 use crate::map::Map;
@@ -58,11 +60,14 @@ pub fn read_map(path: &Path) -> Result<Map> {
     if bt::is_bt(&bytes) {
         return bt::decode_bt(&bytes, path)?.to_map(path);
     }
+    if ot::is_ot(&bytes) {
+        return ot::decode_ot(&bytes, path)?.to_map(path);
+    }
     Err(Error::input(
         path,
         0,
         "format",
-        "unknown map format (supported: occmap .occ, OctoMap .bt)",
+        "unknown map format (supported: occmap .occ, OctoMap .bt and .ot)",
     ))
 }
 

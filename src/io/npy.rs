@@ -3,6 +3,7 @@
 //! `(ny, nx)`, a 3D map `(nz, ny, nx)`, indexed `[z][y][x]` from the min
 //! corner (row 0 is the smallest y, unlike a picture). The values are
 //! occupancy probabilities, or log-odds in nats with [`NpyValues::LogOdds`].
+//! One layer of a 3D map (`--slice z=H`) is a 2D array like a 2D map's.
 //! A JSON file beside it (`F.npy.json`) gives the origin (world coordinates
 //! of the min corner of cell `[0][0][0]`), resolution and axes.
 
@@ -27,16 +28,32 @@ pub fn sidecar_path(npy: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// The `.npy` bytes and the sidecar JSON.
-pub fn encode_npy(map: &Map, values: NpyValues) -> Result<(Vec<u8>, serde_json::Value)> {
+/// The `.npy` bytes and the sidecar JSON. With `layer`, only that
+/// horizontal layer of cells, as a 2D `(ny, nx)` array.
+pub fn encode_npy(
+    map: &Map,
+    values: NpyValues,
+    layer: Option<i32>,
+) -> Result<(Vec<u8>, serde_json::Value)> {
+    let in_layer = |c: &[i32; 3]| layer.is_none_or(|z| c[2] == z);
     let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-    for (c, _) in map.known_cells() {
+    for (c, _) in map.known_cells().filter(|(c, _)| in_layer(c)) {
         for a in 0..3 {
             lo[a] = lo[a].min(c[a] as i64);
             hi[a] = hi[a].max(c[a] as i64);
         }
     }
     if lo[0] > hi[0] {
+        if let Some(z) = layer {
+            return Err(Error::Invalid {
+                what: "npy export",
+                reason: format!(
+                    "the map has no known cells in layer {z} (z from {} to {} m)",
+                    z as f64 * map.config.resolution,
+                    (z + 1) as f64 * map.config.resolution
+                ),
+            });
+        }
         (lo, hi) = ([0; 3], [-1; 3]);
     }
     let n: [u64; 3] = std::array::from_fn(|a| (hi[a] - lo[a] + 1) as u64);
@@ -51,7 +68,7 @@ pub fn encode_npy(map: &Map, values: NpyValues) -> Result<(Vec<u8>, serde_json::
         });
     }
     let mut data = vec![f32::NAN; total as usize];
-    for (c, v) in map.known_cells() {
+    for (c, v) in map.known_cells().filter(|(c, _)| in_layer(c)) {
         let i = (((c[2] as i64 - lo[2]) as u64 * n[1] + (c[1] as i64 - lo[1]) as u64) * n[0]
             + (c[0] as i64 - lo[0]) as u64) as usize;
         data[i] = match values {
@@ -59,9 +76,11 @@ pub fn encode_npy(map: &Map, values: NpyValues) -> Result<(Vec<u8>, serde_json::
             NpyValues::LogOdds => fixed::to_nats(v) as f32,
         };
     }
-    let shape = match map.config.dims {
-        Dims::Two => format!("({}, {})", n[1], n[0]),
-        Dims::Three => format!("({}, {}, {})", n[2], n[1], n[0]),
+    let flat = map.config.dims == Dims::Two || layer.is_some();
+    let shape = if flat {
+        format!("({}, {})", n[1], n[0])
+    } else {
+        format!("({}, {}, {})", n[2], n[1], n[0])
     };
     let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
     // Magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
@@ -79,8 +98,8 @@ pub fn encode_npy(map: &Map, values: NpyValues) -> Result<(Vec<u8>, serde_json::
     let r = map.config.resolution;
     let meta = serde_json::json!({
         "resolution": r,
-        "origin": [lo[0] as f64 * r, lo[1] as f64 * r, lo[2] as f64 * r],
-        "axes": if map.config.dims == Dims::Two { "yx" } else { "zyx" },
+        "origin": lo.map(|v| crate::job::round_to(v as f64 * r, 9)),
+        "axes": if flat { "yx" } else { "zyx" },
         "values": match values { NpyValues::Probability => "probability", NpyValues::LogOdds => "log-odds (nats)" },
         "unknown": "NaN",
         "occupied_threshold": map.config.occupied_threshold,
@@ -88,9 +107,9 @@ pub fn encode_npy(map: &Map, values: NpyValues) -> Result<(Vec<u8>, serde_json::
     Ok((out, meta))
 }
 
-/// Writes `F.npy` and `F.npy.json`, atomically.
-pub fn write_npy(map: &Map, path: &Path, values: NpyValues) -> Result<()> {
-    let (bytes, meta) = encode_npy(map, values)?;
+/// Writes `F.npy` and `F.npy.json` (of one layer with `layer`), atomically.
+pub fn write_npy(map: &Map, path: &Path, values: NpyValues, layer: Option<i32>) -> Result<()> {
+    let (bytes, meta) = encode_npy(map, values, layer)?;
     super::write_atomic(path, &bytes)?;
     let text = serde_json::to_string_pretty(&meta).unwrap_or_default();
     super::write_atomic(&sidecar_path(path), text.as_bytes())

@@ -3,9 +3,11 @@
 //!
 //! The header names the fields; occmap reads `x y z` (float, 4 or 8 bytes)
 //! and skips the rest. `VIEWPOINT tx ty tz qw qx qy qz` is the sensor pose;
-//! a `NAME.pose.txt` 4x4 matrix beside the file overrides it. Every
-//! disagreement between header and data (point count, row length, data
-//! size) is an error naming the line or byte.
+//! a `NAME.pose.txt` 4x4 matrix beside the file overrides it (whether the
+//! pose moves the points or only places the sensor is the input's
+//! `CloudFrame`). Every disagreement between header and data (point count,
+//! row length, data size, sizes that overflow) is an error naming the line
+//! or byte; bytes after binary data are padding, as PCL writes it.
 
 use super::header::HeaderLines;
 use super::pose::{with_pose_beside, Pose3};
@@ -14,9 +16,28 @@ use crate::sensor::PointCloud;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 
-pub fn load_pcd(path: &Path) -> Result<PointCloud> {
+/// Largest data a PCD may declare (bytes of point records) unless the
+/// caller sets another limit: checked before anything is allocated.
+pub const DEFAULT_MAX_DATA_BYTES: u64 = 4 << 30;
+
+/// LZF turns at most 3 input bytes into 264 output bytes (a back reference
+/// of the longest length): a raw size beyond 88 times the compressed block
+/// cannot be what the block holds.
+const LZF_MAX_RATIO: u64 = 88;
+
+/// A cloud as read, with what is worth telling a user who asks (`--verbose`).
+#[derive(Clone, Debug)]
+pub struct PcdCloud {
+    pub cloud: PointCloud,
+    pub notes: Vec<String>,
+}
+
+/// Reads a PCD file; a `NAME.pose.txt` beside it replaces its VIEWPOINT.
+pub fn load_pcd(path: &Path, max_data_bytes: u64) -> Result<PcdCloud> {
     let bytes = super::read_bytes(path)?;
-    with_pose_beside(path, decode_pcd(path, &bytes)?)
+    let mut d = decode_pcd_with(path, &bytes, max_data_bytes)?;
+    d.cloud = with_pose_beside(path, d.cloud)?;
+    Ok(d)
 }
 
 struct Field {
@@ -26,13 +47,24 @@ struct Field {
     count: usize,
 }
 
+/// Decodes PCD bytes with the default data limit.
 pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
+    decode_pcd_with(path, bytes, DEFAULT_MAX_DATA_BYTES).map(|d| d.cloud)
+}
+
+/// Decodes PCD bytes. The header's sizes are checked (overflow, against the
+/// file's length and against `max_data_bytes`) before any buffer for the
+/// points is allocated. Bytes after binary data are padding (PCL's
+/// `writeBinary` sizes its file to whole pages) and are reported in the notes.
+pub fn decode_pcd_with(path: &Path, bytes: &[u8], max_data_bytes: u64) -> Result<PcdCloud> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
     let mut lines = HeaderLines::new(bytes);
     let mut pos;
     let mut names: Vec<String> = Vec::new();
     let (mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new());
     let (mut width, mut height, mut points) = (None, None, None);
+    // Line of each keyword, for errors found after the header is read.
+    let mut line_of: Vec<(&'static str, usize)> = Vec::new();
     let mut pose = Pose3 {
         translation: DVec3::ZERO,
         rotation: DQuat::IDENTITY,
@@ -65,28 +97,50 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
         }
         let rest: Vec<&str> = t.collect();
         let num = |f: &str, v: &str| -> Result<usize> {
-            v.parse()
-                .map_err(|_| err(line_no, f, format!("`{v}` is not a whole number")))
+            v.parse().map_err(|_| {
+                err(
+                    line_no,
+                    f,
+                    format!("`{v}` is not a whole number of at most {}", usize::MAX),
+                )
+            })
         };
         match key {
             "VERSION" => {}
-            "FIELDS" => names = rest.iter().map(|s| s.to_string()).collect(),
-            "SIZE" => sizes = rest.iter().map(|v| num("SIZE", v)).collect::<Result<_>>()?,
+            "FIELDS" => {
+                line_of.push(("FIELDS", line_no));
+                names = rest.iter().map(|s| s.to_string()).collect()
+            }
+            "SIZE" => {
+                line_of.push(("SIZE", line_no));
+                sizes = rest.iter().map(|v| num("SIZE", v)).collect::<Result<_>>()?
+            }
             "TYPE" => {
+                line_of.push(("TYPE", line_no));
                 types = rest
                     .iter()
                     .map(|v| v.chars().next().unwrap_or('?'))
                     .collect()
             }
             "COUNT" => {
+                line_of.push(("COUNT", line_no));
                 counts = rest
                     .iter()
                     .map(|v| num("COUNT", v))
                     .collect::<Result<_>>()?
             }
-            "WIDTH" => width = Some(num("WIDTH", rest.first().unwrap_or(&""))?),
-            "HEIGHT" => height = Some(num("HEIGHT", rest.first().unwrap_or(&""))?),
-            "POINTS" => points = Some(num("POINTS", rest.first().unwrap_or(&""))?),
+            "WIDTH" => {
+                line_of.push(("WIDTH", line_no));
+                width = Some(num("WIDTH", rest.first().unwrap_or(&""))?)
+            }
+            "HEIGHT" => {
+                line_of.push(("HEIGHT", line_no));
+                height = Some(num("HEIGHT", rest.first().unwrap_or(&""))?)
+            }
+            "POINTS" => {
+                line_of.push(("POINTS", line_no));
+                points = Some(num("POINTS", rest.first().unwrap_or(&""))?)
+            }
             "VIEWPOINT" => {
                 let v: Vec<f64> = rest
                     .iter()
@@ -122,6 +176,13 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
             }
         }
     }
+    let at_line = |key: &str| {
+        line_of
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == key)
+            .map_or(0, |(_, l)| *l)
+    };
     let header_lines = lines.number();
     let n_fields = names.len();
     if counts.is_empty() {
@@ -129,7 +190,7 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     }
     if sizes.len() != n_fields || types.len() != n_fields || counts.len() != n_fields {
         return Err(err(
-            0,
+            at_line("FIELDS"),
             "FIELDS",
             format!(
                 "FIELDS names {n_fields} fields but SIZE has {}, TYPE {}, COUNT {}",
@@ -150,44 +211,87 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     let (w, h) = (width.unwrap_or(0), height.unwrap_or(1));
     let n = match points {
         Some(p) => p,
-        None => w * h,
+        None => w.checked_mul(h).ok_or_else(|| {
+            err(
+                at_line("WIDTH"),
+                "WIDTH",
+                format!("WIDTH x HEIGHT = {w} x {h} overflows"),
+            )
+        })?,
     };
     if width.is_some() && w.checked_mul(h) != Some(n) {
         return Err(err(
-            0,
+            at_line("POINTS"),
             "POINTS",
             format!("POINTS {n} disagrees with WIDTH x HEIGHT = {w} x {h}"),
         ));
     }
-    // Offsets of x, y, z in a binary record and their index in an ascii row.
+    // Offsets of x, y, z in a binary record and their index in an ascii
+    // row; every sum and product is checked, so a header that declares
+    // absurd sizes is an error instead of a wrapped offset.
     let mut at = [None; 3];
     let (mut off, mut col) = (0usize, 0usize);
     for f in &fields {
         if let Some(a) = ["x", "y", "z"].iter().position(|&c| c == f.name) {
             if f.kind != 'F' || !(f.size == 4 || f.size == 8) || f.count != 1 {
                 return Err(err(
-                    0,
+                    at_line("TYPE"),
                     &f.name,
                     format!(
-                        "field `{}` must be a single float (TYPE F, SIZE 4 or 8), not {} {} x{}",
+                        "field `{}` must be a single float (TYPE F, SIZE 4 or 8, COUNT 1), not {} {} x{}",
                         f.name, f.kind, f.size, f.count
                     ),
                 ));
             }
             at[a] = Some((off, col, f.size));
         }
-        off += f.size * f.count;
-        col += f.count;
+        let bytes_of_field = f.size.checked_mul(f.count).ok_or_else(|| {
+            err(
+                at_line("SIZE"),
+                "SIZE",
+                format!(
+                    "field `{}`: SIZE {} x COUNT {} overflows",
+                    f.name, f.size, f.count
+                ),
+            )
+        })?;
+        off = off.checked_add(bytes_of_field).ok_or_else(|| {
+            err(
+                at_line("SIZE"),
+                "SIZE",
+                format!("field `{}`: the point record's size overflows", f.name),
+            )
+        })?;
+        col = col.checked_add(f.count).ok_or_else(|| {
+            err(
+                at_line("COUNT"),
+                "COUNT",
+                format!("field `{}`: the row's value count overflows", f.name),
+            )
+        })?;
     }
     let Some(xyz) = at.iter().copied().collect::<Option<Vec<_>>>() else {
         return Err(err(
-            0,
+            at_line("FIELDS"),
             "FIELDS",
             "the cloud has no x, y and z fields".into(),
         ));
     };
     let (record, columns) = (off, col);
-    let mut pts = Vec::with_capacity(n.min(bytes.len()));
+    let data_bytes = (n as u128) * (record as u128);
+    if data_bytes > max_data_bytes as u128 {
+        return Err(err(
+            at_line("POINTS"),
+            "POINTS",
+            format!(
+                "header declares {n} points of {record} bytes ({data_bytes} bytes), over the limit of {max_data_bytes} bytes"
+            ),
+        ));
+    }
+    let data_bytes = data_bytes as usize;
+    let left = bytes.len() - pos;
+    let mut notes = Vec::new();
+    let mut pts = Vec::new();
     match data_kind.as_str() {
         "ascii" => {
             let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
@@ -197,6 +301,8 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     format!("ascii data is not text at byte {}", pos + e.valid_up_to()),
                 )
             })?;
+            // A row is at least two bytes ("0\n"): no more points than that.
+            pts.reserve(n.min(left / 2 + 1));
             for (i, line) in text
                 .lines()
                 .enumerate()
@@ -235,38 +341,30 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
             }
             if pts.len() != n {
                 return Err(err(
-                    0,
+                    at_line("POINTS"),
                     "POINTS",
                     format!("header declares {n} points, the data holds {}", pts.len()),
                 ));
             }
         }
         "binary" => {
-            let need = n as u128 * record as u128;
-            let have = (bytes.len() - pos) as u128;
-            if need != have {
+            if data_bytes > left {
                 return Err(err(0, "POINTS", format!(
-                    "header declares {n} points of {record} bytes ({need} bytes from byte {pos}), the file holds {have}"
+                    "header declares {n} points of {record} bytes ({data_bytes} bytes from byte {pos}), the file holds {left}"
                 )));
             }
+            if left > data_bytes {
+                notes.push(padding_note(path, left - data_bytes, pos + data_bytes));
+            }
+            pts.reserve(n);
             for i in 0..n {
                 let base = pos + i * record;
-                let mut p = [0.0; 3];
-                for (a, &(o, _, size)) in xyz.iter().enumerate() {
-                    let b = &bytes[base + o..base + o + size];
-                    p[a] = if size == 4 {
-                        f32::from_le_bytes(b.try_into().unwrap()) as f64
-                    } else {
-                        f64::from_le_bytes(b.try_into().unwrap())
-                    };
-                }
-                pts.push(DVec3::from(p));
+                pts.push(point_at(&bytes[base..base + record], &xyz));
             }
         }
         "binary_compressed" => {
             // u32 compressed size, u32 raw size, LZF data; the raw data holds
             // each field's column in turn (all x, then all y, ...).
-            let left = bytes.len() - pos;
             if left < 8 {
                 return Err(err(
                     0,
@@ -275,11 +373,10 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                 ));
             }
             let csize = u32::from_le_bytes(bytes[pos..pos + 4].try_into().unwrap()) as usize;
-            let usize_ = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
-            let need = n as u128 * record as u128;
-            if usize_ as u128 != need {
+            let raw_size = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
+            if raw_size != data_bytes {
                 return Err(err(0, "POINTS", format!(
-                    "header declares {n} points of {record} bytes ({need} bytes), the compressed block at byte {pos} holds {usize_}"
+                    "header declares {n} points of {record} bytes ({data_bytes} bytes), the compressed block at byte {pos} holds {raw_size}"
                 )));
             }
             if csize > left - 8 {
@@ -292,23 +389,31 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     ),
                 ));
             }
-            let raw = lzf_decompress(&bytes[pos + 8..pos + 8 + csize], usize_).map_err(|r| {
+            if raw_size as u64 > csize as u64 * LZF_MAX_RATIO {
+                return Err(err(
+                    0,
+                    "DATA",
+                    format!(
+                        "compressed block at byte {pos} declares {raw_size} raw bytes from {csize} compressed, more than LZF can hold ({LZF_MAX_RATIO} x)"
+                    ),
+                ));
+            }
+            if left - 8 > csize {
+                notes.push(padding_note(path, left - 8 - csize, pos + 8 + csize));
+            }
+            let raw = lzf_decompress(&bytes[pos + 8..pos + 8 + csize], raw_size).map_err(|r| {
                 err(
                     0,
                     "DATA",
                     format!("corrupt LZF data after byte {}: {r}", pos + 8),
                 )
             })?;
+            pts.reserve(n);
             for i in 0..n {
                 let mut p = [0.0; 3];
                 for (a, &(o, _, size)) in xyz.iter().enumerate() {
                     let at = o * n + i * size;
-                    let b = &raw[at..at + size];
-                    p[a] = if size == 4 {
-                        f32::from_le_bytes(b.try_into().unwrap()) as f64
-                    } else {
-                        f64::from_le_bytes(b.try_into().unwrap())
-                    };
+                    p[a] = float_at(&raw[at..at + size]);
                 }
                 pts.push(DVec3::from(p));
             }
@@ -321,12 +426,39 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
             ))
         }
     }
-    Ok(PointCloud {
-        points: pts,
-        sensor_origin: DVec3::ZERO,
-        translation: pose.translation,
-        rotation: pose.rotation,
+    Ok(PcdCloud {
+        cloud: PointCloud {
+            points: pts,
+            sensor_origin: DVec3::ZERO,
+            translation: pose.translation,
+            rotation: pose.rotation,
+        },
+        notes,
     })
+}
+
+fn padding_note(path: &Path, bytes: usize, at: usize) -> String {
+    format!(
+        "{}: {bytes} bytes of padding after the data (from byte {at}) ignored, as PCL does",
+        path.display()
+    )
+}
+
+/// A little-endian float of 4 or 8 bytes.
+fn float_at(b: &[u8]) -> f64 {
+    match b.len() {
+        4 => f32::from_le_bytes(b.try_into().unwrap()) as f64,
+        _ => f64::from_le_bytes(b.try_into().unwrap()),
+    }
+}
+
+/// The x, y, z of one binary record.
+fn point_at(record: &[u8], xyz: &[(usize, usize, usize)]) -> DVec3 {
+    let mut p = [0.0; 3];
+    for (a, &(o, _, size)) in xyz.iter().enumerate() {
+        p[a] = float_at(&record[o..o + size]);
+    }
+    DVec3::from(p)
 }
 
 /// LZF (liblzf, as PCL uses it): a control byte below 32 copies that many
@@ -334,7 +466,8 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
 /// plus 2 is a length to copy from `1 + (low 5 bits << 8 | next byte)` bytes
 /// back. The output must come out exactly `expected` bytes long.
 pub fn lzf_decompress(input: &[u8], expected: usize) -> std::result::Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(expected);
+    // Never more than LZF can make of the input, whatever `expected` says.
+    let mut out = Vec::with_capacity(expected.min(input.len().saturating_mul(LZF_MAX_RATIO as usize)));
     let mut ip = 0;
     while ip < input.len() {
         let ctrl = input[ip] as usize;

@@ -98,7 +98,10 @@ pub fn write_map_server(map: &Map, pgm: &Path, layer: i32) -> Result<MapServerMa
         .unwrap_or_default();
     let yaml = format!(
         "image: {name}\nresolution: {}\norigin: [{}, {}, {}]\nnegate: 0\noccupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\nmode: trinary\n",
-        m.resolution, m.origin[0], m.origin[1], m.origin[2]
+        m.resolution,
+        crate::job::round_to(m.origin[0], 9),
+        crate::job::round_to(m.origin[1], 9),
+        crate::job::round_to(m.origin[2], 9)
     );
     super::write_atomic(&yaml_path(pgm), yaml.as_bytes())?;
     Ok(m)
