@@ -4,85 +4,38 @@
 //! and g++ (`apt-get install -y liboctomap-dev octomap-tools g++`): those
 //! tests fail, never skip, when they are missing.
 
+mod common;
+
 use occmap::io::bt;
 use occmap::Error;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-use std::sync::OnceLock;
 
 const GEB079: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/octomap/geb079.bt");
 const SPHERE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/tests/data/octomap/spherical_scan.graph"
 );
-const INSTALL: &str =
-    "this test needs OctoMap: apt-get install -y liboctomap-dev octomap-tools g++";
+use common::octomap::tmp;
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("occmap-bt-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-/// `tests/octomap/bt_check.cpp` built against the system's OctoMap, once.
-fn bt_check() -> &'static Path {
-    static EXE: OnceLock<PathBuf> = OnceLock::new();
-    EXE.get_or_init(|| {
-        let exe = tmp("bt_check");
-        let src = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/octomap/bt_check.cpp");
-        let out = Command::new("g++")
-            .args(["-O2", "-std=c++17", "-o"])
-            .arg(&exe)
-            .arg(src)
-            .args(["-loctomap", "-loctomath"])
-            .output()
-            .unwrap_or_else(|e| panic!("g++ not found ({e}); {INSTALL}"));
-        assert!(
-            out.status.success(),
-            "could not build the OctoMap checker; {INSTALL}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        exe
-    })
-}
-
+/// What the checker prints for `MODE ARGS`.
 fn octomap(args: &[&Path], mode: &str) -> String {
-    let out = Command::new(bt_check())
-        .arg(mode)
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "OctoMap refused {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
+    common::octomap::run(mode, args)
+}
+
+fn octomap_json(args: &[&Path], mode: &str) -> serde_json::Value {
+    common::octomap::json(mode, args)
 }
 
 /// Builds OctoMap's own map with `graph2tree ARGS -o theirs` and compares it
 /// cell by cell with `ours`: the checker's counts and the share that agree.
 fn against_graph2tree(args: &[&str], theirs: &Path, ours: &Path) -> (serde_json::Value, f64) {
-    let g2t = Command::new("graph2tree")
-        .args(args)
-        .arg("-o")
-        .arg(theirs)
-        .output()
-        .unwrap_or_else(|e| panic!("graph2tree not found ({e}); {INSTALL}"));
-    assert!(
-        g2t.status.success(),
-        "{}",
-        String::from_utf8_lossy(&g2t.stderr)
-    );
+    common::octomap::graph2tree(args, theirs);
     let c = octomap_json(&[ours, theirs], "compare");
     let n = |k: &str| c[k].as_u64().unwrap();
     let total = n("agree") + n("differ") + n("only_a") + n("only_b");
     let agreement = n("agree") as f64 / total as f64;
     (c, agreement)
-}
-
-fn octomap_json(args: &[&Path], mode: &str) -> serde_json::Value {
-    serde_json::from_str(&octomap(args, mode)).unwrap()
 }
 
 fn occmap(args: &[&str]) -> std::process::Output {

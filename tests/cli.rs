@@ -48,7 +48,7 @@ fn default_job_writes_pictures_and_summary() {
     let img = image::open(d.join("occmap-out/map.png"))
         .unwrap()
         .to_luma8();
-    // 48 m x 40 m at 5 cm: about 1000 x 800 pixels.
+    // 50 m x 40 m at 5 cm: about 1000 x 800 pixels.
     assert!(
         img.width() > 900 && img.height() > 700,
         "{}x{}",
@@ -180,7 +180,7 @@ fn bad_input_is_exit_2_with_file_line_and_field() {
         "name = \"x\"\n[laser]\nbeams = 10\nfov_deg = 90.0\nrange_max = -4.0\n[trajectory]\nwaypoints = [[0.0, 0.0], [1.0, 0.0]]\nstep = 0.5\n",
     )
     .unwrap();
-    let o = occmap(&d, &["map", "bad.toml"]);
+    let o = occmap(&d, &["map", "bad.toml", "-o", "x.occ"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -189,7 +189,7 @@ fn bad_input_is_exit_2_with_file_line_and_field() {
     );
 
     std::fs::write(d.join("bad.log"), "FLASER 3 1.0 2.0\n").unwrap();
-    let o = occmap(&d, &["map", "bad.log"]);
+    let o = occmap(&d, &["map", "bad.log", "-o", "x.occ"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("bad.log:1"),
@@ -260,7 +260,7 @@ fn info_gpu_reports_the_adapter() {
 fn models_and_estimators_from_the_command_line() {
     let d = tmp("models");
     let small = scene("small.toml");
-    let o = occmap(&d, &["map", &small, "--model", "gaussian"]);
+    let o = occmap(&d, &["map", &small, "--model", "gaussian", "-o", "x.occ"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("per-ray"),
@@ -357,7 +357,7 @@ fn no_adapter_is_a_failure_that_says_how_to_install_lavapipe() {
     let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
         .current_dir(&d)
         .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
-        .args(["map", &scene("small.toml"), "--backend", "gpu"])
+        .args(["map", &scene("small.toml"), "--backend", "gpu", "-o", "x.occ"])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
@@ -367,9 +367,137 @@ fn no_adapter_is_a_failure_that_says_how_to_install_lavapipe() {
     let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
         .current_dir(&d)
         .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
-        .args(["map", &scene("small.toml"), "--backend", "auto"])
+        .args(["map", &scene("small.toml"), "--backend", "auto", "-o", "x.occ"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("backend cpu"));
+}
+
+#[test]
+fn map_without_an_output_refuses_at_once() {
+    let d = tmp("nooutput");
+    let start = std::time::Instant::now();
+    let log = format!("{}/tests/data/2d/intel.clf.bz2", env!("CARGO_MANIFEST_DIR"));
+    let o = occmap(&d, &["map", &log, "--pose", "odom", "--skip-bad"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("writes nothing") && err.contains("-o FILE.occ"), "{err}");
+    // Before reading 13,631 scans.
+    assert!(start.elapsed().as_secs_f64() < 1.0, "{:?}", start.elapsed());
+    // --json alone is an output: the summary.
+    let o = occmap(&d, &["map", &scene("small.toml"), "--backend", "cpu", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["map"]["known_cells"].as_u64().unwrap() > 1000);
+}
+
+#[test]
+fn a_closed_pipe_ends_quietly() {
+    use std::process::Stdio;
+    let geb = format!("{}/tests/data/octomap/geb079.bt", env!("CARGO_MANIFEST_DIR"));
+    for _ in 0..4 {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_occmap"))
+            .args(["info", &geb])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader goes away before occmap writes (reading the tree
+        // takes it a while), as `| head -0` does.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.is_empty(), "{err}");
+        #[cfg(unix)]
+        {
+            use std::os::unix::process::ExitStatusExt;
+            assert!(
+                o.status.success() || o.status.signal() == Some(13),
+                "{:?}",
+                o.status
+            );
+        }
+    }
+}
+
+#[test]
+fn help_lists_values_and_units() {
+    let d = tmp("helptext");
+    let o = occmap(&d, &["map", "--help"]);
+    let h = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "- cpu:",
+        "- per-scan:",
+        "- per-ray:",
+        "[possible values: x, y, z, -x, -y, -z]",
+        "--p-hit <P>",
+        "(0.5, 0.99966]",
+        "--clamp-min <P>",
+        "--clamp-max <P>",
+        "--resolution <METRES>",
+        "--max-range <METRES>",
+        "- sensor:",
+        "- world:",
+        "[default: sensor]",
+        "- odom:",
+    ] {
+        assert!(h.contains(want), "map --help lacks `{want}`:\n{h}");
+    }
+    let o = occmap(&d, &["--help"]);
+    let h = String::from_utf8_lossy(&o.stdout);
+    assert!(h.contains("50 m x 40 m"), "{h}");
+    for line in h.lines().filter(|l| l.trim_start().starts_with("export") || l.trim_start().starts_with("compare")) {
+        assert!(line.split_whitespace().count() > 2, "empty description: `{line}`");
+    }
+    let o = occmap(&d, &["compare", "--help"]);
+    let h = String::from_utf8_lossy(&o.stdout);
+    assert!(h.contains("--json") && h.contains("confusion"), "{h}");
+    let o = occmap(&d, &["render", "--help"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("- ml:"));
+}
+
+#[test]
+fn output_has_no_rust_debug_names_or_float_noise() {
+    let d = tmp("truth");
+    let o = occmap(&d, &["map", &scene("small.toml"), "--backend", "cpu", "-o", "m.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&d, &["info", "m.occ"]);
+    let t = text(&o);
+    assert!(t.contains("m, 2D") && t.contains("cells each"), "{t}");
+    for bad in ["Two", "Three", "Some(", "None"] {
+        assert!(!t.contains(bad), "`{bad}` in {t}");
+    }
+    let o = occmap(&d, &["info", "m.occ", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in ["bounds_min", "bounds_max"] {
+        for x in v[k].as_array().unwrap() {
+            let s = x.to_string();
+            assert!(s.len() < 12, "{k}: {s}");
+        }
+    }
+    let o = occmap(&d, &["export", "m.occ", "m.pgm"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let yaml = std::fs::read_to_string(d.join("m.yaml")).unwrap();
+    let origin = yaml.lines().find(|l| l.starts_with("origin")).unwrap();
+    assert!(origin.len() < 30, "{origin}");
+    // One scan is "1 scan".
+    std::fs::write(
+        d.join("one.pcd"),
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 0 0\n",
+    )
+    .unwrap();
+    let o = occmap(&d, &["map", "one.pcd", "--backend", "cpu", "-o", "one.occ"]);
+    let t = text(&o);
+    assert!(t.starts_with("1 scan, 1 ray "), "{t}");
+}
+
+#[test]
+fn toml_errors_name_the_table_that_is_broken() {
+    let d = tmp("toml");
+    std::fs::write(d.join("t.toml"), "name = \"x\"\nseed = 3\n[laser\nbeams = 10\n").unwrap();
+    let o = occmap(&d, &["map", "t.toml", "-o", "t.occ"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("t.toml:3: field `laser`"), "{err}");
 }

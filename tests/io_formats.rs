@@ -767,3 +767,154 @@ fn decoders_never_panic_on_cut_or_scrambled_input() {
         }
     }
 }
+
+/// A binary PCD of `pts` (x y z intensity, f32), as PCL's `writeBinary`
+/// writes it: the file is rounded up to whole 4096-byte pages, zero padded.
+fn pcl_binary(pts: &[[f32; 3]]) -> Vec<u8> {
+    let mut b = pcd_header(pts.len(), "binary").into_bytes();
+    for p in pts {
+        for v in [p[0], p[1], p[2], 1.0] {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    b.resize(b.len().div_ceil(4096) * 4096, 0);
+    b
+}
+
+#[test]
+fn pcd_padded_as_pcl_writes_it_is_read_and_reported_with_verbose() {
+    let pts = [[1.0f32, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]];
+    let bytes = pcl_binary(&pts);
+    assert_eq!(bytes.len(), 4096);
+    let p = write("pcl.pcd", &bytes);
+    let d = pcd::load_pcd(&p, pcd::DEFAULT_MAX_DATA_BYTES).unwrap();
+    assert_eq!(d.cloud.points.len(), 3);
+    assert_eq!(d.cloud.points[2], glam::DVec3::new(0.0, 0.0, 3.0));
+    let pad = 4096 - (pcd_header(3, "binary").len() + 48);
+    assert!(d.notes[0].contains(&format!("{pad} bytes of padding")), "{:?}", d.notes);
+    // The CLI tells only when asked.
+    let out = tmp("pcl.occ");
+    let args = ["map", p.to_str().unwrap(), "--backend", "cpu", "-o", out.to_str().unwrap()];
+    let o = occmap(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("padding"));
+    let o = occmap(&[&args[..], &["--verbose"]].concat());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bytes of padding after the data"));
+    // binary_compressed is padded the same way: the block's own size says
+    // where the data ends.
+    let mut comp = pcd_header(1, "binary_compressed").into_bytes();
+    let raw: Vec<u8> = [1.0f32, 2.0, 3.0, 4.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    comp.extend_from_slice(&17u32.to_le_bytes());
+    comp.extend_from_slice(&16u32.to_le_bytes());
+    comp.push(15);
+    comp.extend_from_slice(&raw);
+    comp.resize(4096, 0);
+    let d = pcd::decode_pcd_with(Path::new("c.pcd"), &comp, pcd::DEFAULT_MAX_DATA_BYTES).unwrap();
+    assert_eq!(d.cloud.points, vec![glam::DVec3::new(1.0, 2.0, 3.0)]);
+    assert_eq!(d.notes.len(), 1);
+}
+
+fn pcd_err(bytes: &[u8], limit: u64) -> String {
+    match pcd::decode_pcd_with(Path::new("bad.pcd"), bytes, limit) {
+        Err(e @ Error::Input { .. }) => e.to_string(),
+        other => panic!("expected an input error, got {other:?}"),
+    }
+}
+
+#[test]
+fn pcd_header_sizes_are_checked_before_anything_is_allocated() {
+    // 211 bytes declaring 4 GB of raw data in a compressed block: refused
+    // from the sizes alone (a 4 GB buffer is never asked for).
+    let head = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 357913941\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 357913941\nDATA binary_compressed\n";
+    let mut b = head.as_bytes().to_vec();
+    b.extend_from_slice(&40u32.to_le_bytes());
+    b.extend_from_slice(&(357_913_941u32 * 12).to_le_bytes());
+    b.resize(211, 0);
+    let e = pcd_err(&b, pcd::DEFAULT_MAX_DATA_BYTES);
+    assert!(e.contains("more than LZF can hold"), "{e}");
+    // The same under a smaller limit: refused by the limit, naming POINTS.
+    let e = pcd_err(&b, 1 << 20);
+    assert!(e.contains(":9") && e.contains("POINTS") && e.contains("over the limit of 1048576 bytes"), "{e}");
+    // The limit from the command line.
+    let p = write("big.pcd", pcl_binary(&[[1.0, 2.0, 3.0]; 10]));
+    let o = occmap(&["map", p.to_str().unwrap(), "--json", "--max-cloud-bytes", "100"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("160 bytes), over the limit of 100 bytes"));
+    // A padding field of SIZE 2^64 - 1: the record size overflows.
+    let junk = "VERSION 0.7\nFIELDS x y z _\nSIZE 4 4 4 18446744073709551615\nTYPE F F F U\nCOUNT 1 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n";
+    let e = pcd_err(junk.as_bytes(), pcd::DEFAULT_MAX_DATA_BYTES);
+    assert!(e.contains("bad.pcd:3") && e.contains("field `SIZE`") && e.contains("overflows"), "{e}");
+    // COUNT 2^63 of a 4-byte field: size x count overflows.
+    let junk = "VERSION 0.7\nFIELDS x y z _\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 9223372036854775808\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n";
+    let e = pcd_err(junk.as_bytes(), pcd::DEFAULT_MAX_DATA_BYTES);
+    assert!(e.contains("bad.pcd:5") && e.contains("field `COUNT`") && e.contains("COUNT 9223372036854775808 overflows"), "{e}");
+    // Points x record overflows only in u128: still a clear refusal.
+    let junk = "VERSION 0.7\nFIELDS x y z\nSIZE 8 8 8\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 18446744073709551615\nDATA binary\n";
+    let e = pcd_err(junk.as_bytes(), pcd::DEFAULT_MAX_DATA_BYTES);
+    assert!(e.contains(":6") && e.contains("over the limit"), "{e}");
+}
+
+#[test]
+fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
+    // A wall at x = 4.05 m in the world, seen from a sensor at (1, 0.5,
+    // 0.55) that is turned 90° about z; the points are stored in the world
+    // frame, VIEWPOINT gives only the sensor.
+    let mut text = String::new();
+    let mut n = 0;
+    for i in 0..20 {
+        for k in 0..10 {
+            text += &format!("4.05 {} {}\n", -0.45 + 0.1 * i as f64, 0.05 + 0.1 * k as f64);
+            n += 1;
+        }
+    }
+    let body = format!(
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 1 0.5 0.55 0.7071067811865476 0 0 0.7071067811865476\nPOINTS {n}\nDATA ascii\n{text}"
+    );
+    let p = write("world.pcd", &body);
+    let ply_body = format!(
+        "ply\nformat ascii 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nend_header\n{text}"
+    );
+    let ply_path = write("world.ply", &ply_body);
+    // A PLY has no VIEWPOINT: the pose file beside it places the sensor.
+    write(
+        "world.pose.txt",
+        "0 -1 0 1\n1 0 0 0.5\n0 0 1 0.55\n0 0 0 1\n",
+    );
+    let config = MapConfig::new_3d(0.1);
+    for path in [&p, &ply_path] {
+        let opts = InputOptions {
+            cloud_frame: job::CloudFrame::World,
+            ..Default::default()
+        };
+        let ms = job::load_measurements(path, &opts).unwrap();
+        let run = job::map_measurements(&config, Backend::Cpu, &ms).unwrap();
+        let m = &run.map;
+        let occupied: Vec<_> = m
+            .known_cells()
+            .filter(|(_, v)| m.state_of_value(*v) == CellState::Occupied)
+            .map(|(c, _)| c)
+            .collect();
+        // Every wall point is a cell of the wall, at x = 40 (4.0 to 4.1 m).
+        assert_eq!(occupied.len(), 200, "{}", path.display());
+        assert!(occupied.iter().all(|c| c[0] == 40), "{occupied:?}");
+        // The rays start at the sensor: its cell and the cells in front of
+        // the wall are free, nothing behind the sensor is known.
+        assert_eq!(m.state([10, 5, 5]), CellState::Free);
+        assert_eq!(m.state([30, 5, 5]), CellState::Free);
+        assert!(m.known_cells().all(|(c, _)| c[0] >= 10 && c[0] <= 40));
+        // Read as sensor-frame points (PCL's meaning), the same file puts
+        // the wall elsewhere: turned 90° and moved by the pose.
+        let ms = job::load_measurements(path, &InputOptions::default()).unwrap();
+        let m = job::map_measurements(&config, Backend::Cpu, &ms).unwrap().map;
+        assert!(m
+            .known_cells()
+            .filter(|(_, v)| m.state_of_value(*v) == CellState::Occupied)
+            .all(|(c, _)| c[1] == 45));
+    }
+    // The flag on the command line.
+    let out = tmp("world.occ");
+    let o = occmap(&["map", p.to_str().unwrap(), "--cloud-frame", "world", "--backend", "cpu", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = occmap::io::read_map(&out).unwrap();
+    assert_eq!(m.state([40, 0, 0]), CellState::Occupied);
+}

@@ -246,9 +246,11 @@ pub fn decode_pcd_with(path: &Path, bytes: &[u8], max_data_bytes: u64) -> Result
             at[a] = Some((off, col, f.size));
         }
         let bytes_of_field = f.size.checked_mul(f.count).ok_or_else(|| {
+            // A count above 1 is the unusual one of the two.
+            let blame = if f.count > 1 { "COUNT" } else { "SIZE" };
             err(
-                at_line("SIZE"),
-                "SIZE",
+                at_line(blame),
+                blame,
                 format!(
                     "field `{}`: SIZE {} x COUNT {} overflows",
                     f.name, f.size, f.count

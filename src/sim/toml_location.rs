@@ -89,6 +89,10 @@ fn key_at(text: &str, offset: usize) -> KeyAt {
             table = name.clone();
             key = None;
             header_line = last.then_some(name);
+        } else if let Some(name) = last.then(|| broken_header(l)).flatten() {
+            // `[laser` without its `]`: the error is about that table.
+            table = name;
+            key = None;
         } else if let Some((k, _)) = l.split_once('=') {
             let k = k.trim();
             if !k.is_empty() && !k.starts_with('#') {
@@ -115,4 +119,15 @@ fn header(l: &str) -> Option<String> {
         .is_some_and(|c| c.is_ascii_alphabetic() || c == '_' || c == '"' || c == '\'');
     let rest = rest.trim();
     (starts_like_key && (rest.is_empty() || rest.starts_with('#'))).then(|| name.to_string())
+}
+
+/// The name of a table header the error's line starts but does not close
+/// (`[laser`, `[[circle`).
+fn broken_header(l: &str) -> Option<String> {
+    let name = l.trim_start_matches('[').split([']', '#']).next()?.trim();
+    let starts_like_key = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_' || c == '"' || c == '\'');
+    (l.starts_with('[') && starts_like_key).then(|| name.to_string())
 }

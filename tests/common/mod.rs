@@ -2,6 +2,8 @@
 //! random scans with the awkward cases mixed in.
 #![allow(dead_code)]
 
+pub mod octomap;
+
 use glam::DVec3;
 use occmap::gpu::GpuContext;
 use occmap::{Backend, Dims, Map, MapConfig, Mapper, Ray, Scan};

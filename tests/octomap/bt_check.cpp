@@ -1,8 +1,11 @@
-// OctoMap's side of occmap's .bt tests: reads trees with OctoMap's own
-// reader (OcTree::readBinary) and reports what it finds.
-//   bt_check info A.bt          JSON: nodes, leaves, occupied volume
-//   bt_check leaves A.bt        one line per leaf: key_x key_y key_z depth occupied
-//   bt_check compare A.bt B.bt  JSON: finest-level cells that agree / differ / are in one only
+// OctoMap's side of occmap's .bt and .ot tests: reads trees with OctoMap's
+// own readers (OcTree::readBinary for .bt, AbstractOcTree::read for .ot) and
+// reports what it finds; builds a full tree from a scan graph as graph2tree
+// does and writes it as .ot.
+//   bt_check info A.bt|A.ot          JSON: nodes, leaves, occupied volume
+//   bt_check leaves A.bt|A.ot        one line per leaf: key_x key_y key_z depth occupied log_odds
+//   bt_check compare A B             JSON: finest-level cells that agree / differ / are in one only
+//   bt_check map-ot G.graph RES OUT.ot   insertPointCloud per node (max range unlimited), write()
 #include <octomap/octomap.h>
 #include <cstdio>
 #include <cstring>
@@ -11,6 +14,13 @@
 using namespace octomap;
 
 static std::unique_ptr<OcTree> load(const char* path) {
+  size_t n = strlen(path);
+  if (n > 3 && !strcmp(path + n - 3, ".ot")) {
+    AbstractOcTree* a = AbstractOcTree::read(path);
+    OcTree* t = dynamic_cast<OcTree*>(a);
+    if (!t) { fprintf(stderr, "OctoMap could not read %s as an OcTree\n", path); exit(3); }
+    return std::unique_ptr<OcTree>(t);
+  }
   auto t = std::make_unique<OcTree>(0.1);
   if (!t->readBinary(path)) { fprintf(stderr, "OctoMap could not read %s\n", path); exit(3); }
   return t;
@@ -55,8 +65,8 @@ int main(int argc, char** argv) {
     for (auto it = t->begin_leafs(), end = t->end_leafs(); it != end; ++it) {
       OcTreeKey k = it.getKey();
       unsigned mask = ~((1u << (depth - it.getDepth())) - 1);
-      printf("%u %u %u %u %d\n", k[0] & mask, k[1] & mask, k[2] & mask, it.getDepth(),
-             t->isNodeOccupied(*it) ? 1 : 0);
+      printf("%u %u %u %u %d %.9g\n", k[0] & mask, k[1] & mask, k[2] & mask, it.getDepth(),
+             t->isNodeOccupied(*it) ? 1 : 0, it->getLogOdds());
     }
   } else if (!strcmp(argv[1], "compare") && argc > 3) {
     auto a = load(argv[2]);
@@ -65,6 +75,14 @@ int main(int argc, char** argv) {
     walk(*a, *b, agree, differ, only_a);
     walk(*b, *a, agree_b, differ_b, only_b);
     printf("{\"agree\": %zu, \"differ\": %zu, \"only_a\": %zu, \"only_b\": %zu}\n", agree, differ, only_a, only_b);
+  } else if (!strcmp(argv[1], "map-ot") && argc > 4) {
+    ScanGraph g;
+    if (!g.readBinary(argv[2])) { fprintf(stderr, "OctoMap could not read %s\n", argv[2]); return 3; }
+    OcTree t(atof(argv[3]));
+    for (ScanGraph::iterator it = g.begin(); it != g.end(); ++it)
+      t.insertPointCloud(**it, -1.0);  // as graph2tree: the node pose places scan and sensor
+    if (!t.write(argv[4])) { fprintf(stderr, "could not write %s\n", argv[4]); return 3; }
+    printf("{\"nodes\": %zu}\n", t.size());
   } else {
     fprintf(stderr, "unknown mode %s\n", argv[1]);
     return 2;
