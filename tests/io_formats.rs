@@ -233,7 +233,7 @@ fn corrupt_bz2_is_an_error() {
 fn cli_skip_bad_reports_the_count() {
     let good = flaser(3, "1.0 2.0 0.5");
     let p = write("mixed.log", format!("{good}{good}FLASER 3 x\n{good}"));
-    let out = occmap(&["map", p.to_str().unwrap(), "--backend", "cpu"]);
+    let out = occmap(&["map", p.to_str().unwrap(), "--backend", "cpu", "--json"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(&format!("{}:3", p.display())), "{err}");
@@ -256,7 +256,7 @@ fn cli_skip_bad_reports_the_count() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("skipped 1 bad reading"));
     // stderr is a pipe here: no progress bar, no escape codes, even unasked.
     let out = Command::new(env!("CARGO_BIN_EXE_occmap"))
-        .args(["map", p.to_str().unwrap(), "--backend", "cpu", "--skip-bad"])
+        .args(["map", p.to_str().unwrap(), "--backend", "cpu", "--skip-bad", "--json"])
         .env_remove("OCCMAP_NO_PROGRESS")
         .output()
         .unwrap();
@@ -913,7 +913,7 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
     }
     // The flag on the command line.
     let out = tmp("world.occ");
-    let o = occmap(&["map", p.to_str().unwrap(), "--cloud-frame", "world", "--backend", "cpu", "-o", out.to_str().unwrap()]);
+    let o = occmap(&["map", p.to_str().unwrap(), "--cloud-frame", "world", "--resolution", "0.1", "--backend", "cpu", "-o", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m = occmap::io::read_map(&out).unwrap();
     assert_eq!(m.state([40, 0, 0]), CellState::Occupied);

@@ -22,7 +22,7 @@ fn occmap(args: &[&str]) -> Output {
 
 /// A 3D map at 0.1 m: an occupied wall at x = 2 (cells [20, 0..10, 0..5]),
 /// free cells in front of it, and a free layer at z = 1.
-fn room() -> (Map, PathBuf) {
+fn room(name: &str) -> (Map, PathBuf) {
     let mut m = Map::new(MapConfig::new_3d(0.1));
     let f = m.config.fixed();
     for y in 0..10 {
@@ -36,7 +36,7 @@ fn room() -> (Map, PathBuf) {
     for x in 0..3 {
         m.set([x, 0, 10], f.l_min);
     }
-    let p = tmp("room.occ");
+    let p = tmp(&format!("{name}.occ"));
     occmap::io::occ::write_occ(&m, &p).unwrap();
     (m, p)
 }
@@ -54,7 +54,7 @@ fn header(bytes: &[u8], end: &str) -> String {
 
 #[test]
 fn ply_and_pcd_hold_the_occupied_centres() {
-    let (_, occ) = room();
+    let (_, occ) = room("ply");
     let occ = occ.to_str().unwrap();
     let (ply_out, pcd_out) = (tmp("room.ply"), tmp("room.pcd"));
     let text = ok(&occmap(&["export", occ, ply_out.to_str().unwrap()]));
@@ -92,11 +92,12 @@ fn ply_and_pcd_hold_the_occupied_centres() {
 
 #[test]
 fn free_cells_too_with_their_probability() {
-    let (m, occ) = room();
+    let (m, occ) = room("free");
     let out = tmp("room-free.ply");
     let text = ok(&occmap(&["export", occ.to_str().unwrap(), out.to_str().unwrap(), "--free"]));
     let known = m.summary().known_cells as usize;
-    assert!(text.contains(&format!("{known} centres of occupied and free cells")), "{text}");
+    let n = occmap::job::s_int(known as u64);
+    assert!(text.contains(&format!("{n} centres of occupied and free cells")), "{text}");
     let vs = voxels::voxels(&m, true).unwrap();
     assert_eq!(vs.len(), known);
     let free = vs.iter().filter(|v| v.probability < 0.5).count();
@@ -108,7 +109,7 @@ fn free_cells_too_with_their_probability() {
 
 #[test]
 fn npy_and_pgm_layers_honour_slice() {
-    let (_, occ) = room();
+    let (_, occ) = room("layers");
     let occ = occ.to_str().unwrap();
     let npy_out = tmp("layer.npy");
     let text = ok(&occmap(&["export", occ, npy_out.to_str().unwrap(), "--slice", "z=1.05"]));
@@ -141,7 +142,7 @@ fn npy_and_pgm_layers_honour_slice() {
 
 #[test]
 fn unknown_extension_lists_the_formats() {
-    let (_, occ) = room();
+    let (_, occ) = room("ext");
     let o = occmap(&["export", occ.to_str().unwrap(), tmp("x.xyz").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);

@@ -49,6 +49,9 @@ pub fn run(a: MapArgs) -> Result<i32> {
         png,
         json,
     } = a;
+    let opts = input_options(&input);
+    // Bad flags are reported before any input is read.
+    map_config(&map, Dims::Two)?;
     if output.is_none() && bt.is_none() && ot.is_none() && png.is_none() && !json {
         return Err(occmap::Error::Invalid {
             what: "outputs",
@@ -57,9 +60,6 @@ pub fn run(a: MapArgs) -> Result<i32> {
                 .into(),
         });
     }
-    let opts = input_options(&input);
-    // Bad flags are reported before any input is read.
-    map_config(&map, Dims::Two)?;
     // Planar inputs make a 2D map; any 3D input makes it 3D.
     let dims = if inputs
         .iter()
