@@ -383,9 +383,7 @@ fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<L
             l.details = d.notes;
             Ok(l)
         }
-        InputFormat::Ply => Ok(clouds(vec![opts
-            .cloud_frame
-            .apply(ply::load_ply(path)?)])),
+        InputFormat::Ply => Ok(clouds(vec![opts.cloud_frame.apply(ply::load_ply(path)?)])),
         InputFormat::Depth => {
             let (v, skipped) = crate::io::depth::load_depth(path, &opts.depth, opts.skip_bad)?;
             let mut l = clouds(v);

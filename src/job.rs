@@ -139,7 +139,13 @@ impl Runner {
 
     /// More measurements to come than the bar counted so far.
     pub fn add_total(&mut self, n: u64) {
-        self.bar.inc_length(n);
+        crate::progress::counted(&self.bar, n);
+    }
+
+    /// Shows which input is being read until its scans are counted.
+    pub fn reading(&self, path: &std::path::Path) {
+        let name = path.file_name().unwrap_or(path.as_os_str());
+        crate::progress::reading(&self.bar, &name.to_string_lossy());
     }
 
     /// Prints a line on stderr above the progress bar (not into it).

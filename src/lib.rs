@@ -30,9 +30,9 @@ pub mod sensor;
 pub mod sim;
 pub mod stage;
 
+pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
-pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use map::{CellState, Map};
 pub use mapper::{Backend, Mapper, MapperStats};
 pub use ray::{Ray, RayKind, Scan};

@@ -11,32 +11,48 @@ pub fn enabled() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("OCCMAP_NO_PROGRESS").is_none()
 }
 
-fn bar(len: Option<u64>, template: &str) -> ProgressBar {
-    if !enabled() {
-        return ProgressBar::hidden();
-    }
-    let pb = match len {
-        Some(n) => ProgressBar::with_draw_target(Some(n), ProgressDrawTarget::stderr()),
-        None => ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr()),
-    };
+const MAPPING: &str = "mapping [{bar:30}] {human_pos}/{human_len} scans, {msg}, ETA {eta}";
+const COUNTING: &str = "{spinner} mapping {human_pos} scans, {msg} ({elapsed})";
+const READING: &str = "{spinner} {msg} ({elapsed})";
+
+fn set_template(pb: &ProgressBar, template: &str) {
     if let Ok(style) = ProgressStyle::with_template(template) {
         pb.set_style(style.progress_chars("=> "));
     }
+}
+
+/// The mapping bar: scans mapped out of `total` with the rate (the
+/// message) and the ETA, or a spinner counting scans when the total is
+/// unknown. A `Some(0)` total starts as [`reading`]; [`counted`] adds to it.
+pub fn mapping(total: Option<u64>) -> ProgressBar {
+    if !enabled() {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::with_draw_target(total, ProgressDrawTarget::stderr());
+    set_template(
+        &pb,
+        match total {
+            Some(0) => READING,
+            Some(_) => MAPPING,
+            None => COUNTING,
+        },
+    );
+    pb.set_message("measuring the rate");
     pb.enable_steady_tick(Duration::from_millis(200));
     pb
 }
 
-/// Scans mapped out of `total` (which may grow as inputs are read, see
-/// `ProgressBar::inc_length`), with the rate (the message) and the ETA; a
-/// spinner when the total is unknown.
-pub fn mapping(total: Option<u64>) -> ProgressBar {
-    let pb = match total {
-        Some(_) => bar(
-            total,
-            "mapping [{bar:30}] {human_pos}/{human_len} scans, {msg}, ETA {eta}",
-        ),
-        None => bar(None, "{spinner} mapping {human_pos} scans, {msg} ({elapsed})"),
-    };
+/// The bar shows that an input is being read (a spinner: no scans to count yet).
+pub fn reading(pb: &ProgressBar, what: &str) {
+    set_template(pb, READING);
+    pb.set_message(format!("reading {what}"));
+}
+
+/// `n` more scans to map: back to the bar, its ETA measured from now (the
+/// time spent reading says nothing about the mapping rate).
+pub fn counted(pb: &ProgressBar, n: u64) {
+    pb.inc_length(n);
+    set_template(pb, MAPPING);
     pb.set_message("measuring the rate");
-    pb
+    pb.reset_eta();
 }

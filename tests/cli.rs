@@ -357,7 +357,14 @@ fn no_adapter_is_a_failure_that_says_how_to_install_lavapipe() {
     let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
         .current_dir(&d)
         .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
-        .args(["map", &scene("small.toml"), "--backend", "gpu", "-o", "x.occ"])
+        .args([
+            "map",
+            &scene("small.toml"),
+            "--backend",
+            "gpu",
+            "-o",
+            "x.occ",
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
@@ -367,7 +374,14 @@ fn no_adapter_is_a_failure_that_says_how_to_install_lavapipe() {
     let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
         .current_dir(&d)
         .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
-        .args(["map", &scene("small.toml"), "--backend", "auto", "-o", "x.occ"])
+        .args([
+            "map",
+            &scene("small.toml"),
+            "--backend",
+            "auto",
+            "-o",
+            "x.occ",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
@@ -382,11 +396,17 @@ fn map_without_an_output_refuses_at_once() {
     let o = occmap(&d, &["map", &log, "--pose", "odom", "--skip-bad"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("writes nothing") && err.contains("-o FILE.occ"), "{err}");
+    assert!(
+        err.contains("writes nothing") && err.contains("-o FILE.occ"),
+        "{err}"
+    );
     // Before reading 13,631 scans.
     assert!(start.elapsed().as_secs_f64() < 1.0, "{:?}", start.elapsed());
     // --json alone is an output: the summary.
-    let o = occmap(&d, &["map", &scene("small.toml"), "--backend", "cpu", "--json"]);
+    let o = occmap(
+        &d,
+        &["map", &scene("small.toml"), "--backend", "cpu", "--json"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["map"]["known_cells"].as_u64().unwrap() > 1000);
@@ -395,7 +415,10 @@ fn map_without_an_output_refuses_at_once() {
 #[test]
 fn a_closed_pipe_ends_quietly() {
     use std::process::Stdio;
-    let geb = format!("{}/tests/data/octomap/geb079.bt", env!("CARGO_MANIFEST_DIR"));
+    let geb = format!(
+        "{}/tests/data/octomap/geb079.bt",
+        env!("CARGO_MANIFEST_DIR")
+    );
     for _ in 0..4 {
         let mut child = Command::new(env!("CARGO_BIN_EXE_occmap"))
             .args(["info", &geb])
@@ -447,8 +470,14 @@ fn help_lists_values_and_units() {
     let o = occmap(&d, &["--help"]);
     let h = String::from_utf8_lossy(&o.stdout);
     assert!(h.contains("50 m x 40 m"), "{h}");
-    for line in h.lines().filter(|l| l.trim_start().starts_with("export") || l.trim_start().starts_with("compare")) {
-        assert!(line.split_whitespace().count() > 2, "empty description: `{line}`");
+    for line in h
+        .lines()
+        .filter(|l| l.trim_start().starts_with("export") || l.trim_start().starts_with("compare"))
+    {
+        assert!(
+            line.split_whitespace().count() > 2,
+            "empty description: `{line}`"
+        );
     }
     let o = occmap(&d, &["compare", "--help"]);
     let h = String::from_utf8_lossy(&o.stdout);
@@ -460,7 +489,17 @@ fn help_lists_values_and_units() {
 #[test]
 fn output_has_no_rust_debug_names_or_float_noise() {
     let d = tmp("truth");
-    let o = occmap(&d, &["map", &scene("small.toml"), "--backend", "cpu", "-o", "m.occ"]);
+    let o = occmap(
+        &d,
+        &[
+            "map",
+            &scene("small.toml"),
+            "--backend",
+            "cpu",
+            "-o",
+            "m.occ",
+        ],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let o = occmap(&d, &["info", "m.occ"]);
     let t = text(&o);
@@ -495,7 +534,11 @@ fn output_has_no_rust_debug_names_or_float_noise() {
 #[test]
 fn toml_errors_name_the_table_that_is_broken() {
     let d = tmp("toml");
-    std::fs::write(d.join("t.toml"), "name = \"x\"\nseed = 3\n[laser\nbeams = 10\n").unwrap();
+    std::fs::write(
+        d.join("t.toml"),
+        "name = \"x\"\nseed = 3\n[laser\nbeams = 10\n",
+    )
+    .unwrap();
     let o = occmap(&d, &["map", "t.toml", "-o", "t.occ"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);

@@ -31,7 +31,12 @@ fn ok(o: &Output) -> String {
 }
 
 fn compare_json(a: &Path, b: &Path) -> serde_json::Value {
-    let o = occmap(&["compare", a.to_str().unwrap(), b.to_str().unwrap(), "--json"]);
+    let o = occmap(&[
+        "compare",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--json",
+    ]);
     serde_json::from_str(&ok(&o)).unwrap()
 }
 
@@ -40,7 +45,16 @@ fn ours() -> (String, String) {
     let (occ, bt) = (tmp("ours.occ"), tmp("ours.bt"));
     let (occ, bt) = (occ.to_str().unwrap(), bt.to_str().unwrap());
     ok(&occmap(&[
-        "map", SPHERE, "--resolution", "0.05", "--backend", "cpu", "-o", occ, "--bt", bt,
+        "map",
+        SPHERE,
+        "--resolution",
+        "0.05",
+        "--backend",
+        "cpu",
+        "-o",
+        occ,
+        "--bt",
+        bt,
     ]));
     (occ.to_string(), bt.to_string())
 }
@@ -65,7 +79,10 @@ fn occmap_agrees_with_octomaps_map_of_the_same_scans() {
             .sum();
         assert_eq!(total, v["known_in_either"].as_u64().unwrap());
         assert_eq!(n("unknown", "unknown"), 0);
-        assert_eq!(n("occupied", "occupied") + n("free", "free"), v["agree"].as_u64().unwrap());
+        assert_eq!(
+            n("occupied", "occupied") + n("free", "free"),
+            v["agree"].as_u64().unwrap()
+        );
         assert!(n("occupied", "occupied") > 5000, "{v}");
         // Float vs fixed-point ray walks: not bit for bit.
         assert_eq!(v["exact"], false);
@@ -107,9 +124,14 @@ fn differences_read_as_classes_and_probabilities() {
     let o = occmap(&["compare", pa.to_str().unwrap(), pb.to_str().unwrap()]);
     let text = ok(&o);
     // 9 agree of 12 known in either.
-    assert!(text.contains("9 of 12 cells known in either agree by class (75.00 %)"), "{text}");
     assert!(
-        text.contains("cell [3, 0, 0] at (0.350, 0.050, 0.050) m: free (p = 0.119) vs occupied (p = 0.971)"),
+        text.contains("9 of 12 cells known in either agree by class (75.00 %)"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "cell [3, 0, 0] at (0.350, 0.050, 0.050) m: free (p = 0.119) vs occupied (p = 0.971)"
+        ),
         "{text}"
     );
     assert!(text.contains("occupied (p = 0.971) vs unknown"), "{text}");

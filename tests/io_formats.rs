@@ -256,7 +256,14 @@ fn cli_skip_bad_reports_the_count() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("skipped 1 bad reading"));
     // stderr is a pipe here: no progress bar, no escape codes, even unasked.
     let out = Command::new(env!("CARGO_BIN_EXE_occmap"))
-        .args(["map", p.to_str().unwrap(), "--backend", "cpu", "--skip-bad", "--json"])
+        .args([
+            "map",
+            p.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--skip-bad",
+            "--json",
+        ])
         .env_remove("OCCMAP_NO_PROGRESS")
         .output()
         .unwrap();
@@ -791,10 +798,21 @@ fn pcd_padded_as_pcl_writes_it_is_read_and_reported_with_verbose() {
     assert_eq!(d.cloud.points.len(), 3);
     assert_eq!(d.cloud.points[2], glam::DVec3::new(0.0, 0.0, 3.0));
     let pad = 4096 - (pcd_header(3, "binary").len() + 48);
-    assert!(d.notes[0].contains(&format!("{pad} bytes of padding")), "{:?}", d.notes);
+    assert!(
+        d.notes[0].contains(&format!("{pad} bytes of padding")),
+        "{:?}",
+        d.notes
+    );
     // The CLI tells only when asked.
     let out = tmp("pcl.occ");
-    let args = ["map", p.to_str().unwrap(), "--backend", "cpu", "-o", out.to_str().unwrap()];
+    let args = [
+        "map",
+        p.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "-o",
+        out.to_str().unwrap(),
+    ];
     let o = occmap(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!String::from_utf8_lossy(&o.stderr).contains("padding"));
@@ -803,7 +821,10 @@ fn pcd_padded_as_pcl_writes_it_is_read_and_reported_with_verbose() {
     // binary_compressed is padded the same way: the block's own size says
     // where the data ends.
     let mut comp = pcd_header(1, "binary_compressed").into_bytes();
-    let raw: Vec<u8> = [1.0f32, 2.0, 3.0, 4.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    let raw: Vec<u8> = [1.0f32, 2.0, 3.0, 4.0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
     comp.extend_from_slice(&17u32.to_le_bytes());
     comp.extend_from_slice(&16u32.to_le_bytes());
     comp.push(15);
@@ -834,20 +855,37 @@ fn pcd_header_sizes_are_checked_before_anything_is_allocated() {
     assert!(e.contains("more than LZF can hold"), "{e}");
     // The same under a smaller limit: refused by the limit, naming POINTS.
     let e = pcd_err(&b, 1 << 20);
-    assert!(e.contains(":9") && e.contains("POINTS") && e.contains("over the limit of 1048576 bytes"), "{e}");
+    assert!(
+        e.contains(":9") && e.contains("POINTS") && e.contains("over the limit of 1048576 bytes"),
+        "{e}"
+    );
     // The limit from the command line.
     let p = write("big.pcd", pcl_binary(&[[1.0, 2.0, 3.0]; 10]));
-    let o = occmap(&["map", p.to_str().unwrap(), "--json", "--max-cloud-bytes", "100"]);
+    let o = occmap(&[
+        "map",
+        p.to_str().unwrap(),
+        "--json",
+        "--max-cloud-bytes",
+        "100",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("160 bytes), over the limit of 100 bytes"));
     // A padding field of SIZE 2^64 - 1: the record size overflows.
     let junk = "VERSION 0.7\nFIELDS x y z _\nSIZE 4 4 4 18446744073709551615\nTYPE F F F U\nCOUNT 1 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n";
     let e = pcd_err(junk.as_bytes(), pcd::DEFAULT_MAX_DATA_BYTES);
-    assert!(e.contains("bad.pcd:3") && e.contains("field `SIZE`") && e.contains("overflows"), "{e}");
+    assert!(
+        e.contains("bad.pcd:3") && e.contains("field `SIZE`") && e.contains("overflows"),
+        "{e}"
+    );
     // COUNT 2^63 of a 4-byte field: size x count overflows.
     let junk = "VERSION 0.7\nFIELDS x y z _\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 9223372036854775808\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n";
     let e = pcd_err(junk.as_bytes(), pcd::DEFAULT_MAX_DATA_BYTES);
-    assert!(e.contains("bad.pcd:5") && e.contains("field `COUNT`") && e.contains("COUNT 9223372036854775808 overflows"), "{e}");
+    assert!(
+        e.contains("bad.pcd:5")
+            && e.contains("field `COUNT`")
+            && e.contains("COUNT 9223372036854775808 overflows"),
+        "{e}"
+    );
     // Points x record overflows only in u128: still a clear refusal.
     let junk = "VERSION 0.7\nFIELDS x y z\nSIZE 8 8 8\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 18446744073709551615\nDATA binary\n";
     let e = pcd_err(junk.as_bytes(), pcd::DEFAULT_MAX_DATA_BYTES);
@@ -863,7 +901,11 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
     let mut n = 0;
     for i in 0..20 {
         for k in 0..10 {
-            text += &format!("4.05 {} {}\n", -0.45 + 0.1 * i as f64, 0.05 + 0.1 * k as f64);
+            text += &format!(
+                "4.05 {} {}\n",
+                -0.45 + 0.1 * i as f64,
+                0.05 + 0.1 * k as f64
+            );
             n += 1;
         }
     }
@@ -905,7 +947,9 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
         // Read as sensor-frame points (PCL's meaning), the same file puts
         // the wall elsewhere: turned 90° and moved by the pose.
         let ms = job::load_measurements(path, &InputOptions::default()).unwrap();
-        let m = job::map_measurements(&config, Backend::Cpu, &ms).unwrap().map;
+        let m = job::map_measurements(&config, Backend::Cpu, &ms)
+            .unwrap()
+            .map;
         assert!(m
             .known_cells()
             .filter(|(_, v)| m.state_of_value(*v) == CellState::Occupied)
@@ -913,7 +957,18 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
     }
     // The flag on the command line.
     let out = tmp("world.occ");
-    let o = occmap(&["map", p.to_str().unwrap(), "--cloud-frame", "world", "--resolution", "0.1", "--backend", "cpu", "-o", out.to_str().unwrap()]);
+    let o = occmap(&[
+        "map",
+        p.to_str().unwrap(),
+        "--cloud-frame",
+        "world",
+        "--resolution",
+        "0.1",
+        "--backend",
+        "cpu",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m = occmap::io::read_map(&out).unwrap();
     assert_eq!(m.state([40, 0, 0]), CellState::Occupied);

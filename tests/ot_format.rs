@@ -30,7 +30,11 @@ fn leaves_match_map(listing: &str, map: &occmap::Map) {
     let mut covered = 0u64;
     for line in listing.lines() {
         let v: Vec<f64> = line.split(' ').map(|t| t.parse().unwrap()).collect();
-        let (key, depth, l) = ([v[0], v[1], v[2]].map(|k| k as i32 - bt::KEY_OFFSET), v[3] as u32, v[5]);
+        let (key, depth, l) = (
+            [v[0], v[1], v[2]].map(|k| k as i32 - bt::KEY_OFFSET),
+            v[3] as u32,
+            v[5],
+        );
         let edge = 1i32 << (16 - depth);
         for z in 0..edge {
             for y in 0..edge {
@@ -83,7 +87,10 @@ fn octomap_reads_what_occmap_writes() {
     let exported = tmp("sphere-export.ot");
     let o = occmap(&["export", occ.to_str().unwrap(), exported.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(std::fs::read(&exported).unwrap(), std::fs::read(&out).unwrap());
+    assert_eq!(
+        std::fs::read(&exported).unwrap(),
+        std::fs::read(&out).unwrap()
+    );
 }
 
 #[test]
@@ -126,9 +133,16 @@ fn corrupt_full_trees_are_errors() {
     long.push(0);
     assert!(ot_error(&long).contains("1 unexpected bytes"));
     let s = String::from_utf8_lossy(&good[..data]).into_owned();
-    let size: u64 = s.lines().find_map(|l| l.strip_prefix("size ")).unwrap().parse().unwrap();
+    let size: u64 = s
+        .lines()
+        .find_map(|l| l.strip_prefix("size "))
+        .unwrap()
+        .parse()
+        .unwrap();
     let lie = |n: u64| {
-        let mut b = s.replace(&format!("size {size}"), &format!("size {n}")).into_bytes();
+        let mut b = s
+            .replace(&format!("size {size}"), &format!("size {n}"))
+            .into_bytes();
         b.extend_from_slice(&good[data..]);
         b
     };
@@ -136,7 +150,11 @@ fn corrupt_full_trees_are_errors() {
     assert!(ot_error(&lie(size - 1)).contains("more nodes than its size field"));
     let mut nan = good.clone();
     nan[data..data + 4].copy_from_slice(&f32::NAN.to_le_bytes());
-    assert!(ot_error(&nan).contains("not a finite value"), "{}", ot_error(&nan));
+    assert!(
+        ot_error(&nan).contains("not a finite value"),
+        "{}",
+        ot_error(&nan)
+    );
     // A chain of 17 inner nodes goes below the deepest level.
     let mut deep = b"# Octomap OcTree file\nid OcTree\nsize 18\nres 0.1\ndata\n".to_vec();
     for _ in 0..17 {
@@ -145,12 +163,24 @@ fn corrupt_full_trees_are_errors() {
     }
     deep.extend_from_slice(&0f32.to_le_bytes());
     deep.push(0);
-    assert!(ot_error(&deep).contains("below the tree's 16 levels"), "{}", ot_error(&deep));
-    assert!(ot_error(b"# Octomap OcTree file\nid ColorOcTree\nsize 0\nres 0.1\ndata\n")
-        .contains("only `OcTree` .ot files"));
+    assert!(
+        ot_error(&deep).contains("below the tree's 16 levels"),
+        "{}",
+        ot_error(&deep)
+    );
+    assert!(
+        ot_error(b"# Octomap OcTree file\nid ColorOcTree\nsize 0\nres 0.1\ndata\n")
+            .contains("only `OcTree` .ot files")
+    );
     // The .bt header is not an .ot one, and read_map tells them apart.
-    assert!(ot_error(b"# Octomap OcTree binary file\nid OcTree\nsize 0\nres 0.1\ndata\n")
-        .contains("not an OctoMap .ot file"));
-    let empty = ot::decode_ot(b"# Octomap OcTree file\nid OcTree\nsize 0\nres 0.1\ndata\n", Path::new("e.ot")).unwrap();
+    assert!(
+        ot_error(b"# Octomap OcTree binary file\nid OcTree\nsize 0\nres 0.1\ndata\n")
+            .contains("not an OctoMap .ot file")
+    );
+    let empty = ot::decode_ot(
+        b"# Octomap OcTree file\nid OcTree\nsize 0\nres 0.1\ndata\n",
+        Path::new("e.ot"),
+    )
+    .unwrap();
     assert_eq!((empty.nodes, empty.leaves.len()), (0, 0));
 }

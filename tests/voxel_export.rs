@@ -48,7 +48,11 @@ fn ok(o: &Output) -> String {
 
 /// The header's text (up to and including `end`).
 fn header(bytes: &[u8], end: &str) -> String {
-    let i = bytes.windows(end.len()).position(|w| w == end.as_bytes()).unwrap() + end.len();
+    let i = bytes
+        .windows(end.len())
+        .position(|w| w == end.as_bytes())
+        .unwrap()
+        + end.len();
     String::from_utf8(bytes[..i].to_vec()).unwrap()
 }
 
@@ -69,8 +73,14 @@ fn ply_and_pcd_hold_the_occupied_centres() {
     );
     let pcd_bytes = std::fs::read(&pcd_out).unwrap();
     let h = header(&pcd_bytes, "DATA binary\n");
-    assert!(h.contains("FIELDS x y z probability\nSIZE 4 4 4 4\nTYPE F F F F\n"), "{h}");
-    assert!(h.contains("WIDTH 50\nHEIGHT 1\n") && h.contains("POINTS 50\n"), "{h}");
+    assert!(
+        h.contains("FIELDS x y z probability\nSIZE 4 4 4 4\nTYPE F F F F\n"),
+        "{h}"
+    );
+    assert!(
+        h.contains("WIDTH 50\nHEIGHT 1\n") && h.contains("POINTS 50\n"),
+        "{h}"
+    );
     // Parsed back by the cloud readers (which follow PCL's and the PLY
     // spec's layouts): every point is a wall cell's centre.
     let a = ply::decode_ply(&ply_out, &ply_bytes).unwrap();
@@ -94,16 +104,29 @@ fn ply_and_pcd_hold_the_occupied_centres() {
 fn free_cells_too_with_their_probability() {
     let (m, occ) = room("free");
     let out = tmp("room-free.ply");
-    let text = ok(&occmap(&["export", occ.to_str().unwrap(), out.to_str().unwrap(), "--free"]));
+    let text = ok(&occmap(&[
+        "export",
+        occ.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--free",
+    ]));
     let known = m.summary().known_cells as usize;
     let n = occmap::job::s_int(known as u64);
-    assert!(text.contains(&format!("{n} centres of occupied and free cells")), "{text}");
+    assert!(
+        text.contains(&format!("{n} centres of occupied and free cells")),
+        "{text}"
+    );
     let vs = voxels::voxels(&m, true).unwrap();
     assert_eq!(vs.len(), known);
     let free = vs.iter().filter(|v| v.probability < 0.5).count();
     assert_eq!(free, known - 50);
     // --free means nothing to other formats: refused, not ignored.
-    let o = occmap(&["export", occ.to_str().unwrap(), tmp("x.npy").to_str().unwrap(), "--free"]);
+    let o = occmap(&[
+        "export",
+        occ.to_str().unwrap(),
+        tmp("x.npy").to_str().unwrap(),
+        "--free",
+    ]);
     assert_eq!(o.status.code(), Some(2));
 }
 
@@ -112,7 +135,13 @@ fn npy_and_pgm_layers_honour_slice() {
     let (_, occ) = room("layers");
     let occ = occ.to_str().unwrap();
     let npy_out = tmp("layer.npy");
-    let text = ok(&occmap(&["export", occ, npy_out.to_str().unwrap(), "--slice", "z=1.05"]));
+    let text = ok(&occmap(&[
+        "export",
+        occ,
+        npy_out.to_str().unwrap(),
+        "--slice",
+        "z=1.05",
+    ]));
     assert!(text.contains("layer z 1 to 1.1 m"), "{text}");
     let bytes = std::fs::read(&npy_out).unwrap();
     let h = String::from_utf8_lossy(&bytes[10..80]).into_owned();
@@ -133,18 +162,40 @@ fn npy_and_pgm_layers_honour_slice() {
     let o = occmap(&["export", occ, pgm.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--slice z=H"));
-    let text = ok(&occmap(&["export", occ, pgm.to_str().unwrap(), "--slice", "z=0.2"]));
-    assert!(text.contains("21 x 10 pixels, layer z 0.2 to 0.3 m"), "{text}");
+    let text = ok(&occmap(&[
+        "export",
+        occ,
+        pgm.to_str().unwrap(),
+        "--slice",
+        "z=0.2",
+    ]));
+    assert!(
+        text.contains("21 x 10 pixels, layer z 0.2 to 0.3 m"),
+        "{text}"
+    );
     // --slice means nothing to a .bt: refused.
-    let o = occmap(&["export", occ, tmp("x.bt").to_str().unwrap(), "--slice", "z=1"]);
+    let o = occmap(&[
+        "export",
+        occ,
+        tmp("x.bt").to_str().unwrap(),
+        "--slice",
+        "z=1",
+    ]);
     assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
 fn unknown_extension_lists_the_formats() {
     let (_, occ) = room("ext");
-    let o = occmap(&["export", occ.to_str().unwrap(), tmp("x.xyz").to_str().unwrap()]);
+    let o = occmap(&[
+        "export",
+        occ.to_str().unwrap(),
+        tmp("x.xyz").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains(".ply") && e.contains(".pcd") && e.contains(".ot"), "{e}");
+    assert!(
+        e.contains(".ply") && e.contains(".pcd") && e.contains(".ot"),
+        "{e}"
+    );
 }

@@ -257,7 +257,12 @@ pub enum StyleArg {
 #[derive(Args, Debug, Clone)]
 pub struct MapFlags {
     /// Cell edge length (m), in [0.0001, 100].
-    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_name = "METRES")]
+    #[arg(
+        long,
+        default_value_t = 0.05,
+        allow_negative_numbers = true,
+        value_name = "METRES"
+    )]
     pub resolution: f64,
     /// Where the mapping runs.
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
@@ -267,25 +272,55 @@ pub struct MapFlags {
     pub policy: PolicyArg,
     /// Rays are cut here and only clear free space (m); above --min-range,
     /// at most 8,000 cells.
-    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_name = "METRES")]
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        allow_negative_numbers = true,
+        value_name = "METRES"
+    )]
     pub max_range: f64,
     /// Rays shorter than this are dropped (m), >= 0.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "METRES")]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "METRES"
+    )]
     pub min_range: f64,
     /// Probability that the cell at a measured end point is occupied, in
     /// (0.5, 0.99966] (OctoMap's 0.7).
-    #[arg(long, default_value_t = 0.7, allow_negative_numbers = true, value_name = "P")]
+    #[arg(
+        long,
+        default_value_t = 0.7,
+        allow_negative_numbers = true,
+        value_name = "P"
+    )]
     pub p_hit: f64,
     /// Probability that a cell a ray passed through is occupied, in
     /// [0.00034, 0.5) (OctoMap's 0.4).
-    #[arg(long, default_value_t = 0.4, allow_negative_numbers = true, value_name = "P")]
+    #[arg(
+        long,
+        default_value_t = 0.4,
+        allow_negative_numbers = true,
+        value_name = "P"
+    )]
     pub p_miss: f64,
     /// Lower clamp of a cell's probability, in (0, 0.5] (OctoMap's 0.1192):
     /// a cell never gets surer it is free, so it can change its mind.
-    #[arg(long, default_value_t = 0.1192, allow_negative_numbers = true, value_name = "P")]
+    #[arg(
+        long,
+        default_value_t = 0.1192,
+        allow_negative_numbers = true,
+        value_name = "P"
+    )]
     pub clamp_min: f64,
     /// Upper clamp of a cell's probability, in [0.5, 1) (OctoMap's 0.971).
-    #[arg(long, default_value_t = 0.971, allow_negative_numbers = true, value_name = "P")]
+    #[arg(
+        long,
+        default_value_t = 0.971,
+        allow_negative_numbers = true,
+        value_name = "P"
+    )]
     pub clamp_max: f64,
     /// Scans per batch, 1 to 32 (per-ray clamps once per batch).
     #[arg(long, default_value_t = 32, value_name = "N")]
@@ -294,7 +329,12 @@ pub struct MapFlags {
     #[arg(long, value_enum, default_value_t = ModelArg::Constant)]
     pub model: ModelArg,
     /// Range noise of the sensor (m), > 0, at most 80 cells (gaussian model).
-    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_name = "METRES")]
+    #[arg(
+        long,
+        default_value_t = 0.05,
+        allow_negative_numbers = true,
+        value_name = "METRES"
+    )]
     pub sigma: f64,
     /// Keep hit/miss counts per cell (for `render --estimate ml|map|mean`).
     #[arg(long)]

@@ -84,7 +84,11 @@ pub fn run(args: CompareArgs) -> Result<i32> {
             s_int(classes.agree()),
             s_int(classes.known_in_either()),
             percent(classes.agreement()),
-            if bits.is_exact() { "; the maps are identical" } else { "" }
+            if bits.is_exact() {
+                "; the maps are identical"
+            } else {
+                ""
+            }
         );
         let head: Vec<String> = CLASSES
             .iter()

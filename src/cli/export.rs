@@ -105,7 +105,11 @@ pub fn run(a: ExportArgs) -> Result<i32> {
                 "wrote {} ({} centres of {} cells)",
                 output.display(),
                 occmap::job::s_int(n as u64),
-                if a.free { "occupied and free" } else { "occupied" }
+                if a.free {
+                    "occupied and free"
+                } else {
+                    "occupied"
+                }
             );
             return Ok(0);
         }
@@ -146,4 +150,3 @@ fn layer_text(m: &Map, z: i32) -> String {
         occmap::job::round_to((z + 1) as f64 * r, 6)
     )
 }
-

@@ -44,7 +44,11 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 v["format"] = "bt".into();
                 v["map"] = summary_json(&s);
                 for k in ["bounds_min", "bounds_max"] {
-                    v[k] = rounded(&v[k]);
+                    v[k] = rounded(&v[k], 9);
+                }
+                // Sums of leaf volumes: float noise below a cubic millimetre.
+                for k in ["occupied_volume_m3", "free_volume_m3"] {
+                    v[k] = rounded(&v[k], 6);
                 }
                 v
             }
@@ -101,18 +105,18 @@ pub fn run(a: InfoArgs) -> Result<i32> {
 pub fn summary_json(s: &occmap::map::MapSummary) -> serde_json::Value {
     let mut v = serde_json::to_value(s).unwrap_or_default();
     for k in ["bounds_min", "bounds_max"] {
-        v[k] = rounded(&v[k]);
+        v[k] = rounded(&v[k], 9);
     }
     v
 }
 
-/// Numbers (or arrays of them) rounded to 9 decimals; anything else as is.
-fn rounded(v: &serde_json::Value) -> serde_json::Value {
+/// Numbers (or arrays of them) rounded to `digits` decimals; anything else as is.
+fn rounded(v: &serde_json::Value, digits: i32) -> serde_json::Value {
     match v {
-        serde_json::Value::Array(a) => a.iter().map(rounded).collect(),
+        serde_json::Value::Array(a) => a.iter().map(|x| rounded(x, digits)).collect(),
         serde_json::Value::Number(n) => n
             .as_f64()
-            .map_or(v.clone(), |f| job::round_to(f, 9).into()),
+            .map_or(v.clone(), |f| job::round_to(f, digits).into()),
         _ => v.clone(),
     }
 }

@@ -73,6 +73,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend.into())?, Some(0));
     let mut skipped = Vec::new();
     for path in &inputs {
+        runner.reading(path);
         // A directory is streamed, a frame at a time (a long depth sequence
         // never has to fit in memory), its length counted from its files;
         // a single file is read whole, so its measurements are counted.
@@ -83,24 +84,20 @@ pub fn run(a: MapArgs) -> Result<i32> {
             job::stream_input(path, &opts, &mut |m| runner.insert(&m))?
         } else {
             let l = job::load_input(path, &opts)?;
+            let report = job::LoadReport {
+                skipped: l.skipped,
+                notes: l.notes,
+                details: l.details,
+            };
+            print_notes(&runner, &report, input.verbose);
             runner.add_total(l.measurements.len() as u64);
             for m in &l.measurements {
                 runner.insert(m)?;
             }
-            job::LoadReport {
-                skipped: l.skipped,
-                notes: l.notes,
-                details: l.details,
-            }
+            skipped.extend(report.skipped);
+            continue;
         };
-        for n in &report.notes {
-            runner.note(&format!("occmap: {n}"));
-        }
-        if input.verbose {
-            for n in &report.details {
-                runner.note(&format!("occmap: {n}"));
-            }
-        }
+        print_notes(&runner, &report, input.verbose);
         skipped.extend(report.skipped);
     }
     if !skipped.is_empty() {
@@ -143,7 +140,10 @@ pub fn run(a: MapArgs) -> Result<i32> {
     } else {
         println!("{}", run.summary_line());
         if !skipped.is_empty() {
-            println!("skipped {}", job::count(skipped.len() as u64, "bad reading"));
+            println!(
+                "skipped {}",
+                job::count(skipped.len() as u64, "bad reading")
+            );
         }
         for (what, p) in [
             ("map", &output),
@@ -157,6 +157,18 @@ pub fn run(a: MapArgs) -> Result<i32> {
         }
     }
     Ok(0)
+}
+
+/// What reading an input noted, above the progress bar.
+fn print_notes(runner: &job::Runner, report: &job::LoadReport, verbose: bool) {
+    for n in &report.notes {
+        runner.note(&format!("occmap: {n}"));
+    }
+    if verbose {
+        for n in &report.details {
+            runner.note(&format!("occmap: {n}"));
+        }
+    }
 }
 
 /// The map configuration from flags, validated.

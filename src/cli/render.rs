@@ -8,26 +8,28 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
+    /// Map to draw (any format occmap reads: .occ, .bt, .ot).
     pub map: PathBuf,
-    #[arg(short, long)]
+    /// PNG file to write.
+    #[arg(short, long, value_name = "FILE.png")]
     pub output: PathBuf,
+    /// Colours of the picture.
     #[arg(long, value_enum, default_value_t = StyleArg::MapServer)]
     pub style: StyleArg,
-    /// Horizontal slice of a 3D map, e.g. `z=1.2` (metres).
-    #[arg(long, value_parser = parse_slice)]
+    /// Horizontal slice of a 3D map at height H (m), e.g. `z=1.2`
+    /// [default: layer 0, z from 0 to one cell].
+    #[arg(long, value_parser = parse_slice, value_name = "z=H")]
     pub slice: Option<f64>,
     /// Refuse pictures with more pixels than this.
-    #[arg(long, default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
+    #[arg(long, value_name = "PIXELS", default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
     pub max_pixels: u64,
-    /// What to draw: logodds (Bayes filter), ml (hits / (hits + misses)),
-    /// map (Beta posterior mode), mean (Beta posterior mean). The last
-    /// three need a map built with --counts.
+    /// What to draw as each cell's probability.
     #[arg(long, value_enum, default_value_t = EstimateArg::Logodds)]
     pub estimate: EstimateArg,
-    /// Beta prior alpha (map, mean).
+    /// Beta prior alpha, > 0 (estimates map, mean).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub prior_alpha: f64,
-    /// Beta prior beta (map, mean).
+    /// Beta prior beta, > 0 (estimates map, mean).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub prior_beta: f64,
 }

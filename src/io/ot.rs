@@ -248,7 +248,8 @@ pub fn encode_ot(map: &Map) -> Result<Vec<u8>> {
         level = HashMap::with_capacity(parents.len());
         for (key, ch) in parents {
             let first = ch[0];
-            let collapsible = matches!(first, Some(Node::Leaf(_))) && ch.iter().all(|c| *c == first);
+            let collapsible =
+                matches!(first, Some(Node::Leaf(_))) && ch.iter().all(|c| *c == first);
             let node = if collapsible {
                 first.unwrap()
             } else {
@@ -295,7 +296,9 @@ fn write_node(
         return;
     };
     let ch = &children[depth][&key];
-    let mask = (0..8).filter(|&i| ch[i].is_some()).fold(0u8, |m, i| m | 1 << i);
+    let mask = (0..8)
+        .filter(|&i| ch[i].is_some())
+        .fold(0u8, |m, i| m | 1 << i);
     out.push(mask);
     for (i, c) in ch.iter().enumerate() {
         if let Some(c) = c {

@@ -469,7 +469,8 @@ fn point_at(record: &[u8], xyz: &[(usize, usize, usize)]) -> DVec3 {
 /// back. The output must come out exactly `expected` bytes long.
 pub fn lzf_decompress(input: &[u8], expected: usize) -> std::result::Result<Vec<u8>, String> {
     // Never more than LZF can make of the input, whatever `expected` says.
-    let mut out = Vec::with_capacity(expected.min(input.len().saturating_mul(LZF_MAX_RATIO as usize)));
+    let mut out =
+        Vec::with_capacity(expected.min(input.len().saturating_mul(LZF_MAX_RATIO as usize)));
     let mut ip = 0;
     while ip < input.len() {
         let ctrl = input[ip] as usize;
