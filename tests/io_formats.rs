@@ -853,6 +853,25 @@ fn pcd_header_sizes_are_checked_before_anything_is_allocated() {
     b.resize(211, 0);
     let e = pcd_err(&b, pcd::DEFAULT_MAX_DATA_BYTES);
     assert!(e.contains("more than LZF can hold"), "{e}");
+    // Through the CLI under a 1 GB address-space limit: the same refusal,
+    // not an allocation failure (abort).
+    let tiny = write("tiny-4gb.pcd", &b);
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 1000000; exec '{}' map '{}' --backend cpu --json",
+            env!("CARGO_BIN_EXE_occmap"),
+            tiny.display()
+        ))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("more than LZF can hold"));
     // The same under a smaller limit: refused by the limit, naming POINTS.
     let e = pcd_err(&b, 1 << 20);
     assert!(

@@ -83,6 +83,14 @@ fn octomap_reads_what_occmap_writes() {
     // Read back by occmap: the same map, bit for bit.
     let back = ot::read_ot_map(&out).unwrap();
     assert!(occmap::compare(&map, &back).is_exact());
+    // `info` reports the tree as OctoMap counts it.
+    let o = occmap(&["info", out.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (v["format"].as_str(), v["nodes"].as_u64()),
+        (Some("ot"), Some(t.nodes))
+    );
+    assert_eq!(v["map"]["known_cells"], map.summary().known_cells);
     // `export` writes the same bytes as `map --ot`.
     let exported = tmp("sphere-export.ot");
     let o = occmap(&["export", occ.to_str().unwrap(), exported.to_str().unwrap()]);

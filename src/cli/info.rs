@@ -32,9 +32,16 @@ pub fn run(a: InfoArgs) -> Result<i32> {
     } else {
         None
     };
-    let m = match &bt {
-        Some(t) => t.to_map(&path)?,
-        None => occmap::io::read_map(&path)?,
+    // A .ot: its node counts, then the map.
+    let ot = if occmap::io::ot::is_ot(&bytes) {
+        Some(occmap::io::ot::decode_ot(&bytes, &path)?)
+    } else {
+        None
+    };
+    let m = match (&bt, &ot) {
+        (Some(t), _) => t.to_map(&path)?,
+        (_, Some(t)) => t.to_map(&path)?,
+        _ => occmap::io::read_map(&path)?,
     };
     let s = m.summary();
     if json {
@@ -52,7 +59,17 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 }
                 v
             }
-            None => summary_json(&s),
+            None => match &ot {
+                Some(t) => serde_json::json!({
+                    "format": "ot",
+                    "resolution": t.resolution,
+                    "nodes": t.nodes,
+                    "inner_nodes": t.inner_nodes,
+                    "leaves": t.leaves.len(),
+                    "map": summary_json(&s),
+                }),
+                None => summary_json(&s),
+            },
         };
         print_json(&v);
     } else {
@@ -72,6 +89,16 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             println!(
                 "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
                 i.occupied_volume_m3, i.free_volume_m3
+            );
+            println!("  as an occmap map:");
+        }
+        if let Some(t) = &ot {
+            println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
+            println!(
+                "  nodes           {} ({} inner, {} leaves)",
+                job::s_int(t.nodes),
+                job::s_int(t.inner_nodes),
+                job::s_int(t.leaves.len() as u64)
             );
             println!("  as an occmap map:");
         }

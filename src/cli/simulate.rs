@@ -26,9 +26,9 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
     write_carmen(&a.output, &scans)?;
     let rays: usize = scans.iter().map(|s| s.ranges.len()).sum();
     println!(
-        "simulated {} scans, {} beams -> {}",
-        job::s_int(scans.len() as u64),
-        job::s_int(rays as u64),
+        "simulated {}, {} -> {}",
+        job::count(scans.len() as u64, "scan"),
+        job::count(rays as u64, "beam"),
         a.output.display()
     );
     Ok(0)
