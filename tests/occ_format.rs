@@ -400,7 +400,9 @@ fn read_map_detects_the_format() {
     std::fs::write(&other, b"P5\n1 1\n255\n\0").unwrap();
     match read_map(&other) {
         Err(Error::Input { reason, .. }) => {
-            assert!(reason.contains("unknown map format (supported: occmap .occ, OctoMap .bt)"))
+            assert!(
+                reason.contains("unknown map format (supported: occmap .occ, OctoMap .bt and .ot)")
+            )
         }
         r => panic!("expected an Input error, got {:?}", r.map(|_| ())),
     }
