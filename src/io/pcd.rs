@@ -303,8 +303,8 @@ pub fn decode_pcd_with(path: &Path, bytes: &[u8], max_data_bytes: u64) -> Result
                     format!("ascii data is not text at byte {}", pos + e.valid_up_to()),
                 )
             })?;
-            // A row is at least two bytes ("0\n"): no more points than that.
-            pts.reserve(n.min(left / 2 + 1));
+            // A row is at least "0 0 0\n": no more points than that fit.
+            pts.reserve(n.min(left / 6 + 1));
             for (i, line) in text
                 .lines()
                 .enumerate()

@@ -1,8 +1,10 @@
 //! PLY point clouds: the `vertex` element's `x y z` (float or double), in
 //! `ascii`, `binary_little_endian` or `binary_big_endian`. PLY has no sensor
 //! pose: a `NAME.pose.txt` 4x4 matrix beside the file gives it (else the
-//! identity, the points seen from the origin). Elements after `vertex` (faces)
-//! are ignored; list properties before or in `vertex` are refused.
+//! identity, the points seen from the origin); whether it moves the points
+//! or only places the sensor is the input's `CloudFrame`. Elements after
+//! `vertex` (faces) are ignored; list properties before or in `vertex` are
+//! refused.
 
 use super::header::HeaderLines;
 use super::pose::with_pose_beside;
@@ -134,7 +136,7 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
         .copied()
         .collect::<Option<_>>()
         .ok_or_else(|| err(0, "property", "vertex has no x, y and z properties".into()))?;
-    let mut pts = Vec::with_capacity(n.min(bytes.len()));
+    let mut pts = Vec::new();
     match format.as_str() {
         "ascii" => {
             let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
@@ -144,6 +146,8 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     format!("ascii data is not text at byte {}", pos + e.valid_up_to()),
                 )
             })?;
+            // A row is at least "0 0 0\n": no more vertices than that fit.
+            pts.reserve(n.min(text.len() / 6 + 1));
             let mut lines = text
                 .lines()
                 .enumerate()
@@ -191,6 +195,7 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     bytes.len() - pos
                 )));
             }
+            pts.reserve(n);
             for i in 0..n {
                 let base = pos + i * record;
                 let mut p = [0.0; 3];
