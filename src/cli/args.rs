@@ -1,7 +1,6 @@
 //! Flags and subcommands (clap).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use occmap::estimate::Estimate;
 use occmap::io::carmen::PoseSource;
 use occmap::job::{CloudFrame, InputFormat, Up};
 use occmap::{Backend, Policy, SensorModel};
@@ -34,7 +33,16 @@ pub enum Command {
     /// depth image directories, or scene files (simulated on the fly).
     /// Planar lasers make a 2D map, anything 3D a 3D map.
     Map(super::map::MapArgs),
-    /// Render a map (any format occmap reads) to PNG.
+    /// Render a map (any format occmap reads) to PNG, with its resolution,
+    /// a scale bar and a colour key under it.
+    ///
+    /// One pixel per cell. The band under the map gives the resolution and
+    /// axes, what is shown, a scale bar in metres and a colour key
+    /// (`--no-annotations` leaves the cells alone). A 2D map needs no view
+    /// flag. A 3D map shows one of `--slice AXIS=M`, `--slices
+    /// AXIS=START:STOP:STEP`, `--project AXIS` or `--heightmap`; with none,
+    /// the horizontal layer nearest the middle of its known heights, and the
+    /// command prints which.
     Render(super::render::RenderArgs),
     /// Facts about a map (resolution, bricks, cells, memory, bounds), or about the GPU.
     Info(super::info::InfoArgs),
@@ -210,17 +218,6 @@ value_enum!(CloudFrameArg => CloudFrame {
     /// The points are already in the world frame; the pose only places the
     /// sensor origin the rays start from.
     World => CloudFrame::World,
-});
-
-value_enum!(EstimateArg => Estimate {
-    /// The Bayes filter's log-odds.
-    Logodds => Estimate::LogOdds,
-    /// Maximum likelihood, hits / (hits + misses) (needs a map built with --counts).
-    Ml => Estimate::Ml,
-    /// The Beta posterior's mode (needs --counts).
-    Map => Estimate::Map,
-    /// The Beta posterior's mean (needs --counts).
-    Mean => Estimate::Mean,
 });
 
 #[derive(Args, Debug)]

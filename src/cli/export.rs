@@ -3,7 +3,6 @@
 use super::args::parse_slice;
 use clap::Args;
 use occmap::io::voxels::VoxelFormat;
-use occmap::render::RenderOptions;
 use occmap::{Dims, Error, Map, Result};
 use std::path::PathBuf;
 
@@ -129,15 +128,7 @@ pub fn run(a: ExportArgs) -> Result<i32> {
 /// The layer of `--slice z=H`, if given.
 fn layer(m: &Map, slice: Option<f64>) -> Result<Option<i32>> {
     slice
-        .map(|z| {
-            occmap::render::layer_of(
-                m,
-                &RenderOptions {
-                    slice_z: Some(z),
-                    ..Default::default()
-                },
-            )
-        })
+        .map(|z| occmap::render::layer_of(m, Some(z)))
         .transpose()
 }
 
