@@ -192,3 +192,17 @@ fn corrupt_full_trees_are_errors() {
     .unwrap();
     assert_eq!((empty.nodes, empty.leaves.len()), (0, 0));
 }
+
+#[test]
+fn geb079_as_a_full_tree_has_octomaps_nodes() {
+    // OctoMap's sample .bt (pruned by OctoMap) rewritten as .ot: the same
+    // tree, so OctoMap counts the same nodes and leaves in it.
+    let geb = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/octomap/geb079.bt");
+    let out = tmp("geb079.ot");
+    let o = occmap(&["export", geb, out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info = octomap::json("info", &[&out]);
+    assert_eq!(info["nodes"], 532_566);
+    assert_eq!(info["occupied_leaves"], 143_729);
+    assert_eq!(info["free_leaves"], 284_415);
+}
