@@ -9,6 +9,7 @@
 
 pub mod bench;
 mod bench_octomap;
+pub mod compare;
 pub mod config;
 pub mod cpu;
 pub mod engine;
@@ -31,8 +32,9 @@ pub mod sensor;
 pub mod sim;
 pub mod stage;
 
+pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
-pub use map::{compare, CellState, Map, MapDiff};
+pub use map::{CellState, Map};
 pub use mapper::{Backend, Mapper, MapperStats, MapperTimes};
 pub use ray::{Ray, RayKind, Scan};

@@ -32,9 +32,16 @@ pub fn run(a: InfoArgs) -> Result<i32> {
     } else {
         None
     };
-    let m = match &bt {
-        Some(t) => t.to_map(&path)?,
-        None => occmap::io::read_map(&path)?,
+    // A .ot: its node counts, then the map.
+    let ot = if occmap::io::ot::is_ot(&bytes) {
+        Some(occmap::io::ot::decode_ot(&bytes, &path)?)
+    } else {
+        None
+    };
+    let m = match (&bt, &ot) {
+        (Some(t), _) => t.to_map(&path)?,
+        (_, Some(t)) => t.to_map(&path)?,
+        _ => occmap::io::read_map(&path)?,
     };
     let s = m.summary();
     if json {
@@ -42,10 +49,27 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             Some(t) => {
                 let mut v = serde_json::to_value(&t.info).map_err(json_err)?;
                 v["format"] = "bt".into();
-                v["map"] = serde_json::to_value(&s).map_err(json_err)?;
+                v["map"] = summary_json(&s);
+                for k in ["bounds_min", "bounds_max"] {
+                    v[k] = rounded(&v[k], 9);
+                }
+                // Sums of leaf volumes: float noise below a cubic millimetre.
+                for k in ["occupied_volume_m3", "free_volume_m3"] {
+                    v[k] = rounded(&v[k], 6);
+                }
                 v
             }
-            None => serde_json::to_value(&s).map_err(json_err)?,
+            None => match &ot {
+                Some(t) => serde_json::json!({
+                    "format": "ot",
+                    "resolution": t.resolution,
+                    "nodes": t.nodes,
+                    "inner_nodes": t.inner_nodes,
+                    "leaves": t.leaves.len(),
+                    "map": summary_json(&s),
+                }),
+                None => summary_json(&s),
+            },
         };
         print_json(&v);
     } else {
@@ -68,11 +92,25 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             );
             println!("  as an occmap map:");
         }
-        println!("  resolution      {} m ({:?})", s.resolution, s.dims);
+        if let Some(t) = &ot {
+            println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
+            println!(
+                "  nodes           {} ({} inner, {} leaves)",
+                job::s_int(t.nodes),
+                job::s_int(t.inner_nodes),
+                job::s_int(t.leaves.len() as u64)
+            );
+            println!("  as an occmap map:");
+        }
+        let dims = match s.dims {
+            occmap::Dims::Two => "2D",
+            occmap::Dims::Three => "3D",
+        };
+        println!("  resolution      {} m, {dims}", s.resolution);
         println!(
-            "  bricks          {} of {} cells",
+            "  bricks          {} of {} cells each",
             job::s_int(s.bricks as u64),
-            s.cells_per_brick
+            job::s_int(s.cells_per_brick as u64)
         );
         println!("  known cells     {}", job::s_int(s.known_cells));
         println!("  occupied cells  {}", job::s_int(s.occupied_cells));
@@ -87,6 +125,27 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         }
     }
     Ok(0)
+}
+
+/// A map's summary as JSON, its bounds rounded to what a cell edge means
+/// (no float noise such as 50.050000000000004).
+pub fn summary_json(s: &occmap::map::MapSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap_or_default();
+    for k in ["bounds_min", "bounds_max"] {
+        v[k] = rounded(&v[k], 9);
+    }
+    v
+}
+
+/// Numbers (or arrays of them) rounded to `digits` decimals; anything else as is.
+fn rounded(v: &serde_json::Value, digits: i32) -> serde_json::Value {
+    match v {
+        serde_json::Value::Array(a) => a.iter().map(|x| rounded(x, digits)).collect(),
+        serde_json::Value::Number(n) => n
+            .as_f64()
+            .map_or(v.clone(), |f| job::round_to(f, digits).into()),
+        _ => v.clone(),
+    }
 }
 
 fn gpu_info(json: bool) -> Result<i32> {
