@@ -7,7 +7,8 @@ use crate::error::{Error, Result};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats};
 use crate::sensor::LaserScan;
-use crate::MapConfig;
+use crate::{Dims, MapConfig};
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// What a mapping run did.
@@ -55,6 +56,159 @@ pub fn s_int(v: u64) -> String {
         out.push(c);
     }
     out
+}
+
+/// What [`map_files`] did: the run, and what reading the inputs reported.
+#[derive(Debug)]
+pub struct FilesRun {
+    pub run: MapRun,
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user, in input order.
+    pub notes: Vec<String>,
+    /// The sensor origin of the first ray mapped, if any.
+    pub first_origin: Option<glam::DVec3>,
+}
+
+/// `occmap map`: the inputs streamed in order into one map on `backend`.
+/// Planar inputs make a 2D map, any 3D input a 3D map (`config.dims` is
+/// replaced). The configuration is checked before any input is read.
+pub fn map_files(
+    paths: &[PathBuf],
+    config: &MapConfig,
+    backend: Backend,
+    opts: &InputOptions,
+) -> Result<FilesRun> {
+    config.validate()?;
+    let dims = if paths.iter().any(|p| input_dims(p, opts) == Dims::Three) {
+        Dims::Three
+    } else {
+        Dims::Two
+    };
+    let config = MapConfig {
+        dims,
+        ..config.clone()
+    };
+    let mut runner = Runner::new(Mapper::new(config, backend)?, None);
+    let (mut skipped, mut notes) = (Vec::new(), Vec::new());
+    for path in paths {
+        // Measurements go to the map as they are read: a long depth
+        // sequence never has to fit in memory.
+        let report = stream_input(path, opts, &mut |m| runner.insert(&m))?;
+        notes.extend(report.notes);
+        skipped.extend(report.skipped);
+    }
+    let first_origin = runner.first_origin();
+    Ok(FilesRun {
+        run: runner.finish()?,
+        skipped,
+        notes,
+        first_origin,
+    })
+}
+
+/// A map file as `occmap info` reads it: the map, and OctoMap's own facts
+/// when the file is a `.bt`.
+#[derive(Clone, Debug)]
+pub struct MapFile {
+    pub map: Map,
+    pub bt: Option<crate::io::bt::BtInfo>,
+}
+
+impl MapFile {
+    /// Reads any map format occmap reads (told by content, not name).
+    pub fn read(path: &Path) -> Result<MapFile> {
+        use crate::io::bt;
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        if bt::is_bt(&bytes) {
+            let tree = bt::decode_bt(&bytes, path)?;
+            let map = tree.to_map(path)?;
+            return Ok(MapFile {
+                map,
+                bt: Some(tree.info),
+            });
+        }
+        Ok(MapFile {
+            map: crate::io::read_map(path)?,
+            bt: None,
+        })
+    }
+
+    /// What `occmap info --json` prints (keys in README.md): the map's
+    /// summary, or for a `.bt` OctoMap's facts with the summary under `map`.
+    pub fn info_json(&self) -> serde_json::Value {
+        let summary = serde_json::to_value(self.map.summary()).unwrap_or_default();
+        match &self.bt {
+            Some(info) => {
+                let mut v = serde_json::to_value(info).unwrap_or_default();
+                v["format"] = "bt".into();
+                v["map"] = summary;
+                v
+            }
+            None => summary,
+        }
+    }
+}
+
+/// What [`save_map`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Saved {
+    /// The files written: the map, and a sidecar where the format has one.
+    pub files: Vec<PathBuf>,
+    /// A map_server picture's width and height in pixels.
+    pub pixels: Option<(u32, u32)>,
+}
+
+/// Writes `map` in the format the extension of `path` names: `.occ`, `.bt`
+/// (OctoMap), `.pgm` or `.yaml` (ROS map_server, the layer at height
+/// `slice_z` metres, default layer 0), `.npy` (probabilities, or log-odds in
+/// nats with `log_odds`).
+pub fn save_map(map: &Map, path: &Path, slice_z: Option<f64>, log_odds: bool) -> Result<Saved> {
+    use crate::io;
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let one = |p: &Path| Saved {
+        files: vec![p.to_path_buf()],
+        pixels: None,
+    };
+    match ext.as_str() {
+        "bt" => io::bt::write_bt(map, path).map(|_| one(path)),
+        "occ" => io::occ::write_occ(map, path).map(|_| one(path)),
+        "pgm" | "yaml" => {
+            let pgm = path.with_extension("pgm");
+            let opts = crate::render::RenderOptions {
+                slice_z,
+                ..Default::default()
+            };
+            let layer = crate::render::layer_of(map, &opts)?;
+            let s = io::pgm::write_map_server(map, &pgm, layer)?;
+            let yaml = io::pgm::yaml_path(&pgm);
+            Ok(Saved {
+                files: vec![pgm, yaml],
+                pixels: Some((s.width, s.height)),
+            })
+        }
+        "npy" => {
+            let values = if log_odds {
+                io::npy::NpyValues::LogOdds
+            } else {
+                io::npy::NpyValues::Probability
+            };
+            io::npy::write_npy(map, path, values)?;
+            Ok(Saved {
+                files: vec![path.to_path_buf(), io::npy::sidecar_path(path)],
+                pixels: None,
+            })
+        }
+        _ => Err(Error::input(
+            path,
+            0,
+            "extension",
+            "unknown export format (expected .bt, .pgm, .yaml, .npy or .occ)",
+        )),
+    }
 }
 
 /// Maps measurements with a new mapper on `backend`.

@@ -48,6 +48,8 @@ pub enum Command {
     /// The 1-D teaching case: Bayes updates of cells along a line from noisy
     /// readings of one obstacle; writes a picture per step, final.png and one-d.csv.
     OneD(OneDArgs),
+    /// What a map holds at a world point, or the first occupied cell along a ray.
+    Query(super::query::QueryArgs),
 }
 
 /// Flags of `occmap one-d` (see occmap::one_d for the model). Numbers may be

@@ -2,8 +2,7 @@
 
 use super::args::parse_slice;
 use clap::Args;
-use occmap::render::RenderOptions;
-use occmap::{Error, Result};
+use occmap::Result;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -24,57 +23,16 @@ pub fn run(a: ExportArgs) -> Result<i32> {
 
 /// `occmap export`: the output's extension picks the writer.
 fn export(input: &Path, output: &Path, slice: Option<f64>, log_odds: bool) -> Result<i32> {
-    use occmap::io;
-    let m = io::read_map(input)?;
-    let ext = output
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    match ext.as_str() {
-        "bt" => io::bt::write_bt(&m, output)?,
-        "occ" => io::occ::write_occ(&m, output)?,
-        "pgm" | "yaml" => {
-            let pgm = output.with_extension("pgm");
-            let layer = occmap::render::layer_of(
-                &m,
-                &RenderOptions {
-                    slice_z: slice,
-                    ..Default::default()
-                },
-            )?;
-            let s = io::pgm::write_map_server(&m, &pgm, layer)?;
-            println!(
-                "wrote {} ({} x {} pixels) and {}",
-                pgm.display(),
-                s.width,
-                s.height,
-                io::pgm::yaml_path(&pgm).display()
-            );
-            return Ok(0);
-        }
-        "npy" => {
-            let values = if log_odds {
-                io::npy::NpyValues::LogOdds
-            } else {
-                io::npy::NpyValues::Probability
-            };
-            io::npy::write_npy(&m, output, values)?;
-            println!(
-                "wrote {} and {}",
-                output.display(),
-                io::npy::sidecar_path(output).display()
-            );
-            return Ok(0);
-        }
-        _ => {
-            return Err(Error::input(
-                output,
-                0,
-                "extension",
-                "unknown export format (expected .bt, .pgm, .yaml, .npy or .occ)",
-            ))
-        }
+    let m = occmap::io::read_map(input)?;
+    let saved = occmap::job::save_map(&m, output, slice, log_odds)?;
+    match (saved.pixels, saved.files.as_slice()) {
+        (Some((w, h)), [pgm, yaml]) => println!(
+            "wrote {} ({w} x {h} pixels) and {}",
+            pgm.display(),
+            yaml.display()
+        ),
+        (_, [f, sidecar]) => println!("wrote {} and {}", f.display(), sidecar.display()),
+        _ => println!("wrote {}", output.display()),
     }
-    println!("wrote {}", output.display());
     Ok(0)
 }

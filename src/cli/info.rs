@@ -1,9 +1,9 @@
 //! `occmap info`: facts about a map file, or about the GPU adapters.
 
-use super::output::{json_err, print_json};
+use super::output::print_json;
 use clap::Args;
 use occmap::job;
-use occmap::{Error, Result};
+use occmap::Result;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -25,33 +25,15 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         return gpu_info(json);
     }
     let path = map.expect("clap requires MAP unless --gpu");
-    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    // A .bt: OctoMap's own counts first, then the map it expands to.
-    let bt = if occmap::io::bt::is_bt(&bytes) {
-        Some(occmap::io::bt::decode_bt(&bytes, &path)?)
-    } else {
-        None
-    };
-    let m = match &bt {
-        Some(t) => t.to_map(&path)?,
-        None => occmap::io::read_map(&path)?,
-    };
+    let file = job::MapFile::read(&path)?;
+    let (m, bt) = (&file.map, &file.bt);
     let s = m.summary();
     if json {
-        let v = match &bt {
-            Some(t) => {
-                let mut v = serde_json::to_value(&t.info).map_err(json_err)?;
-                v["format"] = "bt".into();
-                v["map"] = serde_json::to_value(&s).map_err(json_err)?;
-                v
-            }
-            None => serde_json::to_value(&s).map_err(json_err)?,
-        };
-        print_json(&v);
+        print_json(&file.info_json());
     } else {
         println!("{}", path.display());
         if let Some(t) = &bt {
-            let i = &t.info;
+            let i = t;
             println!(
                 "  OctoMap .bt     id {}, resolution {} m",
                 i.id, i.resolution

@@ -8,7 +8,7 @@ use occmap::io::carmen::CarmenOptions;
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, InputOptions, MapRun};
 use occmap::render::{render_png, RenderOptions, Style};
-use occmap::{Dims, MapConfig, Mapper, Result};
+use occmap::{Dims, MapConfig, Result};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -45,28 +45,15 @@ pub fn run(a: MapArgs) -> Result<i32> {
         json,
     } = a;
     let opts = input_options(&input);
-    // Bad flags are reported before any input is read.
-    map_config(&map, Dims::Two)?;
-    // Planar inputs make a 2D map; any 3D input makes it 3D.
-    let dims = if inputs
-        .iter()
-        .any(|p| job::input_dims(p, &opts) == Dims::Three)
-    {
-        Dims::Three
-    } else {
-        Dims::Two
-    };
-    let config = map_config(&map, dims)?;
-    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, None);
-    let mut skipped = Vec::new();
-    for path in &inputs {
-        // Measurements go to the map as they are read: a long depth
-        // sequence never has to fit in memory.
-        let report = job::stream_input(path, &opts, &mut |m| runner.insert(&m))?;
-        for n in &report.notes {
-            eprintln!("occmap: {n}");
-        }
-        skipped.extend(report.skipped);
+    let config = map_config(&map, Dims::Two)?;
+    let job::FilesRun {
+        run,
+        skipped,
+        notes,
+        first_origin,
+    } = job::map_files(&inputs, &config, map.backend, &opts)?;
+    for n in &notes {
+        eprintln!("occmap: {n}");
     }
     if !skipped.is_empty() {
         eprintln!(
@@ -78,8 +65,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         }
     }
     // A 3D map's picture: the layer at the first sensor's height.
-    let slice_z = runner.first_origin().map(|o| o.z);
-    let run = runner.finish()?;
+    let slice_z = first_origin.map(|o| o.z);
     if let Some(out) = &output {
         occmap::io::occ::write_occ(&run.map, out)?;
     }
@@ -88,7 +74,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     }
     if let Some(p) = &png {
         let opts = RenderOptions {
-            slice_z: slice_z.filter(|_| config.dims == Dims::Three),
+            slice_z: slice_z.filter(|_| run.map.config.dims == Dims::Three),
             ..Default::default()
         };
         render_png(&run.map, &opts, p)?;

@@ -10,6 +10,7 @@ mod info;
 mod map;
 mod one_d;
 mod output;
+mod query;
 mod render;
 mod simulate;
 
@@ -51,5 +52,6 @@ fn run(cli: Cli) -> occmap::Result<i32> {
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::OneD(a)) => one_d::run(a),
+        Some(Command::Query(a)) => query::run(a),
     }
 }

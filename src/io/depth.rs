@@ -174,6 +174,32 @@ pub fn for_each_frame(
     Ok(skipped)
 }
 
+/// The camera-frame points of a `w` x `h` depth image: `depth(u, v)` is a
+/// pixel's depth in metres, None where it has no reading. Every
+/// `opts.stride`-th pixel is used; depths past `opts.trunc` are dropped.
+pub fn depth_points(
+    w: u32,
+    h: u32,
+    k: &Intrinsics,
+    opts: &DepthOptions,
+    depth: impl Fn(u32, u32) -> Option<f64>,
+) -> Vec<DVec3> {
+    let stride = opts.stride.max(1) as usize;
+    let mut points = Vec::with_capacity((w as usize * h as usize) / stride.pow(2));
+    for v in (0..h).step_by(stride) {
+        for u in (0..w).step_by(stride) {
+            let Some(z) = depth(u, v) else {
+                continue;
+            };
+            if opts.trunc.is_some_and(|t| z > t) {
+                continue;
+            }
+            points.push(backproject(k, u, v, z));
+        }
+    }
+    points
+}
+
 /// One frame: its PNG (must be 16-bit greyscale) and its pose file.
 pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<PointCloud> {
     let bytes = std::fs::read(png).map_err(|e| Error::io(png, e))?;
@@ -193,20 +219,10 @@ pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<Poi
     };
     let pose = read_pose_matrix(&pose_file_beside(png))?;
     let (w, h) = depth.dimensions();
-    let mut points = Vec::with_capacity((w as usize * h as usize) / (opts.stride as usize).pow(2));
-    for v in (0..h).step_by(opts.stride as usize) {
-        for u in (0..w).step_by(opts.stride as usize) {
-            let d = depth.get_pixel(u, v).0[0];
-            if d == 0 {
-                continue;
-            }
-            let z = d as f64 * opts.scale;
-            if opts.trunc.is_some_and(|t| z > t) {
-                continue;
-            }
-            points.push(backproject(k, u, v, z));
-        }
-    }
+    let points = depth_points(w, h, k, opts, |u, v| {
+        let d = depth.get_pixel(u, v).0[0];
+        (d != 0).then(|| d as f64 * opts.scale)
+    });
     Ok(PointCloud {
         points,
         sensor_origin: DVec3::ZERO,

@@ -1,0 +1,148 @@
+//! `occmap query`: what a map says at a world point, or where a ray from a
+//! point first meets an occupied cell.
+
+use super::output::print_json;
+use clap::Args;
+use occmap::{Dims, Error, Map, Result};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct QueryArgs {
+    /// Map file (any format occmap reads).
+    pub map: PathBuf,
+    /// A world point X,Y,Z in metres (a 2D map ignores Z, which may be left out).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point, allow_hyphen_values = true,
+          required_unless_present = "ray", conflicts_with = "ray")]
+    pub point: Option<Coords>,
+    /// A ray: its origin and its direction (need not be unit length), each X,Y,Z.
+    #[arg(long, num_args = 2, value_names = ["OX,OY,OZ", "DX,DY,DZ"],
+          value_parser = parse_point, allow_hyphen_values = true)]
+    pub ray: Option<Vec<Coords>>,
+    /// How far the ray looks (metres); default: to the edge of the map.
+    #[arg(long, requires = "ray", allow_negative_numbers = true)]
+    pub max_range: Option<f64>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: QueryArgs) -> Result<i32> {
+    let map = occmap::io::read_map(&a.map)?;
+    match &a.ray {
+        Some(ray) => cast(
+            &map,
+            ray[0].xyz(&map)?,
+            ray[1].xyz(&map)?,
+            a.max_range,
+            a.json,
+        ),
+        None => {
+            let p = a.point.expect("clap requires --point or --ray");
+            point(&map, p.xyz(&map)?, a.json)
+        }
+    }
+}
+
+fn point(map: &Map, p: [f64; 3], json: bool) -> Result<i32> {
+    let q = map.query_point(p)?;
+    if json {
+        print_json(&serde_json::json!({
+            "point": p,
+            "state": q.state.name(),
+            "probability": q.probability,
+            "cell": q.cell,
+            "center": q.center,
+        }));
+    } else {
+        let prob = q
+            .probability
+            .map_or("none (unknown)".to_string(), |v| format!("{v:.4}"));
+        println!(
+            "{}: probability {prob}, cell {:?}, centre {}",
+            q.state.name(),
+            q.cell,
+            metres(q.center)
+        );
+    }
+    Ok(0)
+}
+
+fn cast(map: &Map, o: [f64; 3], d: [f64; 3], max_range: Option<f64>, json: bool) -> Result<i32> {
+    let hit = map.cast_ray(o, d, max_range)?;
+    if json {
+        let mut v = serde_json::json!({
+            "origin": o,
+            "direction": d,
+            "max_range": max_range,
+            "hit": hit.is_some(),
+        });
+        if let Some(h) = &hit {
+            v["cell"] = serde_json::json!(h.cell);
+            v["center"] = serde_json::json!(h.center);
+            v["distance"] = h.distance.into();
+            v["probability"] = h.probability.into();
+        }
+        print_json(&v);
+    } else {
+        match hit {
+            Some(h) => println!(
+                "hit: cell {:?}, centre {}, distance {:.3} m, probability {:.4}",
+                h.cell,
+                metres(h.center),
+                h.distance,
+                h.probability
+            ),
+            None => match max_range {
+                Some(r) => println!("no occupied cell within {r} m"),
+                None => println!("no occupied cell before the edge of the map"),
+            },
+        }
+    }
+    Ok(0)
+}
+
+fn metres(p: [f64; 3]) -> String {
+    format!("({:.3}, {:.3}, {:.3}) m", p[0], p[1], p[2])
+}
+
+/// Coordinates from the command line: X,Y,Z, or X,Y for a 2D map.
+#[derive(Clone, Copy, Debug)]
+pub struct Coords {
+    xyz: [f64; 3],
+    has_z: bool,
+}
+
+impl Coords {
+    fn xyz(&self, map: &Map) -> Result<[f64; 3]> {
+        if !self.has_z && map.config.dims == Dims::Three {
+            return Err(Error::Invalid {
+                what: "coordinates",
+                reason: format!(
+                    "{},{} has no Z: a 3D map needs X,Y,Z",
+                    self.xyz[0], self.xyz[1]
+                ),
+            });
+        }
+        Ok(self.xyz)
+    }
+}
+
+/// `X,Y,Z` or `X,Y` in metres.
+fn parse_point(s: &str) -> std::result::Result<Coords, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if !(2..=3).contains(&parts.len()) {
+        return Err(format!("`{s}`: expected X,Y,Z (or X,Y), e.g. 1.5,-2,0"));
+    }
+    let mut p = [0.0f64; 3];
+    for (v, t) in p.iter_mut().zip(&parts) {
+        *v = t
+            .parse()
+            .map_err(|_| format!("`{t}` is not a number (in `{s}`)"))?;
+        if !v.is_finite() {
+            return Err(format!("`{t}` is not a finite number (in `{s}`)"));
+        }
+    }
+    Ok(Coords {
+        xyz: p,
+        has_z: parts.len() == 3,
+    })
+}

@@ -1,0 +1,269 @@
+//! World-coordinate queries on a map: what a point is, the first occupied
+//! cell along a ray, the cells of a kind or inside a box, and the bounds.
+//!
+//! Points are metres in the map frame. A 2D map is the plane of layer 0: it
+//! ignores the z of points, origins and directions. Points must lie within
+//! `MAX_COORD_CELLS` cells of the map origin, as every ray endpoint does.
+//!
+//! [`Map::cast_ray`] walks cells with the mapper's own traversal (the
+//! fixed-point endpoints of [`crate::ray::prepare`] and the integer DDA of
+//! [`crate::cpu::traverse::walk`]), so "the cells a ray crosses" means the
+//! same thing when mapping and when querying.
+
+use crate::config::{Dims, SensorModel};
+use crate::cpu::traverse::walk;
+use crate::error::{Error, Result};
+use crate::fixed::{self, FRAC_BITS, MAX_COORD_CELLS};
+use crate::key::{cell_center, CellKey};
+use crate::map::{CellState, Map};
+use crate::ray::{prepare, Prepared, Ray};
+use glam::DVec3;
+
+impl CellState {
+    /// `unknown`, `free` or `occupied`: the names `occmap query` prints.
+    pub fn name(self) -> &'static str {
+        match self {
+            CellState::Unknown => "unknown",
+            CellState::Free => "free",
+            CellState::Occupied => "occupied",
+        }
+    }
+}
+
+/// What a map holds at one point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointInfo {
+    pub cell: CellKey,
+    /// Centre of the cell (metres).
+    pub center: [f64; 3],
+    pub state: CellState,
+    /// Occupancy probability; None when the cell is unknown.
+    pub probability: Option<f64>,
+}
+
+/// The first occupied cell a ray reaches.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayHit {
+    pub cell: CellKey,
+    /// Centre of the cell (metres).
+    pub center: [f64; 3],
+    /// From the ray's origin to the cell's centre (metres; in the plane for a
+    /// 2D map), as OctoMap's `castRay` reports its end point.
+    pub distance: f64,
+    pub probability: f64,
+}
+
+/// The box spanned by the known cells: min and max corners in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+fn invalid(what: &'static str, reason: String) -> Error {
+    Error::Invalid { what, reason }
+}
+
+impl Map {
+    /// The cell holding world point `p` (a 2D map: its layer-0 cell).
+    pub fn cell_at_point(&self, p: [f64; 3]) -> Result<CellKey> {
+        let r = self.config.resolution;
+        let limit = MAX_COORD_CELLS as f64;
+        let planar = self.config.dims == Dims::Two;
+        let mut cell = [0i32; 3];
+        for a in 0..3 {
+            if a == 2 && planar {
+                break;
+            }
+            let c = (p[a] / r).floor();
+            if !(c.is_finite() && c.abs() < limit) {
+                return Err(invalid(
+                    "point",
+                    format!(
+                        "{p:?} must be finite and within {MAX_COORD_CELLS} cells ({} m) of the map origin",
+                        limit * r
+                    ),
+                ));
+            }
+            cell[a] = c as i32;
+        }
+        Ok(cell)
+    }
+
+    /// State, probability and cell of the world point `p`.
+    pub fn query_point(&self, p: [f64; 3]) -> Result<PointInfo> {
+        let cell = self.cell_at_point(p)?;
+        Ok(PointInfo {
+            cell,
+            center: self.center_of(cell),
+            state: self.state(cell),
+            probability: self.probability(cell),
+        })
+    }
+
+    /// Centre of a cell in metres (a 2D map's cells are centred at z = resolution / 2).
+    pub fn center_of(&self, cell: CellKey) -> [f64; 3] {
+        cell_center(cell, self.config.resolution)
+    }
+
+    /// The first occupied cell along the ray from `origin` in `direction`,
+    /// or None when there is none within `max_range` metres. The cell of the
+    /// origin counts, and so does the cell where `max_range` ends; unknown
+    /// cells are passed through. Without `max_range` the ray runs to the
+    /// edge of the map's bricks (nothing beyond them is known).
+    pub fn cast_ray(
+        &self,
+        origin: [f64; 3],
+        direction: [f64; 3],
+        max_range: Option<f64>,
+    ) -> Result<Option<RayHit>> {
+        let planar = self.config.dims == Dims::Two;
+        let flat = |v: [f64; 3]| {
+            let mut v = DVec3::from_array(v);
+            if planar {
+                v.z = 0.0;
+            }
+            v
+        };
+        self.cell_at_point(origin)?;
+        let (o, d) = (flat(origin), flat(direction));
+        if !(d.is_finite() && d.length() > 0.0) {
+            return Err(invalid(
+                "ray direction",
+                format!(
+                    "{direction:?} must be finite and not zero{}",
+                    if planar { " in the plane (x, y)" } else { "" }
+                ),
+            ));
+        }
+        if let Some(r) = max_range {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(invalid("max_range", format!("{r} must be finite and > 0")));
+            }
+        }
+        let d = d.normalize();
+        // Past the bricks every cell is unknown: the walk can stop where the
+        // ray leaves them.
+        let Some(exit) = self.brick_exit(o, d) else {
+            return Ok(None);
+        };
+        let length = max_range.map_or(exit, |r| r.min(exit));
+        // The mapper's fixed-point endpoints (and its 2D layer), uncut.
+        let config = crate::config::MapConfig {
+            min_range: 0.0,
+            max_range: f64::INFINITY,
+            model: SensorModel::Constant,
+            ..self.config.clone()
+        };
+        let ray = match prepare(&Ray::miss(o, o + d * length), &config, 0)? {
+            Prepared::Ray(r) => r,
+            Prepared::TooShort => unreachable!("min_range is 0"),
+        };
+        let mut hit = None;
+        walk(ray.origin, ray.end, [FRAC_BITS; 3], |c, _| {
+            if hit.is_none() && self.state(c) == CellState::Occupied {
+                hit = Some(c);
+            }
+        });
+        Ok(hit.map(|cell| {
+            let center = self.center_of(cell);
+            RayHit {
+                cell,
+                center,
+                distance: (flat(center) - o).length(),
+                probability: self.probability(cell).unwrap_or(f64::NAN),
+            }
+        }))
+    }
+
+    /// Distance along the ray `o + t d` (`d` a unit vector) at which it
+    /// leaves the box of the map's bricks; None when it never meets it or
+    /// the map is empty. A walk that starts outside the box still starts at
+    /// `o`: its cells are the mapper's.
+    fn brick_exit(&self, o: DVec3, d: DVec3) -> Option<f64> {
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for k in self.index().keys() {
+            for a in 0..3 {
+                lo[a] = lo[a].min(k[a] as i64);
+                hi[a] = hi[a].max(k[a] as i64);
+            }
+        }
+        if lo[0] > hi[0] {
+            return None;
+        }
+        let r = self.config.resolution;
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for a in 0..3 {
+            if a == 2 && self.config.dims == Dims::Two {
+                continue;
+            }
+            let edge = self.shape.edge(a) as f64 * r;
+            let (min, max) = (lo[a] as f64 * edge, (hi[a] + 1) as f64 * edge);
+            if d[a] == 0.0 {
+                if o[a] < min || o[a] > max {
+                    return None;
+                }
+                continue;
+            }
+            let (ta, tb) = ((min - o[a]) / d[a], (max - o[a]) / d[a]);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+        // A hair past the edge, so the last cell inside is walked.
+        (t0 <= t1).then_some(t1 + 0.5 * r)
+    }
+
+    /// Every occupied cell with its raw log-odds, in slot order.
+    pub fn occupied_cells(&self) -> impl Iterator<Item = (CellKey, i32)> + '_ {
+        let l_occ = self.config.fixed().l_occupied;
+        self.known_cells().filter(move |(_, v)| *v > l_occ)
+    }
+
+    /// Every free cell with its raw log-odds, in slot order.
+    pub fn free_cells(&self) -> impl Iterator<Item = (CellKey, i32)> + '_ {
+        let l_occ = self.config.fixed().l_occupied;
+        self.known_cells().filter(move |(_, v)| *v <= l_occ)
+    }
+
+    /// Every known cell whose cell lies in the box from `min` to `max`
+    /// (metres, corners included: the cells of both corner points are in),
+    /// reading only the bricks that meet the box.
+    pub fn cells_in_box(
+        &self,
+        min: [f64; 3],
+        max: [f64; 3],
+    ) -> Result<impl Iterator<Item = (CellKey, i32)> + '_> {
+        let (lo, hi) = (self.cell_at_point(min)?, self.cell_at_point(max)?);
+        if (0..3).any(|a| lo[a] > hi[a]) {
+            return Err(invalid(
+                "box",
+                format!("min {min:?} must not be above max {max:?} on any axis"),
+            ));
+        }
+        let shape = self.shape;
+        let (blo, bhi) = (shape.brick_of(lo), shape.brick_of(hi));
+        let inside = move |c: &CellKey, lo: &CellKey, hi: &CellKey| {
+            (0..3).all(|a| lo[a] <= c[a] && c[a] <= hi[a])
+        };
+        Ok(self
+            .bricks()
+            .filter(move |(k, _)| inside(k, &blo, &bhi))
+            .flat_map(move |(key, cells)| {
+                cells
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v != fixed::UNKNOWN)
+                    .map(move |(i, v)| (shape.cell_at(key, i), *v))
+            })
+            .filter(move |(c, _)| inside(c, &lo, &hi)))
+    }
+
+    /// The corners of the box spanned by the known cells; None for an empty map.
+    pub fn bounds(&self) -> Option<Bounds> {
+        let s = self.summary();
+        Some(Bounds {
+            min: s.bounds_min?,
+            max: s.bounds_max?,
+        })
+    }
+}
