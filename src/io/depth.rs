@@ -71,21 +71,45 @@ pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
         cx: k[2],
         cy: k[5],
     };
-    if !(ki.fx.is_finite()
-        && ki.fy.is_finite()
-        && ki.fx > 0.0
-        && ki.fy > 0.0
-        && ki.cx.is_finite()
-        && ki.cy.is_finite())
-    {
-        return Err(Error::input(
-            path,
-            0,
-            "K",
-            format!("focal lengths must be finite and > 0: {ki:?}"),
-        ));
-    }
+    ki.check()
+        .map_err(|reason| Error::input(path, 0, "K", reason))?;
     Ok(ki)
+}
+
+impl Intrinsics {
+    /// Focal lengths finite and > 0, principal point finite.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let ok = self.fx.is_finite()
+            && self.fy.is_finite()
+            && self.fx > 0.0
+            && self.fy > 0.0
+            && self.cx.is_finite()
+            && self.cy.is_finite();
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("focal lengths must be finite and > 0: {self:?}"))
+        }
+    }
+}
+
+impl DepthOptions {
+    /// Scale finite and > 0, trunc (if any) > 0, stride >= 1.
+    pub fn check(&self) -> Result<()> {
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            return Err(Error::Invalid {
+                what: "depth scale",
+                reason: format!("{} must be finite and > 0", self.scale),
+            });
+        }
+        if self.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || self.stride == 0 {
+            return Err(Error::Invalid {
+                what: "depth options",
+                reason: format!("trunc must be > 0 and stride >= 1: {self:?}"),
+            });
+        }
+        Ok(())
+    }
 }
 
 /// The camera-frame point of pixel (u, v) at depth z (metres), as 3DMatch's
@@ -149,18 +173,7 @@ pub fn for_each_frame(
     skip_bad: bool,
     mut f: impl FnMut(PointCloud) -> Result<()>,
 ) -> Result<Vec<Error>> {
-    if !(opts.scale.is_finite() && opts.scale > 0.0) {
-        return Err(Error::Invalid {
-            what: "depth scale",
-            reason: format!("{} must be finite and > 0", opts.scale),
-        });
-    }
-    if opts.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || opts.stride == 0 {
-        return Err(Error::Invalid {
-            what: "depth options",
-            reason: format!("trunc must be > 0 and stride >= 1: {opts:?}"),
-        });
-    }
+    opts.check()?;
     let (dir, list) = frames(path)?;
     let k = read_intrinsics(&dir.join(INTRINSICS_FILE))?;
     let mut skipped = Vec::new();

@@ -1,0 +1,995 @@
+//! Python bindings of occmap: thin wrappers over the library. Every map is
+//! built by `occmap::Mapper` (or `occmap::job::map_files`, what `occmap map`
+//! runs), every file read and written by `occmap::io`, so a map made here is
+//! bit-equal to the CLI's of the same inputs.
+//!
+//! Errors: bad values raise `ValueError` (naming the field), wrong types
+//! and dtypes `TypeError`, files that cannot be read `OSError`, GPU
+//! failures `RuntimeError`. Mapping releases the GIL.
+
+use glam::{DQuat, DVec3};
+use numpy::ndarray::{Array1, Array2, ArrayD, IxDyn};
+use numpy::{
+    IntoPyArray, PyArrayDescrMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
+use occmap::io::depth::{DepthOptions, Intrinsics};
+use occmap::job::{self, InputOptions, MapFile, Measurement};
+use occmap::sensor::{LaserScan, PointCloud, Pose2};
+use occmap::{Backend, CellState, Dims, Error, MapConfig, Policy, SensorModel};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+
+/// The library's errors as Python exceptions.
+fn py_err(e: Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        Error::Config { .. } | Error::Input { .. } | Error::Invalid { .. } => {
+            PyValueError::new_err(msg)
+        }
+        Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+            PyFileNotFoundError::new_err(msg)
+        }
+        Error::Io { .. } => PyOSError::new_err(msg),
+        Error::GpuLimit(_) | Error::NoGpu(_) | Error::Gpu(_) => PyRuntimeError::new_err(msg),
+    }
+}
+
+/// A keyword's string value parsed with the library's parser; a bad one
+/// raises ValueError naming the keyword.
+fn parse<T: std::str::FromStr<Err = String>>(field: &str, v: &str) -> PyResult<T> {
+    v.parse()
+        .map_err(|e: String| PyValueError::new_err(format!("invalid {field}: {e}")))
+}
+
+/// JSON from the library as Python objects (dicts, lists, numbers).
+fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (v.to_string(),))
+}
+
+/// A small argument (a pose, an origin, a matrix) as float64 values of the
+/// given shape: anything `numpy.asarray` turns into such an array.
+fn small(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    shape: &[usize],
+) -> PyResult<Vec<f64>> {
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|e| PyTypeError::new_err(format!("{name}: not an array of numbers ({e})")))?;
+    let arr: numpy::PyReadonlyArrayDyn<f64> = arr.extract()?;
+    if arr.shape() != shape {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape {shape:?}, got {:?}",
+            arr.shape()
+        )));
+    }
+    Ok(arr.as_array().iter().copied().collect())
+}
+
+fn three(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
+    let v = small(py, obj, name, &[3])?;
+    Ok([v[0], v[1], v[2]])
+}
+
+/// A large array argument: a NumPy array (read in place) whose dtype is one
+/// of `dtypes`; other objects go through `numpy.asarray(obj, float64)`.
+fn big<'py>(
+    py: Python<'py>,
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    dtypes: &[&str],
+    ndim: usize,
+) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let arr = match obj.cast::<PyUntypedArray>() {
+        Ok(a) => a.clone(),
+        Err(_) => py
+            .import("numpy")?
+            .call_method1("asarray", (obj, "float64"))
+            .map_err(|e| PyTypeError::new_err(format!("{name}: not an array of numbers ({e})")))?
+            .cast_into::<PyUntypedArray>()?,
+    };
+    let dtype = arr.dtype().str()?.to_string();
+    let kind = arr.dtype().typeobj().name()?.to_string();
+    if !dtypes.contains(&kind.as_str()) {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be a {} array, got {kind} ({dtype})",
+            dtypes.join(" or ")
+        )));
+    }
+    if arr.ndim() != ndim {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have {ndim} dimension(s), got shape {:?}",
+            arr.shape()
+        )));
+    }
+    Ok(arr)
+}
+
+/// Map configuration: the fields, defaults and checks of `occmap map`'s flags.
+///
+/// `dims` is "2d", "3d" or None: a Mapper then takes it from its first
+/// insert (laser scans 2D, clouds and depth 3D) and `map_files` from its
+/// inputs, as `occmap map` does.
+#[pyclass(name = "MapConfig", module = "occmap", frozen, from_py_object)]
+#[derive(Clone)]
+struct PyMapConfig {
+    config: MapConfig,
+    dims: Option<Dims>,
+}
+
+#[pymethods]
+impl PyMapConfig {
+    #[new]
+    #[pyo3(signature = (resolution=None, max_range=None, policy=None, model=None, p_hit=None,
+        p_miss=None, clamp_min=None, clamp_max=None, counts=false, *, min_range=None,
+        batch_scans=None, sigma=None, ignore_no_return=false, dims=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        resolution: Option<f64>,
+        max_range: Option<f64>,
+        policy: Option<&str>,
+        model: Option<&str>,
+        p_hit: Option<f64>,
+        p_miss: Option<f64>,
+        clamp_min: Option<f64>,
+        clamp_max: Option<f64>,
+        counts: bool,
+        min_range: Option<f64>,
+        batch_scans: Option<u32>,
+        sigma: Option<f64>,
+        ignore_no_return: bool,
+        dims: Option<&str>,
+    ) -> PyResult<Self> {
+        let d = MapConfig::default();
+        let dims = match dims {
+            None => None,
+            Some("2d") => Some(Dims::Two),
+            Some("3d") => Some(Dims::Three),
+            Some(s) => {
+                return Err(PyValueError::new_err(format!(
+                    "invalid dims: `{s}` (expected \"2d\", \"3d\" or None)"
+                )))
+            }
+        };
+        let config = MapConfig {
+            resolution: resolution.unwrap_or(d.resolution),
+            dims: dims.unwrap_or(Dims::Two),
+            p_hit: p_hit.unwrap_or(d.p_hit),
+            p_miss: p_miss.unwrap_or(d.p_miss),
+            clamp_min: clamp_min.unwrap_or(d.clamp_min),
+            clamp_max: clamp_max.unwrap_or(d.clamp_max),
+            min_range: min_range.unwrap_or(d.min_range),
+            max_range: max_range.unwrap_or(d.max_range),
+            policy: policy.map_or(Ok(d.policy), |s| parse::<Policy>("policy", s))?,
+            batch_scans: batch_scans.unwrap_or(d.batch_scans),
+            model: model.map_or(Ok(d.model), |s| parse::<SensorModel>("model", s))?,
+            sigma: sigma.unwrap_or(d.sigma),
+            counts,
+            ignore_no_return,
+            ..d
+        };
+        config.validate().map_err(py_err)?;
+        Ok(PyMapConfig { config, dims })
+    }
+
+    #[getter]
+    fn resolution(&self) -> f64 {
+        self.config.resolution
+    }
+    #[getter]
+    fn max_range(&self) -> f64 {
+        self.config.max_range
+    }
+    #[getter]
+    fn min_range(&self) -> f64 {
+        self.config.min_range
+    }
+    #[getter]
+    fn policy(&self) -> &'static str {
+        self.config.policy.name()
+    }
+    #[getter]
+    fn model(&self) -> &'static str {
+        self.config.model.name()
+    }
+    #[getter]
+    fn p_hit(&self) -> f64 {
+        self.config.p_hit
+    }
+    #[getter]
+    fn p_miss(&self) -> f64 {
+        self.config.p_miss
+    }
+    #[getter]
+    fn clamp_min(&self) -> f64 {
+        self.config.clamp_min
+    }
+    #[getter]
+    fn clamp_max(&self) -> f64 {
+        self.config.clamp_max
+    }
+    #[getter]
+    fn counts(&self) -> bool {
+        self.config.counts
+    }
+    #[getter]
+    fn batch_scans(&self) -> u32 {
+        self.config.batch_scans
+    }
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.config.sigma
+    }
+    #[getter]
+    fn ignore_no_return(&self) -> bool {
+        self.config.ignore_no_return
+    }
+    #[getter]
+    fn dims(&self) -> Option<&'static str> {
+        self.dims.map(dims_name)
+    }
+
+    fn __repr__(&self) -> String {
+        let c = &self.config;
+        format!(
+            "MapConfig(resolution={:?}, max_range={:?}, policy={:?}, model={:?}, p_hit={:?}, p_miss={:?}, \
+             clamp_min={:?}, clamp_max={:?}, counts={}, min_range={:?}, batch_scans={}, sigma={:?}, \
+             ignore_no_return={}, dims={})",
+            c.resolution,
+            c.max_range,
+            c.policy.name(),
+            c.model.name(),
+            c.p_hit,
+            c.p_miss,
+            c.clamp_min,
+            c.clamp_max,
+            py_bool(c.counts),
+            c.min_range,
+            c.batch_scans,
+            c.sigma,
+            py_bool(c.ignore_no_return),
+            self.dims.map_or("None".to_string(), |d| format!("{:?}", dims_name(d)))
+        )
+    }
+}
+
+fn py_bool(b: bool) -> &'static str {
+    if b {
+        "True"
+    } else {
+        "False"
+    }
+}
+
+fn dims_name(d: Dims) -> &'static str {
+    match d {
+        Dims::Two => "2d",
+        Dims::Three => "3d",
+    }
+}
+
+fn config_or_default(config: Option<PyMapConfig>) -> PyMapConfig {
+    config.unwrap_or_else(|| PyMapConfig {
+        config: MapConfig::default(),
+        dims: None,
+    })
+}
+
+/// Builds a map from measurements given as NumPy arrays.
+///
+/// `Mapper(config=None, backend="auto")`: backend "cpu", "gpu" (any adapter,
+/// lavapipe included) or "auto" (a hardware GPU if there is one, else the CPU).
+#[pyclass(name = "Mapper", module = "occmap")]
+struct PyMapper {
+    config: PyMapConfig,
+    backend: Backend,
+    mapper: Option<occmap::Mapper>,
+}
+
+impl PyMapper {
+    /// Maps one measurement (the GIL released), starting the engine on the
+    /// first with the configured dims, or the measurement's.
+    fn insert(&mut self, py: Python<'_>, m: impl FnOnce() -> Measurement + Send) -> PyResult<()> {
+        let (config, backend) = (&self.config, self.backend);
+        let slot = &mut self.mapper;
+        py.detach(move || {
+            let m = m();
+            if slot.is_none() {
+                let dims = config.dims.unwrap_or(m.dims());
+                let c = MapConfig {
+                    dims,
+                    ..config.config.clone()
+                };
+                *slot = Some(occmap::Mapper::new(c, backend)?);
+            }
+            let mapper = slot.as_mut().expect("started above");
+            let scan = m.to_scan(mapper.config())?;
+            mapper.insert_scan(&scan)
+        })
+        .map_err(py_err)
+    }
+}
+
+#[pymethods]
+impl PyMapper {
+    #[new]
+    #[pyo3(signature = (config=None, backend="auto"))]
+    fn new(config: Option<PyMapConfig>, backend: &str) -> PyResult<Self> {
+        Ok(PyMapper {
+            config: config_or_default(config),
+            backend: parse("backend", backend)?,
+            mapper: None,
+        })
+    }
+
+    /// Inserts a point cloud: `points` (N, 3) float32 or float64 in the map
+    /// frame, all hits seen from `origin` (3,). Non-finite points are dropped.
+    fn insert_pointcloud(
+        &mut self,
+        py: Python<'_>,
+        points: &Bound<'_, PyAny>,
+        origin: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let origin = DVec3::from_array(three(py, origin, "origin")?);
+        let arr = big(py, points, "points", &["float32", "float64"], 2)?;
+        if arr.shape()[1] != 3 {
+            return Err(PyValueError::new_err(format!(
+                "points must have shape (N, 3), got {:?}",
+                arr.shape()
+            )));
+        }
+        let cloud = |points: Vec<DVec3>| {
+            Measurement::Cloud(PointCloud {
+                points,
+                sensor_origin: origin,
+                translation: DVec3::ZERO,
+                rotation: DQuat::IDENTITY,
+            })
+        };
+        // Read in place: C-contiguous arrays as slices, others by view.
+        if let Ok(a) = arr.extract::<PyReadonlyArray2<f64>>() {
+            match a.as_slice() {
+                Ok(s) => self.insert(py, || {
+                    cloud(
+                        s.chunks_exact(3)
+                            .map(|p| DVec3::new(p[0], p[1], p[2]))
+                            .collect(),
+                    )
+                }),
+                Err(_) => {
+                    let v = a.as_array();
+                    let pts = v.rows().into_iter().map(|p| DVec3::new(p[0], p[1], p[2]));
+                    let pts: Vec<DVec3> = pts.collect();
+                    self.insert(py, || cloud(pts))
+                }
+            }
+        } else {
+            let a = arr.extract::<PyReadonlyArray2<f32>>()?;
+            let v = a.as_array();
+            let to = |p: numpy::ndarray::ArrayView1<f32>| {
+                DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+            };
+            let pts: Vec<DVec3> = v.rows().into_iter().map(to).collect();
+            self.insert(py, || cloud(pts))
+        }
+    }
+
+    /// Inserts a planar laser scan: beam i at `theta + angle_min + i *
+    /// angle_increment` from `pose` (x, y, theta). Readings at or past
+    /// `range_max` saw nothing (they clear free space); NaN, negative and
+    /// below-`range_min` readings are dropped.
+    #[pyo3(signature = (ranges, angle_min, angle_increment, pose, range_min=0.0, range_max=None))]
+    fn insert_laser_scan(
+        &mut self,
+        py: Python<'_>,
+        ranges: &Bound<'_, PyAny>,
+        angle_min: f64,
+        angle_increment: f64,
+        pose: &Bound<'_, PyAny>,
+        range_min: f64,
+        range_max: Option<f64>,
+    ) -> PyResult<()> {
+        let [x, y, theta] = three(py, pose, "pose")?;
+        let arr = big(py, ranges, "ranges", &["float32", "float64"], 1)?;
+        let ranges: Vec<f64> = match arr.extract::<PyReadonlyArray1<f64>>() {
+            Ok(a) => a.as_array().to_vec(),
+            Err(_) => {
+                let a = arr.extract::<PyReadonlyArray1<f32>>()?;
+                a.as_array().iter().map(|&r| r as f64).collect()
+            }
+        };
+        let scan = LaserScan {
+            pose: Pose2::new(x, y, theta),
+            angle_min,
+            angle_increment,
+            ranges,
+            range_min,
+            // No no-return value: every finite reading is a hit (cut at max_range).
+            range_max: range_max.unwrap_or(f64::MAX),
+            timestamp: 0.0,
+        };
+        self.insert(py, || Measurement::Laser(scan))
+    }
+
+    /// Inserts a depth image: `depth` (H, W) uint16 in units of
+    /// `depth_scale` metres (0 = no reading) or float32/float64 metres (NaN
+    /// or <= 0 = no reading); `K` the 3x3 camera matrix; `pose` the 4x4
+    /// camera-to-map matrix. Back-projection as for depth image directories.
+    #[pyo3(signature = (depth, K, pose, depth_scale=0.001, depth_trunc=None, depth_stride=1))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
+    fn insert_depth(
+        &mut self,
+        py: Python<'_>,
+        depth: &Bound<'_, PyAny>,
+        K: &Bound<'_, PyAny>,
+        pose: &Bound<'_, PyAny>,
+        depth_scale: f64,
+        depth_trunc: Option<f64>,
+        depth_stride: u32,
+    ) -> PyResult<()> {
+        let k = small(py, K, "K", &[3, 3])?;
+        let k = Intrinsics {
+            fx: k[0],
+            fy: k[4],
+            cx: k[2],
+            cy: k[5],
+        };
+        k.check()
+            .map_err(|e| PyValueError::new_err(format!("K: {e}")))?;
+        let m = small(py, pose, "pose", &[4, 4])?;
+        let pose = occmap::io::pose::pose_from_matrix(&m)
+            .map_err(|(_, e)| PyValueError::new_err(format!("pose: {e}")))?;
+        let opts = DepthOptions {
+            scale: depth_scale,
+            trunc: depth_trunc,
+            stride: depth_stride,
+        };
+        opts.check().map_err(py_err)?;
+        let arr = big(py, depth, "depth", &["uint16", "float32", "float64"], 2)?;
+        let (h, w) = (arr.shape()[0], arr.shape()[1]);
+        if h > u32::MAX as usize || w > u32::MAX as usize {
+            return Err(PyValueError::new_err("depth image is too large"));
+        }
+        let (h, w) = (h as u32, w as u32);
+        let points = if let Ok(a) = arr.extract::<PyReadonlyArray2<u16>>() {
+            let v = a.as_array();
+            occmap::io::depth::depth_points(w, h, &k, &opts, |u, r| {
+                let d = v[[r as usize, u as usize]];
+                (d != 0).then(|| d as f64 * opts.scale)
+            })
+        } else if let Ok(a) = arr.extract::<PyReadonlyArray2<f32>>() {
+            let v = a.as_array();
+            occmap::io::depth::depth_points(w, h, &k, &opts, |u, r| {
+                let z = v[[r as usize, u as usize]] as f64;
+                (z.is_finite() && z > 0.0).then_some(z)
+            })
+        } else {
+            let a = arr.extract::<PyReadonlyArray2<f64>>()?;
+            let v = a.as_array();
+            occmap::io::depth::depth_points(w, h, &k, &opts, |u, r| {
+                let z = v[[r as usize, u as usize]];
+                (z.is_finite() && z > 0.0).then_some(z)
+            })
+        };
+        let cloud = PointCloud {
+            points,
+            sensor_origin: DVec3::ZERO,
+            translation: pose.translation,
+            rotation: pose.rotation,
+        };
+        self.insert(py, || Measurement::Cloud(cloud))
+    }
+
+    /// The map so far (a snapshot: the mapper stays usable).
+    fn map(&mut self, py: Python<'_>) -> PyResult<PyMap> {
+        let map = match &mut self.mapper {
+            Some(m) => py.detach(|| m.snapshot()).map_err(py_err)?,
+            None => occmap::Map::new(MapConfig {
+                dims: self.config.dims.unwrap_or(Dims::Two),
+                ..self.config.config.clone()
+            }),
+        };
+        Ok(PyMap::of(map))
+    }
+
+    /// Counts so far: scans, rays, dropped, cell_updates, batches.
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let stats = self
+            .mapper
+            .as_ref()
+            .map(|m| m.stats().clone())
+            .unwrap_or_default();
+        json_to_py(py, &serde_json::to_value(stats).unwrap_or_default())
+    }
+
+    /// The engine the mapper runs on ("cpu (N threads)", the GPU's name), or
+    /// None before the first insert.
+    #[getter]
+    fn backend(&self) -> Option<String> {
+        self.mapper.as_ref().map(|m| m.backend_name())
+    }
+}
+
+/// An occupancy map: queries in world coordinates, arrays, files, pictures.
+#[pyclass(name = "Map", module = "occmap", frozen)]
+struct PyMap {
+    file: MapFile,
+}
+
+impl PyMap {
+    fn of(map: occmap::Map) -> Self {
+        PyMap {
+            file: MapFile { map, bt: None },
+        }
+    }
+    fn map(&self) -> &occmap::Map {
+        &self.file.map
+    }
+}
+
+/// A (3,) point, or (N, 3) points ((N, 2) for a 2D map), as rows.
+fn points_arg(
+    py: Python<'_>,
+    map: &occmap::Map,
+    obj: &Bound<'_, PyAny>,
+) -> PyResult<(Vec<[f64; 3]>, bool)> {
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|e| PyTypeError::new_err(format!("points: not an array of numbers ({e})")))?;
+    let arr: numpy::PyReadonlyArrayDyn<f64> = arr.extract()?;
+    let shape = arr.shape().to_vec();
+    let cols_ok = |c: usize| c == 3 || (c == 2 && map.config.dims == Dims::Two);
+    let v = arr.as_array();
+    match shape.as_slice() {
+        [c] if cols_ok(*c) => Ok((
+            vec![std::array::from_fn(|a| if a < *c { v[[a]] } else { 0.0 })],
+            true,
+        )),
+        [_, c] if cols_ok(*c) => {
+            let rows = (0..shape[0])
+                .map(|i| std::array::from_fn(|a| if a < *c { v[[i, a]] } else { 0.0 }))
+                .collect();
+            Ok((rows, false))
+        }
+        _ => Err(PyValueError::new_err(format!(
+            "points must have shape (3,) or (N, 3){}, got {shape:?}",
+            if map.config.dims == Dims::Two {
+                " (or (N, 2) for a 2D map)"
+            } else {
+                ""
+            }
+        ))),
+    }
+}
+
+fn state_code(s: CellState) -> i8 {
+    match s {
+        CellState::Unknown => -1,
+        CellState::Free => 0,
+        CellState::Occupied => 1,
+    }
+}
+
+#[pymethods]
+impl PyMap {
+    /// Cell edge length in metres.
+    #[getter]
+    fn resolution(&self) -> f64 {
+        self.map().config.resolution
+    }
+
+    /// "2d" or "3d".
+    #[getter]
+    fn dims(&self) -> &'static str {
+        dims_name(self.map().config.dims)
+    }
+
+    /// The map's configuration (what it was built with, as far as the file keeps it).
+    #[getter]
+    fn config(&self) -> PyMapConfig {
+        let c = &self.map().config;
+        PyMapConfig {
+            config: c.clone(),
+            dims: Some(c.dims),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.map().summary();
+        format!(
+            "<occmap.Map {} at {} m: {} known cells, {} occupied, {} free>",
+            dims_name(s.dims),
+            s.resolution,
+            s.known_cells,
+            s.occupied_cells,
+            s.free_cells
+        )
+    }
+
+    /// Writes the map in the format its extension names: .occ, .bt
+    /// (OctoMap), .pgm/.yaml (map_server, the layer at height `slice`),
+    /// .npy (probabilities, or log-odds with `log_odds`). Returns the paths written.
+    #[pyo3(signature = (path, slice=None, log_odds=false))]
+    fn save(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        slice: Option<f64>,
+        log_odds: bool,
+    ) -> PyResult<Vec<PathBuf>> {
+        let saved = py
+            .detach(|| job::save_map(self.map(), &path, slice, log_odds))
+            .map_err(py_err)?;
+        Ok(saved.files)
+    }
+
+    /// `(array, origin, resolution)`: the dense grid of the known cells'
+    /// box, exactly as the `.npy` export writes it (float32, NaN = unknown,
+    /// 2D `[y][x]`, 3D `[z][y][x]`, origin the min corner of cell [0][0][0]).
+    /// `layer`: "probability" or "logodds" (nats). `slice`: a height in
+    /// metres; a 3D map then gives that layer as a 2D array.
+    #[pyo3(signature = (layer="probability", slice=None))]
+    fn to_numpy<'py>(
+        &self,
+        py: Python<'py>,
+        layer: &str,
+        slice: Option<f64>,
+    ) -> PyResult<(Bound<'py, PyAny>, (f64, f64, f64), f64)> {
+        use occmap::io::npy::{encode_npy, NpyValues};
+        let values = match layer {
+            "probability" => NpyValues::Probability,
+            "logodds" | "log-odds" => NpyValues::LogOdds,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "invalid layer: `{layer}` (expected \"probability\" or \"logodds\")"
+                )))
+            }
+        };
+        let map = self.map();
+        let r = map.config.resolution;
+        let (bytes, meta) = py.detach(|| encode_npy(map, values)).map_err(py_err)?;
+        let (shape, data) = npy_parts(&bytes)?;
+        let o = &meta["origin"];
+        let origin = [0, 1, 2].map(|a| o[a].as_f64().unwrap_or(0.0));
+        let Some(z) = slice else {
+            let a = ArrayD::from_shape_vec(IxDyn(&shape), data)
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            return Ok((a.into_pyarray(py).into_any(), origin.into(), r));
+        };
+        if map.config.dims == Dims::Two {
+            return Err(PyValueError::new_err(
+                "invalid slice: a 2D map has one layer; slice is for 3D maps",
+            ));
+        }
+        let opts = occmap::render::RenderOptions {
+            slice_z: Some(z),
+            ..Default::default()
+        };
+        let layer = occmap::render::layer_of(map, &opts).map_err(py_err)?;
+        let (nz, ny, nx) = (shape[0], shape[1], shape[2]);
+        let first = (origin[2] / r).round() as i64;
+        let i = layer as i64 - first;
+        let plane = ny * nx;
+        let cells = if (0..nz as i64).contains(&i) {
+            data[i as usize * plane..(i as usize + 1) * plane].to_vec()
+        } else {
+            vec![f32::NAN; plane]
+        };
+        let a = Array2::from_shape_vec((ny, nx), cells)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let origin = (origin[0], origin[1], layer as f64 * r);
+        Ok((a.into_pyarray(py).into_any(), origin, r))
+    }
+
+    /// States of world points: int8 codes UNKNOWN (-1), FREE (0), OCCUPIED
+    /// (1); with `probability=True` occupancy probabilities (NaN = unknown).
+    /// `points` (N, 3) (or (N, 2) for a 2D map) gives an array of N; one
+    /// point (3,) a number.
+    #[pyo3(signature = (points, probability=false))]
+    fn occupancy<'py>(
+        &self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        probability: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let map = self.map();
+        let (rows, single) = points_arg(py, map, points)?;
+        let cells = py
+            .detach(|| {
+                rows.iter()
+                    .map(|p| map.cell_at_point(*p))
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .map_err(py_err)?;
+        if probability {
+            let v: Vec<f64> = cells
+                .iter()
+                .map(|c| map.probability(*c).unwrap_or(f64::NAN))
+                .collect();
+            if single {
+                return Ok(v[0].into_pyobject(py)?.into_any());
+            }
+            return Ok(Array1::from(v).into_pyarray(py).into_any());
+        }
+        let v: Vec<i8> = cells.iter().map(|c| state_code(map.state(*c))).collect();
+        if single {
+            return Ok(v[0].into_pyobject(py)?.into_any());
+        }
+        Ok(Array1::from(v).into_pyarray(py).into_any())
+    }
+
+    /// What the map holds at one point: a dict with state ("unknown",
+    /// "free", "occupied"), probability (None if unknown), cell and center,
+    /// as `occmap query --point --json` prints.
+    fn query<'py>(
+        &self,
+        py: Python<'py>,
+        point: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let p = three(py, point, "point")?;
+        let q = self.map().query_point(p).map_err(py_err)?;
+        let d = PyDict::new(py);
+        d.set_item("point", p.to_vec())?;
+        d.set_item("state", q.state.name())?;
+        d.set_item("probability", q.probability)?;
+        d.set_item("cell", q.cell.to_vec())?;
+        d.set_item("center", q.center.to_vec())?;
+        Ok(d)
+    }
+
+    /// The first occupied cell along the ray from `origin` in `direction`
+    /// (OctoMap's castRay; the mapper's cell walk): a dict with cell, center,
+    /// distance (origin to the cell's centre) and probability, or None when
+    /// nothing is hit within `max_range` metres (default: the map's edge).
+    #[pyo3(signature = (origin, direction, max_range=None))]
+    fn cast_ray<'py>(
+        &self,
+        py: Python<'py>,
+        origin: &Bound<'py, PyAny>,
+        direction: &Bound<'py, PyAny>,
+        max_range: Option<f64>,
+    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let o = three(py, origin, "origin")?;
+        let dir = three(py, direction, "direction")?;
+        let map = self.map();
+        let hit = py
+            .detach(|| map.cast_ray(o, dir, max_range))
+            .map_err(py_err)?;
+        let Some(h) = hit else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("cell", h.cell.to_vec())?;
+        d.set_item("center", h.center.to_vec())?;
+        d.set_item("distance", h.distance)?;
+        d.set_item("probability", h.probability)?;
+        Ok(Some(d))
+    }
+
+    /// `(centers, probabilities)` of the cells of one kind: `which` is
+    /// "occupied", "free" or "known"; `box` (min, max corners in metres)
+    /// keeps the cells inside it. Centers (N, 3) float64, in slot order.
+    #[pyo3(signature = (which="occupied", r#box=None))]
+    fn cells<'py>(
+        &self,
+        py: Python<'py>,
+        which: &str,
+        r#box: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let map = self.map();
+        let l_occ = map.config.fixed().l_occupied;
+        let keep: fn(i32, i32) -> bool = match which {
+            "occupied" => |v, l| v > l,
+            "free" => |v, l| v <= l,
+            "known" => |_, _| true,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "invalid which: `{which}` (expected \"occupied\", \"free\" or \"known\")"
+                )))
+            }
+        };
+        let corners = match &r#box {
+            Some((lo, hi)) => Some((three(py, lo, "box min")?, three(py, hi, "box max")?)),
+            None => None,
+        };
+        let (centers, probs) = py
+            .detach(|| -> occmap::Result<(Vec<f64>, Vec<f64>)> {
+                let (mut centers, mut probs) = (Vec::new(), Vec::new());
+                let mut add = |(c, v): (occmap::key::CellKey, i32)| {
+                    if keep(v, l_occ) {
+                        centers.extend(map.center_of(c));
+                        probs.push(occmap::fixed::probability(v));
+                    }
+                };
+                match corners {
+                    Some((lo, hi)) => map.cells_in_box(lo, hi)?.for_each(&mut add),
+                    None => map.known_cells().for_each(&mut add),
+                }
+                Ok((centers, probs))
+            })
+            .map_err(py_err)?;
+        let n = probs.len();
+        let centers = Array2::from_shape_vec((n, 3), centers)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok((
+            centers.into_pyarray(py).into_any(),
+            Array1::from(probs).into_pyarray(py).into_any(),
+        ))
+    }
+
+    /// `(min, max)` corners (metres) of the known cells, or None when empty.
+    fn bounds(&self) -> Option<((f64, f64, f64), (f64, f64, f64))> {
+        self.map().bounds().map(|b| (b.min.into(), b.max.into()))
+    }
+
+    /// Writes a picture of one layer (as `occmap render`): style "map-server"
+    /// or "probability", `slice` a height in metres (3D maps), `estimate`
+    /// "logodds", "ml", "map" or "mean" (the last three need counts).
+    /// Returns (width, height) in pixels.
+    #[pyo3(signature = (path, style="map-server", slice=None, estimate="logodds"))]
+    fn render_png(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        style: &str,
+        slice: Option<f64>,
+        estimate: &str,
+    ) -> PyResult<(u32, u32)> {
+        use occmap::render::{RenderOptions, Style};
+        let style = match style {
+            "map-server" | "map_server" => Style::MapServer,
+            "probability" => Style::Probability,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "invalid style: `{style}` (expected \"map-server\" or \"probability\")"
+                )))
+            }
+        };
+        let opts = RenderOptions {
+            style,
+            slice_z: slice,
+            estimate: parse("estimate", estimate)?,
+            ..Default::default()
+        };
+        py.detach(|| occmap::render::render_png(self.map(), &opts, &path))
+            .map_err(py_err)
+    }
+
+    /// The same dict as `occmap info --json`.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &self.file.info_json())
+    }
+}
+
+/// The shape and float32 values of `.npy` bytes as `encode_npy` writes them.
+fn npy_parts(bytes: &[u8]) -> PyResult<(Vec<usize>, Vec<f32>)> {
+    let bad = || PyRuntimeError::new_err("internal: unexpected .npy layout");
+    let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + hlen]).map_err(|_| bad())?;
+    let dims = header
+        .split("'shape': (")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .ok_or_else(bad)?;
+    let shape = dims
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse::<usize>().map_err(|_| bad()))
+        .collect::<PyResult<Vec<_>>>()?;
+    let data = bytes[10 + hlen..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    Ok((shape, data))
+}
+
+/// Reads a map in any format occmap reads (.occ, OctoMap .bt), told by content.
+#[pyfunction]
+fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyMap> {
+    let file = py.detach(|| MapFile::read(&path)).map_err(py_err)?;
+    Ok(PyMap { file })
+}
+
+/// Compares two maps cell by cell in both directions: the dict of
+/// `occmap compare --json` (agree, differ, only_a, only_b, agreement, exact).
+#[pyfunction]
+fn compare<'py>(py: Python<'py>, a: &PyMap, b: &PyMap) -> PyResult<Bound<'py, PyDict>> {
+    let d = py.detach(|| occmap::compare(a.map(), b.map()));
+    let out = PyDict::new(py);
+    out.set_item("agree", d.agree)?;
+    out.set_item("differ", d.differ)?;
+    out.set_item("only_a", d.only_a)?;
+    out.set_item("only_b", d.only_b)?;
+    out.set_item("agreement", d.agreement())?;
+    out.set_item("exact", d.is_exact())?;
+    Ok(out)
+}
+
+/// Exactly what `occmap map PATHS...` does with the same flags: the inputs
+/// (CARMEN logs, scan graphs, PCD/PLY files or directories, depth image
+/// directories, scenes) mapped in order into one map. Planar inputs make a
+/// 2D map, any 3D input a 3D map. Notes and skipped readings become warnings.
+#[pyfunction]
+#[pyo3(signature = (paths, config=None, backend="auto", *, format=None, no_return=None,
+    pose="laser", skip_bad=false, depth_scale=0.001, depth_trunc=None, depth_stride=1, up="z"))]
+#[allow(clippy::too_many_arguments)]
+fn map_files(
+    py: Python<'_>,
+    paths: &Bound<'_, PyAny>,
+    config: Option<PyMapConfig>,
+    backend: &str,
+    format: Option<&str>,
+    no_return: Option<f64>,
+    pose: &str,
+    skip_bad: bool,
+    depth_scale: f64,
+    depth_trunc: Option<f64>,
+    depth_stride: u32,
+    up: &str,
+) -> PyResult<PyMap> {
+    let paths: Vec<PathBuf> = match paths.extract::<PathBuf>() {
+        Ok(p) => vec![p],
+        Err(_) => paths
+            .extract()
+            .map_err(|_| PyTypeError::new_err("paths must be a path or a list of paths"))?,
+    };
+    let config = config_or_default(config);
+    let backend: Backend = parse("backend", backend)?;
+    let opts = InputOptions {
+        format: format.map(|f| parse("format", f)).transpose()?,
+        carmen: occmap::io::carmen::CarmenOptions {
+            no_return,
+            pose: parse("pose", pose)?,
+            skip_bad,
+        },
+        depth: DepthOptions {
+            scale: depth_scale,
+            trunc: depth_trunc,
+            stride: depth_stride,
+        },
+        skip_bad,
+        up: parse("up", up)?,
+    };
+    let run = py
+        .detach(|| job::map_files(&paths, &config.config, backend, &opts))
+        .map_err(py_err)?;
+    let warn = |msg: String| -> PyResult<()> {
+        py.import("warnings")?.call_method1("warn", (msg,))?;
+        Ok(())
+    };
+    for n in run.notes {
+        warn(n)?;
+    }
+    if !run.skipped.is_empty() {
+        let first: Vec<String> = run.skipped.iter().take(5).map(|e| e.to_string()).collect();
+        warn(format!(
+            "skipped {} bad reading(s) (skip_bad); the first: {}",
+            run.skipped.len(),
+            first.join("; ")
+        ))?;
+    }
+    Ok(PyMap::of(run.run.map))
+}
+
+#[pymodule]
+fn _occmap(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("UNKNOWN", state_code(CellState::Unknown))?;
+    m.add("FREE", state_code(CellState::Free))?;
+    m.add("OCCUPIED", state_code(CellState::Occupied))?;
+    m.add_class::<PyMapConfig>()?;
+    m.add_class::<PyMapper>()?;
+    m.add_class::<PyMap>()?;
+    m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(map_files, m)?)?;
+    Ok(())
+}
