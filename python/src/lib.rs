@@ -64,11 +64,23 @@ fn small(
     let arr: numpy::PyReadonlyArrayDyn<f64> = arr.extract()?;
     if arr.shape() != shape {
         return Err(PyValueError::new_err(format!(
-            "{name} must have shape {shape:?}, got {:?}",
-            arr.shape()
+            "{name} must have shape {}, got {}",
+            tuple(shape),
+            tuple(arr.shape())
         )));
     }
     Ok(arr.as_array().iter().copied().collect())
+}
+
+/// A shape as Python writes it: (3,), (N, 3).
+fn tuple(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ")
+        ),
+    }
 }
 
 fn three(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
@@ -103,8 +115,8 @@ fn big<'py>(
     }
     if arr.ndim() != ndim {
         return Err(PyValueError::new_err(format!(
-            "{name} must have {ndim} dimension(s), got shape {:?}",
-            arr.shape()
+            "{name} must have {ndim} dimension(s), got shape {}",
+            tuple(arr.shape())
         )));
     }
     Ok(arr)
@@ -126,25 +138,41 @@ struct PyMapConfig {
 impl PyMapConfig {
     #[new]
     #[pyo3(signature = (resolution=None, max_range=None, policy=None, model=None, p_hit=None,
-        p_miss=None, clamp_min=None, clamp_max=None, counts=false, *, min_range=None,
-        batch_scans=None, sigma=None, ignore_no_return=false, dims=None))]
+        p_miss=None, clamp_min=None, clamp_max=None, counts=None, *, min_range=None,
+        batch_scans=None, sigma=None, ignore_no_return=None, dims=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        resolution: Option<f64>,
-        max_range: Option<f64>,
-        policy: Option<&str>,
-        model: Option<&str>,
-        p_hit: Option<f64>,
-        p_miss: Option<f64>,
-        clamp_min: Option<f64>,
-        clamp_max: Option<f64>,
-        counts: bool,
-        min_range: Option<f64>,
-        batch_scans: Option<u32>,
-        sigma: Option<f64>,
-        ignore_no_return: bool,
-        dims: Option<&str>,
+        resolution: Option<Bound<'_, PyAny>>,
+        max_range: Option<Bound<'_, PyAny>>,
+        policy: Option<Bound<'_, PyAny>>,
+        model: Option<Bound<'_, PyAny>>,
+        p_hit: Option<Bound<'_, PyAny>>,
+        p_miss: Option<Bound<'_, PyAny>>,
+        clamp_min: Option<Bound<'_, PyAny>>,
+        clamp_max: Option<Bound<'_, PyAny>>,
+        counts: Option<Bound<'_, PyAny>>,
+        min_range: Option<Bound<'_, PyAny>>,
+        batch_scans: Option<Bound<'_, PyAny>>,
+        sigma: Option<Bound<'_, PyAny>>,
+        ignore_no_return: Option<Bound<'_, PyAny>>,
+        dims: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let resolution: Option<f64> = arg("resolution", resolution, "a number")?;
+        let max_range: Option<f64> = arg("max_range", max_range, "a number")?;
+        let policy: Option<String> = arg("policy", policy, "a string")?;
+        let model: Option<String> = arg("model", model, "a string")?;
+        let p_hit: Option<f64> = arg("p_hit", p_hit, "a number")?;
+        let p_miss: Option<f64> = arg("p_miss", p_miss, "a number")?;
+        let clamp_min: Option<f64> = arg("clamp_min", clamp_min, "a number")?;
+        let clamp_max: Option<f64> = arg("clamp_max", clamp_max, "a number")?;
+        let counts: bool = arg("counts", counts, "True or False")?.unwrap_or(false);
+        let min_range: Option<f64> = arg("min_range", min_range, "a number")?;
+        let batch_scans: Option<u32> = arg("batch_scans", batch_scans, "a positive integer")?;
+        let sigma: Option<f64> = arg("sigma", sigma, "a number")?;
+        let ignore_no_return: bool =
+            arg("ignore_no_return", ignore_no_return, "True or False")?.unwrap_or(false);
+        let dims: Option<String> = arg("dims", dims, "a string")?;
+        let (policy, model, dims) = (policy.as_deref(), model.as_deref(), dims.as_deref());
         let d = MapConfig::default();
         let dims = match dims {
             None => None,
@@ -258,6 +286,26 @@ impl PyMapConfig {
     }
 }
 
+/// A keyword argument of the expected type, or a TypeError naming it.
+fn arg<'py, T: for<'a> FromPyObject<'a, 'py>>(
+    field: &str,
+    v: Option<Bound<'py, PyAny>>,
+    expected: &str,
+) -> PyResult<Option<T>> {
+    match v {
+        None => Ok(None),
+        Some(v) if v.is_none() => Ok(None),
+        Some(v) => v.extract::<T>().map(Some).map_err(|_| {
+            let ty = v
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default();
+            PyTypeError::new_err(format!("{field} must be {expected}, got {ty}"))
+        }),
+    }
+}
+
 fn py_bool(b: bool) -> &'static str {
     if b {
         "True"
@@ -319,11 +367,25 @@ impl PyMapper {
 impl PyMapper {
     #[new]
     #[pyo3(signature = (config=None, backend="auto"))]
-    fn new(config: Option<PyMapConfig>, backend: &str) -> PyResult<Self> {
+    fn new(py: Python<'_>, config: Option<PyMapConfig>, backend: &str) -> PyResult<Self> {
+        let config = config_or_default(config);
+        let backend: Backend = parse("backend", backend)?;
+        // With the dims known the engine starts now, so a missing GPU is
+        // reported here; otherwise at the first insert.
+        let mapper = match config.dims {
+            Some(dims) => {
+                let c = MapConfig {
+                    dims,
+                    ..config.config.clone()
+                };
+                Some(py.detach(|| occmap::Mapper::new(c, backend)).map_err(py_err)?)
+            }
+            None => None,
+        };
         Ok(PyMapper {
-            config: config_or_default(config),
-            backend: parse("backend", backend)?,
-            mapper: None,
+            config,
+            backend,
+            mapper,
         })
     }
 
@@ -339,8 +401,8 @@ impl PyMapper {
         let arr = big(py, points, "points", &["float32", "float64"], 2)?;
         if arr.shape()[1] != 3 {
             return Err(PyValueError::new_err(format!(
-                "points must have shape (N, 3), got {:?}",
-                arr.shape()
+                "points must have shape (N, 3), got {}",
+                tuple(arr.shape())
             )));
         }
         let cloud = |points: Vec<DVec3>| {
@@ -559,12 +621,13 @@ fn points_arg(
             Ok((rows, false))
         }
         _ => Err(PyValueError::new_err(format!(
-            "points must have shape (3,) or (N, 3){}, got {shape:?}",
+            "points must have shape (3,) or (N, 3){}, got {}",
             if map.config.dims == Dims::Two {
                 " (or (N, 2) for a 2D map)"
             } else {
                 ""
-            }
+            },
+            tuple(&shape)
         ))),
     }
 }
@@ -916,7 +979,8 @@ fn compare<'py>(py: Python<'py>, a: &PyMap, b: &PyMap) -> PyResult<Bound<'py, Py
 /// Exactly what `occmap map PATHS...` does with the same flags: the inputs
 /// (CARMEN logs, scan graphs, PCD/PLY files or directories, depth image
 /// directories, scenes) mapped in order into one map. Planar inputs make a
-/// 2D map, any 3D input a 3D map. Notes and skipped readings become warnings.
+/// 2D map, any 3D input a 3D map. Notes go to the `occmap` logger (INFO),
+/// readings skipped under `skip_bad` to a warning.
 #[pyfunction]
 #[pyo3(signature = (paths, config=None, backend="auto", *, format=None, no_return=None,
     pose="laser", skip_bad=false, depth_scale=0.001, depth_trunc=None, depth_stride=1, up="z"))]
@@ -965,8 +1029,11 @@ fn map_files(
         py.import("warnings")?.call_method1("warn", (msg,))?;
         Ok(())
     };
+    // Notes (facts such as the no-return value chosen) go to the `occmap`
+    // logger at INFO, as the CLI prints them to stderr.
+    let log = py.import("logging")?.call_method1("getLogger", ("occmap",))?;
     for n in run.notes {
-        warn(n)?;
+        log.call_method1("info", (n,))?;
     }
     if !run.skipped.is_empty() {
         let first: Vec<String> = run.skipped.iter().take(5).map(|e| e.to_string()).collect();
