@@ -2,11 +2,32 @@
 # OctoMap when missing, then runs every test (GPU tests on lavapipe if there
 # is no GPU). `make run` maps the embedded default scene.
 
-.PHONY: test run bench lint
+.PHONY: test test-python bench-python run bench lint
+
+PYENV := target/pyenv
 
 test:
 	./scripts/install-test-deps.sh
 	NODEVICE_SELECT=1 cargo test --release
+	$(MAKE) test-python
+
+# The Python package (python/) in a fresh virtual environment: maturin,
+# numpy and pytest from PyPI, the package built and installed from the
+# clone (reusing target/), then its pytest suite, which compares its maps
+# with the CLI's. pytest's status is the target's (5, no tests, fails too).
+test-python:
+	cargo build --release
+	rm -rf $(PYENV)
+	python3 -m venv $(PYENV)
+	$(PYENV)/bin/pip install -q maturin numpy pytest
+	PATH="$(CURDIR)/$(PYENV)/bin:$$PATH" $(PYENV)/bin/pip install -q --no-build-isolation ./python
+	cd target && ../$(PYENV)/bin/python -c "import occmap; print('occmap', occmap.__version__, 'from', occmap.__file__)"
+	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests
+
+# 1 M points from NumPy against the CLI on the same points (rays/s).
+bench-python:
+	cargo build --release
+	$(PYENV)/bin/python python/bench/points_1m.py
 
 run:
 	cargo run --release

@@ -2,7 +2,8 @@
 # Installs what the tests need on a fresh Debian/Ubuntu machine, when missing:
 #  - Mesa's software Vulkan driver (lavapipe) and the Vulkan loader, so the GPU
 #    tests run without a GPU;
-#  - OctoMap (library + tools), which the format tests compare against.
+#  - OctoMap (library + tools), which the format tests compare against;
+#  - python3 with venv, for the Python package's tests.
 # Safe to run again: it installs nothing that is already there.
 set -euo pipefail
 
@@ -16,6 +17,9 @@ have_lavapipe || need+=(mesa-vulkan-drivers libvulkan1)
 # graph2tree: OctoMap's own map of a scan graph, which the .bt tests compare against.
 command -v graph2tree >/dev/null || need+=(octomap-tools)
 command -v g++ >/dev/null || need+=(g++)
+# The Python package's tests (make test-python) run in a fresh venv.
+command -v python3 >/dev/null || need+=(python3)
+python3 -c 'import ensurepip, venv' 2>/dev/null || need+=(python3-venv)
 
 if [ ${#need[@]} -eq 0 ]; then
     exit 0

@@ -78,7 +78,11 @@ fn tuple(shape: &[usize]) -> String {
         [n] => format!("({n},)"),
         _ => format!(
             "({})",
-            shape.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ")
+            shape
+                .iter()
+                .map(|n| n.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
     }
 }
@@ -378,7 +382,10 @@ impl PyMapper {
                     dims,
                     ..config.config.clone()
                 };
-                Some(py.detach(|| occmap::Mapper::new(c, backend)).map_err(py_err)?)
+                Some(
+                    py.detach(|| occmap::Mapper::new(c, backend))
+                        .map_err(py_err)?,
+                )
             }
             None => None,
         };
@@ -1031,7 +1038,9 @@ fn map_files(
     };
     // Notes (facts such as the no-return value chosen) go to the `occmap`
     // logger at INFO, as the CLI prints them to stderr.
-    let log = py.import("logging")?.call_method1("getLogger", ("occmap",))?;
+    let log = py
+        .import("logging")?
+        .call_method1("getLogger", ("occmap",))?;
     for n in run.notes {
         log.call_method1("info", (n,))?;
     }
