@@ -39,3 +39,4 @@ bench:
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
+	cargo clippy --release -p occmap-python -- -D warnings

@@ -453,6 +453,7 @@ impl PyMapper {
     /// `range_max` saw nothing (they clear free space); NaN, negative and
     /// below-`range_min` readings are dropped.
     #[pyo3(signature = (ranges, angle_min, angle_increment, pose, range_min=0.0, range_max=None))]
+    #[allow(clippy::too_many_arguments)]
     fn insert_laser_scan(
         &mut self,
         py: Python<'_>,
@@ -529,7 +530,7 @@ impl PyMapper {
             let v = a.as_array();
             occmap::io::depth::depth_points(w, h, &k, &opts, |u, r| {
                 let d = v[[r as usize, u as usize]];
-                (d != 0).then(|| d as f64 * opts.scale)
+                (d != 0).then_some(d as f64 * opts.scale)
             })
         } else if let Ok(a) = arr.extract::<PyReadonlyArray2<f32>>() {
             let v = a.as_array();
@@ -584,6 +585,11 @@ impl PyMapper {
         self.mapper.as_ref().map(|m| m.backend_name())
     }
 }
+
+/// A point as a Python tuple.
+type Xyz = (f64, f64, f64);
+/// `to_numpy`'s (array, origin, resolution).
+type Grid<'py> = (Bound<'py, PyAny>, Xyz, f64);
 
 /// An occupancy map: queries in world coordinates, arrays, files, pictures.
 #[pyclass(name = "Map", module = "occmap", frozen)]
@@ -711,7 +717,7 @@ impl PyMap {
         py: Python<'py>,
         layer: &str,
         slice: Option<f64>,
-    ) -> PyResult<(Bound<'py, PyAny>, (f64, f64, f64), f64)> {
+    ) -> PyResult<Grid<'py>> {
         use occmap::io::npy::{encode_npy, NpyValues};
         let values = match layer {
             "probability" => NpyValues::Probability,
@@ -895,7 +901,7 @@ impl PyMap {
     }
 
     /// `(min, max)` corners (metres) of the known cells, or None when empty.
-    fn bounds(&self) -> Option<((f64, f64, f64), (f64, f64, f64))> {
+    fn bounds(&self) -> Option<(Xyz, Xyz)> {
         self.map().bounds().map(|b| (b.min.into(), b.max.into()))
     }
 

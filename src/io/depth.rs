@@ -234,7 +234,7 @@ pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<Poi
     let (w, h) = depth.dimensions();
     let points = depth_points(w, h, k, opts, |u, v| {
         let d = depth.get_pixel(u, v).0[0];
-        (d != 0).then(|| d as f64 * opts.scale)
+        (d != 0).then_some(d as f64 * opts.scale)
     });
     Ok(PointCloud {
         points,
