@@ -7,11 +7,11 @@
 //!
 //! [`Map::cast_ray`] walks cells with the mapper's own traversal (the
 //! fixed-point endpoints of [`crate::ray::prepare`] and the integer DDA of
-//! [`crate::cpu::traverse::walk`]), so "the cells a ray crosses" means the
+//! [`crate::cpu::common::Walk`]), so "the cells a ray crosses" means the
 //! same thing when mapping and when querying.
 
 use crate::config::{Dims, SensorModel};
-use crate::cpu::traverse::walk;
+use crate::cpu::common::Walk;
 use crate::error::{Error, Result};
 use crate::fixed::{self, FRAC_BITS, MAX_COORD_CELLS};
 use crate::key::{cell_center, CellKey};
@@ -159,12 +159,17 @@ impl Map {
             Prepared::Ray(r) => r,
             Prepared::TooShort => unreachable!("min_range is 0"),
         };
-        let mut hit = None;
-        walk(ray.origin, ray.end, [FRAC_BITS; 3], |c, _| {
-            if hit.is_none() && self.state(c) == CellState::Occupied {
-                hit = Some(c);
+        let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        let hit = loop {
+            let c = walk.cell();
+            if self.state(c) == CellState::Occupied {
+                break Some(c);
             }
-        });
+            if walk.done() {
+                break None;
+            }
+            walk.step();
+        };
         Ok(hit.map(|cell| {
             let center = self.center_of(cell);
             RayHit {

@@ -2,7 +2,7 @@
 //! the Intel lab (tests/data/2d/intel.gfs.log at 5 cm, no-returns ignored)
 //! and on small maps built by hand.
 
-use occmap::cpu::traverse::ray_cells;
+use occmap::cpu::common::ray_cells;
 use occmap::job::{self, InputOptions};
 use occmap::ray::{prepare, Prepared, Ray};
 use occmap::{Backend, CellState, Map, MapConfig};

@@ -4,8 +4,8 @@
 //! bit-equal to the CLI's of the same inputs.
 //!
 //! Errors: bad values raise `ValueError` (naming the field), wrong types
-//! and dtypes `TypeError`, files that cannot be read `OSError`, GPU
-//! failures `RuntimeError`. Mapping releases the GIL.
+//! and dtypes `TypeError`, files that cannot be read `OSError`, host memory
+//! `MemoryError`, GPU failures `RuntimeError`. Mapping releases the GIL.
 
 use glam::{DQuat, DVec3};
 use numpy::ndarray::{Array1, Array2, ArrayD, IxDyn};
@@ -17,10 +17,13 @@ use occmap::io::depth::{DepthOptions, Intrinsics};
 use occmap::job::{self, InputOptions, MapFile, Measurement};
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
 use occmap::{Backend, CellState, Dims, Error, MapConfig, Policy, SensorModel};
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{
+    PyFileNotFoundError, PyMemoryError, PyOSError, PyRuntimeError, PyTypeError, PyValueError,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
+use std::sync::Mutex;
 
 /// The library's errors as Python exceptions.
 fn py_err(e: Error) -> PyErr {
@@ -33,7 +36,10 @@ fn py_err(e: Error) -> PyErr {
             PyFileNotFoundError::new_err(msg)
         }
         Error::Io { .. } => PyOSError::new_err(msg),
-        Error::GpuLimit(_) | Error::NoGpu(_) | Error::Gpu(_) => PyRuntimeError::new_err(msg),
+        Error::OutOfMemory(_) => PyMemoryError::new_err(msg),
+        Error::GpuLimit(_) | Error::NoGpu(_) | Error::Gpu(_) | Error::Internal(_) => {
+            PyRuntimeError::new_err(msg)
+        }
     }
 }
 
@@ -340,15 +346,30 @@ fn config_or_default(config: Option<PyMapConfig>) -> PyMapConfig {
 struct PyMapper {
     config: PyMapConfig,
     backend: Backend,
-    mapper: Option<occmap::Mapper>,
+    /// Started at construction when the dims are known, else at the first
+    /// insert. A Mutex only to make the class `Sync` as PyO3 asks: methods
+    /// that change it take `&mut self` (PyO3 checks the borrow) and use
+    /// `get_mut`; the getters lock.
+    mapper: Mutex<Option<occmap::Mapper>>,
 }
 
 impl PyMapper {
+    fn slot(&mut self) -> &mut Option<occmap::Mapper> {
+        // A poisoned lock means a panic inside a past call; the mapper is
+        // still whole (each call either finished or failed with an error).
+        self.mapper.get_mut().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn with<T>(&self, f: impl FnOnce(Option<&occmap::Mapper>) -> T) -> T {
+        let guard = self.mapper.lock().unwrap_or_else(|e| e.into_inner());
+        f(guard.as_ref())
+    }
+
     /// Maps one measurement (the GIL released), starting the engine on the
     /// first with the configured dims, or the measurement's.
     fn insert(&mut self, py: Python<'_>, m: impl FnOnce() -> Measurement + Send) -> PyResult<()> {
-        let (config, backend) = (&self.config, self.backend);
-        let slot = &mut self.mapper;
+        let (config, backend) = (self.config.clone(), self.backend);
+        let slot = self.slot();
         py.detach(move || {
             let m = m();
             if slot.is_none() {
@@ -392,7 +413,7 @@ impl PyMapper {
         Ok(PyMapper {
             config,
             backend,
-            mapper,
+            mapper: Mutex::new(mapper),
         })
     }
 
@@ -557,12 +578,13 @@ impl PyMapper {
 
     /// The map so far (a snapshot: the mapper stays usable).
     fn map(&mut self, py: Python<'_>) -> PyResult<PyMap> {
-        let map = match &mut self.mapper {
+        let empty = MapConfig {
+            dims: self.config.dims.unwrap_or(Dims::Two),
+            ..self.config.config.clone()
+        };
+        let map = match self.slot() {
             Some(m) => py.detach(|| m.snapshot()).map_err(py_err)?,
-            None => occmap::Map::new(MapConfig {
-                dims: self.config.dims.unwrap_or(Dims::Two),
-                ..self.config.config.clone()
-            }),
+            None => occmap::Map::new(empty),
         };
         Ok(PyMap::of(map))
     }
@@ -570,11 +592,7 @@ impl PyMapper {
     /// Counts so far: scans, rays, dropped, cell_updates, batches.
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let stats = self
-            .mapper
-            .as_ref()
-            .map(|m| m.stats().clone())
-            .unwrap_or_default();
+        let stats = self.with(|m| m.map(|m| m.stats().clone()).unwrap_or_default());
         json_to_py(py, &serde_json::to_value(stats).unwrap_or_default())
     }
 
@@ -582,7 +600,7 @@ impl PyMapper {
     /// None before the first insert.
     #[getter]
     fn backend(&self) -> Option<String> {
-        self.mapper.as_ref().map(|m| m.backend_name())
+        self.with(|m| m.map(|m| m.backend_name()))
     }
 }
 

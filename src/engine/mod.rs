@@ -27,8 +27,9 @@ use crate::key::BrickKey;
 use crate::map::MapLayers;
 use crate::stage::{brick_hash, key_of_words, BatchInput, EMPTY, ENTRY_WORDS};
 
-/// What the mapper needs from an executor.
-pub trait Engine {
+/// What the mapper needs from an executor. `Send`, so a mapper can work on
+/// another thread (the Python bindings map with the GIL released).
+pub trait Engine: Send {
     /// Runs one batch through every stage.
     fn run(&mut self, batch: &BatchInput) -> Result<()>;
     /// The map so far: the brick of each slot, and the slot-major layers.
