@@ -1,6 +1,7 @@
 """Type stubs of the native module (see the docstrings at run time)."""
 
 import os
+import pathlib
 from typing import Literal, Optional, Sequence, Union
 
 import numpy as np
@@ -108,7 +109,7 @@ class Map:
     def dims(self) -> str: ...
     @property
     def config(self) -> MapConfig: ...
-    def save(self, path: PathLike, slice: Optional[float] = None, log_odds: bool = False) -> list:
+    def save(self, path: PathLike, slice: Optional[float] = None, log_odds: bool = False) -> list[pathlib.Path]:
         """.occ, .bt, .pgm/.yaml, .npy by extension; returns the paths written."""
     def to_numpy(
         self, layer: Literal["probability", "logodds"] = "probability", slice: Optional[float] = None
