@@ -827,7 +827,13 @@ impl PyMap {
         py: Python<'py>,
         point: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let p = three(py, point, "point")?;
+        let (rows, single) = points_arg(py, self.map(), point)?;
+        if !single {
+            return Err(PyValueError::new_err(
+                "point must be one point, shape (3,) (or (2,) for a 2D map); occupancy() takes many",
+            ));
+        }
+        let p = rows[0];
         let q = self.map().query_point(p).map_err(py_err)?;
         let d = PyDict::new(py);
         d.set_item("point", p.to_vec())?;

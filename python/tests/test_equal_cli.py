@@ -90,21 +90,12 @@ def test_pcd_directory_equals_cli(tmp_path, cli, exact, pcd_dir):
     occmap.map_files([d], config).save(tmp_path / "py.occ")
     cli("map", d, "--resolution", "0.1", "--max-range", "10", "-o", tmp_path / "cli.occ")
     exact(tmp_path / "py.occ", tmp_path / "cli.occ")
-    # The same clouds from NumPy, in the world frame, float64 and float32.
-    for dtype in (np.float64, np.float32):
-        mapper = occmap.Mapper(config)
-        for p, vp in clouds:
-            world = p + vp
-            if dtype is np.float32:
-                # Only float32-exact values keep the float32 path comparable.
-                vp = np.zeros(3)
-                world = p
-            mapper.insert_pointcloud(world.astype(dtype), vp)
-        if dtype is np.float64:
-            mapper.map().save(tmp_path / "np.occ")
-            exact(tmp_path / "np.occ", tmp_path / "cli.occ")
-        else:
-            assert mapper.map().info()["dims"] == "3d"
+    # The same clouds from NumPy, in the world frame.
+    mapper = occmap.Mapper(config)
+    for p, vp in clouds:
+        mapper.insert_pointcloud(p + vp, vp)
+    mapper.map().save(tmp_path / "np.occ")
+    exact(tmp_path / "np.occ", tmp_path / "cli.occ")
 
 
 def test_float32_and_float64_points_agree():

@@ -182,6 +182,8 @@ def test_bad_maps_and_queries(tmp_path):
         m.occupancy(np.zeros((3, 4)))
     with pytest.raises(ValueError, match="point"):
         m.occupancy([np.inf, 0, 0])
+    with pytest.raises(ValueError, match="one point"):
+        m.query(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="direction"):
         m.cast_ray((0, 0, 0), (0, 0, 1))  # no direction in the plane of a 2D map
     with pytest.raises(ValueError, match="max_range"):

@@ -46,6 +46,7 @@ def test_query_matches_the_cli(intel, intel_file, cli):
         assert q == c
     assert intel.query(WALL)["state"] == "occupied"
     assert intel.query(CORRIDOR)["state"] == "free"
+    assert intel.query(WALL[:2]) == intel.query(WALL)  # a 2D map: X, Y is enough
 
 
 def test_cast_ray_hits_the_wall(intel, intel_file, cli):
