@@ -178,11 +178,7 @@ pub fn save_map(map: &Map, path: &Path, slice_z: Option<f64>, log_odds: bool) ->
         "occ" => io::occ::write_occ(map, path).map(|_| one(path)),
         "pgm" | "yaml" => {
             let pgm = path.with_extension("pgm");
-            let opts = crate::render::RenderOptions {
-                slice_z,
-                ..Default::default()
-            };
-            let layer = crate::render::layer_of(map, &opts)?;
+            let layer = crate::render::layer_of(map, slice_z)?;
             let s = io::pgm::write_map_server(map, &pgm, layer)?;
             let yaml = io::pgm::yaml_path(&pgm);
             Ok(Saved {

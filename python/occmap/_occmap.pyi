@@ -132,9 +132,13 @@ class Map:
         self,
         path: PathLike,
         style: Literal["map-server", "probability"] = "map-server",
-        slice: Optional[float] = None,
+        slice: Optional[Union[float, str]] = None,
+        project: Optional[Literal["x", "y", "z"]] = None,
+        heightmap: bool = False,
         estimate: Literal["logodds", "ml", "map", "mean"] = "logodds",
-    ) -> tuple[int, int]: ...
+        annotations: bool = True,
+    ) -> tuple[int, int]:
+        """A picture as `occmap render` draws it; one view of slice (metres or "z=1.2"), project, heightmap."""
     def info(self) -> dict:
         """The dict of `occmap info --json`."""
 

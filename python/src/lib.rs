@@ -762,11 +762,7 @@ impl PyMap {
                 "invalid slice: a 2D map has one layer; slice is for 3D maps",
             ));
         }
-        let opts = occmap::render::RenderOptions {
-            slice_z: Some(z),
-            ..Default::default()
-        };
-        let layer = occmap::render::layer_of(map, &opts).map_err(py_err)?;
+        let layer = occmap::render::layer_of(map, Some(z)).map_err(py_err)?;
         let (nz, ny, nx) = (shape[0], shape[1], shape[2]);
         let first = (origin[2] / r).round() as i64;
         let i = layer as i64 - first;
@@ -929,20 +925,28 @@ impl PyMap {
         self.map().bounds().map(|b| (b.min.into(), b.max.into()))
     }
 
-    /// Writes a picture of one layer (as `occmap render`): style "map-server"
-    /// or "probability", `slice` a height in metres (3D maps), `estimate`
-    /// "logodds", "ml", "map" or "mean" (the last three need counts).
-    /// Returns (width, height) in pixels.
-    #[pyo3(signature = (path, style="map-server", slice=None, estimate="logodds"))]
+    /// Writes a picture (as `occmap render`): style "map-server" or
+    /// "probability"; the view is one of `slice` (a height in metres, or
+    /// "x=1.5" / "y=-0.2" / "z=1.2"), `project` ("x", "y" or "z": the most
+    /// occupied cell of each column) or `heightmap`; by default layer 0 of
+    /// a 2D map, the middle known layer of a 3D map. `estimate`: "logodds",
+    /// "ml", "map" or "mean" (the last three need counts). `annotations`:
+    /// the band with resolution, caption and scale. Returns (width, height).
+    #[pyo3(signature = (path, style="map-server", slice=None, project=None, heightmap=false,
+        estimate="logodds", annotations=true))]
+    #[allow(clippy::too_many_arguments)]
     fn render_png(
         &self,
         py: Python<'_>,
         path: PathBuf,
         style: &str,
-        slice: Option<f64>,
+        slice: Option<&Bound<'_, PyAny>>,
+        project: Option<&str>,
+        heightmap: bool,
         estimate: &str,
+        annotations: bool,
     ) -> PyResult<(u32, u32)> {
-        use occmap::render::{RenderOptions, Style};
+        use occmap::render::{Axis, RenderOptions, Slice, Style, View};
         let style = match style {
             "map-server" | "map_server" => Style::MapServer,
             "probability" => Style::Probability,
@@ -952,10 +956,34 @@ impl PyMap {
                 )))
             }
         };
+        let slice = match slice {
+            None => None,
+            Some(v) => Some(match v.extract::<f64>() {
+                Ok(at) => Slice { axis: Axis::Z, at },
+                Err(_) => parse::<Slice>(
+                    "slice",
+                    &v.extract::<String>().map_err(|_| {
+                        PyTypeError::new_err("slice must be a height in metres or \"axis=metres\"")
+                    })?,
+                )?,
+            }),
+        };
+        let view = match (slice, project, heightmap) {
+            (None, None, false) => View::Auto,
+            (Some(s), None, false) => View::Slice(s),
+            (None, Some(a), false) => View::Project(parse::<Axis>("project", a)?),
+            (None, None, true) => View::HeightMap,
+            _ => {
+                return Err(PyValueError::new_err(
+                    "invalid view: give one of slice, project and heightmap",
+                ))
+            }
+        };
         let opts = RenderOptions {
             style,
-            slice_z: slice,
+            view,
             estimate: parse("estimate", estimate)?,
+            annotations,
             ..Default::default()
         };
         py.detach(|| occmap::render::render_png(self.map(), &opts, &path))

@@ -202,5 +202,13 @@ def test_bad_maps_and_queries(tmp_path):
     m3.insert_pointcloud(np.array([[1.0, 1.0, 1.0]]), (0.0, 0.0, 0.05))
     with pytest.raises(ValueError, match="layer"):
         m3.map().render_png(tmp_path / "b.png", slice=25.0)
+    with pytest.raises(ValueError, match="view"):
+        m3.map().render_png(tmp_path / "b.png", slice=0.05, heightmap=True)
+    with pytest.raises(ValueError, match="project"):
+        m3.map().render_png(tmp_path / "b.png", project="w")
+    with pytest.raises(ValueError, match="slice"):
+        m3.map().render_png(tmp_path / "b.png", slice="q=1")
+    with pytest.raises(TypeError, match="slice"):
+        m3.map().render_png(tmp_path / "b.png", slice=[1])
     with pytest.raises(TypeError):
         occmap.compare(m, "not a map")

@@ -104,7 +104,7 @@ def test_cells_bounds_info(intel, intel_file, cli):
     assert occmap.Mapper().map().bounds() is None
 
 
-def test_files_round_trip(intel, tmp_path, exact):
+def test_files_round_trip(intel, tmp_path, exact, cli):
     written = intel.save(tmp_path / "a.bt")
     assert [p.name for p in written] == ["a.bt"]
     back = occmap.load(tmp_path / "a.bt")
@@ -116,6 +116,12 @@ def test_files_round_trip(intel, tmp_path, exact):
     assert [p.name for p in intel.save(tmp_path / "m.npy", log_odds=True)] == ["m.npy", "m.npy.json"]
     w, h = intel.render_png(tmp_path / "m.png", style="probability")
     assert (tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG" and w > 100 and h > 100
+    # The same picture as `occmap render`.
+    intel.render_png(tmp_path / "py.png")
+    cli("render", tmp_path / "a.occ", "-o", tmp_path / "cli.png")
+    assert (tmp_path / "py.png").read_bytes() == (tmp_path / "cli.png").read_bytes()
+    intel.render_png(tmp_path / "bare.png", annotations=False)
+    assert (tmp_path / "bare.png").read_bytes() != (tmp_path / "py.png").read_bytes()
 
 
 def test_mapping_releases_the_gil():
