@@ -2,8 +2,8 @@
 
 use super::args::parse_slice;
 use clap::Args;
-use occmap::io::voxels::VoxelFormat;
-use occmap::{Dims, Error, Map, Result};
+use occmap::job::{layer_text, save_map, s_int, SaveOptions};
+use occmap::Result;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -27,117 +27,38 @@ pub struct ExportArgs {
 }
 
 pub fn run(a: ExportArgs) -> Result<i32> {
-    use occmap::io;
-    let m = io::read_map(&a.map)?;
-    let output = a.output.as_path();
-    let ext = output
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let refuse = |flag: &str, what: &str| -> Result<()> {
-        Err(Error::input(
-            output,
-            0,
-            flag,
-            format!("{flag} applies to {what}, not to a .{ext} file"),
-        ))
+    let m = occmap::io::read_map(&a.map)?;
+    let opts = SaveOptions {
+        slice_z: a.slice,
+        log_odds: a.log_odds,
+        free: a.free,
     };
-    if a.slice.is_some() && !matches!(ext.as_str(), "pgm" | "yaml" | "npy") {
-        refuse("--slice", ".pgm and .npy exports")?;
+    let saved = save_map(&m, &a.output, &opts)?;
+    let layer = |before: &str, after: &str| {
+        saved
+            .layer
+            .map_or(String::new(), |z| format!("{before}{}{after}", layer_text(&m, z)))
+    };
+    match (saved.pixels, saved.points, saved.files.as_slice()) {
+        (Some((w, h)), _, [pgm, yaml]) => println!(
+            "wrote {} ({w} x {h} pixels{}) and {}",
+            pgm.display(),
+            layer(", ", ""),
+            yaml.display()
+        ),
+        (_, Some(n), [f]) => println!(
+            "wrote {} ({} centres of {} cells)",
+            f.display(),
+            s_int(n as u64),
+            if a.free { "occupied and free" } else { "occupied" }
+        ),
+        (_, _, [f, sidecar]) => println!(
+            "wrote {}{} and {}",
+            f.display(),
+            layer(" (", ")"),
+            sidecar.display()
+        ),
+        _ => println!("wrote {}", a.output.display()),
     }
-    if a.log_odds && ext != "npy" {
-        refuse("--log-odds", ".npy exports")?;
-    }
-    if a.free && !matches!(ext.as_str(), "ply" | "pcd") {
-        refuse("--free", ".ply and .pcd exports")?;
-    }
-    match ext.as_str() {
-        "bt" => io::bt::write_bt(&m, output)?,
-        "ot" => io::ot::write_ot(&m, output)?,
-        "occ" => io::occ::write_occ(&m, output)?,
-        "pgm" | "yaml" => {
-            let pgm = output.with_extension("pgm");
-            if m.config.dims == Dims::Three && a.slice.is_none() {
-                return Err(Error::input(
-                    output,
-                    0,
-                    "--slice",
-                    "a 3D map exports to map_server one layer at a time: pick it with --slice z=H (m)",
-                ));
-            }
-            let layer = layer(&m, a.slice)?;
-            let s = io::pgm::write_map_server(&m, &pgm, layer.unwrap_or(0))?;
-            println!(
-                "wrote {} ({} x {} pixels{}) and {}",
-                pgm.display(),
-                s.width,
-                s.height,
-                layer.map_or(String::new(), |z| format!(", {}", layer_text(&m, z))),
-                io::pgm::yaml_path(&pgm).display()
-            );
-            return Ok(0);
-        }
-        "npy" => {
-            let values = if a.log_odds {
-                io::npy::NpyValues::LogOdds
-            } else {
-                io::npy::NpyValues::Probability
-            };
-            let layer = layer(&m, a.slice)?;
-            io::npy::write_npy(&m, output, values, layer)?;
-            println!(
-                "wrote {}{} and {}",
-                output.display(),
-                layer.map_or(String::new(), |z| format!(" ({})", layer_text(&m, z))),
-                io::npy::sidecar_path(output).display()
-            );
-            return Ok(0);
-        }
-        "ply" | "pcd" => {
-            let format = if ext == "ply" {
-                VoxelFormat::Ply
-            } else {
-                VoxelFormat::Pcd
-            };
-            let n = io::voxels::write_voxels(&m, output, format, a.free)?;
-            println!(
-                "wrote {} ({} centres of {} cells)",
-                output.display(),
-                occmap::job::s_int(n as u64),
-                if a.free {
-                    "occupied and free"
-                } else {
-                    "occupied"
-                }
-            );
-            return Ok(0);
-        }
-        _ => {
-            return Err(Error::input(
-                output,
-                0,
-                "extension",
-                "unknown export format (expected .occ, .bt, .ot, .pgm, .yaml, .npy, .ply or .pcd)",
-            ))
-        }
-    }
-    println!("wrote {}", output.display());
     Ok(0)
-}
-
-/// The layer of `--slice z=H`, if given.
-fn layer(m: &Map, slice: Option<f64>) -> Result<Option<i32>> {
-    slice
-        .map(|z| occmap::render::layer_of(m, Some(z)))
-        .transpose()
-}
-
-/// "layer z 1.20 to 1.25 m".
-fn layer_text(m: &Map, z: i32) -> String {
-    let r = m.config.resolution;
-    format!(
-        "layer z {} to {} m",
-        occmap::job::round_to(z as f64 * r, 6),
-        occmap::job::round_to((z + 1) as f64 * r, 6)
-    )
 }

@@ -69,6 +69,25 @@ pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
     Ok(ki)
 }
 
+impl DepthOptions {
+    /// Scale finite and > 0, trunc (if any) > 0, stride >= 1.
+    pub fn check(&self) -> Result<()> {
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            return Err(Error::Invalid {
+                what: "depth scale",
+                reason: format!("{} must be finite and > 0", self.scale),
+            });
+        }
+        if self.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || self.stride == 0 {
+            return Err(Error::Invalid {
+                what: "depth options",
+                reason: format!("trunc must be > 0 and stride >= 1: {self:?}"),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The depth PNGs of a directory (sorted), or the one given.
 fn frames(path: &Path) -> Result<(PathBuf, Vec<PathBuf>)> {
     if path.is_dir() {
@@ -120,18 +139,7 @@ pub fn for_each_frame(
     skip_bad: bool,
     mut f: impl FnMut(PointCloud) -> Result<()>,
 ) -> Result<Vec<Error>> {
-    if !(opts.scale.is_finite() && opts.scale > 0.0) {
-        return Err(Error::Invalid {
-            what: "depth scale",
-            reason: format!("{} must be finite and > 0", opts.scale),
-        });
-    }
-    if opts.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || opts.stride == 0 {
-        return Err(Error::Invalid {
-            what: "depth options",
-            reason: format!("trunc must be > 0 and stride >= 1: {opts:?}"),
-        });
-    }
+    opts.check()?;
     let (dir, list) = frames(path)?;
     let k = read_intrinsics(&dir.join(INTRINSICS_FILE))?;
     let mut skipped = Vec::new();
@@ -143,6 +151,32 @@ pub fn for_each_frame(
         }
     }
     Ok(skipped)
+}
+
+/// The camera-frame points of a `w` x `h` depth image: `depth(u, v)` is a
+/// pixel's depth in metres, None where it has no reading. Every
+/// `opts.stride`-th pixel is used; depths past `opts.trunc` are dropped.
+pub fn depth_points(
+    w: u32,
+    h: u32,
+    k: &Intrinsics,
+    opts: &DepthOptions,
+    depth: impl Fn(u32, u32) -> Option<f64>,
+) -> Vec<DVec3> {
+    let stride = opts.stride.max(1) as usize;
+    let mut points = Vec::with_capacity((w as usize * h as usize) / stride.pow(2));
+    for v in (0..h).step_by(stride) {
+        for u in (0..w).step_by(stride) {
+            let Some(z) = depth(u, v) else {
+                continue;
+            };
+            if opts.trunc.is_some_and(|t| z > t) {
+                continue;
+            }
+            points.push(k.backproject(u, v, z));
+        }
+    }
+    points
 }
 
 /// One frame: its PNG (must be 16-bit greyscale) and its pose file.
@@ -164,20 +198,10 @@ pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<Poi
     };
     let pose = read_pose_matrix(&pose_file_beside(png))?;
     let (w, h) = depth.dimensions();
-    let mut points = Vec::with_capacity((w as usize * h as usize) / (opts.stride as usize).pow(2));
-    for v in (0..h).step_by(opts.stride as usize) {
-        for u in (0..w).step_by(opts.stride as usize) {
-            let d = depth.get_pixel(u, v).0[0];
-            if d == 0 {
-                continue;
-            }
-            let z = d as f64 * opts.scale;
-            if opts.trunc.is_some_and(|t| z > t) {
-                continue;
-            }
-            points.push(k.backproject(u, v, z));
-        }
-    }
+    let points = depth_points(w, h, k, opts, |u, v| {
+        let d = depth.get_pixel(u, v).0[0];
+        (d != 0).then_some(d as f64 * opts.scale)
+    });
     Ok(PointCloud {
         points,
         sensor_origin: DVec3::ZERO,
