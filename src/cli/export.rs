@@ -2,7 +2,7 @@
 
 use super::args::parse_slice;
 use clap::Args;
-use occmap::job::{layer_text, save_map, s_int, SaveOptions};
+use occmap::job::{layer_text, s_int, save_map, SaveOptions};
 use occmap::Result;
 use std::path::PathBuf;
 
@@ -35,9 +35,9 @@ pub fn run(a: ExportArgs) -> Result<i32> {
     };
     let saved = save_map(&m, &a.output, &opts)?;
     let layer = |before: &str, after: &str| {
-        saved
-            .layer
-            .map_or(String::new(), |z| format!("{before}{}{after}", layer_text(&m, z)))
+        saved.layer.map_or(String::new(), |z| {
+            format!("{before}{}{after}", layer_text(&m, z))
+        })
     };
     match (saved.pixels, saved.points, saved.files.as_slice()) {
         (Some((w, h)), _, [pgm, yaml]) => println!(
@@ -50,7 +50,11 @@ pub fn run(a: ExportArgs) -> Result<i32> {
             "wrote {} ({} centres of {} cells)",
             f.display(),
             s_int(n as u64),
-            if a.free { "occupied and free" } else { "occupied" }
+            if a.free {
+                "occupied and free"
+            } else {
+                "occupied"
+            }
         ),
         (_, _, [f, sidecar]) => println!(
             "wrote {}{} and {}",
