@@ -889,7 +889,9 @@ fn simulate_writes_a_pcd_directory_with_viewpoints() {
     let scene = load("room-depth.toml");
     let sims = scene.simulate().unwrap();
     for (f, m) in files.iter().zip(&sims) {
-        let c = occmap::io::pcd::load_pcd(f).unwrap();
+        let c = occmap::io::pcd::load_pcd(f, occmap::io::pcd::DEFAULT_MAX_DATA_BYTES)
+            .unwrap()
+            .cloud;
         let want = m.to_cloud().unwrap();
         assert_eq!(c.points.len(), want.points.len());
         assert!((c.translation - want.translation).length() < 1e-12);

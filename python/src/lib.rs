@@ -14,7 +14,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use occmap::io::depth::{DepthOptions, Intrinsics};
-use occmap::job::{self, InputOptions, MapFile, Measurement};
+use occmap::job::{self, InputFormat, InputOptions, MapFile, Measurement, Up};
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
 use occmap::{Backend, CellState, Dims, Error, MapConfig, Policy, SensorModel};
 use pyo3::exceptions::{
@@ -48,6 +48,39 @@ fn py_err(e: Error) -> PyErr {
 fn parse<T: std::str::FromStr<Err = String>>(field: &str, v: &str) -> PyResult<T> {
     v.parse()
         .map_err(|e: String| PyValueError::new_err(format!("invalid {field}: {e}")))
+}
+
+/// The `--up` names of `occmap map`.
+fn parse_up(v: &str) -> PyResult<Up> {
+    Ok(match v {
+        "x" => Up::X,
+        "y" => Up::Y,
+        "z" => Up::Z,
+        "-x" => Up::NegX,
+        "-y" => Up::NegY,
+        "-z" => Up::NegZ,
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "invalid up: `{v}` (expected x, y, z, -x, -y or -z)"
+            )))
+        }
+    })
+}
+
+/// The `--format` names of `occmap map`.
+fn parse_format(v: &str) -> PyResult<InputFormat> {
+    Ok(match v {
+        "scene" => InputFormat::Scene,
+        "carmen" => InputFormat::Carmen,
+        "graph" => InputFormat::Graph,
+        "graph-log" => InputFormat::GraphLog,
+        "pcd" => InputFormat::Pcd,
+        "ply" => InputFormat::Ply,
+        "depth" => InputFormat::Depth,
+        _ => return Err(PyValueError::new_err(format!(
+            "invalid format: `{v}` (expected scene, carmen, graph, graph-log, pcd, ply or depth)"
+        ))),
+    })
 }
 
 /// JSON from the library as Python objects (dicts, lists, numbers).
@@ -758,7 +791,9 @@ impl PyMap {
         };
         let map = self.map();
         let r = map.config.resolution;
-        let (bytes, meta) = py.detach(|| encode_npy(map, values)).map_err(py_err)?;
+        let (bytes, meta) = py
+            .detach(|| encode_npy(map, values, None))
+            .map_err(py_err)?;
         let (shape, data) = npy_parts(&bytes)?;
         let o = &meta["origin"];
         let origin = [0, 1, 2].map(|a| o[a].as_f64().unwrap_or(0.0));
@@ -1083,7 +1118,7 @@ fn map_files(
     let config = config_or_default(config);
     let backend: Backend = parse("backend", backend)?;
     let opts = InputOptions {
-        format: format.map(|f| parse("format", f)).transpose()?,
+        format: format.map(parse_format).transpose()?,
         carmen: occmap::io::carmen::CarmenOptions {
             no_return,
             pose: parse("pose", pose)?,
@@ -1095,7 +1130,8 @@ fn map_files(
             stride: depth_stride,
         },
         skip_bad,
-        up: parse("up", up)?,
+        up: parse_up(up)?,
+        ..Default::default()
     };
     let run = py
         .detach(|| job::map_files(&paths, &config.config, backend, &opts))
