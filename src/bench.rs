@@ -16,6 +16,10 @@ pub struct BenchRow {
     pub backend: String,
     pub device: String,
     pub seconds: f64,
+    /// Of `seconds`: host time preparing rays (for the GPU, the CPU's share
+    /// of each batch) and time in the engine's batches.
+    pub prepare_seconds: f64,
+    pub engine_seconds: f64,
     pub rays_per_second: f64,
     pub cell_updates_per_second: f64,
     pub known_cells: u64,
@@ -54,9 +58,11 @@ impl BenchReport {
             self.repeats
         );
         s += &format!(
-            "{:<8} {:>9} {:>12} {:>14} {:>12} {:>10} {:>9} {:>9}  device\n",
+            "{:<8} {:>9} {:>9} {:>9} {:>12} {:>14} {:>12} {:>10} {:>9} {:>9}  device\n",
             "backend",
             "seconds",
+            "prepare",
+            "engine",
             "M rays/s",
             "M updates/s",
             "known cells",
@@ -67,9 +73,11 @@ impl BenchReport {
         let ratio = |r: Option<f64>| r.map(|v| format!("{v:.2}x")).unwrap_or_else(|| "-".into());
         for r in &self.rows {
             s += &format!(
-                "{:<8} {:>9.4} {:>12.2} {:>14.1} {:>12} {:>10.2} {:>9} {:>9}  {}\n",
+                "{:<8} {:>9.4} {:>9.4} {:>9.4} {:>12.2} {:>14.1} {:>12} {:>10.2} {:>9} {:>9}  {}\n",
                 r.backend,
                 r.seconds,
+                r.prepare_seconds,
+                r.engine_seconds,
                 r.rays_per_second / 1e6,
                 r.cell_updates_per_second / 1e6,
                 job::s_int(r.known_cells),
@@ -104,6 +112,8 @@ fn row(name: &str, run: &MapRun) -> BenchRow {
         backend: name.into(),
         device: run.backend.clone(),
         seconds: secs,
+        prepare_seconds: run.times.prepare_seconds,
+        engine_seconds: run.times.engine_seconds,
         rays_per_second: run.stats.rays as f64 / secs,
         cell_updates_per_second: run.stats.cell_updates as f64 / secs,
         known_cells: s.known_cells,

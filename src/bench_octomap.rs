@@ -96,6 +96,8 @@ pub fn measure(
         backend: "octomap".into(),
         device: "OctoMap 1.9 OcTree::insertPointCloud, 1 thread".into(),
         seconds: secs,
+        prepare_seconds: 0.0,
+        engine_seconds: secs,
         rays_per_second: rays / secs,
         cell_updates_per_second: cell_updates as f64 / secs,
         known_cells: get("known_cells") as u64,

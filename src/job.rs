@@ -5,7 +5,7 @@ pub use crate::input::*;
 
 use crate::error::{Error, Result};
 use crate::map::Map;
-use crate::mapper::{Backend, Mapper, MapperStats};
+use crate::mapper::{Backend, Mapper, MapperStats, MapperTimes};
 use crate::sensor::LaserScan;
 use crate::{Dims, MapConfig};
 use std::path::{Path, PathBuf};
@@ -19,6 +19,16 @@ pub struct MapRun {
     pub backend: String,
     /// Wall time of the mapping itself (rays to finished map), without I/O.
     pub elapsed: Duration,
+    /// How much of it went to preparing rays and to the engine.
+    pub times: MapperTimes,
+}
+
+/// The process's peak resident memory so far (Linux: VmHWM), in bytes.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 impl MapRun {
@@ -402,6 +412,7 @@ impl Runner {
     /// Runs what is left and returns the map.
     pub fn finish(self) -> Result<MapRun> {
         let start = Instant::now();
+        let times = self.mapper.times();
         let (map, stats) = self.mapper.finish()?;
         self.bar.finish_and_clear();
         Ok(MapRun {
@@ -409,6 +420,7 @@ impl Runner {
             stats,
             backend: self.backend,
             elapsed: self.busy + start.elapsed(),
+            times,
         })
     }
 }

@@ -146,6 +146,9 @@ pub fn run(a: MapArgs) -> Result<i32> {
             "backend": run.backend,
             "seconds": job::round_to(run.elapsed.as_secs_f64(), 3),
             "rays_per_second": run.rays_per_second().round(),
+            "prepare_seconds": job::round_to(run.times.prepare_seconds, 3),
+            "engine_seconds": job::round_to(run.times.engine_seconds, 3),
+            "peak_rss_bytes": job::peak_rss_bytes(),
             "skipped_readings": skipped.len(),
         }));
     } else {
