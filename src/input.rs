@@ -4,8 +4,8 @@
 use crate::error::{Error, Result};
 use crate::io::carmen::{self, CarmenOptions};
 use crate::ray::{RayKind, Scan};
-use crate::sensor::{LaserScan, PointCloud, SonarReading};
-use crate::sim::{self, Scene};
+use crate::sensor::{DepthImage, LaserScan, LidarScan, PointCloud, SonarReading};
+use crate::sim::{self, Scene, Scene3d};
 use crate::Dims;
 use crate::MapConfig;
 use std::path::Path;
@@ -32,25 +32,6 @@ pub enum InputFormat {
 
 impl InputFormat {
     pub const NAMES: &'static str = "scene, carmen, graph, graph-log, pcd, ply, depth";
-}
-
-impl std::str::FromStr for InputFormat {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "scene" => Ok(InputFormat::Scene),
-            "carmen" => Ok(InputFormat::Carmen),
-            "graph" => Ok(InputFormat::Graph),
-            "graph-log" | "log" => Ok(InputFormat::GraphLog),
-            "pcd" => Ok(InputFormat::Pcd),
-            "ply" => Ok(InputFormat::Ply),
-            "depth" => Ok(InputFormat::Depth),
-            _ => Err(format!(
-                "unknown input format `{s}` (expected {})",
-                InputFormat::NAMES
-            )),
-        }
-    }
 }
 
 const CARMEN_TAGS: &[&str] = &[
@@ -86,7 +67,7 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
     if bytes.starts_with(b"ply") {
         return Ok(InputFormat::Ply);
     }
-    if crate::io::bt::is_bt(bytes) || crate::io::occ::is_occ(bytes) {
+    if crate::io::bt::is_bt(bytes) || crate::io::ot::is_ot(bytes) || crate::io::occ::is_occ(bytes) {
         return Err(Error::input(
             path,
             0,
@@ -141,6 +122,11 @@ pub struct InputOptions {
     /// The input world's up axis for 3D inputs: clouds are turned so it
     /// becomes +z (map layers are horizontal). SUN3D / 3DMatch: +y.
     pub up: Up,
+    /// What a PCD's VIEWPOINT (or a pose file beside a PCD / PLY) means.
+    pub cloud_frame: CloudFrame,
+    /// Largest point data one cloud file may declare (bytes); None: the
+    /// reader's default ([`crate::io::pcd::DEFAULT_MAX_DATA_BYTES`]).
+    pub max_cloud_bytes: Option<u64>,
     /// How far from the map origin (metres, per axis) a sensor may be: see
     /// [`pose_reach`]. Readers that know lines report a pose past it as a
     /// bad line (skipped under `skip_bad`). None: checked only by the mapper.
@@ -167,6 +153,33 @@ pub fn pose_reach(config: &MapConfig) -> f64 {
     };
     let extent = crate::fixed::MAX_COORD_CELLS as f64 * config.resolution;
     (extent - config.max_range - tail - config.resolution).max(0.0)
+}
+
+/// The frame the points of a PCD or PLY file are in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CloudFrame {
+    /// PCL's meaning: the points are in the sensor frame, and the pose
+    /// (`VIEWPOINT`, or a pose file) takes them to the world.
+    #[default]
+    Sensor,
+    /// The points are already in the world frame; the pose gives only the
+    /// sensor's origin, where every ray starts.
+    World,
+}
+
+impl CloudFrame {
+    /// The cloud as a sensor-frame cloud the mapper can use.
+    pub fn apply(self, c: PointCloud) -> PointCloud {
+        match self {
+            CloudFrame::Sensor => c,
+            CloudFrame::World => PointCloud {
+                sensor_origin: c.rotation * c.sensor_origin + c.translation,
+                translation: glam::DVec3::ZERO,
+                rotation: glam::DQuat::IDENTITY,
+                points: c.points,
+            },
+        }
+    }
 }
 
 /// An axis of the input's world frame that points up.
@@ -201,25 +214,6 @@ impl Up {
     }
 }
 
-impl std::str::FromStr for Up {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Ok(match s {
-            "x" | "+x" => Up::X,
-            "-x" => Up::NegX,
-            "y" | "+y" => Up::Y,
-            "-y" => Up::NegY,
-            "z" | "+z" => Up::Z,
-            "-z" => Up::NegZ,
-            _ => {
-                return Err(format!(
-                    "unknown axis `{s}` (expected x, y, z, -x, -y or -z)"
-                ))
-            }
-        })
-    }
-}
-
 /// What reading one input gave.
 #[derive(Debug, Default)]
 pub struct Loaded {
@@ -228,6 +222,8 @@ pub struct Loaded {
     pub skipped: Vec<Error>,
     /// Facts worth telling the user (e.g. the no-return value chosen).
     pub notes: Vec<String>,
+    /// Facts for a user who asks (`--verbose`): padding ignored, and such.
+    pub details: Vec<String>,
 }
 
 impl Loaded {
@@ -245,12 +241,12 @@ pub fn load_laser_scans(path: &Path, opts: &InputOptions) -> Result<Vec<LaserSca
     for m in load_input(path, opts)?.measurements {
         match m {
             Measurement::Laser(l) => out.push(l),
-            Measurement::Cloud(_) => {
+            Measurement::Cloud(_) | Measurement::Lidar(_) | Measurement::Depth(_) => {
                 return Err(Error::input(
                     path,
                     0,
                     "format",
-                    "holds 3D point clouds, not planar laser scans",
+                    "holds 3D scans, not planar laser scans",
                 ))
             }
             Measurement::Sonar(_) => {
@@ -273,6 +269,8 @@ pub struct LoadReport {
     pub skipped: Vec<Error>,
     /// Facts worth telling the user (e.g. the no-return value chosen).
     pub notes: Vec<String>,
+    /// Facts for a user who asks (`--verbose`).
+    pub details: Vec<String>,
 }
 
 /// Reads (or simulates) one input, with what was skipped.
@@ -286,6 +284,7 @@ pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
         measurements,
         skipped: report.skipped,
         notes: report.notes,
+        details: report.details,
     })
 }
 
@@ -308,13 +307,21 @@ pub fn stream_input(
         None if path.is_dir() => InputFormat::Depth,
         None => detect_format(path, &crate::io::read_prefix(path, 64 * 1024)?)?,
     };
+    if format == InputFormat::Scene {
+        // A 3D scene is simulated and mapped one scan at a time.
+        let text = crate::io::read_text(path)?;
+        if sim::is_3d_scene(&text) {
+            Scene3d::parse(&text, path)?.for_each_scan(sink)?;
+            return Ok(LoadReport::default());
+        }
+    }
     if format == InputFormat::Depth {
         let skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
             sink(Measurement::Cloud(upright(c, opts.up)))
         })?;
         return Ok(LoadReport {
             skipped,
-            notes: Vec::new(),
+            ..Default::default()
         });
     }
     let loaded = read_whole(path, format, opts)?;
@@ -324,6 +331,7 @@ pub fn stream_input(
     Ok(LoadReport {
         skipped: loaded.skipped,
         notes: loaded.notes,
+        details: loaded.details,
     })
 }
 
@@ -338,8 +346,9 @@ fn upright(mut c: PointCloud, up: Up) -> PointCloud {
 }
 
 /// The map an input belongs in, told from its format without reading it
-/// whole: scenes and CARMEN logs are planar, everything else is 3D. An input
-/// whose format cannot be told counts as planar; reading it reports why.
+/// whole: CARMEN logs and scenes without a 3D sensor are planar, everything
+/// else is 3D. An input whose format cannot be told counts as planar;
+/// reading it reports why.
 pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
     if path.is_dir() {
         return Dims::Three;
@@ -348,7 +357,9 @@ pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
         let head = crate::io::read_prefix(path, 64 * 1024).ok()?;
         detect_format(path, &head).ok()
     });
+    let scene_3d = || crate::io::read_text(path).is_ok_and(|t| sim::is_3d_scene(&t));
     match format {
+        Some(InputFormat::Scene) if scene_3d() => Dims::Three,
         None | Some(InputFormat::Scene | InputFormat::Carmen) => Dims::Two,
         Some(_) => Dims::Three,
     }
@@ -404,8 +415,14 @@ fn read_whole(path: &Path, format: InputFormat, opts: &InputOptions) -> Result<L
             l.skipped = skipped;
             Ok(l)
         }
-        InputFormat::Pcd => Ok(clouds(vec![pcd::load_pcd(path)?])),
-        InputFormat::Ply => Ok(clouds(vec![ply::load_ply(path)?])),
+        InputFormat::Pcd => {
+            let limit = opts.max_cloud_bytes.unwrap_or(pcd::DEFAULT_MAX_DATA_BYTES);
+            let d = pcd::load_pcd(path, limit)?;
+            let mut l = clouds(vec![opts.cloud_frame.apply(d.cloud)]);
+            l.details = d.notes;
+            Ok(l)
+        }
+        InputFormat::Ply => Ok(clouds(vec![opts.cloud_frame.apply(ply::load_ply(path)?)])),
         InputFormat::Depth => {
             let (v, skipped) = crate::io::depth::load_depth(path, &opts.depth, opts.skip_bad)?;
             let mut l = clouds(v);
@@ -422,6 +439,10 @@ pub enum Measurement {
     Cloud(PointCloud),
     /// One measurement of a sonar ring: a reading per sonar.
     Sonar(Vec<SonarReading>),
+    /// One turn of a spinning lidar.
+    Lidar(LidarScan),
+    /// One depth camera image.
+    Depth(DepthImage),
 }
 
 impl Measurement {
@@ -433,6 +454,8 @@ impl Measurement {
         let mut scan = match self {
             Measurement::Laser(l) => l.to_scan()?,
             Measurement::Cloud(c) => c.to_scan()?,
+            Measurement::Lidar(l) => l.to_scan()?,
+            Measurement::Depth(d) => d.to_scan()?,
             Measurement::Sonar(readings) => {
                 let mut scan = Scan::default();
                 for r in readings {
@@ -451,11 +474,34 @@ impl Measurement {
         Ok(scan)
     }
 
-    /// The map a measurement belongs in: lasers and sonars are planar, clouds 3D.
+    /// The end points of a 3D measurement as a cloud in its sensor frame,
+    /// for formats that hold end points only; None for planar ones.
+    pub fn to_cloud(&self) -> Option<PointCloud> {
+        match self {
+            Measurement::Cloud(c) => Some(c.clone()),
+            Measurement::Lidar(l) => Some(l.to_cloud()),
+            Measurement::Depth(d) => Some(d.to_cloud()),
+            Measurement::Laser(_) | Measurement::Sonar(_) => None,
+        }
+    }
+
+    /// Readings in the measurement (hits, no-returns and dropped ones alike).
+    pub fn readings(&self) -> usize {
+        match self {
+            Measurement::Laser(l) => l.ranges.len(),
+            Measurement::Cloud(c) => c.points.len(),
+            Measurement::Sonar(s) => s.len(),
+            Measurement::Lidar(l) => l.ranges.len(),
+            Measurement::Depth(d) => d.depth.len(),
+        }
+    }
+
+    /// The map a measurement belongs in: lasers and sonars are planar,
+    /// clouds, lidar scans and depth images 3D.
     pub fn dims(&self) -> Dims {
         match self {
             Measurement::Laser(_) | Measurement::Sonar(_) => Dims::Two,
-            Measurement::Cloud(_) => Dims::Three,
+            Measurement::Cloud(_) | Measurement::Lidar(_) | Measurement::Depth(_) => Dims::Three,
         }
     }
 }
@@ -464,6 +510,30 @@ impl From<LaserScan> for Measurement {
     fn from(l: LaserScan) -> Self {
         Measurement::Laser(l)
     }
+}
+
+/// How many measurements a directory will give, told from its file names
+/// without reading them: a depth frame or a cloud file is one each. None
+/// for anything else.
+pub fn count_measurements(path: &Path, opts: &InputOptions) -> Option<u64> {
+    if !path.is_dir() {
+        return None;
+    }
+    let depth = opts.format == Some(InputFormat::Depth)
+        || path.join(crate::io::depth::INTRINSICS_FILE).is_file();
+    let n = std::fs::read_dir(path)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().to_ascii_lowercase();
+            if depth {
+                name.ends_with(".depth.png")
+            } else {
+                name.ends_with(".pcd") || name.ends_with(".ply")
+            }
+        })
+        .count();
+    Some(n as u64)
 }
 
 /// The `.pcd` and `.ply` files of a directory, sorted by name; under
@@ -502,6 +572,7 @@ fn stream_cloud_dir(
             Ok(l) => {
                 report.skipped.extend(l.skipped);
                 report.notes.extend(l.notes);
+                report.details.extend(l.details);
                 for m in l.measurements {
                     sink(m)?;
                 }

@@ -5,10 +5,11 @@ pub use crate::input::*;
 
 use crate::error::{num, Error, Result};
 use crate::map::Map;
-use crate::mapper::{Backend, Mapper, MapperStats};
+use crate::mapper::{Backend, Mapper, MapperStats, MapperTimes};
 use crate::ray::Scan;
 use crate::sensor::LaserScan;
-use crate::MapConfig;
+use crate::{Dims, MapConfig};
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// What a mapping run did.
@@ -19,6 +20,16 @@ pub struct MapRun {
     pub backend: String,
     /// Wall time of the mapping itself (rays to finished map), without I/O.
     pub elapsed: Duration,
+    /// How much of it went to preparing rays and to the engine.
+    pub times: MapperTimes,
+}
+
+/// The process's peak resident memory so far (Linux: VmHWM), in bytes.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 impl MapRun {
@@ -30,11 +41,11 @@ impl MapRun {
     pub fn summary_line(&self) -> String {
         let s = self.map.summary();
         format!(
-            "{} scans, {} rays ({} dropped) -> {} cells known, {} occupied, {} free; backend {}; {:.3} s, {:.2} M rays/s, {:.1} M cell updates/s",
-            s_int(self.stats.scans),
-            s_int(self.stats.rays),
+            "{}, {} ({} dropped) -> {} known, {} occupied, {} free; backend {}; {:.2} s, {:.2} M rays/s, {:.1} M cell updates/s",
+            count(self.stats.scans, "scan"),
+            count(self.stats.rays, "ray"),
             s_int(self.stats.dropped),
-            s_int(s.known_cells),
+            count(s.known_cells, "cell"),
             s_int(s.occupied_cells),
             s_int(s.free_cells),
             self.backend,
@@ -56,6 +67,240 @@ pub fn s_int(v: u64) -> String {
         out.push(c);
     }
     out
+}
+
+/// "1 scan", "2 scans", "1,234 cells": a count with its noun.
+pub fn count(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{} {noun}s", s_int(n))
+    }
+}
+
+/// `v` rounded to `digits` decimals, for output meant for people and
+/// scripts alike: 50.050000000000004 -> 50.05, -19.900000000000002 -> -19.9.
+pub fn round_to(v: f64, digits: i32) -> f64 {
+    let f = 10f64.powi(digits);
+    let r = (v * f).round() / f;
+    if r == 0.0 {
+        0.0
+    } else {
+        r
+    }
+}
+
+/// What [`map_files`] did: the run, and what reading the inputs reported.
+#[derive(Debug)]
+pub struct FilesRun {
+    pub run: MapRun,
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user, in input order.
+    pub notes: Vec<String>,
+    /// The sensor origin of the first ray mapped, if any.
+    pub first_origin: Option<glam::DVec3>,
+}
+
+/// `occmap map`: the inputs streamed in order into one map on `backend`.
+/// Planar inputs make a 2D map, any 3D input a 3D map (`config.dims` is
+/// replaced). The configuration is checked before any input is read.
+pub fn map_files(
+    paths: &[PathBuf],
+    config: &MapConfig,
+    backend: Backend,
+    opts: &InputOptions,
+) -> Result<FilesRun> {
+    config.validate()?;
+    let dims = if paths.iter().any(|p| input_dims(p, opts) == Dims::Three) {
+        Dims::Three
+    } else {
+        Dims::Two
+    };
+    let config = MapConfig {
+        dims,
+        ..config.clone()
+    };
+    let mut runner = Runner::new(Mapper::new(config, backend)?, None);
+    let (mut skipped, mut notes) = (Vec::new(), Vec::new());
+    for path in paths {
+        // Measurements go to the map as they are read: a long depth
+        // sequence never has to fit in memory.
+        let report = stream_input(path, opts, &mut |m| runner.insert(&m))?;
+        notes.extend(report.notes);
+        skipped.extend(report.skipped);
+    }
+    let first_origin = runner.first_origin();
+    Ok(FilesRun {
+        run: runner.finish()?,
+        skipped,
+        notes,
+        first_origin,
+    })
+}
+
+/// A map file as `occmap info` reads it: the map, and OctoMap's own facts
+/// when the file is a `.bt`.
+#[derive(Clone, Debug)]
+pub struct MapFile {
+    pub map: Map,
+    pub bt: Option<crate::io::bt::BtInfo>,
+}
+
+impl MapFile {
+    /// Reads any map format occmap reads (told by content, not name).
+    pub fn read(path: &Path) -> Result<MapFile> {
+        use crate::io::bt;
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        if bt::is_bt(&bytes) {
+            let tree = bt::decode_bt(&bytes, path)?;
+            let map = tree.to_map(path)?;
+            return Ok(MapFile {
+                map,
+                bt: Some(tree.info),
+            });
+        }
+        Ok(MapFile {
+            map: crate::io::read_map(path)?,
+            bt: None,
+        })
+    }
+
+    /// What `occmap info --json` prints (keys in README.md): the map's
+    /// summary, or for a `.bt` OctoMap's facts with the summary under `map`.
+    pub fn info_json(&self) -> serde_json::Value {
+        let summary = serde_json::to_value(self.map.summary()).unwrap_or_default();
+        match &self.bt {
+            Some(info) => {
+                let mut v = serde_json::to_value(info).unwrap_or_default();
+                v["format"] = "bt".into();
+                v["map"] = summary;
+                v
+            }
+            None => summary,
+        }
+    }
+}
+
+/// How [`save_map`] writes the formats that take options.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SaveOptions {
+    /// .pgm (required for a 3D map) and .npy: the layer holding height z (m).
+    pub slice_z: Option<f64>,
+    /// .npy: log-odds in nats instead of probabilities.
+    pub log_odds: bool,
+    /// .ply and .pcd: the free cells too, not only the occupied ones.
+    pub free: bool,
+}
+
+/// What [`save_map`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Saved {
+    /// The files written: the map, and a sidecar where the format has one.
+    pub files: Vec<PathBuf>,
+    /// A map_server picture's width and height in pixels.
+    pub pixels: Option<(u32, u32)>,
+    /// The layer of a 3D map a .pgm or .npy holds.
+    pub layer: Option<i32>,
+    /// Voxel centres a .ply or .pcd holds.
+    pub points: Option<usize>,
+}
+
+/// The extensions [`save_map`] writes, for messages.
+pub const SAVE_FORMATS: &str = ".occ, .bt, .ot, .pgm, .yaml, .npy, .ply or .pcd";
+
+/// Writes `map` in the format the extension of `path` names: `.occ`, `.bt`
+/// and `.ot` (OctoMap), `.pgm` or `.yaml` (ROS map_server), `.npy`, `.ply`
+/// or `.pcd` (voxel centres). An option that does not apply to the format is
+/// refused, not ignored.
+pub fn save_map(map: &Map, path: &Path, opts: &SaveOptions) -> Result<Saved> {
+    use crate::io;
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let refuse = |flag: &str, what: &str| -> Result<()> {
+        Err(Error::input(
+            path,
+            0,
+            flag,
+            format!("{flag} applies to {what}, not to a .{ext} file"),
+        ))
+    };
+    if opts.slice_z.is_some() && !matches!(ext.as_str(), "pgm" | "yaml" | "npy") {
+        refuse("--slice", ".pgm and .npy exports")?;
+    }
+    if opts.log_odds && ext != "npy" {
+        refuse("--log-odds", ".npy exports")?;
+    }
+    if opts.free && !matches!(ext.as_str(), "ply" | "pcd") {
+        refuse("--free", ".ply and .pcd exports")?;
+    }
+    let layer = opts
+        .slice_z
+        .map(|z| crate::render::layer_of(map, Some(z)))
+        .transpose()?;
+    let mut saved = Saved {
+        files: vec![path.to_path_buf()],
+        pixels: None,
+        layer,
+        points: None,
+    };
+    match ext.as_str() {
+        "bt" => io::bt::write_bt(map, path)?,
+        "ot" => io::ot::write_ot(map, path)?,
+        "occ" => io::occ::write_occ(map, path)?,
+        "pgm" | "yaml" => {
+            if map.config.dims == Dims::Three && layer.is_none() {
+                return Err(Error::input(
+                    path,
+                    0,
+                    "--slice",
+                    "a 3D map exports to map_server one layer at a time: pick it with --slice z=H (m)",
+                ));
+            }
+            let pgm = path.with_extension("pgm");
+            let s = io::pgm::write_map_server(map, &pgm, layer.unwrap_or(0))?;
+            saved.pixels = Some((s.width, s.height));
+            saved.files = vec![pgm.clone(), io::pgm::yaml_path(&pgm)];
+        }
+        "npy" => {
+            let values = if opts.log_odds {
+                io::npy::NpyValues::LogOdds
+            } else {
+                io::npy::NpyValues::Probability
+            };
+            io::npy::write_npy(map, path, values, layer)?;
+            saved.files.push(io::npy::sidecar_path(path));
+        }
+        "ply" | "pcd" => {
+            let format = if ext == "ply" {
+                io::voxels::VoxelFormat::Ply
+            } else {
+                io::voxels::VoxelFormat::Pcd
+            };
+            saved.points = Some(io::voxels::write_voxels(map, path, format, opts.free)?);
+        }
+        _ => {
+            return Err(Error::input(
+                path,
+                0,
+                "extension",
+                format!("unknown export format (expected {SAVE_FORMATS})"),
+            ))
+        }
+    }
+    Ok(saved)
+}
+
+/// "layer z 1.2 to 1.25 m".
+pub fn layer_text(map: &Map, z: i32) -> String {
+    let r = map.config.resolution;
+    format!(
+        "layer z {} to {} m",
+        round_to(z as f64 * r, 6),
+        round_to((z + 1) as f64 * r, 6)
+    )
 }
 
 /// Maps measurements with a new mapper on `backend`.
@@ -115,6 +360,22 @@ impl Runner {
 
     pub fn config(&self) -> &MapConfig {
         &self.config
+    }
+
+    /// More measurements to come than the bar counted so far.
+    pub fn add_total(&mut self, n: u64) {
+        crate::progress::counted(&self.bar, n);
+    }
+
+    /// Shows which input is being read until its scans are counted.
+    pub fn reading(&self, path: &std::path::Path) {
+        let name = path.file_name().unwrap_or(path.as_os_str());
+        crate::progress::reading(&self.bar, &name.to_string_lossy());
+    }
+
+    /// Prints a line on stderr above the progress bar (not into it).
+    pub fn note(&self, line: &str) {
+        self.bar.suspend(|| eprintln!("{line}"));
     }
 
     /// The sensor origin of the first ray mapped, if any.
@@ -179,8 +440,11 @@ impl Runner {
         self.busy += start.elapsed();
         if i.is_multiple_of(16) {
             self.bar.set_position(self.scans);
-            let rate = self.mapper.stats().rays as f64 / self.busy.as_secs_f64().max(1e-9);
-            self.bar.set_message(format!("{:.2} M", rate / 1e6));
+            // A rate needs some time behind it to mean anything.
+            if self.busy.as_secs_f64() > 0.2 {
+                let rate = self.mapper.stats().rays as f64 / self.busy.as_secs_f64();
+                self.bar.set_message(format!("{:.2} M rays/s", rate / 1e6));
+            }
         }
         Ok(())
     }
@@ -188,6 +452,7 @@ impl Runner {
     /// Runs what is left and returns the map.
     pub fn finish(self) -> Result<MapRun> {
         let start = Instant::now();
+        let times = self.mapper.times();
         let (map, stats) = self.mapper.finish()?;
         self.bar.finish_and_clear();
         Ok(MapRun {
@@ -195,6 +460,7 @@ impl Runner {
             stats,
             backend: self.backend,
             elapsed: self.busy + start.elapsed(),
+            times,
         })
     }
 }

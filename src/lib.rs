@@ -9,6 +9,7 @@
 
 pub mod bench;
 mod bench_octomap;
+pub mod compare;
 pub mod config;
 pub mod cpu;
 pub mod engine;
@@ -26,14 +27,17 @@ pub mod mapper;
 pub mod one_d;
 pub mod prob;
 pub mod progress;
+pub mod query;
 pub mod ray;
 pub mod render;
 pub mod sensor;
 pub mod sim;
 pub mod stage;
 
+pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
-pub use map::{compare, CellState, Map, MapDiff};
-pub use mapper::{Backend, Mapper, MapperStats};
+pub use map::{CellState, Map};
+pub use mapper::{Backend, Mapper, MapperStats, MapperTimes};
+pub use query::{Bounds, PointInfo, RayHit};
 pub use ray::{Ray, RayKind, Scan};

@@ -219,7 +219,7 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     // A 3D input (a scan graph log) whose NODE is far out: named by file.
     let glog = "NODE 1e12 0 0 0 0 0\n1 0 0\nNODE 0 0 0 0 0 0\n1 0 0\n";
     std::fs::write(d.join("far.graph.log"), glog).unwrap();
-    let o = occmap(&d, &["map", "far.graph.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "far.graph.log", "--backend", "cpu", "--json"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("far.graph.log"), "{}", text(&o));
     assert!(
@@ -229,7 +229,14 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     );
     let o = occmap(
         &d,
-        &["map", "far.graph.log", "--backend", "cpu", "--skip-bad"],
+        &[
+            "map",
+            "far.graph.log",
+            "--backend",
+            "cpu",
+            "--skip-bad",
+            "--json",
+        ],
     );
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("skipped 1 bad reading"), "{}", text(&o));
@@ -327,7 +334,7 @@ fn a_bom_is_accepted_in_every_text_input() {
     }
     let o = occmap(&d, &["compare", "plain.log.occ", "bom.log.occ", "--exact"]);
     assert!(o.status.success(), "{}", text(&o));
-    let o = occmap(&d, &["map", "bom.graph.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "bom.graph.log", "--backend", "cpu", "--json"]);
     assert!(o.status.success(), "{}", text(&o));
     // Camera intrinsics and poses with a BOM.
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/3d/rgbd_studyroom");
@@ -344,7 +351,15 @@ fn a_bom_is_accepted_in_every_text_input() {
     }
     let o = occmap(
         &d,
-        &["map", "frames", "--backend", "cpu", "--resolution", "0.1"],
+        &[
+            "map",
+            "frames",
+            "--backend",
+            "cpu",
+            "--resolution",
+            "0.1",
+            "--json",
+        ],
     );
     assert!(o.status.success(), "{}", text(&o));
     std::fs::remove_dir_all(&d).unwrap();
@@ -358,7 +373,7 @@ fn control_bytes_are_never_echoed_raw() {
         "FLASER 3 1.0 \x1b[2J 2.0 0 0 0 0 0 0 1 h 1\n",
     )
     .unwrap();
-    let o = occmap(&d, &["map", "c.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "c.log", "--backend", "cpu", "--json"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
     assert!(!t.contains('\x1b'), "raw escape byte in {t:?}");
@@ -371,7 +386,7 @@ fn control_bytes_are_never_echoed_raw() {
         format!("FLASER 1 {long} 0 0 0 0 0 0 1 h 1\n"),
     )
     .unwrap();
-    let o = occmap(&d, &["map", "l.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "l.log", "--backend", "cpu", "--json"]);
     assert!(text(&o).len() < 400, "{}", text(&o));
     std::fs::remove_dir_all(&d).unwrap();
 }
@@ -385,7 +400,7 @@ fn large_numbers_are_printed_short() {
     let d = tmp("numbers");
     let line = "ROBOTLASER1 0 0 1 0.1 1e200 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 1 h 1\n";
     std::fs::write(d.join("r.log"), line.replace("1e200", "-1e200")).unwrap();
-    let o = occmap(&d, &["map", "r.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "r.log", "--backend", "cpu", "--json"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("-1e200"), "{}", text(&o));
     assert!(!text(&o).contains("0000000000"), "{}", text(&o));
@@ -396,7 +411,7 @@ fn large_numbers_are_printed_short() {
 fn angles_that_lose_beam_precision_are_refused() {
     let d = tmp("angles");
     std::fs::write(d.join("t.log"), flaser(0.0, 1e30, "3.0")).unwrap();
-    let o = occmap(&d, &["map", "t.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "t.log", "--backend", "cpu", "--json"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
     assert!(t.contains("t.log:1") && t.contains("field `theta`"), "{t}");
@@ -404,13 +419,16 @@ fn angles_that_lose_beam_precision_are_refused() {
     // ROBOTLASER1 with an angular step of 1e30 over 3 beams.
     let line = "ROBOTLASER1 0 0 1 1e30 30 0 0 3 1 1 1 0 0 0 0 0 0 0 0 0 0 0 0 1 h 1\n";
     std::fs::write(d.join("s.log"), line).unwrap();
-    let o = occmap(&d, &["map", "s.log", "--backend", "cpu"]);
+    let o = occmap(&d, &["map", "s.log", "--backend", "cpu", "--json"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("field `angular_res`"), "{}", text(&o));
     // --skip-bad skips such a line like any other bad one.
     let log = format!("{}{}", flaser(0.0, 1e30, "3.0"), flaser(0.0, 0.0, "3.0"));
     std::fs::write(d.join("m.log"), log).unwrap();
-    let o = occmap(&d, &["map", "m.log", "--backend", "cpu", "--skip-bad"]);
+    let o = occmap(
+        &d,
+        &["map", "m.log", "--backend", "cpu", "--skip-bad", "--json"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     // The library says so too.
     let scan = LaserScan {

@@ -75,7 +75,11 @@ fn a_bzip2_log_is_streamed_in_bounded_memory() {
     let d = tmp("stream");
     let log = d.join("big.log.bz2");
     bz2_log(&log, 24);
-    let (code, rss, err) = run_measured(&d, &["map", "big.log.bz2", "--backend", "cpu"], &[]);
+    let (code, rss, err) = run_measured(
+        &d,
+        &["map", "big.log.bz2", "--backend", "cpu", "--json"],
+        &[],
+    );
     assert_eq!(code, 0, "{err}");
     // Held whole, the 24 MB text alone would take 24 MB (it took 4x the
     // log's size before); streamed, the process stays far below.
@@ -84,7 +88,11 @@ fn a_bzip2_log_is_streamed_in_bounded_memory() {
 
     // Past the decompression limit: an input error naming the limit.
     let env = [("OCCMAP_MAX_DECOMPRESSED_BYTES", "1M")];
-    let (code, _, err) = run_measured(&d, &["map", "big.log.bz2", "--backend", "cpu"], &env);
+    let (code, _, err) = run_measured(
+        &d,
+        &["map", "big.log.bz2", "--backend", "cpu", "--json"],
+        &env,
+    );
     assert_eq!(code, 2, "{err}");
     assert!(
         err.contains("big.log.bz2") && err.contains("OCCMAP_MAX_DECOMPRESSED_BYTES"),
@@ -92,7 +100,11 @@ fn a_bzip2_log_is_streamed_in_bounded_memory() {
     );
     // A malformed limit is refused, not ignored.
     let env = [("OCCMAP_MAX_DECOMPRESSED_BYTES", "lots")];
-    let (code, _, err) = run_measured(&d, &["map", "big.log.bz2", "--backend", "cpu"], &env);
+    let (code, _, err) = run_measured(
+        &d,
+        &["map", "big.log.bz2", "--backend", "cpu", "--json"],
+        &env,
+    );
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("OCCMAP_MAX_DECOMPRESSED_BYTES"), "{err}");
     std::fs::remove_dir_all(&d).unwrap();
@@ -109,7 +121,7 @@ fn the_beam_limit_is_configurable() {
     .unwrap();
     let (code, _, err) = run_measured(
         &d,
-        &["map", "l.log", "--backend", "cpu"],
+        &["map", "l.log", "--backend", "cpu", "--json"],
         &[("OCCMAP_MAX_BEAMS", "100")],
     );
     assert_eq!(code, 2, "{err}");
@@ -117,7 +129,7 @@ fn the_beam_limit_is_configurable() {
         err.contains("l.log:1") && err.contains("OCCMAP_MAX_BEAMS") && err.contains("100"),
         "{err}"
     );
-    let (code, _, err) = run_measured(&d, &["map", "l.log", "--backend", "cpu"], &[]);
+    let (code, _, err) = run_measured(&d, &["map", "l.log", "--backend", "cpu", "--json"], &[]);
     assert_eq!(code, 0, "{err}");
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -2,72 +2,67 @@
 
 use super::args::parse_slice;
 use clap::Args;
-use occmap::{Error, Result};
-use std::path::{Path, PathBuf};
+use occmap::job::{layer_text, s_int, save_map, SaveOptions};
+use occmap::Result;
+use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ExportArgs {
+    /// Map to read (any format occmap reads: .occ, .bt, .ot).
     pub map: PathBuf,
+    /// File to write; its extension picks the format: .occ, .bt, .ot,
+    /// .pgm or .yaml (map_server), .npy, .ply or .pcd (voxel centres).
     pub output: PathBuf,
-    /// Layer of a 3D map for .pgm, e.g. `z=1.2` (metres); default layer 0.
-    #[arg(long, value_parser = parse_slice)]
+    /// One horizontal layer of a 3D map, the one holding height H (m), e.g.
+    /// `z=1.2`: for .pgm (required for a 3D map) and .npy (a 2D array).
+    #[arg(long, value_parser = parse_slice, value_name = "z=H")]
     pub slice: Option<f64>,
     /// .npy: write log-odds (nats) instead of probabilities.
     #[arg(long)]
     pub log_odds: bool,
+    /// .ply / .pcd: also write the free cells (each point has its
+    /// probability; occupied cells are those above the map's threshold).
+    #[arg(long)]
+    pub free: bool,
 }
 
 pub fn run(a: ExportArgs) -> Result<i32> {
-    export(&a.map, &a.output, a.slice, a.log_odds)
-}
-
-/// `occmap export`: the output's extension picks the writer.
-fn export(input: &Path, output: &Path, slice: Option<f64>, log_odds: bool) -> Result<i32> {
-    use occmap::io;
-    let m = io::read_map(input)?;
-    let ext = output
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    match ext.as_str() {
-        "bt" => io::bt::write_bt(&m, output)?,
-        "occ" => io::occ::write_occ(&m, output)?,
-        "pgm" | "yaml" => {
-            let pgm = output.with_extension("pgm");
-            let layer = occmap::render::layer_of(&m, slice)?;
-            let s = io::pgm::write_map_server(&m, &pgm, layer)?;
-            println!(
-                "wrote {} ({} x {} pixels) and {}",
-                pgm.display(),
-                s.width,
-                s.height,
-                io::pgm::yaml_path(&pgm).display()
-            );
-            return Ok(0);
-        }
-        "npy" => {
-            let values = if log_odds {
-                io::npy::NpyValues::LogOdds
+    let m = occmap::io::read_map(&a.map)?;
+    let opts = SaveOptions {
+        slice_z: a.slice,
+        log_odds: a.log_odds,
+        free: a.free,
+    };
+    let saved = save_map(&m, &a.output, &opts)?;
+    let layer = |before: &str, after: &str| {
+        saved.layer.map_or(String::new(), |z| {
+            format!("{before}{}{after}", layer_text(&m, z))
+        })
+    };
+    match (saved.pixels, saved.points, saved.files.as_slice()) {
+        (Some((w, h)), _, [pgm, yaml]) => println!(
+            "wrote {} ({w} x {h} pixels{}) and {}",
+            pgm.display(),
+            layer(", ", ""),
+            yaml.display()
+        ),
+        (_, Some(n), [f]) => println!(
+            "wrote {} ({} centres of {} cells)",
+            f.display(),
+            s_int(n as u64),
+            if a.free {
+                "occupied and free"
             } else {
-                io::npy::NpyValues::Probability
-            };
-            io::npy::write_npy(&m, output, values)?;
-            println!(
-                "wrote {} and {}",
-                output.display(),
-                io::npy::sidecar_path(output).display()
-            );
-            return Ok(0);
-        }
-        _ => {
-            return Err(Error::input(
-                output,
-                0,
-                "extension",
-                "unknown export format (expected .bt, .pgm, .yaml, .npy or .occ)",
-            ))
-        }
+                "occupied"
+            }
+        ),
+        (_, _, [f, sidecar]) => println!(
+            "wrote {}{} and {}",
+            f.display(),
+            layer(" (", ")"),
+            sidecar.display()
+        ),
+        _ => println!("wrote {}", a.output.display()),
     }
-    println!("wrote {}", output.display());
     Ok(0)
 }

@@ -32,22 +32,50 @@ pub fn run(a: InfoArgs) -> Result<i32> {
     } else {
         None
     };
+    // A .ot: its node counts, then the map.
+    let ot = if occmap::io::ot::is_ot(&bytes) {
+        Some(occmap::io::ot::decode_ot(&bytes, &path)?)
+    } else {
+        None
+    };
     // A tree too large to expand is still reported: its own facts, no map.
-    let m = match &bt {
-        Some(t) if !t.expands() => None,
-        Some(t) => Some(t.to_map(&path)?),
-        None => Some(occmap::io::read_map(&path)?),
+    let m = match (&bt, &ot) {
+        (Some(t), _) if !t.expands() => None,
+        (Some(t), _) => Some(t.to_map(&path)?),
+        (_, Some(t)) => Some(t.to_map(&path)?),
+        _ => Some(occmap::io::read_map(&path)?),
     };
     let s = m.as_ref().map(|m| m.summary());
+    let summary = |s: &Option<occmap::map::MapSummary>| match s {
+        Some(s) => summary_json(s),
+        None => serde_json::Value::Null,
+    };
     if json {
         let v = match &bt {
             Some(t) => {
                 let mut v = serde_json::to_value(&t.info).map_err(json_err)?;
                 v["format"] = "bt".into();
-                v["map"] = serde_json::to_value(&s).map_err(json_err)?;
+                v["map"] = summary(&s);
+                for k in ["bounds_min", "bounds_max"] {
+                    v[k] = rounded(&v[k], 9);
+                }
+                // Sums of leaf volumes: float noise below a cubic millimetre.
+                for k in ["occupied_volume_m3", "free_volume_m3"] {
+                    v[k] = rounded(&v[k], 6);
+                }
                 v
             }
-            None => serde_json::to_value(&s).map_err(json_err)?,
+            None => match &ot {
+                Some(t) => serde_json::json!({
+                    "format": "ot",
+                    "resolution": t.resolution,
+                    "nodes": t.nodes,
+                    "inner_nodes": t.inner_nodes,
+                    "leaves": t.leaves.len(),
+                    "map": summary(&s),
+                }),
+                None => summary(&s),
+            },
         };
         print_json(&v);
     } else {
@@ -77,30 +105,62 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 ),
             }
         }
-        if let Some(s) = &s {
-            print_summary(s);
+        if let Some(t) = &ot {
+            println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
+            println!(
+                "  nodes           {} ({} inner, {} leaves)",
+                job::s_int(t.nodes),
+                job::s_int(t.inner_nodes),
+                job::s_int(t.leaves.len() as u64)
+            );
+            println!("  as an occmap map:");
+        }
+        let Some(s) = s else {
+            return Ok(0);
+        };
+        let dims = match s.dims {
+            occmap::Dims::Two => "2D",
+            occmap::Dims::Three => "3D",
+        };
+        println!("  resolution      {} m, {dims}", s.resolution);
+        println!(
+            "  bricks          {} of {} cells each",
+            job::s_int(s.bricks as u64),
+            job::s_int(s.cells_per_brick as u64)
+        );
+        println!("  known cells     {}", job::s_int(s.known_cells));
+        println!("  occupied cells  {}", job::s_int(s.occupied_cells));
+        println!("  free cells      {}", job::s_int(s.free_cells));
+        println!("  memory          {} bytes", job::s_int(s.memory_bytes));
+        match (s.bounds_min, s.bounds_max) {
+            (Some(lo), Some(hi)) => println!(
+                "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
+                lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
+            ),
+            _ => println!("  bounds          (empty map)"),
         }
     }
     Ok(0)
 }
 
-fn print_summary(s: &occmap::map::MapSummary) {
-    println!("  resolution      {} m ({:?})", s.resolution, s.dims);
-    println!(
-        "  bricks          {} of {} cells",
-        job::s_int(s.bricks as u64),
-        s.cells_per_brick
-    );
-    println!("  known cells     {}", job::s_int(s.known_cells));
-    println!("  occupied cells  {}", job::s_int(s.occupied_cells));
-    println!("  free cells      {}", job::s_int(s.free_cells));
-    println!("  memory          {} bytes", job::s_int(s.memory_bytes));
-    match (s.bounds_min, s.bounds_max) {
-        (Some(lo), Some(hi)) => println!(
-            "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
-            lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
-        ),
-        _ => println!("  bounds          (empty map)"),
+/// A map's summary as JSON, its bounds rounded to what a cell edge means
+/// (no float noise such as 50.050000000000004).
+pub fn summary_json(s: &occmap::map::MapSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap_or_default();
+    for k in ["bounds_min", "bounds_max"] {
+        v[k] = rounded(&v[k], 9);
+    }
+    v
+}
+
+/// Numbers (or arrays of them) rounded to `digits` decimals; anything else as is.
+fn rounded(v: &serde_json::Value, digits: i32) -> serde_json::Value {
+    match v {
+        serde_json::Value::Array(a) => a.iter().map(|x| rounded(x, digits)).collect(),
+        serde_json::Value::Number(n) => n
+            .as_f64()
+            .map_or(v.clone(), |f| job::round_to(f, digits).into()),
+        _ => v.clone(),
     }
 }
 

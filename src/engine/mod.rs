@@ -27,8 +27,9 @@ use crate::key::BrickKey;
 use crate::map::MapLayers;
 use crate::stage::{brick_hash, key_of_words, BatchInput, EMPTY, ENTRY_WORDS};
 
-/// What the mapper needs from an executor.
-pub trait Engine {
+/// What the mapper needs from an executor. `Send`, so a mapper can work on
+/// another thread (the Python bindings map with the GIL released).
+pub trait Engine: Send {
     /// Runs one batch through every stage.
     fn run(&mut self, batch: &BatchInput) -> Result<()>;
     /// The map so far: the brick of each slot, and the slot-major layers.
@@ -66,10 +67,11 @@ impl Capacity {
         c
     }
 
-    /// Twice this capacity (after an overflow).
-    pub fn doubled(self) -> Capacity {
+    /// The capacity after an overflow: eight times as large, so a batch
+    /// that adds many bricks to a small map runs `bricks` again few times.
+    pub fn after_overflow(self) -> Capacity {
         Capacity {
-            slots: self.slots * 2,
+            slots: self.slots.saturating_mul(8),
         }
     }
 }

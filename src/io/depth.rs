@@ -4,10 +4,12 @@
 //!
 //! A pixel (u, v) with raw depth d > 0 is the camera-frame point (x right,
 //! y down, z forward) `z = d * scale, x = (u - cx) z / fx, y = (v - cy) z / fy`,
-//! as the dataset's own fusion code back-projects (see [`backproject`]). Raw 0 is "no reading"; depths past `trunc` are dropped.
+//! as the dataset's own fusion code back-projects (the camera sensor's
+//! [`Intrinsics::backproject`], the one formula). Raw 0 is "no reading"; depths past `trunc` are dropped.
 
 use super::pose::{pose_file_beside, read_pose_matrix};
 use crate::error::{Error, Result};
+pub use crate::sensor::Intrinsics;
 use crate::sensor::PointCloud;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -30,15 +32,6 @@ impl Default for DepthOptions {
             stride: 1,
         }
     }
-}
-
-/// Pinhole intrinsics.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Intrinsics {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
 }
 
 pub const INTRINSICS_FILE: &str = "camera-intrinsics.txt";
@@ -71,31 +64,28 @@ pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
         cx: k[2],
         cy: k[5],
     };
-    if !(ki.fx.is_finite()
-        && ki.fy.is_finite()
-        && ki.fx > 0.0
-        && ki.fy > 0.0
-        && ki.cx.is_finite()
-        && ki.cy.is_finite())
-    {
-        return Err(Error::input(
-            path,
-            0,
-            "K",
-            format!("focal lengths must be finite and > 0: {ki:?}"),
-        ));
-    }
+    ki.validate()
+        .map_err(|e| Error::input(path, 0, "K", e.to_string()))?;
     Ok(ki)
 }
 
-/// The camera-frame point of pixel (u, v) at depth z (metres), as 3DMatch's
-/// own TSDF fusion back-projects: `x = (u - cx) z / fx`.
-pub fn backproject(k: &Intrinsics, u: u32, v: u32, z: f64) -> DVec3 {
-    DVec3::new(
-        (u as f64 - k.cx) * z / k.fx,
-        (v as f64 - k.cy) * z / k.fy,
-        z,
-    )
+impl DepthOptions {
+    /// Scale finite and > 0, trunc (if any) > 0, stride >= 1.
+    pub fn check(&self) -> Result<()> {
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            return Err(Error::Invalid {
+                what: "depth scale",
+                reason: format!("{} must be finite and > 0", self.scale),
+            });
+        }
+        if self.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || self.stride == 0 {
+            return Err(Error::Invalid {
+                what: "depth options",
+                reason: format!("trunc must be > 0 and stride >= 1: {self:?}"),
+            });
+        }
+        Ok(())
+    }
 }
 
 /// The depth PNGs of a directory (sorted), or the one given.
@@ -149,18 +139,7 @@ pub fn for_each_frame(
     skip_bad: bool,
     mut f: impl FnMut(PointCloud) -> Result<()>,
 ) -> Result<Vec<Error>> {
-    if !(opts.scale.is_finite() && opts.scale > 0.0) {
-        return Err(Error::Invalid {
-            what: "depth scale",
-            reason: format!("{} must be finite and > 0", opts.scale),
-        });
-    }
-    if opts.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || opts.stride == 0 {
-        return Err(Error::Invalid {
-            what: "depth options",
-            reason: format!("trunc must be > 0 and stride >= 1: {opts:?}"),
-        });
-    }
+    opts.check()?;
     let (dir, list) = frames(path)?;
     let k = read_intrinsics(&dir.join(INTRINSICS_FILE))?;
     let mut skipped = Vec::new();
@@ -172,6 +151,32 @@ pub fn for_each_frame(
         }
     }
     Ok(skipped)
+}
+
+/// The camera-frame points of a `w` x `h` depth image: `depth(u, v)` is a
+/// pixel's depth in metres, None where it has no reading. Every
+/// `opts.stride`-th pixel is used; depths past `opts.trunc` are dropped.
+pub fn depth_points(
+    w: u32,
+    h: u32,
+    k: &Intrinsics,
+    opts: &DepthOptions,
+    depth: impl Fn(u32, u32) -> Option<f64>,
+) -> Vec<DVec3> {
+    let stride = opts.stride.max(1) as usize;
+    let mut points = Vec::with_capacity((w as usize * h as usize) / stride.pow(2));
+    for v in (0..h).step_by(stride) {
+        for u in (0..w).step_by(stride) {
+            let Some(z) = depth(u, v) else {
+                continue;
+            };
+            if opts.trunc.is_some_and(|t| z > t) {
+                continue;
+            }
+            points.push(k.backproject(u, v, z));
+        }
+    }
+    points
 }
 
 /// One frame: its PNG (must be 16-bit greyscale) and its pose file.
@@ -193,20 +198,10 @@ pub fn load_frame(png: &Path, k: &Intrinsics, opts: &DepthOptions) -> Result<Poi
     };
     let pose = read_pose_matrix(&pose_file_beside(png))?;
     let (w, h) = depth.dimensions();
-    let mut points = Vec::with_capacity((w as usize * h as usize) / (opts.stride as usize).pow(2));
-    for v in (0..h).step_by(opts.stride as usize) {
-        for u in (0..w).step_by(opts.stride as usize) {
-            let d = depth.get_pixel(u, v).0[0];
-            if d == 0 {
-                continue;
-            }
-            let z = d as f64 * opts.scale;
-            if opts.trunc.is_some_and(|t| z > t) {
-                continue;
-            }
-            points.push(backproject(k, u, v, z));
-        }
-    }
+    let points = depth_points(w, h, k, opts, |u, v| {
+        let d = depth.get_pixel(u, v).0[0];
+        (d != 0).then_some(d as f64 * opts.scale)
+    });
     Ok(PointCloud {
         points,
         sensor_origin: DVec3::ZERO,

@@ -107,6 +107,10 @@ pub fn write_map_server(map: &Map, pgm: &Path, layer: i32) -> Result<MapServerMa
 pub fn map_server_yaml(image: &str, resolution: f64, origin: [f64; 3]) -> String {
     format!(
         "image: {image}\nresolution: {resolution}\norigin: [{}, {}, {}]\nnegate: 0\noccupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\nmode: trinary\n",
-        origin[0], origin[1], origin[2]
+        // Cell corners are multiples of the resolution: no float noise
+        // such as -19.900000000000002.
+        crate::job::round_to(origin[0], 9),
+        crate::job::round_to(origin[1], 9),
+        crate::job::round_to(origin[2], 9)
     )
 }
