@@ -121,12 +121,18 @@ pub fn map_files(
         dims,
         ..config.clone()
     };
+    let opts = &InputOptions {
+        reach: opts.reach.or(Some(pose_reach(&config))),
+        ..opts.clone()
+    };
     let mut runner = Runner::new(Mapper::new(config, backend)?, None);
     let (mut skipped, mut notes) = (Vec::new(), Vec::new());
     for path in paths {
         // Measurements go to the map as they are read: a long depth
         // sequence never has to fit in memory.
-        let report = stream_input(path, opts, &mut |m| runner.insert(&m))?;
+        let report = stream_input(path, opts, &mut |m| {
+            runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
+        })?;
         notes.extend(report.notes);
         skipped.extend(report.skipped);
     }
@@ -426,6 +432,26 @@ impl Runner {
         }
         self.busy += start.elapsed();
         Ok(scan)
+    }
+
+    /// Maps one measurement of `path`. A reading the mapper cannot take (a
+    /// pose beyond the map's reach) is a bad reading like one that does not
+    /// parse: pushed to `skipped` under `skip_bad`, else an error naming the file.
+    pub fn insert_checked(
+        &mut self,
+        m: &Measurement,
+        path: &Path,
+        skip_bad: bool,
+        skipped: &mut Vec<Error>,
+    ) -> Result<()> {
+        match self.rays_of(m) {
+            Ok(scan) => self.insert_rays(&scan),
+            Err(e) if skip_bad => {
+                skipped.push(in_file(path, e));
+                Ok(())
+            }
+            Err(e) => Err(in_file(path, e)),
+        }
     }
 
     /// Maps rays that [`Runner::rays_of`] made.

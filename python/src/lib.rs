@@ -35,7 +35,7 @@ fn py_err(e: Error) -> PyErr {
         Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
             PyFileNotFoundError::new_err(msg)
         }
-        Error::Io { .. } => PyOSError::new_err(msg),
+        Error::Io { .. } | Error::Write { .. } => PyOSError::new_err(msg),
         Error::OutOfMemory(_) => PyMemoryError::new_err(msg),
         Error::GpuLimit(_) | Error::NoGpu(_) | Error::Gpu(_) | Error::Internal(_) => {
             PyRuntimeError::new_err(msg)
@@ -1125,6 +1125,7 @@ fn map_files(
             no_return,
             pose: parse("pose", pose)?,
             skip_bad,
+            reach: None,
         },
         depth: DepthOptions {
             scale: depth_scale,

@@ -83,7 +83,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
                 runner.add_total(n);
             }
             job::stream_input(path, &opts, &mut |m| {
-                feed(&mut runner, &m, path, opts.skip_bad, &mut skipped)
+                runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
             })?
         } else {
             let l = job::load_input(path, &opts)?;
@@ -95,7 +95,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
             print_notes(&runner, &report, input.verbose);
             runner.add_total(l.measurements.len() as u64);
             for m in &l.measurements {
-                feed(&mut runner, m, path, opts.skip_bad, &mut skipped)?;
+                runner.insert_checked(m, path, opts.skip_bad, &mut skipped)?;
             }
             skipped.extend(report.skipped);
             continue;
@@ -198,26 +198,6 @@ fn print_notes(runner: &job::Runner, report: &job::LoadReport, verbose: bool) {
         for n in &report.details {
             runner.note(&format!("occmap: {n}"));
         }
-    }
-}
-
-/// Maps one measurement of `path`. A reading the mapper cannot take (a pose
-/// beyond the map's reach) is a bad reading like one that does not parse:
-/// skipped and counted under `--skip-bad`, else an error naming the file.
-fn feed(
-    runner: &mut job::Runner,
-    m: &job::Measurement,
-    path: &Path,
-    skip_bad: bool,
-    skipped: &mut Vec<occmap::Error>,
-) -> Result<()> {
-    match runner.rays_of(m) {
-        Ok(scan) => runner.insert_rays(&scan),
-        Err(e) if skip_bad => {
-            skipped.push(job::in_file(path, e));
-            Ok(())
-        }
-        Err(e) => Err(job::in_file(path, e)),
     }
 }
 
