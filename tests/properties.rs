@@ -10,6 +10,14 @@ use occmap::io::{bt, occ};
 use occmap::{Backend, CellState, Dims, Map, MapConfig, Mapper, Policy, Scan, SensorModel};
 use proptest::prelude::*;
 
+/// `default` cases, or `PROPTEST_CASES` for a longer run.
+fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 /// A random valid config: resolution, dims, policy, model, ranges, counts.
 fn config() -> impl Strategy<Value = MapConfig> {
     (
@@ -72,7 +80,7 @@ fn assert_exact(a: &Map, b: &Map) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(16))]
+    #![proptest_config(ProptestConfig::with_cases(cases(16)))]
 
     #[test]
     fn gpu_map_equals_cpu_map(config in config(), seed in any::<u64>(), n in 1usize..6, rays in 1usize..60) {
@@ -84,7 +92,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(cases(64)))]
 
     #[test]
     fn batch_size_and_splitting_never_change_a_per_scan_map(
