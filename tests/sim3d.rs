@@ -902,6 +902,7 @@ fn simulate_writes_a_pcd_directory_with_viewpoints() {
         }
     }
     // The directory maps as a 3D input.
+    let mapped = dir.join("dir.occ");
     ok(&occmap_cli(&[
         "map",
         &out,
@@ -909,7 +910,13 @@ fn simulate_writes_a_pcd_directory_with_viewpoints() {
         "0.1",
         "--backend",
         "cpu",
+        "-o",
+        mapped.to_str().unwrap(),
     ]));
+    assert_eq!(
+        occmap::io::read_map(&mapped).unwrap().config.dims,
+        Dims::Three
+    );
     // Wrong outputs are refused with the reason.
     let o = occmap_cli(&["simulate", "scenes/room-lidar.toml", "-o", "x.log"]);
     assert_eq!(o.status.code(), Some(2));
@@ -980,7 +987,7 @@ fn bad_3d_scene_on_the_command_line() {
         line_of(&bad, "radius")
     );
     for args in [
-        vec!["map", f.to_str().unwrap()],
+        vec!["map", f.to_str().unwrap(), "-o", "x.occ"],
         vec!["simulate", f.to_str().unwrap(), "-o", "x.graph"],
     ] {
         let o = occmap_cli(&args);

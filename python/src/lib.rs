@@ -77,9 +77,11 @@ fn parse_format(v: &str) -> PyResult<InputFormat> {
         "pcd" => InputFormat::Pcd,
         "ply" => InputFormat::Ply,
         "depth" => InputFormat::Depth,
-        _ => return Err(PyValueError::new_err(format!(
+        _ => {
+            return Err(PyValueError::new_err(format!(
             "invalid format: `{v}` (expected scene, carmen, graph, graph-log, pcd, ply or depth)"
-        ))),
+        )))
+        }
     })
 }
 
