@@ -168,16 +168,49 @@ impl MapFile {
     /// What `occmap info --json` prints (keys in README.md): the map's
     /// summary, or for a `.bt` OctoMap's facts with the summary under `map`.
     pub fn info_json(&self) -> serde_json::Value {
-        let summary = serde_json::to_value(self.map.summary()).unwrap_or_default();
-        match &self.bt {
-            Some(info) => {
-                let mut v = serde_json::to_value(info).unwrap_or_default();
-                v["format"] = "bt".into();
-                v["map"] = summary;
-                v
+        info_json(&self.map, self.bt.as_ref())
+    }
+}
+
+/// `occmap info --json` of a map (keys in README.md), with OctoMap's facts
+/// first when it came from a `.bt`; numbers rounded to what they mean.
+pub fn info_json(map: &Map, bt: Option<&crate::io::bt::BtInfo>) -> serde_json::Value {
+    let summary = summary_json(&map.summary());
+    match bt {
+        Some(info) => {
+            let mut v = serde_json::to_value(info).unwrap_or_default();
+            v["format"] = "bt".into();
+            v["map"] = summary;
+            for k in ["bounds_min", "bounds_max"] {
+                v[k] = rounded(&v[k], 9);
             }
-            None => summary,
+            // Sums of leaf volumes: float noise below a cubic millimetre.
+            for k in ["occupied_volume_m3", "free_volume_m3"] {
+                v[k] = rounded(&v[k], 6);
+            }
+            v
         }
+        None => summary,
+    }
+}
+
+/// A map summary as JSON, bounds rounded to a nanometre (float noise off).
+pub fn summary_json(s: &crate::map::MapSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap_or_default();
+    for k in ["bounds_min", "bounds_max"] {
+        v[k] = rounded(&v[k], 9);
+    }
+    v
+}
+
+/// Numbers (or arrays of them) rounded to `digits` decimals; anything else as is.
+pub fn rounded(v: &serde_json::Value, digits: i32) -> serde_json::Value {
+    match v {
+        serde_json::Value::Array(a) => a.iter().map(|x| rounded(x, digits)).collect(),
+        serde_json::Value::Number(n) => {
+            n.as_f64().map_or(v.clone(), |f| round_to(f, digits).into())
+        }
+        _ => v.clone(),
     }
 }
 

@@ -123,7 +123,7 @@ def test_bad_depth_images():
         m.insert_depth(np.zeros((2, 3, 4), dtype=np.uint16), K, pose)
     with pytest.raises(ValueError, match=r"K must have shape \(3, 3\)"):
         m.insert_depth(depth, np.eye(4), pose)
-    with pytest.raises(ValueError, match="K: focal lengths"):
+    with pytest.raises(ValueError, match="K: invalid camera.fx"):
         m.insert_depth(depth, np.diag([0.0, 50.0, 1.0]), pose)
     with pytest.raises(ValueError, match=r"pose must have shape \(4, 4\)"):
         m.insert_depth(depth, K, np.eye(3))

@@ -1,6 +1,6 @@
 //! `occmap info`: facts about a map file, or about the GPU adapters.
 
-use super::output::{json_err, print_json};
+use super::output::print_json;
 use clap::Args;
 use occmap::job;
 use occmap::{Error, Result};
@@ -45,31 +45,16 @@ pub fn run(a: InfoArgs) -> Result<i32> {
     };
     let s = m.summary();
     if json {
-        let v = match &bt {
-            Some(t) => {
-                let mut v = serde_json::to_value(&t.info).map_err(json_err)?;
-                v["format"] = "bt".into();
-                v["map"] = summary_json(&s);
-                for k in ["bounds_min", "bounds_max"] {
-                    v[k] = rounded(&v[k], 9);
-                }
-                // Sums of leaf volumes: float noise below a cubic millimetre.
-                for k in ["occupied_volume_m3", "free_volume_m3"] {
-                    v[k] = rounded(&v[k], 6);
-                }
-                v
-            }
-            None => match &ot {
-                Some(t) => serde_json::json!({
-                    "format": "ot",
-                    "resolution": t.resolution,
-                    "nodes": t.nodes,
-                    "inner_nodes": t.inner_nodes,
-                    "leaves": t.leaves.len(),
-                    "map": summary_json(&s),
-                }),
-                None => summary_json(&s),
-            },
+        let v = match &ot {
+            Some(t) => serde_json::json!({
+                "format": "ot",
+                "resolution": t.resolution,
+                "nodes": t.nodes,
+                "inner_nodes": t.inner_nodes,
+                "leaves": t.leaves.len(),
+                "map": job::summary_json(&s),
+            }),
+            None => job::info_json(&m, bt.as_ref().map(|t| &t.info)),
         };
         print_json(&v);
     } else {
@@ -125,27 +110,6 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         }
     }
     Ok(0)
-}
-
-/// A map's summary as JSON, its bounds rounded to what a cell edge means
-/// (no float noise such as 50.050000000000004).
-pub fn summary_json(s: &occmap::map::MapSummary) -> serde_json::Value {
-    let mut v = serde_json::to_value(s).unwrap_or_default();
-    for k in ["bounds_min", "bounds_max"] {
-        v[k] = rounded(&v[k], 9);
-    }
-    v
-}
-
-/// Numbers (or arrays of them) rounded to `digits` decimals; anything else as is.
-fn rounded(v: &serde_json::Value, digits: i32) -> serde_json::Value {
-    match v {
-        serde_json::Value::Array(a) => a.iter().map(|x| rounded(x, digits)).collect(),
-        serde_json::Value::Number(n) => n
-            .as_f64()
-            .map_or(v.clone(), |f| job::round_to(f, digits).into()),
-        _ => v.clone(),
-    }
 }
 
 fn gpu_info(json: bool) -> Result<i32> {

@@ -142,7 +142,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     if json {
         print_json(&serde_json::json!({
             "stats": run.stats,
-            "map": super::info::summary_json(&run.map.summary()),
+            "map": job::summary_json(&run.map.summary()),
             "backend": run.backend,
             "seconds": job::round_to(run.elapsed.as_secs_f64(), 3),
             "rays_per_second": run.rays_per_second().round(),
