@@ -90,7 +90,9 @@ def test_cells_bounds_info(intel, intel_file, cli):
     assert len(free) == info["free_cells"] and (fp <= 0.5).all()
     assert len(intel.cells("known")[0]) == info["known_cells"]
     lo, hi = intel.bounds()
-    assert list(lo) == info["bounds_min"] and list(hi) == info["bounds_max"]
+    # info rounds its bounds to a nanometre; bounds() is the exact arithmetic.
+    assert list(lo) == pytest.approx(info["bounds_min"], abs=1e-9)
+    assert list(hi) == pytest.approx(info["bounds_max"], abs=1e-9)
     # A box: only cells inside it, and all of them.
     box = ((-8.0, -17.0, 0.0), (-7.0, -16.0, 0.0))
     inside, _ = intel.cells("known", box=box)
