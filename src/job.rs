@@ -443,8 +443,10 @@ impl Runner {
     }
 
     /// Runs what is left and returns the map.
-    pub fn finish(self) -> Result<MapRun> {
+    pub fn finish(mut self) -> Result<MapRun> {
         let start = Instant::now();
+        // The last batch runs here: flush first so its time is counted.
+        self.mapper.flush()?;
         let times = self.mapper.times();
         let (map, stats) = self.mapper.finish()?;
         self.bar.finish_and_clear();
