@@ -118,12 +118,7 @@ impl CpuEngine {
     fn run_bricks(&mut self, batch: &BatchInput) -> Result<Params> {
         loop {
             self.batch += 1;
-            let params = Params {
-                batch: self.batch,
-                table_mask: self.capacity.table_mask(),
-                max_slots: self.capacity.slots,
-                ..batch.params
-            };
+            let params = self.capacity.bricks_params(self.batch, &batch.params);
             self.counters[COUNTER_BATCH_BRICKS].store(0, Relaxed);
             self.counters[COUNTER_OVERFLOW].store(0, Relaxed);
             let b = BrickBuffers {

@@ -25,7 +25,7 @@ pub mod cpu;
 use crate::error::Result;
 use crate::key::BrickKey;
 use crate::map::MapLayers;
-use crate::stage::{brick_hash, key_of_words, BatchInput, EMPTY, ENTRY_WORDS};
+use crate::stage::{brick_hash, key_of_words, BatchInput, Params, EMPTY, ENTRY_WORDS};
 
 /// What the mapper needs from an executor. `Send`, so a mapper can work on
 /// another thread (the Python bindings map with the GIL released).
@@ -65,6 +65,16 @@ impl Capacity {
             c.slots *= 2;
         }
         c
+    }
+
+    /// The `bricks` params of batch number `batch` on a table of this capacity.
+    pub fn bricks_params(self, batch: u32, base: &Params) -> Params {
+        Params {
+            batch,
+            table_mask: self.table_mask(),
+            max_slots: self.slots,
+            ..*base
+        }
     }
 
     /// The capacity after an overflow: eight times as large, so a batch

@@ -240,12 +240,7 @@ impl GpuEngine {
         let ctx = self.ctx.clone();
         loop {
             self.batch += 1;
-            let params = Params {
-                batch: self.batch,
-                table_mask: self.capacity.table_mask(),
-                max_slots: self.capacity.slots,
-                ..batch.params
-            };
+            let params = self.capacity.bricks_params(self.batch, &batch.params);
             self.write_counters([self.slots, 0, 0]);
             for chunk in batch.rays.chunks(self.chunk_rays()) {
                 self.upload_rays(chunk)?;
