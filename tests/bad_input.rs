@@ -6,6 +6,8 @@
 
 mod common;
 
+use common::cli::text;
+
 use glam::DVec3;
 use occmap::sensor::{LaserScan, Pose2};
 use occmap::{Backend, Error, Map, MapConfig, Mapper, Ray, Scan};
@@ -26,18 +28,7 @@ fn occmap_env(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("occmap-bad-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    common::cli::tmp("bad", name)
 }
 
 /// A FLASER line of 180 beams, each reading `r`, at pose (x, 0, theta).

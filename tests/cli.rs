@@ -2,30 +2,14 @@
 //! simulate -> map -> render/info/compare, GPU/CPU parity through files, and
 //! bad input giving exit status 2 with file, line and field.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn occmap(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_occmap"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run occmap")
-}
+use common::cli::{occmap, text};
+use std::path::PathBuf;
+use std::process::Command;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("occmap-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    common::cli::tmp("cli", name)
 }
 
 fn scene(name: &str) -> String {

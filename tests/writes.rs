@@ -4,32 +4,16 @@
 //! written is a clear error with exit status 1, and no temporary file is
 //! ever left beside the output, not even by a process killed mid-write.
 
+mod common;
+
+use common::cli::{occmap, text};
 use std::os::unix::fs::{FileTypeExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::Duration;
 
-fn occmap(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_occmap"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run occmap")
-}
-
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("occmap-writes-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    common::cli::tmp("writes", name)
 }
 
 fn scene() -> String {

@@ -2,6 +2,7 @@
 //! random scans with the awkward cases mixed in.
 #![allow(dead_code)]
 
+pub mod cli;
 pub mod octomap;
 
 use glam::DVec3;
