@@ -233,9 +233,11 @@ impl Mapper {
         ))
     }
 
-    /// Runs what is left and returns the map.
+    /// Runs what is left and returns the map (handed over, not copied).
     pub fn finish(mut self) -> Result<(Map, MapperStats)> {
-        let map = self.snapshot()?;
+        self.flush()?;
+        let (keys, layers) = self.engine.into_layers(self.config.counts)?;
+        let map = Map::from_parts(self.config, BrickIndex::from_keys(keys), layers);
         Ok((map, self.stats))
     }
 }

@@ -14,6 +14,7 @@ use crate::stage::{
     BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
     COUNTER_SLOTS, EMPTY,
 };
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Most mark words one group holds by default (256 MiB).
@@ -86,6 +87,16 @@ impl CpuEngine {
         self.counters[COUNTER_SLOTS]
             .load(Relaxed)
             .min(self.capacity.slots)
+    }
+
+    /// The brick of each slot in use.
+    fn slot_brick_keys(&self) -> Vec<BrickKey> {
+        let n = self.slots_in_use() as usize;
+        let words: Vec<u32> = self.slot_keys[..n * 4]
+            .iter()
+            .map(|a| a.load(Relaxed))
+            .collect();
+        keys_of_slots(&words, n)
     }
 
     /// Grows the slot arrays and rebuilds the table for `to`.
@@ -188,7 +199,10 @@ impl Engine for CpuEngine {
                     .map_err(|_| out_of_memory("marks", len * 4))?;
                 self.marks.resize_with(len, || AtomicU32::new(0));
             }
-            self.marks[..len].iter().for_each(|m| m.store(0, Relaxed));
+            self.marks[..len]
+                .par_iter()
+                .with_min_len(1 << 16)
+                .for_each(|m| m.store(0, Relaxed));
             let b = TraverseBuffers {
                 table: &self.table,
                 slot_local: &self.slot_local,
@@ -208,12 +222,11 @@ impl Engine for CpuEngine {
     }
 
     fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        let n = self.slots_in_use() as usize;
-        let words: Vec<u32> = self.slot_keys[..n * 4]
-            .iter()
-            .map(|a| a.load(Relaxed))
-            .collect();
-        Ok((keys_of_slots(&words, n), self.layers.clone()))
+        Ok((self.slot_brick_keys(), self.layers.clone()))
+    }
+
+    fn into_layers(mut self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        Ok((self.slot_brick_keys(), std::mem::take(&mut self.layers)))
     }
 
     fn describe(&self) -> String {

@@ -34,6 +34,11 @@ pub trait Engine: Send {
     fn run(&mut self, batch: &BatchInput) -> Result<()>;
     /// The map so far: the brick of each slot, and the slot-major layers.
     fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)>;
+    /// The map at the end of a run: as `snapshot`, but an executor whose map
+    /// lives in host memory hands it over instead of copying it.
+    fn into_layers(mut self: Box<Self>, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        self.snapshot(counts)
+    }
     /// "cpu (2 threads)" or "gpu (adapter, backend, type)".
     fn describe(&self) -> String;
 }
