@@ -8,6 +8,7 @@ mod common;
 
 use glam::DVec3;
 use occmap::engine::cpu::CpuEngine;
+use occmap::engine::twin::TwinEngine;
 use occmap::gpu::GpuEngine;
 use occmap::{compare, Dims, Map, MapConfig, Mapper, Policy, Ray, Scan};
 
@@ -51,7 +52,7 @@ fn splits_by_page_group_and_chunk_change_no_bit() {
             let bricks = reference.summary().bricks;
             assert!(bricks > 100, "too few bricks ({bricks}) to force splits");
             let what = format!("{dims:?} {policy:?} ({bricks} bricks)");
-            let cpu = run(&c, &scans, Box::new(CpuEngine::with_mark_budget(4096)));
+            let cpu = run(&c, &scans, Box::new(TwinEngine::with_mark_budget(4096)));
             assert_same(&reference, &cpu, &format!("{what}: CPU in groups"));
             let cap = (128 * bricks as u64).next_power_of_two();
             let gpu = GpuEngine::new(common::gpu()).unwrap().with_binding_cap(cap);

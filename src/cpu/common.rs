@@ -94,24 +94,72 @@ impl Walk {
     /// `walk_step`: crosses the next face (corner ties: x, then y, then z).
     #[inline]
     pub fn step(&mut self) {
+        self.step_axis();
+    }
+
+    /// `walk_step`, returning the axis it stepped along (the CPU mapper in
+    /// `engine::cpu` follows the brick and the index in it from that).
+    #[inline]
+    pub fn step_axis(&mut self) -> usize {
         let n = self.n;
         if n[0] > 0 && (n[1] == 0 || self.exy <= 0) && (n[2] == 0 || self.exz <= 0) {
             self.c[0] += self.step[0];
             self.n[0] -= 1;
             self.exy += self.unit[0] * self.ad[1];
             self.exz += self.unit[0] * self.ad[2];
+            0
         } else if n[1] > 0 && (n[2] == 0 || self.eyz <= 0) {
             self.c[1] += self.step[1];
             self.n[1] -= 1;
             self.exy -= self.unit[1] * self.ad[0];
             self.eyz += self.unit[1] * self.ad[2];
+            1
         } else {
             self.c[2] += self.step[2];
             self.n[2] -= 1;
             self.exz -= self.unit[2] * self.ad[0];
             self.eyz -= self.unit[2] * self.ad[1];
+            2
         }
     }
+
+    /// Face crossings left: the walk ends after this many steps.
+    #[inline]
+    pub fn steps_left(&self) -> u64 {
+        (self.n[0] + self.n[1] + self.n[2]) as u64
+    }
+
+    /// The direction of each axis's steps (-1, 0 or 1).
+    #[inline]
+    pub fn direction(&self) -> [i32; 3] {
+        self.step.map(|s| s as i32)
+    }
+
+    /// The state that decides the steps, for walkers that take the same
+    /// steps another way (the CPU mapper's branch-free walk).
+    #[inline]
+    pub fn state(&self) -> WalkState {
+        let (u, ad) = (self.unit, self.ad);
+        WalkState {
+            n: self.n,
+            e: [self.exy, self.exz, self.eyz],
+            de: [
+                [u[0] * ad[1], -u[1] * ad[0], 0],
+                [u[0] * ad[2], 0, -u[2] * ad[0]],
+                [0, u[1] * ad[2], -u[2] * ad[1]],
+            ],
+        }
+    }
+}
+
+/// What decides a [`Walk`]'s steps: the crossings left per axis, the error
+/// terms (xy, xz, yz) and what a step along each axis adds to each term
+/// (`de[term][axis]`).
+#[derive(Clone, Copy, Debug)]
+pub struct WalkState {
+    pub n: [i64; 3],
+    pub e: [i64; 3],
+    pub de: [[i64; 3]; 3],
 }
 
 /// Visits every cell of the segment `o -> e` (fixed point), in order:

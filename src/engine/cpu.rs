@@ -1,34 +1,320 @@
-//! The CPU executor: runs the twins in `cpu/` over host buffers laid out as
-//! the GPU's. Its pool is one page (host memory has no binding limit); the
-//! marks of a batch are kept under [`MARK_BUDGET_WORDS`] by running groups.
+//! The CPU mapper: the same map as the stages (`engine::twin` runs their
+//! CPU twins, `gpu` their WGSL), by the shortest route a CPU has.
+//!
+//! The stages mark a whole batch of rays, then update every marked cell,
+//! because a GPU has no cheaper way to give each cell one update per scan.
+//! A CPU does: scan by scan, it applies each scan's hits first and then its
+//! free passes, and a per-cell stamp (the scan's number) lets only the first
+//! touch of a cell in a scan change it. That is exactly the stages' rule — a
+//! cell changes at most once per scan and a hit wins — with no marks, in one
+//! walk per ray (Bonxai's trick, kept on OctoMap's face-by-face walk).
+//!
+//! Per scan:
+//! 1. **Bricks.** A dense window over the scan's bounding box maps brick
+//!    coordinates to pool slots, so the walk never hashes a cell. Every ray
+//!    is walked brick by brick (as `bricks` does) to find the bricks the map
+//!    lacks; they get slots, in the same set as the stages allocate.
+//! 2. **Cells, in parallel.** When every ray of a scan starts in one cell
+//!    (one sensor), a ray whose end cell lies strictly on the +x side of the
+//!    origin cell visits only cells with x >= the origin's, and so on for
+//!    each axis. Rays are sorted into the octants of their end cells; each
+//!    octant's task owns the cells strictly inside it, so tasks never share
+//!    a cell and need no locks. Cells on the planes through the origin cell
+//!    are shared: tasks defer them, and rays lying in such a plane are walked
+//!    after the tasks, on one thread (hits, then free passes, still).
+//!
+//! Per-ray batches add each ray's increment into a per-cell sum and apply the
+//! sums once at the end of the batch, with one clamp, as `update` does.
+//!
+//! Which thread touched a cell first never matters: within a scan the result
+//! of a cell depends only on whether any ray hit it and whether any passed
+//! it, and sums are added in integers. So the map is the same bit for bit on
+//! any thread count, and equal to the stages' (tests/fast_cpu.rs).
 
-use super::{groups, keys_of_slots, rebuild_table, Capacity, Engine};
-use crate::cpu::bricks::{bricks, BrickBuffers};
-use crate::cpu::traverse::{traverse, TraverseBuffers};
-use crate::cpu::update::{update, Layers};
+use super::Engine;
+use crate::cpu::common::{Walk, WalkState};
+use crate::cpu::traverse::{increment, kind_at, Kind};
+use crate::cpu::update::apply;
 use crate::error::{Error, Result};
-use crate::fixed::UNKNOWN;
-use crate::key::BrickKey;
+use crate::fixed::{FRAC_BITS, UNKNOWN};
+use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
-use crate::stage::{
-    BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
-    COUNTER_SLOTS, EMPTY,
-};
+use crate::ray::FixedRay;
+use crate::stage::{BatchInput, Params, EMPTY, POLICY_PER_SCAN};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+use rustc_hash::FxHashMap;
+use std::sync::atomic::{AtomicI32, AtomicU32, Ordering::Relaxed};
 
-/// Most mark words one group holds by default (256 MiB).
-pub const MARK_BUDGET_WORDS: usize = 1 << 26;
+/// Most window entries (brick slots) a scan's dense window holds (16 MiB);
+/// bricks of a larger bounding box are found in the hash index.
+const WINDOW_CAP: usize = 1 << 22;
 
-fn atomics(n: usize, v: u32) -> Vec<AtomicU32> {
-    (0..n).map(|_| AtomicU32::new(v)).collect()
+/// The CPU engine (see the module doc).
+#[derive(Default)]
+pub struct CpuEngine {
+    index: FxHashMap<BrickKey, u32>,
+    keys: Vec<BrickKey>,
+    /// Per cell, packed in one word (one cache line to touch, not two):
+    /// its log-odds and the stamp of the last scan (per-scan) or batch
+    /// (per-ray) that touched it. See [`pack`].
+    words: Vec<u32>,
+    /// Hit and miss counts per cell (when the map keeps them), as in
+    /// [`MapLayers`]; its `cells` stay empty until the map is handed out.
+    layers: MapLayers,
+    stamp: u8,
+    /// Per-ray only: per cell, the batch's sum of increments, hit count and
+    /// free count (zero outside a batch).
+    sums: Vec<i32>,
+    sum_hits: Vec<u32>,
+    sum_frees: Vec<u32>,
+    window: Window,
 }
 
-fn grow_atomics(v: &mut Vec<AtomicU32>, n: usize, fill: u32) -> Result<()> {
+impl CpuEngine {
+    /// The next stamp; when the 255 are used up every stamp is reset, so a
+    /// stamp never matches a cell touched 255 scans ago.
+    fn next_stamp(&mut self) -> u8 {
+        if self.stamp == u8::MAX {
+            self.words.par_iter_mut().for_each(|w| *w &= !STAMP_MASK);
+            self.stamp = 0;
+        }
+        self.stamp += 1;
+        self.stamp
+    }
+
+    /// Gives every brick in `missing` (in order, repeats allowed) a slot.
+    fn insert_bricks(&mut self, missing: &[BrickKey], cpb: usize, params: &Params) -> Result<()> {
+        let before = self.keys.len();
+        for &k in missing {
+            if let std::collections::hash_map::Entry::Vacant(e) = self.index.entry(k) {
+                e.insert(self.keys.len() as u32);
+                self.keys.push(k);
+                self.window.set(k, (self.keys.len() - 1) as u32);
+            }
+        }
+        let n = self.keys.len() * cpb;
+        if self.keys.len() == before {
+            return Ok(());
+        }
+        let counts = params.counts == 1;
+        let per_ray = params.policy != POLICY_PER_SCAN;
+        let bytes = n * (4 + 8 * counts as usize + 12 * per_ray as usize);
+        let oom = || out_of_memory("map's cells", bytes);
+        grow(&mut self.words, n, pack(UNKNOWN_PACKED, 0)).map_err(|_| oom())?;
+        if counts {
+            grow(&mut self.layers.hits, n, 0).map_err(|_| oom())?;
+            grow(&mut self.layers.misses, n, 0).map_err(|_| oom())?;
+        }
+        if per_ray {
+            grow(&mut self.sums, n, 0).map_err(|_| oom())?;
+            grow(&mut self.sum_hits, n, 0).map_err(|_| oom())?;
+            grow(&mut self.sum_frees, n, 0).map_err(|_| oom())?;
+        }
+        Ok(())
+    }
+
+    /// Step 1 for one scan: the window over its bricks, and slots for the
+    /// bricks it adds.
+    fn prepare_bricks(&mut self, params: &Params, rays: &[FixedRay]) -> Result<()> {
+        let shape = params.shape();
+        self.window.cover(&shape, rays, &self.index, &self.keys);
+        let shift = shape.log2.map(|l| FRAC_BITS + l);
+        let (window, index) = (&self.window, &self.index);
+        let missing: Vec<BrickKey> = rays
+            .par_iter()
+            .with_min_len(256)
+            .fold(Vec::new, |mut missing, ray| {
+                let mut w = Walk::start(ray.origin, ray.end, shift);
+                loop {
+                    let b = w.cell();
+                    if window.slot(b, index) == EMPTY && missing.last() != Some(&b) {
+                        missing.push(b);
+                    }
+                    if w.done() {
+                        break;
+                    }
+                    w.step();
+                }
+                missing
+            })
+            .reduce(Vec::new, |mut a, b| {
+                a.extend(b);
+                a
+            });
+        self.insert_bricks(&missing, shape.cells_per_brick(), params)
+    }
+
+    /// Steps 1 and 2 for the rays of one scan.
+    fn run_scan(&mut self, params: &Params, gauss: &[i32], rays: &[FixedRay]) -> Result<()> {
+        self.prepare_bricks(params, rays)?;
+        let stamp = if params.policy == POLICY_PER_SCAN {
+            self.next_stamp()
+        } else {
+            self.stamp
+        };
+        let shape = params.shape();
+        let plan = Plan::of(&shape, rays);
+        let cells = CellsView {
+            params,
+            gauss,
+            stamp,
+            words: atomic_u32(&mut self.words),
+            hits: atomic_u32(&mut self.layers.hits),
+            misses: atomic_u32(&mut self.layers.misses),
+            sums: atomic_i32(&mut self.sums),
+            sum_hits: atomic_u32(&mut self.sum_hits),
+            sum_frees: atomic_u32(&mut self.sum_frees),
+        };
+        let walker = Walker {
+            shape,
+            window: &self.window,
+            index: &self.index,
+        };
+        let outs: Vec<TaskOut> = plan
+            .tasks
+            .par_iter()
+            .map(|task| walker.run(&cells, task.iter().map(|&i| &rays[i as usize]), plan.split))
+            .collect();
+        // The shared cells and the rays in the planes, on this thread: the
+        // scan's hits before its free passes.
+        let serial: Vec<&FixedRay> = plan.serial.iter().map(|&i| &rays[i as usize]).collect();
+        let mut missing: u64 = outs.iter().map(|o| o.missing).sum();
+        for o in &outs {
+            o.hits.iter().for_each(|&(j, inc)| cells.visit(j, inc, Kind::Hit));
+        }
+        missing += walker.hits(&cells, serial.iter().copied(), [None; 3], &mut Vec::new());
+        for o in &outs {
+            o.frees.iter().for_each(|&(j, inc, kind)| cells.visit(j, inc, kind));
+        }
+        missing += walker.frees(&cells, serial.iter().copied(), [None; 3], &mut Vec::new());
+        if missing == 0 {
+            Ok(())
+        } else {
+            Err(Error::Internal(format!(
+                "{missing} cells found no brick in the CPU engine's window"
+            )))
+        }
+    }
+
+    /// Per-ray: applies the batch's sums to every cell it touched.
+    fn apply_sums(&mut self, params: &Params) {
+        let stamp = self.stamp;
+        let counts = params.counts == 1;
+        let chunk = 1 << 12;
+        let l = &mut self.layers;
+        let (mut hits, mut misses) = (l.hits.chunks_mut(chunk), l.misses.chunks_mut(chunk));
+        let work: Vec<_> = self
+            .words
+            .chunks_mut(chunk)
+            .zip(self.sums.chunks_mut(chunk))
+            .zip(self.sum_hits.chunks_mut(chunk))
+            .zip(self.sum_frees.chunks_mut(chunk))
+            .map(|(((w, s), sh), sf)| (w, s, sh, sf, hits.next(), misses.next()))
+            .collect();
+        work.into_par_iter()
+            .for_each(|(w, s, sh, sf, mut h, mut m)| {
+                for i in 0..w.len() {
+                    if w[i] as u8 != stamp {
+                        continue;
+                    }
+                    w[i] = pack(step(params, w[i], s[i]), stamp);
+                    if counts {
+                        if let (Some(h), Some(m)) = (h.as_deref_mut(), m.as_deref_mut()) {
+                            h[i] += sh[i];
+                            m[i] += sf[i];
+                        }
+                    }
+                    (s[i], sh[i], sf[i]) = (0, 0, 0);
+                }
+            });
+    }
+
+    /// The map's layers, with each cell's log-odds unpacked.
+    fn unpacked(words: Vec<u32>) -> Vec<i32> {
+        // Same size and alignment: collects in place, no second buffer.
+        words.into_iter().map(log_odds).collect()
+    }
+}
+
+impl Engine for CpuEngine {
+    fn run(&mut self, batch: &BatchInput) -> Result<()> {
+        let params = &batch.params;
+        let rays = &batch.rays[..params.n_rays as usize];
+        if params.policy != POLICY_PER_SCAN {
+            self.next_stamp();
+        }
+        // Scans in order (the mapper adds them in order; sort if a caller
+        // did not), each run on its own.
+        let sorted;
+        let rays = if rays.windows(2).all(|w| w[0].scan <= w[1].scan) {
+            rays
+        } else {
+            let mut v = rays.to_vec();
+            v.sort_by_key(|r| r.scan);
+            sorted = v;
+            &sorted[..]
+        };
+        for scan in rays.chunk_by(|a, b| a.scan == b.scan) {
+            self.run_scan(params, batch.gauss, scan)?;
+        }
+        if params.policy != POLICY_PER_SCAN {
+            self.apply_sums(params);
+        }
+        Ok(())
+    }
+
+    fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        let layers = MapLayers {
+            cells: self.words.par_iter().map(|&w| log_odds(w)).collect(),
+            ..self.layers.clone()
+        };
+        Ok((self.keys.clone(), layers))
+    }
+
+    fn into_layers(mut self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        let mut layers = std::mem::take(&mut self.layers);
+        layers.cells = Self::unpacked(std::mem::take(&mut self.words));
+        Ok((std::mem::take(&mut self.keys), layers))
+    }
+
+    fn describe(&self) -> String {
+        let n = rayon::current_num_threads();
+        format!("cpu ({n} thread{})", if n == 1 { "" } else { "s" })
+    }
+}
+
+/// Bits of a packed cell word holding the stamp; the log-odds (at most 60
+/// nats, 61,440 in fixed point: `MapConfig::validate`) fills the other 24.
+const STAMP_BITS: u32 = 8;
+const STAMP_MASK: u32 = (1 << STAMP_BITS) - 1;
+/// The packed log-odds of an unknown cell (beyond any clamped value).
+const UNKNOWN_PACKED: i32 = -(1 << 23);
+
+/// A cell's word: log-odds `l` (or UNKNOWN_PACKED) and `stamp`.
+#[inline]
+fn pack(l: i32, stamp: u8) -> u32 {
+    ((l << STAMP_BITS) as u32) | stamp as u32
+}
+
+/// The log-odds of a cell's word, as the map stores them.
+#[inline]
+fn log_odds(w: u32) -> i32 {
+    match w as i32 >> STAMP_BITS {
+        UNKNOWN_PACKED => UNKNOWN,
+        l => l,
+    }
+}
+
+/// `update`'s Bayes step on a packed cell: its new log-odds.
+#[inline]
+fn step(params: &Params, w: u32, increment: i32) -> i32 {
+    apply(params, log_odds(w), increment)
+}
+
+fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) -> std::result::Result<(), ()> {
     if n > v.len() {
-        v.try_reserve_exact(n - v.len())
-            .map_err(|_| out_of_memory("slot arrays", n * 4))?;
-        v.resize_with(n, || AtomicU32::new(fill));
+        v.try_reserve(n - v.len()).map_err(|_| ())?;
+        v.resize(n, fill);
     }
     Ok(())
 }
@@ -39,210 +325,546 @@ fn out_of_memory(what: &str, bytes: usize) -> Error {
     ))
 }
 
-pub struct CpuEngine {
-    capacity: Capacity,
-    table: Vec<AtomicU32>,
-    counters: Vec<AtomicU32>,
-    slot_keys: Vec<AtomicU32>,
-    stamps: Vec<AtomicU32>,
-    slot_local: Vec<AtomicU32>,
-    batch_slots: Vec<AtomicU32>,
-    marks: Vec<AtomicU32>,
-    layers: MapLayers,
-    /// The last batch number stamped (0: none; stamps start at 0).
-    batch: u32,
-    mark_budget: usize,
+/// A dense map from the bricks of a box to their slots.
+#[derive(Default)]
+struct Window {
+    min: [i32; 3],
+    dims: [i32; 3],
+    slots: Vec<u32>,
 }
 
-impl Default for CpuEngine {
-    fn default() -> Self {
-        let c = Capacity::INITIAL;
-        CpuEngine {
-            capacity: c,
-            table: atomics(c.table_entries() * 4, EMPTY),
-            counters: atomics(COUNTERS, 0),
-            slot_keys: atomics(c.slots as usize * 4, 0),
-            stamps: atomics(c.slots as usize, 0),
-            slot_local: atomics(c.slots as usize, 0),
-            batch_slots: atomics(c.slots as usize, 0),
-            marks: Vec::new(),
-            layers: MapLayers::default(),
-            batch: 0,
-            mark_budget: MARK_BUDGET_WORDS,
+impl Window {
+    /// Covers the bricks of `rays` (their bounding box, when it has at most
+    /// `WINDOW_CAP` bricks; otherwise nothing) with the slots they have.
+    fn cover(
+        &mut self,
+        shape: &BrickShape,
+        rays: &[FixedRay],
+        index: &FxHashMap<BrickKey, u32>,
+        keys: &[BrickKey],
+    ) {
+        let brick = |p: [i32; 3]| shape.brick_of(p.map(|v| v >> FRAC_BITS));
+        let (lo, hi) = rays
+            .par_iter()
+            .with_min_len(4096)
+            .fold(
+                || ([i32::MAX; 3], [i32::MIN; 3]),
+                |(mut lo, mut hi), r| {
+                    for p in [brick(r.origin), brick(r.end)] {
+                        for a in 0..3 {
+                            lo[a] = lo[a].min(p[a]);
+                            hi[a] = hi[a].max(p[a]);
+                        }
+                    }
+                    (lo, hi)
+                },
+            )
+            .reduce(
+                || ([i32::MAX; 3], [i32::MIN; 3]),
+                |a, b| {
+                    (
+                        [0, 1, 2].map(|i| a.0[i].min(b.0[i])),
+                        [0, 1, 2].map(|i| a.1[i].max(b.1[i])),
+                    )
+                },
+            );
+        let dims = [0, 1, 2].map(|a| (hi[a] as i64 - lo[a] as i64 + 1).max(0));
+        let volume = dims.iter().product::<i64>();
+        self.slots.clear();
+        if rays.is_empty() || volume > WINDOW_CAP as i64 {
+            self.dims = [0; 3];
+            return;
         }
-    }
-}
-
-impl CpuEngine {
-    /// An engine whose groups hold at most `words` mark words (tests force
-    /// many groups with a small budget; the map does not change).
-    pub fn with_mark_budget(words: usize) -> Self {
-        CpuEngine {
-            mark_budget: words,
-            ..Default::default()
-        }
-    }
-
-    fn slots_in_use(&self) -> u32 {
-        self.counters[COUNTER_SLOTS]
-            .load(Relaxed)
-            .min(self.capacity.slots)
-    }
-
-    /// The brick of each slot in use.
-    fn slot_brick_keys(&self) -> Vec<BrickKey> {
-        let n = self.slots_in_use() as usize;
-        let words: Vec<u32> = self.slot_keys[..n * 4]
-            .iter()
-            .map(|a| a.load(Relaxed))
-            .collect();
-        keys_of_slots(&words, n)
-    }
-
-    /// Grows the slot arrays and rebuilds the table for `to`.
-    fn grow(&mut self, to: Capacity) -> Result<()> {
-        let n = self.slots_in_use();
-        let s = to.slots as usize;
-        for (v, words) in [
-            (&mut self.slot_keys, 4),
-            (&mut self.stamps, 1),
-            (&mut self.slot_local, 1),
-            (&mut self.batch_slots, 1),
-        ] {
-            grow_atomics(v, s * words, 0)?;
-        }
-        let keys: Vec<u32> = self.slot_keys[..n as usize * 4]
-            .iter()
-            .map(|a| a.load(Relaxed))
-            .collect();
-        self.table = rebuild_table(&keys, n as usize, to)
-            .into_iter()
-            .map(AtomicU32::new)
-            .collect();
-        self.counters[COUNTER_SLOTS].store(n, Relaxed);
-        self.capacity = to;
-        Ok(())
-    }
-
-    /// Runs `bricks` until no insertion overflows; returns the params with
-    /// the batch number and table that held.
-    fn run_bricks(&mut self, batch: &BatchInput) -> Result<Params> {
-        loop {
-            self.batch += 1;
-            let params = self.capacity.bricks_params(self.batch, &batch.params);
-            self.counters[COUNTER_BATCH_BRICKS].store(0, Relaxed);
-            self.counters[COUNTER_OVERFLOW].store(0, Relaxed);
-            let b = BrickBuffers {
-                table: &self.table,
-                counters: &self.counters,
-                slot_keys: &self.slot_keys,
-                stamps: &self.stamps,
-                slot_local: &self.slot_local,
-                batch_slots: &self.batch_slots,
-            };
-            bricks(&params, batch.rays, &b);
-            if self.counters[COUNTER_OVERFLOW].load(Relaxed) == 0 {
-                return Ok(params);
+        self.min = lo;
+        self.dims = dims.map(|d| d as i32);
+        self.slots.resize(volume as usize, EMPTY);
+        if (volume as usize) < keys.len() {
+            for z in 0..self.dims[2] {
+                for y in 0..self.dims[1] {
+                    for x in 0..self.dims[0] {
+                        let b = [lo[0] + x, lo[1] + y, lo[2] + z];
+                        if let Some(&s) = index.get(&b) {
+                            self.set(b, s);
+                        }
+                    }
+                }
             }
-            self.grow(self.capacity.after_overflow())?;
-        }
-    }
-
-    /// Makes room in the pool for `slots` slots of unknown cells.
-    fn reserve_pool(&mut self, slots: usize, cpb: usize, counts: bool) -> Result<()> {
-        let n = slots * cpb;
-        let l = &mut self.layers;
-        if n > l.cells.len() {
-            let more = n - l.cells.len();
-            let bytes = n * 4 * if counts { 3 } else { 1 };
-            l.cells
-                .try_reserve(more)
-                .map_err(|_| out_of_memory("map's cells", bytes))?;
-            l.cells.resize(n, UNKNOWN);
-            if counts {
-                l.hits
-                    .try_reserve(more)
-                    .map_err(|_| out_of_memory("map's cells", bytes))?;
-                l.misses
-                    .try_reserve(more)
-                    .map_err(|_| out_of_memory("map's cells", bytes))?;
-                l.hits.resize(n, 0);
-                l.misses.resize(n, 0);
+        } else {
+            for (s, &b) in keys.iter().enumerate() {
+                self.set(b, s as u32);
             }
         }
-        Ok(())
+    }
+
+    #[inline]
+    fn position(&self, b: BrickKey) -> Option<usize> {
+        let r = [0, 1, 2].map(|a| b[a].wrapping_sub(self.min[a]) as u32);
+        if (0..3).all(|a| r[a] < self.dims[a] as u32) {
+            let (dx, dy) = (self.dims[0] as usize, self.dims[1] as usize);
+            Some(r[0] as usize + dx * (r[1] as usize + dy * r[2] as usize))
+        } else {
+            None
+        }
+    }
+
+    fn set(&mut self, b: BrickKey, slot: u32) {
+        if let Some(p) = self.position(b) {
+            self.slots[p] = slot;
+        }
+    }
+
+    /// The slot of brick `b`, or EMPTY when the map lacks it.
+    #[inline]
+    fn slot(&self, b: BrickKey, index: &FxHashMap<BrickKey, u32>) -> u32 {
+        match self.position(b) {
+            Some(p) => self.slots[p],
+            None => index.get(&b).copied().unwrap_or(EMPTY),
+        }
     }
 }
 
-impl Engine for CpuEngine {
-    fn run(&mut self, batch: &BatchInput) -> Result<()> {
-        let grown = self.capacity.for_slots(self.slots_in_use());
-        if grown != self.capacity {
-            self.grow(grown)?;
+/// How a scan's rays are split among tasks (module doc, step 2).
+struct Plan {
+    /// The rays of each octant task (indices into the scan's rays).
+    tasks: Vec<Vec<u32>>,
+    /// Rays walked on one thread after the tasks.
+    serial: Vec<u32>,
+    /// The origin cell's coordinate on each split axis, or None: cells with
+    /// such a coordinate are deferred by the tasks.
+    split: [Option<i32>; 3],
+}
+
+impl Plan {
+    fn of(shape: &BrickShape, rays: &[FixedRay]) -> Plan {
+        let cell = |p: [i32; 3]| p.map(|v| v >> FRAC_BITS);
+        let o = rays.first().map(|r| cell(r.origin)).unwrap_or_default();
+        let one_origin = rays.iter().all(|r| cell(r.origin) == o);
+        if !one_origin {
+            return Plan {
+                tasks: Vec::new(),
+                serial: (0..rays.len() as u32).collect(),
+                split: [None; 3],
+            };
         }
-        let mut params = self.run_bricks(batch)?;
-        let cpb = 1usize << params.cells_log2();
-        let slots = self.slots_in_use() as usize;
-        self.reserve_pool(slots, cpb, params.counts == 1)?;
-        params.page_first = 0;
-        params.page_slots = slots as u32;
-        let words = params.mark_words as usize;
-        let n = self.counters[COUNTER_BATCH_BRICKS].load(Relaxed);
-        let max_group = (self.mark_budget / (words * cpb)) as u32;
-        for (first, count) in groups(n, max_group) {
-            params.group_first = first;
-            params.group_bricks = count;
-            let len = count as usize * cpb * words;
-            if self.marks.len() < len {
-                self.marks
-                    .try_reserve(len - self.marks.len())
-                    .map_err(|_| out_of_memory("marks", len * 4))?;
-                self.marks.resize_with(len, || AtomicU32::new(0));
+        // z is split only in 3D (2D cells all have z = 0).
+        let axes = if shape.log2[2] > 0 { 3 } else { 2 };
+        let mut tasks = vec![Vec::new(); 1 << axes];
+        let mut serial = Vec::new();
+        for (i, r) in rays.iter().enumerate() {
+            let e = cell(r.end);
+            if (0..axes).any(|a| e[a] == o[a]) {
+                serial.push(i as u32);
+            } else {
+                let t = (0..axes).fold(0, |t, a| t | (((e[a] > o[a]) as usize) << a));
+                tasks[t].push(i as u32);
             }
-            self.marks[..len]
-                .par_iter()
-                .with_min_len(1 << 16)
-                .for_each(|m| m.store(0, Relaxed));
-            let b = TraverseBuffers {
-                table: &self.table,
-                slot_local: &self.slot_local,
-                marks: &self.marks,
-                counters: &self.counters,
-                gauss: batch.gauss,
-            };
-            traverse(&params, batch.rays, &b);
-            let layers = Layers {
-                cells: &mut self.layers.cells,
-                hits: &mut self.layers.hits,
-                misses: &mut self.layers.misses,
-            };
-            update(&params, &self.marks, &self.batch_slots, layers);
         }
-        check_missing(self.counters[COUNTER_MISSING].load(Relaxed))
-    }
-
-    fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        Ok((self.slot_brick_keys(), self.layers.clone()))
-    }
-
-    fn into_layers(mut self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        Ok((self.slot_brick_keys(), std::mem::take(&mut self.layers)))
-    }
-
-    fn describe(&self) -> String {
-        let n = rayon::current_num_threads();
-        format!("cpu ({n} thread{})", if n == 1 { "" } else { "s" })
+        tasks.retain(|t| !t.is_empty());
+        // Rays in order of azimuth: a lidar lists its rays ring by ring, each
+        // ring sweeping the whole scan volume, while neighbouring azimuths
+        // share cells and bricks, so this order keeps them in cache.
+        for t in &mut tasks {
+            t.sort_by_cached_key(|&i| azimuth_key(&rays[i as usize]));
+        }
+        // Largest first, so the last task to start is a short one.
+        tasks.sort_by_key(|t| std::cmp::Reverse(t.len()));
+        let mut split = [None; 3];
+        for a in 0..axes {
+            split[a] = Some(o[a]);
+        }
+        Plan {
+            tasks,
+            serial,
+            split,
+        }
     }
 }
 
-/// Both executors fail the same way when `traverse` met a brick `bricks`
-/// had not inserted.
-pub fn check_missing(missing: u32) -> Result<()> {
-    if missing == 0 {
-        Ok(())
-    } else {
-        Err(Error::Internal(format!(
-            "{missing} brick lookups found no brick in the table"
-        )))
+/// A key that orders the rays of one quadrant (of x and y around their
+/// origin) by azimuth: the share of |dy| in |dx| + |dy|.
+fn azimuth_key(r: &FixedRay) -> u32 {
+    let d = [0, 1].map(|a| (r.end[a] as i64 - r.origin[a] as i64).unsigned_abs());
+    ((d[1] << 20) / (d[0] + d[1]).max(1)) as u32
+}
+
+/// What a task leaves for the serial part: deferred cells, as (cell index,
+/// increment) for hits and (cell index, increment, kind) for the rest.
+#[derive(Default)]
+struct TaskOut {
+    hits: Vec<(usize, i32)>,
+    frees: Vec<(usize, i32, Kind)>,
+    missing: u64,
+}
+
+/// The map's cells as the tasks share them. Each cell is only ever touched
+/// by the one task that owns it (or, deferred, by the serial part), so plain
+/// relaxed loads and stores suffice.
+struct CellsView<'a> {
+    params: &'a Params,
+    gauss: &'a [i32],
+    stamp: u8,
+    words: &'a [AtomicU32],
+    hits: &'a [AtomicU32],
+    misses: &'a [AtomicU32],
+    sums: &'a [AtomicI32],
+    sum_hits: &'a [AtomicU32],
+    sum_frees: &'a [AtomicU32],
+}
+
+const _: () = assert!(std::mem::align_of::<AtomicI32>() == std::mem::align_of::<i32>());
+const _: () = assert!(std::mem::align_of::<AtomicU32>() == std::mem::align_of::<u32>());
+
+fn atomic_i32(v: &mut [i32]) -> &[AtomicI32] {
+    // SAFETY: AtomicI32 has the size, alignment (checked above) and bit
+    // validity of i32, and the &mut borrow makes these views the only access.
+    unsafe { &*(v as *mut [i32] as *const [AtomicI32]) }
+}
+
+fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
+    // SAFETY: as in `atomic_i32`.
+    unsafe { &*(v as *mut [u32] as *const [AtomicU32]) }
+}
+
+
+impl CellsView<'_> {
+    fn per_scan(&self) -> bool {
+        self.params.policy == POLICY_PER_SCAN
+    }
+
+    /// One cell's evidence from one ray: under per-scan the first touch in
+    /// the scan updates the cell (hits come first); under per-ray it adds
+    /// to the batch's sums.
+    #[inline]
+    fn visit(&self, j: usize, inc: i32, kind: Kind) {
+        let p = self.params;
+        let w = self.words[j].load(Relaxed);
+        if self.per_scan() {
+            if w as u8 == self.stamp {
+                return;
+            }
+            let hit = kind == Kind::Hit;
+            let inc = if hit { p.l_hit } else { p.l_miss };
+            self.words[j].store(pack(step(p, w, inc), self.stamp), Relaxed);
+            if p.counts == 1 {
+                let c = if hit { &self.hits[j] } else { &self.misses[j] };
+                c.store(c.load(Relaxed) + 1, Relaxed);
+            }
+        } else {
+            self.words[j].store((w & !STAMP_MASK) | self.stamp as u32, Relaxed);
+            let s = &self.sums[j];
+            s.store(s.load(Relaxed).wrapping_add(inc), Relaxed);
+            let count = match kind {
+                Kind::Hit => Some(&self.sum_hits[j]),
+                Kind::Free => Some(&self.sum_frees[j]),
+                Kind::Tail => None,
+            };
+            if let Some(c) = count {
+                c.store(c.load(Relaxed) + 1, Relaxed);
+            }
+        }
+    }
+
+    /// The increment of step `k` of `ray` (per-ray; per-scan uses l_hit and
+    /// l_miss and takes no increment), 0 when the cell takes no evidence.
+    #[inline]
+    fn increment(&self, ray: &FixedRay, k: u32, kind: Kind) -> i32 {
+        if self.per_scan() {
+            1
+        } else {
+            increment(self.params, self.gauss, ray, k, kind)
+        }
+    }
+}
+
+/// Walks rays over the window's bricks.
+struct Walker<'a> {
+    shape: BrickShape,
+    window: &'a Window,
+    index: &'a FxHashMap<BrickKey, u32>,
+}
+
+impl Walker<'_> {
+    /// One task: its rays' hits, then their free passes; cells on the split
+    /// planes are deferred.
+    fn run<'r>(
+        &self,
+        cells: &CellsView,
+        rays: impl Iterator<Item = &'r FixedRay> + Clone,
+        split: [Option<i32>; 3],
+    ) -> TaskOut {
+        let mut out = TaskOut::default();
+        let mut hits = Vec::new();
+        out.missing += self.hits(cells, rays.clone(), split, &mut hits);
+        out.hits = hits;
+        let mut frees = Vec::new();
+        out.missing += self.frees(cells, rays, split, &mut frees);
+        out.frees = frees;
+        out
+    }
+
+    #[inline]
+    fn cell_index(&self, c: [i32; 3]) -> Option<usize> {
+        let slot = self.window.slot(self.shape.brick_of(c), self.index);
+        (slot != EMPTY).then(|| {
+            (slot as usize) * self.shape.cells_per_brick() + self.shape.index_in_brick(c)
+        })
+    }
+
+    /// Applies the hit cells of `rays`, deferring those with a coordinate in
+    /// `split`; returns the cells that had no brick.
+    fn hits<'r>(
+        &self,
+        cells: &CellsView,
+        rays: impl Iterator<Item = &'r FixedRay>,
+        split: [Option<i32>; 3],
+        deferred: &mut Vec<(usize, i32)>,
+    ) -> u64 {
+        let mut missing = 0;
+        for ray in rays.filter(|r| r.is_hit()) {
+            let c = hit_cell(ray);
+            let inc = cells.increment(ray, ray.hit_step, Kind::Hit);
+            if inc == 0 {
+                continue;
+            }
+            let Some(j) = self.cell_index(c) else {
+                missing += 1;
+                continue;
+            };
+            if (0..3).any(|a| split[a] == Some(c[a])) {
+                deferred.push((j, inc));
+            } else {
+                cells.visit(j, inc, Kind::Hit);
+            }
+        }
+        missing
+    }
+
+    /// The free passes of `rays`: every cell but the hit cell (and a miss
+    /// ray's end cell); cells with a coordinate in `split` are deferred.
+    fn frees<'r>(
+        &self,
+        cells: &CellsView,
+        rays: impl Iterator<Item = &'r FixedRay>,
+        split: [Option<i32>; 3],
+        deferred: &mut Vec<(usize, i32, Kind)>,
+    ) -> u64 {
+        let shape = self.shape;
+        let cpb = shape.cells_per_brick();
+        let mut missing = 0;
+        for ray in rays {
+            if cells.per_scan() && (!ray.is_hit() || ray.hit_step as u64 + 1 == ray.cell_count()) {
+                missing += self.scan_frees(cells, ray, split, deferred);
+                continue;
+            }
+            let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+            let mut brick = [i32::MIN; 3];
+            let mut base = None;
+            let mut k = 0u32;
+            loop {
+                let last = w.done();
+                if last && !ray.is_hit() {
+                    break;
+                }
+                let kind = kind_at(ray, k);
+                if kind != Kind::Hit {
+                    let inc = cells.increment(ray, k, kind);
+                    let c = w.cell();
+                    let b = shape.brick_of(c);
+                    if b != brick {
+                        brick = b;
+                        let slot = self.window.slot(b, self.index);
+                        base = (slot != EMPTY).then_some(slot as usize * cpb);
+                    }
+                    match base {
+                        None => missing += 1,
+                        Some(_) if inc == 0 => {}
+                        Some(base) => {
+                            let j = base + shape.index_in_brick(c);
+                            if (0..3).any(|a| split[a] == Some(c[a])) {
+                                deferred.push((j, inc, kind));
+                            } else {
+                                cells.visit(j, inc, kind);
+                            }
+                        }
+                    }
+                }
+                if last {
+                    break;
+                }
+                k += 1;
+                w.step();
+            }
+        }
+        missing
+    }
+}
+
+impl Walker<'_> {
+    /// The hot loop: the free passes of a per-scan ray whose free cells are
+    /// all but its last (a miss ray, or a hit ray measured at its end).
+    ///
+    /// Written for a CPU's pipeline: the face to cross is chosen with
+    /// selects, not branches (a ray's face sequence is irregular, so such a
+    /// branch mispredicts every few cells); the index in the brick follows
+    /// the steps and the window is read only when the walk enters another
+    /// brick; every cell's word is written back whether or not the scan had
+    /// touched it, so no branch waits on a load and the loads of many cells
+    /// are in flight at once.
+    #[inline(never)]
+    fn scan_frees(
+        &self,
+        cells: &CellsView,
+        ray: &FixedRay,
+        split: [Option<i32>; 3],
+        deferred: &mut Vec<(usize, i32, Kind)>,
+    ) -> u64 {
+        let lg = self.shape.log2;
+        let cpb = self.shape.cells_per_brick();
+        let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        let dir = walk.direction();
+        let mut faces = Faces::new(&walk);
+        let c = walk.cell();
+        let mut brick = self.shape.brick_of(c);
+        let shift = [0, lg[0], lg[0] + lg[1]];
+        let mask = lg.map(|l| (1i32 << l) - 1);
+        let local = [0, 1, 2].map(|a| c[a] & mask[a]);
+        let mut index = (0..3).map(|a| local[a] << shift[a]).sum::<i32>();
+        let step = [0, 1, 2].map(|a| dir[a] << shift[a]);
+        // What a step that leaves the brick adds to the index: it wraps.
+        let wrap = [0, 1, 2].map(|a| -dir[a] * (mask[a] << shift[a]));
+        // Steps along each axis left inside the current brick.
+        let mut inside = [0, 1, 2].map(|a| if dir[a] > 0 { mask[a] - local[a] } else { local[a] });
+        let slot_base = |b: BrickKey| match self.window.slot(b, self.index) {
+            EMPTY => None,
+            s => Some(s as usize * cpb),
+        };
+        let mut base = slot_base(brick);
+        let mut left = walk.steps_left();
+        let mut missing = 0;
+        let p = cells.params;
+        let (l_miss, l_min, l_max, stamp) = (p.l_miss, p.l_min, p.l_max, cells.stamp);
+        let misses = (p.counts == 1).then_some(cells.misses);
+        // Split axes not stepped along yet: while any is left, the cell lies
+        // on a plane through the origin cell, and is deferred.
+        let mut pending = (0..3).fold(0u32, |m, a| m | ((split[a].is_some() as u32) << a));
+        while left > 0 {
+            left -= 1;
+            match base {
+                None => missing += 1,
+                Some(base) if pending != 0 => {
+                    deferred.push((base + index as usize, l_miss, Kind::Free));
+                }
+                Some(base) => {
+                    let j = base + index as usize;
+                    let w = cells.words[j].load(Relaxed);
+                    let fresh = w as u8 != stamp;
+                    let l = match w as i32 >> STAMP_BITS {
+                        UNKNOWN_PACKED => 0,
+                        l => l,
+                    };
+                    let new = pack((l + l_miss).clamp(l_min, l_max), stamp);
+                    cells.words[j].store(if fresh { new } else { w }, Relaxed);
+                    if let Some(m) = misses {
+                        m[j].store(m[j].load(Relaxed) + fresh as u32, Relaxed);
+                    }
+                }
+            }
+            let a = faces.next();
+            pending &= !(1 << a);
+            if inside[a] > 0 {
+                inside[a] -= 1;
+                index += step[a];
+            } else {
+                inside[a] = mask[a];
+                index += wrap[a];
+                brick[a] += dir[a];
+                base = slot_base(brick);
+            }
+        }
+        missing
+    }
+}
+
+/// A [`Walk`]'s steps without branches: the same faces in the same order
+/// (tested against `Walk::step_axis` below), chosen with selects.
+struct Faces {
+    n: [i64; 3],
+    e: [i64; 3],
+    de: [[i64; 3]; 3],
+}
+
+impl Faces {
+    fn new(walk: &Walk) -> Self {
+        let WalkState { n, e, de } = walk.state();
+        Faces { n, e, de }
+    }
+
+    /// The axis of the next face (as `walk_step` picks it), after crossing it.
+    #[inline(always)]
+    fn next(&mut self) -> usize {
+        let [n0, n1, n2] = self.n;
+        let [exy, exz, eyz] = self.e;
+        let x = (n0 > 0) & ((n1 == 0) | (exy <= 0)) & ((n2 == 0) | (exz <= 0));
+        let y = !x & (n1 > 0) & ((n2 == 0) | (eyz <= 0));
+        let z = !x & !y;
+        let (mx, my, mz) = (-(x as i64), -(y as i64), -(z as i64));
+        let de = &self.de;
+        self.e[0] += (mx & de[0][0]) + (my & de[0][1]);
+        self.e[1] += (mx & de[1][0]) + (mz & de[1][2]);
+        self.e[2] += (my & de[2][1]) + (mz & de[2][2]);
+        self.n[0] -= x as i64;
+        self.n[1] -= y as i64;
+        self.n[2] -= z as i64;
+        y as usize + 2 * z as usize
+    }
+}
+
+/// The cell of a hit ray's measurement: its end cell, unless the Gaussian
+/// model walks on past it.
+fn hit_cell(ray: &FixedRay) -> [i32; 3] {
+    if ray.hit_step as u64 + 1 == ray.cell_count() {
+        return ray.end.map(|v| v >> FRAC_BITS);
+    }
+    let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+    for _ in 0..ray.hit_step {
+        w.step();
+    }
+    w.cell()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The branch-free steps cross the same faces as the walk, for rays in
+    /// every direction (axis-aligned, diagonal, degenerate included).
+    #[test]
+    fn steps_follow_the_walk() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = |m: i64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % (2 * m as u64 + 1)) as i64 - m
+        };
+        for i in 0..20_000 {
+            let o = [0; 3].map(|_| rnd(4000) as i32);
+            let mut e = [0; 3].map(|_| rnd(12_000) as i32);
+            // Some rays along an axis, in a plane, or of zero length.
+            match i % 7 {
+                0 => e = [o[0] + rnd(5000) as i32, o[1], o[2]],
+                1 => e[2] = o[2],
+                2 => e = o,
+                3 => e = [o[0] + 256, o[1] + 256, o[2] + 256],
+                _ => {}
+            }
+            let shift = [FRAC_BITS; 3];
+            let mut w = Walk::start(o, e, shift);
+            let mut s = Faces::new(&w);
+            while !w.done() {
+                assert_eq!(s.next(), w.step_axis(), "ray {o:?} -> {e:?}");
+            }
+            assert_eq!(s.n, [0; 3]);
+        }
     }
 }

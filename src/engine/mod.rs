@@ -1,4 +1,4 @@
-//! The pipeline and its two executors.
+//! The pipeline, its two executors, and the CPU mapper.
 //!
 //! Every batch (whole scans, their rays in fixed point) runs the same list
 //! of stages, each a WGSL file in `shaders/` with a CPU twin of the same name
@@ -15,14 +15,17 @@
 //!   update    per cell  apply the marks to the log-odds (once per pool page)
 //! ```
 //!
-//! [`cpu::CpuEngine`] runs the twins, [`crate::gpu::GpuEngine`] the shaders;
-//! both implement [`Engine`] and keep the same host-side bookkeeping
-//! ([`Capacity`], [`groups`], [`rebuild_table`]), so they build the same map
-//! bit for bit, whatever the thread count or scheduling.
+//! [`twin::TwinEngine`] runs the twins, [`crate::gpu::GpuEngine`] the
+//! shaders; both keep the same host-side bookkeeping ([`Capacity`],
+//! [`groups`], [`rebuild_table`]), so they build the same map bit for bit,
+//! whatever the thread count or scheduling. [`cpu::CpuEngine`], the CPU
+//! backend, builds that same map without marks (one walk per ray, a stamp
+//! per cell; see its module doc). All three implement [`Engine`].
 
 pub mod cpu;
+pub mod twin;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::key::BrickKey;
 use crate::map::MapLayers;
 use crate::stage::{brick_hash, key_of_words, BatchInput, Params, EMPTY, ENTRY_WORDS};
@@ -125,4 +128,16 @@ pub fn keys_of_slots(slot_keys: &[u32], n: usize) -> Vec<BrickKey> {
     (0..n)
         .map(|s| key_of_words([slot_keys[s * 4], slot_keys[s * 4 + 1], slot_keys[s * 4 + 2]]))
         .collect()
+}
+
+/// Every executor fails the same way when `traverse` met a brick `bricks`
+/// had not inserted.
+pub fn check_missing(missing: u32) -> Result<()> {
+    if missing == 0 {
+        Ok(())
+    } else {
+        Err(Error::Internal(format!(
+            "{missing} brick lookups found no brick in the table"
+        )))
+    }
 }

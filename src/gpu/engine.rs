@@ -5,7 +5,7 @@
 //! Per batch the host uploads rays and reads back four counters.
 
 use super::GpuContext;
-use crate::engine::cpu::check_missing;
+use crate::engine::check_missing;
 use crate::engine::{groups, keys_of_slots, rebuild_table, Capacity, Engine};
 use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
