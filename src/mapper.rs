@@ -18,7 +18,7 @@ use std::sync::Arc;
 /// Which engine runs the stages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Backend {
-    /// The CPU twins, multi-threaded.
+    /// The CPU engine (`engine::cpu`: the same map as the stages), on every core.
     Cpu,
     /// The WGSL stages on any adapter, software (lavapipe) included.
     Gpu,

@@ -153,7 +153,7 @@ macro_rules! value_enum {
 }
 
 value_enum!(BackendArg => Backend {
-    /// The CPU twins of the shaders, on every core.
+    /// The CPU engine (the same map as the shaders, bit for bit), on every core.
     Cpu => Backend::Cpu,
     /// The WGSL stages on any adapter, software (lavapipe) included.
     Gpu => Backend::Gpu,

@@ -134,32 +134,6 @@ impl Walk {
     pub fn direction(&self) -> [i32; 3] {
         self.step.map(|s| s as i32)
     }
-
-    /// The state that decides the steps, for walkers that take the same
-    /// steps another way (the CPU mapper's branch-free walk).
-    #[inline]
-    pub fn state(&self) -> WalkState {
-        let (u, ad) = (self.unit, self.ad);
-        WalkState {
-            n: self.n,
-            e: [self.exy, self.exz, self.eyz],
-            de: [
-                [u[0] * ad[1], -u[1] * ad[0], 0],
-                [u[0] * ad[2], 0, -u[2] * ad[0]],
-                [0, u[1] * ad[2], -u[2] * ad[1]],
-            ],
-        }
-    }
-}
-
-/// What decides a [`Walk`]'s steps: the crossings left per axis, the error
-/// terms (xy, xz, yz) and what a step along each axis adds to each term
-/// (`de[term][axis]`).
-#[derive(Clone, Copy, Debug)]
-pub struct WalkState {
-    pub n: [i64; 3],
-    pub e: [i64; 3],
-    pub de: [[i64; 3]; 3],
 }
 
 /// Visits every cell of the segment `o -> e` (fixed point), in order:

@@ -32,7 +32,7 @@
 //! any thread count, and equal to the stages' (tests/fast_cpu.rs).
 
 use super::Engine;
-use crate::cpu::common::{Walk, WalkState};
+use crate::cpu::common::Walk;
 use crate::cpu::traverse::{increment, kind_at, Kind};
 use crate::cpu::update::apply;
 use crate::error::{Error, Result};
@@ -180,11 +180,15 @@ impl CpuEngine {
         let serial: Vec<&FixedRay> = plan.serial.iter().map(|&i| &rays[i as usize]).collect();
         let mut missing: u64 = outs.iter().map(|o| o.missing).sum();
         for o in &outs {
-            o.hits.iter().for_each(|&(j, inc)| cells.visit(j, inc, Kind::Hit));
+            o.hits
+                .iter()
+                .for_each(|&(j, inc)| cells.visit(j, inc, Kind::Hit));
         }
         missing += walker.hits(&cells, serial.iter().copied(), [None; 3], &mut Vec::new());
         for o in &outs {
-            o.frees.iter().for_each(|&(j, inc, kind)| cells.visit(j, inc, kind));
+            o.frees
+                .iter()
+                .for_each(|&(j, inc, kind)| cells.visit(j, inc, kind));
         }
         missing += walker.frees(&cells, serial.iter().copied(), [None; 3], &mut Vec::new());
         if missing == 0 {
@@ -460,12 +464,6 @@ impl Plan {
             }
         }
         tasks.retain(|t| !t.is_empty());
-        // Rays in order of azimuth: a lidar lists its rays ring by ring, each
-        // ring sweeping the whole scan volume, while neighbouring azimuths
-        // share cells and bricks, so this order keeps them in cache.
-        for t in &mut tasks {
-            t.sort_by_cached_key(|&i| azimuth_key(&rays[i as usize]));
-        }
         // Largest first, so the last task to start is a short one.
         tasks.sort_by_key(|t| std::cmp::Reverse(t.len()));
         let mut split = [None; 3];
@@ -478,13 +476,6 @@ impl Plan {
             split,
         }
     }
-}
-
-/// A key that orders the rays of one quadrant (of x and y around their
-/// origin) by azimuth: the share of |dy| in |dx| + |dy|.
-fn azimuth_key(r: &FixedRay) -> u32 {
-    let d = [0, 1].map(|a| (r.end[a] as i64 - r.origin[a] as i64).unsigned_abs());
-    ((d[1] << 20) / (d[0] + d[1]).max(1)) as u32
 }
 
 /// What a task leaves for the serial part: deferred cells, as (cell index,
@@ -524,7 +515,6 @@ fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
     // SAFETY: as in `atomic_i32`.
     unsafe { &*(v as *mut [u32] as *const [AtomicU32]) }
 }
-
 
 impl CellsView<'_> {
     fn per_scan(&self) -> bool {
@@ -605,9 +595,8 @@ impl Walker<'_> {
     #[inline]
     fn cell_index(&self, c: [i32; 3]) -> Option<usize> {
         let slot = self.window.slot(self.shape.brick_of(c), self.index);
-        (slot != EMPTY).then(|| {
-            (slot as usize) * self.shape.cells_per_brick() + self.shape.index_in_brick(c)
-        })
+        (slot != EMPTY)
+            .then(|| (slot as usize) * self.shape.cells_per_brick() + self.shape.index_in_brick(c))
     }
 
     /// Applies the hit cells of `rays`, deferring those with a coordinate in
@@ -703,13 +692,12 @@ impl Walker<'_> {
     /// The hot loop: the free passes of a per-scan ray whose free cells are
     /// all but its last (a miss ray, or a hit ray measured at its end).
     ///
-    /// Written for a CPU's pipeline: the face to cross is chosen with
-    /// selects, not branches (a ray's face sequence is irregular, so such a
-    /// branch mispredicts every few cells); the index in the brick follows
-    /// the steps and the window is read only when the walk enters another
-    /// brick; every cell's word is written back whether or not the scan had
-    /// touched it, so no branch waits on a load and the loads of many cells
-    /// are in flight at once.
+    /// The index in the brick follows the walk's steps, so the window is read
+    /// only when the walk enters another brick, and every cell's word is
+    /// written back whether or not the scan had touched it, so no branch
+    /// waits on the load and the loads of many cells are in flight at once.
+    /// (Choosing the face with selects instead of the walk's branches ran no
+    /// faster here: a ray's faces follow a pattern the predictor learns.)
     #[inline(never)]
     fn scan_frees(
         &self,
@@ -720,9 +708,8 @@ impl Walker<'_> {
     ) -> u64 {
         let lg = self.shape.log2;
         let cpb = self.shape.cells_per_brick();
-        let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
         let dir = walk.direction();
-        let mut faces = Faces::new(&walk);
         let c = walk.cell();
         let mut brick = self.shape.brick_of(c);
         let shift = [0, lg[0], lg[0] + lg[1]];
@@ -733,7 +720,13 @@ impl Walker<'_> {
         // What a step that leaves the brick adds to the index: it wraps.
         let wrap = [0, 1, 2].map(|a| -dir[a] * (mask[a] << shift[a]));
         // Steps along each axis left inside the current brick.
-        let mut inside = [0, 1, 2].map(|a| if dir[a] > 0 { mask[a] - local[a] } else { local[a] });
+        let mut inside = [0, 1, 2].map(|a| {
+            if dir[a] > 0 {
+                mask[a] - local[a]
+            } else {
+                local[a]
+            }
+        });
         let slot_base = |b: BrickKey| match self.window.slot(b, self.index) {
             EMPTY => None,
             s => Some(s as usize * cpb),
@@ -769,7 +762,7 @@ impl Walker<'_> {
                     }
                 }
             }
-            let a = faces.next();
+            let a = walk.step_axis();
             pending &= !(1 << a);
             if inside[a] > 0 {
                 inside[a] -= 1;
@@ -785,40 +778,6 @@ impl Walker<'_> {
     }
 }
 
-/// A [`Walk`]'s steps without branches: the same faces in the same order
-/// (tested against `Walk::step_axis` below), chosen with selects.
-struct Faces {
-    n: [i64; 3],
-    e: [i64; 3],
-    de: [[i64; 3]; 3],
-}
-
-impl Faces {
-    fn new(walk: &Walk) -> Self {
-        let WalkState { n, e, de } = walk.state();
-        Faces { n, e, de }
-    }
-
-    /// The axis of the next face (as `walk_step` picks it), after crossing it.
-    #[inline(always)]
-    fn next(&mut self) -> usize {
-        let [n0, n1, n2] = self.n;
-        let [exy, exz, eyz] = self.e;
-        let x = (n0 > 0) & ((n1 == 0) | (exy <= 0)) & ((n2 == 0) | (exz <= 0));
-        let y = !x & (n1 > 0) & ((n2 == 0) | (eyz <= 0));
-        let z = !x & !y;
-        let (mx, my, mz) = (-(x as i64), -(y as i64), -(z as i64));
-        let de = &self.de;
-        self.e[0] += (mx & de[0][0]) + (my & de[0][1]);
-        self.e[1] += (mx & de[1][0]) + (mz & de[1][2]);
-        self.e[2] += (my & de[2][1]) + (mz & de[2][2]);
-        self.n[0] -= x as i64;
-        self.n[1] -= y as i64;
-        self.n[2] -= z as i64;
-        y as usize + 2 * z as usize
-    }
-}
-
 /// The cell of a hit ray's measurement: its end cell, unless the Gaussian
 /// model walks on past it.
 fn hit_cell(ray: &FixedRay) -> [i32; 3] {
@@ -830,41 +789,4 @@ fn hit_cell(ray: &FixedRay) -> [i32; 3] {
         w.step();
     }
     w.cell()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The branch-free steps cross the same faces as the walk, for rays in
-    /// every direction (axis-aligned, diagonal, degenerate included).
-    #[test]
-    fn steps_follow_the_walk() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = |m: i64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed % (2 * m as u64 + 1)) as i64 - m
-        };
-        for i in 0..20_000 {
-            let o = [0; 3].map(|_| rnd(4000) as i32);
-            let mut e = [0; 3].map(|_| rnd(12_000) as i32);
-            // Some rays along an axis, in a plane, or of zero length.
-            match i % 7 {
-                0 => e = [o[0] + rnd(5000) as i32, o[1], o[2]],
-                1 => e[2] = o[2],
-                2 => e = o,
-                3 => e = [o[0] + 256, o[1] + 256, o[2] + 256],
-                _ => {}
-            }
-            let shift = [FRAC_BITS; 3];
-            let mut w = Walk::start(o, e, shift);
-            let mut s = Faces::new(&w);
-            while !w.done() {
-                assert_eq!(s.next(), w.step_axis(), "ray {o:?} -> {e:?}");
-            }
-            assert_eq!(s.n, [0; 3]);
-        }
-    }
 }
