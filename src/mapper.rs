@@ -137,7 +137,13 @@ impl Mapper {
     }
 
     /// Scans per batch: the configuration's, at most the bits of a mark.
+    /// A per-scan map does not depend on where batches end (each scan is
+    /// applied in turn), so an engine that gains nothing from batching runs
+    /// scan by scan and holds one scan's rays, not 32.
     fn batch_scans(&self) -> u32 {
+        if self.config.policy == Policy::PerScan && !self.engine.gains_from_batches() {
+            return 1;
+        }
         self.config.batch_scans.min(MAX_SCANS_PER_BATCH)
     }
 

@@ -1,7 +1,7 @@
-//! The CPU backend's engine (`engine::cpu`, stamps and octant tasks) builds
+//! The CPU backend's engine (`engine::cpu`, stamps and quadrant tasks) builds
 //! the same map as the stages' CPU twins (`engine::twin`), byte for byte in
 //! the `.occ`, on any thread count: shared-origin scans (the parallel
-//! octant path), scans whose rays start in different cells (the serial
+//! quadrant path), scans whose rays start in different cells (the serial
 //! path), both policies, the Gaussian model, count layers, and more scans
 //! than the 255 stamps (the stamp reset).
 

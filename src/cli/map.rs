@@ -139,7 +139,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         })
         .transpose()?;
     if let Some(out) = &output {
-        occmap::io::write_atomic(out, &occmap::io::occ::encode_occ(&run.map))?;
+        occmap::io::occ::write_occ(&run.map, out)?;
     }
     for (p, bytes) in [(&bt, bt_bytes), (&ot, ot_bytes)] {
         if let (Some(p), Some(bytes)) = (p, bytes) {

@@ -16,12 +16,13 @@
 //!    lacks; they get slots, in the same set as the stages allocate.
 //! 2. **Cells, in parallel.** When every ray of a scan starts in one cell
 //!    (one sensor), a ray whose end cell lies strictly on the +x side of the
-//!    origin cell visits only cells with x >= the origin's, and so on for
-//!    each axis. Rays are sorted into the octants of their end cells; each
-//!    octant's task owns the cells strictly inside it, so tasks never share
-//!    a cell and need no locks. Cells on the planes through the origin cell
-//!    are shared: tasks defer them, and rays lying in such a plane are walked
-//!    after the tasks, on one thread (hits, then free passes, still).
+//!    origin cell visits only cells with x >= the origin's, and likewise for
+//!    -x and for y. Rays are sorted into the quadrants (in x and y) of their
+//!    end cells; each quadrant's task owns the cells strictly inside it, so
+//!    tasks never share a cell and need no locks. Cells on the two planes
+//!    through the origin cell are shared: tasks defer them, and rays lying
+//!    in such a plane are walked after the tasks, on one thread (hits, then
+//!    free passes, still).
 //!
 //! Per-ray batches add each ray's increment into a per-cell sum and apply the
 //! sums once at the end of the batch, with one clamp, as `update` does.
@@ -153,7 +154,7 @@ impl CpuEngine {
             self.stamp
         };
         let shape = params.shape();
-        let plan = Plan::of(&shape, rays);
+        let plan = Plan::of(rays);
         let cells = CellsView {
             params,
             gauss,
@@ -285,6 +286,10 @@ impl Engine for CpuEngine {
         let n = rayon::current_num_threads();
         format!("cpu ({n} thread{})", if n == 1 { "" } else { "s" })
     }
+
+    fn gains_from_batches(&self) -> bool {
+        false
+    }
 }
 
 /// Bits of a packed cell word holding the stamp; the log-odds (at most 60
@@ -315,9 +320,15 @@ fn step(params: &Params, w: u32, increment: i32) -> i32 {
     apply(params, log_odds(w), increment)
 }
 
+/// Grows `v` to `n` elements. Capacity grows by a quarter, not by doubling:
+/// the pool is most of the process's memory, and a large realloc moves pages
+/// rather than copying them.
 fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) -> std::result::Result<(), ()> {
+    if n > v.capacity() {
+        let more = (n - v.len()).max(v.len() / 4);
+        v.try_reserve_exact(more).map_err(|_| ())?;
+    }
     if n > v.len() {
-        v.try_reserve(n - v.len()).map_err(|_| ())?;
         v.resize(n, fill);
     }
     Ok(())
@@ -429,7 +440,7 @@ impl Window {
 
 /// How a scan's rays are split among tasks (module doc, step 2).
 struct Plan {
-    /// The rays of each octant task (indices into the scan's rays).
+    /// The rays of each quadrant task (indices into the scan's rays).
     tasks: Vec<Vec<u32>>,
     /// Rays walked on one thread after the tasks.
     serial: Vec<u32>,
@@ -439,7 +450,7 @@ struct Plan {
 }
 
 impl Plan {
-    fn of(shape: &BrickShape, rays: &[FixedRay]) -> Plan {
+    fn of(rays: &[FixedRay]) -> Plan {
         let cell = |p: [i32; 3]| p.map(|v| v >> FRAC_BITS);
         let o = rays.first().map(|r| cell(r.origin)).unwrap_or_default();
         let one_origin = rays.iter().all(|r| cell(r.origin) == o);
@@ -450,8 +461,9 @@ impl Plan {
                 split: [None; 3],
             };
         }
-        // z is split only in 3D (2D cells all have z = 0).
-        let axes = if shape.log2[2] > 0 { 3 } else { 2 };
+        // Quadrants of x and y, not octants: a lidar's near-horizontal beams
+        // stay in the origin's z slab for metres, and would all be deferred.
+        let axes = 2;
         let mut tasks = vec![Vec::new(); 1 << axes];
         let mut serial = Vec::new();
         for (i, r) in rays.iter().enumerate() {

@@ -44,6 +44,11 @@ pub trait Engine: Send {
     }
     /// "cpu (2 threads)" or "gpu (adapter, backend, type)".
     fn describe(&self) -> String;
+    /// Whether several scans per batch run faster than one at a time (a GPU
+    /// fills its lanes; the CPU engine works scan by scan anyway).
+    fn gains_from_batches(&self) -> bool {
+        true
+    }
 }
 
 /// Slots the slot arrays hold and the brick table's size. The table has

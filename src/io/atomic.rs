@@ -27,6 +27,16 @@ const MAX_LINK_HOPS: usize = 40;
 
 /// Writes `bytes` to `path` as the module documentation says.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, &mut |w| w.write_all(bytes))
+}
+
+/// What a file's content is made by: a function writing it (perhaps twice,
+/// when the first temporary file cannot be linked and a named one is used).
+pub type Content<'a> = &'a mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>;
+
+/// As [`write_atomic`], with the content written by `content` instead of
+/// held in memory (a large map is encoded straight into the file).
+pub fn write_atomic_with(path: &Path, bytes: Content) -> Result<()> {
     let target = follow_links(path)?;
     match std::fs::metadata(&target) {
         Ok(m) => {
@@ -76,7 +86,7 @@ fn follow_links(path: &Path) -> Result<PathBuf> {
 }
 
 /// Writes into an existing device or FIFO, leaving the node as it is.
-fn write_through(path: &Path, target: &Path, bytes: &[u8], fifo: bool) -> Result<()> {
+fn write_through(path: &Path, target: &Path, bytes: Content, fifo: bool) -> Result<()> {
     let mut opts = OpenOptions::new();
     opts.write(true);
     if fifo {
@@ -100,13 +110,13 @@ fn write_through(path: &Path, target: &Path, bytes: &[u8], fifo: bool) -> Result
             libc::fcntl(fd, libc::F_SETFL, flags & !libc::O_NONBLOCK);
         }
     }
-    f.write_all(bytes)
+    bytes(&mut f)
         .and_then(|_| f.flush())
         .map_err(|e| Error::write(path, e))
 }
 
 /// Replaces the regular file `target` (or creates it) atomically.
-fn replace(path: &Path, target: &Path, bytes: &[u8], old: Option<&Metadata>) -> Result<()> {
+fn replace(path: &Path, target: &Path, bytes: Content, old: Option<&Metadata>) -> Result<()> {
     let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -154,8 +164,8 @@ fn temp_name(name: &str, pid: u32) -> String {
 }
 
 /// Writes, gives the replaced file's owner and mode, syncs.
-fn fill(f: &mut File, bytes: &[u8], old: Option<&Metadata>) -> std::io::Result<()> {
-    f.write_all(bytes)?;
+fn fill(f: &mut File, bytes: Content, old: Option<&Metadata>) -> std::io::Result<()> {
+    bytes(f)?;
     if let Some(m) = old {
         // The owner first: chown clears set-id bits, chmod puts them back.
         // Only root may give a file away; anyone else keeps their own.
@@ -197,7 +207,7 @@ fn link_unnamed(f: &File, tmp: &Path) -> std::io::Result<()> {
     }
 }
 
-fn write_named(tmp: &Path, bytes: &[u8], old: Option<&Metadata>) -> std::io::Result<()> {
+fn write_named(tmp: &Path, bytes: Content, old: Option<&Metadata>) -> std::io::Result<()> {
     let _ = std::fs::remove_file(tmp);
     let mut f = File::options()
         .write(true)

@@ -38,6 +38,7 @@ use crate::fixed::UNKNOWN;
 use crate::key::BrickKey;
 use crate::map::Map;
 use serde_json::Value;
+use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"OCCMAP\0\0";
@@ -74,7 +75,7 @@ pub fn write_occ(map: &Map, path: &Path) -> Result<()> {
             ),
         });
     }
-    super::write_atomic(path, &encode_occ(map))
+    super::write_atomic_with(path, &mut |w| write_occ_to(map, w))
 }
 
 pub fn read_occ(path: &Path) -> Result<Map> {
@@ -82,7 +83,17 @@ pub fn read_occ(path: &Path) -> Result<Map> {
     decode_occ(&bytes, path)
 }
 
+/// The `.occ` bytes of `map`, in memory (see [`write_occ`] for a file).
 pub fn encode_occ(map: &Map) -> Vec<u8> {
+    let mut out = Vec::new();
+    // Writing into a Vec cannot fail.
+    write_occ_to(map, &mut out).expect("writing to memory");
+    out
+}
+
+/// Writes the `.occ` bytes of `map` to `w` as they are made, so a large map
+/// is never held twice; the CRC is computed on the way.
+pub fn write_occ_to(map: &Map, w: &mut dyn Write) -> std::io::Result<()> {
     let header = encode_header(&map.config);
     let cpb = map.shape.cells_per_brick();
     let (hits, misses) = map.count_layers();
@@ -94,32 +105,49 @@ pub fn encode_occ(map: &Map) -> Vec<u8> {
         .collect();
     bricks.sort_unstable_by_key(|(_, k, _)| [k[2], k[1], k[0]]);
 
-    let mut out = Vec::with_capacity(
-        MIN_SIZE + header.len() + bricks.len() * brick_bytes(cpb, map.config.counts) as usize,
-    );
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&VERSION.to_le_bytes());
-    out.extend_from_slice(&(header.len() as u32).to_le_bytes());
-    out.extend_from_slice(&header);
-    out.extend_from_slice(&(bricks.len() as u64).to_le_bytes());
+    let mut out = CrcWriter {
+        inner: std::io::BufWriter::with_capacity(1 << 16, w),
+        crc: crc32fast::Hasher::new(),
+    };
+    out.put(MAGIC)?;
+    out.put(&VERSION.to_le_bytes())?;
+    out.put(&(header.len() as u32).to_le_bytes())?;
+    out.put(&header)?;
+    out.put(&(bricks.len() as u64).to_le_bytes())?;
+    let mut record = Vec::with_capacity(brick_bytes(cpb, map.config.counts) as usize);
     for (slot, key, cells) in bricks {
+        record.clear();
         for k in key {
-            out.extend_from_slice(&k.to_le_bytes());
+            record.extend_from_slice(&k.to_le_bytes());
         }
         for v in cells {
-            out.extend_from_slice(&v.to_le_bytes());
+            record.extend_from_slice(&v.to_le_bytes());
         }
         if map.config.counts {
             for layer in [hits, misses] {
                 for v in &layer[slot * cpb..(slot + 1) * cpb] {
-                    out.extend_from_slice(&v.to_le_bytes());
+                    record.extend_from_slice(&v.to_le_bytes());
                 }
             }
         }
+        out.put(&record)?;
     }
-    let crc = crc32fast::hash(&out);
-    out.extend_from_slice(&crc.to_le_bytes());
-    out
+    let crc = out.crc.clone().finalize();
+    out.inner.write_all(&crc.to_le_bytes())?;
+    out.inner.flush()
+}
+
+/// A writer that keeps the CRC of what went through it.
+struct CrcWriter<W: Write> {
+    inner: W,
+    crc: crc32fast::Hasher,
+}
+
+impl<W: Write> CrcWriter<W> {
+    fn put(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.crc.update(bytes);
+        self.inner.write_all(bytes)
+    }
 }
 
 /// Bytes of one brick record: key plus cells (plus hit and miss counts).
