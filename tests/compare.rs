@@ -148,3 +148,50 @@ fn differences_read_as_classes_and_probabilities() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("different resolutions (0.1 m and 0.2 m)"));
 }
+
+/// The speed work must keep OctoMap's map: a smaller cut of the lidar
+/// workload (two scans of a 32 x 512 lidar in the 40 x 40 x 6 m building),
+/// mapped at 0.1 m / 20 m by occmap's CPU engine and by OctoMap's
+/// graph2tree, agrees on at least 99.5 % of the voxels either calls known.
+#[test]
+fn lidar_building_agrees_with_octomap() {
+    let scene = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/building-lidar-10.toml"
+    ))
+    .unwrap();
+    let scene = scene
+        .replace("beams = 64", "beams = 32")
+        .replace("azimuth_steps = 1024", "azimuth_steps = 512")
+        .lines()
+        .map(|l| {
+            if l.starts_with("waypoints") {
+                "waypoints = [[4.0, 9.5, 1.8], [29.5, 9.5, 1.8]]\nstep = 12.0".to_string()
+            } else if l.starts_with("step =") {
+                String::new()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let (toml, graph, occ, bt) = (
+        tmp("lidar.toml"),
+        tmp("lidar.graph"),
+        tmp("lidar.occ"),
+        tmp("lidar-octomap.bt"),
+    );
+    std::fs::write(&toml, scene).unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    ok(&occmap(&["simulate", &s(&toml), "-o", &s(&graph)]));
+    let args = ["--resolution", "0.1", "--max-range", "20", "--backend", "cpu"];
+    ok(&occmap(&[&["map", &s(&graph), "-o", &s(&occ)][..], &args[..]].concat()));
+    octomap::graph2tree(&["-i", &s(&graph), "-res", "0.1", "-m", "20"], &bt);
+    // graph2tree writes its full tree (log-odds) beside the .bt.
+    let full = Path::new(&format!("{}.ot", s(&bt))).to_path_buf();
+    let v = compare_json(&occ, &full);
+    eprintln!("occmap vs OctoMap on the lidar building: {v}");
+    let c = &v["confusion"];
+    assert!(c["occupied"]["occupied"].as_u64().unwrap() > 10_000, "{v}");
+    assert!(v["agreement"].as_f64().unwrap() >= 0.995, "{v}");
+}
