@@ -20,6 +20,8 @@ pub struct BenchRow {
     /// of each batch) and time in the engine's batches.
     pub prepare_seconds: f64,
     pub engine_seconds: f64,
+    /// Of `engine_seconds`, by stage (the CPU engine's steps).
+    pub stage_seconds: Vec<crate::mapper::StageTime>,
     pub rays_per_second: f64,
     pub cell_updates_per_second: f64,
     pub known_cells: u64,
@@ -114,6 +116,7 @@ fn row(name: &str, run: &MapRun) -> BenchRow {
         seconds: secs,
         prepare_seconds: run.times.prepare_seconds,
         engine_seconds: run.times.engine_seconds,
+        stage_seconds: run.times.stages.clone(),
         rays_per_second: run.stats.rays as f64 / secs,
         cell_updates_per_second: run.stats.cell_updates as f64 / secs,
         known_cells: s.known_cells,

@@ -93,6 +93,7 @@ pub fn measure(
     let secs = get("seconds").max(1e-9);
     let rays = get("rays");
     Ok(BenchRow {
+        stage_seconds: Vec::new(),
         backend: "octomap".into(),
         device: "OctoMap 1.9 OcTree::insertPointCloud, 1 thread".into(),
         seconds: secs,

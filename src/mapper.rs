@@ -52,13 +52,23 @@ pub struct MapperStats {
 
 /// Where a mapper's time went (apart from `MapperStats`, which holds only
 /// what does not change from run to run).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct MapperTimes {
     /// Host time spent turning rays into the stages' fixed-point rays.
     pub prepare_seconds: f64,
     /// Time spent in the engine's batches (for the GPU: uploads, dispatches
     /// and the wait for each batch's brick counters).
     pub engine_seconds: f64,
+    /// Of `engine_seconds`, by the engine's own stages (see
+    /// [`Engine::stage_seconds`]), in pipeline order.
+    pub stages: Vec<StageTime>,
+}
+
+/// Seconds one stage of an engine took.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StageTime {
+    pub stage: &'static str,
+    pub seconds: f64,
 }
 
 pub struct Mapper {
@@ -133,7 +143,10 @@ impl Mapper {
     }
 
     pub fn times(&self) -> MapperTimes {
-        self.times
+        MapperTimes {
+            stages: self.engine.stage_seconds(),
+            ..self.times.clone()
+        }
     }
 
     /// Scans per batch: the configuration's, at most the bits of a mark.

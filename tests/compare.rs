@@ -184,8 +184,17 @@ fn lidar_building_agrees_with_octomap() {
     std::fs::write(&toml, scene).unwrap();
     let s = |p: &Path| p.to_str().unwrap().to_string();
     ok(&occmap(&["simulate", &s(&toml), "-o", &s(&graph)]));
-    let args = ["--resolution", "0.1", "--max-range", "20", "--backend", "cpu"];
-    ok(&occmap(&[&["map", &s(&graph), "-o", &s(&occ)][..], &args[..]].concat()));
+    let args = [
+        "--resolution",
+        "0.1",
+        "--max-range",
+        "20",
+        "--backend",
+        "cpu",
+    ];
+    ok(&occmap(
+        &[&["map", &s(&graph), "-o", &s(&occ)][..], &args[..]].concat(),
+    ));
     octomap::graph2tree(&["-i", &s(&graph), "-res", "0.1", "-m", "20"], &bt);
     // graph2tree writes its full tree (log-odds) beside the .bt.
     let full = Path::new(&format!("{}.ot", s(&bt))).to_path_buf();

@@ -164,6 +164,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
             "rays_per_second": run.rays_per_second().round(),
             "prepare_seconds": job::round_to(run.times.prepare_seconds, 3),
             "engine_seconds": job::round_to(run.times.engine_seconds, 3),
+            "stage_seconds": run.times.stages.iter().map(|t| (t.stage.to_string(), serde_json::json!(job::round_to(t.seconds, 3)))).collect::<serde_json::Map<_, _>>(),
             "peak_rss_bytes": job::peak_rss_bytes(),
             "skipped_readings": skipped.len(),
         }));

@@ -40,6 +40,7 @@ use crate::error::{Error, Result};
 use crate::fixed::{FRAC_BITS, UNKNOWN};
 use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
+use crate::mapper::StageTime;
 use crate::ray::FixedRay;
 use crate::stage::{BatchInput, Params, EMPTY, POLICY_PER_SCAN};
 use rayon::prelude::*;
@@ -69,7 +70,13 @@ pub struct CpuEngine {
     sum_hits: Vec<u32>,
     sum_frees: Vec<u32>,
     window: Window,
+    /// Seconds in each step: bricks, cells (the tasks), shared cells (the
+    /// serial part), sums (per-ray).
+    seconds: [f64; 4],
 }
+
+/// The steps [`CpuEngine::seconds`] times.
+const STEPS: [&str; 4] = ["bricks", "cells", "shared cells", "per-ray sums"];
 
 impl CpuEngine {
     /// The next stamp; when the 255 are used up every stamp is reset, so a
@@ -147,7 +154,10 @@ impl CpuEngine {
 
     /// Steps 1 and 2 for the rays of one scan.
     fn run_scan(&mut self, params: &Params, gauss: &[i32], rays: &[FixedRay]) -> Result<()> {
+        let t = std::time::Instant::now();
         self.prepare_bricks(params, rays)?;
+        self.seconds[0] += t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
         let stamp = if params.policy == POLICY_PER_SCAN {
             self.next_stamp()
         } else {
@@ -176,6 +186,8 @@ impl CpuEngine {
             .par_iter()
             .map(|task| walker.run(&cells, task.iter().map(|&i| &rays[i as usize]), plan.split))
             .collect();
+        let cells_seconds = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
         // The shared cells and the rays in the planes, on this thread: the
         // scan's hits before its free passes.
         let serial: Vec<&FixedRay> = plan.serial.iter().map(|&i| &rays[i as usize]).collect();
@@ -192,6 +204,8 @@ impl CpuEngine {
                 .for_each(|&(j, inc, kind)| cells.visit(j, inc, kind));
         }
         missing += walker.frees(&cells, serial.iter().copied(), [None; 3], &mut Vec::new());
+        self.seconds[1] += cells_seconds;
+        self.seconds[2] += t.elapsed().as_secs_f64();
         if missing == 0 {
             Ok(())
         } else {
@@ -263,7 +277,9 @@ impl Engine for CpuEngine {
             self.run_scan(params, batch.gauss, scan)?;
         }
         if params.policy != POLICY_PER_SCAN {
+            let t = std::time::Instant::now();
             self.apply_sums(params);
+            self.seconds[3] += t.elapsed().as_secs_f64();
         }
         Ok(())
     }
@@ -289,6 +305,14 @@ impl Engine for CpuEngine {
 
     fn gains_from_batches(&self) -> bool {
         false
+    }
+
+    fn stage_seconds(&self) -> Vec<StageTime> {
+        STEPS
+            .into_iter()
+            .zip(self.seconds)
+            .map(|(stage, seconds)| StageTime { stage, seconds })
+            .collect()
     }
 }
 

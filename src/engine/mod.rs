@@ -49,6 +49,11 @@ pub trait Engine: Send {
     fn gains_from_batches(&self) -> bool {
         true
     }
+    /// Seconds spent so far in each of the engine's stages, in order (empty
+    /// for an engine that does not time them).
+    fn stage_seconds(&self) -> Vec<crate::mapper::StageTime> {
+        Vec::new()
+    }
 }
 
 /// Slots the slot arrays hold and the brick table's size. The table has
