@@ -134,6 +134,28 @@ impl Walk {
     pub fn direction(&self) -> [i32; 3] {
         self.step.map(|s| s as i32)
     }
+
+    /// What decides the steps, for a walker that takes the same steps its
+    /// own way (the CPU engine's hot loop): crossings left per axis, the
+    /// error terms (xy, xz, yz) and what a step along x, y, z adds to them,
+    /// `[unit_x * ad_y, unit_x * ad_z, unit_y * ad_x, unit_y * ad_z,
+    /// unit_z * ad_x, unit_z * ad_y]`.
+    #[inline]
+    pub fn parts(&self) -> ([i64; 3], [i64; 3], [i64; 6]) {
+        let (u, ad) = (self.unit, self.ad);
+        (
+            self.n,
+            [self.exy, self.exz, self.eyz],
+            [
+                u[0] * ad[1],
+                u[0] * ad[2],
+                u[1] * ad[0],
+                u[1] * ad[2],
+                u[2] * ad[0],
+                u[2] * ad[1],
+            ],
+        )
+    }
 }
 
 /// Visits every cell of the segment `o -> e` (fixed point), in order:

@@ -727,15 +727,29 @@ impl Walker<'_> {
 impl Walker<'_> {
     /// The hot loop: the free passes of a per-scan ray whose free cells are
     /// all but its last (a miss ray, or a hit ray measured at its end).
-    ///
-    /// The index in the brick follows the walk's steps, so the window is read
-    /// only when the walk enters another brick, and every cell's word is
+    #[inline]
+    fn scan_frees(
+        &self,
+        cells: &CellsView,
+        ray: &FixedRay,
+        split: [Option<i32>; 3],
+        deferred: &mut Vec<(usize, i32, Kind)>,
+    ) -> u64 {
+        if cells.params.counts == 1 {
+            self.scan_frees_in::<true>(cells, ray, split, deferred)
+        } else {
+            self.scan_frees_in::<false>(cells, ray, split, deferred)
+        }
+    }
+
+    /// `scan_frees`, with or without count layers. Every state variable is
+    /// a local and each axis has its own branch (the step, the brick's index
+    /// and the brick change), so the loop runs from registers; the window is
+    /// read only when the walk enters another brick; a cell's word is
     /// written back whether or not the scan had touched it, so no branch
     /// waits on the load and the loads of many cells are in flight at once.
-    /// (Choosing the face with selects instead of the walk's branches ran no
-    /// faster here: a ray's faces follow a pattern the predictor learns.)
     #[inline(never)]
-    fn scan_frees(
+    fn scan_frees_in<const COUNTS: bool>(
         &self,
         cells: &CellsView,
         ray: &FixedRay,
@@ -744,70 +758,96 @@ impl Walker<'_> {
     ) -> u64 {
         let lg = self.shape.log2;
         let cpb = self.shape.cells_per_brick();
-        let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        let dir = walk.direction();
+        let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        let [dx, dy, dz] = walk.direction();
+        let ([mut nx, mut ny, mut nz], [mut exy, mut exz, mut eyz], de) = walk.parts();
+        let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
         let c = walk.cell();
         let mut brick = self.shape.brick_of(c);
-        let shift = [0, lg[0], lg[0] + lg[1]];
-        let mask = lg.map(|l| (1i32 << l) - 1);
-        let local = [0, 1, 2].map(|a| c[a] & mask[a]);
-        let mut index = (0..3).map(|a| local[a] << shift[a]).sum::<i32>();
-        let step = [0, 1, 2].map(|a| dir[a] << shift[a]);
-        // What a step that leaves the brick adds to the index: it wraps.
-        let wrap = [0, 1, 2].map(|a| -dir[a] * (mask[a] << shift[a]));
+        let (sy, sz) = (lg[0], lg[0] + lg[1]);
+        let [mx, my, mz] = lg.map(|l| (1i32 << l) - 1);
+        let (lx, ly, lz) = (c[0] & mx, c[1] & my, c[2] & mz);
+        let mut index = (lx | (ly << sy) | (lz << sz)) as isize;
+        // What a step adds to the index inside the brick, and when it leaves
+        // the brick (the index wraps to the far face).
+        let (stx, sty, stz) = (dx as isize, (dy << sy) as isize, (dz << sz) as isize);
+        let (wrx, wry, wrz) = (
+            -(dx * mx) as isize,
+            -((dy * my) << sy) as isize,
+            -((dz * mz) << sz) as isize,
+        );
         // Steps along each axis left inside the current brick.
-        let mut inside = [0, 1, 2].map(|a| {
-            if dir[a] > 0 {
-                mask[a] - local[a]
-            } else {
-                local[a]
-            }
-        });
+        let inside = |d: i32, l: i32, m: i32| if d > 0 { m - l } else { l };
+        let (mut ix, mut iy, mut iz) = (inside(dx, lx, mx), inside(dy, ly, my), inside(dz, lz, mz));
         let slot_base = |b: BrickKey| match self.window.slot(b, self.index) {
             EMPTY => None,
-            s => Some(s as usize * cpb),
+            s => Some((s as usize * cpb) as isize),
         };
         let mut base = slot_base(brick);
-        let mut left = walk.steps_left();
         let mut missing = 0;
         let p = cells.params;
         let (l_miss, l_min, l_max, stamp) = (p.l_miss, p.l_min, p.l_max, cells.stamp);
-        let misses = (p.counts == 1).then_some(cells.misses);
+        let (words, misses) = (cells.words, cells.misses);
         // Split axes not stepped along yet: while any is left, the cell lies
         // on a plane through the origin cell, and is deferred.
-        let mut pending = (0..3).fold(0u32, |m, a| m | ((split[a].is_some() as u32) << a));
-        while left > 0 {
-            left -= 1;
+        let (mut px, mut py) = (split[0].is_some(), split[1].is_some());
+        for _ in 0..walk.steps_left() {
             match base {
                 None => missing += 1,
-                Some(base) if pending != 0 => {
-                    deferred.push((base + index as usize, l_miss, Kind::Free));
+                Some(base) if px | py => {
+                    deferred.push(((base + index) as usize, l_miss, Kind::Free));
                 }
                 Some(base) => {
-                    let j = base + index as usize;
-                    let w = cells.words[j].load(Relaxed);
+                    let j = (base + index) as usize;
+                    let w = words[j].load(Relaxed);
                     let fresh = w as u8 != stamp;
                     let l = match w as i32 >> STAMP_BITS {
                         UNKNOWN_PACKED => 0,
                         l => l,
                     };
                     let new = pack((l + l_miss).clamp(l_min, l_max), stamp);
-                    cells.words[j].store(if fresh { new } else { w }, Relaxed);
-                    if let Some(m) = misses {
-                        m[j].store(m[j].load(Relaxed) + fresh as u32, Relaxed);
+                    words[j].store(if fresh { new } else { w }, Relaxed);
+                    if COUNTS {
+                        misses[j].store(misses[j].load(Relaxed) + fresh as u32, Relaxed);
                     }
                 }
             }
-            let a = walk.step_axis();
-            pending &= !(1 << a);
-            if inside[a] > 0 {
-                inside[a] -= 1;
-                index += step[a];
+            // `walk_step`'s choice of face, then the brick and the index.
+            if nx > 0 && (ny == 0 || exy <= 0) && (nz == 0 || exz <= 0) {
+                nx -= 1;
+                exy += ux_ady;
+                exz += ux_adz;
+                px = false;
+                if ix > 0 {
+                    ix -= 1;
+                    index += stx;
+                } else {
+                    (ix, index, brick[0]) = (mx, index + wrx, brick[0] + dx);
+                    base = slot_base(brick);
+                }
+            } else if ny > 0 && (nz == 0 || eyz <= 0) {
+                ny -= 1;
+                exy -= uy_adx;
+                eyz += uy_adz;
+                py = false;
+                if iy > 0 {
+                    iy -= 1;
+                    index += sty;
+                } else {
+                    (iy, index, brick[1]) = (my, index + wry, brick[1] + dy);
+                    base = slot_base(brick);
+                }
             } else {
-                inside[a] = mask[a];
-                index += wrap[a];
-                brick[a] += dir[a];
-                base = slot_base(brick);
+                nz -= 1;
+                exz -= uz_adx;
+                eyz -= uz_ady;
+                if iz > 0 {
+                    iz -= 1;
+                    index += stz;
+                } else {
+                    (iz, index, brick[2]) = (mz, index + wrz, brick[2] + dz);
+                    base = slot_base(brick);
+                }
             }
         }
         missing
