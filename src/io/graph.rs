@@ -40,44 +40,48 @@ fn u32_at(b: &[u8], off: usize) -> u32 {
     u32::from_le_bytes(b[off..off + 4].try_into().unwrap())
 }
 
-fn f64_at(b: &[u8], off: usize) -> f64 {
-    f64::from_le_bytes(b[off..off + 8].try_into().unwrap())
-}
-
-struct Reader<'a> {
-    b: &'a [u8],
-    pos: usize,
+/// Reads the binary layout from any byte stream of known length, checking
+/// every count against the bytes left before it allocates.
+struct Reader<'a, R: std::io::Read> {
+    r: R,
+    len: u64,
+    pos: u64,
     path: &'a Path,
 }
 
-impl Reader<'_> {
-    fn need(&self, n: usize, what: &str) -> Result<()> {
-        if self.b.len() - self.pos < n {
+impl<R: std::io::Read> Reader<'_, R> {
+    fn left(&self) -> u64 {
+        self.len - self.pos
+    }
+
+    fn bytes<const N: usize>(&mut self, what: &str) -> Result<[u8; N]> {
+        if self.left() < N as u64 {
             return Err(Error::input(
                 self.path,
                 0,
                 what,
                 format!(
-                    "truncated at byte {}: {what} needs {n} bytes, {} left",
+                    "truncated at byte {}: {what} needs {N} bytes, {} left",
                     self.pos,
-                    self.b.len() - self.pos
+                    self.left()
                 ),
             ));
         }
-        Ok(())
+        let mut b = [0u8; N];
+        self.r
+            .read_exact(&mut b)
+            .map_err(|e| Error::io(self.path, e))?;
+        self.pos += N as u64;
+        Ok(b)
     }
 
     fn u32(&mut self, what: &str) -> Result<u32> {
-        self.need(4, what)?;
-        let v = u32_at(self.b, self.pos);
-        self.pos += 4;
-        Ok(v)
+        Ok(u32::from_le_bytes(self.bytes::<4>(what)?))
     }
 
     fn vector<const N: usize>(&mut self, what: &str) -> Result<[f64; N]> {
         let at = self.pos;
-        self.need(4 + 8 * N, what)?;
-        let tag = u32_at(self.b, at);
+        let tag = self.u32(what)?;
         if tag != N as u32 {
             return Err(Error::input(
                 self.path,
@@ -87,51 +91,75 @@ impl Reader<'_> {
             ));
         }
         let mut v = [0.0; N];
-        for (i, x) in v.iter_mut().enumerate() {
-            *x = f64_at(self.b, at + 4 + 8 * i);
+        for x in v.iter_mut() {
+            *x = f64::from_le_bytes(self.bytes::<8>(what)?);
         }
-        self.pos += 4 + 8 * N;
         Ok(v)
     }
 }
 
-/// Parses a binary scan graph.
+/// Parses a binary scan graph held in memory.
 pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
+    let mut clouds = Vec::new();
+    parse_graph(path, bytes, bytes.len() as u64, &mut |c| {
+        clouds.push(c);
+        Ok(())
+    })?;
+    Ok(clouds)
+}
+
+/// Reads a binary scan graph file a node at a time, handing each node's
+/// cloud to `sink`: the file is never held whole.
+pub fn for_each_node(path: &Path, sink: &mut dyn FnMut(PointCloud) -> Result<()>) -> Result<()> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    parse_graph(
+        path,
+        std::io::BufReader::with_capacity(1 << 16, file),
+        len,
+        sink,
+    )
+}
+
+/// The parser behind [`read_graph`] and [`for_each_node`]: `len` bytes from `r`.
+fn parse_graph(
+    path: &Path,
+    r: impl std::io::Read,
+    len: u64,
+    sink: &mut dyn FnMut(PointCloud) -> Result<()>,
+) -> Result<()> {
     let mut r = Reader {
-        b: bytes,
+        r,
+        len,
         pos: 0,
         path,
     };
-    let n = r.u32("node count")? as usize;
+    let n = r.u32("node count")? as u64;
     // Every node is at least 4 + 64 + 4 bytes: refuse counts the file cannot hold.
-    if n > bytes.len() / (8 + POSE_BYTES) {
+    if n > len / (8 + POSE_BYTES) as u64 {
         return Err(Error::input(
             path,
             0,
             "node count",
-            format!(
-                "node count {n} at byte 0 is more than a {}-byte file can hold",
-                bytes.len()
-            ),
+            format!("node count {n} at byte 0 is more than a {len}-byte file can hold"),
         ));
     }
-    let mut clouds = Vec::with_capacity(n);
     for i in 0..n {
         let at = r.pos;
-        let np = r.u32("point count")? as usize;
-        if np > (bytes.len() - r.pos) / POINT_BYTES {
+        let np = r.u32("point count")? as u64;
+        if np > r.left() / POINT_BYTES as u64 {
             return Err(Error::input(
                 path,
                 0,
                 "point count",
                 format!(
                     "node {i} at byte {at} declares {np} points but only {} bytes are left",
-                    bytes.len() - r.pos
+                    r.left()
                 ),
             ));
         }
         let limit = crate::limits::Limit::Points;
-        if np as u64 > limit.value() {
+        if np > limit.value() {
             return Err(Error::input(
                 path,
                 0,
@@ -142,7 +170,7 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
                 ),
             ));
         }
-        let mut points = Vec::with_capacity(np);
+        let mut points = Vec::with_capacity(np as usize);
         for _ in 0..np {
             let p = r.vector::<3>("point")?;
             points.push(DVec3::from(p.map(|v| v as f32 as f64)));
@@ -161,19 +189,19 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
                 format!("node {i} at byte {at}: pose {t:?} {q:?} is not finite or not a rotation"),
             ));
         }
-        clouds.push(PointCloud {
+        sink(PointCloud {
             points,
             sensor_origin: DVec3::ZERO,
             translation,
             rotation: rotation.normalize(),
-        });
+        })?;
     }
     // Edges are optional trailing data for mapping; check they fit.
-    if r.pos < bytes.len() {
+    if r.left() > 0 {
         let at = r.pos;
-        let m = r.u32("edge count")? as usize;
-        let left = bytes.len() - r.pos;
-        if m.checked_mul(EDGE_BYTES) != Some(left) {
+        let m = r.u32("edge count")? as u64;
+        let left = r.left();
+        if m.checked_mul(EDGE_BYTES as u64) != Some(left) {
             return Err(Error::input(
                 path,
                 0,
@@ -185,7 +213,7 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
             ));
         }
     }
-    Ok(clouds)
+    Ok(())
 }
 
 /// Writes clouds as a binary scan graph OctoMap reads (`graph2tree`), with
