@@ -10,8 +10,10 @@ use crate::error::Result;
 use crate::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::gpu::{GpuContext, GpuEngine};
 use crate::map::{BrickIndex, Map};
-use crate::ray::{prepare, FixedRay, Prepared, Ray, Scan};
-use crate::stage::{gauss_table, BatchInput, Params};
+use crate::ray::{prepare, FixedRay, Prepared, Ray, RayKind, Scan};
+use crate::sensor::raw::{sensor_rays, SensorKey};
+use crate::sensor::{DepthImage, LidarScan};
+use crate::stage::{gauss_table, BatchInput, Params, RawScan, SensorRays};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -65,9 +67,16 @@ pub struct Mapper {
     config: MapConfig,
     params: Params,
     engine: Box<dyn Engine>,
-    /// The open batch: its rays (scan index in each) and its scan count.
+    /// The open batch: its rays (scan index in each), its raw scans (whose
+    /// rays the engine's `rays` stage makes, after `rays`), its readings
+    /// and its scan count.
     rays: Vec<FixedRay>,
+    raw: Vec<RawScan>,
+    raw_readings: usize,
     scans: u32,
+    /// The direction tables of the sensor configurations seen so far
+    /// (None: the `rays` stage cannot take that one).
+    sensors: Vec<(SensorKey, Option<Arc<SensorRays>>)>,
     stats: MapperStats,
     times: MapperTimes,
     gauss: Vec<i32>,
@@ -113,7 +122,10 @@ impl Mapper {
             config,
             engine,
             rays: Vec::new(),
+            raw: Vec::new(),
+            raw_readings: 0,
             scans: 0,
+            sensors: Vec::new(),
             stats: MapperStats::default(),
             times: MapperTimes::default(),
         }
@@ -150,7 +162,7 @@ impl Mapper {
             // MAX_RAYS_PER_RAY_BATCH rays, and a larger scan goes in as
             // several parts (per-ray has no per-scan semantics to keep).
             for part in scan.rays.chunks(MAX_RAYS_PER_RAY_BATCH) {
-                if self.rays.len() + part.len() > MAX_RAYS_PER_RAY_BATCH {
+                if self.rays.len() + self.raw_readings + part.len() > MAX_RAYS_PER_RAY_BATCH {
                     self.flush()?;
                 }
                 self.insert_rays(part)?;
@@ -189,6 +201,95 @@ impl Mapper {
         Ok(())
     }
 
+    /// Adds one lidar turn as its raw ranges: the engine's `rays` stage
+    /// makes the rays (the GPU engine on the device, from the uploaded
+    /// ranges; the CPU engine with the stage's twin), in fixed point from a
+    /// fixed-point pose. The map takes the readings as
+    /// [`LidarScan::to_scan`] gives them (with `ignore_no_return`, the
+    /// no-returns dropped), end points within 1/256 cell of those rays; a
+    /// scan the stage cannot take (a 2D map, see `sensor::raw`) is mapped
+    /// through `to_scan`. Bad scans are the same errors as `to_scan`'s.
+    pub fn insert_lidar(&mut self, scan: &LidarScan) -> Result<()> {
+        let t = std::time::Instant::now();
+        let raw = match self.sensor(SensorKey::Lidar(scan.lidar.clone())) {
+            Some(sensor) => scan.to_raw(sensor, &self.config)?,
+            None => None,
+        };
+        self.times.prepare_seconds += t.elapsed().as_secs_f64();
+        match raw {
+            Some(raw) => self.insert_raw(raw),
+            None => self.insert_host(scan.to_scan()?),
+        }
+    }
+
+    /// Adds one depth image as its raw `u16` depths, as
+    /// [`Mapper::insert_lidar`] adds a lidar turn (the rays are those of
+    /// [`DepthImage::to_scan`]).
+    pub fn insert_depth(&mut self, image: &DepthImage) -> Result<()> {
+        let t = std::time::Instant::now();
+        let raw = match self.sensor(SensorKey::Camera(image.camera)) {
+            Some(sensor) => image.to_raw(sensor, &self.config)?,
+            None => None,
+        };
+        self.times.prepare_seconds += t.elapsed().as_secs_f64();
+        match raw {
+            Some(raw) => self.insert_raw(raw),
+            None => self.insert_host(image.to_scan()?),
+        }
+    }
+
+    /// A sensor's scan through the host path: as `Measurement::to_scan`
+    /// gives it to `insert_scan`.
+    fn insert_host(&mut self, mut scan: Scan) -> Result<()> {
+        if self.config.ignore_no_return {
+            let before = scan.rays.len();
+            scan.rays.retain(|r| r.kind == RayKind::Hit);
+            scan.dropped += (before - scan.rays.len()) as u64;
+        }
+        self.insert_scan(&scan)
+    }
+
+    /// The direction table of a sensor configuration, made the first time.
+    fn sensor(&mut self, key: SensorKey) -> Option<Arc<SensorRays>> {
+        if let Some((_, s)) = self.sensors.iter().find(|(k, _)| *k == key) {
+            return s.clone();
+        }
+        let s = sensor_rays(&key).map(Arc::new);
+        self.sensors.push((key, s.clone()));
+        s
+    }
+
+    /// Adds one raw scan to the open batch (under per-ray, in parts of at
+    /// most MAX_RAYS_PER_RAY_BATCH readings, as `insert_scan` parts rays).
+    fn insert_raw(&mut self, raw: RawScan) -> Result<()> {
+        self.stats.scans += 1;
+        let n = raw.params.n_readings as usize;
+        let part = if self.config.policy == Policy::PerRay {
+            MAX_RAYS_PER_RAY_BATCH
+        } else {
+            n.max(1)
+        };
+        for first in (0..n.max(1)).step_by(part) {
+            let count = part.min(n - first.min(n));
+            if self.config.policy == Policy::PerRay
+                && self.rays.len() + self.raw_readings + count > MAX_RAYS_PER_RAY_BATCH
+            {
+                self.flush()?;
+            }
+            let mut p = raw.clone();
+            p.params.first = first as u32;
+            p.params.n_readings = count as u32;
+            p.params.scan = self.scans;
+            self.raw_readings += count;
+            self.raw.push(p);
+            self.scans += 1;
+            if self.scans >= self.batch_scans() {
+                self.flush()?;
+            }
+        }
+        Ok(())
+    }
+
     pub fn insert_scans<'a>(&mut self, scans: impl IntoIterator<Item = &'a Scan>) -> Result<()> {
         for s in scans {
             self.insert_scan(s)?;
@@ -211,7 +312,16 @@ impl Mapper {
             gauss: &self.gauss,
         };
         let t = std::time::Instant::now();
-        self.engine.run(&input)?;
+        if self.raw.is_empty() {
+            self.engine.run(&input)?;
+        } else {
+            let c = self.engine.run_raw(&input, &self.raw)?;
+            self.stats.rays += c.rays;
+            self.stats.dropped += c.readings - c.rays;
+            self.stats.cell_updates += c.cell_updates;
+            self.raw.clear();
+            self.raw_readings = 0;
+        }
         self.times.engine_seconds += t.elapsed().as_secs_f64();
         self.rays.clear();
         self.scans = 0;

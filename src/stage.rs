@@ -1,4 +1,4 @@
-//! The stage contract: what the three stages (`bricks`, `traverse`,
+//! The stage contract: what the stages (`rays`, `bricks`, `traverse`,
 //! `update`) and their two executors (the CPU twins in `cpu/`, the WGSL in
 //! `shaders/` run by `gpu/`) share — the parameter block, the brick table's
 //! layout, the constants, the Gaussian table and the WGSL sources. Every
@@ -172,6 +172,122 @@ pub fn brick_hash(w: [u32; 3]) -> u32 {
     h
 }
 
+/// `RayParams::kind`: readings are ranges along unit directions (a lidar),
+/// one `u32` each in [`RANGE_SHIFT`] units, 0 = no return.
+pub const RAYS_RANGE: u32 = 0;
+/// `RayParams::kind`: readings are raw `u16` depths (a depth camera), two
+/// per word (the even pixel in the low half), 0 = no reading.
+pub const RAYS_DEPTH: u32 = 1;
+/// `RayParams::flags`: readings that saw nothing (no return, or at or past
+/// the sensor's own range limit) are dropped instead of clearing free space.
+pub const RAYS_IGNORE_NO_RETURN: u32 = 1;
+/// Fractional bits of a cell in the `rays` stage's lengths: a length of one
+/// cell is `1 << RANGE_SHIFT`. Rays are at most `MAX_RAY_CELLS` (< 2^13)
+/// cells long, so every cut length is below 2^29.
+pub const RANGE_SHIFT: u32 = 16;
+/// Fractional bits of a unit direction's components and a rotation's entries.
+pub const DIR_SHIFT: u32 = 30;
+/// Fractional bits of a reading's length factor (the pixel ray's length per
+/// unit depth; 1 for a lidar). Factors must be below 2^(32 - NORM_SHIFT) = 16.
+pub const NORM_SHIFT: u32 = 28;
+/// Counters of the `rays` stage (`ray_counters`): rays written so far in the
+/// batch, and the cell updates of those rays as a 64-bit sum (low, high word).
+pub const RAY_COUNTER_RAYS: usize = 0;
+pub const RAY_COUNTER_CELLS_LO: usize = 1;
+pub const RAY_COUNTER_CELLS_HI: usize = 2;
+pub const RAY_COUNTERS: usize = 4;
+
+/// The `rays` stage's uniform block, one per scan (or part of a scan):
+/// the pose in fixed point, the reading encoding and the range limits.
+/// Mirrors `struct RayParams` in `shaders/rays.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RayParams {
+    /// Rows of the rotation sensor -> map, `DIR_SHIFT` fractional bits (the
+    /// fourth word of each row is padding).
+    pub rot: [[i32; 4]; 3],
+    /// The sensor's position, fixed-point cells (`FRAC_BITS`), exactly as
+    /// `ray::prepare` rounds a ray's origin.
+    pub origin: [i32; 3],
+    /// Readings of this part: `first..first + n_readings` of the scan.
+    pub n_readings: u32,
+    /// RAYS_RANGE or RAYS_DEPTH.
+    pub kind: u32,
+    /// The scan's index in its batch (`FixedRay::scan`).
+    pub scan: u32,
+    pub first: u32,
+    /// Where the scan's reading words start in the batch's reading buffer.
+    pub word_offset: u32,
+    /// This part's first entry in the per-workgroup count buffer.
+    pub group_first: u32,
+    /// RAYS_RANGE: the lidar's range_min (`RANGE_SHIFT` units); readings
+    /// below it are dropped.
+    pub sensor_min: u32,
+    /// A reading at or past this is a no-return (RAYS_RANGE: the lidar's
+    /// range_max in `RANGE_SHIFT` units; RAYS_DEPTH: the smallest raw depth
+    /// at or past the camera's range_max, 65536 if it has none).
+    pub sensor_max: u32,
+    /// The length before the factor (`RANGE_SHIFT` units) a no-return
+    /// clears: the lidar's range_max, or the camera's range_max depth.
+    pub sensor_far: u32,
+    /// RAYS_DEPTH: a raw depth is `(d * depth_mul) >> depth_shift` in
+    /// `RANGE_SHIFT` units, rounded (`depth_mul < 2^31`, so the product
+    /// of a `u16` fits 47 bits).
+    pub depth_mul: u32,
+    pub depth_shift: u32,
+    /// The map's min_range and max_range, `RANGE_SHIFT` units.
+    pub min_range: u32,
+    pub max_range: u32,
+    /// Gaussian model: 3 sigma (`RANGE_SHIFT` units) a hit ray is extended
+    /// past its measurement; 0 otherwise.
+    pub tail: u32,
+    /// RAYS_IGNORE_NO_RETURN.
+    pub flags: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+/// One sensor configuration's reading directions, uploaded once per
+/// configuration: per reading `[x, y, z, factor]`, a unit direction in the
+/// sensor frame (`DIR_SHIFT` fractional bits) and the length of the
+/// reading's ray per unit of reading (`NORM_SHIFT` fractional bits, as a
+/// `u32` bit pattern; `1 << NORM_SHIFT` for a lidar, whose readings are lengths).
+#[derive(Debug)]
+pub struct SensorRays {
+    /// Tells configurations apart in an executor's cache (unique per process).
+    pub id: u64,
+    pub dirs: Vec<[i32; 4]>,
+}
+
+impl SensorRays {
+    pub fn new(dirs: Vec<[i32; 4]>) -> Self {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        SensorRays {
+            id: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            dirs,
+        }
+    }
+}
+
+/// Raw readings of one scan (or part of one) for the `rays` stage.
+#[derive(Clone, Debug)]
+pub struct RawScan {
+    pub sensor: std::sync::Arc<SensorRays>,
+    /// The scan's reading words (all of them, also for a part).
+    pub words: std::sync::Arc<Vec<u32>>,
+    /// `word_offset` and `group_first` are set by the executor.
+    pub params: RayParams,
+}
+
+/// What the `rays` stage made of a batch's raw scans.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounts {
+    pub rays: u64,
+    pub readings: u64,
+    /// Cell visits of the rays (the end cell of a miss ray excluded).
+    pub cell_updates: u64,
+}
+
 /// One batch, the same for every executor: whole scans (up to 32, bits of a
 /// per-scan mark), their rays in fixed point, the Gaussian table.
 pub struct BatchInput<'a> {
@@ -203,6 +319,7 @@ pub const COMMON_WGSL: &str = include_str!("../shaders/common.wgsl");
 pub const BRICKS_WGSL: &str = include_str!("../shaders/bricks.wgsl");
 pub const TRAVERSE_WGSL: &str = include_str!("../shaders/traverse.wgsl");
 pub const UPDATE_WGSL: &str = include_str!("../shaders/update.wgsl");
+pub const RAYS_WGSL: &str = include_str!("../shaders/rays.wgsl");
 
 /// A stage's full source: the shared definitions, then the stage.
 pub fn stage_source(stage: &str) -> String {
@@ -210,8 +327,9 @@ pub fn stage_source(stage: &str) -> String {
 }
 
 /// (name, full source) of every stage, in pipeline order.
-pub fn stages() -> [(&'static str, String); 3] {
+pub fn stages() -> [(&'static str, String); 4] {
     [
+        ("rays", stage_source(RAYS_WGSL)),
         ("bricks", stage_source(BRICKS_WGSL)),
         ("traverse", stage_source(TRAVERSE_WGSL)),
         ("update", stage_source(UPDATE_WGSL)),

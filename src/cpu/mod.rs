@@ -5,5 +5,6 @@
 
 pub mod bricks;
 pub mod common;
+pub mod rays;
 pub mod traverse;
 pub mod update;

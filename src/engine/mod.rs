@@ -5,6 +5,9 @@
 //! in `cpu/`:
 //!
 //! ```text
+//! rays      per reading  (raw lidar ranges / depth images only) the rays of
+//!                        the readings at the scan's fixed-point pose, the
+//!                        dropped ones left out, in reading order
 //! bricks    per ray    insert the ray's bricks in the map's brick table
 //!                      (new ones get a pool slot) and list the batch's bricks
 //!           -- the executor reads the counters: slots in use, batch bricks,
@@ -25,13 +28,22 @@ pub mod cpu;
 use crate::error::Result;
 use crate::key::BrickKey;
 use crate::map::MapLayers;
-use crate::stage::{brick_hash, key_of_words, BatchInput, Params, EMPTY, ENTRY_WORDS};
+use crate::stage::{
+    brick_hash, key_of_words, BatchInput, Params, RawScan, RayCounts, EMPTY, ENTRY_WORDS,
+};
 
 /// What the mapper needs from an executor. `Send`, so a mapper can work on
 /// another thread (the Python bindings map with the GIL released).
 pub trait Engine: Send {
     /// Runs one batch through every stage.
     fn run(&mut self, batch: &BatchInput) -> Result<()>;
+    /// Runs one batch whose rays are `batch.rays` followed by the rays the
+    /// `rays` stage makes of `raw` (scan by scan). By default the CPU twin
+    /// makes them on the host ([`run_raw_on_host`]); the GPU executor makes
+    /// them on the device from the uploaded readings.
+    fn run_raw(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
+        run_raw_on_host(self, batch, raw)
+    }
     /// The map so far: the brick of each slot, and the slot-major layers.
     fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)>;
     /// The map at the end of a run: as `snapshot`, but an executor whose map
@@ -41,6 +53,25 @@ pub trait Engine: Send {
     }
     /// "cpu (2 threads)" or "gpu (adapter, backend, type)".
     fn describe(&self) -> String;
+}
+
+/// [`Engine::run_raw`] with the rays made by the CPU twin (`cpu::rays`).
+pub fn run_raw_on_host<E: Engine + ?Sized>(
+    engine: &mut E,
+    batch: &BatchInput,
+    raw: &[RawScan],
+) -> Result<RayCounts> {
+    let mut rays = batch.rays.to_vec();
+    let counts = crate::cpu::rays::generate(raw, &mut rays);
+    engine.run(&BatchInput {
+        params: Params {
+            n_rays: rays.len() as u32,
+            ..batch.params
+        },
+        rays: &rays,
+        gauss: batch.gauss,
+    })?;
+    Ok(counts)
 }
 
 /// Slots the slot arrays hold and the brick table's size. The table has

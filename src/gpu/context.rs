@@ -127,6 +127,8 @@ pub struct GpuContext {
     pub(crate) bricks: wgpu::ComputePipeline,
     pub(crate) traverse: wgpu::ComputePipeline,
     pub(crate) update: wgpu::ComputePipeline,
+    /// The `rays` stage's three entry points, one layout.
+    pub(crate) rays: RaysPipelines,
     errors: Arc<Mutex<Vec<String>>>,
 }
 
@@ -231,7 +233,8 @@ impl GpuContext {
                 cache: None,
             })
         };
-        let [(bn, bs), (tn, ts), (un, us)] = stage::stages();
+        let [(rn, rs), (bn, bs), (tn, ts), (un, us)] = stage::stages();
+        let rays = RaysPipelines::new(&device, rn, rs);
         let bricks = pipeline(bn, bs);
         let traverse = pipeline(tn, ts);
         let update = pipeline(un, us);
@@ -243,6 +246,7 @@ impl GpuContext {
             bricks,
             traverse,
             update,
+            rays,
             errors,
         };
         match fault {
@@ -310,6 +314,67 @@ impl GpuContext {
             } else {
                 first
             }))
+        }
+    }
+}
+
+/// The `rays` stage: `count`, `offsets` and `main` share one bind group
+/// layout (written out, since each entry point uses only some bindings).
+pub(crate) struct RaysPipelines {
+    pub layout: wgpu::BindGroupLayout,
+    pub count: wgpu::ComputePipeline,
+    pub offsets: wgpu::ComputePipeline,
+    pub main: wgpu::ComputePipeline,
+}
+
+impl RaysPipelines {
+    fn new(device: &wgpu::Device, name: &str, src: String) -> Self {
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(name),
+            entries: &[
+                entry(0, wgpu::BufferBindingType::Uniform),
+                entry(1, storage(true)),
+                entry(2, storage(true)),
+                entry(3, storage(false)),
+                entry(4, storage(false)),
+                entry(5, storage(false)),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(name),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(name),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        RaysPipelines {
+            count: pipeline("count"),
+            offsets: pipeline("offsets"),
+            main: pipeline("main"),
+            layout,
         }
     }
 }

@@ -6,15 +6,16 @@
 
 use super::GpuContext;
 use crate::engine::cpu::check_missing;
-use crate::engine::{groups, keys_of_slots, rebuild_table, Capacity, Engine};
+use crate::engine::{groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine};
 use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
 use crate::key::BrickKey;
 use crate::map::MapLayers;
 use crate::ray::FixedRay;
 use crate::stage::{
-    BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
-    COUNTER_SLOTS, WORKGROUP,
+    BatchInput, Params, RawScan, RayCounts, RayParams, COUNTERS, COUNTER_BATCH_BRICKS,
+    COUNTER_MISSING, COUNTER_OVERFLOW, COUNTER_SLOTS, RAY_COUNTERS, RAY_COUNTER_CELLS_HI,
+    RAY_COUNTER_CELLS_LO, RAY_COUNTER_RAYS, WORKGROUP,
 };
 use std::sync::Arc;
 
@@ -72,6 +73,77 @@ impl Grow {
     }
 }
 
+/// A chunk of a batch's rays: the rays to upload (None: already on the
+/// device) and how many.
+type RayChunk<'a> = (Option<&'a [FixedRay]>, u32);
+
+/// The `rays` stage's buffers: the sensors' direction tables (kept for the
+/// configurations seen last), the readings, the per-workgroup counts, the
+/// counters, and a uniform block per part of a batch.
+struct RayGen {
+    sensors: Vec<(u64, wgpu::Buffer)>,
+    words: Grow,
+    groups: Grow,
+    counters: wgpu::Buffer,
+    params: Vec<wgpu::Buffer>,
+}
+
+/// Direction tables a GPU engine keeps (a run rarely has more than one sensor).
+const SENSOR_CACHE: usize = 4;
+
+impl RayGen {
+    fn new(ctx: &GpuContext) -> Self {
+        RayGen {
+            sensors: Vec::new(),
+            words: Grow::new(ctx, "raw readings"),
+            groups: Grow::new(ctx, "reading group counts"),
+            counters: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ray counters"),
+                size: (RAY_COUNTERS * 4) as u64,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            params: Vec::new(),
+        }
+    }
+
+    /// The direction table of `sensor`, uploaded the first time it is seen.
+    fn sensor(&mut self, ctx: &GpuContext, sensor: &crate::stage::SensorRays) -> wgpu::Buffer {
+        if let Some((_, b)) = self.sensors.iter().find(|(id, _)| *id == sensor.id) {
+            return b.clone();
+        }
+        let bytes: &[u8] = bytemuck::cast_slice(&sensor.dirs);
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sensor directions"),
+            size: (bytes.len() as u64).max(16),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue.write_buffer(&buffer, 0, bytes);
+        if self.sensors.len() >= SENSOR_CACHE {
+            self.sensors.remove(0);
+        }
+        self.sensors.push((sensor.id, buffer.clone()));
+        buffer
+    }
+
+    fn params(&mut self, ctx: &GpuContext, i: usize, p: &RayParams) -> wgpu::Buffer {
+        while self.params.len() <= i {
+            self.params
+                .push(ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("ray params"),
+                    size: std::mem::size_of::<RayParams>() as u64,
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }));
+        }
+        ctx.queue.write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
+        self.params[i].clone()
+    }
+}
+
 /// One page of the cell pool: the cells of slots `first..first + page_slots`.
 struct Page {
     cells: Grow,
@@ -91,6 +163,8 @@ pub struct GpuEngine {
     marks: Grow,
     rays: Grow,
     gauss: Grow,
+    /// The `rays` stage's buffers (raw readings in, rays into `rays`).
+    raygen: RayGen,
     pages: Vec<Page>,
     params: Vec<wgpu::Buffer>,
     /// Slots in use (known after each batch's `bricks`).
@@ -135,6 +209,7 @@ impl GpuEngine {
             marks: Grow::new(c, "marks"),
             rays: Grow::new(c, "rays"),
             gauss: Grow::new(c, "gaussian table"),
+            raygen: RayGen::new(c),
             pages: Vec::new(),
             params: Vec::new(),
             slots: 0,
@@ -234,20 +309,34 @@ impl GpuEngine {
         (self.max_binding() / std::mem::size_of::<FixedRay>() as u64) as usize
     }
 
+    /// The batch's rays in chunks of one binding each: `(rays to upload,
+    /// count)`, or, for rays the `rays` stage left on the device, one chunk
+    /// with nothing to upload.
+    fn ray_chunks<'a>(&self, batch: &BatchInput<'a>, resident: Option<u32>) -> Vec<RayChunk<'a>> {
+        match resident {
+            Some(0) => Vec::new(),
+            Some(n) => vec![(None, n)],
+            None => batch
+                .rays
+                .chunks(self.chunk_rays())
+                .map(|c| (Some(c), c.len() as u32))
+                .collect(),
+        }
+    }
+
     /// Runs `bricks` over every chunk of rays until no insertion overflows;
     /// returns the params that held and the batch's brick count.
-    fn run_bricks(&mut self, batch: &BatchInput) -> Result<(Params, u32)> {
+    fn run_bricks(&mut self, batch: &BatchInput, chunks: &[RayChunk]) -> Result<(Params, u32)> {
         let ctx = self.ctx.clone();
         loop {
             self.batch += 1;
             let params = self.capacity.bricks_params(self.batch, &batch.params);
             self.write_counters([self.slots, 0, 0]);
-            for chunk in batch.rays.chunks(self.chunk_rays()) {
-                self.upload_rays(chunk)?;
-                let p = self.params_buffer(&Params {
-                    n_rays: chunk.len() as u32,
-                    ..params
-                });
+            for &(chunk, n) in chunks {
+                if let Some(chunk) = chunk {
+                    self.upload_rays(chunk)?;
+                }
+                let p = self.params_buffer(&Params { n_rays: n, ..params });
                 let bind = self.bind(
                     &ctx.bricks,
                     &[
@@ -261,7 +350,7 @@ impl GpuEngine {
                         &self.batch_slots.buffer,
                     ],
                 );
-                self.submit(&ctx.bricks, &bind, chunk.len() as u32);
+                self.submit(&ctx.bricks, &bind, n);
             }
             let c = self.read_counters()?;
             check_missing(c[COUNTER_MISSING])?;
@@ -271,6 +360,101 @@ impl GpuEngine {
             }
             self.grow(self.capacity.after_overflow())?;
         }
+    }
+
+    /// The `rays` stage: writes `fixed`, then the rays of every part of
+    /// `raw` (in order, compacted), into the ray buffer, which holds `most`
+    /// rays. Returns the rays written and the cell updates of those made.
+    fn generate(&mut self, fixed: &[FixedRay], raw: &[RawScan], most: u64) -> Result<(u32, u64)> {
+        let (ctx, max) = (self.ctx.clone(), self.max_binding());
+        let ray_bytes = most * std::mem::size_of::<FixedRay>() as u64;
+        self.rays.reserve(&ctx, ray_bytes.max(32), max, false)?;
+        if !fixed.is_empty() {
+            ctx.queue
+                .write_buffer(&self.rays.buffer, 0, bytemuck::cast_slice(fixed));
+        }
+        let mut words = Vec::new();
+        let mut parts = Vec::with_capacity(raw.len());
+        let mut n_groups = 0u32;
+        for s in raw {
+            let p = RayParams {
+                word_offset: words.len() as u32,
+                group_first: n_groups,
+                ..s.params
+            };
+            words.extend_from_slice(&s.words);
+            n_groups += p.n_readings.div_ceil(WORKGROUP);
+            parts.push(p);
+        }
+        let g = &mut self.raygen;
+        g.words.reserve(&ctx, (words.len() as u64 * 4).max(16), max, false)?;
+        ctx.queue
+            .write_buffer(&g.words.buffer, 0, bytemuck::cast_slice(&words));
+        let group_bytes = (n_groups as u64 * 4).max(16);
+        g.groups.reserve(&ctx, group_bytes, max, false)?;
+        let start = [fixed.len() as u32, 0, 0, 0];
+        ctx.queue
+            .write_buffer(&g.counters, 0, bytemuck::cast_slice(&start));
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&g.groups.buffer, 0, Some(group_bytes));
+        for (i, (s, p)) in raw.iter().zip(&parts).enumerate() {
+            let uniform = g.params(&ctx, i, p);
+            let dirs = g.sensor(&ctx, &s.sensor);
+            let buffers = [
+                &uniform,
+                &g.words.buffer,
+                &dirs,
+                &g.groups.buffer,
+                &self.rays.buffer,
+                &g.counters,
+            ];
+            let entries: Vec<wgpu::BindGroupEntry> = buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
+            let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("rays"),
+                layout: &ctx.rays.layout,
+                entries: &entries,
+            });
+            let (x, y) = dispatch_size(&ctx, p.n_readings);
+            for (pipeline, size) in [
+                (&ctx.rays.count, (x, y)),
+                (&ctx.rays.offsets, (1, 1)),
+                (&ctx.rays.main, (x, y)),
+            ] {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.dispatch_workgroups(size.0, size.1, 1);
+            }
+        }
+        ctx.queue.submit([enc.finish()]);
+        let c: Vec<u32> = bytemuck::pod_collect_to_vec(
+            &self.read(&self.raygen.counters, (RAY_COUNTERS * 4) as u64)?,
+        );
+        let n = c[RAY_COUNTER_RAYS];
+        if n as u64 > most {
+            return Err(Error::Internal(format!(
+                "the rays stage wrote {n} rays, more than the {most} readings and rays it had"
+            )));
+        }
+        let cells = c[RAY_COUNTER_CELLS_LO] as u64 | (c[RAY_COUNTER_CELLS_HI] as u64) << 32;
+        Ok((n, cells))
+    }
+
+    /// The rays the `rays` stage makes on the device of `raw`, read back
+    /// (what `run_raw` maps, for tests and tools), with the cell updates.
+    pub fn generate_rays(&mut self, raw: &[RawScan]) -> Result<(Vec<FixedRay>, u64)> {
+        let most: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
+        let (n, cells) = self.generate(&[], raw, most)?;
+        let bytes = n as u64 * std::mem::size_of::<FixedRay>() as u64;
+        let rays = bytemuck::pod_collect_to_vec(&self.read(&self.rays.buffer, bytes)?);
+        Ok((rays, cells))
     }
 
     fn upload_rays(&mut self, chunk: &[FixedRay]) -> Result<()> {
@@ -403,8 +587,10 @@ impl GpuEngine {
     }
 }
 
-impl Engine for GpuEngine {
-    fn run(&mut self, batch: &BatchInput) -> Result<()> {
+impl GpuEngine {
+    /// Runs the stages after `rays`; `resident`: the batch's rays are
+    /// already on the device (that many, in the ray buffer).
+    fn run_stages(&mut self, batch: &BatchInput, resident: Option<u32>) -> Result<()> {
         let ctx = self.ctx.clone();
         self.cells_log2 = batch.params.cells_log2();
         let grown = self.capacity.for_slots(self.slots);
@@ -412,7 +598,8 @@ impl Engine for GpuEngine {
             self.grow(grown)?;
         }
         self.dispatches = 0;
-        let (mut params, n) = self.run_bricks(batch)?;
+        let chunks = self.ray_chunks(batch, resident);
+        let (mut params, n) = self.run_bricks(batch, &chunks)?;
         let counts = params.counts == 1;
         self.reserve_pool(counts)?;
         let (max, cpb) = (self.max_binding(), 1u64 << self.cells_log2);
@@ -422,7 +609,6 @@ impl Engine for GpuEngine {
             .write_buffer(&self.gauss.buffer, 0, bytemuck::cast_slice(batch.gauss));
         let words = params.mark_words as u64;
         let max_group = (max / (words * cpb * 4)) as u32;
-        let chunks: Vec<&[FixedRay]> = batch.rays.chunks(self.chunk_rays()).collect();
         let per_page = self.page_slots();
         let pages: Vec<[wgpu::Buffer; 3]> = self
             .pages
@@ -443,15 +629,12 @@ impl Engine for GpuEngine {
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             enc.clear_buffer(&self.marks.buffer, 0, Some(mark_bytes));
             ctx.queue.submit([enc.finish()]);
-            for chunk in &chunks {
+            for &(chunk, n_rays) in &chunks {
                 // One chunk stays in the ray buffer from `bricks`.
-                if chunks.len() > 1 {
+                if let (Some(chunk), true) = (chunk, chunks.len() > 1) {
                     self.upload_rays(chunk)?;
                 }
-                let p = self.params_buffer(&Params {
-                    n_rays: chunk.len() as u32,
-                    ..params
-                });
+                let p = self.params_buffer(&Params { n_rays, ..params });
                 let bind = self.bind(
                     &ctx.traverse,
                     &[
@@ -464,7 +647,7 @@ impl Engine for GpuEngine {
                         &self.gauss.buffer,
                     ],
                 );
-                self.submit(&ctx.traverse, &bind, chunk.len() as u32);
+                self.submit(&ctx.traverse, &bind, n_rays);
             }
             for (i, [cells, hits, misses]) in pages.iter().enumerate() {
                 let p = self.params_buffer(&Params {
@@ -487,6 +670,43 @@ impl Engine for GpuEngine {
             }
         }
         ctx.check_errors()
+    }
+}
+
+impl Engine for GpuEngine {
+    fn run(&mut self, batch: &BatchInput) -> Result<()> {
+        self.run_stages(batch, None)
+    }
+
+    fn run_raw(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
+        let readings: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
+        let most = batch.rays.len() as u64 + readings;
+        let max = self.max_binding();
+        let dirs_fit = raw
+            .iter()
+            .all(|s| std::mem::size_of_val(s.sensor.dirs.as_slice()) as u64 <= max);
+        let words: u64 = raw.iter().map(|s| s.words.len() as u64 * 4).sum();
+        // Rays the stage makes stay in one binding; a batch that would need
+        // several (or a sensor table or readings past one) gets its rays from
+        // the CPU twin instead, which makes the same rays.
+        if most > self.chunk_rays() as u64 || !dirs_fit || words > max {
+            return run_raw_on_host(self, batch, raw);
+        }
+        let (n, cell_updates) = self.generate(batch.rays, raw, most)?;
+        let input = BatchInput {
+            params: Params {
+                n_rays: n,
+                ..batch.params
+            },
+            rays: &[],
+            gauss: batch.gauss,
+        };
+        self.run_stages(&input, Some(n))?;
+        Ok(RayCounts {
+            rays: (n as usize - batch.rays.len()) as u64,
+            readings,
+            cell_updates,
+        })
     }
 
     fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {

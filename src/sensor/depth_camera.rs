@@ -160,6 +160,32 @@ impl DepthImage {
     /// its pixel's ray (a miss). A non-finite pose or a wrong number of
     /// pixels is an error.
     pub fn to_scan(&self) -> Result<Scan> {
+        self.check()?;
+        let c = &self.camera;
+        let q = self.pose.rotation.normalize();
+        let origin = self.pose.translation;
+        let mut scan = Scan {
+            rays: Vec::with_capacity(self.depth.len()),
+            dropped: 0,
+        };
+        for (i, &d) in self.depth.iter().enumerate() {
+            if d == 0 {
+                scan.dropped += 1;
+                continue;
+            }
+            let (u, v) = ((i % c.width as usize) as u32, (i / c.width as usize) as u32);
+            let z = d as f64 * c.depth_scale;
+            scan.rays.push(match c.range_max {
+                Some(m) if z >= m => Ray::miss(origin, origin + q * c.k.backproject(u, v, m)),
+                _ => Ray::hit(origin, origin + q * c.k.backproject(u, v, z)),
+            });
+        }
+        Ok(scan)
+    }
+
+    /// The number of pixels is the camera's, the pose finite with a
+    /// non-zero rotation.
+    pub fn check(&self) -> Result<()> {
         let c = &self.camera;
         if self.depth.len() != c.pixels() {
             return Err(Error::Invalid {
@@ -182,24 +208,7 @@ impl DepthImage {
                 reason: format!("not finite: translation {origin:?}, rotation {rotation:?}"),
             });
         }
-        let q = rotation.normalize();
-        let mut scan = Scan {
-            rays: Vec::with_capacity(self.depth.len()),
-            dropped: 0,
-        };
-        for (i, &d) in self.depth.iter().enumerate() {
-            if d == 0 {
-                scan.dropped += 1;
-                continue;
-            }
-            let (u, v) = ((i % c.width as usize) as u32, (i / c.width as usize) as u32);
-            let z = d as f64 * c.depth_scale;
-            scan.rays.push(match c.range_max {
-                Some(m) if z >= m => Ray::miss(origin, origin + q * c.k.backproject(u, v, m)),
-                _ => Ray::hit(origin, origin + q * c.k.backproject(u, v, z)),
-            });
-        }
-        Ok(scan)
+        Ok(())
     }
 
     /// The readings as a point cloud in the optical frame at the image's

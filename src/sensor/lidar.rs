@@ -198,6 +198,33 @@ impl LidarScan {
     /// space up to range_max (a miss); a reading in (0, range_min) is dropped
     /// and counted. A non-finite pose or a wrong number of ranges is an error.
     pub fn to_scan(&self) -> Result<Scan> {
+        self.check()?;
+        let l = &self.lidar;
+        let q = self.pose.rotation.normalize();
+        let origin = self.pose.translation;
+        let mut scan = Scan {
+            rays: Vec::with_capacity(self.ranges.len()),
+            dropped: 0,
+        };
+        for (i, &r) in self.ranges.iter().enumerate() {
+            let no_return = !(r.is_finite() && r > 0.0);
+            if !no_return && r < l.range_min {
+                scan.dropped += 1;
+                continue;
+            }
+            let dir = q * l.direction(i);
+            scan.rays.push(if no_return || r >= l.range_max {
+                Ray::miss(origin, origin + dir * l.range_max)
+            } else {
+                Ray::hit(origin, origin + dir * r)
+            });
+        }
+        Ok(scan)
+    }
+
+    /// The number of ranges is the lidar's, the pose finite with a
+    /// non-zero rotation.
+    pub fn check(&self) -> Result<()> {
         let l = &self.lidar;
         if self.ranges.len() != l.rays_per_scan() {
             return Err(Error::Invalid {
@@ -221,25 +248,7 @@ impl LidarScan {
                 reason: format!("not finite: translation {origin:?}, rotation {rotation:?}"),
             });
         }
-        let q = rotation.normalize();
-        let mut scan = Scan {
-            rays: Vec::with_capacity(self.ranges.len()),
-            dropped: 0,
-        };
-        for (i, &r) in self.ranges.iter().enumerate() {
-            let no_return = !(r.is_finite() && r > 0.0);
-            if !no_return && r < l.range_min {
-                scan.dropped += 1;
-                continue;
-            }
-            let dir = q * l.direction(i);
-            scan.rays.push(if no_return || r >= l.range_max {
-                Ray::miss(origin, origin + dir * l.range_max)
-            } else {
-                Ray::hit(origin, origin + dir * r)
-            });
-        }
-        Ok(scan)
+        Ok(())
     }
 
     /// The hits as a point cloud in the sensor frame at the scan's pose, for
