@@ -161,13 +161,15 @@ fn classify(k: u32) -> vec2<u32> {
     return vec2<u32>(r, 1u - l.y);
 }
 
+// origin + r * w, plus what rounding the origin left out (rot[a].w), rounded once.
 fn end_point(w: vec3<i32>, r: u32) -> vec3<i32> {
     let s = DIR_SHIFT + RANGE_SHIFT - FRAC_BITS;
     let ri = i32(r);
+    let one = 1i << DIR_SHIFT;
     return gen.origin + vec3<i32>(
-        round_shr_i_high(mul_i32(ri, w.x), s),
-        round_shr_i_high(mul_i32(ri, w.y), s),
-        round_shr_i_high(mul_i32(ri, w.z), s),
+        round_shr_i_high(add64(mul_i32(ri, w.x), mul_i32(gen.rot[0].w, one)), s),
+        round_shr_i_high(add64(mul_i32(ri, w.y), mul_i32(gen.rot[1].w, one)), s),
+        round_shr_i_high(add64(mul_i32(ri, w.z), mul_i32(gen.rot[2].w, one)), s),
     );
 }
 

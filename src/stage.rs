@@ -203,8 +203,9 @@ pub const RAY_COUNTERS: usize = 4;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RayParams {
-    /// Rows of the rotation sensor -> map, `DIR_SHIFT` fractional bits (the
-    /// fourth word of each row is padding).
+    /// Rows of the rotation sensor -> map, `DIR_SHIFT` fractional bits; the
+    /// fourth word of row `a` is what rounding `origin[a]` left out, in
+    /// `RANGE_SHIFT` units of a cell (within ±128).
     pub rot: [[i32; 4]; 3],
     /// The sensor's position, fixed-point cells (`FRAC_BITS`), exactly as
     /// `ray::prepare` rounds a ray's origin.

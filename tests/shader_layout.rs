@@ -168,6 +168,27 @@ fn shared_constants_match() {
         value("COUNTER_MISSING"),
         occmap::stage::COUNTER_MISSING as i64
     );
+    assert_eq!(value("RAYS_RANGE"), occmap::stage::RAYS_RANGE as i64);
+    assert_eq!(value("RAYS_DEPTH"), occmap::stage::RAYS_DEPTH as i64);
+    assert_eq!(
+        value("RAYS_IGNORE_NO_RETURN"),
+        occmap::stage::RAYS_IGNORE_NO_RETURN as i64
+    );
+    assert_eq!(value("RANGE_SHIFT"), occmap::stage::RANGE_SHIFT as i64);
+    assert_eq!(value("DIR_SHIFT"), occmap::stage::DIR_SHIFT as i64);
+    assert_eq!(value("NORM_SHIFT"), occmap::stage::NORM_SHIFT as i64);
+    assert_eq!(
+        value("RAY_COUNTER_RAYS"),
+        occmap::stage::RAY_COUNTER_RAYS as i64
+    );
+    assert_eq!(
+        value("RAY_COUNTER_CELLS_LO"),
+        occmap::stage::RAY_COUNTER_CELLS_LO as i64
+    );
+    assert_eq!(
+        value("RAY_COUNTER_CELLS_HI"),
+        occmap::stage::RAY_COUNTER_CELLS_HI as i64
+    );
     // The Rust side derives WEIGHT_ONE from WEIGHT_SHIFT; so must the WGSL.
     assert_eq!(1 << value("WEIGHT_SHIFT"), value("WEIGHT_ONE"));
 }

@@ -7,7 +7,9 @@
 //! depth_shift`. Its ray's length is `r = p * factor >> NORM_SHIFT` (factor
 //! = the pixel ray's length per unit depth, 1 for a lidar). The end point is
 //! `origin + r * (R u)` with `u` the reading's unit direction and `R` the
-//! pose's rotation, both `DIR_SHIFT` (30) fractional bits.
+//! pose's rotation, both `DIR_SHIFT` (30) fractional bits; the offset is
+//! taken from the unrounded origin (2^-16 cell) and rounded once, so an end
+//! point is within one unit (1/256 cell) of `ray::prepare`'s.
 //!
 //! # Why nothing overflows
 //! * `d * depth_mul < 2^16 * 2^31 = 2^47`; `p * factor < 2^32 * 2^32 =
@@ -94,12 +96,17 @@ pub fn classify(g: &RayParams, words: &[u32], dirs: &[[i32; 4]], k: u32) -> Opti
     Some((r, !no_return))
 }
 
-/// `end_point` in rays.wgsl: `origin + r * w`, `w` the map-frame direction.
+/// `end_point` in rays.wgsl: `origin + r * w`, `w` the map-frame
+/// direction, plus what rounding the origin left out (`rot[a][3]`), rounded
+/// once: `|rest * 2^30| <= 2^37`, so the sum stays below 2^61.
 #[inline]
 fn end_point(g: &RayParams, w: [i64; 3], r: u32) -> [i32; 3] {
     let s = DIR_SHIFT + RANGE_SHIFT - FRAC_BITS;
     let half = 1i64 << (s - 1);
-    [0, 1, 2].map(|a| g.origin[a] + ((r as i64 * w[a] + half) >> s) as i32)
+    [0, 1, 2].map(|a| {
+        let rest = (g.rot[a][3] as i64) << DIR_SHIFT;
+        g.origin[a] + ((r as i64 * w[a] + rest + half) >> s) as i32
+    })
 }
 
 /// `cell_count` in rays.wgsl (`FixedRay::cell_count`).

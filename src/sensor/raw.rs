@@ -88,15 +88,20 @@ fn base_params(pose: &Pose3, config: &MapConfig, n: usize) -> Option<RayParams> 
     if config.dims != Dims::Three || n > u32::MAX as usize {
         return None;
     }
+    // The very rounding of `ray::prepare`, so origins agree with its rays;
+    // what rounding left out goes with the rotation's rows, so end points
+    // are rounded once, as `prepare` rounds them.
+    let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
+    let t = pose.translation;
+    let exact = [t.x * scale, t.y * scale, t.z * scale];
+    let origin = exact.map(|v| v.round());
+    let fine = (1u32 << (RANGE_SHIFT - FRAC_BITS)) as f64;
     let m = DMat3::from_quat(pose.rotation.normalize());
     let row = |r: usize| {
         let v = m.row(r);
-        [dir_word(v.x), dir_word(v.y), dir_word(v.z), 0]
+        let rest = ((exact[r] - origin[r]) * fine).round() as i32;
+        [dir_word(v.x), dir_word(v.y), dir_word(v.z), rest]
     };
-    // The very rounding of `ray::prepare`, so origins agree with its rays.
-    let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
-    let t = pose.translation;
-    let origin = [t.x * scale, t.y * scale, t.z * scale].map(|v| v.round());
     let tail = if config.model == SensorModel::Gaussian {
         3.0 * config.sigma
     } else {
