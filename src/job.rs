@@ -423,10 +423,59 @@ impl Runner {
         self.first_origin
     }
 
-    /// Maps one measurement: [`Runner::rays_of`], then [`Runner::insert_rays`].
+    /// Maps one measurement: [`Runner::rays_of`], then [`Runner::insert_rays`];
+    /// a lidar turn or a depth image goes in as its raw readings instead
+    /// ([`Runner::insert_readings`]).
     pub fn insert(&mut self, m: &Measurement) -> Result<()> {
+        if self.check_readings(m)? {
+            return self.insert_readings(m);
+        }
         let scan = self.rays_of(m)?;
         self.insert_rays(&scan)
+    }
+
+    /// For a lidar turn or a depth image (Ok(true)), the checks
+    /// [`Runner::rays_of`] makes: its readings and pose, and a sensor within
+    /// the map's reach. Ok(false) for other measurements.
+    pub fn check_readings(&mut self, m: &Measurement) -> Result<bool> {
+        let i = self.scans;
+        let (checked, origin) = match m {
+            Measurement::Lidar(l) => (l.check(), l.pose.translation),
+            Measurement::Depth(d) => (d.check(), d.pose.translation),
+            _ => return Ok(false),
+        };
+        checked.map_err(|e| match e {
+            Error::Invalid { what, reason } => Error::Invalid {
+                what,
+                reason: format!("scan {i}: {reason}"),
+            },
+            e => e,
+        })?;
+        self.check_reach(origin)?;
+        Ok(true)
+    }
+
+    /// Maps a lidar turn or a depth image [`Runner::check_readings`] took
+    /// (the mapper's `rays` stage makes its rays).
+    pub fn insert_readings(&mut self, m: &Measurement) -> Result<()> {
+        let start = Instant::now();
+        let i = self.scans;
+        let origin = match m {
+            Measurement::Lidar(l) => {
+                self.mapper.insert_lidar(l)?;
+                l.pose.translation
+            }
+            Measurement::Depth(d) => {
+                self.mapper.insert_depth(d)?;
+                d.pose.translation
+            }
+            _ => return self.insert(m),
+        };
+        self.first_origin.get_or_insert(origin);
+        self.scans += 1;
+        self.busy += start.elapsed();
+        self.progress(i);
+        Ok(())
     }
 
     /// The rays of a measurement, checked: an error here is the reading's
@@ -442,30 +491,37 @@ impl Runner {
             },
             e => e,
         })?;
-        let reach = pose_reach(&self.config);
         let mut last = None;
         for r in &scan.rays {
             if last == Some(r.origin) {
                 continue;
             }
             last = Some(r.origin);
-            if r.origin.abs().max_element() > reach {
-                return Err(Error::Invalid {
+            self.check_reach(r.origin)?;
+        }
+        self.busy += start.elapsed();
+        Ok(scan)
+    }
+
+    /// A sensor at `origin` is within the map's reach.
+    fn check_reach(&self, origin: glam::DVec3) -> Result<()> {
+        let (i, r) = (self.scans, origin);
+        let reach = pose_reach(&self.config);
+        if r.abs().max_element() > reach {
+            return Err(Error::Invalid {
                     what: "pose",
                     reason: format!(
                         "scan {i}: sensor at ({}, {}, {}) m is farther from the map origin than the map reaches (±{} m at {} m resolution and {} m max range)",
-                        num(r.origin.x),
-                        num(r.origin.y),
-                        num(r.origin.z),
+                        num(r.x),
+                        num(r.y),
+                        num(r.z),
                         num(reach.floor()),
                         num(self.config.resolution),
                         num(self.config.max_range)
                     ),
                 });
-            }
         }
-        self.busy += start.elapsed();
-        Ok(scan)
+        Ok(())
     }
 
     /// Maps one measurement of `path`. A reading the mapper cannot take (a
@@ -478,7 +534,12 @@ impl Runner {
         skip_bad: bool,
         skipped: &mut Vec<Error>,
     ) -> Result<()> {
-        match self.rays_of(m) {
+        let rays = match self.check_readings(m) {
+            Ok(true) => return self.insert_readings(m),
+            Ok(false) => self.rays_of(m),
+            Err(e) => Err(e),
+        };
+        match rays {
             Ok(scan) => self.insert_rays(&scan),
             Err(e) if skip_bad => {
                 skipped.push(in_file(path, e));
@@ -498,6 +559,12 @@ impl Runner {
         self.mapper.insert_scan(scan)?;
         self.scans += 1;
         self.busy += start.elapsed();
+        self.progress(i);
+        Ok(())
+    }
+
+    /// The progress bar after scan `i`.
+    fn progress(&mut self, i: u64) {
         if i.is_multiple_of(16) {
             self.bar.set_position(self.scans);
             // A rate needs some time behind it to mean anything.
@@ -506,7 +573,6 @@ impl Runner {
                 self.bar.set_message(format!("{:.2} M rays/s", rate / 1e6));
             }
         }
-        Ok(())
     }
 
     /// Runs what is left and returns the map.

@@ -157,10 +157,19 @@ fn check_close(twin: &[FixedRay], host: &[FixedRay], what: &str, equal_percent: 
         assert_eq!(a.origin, b.origin, "{what}: ray {i} origin");
         assert_eq!((a.weight, a.fan), (b.weight, b.fan), "{what}: ray {i}");
         let d = (0..3).map(|k| (a.end[k] - b.end[k]).abs()).max().unwrap();
-        assert!(d <= 1, "{what}: ray {i} ends {d} units apart: {a:?} vs {b:?}");
-        assert!(a.hit_step.abs_diff(b.hit_step) <= 1, "{what}: ray {i} hit_step");
+        assert!(
+            d <= 1,
+            "{what}: ray {i} ends {d} units apart: {a:?} vs {b:?}"
+        );
+        assert!(
+            a.hit_step.abs_diff(b.hit_step) <= 1,
+            "{what}: ray {i} hit_step"
+        );
         if a.hit_step == b.hit_step {
-            assert!(a.step_len.abs_diff(b.step_len) <= 1, "{what}: ray {i} step_len");
+            assert!(
+                a.step_len.abs_diff(b.step_len) <= 1,
+                "{what}: ray {i} step_len"
+            );
         }
         equal += (a.end == b.end) as usize;
         hits += a.is_hit() as usize;
@@ -170,7 +179,10 @@ fn check_close(twin: &[FixedRay], host: &[FixedRay], what: &str, equal_percent: 
         "{what}: only {equal} of {} end points equal",
         twin.len()
     );
-    assert!(hits > 0 && hits < twin.len(), "{what}: hits and misses both");
+    assert!(
+        hits > 0 && hits < twin.len(),
+        "{what}: hits and misses both"
+    );
 }
 
 fn lidar_raw(scans: &[LidarScan], config: &MapConfig) -> Vec<RawScan> {
@@ -232,7 +244,12 @@ fn twin_drops_no_returns_when_asked() {
         let (twin, _) = rays(&raw.params, &raw.words, &raw.sensor.dirs);
         let mut scan = s.to_scan().unwrap();
         scan.rays.retain(|r| r.kind == occmap::RayKind::Hit);
-        check_close(&twin, &host_rays(&scan.rays, &config), "ignore_no_return", 99);
+        check_close(
+            &twin,
+            &host_rays(&scan.rays, &config),
+            "ignore_no_return",
+            99,
+        );
     }
 }
 
@@ -350,7 +367,11 @@ fn lidar_maps_match_across_backends() {
             batch_scans: 4,
             ..config(policy, model)
         };
-        check_maps(&config, Input::Lidar(&scans), &format!("lidar {policy:?} {model:?}"));
+        check_maps(
+            &config,
+            Input::Lidar(&scans),
+            &format!("lidar {policy:?} {model:?}"),
+        );
     }
 }
 
@@ -377,7 +398,10 @@ fn stage_counts_rays_and_drops_as_the_host_does() {
         m.insert_scan(&s.to_scan().unwrap()).unwrap();
     }
     let host = m.finish().unwrap().1;
-    assert_eq!((raw.scans, raw.rays, raw.dropped), (host.scans, host.rays, host.dropped));
+    assert_eq!(
+        (raw.scans, raw.rays, raw.dropped),
+        (host.scans, host.rays, host.dropped)
+    );
     let (a, b) = (raw.cell_updates as f64, host.cell_updates as f64);
     assert!((a - b).abs() < 1e-3 * b, "cell updates {a} vs {b}");
 }

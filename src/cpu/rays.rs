@@ -63,7 +63,10 @@ pub fn reading_length(g: &RayParams, words: &[u32], k: u32) -> Option<(u32, bool
         if d >= g.sensor_max {
             return Some((g.sensor_far, true));
         }
-        return Some((round_shr_u(d as u64 * g.depth_mul as u64, g.depth_shift), false));
+        return Some((
+            round_shr_u(d as u64 * g.depth_mul as u64, g.depth_shift),
+            false,
+        ));
     }
     let v = words[(g.word_offset + k) as usize];
     if v != 0 && v < g.sensor_min {
@@ -140,7 +143,11 @@ pub fn make_ray(g: &RayParams, dirs: &[[i32; 4]], k: u32, r: u32, hit: bool) -> 
     FixedRay {
         origin: g.origin,
         flags: if hit { FLAG_HIT } else { 0 },
-        end: if tail { end_point(g, w, r + g.tail) } else { end },
+        end: if tail {
+            end_point(g, w, r + g.tail)
+        } else {
+            end
+        },
         scan: g.scan,
         hit_step: steps,
         step_len,
@@ -155,9 +162,7 @@ pub fn rays(g: &RayParams, words: &[u32], dirs: &[[i32; 4]]) -> (Vec<FixedRay>, 
     let rays: Vec<FixedRay> = (g.first..g.first + g.n_readings)
         .into_par_iter()
         .with_min_len(1024)
-        .filter_map(|k| {
-            classify(g, words, dirs, k).map(|(r, hit)| make_ray(g, dirs, k, r, hit))
-        })
+        .filter_map(|k| classify(g, words, dirs, k).map(|(r, hit)| make_ray(g, dirs, k, r, hit)))
         .collect();
     let cells = rays
         .iter()

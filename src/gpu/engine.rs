@@ -139,7 +139,8 @@ impl RayGen {
                     mapped_at_creation: false,
                 }));
         }
-        ctx.queue.write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
+        ctx.queue
+            .write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
         self.params[i].clone()
     }
 }
@@ -336,7 +337,10 @@ impl GpuEngine {
                 if let Some(chunk) = chunk {
                     self.upload_rays(chunk)?;
                 }
-                let p = self.params_buffer(&Params { n_rays: n, ..params });
+                let p = self.params_buffer(&Params {
+                    n_rays: n,
+                    ..params
+                });
                 let bind = self.bind(
                     &ctx.bricks,
                     &[
@@ -387,7 +391,8 @@ impl GpuEngine {
             parts.push(p);
         }
         let g = &mut self.raygen;
-        g.words.reserve(&ctx, (words.len() as u64 * 4).max(16), max, false)?;
+        g.words
+            .reserve(&ctx, (words.len() as u64 * 4).max(16), max, false)?;
         ctx.queue
             .write_buffer(&g.words.buffer, 0, bytemuck::cast_slice(&words));
         let group_bytes = (n_groups as u64 * 4).max(16);
