@@ -9,6 +9,7 @@ use glam::{DQuat, DVec3};
 use occmap::cpu::rays::{generate, rays};
 use occmap::gpu::GpuEngine;
 use occmap::io::pose::Pose3;
+use occmap::job::Measurement;
 use occmap::ray::{prepare, FixedRay, Prepared};
 use occmap::sensor::raw::{camera_rays, lidar_rays};
 use occmap::sensor::{DepthImage, Intrinsics, LidarScan, PinholeCamera, SpinningLidar};
@@ -482,4 +483,38 @@ fn ray_params_layout_matches() {
     .collect();
     assert_eq!(wgsl, rust);
     assert_eq!(*span as usize, size_of::<RayParams>());
+}
+
+/// The simulated scenes through the stage: the same map on both backends,
+/// and (class by class) the map of today's f64 rays.
+#[test]
+fn scenes_through_the_stage_map_the_same_on_both_backends() {
+    for name in ["room-lidar.toml", "room-depth.toml"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenes")
+            .join(name);
+        let scene = occmap::sim::Scene3d::load(&path).unwrap();
+        let measurements = scene.simulate().unwrap();
+        let lidar: Vec<LidarScan> = measurements
+            .iter()
+            .filter_map(|m| match m {
+                Measurement::Lidar(l) => Some(l.clone()),
+                _ => None,
+            })
+            .collect();
+        let depth: Vec<DepthImage> = measurements
+            .iter()
+            .filter_map(|m| match m {
+                Measurement::Depth(d) => Some(d.clone()),
+                _ => None,
+            })
+            .collect();
+        let input = if lidar.is_empty() {
+            Input::Depth(&depth)
+        } else {
+            Input::Lidar(&lidar)
+        };
+        let config = MapConfig::new_3d(0.1);
+        check_maps(&config, input, name);
+    }
 }

@@ -679,10 +679,16 @@ fn check_geometry(scene: &Scene3d, map: &Map, every: usize) -> Agreement {
     a
 }
 
+/// The scene's map, its lidar turns and depth images mapped as raw
+/// readings (the `rays` stage), as `occmap map` maps them.
 fn map_scene(scene: &Scene3d, config: &MapConfig) -> Map {
     let mut m = Mapper::new(config.clone(), Backend::Cpu).unwrap();
     scene
-        .for_each_scan(|s| m.insert_scan(&s.to_scan(config)?))
+        .for_each_scan(|s| match s {
+            Measurement::Lidar(l) => m.insert_lidar(&l),
+            Measurement::Depth(d) => m.insert_depth(&d),
+            s => m.insert_scan(&s.to_scan(config)?),
+        })
         .unwrap();
     m.finish().unwrap().0
 }
