@@ -518,3 +518,87 @@ fn scenes_through_the_stage_map_the_same_on_both_backends() {
         check_maps(&config, input, name);
     }
 }
+
+fn building_lidar() -> Vec<LidarScan> {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/building-lidar-10.toml");
+    occmap::sim::Scene3d::load(&path)
+        .unwrap()
+        .simulate()
+        .unwrap()
+        .into_iter()
+        .filter_map(|m| match m {
+            Measurement::Lidar(l) => Some(l),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Where the time goes on the issue's lidar workload (building-lidar-10 at
+/// 0.1 m, 655,360 readings): rays made on the host in f64 (`to_scan` +
+/// `prepare`) against the stage's twin and the stage on the device, and
+/// whole maps both ways on both backends, the two ways interleaved (best
+/// of 3 each). Prints only:
+/// `cargo test --release --test raygen timing -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn timing_building_lidar() {
+    use std::time::Instant;
+    let scans = building_lidar();
+    let config = MapConfig::new_3d(0.1);
+    let time = |f: &mut dyn FnMut()| {
+        let t = Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    };
+    let sensor = Arc::new(lidar_rays(&scans[0].lidar));
+    let raw = || -> Vec<RawScan> {
+        let mut raw: Vec<RawScan> = scans
+            .iter()
+            .map(|s| s.to_raw(sensor.clone(), &config).unwrap().unwrap())
+            .collect();
+        for (i, s) in raw.iter_mut().enumerate() {
+            s.params.scan = i as u32;
+        }
+        raw
+    };
+    let mut engine = GpuEngine::new(common::gpu()).unwrap();
+    let (mut host, mut twin, mut device) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..3 {
+        host = host.min(time(&mut || {
+            for s in &scans {
+                std::hint::black_box(host_rays(&s.to_scan().unwrap().rays, &config));
+            }
+        }));
+        twin = twin.min(time(&mut || {
+            std::hint::black_box(generate(&raw(), &mut Vec::new()));
+        }));
+        device = device.min(time(&mut || {
+            std::hint::black_box(engine.generate_rays(&raw()).unwrap());
+        }));
+    }
+    println!(
+        "rays: f64 to_scan + prepare {host:.3} s, twin (to_raw + rays) {twin:.3} s, \
+         device (to_raw, upload, rays, read back) {device:.3} s"
+    );
+    for gpu in [false, true] {
+        let (mut stage, mut f64_path) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..3 {
+            stage = stage.min(time(&mut || {
+                std::hint::black_box(map_raw(&config, &Input::Lidar(&scans), gpu));
+            }));
+            f64_path = f64_path.min(time(&mut || {
+                let mut m = if gpu {
+                    Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
+                } else {
+                    Mapper::new(config.clone(), Backend::Cpu).unwrap()
+                };
+                for s in &scans {
+                    m.insert_scan(&s.to_scan().unwrap()).unwrap();
+                }
+                std::hint::black_box(m.finish().unwrap());
+            }));
+        }
+        println!("map (gpu: {gpu}): rays stage {stage:.3} s, f64 rays {f64_path:.3} s");
+    }
+}
