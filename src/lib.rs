@@ -1,7 +1,8 @@
 //! occmap: occupancy grid mapping with known poses, on the GPU (WGSL through
 //! wgpu) and on the CPU, with bit-exact parity between the two.
 //!
-//! Data flow: sensor -> rays -> `bricks` (per ray, insert bricks in the
+//! Data flow: sensor -> rays (lidar turns and depth images: the `rays`
+//! stage, from raw readings) -> `bricks` (per ray, insert bricks in the
 //! map's table) -> `traverse` (per ray, marks per cell) -> `update` (per cell,
 //! inverse sensor model, clamp) -> map. Each stage has one WGSL file in
 //! `shaders/` and a CPU twin of the same name in `cpu/`; `engine` has the

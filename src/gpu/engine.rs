@@ -2,7 +2,11 @@
 //! whole run. The brick table, the slot arrays and the cell pool grow as
 //! bricks are added; the pool is split into pages of at most one storage
 //! binding each, so a map is limited by device memory, not by a binding.
-//! Per batch the host uploads rays and reads back four counters.
+//! Per batch the host uploads rays and reads back four counters; for lidar
+//! turns and depth images it uploads the raw readings instead, the `rays`
+//! stage makes the rays on the device and the host reads back their count.
+//! A batch whose rays would not fit one binding gets them from the CPU
+//! twin (the same rays) and uploads them in chunks as any other batch.
 
 use super::GpuContext;
 use crate::engine::cpu::check_missing;
