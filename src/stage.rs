@@ -233,7 +233,7 @@ pub struct RayParams {
     pub sensor_far: u32,
     /// RAYS_DEPTH: a raw depth is `(d * depth_mul) >> depth_shift` in
     /// `RANGE_SHIFT` units, rounded (`depth_mul < 2^31`, so the product
-    /// of a `u16` fits 47 bits).
+    /// of a `u16` fits 47 bits; `depth_shift` in 1..=47).
     pub depth_mul: u32,
     pub depth_shift: u32,
     /// The map's min_range and max_range, `RANGE_SHIFT` units.

@@ -519,6 +519,109 @@ fn scenes_through_the_stage_map_the_same_on_both_backends() {
     }
 }
 
+/// Binding limits: a small one makes the GPU engine take the twin's rays
+/// (the batch's rays would not fit one binding), a larger one keeps the
+/// stage's rays on the device while marks run in many groups and the pool
+/// in many pages. The map is the CPU's either way.
+#[test]
+fn stage_rays_under_binding_limits_map_the_same() {
+    // 4 scans of 1024 readings: up to 128 KiB of rays per batch; short
+    // rays on coarse cells, so the slot arrays stay within 64 KiB.
+    let config = MapConfig {
+        batch_scans: 4,
+        resolution: 0.2,
+        max_range: 3.0,
+        ..config(Policy::PerScan, SensorModel::Constant)
+    };
+    let scans = lidar_scans(53, 8);
+    let (cpu, _) = map_raw(&config, &Input::Lidar(&scans), false);
+    for cap in [64 << 10, 256 << 10] {
+        let engine = GpuEngine::new(common::gpu()).unwrap().with_binding_cap(cap);
+        let mut m = Mapper::with_engine(config.clone(), Box::new(engine)).unwrap();
+        for s in &scans {
+            m.insert_lidar(s).unwrap();
+        }
+        let gpu = m.finish().unwrap().0;
+        let d = compare(&cpu, &gpu);
+        assert!(d.is_exact() && d.agree > 5000, "cap {cap}: {d:?}");
+    }
+}
+
+/// A batch of host rays (a point cloud's) and stage rays together: the
+/// stage's rays follow the host's on the device, as on the CPU.
+#[test]
+fn mixed_batches_map_the_same() {
+    let config = config(Policy::PerScan, SensorModel::Constant);
+    let scans = lidar_scans(59, 4);
+    let images = depth_images(61, 2);
+    let cloud = occmap::sensor::PointCloud {
+        points: (0..2000)
+            .map(|i| {
+                let a = i as f64 * 0.01;
+                DVec3::new(3.0 * a.cos(), 3.0 * a.sin(), 0.2 * (a * 3.0).sin())
+            })
+            .collect(),
+        sensor_origin: DVec3::ZERO,
+        translation: DVec3::new(0.5, -0.5, 0.1),
+        rotation: DQuat::IDENTITY,
+    }
+    .to_scan()
+    .unwrap();
+    let map = |gpu: bool| {
+        let mut m = if gpu {
+            Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
+        } else {
+            Mapper::new(config.clone(), Backend::Cpu).unwrap()
+        };
+        for (s, d) in scans.iter().zip(images.iter().cycle()) {
+            m.insert_scan(&cloud).unwrap();
+            m.insert_lidar(s).unwrap();
+            m.insert_depth(d).unwrap();
+        }
+        m.finish().unwrap()
+    };
+    let ((cpu, a), (gpu, b)) = (map(false), map(true));
+    let d = compare(&cpu, &gpu);
+    assert!(d.is_exact() && d.agree > 5000, "{d:?}");
+    assert_eq!(a, b);
+    assert_eq!(a.batches, 1);
+}
+
+/// Under per-ray a scan of more than MAX_RAYS_PER_RAY_BATCH readings goes
+/// in as parts, each part its own batch; both backends map the same, and
+/// the counts are the f64 path's.
+#[test]
+fn large_per_ray_scans_go_in_parts() {
+    let config = config(Policy::PerRay, SensorModel::Constant);
+    let l = SpinningLidar::uniform(128, 0.3, -0.4, 1100, 0.5, 12.0).unwrap();
+    let mut rng = StdRng::seed_from_u64(67);
+    let scans: Vec<LidarScan> = (0..2)
+        .map(|k| LidarScan {
+            lidar: l.clone(),
+            ranges: (0..l.rays_per_scan())
+                .map(|_| rng.random_range(0.0..14.0))
+                .collect(),
+            pose: pose(&mut rng, k + 3),
+        })
+        .collect();
+    assert!(l.rays_per_scan() > occmap::fixed::MAX_RAYS_PER_RAY_BATCH);
+    let (cpu, a) = map_raw(&config, &Input::Lidar(&scans), false);
+    let (gpu, b) = map_raw(&config, &Input::Lidar(&scans), true);
+    let d = compare(&cpu, &gpu);
+    assert!(d.is_exact() && d.agree > 5000, "{d:?}");
+    assert_eq!(a, b);
+    assert_eq!(a.batches, 4, "{a:?}");
+    let mut m = Mapper::new(config.clone(), Backend::Cpu).unwrap();
+    for s in &scans {
+        m.insert_scan(&s.to_scan().unwrap()).unwrap();
+    }
+    let host = m.finish().unwrap().1;
+    assert_eq!(
+        (a.rays, a.dropped, a.batches),
+        (host.rays, host.dropped, host.batches)
+    );
+}
+
 fn building_lidar() -> Vec<LidarScan> {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/building-lidar-10.toml");
