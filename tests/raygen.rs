@@ -622,6 +622,58 @@ fn large_per_ray_scans_go_in_parts() {
     );
 }
 
+/// A depth reader's frame (stride 2, a trunc) as a `DepthImage` for the
+/// stage: its rays are the reader's cloud's rays (the f64 way), to 1/256
+/// cell, the same readings kept.
+#[test]
+fn depth_frames_as_images_give_the_readers_rays() {
+    use occmap::io::depth::{depth_points, DepthOptions};
+    // Some depths past max_range: cut misses too.
+    let config = MapConfig {
+        max_range: 5.0,
+        ..config(Policy::PerScan, SensorModel::Constant)
+    };
+    let (w, h) = (63, 47);
+    let k = Intrinsics {
+        fx: 55.0,
+        fy: 54.0,
+        cx: 31.2,
+        cy: 22.9,
+    };
+    let mut rng = StdRng::seed_from_u64(71);
+    let raw: Vec<u16> = (0..w * h)
+        .map(|_| match rng.random_range(0..10) {
+            0 => 0,
+            1 => rng.random_range(6000..9000),
+            _ => rng.random_range(400..5999),
+        })
+        .collect();
+    let opts = DepthOptions {
+        scale: 0.001,
+        trunc: Some(6.0),
+        stride: 2,
+    };
+    let mut rng = StdRng::seed_from_u64(73);
+    let pose = pose(&mut rng, 5);
+    let points = depth_points(w, h, &k, &opts, |u, v| {
+        let d = raw[(v * w + u) as usize];
+        (d != 0).then_some(d as f64 * opts.scale)
+    });
+    let cloud = occmap::sensor::PointCloud {
+        points,
+        sensor_origin: DVec3::ZERO,
+        translation: pose.translation,
+        rotation: pose.rotation,
+    };
+    let host = host_rays(&cloud.to_scan().unwrap().rays, &config);
+    let image = occmap::sensor::frame_image(k, (w, h), &raw, 0.001, Some(6.0), 2, pose).unwrap();
+    assert_eq!((image.camera.width(), image.camera.height()), (32, 24));
+    let sensor = Arc::new(camera_rays(&image.camera).unwrap());
+    let raw_scan = image.to_raw(sensor, &config).unwrap().unwrap();
+    let (twin, _) = rays(&raw_scan.params, &raw_scan.words, &raw_scan.sensor.dirs);
+    check_close(&twin, &host, "depth frame", 97);
+}
+
 fn building_lidar() -> Vec<LidarScan> {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/building-lidar-10.toml");

@@ -144,6 +144,51 @@ impl PinholeCamera {
     }
 }
 
+/// A `w` x `h` frame of raw depths (row-major, 0 = no reading) as the depth
+/// reader takes it: every `stride`-th pixel in each direction, depths past
+/// `trunc` (metres) left out. As a [`DepthImage`] it is the subsampled image
+/// (its camera's focal lengths and principal point divided by the stride)
+/// with those depths set to 0, so its hits are the reader's points, and the
+/// `rays` stage can make its rays from the raw values. Errors name the
+/// camera field that is out of range.
+pub fn frame_image(
+    k: Intrinsics,
+    (w, h): (u32, u32),
+    raw: &[u16],
+    depth_scale: f64,
+    trunc: Option<f64>,
+    stride: u32,
+    pose: Pose3,
+) -> Result<DepthImage> {
+    let s = stride.max(1);
+    if raw.len() != w as usize * h as usize {
+        return Err(Error::Invalid {
+            what: "depth image",
+            reason: format!("{} pixels, but the frame is {w} x {h}", raw.len()),
+        });
+    }
+    let k = Intrinsics {
+        fx: k.fx / s as f64,
+        fy: k.fy / s as f64,
+        cx: k.cx / s as f64,
+        cy: k.cy / s as f64,
+    };
+    let camera = PinholeCamera::new(k, w.div_ceil(s), h.div_ceil(s), depth_scale, None)?;
+    let mut depth = Vec::with_capacity(camera.pixels());
+    for v in (0..h).step_by(s as usize) {
+        for u in (0..w).step_by(s as usize) {
+            let d = raw[v as usize * w as usize + u as usize];
+            let far = trunc.is_some_and(|t| d as f64 * depth_scale > t);
+            depth.push(if far { 0 } else { d });
+        }
+    }
+    Ok(DepthImage {
+        camera,
+        depth,
+        pose,
+    })
+}
+
 /// One depth image at one pose (the pose takes the optical frame to the map).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DepthImage {

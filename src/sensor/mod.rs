@@ -9,7 +9,7 @@ pub mod sonar;
 
 pub use crate::io::pose::Pose3;
 pub use cloud::PointCloud;
-pub use depth_camera::{DepthImage, Intrinsics, PinholeCamera};
+pub use depth_camera::{frame_image, DepthImage, Intrinsics, PinholeCamera};
 pub use laser2d::{LaserScan, Pose2};
 pub use lidar::{beam_direction, LidarScan, SpinningLidar};
 pub use sonar::{SonarReading, SonarRing};
