@@ -17,6 +17,9 @@ use crate::stage::{gauss_table, BatchInput, Params, RawScan, SensorRays};
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// Sensor direction tables a mapper keeps.
+const SENSOR_TABLES: usize = 8;
+
 /// Which engine runs the stages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Backend {
@@ -255,6 +258,11 @@ impl Mapper {
             return s.clone();
         }
         let s = sensor_rays(&key).map(Arc::new);
+        // A run rarely has more than one sensor; a stream of ever new
+        // configurations must not keep every table.
+        if self.sensors.len() >= SENSOR_TABLES {
+            self.sensors.remove(0);
+        }
         self.sensors.push((key, s.clone()));
         s
     }
