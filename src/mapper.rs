@@ -23,7 +23,7 @@ const SENSOR_TABLES: usize = 8;
 /// Which engine runs the stages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Backend {
-    /// The CPU twins, multi-threaded.
+    /// The CPU engine (`engine::cpu`: the same map as the stages), on every core.
     Cpu,
     /// The WGSL stages on any adapter, software (lavapipe) included.
     Gpu,
@@ -57,13 +57,23 @@ pub struct MapperStats {
 
 /// Where a mapper's time went (apart from `MapperStats`, which holds only
 /// what does not change from run to run).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct MapperTimes {
     /// Host time spent turning rays into the stages' fixed-point rays.
     pub prepare_seconds: f64,
     /// Time spent in the engine's batches (for the GPU: uploads, dispatches
     /// and the wait for each batch's brick counters).
     pub engine_seconds: f64,
+    /// Of `engine_seconds`, by the engine's own stages (see
+    /// [`Engine::stage_seconds`]), in pipeline order.
+    pub stages: Vec<StageTime>,
+}
+
+/// Seconds one stage of an engine took.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StageTime {
+    pub stage: &'static str,
+    pub seconds: f64,
 }
 
 pub struct Mapper {
@@ -148,11 +158,20 @@ impl Mapper {
     }
 
     pub fn times(&self) -> MapperTimes {
-        self.times
+        MapperTimes {
+            stages: self.engine.stage_seconds(),
+            ..self.times.clone()
+        }
     }
 
     /// Scans per batch: the configuration's, at most the bits of a mark.
+    /// A per-scan map does not depend on where batches end (each scan is
+    /// applied in turn), so an engine that gains nothing from batching runs
+    /// scan by scan and holds one scan's rays, not 32.
     fn batch_scans(&self) -> u32 {
+        if self.config.policy == Policy::PerScan && !self.engine.gains_from_batches() {
+            return 1;
+        }
         self.config.batch_scans.min(MAX_SCANS_PER_BATCH)
     }
 

@@ -301,6 +301,12 @@ fn gpu_depth_rays_equal_twin_rays() {
     }
 }
 
+/// What went into a map; batches are left out (the CPU engine runs a
+/// per-scan map scan by scan, the GPU in batches: the same map).
+fn counts(s: &occmap::MapperStats) -> (u64, u64, u64, u64) {
+    (s.scans, s.rays, s.dropped, s.cell_updates)
+}
+
 enum Input<'a> {
     Lidar(&'a [LidarScan]),
     Depth(&'a [DepthImage]),
@@ -345,7 +351,7 @@ fn check_maps(config: &MapConfig, input: Input, what: &str) {
     let back = compare(&gpu, &cpu);
     assert!(back.is_exact(), "{what}: GPU vs CPU");
     assert!(d.agree > 5000, "{what}: too few cells ({})", d.agree);
-    assert_eq!(cpu_stats, gpu_stats, "{what}: stats");
+    assert_eq!(counts(&cpu_stats), counts(&gpu_stats), "{what}: stats");
     // Against today's f64 rays: the same counts, nearly the same cells.
     let host = map_host(config, &input);
     let c = compare_classes(&cpu, &host).unwrap();
@@ -583,8 +589,8 @@ fn mixed_batches_map_the_same() {
     let ((cpu, a), (gpu, b)) = (map(false), map(true));
     let d = compare(&cpu, &gpu);
     assert!(d.is_exact() && d.agree > 5000, "{d:?}");
-    assert_eq!(a, b);
-    assert_eq!(a.batches, 1);
+    assert_eq!(counts(&a), counts(&b));
+    assert_eq!(b.batches, 1, "the GPU's batch mixes both kinds");
 }
 
 /// Under per-ray a scan of more than MAX_RAYS_PER_RAY_BATCH readings goes

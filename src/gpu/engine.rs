@@ -9,8 +9,9 @@
 //! twin (the same rays) and uploads them in chunks as any other batch.
 
 use super::GpuContext;
-use crate::engine::cpu::check_missing;
-use crate::engine::{groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine};
+use crate::engine::{
+    check_missing, groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine,
+};
 use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
 use crate::key::BrickKey;
