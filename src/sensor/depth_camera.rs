@@ -144,6 +144,51 @@ impl PinholeCamera {
     }
 }
 
+/// A `w` x `h` frame of raw depths (row-major, 0 = no reading) as the depth
+/// reader takes it: every `stride`-th pixel in each direction, depths past
+/// `trunc` (metres) left out. As a [`DepthImage`] it is the subsampled image
+/// (its camera's focal lengths and principal point divided by the stride)
+/// with those depths set to 0, so its hits are the reader's points, and the
+/// `rays` stage can make its rays from the raw values. Errors name the
+/// camera field that is out of range.
+pub fn frame_image(
+    k: Intrinsics,
+    (w, h): (u32, u32),
+    raw: &[u16],
+    depth_scale: f64,
+    trunc: Option<f64>,
+    stride: u32,
+    pose: Pose3,
+) -> Result<DepthImage> {
+    let s = stride.max(1);
+    if raw.len() != w as usize * h as usize {
+        return Err(Error::Invalid {
+            what: "depth image",
+            reason: format!("{} pixels, but the frame is {w} x {h}", raw.len()),
+        });
+    }
+    let k = Intrinsics {
+        fx: k.fx / s as f64,
+        fy: k.fy / s as f64,
+        cx: k.cx / s as f64,
+        cy: k.cy / s as f64,
+    };
+    let camera = PinholeCamera::new(k, w.div_ceil(s), h.div_ceil(s), depth_scale, None)?;
+    let mut depth = Vec::with_capacity(camera.pixels());
+    for v in (0..h).step_by(s as usize) {
+        for u in (0..w).step_by(s as usize) {
+            let d = raw[v as usize * w as usize + u as usize];
+            let far = trunc.is_some_and(|t| d as f64 * depth_scale > t);
+            depth.push(if far { 0 } else { d });
+        }
+    }
+    Ok(DepthImage {
+        camera,
+        depth,
+        pose,
+    })
+}
+
 /// One depth image at one pose (the pose takes the optical frame to the map).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DepthImage {
@@ -160,6 +205,32 @@ impl DepthImage {
     /// its pixel's ray (a miss). A non-finite pose or a wrong number of
     /// pixels is an error.
     pub fn to_scan(&self) -> Result<Scan> {
+        self.check()?;
+        let c = &self.camera;
+        let q = self.pose.rotation.normalize();
+        let origin = self.pose.translation;
+        let mut scan = Scan {
+            rays: Vec::with_capacity(self.depth.len()),
+            dropped: 0,
+        };
+        for (i, &d) in self.depth.iter().enumerate() {
+            if d == 0 {
+                scan.dropped += 1;
+                continue;
+            }
+            let (u, v) = ((i % c.width as usize) as u32, (i / c.width as usize) as u32);
+            let z = d as f64 * c.depth_scale;
+            scan.rays.push(match c.range_max {
+                Some(m) if z >= m => Ray::miss(origin, origin + q * c.k.backproject(u, v, m)),
+                _ => Ray::hit(origin, origin + q * c.k.backproject(u, v, z)),
+            });
+        }
+        Ok(scan)
+    }
+
+    /// The number of pixels is the camera's, the pose finite with a
+    /// non-zero rotation.
+    pub fn check(&self) -> Result<()> {
         let c = &self.camera;
         if self.depth.len() != c.pixels() {
             return Err(Error::Invalid {
@@ -182,24 +253,7 @@ impl DepthImage {
                 reason: format!("not finite: translation {origin:?}, rotation {rotation:?}"),
             });
         }
-        let q = rotation.normalize();
-        let mut scan = Scan {
-            rays: Vec::with_capacity(self.depth.len()),
-            dropped: 0,
-        };
-        for (i, &d) in self.depth.iter().enumerate() {
-            if d == 0 {
-                scan.dropped += 1;
-                continue;
-            }
-            let (u, v) = ((i % c.width as usize) as u32, (i / c.width as usize) as u32);
-            let z = d as f64 * c.depth_scale;
-            scan.rays.push(match c.range_max {
-                Some(m) if z >= m => Ray::miss(origin, origin + q * c.k.backproject(u, v, m)),
-                _ => Ray::hit(origin, origin + q * c.k.backproject(u, v, z)),
-            });
-        }
-        Ok(scan)
+        Ok(())
     }
 
     /// The readings as a point cloud in the optical frame at the image's
