@@ -70,7 +70,7 @@ fn stages(c: &mut Criterion) {
             scan.rays
                 .iter()
                 .map(|r| prepare(r, &config, 0).unwrap())
-                .count()
+                .collect::<Vec<_>>()
         })
     });
     if let Measurement::Lidar(l) = &lidar {

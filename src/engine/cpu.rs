@@ -70,6 +70,9 @@ pub struct CpuEngine {
     sum_hits: Vec<u32>,
     sum_frees: Vec<u32>,
     window: Window,
+    /// The pool's order of a brick's cells (made at the first batch, from
+    /// its brick shape).
+    tiles: Option<Tiles>,
     /// Seconds in each step: bricks, cells (the tasks), shared cells (the
     /// serial part), sums (per-ray).
     seconds: [f64; 4],
@@ -178,6 +181,7 @@ impl CpuEngine {
         };
         let walker = Walker {
             shape,
+            tiles: self.tiles.as_ref().expect("made at the first batch"),
             window: &self.window,
             index: &self.index,
         };
@@ -248,6 +252,15 @@ impl CpuEngine {
             });
     }
 
+    /// Puts each brick's cells of `layers` in the map's order.
+    fn to_map_order(&self, layers: &mut MapLayers) {
+        if let Some(t) = &self.tiles {
+            t.to_map_order(&mut layers.cells, |v| v);
+            t.to_map_order(&mut layers.hits, |v| v);
+            t.to_map_order(&mut layers.misses, |v| v);
+        }
+    }
+
     /// The map's layers, with each cell's log-odds unpacked.
     fn unpacked(words: Vec<u32>) -> Vec<i32> {
         // Same size and alignment: collects in place, no second buffer.
@@ -258,6 +271,9 @@ impl CpuEngine {
 impl Engine for CpuEngine {
     fn run(&mut self, batch: &BatchInput) -> Result<()> {
         let params = &batch.params;
+        if self.tiles.is_none() {
+            self.tiles = Some(Tiles::new(&params.shape()));
+        }
         let rays = &batch.rays[..params.n_rays as usize];
         if params.policy != POLICY_PER_SCAN {
             self.next_stamp();
@@ -285,16 +301,18 @@ impl Engine for CpuEngine {
     }
 
     fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        let layers = MapLayers {
+        let mut layers = MapLayers {
             cells: self.words.par_iter().map(|&w| log_odds(w)).collect(),
             ..self.layers.clone()
         };
+        self.to_map_order(&mut layers);
         Ok((self.keys.clone(), layers))
     }
 
     fn into_layers(mut self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
         let mut layers = std::mem::take(&mut self.layers);
         layers.cells = Self::unpacked(std::mem::take(&mut self.words));
+        self.to_map_order(&mut layers);
         Ok((std::mem::take(&mut self.keys), layers))
     }
 
@@ -462,6 +480,81 @@ impl Window {
     }
 }
 
+/// The order of a brick's cells in the engine's pool: tiles of 4 x 4
+/// cells in x and y fill a cache line (16 words), where the map's order
+/// (x fastest) fills one with two rows of x. A ray crosses a tile's line
+/// in about four cells whichever way it goes in x and y, a row's in one
+/// unless it runs along x: the walk touches half as many lines. The map
+/// gets its own order back in [`Tiles::to_map_order`].
+#[derive(Clone, Debug)]
+struct Tiles {
+    log2: [u32; 3],
+    /// What a local coordinate on each axis adds to the index.
+    part: [[u32; 32]; 3],
+}
+
+impl Tiles {
+    fn new(shape: &BrickShape) -> Tiles {
+        let [lx, ly, _] = shape.log2;
+        let tiled = lx >= 2 && ly >= 2;
+        let mut part = [[0u32; 32]; 3];
+        for v in 0..32u32 {
+            let v_ = v as usize;
+            if tiled {
+                // Within a tile 2 bits of x, then 2 of y; then the tile's x
+                // (lx - 2 bits) and y; then z.
+                part[0][v_] = (v & 3) | (v >> 2) << 4;
+                part[1][v_] = (v & 3) << 2 | (v >> 2) << (4 + lx - 2);
+            } else {
+                part[0][v_] = v;
+                part[1][v_] = v << lx;
+            }
+            part[2][v_] = v << (lx + ly);
+        }
+        Tiles {
+            log2: shape.log2,
+            part,
+        }
+    }
+
+    /// The pool index in a brick of the cell with local coordinates `l`.
+    #[inline(always)]
+    fn index(&self, l: [i32; 3]) -> usize {
+        (self.part[0][(l[0] & 31) as usize]
+            + self.part[1][(l[1] & 31) as usize]
+            + self.part[2][(l[2] & 31) as usize]) as usize
+    }
+
+    /// The pool index in its brick of cell `c`.
+    #[inline]
+    fn of_cell(&self, c: [i32; 3]) -> usize {
+        self.index([0, 1, 2].map(|a| c[a] & ((1 << self.log2[a]) - 1)))
+    }
+
+    /// Rewrites each brick of a pool layer (bricks of `cpb` cells) from the
+    /// engine's order into the map's, turning each value with `f`.
+    fn to_map_order<T: Copy + Send + Sync>(&self, layer: &mut [T], f: impl Fn(T) -> T + Sync) {
+        let cpb = 1usize << (self.log2[0] + self.log2[1] + self.log2[2]);
+        let [bx, by, bz] = self.log2;
+        let order: Vec<usize> = (0..cpb)
+            .map(|i| {
+                let l = [
+                    (i & ((1 << bx) - 1)) as i32,
+                    ((i >> bx) & ((1 << by) - 1)) as i32,
+                    ((i >> (bx + by)) & ((1 << bz) - 1)) as i32,
+                ];
+                self.index(l)
+            })
+            .collect();
+        layer.par_chunks_mut(cpb).for_each(|brick| {
+            let tiled: Vec<T> = brick.to_vec();
+            for (i, v) in brick.iter_mut().enumerate() {
+                *v = f(tiled[order[i]]);
+            }
+        });
+    }
+}
+
 /// How a scan's rays are split among tasks (module doc, step 2).
 struct Plan {
     /// The rays of each quadrant task (indices into the scan's rays).
@@ -605,6 +698,7 @@ impl CellsView<'_> {
 /// Walks rays over the window's bricks.
 struct Walker<'a> {
     shape: BrickShape,
+    tiles: &'a Tiles,
     window: &'a Window,
     index: &'a FxHashMap<BrickKey, u32>,
 }
@@ -632,7 +726,7 @@ impl Walker<'_> {
     fn cell_index(&self, c: [i32; 3]) -> Option<usize> {
         let slot = self.window.slot(self.shape.brick_of(c), self.index);
         (slot != EMPTY)
-            .then(|| (slot as usize) * self.shape.cells_per_brick() + self.shape.index_in_brick(c))
+            .then(|| (slot as usize) * self.shape.cells_per_brick() + self.tiles.of_cell(c))
     }
 
     /// Applies the hit cells of `rays`, deferring those with a coordinate in
@@ -704,7 +798,7 @@ impl Walker<'_> {
                         None => missing += 1,
                         Some(_) if inc == 0 => {}
                         Some(base) => {
-                            let j = base + shape.index_in_brick(c);
+                            let j = base + self.tiles.of_cell(c);
                             if (0..3).any(|a| split[a] == Some(c[a])) {
                                 deferred.push((j, inc, kind));
                             } else {
@@ -764,21 +858,12 @@ impl Walker<'_> {
         let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
         let c = walk.cell();
         let mut brick = self.shape.brick_of(c);
-        let (sy, sz) = (lg[0], lg[0] + lg[1]);
         let [mx, my, mz] = lg.map(|l| (1i32 << l) - 1);
-        let (lx, ly, lz) = (c[0] & mx, c[1] & my, c[2] & mz);
-        let mut index = (lx | (ly << sy) | (lz << sz)) as isize;
-        // What a step adds to the index inside the brick, and when it leaves
-        // the brick (the index wraps to the far face).
-        let (stx, sty, stz) = (dx as isize, (dy << sy) as isize, (dz << sz) as isize);
-        let (wrx, wry, wrz) = (
-            -(dx * mx) as isize,
-            -((dy * my) << sy) as isize,
-            -((dz * mz) << sz) as isize,
-        );
-        // Steps along each axis left inside the current brick.
-        let inside = |d: i32, l: i32, m: i32| if d > 0 { m - l } else { l };
-        let (mut ix, mut iy, mut iz) = (inside(dx, lx, mx), inside(dy, ly, my), inside(dz, lz, mz));
+        // Local coordinates in the brick, and what each adds to the index.
+        let (mut lx, mut ly, mut lz) = (c[0] & mx, c[1] & my, c[2] & mz);
+        let part = &self.tiles.part;
+        let at = |a: usize, l: i32| part[a][(l & 31) as usize] as isize;
+        let (mut ix, mut iy, mut iz) = (at(0, lx), at(1, ly), at(2, lz));
         let slot_base = |b: BrickKey| match self.window.slot(b, self.index) {
             EMPTY => None,
             s => Some((s as usize * cpb) as isize),
@@ -792,6 +877,7 @@ impl Walker<'_> {
         // on a plane through the origin cell, and is deferred.
         let (mut px, mut py) = (split[0].is_some(), split[1].is_some());
         for _ in 0..walk.steps_left() {
+            let index = ix + iy + iz;
             match base {
                 None => missing += 1,
                 Some(base) if px | py => {
@@ -818,36 +904,33 @@ impl Walker<'_> {
                 exy += ux_ady;
                 exz += ux_adz;
                 px = false;
-                if ix > 0 {
-                    ix -= 1;
-                    index += stx;
-                } else {
-                    (ix, index, brick[0]) = (mx, index + wrx, brick[0] + dx);
+                lx += dx;
+                if lx as u32 > mx as u32 {
+                    (lx, brick[0]) = (lx & mx, brick[0] + dx);
                     base = slot_base(brick);
                 }
+                ix = at(0, lx);
             } else if ny > 0 && (nz == 0 || eyz <= 0) {
                 ny -= 1;
                 exy -= uy_adx;
                 eyz += uy_adz;
                 py = false;
-                if iy > 0 {
-                    iy -= 1;
-                    index += sty;
-                } else {
-                    (iy, index, brick[1]) = (my, index + wry, brick[1] + dy);
+                ly += dy;
+                if ly as u32 > my as u32 {
+                    (ly, brick[1]) = (ly & my, brick[1] + dy);
                     base = slot_base(brick);
                 }
+                iy = at(1, ly);
             } else {
                 nz -= 1;
                 exz -= uz_adx;
                 eyz -= uz_ady;
-                if iz > 0 {
-                    iz -= 1;
-                    index += stz;
-                } else {
-                    (iz, index, brick[2]) = (mz, index + wrz, brick[2] + dz);
+                lz += dz;
+                if lz as u32 > mz as u32 {
+                    (lz, brick[2]) = (lz & mz, brick[2] + dz);
                     base = slot_base(brick);
                 }
+                iz = at(2, lz);
             }
         }
         missing
