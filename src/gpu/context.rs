@@ -189,7 +189,8 @@ impl GpuContext {
         }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("occmap"),
-            required_features: wgpu::Features::empty(),
+            // Timestamps time the stages (`occmap bench --json`) where there are any.
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             required_limits: limits.clone(),
             ..Default::default()
         }))

@@ -8,6 +8,7 @@
 //! A batch whose rays would not fit one binding gets them from the CPU
 //! twin (the same rays) and uploads them in chunks as any other batch.
 
+use super::timer::{Stage, Timer};
 use super::GpuContext;
 use crate::engine::{
     check_missing, groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine,
@@ -16,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
 use crate::key::BrickKey;
 use crate::map::MapLayers;
+use crate::mapper::StageTime;
 use crate::ray::FixedRay;
 use crate::stage::{
     BatchInput, Params, RawScan, RayCounts, RayParams, COUNTERS, COUNTER_BATCH_BRICKS,
@@ -184,6 +186,8 @@ pub struct GpuEngine {
     dispatches: usize,
     /// A binding size below the device's, if set (see `with_binding_cap`).
     binding_cap: Option<u64>,
+    /// GPU time per stage, where the device has timestamp queries.
+    timer: Option<Timer>,
 }
 
 fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
@@ -224,6 +228,7 @@ impl GpuEngine {
             cells_log2: 0,
             dispatches: 0,
             binding_cap: None,
+            timer: Timer::new(&c.device, &c.queue),
             ctx: ctx.clone(),
         };
         e.reserve_slot_arrays(Capacity::INITIAL)?;
@@ -359,7 +364,7 @@ impl GpuEngine {
                         &self.batch_slots.buffer,
                     ],
                 );
-                self.submit(&ctx.bricks, &bind, n);
+                self.submit(Stage::Bricks, &ctx.bricks, &bind, n)?;
             }
             let c = self.read_counters()?;
             check_missing(c[COUNTER_MISSING])?;
@@ -437,7 +442,11 @@ impl GpuEngine {
                 (&ctx.rays.offsets, (1, 1)),
                 (&ctx.rays.main, (x, y)),
             ] {
-                let mut pass = enc.begin_compute_pass(&Default::default());
+                let timer = self.timer.as_mut().filter(|t| t.has_room());
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: None,
+                    timestamp_writes: timer.map(|t| t.writes(Stage::Rays)),
+                });
                 pass.set_pipeline(pipeline);
                 pass.set_bind_group(0, &bind, &[]);
                 pass.dispatch_workgroups(size.0, size.1, 1);
@@ -549,16 +558,30 @@ impl GpuEngine {
             })
     }
 
-    fn submit(&self, pipeline: &wgpu::ComputePipeline, bind: &wgpu::BindGroup, invocations: u32) {
-        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+    fn submit(
+        &mut self,
+        stage: Stage,
+        pipeline: &wgpu::ComputePipeline,
+        bind: &wgpu::BindGroup,
+        invocations: u32,
+    ) -> Result<()> {
+        let ctx = self.ctx.clone();
+        if let Some(t) = self.timer.as_mut().filter(|t| !t.has_room()) {
+            t.read_back(&ctx.device, &ctx.queue)?;
+        }
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
         {
-            let (x, y) = dispatch_size(&self.ctx, invocations);
-            let mut pass = enc.begin_compute_pass(&Default::default());
+            let (x, y) = dispatch_size(&ctx, invocations);
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: None,
+                timestamp_writes: self.timer.as_mut().map(|t| t.writes(stage)),
+            });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, bind, &[]);
             pass.dispatch_workgroups(x, y, 1);
         }
-        self.ctx.queue.submit([enc.finish()]);
+        ctx.queue.submit([enc.finish()]);
+        Ok(())
     }
 
     /// Reads a buffer back to the host (waits for the work before it).
@@ -657,7 +680,7 @@ impl GpuEngine {
                         &self.gauss.buffer,
                     ],
                 );
-                self.submit(&ctx.traverse, &bind, n_rays);
+                self.submit(Stage::Traverse, &ctx.traverse, &bind, n_rays)?;
             }
             for (i, [cells, hits, misses]) in pages.iter().enumerate() {
                 let p = self.params_buffer(&Params {
@@ -676,8 +699,16 @@ impl GpuEngine {
                         misses,
                     ],
                 );
-                self.submit(&ctx.update, &bind, ((count as u64) * cpb) as u32);
+                self.submit(
+                    Stage::Update,
+                    &ctx.update,
+                    &bind,
+                    ((count as u64) * cpb) as u32,
+                )?;
             }
+        }
+        if let Some(t) = &mut self.timer {
+            t.read_back(&ctx.device, &ctx.queue)?;
         }
         ctx.check_errors()
     }
@@ -749,5 +780,12 @@ impl Engine for GpuEngine {
 
     fn describe(&self) -> String {
         format!("gpu ({})", self.ctx.describe())
+    }
+
+    fn stage_seconds(&self) -> Vec<StageTime> {
+        self.timer
+            .as_ref()
+            .map(Timer::stage_seconds)
+            .unwrap_or_default()
     }
 }

@@ -4,6 +4,7 @@
 
 mod context;
 mod engine;
+mod timer;
 
 pub use context::{adapters, check_fault_var, AdapterReport, GpuContext, FAULT_VAR, LAVAPIPE_HINT};
 pub use engine::GpuEngine;
