@@ -580,7 +580,7 @@ impl Runner {
         let start = Instant::now();
         // The last batch runs here: flush first so its time is counted.
         self.mapper.flush()?;
-        let times = self.mapper.times();
+        let times = self.mapper.times()?;
         let (map, stats) = self.mapper.finish()?;
         self.bar.finish_and_clear();
         Ok(MapRun {

@@ -157,11 +157,12 @@ impl Mapper {
         &self.stats
     }
 
-    pub fn times(&self) -> MapperTimes {
-        MapperTimes {
-            stages: self.engine.stage_seconds(),
+    /// Where the time went so far (waits for a GPU to read its timestamps).
+    pub fn times(&mut self) -> Result<MapperTimes> {
+        Ok(MapperTimes {
+            stages: self.engine.stage_seconds()?,
             ..self.times.clone()
-        }
+        })
     }
 
     /// Scans per batch: the configuration's, at most the bits of a mark.

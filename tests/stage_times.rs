@@ -28,7 +28,7 @@ fn both_engines_time_their_stages() {
     let mut cpu = Mapper::new(config.clone(), occmap::Backend::Cpu).unwrap();
     cpu.insert_scans(&scans).unwrap();
     cpu.flush().unwrap();
-    let t = cpu.times();
+    let t = cpu.times().unwrap();
     assert!(seconds(&t, "cells") > 0.0, "{:?}", t.stages);
     assert!(seconds(&t, "bricks") > 0.0, "{:?}", t.stages);
     let steps: f64 = t.stages.iter().map(|s| s.seconds).sum();
@@ -47,7 +47,7 @@ fn both_engines_time_their_stages() {
     let mut gpu = Mapper::with_gpu(config, ctx).unwrap();
     gpu.insert_scans(&scans).unwrap();
     gpu.flush().unwrap();
-    let t = gpu.times();
+    let t = gpu.times().unwrap();
     if timestamps {
         for stage in ["bricks", "traverse", "update"] {
             assert!(seconds(&t, stage) > 0.0, "{stage}: {:?}", t.stages);

@@ -325,12 +325,12 @@ impl Engine for CpuEngine {
         false
     }
 
-    fn stage_seconds(&self) -> Vec<StageTime> {
-        STEPS
+    fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
+        Ok(STEPS
             .into_iter()
             .zip(self.seconds)
             .map(|(stage, seconds)| StageTime { stage, seconds })
-            .collect()
+            .collect())
     }
 }
 

@@ -62,9 +62,10 @@ pub trait Engine: Send {
         true
     }
     /// Seconds spent so far in each of the engine's stages, in order (empty
-    /// for an engine that does not time them).
-    fn stage_seconds(&self) -> Vec<crate::mapper::StageTime> {
-        Vec::new()
+    /// for an engine that does not time them). The GPU engine waits for the
+    /// device here, to read its timestamps.
+    fn stage_seconds(&mut self) -> Result<Vec<crate::mapper::StageTime>> {
+        Ok(Vec::new())
     }
 }
 

@@ -707,9 +707,6 @@ impl GpuEngine {
                 )?;
             }
         }
-        if let Some(t) = &mut self.timer {
-            t.read_back(&ctx.device, &ctx.queue)?;
-        }
         ctx.check_errors()
     }
 }
@@ -782,10 +779,14 @@ impl Engine for GpuEngine {
         format!("gpu ({})", self.ctx.describe())
     }
 
-    fn stage_seconds(&self) -> Vec<StageTime> {
-        self.timer
-            .as_ref()
-            .map(Timer::stage_seconds)
-            .unwrap_or_default()
+    fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
+        let ctx = self.ctx.clone();
+        match &mut self.timer {
+            Some(t) => {
+                t.read_back(&ctx.device, &ctx.queue)?;
+                Ok(t.stage_seconds())
+            }
+            None => Ok(Vec::new()),
+        }
     }
 }

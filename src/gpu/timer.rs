@@ -1,7 +1,7 @@
 //! GPU time per stage, from timestamp queries where the adapter has them
 //! (`Features::TIMESTAMP_QUERY`): each compute pass writes a timestamp at
-//! its start and end, and the engine reads them back once per batch (it
-//! waits for the batch then; without a timer it would not).
+//! its start and end into a query set that fills over many batches; it is
+//! read back (a wait for the device) only when full and when asked.
 
 use crate::error::{Error, Result};
 use crate::mapper::StageTime;
