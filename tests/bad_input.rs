@@ -38,13 +38,7 @@ fn flaser(x: f64, theta: f64, r: &str) -> String {
 }
 
 fn both(config: &MapConfig, scans: &[Scan]) -> Map {
-    let cpu = common::build(config, scans, false);
-    let gpu = common::build(config, scans, true);
-    let d = occmap::compare(&cpu, &gpu);
-    assert!(d.is_exact(), "GPU and CPU maps differ: {d:?}");
-    let d = occmap::compare(&gpu, &cpu);
-    assert!(d.is_exact(), "GPU and CPU maps differ: {d:?}");
-    cpu
+    common::assert_parity(config, scans, 1, "GPU and CPU")
 }
 
 #[test]

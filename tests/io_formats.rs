@@ -735,41 +735,86 @@ fn carmen_pose_conventions() {
     assert_eq!(l.range_max, carmen::SICK_NO_RETURN);
 }
 
+/// Where to cut a file of `len` bytes: every length up to 400, then 200
+/// spread over the rest, and the last 64 (a file that ends a few bytes
+/// early is the likeliest damage).
+fn cuts(len: usize) -> Vec<usize> {
+    let mut c: Vec<usize> = (0..len.min(400)).collect();
+    c.extend((0..200).map(|i| 400 + i * len.saturating_sub(400) / 200));
+    c.extend(len.saturating_sub(64)..len);
+    c.retain(|&n| n < len);
+    c.sort_unstable();
+    c.dedup();
+    c
+}
+
 #[test]
-fn decoders_never_panic_on_cut_or_scrambled_input() {
+fn decoders_reject_cut_input_and_never_panic_on_scrambled_input() {
     use occmap::io::bt;
+    let p = Path::new("fuzz");
     let mut pcd_bin = pcd_header(2, "binary").into_bytes();
     pcd_bin.extend_from_slice(&[0u8; 32]);
-    let ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
-    let mut ply = ply;
+    let mut ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
     ply.extend_from_slice(&[0u8; 24]);
-    let graph = std::fs::read(data("octomap/spherical_scan.graph")).unwrap()[..2000].to_vec();
-    let bt_bytes = std::fs::read(data("octomap/geb079.bt")).unwrap()[..3000].to_vec();
-    let p = Path::new("fuzz");
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-    for input in [&pcd_bin, &ply, &graph, &bt_bytes] {
-        for cut in 0..input.len().min(400) {
-            let b = &input[..cut];
-            let _ = pcd::decode_pcd(p, b);
-            let _ = ply::decode_ply(p, b);
-            let _ = graph::read_graph(p, b);
-            let _ = bt::decode_bt(b, p);
+    let graph_bytes = std::fs::read(data("octomap/spherical_scan.graph")).unwrap();
+    let bt_bytes = std::fs::read(data("octomap/geb079.bt")).unwrap();
+    type Decoder = fn(&Path, &[u8]) -> bool;
+    let decoders: [(&str, Decoder); 4] = [
+        ("pcd", |p, b| pcd::decode_pcd(p, b).is_ok()),
+        ("ply", |p, b| ply::decode_ply(p, b).is_ok()),
+        ("graph", |p, b| graph::read_graph(p, b).is_ok()),
+        ("bt", |p, b| {
+            bt::decode_bt(b, p).is_ok_and(|t| t.to_map(p).is_ok())
+        }),
+    ];
+    // A scan graph's edges are optional: the file may end after its nodes.
+    let clouds = graph::read_graph(p, &graph_bytes).unwrap();
+    let graph_nodes_end = graph::encode_graph(&clouds).unwrap().len() - 4;
+    let inputs = [&pcd_bin, &ply, &graph_bytes, &bt_bytes];
+    for (i, input) in inputs.iter().enumerate() {
+        let (name, own) = decoders[i];
+        // The whole file is read by its own decoder and by no other.
+        for (j, (other, decode)) in decoders.iter().enumerate() {
+            assert_eq!(
+                decode(p, input),
+                i == j,
+                "{other} decoder on a whole {name} file"
+            );
         }
-        // Scrambled bytes at random places (xorshift: deterministic).
+        // A file cut short is refused by every decoder (its own included),
+        // whatever the cut: never a partial cloud or map.
+        for cut in cuts(input.len()) {
+            if name == "graph" && cut == graph_nodes_end {
+                assert!(own(p, &input[..cut]), "a scan graph without edges");
+                continue;
+            }
+            for (other, decode) in &decoders {
+                assert!(
+                    !decode(p, &input[..cut]),
+                    "{other} decoder accepted a {name} file cut to {cut} of {} bytes",
+                    input.len()
+                );
+            }
+        }
+        // Scrambled bytes at random places (xorshift: deterministic) may
+        // still be a valid file; no decoder may panic on them, and one that
+        // was cut short as well is still refused.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         for _ in 0..300 {
-            let mut b = input.clone();
+            let mut b = input.to_vec();
             for _ in 0..4 {
                 seed ^= seed << 13;
                 seed ^= seed >> 7;
                 seed ^= seed << 17;
-                let i = (seed as usize) % b.len();
-                b[i] = (seed >> 32) as u8;
+                let at = (seed as usize) % b.len();
+                b[at] = (seed >> 32) as u8;
             }
-            let _ = pcd::decode_pcd(p, &b);
-            let _ = ply::decode_ply(p, &b);
-            let _ = graph::read_graph(p, &b);
-            if let Ok(t) = bt::decode_bt(&b, p) {
-                let _ = t.to_map(p);
+            for (_, decode) in &decoders {
+                decode(p, &b);
+            }
+            let cut = (seed >> 8) as usize % b.len();
+            if !(name == "graph" && cut == graph_nodes_end) {
+                assert!(!own(p, &b[..cut]), "{name}: scrambled and cut to {cut}");
             }
         }
     }

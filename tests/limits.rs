@@ -6,15 +6,18 @@ use glam::DVec3;
 use occmap::sensor::{LaserScan, Pose2};
 use occmap::{Backend, Error, MapConfig, Mapper, Ray, Scan};
 
+/// A refused scan leaves the map as it was: after the refusals, both
+/// executors map the same good scan to the same bits as a fresh mapper.
 #[test]
 fn non_finite_rays_and_poses_are_errors() {
     let config = MapConfig::default();
+    let good = Scan {
+        rays: vec![Ray::hit(DVec3::ZERO, DVec3::new(2.0, 1.0, 0.0))],
+        dropped: 0,
+    };
+    let mut maps = Vec::new();
     for gpu in [false, true] {
-        let mut m = if gpu {
-            Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
-        } else {
-            Mapper::new(config.clone(), Backend::Cpu).unwrap()
-        };
+        let mut m = mapper(&config, gpu);
         let bad = Scan {
             rays: vec![Ray::hit(DVec3::new(f64::NAN, 0.0, 0.0), DVec3::ONE)],
             dropped: 0,
@@ -30,7 +33,13 @@ fn non_finite_rays_and_poses_are_errors() {
         };
         let e = m.insert_scan(&far).unwrap_err();
         assert!(e.to_string().contains("cells from the map origin"), "{e}");
+        m.insert_scan(&good).unwrap();
+        maps.push(m.finish().unwrap().0);
     }
+    let fresh = common::build(&config, std::slice::from_ref(&good), false);
+    // 2 m across at 5 cm: about 40 free cells and the hit.
+    common::assert_same_map(&maps[0], &fresh, 40, "CPU after refusals vs fresh");
+    common::assert_same_map(&maps[0], &maps[1], 40, "CPU vs GPU after refusals");
     let scan = LaserScan {
         pose: Pose2::new(0.0, f64::NAN, 0.0),
         angle_min: 0.0,
@@ -41,6 +50,14 @@ fn non_finite_rays_and_poses_are_errors() {
         timestamp: 0.0,
     };
     assert!(scan.to_scan().unwrap_err().to_string().contains("pose"));
+}
+
+fn mapper(config: &MapConfig, gpu: bool) -> Mapper {
+    if gpu {
+        Mapper::with_gpu(config.clone(), common::gpu()).unwrap()
+    } else {
+        Mapper::new(config.clone(), Backend::Cpu).unwrap()
+    }
 }
 
 #[test]
@@ -68,18 +85,18 @@ fn bad_readings_are_dropped_and_counted() {
     assert_eq!(s.dropped, 5);
     assert_eq!(s.rays.len(), 3);
     assert_eq!(s.rays[1].kind, occmap::RayKind::Miss);
+    let mut maps = Vec::new();
     for gpu in [false, true] {
-        let mut m = if gpu {
-            Mapper::with_gpu(MapConfig::default(), common::gpu()).unwrap()
-        } else {
-            Mapper::new(MapConfig::default(), Backend::Cpu).unwrap()
-        };
+        let mut m = mapper(&MapConfig::default(), gpu);
         m.insert_scan(&s).unwrap();
         let (map, stats) = m.finish().unwrap();
         assert_eq!(stats.dropped, 5);
         assert_eq!(stats.rays, 3);
-        assert!(map.summary().known_cells > 0);
+        maps.push(map);
     }
+    // Two hits (1 m, 2 m) and a 10 m miss: the cells of the longest ray.
+    common::assert_same_map(&maps[0], &maps[1], 150, "CPU vs GPU");
+    assert_eq!(maps[0].summary().occupied_cells, 2);
     // --ignore-no-return: the no-return reading is dropped too.
     let config = MapConfig {
         ignore_no_return: true,

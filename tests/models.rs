@@ -11,22 +11,11 @@ use occmap::sensor::{Pose2, SonarReading};
 use occmap::{compare, Dims, Map, MapConfig, Policy, Ray, Scan, SensorModel};
 
 fn parity(config: MapConfig, scans: &[Scan]) {
-    let cpu = build(&config, scans, false);
-    let gpu = build(&config, scans, true);
-    let d = compare(&cpu, &gpu);
-    assert!(
-        d.is_exact(),
-        "{:?}/{:?}/{:?} counts={}: {} differ, {} only CPU, {} only GPU; e.g. {:?}",
-        config.dims,
-        config.policy,
-        config.model,
-        config.counts,
-        d.differ,
-        d.only_a,
-        d.only_b,
-        d.examples
+    let what = format!(
+        "{:?}/{:?}/{:?} counts={}",
+        config.dims, config.policy, config.model, config.counts
     );
-    assert!(d.agree > 500, "too few cells: {}", d.agree);
+    let cpu = common::assert_parity(&config, scans, 500, &what);
     // Counts are compared cell by cell too (compare includes them); check
     // the layers are really there.
     if config.counts {
@@ -105,16 +94,7 @@ fn one_ray(end_x: f64, config: &MapConfig) -> Map {
         rays: vec![Ray::hit(o, DVec3::new(end_x, 0.05, 0.0))],
         dropped: 0,
     };
-    for gpu in [false, true] {
-        let m = build(config, std::slice::from_ref(&scan), gpu);
-        if !gpu {
-            continue;
-        }
-        let cpu = build(config, std::slice::from_ref(&scan), false);
-        assert!(compare(&cpu, &m).is_exact());
-        return m;
-    }
-    unreachable!()
+    common::assert_parity(config, std::slice::from_ref(&scan), 1, "one ray")
 }
 
 #[test]
@@ -290,8 +270,7 @@ fn sonar_cone_by_hand() {
     };
     let scan = reading.to_scan(c.model, c.resolution).unwrap();
     assert!(scan.rays.len() > 10, "a fan: {}", scan.rays.len());
-    let m = build(&c, std::slice::from_ref(&scan), true);
-    assert!(compare(&m, &build(&c, std::slice::from_ref(&scan), false)).is_exact());
+    let m = common::assert_parity(&c, std::slice::from_ref(&scan), 10, "sonar fan");
     let cell = |x: f64, y: f64| [(x / 0.05).floor() as i32, (y / 0.05).floor() as i32, 0];
     // Occupied on the arc at 2 m, most on the axis.
     let axis = m.get(cell(2.02, 0.02)).unwrap();

@@ -9,7 +9,7 @@ mod common;
 use glam::DVec3;
 use occmap::engine::cpu::CpuEngine;
 use occmap::gpu::GpuEngine;
-use occmap::{compare, Dims, Map, MapConfig, Mapper, Policy, Ray, Scan};
+use occmap::{Dims, Map, MapConfig, Mapper, Policy, Ray, Scan};
 
 fn run(config: &MapConfig, scans: &[Scan], engine: Box<dyn occmap::engine::Engine>) -> Map {
     let mut m = Mapper::with_engine(config.clone(), engine).unwrap();
@@ -18,9 +18,7 @@ fn run(config: &MapConfig, scans: &[Scan], engine: Box<dyn occmap::engine::Engin
 }
 
 fn assert_same(a: &Map, b: &Map, what: &str) {
-    let d = compare(a, b);
-    assert!(d.is_exact(), "{what}: {d:?}");
-    assert!(a.summary().known_cells > 0, "{what}: empty map");
+    common::assert_same_map(a, b, 1, what);
 }
 
 fn config(dims: Dims, policy: Policy) -> MapConfig {
@@ -88,7 +86,6 @@ fn many_invocations_inserting_the_same_bricks() {
     let cpu = run(&c, &scans, Box::new(CpuEngine::default()));
     let gpu = run(&c, &scans, Box::new(GpuEngine::new(common::gpu()).unwrap()));
     assert_same(&cpu, &gpu, "CPU vs GPU");
-    assert_same(&gpu, &cpu, "GPU vs CPU");
     for m in [&cpu, &gpu] {
         let mut keys: Vec<_> = m.bricks().map(|(k, _)| k).collect();
         let n = keys.len();
@@ -121,5 +118,4 @@ fn a_batch_that_outgrows_the_brick_table() {
     assert!(cpu.summary().bricks > 4 * 1024, "{}", cpu.summary().bricks);
     let gpu = run(&c, &scans, Box::new(GpuEngine::new(common::gpu()).unwrap()));
     assert_same(&cpu, &gpu, "CPU vs GPU");
-    assert_same(&gpu, &cpu, "GPU vs CPU");
 }

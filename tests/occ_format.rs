@@ -232,24 +232,56 @@ fn flipped_bytes_are_input_errors() {
     }
 }
 
+/// Random damage: a file cut short, or changed without its checksum
+/// fixed, is refused as bad input; one whose checksum was fixed after the
+/// change may be accepted, and then is a map that round-trips and, when
+/// the change was in the bricks, is not the original map.
 #[test]
-fn random_damage_never_panics() {
-    let bytes = encode_occ(&small_map());
+fn random_damage_is_refused_unless_the_checksum_is_fixed() {
+    let original = small_map();
+    let bytes = encode_occ(&original);
+    let bricks_from = header_end(&bytes) + 8;
+    let crc_at = bytes.len() - 4;
     let mut rng = Rng(7);
+    let (mut refused, mut accepted) = (0, 0);
     for round in 0..3000 {
         let mut b = bytes.clone();
+        let mut changed = Vec::new();
         for _ in 0..1 + rng.next() % 4 {
             let i = (rng.next() % b.len() as u64) as usize;
             b[i] = rng.next() as u8;
+            changed.push(i);
         }
-        if round % 2 == 0 {
+        let crc_fixed = round % 2 == 0;
+        if crc_fixed {
             fix_crc(&mut b);
         }
-        if round % 3 == 0 {
+        let cut = round % 3 == 0;
+        if cut {
             b.truncate((rng.next() % b.len() as u64) as usize);
         }
-        let _ = decode_occ(&b, p());
+        let r = decode_occ(&b, p());
+        if b == bytes {
+            assert_exact(&r.unwrap(), &original);
+        } else if cut || !crc_fixed {
+            assert!(
+                matches!(r, Err(Error::Input { .. })),
+                "round {round}: damage at {changed:?} (cut: {cut}) not refused: {r:?}"
+            );
+            refused += 1;
+        } else if let Ok(m) = r {
+            accepted += 1;
+            assert_exact(&decode_occ(&encode_occ(&m), p()).unwrap(), &m);
+            if changed.iter().all(|&i| (bricks_from..crc_at).contains(&i)) {
+                assert!(
+                    !compare(&original, &m).is_exact(),
+                    "round {round}: bricks changed at {changed:?}, same map read back"
+                );
+            }
+        }
     }
+    assert!(refused > 1500, "{refused}");
+    assert!(accepted > 100, "{accepted}");
     // Pure noise, with and without the magic.
     for len in [0, 5, 30, 1000] {
         let mut b: Vec<u8> = (0..len).map(|_| rng.next() as u8).collect();

@@ -3,27 +3,13 @@
 
 mod common;
 
-use common::build;
-
-use occmap::{compare, Dims, MapConfig, Policy};
+use occmap::{Dims, MapConfig, Policy};
 
 fn check(config: MapConfig, seed: u64, scans: usize, rays: usize) {
     let data = common::random_scans(&config, seed, scans, rays);
-    let cpu = build(&config, &data, false);
-    let gpu = build(&config, &data, true);
-    let d = compare(&cpu, &gpu);
-    assert!(
-        d.is_exact(),
-        "{:?} {:?} seed {seed}: {} differ, {} only on CPU, {} only on GPU (of {} agreeing); e.g. {:?}",
-        config.dims, config.policy, d.differ, d.only_a, d.only_b, d.agree, d.examples
-    );
-    assert!(
-        d.agree > 1000,
-        "too few cells to mean anything: {}",
-        d.agree
-    );
-    // Both directions again through the map API, as a user would.
-    assert_eq!(cpu.summary().known_cells, gpu.summary().known_cells);
+    let what = format!("{:?} {:?} seed {seed}", config.dims, config.policy);
+    let cpu = common::assert_parity(&config, &data, 1000, &what);
+    assert!(cpu.summary().occupied_cells > 0, "{what}: no hit landed");
 }
 
 fn config(dims: Dims, policy: Policy, resolution: f64, max_range: f64) -> MapConfig {
@@ -93,9 +79,7 @@ fn parity_on_real_data() {
     for policy in [Policy::PerScan, Policy::PerRay] {
         let c = config(Dims::Two, policy, 0.05, 30.0);
         let scans = to_scans(&intel, &c);
-        let (cpu, gpu) = (build(&c, &scans, false), build(&c, &scans, true));
-        let d = compare(&cpu, &gpu);
-        assert!(d.is_exact() && d.agree > 500_000, "intel {policy:?}: {d:?}");
+        common::assert_parity(&c, &scans, 500_000, &format!("intel {policy:?}"));
     }
     let mut opts = InputOptions::default();
     opts.depth.stride = 4;
@@ -106,7 +90,5 @@ fn parity_on_real_data() {
     .unwrap();
     let c = config(Dims::Three, Policy::PerScan, 0.05, 8.0);
     let scans = to_scans(&rgbd, &c);
-    let (cpu, gpu) = (build(&c, &scans, false), build(&c, &scans, true));
-    let d = compare(&cpu, &gpu);
-    assert!(d.is_exact() && d.agree > 100_000, "rgbd: {d:?}");
+    common::assert_parity(&c, &scans, 100_000, "rgbd");
 }

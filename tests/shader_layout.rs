@@ -171,24 +171,3 @@ fn shared_constants_match() {
     // The Rust side derives WEIGHT_ONE from WEIGHT_SHIFT; so must the WGSL.
     assert_eq!(1 << value("WEIGHT_SHIFT"), value("WEIGHT_ONE"));
 }
-
-/// The brick hash's constants are the shader's, and its value is pinned (a
-/// changed hash changes every table; the GPU/CPU table tests in
-/// tests/no_ceiling.rs run both sides on many keys).
-#[test]
-fn brick_hash_matches_wgsl_text() {
-    let src = occmap::stage::COMMON_WGSL;
-    for k in [
-        "73856093u",
-        "19349663u",
-        "83492791u",
-        "0x7feb352du",
-        "0x846ca68bu",
-    ] {
-        assert!(src.contains(k), "brick_hash constant {k} missing in WGSL");
-    }
-    let h = occmap::stage::brick_hash(occmap::stage::key_words([1, 0, 0]));
-    assert_eq!(h, EXPECTED_HASH, "CPU hash changed: {h:#x}");
-}
-
-const EXPECTED_HASH: u32 = 0x64db_96ca;

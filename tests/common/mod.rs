@@ -33,6 +33,42 @@ pub fn build(config: &MapConfig, scans: &[Scan], gpu: bool) -> Map {
     m.finish().unwrap().0
 }
 
+/// Asserts that two maps hold the same cells, bit for bit (log-odds and,
+/// when kept, hit/miss counts), compared in both directions, and that they
+/// agree on at least `min_agree` cells (an empty or tiny map proves
+/// nothing). Returns how many cells agree.
+pub fn assert_same_map(a: &Map, b: &Map, min_agree: u64, what: &str) -> u64 {
+    for (x, y, dir) in [(a, b, "a vs b"), (b, a, "b vs a")] {
+        let d = occmap::compare(x, y);
+        assert!(
+            d.is_exact(),
+            "{what} ({dir}): {} differ, {} only in the first, {} only in the second \
+             (of {} agreeing); e.g. {:?}",
+            d.differ,
+            d.only_a,
+            d.only_b,
+            d.agree,
+            d.examples
+        );
+        assert!(
+            d.agree >= min_agree,
+            "{what}: {} cells agree, too few to mean anything (want {min_agree})",
+            d.agree
+        );
+    }
+    assert_eq!(a.config, b.config, "{what}: configs differ");
+    occmap::compare(a, b).agree
+}
+
+/// The map of `scans` on the multi-threaded CPU path, after asserting
+/// (with [`assert_same_map`]) that the GPU builds the same one.
+pub fn assert_parity(config: &MapConfig, scans: &[Scan], min_agree: u64, what: &str) -> Map {
+    let cpu = build(config, scans, false);
+    let gpu = build(config, scans, true);
+    assert_same_map(&cpu, &gpu, min_agree, what);
+    cpu
+}
+
 /// Random scans around the origin (negative coordinates included), with
 /// axis-aligned, diagonal, zero-length, max-range and out-of-range rays, and
 /// rays crossing brick borders.
