@@ -7,14 +7,16 @@ use crate::key::BrickShape;
 use serde::{Deserialize, Serialize};
 
 /// How one batch of rays changes a cell.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Policy {
     /// OctoMap's semantics: a cell is updated at most once per scan; a hit in
     /// the scan wins over a free pass. Scans are applied in order, each clamped.
+    #[value(alias = "per_scan")]
     PerScan,
     /// Every ray adds its increment; the sum over a batch of scans is clamped
     /// once per batch (`batch_scans` scans per batch).
+    #[value(alias = "per_ray")]
     PerRay,
 }
 
@@ -27,21 +29,8 @@ impl Policy {
     }
 }
 
-impl std::str::FromStr for Policy {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "per-scan" | "per_scan" => Ok(Policy::PerScan),
-            "per-ray" | "per_ray" => Ok(Policy::PerRay),
-            _ => Err(format!(
-                "unknown policy `{s}` (expected per-scan or per-ray)"
-            )),
-        }
-    }
-}
-
 /// The inverse sensor model: what one ray says about the cells it crosses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum SensorModel {
     /// OctoMap's: `logit(p_hit)` at the measured cell, `logit(p_miss)` on the way.
@@ -64,20 +53,6 @@ impl SensorModel {
             SensorModel::Constant => "constant",
             SensorModel::Gaussian => "gaussian",
             SensorModel::Sonar => "sonar",
-        }
-    }
-}
-
-impl std::str::FromStr for SensorModel {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "constant" => Ok(SensorModel::Constant),
-            "gaussian" => Ok(SensorModel::Gaussian),
-            "sonar" => Ok(SensorModel::Sonar),
-            _ => Err(format!(
-                "unknown sensor model `{s}` (expected constant, gaussian or sonar)"
-            )),
         }
     }
 }

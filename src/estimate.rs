@@ -15,12 +15,17 @@ use crate::fixed::{self, UNKNOWN};
 use crate::key::CellKey;
 use crate::map::Map;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Estimate {
+    /// The Bayes filter's log-odds, as the map holds them.
     #[default]
+    #[value(name = "logodds")]
     LogOdds,
+    /// Maximum likelihood: hits / (hits + misses).
     Ml,
+    /// Mode of the Beta posterior.
     Map,
+    /// Mean of the Beta posterior.
     Mean,
 }
 
@@ -34,21 +39,6 @@ impl Estimate {
             Estimate::Ml => "ml",
             Estimate::Map => "map",
             Estimate::Mean => "mean",
-        }
-    }
-}
-
-impl std::str::FromStr for Estimate {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "logodds" => Ok(Estimate::LogOdds),
-            "ml" => Ok(Estimate::Ml),
-            "map" => Ok(Estimate::Map),
-            "mean" => Ok(Estimate::Mean),
-            _ => Err(format!(
-                "unknown estimate `{s}` (expected logodds, ml, map or mean)"
-            )),
         }
     }
 }

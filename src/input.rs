@@ -11,7 +11,7 @@ use crate::MapConfig;
 use std::path::Path;
 
 /// Where a scan set came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum InputFormat {
     /// A scene file, simulated on the fly.
     Scene,
@@ -156,7 +156,7 @@ pub fn pose_reach(config: &MapConfig) -> f64 {
 }
 
 /// The frame the points of a PCD or PLY file are in.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum CloudFrame {
     /// PCL's meaning: the points are in the sensor frame, and the pose
     /// (`VIEWPOINT`, or a pose file) takes them to the world.
@@ -183,14 +183,17 @@ impl CloudFrame {
 }
 
 /// An axis of the input's world frame that points up.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Up {
     X,
-    NegX,
     Y,
-    NegY,
     #[default]
     Z,
+    #[value(name = "-x")]
+    NegX,
+    #[value(name = "-y")]
+    NegY,
+    #[value(name = "-z")]
     NegZ,
 }
 

@@ -9,6 +9,7 @@
 
 pub mod bench;
 mod bench_octomap;
+pub mod choice;
 pub mod compare;
 pub mod config;
 pub mod cpu;

@@ -14,7 +14,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use occmap::io::depth::{DepthOptions, Intrinsics};
-use occmap::job::{self, InputFormat, InputOptions, MapFile, Measurement, Up};
+use occmap::job::{self, InputOptions, MapFile, Measurement};
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
 use occmap::{Backend, CellState, Dims, Error, MapConfig, Policy, SensorModel};
 use pyo3::exceptions::{
@@ -43,46 +43,11 @@ fn py_err(e: Error) -> PyErr {
     }
 }
 
-/// A keyword's string value parsed with the library's parser; a bad one
-/// raises ValueError naming the keyword.
-fn parse<T: std::str::FromStr<Err = String>>(field: &str, v: &str) -> PyResult<T> {
-    v.parse()
-        .map_err(|e: String| PyValueError::new_err(format!("invalid {field}: {e}")))
-}
-
-/// The `--up` names of `occmap map`.
-fn parse_up(v: &str) -> PyResult<Up> {
-    Ok(match v {
-        "x" => Up::X,
-        "y" => Up::Y,
-        "z" => Up::Z,
-        "-x" => Up::NegX,
-        "-y" => Up::NegY,
-        "-z" => Up::NegZ,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "invalid up: `{v}` (expected x, y, z, -x, -y or -z)"
-            )))
-        }
-    })
-}
-
-/// The `--format` names of `occmap map`.
-fn parse_format(v: &str) -> PyResult<InputFormat> {
-    Ok(match v {
-        "scene" => InputFormat::Scene,
-        "carmen" => InputFormat::Carmen,
-        "graph" => InputFormat::Graph,
-        "graph-log" => InputFormat::GraphLog,
-        "pcd" => InputFormat::Pcd,
-        "ply" => InputFormat::Ply,
-        "depth" => InputFormat::Depth,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-            "invalid format: `{v}` (expected scene, carmen, graph, graph-log, pcd, ply or depth)"
-        )))
-        }
-    })
+/// A keyword's string value parsed by the library's one parser of named
+/// choices (the command line's names); a bad one raises ValueError naming
+/// the keyword and the accepted values.
+fn parse<T: occmap::choice::Choice>(field: &str, v: &str) -> PyResult<T> {
+    occmap::choice::parse_choice(field, v).map_err(PyValueError::new_err)
 }
 
 /// JSON from the library as Python objects (dicts, lists, numbers).
@@ -994,25 +959,18 @@ impl PyMap {
         annotations: bool,
     ) -> PyResult<(u32, u32)> {
         use occmap::render::{Axis, RenderOptions, Slice, Style, View};
-        let style = match style {
-            "map-server" | "map_server" => Style::MapServer,
-            "probability" => Style::Probability,
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "invalid style: `{style}` (expected \"map-server\" or \"probability\")"
-                )))
-            }
-        };
+        let style: Style = parse("style", style)?;
         let slice = match slice {
             None => None,
             Some(v) => Some(match v.extract::<f64>() {
                 Ok(at) => Slice { axis: Axis::Z, at },
-                Err(_) => parse::<Slice>(
-                    "slice",
-                    &v.extract::<String>().map_err(|_| {
+                Err(_) => v
+                    .extract::<String>()
+                    .map_err(|_| {
                         PyTypeError::new_err("slice must be a height in metres or \"axis=metres\"")
-                    })?,
-                )?,
+                    })?
+                    .parse::<Slice>()
+                    .map_err(|e| PyValueError::new_err(format!("invalid slice: {e}")))?,
             }),
         };
         let view = match (slice, project, heightmap) {
@@ -1120,7 +1078,7 @@ fn map_files(
     let config = config_or_default(config);
     let backend: Backend = parse("backend", backend)?;
     let opts = InputOptions {
-        format: format.map(parse_format).transpose()?,
+        format: format.map(|f| parse("format", f)).transpose()?,
         carmen: occmap::io::carmen::CarmenOptions {
             no_return,
             pose: parse("pose", pose)?,
@@ -1133,7 +1091,7 @@ fn map_files(
             stride: depth_stride,
         },
         skip_bad,
-        up: parse_up(up)?,
+        up: parse("up", up)?,
         ..Default::default()
     };
     let run = py

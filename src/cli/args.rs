@@ -1,9 +1,10 @@
 //! Flags and subcommands (clap).
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
 use occmap::io::carmen::PoseSource;
+use occmap::io::depth::DepthOptions;
 use occmap::job::{CloudFrame, InputFormat, Up};
-use occmap::{Backend, Policy, SensorModel};
+use occmap::{Backend, MapConfig, Policy, SensorModel};
 use std::path::PathBuf;
 
 /// Occupancy grid mapping with known poses, on the GPU (WGSL via wgpu) or the
@@ -100,34 +101,34 @@ pub struct OneDArgs {
 pub struct InputFlags {
     /// Force the input format instead of detecting it from the content.
     #[arg(long, value_enum)]
-    pub format: Option<FormatArg>,
+    pub format: Option<InputFormat>,
     /// CARMEN: readings at or above this range (m) saw nothing and only
     /// clear free space [default: FLASER: the log's saturation reading,
     /// else 81.83; ROBOTLASER1: the line's max range].
     #[arg(long, value_name = "METRES")]
     pub no_return: Option<f64>,
     /// CARMEN: which pose places the laser.
-    #[arg(long, value_enum, default_value_t = PoseArg::Laser)]
-    pub pose: PoseArg,
+    #[arg(long, value_enum, default_value_t = PoseSource::default())]
+    pub pose: PoseSource,
     /// Skip readings (lines, frames, files) that do not parse, and report how many.
     #[arg(long)]
     pub skip_bad: bool,
     /// Depth images: metres per raw unit (3DMatch: 0.001, millimetres).
-    #[arg(long, default_value_t = 0.001, value_name = "METRES")]
+    #[arg(long, default_value_t = DepthOptions::default().scale, value_name = "METRES")]
     pub depth_scale: f64,
     /// Depth images: drop depths beyond this (m) [default: keep all].
     #[arg(long, value_name = "METRES")]
     pub depth_trunc: Option<f64>,
     /// Depth images: use every N-th pixel in each direction (1 = all).
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(long, default_value_t = DepthOptions::default().stride, value_name = "N")]
     pub depth_stride: u32,
     /// 3D inputs: the axis of their world frame that points up; it
     /// becomes the map's +z (SUN3D / 3DMatch depth frames: y).
-    #[arg(long, value_enum, default_value_t = UpArg::Z, allow_hyphen_values = true)]
-    pub up: UpArg,
+    #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
+    pub up: Up,
     /// PCD / PLY clouds: the frame their points are in.
-    #[arg(long, value_enum, default_value_t = CloudFrameArg::Sensor)]
-    pub cloud_frame: CloudFrameArg,
+    #[arg(long, value_enum, default_value_t = CloudFrame::default())]
+    pub cloud_frame: CloudFrame,
     /// PCD clouds: refuse a file whose header declares more point data than
     /// this (bytes), before anything is allocated.
     #[arg(long, default_value_t = occmap::io::pcd::DEFAULT_MAX_DATA_BYTES, value_name = "BYTES")]
@@ -136,91 +137,6 @@ pub struct InputFlags {
     #[arg(long, short)]
     pub verbose: bool,
 }
-
-/// A clap value enum mirroring a library enum, and the conversion to it:
-/// `--help` lists each value with its doc comment.
-macro_rules! value_enum {
-    ($(#[$m:meta])* $name:ident => $lib:ty { $($(#[$vm:meta])* $v:ident => $lv:expr),* $(,)? }) => {
-        $(#[$m])*
-        #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-        pub enum $name { $($(#[$vm])* $v),* }
-        impl From<$name> for $lib {
-            fn from(a: $name) -> Self {
-                match a { $($name::$v => $lv),* }
-            }
-        }
-    };
-}
-
-value_enum!(BackendArg => Backend {
-    /// The CPU twins of the shaders, on every core.
-    Cpu => Backend::Cpu,
-    /// The WGSL stages on any adapter, software (lavapipe) included.
-    Gpu => Backend::Gpu,
-    /// A hardware GPU if there is one, otherwise the CPU.
-    Auto => Backend::Auto,
-});
-
-value_enum!(PolicyArg => Policy {
-    /// OctoMap's: a cell changes at most once per scan, a hit wins over a free pass.
-    PerScan => Policy::PerScan,
-    /// Every ray adds its increment; the batch's sum is clamped once.
-    PerRay => Policy::PerRay,
-});
-
-value_enum!(ModelArg => SensorModel {
-    /// OctoMap's: logit(p-hit) at the end point, logit(p-miss) on the way.
-    Constant => SensorModel::Constant,
-    /// The hit spread by a Gaussian of --sigma around the range (needs --policy per-ray).
-    Gaussian => SensorModel::Gaussian,
-    /// Sonar cones: a fan of rays over the opening angle.
-    Sonar => SensorModel::Sonar,
-});
-
-value_enum!(UpArg => Up {
-    X => Up::X,
-    Y => Up::Y,
-    Z => Up::Z,
-    #[value(name = "-x")]
-    NegX => Up::NegX,
-    #[value(name = "-y")]
-    NegY => Up::NegY,
-    #[value(name = "-z")]
-    NegZ => Up::NegZ,
-});
-
-value_enum!(FormatArg => InputFormat {
-    /// A scene file (.toml), simulated on the fly.
-    Scene => InputFormat::Scene,
-    /// A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2.
-    Carmen => InputFormat::Carmen,
-    /// An OctoMap binary scan graph (.graph).
-    Graph => InputFormat::Graph,
-    /// OctoMap's text scan log (NODE lines, then points).
-    GraphLog => InputFormat::GraphLog,
-    /// A PCD point cloud (ascii, binary, binary_compressed).
-    Pcd => InputFormat::Pcd,
-    /// A PLY point cloud (ascii, binary little / big endian).
-    Ply => InputFormat::Ply,
-    /// 16-bit depth PNGs with pose files and camera intrinsics.
-    Depth => InputFormat::Depth,
-});
-
-value_enum!(PoseArg => PoseSource {
-    /// The first pose triple (corrected in a .gfs.log).
-    Laser => PoseSource::Laser,
-    /// The odometry triple.
-    Odom => PoseSource::Odometry,
-});
-
-value_enum!(CloudFrameArg => CloudFrame {
-    /// The points are in the sensor frame; VIEWPOINT (or NAME.pose.txt)
-    /// moves them to the world (PCL's meaning).
-    Sensor => CloudFrame::Sensor,
-    /// The points are already in the world frame; the pose only places the
-    /// sensor origin the rays start from.
-    World => CloudFrame::World,
-});
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -244,96 +160,57 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum StyleArg {
-    /// ROS map_server colours: occupied black, free white, unknown grey.
-    MapServer,
-    /// Occupancy probability as a colour map; unknown dark grey.
-    Probability,
-}
-
-/// Map configuration flags (OctoMap's defaults).
+/// Map configuration flags; their defaults are `MapConfig::default()`'s
+/// (OctoMap's).
 #[derive(Args, Debug, Clone)]
 pub struct MapFlags {
     /// Cell edge length (m), in [0.0001, 100].
-    #[arg(
-        long,
-        default_value_t = 0.05,
-        allow_negative_numbers = true,
-        value_name = "METRES"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().resolution,
+          allow_negative_numbers = true, value_name = "METRES")]
     pub resolution: f64,
     /// Where the mapping runs.
-    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
-    pub backend: BackendArg,
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
     /// How a batch of rays updates a cell.
-    #[arg(long, value_enum, default_value_t = PolicyArg::PerScan)]
-    pub policy: PolicyArg,
+    #[arg(long, value_enum, default_value_t = MapConfig::default().policy)]
+    pub policy: Policy,
     /// Rays are cut here and only clear free space (m); above --min-range,
     /// at most 8,000 cells.
-    #[arg(
-        long,
-        default_value_t = 30.0,
-        allow_negative_numbers = true,
-        value_name = "METRES"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().max_range,
+          allow_negative_numbers = true, value_name = "METRES")]
     pub max_range: f64,
     /// Rays shorter than this are dropped (m), >= 0.
-    #[arg(
-        long,
-        default_value_t = 0.0,
-        allow_negative_numbers = true,
-        value_name = "METRES"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().min_range,
+          allow_negative_numbers = true, value_name = "METRES")]
     pub min_range: f64,
     /// Probability that the cell at a measured end point is occupied, in
     /// (0.5, 0.99966] (OctoMap's 0.7).
-    #[arg(
-        long,
-        default_value_t = 0.7,
-        allow_negative_numbers = true,
-        value_name = "P"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().p_hit,
+          allow_negative_numbers = true, value_name = "P")]
     pub p_hit: f64,
     /// Probability that a cell a ray passed through is occupied, in
     /// [0.00034, 0.5) (OctoMap's 0.4).
-    #[arg(
-        long,
-        default_value_t = 0.4,
-        allow_negative_numbers = true,
-        value_name = "P"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().p_miss,
+          allow_negative_numbers = true, value_name = "P")]
     pub p_miss: f64,
     /// Lower clamp of a cell's probability, in (0, 0.5] (OctoMap's 0.1192):
     /// a cell never gets surer it is free, so it can change its mind.
-    #[arg(
-        long,
-        default_value_t = 0.1192,
-        allow_negative_numbers = true,
-        value_name = "P"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().clamp_min,
+          allow_negative_numbers = true, value_name = "P")]
     pub clamp_min: f64,
     /// Upper clamp of a cell's probability, in [0.5, 1) (OctoMap's 0.971).
-    #[arg(
-        long,
-        default_value_t = 0.971,
-        allow_negative_numbers = true,
-        value_name = "P"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().clamp_max,
+          allow_negative_numbers = true, value_name = "P")]
     pub clamp_max: f64,
     /// Scans per batch, 1 to 32 (per-ray clamps once per batch).
-    #[arg(long, default_value_t = 32, value_name = "N")]
+    #[arg(long, default_value_t = MapConfig::default().batch_scans, value_name = "N")]
     pub batch_scans: u32,
     /// Inverse sensor model.
-    #[arg(long, value_enum, default_value_t = ModelArg::Constant)]
-    pub model: ModelArg,
+    #[arg(long, value_enum, default_value_t = MapConfig::default().model)]
+    pub model: SensorModel,
     /// Range noise of the sensor (m), > 0, at most 80 cells (gaussian model).
-    #[arg(
-        long,
-        default_value_t = 0.05,
-        allow_negative_numbers = true,
-        value_name = "METRES"
-    )]
+    #[arg(long, default_value_t = MapConfig::default().sigma,
+          allow_negative_numbers = true, value_name = "METRES")]
     pub sigma: f64,
     /// Keep hit/miss counts per cell (for `render --estimate ml|map|mean`).
     #[arg(long)]

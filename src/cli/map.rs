@@ -71,7 +71,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     };
     let config = map_config(&map, dims)?;
     opts.reach = Some(job::pose_reach(&config));
-    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend.into())?, Some(0));
+    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, Some(0));
     let mut skipped = Vec::new();
     for path in &inputs {
         runner.reading(path);
@@ -212,9 +212,9 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         clamp_max: f.clamp_max,
         min_range: f.min_range,
         max_range: f.max_range,
-        policy: f.policy.into(),
+        policy: f.policy,
         batch_scans: f.batch_scans,
-        model: f.model.into(),
+        model: f.model,
         sigma: f.sigma,
         counts: f.counts,
         ignore_no_return: f.ignore_no_return,
@@ -229,7 +229,7 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
     let config = map_config(flags, Dims::Two)?;
     let scene = occmap::sim::default_scene();
     let scans = occmap::sim::simulate(&scene)?;
-    let run: MapRun = job::map_laser_scans(&config, flags.backend.into(), &scans)?;
+    let run: MapRun = job::map_laser_scans(&config, flags.backend, &scans)?;
     let png = out_dir.join("map.png");
     let prob = out_dir.join("map-probability.png");
     let occ = out_dir.join("map.occ");
@@ -256,10 +256,10 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
 /// Reading options from the input flags.
 pub fn input_options(f: &InputFlags) -> InputOptions {
     InputOptions {
-        format: f.format.map(Into::into),
+        format: f.format,
         carmen: CarmenOptions {
             no_return: f.no_return,
-            pose: f.pose.into(),
+            pose: f.pose,
             skip_bad: f.skip_bad,
             reach: None,
         },
@@ -269,8 +269,8 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
             stride: f.depth_stride,
         },
         skip_bad: f.skip_bad,
-        up: f.up.into(),
-        cloud_frame: f.cloud_frame.into(),
+        up: f.up,
+        cloud_frame: f.cloud_frame,
         max_cloud_bytes: Some(f.max_cloud_bytes),
         reach: None,
     }

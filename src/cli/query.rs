@@ -21,6 +21,7 @@ pub struct QueryArgs {
     /// How far the ray looks (metres); default: to the edge of the map.
     #[arg(long, requires = "ray", allow_negative_numbers = true)]
     pub max_range: Option<f64>,
+    /// Print the answer as JSON (keys in the README).
     #[arg(long)]
     pub json: bool,
 }

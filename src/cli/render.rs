@@ -1,7 +1,6 @@
 //! `occmap render`: a map (any format occmap reads) to PNG.
 
-use super::args::StyleArg;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use occmap::estimate::{BetaPrior, Estimate};
 use occmap::render::{
     self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View,
@@ -20,8 +19,8 @@ pub struct RenderArgs {
     #[arg(short, long, value_name = "PNG")]
     pub output: PathBuf,
     /// Cell colours (--heightmap colours by height instead).
-    #[arg(long, value_enum, default_value_t = StyleArg::MapServer)]
-    pub style: StyleArg,
+    #[arg(long, value_enum, default_value_t = Style::MapServer)]
+    pub style: Style,
     /// One slice across an axis at a coordinate in metres: `z=1.2` (a
     /// horizontal slice, +x right, +y up), `y=0.5` (+x right, +z up) or
     /// `x=-2` (+y right, +z up). The slice is the cell layer holding that
@@ -37,7 +36,7 @@ pub struct RenderArgs {
     /// cell of its column (occupied over free over unknown; in the
     /// probability style the highest probability).
     #[arg(long, value_enum, value_name = "AXIS", group = "view")]
-    pub project: Option<AxisArg>,
+    pub project: Option<Axis>,
     /// Height map: each (x, y) column coloured by the height (metres, the
     /// voxel's lower face) of its top occupied voxel, with a colour bar;
     /// known columns with nothing occupied light grey, unknown dark grey.
@@ -50,15 +49,15 @@ pub struct RenderArgs {
     /// (ROS map_server: resolution, origin of the lower-left corner) or pgw
     /// (ESRI world file). For map_server loading, add --no-annotations.
     #[arg(long, value_enum, value_name = "KIND")]
-    pub world_file: Option<WorldFileArg>,
+    pub world_file: Option<world_file::WorldFile>,
     /// Refuse pictures with more map pixels than this (pixels).
     #[arg(long, value_name = "PIXELS", default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
     pub max_pixels: u64,
     /// What each cell shows. ml, map and mean need a map built with
     /// --counts. The map-server style thresholds the estimate at the map's
     /// occupied threshold; the probability style shows its value.
-    #[arg(long, value_enum, default_value_t = EstimateArg::Logodds)]
-    pub estimate: EstimateArg,
+    #[arg(long, value_enum, default_value_t = Estimate::LogOdds)]
+    pub estimate: Estimate,
     /// Beta prior alpha (pseudo hits) of the map and mean estimates, > 0.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub prior_alpha: f64,
@@ -67,82 +66,26 @@ pub struct RenderArgs {
     pub prior_beta: f64,
 }
 
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum AxisArg {
-    X,
-    Y,
-    Z,
-}
-
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum WorldFileArg {
-    /// ROS map_server YAML (image, resolution, origin, thresholds).
-    Yaml,
-    /// ESRI world file (pixel size and top-left pixel centre).
-    Pgw,
-}
-
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum EstimateArg {
-    /// The Bayes filter's log-odds, as the map holds them.
-    Logodds,
-    /// Maximum likelihood: hits / (hits + misses).
-    Ml,
-    /// Mode of the Beta posterior.
-    Map,
-    /// Mean of the Beta posterior.
-    Mean,
-}
-
-impl From<EstimateArg> for Estimate {
-    fn from(e: EstimateArg) -> Estimate {
-        match e {
-            EstimateArg::Logodds => Estimate::LogOdds,
-            EstimateArg::Ml => Estimate::Ml,
-            EstimateArg::Map => Estimate::Map,
-            EstimateArg::Mean => Estimate::Mean,
-        }
-    }
-}
-
-pub fn style_of(s: StyleArg) -> Style {
-    match s {
-        StyleArg::MapServer => Style::MapServer,
-        StyleArg::Probability => Style::Probability,
-    }
-}
-
-fn axis_of(a: AxisArg) -> Axis {
-    match a {
-        AxisArg::X => Axis::X,
-        AxisArg::Y => Axis::Y,
-        AxisArg::Z => Axis::Z,
-    }
-}
-
 pub fn run(a: RenderArgs) -> Result<i32> {
     let m = occmap::io::read_map(&a.map)?;
     let view = match (a.slice, a.project, a.heightmap) {
         (Some(s), _, _) => View::Slice(s),
-        (_, Some(axis), _) => View::Project(axis_of(axis)),
+        (_, Some(axis), _) => View::Project(axis),
         (_, _, true) => View::HeightMap,
         _ => View::Auto,
     };
     let opts = RenderOptions {
-        style: style_of(a.style),
+        style: a.style,
         view,
         max_pixels: a.max_pixels,
-        estimate: a.estimate.into(),
+        estimate: a.estimate,
         prior: BetaPrior {
             alpha: a.prior_alpha,
             beta: a.prior_beta,
         },
         annotations: !a.no_annotations,
     };
-    let world = a.world_file.map(|w| match w {
-        WorldFileArg::Yaml => world_file::WorldFile::Yaml,
-        WorldFileArg::Pgw => world_file::WorldFile::Pgw,
-    });
+    let world = a.world_file;
     if let Some(range) = a.slices {
         let decimals = range.decimals();
         render::slices(&m, &opts, &range, |at, pic| {

@@ -50,24 +50,15 @@ pub struct CarmenOptions {
 /// FLASER and ROBOTLASER1 lines carry two poses: the laser's (corrected, in
 /// GMapping's `.gfs.log`; odometry plus the laser offset in a raw `.clf`) and
 /// the robot's odometry.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum PoseSource {
     /// The first triple: FLASER `x y theta`, ROBOTLASER1 `laser_x laser_y laser_theta`.
     #[default]
+    #[value(alias = "corrected")]
     Laser,
     /// The second: FLASER `odom_x odom_y odom_theta`, ROBOTLASER1 `robot_x ...`.
+    #[value(name = "odom", alias = "odometry")]
     Odometry,
-}
-
-impl std::str::FromStr for PoseSource {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "laser" | "corrected" => Ok(PoseSource::Laser),
-            "odom" | "odometry" => Ok(PoseSource::Odometry),
-            _ => Err(format!("unknown pose `{s}` (expected laser or odom)")),
-        }
-    }
 }
 
 /// A parsed log: the scans, the lines skipped under `skip_bad` (their

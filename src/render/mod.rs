@@ -44,9 +44,10 @@ pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
 /// allocation instead of giving an error.
 pub const ABSOLUTE_MAX_PIXELS: u64 = 1 << 31;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Style {
     /// ROS map_server trinary greys: occupied 0, free 254, unknown 205.
+    #[value(alias = "map_server")]
     MapServer,
     /// Occupancy probability on the viridis colour map; unknown dark grey.
     Probability,

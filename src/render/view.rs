@@ -13,7 +13,7 @@ use std::fmt;
 use std::str::FromStr;
 
 /// An axis of the map's grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Axis {
     X,
     Y,
@@ -45,18 +45,6 @@ impl fmt::Display for Axis {
     }
 }
 
-impl FromStr for Axis {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s.trim() {
-            "x" | "X" => Ok(Axis::X),
-            "y" | "Y" => Ok(Axis::Y),
-            "z" | "Z" => Ok(Axis::Z),
-            _ => Err(format!("`{s}` is not an axis (expected x, y or z)")),
-        }
-    }
-}
-
 /// The cells whose `axis` coordinate lies in the same cell layer as `at`
 /// (metres): layer `floor(at / resolution)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,8 +70,7 @@ fn split_axis(s: &str, example: &str) -> std::result::Result<(Axis, String), Str
     let (a, rest) = s
         .split_once('=')
         .ok_or_else(|| format!("`{s}`: expected {example}"))?;
-    let axis = a
-        .parse::<Axis>()
+    let axis = crate::choice::parse_choice::<Axis>("axis", a.trim())
         .map_err(|e| format!("{e}; expected {example}"))?;
     Ok((axis, rest.to_string()))
 }

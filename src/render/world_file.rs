@@ -22,9 +22,11 @@ use std::path::{Path, PathBuf};
 use super::view::Axis;
 
 /// Which world file to write.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum WorldFile {
+    /// ROS map_server YAML (image, resolution, origin, thresholds).
     Yaml,
+    /// ESRI world file (pixel size and top-left pixel centre).
     Pgw,
 }
 
