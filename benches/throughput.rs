@@ -1,36 +1,26 @@
 //! `cargo bench`: 2D mapping throughput of the embedded floor scene on each
 //! backend (one CPU thread, all CPU threads, the GPU) and OctoMap on the same
-//! rays, at both update policies. The same code runs as `occmap bench`.
+//! rays, at both update policies: `occmap bench`, the tool that measures it,
+//! run as built for this bench.
 
-use occmap::job::Measurement;
-use occmap::{MapConfig, Policy};
-use std::path::Path;
+use std::process::Command;
 
 fn main() {
-    let scene = occmap::sim::default_scene();
-    let scans: Vec<Measurement> = occmap::sim::simulate(&scene)
-        .expect("the embedded scene simulates")
-        .into_iter()
-        .map(Measurement::Laser)
-        .collect();
-    let backends: Vec<String> = ["cpu1", "cpu", "gpu"].map(String::from).to_vec();
-    for policy in [Policy::PerScan, Policy::PerRay] {
-        let config = MapConfig {
-            policy,
-            ..MapConfig::default()
-        };
-        match occmap::bench::run(
-            &format!("embedded scene `{}`", scene.name),
-            &config,
-            &scans,
-            &backends,
-            3,
-            policy == Policy::PerScan,
-            Path::new("target/occmap-bench"),
-        ) {
-            Ok(report) => println!("{}", report.table()),
+    for (policy, octomap) in [("per-scan", true), ("per-ray", false)] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_occmap"));
+        cmd.args(["bench", "--backends", "cpu1,cpu,gpu", "--repeats", "3"])
+            .args(["--policy", policy]);
+        if octomap {
+            cmd.arg("--octomap");
+        }
+        match cmd.status() {
+            Ok(s) if s.success() => {}
+            Ok(s) => {
+                eprintln!("occmap bench --policy {policy} failed: {s}");
+                std::process::exit(1);
+            }
             Err(e) => {
-                eprintln!("bench failed: {e}");
+                eprintln!("could not run occmap bench: {e}");
                 std::process::exit(1);
             }
         }

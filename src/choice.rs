@@ -61,9 +61,9 @@ impl ValueEnum for Backend {
 mod tests {
     use super::*;
     use crate::config::{Policy, SensorModel};
-    use crate::estimate::Estimate;
     use crate::input::{InputFormat, Up};
     use crate::io::carmen::PoseSource;
+    use crate::map::estimate::Estimate;
 
     #[test]
     fn names_aliases_and_errors() {

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! occmap: occupancy grid mapping with known poses, on the GPU (WGSL through
 //! wgpu) and on the CPU, with bit-exact parity between the two.
 //!
@@ -7,15 +8,11 @@
 //! `shaders/` and a CPU twin of the same name in `cpu/`; `engine` has the
 //! pipeline and its two executors.
 
-pub mod bench;
-mod bench_octomap;
 pub mod choice;
-pub mod compare;
 pub mod config;
 pub mod cpu;
 pub mod engine;
 pub mod error;
-pub mod estimate;
 pub mod fixed;
 pub mod gpu;
 pub mod input;
@@ -25,20 +22,18 @@ pub mod key;
 pub mod limits;
 pub mod map;
 pub mod mapper;
-pub mod one_d;
-pub mod prob;
-pub mod progress;
-pub mod query;
+mod progress;
 pub mod ray;
 pub mod render;
 pub mod sensor;
 pub mod sim;
 pub mod stage;
+pub mod teaching;
 
-pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
+pub use map::compare::{compare, compare_classes, ClassDiff, MapDiff};
+pub use map::query::{Bounds, PointInfo, RayHit};
 pub use map::{CellState, Map};
 pub use mapper::{Backend, Mapper, MapperStats, MapperTimes};
-pub use query::{Bounds, PointInfo, RayHit};
 pub use ray::{Ray, RayKind, Scan};

@@ -6,7 +6,7 @@ mod common;
 use common::build;
 
 use glam::DVec3;
-use occmap::estimate::{self, BetaPrior, Estimate};
+use occmap::map::estimate::{self, BetaPrior, Estimate};
 use occmap::sensor::{Pose2, SonarReading};
 use occmap::{compare, Dims, Map, MapConfig, Policy, Ray, Scan, SensorModel};
 

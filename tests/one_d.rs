@@ -1,6 +1,6 @@
 //! The 1-D teaching case: library run, files, CSV, warnings, and the CLI.
 
-use occmap::one_d::{self, OneDParams};
+use occmap::teaching::one_d::{self, OneDParams};
 use std::path::PathBuf;
 use std::process::Command;
 

@@ -1,6 +1,6 @@
-//! occmap::prob against the course's hand-worked numbers.
+//! occmap::teaching::prob against the course's hand-worked numbers.
 
-use occmap::prob::*;
+use occmap::teaching::prob::*;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 

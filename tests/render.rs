@@ -4,7 +4,7 @@
 //! bar), world files, estimates, the `render` command's flags, and the
 //! errors for empty and oversized pictures.
 
-use occmap::estimate::{BetaPrior, Estimate};
+use occmap::map::estimate::{BetaPrior, Estimate};
 use occmap::render::colormap::{self, HEIGHT_FREE, PROBABILITY_UNKNOWN};
 use occmap::render::world_file::{self, WorldFile};
 use occmap::render::{

@@ -65,7 +65,7 @@ pub enum Command {
     Query(super::query::QueryArgs),
 }
 
-/// Flags of `occmap one-d` (see occmap::one_d for the model). Numbers may be
+/// Flags of `occmap one-d` (see occmap::teaching::one_d for the model). Numbers may be
 /// negative on the command line so that `--sigma -1` reaches the library's
 /// check and its message, instead of being taken for a flag.
 #[derive(Args, Debug)]
@@ -92,7 +92,7 @@ pub struct OneDArgs {
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     pub prior: f64,
     /// Output folder.
-    #[arg(long, default_value = occmap::one_d::DEFAULT_OUT_DIR)]
+    #[arg(long, default_value = occmap::teaching::one_d::DEFAULT_OUT_DIR)]
     pub out_dir: PathBuf,
 }
 

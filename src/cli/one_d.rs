@@ -5,7 +5,7 @@ use occmap::Result;
 
 /// `occmap one-d`: warnings go to stderr before anything is written.
 pub fn run(a: OneDArgs) -> Result<i32> {
-    let params = occmap::one_d::OneDParams {
+    let params = occmap::teaching::one_d::OneDParams {
         obstacle: a.obstacle,
         sigma: a.sigma,
         cell: a.cell,
@@ -14,7 +14,7 @@ pub fn run(a: OneDArgs) -> Result<i32> {
         seed: a.seed,
         prior: a.prior,
     };
-    let run = occmap::one_d::simulate(&params)?;
+    let run = occmap::teaching::one_d::simulate(&params)?;
     for w in &run.warnings {
         eprintln!("occmap: warning: {w}");
     }

@@ -1,7 +1,7 @@
 //! `occmap render`: a map (any format occmap reads) to PNG.
 
 use clap::Args;
-use occmap::estimate::{BetaPrior, Estimate};
+use occmap::map::estimate::{BetaPrior, Estimate};
 use occmap::render::{
     self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View,
 };

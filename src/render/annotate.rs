@@ -11,7 +11,7 @@ use super::colormap;
 use super::plot::{self, draw_text, text_width, BLACK, WHITE};
 use super::view::Axis;
 use super::Style;
-use crate::estimate::Estimate;
+use crate::map::estimate::Estimate;
 use image::{Rgb, RgbImage};
 
 /// Space around and between the band's rows, in pixels.

@@ -29,7 +29,7 @@ pub use world_file::{Placement, WorldFile};
 
 use crate::config::Dims;
 use crate::error::{Error, Result};
-use crate::estimate::{self, BetaPrior, Estimate};
+use crate::map::estimate::{self, BetaPrior, Estimate};
 use crate::map::Map;
 use grid::{heightmap_grid, plane_of, project_grid, slice_grid, whole_frame, Frame, Grid};
 use image::RgbImage;

@@ -19,7 +19,7 @@
 
 use super::scene::Laser;
 use crate::error::{Error, Result};
-use crate::prob;
+use crate::teaching::prob;
 use rand::RngExt;
 
 /// Mixture weights (normalised to sum 1) and the short-reading rate.

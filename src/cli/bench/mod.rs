@@ -1,5 +1,8 @@
 //! `occmap bench`: mapping throughput per backend (and OctoMap's).
 
+mod measure;
+mod octomap;
+
 use super::args::BenchArgs;
 use super::map::{input_options, map_config};
 use super::output::{json_err, print_json};
@@ -23,7 +26,7 @@ pub fn run(args: BenchArgs) -> Result<i32> {
         }
     };
     let config = map_config(&args.map, job::dims_of(&scans))?;
-    let report = occmap::bench::run(
+    let report = measure::run(
         &name,
         &config,
         &scans,

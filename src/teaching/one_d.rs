@@ -44,8 +44,8 @@
 //! pixel columns.
 
 use crate::error::{Error, Result};
-use crate::prob;
 use crate::render::plot::{self, Plot, Series, SeriesKind};
+use crate::teaching::prob;
 use image::Rgb;
 use rand::rngs::StdRng;
 use rand::SeedableRng;

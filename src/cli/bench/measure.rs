@@ -1,13 +1,11 @@
-//! Throughput measurement, shared by `occmap bench` and `benches/throughput.rs`:
+//! Throughput measurement of `occmap bench` (which `benches/throughput.rs` runs):
 //! the same scans on each backend (and OctoMap, when it is installed), best
 //! of N runs, with rays/s, cell updates/s, memory per cell and ratios.
 
-use crate::error::{Error, Result};
-use crate::gpu::GpuContext;
-use crate::job::Measurement;
-use crate::job::{self, MapRun};
-use crate::mapper::{Backend, Mapper};
-use crate::MapConfig;
+use occmap::gpu::GpuContext;
+use occmap::job::Measurement;
+use occmap::job::{self, MapRun};
+use occmap::{Backend, Error, MapConfig, Mapper, Result};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -176,7 +174,7 @@ pub fn run(
     let stats = stats.unwrap_or_default();
     let mut octomap_note = None;
     if octomap {
-        match crate::bench_octomap::measure(config, scans, stats.cell_updates, work_dir) {
+        match super::octomap::measure(config, scans, stats.cell_updates, work_dir) {
             Ok(r) => rows.push(r),
             Err(e) => octomap_note = Some(e),
         }

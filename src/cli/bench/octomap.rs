@@ -3,14 +3,14 @@
 //! the same rays. OctoMap is an optional comparison, so every failure here is
 //! a note in the report, not an error.
 
-use crate::bench::BenchRow;
-use crate::job::Measurement;
-use crate::ray::RayKind;
-use crate::MapConfig;
+use super::measure::BenchRow;
+use occmap::job::Measurement;
+use occmap::ray::RayKind;
+use occmap::MapConfig;
 use std::path::Path;
 use std::process::Command;
 
-const SOURCE: &str = include_str!("../benches/octomap_baseline.cpp");
+const SOURCE: &str = include_str!("../../../benches/octomap_baseline.cpp");
 
 /// The scans as the baseline reads them. OctoMap has no "miss" ray: a
 /// no-return is given as a point beyond max range, which OctoMap clears up to
@@ -25,7 +25,7 @@ fn encode(config: &MapConfig, scans: &[Measurement]) -> Result<Vec<u8>, String> 
         .count();
     out.extend_from_slice(&(nonempty as u32).to_le_bytes());
     // occmap puts 2D rays in the middle of layer 0; so does the baseline.
-    let flat = config.dims == crate::Dims::Two;
+    let flat = config.dims == occmap::Dims::Two;
     let z = |v: f64| if flat { 0.5 * config.resolution } else { v };
     for s in scans {
         let scan = s.to_scan(config).map_err(|e| e.to_string())?;
@@ -61,7 +61,7 @@ pub fn measure(
     std::fs::create_dir_all(work_dir).map_err(|e| format!("{}: {e}", work_dir.display()))?;
     let src = work_dir.join("octomap_baseline.cpp");
     let exe = work_dir.join("octomap_baseline");
-    crate::io::write_atomic(&src, SOURCE.as_bytes()).map_err(|e| e.to_string())?;
+    occmap::io::write_atomic(&src, SOURCE.as_bytes()).map_err(|e| e.to_string())?;
     let built = Command::new("g++")
         .args(["-O2", "-std=c++17", "-o"])
         .arg(&exe)
@@ -79,7 +79,7 @@ pub fn measure(
         ));
     }
     let rays = work_dir.join("rays.bin");
-    crate::io::write_atomic(&rays, &encode(config, scans)?).map_err(|e| e.to_string())?;
+    occmap::io::write_atomic(&rays, &encode(config, scans)?).map_err(|e| e.to_string())?;
     let out = Command::new(&exe)
         .arg(&rays)
         .output()

@@ -5,6 +5,10 @@
 //! bytes as one the CPU built (up to slot order, which the comparison and the
 //! file format do not depend on).
 
+pub mod compare;
+pub mod estimate;
+pub mod query;
+
 use crate::config::MapConfig;
 use crate::fixed::{self, UNKNOWN};
 use crate::key::{BrickKey, BrickShape, CellKey};
