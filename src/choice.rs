@@ -28,7 +28,7 @@ pub fn name_of<T: ValueEnum>(v: &T) -> String {
 }
 
 /// "a, b or c": every value of `T` by name.
-fn names<T: ValueEnum>() -> String {
+pub fn names<T: Choice>() -> String {
     let all: Vec<String> = T::value_variants().iter().map(name_of).collect();
     match all.split_last() {
         Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),

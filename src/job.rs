@@ -1,9 +1,8 @@
 //! The jobs the CLI runs, as library functions: map measurements and time it.
-//! Reading inputs is [`crate::input`]; its names are re-exported here.
-
-pub use crate::input::*;
+//! Reading inputs is [`crate::input`].
 
 use crate::error::{num, Error, Result};
+use crate::input::{in_file, map_dims, pose_reach, stream_input, InputOptions, Measurement};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats, MapperTimes};
 use crate::ray::Scan;
@@ -112,11 +111,7 @@ pub fn map_files(
     opts: &InputOptions,
 ) -> Result<FilesRun> {
     config.validate()?;
-    let dims = if paths.iter().any(|p| input_dims(p, opts) == Dims::Three) {
-        Dims::Three
-    } else {
-        Dims::Two
-    };
+    let dims = map_dims(paths, opts);
     let config = MapConfig {
         dims,
         ..config.clone()

@@ -246,7 +246,7 @@ fn a_2d_map_exports_as_a_flat_tree_octomap_reads() {
 
 #[test]
 fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
-    use occmap::job::{self, InputOptions, Measurement};
+    use occmap::input::{self, InputOptions, Measurement};
     // The five real depth frames, every 4th pixel, as a scan graph both
     // mappers read: the same f32 points and poses on both sides.
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/3d/rgbd_studyroom");
@@ -257,8 +257,9 @@ fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
         },
         ..Default::default()
     };
-    let clouds: Vec<_> = job::load_measurements(Path::new(dir), &opts)
+    let clouds: Vec<_> = input::load_input(Path::new(dir), &opts)
         .unwrap()
+        .measurements
         .into_iter()
         .map(|m| match m {
             Measurement::Cloud(c) => c,

@@ -13,7 +13,8 @@
 //! (`make fuzz`) runs the `fuzz` test below for as long as asked and prints
 //! executions and crashes per target.
 
-use occmap::job::{self, InputFormat, InputOptions};
+use occmap::input::{self, InputFormat, InputOptions};
+use occmap::job;
 use occmap::{Backend, MapConfig, Mapper};
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
@@ -66,7 +67,7 @@ fn scratch(tag: &str) -> PathBuf {
 
 /// Maps what a reader gave, on the CPU, as `occmap map` does (rays checked,
 /// bad readings skipped), capped so one input stays fast.
-fn map_loaded(loaded: job::Loaded, three: bool) {
+fn map_loaded(loaded: input::Loaded, three: bool) {
     let config = MapConfig {
         resolution: 0.1,
         max_range: 10.0,
@@ -102,10 +103,10 @@ fn exec(target: &str, input: &[u8], dir: &Path) {
         let opts = InputOptions {
             format: Some(format),
             skip_bad: input.first().is_some_and(|b| b & 1 == 1),
-            reach: Some(job::pose_reach(&MapConfig::default())),
+            reach: Some(input::pose_reach(&MapConfig::default())),
             ..Default::default()
         };
-        if let Ok(l) = job::load_input(&path, &opts) {
+        if let Ok(l) = input::load_input(&path, &opts) {
             map_loaded(l, three);
         }
     };
@@ -154,7 +155,7 @@ fn exec(target: &str, input: &[u8], dir: &Path) {
                 skip_bad: input.len() % 2 == 1,
                 ..Default::default()
             };
-            if let Ok(l) = job::load_input(&frames, &opts) {
+            if let Ok(l) = input::load_input(&frames, &opts) {
                 map_loaded(l, true);
             }
         }
@@ -705,7 +706,7 @@ fn seeds_are_valid_inputs() {
                 "flags" => Ok(()),
                 "depth" => {
                     exec("depth", &input, &dir);
-                    job::load_input(&dir.join("frames"), &InputOptions::default())
+                    input::load_input(&dir.join("frames"), &InputOptions::default())
                         .map(|l| assert!(!l.measurements.is_empty(), "{name}"))
                         .map_err(|e| e.to_string())
                 }
@@ -723,7 +724,7 @@ fn seeds_are_valid_inputs() {
                         format: Some(format),
                         ..Default::default()
                     };
-                    job::load_input(&p, &opts)
+                    input::load_input(&p, &opts)
                         .map(|l| assert!(!l.measurements.is_empty(), "{t}/{name}"))
                         .map_err(|e| e.to_string())
                 }

@@ -2,8 +2,9 @@
 //! (.gfs.log, .clf.bz2), OctoMap scan graphs and logs, PCD, PLY, depth image
 //! directories, map_server PGM+YAML and .npy. Bad inputs are generated here.
 
+use occmap::input::{self, InputFormat, InputOptions, Measurement};
 use occmap::io::{carmen, depth, graph, npy, pcd, pgm, ply};
-use occmap::job::{self, InputFormat, InputOptions, Measurement};
+use occmap::job;
 use occmap::{Backend, CellState, Error, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -26,8 +27,8 @@ fn write(name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
     p
 }
 
-fn load(path: &Path, opts: &InputOptions) -> occmap::Result<job::Loaded> {
-    job::load_input(path, opts)
+fn load(path: &Path, opts: &InputOptions) -> occmap::Result<input::Loaded> {
+    input::load_input(path, opts)
 }
 
 /// The error text of a load that must fail with an input error; it must
@@ -190,7 +191,11 @@ fn carmen_bad_input_names_file_and_line() {
             },
         )
         .unwrap();
-        assert_eq!((l.measurements.len(), l.skipped.len()), (1, 1), "{name}");
+        assert_eq!(
+            (l.measurements.len(), l.report.skipped.len()),
+            (1, 1),
+            "{name}"
+        );
     }
     // Empty file; binary file as text; binary file forced to CARMEN.
     let e = load_err(&write("empty.log", ""), &opts);
@@ -325,7 +330,7 @@ fn octomap_scan_graph_and_log() {
         },
     )
     .unwrap();
-    assert_eq!(l.skipped.len(), 3);
+    assert_eq!(l.report.skipped.len(), 3);
     assert_eq!(l.measurements.len(), 1);
 }
 
@@ -444,7 +449,7 @@ fn pcd_ascii_and_binary_with_viewpoint() {
         },
     )
     .unwrap();
-    assert_eq!((l.measurements.len(), l.skipped.len()), (2, 1));
+    assert_eq!((l.measurements.len(), l.report.skipped.len()), (2, 1));
     let Measurement::Cloud(b) = &l.measurements[1] else {
         panic!()
     };
@@ -547,7 +552,7 @@ fn depth_frames_synthetic_and_bad_bit_depth() {
         },
     )
     .unwrap();
-    assert_eq!((l.measurements.len(), l.skipped.len()), (1, 1));
+    assert_eq!((l.measurements.len(), l.report.skipped.len()), (1, 1));
 }
 
 #[test]
@@ -557,12 +562,12 @@ fn rgbd_studyroom_maps_to_a_room() {
             stride: 4,
             ..Default::default()
         },
-        up: occmap::job::Up::Y,
+        up: occmap::input::Up::Y,
         ..Default::default()
     };
     let l = load(&data("3d/rgbd_studyroom"), &opts).unwrap();
     assert_eq!(l.measurements.len(), 5);
-    assert_eq!(job::dims_of(&l.measurements), occmap::Dims::Three);
+    assert_eq!(input::dims_of(&l.measurements), occmap::Dims::Three);
     let run =
         job::map_measurements(&MapConfig::new_3d(0.05), Backend::Cpu, &l.measurements).unwrap();
     let s = run.map.summary();
@@ -717,10 +722,7 @@ fn carmen_pose_conventions() {
     let line = flaser(3, "1.0 2.0 0.5");
     let p = write("poses.log", &line);
     let odom = InputOptions {
-        carmen: carmen::CarmenOptions {
-            pose: carmen::PoseSource::Odometry,
-            ..Default::default()
-        },
+        pose: carmen::PoseSource::Odometry,
         ..Default::default()
     };
     let Measurement::Laser(l) = &load(&p, &odom).unwrap().measurements[0] else {
@@ -989,10 +991,10 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
     let config = MapConfig::new_3d(0.1);
     for path in [&p, &ply_path] {
         let opts = InputOptions {
-            cloud_frame: job::CloudFrame::World,
+            cloud_frame: input::CloudFrame::World,
             ..Default::default()
         };
-        let ms = job::load_measurements(path, &opts).unwrap();
+        let ms = input::load_input(path, &opts).unwrap().measurements;
         let run = job::map_measurements(&config, Backend::Cpu, &ms).unwrap();
         let m = &run.map;
         let occupied: Vec<_> = m
@@ -1010,7 +1012,9 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
         assert!(m.known_cells().all(|(c, _)| c[0] >= 10 && c[0] <= 40));
         // Read as sensor-frame points (PCL's meaning), the same file puts
         // the wall elsewhere: turned 90° and moved by the pose.
-        let ms = job::load_measurements(path, &InputOptions::default()).unwrap();
+        let ms = input::load_input(path, &InputOptions::default())
+            .unwrap()
+            .measurements;
         let m = job::map_measurements(&config, Backend::Cpu, &ms)
             .unwrap()
             .map;

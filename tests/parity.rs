@@ -66,16 +66,17 @@ fn parity_small_batches_and_odd_resolution() {
 /// RGB-D frames (3D, every 4th pixel).
 #[test]
 fn parity_on_real_data() {
-    use occmap::job::{load_measurements, InputOptions, Measurement};
+    use occmap::input::{load_input, InputOptions, Measurement};
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
     let to_scans = |ms: &[Measurement], c: &MapConfig| -> Vec<occmap::Scan> {
         ms.iter().map(|m| m.to_scan(c).unwrap()).collect()
     };
-    let intel = load_measurements(
+    let intel = load_input(
         std::path::Path::new(&format!("{data}/2d/intel.gfs.log")),
         &InputOptions::default(),
     )
-    .unwrap();
+    .unwrap()
+    .measurements;
     for policy in [Policy::PerScan, Policy::PerRay] {
         let c = config(Dims::Two, policy, 0.05, 30.0);
         let scans = to_scans(&intel, &c);
@@ -83,11 +84,12 @@ fn parity_on_real_data() {
     }
     let mut opts = InputOptions::default();
     opts.depth.stride = 4;
-    let rgbd = load_measurements(
+    let rgbd = load_input(
         std::path::Path::new(&format!("{data}/3d/rgbd_studyroom")),
         &opts,
     )
-    .unwrap();
+    .unwrap()
+    .measurements;
     let c = config(Dims::Three, Policy::PerScan, 0.05, 8.0);
     let scans = to_scans(&rgbd, &c);
     common::assert_parity(&c, &scans, 100_000, "rgbd");

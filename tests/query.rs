@@ -3,7 +3,8 @@
 //! and on small maps built by hand.
 
 use occmap::cpu::common::ray_cells;
-use occmap::job::{self, InputOptions};
+use occmap::input::InputOptions;
+use occmap::job;
 use occmap::ray::{prepare, Prepared, Ray};
 use occmap::{Backend, CellState, Map, MapConfig};
 use std::path::{Path, PathBuf};

@@ -6,7 +6,8 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use occmap::job::{self, InputOptions, Measurement};
+use occmap::input::{self, InputOptions, Measurement};
+use occmap::job;
 use occmap::key::{cell_center, cell_of};
 use occmap::sensor::depth_camera::optical_to_body;
 use occmap::sim::solid::{box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane};
@@ -807,16 +808,24 @@ fn warehouse_prefix_maps_on_the_command_line() {
 fn scene_input_is_3d() {
     let opts = InputOptions::default();
     assert_eq!(
-        job::input_dims(&scene_path("room-lidar.toml"), &opts),
+        input::input_dims(&scene_path("room-lidar.toml"), &opts),
         Dims::Three
     );
-    assert_eq!(job::input_dims(&scene_path("small.toml"), &opts), Dims::Two);
-    let ms = job::load_measurements(&scene_path("room-depth.toml"), &opts).unwrap();
+    assert_eq!(
+        input::input_dims(&scene_path("small.toml"), &opts),
+        Dims::Two
+    );
+    let ms = input::load_input(&scene_path("room-depth.toml"), &opts)
+        .unwrap()
+        .measurements;
     assert_eq!(ms.len(), 5);
     assert!(ms.iter().all(|m| matches!(m, Measurement::Depth(_))));
-    // A 3D scene is not a planar laser log.
-    let e = job::load_laser_scans(&scene_path("room-lidar.toml"), &opts).unwrap_err();
-    assert!(e.to_string().contains("3D"), "{e}");
+    // A lidar scene's measurements are lidar turns, in a 3D map.
+    let ms = input::load_input(&scene_path("room-lidar.toml"), &opts)
+        .unwrap()
+        .measurements;
+    assert!(!ms.is_empty() && ms.iter().all(|m| matches!(m, Measurement::Lidar(_))));
+    assert_eq!(input::dims_of(&ms), Dims::Three);
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! Inputs stream into the map one measurement at a time, giving the same map
 //! as reading them whole; errors of the map side are never taken for bad files.
 
-use occmap::job::{self, InputOptions, Runner};
+use occmap::input::{self, InputOptions};
+use occmap::job::{self, Runner};
 use occmap::{compare, Backend, Dims, Error, MapConfig, Mapper};
 use std::path::Path;
 
@@ -25,13 +26,13 @@ fn streamed_depth_frames_give_the_same_map_as_read_whole() {
         max_range: 8.0,
         ..MapConfig::default()
     };
-    let whole = job::load_measurements(rgbd(), &opts()).unwrap();
+    let whole = input::load_input(rgbd(), &opts()).unwrap().measurements;
     assert_eq!(whole.len(), 5);
     let a = job::run_mapper(Mapper::new(config.clone(), Backend::Cpu).unwrap(), &whole).unwrap();
 
     let mut runner = Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
     let mut seen = 0;
-    let report = job::stream_input(rgbd(), &opts(), &mut |m| {
+    let report = input::stream_input(rgbd(), &opts(), &mut |m| {
         seen += 1;
         runner.insert(&m)
     })
@@ -48,7 +49,7 @@ fn an_error_of_the_sink_ends_the_read_even_with_skip_bad() {
     let mut o = opts();
     o.skip_bad = true;
     let mut calls = 0;
-    let err = job::stream_input(rgbd(), &o, &mut |_| {
+    let err = input::stream_input(rgbd(), &o, &mut |_| {
         calls += 1;
         Err(Error::Invalid {
             what: "test",
@@ -65,24 +66,24 @@ fn input_dims_are_told_without_reading_everything() {
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
     let o = InputOptions::default();
     assert_eq!(
-        job::input_dims(Path::new(&format!("{data}/2d/intel.gfs.log")), &o),
+        input::input_dims(Path::new(&format!("{data}/2d/intel.gfs.log")), &o),
         Dims::Two
     );
     assert_eq!(
-        job::input_dims(Path::new(&format!("{data}/2d/intel.clf.bz2")), &o),
+        input::input_dims(Path::new(&format!("{data}/2d/intel.clf.bz2")), &o),
         Dims::Two
     );
     assert_eq!(
-        job::input_dims(Path::new(&format!("{data}/3d/rgbd_studyroom")), &o),
+        input::input_dims(Path::new(&format!("{data}/3d/rgbd_studyroom")), &o),
         Dims::Three
     );
     assert_eq!(
-        job::input_dims(
+        input::input_dims(
             Path::new(&format!("{data}/octomap/spherical_scan.graph")),
             &o
         ),
         Dims::Three
     );
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small.toml");
-    assert_eq!(job::input_dims(Path::new(scene), &o), Dims::Two);
+    assert_eq!(input::input_dims(Path::new(scene), &o), Dims::Two);
 }

@@ -13,8 +13,9 @@ use numpy::{
     IntoPyArray, PyArrayDescrMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArray,
     PyUntypedArrayMethods,
 };
+use occmap::input::{InputOptions, Measurement};
 use occmap::io::depth::{DepthOptions, Intrinsics};
-use occmap::job::{self, InputOptions, MapFile, Measurement};
+use occmap::job::{self, MapFile};
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
 use occmap::{Backend, CellState, Dims, Error, MapConfig, Policy, SensorModel};
 use pyo3::exceptions::{
@@ -1079,12 +1080,8 @@ fn map_files(
     let backend: Backend = parse("backend", backend)?;
     let opts = InputOptions {
         format: format.map(|f| parse("format", f)).transpose()?,
-        carmen: occmap::io::carmen::CarmenOptions {
-            no_return,
-            pose: parse("pose", pose)?,
-            skip_bad,
-            reach: None,
-        },
+        no_return,
+        pose: parse("pose", pose)?,
         depth: DepthOptions {
             scale: depth_scale,
             trunc: depth_trunc,

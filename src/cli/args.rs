@@ -1,9 +1,9 @@
 //! Flags and subcommands (clap).
 
 use clap::{Args, Parser, Subcommand};
+use occmap::input::{CloudFrame, InputFormat, Up};
 use occmap::io::carmen::PoseSource;
 use occmap::io::depth::DepthOptions;
-use occmap::job::{CloudFrame, InputFormat, Up};
 use occmap::{Backend, MapConfig, Policy, SensorModel};
 use std::path::PathBuf;
 

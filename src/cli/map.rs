@@ -4,9 +4,9 @@
 use super::args::{InputFlags, MapFlags};
 use super::output::print_json;
 use clap::Args;
-use occmap::io::carmen::CarmenOptions;
+use occmap::input::{self, InputOptions, LoadReport};
 use occmap::io::depth::DepthOptions;
-use occmap::job::{self, InputOptions, MapRun};
+use occmap::job::{self, MapRun};
 use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
 use occmap::{Dims, MapConfig, Mapper, Result};
 use std::path::{Path, PathBuf};
@@ -60,58 +60,10 @@ pub fn run(a: MapArgs) -> Result<i32> {
                 .into(),
         });
     }
-    // Planar inputs make a 2D map; any 3D input makes it 3D.
-    let dims = if inputs
-        .iter()
-        .any(|p| job::input_dims(p, &opts) == Dims::Three)
-    {
-        Dims::Three
-    } else {
-        Dims::Two
-    };
-    let config = map_config(&map, dims)?;
-    opts.reach = Some(job::pose_reach(&config));
+    let config = map_config(&map, input::map_dims(&inputs, &opts))?;
+    opts.reach = Some(input::pose_reach(&config));
     let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, Some(0));
-    let mut skipped = Vec::new();
-    for path in &inputs {
-        runner.reading(path);
-        // A directory is streamed, a frame at a time (a long depth sequence
-        // never has to fit in memory), its length counted from its files;
-        // a single file is read whole, so its measurements are counted.
-        let report = if path.is_dir() {
-            if let Some(n) = job::count_measurements(path, &opts) {
-                runner.add_total(n);
-            }
-            job::stream_input(path, &opts, &mut |m| {
-                runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
-            })?
-        } else {
-            let l = job::load_input(path, &opts)?;
-            let report = job::LoadReport {
-                skipped: l.skipped,
-                notes: l.notes,
-                details: l.details,
-            };
-            print_notes(&runner, &report, input.verbose);
-            runner.add_total(l.measurements.len() as u64);
-            for m in &l.measurements {
-                runner.insert_checked(m, path, opts.skip_bad, &mut skipped)?;
-            }
-            skipped.extend(report.skipped);
-            continue;
-        };
-        print_notes(&runner, &report, input.verbose);
-        skipped.extend(report.skipped);
-    }
-    if !skipped.is_empty() {
-        runner.note(&format!(
-            "occmap: skipped {} (--skip-bad); the first:",
-            job::count(skipped.len() as u64, "bad reading")
-        ));
-        for e in skipped.iter().take(5) {
-            runner.note(&format!("  {e}"));
-        }
-    }
+    let skipped = read_inputs(&mut runner, &inputs, &opts, input.verbose)?;
     // A 3D map's picture: the layer at the first sensor's height.
     let slice_z = runner.first_origin().map(|o| o.z);
     let run = runner.finish()?;
@@ -189,8 +141,54 @@ pub fn run(a: MapArgs) -> Result<i32> {
     Ok(0)
 }
 
+/// Every input into the runner's map, in order; the readings skipped
+/// under --skip-bad are returned (and the first few noted).
+fn read_inputs(
+    runner: &mut job::Runner,
+    inputs: &[PathBuf],
+    opts: &InputOptions,
+    verbose: bool,
+) -> Result<Vec<occmap::Error>> {
+    let mut skipped = Vec::new();
+    for path in inputs {
+        runner.reading(path);
+        // A directory is streamed, a frame at a time (a long depth sequence
+        // never has to fit in memory), its length counted from its files;
+        // a single file is read whole, so its measurements are counted.
+        let report = if path.is_dir() {
+            if let Some(n) = input::count_measurements(path, opts) {
+                runner.add_total(n);
+            }
+            let report = input::stream_input(path, opts, &mut |m| {
+                runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
+            })?;
+            print_notes(runner, &report, verbose);
+            report
+        } else {
+            let l = input::load_input(path, opts)?;
+            print_notes(runner, &l.report, verbose);
+            runner.add_total(l.measurements.len() as u64);
+            for m in &l.measurements {
+                runner.insert_checked(m, path, opts.skip_bad, &mut skipped)?;
+            }
+            l.report
+        };
+        skipped.extend(report.skipped);
+    }
+    if !skipped.is_empty() {
+        runner.note(&format!(
+            "occmap: skipped {} (--skip-bad); the first:",
+            job::count(skipped.len() as u64, "bad reading")
+        ));
+        for e in skipped.iter().take(5) {
+            runner.note(&format!("  {e}"));
+        }
+    }
+    Ok(skipped)
+}
+
 /// What reading an input noted, above the progress bar.
-fn print_notes(runner: &job::Runner, report: &job::LoadReport, verbose: bool) {
+fn print_notes(runner: &job::Runner, report: &LoadReport, verbose: bool) {
     for n in &report.notes {
         runner.note(&format!("occmap: {n}"));
     }
@@ -257,12 +255,8 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
 pub fn input_options(f: &InputFlags) -> InputOptions {
     InputOptions {
         format: f.format,
-        carmen: CarmenOptions {
-            no_return: f.no_return,
-            pose: f.pose,
-            skip_bad: f.skip_bad,
-            reach: None,
-        },
+        no_return: f.no_return,
+        pose: f.pose,
         depth: DepthOptions {
             scale: f.depth_scale,
             trunc: f.depth_trunc,

@@ -3,8 +3,10 @@
 //! `graph2tree` reads it) or a directory of PCD files with VIEWPOINT.
 
 use clap::Args;
+use occmap::input::{load_input, InputFormat, InputOptions, Measurement};
 use occmap::io::carmen::write_carmen;
-use occmap::job::{self, InputOptions};
+use occmap::job;
+use occmap::sensor::LaserScan;
 use occmap::sensor::PointCloud;
 use occmap::sim::{is_3d_scene, Scene3d};
 use occmap::{Error, Result};
@@ -33,13 +35,7 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
             "a 2D scene is written as a CARMEN log; .graph and PCD directories are for 3D scenes",
         ));
     }
-    let scans = job::load_laser_scans(
-        &a.scene,
-        &InputOptions {
-            format: Some(job::InputFormat::Scene),
-            ..Default::default()
-        },
-    )?;
+    let scans = laser_scans(&a.scene)?;
     write_carmen(&a.output, &scans)?;
     let rays: usize = scans.iter().map(|s| s.ranges.len()).sum();
     println!(
@@ -49,6 +45,27 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         a.output.display()
     );
     Ok(0)
+}
+
+/// The planar laser scans a 2D scene simulates (a sonar scene has none).
+fn laser_scans(scene: &Path) -> Result<Vec<LaserScan>> {
+    let opts = InputOptions {
+        format: Some(InputFormat::Scene),
+        ..Default::default()
+    };
+    load_input(scene, &opts)?
+        .measurements
+        .into_iter()
+        .map(|m| match m {
+            Measurement::Laser(l) => Ok(l),
+            _ => Err(Error::input(
+                scene,
+                0,
+                "format",
+                "holds sonar ring readings, not laser scans",
+            )),
+        })
+        .collect()
 }
 
 fn is_graph(p: &Path) -> bool {

@@ -3,7 +3,7 @@
 //! of N runs, with rays/s, cell updates/s, memory per cell and ratios.
 
 use occmap::gpu::GpuContext;
-use occmap::job::Measurement;
+use occmap::input::Measurement;
 use occmap::job::{self, MapRun};
 use occmap::{Backend, Error, MapConfig, Mapper, Result};
 use std::path::Path;

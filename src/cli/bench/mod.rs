@@ -6,7 +6,7 @@ mod octomap;
 use super::args::BenchArgs;
 use super::map::{input_options, map_config};
 use super::output::{json_err, print_json};
-use occmap::job;
+use occmap::input;
 use occmap::Result;
 use std::path::PathBuf;
 
@@ -14,18 +14,18 @@ pub fn run(args: BenchArgs) -> Result<i32> {
     let (name, scans) = match &args.input {
         Some(p) => (
             p.display().to_string(),
-            job::load_measurements(p, &input_options(&args.read))?,
+            input::load_input(p, &input_options(&args.read))?.measurements,
         ),
         None => {
             let scene = occmap::sim::default_scene();
             let scans = occmap::sim::simulate(&scene)?;
             (
                 format!("embedded scene `{}`", scene.name),
-                scans.into_iter().map(job::Measurement::Laser).collect(),
+                scans.into_iter().map(input::Measurement::Laser).collect(),
             )
         }
     };
-    let config = map_config(&args.map, job::dims_of(&scans))?;
+    let config = map_config(&args.map, input::dims_of(&scans))?;
     let report = measure::run(
         &name,
         &config,

@@ -1,0 +1,154 @@
+//! Which format a scan input is, and so which map (2D or 3D) it belongs in.
+
+use super::InputOptions;
+use crate::config::Dims;
+use crate::error::{Error, Result};
+use crate::sim;
+use std::path::Path;
+
+/// Where a scan set came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum InputFormat {
+    /// A scene file, simulated on the fly.
+    Scene,
+    /// A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2.
+    Carmen,
+    /// An OctoMap binary scan graph (`.graph`).
+    Graph,
+    /// OctoMap's plain-text scan log (`NODE x y z roll pitch yaw`, then points).
+    GraphLog,
+    /// A PCD point cloud (ascii or binary).
+    Pcd,
+    /// A PLY point cloud (ascii or binary little/big endian).
+    Ply,
+    /// 16-bit depth PNGs with 4x4 pose files and camera intrinsics (a
+    /// directory, or one frame's PNG).
+    Depth,
+}
+
+const CARMEN_TAGS: &[&str] = &[
+    "FLASER",
+    "RLASER",
+    "ROBOTLASER1",
+    "ODOM",
+    "PARAM",
+    "SYNC",
+    "NEFF",
+    "TRUEPOS",
+];
+
+/// Guesses the format from a file's (decompressed) bytes first and its name
+/// second: the content is what the readers depend on, and `.log` alone is
+/// both a CARMEN log and an OctoMap scan log.
+pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
+    if path.is_dir() {
+        return Ok(InputFormat::Depth);
+    }
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() == Some("toml") {
+        return Ok(InputFormat::Scene);
+    }
+    if bytes.is_empty() {
+        return Err(Error::input(path, 0, "", "file is empty"));
+    }
+    if bytes.starts_with(b"\x89PNG") {
+        return Ok(InputFormat::Depth);
+    }
+    if bytes.starts_with(b"ply") {
+        return Ok(InputFormat::Ply);
+    }
+    if crate::io::bt::is_bt(bytes) || crate::io::ot::is_ot(bytes) || crate::io::occ::is_occ(bytes) {
+        return Err(Error::input(
+            path,
+            0,
+            "format",
+            "this is a map, not scans: read it with `occmap info`, `render` or `export`",
+        ));
+    }
+    if crate::io::graph::looks_like_graph(bytes) || ext.as_deref() == Some("graph") {
+        return Ok(InputFormat::Graph);
+    }
+    // Text formats: look at the first data line.
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64 * 1024)]);
+    let first = head
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && (!l.starts_with('#') || l.starts_with("# .PCD")));
+    let word = first.and_then(|l| l.split_whitespace().next());
+    match word {
+        // "# .PCD v0.7" is the only comment line kept above.
+        Some("#" | "VERSION" | "FIELDS") => return Ok(InputFormat::Pcd),
+        Some("NODE") => return Ok(InputFormat::GraphLog),
+        Some(w) if CARMEN_TAGS.contains(&w) => return Ok(InputFormat::Carmen),
+        _ => {}
+    }
+    if ext.as_deref() == Some("pcd") {
+        return Ok(InputFormat::Pcd);
+    }
+    match word {
+        None => Err(Error::input(path, 0, "", "file is empty")),
+        Some(_) => Err(Error::input(
+            path,
+            0,
+            "format",
+            format!(
+                "unknown scan format (supported: {}); use --format to force one",
+                crate::choice::names::<InputFormat>()
+            ),
+        )),
+    }
+}
+
+/// What one input path is: a directory of cloud files, or one format (a
+/// depth sequence, whether a directory or one frame, is `Depth`). The one
+/// place an input's format is decided: `--format`, then the directory's
+/// contents, then the file's bytes and name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Source {
+    CloudDir,
+    File(InputFormat),
+}
+
+pub(super) fn source_of(path: &Path, opts: &InputOptions) -> Result<Source> {
+    if let Some(f) = opts.format {
+        return Ok(Source::File(f));
+    }
+    if path.is_dir() {
+        return Ok(if path.join(crate::io::depth::INTRINSICS_FILE).is_file() {
+            Source::File(InputFormat::Depth)
+        } else {
+            Source::CloudDir
+        });
+    }
+    let head = crate::io::read_prefix(path, 64 * 1024)?;
+    detect_format(path, &head).map(Source::File)
+}
+
+/// The map an input belongs in, told from its format without reading it
+/// whole: CARMEN logs and scenes without a 3D sensor are planar, everything
+/// else is 3D. An input whose format cannot be told counts as planar;
+/// reading it reports why.
+pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
+    let scene_3d = || crate::io::read_text(path).is_ok_and(|t| sim::is_3d_scene(&t));
+    match source_of(path, opts) {
+        Ok(Source::File(InputFormat::Scene)) if scene_3d() => Dims::Three,
+        Err(_) | Ok(Source::File(InputFormat::Scene | InputFormat::Carmen)) => Dims::Two,
+        Ok(_) => Dims::Three,
+    }
+}
+
+/// The map a set of inputs makes: planar inputs a 2D map, any 3D input a
+/// 3D map.
+pub fn map_dims(paths: &[impl AsRef<Path>], opts: &InputOptions) -> Dims {
+    if paths
+        .iter()
+        .any(|p| input_dims(p.as_ref(), opts) == Dims::Three)
+    {
+        Dims::Three
+    } else {
+        Dims::Two
+    }
+}

@@ -1,0 +1,124 @@
+//! Scan inputs: which format a file is, and reading (or simulating) its
+//! measurements. One entry point, [`stream_input`], hands each measurement
+//! over as it is read (a long depth sequence never has to fit in memory);
+//! [`load_input`] collects them.
+
+mod detect;
+mod frame;
+mod measurement;
+mod read;
+
+pub use detect::{detect_format, input_dims, map_dims, InputFormat};
+pub use frame::{CloudFrame, Up};
+pub use measurement::{dims_of, Measurement};
+pub use read::count_measurements;
+
+use crate::config::MapConfig;
+use crate::error::{Error, Result};
+use crate::io::carmen::PoseSource;
+use std::path::Path;
+
+/// Options for reading scan inputs.
+#[derive(Clone, Debug, Default)]
+pub struct InputOptions {
+    /// The format of every input; None: each input's is detected.
+    pub format: Option<InputFormat>,
+    /// CARMEN: readings at or above this range saw nothing and only clear
+    /// free space (None: FLASER's saturation reading, ROBOTLASER1's max range).
+    pub no_return: Option<f64>,
+    /// CARMEN: which of a line's poses places the laser.
+    pub pose: PoseSource,
+    /// Depth images: scale, truncation and stride.
+    pub depth: crate::io::depth::DepthOptions,
+    /// Skip readings that do not parse (lines, frames, files in a directory)
+    /// instead of failing; they are listed in [`LoadReport::skipped`].
+    pub skip_bad: bool,
+    /// The input world's up axis for 3D inputs: clouds are turned so it
+    /// becomes +z (map layers are horizontal). SUN3D / 3DMatch: +y.
+    pub up: Up,
+    /// What a PCD's VIEWPOINT (or a pose file beside a PCD / PLY) means.
+    pub cloud_frame: CloudFrame,
+    /// Largest point data one cloud file may declare (bytes); None: the
+    /// reader's default ([`crate::io::pcd::DEFAULT_MAX_DATA_BYTES`]).
+    pub max_cloud_bytes: Option<u64>,
+    /// How far from the map origin (metres, per axis) a sensor may be: see
+    /// [`pose_reach`]. Readers that know lines report a pose past it as a
+    /// bad line (skipped under `skip_bad`). None: checked only by the mapper.
+    pub reach: Option<f64>,
+}
+
+/// An error about a reading of `path` (from `Runner::rays_of`) as an input
+/// error naming the file; others unchanged.
+pub fn in_file(path: &Path, e: Error) -> Error {
+    match e {
+        Error::Invalid { what, reason } => Error::input(path, 0, what, reason),
+        e => e,
+    }
+}
+
+/// How far from the map origin (metres, per axis) a sensor may stand for
+/// every ray from it, cut at max range, to fit the map's fixed-point
+/// coordinates: the map's extent less the longest ray and one cell.
+pub fn pose_reach(config: &MapConfig) -> f64 {
+    let tail = if config.model == crate::SensorModel::Gaussian {
+        3.0 * config.sigma
+    } else {
+        0.0
+    };
+    let extent = crate::fixed::MAX_COORD_CELLS as f64 * config.resolution;
+    (extent - config.max_range - tail - config.resolution).max(0.0)
+}
+
+/// What reading an input reported besides its measurements.
+#[derive(Debug, Default)]
+pub struct LoadReport {
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user (e.g. the no-return value chosen).
+    pub notes: Vec<String>,
+    /// Facts for a user who asks (`--verbose`): padding ignored, and such.
+    pub details: Vec<String>,
+}
+
+impl LoadReport {
+    fn append(&mut self, other: LoadReport) {
+        self.skipped.extend(other.skipped);
+        self.notes.extend(other.notes);
+        self.details.extend(other.details);
+    }
+}
+
+/// One input read whole: its measurements and the report.
+#[derive(Debug, Default)]
+pub struct Loaded {
+    /// Every measurement, in the input's order.
+    pub measurements: Vec<Measurement>,
+    /// What reading reported besides.
+    pub report: LoadReport,
+}
+
+/// Reads (or simulates) one input and hands each measurement to `sink` as it
+/// comes. Directories of depth frames or clouds are read one file at a time,
+/// so a long sequence never has to fit in memory; other inputs are compact
+/// and are read whole first. An error from `sink` ends the read.
+pub fn stream_input(
+    path: &Path,
+    opts: &InputOptions,
+    sink: &mut dyn FnMut(Measurement) -> Result<()>,
+) -> Result<LoadReport> {
+    read::read_source(path, detect::source_of(path, opts)?, opts, sink)
+}
+
+/// Reads (or simulates) one input whole (failing on the first bad reading
+/// unless `opts.skip_bad`).
+pub fn load_input(path: &Path, opts: &InputOptions) -> Result<Loaded> {
+    let mut measurements = Vec::new();
+    let report = stream_input(path, opts, &mut |m| {
+        measurements.push(m);
+        Ok(())
+    })?;
+    Ok(Loaded {
+        measurements,
+        report,
+    })
+}

@@ -1,0 +1,177 @@
+//! Reading each kind of input, every measurement handed to a sink as it
+//! comes: depth sequences and 3D scenes a frame at a time, other files
+//! (compact) read whole first, a directory of clouds file by file.
+
+use super::detect::{InputFormat, Source};
+use super::frame::upright;
+use super::{InputOptions, LoadReport, Measurement};
+use crate::error::{Error, Result};
+use crate::io::carmen::{self, CarmenOptions};
+use crate::io::{depth, graph, pcd, ply};
+use crate::sensor::PointCloud;
+use crate::sim::{self, Scene, Scene3d};
+use std::path::Path;
+
+type Sink<'a> = &'a mut dyn FnMut(Measurement) -> Result<()>;
+
+/// Reads `path`, a `source` of that kind, into `sink`.
+pub(super) fn read_source(
+    path: &Path,
+    source: Source,
+    opts: &InputOptions,
+    sink: Sink,
+) -> Result<LoadReport> {
+    let format = match source {
+        Source::CloudDir => return cloud_dir(path, opts, sink),
+        Source::File(f) => f,
+    };
+    let clouds = |v: Vec<PointCloud>, sink: Sink| -> Result<()> {
+        for c in v {
+            sink(Measurement::Cloud(upright(c, opts.up)))?;
+        }
+        Ok(())
+    };
+    let mut report = LoadReport::default();
+    match format {
+        InputFormat::Scene => scene(path, sink)?,
+        InputFormat::Depth => {
+            report.skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
+                sink(Measurement::Cloud(upright(c, opts.up)))
+            })?;
+        }
+        InputFormat::Carmen => report = carmen_log(path, opts, sink)?,
+        InputFormat::Graph => clouds(
+            graph::read_graph(path, &crate::io::read_bytes(path)?)?,
+            sink,
+        )?,
+        InputFormat::GraphLog => {
+            let text = crate::io::read_text(path)?;
+            let (v, skipped) = graph::read_graph_log(path, &text, opts.skip_bad)?;
+            report.skipped = skipped;
+            clouds(v, sink)?;
+        }
+        InputFormat::Pcd => {
+            let limit = opts.max_cloud_bytes.unwrap_or(pcd::DEFAULT_MAX_DATA_BYTES);
+            let d = pcd::load_pcd(path, limit)?;
+            report.details = d.notes;
+            clouds(vec![opts.cloud_frame.apply(d.cloud)], sink)?;
+        }
+        InputFormat::Ply => clouds(vec![opts.cloud_frame.apply(ply::load_ply(path)?)], sink)?,
+    }
+    Ok(report)
+}
+
+/// A scene file: a 3D scene simulated and handed over a scan at a time; a
+/// planar one simulated whole (a `[sonar]` ring gives the ring's readings).
+fn scene(path: &Path, sink: Sink) -> Result<()> {
+    let text = crate::io::read_text(path)?;
+    if sim::is_3d_scene(&text) {
+        return Scene3d::parse(&text, path)?.for_each_scan(sink);
+    }
+    let scene = Scene::parse(&text, path)?;
+    if let Some(rings) = sim::simulate_sonar(&scene)? {
+        for r in rings {
+            sink(Measurement::Sonar(r))?;
+        }
+    } else {
+        for s in sim::simulate(&scene)? {
+            sink(Measurement::Laser(s))?;
+        }
+    }
+    Ok(())
+}
+
+fn carmen_log(path: &Path, opts: &InputOptions, sink: Sink) -> Result<LoadReport> {
+    let copts = CarmenOptions {
+        no_return: opts.no_return,
+        pose: opts.pose,
+        skip_bad: opts.skip_bad,
+        reach: opts.reach,
+    };
+    let log = carmen::parse_carmen_file(path, &copts)?;
+    let mut report = LoadReport {
+        skipped: log.skipped,
+        ..Default::default()
+    };
+    if let (Some(v), None) = (log.flaser_no_return, opts.no_return) {
+        report.notes.push(format!(
+            "{}: FLASER no-return reading {} m",
+            path.display(),
+            crate::error::num(v)
+        ));
+    }
+    for s in log.scans {
+        sink(Measurement::Laser(s))?;
+    }
+    Ok(report)
+}
+
+/// The `.pcd` and `.ply` files of a directory, sorted by name; under
+/// `skip_bad` a file that fails is skipped.
+fn cloud_dir(
+    dir: &Path,
+    opts: &InputOptions,
+    sink: &mut dyn FnMut(Measurement) -> Result<()>,
+) -> Result<LoadReport> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("pcd") || e.eq_ignore_ascii_case("ply"))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::input(
+            dir,
+            0,
+            "",
+            format!(
+                "directory holds neither {} (depth frames) nor .pcd/.ply clouds",
+                crate::io::depth::INTRINSICS_FILE
+            ),
+        ));
+    }
+    let mut report = LoadReport::default();
+    for f in files {
+        // Each file is read whole before its clouds go to the sink, so a
+        // file skipped under skip_bad never half-reached the map, and an
+        // error of the sink is never taken for a bad file.
+        match super::load_input(&f, opts) {
+            Ok(l) => {
+                report.append(l.report);
+                for m in l.measurements {
+                    sink(m)?;
+                }
+            }
+            Err(e) if opts.skip_bad => report.skipped.push(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(report)
+}
+
+/// How many measurements a directory will give, told from its file names
+/// without reading them: a depth frame or a cloud file is one each. None
+/// for anything else.
+pub fn count_measurements(path: &Path, opts: &InputOptions) -> Option<u64> {
+    if !path.is_dir() {
+        return None;
+    }
+    let depth = opts.format == Some(InputFormat::Depth)
+        || path.join(crate::io::depth::INTRINSICS_FILE).is_file();
+    let n = std::fs::read_dir(path)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().to_ascii_lowercase();
+            if depth {
+                name.ends_with(".depth.png")
+            } else {
+                name.ends_with(".pcd") || name.ends_with(".ply")
+            }
+        })
+        .count();
+    Some(n as u64)
+}
