@@ -21,6 +21,7 @@ pub enum Policy {
 }
 
 impl Policy {
+    /// The policy's name, as the command line and `.occ` headers write it.
     pub fn name(self) -> &'static str {
         match self {
             Policy::PerScan => "per-scan",
@@ -48,6 +49,7 @@ pub enum SensorModel {
 }
 
 impl SensorModel {
+    /// The model's name, as the command line and `.occ` headers write it.
     pub fn name(self) -> &'static str {
         match self {
             SensorModel::Constant => "constant",
@@ -61,16 +63,23 @@ impl SensorModel {
 /// shape and that sensors put every ray in layer z = 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Dims {
+    /// A grid of cells in the plane (z = 0).
     #[serde(rename = "2d")]
     Two,
+    /// A grid of voxels.
     #[serde(rename = "3d")]
     Three,
 }
 
+/// What a map is and how measurements change it; `MapConfig::default()` is OctoMap's defaults
+/// at 5 cm in 2D. Change fields by struct update (`MapConfig { resolution: 0.1,
+/// ..MapConfig::default() }`); [`MapConfig::validate`] checks them, and every mapper validates
+/// its config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapConfig {
     /// Cell edge length in metres.
     pub resolution: f64,
+    /// A 2D grid or a 3D voxel map.
     pub dims: Dims,
     /// Probability that a cell at a measured hit is occupied.
     pub p_hit: f64,
@@ -78,6 +87,7 @@ pub struct MapConfig {
     pub p_miss: f64,
     /// Log-odds are clamped to [logit(clamp_min), logit(clamp_max)].
     pub clamp_min: f64,
+    /// Upper clamp probability (see `clamp_min`).
     pub clamp_max: f64,
     /// A cell is occupied when its probability is above this.
     pub occupied_threshold: f64,
@@ -85,6 +95,7 @@ pub struct MapConfig {
     pub min_range: f64,
     /// Rays longer than this are cut here and only clear free space (metres).
     pub max_range: f64,
+    /// How a batch of rays changes a cell.
     pub policy: Policy,
     /// Scans per batch: the unit of GPU work, and for `per-ray` the unit of clamping.
     pub batch_scans: u32,
@@ -132,10 +143,15 @@ impl Default for MapConfig {
 /// The integer form of a configuration: what both backends actually use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FixedParams {
+    /// Log-odds increment of a hit (fixed point).
     pub l_hit: i32,
+    /// Log-odds increment of a free pass (fixed point, negative).
     pub l_miss: i32,
+    /// Lower clamp (fixed point).
     pub l_min: i32,
+    /// Upper clamp (fixed point).
     pub l_max: i32,
+    /// Cells above this log-odds (fixed point) are occupied.
     pub l_occupied: i32,
 }
 
@@ -155,6 +171,7 @@ fn open_unit(p: f64) -> bool {
 }
 
 impl MapConfig {
+    /// The default configuration for a 2D map at `resolution` metres.
     pub fn new_2d(resolution: f64) -> Self {
         MapConfig {
             resolution,
@@ -162,6 +179,7 @@ impl MapConfig {
         }
     }
 
+    /// The default configuration for a 3D map at `resolution` metres.
     pub fn new_3d(resolution: f64) -> Self {
         MapConfig {
             resolution,
@@ -170,6 +188,7 @@ impl MapConfig {
         }
     }
 
+    /// The brick shape maps of these dimensions are stored in.
     pub fn brick_shape(&self) -> BrickShape {
         match self.dims {
             Dims::Two => BrickShape::TWO_D,

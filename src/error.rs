@@ -3,25 +3,43 @@
 
 use std::path::PathBuf;
 
+/// Every failure occmap reports. [`Error::is_user_input`] tells bad input (the CLI exits 2)
+/// from failures that are not the input's fault (exit 1).
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A configuration value is out of range or inconsistent.
+    /// A configuration value is out of range or inconsistent.
     #[error("invalid {field}: {reason}")]
-    Config { field: &'static str, reason: String },
+    Config {
+        /// The `MapConfig` field.
+        field: &'static str,
+        /// Why it is wrong.
+        reason: String,
+    },
 
     /// Bad input data: a file (or `<embedded>`), a 1-based line (0 = whole file),
     /// the field that is wrong, and why.
     #[error("{}: {}", location(path, *line), reason_with_field(field, reason))]
     Input {
+        /// The file, or `<embedded>`.
         path: PathBuf,
+        /// 1-based line; 0 for the whole file.
         line: usize,
+        /// The field that is wrong.
         field: String,
+        /// Why it is wrong.
         reason: String,
     },
 
     /// Input that the library API received directly (not from a file).
+    /// Input that the library API received directly (not from a file).
     #[error("invalid {what}: {reason}")]
-    Invalid { what: &'static str, reason: String },
+    Invalid {
+        /// What was wrong (a scan, a pose, a flag).
+        what: &'static str,
+        /// Why.
+        reason: String,
+    },
 
     /// The map or batch does not fit what the GPU allows.
     #[error("GPU limit: {0}")]
@@ -45,13 +63,21 @@ pub enum Error {
 
     /// An output could not be written (disk full, no permission, a FIFO
     /// without a reader, a directory in the way): not the input's fault.
+    /// An output could not be written.
     #[error("cannot write {}: {reason}", path.display())]
-    Write { path: PathBuf, reason: String },
+    Write {
+        /// The output.
+        path: PathBuf,
+        /// Why it could not be written.
+        reason: String,
+    },
 
     /// A reading file could not be opened or read.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
@@ -93,6 +119,7 @@ fn escape_controls(s: &str) -> String {
 }
 
 impl Error {
+    /// An [`Error::Input`] about `path`, `line` (0: the whole file) and `field`.
     pub fn input(
         path: impl Into<PathBuf>,
         line: usize,
@@ -107,6 +134,7 @@ impl Error {
         }
     }
 
+    /// An [`Error::Io`] reading `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
@@ -114,6 +142,7 @@ impl Error {
         }
     }
 
+    /// An [`Error::Write`] for `path`.
     pub fn write(path: impl Into<PathBuf>, reason: impl std::fmt::Display) -> Self {
         Error::Write {
             path: path.into(),
@@ -131,6 +160,7 @@ impl Error {
     }
 }
 
+/// occmap's result type.
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// A number for a message: as written when short, in exponent form when

@@ -14,8 +14,11 @@ use std::time::{Duration, Instant};
 /// What a mapping run did.
 #[derive(Clone, Debug)]
 pub struct MapRun {
+    /// The map built.
     pub map: Map,
+    /// What went into it.
     pub stats: MapperStats,
+    /// The engine that built it, in words.
     pub backend: String,
     /// Wall time of the mapping itself (rays to finished map), without I/O.
     pub elapsed: Duration,
@@ -32,6 +35,7 @@ pub fn peak_rss_bytes() -> Option<u64> {
 }
 
 impl MapRun {
+    /// Rays mapped per second of `elapsed`.
     pub fn rays_per_second(&self) -> f64 {
         self.stats.rays as f64 / self.elapsed.as_secs_f64().max(1e-9)
     }
@@ -92,6 +96,7 @@ pub fn round_to(v: f64, digits: i32) -> f64 {
 /// What [`map_files`] did: the run, and what reading the inputs reported.
 #[derive(Debug)]
 pub struct FilesRun {
+    /// The mapping run.
     pub run: MapRun,
     /// Readings skipped under `skip_bad`, with their errors.
     pub skipped: Vec<Error>,
@@ -144,7 +149,9 @@ pub fn map_files(
 /// when the file is a `.bt`.
 #[derive(Clone, Debug)]
 pub struct MapFile {
+    /// The map.
     pub map: Map,
+    /// OctoMap's own facts, for a `.bt`.
     pub bt: Option<crate::io::bt::BtInfo>,
 }
 
@@ -393,6 +400,7 @@ impl Runner {
         }
     }
 
+    /// The configuration of the map being built.
     pub fn config(&self) -> &MapConfig {
         &self.config
     }

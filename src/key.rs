@@ -7,12 +7,15 @@
 
 use serde::{Deserialize, Serialize};
 
+/// A cell's integer coordinates: `floor(world / resolution)` per axis.
 pub type CellKey = [i32; 3];
+/// A brick's integer coordinates: a cell key shifted right by the brick shape.
 pub type BrickKey = [i32; 3];
 
 /// Brick edge lengths as log2 per axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct BrickShape {
+    /// log2 of the brick's edge in cells, per axis.
     pub log2: [u32; 3],
 }
 
@@ -22,14 +25,17 @@ impl BrickShape {
     /// 8 x 8 x 8 cells.
     pub const THREE_D: BrickShape = BrickShape { log2: [3, 3, 3] };
 
+    /// Cells in one brick.
     pub fn cells_per_brick(&self) -> usize {
         1 << (self.log2[0] + self.log2[1] + self.log2[2])
     }
 
+    /// Edge of a brick along `axis`, in cells.
     pub fn edge(&self, axis: usize) -> i32 {
         1 << self.log2[axis]
     }
 
+    /// The brick holding `cell`.
     pub fn brick_of(&self, cell: CellKey) -> BrickKey {
         [
             cell[0] >> self.log2[0],

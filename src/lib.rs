@@ -10,10 +10,7 @@
 
 pub mod choice;
 pub mod config;
-pub mod cpu;
-pub mod engine;
 pub mod error;
-pub mod fixed;
 pub mod gpu;
 pub mod input;
 pub mod io;
@@ -21,14 +18,30 @@ pub mod job;
 pub mod key;
 pub mod limits;
 pub mod map;
-pub mod mapper;
 mod progress;
-pub mod ray;
 pub mod render;
-pub mod sensor;
 pub mod sim;
-pub mod stage;
 pub mod teaching;
+
+// The engine's inside: public so that the parity, layout and fuzz tests can
+// drive each stage and executor directly, hidden from the API docs.
+#[doc(hidden)]
+pub mod cpu;
+#[doc(hidden)]
+pub mod engine;
+#[doc(hidden)]
+pub mod fixed;
+#[doc(hidden)]
+pub mod stage;
+
+// Part of the API but not yet documented item by item: allowed until they
+// are.
+#[allow(missing_docs)]
+pub mod mapper;
+#[allow(missing_docs)]
+pub mod ray;
+#[allow(missing_docs)]
+pub mod sensor;
 
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};

@@ -13,11 +13,17 @@
 
 use crate::error::{Error, Result};
 
+/// How much one input may ask for before it is refused (each can be raised with its
+/// `OCCMAP_MAX_*` variable).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Limits {
+    /// Beams in one laser scan.
     pub max_beams: u64,
+    /// Points in one cloud.
     pub max_points: u64,
+    /// Bytes one compressed input may expand to.
     pub max_decompressed_bytes: u64,
+    /// Cells a map read from a file may expand to.
     pub max_cells: u64,
 }
 
@@ -35,13 +41,18 @@ impl Default for Limits {
 /// Which limit: its variable, and what it counts (for messages).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Limit {
+    /// Beams in one laser scan.
     Beams,
+    /// Points in one cloud.
     Points,
+    /// Bytes one compressed input may expand to.
     DecompressedBytes,
+    /// Cells a map read from a file may expand to.
     Cells,
 }
 
 impl Limit {
+    /// The environment variable that raises this limit.
     pub fn var(self) -> &'static str {
         match self {
             Limit::Beams => "OCCMAP_MAX_BEAMS",

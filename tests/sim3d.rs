@@ -7,7 +7,6 @@ mod common;
 
 use glam::{DQuat, DVec3};
 use occmap::input::{self, InputOptions, Measurement};
-use occmap::job;
 use occmap::key::{cell_center, cell_of};
 use occmap::sensor::depth_camera::optical_to_body;
 use occmap::sim::solid::{box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane};

@@ -56,13 +56,21 @@ fn fault() -> Result<Option<Fault>> {
 /// One adapter as `occmap info --gpu` reports it.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct AdapterReport {
+    /// The adapter's name.
     pub name: String,
+    /// Its graphics API (Vulkan).
     pub backend: String,
+    /// Discrete, integrated, virtual or CPU (software).
     pub device_type: String,
+    /// The driver and its version.
     pub driver: String,
+    /// Largest storage buffer binding (bytes).
     pub max_storage_buffer_binding_size: u64,
+    /// Largest buffer (bytes).
     pub max_buffer_size: u64,
+    /// Most workgroups per dispatch dimension.
     pub max_compute_workgroups_per_dimension: u32,
+    /// Most invocations per workgroup.
     pub max_compute_invocations_per_workgroup: u32,
 }
 
@@ -120,9 +128,13 @@ fn rank(t: wgpu::DeviceType) -> u8 {
 
 /// A device with the stage pipelines built.
 pub struct GpuContext {
+    /// The wgpu device (tests build their own probes on it).
     pub device: wgpu::Device,
+    /// Its queue.
     pub queue: wgpu::Queue,
+    /// The adapter it was opened on.
     pub info: wgpu::AdapterInfo,
+    /// The limits the device was opened with.
     pub limits: wgpu::Limits,
     pub(crate) bricks: wgpu::ComputePipeline,
     pub(crate) traverse: wgpu::ComputePipeline,
@@ -282,6 +294,7 @@ impl GpuContext {
         )
     }
 
+    /// True on a software adapter (lavapipe): correct, not fast.
     pub fn is_software(&self) -> bool {
         self.info.device_type == wgpu::DeviceType::Cpu
     }

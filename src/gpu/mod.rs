@@ -3,6 +3,8 @@
 //! so tests and tools can share one device.
 
 mod context;
+// Not yet documented item by item (the engine work owns this file).
+#[allow(missing_docs)]
 mod engine;
 
 pub use context::{adapters, check_fault_var, AdapterReport, GpuContext, FAULT_VAR, LAVAPIPE_HINT};

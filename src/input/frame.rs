@@ -33,14 +33,20 @@ impl CloudFrame {
 /// An axis of the input's world frame that points up.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Up {
+    /// +x is up.
     X,
+    /// +y is up (SUN3D, 3DMatch).
     Y,
+    /// +z is up (the map's own frame).
     #[default]
     Z,
+    /// -x is up.
     #[value(name = "-x")]
     NegX,
+    /// -y is up.
     #[value(name = "-y")]
     NegY,
+    /// -z is up.
     #[value(name = "-z")]
     NegZ,
 }

@@ -8,7 +8,9 @@ use crate::sensor::{DepthImage, LaserScan, LidarScan, PointCloud, SonarReading};
 /// One measurement at one pose, as the readers produce them.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Measurement {
+    /// One planar laser scan.
     Laser(LaserScan),
+    /// A point cloud with its sensor pose.
     Cloud(PointCloud),
     /// One measurement of a sonar ring: a reading per sonar.
     Sonar(Vec<SonarReading>),

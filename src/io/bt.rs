@@ -34,7 +34,9 @@ use crate::map::{CellState, Map};
 use std::collections::HashMap;
 use std::path::Path;
 
+/// The first line of every `.bt` file.
 pub const FILE_HEADER: &str = "# Octomap OcTree binary file";
+/// OctoMap's tree depth: keys have 16 bits per axis.
 pub const TREE_DEPTH: u32 = 16;
 /// OctoMap key of occmap cell 0.
 pub const KEY_OFFSET: i32 = 1 << (TREE_DEPTH - 1);
@@ -45,31 +47,42 @@ pub const MAX_EXPANDED_CELLS: u64 = 1 << 30; // the default of `OCCMAP_MAX_CELLS
 /// What OctoMap itself would report for a tree.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct BtInfo {
+    /// The tree type (`OcTree`).
     pub id: String,
+    /// Edge of a leaf at full depth (metres).
     pub resolution: f64,
     /// Nodes in the tree (OctoMap's `size()`): root, inner nodes and leaves.
     pub nodes: u64,
+    /// Nodes with children.
     pub inner_nodes: u64,
+    /// Occupied leaves, at any depth.
     pub occupied_leaves: u64,
+    /// Free leaves, at any depth.
     pub free_leaves: u64,
     /// Sum of the occupied leaves' volumes, `(res * 2^(16-depth))^3`.
     pub occupied_volume_m3: f64,
+    /// Sum of the free leaves' volumes.
     pub free_volume_m3: f64,
     /// Cells at `resolution` the leaves cover (what a map read from it holds).
     pub occupied_cells: u64,
+    /// Free cells at `resolution` the leaves cover.
     pub free_cells: u64,
     /// Leaves per depth, 0..=16.
     pub leaves_per_depth: Vec<u64>,
     /// Metric bounds of the known leaves (min corner, max corner).
     pub bounds_min: Option<[f64; 3]>,
+    /// Max corner of the known leaves (metres).
     pub bounds_max: Option<[f64; 3]>,
 }
 
 /// A leaf: the OctoMap key of its min corner, its depth, and its state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Leaf {
+    /// The OctoMap key of the leaf's min corner.
     pub key: [u32; 3],
+    /// Its depth, 0 (root) to 16.
     pub depth: u8,
+    /// Occupied or free.
     pub occupied: bool,
 }
 
@@ -83,7 +96,9 @@ impl Leaf {
 /// A `.bt` file as read: its facts and its leaves.
 #[derive(Clone, Debug)]
 pub struct BtTree {
+    /// OctoMap's counts and extent.
     pub info: BtInfo,
+    /// Every leaf.
     pub leaves: Vec<Leaf>,
 }
 
@@ -92,6 +107,7 @@ pub fn is_bt(bytes: &[u8]) -> bool {
     bytes.starts_with(FILE_HEADER.as_bytes())
 }
 
+/// Reads a `.bt` file.
 pub fn read_bt(path: &Path) -> Result<BtTree> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     decode_bt(&bytes, path)
@@ -183,6 +199,7 @@ pub(crate) fn decode_header(
     Ok((id, size, res, lines.offset()))
 }
 
+/// Parses the bytes of a `.bt` file (`path` for messages).
 pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
     let (id, size, res, data_start) = decode_header(bytes, path, FILE_HEADER, ".bt")?;
     let err = |field: &str, reason: String| Error::input(path, 0, field, reason);

@@ -29,6 +29,7 @@ pub const MAX_ANGLE: f64 = 1e6;
 
 const RANGE_MIN_TAG: &str = "# occmap range_min";
 
+/// How to read a CARMEN log.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CarmenOptions {
     /// The no-return reading (metres): readings at or past it saw nothing.
@@ -65,8 +66,11 @@ pub enum PoseSource {
 /// errors), and the no-return value FLASER scans got.
 #[derive(Debug, Default)]
 pub struct CarmenLog {
+    /// The scans, in log order.
     pub scans: Vec<LaserScan>,
+    /// Lines skipped under `skip_bad`, with their errors.
     pub skipped: Vec<Error>,
+    /// The no-return value FLASER scans got, when the log had FLASER lines.
     pub flaser_no_return: Option<f64>,
 }
 

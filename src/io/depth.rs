@@ -14,6 +14,7 @@ use crate::sensor::PointCloud;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 
+/// How depth images become points.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DepthOptions {
     /// Metres per raw depth unit (3DMatch: millimetres, 0.001).
@@ -34,8 +35,10 @@ impl Default for DepthOptions {
     }
 }
 
+/// The camera intrinsics file a depth directory holds.
 pub const INTRINSICS_FILE: &str = "camera-intrinsics.txt";
 
+/// Reads a 3x3 camera matrix (the intrinsics file).
 pub fn read_intrinsics(path: &Path) -> Result<Intrinsics> {
     let text = super::read_text(path)?;
     let mut k = Vec::new();

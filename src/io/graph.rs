@@ -224,6 +224,7 @@ pub fn encode_graph(clouds: &[PointCloud]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Writes clouds as a binary scan graph (see [`encode_graph`]).
 pub fn write_graph(path: &Path, clouds: &[PointCloud]) -> Result<()> {
     super::write_atomic(path, &encode_graph(clouds)?)
 }

@@ -5,7 +5,7 @@ pub mod bt;
 pub mod carmen;
 pub mod depth;
 pub mod graph;
-pub mod header;
+pub(crate) mod header;
 pub mod npy;
 pub mod occ;
 pub mod ot;

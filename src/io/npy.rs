@@ -16,12 +16,16 @@ use std::path::{Path, PathBuf};
 /// Largest array written (cells).
 pub const MAX_CELLS: u64 = 1 << 28;
 
+/// What the array's values are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NpyValues {
+    /// Occupancy probability, NaN where unknown.
     Probability,
+    /// Log-odds, NaN where unknown.
     LogOdds,
 }
 
+/// The metadata file written beside an `.npy` (`NAME.npy.json`).
 pub fn sidecar_path(npy: &Path) -> PathBuf {
     let mut s = npy.as_os_str().to_owned();
     s.push(".json");

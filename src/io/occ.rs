@@ -40,7 +40,9 @@ use crate::map::Map;
 use serde_json::Value;
 use std::path::Path;
 
+/// The first 8 bytes of every `.occ` file.
 pub const MAGIC: &[u8; 8] = b"OCCMAP\0\0";
+/// The format version this build writes.
 pub const VERSION: u32 = 1;
 /// Versions this reader understands, for the error message.
 pub const SUPPORTED_VERSIONS: &[u32] = &[1];
@@ -77,11 +79,13 @@ pub fn write_occ(map: &Map, path: &Path) -> Result<()> {
     super::write_atomic(path, &encode_occ(map))
 }
 
+/// Reads a `.occ` file.
 pub fn read_occ(path: &Path) -> Result<Map> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     decode_occ(&bytes, path)
 }
 
+/// The `.occ` bytes of a map (deterministic: the same map, the same bytes).
 pub fn encode_occ(map: &Map) -> Vec<u8> {
     let header = encode_header(&map.config);
     let cpb = map.shape.cells_per_brick();
@@ -164,6 +168,8 @@ fn truncated(path: &Path, len: usize, expected: impl std::fmt::Display) -> Error
     )
 }
 
+/// Parses the bytes of a `.occ` file (`path` for messages); a damaged file is an input error
+/// naming the field.
 pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
     let len = bytes.len();
     let err = |field: &str, reason: String| Error::input(path, 0, field, reason);

@@ -27,6 +27,7 @@ use crate::map::Map;
 use std::collections::HashMap;
 use std::path::Path;
 
+/// The first line of every `.ot` file.
 pub const FILE_HEADER: &str = "# Octomap OcTree file";
 
 /// Largest |log-odds| a node may hold (nats): OctoMap clamps far below it,
@@ -41,26 +42,34 @@ pub fn is_ot(bytes: &[u8]) -> bool {
 /// A leaf of a full tree: where, how deep, its log-odds (nats).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OtLeaf {
+    /// The OctoMap key of the leaf's min corner.
     pub key: [u32; 3],
+    /// Its depth, 0 (root) to 16.
     pub depth: u8,
+    /// Its log-odds.
     pub log_odds: f32,
 }
 
 /// An `.ot` file as read.
 #[derive(Clone, Debug)]
 pub struct OtTree {
+    /// Edge of a leaf at full depth (metres).
     pub resolution: f64,
     /// Nodes in the tree (OctoMap's `size()`).
     pub nodes: u64,
+    /// Nodes with children.
     pub inner_nodes: u64,
+    /// Every leaf.
     pub leaves: Vec<OtLeaf>,
 }
 
+/// Reads an `.ot` file.
 pub fn read_ot(path: &Path) -> Result<OtTree> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     decode_ot(&bytes, path)
 }
 
+/// Parses the bytes of an `.ot` file (`path` for messages).
 pub fn decode_ot(bytes: &[u8], path: &Path) -> Result<OtTree> {
     let (_, size, res, data_start) = decode_header(bytes, path, FILE_HEADER, ".ot")?;
     let err = |field: &str, reason: String| Error::input(path, 0, field, reason);

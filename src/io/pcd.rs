@@ -28,7 +28,9 @@ const LZF_MAX_RATIO: u64 = 88;
 /// A cloud as read, with what is worth telling a user who asks (`--verbose`).
 #[derive(Clone, Debug)]
 pub struct PcdCloud {
+    /// The points and their sensor pose.
     pub cloud: PointCloud,
+    /// What reading found but did not need (padding after the data, ...).
     pub notes: Vec<String>,
 }
 

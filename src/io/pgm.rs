@@ -13,10 +13,15 @@ use crate::error::{Error, Result};
 use crate::map::{CellState, Map};
 use std::path::{Path, PathBuf};
 
+/// map_server's grey of an occupied cell.
 pub const OCCUPIED: u8 = 0;
+/// map_server's grey of a free cell.
 pub const FREE: u8 = 254;
+/// map_server's grey of an unknown cell.
 pub const UNKNOWN: u8 = 205;
+/// The YAML's `occupied_thresh`.
 pub const OCCUPIED_THRESH: f64 = 0.65;
+/// The YAML's `free_thresh`.
 pub const FREE_THRESH: f64 = 0.196;
 /// Largest picture written (pixels) by default: `OCCMAP_MAX_CELLS`.
 pub const MAX_PIXELS: u64 = 1 << 30;
@@ -24,11 +29,15 @@ pub const MAX_PIXELS: u64 = 1 << 30;
 /// A map_server map as written (or parsed back).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MapServerMap {
+    /// Image width (pixels).
     pub width: u32,
+    /// Image height (pixels).
     pub height: u32,
     /// Row-major, row 0 at the top (largest y).
     pub pixels: Vec<u8>,
+    /// Edge of a pixel (metres).
     pub resolution: f64,
+    /// World pose of the lower-left pixel: x, y, yaw.
     pub origin: [f64; 3],
 }
 

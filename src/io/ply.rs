@@ -13,6 +13,7 @@ use crate::sensor::PointCloud;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 
+/// Reads a PLY point cloud.
 pub fn load_ply(path: &Path) -> Result<PointCloud> {
     let bytes = super::read_bytes(path)?;
     with_pose_beside(path, decode_ply(path, &bytes)?)
@@ -28,6 +29,7 @@ fn type_size(t: &str) -> Option<usize> {
     })
 }
 
+/// Parses the bytes of a PLY point cloud (`path` for messages).
 pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
     let mut lines = HeaderLines::new(bytes);

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 /// A rigid pose: `p_map = rotation * p_sensor + translation`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose3 {
+    /// Where the sensor frame's origin is in the map (metres).
     pub translation: DVec3,
+    /// How the sensor frame is turned.
     pub rotation: DQuat,
 }
 

@@ -14,14 +14,18 @@ pub const MAX_VOXELS: u64 = 1 << 28;
 /// The file formats a voxel cloud can be written as.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VoxelFormat {
+    /// PLY vertices (binary little endian), with a probability property.
     Ply,
+    /// PCD points (binary), with a probability field.
     Pcd,
 }
 
 /// One voxel: its centre (m) and its occupancy probability.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Voxel {
+    /// Centre of the voxel (metres).
     pub centre: [f32; 3],
+    /// Its occupancy probability.
     pub probability: f32,
 }
 

@@ -30,13 +30,17 @@ fn class_index(c: CellState) -> usize {
 /// One cell where two maps disagree, for messages.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CellDifference {
+    /// The cell.
     pub cell: CellKey,
     /// Centre of the cell (m).
     pub centre: [f64; 3],
     /// Occupancy probability in each map; None where the map does not know it.
     pub a: Option<f64>,
+    /// Its probability in the second map (None: unknown there).
     pub b: Option<f64>,
+    /// Its class in the first map.
     pub a_class: &'static str,
+    /// Its class in the second map.
     pub b_class: &'static str,
 }
 
@@ -139,6 +143,7 @@ pub struct MapDiff {
 }
 
 impl MapDiff {
+    /// True when no cell differs and no cell is known in one map only.
     pub fn is_exact(&self) -> bool {
         self.differ == 0 && self.only_a == 0 && self.only_b == 0
     }

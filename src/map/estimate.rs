@@ -15,6 +15,7 @@ use crate::fixed::{self, UNKNOWN};
 use crate::key::CellKey;
 use crate::map::Map;
 
+/// What to read out of a cell.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Estimate {
     /// The Bayes filter's log-odds, as the map holds them.
@@ -30,9 +31,11 @@ pub enum Estimate {
 }
 
 impl Estimate {
+    /// True when the estimate needs the map's hit/miss counts.
     pub fn needs_counts(self) -> bool {
         self != Estimate::LogOdds
     }
+    /// The estimate's name, as the command line writes it.
     pub fn name(self) -> &'static str {
         match self {
             Estimate::LogOdds => "logodds",
@@ -46,7 +49,9 @@ impl Estimate {
 /// The Beta prior (alpha, beta) of the Beta-posterior estimators.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BetaPrior {
+    /// Pseudo hits, > 0.
     pub alpha: f64,
+    /// Pseudo misses, > 0.
     pub beta: f64,
 }
 
@@ -61,6 +66,7 @@ impl Default for BetaPrior {
 }
 
 impl BetaPrior {
+    /// Checks both are finite and > 0.
     pub fn validate(&self) -> Result<()> {
         for (what, v) in [("prior alpha", self.alpha), ("prior beta", self.beta)] {
             if !(v.is_finite() && v > 0.0) {

@@ -14,19 +14,20 @@ use crate::fixed::{self, UNKNOWN};
 use crate::key::{BrickKey, BrickShape, CellKey};
 use rustc_hash::FxHashMap as HashMap;
 
+/// Brick key -> slot, and the key of each slot.
 #[derive(Clone, Debug, Default)]
-pub struct BrickIndex {
+pub(crate) struct BrickIndex {
     slots: HashMap<BrickKey, u32>,
     keys: Vec<BrickKey>,
 }
 
 impl BrickIndex {
-    pub fn get(&self, key: &BrickKey) -> Option<u32> {
+    pub(crate) fn get(&self, key: &BrickKey) -> Option<u32> {
         self.slots.get(key).copied()
     }
 
     /// The slot of `key`, allocating the next one if the brick is new.
-    pub fn get_or_insert(&mut self, key: BrickKey) -> (u32, bool) {
+    pub(crate) fn get_or_insert(&mut self, key: BrickKey) -> (u32, bool) {
         let next = self.keys.len() as u32;
         match self.slots.entry(key) {
             std::collections::hash_map::Entry::Occupied(e) => (*e.get(), false),
@@ -39,7 +40,7 @@ impl BrickIndex {
     }
 
     /// The index of bricks given in slot order (slot i holds `keys[i]`).
-    pub fn from_keys(keys: Vec<BrickKey>) -> Self {
+    pub(crate) fn from_keys(keys: Vec<BrickKey>) -> Self {
         let slots = keys
             .iter()
             .enumerate()
@@ -48,15 +49,11 @@ impl BrickIndex {
         BrickIndex { slots, keys }
     }
 
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.keys.len()
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.keys.is_empty()
-    }
-
-    pub fn keys(&self) -> &[BrickKey] {
+    pub(crate) fn keys(&self) -> &[BrickKey] {
         &self.keys
     }
 }
@@ -64,13 +61,16 @@ impl BrickIndex {
 /// A map's cell layers, slot-major.
 #[derive(Clone, Debug, Default)]
 pub struct MapLayers {
+    /// Log-odds (fixed point) of every cell, slot-major.
     pub cells: Vec<i32>,
+    /// Hit counts, same layout (empty without counts).
     pub hits: Vec<u32>,
+    /// Miss counts, same layout (empty without counts).
     pub misses: Vec<u32>,
 }
 
 /// Mutable views of a map's layers (slot-major).
-pub struct LayersMut<'a> {
+pub(crate) struct LayersMut<'a> {
     pub cells: &'a mut [i32],
     pub hits: &'a mut [u32],
     pub misses: &'a mut [u32],
@@ -79,14 +79,23 @@ pub struct LayersMut<'a> {
 /// What a cell is, read with the map's occupancy threshold.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CellState {
+    /// No measurement reached the cell.
     Unknown,
+    /// At or below the occupancy threshold.
     Free,
+    /// Above the occupancy threshold.
     Occupied,
 }
 
+/// An occupancy map: bricks of cells, each cell a log-odds value (fixed point,
+/// [`crate::fixed`]) or unknown, with optional hit/miss counts. Read it in world coordinates
+/// with [`Map::query_point`], [`Map::cast_ray`], [`Map::occupied_cells`], [`Map::cells_in_box`]
+/// and [`Map::bounds`].
 #[derive(Clone, Debug)]
 pub struct Map {
+    /// How the map was built (resolution, dims, sensor model, thresholds).
     pub config: MapConfig,
+    /// The shape of its bricks.
     pub shape: BrickShape,
     index: BrickIndex,
     cells: Vec<i32>,
@@ -99,22 +108,32 @@ pub struct Map {
 /// Counts and extent of a map, as `occmap info` reports them.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct MapSummary {
+    /// Cell edge (metres).
     pub resolution: f64,
+    /// 2D or 3D.
     pub dims: crate::config::Dims,
+    /// Bricks allocated.
     pub bricks: usize,
+    /// Cells in one brick.
     pub cells_per_brick: usize,
+    /// Cells a measurement reached.
     pub known_cells: u64,
+    /// Known cells above the occupancy threshold.
     pub occupied_cells: u64,
+    /// Known cells at or below it.
     pub free_cells: u64,
+    /// Cell storage plus the brick index (bytes).
     pub memory_bytes: u64,
     /// `memory_bytes` per known cell (0 for an empty map).
     pub bytes_per_known_cell: f64,
     /// Min and max corner (metres) of the known cells; None for an empty map.
     pub bounds_min: Option<[f64; 3]>,
+    /// Max corner (metres) of the known cells; None for an empty map.
     pub bounds_max: Option<[f64; 3]>,
 }
 
 impl Map {
+    /// An empty map of this configuration.
     pub fn new(config: MapConfig) -> Self {
         let shape = config.brick_shape();
         Map {
@@ -129,7 +148,7 @@ impl Map {
 
     /// Builds a map from an index and its slot-major layers (the GPU
     /// download). Count layers are empty unless `config.counts`.
-    pub fn from_parts(config: MapConfig, index: BrickIndex, layers: MapLayers) -> Self {
+    pub(crate) fn from_parts(config: MapConfig, index: BrickIndex, layers: MapLayers) -> Self {
         let shape = config.brick_shape();
         let n = index.len() * shape.cells_per_brick();
         let counts = if config.counts { n } else { 0 };
@@ -171,12 +190,12 @@ impl Map {
         self.misses[i] = misses;
     }
 
-    pub fn index(&self) -> &BrickIndex {
+    pub(crate) fn index(&self) -> &BrickIndex {
         &self.index
     }
 
     /// The cell layers, for readers that fill a map brick by brick.
-    pub fn layers_mut(&mut self) -> LayersMut<'_> {
+    pub(crate) fn layers_mut(&mut self) -> LayersMut<'_> {
         LayersMut {
             cells: &mut self.cells,
             hits: &mut self.hits,
@@ -184,12 +203,12 @@ impl Map {
         }
     }
 
-    pub fn cells(&self) -> &[i32] {
+    pub(crate) fn cells(&self) -> &[i32] {
         &self.cells
     }
 
     /// Adds a brick of unknown cells if it is not there; returns its slot.
-    pub fn ensure_brick(&mut self, key: BrickKey) -> u32 {
+    pub(crate) fn ensure_brick(&mut self, key: BrickKey) -> u32 {
         let (slot, new) = self.index.get_or_insert(key);
         if new {
             let cpb = self.shape.cells_per_brick();
@@ -216,10 +235,12 @@ impl Map {
         self.cells[i] = value;
     }
 
+    /// Occupancy probability of a cell; None if unknown.
     pub fn probability(&self, cell: CellKey) -> Option<f64> {
         self.get(cell).map(fixed::probability)
     }
 
+    /// The state a log-odds value means under this map's threshold.
     pub fn state_of_value(&self, v: i32) -> CellState {
         if v == UNKNOWN {
             CellState::Unknown
@@ -230,6 +251,7 @@ impl Map {
         }
     }
 
+    /// The state of a cell.
     pub fn state(&self, cell: CellKey) -> CellState {
         self.state_of_value(self.get(cell).unwrap_or(UNKNOWN))
     }
@@ -256,6 +278,7 @@ impl Map {
         })
     }
 
+    /// Counts and extent, as `occmap info` reports them.
     pub fn summary(&self) -> MapSummary {
         let l_occ = self.config.fixed().l_occupied;
         let (mut known, mut occ) = (0u64, 0u64);

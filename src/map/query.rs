@@ -33,9 +33,11 @@ impl CellState {
 /// What a map holds at one point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointInfo {
+    /// The cell holding the point.
     pub cell: CellKey,
     /// Centre of the cell (metres).
     pub center: [f64; 3],
+    /// Unknown, free or occupied.
     pub state: CellState,
     /// Occupancy probability; None when the cell is unknown.
     pub probability: Option<f64>,
@@ -44,19 +46,23 @@ pub struct PointInfo {
 /// The first occupied cell a ray reaches.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RayHit {
+    /// The occupied cell.
     pub cell: CellKey,
     /// Centre of the cell (metres).
     pub center: [f64; 3],
     /// From the ray's origin to the cell's centre (metres; in the plane for a
     /// 2D map), as OctoMap's `castRay` reports its end point.
     pub distance: f64,
+    /// Its occupancy probability.
     pub probability: f64,
 }
 
 /// The box spanned by the known cells: min and max corners in metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
+    /// Min corner (metres).
     pub min: [f64; 3],
+    /// Max corner (metres).
     pub max: [f64; 3],
 }
 

@@ -22,6 +22,7 @@ const LINE: u32 = 14;
 pub const BAR_HEIGHT: u32 = 4;
 /// Size of a colour bar (at band scale 1).
 pub const RAMP_WIDTH: u32 = 128;
+/// Height of a colour bar (at band scale 1).
 pub const RAMP_HEIGHT: u32 = 10;
 /// Edge of a colour swatch, its 1-pixel black border included.
 const SWATCH: u32 = 10;
@@ -38,10 +39,15 @@ pub enum Key {
     /// A colour bar over the height range (metres) of the top occupied
     /// voxels (None when no column has one), plus the colours of columns
     /// with nothing occupied and of unknown columns.
-    Height { range: Option<(f64, f64)> },
+    /// A height colour bar.
+    Height {
+        /// Lowest and highest top (metres).
+        range: Option<(f64, f64)>,
+    },
 }
 
 impl Key {
+    /// The key of a cell style.
     pub fn of_style(style: Style) -> Key {
         match style {
             Style::MapServer => Key::MapServer,
@@ -53,9 +59,13 @@ impl Key {
 /// A rectangle of pixels: left, top, width, height.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Rect {
+    /// Left column.
     pub x: u32,
+    /// Top row.
     pub y: u32,
+    /// Width (pixels).
     pub w: u32,
+    /// Height (pixels).
     pub h: u32,
 }
 
@@ -68,6 +78,7 @@ pub struct Layout {
     pub scale: u32,
     /// The scale bar (black, `BAR_HEIGHT` rows) and the metres it stands for.
     pub scale_bar: Rect,
+    /// The length the scale bar stands for (metres).
     pub scale_metres: f64,
     /// The colour bar: column k has the ramp colour at k / (w - 1).
     pub colour_bar: Option<Rect>,

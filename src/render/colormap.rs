@@ -6,13 +6,16 @@ use image::Rgb;
 /// ROS map_server / map_saver trinary values, so tools that read those PGMs
 /// read the same grey levels here.
 pub const MAP_SERVER_OCCUPIED: Rgb<u8> = Rgb([0, 0, 0]);
+/// map_server's free colour.
 pub const MAP_SERVER_FREE: Rgb<u8> = Rgb([254, 254, 254]);
+/// map_server's unknown colour.
 pub const MAP_SERVER_UNKNOWN: Rgb<u8> = Rgb([205, 205, 205]);
 
 /// Unknown cells in the probability style: a neutral dark grey, which no
 /// point of the (purple-to-yellow) viridis ramp comes close to.
 pub const PROBABILITY_UNKNOWN: Rgb<u8> = Rgb([40, 40, 40]);
 
+/// map_server's colour of a cell state.
 pub fn map_server(state: CellState) -> Rgb<u8> {
     match state {
         CellState::Occupied => MAP_SERVER_OCCUPIED,

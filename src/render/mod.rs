@@ -44,6 +44,7 @@ pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
 /// allocation instead of giving an error.
 pub const ABSOLUTE_MAX_PIXELS: u64 = 1 << 31;
 
+/// How cells are coloured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Style {
     /// ROS map_server trinary greys: occupied 0, free 254, unknown 205.
@@ -53,8 +54,10 @@ pub enum Style {
     Probability,
 }
 
+/// What to draw and how.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderOptions {
+    /// The cells' colours.
     pub style: Style,
     /// What the picture shows.
     pub view: View,
@@ -86,6 +89,7 @@ impl Default for RenderOptions {
 /// A rendered picture and what is needed to explain and place it.
 #[derive(Clone, Debug)]
 pub struct Picture {
+    /// The pixels.
     pub image: RgbImage,
     /// The view actually drawn ([`View::Auto`] resolved).
     pub view: View,

@@ -25,11 +25,14 @@ pub enum SeriesKind {
     DashedVerticalLines,
 }
 
+/// One data series of a plot.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     /// Shown in the legend; an empty label keeps the series out of it.
     pub label: String,
+    /// Its colour.
     pub colour: Rgb<u8>,
+    /// How it is drawn.
     pub kind: SeriesKind,
     /// (x, y) in data units. A non-finite point breaks a polyline.
     pub points: Vec<[f64; 2]>,
@@ -38,14 +41,21 @@ pub struct Series {
 /// A plot: data ranges, labels and series. [`Plot::draw`] renders it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plot {
+    /// Picture width (pixels).
     pub width: u32,
+    /// Picture height (pixels).
     pub height: u32,
+    /// Title, above the plot.
     pub title: String,
+    /// Label of the x axis.
     pub x_label: String,
+    /// Label of the y axis.
     pub y_label: String,
     /// Data range shown along x, [min, max] with min < max.
     pub x_range: [f64; 2],
+    /// Data range shown along y, [min, max] with min < max.
     pub y_range: [f64; 2],
+    /// The data, drawn in order.
     pub series: Vec<Series>,
 }
 
@@ -56,7 +66,9 @@ pub const MARGINS: [u32; 4] = [72, 24, 44, 56];
 /// Default picture size.
 pub const DEFAULT_SIZE: [u32; 2] = [800, 500];
 
+/// Background.
 pub const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
+/// Frame and ticks.
 pub const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
 const GRID: Rgb<u8> = Rgb([225, 225, 225]);
 const TEXT: Rgb<u8> = Rgb([20, 20, 20]);
@@ -65,6 +77,7 @@ const TEXT: Rgb<u8> = Rgb([20, 20, 20]);
 const GLYPH: u32 = 8;
 
 impl Plot {
+    /// An empty 800 x 500 plot over [0, 1] x [0, 1].
     pub fn new(title: &str, x_label: &str, y_label: &str) -> Plot {
         Plot {
             width: DEFAULT_SIZE[0],
@@ -347,10 +360,13 @@ fn legend(img: &mut RgbImage, series: &[Series], clip: &Clip) {
 /// ten) inside [lo, hi], at most about `max_ticks` of them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ticks {
+    /// Distance between ticks.
     pub step: f64,
+    /// The ticks, ascending.
     pub values: Vec<f64>,
 }
 
+/// About `max_ticks` ticks at multiples of a nice step inside [lo, hi].
 pub fn nice_ticks(lo: f64, hi: f64, max_ticks: usize) -> Ticks {
     let [lo, hi] = usable_range([lo, hi]);
     let raw = (hi - lo) / max_ticks.max(1) as f64;

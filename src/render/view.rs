@@ -15,16 +15,21 @@ use std::str::FromStr;
 /// An axis of the map's grid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Axis {
+    /// The x axis.
     X,
+    /// The y axis.
     Y,
+    /// The z axis.
     Z,
 }
 
 impl Axis {
+    /// 0, 1 or 2.
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// "x", "y" or "z".
     pub fn name(self) -> &'static str {
         ["x", "y", "z"][self.index()]
     }
@@ -49,7 +54,9 @@ impl fmt::Display for Axis {
 /// (metres): layer `floor(at / resolution)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Slice {
+    /// The axis the slice is across.
     pub axis: Axis,
+    /// The coordinate along it (metres).
     pub at: f64,
 }
 
@@ -93,9 +100,13 @@ pub const MAX_SLICES: usize = 1000;
 /// Slices at `start, start + step, ...` up to and including `stop`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SliceRange {
+    /// The axis the slices are across.
     pub axis: Axis,
+    /// The first slice's coordinate (metres).
     pub start: f64,
+    /// The last slice's coordinate at most (metres).
     pub stop: f64,
+    /// Between slices (metres), > 0.
     pub step: f64,
 }
 

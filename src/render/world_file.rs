@@ -37,12 +37,15 @@ pub struct Placement {
     pub resolution: f64,
     /// The world axes along the image's columns (to the right) and rows (up).
     pub right: Axis,
+    /// The world axis up the image's rows.
     pub up: Axis,
     /// World coordinate of the image's left edge (along `right`).
     pub left: f64,
     /// World coordinate of the image's top edge (along `up`).
     pub top: f64,
+    /// Image width (pixels).
     pub width: u32,
+    /// Image height (pixels).
     pub height: u32,
     /// What the picture shows, for the YAML's comment.
     pub caption: String,

@@ -25,9 +25,13 @@ use rand::RngExt;
 /// Mixture weights (normalised to sum 1) and the short-reading rate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BeamModel {
+    /// Weight of the Gaussian around the true range.
     pub z_hit: f64,
+    /// Weight of short readings (something in the way).
     pub z_short: f64,
+    /// Weight of uniform random readings.
     pub z_rand: f64,
+    /// Weight of max-range readings (no return).
     pub z_max: f64,
     /// Rate λ of the exponential of short readings (1/m), > 0.
     pub lambda_short: f64,

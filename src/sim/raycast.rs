@@ -5,21 +5,27 @@
 /// A thin wall from `a` to `b` (metres). Polygon outlines become one segment per edge.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
+    /// One end (metres).
     pub a: [f64; 2],
+    /// The other end (metres).
     pub b: [f64; 2],
 }
 
 /// A solid round obstacle (a pillar).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Circle {
+    /// Centre (metres).
     pub center: [f64; 2],
+    /// Radius (metres).
     pub radius: f64,
 }
 
 /// Everything a beam can hit.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Obstacles {
+    /// Walls and polygon edges.
     pub segments: Vec<Segment>,
+    /// Pillars.
     pub circles: Vec<Circle>,
 }
 

@@ -58,9 +58,13 @@ use toml::Spanned;
 /// A parsed and checked scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
+    /// The scene's name.
     pub name: String,
+    /// Seeds the noise, so a scene simulates the same every time.
     pub seed: u64,
+    /// The simulated scanner.
     pub laser: Laser,
+    /// The path it drives.
     pub trajectory: Trajectory,
     /// Walls and polygon edges as segments, pillars as circles.
     pub obstacles: Obstacles,
@@ -73,17 +77,24 @@ pub struct Scene {
 /// A simulated sonar ring (see `sensor::SonarRing`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sonar {
+    /// The ring's geometry.
     pub ring: crate::sensor::SonarRing,
+    /// Range noise (metres).
     pub sigma: f64,
 }
 
 /// The simulated scanner.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Laser {
+    /// Beams per scan.
     pub beams: u32,
+    /// Field of view (degrees).
     pub fov_deg: f64,
+    /// Shortest reading (metres).
     pub range_min: f64,
+    /// Longest reading; farther is a no-return (metres).
     pub range_max: f64,
+    /// Range noise (metres).
     pub sigma: f64,
     /// The `[laser.beam_model]` mixture; None: plain Gaussian noise as
     /// scenes without the table always had.
@@ -93,8 +104,11 @@ pub struct Laser {
 /// The path the scanner drives along.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {
+    /// The corners of the path (metres).
     pub waypoints: Vec<[f64; 2]>,
+    /// Distance between scans (metres).
     pub step: f64,
+    /// Speed (m/s), for the scans' timestamps.
     pub speed: f64,
 }
 

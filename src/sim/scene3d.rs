@@ -32,10 +32,15 @@ pub fn is_3d_scene(text: &str) -> bool {
 /// A parsed and checked 3D scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene3d {
+    /// The scene's name.
     pub name: String,
+    /// Seeds the noise, so a scene simulates the same every time.
     pub seed: u64,
+    /// The simulated sensor.
     pub sensor: Sensor3d,
+    /// The path it moves along.
     pub trajectory: Trajectory3d,
+    /// What is in the world.
     pub solids: Solids,
     /// The file it came from (for messages).
     pub path: PathBuf,
@@ -44,15 +49,20 @@ pub struct Scene3d {
 /// The simulated sensor of a 3D scene.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Sensor3d {
+    /// A spinning lidar.
     Lidar(SimLidar),
+    /// A depth camera.
     Camera(SimCamera),
 }
 
 /// A lidar and its noise: N(0, sigma) on each range, or the beam mixture.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimLidar {
+    /// The lidar's geometry.
     pub lidar: SpinningLidar,
+    /// Range noise (metres).
     pub sigma: f64,
+    /// The beam mixture instead of plain Gaussian noise.
     pub beam_model: Option<BeamModel>,
 }
 
@@ -60,8 +70,11 @@ pub struct SimLidar {
 /// mixture on depths (a max reading is a 0: no reading).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimCamera {
+    /// The camera's geometry.
     pub camera: PinholeCamera,
+    /// Depth noise (metres).
     pub sigma: f64,
+    /// The beam mixture instead of plain Gaussian noise.
     pub beam_model: Option<BeamModel>,
 }
 
@@ -78,6 +91,7 @@ impl Sensor3d {
 /// A waypoint: a position and, when the file gives one, an orientation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Waypoint {
+    /// Where the sensor is (metres).
     pub position: DVec3,
     /// `None`: level, heading along the direction of travel.
     pub orientation: Option<DQuat>,
@@ -86,6 +100,7 @@ pub struct Waypoint {
 /// The path the sensor moves along.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory3d {
+    /// The corners of the path.
     pub waypoints: Vec<Waypoint>,
     /// One scan every `step` metres along the polyline; `None`: one scan at
     /// each waypoint.

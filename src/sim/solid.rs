@@ -12,31 +12,42 @@ use glam::DVec3;
 /// A solid box with faces on the axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cuboid {
+    /// Min corner (metres).
     pub min: DVec3,
+    /// Max corner (metres).
     pub max: DVec3,
 }
 
 /// A solid cylinder standing upright (axis along z) from `z_min` to `z_max`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cylinder {
+    /// Centre of the base (metres).
     pub center: [f64; 2],
+    /// Radius (metres).
     pub radius: f64,
+    /// Bottom (metres).
     pub z_min: f64,
+    /// Top (metres).
     pub z_max: f64,
 }
 
 /// The plane of points p with `normal . p = offset` (normal of length 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plane {
+    /// Unit normal.
     pub normal: DVec3,
+    /// The plane is `normal . p = offset`.
     pub offset: f64,
 }
 
 /// Everything a 3D beam can hit.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Solids {
+    /// Axis-aligned boxes.
     pub boxes: Vec<Cuboid>,
+    /// Upright cylinders.
     pub cylinders: Vec<Cylinder>,
+    /// Planes.
     pub planes: Vec<Plane>,
 }
 

@@ -214,6 +214,7 @@ impl OneDParams {
         (i as f64 * self.cell, (i + 1) as f64 * self.cell)
     }
 
+    /// Centres of the cells along the line (metres).
     pub fn cell_centres(&self) -> Vec<f64> {
         (0..self.cell_count())
             .map(|i| (i as f64 + 0.5) * self.cell)
@@ -253,9 +254,13 @@ pub struct OneDStep {
 /// A whole run: the readings and every cell's probabilities after each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OneD {
+    /// The parameters it ran with.
     pub params: OneDParams,
+    /// Cell centres (metres).
     pub centres: Vec<f64>,
+    /// The map after each reading.
     pub steps: Vec<OneDStep>,
+    /// What was odd about the parameters (a cell wider than σ, ...).
     pub warnings: Vec<String>,
 }
 

@@ -63,6 +63,7 @@ pub fn normal_interval(a: f64, b: f64, mean: f64, sd: f64) -> f64 {
 /// two *independent* normal variables: means add (subtract), variances add.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Normal {
+    /// Mean.
     pub mean: f64,
     /// Standard deviation (not the variance).
     pub sd: f64,
@@ -91,10 +92,12 @@ impl Normal {
         Normal::new(mean, variance.sqrt())
     }
 
+    /// σ².
     pub fn variance(&self) -> f64 {
         self.sd * self.sd
     }
 
+    /// Density at `x`.
     pub fn pdf(&self, x: f64) -> f64 {
         normal_pdf(x, self.mean, self.sd)
     }
