@@ -2,9 +2,11 @@
 //! Reading inputs is [`crate::input`].
 
 use crate::error::{num, Error, Result};
-use crate::input::{in_file, map_dims, pose_reach, stream_input, InputOptions, Measurement};
+use crate::input::{in_file, map_dims, pose_reach, stream_input, InputOptions};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats, MapperTimes};
+use crate::measurement::Measurement;
+use crate::numbers::{count, round_to, s_int};
 use crate::ray::Scan;
 use crate::sensor::LaserScan;
 use crate::{Dims, MapConfig};
@@ -56,40 +58,6 @@ impl MapRun {
             self.rays_per_second() / 1e6,
             self.stats.cell_updates as f64 / self.elapsed.as_secs_f64().max(1e-9) / 1e6,
         )
-    }
-}
-
-/// 1234567 -> "1,234,567".
-pub fn s_int(v: u64) -> String {
-    let s = v.to_string();
-    let mut out = String::new();
-    for (i, c) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
-}
-
-/// "1 scan", "2 scans", "1,234 cells": a count with its noun.
-pub fn count(n: u64, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{} {noun}s", s_int(n))
-    }
-}
-
-/// `v` rounded to `digits` decimals, for output meant for people and
-/// scripts alike: 50.050000000000004 -> 50.05, -19.900000000000002 -> -19.9.
-pub fn round_to(v: f64, digits: i32) -> f64 {
-    let f = 10f64.powi(digits);
-    let r = (v * f).round() / f;
-    if r == 0.0 {
-        0.0
-    } else {
-        r
     }
 }
 

@@ -18,6 +18,8 @@ pub mod job;
 pub mod key;
 pub mod limits;
 pub mod map;
+pub mod measurement;
+pub mod numbers;
 mod progress;
 pub mod render;
 pub mod sim;

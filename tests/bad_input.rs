@@ -229,7 +229,7 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     // The library backstop: a mapper never gets such a scan silently.
     let config = MapConfig::default();
     let mut runner = occmap::job::Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
-    let far = occmap::input::Measurement::Laser(LaserScan {
+    let far = occmap::measurement::Measurement::Laser(LaserScan {
         pose: Pose2::new(1e12, 0.0, 0.0),
         angle_min: 0.0,
         angle_increment: 0.1,

@@ -2,9 +2,10 @@
 //! (.gfs.log, .clf.bz2), OctoMap scan graphs and logs, PCD, PLY, depth image
 //! directories, map_server PGM+YAML and .npy. Bad inputs are generated here.
 
-use occmap::input::{self, InputFormat, InputOptions, Measurement};
+use occmap::input::{self, InputFormat, InputOptions};
 use occmap::io::{carmen, depth, graph, npy, pcd, pgm, ply};
 use occmap::job;
+use occmap::measurement::Measurement;
 use occmap::{Backend, CellState, Error, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -567,7 +568,10 @@ fn rgbd_studyroom_maps_to_a_room() {
     };
     let l = load(&data("3d/rgbd_studyroom"), &opts).unwrap();
     assert_eq!(l.measurements.len(), 5);
-    assert_eq!(input::dims_of(&l.measurements), occmap::Dims::Three);
+    assert_eq!(
+        occmap::measurement::dims_of(&l.measurements),
+        occmap::Dims::Three
+    );
     let run =
         job::map_measurements(&MapConfig::new_3d(0.05), Backend::Cpu, &l.measurements).unwrap();
     let s = run.map.summary();

@@ -37,7 +37,7 @@ fn cfg(dims: Dims, policy: Policy, model: SensorModel, counts: bool) -> MapConfi
 }
 
 /// Seeded random sonar ring measurements (degenerate ranges included).
-fn sonar_scans(seed: u64, n: usize) -> Vec<occmap::input::Measurement> {
+fn sonar_scans(seed: u64, n: usize) -> Vec<occmap::measurement::Measurement> {
     use rand::{RngExt, SeedableRng};
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let ring = occmap::sensor::SonarRing::CLASSIC;
@@ -56,7 +56,7 @@ fn sonar_scans(seed: u64, n: usize) -> Vec<occmap::input::Measurement> {
                     _ => rng.random_range(0.05..ring.range_max),
                 })
                 .collect();
-            occmap::input::Measurement::Sonar(ring.readings(pose, &ranges))
+            occmap::measurement::Measurement::Sonar(ring.readings(pose, &ranges))
         })
         .collect()
 }

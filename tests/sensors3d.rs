@@ -2,7 +2,7 @@
 //! configs checked field by field, and their rays against hand-computed ones.
 
 use glam::{DQuat, DVec3};
-use occmap::input::Measurement;
+use occmap::measurement::Measurement;
 use occmap::sensor::depth_camera::optical_to_body;
 use occmap::sensor::{
     beam_direction, DepthImage, Intrinsics, LidarScan, PinholeCamera, Pose3, SpinningLidar,

@@ -6,8 +6,9 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use occmap::input::{self, InputOptions, Measurement};
+use occmap::input::{self, InputOptions};
 use occmap::key::{cell_center, cell_of};
+use occmap::measurement::Measurement;
 use occmap::sensor::depth_camera::optical_to_body;
 use occmap::sim::solid::{box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane};
 use occmap::sim::{Cuboid, Cylinder, Plane, Scene3d, Sensor3d, Solids};
@@ -824,7 +825,7 @@ fn scene_input_is_3d() {
         .unwrap()
         .measurements;
     assert!(!ms.is_empty() && ms.iter().all(|m| matches!(m, Measurement::Lidar(_))));
-    assert_eq!(input::dims_of(&ms), Dims::Three);
+    assert_eq!(occmap::measurement::dims_of(&ms), Dims::Three);
 }
 
 #[test]

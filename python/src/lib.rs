@@ -13,9 +13,10 @@ use numpy::{
     IntoPyArray, PyArrayDescrMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArray,
     PyUntypedArrayMethods,
 };
-use occmap::input::{InputOptions, Measurement};
+use occmap::input::InputOptions;
 use occmap::io::depth::{DepthOptions, Intrinsics};
 use occmap::job::{self, MapFile};
+use occmap::measurement::Measurement;
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
 use occmap::{Backend, CellState, Dims, Error, MapConfig, Policy, SensorModel};
 use pyo3::exceptions::{

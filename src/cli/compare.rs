@@ -3,8 +3,8 @@
 
 use super::output::print_json;
 use clap::Args;
-use occmap::job::s_int;
 use occmap::map::compare::{class_name, CellDifference, CLASSES};
+use occmap::numbers::s_int;
 use occmap::Result;
 use std::path::PathBuf;
 

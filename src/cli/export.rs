@@ -2,7 +2,8 @@
 
 use super::args::parse_slice;
 use clap::Args;
-use occmap::job::{layer_text, s_int, save_map, SaveOptions};
+use occmap::job::{layer_text, save_map, SaveOptions};
+use occmap::numbers::s_int;
 use occmap::Result;
 use std::path::PathBuf;
 

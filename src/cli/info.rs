@@ -67,11 +67,11 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 "  OctoMap .bt     id {}, resolution {} m",
                 i.id, i.resolution
             );
-            println!("  nodes           {}", job::s_int(i.nodes));
+            println!("  nodes           {}", occmap::numbers::s_int(i.nodes));
             println!(
                 "  leaves          {} occupied, {} free",
-                job::s_int(i.occupied_leaves),
-                job::s_int(i.free_leaves)
+                occmap::numbers::s_int(i.occupied_leaves),
+                occmap::numbers::s_int(i.free_leaves)
             );
             println!(
                 "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
@@ -81,8 +81,8 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 Some(_) => println!("  as an occmap map:"),
                 None => println!(
                     "  as an occmap map: not expanded ({} cells, over {}; set OCCMAP_MAX_CELLS to expand it)",
-                    job::s_int(i.occupied_cells.saturating_add(i.free_cells)),
-                    job::s_int(occmap::limits::Limit::Cells.value())
+                    occmap::numbers::s_int(i.occupied_cells.saturating_add(i.free_cells)),
+                    occmap::numbers::s_int(occmap::limits::Limit::Cells.value())
                 ),
             }
         }
@@ -90,9 +90,9 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
             println!(
                 "  nodes           {} ({} inner, {} leaves)",
-                job::s_int(t.nodes),
-                job::s_int(t.inner_nodes),
-                job::s_int(t.leaves.len() as u64)
+                occmap::numbers::s_int(t.nodes),
+                occmap::numbers::s_int(t.inner_nodes),
+                occmap::numbers::s_int(t.leaves.len() as u64)
             );
             println!("  as an occmap map:");
         }
@@ -106,13 +106,22 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         println!("  resolution      {} m, {dims}", s.resolution);
         println!(
             "  bricks          {} of {} cells each",
-            job::s_int(s.bricks as u64),
-            job::s_int(s.cells_per_brick as u64)
+            occmap::numbers::s_int(s.bricks as u64),
+            occmap::numbers::s_int(s.cells_per_brick as u64)
         );
-        println!("  known cells     {}", job::s_int(s.known_cells));
-        println!("  occupied cells  {}", job::s_int(s.occupied_cells));
-        println!("  free cells      {}", job::s_int(s.free_cells));
-        println!("  memory          {} bytes", job::s_int(s.memory_bytes));
+        println!(
+            "  known cells     {}",
+            occmap::numbers::s_int(s.known_cells)
+        );
+        println!(
+            "  occupied cells  {}",
+            occmap::numbers::s_int(s.occupied_cells)
+        );
+        println!("  free cells      {}", occmap::numbers::s_int(s.free_cells));
+        println!(
+            "  memory          {} bytes",
+            occmap::numbers::s_int(s.memory_bytes)
+        );
         match (s.bounds_min, s.bounds_max) {
             (Some(lo), Some(hi)) => println!(
                 "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
@@ -138,8 +147,8 @@ fn gpu_info(json: bool) -> Result<i32> {
             println!("  driver        {}", a.driver);
             println!(
                 "  limits        storage binding {} B, buffer {} B, {} workgroups per dimension, {} invocations per workgroup",
-                job::s_int(a.max_storage_buffer_binding_size),
-                job::s_int(a.max_buffer_size),
+                occmap::numbers::s_int(a.max_storage_buffer_binding_size),
+                occmap::numbers::s_int(a.max_buffer_size),
                 a.max_compute_workgroups_per_dimension,
                 a.max_compute_invocations_per_workgroup
             );

@@ -112,10 +112,10 @@ pub fn run(a: MapArgs) -> Result<i32> {
             "stats": run.stats,
             "map": job::summary_json(&run.map.summary()),
             "backend": run.backend,
-            "seconds": job::round_to(run.elapsed.as_secs_f64(), 3),
+            "seconds": occmap::numbers::round_to(run.elapsed.as_secs_f64(), 3),
             "rays_per_second": run.rays_per_second().round(),
-            "prepare_seconds": job::round_to(run.times.prepare_seconds, 3),
-            "engine_seconds": job::round_to(run.times.engine_seconds, 3),
+            "prepare_seconds": occmap::numbers::round_to(run.times.prepare_seconds, 3),
+            "engine_seconds": occmap::numbers::round_to(run.times.engine_seconds, 3),
             "peak_rss_bytes": job::peak_rss_bytes(),
             "skipped_readings": skipped.len(),
         }));
@@ -124,7 +124,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         if !skipped.is_empty() {
             println!(
                 "skipped {}",
-                job::count(skipped.len() as u64, "bad reading")
+                occmap::numbers::count(skipped.len() as u64, "bad reading")
             );
         }
         for (what, p) in [
@@ -178,7 +178,7 @@ fn read_inputs(
     if !skipped.is_empty() {
         runner.note(&format!(
             "occmap: skipped {} (--skip-bad); the first:",
-            job::count(skipped.len() as u64, "bad reading")
+            occmap::numbers::count(skipped.len() as u64, "bad reading")
         ));
         for e in skipped.iter().take(5) {
             runner.note(&format!("  {e}"));

@@ -3,9 +3,9 @@
 //! `graph2tree` reads it) or a directory of PCD files with VIEWPOINT.
 
 use clap::Args;
-use occmap::input::{load_input, InputFormat, InputOptions, Measurement};
+use occmap::input::{load_input, InputFormat, InputOptions};
 use occmap::io::carmen::write_carmen;
-use occmap::job;
+use occmap::measurement::Measurement;
 use occmap::sensor::LaserScan;
 use occmap::sensor::PointCloud;
 use occmap::sim::{is_3d_scene, Scene3d};
@@ -40,8 +40,8 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
     let rays: usize = scans.iter().map(|s| s.ranges.len()).sum();
     println!(
         "simulated {}, {} -> {}",
-        job::count(scans.len() as u64, "scan"),
-        job::count(rays as u64, "beam"),
+        occmap::numbers::count(scans.len() as u64, "scan"),
+        occmap::numbers::count(rays as u64, "beam"),
         a.output.display()
     );
     Ok(0)
@@ -106,9 +106,9 @@ fn run_3d(scene: &Scene3d, out: &Path) -> Result<i32> {
     let points: usize = clouds.iter().map(|c| c.points.len()).sum();
     println!(
         "simulated {} scans, {} readings, {} hits (no-returns left out) -> {}",
-        job::s_int(clouds.len() as u64),
-        job::s_int(readings as u64),
-        job::s_int(points as u64),
+        occmap::numbers::s_int(clouds.len() as u64),
+        occmap::numbers::s_int(readings as u64),
+        occmap::numbers::s_int(points as u64),
         out.display()
     );
     Ok(0)

@@ -5,17 +5,16 @@
 
 mod detect;
 mod frame;
-mod measurement;
 mod read;
 
 pub use detect::{detect_format, input_dims, map_dims, InputFormat};
 pub use frame::{CloudFrame, Up};
-pub use measurement::{dims_of, Measurement};
 pub use read::count_measurements;
 
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
 use crate::io::carmen::PoseSource;
+use crate::measurement::Measurement;
 use std::path::Path;
 
 /// Options for reading scan inputs.

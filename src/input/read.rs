@@ -4,10 +4,11 @@
 
 use super::detect::{InputFormat, Source};
 use super::frame::upright;
-use super::{InputOptions, LoadReport, Measurement};
+use super::{InputOptions, LoadReport};
 use crate::error::{Error, Result};
 use crate::io::carmen::{self, CarmenOptions};
 use crate::io::{depth, graph, pcd, ply};
+use crate::measurement::Measurement;
 use crate::sensor::PointCloud;
 use crate::sim::{self, Scene, Scene3d};
 use std::path::Path;

@@ -102,7 +102,7 @@ pub fn encode_npy(
     let r = map.config.resolution;
     let meta = serde_json::json!({
         "resolution": r,
-        "origin": lo.map(|v| crate::job::round_to(v as f64 * r, 9)),
+        "origin": lo.map(|v| crate::numbers::round_to(v as f64 * r, 9)),
         "axes": if flat { "yx" } else { "zyx" },
         "values": match values { NpyValues::Probability => "probability", NpyValues::LogOdds => "log-odds (nats)" },
         "unknown": "NaN",

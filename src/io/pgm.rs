@@ -118,8 +118,8 @@ pub fn map_server_yaml(image: &str, resolution: f64, origin: [f64; 3]) -> String
         "image: {image}\nresolution: {resolution}\norigin: [{}, {}, {}]\nnegate: 0\noccupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\nmode: trinary\n",
         // Cell corners are multiples of the resolution: no float noise
         // such as -19.900000000000002.
-        crate::job::round_to(origin[0], 9),
-        crate::job::round_to(origin[1], 9),
-        crate::job::round_to(origin[2], 9)
+        crate::numbers::round_to(origin[0], 9),
+        crate::numbers::round_to(origin[1], 9),
+        crate::numbers::round_to(origin[2], 9)
     )
 }

@@ -3,8 +3,8 @@
 //! of N runs, with rays/s, cell updates/s, memory per cell and ratios.
 
 use occmap::gpu::GpuContext;
-use occmap::input::Measurement;
 use occmap::job::{self, MapRun};
+use occmap::measurement::Measurement;
 use occmap::{Backend, Error, MapConfig, Mapper, Result};
 use std::path::Path;
 use std::sync::Arc;
@@ -48,9 +48,9 @@ impl BenchReport {
         let mut s = format!(
             "input {}: {} scans, {} rays, {} cell updates; resolution {} m, {}, best of {}\n",
             self.input,
-            job::s_int(self.scans),
-            job::s_int(self.rays),
-            job::s_int(self.cell_updates),
+            occmap::numbers::s_int(self.scans),
+            occmap::numbers::s_int(self.rays),
+            occmap::numbers::s_int(self.cell_updates),
             self.resolution,
             self.policy,
             self.repeats
@@ -78,7 +78,7 @@ impl BenchReport {
                 r.engine_seconds,
                 r.rays_per_second / 1e6,
                 r.cell_updates_per_second / 1e6,
-                job::s_int(r.known_cells),
+                occmap::numbers::s_int(r.known_cells),
                 r.bytes_per_known_cell,
                 ratio(r.vs_cpu1),
                 ratio(r.vs_octomap),

@@ -21,11 +21,14 @@ pub fn run(args: BenchArgs) -> Result<i32> {
             let scans = occmap::sim::simulate(&scene)?;
             (
                 format!("embedded scene `{}`", scene.name),
-                scans.into_iter().map(input::Measurement::Laser).collect(),
+                scans
+                    .into_iter()
+                    .map(occmap::measurement::Measurement::Laser)
+                    .collect(),
             )
         }
     };
-    let config = map_config(&args.map, input::dims_of(&scans))?;
+    let config = map_config(&args.map, occmap::measurement::dims_of(&scans))?;
     let report = measure::run(
         &name,
         &config,

@@ -4,7 +4,7 @@
 //! a note in the report, not an error.
 
 use super::measure::BenchRow;
-use occmap::input::Measurement;
+use occmap::measurement::Measurement;
 use occmap::ray::RayKind;
 use occmap::MapConfig;
 use std::path::Path;

@@ -1,4 +1,5 @@
-//! One measurement at one pose, of any sensor, and its rays.
+//! One measurement at one pose, of any sensor (what readers and the
+//! simulator produce), and its rays.
 
 use crate::config::{Dims, MapConfig};
 use crate::error::Result;
