@@ -1,3 +1,5 @@
+// Long: the map run, the map-file facts and saving in every format are the three jobs the CLI and
+// Python share.
 //! The jobs the CLI runs, as library functions: map measurements and time it.
 //! Reading inputs is [`crate::input`].
 

@@ -1,3 +1,5 @@
+// Long: the reader, the writer and the tree expansion of one format, kept beside each other
+// because they must agree.
 //! OctoMap's binary octree, `.bt` (`OcTree::writeBinary` / `readBinary`).
 //!
 //! The file is a text header, then the tree depth first:

@@ -1,3 +1,5 @@
+// Long: two line kinds (FLASER, ROBOTLASER1), their field-by-field checks and the writer are one
+// format.
 //! CARMEN laser logs: `FLASER` (old front laser, fixed 180° geometry) and
 //! `ROBOTLASER1` (general geometry) lines. Other line types (ODOM, PARAM,
 //! NEFF, ...), blank lines and `#` comments are skipped.

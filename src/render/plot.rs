@@ -1,3 +1,4 @@
+// Long: text, lines and the legend share the pixel helpers; splitting them would only add imports.
 //! Small line plots drawn straight into an [`RgbImage`]: a frame, "nice"
 //! ticks with labels, axis labels, a title and a legend. Enough for the
 //! teaching pictures (`one_d`), without a plotting library.

@@ -1,3 +1,5 @@
+// Long: the 2D scene format is one TOML table per section, each checked field by field with its
+// location.
 //! Scene files: a 2D world and a laser run through it, as readable TOML.
 //!
 //! ```toml

@@ -1,3 +1,5 @@
+// Long: the 3D scene format is one TOML table per section, each checked field by field with its
+// location.
 //! 3D scene files: solid boxes, upright cylinders and planes, a 6-DoF
 //! trajectory, and one 3D sensor (a spinning lidar or a depth camera). The
 //! format is in `scenes/README.md`; a file is a 3D scene when it has a

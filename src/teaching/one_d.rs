@@ -1,3 +1,4 @@
+// Long: the model, its pictures and its CSV are one worked example, read top to bottom.
 //! The 1-D teaching case: a range sensor at 0 looks along a line at one
 //! obstacle at distance `x`; the line from 0 to `d` is cut into cells of size
 //! `c`; the sensor reads z ~ N(x, σ). After each reading every cell's P(m^O)
