@@ -1,4 +1,4 @@
-//! Map queries in world coordinates (src/query.rs) and `occmap query`, on
+//! Map queries in world coordinates (src/map/query.rs) and `occmap query`, on
 //! the Intel lab (tests/data/2d/intel.gfs.log at 5 cm, no-returns ignored)
 //! and on small maps built by hand.
 
