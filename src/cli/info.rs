@@ -2,9 +2,12 @@
 
 use super::output::print_json;
 use clap::Args;
+use occmap::io::bt::BtTree;
+use occmap::io::ot::OtTree;
 use occmap::job;
-use occmap::{Error, Result};
-use std::path::PathBuf;
+use occmap::map::MapSummary;
+use occmap::{Error, Map, Result};
+use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
@@ -25,29 +28,10 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         return gpu_info(json);
     }
     let path = map.expect("clap requires MAP unless --gpu");
-    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    // A .bt: OctoMap's own counts first, then the map it expands to.
-    let bt = if occmap::io::bt::is_bt(&bytes) {
-        Some(occmap::io::bt::decode_bt(&bytes, &path)?)
-    } else {
-        None
-    };
-    // A .ot: its node counts, then the map.
-    let ot = if occmap::io::ot::is_ot(&bytes) {
-        Some(occmap::io::ot::decode_ot(&bytes, &path)?)
-    } else {
-        None
-    };
-    // A tree too large to expand is still reported: its own facts, no map.
-    let m = match (&bt, &ot) {
-        (Some(t), _) if !t.expands() => None,
-        (Some(t), _) => Some(t.to_map(&path)?),
-        (_, Some(t)) => Some(t.to_map(&path)?),
-        _ => Some(occmap::io::read_map(&path)?),
-    };
-    let s = m.as_ref().map(|m| m.summary());
+    let f = read(&path)?;
+    let s = f.map.as_ref().map(|m| m.summary());
     if json {
-        let v = match &ot {
+        let v = match &f.ot {
             Some(t) => serde_json::json!({
                 "format": "ot",
                 "resolution": t.resolution,
@@ -56,81 +40,122 @@ pub fn run(a: InfoArgs) -> Result<i32> {
                 "leaves": t.leaves.len(),
                 "map": s.as_ref().map(job::summary_json),
             }),
-            None => job::info_json(m.as_ref(), bt.as_ref().map(|t| &t.info)),
+            None => job::info_json(f.map.as_ref(), f.bt.as_ref().map(|t| &t.info)),
         };
         print_json(&v);
-    } else {
-        println!("{}", path.display());
-        if let Some(t) = &bt {
-            let i = &t.info;
-            println!(
-                "  OctoMap .bt     id {}, resolution {} m",
-                i.id, i.resolution
-            );
-            println!("  nodes           {}", occmap::numbers::s_int(i.nodes));
-            println!(
-                "  leaves          {} occupied, {} free",
-                occmap::numbers::s_int(i.occupied_leaves),
-                occmap::numbers::s_int(i.free_leaves)
-            );
-            println!(
-                "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
-                i.occupied_volume_m3, i.free_volume_m3
-            );
-            match &s {
-                Some(_) => println!("  as an occmap map:"),
-                None => println!(
-                    "  as an occmap map: not expanded ({} cells, over {}; set OCCMAP_MAX_CELLS to expand it)",
-                    occmap::numbers::s_int(i.occupied_cells.saturating_add(i.free_cells)),
-                    occmap::numbers::s_int(occmap::limits::Limit::Cells.value())
-                ),
-            }
-        }
-        if let Some(t) = &ot {
-            println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
-            println!(
-                "  nodes           {} ({} inner, {} leaves)",
-                occmap::numbers::s_int(t.nodes),
-                occmap::numbers::s_int(t.inner_nodes),
-                occmap::numbers::s_int(t.leaves.len() as u64)
-            );
-            println!("  as an occmap map:");
-        }
-        let Some(s) = s else {
-            return Ok(0);
-        };
-        let dims = match s.dims {
-            occmap::Dims::Two => "2D",
-            occmap::Dims::Three => "3D",
-        };
-        println!("  resolution      {} m, {dims}", s.resolution);
-        println!(
-            "  bricks          {} of {} cells each",
-            occmap::numbers::s_int(s.bricks as u64),
-            occmap::numbers::s_int(s.cells_per_brick as u64)
-        );
-        println!(
-            "  known cells     {}",
-            occmap::numbers::s_int(s.known_cells)
-        );
-        println!(
-            "  occupied cells  {}",
-            occmap::numbers::s_int(s.occupied_cells)
-        );
-        println!("  free cells      {}", occmap::numbers::s_int(s.free_cells));
-        println!(
-            "  memory          {} bytes",
-            occmap::numbers::s_int(s.memory_bytes)
-        );
-        match (s.bounds_min, s.bounds_max) {
-            (Some(lo), Some(hi)) => println!(
-                "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
-                lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
-            ),
-            _ => println!("  bounds          (empty map)"),
-        }
+        return Ok(0);
+    }
+    println!("{}", path.display());
+    if let Some(t) = &f.bt {
+        print_bt(t, s.is_some());
+    }
+    if let Some(t) = &f.ot {
+        print_ot(t);
+    }
+    if let Some(s) = &s {
+        print_summary(s);
     }
     Ok(0)
+}
+
+/// A map file as `info` reports it: OctoMap's own facts for a tree, and
+/// the map it expands to (none for a `.bt` too large to expand).
+struct Facts {
+    bt: Option<BtTree>,
+    ot: Option<OtTree>,
+    map: Option<Map>,
+}
+
+fn read(path: &Path) -> Result<Facts> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bt = if occmap::io::bt::is_bt(&bytes) {
+        Some(occmap::io::bt::decode_bt(&bytes, path)?)
+    } else {
+        None
+    };
+    let ot = if occmap::io::ot::is_ot(&bytes) {
+        Some(occmap::io::ot::decode_ot(&bytes, path)?)
+    } else {
+        None
+    };
+    let map = match (&bt, &ot) {
+        (Some(t), _) if !t.expands() => None,
+        (Some(t), _) => Some(t.to_map(path)?),
+        (_, Some(t)) => Some(t.to_map(path)?),
+        _ => Some(occmap::io::read_map(path)?),
+    };
+    Ok(Facts { bt, ot, map })
+}
+
+fn print_bt(t: &BtTree, expanded: bool) {
+    let i = &t.info;
+    println!(
+        "  OctoMap .bt     id {}, resolution {} m",
+        i.id, i.resolution
+    );
+    println!("  nodes           {}", occmap::numbers::s_int(i.nodes));
+    println!(
+        "  leaves          {} occupied, {} free",
+        occmap::numbers::s_int(i.occupied_leaves),
+        occmap::numbers::s_int(i.free_leaves)
+    );
+    println!(
+        "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
+        i.occupied_volume_m3, i.free_volume_m3
+    );
+    if expanded {
+        println!("  as an occmap map:");
+    } else {
+        println!(
+                "  as an occmap map: not expanded ({} cells, over {}; set OCCMAP_MAX_CELLS to expand it)",
+                occmap::numbers::s_int(i.occupied_cells.saturating_add(i.free_cells)),
+                occmap::numbers::s_int(occmap::limits::Limit::Cells.value())
+            );
+    }
+}
+
+fn print_ot(t: &OtTree) {
+    println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
+    println!(
+        "  nodes           {} ({} inner, {} leaves)",
+        occmap::numbers::s_int(t.nodes),
+        occmap::numbers::s_int(t.inner_nodes),
+        occmap::numbers::s_int(t.leaves.len() as u64)
+    );
+    println!("  as an occmap map:");
+}
+
+fn print_summary(s: &MapSummary) {
+    let dims = match s.dims {
+        occmap::Dims::Two => "2D",
+        occmap::Dims::Three => "3D",
+    };
+    println!("  resolution      {} m, {dims}", s.resolution);
+    println!(
+        "  bricks          {} of {} cells each",
+        occmap::numbers::s_int(s.bricks as u64),
+        occmap::numbers::s_int(s.cells_per_brick as u64)
+    );
+    println!(
+        "  known cells     {}",
+        occmap::numbers::s_int(s.known_cells)
+    );
+    println!(
+        "  occupied cells  {}",
+        occmap::numbers::s_int(s.occupied_cells)
+    );
+    println!("  free cells      {}", occmap::numbers::s_int(s.free_cells));
+    println!(
+        "  memory          {} bytes",
+        occmap::numbers::s_int(s.memory_bytes)
+    );
+    match (s.bounds_min, s.bounds_max) {
+        (Some(lo), Some(hi)) => println!(
+            "  bounds          [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] m",
+            lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
+        ),
+        _ => println!("  bounds          (empty map)"),
+    }
 }
 
 fn gpu_info(json: bool) -> Result<i32> {
