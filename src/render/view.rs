@@ -78,7 +78,7 @@ fn split_axis(s: &str, example: &str) -> std::result::Result<(Axis, String), Str
         .split_once('=')
         .ok_or_else(|| format!("`{s}`: expected {example}"))?;
     let axis = crate::choice::parse_choice::<Axis>("axis", a.trim())
-        .map_err(|e| format!("{e}; expected {example}"))?;
+        .map_err(|_| format!("`{a}` is not an axis (expected x, y or z); expected {example}"))?;
     Ok((axis, rest.to_string()))
 }
 
