@@ -8,7 +8,7 @@ use occmap::input::{self, InputOptions, LoadReport};
 use occmap::io::depth::DepthOptions;
 use occmap::job::{self, MapRun};
 use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
-use occmap::{Dims, MapConfig, Mapper, Result};
+use occmap::{Dims, Map, MapConfig, Mapper, Result};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -67,46 +67,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     // A 3D map's picture: the layer at the first sensor's height.
     let slice_z = runner.first_origin().map(|o| o.z);
     let run = runner.finish()?;
-    // Every output is made before any is written: one that cannot be made
-    // (a map OctoMap cannot hold, an empty picture) leaves no file behind.
-    let tree = |p: &Option<PathBuf>, encode: fn(&occmap::Map) -> Result<Vec<u8>>| {
-        p.as_ref()
-            .map(|p| encode(&run.map).map_err(|e| occmap::Error::write(p, e)))
-            .transpose()
-    };
-    let bt_bytes = tree(&bt, occmap::io::bt::encode_bt)?;
-    let ot_bytes = tree(&ot, occmap::io::ot::encode_ot)?;
-    let pic = png
-        .as_ref()
-        .map(|_| {
-            let view = match slice_z.filter(|_| config.dims == Dims::Three) {
-                Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
-                None => View::Auto,
-            };
-            let opts = RenderOptions {
-                view,
-                ..Default::default()
-            };
-            picture(&run.map, &opts)
-        })
-        .transpose()?;
-    if let Some(out) = &output {
-        occmap::io::write_atomic(out, &occmap::io::occ::encode_occ(&run.map))?;
-    }
-    for (p, bytes) in [(&bt, bt_bytes), (&ot, ot_bytes)] {
-        if let (Some(p), Some(bytes)) = (p, bytes) {
-            occmap::io::write_atomic(p, &bytes)?;
-        }
-    }
-    if let (Some(p), Some(pic)) = (&png, pic) {
-        write_picture(&pic, p)?;
-        if config.dims == Dims::Three {
-            eprintln!(
-                "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
-                pic.caption
-            );
-        }
-    }
+    write_outputs(&run.map, slice_z, &output, &bt, &ot, &png)?;
     if json {
         print_json(&serde_json::json!({
             "stats": run.stats,
@@ -119,26 +80,80 @@ pub fn run(a: MapArgs) -> Result<i32> {
             "peak_rss_bytes": job::peak_rss_bytes(),
             "skipped_readings": skipped.len(),
         }));
-    } else {
-        println!("{}", run.summary_line());
-        if !skipped.is_empty() {
-            println!(
-                "skipped {}",
-                occmap::numbers::count(skipped.len() as u64, "bad reading")
-            );
-        }
-        for (what, p) in [
-            ("map", &output),
-            ("OctoMap tree", &bt),
-            ("OctoMap full tree", &ot),
-            ("picture", &png),
-        ] {
-            if let Some(p) = p {
-                println!("wrote {what} {}", p.display());
-            }
+        return Ok(0);
+    }
+    println!("{}", run.summary_line());
+    if !skipped.is_empty() {
+        println!(
+            "skipped {}",
+            occmap::numbers::count(skipped.len() as u64, "bad reading")
+        );
+    }
+    for (what, p) in [
+        ("map", &output),
+        ("OctoMap tree", &bt),
+        ("OctoMap full tree", &ot),
+        ("picture", &png),
+    ] {
+        if let Some(p) = p {
+            println!("wrote {what} {}", p.display());
         }
     }
     Ok(0)
+}
+
+/// The outputs asked for. Every output is made before any is written: one
+/// that cannot be made (a map OctoMap cannot hold, an empty picture) leaves
+/// no file behind. A 3D map's picture is the layer at `slice_z`, the first
+/// sensor's height.
+fn write_outputs(
+    map: &Map,
+    slice_z: Option<f64>,
+    occ: &Option<PathBuf>,
+    bt: &Option<PathBuf>,
+    ot: &Option<PathBuf>,
+    png: &Option<PathBuf>,
+) -> Result<()> {
+    let tree = |p: &Option<PathBuf>, encode: fn(&Map) -> Result<Vec<u8>>| {
+        p.as_ref()
+            .map(|p| encode(map).map_err(|e| occmap::Error::write(p, e)))
+            .transpose()
+    };
+    let bt_bytes = tree(bt, occmap::io::bt::encode_bt)?;
+    let ot_bytes = tree(ot, occmap::io::ot::encode_ot)?;
+    let three = map.config.dims == Dims::Three;
+    let pic = png
+        .as_ref()
+        .map(|_| {
+            let view = match slice_z.filter(|_| three) {
+                Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
+                None => View::Auto,
+            };
+            let opts = RenderOptions {
+                view,
+                ..Default::default()
+            };
+            picture(map, &opts)
+        })
+        .transpose()?;
+    if let Some(out) = occ {
+        occmap::io::write_atomic(out, &occmap::io::occ::encode_occ(map))?;
+    }
+    for (p, bytes) in [(bt, bt_bytes), (ot, ot_bytes)] {
+        if let (Some(p), Some(bytes)) = (p, bytes) {
+            occmap::io::write_atomic(p, &bytes)?;
+        }
+    }
+    if let (Some(p), Some(pic)) = (png, pic) {
+        write_picture(&pic, p)?;
+        if three {
+            eprintln!(
+                "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
+                pic.caption
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Every input into the runner's map, in order; the readings skipped
