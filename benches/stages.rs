@@ -18,7 +18,7 @@ use occmap::engine::cpu::CpuEngine;
 use occmap::engine::twin::TwinEngine;
 use occmap::engine::Engine;
 use occmap::fixed::FRAC_BITS;
-use occmap::job::Measurement;
+use occmap::measurement::Measurement;
 use occmap::ray::{prepare, Prepared};
 use occmap::sim::Scene3d;
 use occmap::{Dims, MapConfig, Mapper, Scan};

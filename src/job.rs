@@ -1,11 +1,14 @@
+// Long: the map run, the map-file facts and saving in every format are the three jobs the CLI and
+// Python share.
 //! The jobs the CLI runs, as library functions: map measurements and time it.
-//! Reading inputs is [`crate::input`]; its names are re-exported here.
-
-pub use crate::input::*;
+//! Reading inputs is [`crate::input`].
 
 use crate::error::{num, Error, Result};
+use crate::input::{in_file, map_dims, pose_reach, stream_input, InputOptions};
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper, MapperStats, MapperTimes};
+use crate::measurement::Measurement;
+use crate::numbers::{count, round_to, s_int};
 use crate::ray::Scan;
 use crate::sensor::LaserScan;
 use crate::{Dims, MapConfig};
@@ -15,8 +18,11 @@ use std::time::{Duration, Instant};
 /// What a mapping run did.
 #[derive(Clone, Debug)]
 pub struct MapRun {
+    /// The map built.
     pub map: Map,
+    /// What went into it.
     pub stats: MapperStats,
+    /// The engine that built it, in words.
     pub backend: String,
     /// Wall time of the mapping itself (rays to finished map), without I/O.
     pub elapsed: Duration,
@@ -33,6 +39,7 @@ pub fn peak_rss_bytes() -> Option<u64> {
 }
 
 impl MapRun {
+    /// Rays mapped per second of `elapsed`.
     pub fn rays_per_second(&self) -> f64 {
         self.stats.rays as f64 / self.elapsed.as_secs_f64().max(1e-9)
     }
@@ -56,43 +63,10 @@ impl MapRun {
     }
 }
 
-/// 1234567 -> "1,234,567".
-pub fn s_int(v: u64) -> String {
-    let s = v.to_string();
-    let mut out = String::new();
-    for (i, c) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
-}
-
-/// "1 scan", "2 scans", "1,234 cells": a count with its noun.
-pub fn count(n: u64, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{} {noun}s", s_int(n))
-    }
-}
-
-/// `v` rounded to `digits` decimals, for output meant for people and
-/// scripts alike: 50.050000000000004 -> 50.05, -19.900000000000002 -> -19.9.
-pub fn round_to(v: f64, digits: i32) -> f64 {
-    let f = 10f64.powi(digits);
-    let r = (v * f).round() / f;
-    if r == 0.0 {
-        0.0
-    } else {
-        r
-    }
-}
-
 /// What [`map_files`] did: the run, and what reading the inputs reported.
 #[derive(Debug)]
 pub struct FilesRun {
+    /// The mapping run.
     pub run: MapRun,
     /// Readings skipped under `skip_bad`, with their errors.
     pub skipped: Vec<Error>,
@@ -112,11 +86,7 @@ pub fn map_files(
     opts: &InputOptions,
 ) -> Result<FilesRun> {
     config.validate()?;
-    let dims = if paths.iter().any(|p| input_dims(p, opts) == Dims::Three) {
-        Dims::Three
-    } else {
-        Dims::Two
-    };
+    let dims = map_dims(paths, opts);
     let config = MapConfig {
         dims,
         ..config.clone()
@@ -149,7 +119,9 @@ pub fn map_files(
 /// when the file is a `.bt`.
 #[derive(Clone, Debug)]
 pub struct MapFile {
+    /// The map.
     pub map: Map,
+    /// OctoMap's own facts, for a `.bt`.
     pub bt: Option<crate::io::bt::BtInfo>,
 }
 
@@ -398,6 +370,7 @@ impl Runner {
         }
     }
 
+    /// The configuration of the map being built.
     pub fn config(&self) -> &MapConfig {
         &self.config
     }

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! occmap: occupancy grid mapping with known poses, on the GPU (WGSL through
 //! wgpu) and on the CPU, with bit-exact parity between the two.
 //!
@@ -8,15 +9,9 @@
 //! `shaders/` and a CPU twin of the same name in `cpu/`; `engine` has the
 //! pipeline and its two executors.
 
-pub mod bench;
-mod bench_octomap;
-pub mod compare;
+pub mod choice;
 pub mod config;
-pub mod cpu;
-pub mod engine;
 pub mod error;
-pub mod estimate;
-pub mod fixed;
 pub mod gpu;
 pub mod input;
 pub mod io;
@@ -24,21 +19,37 @@ pub mod job;
 pub mod key;
 pub mod limits;
 pub mod map;
-pub mod mapper;
-pub mod one_d;
-pub mod prob;
-pub mod progress;
-pub mod query;
-pub mod ray;
+pub mod measurement;
+pub mod numbers;
+mod progress;
 pub mod render;
-pub mod sensor;
 pub mod sim;
+pub mod teaching;
+
+// The engine's inside: public so that the parity, layout and fuzz tests can
+// drive each stage and executor directly, hidden from the API docs.
+#[doc(hidden)]
+pub mod cpu;
+#[doc(hidden)]
+pub mod engine;
+#[doc(hidden)]
+pub mod fixed;
+#[doc(hidden)]
 pub mod stage;
 
-pub use compare::{compare, compare_classes, ClassDiff, MapDiff};
+// Part of the API but not yet documented item by item: allowed until they
+// are.
+#[allow(missing_docs)]
+pub mod mapper;
+#[allow(missing_docs)]
+pub mod ray;
+#[allow(missing_docs)]
+pub mod sensor;
+
 pub use config::{Dims, MapConfig, Policy, SensorModel};
 pub use error::{Error, Result};
+pub use map::compare::{compare, compare_classes, ClassDiff, MapDiff};
+pub use map::query::{Bounds, PointInfo, RayHit};
 pub use map::{CellState, Map};
 pub use mapper::{Backend, Mapper, MapperStats, MapperTimes};
-pub use query::{Bounds, PointInfo, RayHit};
 pub use ray::{Ray, RayKind, Scan};

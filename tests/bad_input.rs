@@ -38,13 +38,7 @@ fn flaser(x: f64, theta: f64, r: &str) -> String {
 }
 
 fn both(config: &MapConfig, scans: &[Scan]) -> Map {
-    let cpu = common::build(config, scans, false);
-    let gpu = common::build(config, scans, true);
-    let d = occmap::compare(&cpu, &gpu);
-    assert!(d.is_exact(), "GPU and CPU maps differ: {d:?}");
-    let d = occmap::compare(&gpu, &cpu);
-    assert!(d.is_exact(), "GPU and CPU maps differ: {d:?}");
-    cpu
+    common::assert_parity(config, scans, 1, "GPU and CPU")
 }
 
 #[test]
@@ -235,7 +229,7 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     // The library backstop: a mapper never gets such a scan silently.
     let config = MapConfig::default();
     let mut runner = occmap::job::Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
-    let far = occmap::job::Measurement::Laser(LaserScan {
+    let far = occmap::measurement::Measurement::Laser(LaserScan {
         pose: Pose2::new(1e12, 0.0, 0.0),
         angle_min: 0.0,
         angle_increment: 0.1,

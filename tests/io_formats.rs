@@ -2,8 +2,10 @@
 //! (.gfs.log, .clf.bz2), OctoMap scan graphs and logs, PCD, PLY, depth image
 //! directories, map_server PGM+YAML and .npy. Bad inputs are generated here.
 
+use occmap::input::{self, InputFormat, InputOptions};
 use occmap::io::{carmen, depth, graph, npy, pcd, pgm, ply};
-use occmap::job::{self, InputFormat, InputOptions, Measurement};
+use occmap::job;
+use occmap::measurement::Measurement;
 use occmap::{Backend, CellState, Error, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -26,8 +28,8 @@ fn write(name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
     p
 }
 
-fn load(path: &Path, opts: &InputOptions) -> occmap::Result<job::Loaded> {
-    job::load_input(path, opts)
+fn load(path: &Path, opts: &InputOptions) -> occmap::Result<input::Loaded> {
+    input::load_input(path, opts)
 }
 
 /// The error text of a load that must fail with an input error; it must
@@ -190,7 +192,11 @@ fn carmen_bad_input_names_file_and_line() {
             },
         )
         .unwrap();
-        assert_eq!((l.measurements.len(), l.skipped.len()), (1, 1), "{name}");
+        assert_eq!(
+            (l.measurements.len(), l.report.skipped.len()),
+            (1, 1),
+            "{name}"
+        );
     }
     // Empty file; binary file as text; binary file forced to CARMEN.
     let e = load_err(&write("empty.log", ""), &opts);
@@ -325,7 +331,7 @@ fn octomap_scan_graph_and_log() {
         },
     )
     .unwrap();
-    assert_eq!(l.skipped.len(), 3);
+    assert_eq!(l.report.skipped.len(), 3);
     assert_eq!(l.measurements.len(), 1);
 }
 
@@ -444,7 +450,7 @@ fn pcd_ascii_and_binary_with_viewpoint() {
         },
     )
     .unwrap();
-    assert_eq!((l.measurements.len(), l.skipped.len()), (2, 1));
+    assert_eq!((l.measurements.len(), l.report.skipped.len()), (2, 1));
     let Measurement::Cloud(b) = &l.measurements[1] else {
         panic!()
     };
@@ -547,7 +553,7 @@ fn depth_frames_synthetic_and_bad_bit_depth() {
         },
     )
     .unwrap();
-    assert_eq!((l.measurements.len(), l.skipped.len()), (1, 1));
+    assert_eq!((l.measurements.len(), l.report.skipped.len()), (1, 1));
 }
 
 #[test]
@@ -557,12 +563,15 @@ fn rgbd_studyroom_maps_to_a_room() {
             stride: 4,
             ..Default::default()
         },
-        up: occmap::job::Up::Y,
+        up: occmap::input::Up::Y,
         ..Default::default()
     };
     let l = load(&data("3d/rgbd_studyroom"), &opts).unwrap();
     assert_eq!(l.measurements.len(), 5);
-    assert_eq!(job::dims_of(&l.measurements), occmap::Dims::Three);
+    assert_eq!(
+        occmap::measurement::dims_of(&l.measurements),
+        occmap::Dims::Three
+    );
     let run =
         job::map_measurements(&MapConfig::new_3d(0.05), Backend::Cpu, &l.measurements).unwrap();
     let s = run.map.summary();
@@ -717,10 +726,7 @@ fn carmen_pose_conventions() {
     let line = flaser(3, "1.0 2.0 0.5");
     let p = write("poses.log", &line);
     let odom = InputOptions {
-        carmen: carmen::CarmenOptions {
-            pose: carmen::PoseSource::Odometry,
-            ..Default::default()
-        },
+        pose: carmen::PoseSource::Odometry,
         ..Default::default()
     };
     let Measurement::Laser(l) = &load(&p, &odom).unwrap().measurements[0] else {
@@ -735,41 +741,86 @@ fn carmen_pose_conventions() {
     assert_eq!(l.range_max, carmen::SICK_NO_RETURN);
 }
 
+/// Where to cut a file of `len` bytes: every length up to 400, then 200
+/// spread over the rest, and the last 64 (a file that ends a few bytes
+/// early is the likeliest damage).
+fn cuts(len: usize) -> Vec<usize> {
+    let mut c: Vec<usize> = (0..len.min(400)).collect();
+    c.extend((0..200).map(|i| 400 + i * len.saturating_sub(400) / 200));
+    c.extend(len.saturating_sub(64)..len);
+    c.retain(|&n| n < len);
+    c.sort_unstable();
+    c.dedup();
+    c
+}
+
 #[test]
-fn decoders_never_panic_on_cut_or_scrambled_input() {
+fn decoders_reject_cut_input_and_never_panic_on_scrambled_input() {
     use occmap::io::bt;
+    let p = Path::new("fuzz");
     let mut pcd_bin = pcd_header(2, "binary").into_bytes();
     pcd_bin.extend_from_slice(&[0u8; 32]);
-    let ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
-    let mut ply = ply;
+    let mut ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
     ply.extend_from_slice(&[0u8; 24]);
-    let graph = std::fs::read(data("octomap/spherical_scan.graph")).unwrap()[..2000].to_vec();
-    let bt_bytes = std::fs::read(data("octomap/geb079.bt")).unwrap()[..3000].to_vec();
-    let p = Path::new("fuzz");
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-    for input in [&pcd_bin, &ply, &graph, &bt_bytes] {
-        for cut in 0..input.len().min(400) {
-            let b = &input[..cut];
-            let _ = pcd::decode_pcd(p, b);
-            let _ = ply::decode_ply(p, b);
-            let _ = graph::read_graph(p, b);
-            let _ = bt::decode_bt(b, p);
+    let graph_bytes = std::fs::read(data("octomap/spherical_scan.graph")).unwrap();
+    let bt_bytes = std::fs::read(data("octomap/geb079.bt")).unwrap();
+    type Decoder = fn(&Path, &[u8]) -> bool;
+    let decoders: [(&str, Decoder); 4] = [
+        ("pcd", |p, b| pcd::decode_pcd(p, b).is_ok()),
+        ("ply", |p, b| ply::decode_ply(p, b).is_ok()),
+        ("graph", |p, b| graph::read_graph(p, b).is_ok()),
+        ("bt", |p, b| {
+            bt::decode_bt(b, p).is_ok_and(|t| t.to_map(p).is_ok())
+        }),
+    ];
+    // A scan graph's edges are optional: the file may end after its nodes.
+    let clouds = graph::read_graph(p, &graph_bytes).unwrap();
+    let graph_nodes_end = graph::encode_graph(&clouds).unwrap().len() - 4;
+    let inputs = [&pcd_bin, &ply, &graph_bytes, &bt_bytes];
+    for (i, input) in inputs.iter().enumerate() {
+        let (name, own) = decoders[i];
+        // The whole file is read by its own decoder and by no other.
+        for (j, (other, decode)) in decoders.iter().enumerate() {
+            assert_eq!(
+                decode(p, input),
+                i == j,
+                "{other} decoder on a whole {name} file"
+            );
         }
-        // Scrambled bytes at random places (xorshift: deterministic).
+        // A file cut short is refused by every decoder (its own included),
+        // whatever the cut: never a partial cloud or map.
+        for cut in cuts(input.len()) {
+            if name == "graph" && cut == graph_nodes_end {
+                assert!(own(p, &input[..cut]), "a scan graph without edges");
+                continue;
+            }
+            for (other, decode) in &decoders {
+                assert!(
+                    !decode(p, &input[..cut]),
+                    "{other} decoder accepted a {name} file cut to {cut} of {} bytes",
+                    input.len()
+                );
+            }
+        }
+        // Scrambled bytes at random places (xorshift: deterministic) may
+        // still be a valid file; no decoder may panic on them, and one that
+        // was cut short as well is still refused.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         for _ in 0..300 {
-            let mut b = input.clone();
+            let mut b = input.to_vec();
             for _ in 0..4 {
                 seed ^= seed << 13;
                 seed ^= seed >> 7;
                 seed ^= seed << 17;
-                let i = (seed as usize) % b.len();
-                b[i] = (seed >> 32) as u8;
+                let at = (seed as usize) % b.len();
+                b[at] = (seed >> 32) as u8;
             }
-            let _ = pcd::decode_pcd(p, &b);
-            let _ = ply::decode_ply(p, &b);
-            let _ = graph::read_graph(p, &b);
-            if let Ok(t) = bt::decode_bt(&b, p) {
-                let _ = t.to_map(p);
+            for (_, decode) in &decoders {
+                decode(p, &b);
+            }
+            let cut = (seed >> 8) as usize % b.len();
+            if !(name == "graph" && cut == graph_nodes_end) {
+                assert!(!own(p, &b[..cut]), "{name}: scrambled and cut to {cut}");
             }
         }
     }
@@ -944,10 +995,10 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
     let config = MapConfig::new_3d(0.1);
     for path in [&p, &ply_path] {
         let opts = InputOptions {
-            cloud_frame: job::CloudFrame::World,
+            cloud_frame: input::CloudFrame::World,
             ..Default::default()
         };
-        let ms = job::load_measurements(path, &opts).unwrap();
+        let ms = input::load_input(path, &opts).unwrap().measurements;
         let run = job::map_measurements(&config, Backend::Cpu, &ms).unwrap();
         let m = &run.map;
         let occupied: Vec<_> = m
@@ -965,7 +1016,9 @@ fn world_frame_clouds_keep_their_points_and_start_rays_at_the_viewpoint() {
         assert!(m.known_cells().all(|(c, _)| c[0] >= 10 && c[0] <= 40));
         // Read as sensor-frame points (PCL's meaning), the same file puts
         // the wall elsewhere: turned 90° and moved by the pose.
-        let ms = job::load_measurements(path, &InputOptions::default()).unwrap();
+        let ms = input::load_input(path, &InputOptions::default())
+            .unwrap()
+            .measurements;
         let m = job::map_measurements(&config, Backend::Cpu, &ms)
             .unwrap()
             .map;

@@ -1,9 +1,10 @@
-//! Map queries in world coordinates (src/query.rs) and `occmap query`, on
+//! Map queries in world coordinates (src/map/query.rs) and `occmap query`, on
 //! the Intel lab (tests/data/2d/intel.gfs.log at 5 cm, no-returns ignored)
 //! and on small maps built by hand.
 
 use occmap::cpu::common::ray_cells;
-use occmap::job::{self, InputOptions};
+use occmap::input::InputOptions;
+use occmap::job;
 use occmap::ray::{prepare, Prepared, Ray};
 use occmap::{Backend, CellState, Map, MapConfig};
 use std::path::{Path, PathBuf};

@@ -9,7 +9,7 @@ use glam::{DQuat, DVec3};
 use occmap::cpu::rays::{generate, rays};
 use occmap::gpu::GpuEngine;
 use occmap::io::pose::Pose3;
-use occmap::job::Measurement;
+use occmap::measurement::Measurement;
 use occmap::ray::{prepare, FixedRay, Prepared};
 use occmap::sensor::raw::{camera_rays, lidar_rays};
 use occmap::sensor::{DepthImage, Intrinsics, LidarScan, PinholeCamera, SpinningLidar};

@@ -4,7 +4,7 @@
 //! bar), world files, estimates, the `render` command's flags, and the
 //! errors for empty and oversized pictures.
 
-use occmap::estimate::{BetaPrior, Estimate};
+use occmap::map::estimate::{BetaPrior, Estimate};
 use occmap::render::colormap::{self, HEIGHT_FREE, PROBABILITY_UNKNOWN};
 use occmap::render::world_file::{self, WorldFile};
 use occmap::render::{
@@ -970,7 +970,8 @@ fn every_render_flag_says_what_it_takes() {
         "<AXIS=METRES>",
         "<AXIS=START:STOP:STEP>",
         "room-z0.20.png",
-        "[possible values: x, y, z]",
+        "- x:",
+        "- z:",
         "map-server",
         "probability",
         "logodds",

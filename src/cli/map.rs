@@ -4,11 +4,11 @@
 use super::args::{InputFlags, MapFlags};
 use super::output::print_json;
 use clap::Args;
-use occmap::io::carmen::CarmenOptions;
+use occmap::input::{self, InputOptions, LoadReport};
 use occmap::io::depth::DepthOptions;
-use occmap::job::{self, InputOptions, MapRun};
+use occmap::job::{self, MapRun};
 use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
-use occmap::{Dims, MapConfig, Mapper, Result};
+use occmap::{Dims, Map, MapConfig, Mapper, Result};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -60,74 +60,73 @@ pub fn run(a: MapArgs) -> Result<i32> {
                 .into(),
         });
     }
-    // Planar inputs make a 2D map; any 3D input makes it 3D.
-    let dims = if inputs
-        .iter()
-        .any(|p| job::input_dims(p, &opts) == Dims::Three)
-    {
-        Dims::Three
-    } else {
-        Dims::Two
-    };
-    let config = map_config(&map, dims)?;
-    opts.reach = Some(job::pose_reach(&config));
-    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend.into())?, Some(0));
-    let mut skipped = Vec::new();
-    for path in &inputs {
-        runner.reading(path);
-        // A directory is streamed, a frame at a time (a long depth sequence
-        // never has to fit in memory), its length counted from its files;
-        // a single file is read whole, so its measurements are counted.
-        let report = if path.is_dir() {
-            if let Some(n) = job::count_measurements(path, &opts) {
-                runner.add_total(n);
-            }
-            job::stream_input(path, &opts, &mut |m| {
-                runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
-            })?
-        } else {
-            let l = job::load_input(path, &opts)?;
-            let report = job::LoadReport {
-                skipped: l.skipped,
-                notes: l.notes,
-                details: l.details,
-            };
-            print_notes(&runner, &report, input.verbose);
-            runner.add_total(l.measurements.len() as u64);
-            for m in &l.measurements {
-                runner.insert_checked(m, path, opts.skip_bad, &mut skipped)?;
-            }
-            skipped.extend(report.skipped);
-            continue;
-        };
-        print_notes(&runner, &report, input.verbose);
-        skipped.extend(report.skipped);
-    }
-    if !skipped.is_empty() {
-        runner.note(&format!(
-            "occmap: skipped {} (--skip-bad); the first:",
-            job::count(skipped.len() as u64, "bad reading")
-        ));
-        for e in skipped.iter().take(5) {
-            runner.note(&format!("  {e}"));
-        }
-    }
+    let config = map_config(&map, input::map_dims(&inputs, &opts))?;
+    opts.reach = Some(input::pose_reach(&config));
+    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, Some(0));
+    let skipped = read_inputs(&mut runner, &inputs, &opts, input.verbose)?;
     // A 3D map's picture: the layer at the first sensor's height.
     let slice_z = runner.first_origin().map(|o| o.z);
     let run = runner.finish()?;
-    // Every output is made before any is written: one that cannot be made
-    // (a map OctoMap cannot hold, an empty picture) leaves no file behind.
-    let tree = |p: &Option<PathBuf>, encode: fn(&occmap::Map) -> Result<Vec<u8>>| {
+    write_outputs(&run.map, slice_z, &output, &bt, &ot, &png)?;
+    if json {
+        print_json(&serde_json::json!({
+            "stats": run.stats,
+            "map": job::summary_json(&run.map.summary()),
+            "backend": run.backend,
+            "seconds": occmap::numbers::round_to(run.elapsed.as_secs_f64(), 3),
+            "rays_per_second": run.rays_per_second().round(),
+            "prepare_seconds": occmap::numbers::round_to(run.times.prepare_seconds, 3),
+            "engine_seconds": occmap::numbers::round_to(run.times.engine_seconds, 3),
+            "stage_seconds": stage_seconds(&run.times),
+            "peak_rss_bytes": job::peak_rss_bytes(),
+            "skipped_readings": skipped.len(),
+        }));
+        return Ok(0);
+    }
+    println!("{}", run.summary_line());
+    if !skipped.is_empty() {
+        println!(
+            "skipped {}",
+            occmap::numbers::count(skipped.len() as u64, "bad reading")
+        );
+    }
+    for (what, p) in [
+        ("map", &output),
+        ("OctoMap tree", &bt),
+        ("OctoMap full tree", &ot),
+        ("picture", &png),
+    ] {
+        if let Some(p) = p {
+            println!("wrote {what} {}", p.display());
+        }
+    }
+    Ok(0)
+}
+
+/// The outputs asked for. Every output is made before any is written: one
+/// that cannot be made (a map OctoMap cannot hold, an empty picture) leaves
+/// no file behind. A 3D map's picture is the layer at `slice_z`, the first
+/// sensor's height.
+fn write_outputs(
+    map: &Map,
+    slice_z: Option<f64>,
+    occ: &Option<PathBuf>,
+    bt: &Option<PathBuf>,
+    ot: &Option<PathBuf>,
+    png: &Option<PathBuf>,
+) -> Result<()> {
+    let tree = |p: &Option<PathBuf>, encode: fn(&Map) -> Result<Vec<u8>>| {
         p.as_ref()
-            .map(|p| encode(&run.map).map_err(|e| occmap::Error::write(p, e)))
+            .map(|p| encode(map).map_err(|e| occmap::Error::write(p, e)))
             .transpose()
     };
-    let bt_bytes = tree(&bt, occmap::io::bt::encode_bt)?;
-    let ot_bytes = tree(&ot, occmap::io::ot::encode_ot)?;
+    let bt_bytes = tree(bt, occmap::io::bt::encode_bt)?;
+    let ot_bytes = tree(ot, occmap::io::ot::encode_ot)?;
+    let three = map.config.dims == Dims::Three;
     let pic = png
         .as_ref()
         .map(|_| {
-            let view = match slice_z.filter(|_| config.dims == Dims::Three) {
+            let view = match slice_z.filter(|_| three) {
                 Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
                 None => View::Auto,
             };
@@ -135,63 +134,78 @@ pub fn run(a: MapArgs) -> Result<i32> {
                 view,
                 ..Default::default()
             };
-            picture(&run.map, &opts)
+            picture(map, &opts)
         })
         .transpose()?;
-    if let Some(out) = &output {
-        occmap::io::occ::write_occ(&run.map, out)?;
+    if let Some(out) = occ {
+        // Encoded straight into the file: a large map is never held twice.
+        occmap::io::occ::write_occ(map, out)?;
     }
-    for (p, bytes) in [(&bt, bt_bytes), (&ot, ot_bytes)] {
+    for (p, bytes) in [(bt, bt_bytes), (ot, ot_bytes)] {
         if let (Some(p), Some(bytes)) = (p, bytes) {
             occmap::io::write_atomic(p, &bytes)?;
         }
     }
-    if let (Some(p), Some(pic)) = (&png, pic) {
+    if let (Some(p), Some(pic)) = (png, pic) {
         write_picture(&pic, p)?;
-        if config.dims == Dims::Three {
+        if three {
             eprintln!(
                 "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
                 pic.caption
             );
         }
     }
-    if json {
-        print_json(&serde_json::json!({
-            "stats": run.stats,
-            "map": job::summary_json(&run.map.summary()),
-            "backend": run.backend,
-            "seconds": job::round_to(run.elapsed.as_secs_f64(), 3),
-            "rays_per_second": run.rays_per_second().round(),
-            "prepare_seconds": job::round_to(run.times.prepare_seconds, 3),
-            "engine_seconds": job::round_to(run.times.engine_seconds, 3),
-            "stage_seconds": run.times.stages.iter().map(|t| (t.stage.to_string(), serde_json::json!(job::round_to(t.seconds, 3)))).collect::<serde_json::Map<_, _>>(),
-            "peak_rss_bytes": job::peak_rss_bytes(),
-            "skipped_readings": skipped.len(),
-        }));
-    } else {
-        println!("{}", run.summary_line());
-        if !skipped.is_empty() {
-            println!(
-                "skipped {}",
-                job::count(skipped.len() as u64, "bad reading")
-            );
-        }
-        for (what, p) in [
-            ("map", &output),
-            ("OctoMap tree", &bt),
-            ("OctoMap full tree", &ot),
-            ("picture", &png),
-        ] {
-            if let Some(p) = p {
-                println!("wrote {what} {}", p.display());
+    Ok(())
+}
+
+/// Every input into the runner's map, in order; the readings skipped
+/// under --skip-bad are returned (and the first few noted).
+fn read_inputs(
+    runner: &mut job::Runner,
+    inputs: &[PathBuf],
+    opts: &InputOptions,
+    verbose: bool,
+) -> Result<Vec<occmap::Error>> {
+    let mut skipped = Vec::new();
+    for path in inputs {
+        runner.reading(path);
+        // A directory is streamed, a frame at a time (a long depth sequence
+        // never has to fit in memory), its length counted from its files;
+        // a single file is read whole, so its measurements are counted.
+        let report = if path.is_dir() {
+            if let Some(n) = input::count_measurements(path, opts) {
+                runner.add_total(n);
             }
+            let report = input::stream_input(path, opts, &mut |m| {
+                runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
+            })?;
+            print_notes(runner, &report, verbose);
+            report
+        } else {
+            let l = input::load_input(path, opts)?;
+            print_notes(runner, &l.report, verbose);
+            runner.add_total(l.measurements.len() as u64);
+            for m in &l.measurements {
+                runner.insert_checked(m, path, opts.skip_bad, &mut skipped)?;
+            }
+            l.report
+        };
+        skipped.extend(report.skipped);
+    }
+    if !skipped.is_empty() {
+        runner.note(&format!(
+            "occmap: skipped {} (--skip-bad); the first:",
+            occmap::numbers::count(skipped.len() as u64, "bad reading")
+        ));
+        for e in skipped.iter().take(5) {
+            runner.note(&format!("  {e}"));
         }
     }
-    Ok(0)
+    Ok(skipped)
 }
 
 /// What reading an input noted, above the progress bar.
-fn print_notes(runner: &job::Runner, report: &job::LoadReport, verbose: bool) {
+fn print_notes(runner: &job::Runner, report: &LoadReport, verbose: bool) {
     for n in &report.notes {
         runner.note(&format!("occmap: {n}"));
     }
@@ -213,9 +227,9 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         clamp_max: f.clamp_max,
         min_range: f.min_range,
         max_range: f.max_range,
-        policy: f.policy.into(),
+        policy: f.policy,
         batch_scans: f.batch_scans,
-        model: f.model.into(),
+        model: f.model,
         sigma: f.sigma,
         counts: f.counts,
         ignore_no_return: f.ignore_no_return,
@@ -230,7 +244,7 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
     let config = map_config(flags, Dims::Two)?;
     let scene = occmap::sim::default_scene();
     let scans = occmap::sim::simulate(&scene)?;
-    let run: MapRun = job::map_laser_scans(&config, flags.backend.into(), &scans)?;
+    let run: MapRun = job::map_laser_scans(&config, flags.backend, &scans)?;
     let png = out_dir.join("map.png");
     let prob = out_dir.join("map-probability.png");
     let occ = out_dir.join("map.occ");
@@ -257,22 +271,33 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
 /// Reading options from the input flags.
 pub fn input_options(f: &InputFlags) -> InputOptions {
     InputOptions {
-        format: f.format.map(Into::into),
-        carmen: CarmenOptions {
-            no_return: f.no_return,
-            pose: f.pose.into(),
-            skip_bad: f.skip_bad,
-            reach: None,
-        },
+        format: f.format,
+        no_return: f.no_return,
+        pose: f.pose,
         depth: DepthOptions {
             scale: f.depth_scale,
             trunc: f.depth_trunc,
             stride: f.depth_stride,
         },
         skip_bad: f.skip_bad,
-        up: f.up.into(),
-        cloud_frame: f.cloud_frame.into(),
+        up: f.up,
+        cloud_frame: f.cloud_frame,
         max_cloud_bytes: Some(f.max_cloud_bytes),
         reach: None,
     }
+}
+
+/// The engine's time by stage, as a JSON object in pipeline order.
+fn stage_seconds(times: &occmap::MapperTimes) -> serde_json::Value {
+    let stages: serde_json::Map<String, serde_json::Value> = times
+        .stages
+        .iter()
+        .map(|t| {
+            (
+                t.stage.to_string(),
+                occmap::numbers::round_to(t.seconds, 3).into(),
+            )
+        })
+        .collect();
+    stages.into()
 }

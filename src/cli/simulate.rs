@@ -3,8 +3,10 @@
 //! `graph2tree` reads it) or a directory of PCD files with VIEWPOINT.
 
 use clap::Args;
+use occmap::input::{load_input, InputFormat, InputOptions};
 use occmap::io::carmen::write_carmen;
-use occmap::job::{self, InputOptions};
+use occmap::measurement::Measurement;
+use occmap::sensor::LaserScan;
 use occmap::sensor::PointCloud;
 use occmap::sim::{is_3d_scene, Scene3d};
 use occmap::{Error, Result};
@@ -33,22 +35,37 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
             "a 2D scene is written as a CARMEN log; .graph and PCD directories are for 3D scenes",
         ));
     }
-    let scans = job::load_laser_scans(
-        &a.scene,
-        &InputOptions {
-            format: Some(job::InputFormat::Scene),
-            ..Default::default()
-        },
-    )?;
+    let scans = laser_scans(&a.scene)?;
     write_carmen(&a.output, &scans)?;
     let rays: usize = scans.iter().map(|s| s.ranges.len()).sum();
     println!(
         "simulated {}, {} -> {}",
-        job::count(scans.len() as u64, "scan"),
-        job::count(rays as u64, "beam"),
+        occmap::numbers::count(scans.len() as u64, "scan"),
+        occmap::numbers::count(rays as u64, "beam"),
         a.output.display()
     );
     Ok(0)
+}
+
+/// The planar laser scans a 2D scene simulates (a sonar scene has none).
+fn laser_scans(scene: &Path) -> Result<Vec<LaserScan>> {
+    let opts = InputOptions {
+        format: Some(InputFormat::Scene),
+        ..Default::default()
+    };
+    load_input(scene, &opts)?
+        .measurements
+        .into_iter()
+        .map(|m| match m {
+            Measurement::Laser(l) => Ok(l),
+            _ => Err(Error::input(
+                scene,
+                0,
+                "format",
+                "holds sonar ring readings, not laser scans",
+            )),
+        })
+        .collect()
 }
 
 fn is_graph(p: &Path) -> bool {
@@ -89,9 +106,9 @@ fn run_3d(scene: &Scene3d, out: &Path) -> Result<i32> {
     let points: usize = clouds.iter().map(|c| c.points.len()).sum();
     println!(
         "simulated {} scans, {} readings, {} hits (no-returns left out) -> {}",
-        job::s_int(clouds.len() as u64),
-        job::s_int(readings as u64),
-        job::s_int(points as u64),
+        occmap::numbers::s_int(clouds.len() as u64),
+        occmap::numbers::s_int(readings as u64),
+        occmap::numbers::s_int(points as u64),
         out.display()
     );
     Ok(0)

@@ -1,3 +1,5 @@
+// Long: two line kinds (FLASER, ROBOTLASER1), their field-by-field checks and the writer are one
+// format.
 //! CARMEN laser logs: `FLASER` (old front laser, fixed 180° geometry) and
 //! `ROBOTLASER1` (general geometry) lines. Other line types (ODOM, PARAM,
 //! NEFF, ...), blank lines and `#` comments are skipped.
@@ -29,6 +31,7 @@ pub const MAX_ANGLE: f64 = 1e6;
 
 const RANGE_MIN_TAG: &str = "# occmap range_min";
 
+/// How to read a CARMEN log.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CarmenOptions {
     /// The no-return reading (metres): readings at or past it saw nothing.
@@ -50,32 +53,26 @@ pub struct CarmenOptions {
 /// FLASER and ROBOTLASER1 lines carry two poses: the laser's (corrected, in
 /// GMapping's `.gfs.log`; odometry plus the laser offset in a raw `.clf`) and
 /// the robot's odometry.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum PoseSource {
     /// The first triple: FLASER `x y theta`, ROBOTLASER1 `laser_x laser_y laser_theta`.
     #[default]
+    #[value(alias = "corrected")]
     Laser,
     /// The second: FLASER `odom_x odom_y odom_theta`, ROBOTLASER1 `robot_x ...`.
+    #[value(name = "odom", alias = "odometry")]
     Odometry,
-}
-
-impl std::str::FromStr for PoseSource {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "laser" | "corrected" => Ok(PoseSource::Laser),
-            "odom" | "odometry" => Ok(PoseSource::Odometry),
-            _ => Err(format!("unknown pose `{s}` (expected laser or odom)")),
-        }
-    }
 }
 
 /// A parsed log: the scans, the lines skipped under `skip_bad` (their
 /// errors), and the no-return value FLASER scans got.
 #[derive(Debug, Default)]
 pub struct CarmenLog {
+    /// The scans, in log order.
     pub scans: Vec<LaserScan>,
+    /// Lines skipped under `skip_bad`, with their errors.
     pub skipped: Vec<Error>,
+    /// The no-return value FLASER scans got, when the log had FLASER lines.
     pub flaser_no_return: Option<f64>,
 }
 

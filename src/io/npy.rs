@@ -16,12 +16,16 @@ use std::path::{Path, PathBuf};
 /// Largest array written (cells).
 pub const MAX_CELLS: u64 = 1 << 28;
 
+/// What the array's values are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NpyValues {
+    /// Occupancy probability, NaN where unknown.
     Probability,
+    /// Log-odds, NaN where unknown.
     LogOdds,
 }
 
+/// The metadata file written beside an `.npy` (`NAME.npy.json`).
 pub fn sidecar_path(npy: &Path) -> PathBuf {
     let mut s = npy.as_os_str().to_owned();
     s.push(".json");
@@ -98,7 +102,7 @@ pub fn encode_npy(
     let r = map.config.resolution;
     let meta = serde_json::json!({
         "resolution": r,
-        "origin": lo.map(|v| crate::job::round_to(v as f64 * r, 9)),
+        "origin": lo.map(|v| crate::numbers::round_to(v as f64 * r, 9)),
         "axes": if flat { "yx" } else { "zyx" },
         "values": match values { NpyValues::Probability => "probability", NpyValues::LogOdds => "log-odds (nats)" },
         "unknown": "NaN",

@@ -29,7 +29,7 @@ pub use world_file::{Placement, WorldFile};
 
 use crate::config::Dims;
 use crate::error::{Error, Result};
-use crate::estimate::{self, BetaPrior, Estimate};
+use crate::map::estimate::{self, BetaPrior, Estimate};
 use crate::map::Map;
 use grid::{heightmap_grid, plane_of, project_grid, slice_grid, whole_frame, Frame, Grid};
 use image::RgbImage;
@@ -44,16 +44,20 @@ pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
 /// allocation instead of giving an error.
 pub const ABSOLUTE_MAX_PIXELS: u64 = 1 << 31;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How cells are coloured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Style {
     /// ROS map_server trinary greys: occupied 0, free 254, unknown 205.
+    #[value(alias = "map_server")]
     MapServer,
     /// Occupancy probability on the viridis colour map; unknown dark grey.
     Probability,
 }
 
+/// What to draw and how.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderOptions {
+    /// The cells' colours.
     pub style: Style,
     /// What the picture shows.
     pub view: View,
@@ -85,6 +89,7 @@ impl Default for RenderOptions {
 /// A rendered picture and what is needed to explain and place it.
 #[derive(Clone, Debug)]
 pub struct Picture {
+    /// The pixels.
     pub image: RgbImage,
     /// The view actually drawn ([`View::Auto`] resolved).
     pub view: View,

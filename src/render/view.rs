@@ -13,18 +13,23 @@ use std::fmt;
 use std::str::FromStr;
 
 /// An axis of the map's grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Axis {
+    /// The x axis.
     X,
+    /// The y axis.
     Y,
+    /// The z axis.
     Z,
 }
 
 impl Axis {
+    /// 0, 1 or 2.
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// "x", "y" or "z".
     pub fn name(self) -> &'static str {
         ["x", "y", "z"][self.index()]
     }
@@ -45,23 +50,13 @@ impl fmt::Display for Axis {
     }
 }
 
-impl FromStr for Axis {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s.trim() {
-            "x" | "X" => Ok(Axis::X),
-            "y" | "Y" => Ok(Axis::Y),
-            "z" | "Z" => Ok(Axis::Z),
-            _ => Err(format!("`{s}` is not an axis (expected x, y or z)")),
-        }
-    }
-}
-
 /// The cells whose `axis` coordinate lies in the same cell layer as `at`
 /// (metres): layer `floor(at / resolution)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Slice {
+    /// The axis the slice is across.
     pub axis: Axis,
+    /// The coordinate along it (metres).
     pub at: f64,
 }
 
@@ -82,9 +77,8 @@ fn split_axis(s: &str, example: &str) -> std::result::Result<(Axis, String), Str
     let (a, rest) = s
         .split_once('=')
         .ok_or_else(|| format!("`{s}`: expected {example}"))?;
-    let axis = a
-        .parse::<Axis>()
-        .map_err(|e| format!("{e}; expected {example}"))?;
+    let axis = crate::choice::parse_choice::<Axis>("axis", a.trim())
+        .map_err(|_| format!("`{a}` is not an axis (expected x, y or z); expected {example}"))?;
     Ok((axis, rest.to_string()))
 }
 
@@ -106,9 +100,13 @@ pub const MAX_SLICES: usize = 1000;
 /// Slices at `start, start + step, ...` up to and including `stop`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SliceRange {
+    /// The axis the slices are across.
     pub axis: Axis,
+    /// The first slice's coordinate (metres).
     pub start: f64,
+    /// The last slice's coordinate at most (metres).
     pub stop: f64,
+    /// Between slices (metres), > 0.
     pub step: f64,
 }
 

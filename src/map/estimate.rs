@@ -15,19 +15,27 @@ use crate::fixed::{self, UNKNOWN};
 use crate::key::CellKey;
 use crate::map::Map;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// What to read out of a cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Estimate {
+    /// The Bayes filter's log-odds, as the map holds them.
     #[default]
+    #[value(name = "logodds")]
     LogOdds,
+    /// Maximum likelihood: hits / (hits + misses).
     Ml,
+    /// Mode of the Beta posterior.
     Map,
+    /// Mean of the Beta posterior.
     Mean,
 }
 
 impl Estimate {
+    /// True when the estimate needs the map's hit/miss counts.
     pub fn needs_counts(self) -> bool {
         self != Estimate::LogOdds
     }
+    /// The estimate's name, as the command line writes it.
     pub fn name(self) -> &'static str {
         match self {
             Estimate::LogOdds => "logodds",
@@ -38,25 +46,12 @@ impl Estimate {
     }
 }
 
-impl std::str::FromStr for Estimate {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "logodds" => Ok(Estimate::LogOdds),
-            "ml" => Ok(Estimate::Ml),
-            "map" => Ok(Estimate::Map),
-            "mean" => Ok(Estimate::Mean),
-            _ => Err(format!(
-                "unknown estimate `{s}` (expected logodds, ml, map or mean)"
-            )),
-        }
-    }
-}
-
 /// The Beta prior (alpha, beta) of the Beta-posterior estimators.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BetaPrior {
+    /// Pseudo hits, > 0.
     pub alpha: f64,
+    /// Pseudo misses, > 0.
     pub beta: f64,
 }
 
@@ -71,6 +66,7 @@ impl Default for BetaPrior {
 }
 
 impl BetaPrior {
+    /// Checks both are finite and > 0.
     pub fn validate(&self) -> Result<()> {
         for (what, v) in [("prior alpha", self.alpha), ("prior beta", self.beta)] {
             if !(v.is_finite() && v > 0.0) {

@@ -1,13 +1,11 @@
-//! Throughput measurement, shared by `occmap bench` and `benches/throughput.rs`:
+//! Throughput measurement of `occmap bench` (which `benches/throughput.rs` runs):
 //! the same scans on each backend (and OctoMap, when it is installed), best
 //! of N runs, with rays/s, cell updates/s, memory per cell and ratios.
 
-use crate::error::{Error, Result};
-use crate::gpu::GpuContext;
-use crate::job::Measurement;
-use crate::job::{self, MapRun};
-use crate::mapper::{Backend, Mapper};
-use crate::MapConfig;
+use occmap::gpu::GpuContext;
+use occmap::job::{self, MapRun};
+use occmap::measurement::Measurement;
+use occmap::{Backend, Error, MapConfig, Mapper, Result};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -21,7 +19,7 @@ pub struct BenchRow {
     pub prepare_seconds: f64,
     pub engine_seconds: f64,
     /// Of `engine_seconds`, by stage (the CPU engine's steps).
-    pub stage_seconds: Vec<crate::mapper::StageTime>,
+    pub stage_seconds: Vec<occmap::mapper::StageTime>,
     pub rays_per_second: f64,
     pub cell_updates_per_second: f64,
     pub known_cells: u64,
@@ -52,9 +50,9 @@ impl BenchReport {
         let mut s = format!(
             "input {}: {} scans, {} rays, {} cell updates; resolution {} m, {}, best of {}\n",
             self.input,
-            job::s_int(self.scans),
-            job::s_int(self.rays),
-            job::s_int(self.cell_updates),
+            occmap::numbers::s_int(self.scans),
+            occmap::numbers::s_int(self.rays),
+            occmap::numbers::s_int(self.cell_updates),
             self.resolution,
             self.policy,
             self.repeats
@@ -82,7 +80,7 @@ impl BenchReport {
                 r.engine_seconds,
                 r.rays_per_second / 1e6,
                 r.cell_updates_per_second / 1e6,
-                job::s_int(r.known_cells),
+                occmap::numbers::s_int(r.known_cells),
                 r.bytes_per_known_cell,
                 ratio(r.vs_cpu1),
                 ratio(r.vs_octomap),
@@ -179,7 +177,7 @@ pub fn run(
     let stats = stats.unwrap_or_default();
     let mut octomap_note = None;
     if octomap {
-        match crate::bench_octomap::measure(config, scans, stats.cell_updates, work_dir) {
+        match super::octomap::measure(config, scans, stats.cell_updates, work_dir) {
             Ok(r) => rows.push(r),
             Err(e) => octomap_note = Some(e),
         }

@@ -1,3 +1,4 @@
+// Long: the model, its pictures and its CSV are one worked example, read top to bottom.
 //! The 1-D teaching case: a range sensor at 0 looks along a line at one
 //! obstacle at distance `x`; the line from 0 to `d` is cut into cells of size
 //! `c`; the sensor reads z ~ N(x, σ). After each reading every cell's P(m^O)
@@ -44,8 +45,8 @@
 //! pixel columns.
 
 use crate::error::{Error, Result};
-use crate::prob;
 use crate::render::plot::{self, Plot, Series, SeriesKind};
+use crate::teaching::prob;
 use image::Rgb;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -214,6 +215,7 @@ impl OneDParams {
         (i as f64 * self.cell, (i + 1) as f64 * self.cell)
     }
 
+    /// Centres of the cells along the line (metres).
     pub fn cell_centres(&self) -> Vec<f64> {
         (0..self.cell_count())
             .map(|i| (i as f64 + 0.5) * self.cell)
@@ -253,9 +255,13 @@ pub struct OneDStep {
 /// A whole run: the readings and every cell's probabilities after each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OneD {
+    /// The parameters it ran with.
     pub params: OneDParams,
+    /// Cell centres (metres).
     pub centres: Vec<f64>,
+    /// The map after each reading.
     pub steps: Vec<OneDStep>,
+    /// What was odd about the parameters (a cell wider than σ, ...).
     pub warnings: Vec<String>,
 }
 
