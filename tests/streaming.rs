@@ -87,3 +87,46 @@ fn input_dims_are_told_without_reading_everything() {
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small.toml");
     assert_eq!(input::input_dims(Path::new(scene), &o), Dims::Two);
 }
+
+/// A scan graph is read a node at a time (`io::graph::for_each_node`), its
+/// node count known up front, and gives the nodes `read_graph` gives from
+/// the whole file, in order; a graph cut short fails after the nodes before
+/// the cut were handed over.
+#[test]
+fn a_scan_graph_streams_node_by_node() {
+    use occmap::io::graph;
+    let path = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/octomap/spherical_scan.graph"
+    ));
+    let bytes = std::fs::read(path).unwrap();
+    let whole = graph::read_graph(path, &bytes).unwrap();
+    let mut streamed = Vec::new();
+    graph::for_each_node(path, &mut |c| {
+        streamed.push(c);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(streamed.len(), whole.len());
+    for (a, b) in streamed.iter().zip(&whole) {
+        assert_eq!(a.points, b.points);
+        assert_eq!((a.translation, a.rotation), (b.translation, b.rotation));
+    }
+    assert_eq!(
+        input::count_measurements(path, &InputOptions::default()),
+        Some(whole.len() as u64)
+    );
+    let cut = std::env::temp_dir().join(format!("occmap-cut-{}.graph", std::process::id()));
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let mut n = 0;
+    let e = graph::for_each_node(&cut, &mut |_| {
+        n += 1;
+        Ok(())
+    })
+    .unwrap_err();
+    std::fs::remove_file(&cut).ok();
+    // The file's own length bounds every count: the cut is found before
+    // its node's points are read.
+    assert!(e.to_string().contains("bytes are left"), "{e}");
+    assert!(n < whole.len(), "{n} nodes before the cut");
+}

@@ -63,17 +63,26 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let config = map_config(&map, input::map_dims(&inputs, &opts))?;
     opts.reach = Some(input::pose_reach(&config));
     let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, Some(0));
+    let start = std::time::Instant::now();
     let skipped = read_inputs(&mut runner, &inputs, &opts, input.verbose)?;
     // A 3D map's picture: the layer at the first sensor's height.
     let slice_z = runner.first_origin().map(|o| o.z);
     let run = runner.finish()?;
+    // Where the wall time went: mapping is the runner's busy time, reading
+    // the rest of the input loop's; then the outputs.
+    let read = (start.elapsed() - run.elapsed).as_secs_f64();
+    let written = std::time::Instant::now();
     write_outputs(&run.map, slice_z, &output, &bt, &ot, &png)?;
+    let write = written.elapsed().as_secs_f64();
+    let round = |v: f64| occmap::numbers::round_to(v, 3);
     if json {
         print_json(&serde_json::json!({
             "stats": run.stats,
             "map": job::summary_json(&run.map.summary()),
             "backend": run.backend,
-            "seconds": occmap::numbers::round_to(run.elapsed.as_secs_f64(), 3),
+            "seconds": round(run.elapsed.as_secs_f64()),
+            "read_seconds": round(read),
+            "write_seconds": round(write),
             "rays_per_second": run.rays_per_second().round(),
             "prepare_seconds": occmap::numbers::round_to(run.times.prepare_seconds, 3),
             "engine_seconds": occmap::numbers::round_to(run.times.engine_seconds, 3),
@@ -84,6 +93,12 @@ pub fn run(a: MapArgs) -> Result<i32> {
         return Ok(0);
     }
     println!("{}", run.summary_line());
+    println!(
+        "time: read {:.2} s, map {:.2} s, write {:.2} s",
+        read,
+        run.elapsed.as_secs_f64(),
+        write
+    );
     if !skipped.is_empty() {
         println!(
             "skipped {}",
@@ -169,13 +184,12 @@ fn read_inputs(
     let mut skipped = Vec::new();
     for path in inputs {
         runner.reading(path);
-        // A directory is streamed, a frame at a time (a long depth sequence
-        // never has to fit in memory), its length counted from its files;
-        // a single file is read whole, so its measurements are counted.
-        let report = if path.is_dir() {
-            if let Some(n) = input::count_measurements(path, opts) {
-                runner.add_total(n);
-            }
+        // An input whose length is known without reading it (a directory, a
+        // scan graph) is streamed, a measurement at a time, so it never has
+        // to fit in memory; another file is read whole, so its measurements
+        // are counted.
+        let report = if let Some(n) = input::count_measurements(path, opts) {
+            runner.add_total(n);
             let report = input::stream_input(path, opts, &mut |m| {
                 runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
             })?;

@@ -41,10 +41,10 @@ pub(super) fn read_source(
             })?;
         }
         InputFormat::Carmen => report = carmen_log(path, opts, sink)?,
-        InputFormat::Graph => clouds(
-            graph::read_graph(path, &crate::io::read_bytes(path)?)?,
-            sink,
-        )?,
+        // A node at a time: a large graph is never held whole.
+        InputFormat::Graph => {
+            graph::for_each_node(path, &mut |c| sink(Measurement::Cloud(upright(c, opts.up))))?
+        }
         InputFormat::GraphLog => {
             let text = crate::io::read_text(path)?;
             let (v, skipped) = graph::read_graph_log(path, &text, opts.skip_bad)?;
@@ -153,12 +153,19 @@ fn cloud_dir(
     Ok(report)
 }
 
-/// How many measurements a directory will give, told from its file names
-/// without reading them: a depth frame or a cloud file is one each. None
-/// for anything else.
+/// How many measurements an input will give without reading it: a
+/// directory's depth frames or cloud files (one each, from their names), a
+/// scan graph's nodes (from its first word). None for anything else.
 pub fn count_measurements(path: &Path, opts: &InputOptions) -> Option<u64> {
     if !path.is_dir() {
-        return None;
+        // A scan graph says how many nodes it holds in its first word.
+        let head = crate::io::read_prefix(path, 64 * 1024).ok()?;
+        let graph = match opts.format {
+            Some(f) => f == InputFormat::Graph,
+            None => crate::io::graph::looks_like_graph(&head),
+        };
+        return (graph && head.len() >= 4)
+            .then(|| u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as u64);
     }
     let depth = opts.format == Some(InputFormat::Depth)
         || path.join(crate::io::depth::INTRINSICS_FILE).is_file();
