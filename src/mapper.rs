@@ -111,6 +111,29 @@ impl Mapper {
         Ok(Self::build(config, engine))
     }
 
+    /// A mapper that goes on from `map` (one made by a mapper, or read from
+    /// a `.occ`), with the map's own configuration: scans inserted now
+    /// update it as if they had followed the scans that made it. Under
+    /// per-scan that is exact; under per-ray the first new batch starts
+    /// with the first new scan.
+    pub fn from_map(map: Map, backend: Backend) -> Result<Self> {
+        let mut m = Self::new(map.config.clone(), backend)?;
+        m.load(map)?;
+        Ok(m)
+    }
+
+    /// [`Mapper::from_map`] on an engine the caller made.
+    pub fn from_map_with_engine(map: Map, engine: Box<dyn Engine>) -> Result<Self> {
+        let mut m = Self::with_engine(map.config.clone(), engine)?;
+        m.load(map)?;
+        Ok(m)
+    }
+
+    fn load(&mut self, map: Map) -> Result<()> {
+        let (_, keys, layers) = map.into_parts();
+        self.engine.load(&self.params, &keys, layers)
+    }
+
     /// A GPU mapper on a device the caller already has (tests share one).
     pub fn with_gpu(config: MapConfig, ctx: Arc<GpuContext>) -> Result<Self> {
         Self::with_engine(config, Box::new(GpuEngine::new(ctx)?))

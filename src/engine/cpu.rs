@@ -316,6 +316,31 @@ impl Engine for CpuEngine {
         Ok((std::mem::take(&mut self.keys), layers))
     }
 
+    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
+        let shape = params.shape();
+        let cpb = shape.cells_per_brick();
+        let tiles = Tiles::new(&shape);
+        self.insert_bricks(keys, cpb, params)?;
+        // Fresh slots come in key order; the pool's cells go in tile order.
+        let order: Vec<usize> = (0..cpb)
+            .map(|i| tiles.of_cell(shape.cell_at([0; 3], i)))
+            .collect();
+        let counts = params.counts == 1;
+        for (slot, brick) in layers.cells.chunks(cpb).enumerate() {
+            let base = slot * cpb;
+            for (i, &l) in brick.iter().enumerate() {
+                let l = if l == UNKNOWN { UNKNOWN_PACKED } else { l };
+                self.words[base + order[i]] = pack(l, 0);
+                if counts {
+                    self.layers.hits[base + order[i]] = layers.hits[base + i];
+                    self.layers.misses[base + order[i]] = layers.misses[base + i];
+                }
+            }
+        }
+        self.tiles = Some(tiles);
+        Ok(())
+    }
+
     fn describe(&self) -> String {
         let n = rayon::current_num_threads();
         format!("cpu ({n} thread{})", if n == 1 { "" } else { "s" })

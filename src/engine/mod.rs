@@ -56,6 +56,10 @@ pub trait Engine: Send {
     }
     /// "cpu (2 threads)" or "gpu (adapter, backend, type)".
     fn describe(&self) -> String;
+    /// Starts a fresh engine from a saved map: the brick of each slot and
+    /// the slot-major layers (as `into_layers` hands them out), for maps of
+    /// `params`' shape, policy and count layers.
+    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()>;
     /// Whether several scans per batch run faster than one at a time (a GPU
     /// fills its lanes; the CPU engine works scan by scan anyway).
     fn gains_from_batches(&self) -> bool {

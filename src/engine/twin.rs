@@ -12,8 +12,8 @@ use crate::fixed::UNKNOWN;
 use crate::key::BrickKey;
 use crate::map::MapLayers;
 use crate::stage::{
-    BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
-    COUNTER_SLOTS, EMPTY,
+    key_words, BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING,
+    COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
 };
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
@@ -228,6 +228,28 @@ impl Engine for TwinEngine {
 
     fn into_layers(mut self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
         Ok((self.slot_brick_keys(), std::mem::take(&mut self.layers)))
+    }
+
+    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
+        let n = keys.len();
+        // Room for the slots first, then their keys, then the table of them.
+        let capacity = self.capacity.for_slots(n as u32);
+        self.grow(capacity)?;
+        for (s, &k) in keys.iter().enumerate() {
+            for (a, w) in key_words(k).into_iter().enumerate() {
+                self.slot_keys[s * 4 + a].store(w, Relaxed);
+            }
+        }
+        self.counters[COUNTER_SLOTS].store(n as u32, Relaxed);
+        self.grow(capacity)?;
+        let cpb = 1usize << params.cells_log2();
+        self.reserve_pool(n, cpb, params.counts == 1)?;
+        self.layers.cells[..n * cpb].copy_from_slice(&layers.cells);
+        if params.counts == 1 {
+            self.layers.hits[..n * cpb].copy_from_slice(&layers.hits);
+            self.layers.misses[..n * cpb].copy_from_slice(&layers.misses);
+        }
+        Ok(())
     }
 
     fn describe(&self) -> String {

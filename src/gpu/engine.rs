@@ -20,7 +20,7 @@ use crate::map::MapLayers;
 use crate::mapper::StageTime;
 use crate::ray::FixedRay;
 use crate::stage::{
-    BatchInput, Params, RawScan, RayCounts, RayParams, COUNTERS, COUNTER_BATCH_BRICKS,
+    key_words, BatchInput, Params, RawScan, RayCounts, RayParams, COUNTERS, COUNTER_BATCH_BRICKS,
     COUNTER_MISSING, COUNTER_OVERFLOW, COUNTER_SLOTS, RAY_COUNTERS, RAY_COUNTER_CELLS_HI,
     RAY_COUNTER_CELLS_LO, RAY_COUNTER_RAYS, WORKGROUP,
 };
@@ -777,6 +777,54 @@ impl Engine for GpuEngine {
 
     fn describe(&self) -> String {
         format!("gpu ({})", self.ctx.describe())
+    }
+
+    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
+        let ctx = self.ctx.clone();
+        let n = keys.len() as u32;
+        self.cells_log2 = params.cells_log2();
+        let capacity = self.capacity.for_slots(n);
+        let words: Vec<u32> = keys
+            .iter()
+            .flat_map(|&k| {
+                let w = key_words(k);
+                [w[0], w[1], w[2], 0]
+            })
+            .collect();
+        self.reserve_slot_arrays(capacity)?;
+        if !words.is_empty() {
+            ctx.queue
+                .write_buffer(&self.slot_keys.buffer, 0, bytemuck::cast_slice(&words));
+        }
+        self.upload_table(&words, n as usize, capacity)?;
+        self.capacity = capacity;
+        self.slots = n;
+        self.write_counters([n, 0, 0]);
+        let counts = params.counts == 1;
+        self.reserve_pool(counts)?;
+        let page_cells = (self.page_slots() as usize) << self.cells_log2;
+        for (p, page) in self.pages.iter().enumerate() {
+            let cells = p * page_cells..((p + 1) * page_cells).min(layers.cells.len());
+            if cells.is_empty() {
+                continue;
+            }
+            let write = |b: &wgpu::Buffer, v: &[u8]| ctx.queue.write_buffer(b, 0, v);
+            write(
+                &page.cells.buffer,
+                bytemuck::cast_slice(&layers.cells[cells.clone()]),
+            );
+            if counts {
+                write(
+                    &page.hits.buffer,
+                    bytemuck::cast_slice(&layers.hits[cells.clone()]),
+                );
+                write(
+                    &page.misses.buffer,
+                    bytemuck::cast_slice(&layers.misses[cells]),
+                );
+            }
+        }
+        ctx.check_errors()
     }
 
     fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {

@@ -190,6 +190,16 @@ impl Map {
         self.misses[i] = misses;
     }
 
+    /// The map taken apart: its config, the brick of each slot, the layers.
+    pub(crate) fn into_parts(self) -> (MapConfig, Vec<BrickKey>, MapLayers) {
+        let layers = MapLayers {
+            cells: self.cells,
+            hits: self.hits,
+            misses: self.misses,
+        };
+        (self.config, self.index.keys, layers)
+    }
+
     pub(crate) fn index(&self) -> &BrickIndex {
         &self.index
     }
