@@ -31,18 +31,6 @@ pub enum Backend {
     Auto,
 }
 
-impl std::str::FromStr for Backend {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "cpu" => Ok(Backend::Cpu),
-            "gpu" => Ok(Backend::Gpu),
-            "auto" => Ok(Backend::Auto),
-            _ => Err(format!("unknown backend `{s}` (expected auto, gpu or cpu)")),
-        }
-    }
-}
-
 /// Counts of what went into the map.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct MapperStats {
