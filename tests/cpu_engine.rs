@@ -111,3 +111,18 @@ fn more_scans_than_stamps() {
         check(&c, &one_origin(&scans), &format!("{dims:?}, 600 scans"));
     }
 }
+
+/// Scans large enough for the quadrant tasks to run on several threads
+/// (smaller ones run them on one).
+#[test]
+fn large_scans_split_among_threads() {
+    for dims in [Dims::Two, Dims::Three] {
+        for policy in [Policy::PerScan, Policy::PerRay] {
+            let c = config(dims, policy, SensorModel::Constant, true);
+            let scans = common::random_scans(&c, 21, 6, 9000);
+            let what = format!("{dims:?} {policy:?}, 9,000 rays a scan");
+            check(&c, &one_origin(&scans), &format!("{what}, one origin"));
+            check(&c, &scans, &format!("{what}, mixed origins"));
+        }
+    }
+}

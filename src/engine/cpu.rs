@@ -78,6 +78,9 @@ pub struct CpuEngine {
     seconds: [f64; 4],
 }
 
+/// Rays a scan needs for its quadrant tasks to run on several threads.
+const PARALLEL_RAYS: usize = 4096;
+
 /// The steps [`CpuEngine::seconds`] times.
 const STEPS: [&str; 4] = ["bricks", "cells", "shared cells", "per-ray sums"];
 
@@ -133,7 +136,7 @@ impl CpuEngine {
         let (window, index) = (&self.window, &self.index);
         let missing: Vec<BrickKey> = rays
             .par_iter()
-            .with_min_len(256)
+            .with_min_len(PARALLEL_RAYS / 4)
             .fold(Vec::new, |mut missing, ray| {
                 let mut w = Walk::start(ray.origin, ray.end, shift);
                 loop {
@@ -185,11 +188,16 @@ impl CpuEngine {
             window: &self.window,
             index: &self.index,
         };
-        let outs: Vec<TaskOut> = plan
-            .tasks
-            .par_iter()
-            .map(|task| walker.run(&cells, task.iter().map(|&i| &rays[i as usize]), plan.split))
-            .collect();
+        let task = |task: &Vec<u32>| {
+            walker.run(&cells, task.iter().map(|&i| &rays[i as usize]), plan.split)
+        };
+        // A small scan (a planar laser's few hundred rays) is done before
+        // another thread could take a task.
+        let outs: Vec<TaskOut> = if rays.len() >= PARALLEL_RAYS {
+            plan.tasks.par_iter().map(task).collect()
+        } else {
+            plan.tasks.iter().map(task).collect()
+        };
         let cells_seconds = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
         // The shared cells and the rays in the planes, on this thread: the
