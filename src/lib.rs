@@ -37,13 +37,8 @@ pub mod fixed;
 #[doc(hidden)]
 pub mod stage;
 
-// Part of the API but not yet documented item by item: allowed until they
-// are.
-#[allow(missing_docs)]
 pub mod mapper;
-#[allow(missing_docs)]
 pub mod ray;
-#[allow(missing_docs)]
 pub mod sensor;
 
 pub use config::{Dims, MapConfig, Policy, SensorModel};

@@ -34,12 +34,15 @@ pub enum Backend {
 /// Counts of what went into the map.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct MapperStats {
+    /// Scans inserted.
     pub scans: u64,
+    /// Rays that went into the map.
     pub rays: u64,
     /// Readings the sensors dropped plus rays shorter than min_range.
     pub dropped: u64,
     /// Cell visits of all rays (each is one mark; the end cell of a miss ray excluded).
     pub cell_updates: u64,
+    /// Batches run on the engine.
     pub batches: u64,
 }
 
@@ -60,10 +63,15 @@ pub struct MapperTimes {
 /// Seconds one stage of an engine took.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct StageTime {
+    /// The stage's name.
     pub stage: &'static str,
+    /// Seconds it took.
     pub seconds: f64,
 }
 
+/// Builds a map from scans: cuts them into batches (see the module docs) and
+/// runs each batch on its engine. `snapshot` copies the map out so far,
+/// `finish` hands it over.
 pub struct Mapper {
     config: MapConfig,
     params: Params,
@@ -160,10 +168,12 @@ impl Mapper {
         self.engine.describe()
     }
 
+    /// The configuration the map is built with.
     pub fn config(&self) -> &MapConfig {
         &self.config
     }
 
+    /// What went into the map so far.
     pub fn stats(&self) -> &MapperStats {
         &self.stats
     }
@@ -329,6 +339,7 @@ impl Mapper {
         Ok(())
     }
 
+    /// Adds the scans in order, as `insert_scan` each.
     pub fn insert_scans<'a>(&mut self, scans: impl IntoIterator<Item = &'a Scan>) -> Result<()> {
         for s in scans {
             self.insert_scan(s)?;

@@ -19,8 +19,11 @@ pub enum RayKind {
 /// A ray in the map frame, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
+    /// Where the ray starts: the sensor origin.
     pub origin: DVec3,
+    /// Where the ray ends: the measured point (or the max-range point of a miss).
     pub end: DVec3,
+    /// Whether the end cell saw an obstacle.
     pub kind: RayKind,
     /// Weight of the ray's evidence in [0, 1] (per-ray policy only; 1 for lasers).
     pub weight: f64,
@@ -30,6 +33,7 @@ pub struct Ray {
 }
 
 impl Ray {
+    /// A hit ray of full weight from `origin` to `end`.
     pub fn hit(origin: DVec3, end: DVec3) -> Self {
         Ray {
             origin,
@@ -39,6 +43,7 @@ impl Ray {
             fan: 0.0,
         }
     }
+    /// A miss ray of full weight from `origin` to `end`: clears the cells before `end`.
     pub fn miss(origin: DVec3, end: DVec3) -> Self {
         Ray {
             kind: RayKind::Miss,
@@ -51,6 +56,7 @@ impl Ray {
 /// policy a cell is updated at most once per scan.
 #[derive(Clone, Debug, Default)]
 pub struct Scan {
+    /// The scan's rays, all from the same pose.
     pub rays: Vec<Ray>,
     /// Readings the sensor dropped (NaN, inf, negative, below min range).
     pub dropped: u64,
@@ -61,9 +67,11 @@ pub struct Scan {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct FixedRay {
+    /// Origin point, fixed-point cell coordinates.
     pub origin: [i32; 3],
     /// Bit 0: the end cell is a hit.
     pub flags: u32,
+    /// End point, fixed-point cell coordinates.
     pub end: [i32; 3],
     /// Index of the ray's scan inside its batch (0..32).
     pub scan: u32,
@@ -80,11 +88,13 @@ pub struct FixedRay {
     pub fan: u32,
 }
 
+/// `FixedRay::flags` bit: the end cell is a hit.
 pub const FLAG_HIT: u32 = 1;
 /// Largest fan spacing (2^-16 rad units) that keeps the density term in range.
 pub const MAX_FAN: u32 = 1 << 15;
 
 impl FixedRay {
+    /// Whether the end cell is a hit (`FLAG_HIT` set).
     pub fn is_hit(&self) -> bool {
         self.flags & FLAG_HIT != 0
     }
@@ -102,6 +112,7 @@ impl FixedRay {
 /// The outcome of preparing one ray for the map.
 #[derive(Debug, PartialEq)]
 pub enum Prepared {
+    /// The ray, ready for the traversal stages.
     Ray(FixedRay),
     /// Shorter than min_range: dropped.
     TooShort,

@@ -159,6 +159,8 @@ struct Page {
     misses: Grow,
 }
 
+/// The GPU engine: the map's bricks and cells live on one device for the
+/// whole run, and each batch runs the WGSL stages there.
 pub struct GpuEngine {
     ctx: Arc<GpuContext>,
     capacity: Capacity,
@@ -198,6 +200,8 @@ fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
 }
 
 impl GpuEngine {
+    /// An engine on `ctx`'s device with an empty map (the initial brick table
+    /// and slot arrays allocated).
     pub fn new(ctx: Arc<GpuContext>) -> Result<Self> {
         let c = &ctx;
         let counters = c.device.create_buffer(&wgpu::BufferDescriptor {
@@ -236,6 +240,7 @@ impl GpuEngine {
         Ok(e)
     }
 
+    /// The device this engine runs on.
     pub fn context(&self) -> &GpuContext {
         &self.ctx
     }

@@ -3,8 +3,6 @@
 //! so tests and tools can share one device.
 
 mod context;
-// Not yet documented item by item (the engine work owns this file).
-#[allow(missing_docs)]
 mod engine;
 mod timer;
 

@@ -7,10 +7,13 @@ use glam::{DQuat, DVec3};
 /// Points in the sensor frame; the pose takes the sensor frame to the map frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PointCloud {
+    /// The measured points, sensor frame, metres.
     pub points: Vec<DVec3>,
     /// Sensor origin in the sensor frame (usually zero).
     pub sensor_origin: DVec3,
+    /// Position of the sensor frame in the map frame, metres.
     pub translation: DVec3,
+    /// Rotation of the sensor frame into the map frame.
     pub rotation: DQuat,
 }
 

@@ -18,9 +18,13 @@ pub const MAX_SIDE: u32 = 16384;
 /// Pinhole intrinsics: focal lengths and principal point, pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {
+    /// Focal length along x, pixels.
     pub fx: f64,
+    /// Focal length along y, pixels.
     pub fy: f64,
+    /// Principal point x, pixels.
     pub cx: f64,
+    /// Principal point y, pixels.
     pub cy: f64,
 }
 
@@ -119,21 +123,28 @@ impl PinholeCamera {
         })
     }
 
+    /// The focal lengths and principal point.
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.k
     }
+    /// Image width, pixels.
     pub fn width(&self) -> u32 {
         self.width
     }
+    /// Image height, pixels.
     pub fn height(&self) -> u32 {
         self.height
     }
+    /// Metres per raw depth unit.
     pub fn depth_scale(&self) -> f64 {
         self.depth_scale
     }
+    /// Depth (metres) at or past which a reading only clears free space;
+    /// `None`: every reading is a hit.
     pub fn range_max(&self) -> Option<f64> {
         self.range_max
     }
+    /// Pixels per image: width x height.
     pub fn pixels(&self) -> usize {
         self.width as usize * self.height as usize
     }
@@ -192,9 +203,11 @@ pub fn frame_image(
 /// One depth image at one pose (the pose takes the optical frame to the map).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DepthImage {
+    /// The camera that took the image.
     pub camera: PinholeCamera,
     /// Raw depths, row-major `depth[v * width + u]`; 0 = no reading.
     pub depth: Vec<u16>,
+    /// The camera's pose: optical frame to map frame.
     pub pose: Pose3,
 }
 

@@ -7,15 +7,20 @@ use glam::DVec3;
 /// A planar pose: position in metres, heading in radians.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Pose2 {
+    /// Position x, metres.
     pub x: f64,
+    /// Position y, metres.
     pub y: f64,
+    /// Heading, radians, counter-clockwise from +x.
     pub theta: f64,
 }
 
 impl Pose2 {
+    /// The pose at (`x`, `y`) with heading `theta`.
     pub fn new(x: f64, y: f64, theta: f64) -> Self {
         Pose2 { x, y, theta }
     }
+    /// Whether position and heading are all finite.
     pub fn is_finite(&self) -> bool {
         self.x.is_finite() && self.y.is_finite() && self.theta.is_finite()
     }
@@ -24,14 +29,19 @@ impl Pose2 {
 /// One laser scan. Beam `i` points at `pose.theta + angle_min + i * angle_increment`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LaserScan {
+    /// The scanner's pose in the map.
     pub pose: Pose2,
+    /// Angle of beam 0 relative to the heading, radians.
     pub angle_min: f64,
+    /// Angle between neighbouring beams, radians.
     pub angle_increment: f64,
+    /// Measured range of each beam, metres.
     pub ranges: Vec<f64>,
     /// Readings below this are dropped.
     pub range_min: f64,
     /// Readings at or past this saw nothing: they clear free space only.
     pub range_max: f64,
+    /// When the scan was taken, seconds (carried along, not used in mapping).
     pub timestamp: f64,
 }
 

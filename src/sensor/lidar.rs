@@ -147,18 +147,23 @@ impl SpinningLidar {
         SpinningLidar::new(elevations, azimuth_steps, range_min, range_max)
     }
 
+    /// Number of beams (rows of a scan).
     pub fn beams(&self) -> usize {
         self.elevations.len()
     }
+    /// Beam elevations, radians, one per beam in row order.
     pub fn elevations(&self) -> &[f64] {
         &self.elevations
     }
+    /// Azimuth steps per turn (columns of a scan).
     pub fn azimuth_steps(&self) -> u32 {
         self.azimuth_steps
     }
+    /// Readings below this (metres) are dropped.
     pub fn range_min(&self) -> f64 {
         self.range_min
     }
+    /// Readings at or past this (metres) saw nothing: they clear free space only.
     pub fn range_max(&self) -> f64 {
         self.range_max
     }
@@ -185,10 +190,12 @@ impl SpinningLidar {
 /// One turn of a lidar at one pose (the pose takes sensor to map frame).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LidarScan {
+    /// The lidar that took the scan.
     pub lidar: SpinningLidar,
     /// Metres, row-major `ranges[beam * azimuth_steps + step]`. NaN,
     /// infinite, zero or negative: no return.
     pub ranges: Vec<f64>,
+    /// The lidar's pose: sensor frame to map frame.
     pub pose: Pose3,
 }
 

@@ -25,7 +25,9 @@ use std::sync::Arc;
 /// A sensor configuration, as a mapper caches its directions.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SensorKey {
+    /// A spinning lidar.
     Lidar(SpinningLidar),
+    /// A depth camera.
     Camera(PinholeCamera),
 }
 

@@ -23,7 +23,9 @@ const EDGE_WEIGHT: f64 = 0.25;
 /// One sonar reading: the sensor's pose in the map, its range and cone.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SonarReading {
+    /// The sonar's pose in the map; it looks along the heading.
     pub pose: Pose2,
+    /// Measured range, metres.
     pub range: f64,
     /// Full opening angle of the cone, radians.
     pub opening: f64,
@@ -34,10 +36,13 @@ pub struct SonarReading {
 /// A ring of sonars around a robot, as on the classic Pioneer / B21 robots.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SonarRing {
+    /// Number of sonars, evenly spaced around the ring.
     pub count: usize,
     /// Distance of each sonar from the robot's centre, metres.
     pub radius: f64,
+    /// Full opening angle of each sonar's cone, radians.
     pub opening: f64,
+    /// Readings at or past this (metres) saw nothing: they clear the cone only.
     pub range_max: f64,
 }
 
