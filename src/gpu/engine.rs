@@ -192,6 +192,27 @@ pub struct GpuEngine {
     timer: Option<Timer>,
 }
 
+/// A bind group of `buffers`, bound in order (binding i = buffers[i]).
+fn bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    buffers: &[&wgpu::Buffer],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout,
+        entries: &entries,
+    })
+}
+
 fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
     let groups = invocations.div_ceil(WORKGROUP).max(1);
     let max_x = ctx.limits.max_compute_workgroups_per_dimension.max(1);
@@ -428,19 +449,7 @@ impl GpuEngine {
                 &self.rays.buffer,
                 &g.counters,
             ];
-            let entries: Vec<wgpu::BindGroupEntry> = buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect();
-            let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("rays"),
-                layout: &ctx.rays.layout,
-                entries: &entries,
-            });
+            let bind = bind_group(&ctx.device, &ctx.rays.layout, &buffers);
             let (x, y) = dispatch_size(&ctx, p.n_readings);
             for (pipeline, size) in [
                 (&ctx.rays.count, (x, y)),
@@ -546,21 +555,11 @@ impl GpuEngine {
     }
 
     fn bind(&self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        self.ctx
-            .device
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: None,
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
+        bind_group(
+            &self.ctx.device,
+            &pipeline.get_bind_group_layout(0),
+            buffers,
+        )
     }
 
     fn submit(

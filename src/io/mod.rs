@@ -207,3 +207,25 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
         f(line, text.strip_suffix('\r').unwrap_or(text))?;
     }
 }
+
+/// The point of one ASCII row of a cloud (PCD, PLY): the numbers in the
+/// columns `xyz` names (`(_, column, _)` per axis); one that is not a
+/// number is an error naming line `ln` and its axis.
+pub(crate) fn ascii_xyz(
+    toks: &[&str],
+    xyz: &[(usize, usize, usize)],
+    ln: usize,
+    err: impl Fn(usize, &str, String) -> crate::error::Error,
+) -> crate::error::Result<glam::DVec3> {
+    let mut p = [0.0; 3];
+    for (a, &(_, c, _)) in xyz.iter().enumerate() {
+        p[a] = toks[c].parse::<f64>().map_err(|_| {
+            err(
+                ln,
+                ["x", "y", "z"][a],
+                format!("`{}` is not a number", toks[c]),
+            )
+        })?;
+    }
+    Ok(glam::DVec3::from(p))
+}

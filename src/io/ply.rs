@@ -175,17 +175,7 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                         ),
                     ));
                 }
-                let mut p = [0.0; 3];
-                for (a, &(_, c, _)) in xyz.iter().enumerate() {
-                    p[a] = toks[c].parse().map_err(|_| {
-                        err(
-                            ln,
-                            ["x", "y", "z"][a],
-                            format!("`{}` is not a number", toks[c]),
-                        )
-                    })?;
-                }
-                pts.push(DVec3::from(p));
+                pts.push(crate::io::ascii_xyz(&toks, &xyz, ln, err)?);
             }
         }
         "binary_little_endian" | "binary_big_endian" => {

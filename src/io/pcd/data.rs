@@ -65,17 +65,7 @@ pub(super) fn ascii_points(
                 ),
             ));
         }
-        let mut p = [0.0; 3];
-        for (a, &(_, c, _)) in xyz.iter().enumerate() {
-            p[a] = toks[c].parse::<f64>().map_err(|_| {
-                err(
-                    ln,
-                    ["x", "y", "z"][a],
-                    format!("`{}` is not a number", toks[c]),
-                )
-            })?;
-        }
-        pts.push(DVec3::from(p));
+        pts.push(crate::io::ascii_xyz(&toks, xyz, ln, err)?);
     }
     if pts.len() != n {
         return Err(err(
