@@ -1,3 +1,4 @@
+// Long: the mapper's whole surface (inputs, batching, snapshot, continuing).
 //! The `Mapper`: cuts a stream of scans into batches and runs each batch on
 //! an engine (see `engine` for the stages). Batching is a pure function of
 //! the scans and the configuration, never of the backend, so every backend

@@ -1,3 +1,5 @@
+// Long: one engine; its window, tile order, quadrant plan and hot loop share
+// the pool's private layout and are read together (see the module doc's steps).
 //! The CPU mapper: the same map as the stages (`engine::twin` runs their
 //! CPU twins, `gpu` their WGSL), by the shortest route a CPU has.
 //!

@@ -1,3 +1,5 @@
+// Long: one executor; every stage's dispatch shares the device buffers, their
+// growth and the paging, which live here and nowhere else.
 //! The GPU executor: runs the WGSL stages with the map on the device for the
 //! whole run. The brick table, the slot arrays and the cell pool grow as
 //! bricks are added; the pool is split into pages of at most one storage

@@ -1,3 +1,4 @@
+// Long: the format's writer and its reader with every check, kept together.
 //! The native map file, `.occ`: a lossless dump of a [`Map`] and its config.
 //!
 //! Layout, all integers little endian:
