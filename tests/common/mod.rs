@@ -70,8 +70,9 @@ pub fn assert_parity(config: &MapConfig, scans: &[Scan], min_agree: u64, what: &
 }
 
 /// Random scans around the origin (negative coordinates included), with
-/// axis-aligned, diagonal, zero-length, max-range and out-of-range rays, and
-/// rays crossing brick borders.
+/// axis-aligned, diagonal, zero-length, max-range and out-of-range rays,
+/// rays starting or ending exactly on cell faces, and rays crossing brick
+/// borders.
 pub fn random_scans(
     config: &MapConfig,
     seed: u64,
@@ -148,6 +149,13 @@ pub fn random_scans(
                 origin
             };
             let end = o + dir * len;
+            // End some exactly on cell faces, edges and corners too: a walk
+            // going down an axis ends there on the face it would cross next.
+            let end = if i % 13 == 0 {
+                (end / r).round() * r
+            } else {
+                end
+            };
             rays.push(if rng.random_range(0..4) == 0 {
                 Ray::miss(o, end)
             } else {

@@ -1,17 +1,10 @@
-// Long: one engine; its window, tile order, quadrant plan and hot loop share
+// Long: one engine; its window, tile order, quadrant plan and walks share
 // the pool's private layout and are read together (see the module doc's steps).
-//! The CPU mapper: the same map as the stages (`engine::twin` runs their
-//! CPU twins, `gpu` their WGSL), by the shortest route a CPU has.
+//! The CPU engine under per-ray: each ray adds its increments into per-cell
+//! sums, applied (with one clamp) at the end of the batch, as `update` does.
 //!
-//! The stages mark a whole batch of rays, then update every marked cell,
-//! because a GPU has no cheaper way to give each cell one update per scan.
-//! A CPU does: scan by scan, it applies each scan's hits first and then its
-//! free passes, and a per-cell stamp (the scan's number) lets only the first
-//! touch of a cell in a scan change it. That is exactly the stages' rule — a
-//! cell changes at most once per scan and a hit wins — with no marks, in one
-//! walk per ray (Bonxai's trick, kept on OctoMap's face-by-face walk).
-//!
-//! Per scan:
+//! A per-cell stamp (the batch's number, packed with the log-odds in one
+//! word) marks the cells the batch touched. Per scan:
 //! 1. **Bricks.** A dense window over the scan's bounding box maps brick
 //!    coordinates to pool slots, so the walk never hashes a cell. Every ray
 //!    is walked brick by brick (as `bricks` does) to find the bricks the map
@@ -23,18 +16,13 @@
 //!    end cells; each quadrant's task owns the cells strictly inside it, so
 //!    tasks never share a cell and need no locks. Cells on the two planes
 //!    through the origin cell are shared: tasks defer them, and rays lying
-//!    in such a plane are walked after the tasks, on one thread (hits, then
-//!    free passes, still).
+//!    in such a plane are walked after the tasks, on one thread.
 //!
-//! Per-ray batches add each ray's increment into a per-cell sum and apply the
-//! sums once at the end of the batch, with one clamp, as `update` does.
-//!
-//! Which thread touched a cell first never matters: within a scan the result
-//! of a cell depends only on whether any ray hit it and whether any passed
-//! it, and sums are added in integers. So the map is the same bit for bit on
-//! any thread count, and equal to the stages' (tests/fast_cpu.rs).
+//! Sums are added in integers, so the order of the additions never matters:
+//! the map is the same bit for bit on any thread count, and equal to the
+//! stages' (tests/cpu_engine.rs).
 
-use super::Engine;
+use super::{grow, out_of_memory, PARALLEL_RAYS};
 use crate::cpu::common::Walk;
 use crate::cpu::traverse::{increment, kind_at, Kind};
 use crate::cpu::update::apply;
@@ -44,7 +32,7 @@ use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
 use crate::mapper::StageTime;
 use crate::ray::FixedRay;
-use crate::stage::{BatchInput, Params, EMPTY, POLICY_PER_SCAN};
+use crate::stage::{BatchInput, Params, EMPTY};
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 use std::sync::atomic::{AtomicI32, AtomicU32, Ordering::Relaxed};
@@ -53,21 +41,21 @@ use std::sync::atomic::{AtomicI32, AtomicU32, Ordering::Relaxed};
 /// bricks of a larger bounding box are found in the hash index.
 const WINDOW_CAP: usize = 1 << 22;
 
-/// The CPU engine (see the module doc).
+/// The per-ray CPU engine (see the module doc).
 #[derive(Default)]
-pub struct CpuEngine {
+pub struct RayEngine {
     index: FxHashMap<BrickKey, u32>,
     keys: Vec<BrickKey>,
     /// Per cell, packed in one word (one cache line to touch, not two):
-    /// its log-odds and the stamp of the last scan (per-scan) or batch
-    /// (per-ray) that touched it. See [`pack`].
+    /// its log-odds and the stamp of the last batch that touched it. See
+    /// [`pack`].
     words: Vec<u32>,
     /// Hit and miss counts per cell (when the map keeps them), as in
     /// [`MapLayers`]; its `cells` stay empty until the map is handed out.
     layers: MapLayers,
     stamp: u8,
-    /// Per-ray only: per cell, the batch's sum of increments, hit count and
-    /// free count (zero outside a batch).
+    /// Per cell, the batch's sum of increments, hit count and free count
+    /// (zero outside a batch).
     sums: Vec<i32>,
     sum_hits: Vec<u32>,
     sum_frees: Vec<u32>,
@@ -80,13 +68,10 @@ pub struct CpuEngine {
     seconds: [f64; 4],
 }
 
-/// Rays a scan needs for its quadrant tasks to run on several threads.
-const PARALLEL_RAYS: usize = 4096;
-
 /// The steps [`CpuEngine::seconds`] times.
 const STEPS: [&str; 4] = ["bricks", "cells", "shared cells", "per-ray sums"];
 
-impl CpuEngine {
+impl RayEngine {
     /// The next stamp; when the 255 are used up every stamp is reset, so a
     /// stamp never matches a cell touched 255 scans ago.
     fn next_stamp(&mut self) -> u8 {
@@ -113,19 +98,16 @@ impl CpuEngine {
             return Ok(());
         }
         let counts = params.counts == 1;
-        let per_ray = params.policy != POLICY_PER_SCAN;
-        let bytes = n * (4 + 8 * counts as usize + 12 * per_ray as usize);
+        let bytes = n * (16 + 8 * counts as usize);
         let oom = || out_of_memory("map's cells", bytes);
         grow(&mut self.words, n, pack(UNKNOWN_PACKED, 0)).map_err(|_| oom())?;
         if counts {
             grow(&mut self.layers.hits, n, 0).map_err(|_| oom())?;
             grow(&mut self.layers.misses, n, 0).map_err(|_| oom())?;
         }
-        if per_ray {
-            grow(&mut self.sums, n, 0).map_err(|_| oom())?;
-            grow(&mut self.sum_hits, n, 0).map_err(|_| oom())?;
-            grow(&mut self.sum_frees, n, 0).map_err(|_| oom())?;
-        }
+        grow(&mut self.sums, n, 0).map_err(|_| oom())?;
+        grow(&mut self.sum_hits, n, 0).map_err(|_| oom())?;
+        grow(&mut self.sum_frees, n, 0).map_err(|_| oom())?;
         Ok(())
     }
 
@@ -166,11 +148,7 @@ impl CpuEngine {
         self.prepare_bricks(params, rays)?;
         self.seconds[0] += t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        let stamp = if params.policy == POLICY_PER_SCAN {
-            self.next_stamp()
-        } else {
-            self.stamp
-        };
+        let stamp = self.stamp;
         let shape = params.shape();
         let plan = Plan::of(rays);
         let cells = CellsView {
@@ -178,8 +156,6 @@ impl CpuEngine {
             gauss,
             stamp,
             words: atomic_u32(&mut self.words),
-            hits: atomic_u32(&mut self.layers.hits),
-            misses: atomic_u32(&mut self.layers.misses),
             sums: atomic_i32(&mut self.sums),
             sum_hits: atomic_u32(&mut self.sum_hits),
             sum_frees: atomic_u32(&mut self.sum_frees),
@@ -202,8 +178,7 @@ impl CpuEngine {
         };
         let cells_seconds = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        // The shared cells and the rays in the planes, on this thread: the
-        // scan's hits before its free passes.
+        // The shared cells and the rays in the planes, on this thread.
         let serial: Vec<&FixedRay> = plan.serial.iter().map(|&i| &rays[i as usize]).collect();
         let mut missing: u64 = outs.iter().map(|o| o.missing).sum();
         for o in &outs {
@@ -278,16 +253,14 @@ impl CpuEngine {
     }
 }
 
-impl Engine for CpuEngine {
-    fn run(&mut self, batch: &BatchInput) -> Result<()> {
+impl RayEngine {
+    pub fn run(&mut self, batch: &BatchInput) -> Result<()> {
         let params = &batch.params;
         if self.tiles.is_none() {
             self.tiles = Some(Tiles::new(&params.shape()));
         }
         let rays = &batch.rays[..params.n_rays as usize];
-        if params.policy != POLICY_PER_SCAN {
-            self.next_stamp();
-        }
+        self.next_stamp();
         // Scans in order (the mapper adds them in order; sort if a caller
         // did not), each run on its own.
         let sorted;
@@ -302,31 +275,29 @@ impl Engine for CpuEngine {
         for scan in rays.chunk_by(|a, b| a.scan == b.scan) {
             self.run_scan(params, batch.gauss, scan)?;
         }
-        if params.policy != POLICY_PER_SCAN {
-            let t = std::time::Instant::now();
-            self.apply_sums(params);
-            self.seconds[3] += t.elapsed().as_secs_f64();
-        }
+        let t = std::time::Instant::now();
+        self.apply_sums(params);
+        self.seconds[3] += t.elapsed().as_secs_f64();
         Ok(())
     }
 
-    fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+    pub fn snapshot(&self) -> (Vec<BrickKey>, MapLayers) {
         let mut layers = MapLayers {
             cells: self.words.par_iter().map(|&w| log_odds(w)).collect(),
             ..self.layers.clone()
         };
         self.to_map_order(&mut layers);
-        Ok((self.keys.clone(), layers))
+        (self.keys.clone(), layers)
     }
 
-    fn into_layers(mut self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+    pub fn into_layers(mut self) -> (Vec<BrickKey>, MapLayers) {
         let mut layers = std::mem::take(&mut self.layers);
         layers.cells = Self::unpacked(std::mem::take(&mut self.words));
         self.to_map_order(&mut layers);
-        Ok((std::mem::take(&mut self.keys), layers))
+        (std::mem::take(&mut self.keys), layers)
     }
 
-    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
+    pub fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
         let shape = params.shape();
         let cpb = shape.cells_per_brick();
         let tiles = Tiles::new(&shape);
@@ -351,21 +322,12 @@ impl Engine for CpuEngine {
         Ok(())
     }
 
-    fn describe(&self) -> String {
-        let n = rayon::current_num_threads();
-        format!("cpu ({n} thread{})", if n == 1 { "" } else { "s" })
-    }
-
-    fn gains_from_batches(&self) -> bool {
-        false
-    }
-
-    fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
-        Ok(STEPS
+    pub fn stage_seconds(&self) -> Vec<StageTime> {
+        STEPS
             .into_iter()
             .zip(self.seconds)
             .map(|(stage, seconds)| StageTime { stage, seconds })
-            .collect())
+            .collect()
     }
 }
 
@@ -395,26 +357,6 @@ fn log_odds(w: u32) -> i32 {
 #[inline]
 fn step(params: &Params, w: u32, increment: i32) -> i32 {
     apply(params, log_odds(w), increment)
-}
-
-/// Grows `v` to `n` elements. Capacity grows by a quarter, not by doubling:
-/// the pool is most of the process's memory, and a large realloc moves pages
-/// rather than copying them.
-fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) -> std::result::Result<(), ()> {
-    if n > v.capacity() {
-        let more = (n - v.len()).max(v.len() / 4);
-        v.try_reserve_exact(more).map_err(|_| ())?;
-    }
-    if n > v.len() {
-        v.resize(n, fill);
-    }
-    Ok(())
-}
-
-fn out_of_memory(what: &str, bytes: usize) -> Error {
-    Error::OutOfMemory(format!(
-        "the {what} need {bytes} bytes of host memory, which could not be allocated"
-    ))
 }
 
 /// A dense map from the bricks of a box to their slots.
@@ -659,8 +601,6 @@ struct CellsView<'a> {
     gauss: &'a [i32],
     stamp: u8,
     words: &'a [AtomicU32],
-    hits: &'a [AtomicU32],
-    misses: &'a [AtomicU32],
     sums: &'a [AtomicI32],
     sum_hits: &'a [AtomicU32],
     sum_frees: &'a [AtomicU32],
@@ -681,52 +621,28 @@ fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
 }
 
 impl CellsView<'_> {
-    fn per_scan(&self) -> bool {
-        self.params.policy == POLICY_PER_SCAN
-    }
-
-    /// One cell's evidence from one ray: under per-scan the first touch in
-    /// the scan updates the cell (hits come first); under per-ray it adds
-    /// to the batch's sums.
+    /// One cell's evidence from one ray: adds to the batch's sums.
     #[inline]
     fn visit(&self, j: usize, inc: i32, kind: Kind) {
-        let p = self.params;
         let w = self.words[j].load(Relaxed);
-        if self.per_scan() {
-            if w as u8 == self.stamp {
-                return;
-            }
-            let hit = kind == Kind::Hit;
-            let inc = if hit { p.l_hit } else { p.l_miss };
-            self.words[j].store(pack(step(p, w, inc), self.stamp), Relaxed);
-            if p.counts == 1 {
-                let c = if hit { &self.hits[j] } else { &self.misses[j] };
-                c.store(c.load(Relaxed) + 1, Relaxed);
-            }
-        } else {
-            self.words[j].store((w & !STAMP_MASK) | self.stamp as u32, Relaxed);
-            let s = &self.sums[j];
-            s.store(s.load(Relaxed).wrapping_add(inc), Relaxed);
-            let count = match kind {
-                Kind::Hit => Some(&self.sum_hits[j]),
-                Kind::Free => Some(&self.sum_frees[j]),
-                Kind::Tail => None,
-            };
-            if let Some(c) = count {
-                c.store(c.load(Relaxed) + 1, Relaxed);
-            }
+        self.words[j].store((w & !STAMP_MASK) | self.stamp as u32, Relaxed);
+        let s = &self.sums[j];
+        s.store(s.load(Relaxed).wrapping_add(inc), Relaxed);
+        let count = match kind {
+            Kind::Hit => Some(&self.sum_hits[j]),
+            Kind::Free => Some(&self.sum_frees[j]),
+            Kind::Tail => None,
+        };
+        if let Some(c) = count {
+            c.store(c.load(Relaxed) + 1, Relaxed);
         }
     }
 
-    /// The increment of step `k` of `ray` (per-ray; per-scan uses l_hit and
-    /// l_miss and takes no increment), 0 when the cell takes no evidence.
+    /// The increment of step `k` of `ray`, 0 when the cell takes no
+    /// evidence.
     #[inline]
     fn increment(&self, ray: &FixedRay, k: u32, kind: Kind) -> i32 {
-        if self.per_scan() {
-            1
-        } else {
-            increment(self.params, self.gauss, ray, k, kind)
-        }
+        increment(self.params, self.gauss, ray, k, kind)
     }
 }
 
@@ -806,10 +722,6 @@ impl Walker<'_> {
         let cpb = shape.cells_per_brick();
         let mut missing = 0;
         for ray in rays {
-            if cells.per_scan() && (!ray.is_hit() || ray.hit_step as u64 + 1 == ray.cell_count()) {
-                missing += self.scan_frees(cells, ray, split, deferred);
-                continue;
-            }
             let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
             let mut brick = [i32::MIN; 3];
             let mut base = None;
@@ -847,125 +759,6 @@ impl Walker<'_> {
                 }
                 k += 1;
                 w.step();
-            }
-        }
-        missing
-    }
-}
-
-impl Walker<'_> {
-    /// The hot loop: the free passes of a per-scan ray whose free cells are
-    /// all but its last (a miss ray, or a hit ray measured at its end).
-    #[inline]
-    fn scan_frees(
-        &self,
-        cells: &CellsView,
-        ray: &FixedRay,
-        split: [Option<i32>; 3],
-        deferred: &mut Vec<(usize, i32, Kind)>,
-    ) -> u64 {
-        if cells.params.counts == 1 {
-            self.scan_frees_in::<true>(cells, ray, split, deferred)
-        } else {
-            self.scan_frees_in::<false>(cells, ray, split, deferred)
-        }
-    }
-
-    /// `scan_frees`, with or without count layers. Every state variable is
-    /// a local and each axis has its own branch (the step, the brick's index
-    /// and the brick change), so the loop runs from registers; the window is
-    /// read only when the walk enters another brick; a cell's word is
-    /// written back whether or not the scan had touched it, so no branch
-    /// waits on the load and the loads of many cells are in flight at once.
-    #[inline(never)]
-    fn scan_frees_in<const COUNTS: bool>(
-        &self,
-        cells: &CellsView,
-        ray: &FixedRay,
-        split: [Option<i32>; 3],
-        deferred: &mut Vec<(usize, i32, Kind)>,
-    ) -> u64 {
-        let lg = self.shape.log2;
-        let cpb = self.shape.cells_per_brick();
-        let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        let [dx, dy, dz] = walk.direction();
-        let ([mut nx, mut ny, mut nz], [mut exy, mut exz, mut eyz], de) = walk.parts();
-        let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
-        let c = walk.cell();
-        let mut brick = self.shape.brick_of(c);
-        let [mx, my, mz] = lg.map(|l| (1i32 << l) - 1);
-        // Local coordinates in the brick, and what each adds to the index.
-        let (mut lx, mut ly, mut lz) = (c[0] & mx, c[1] & my, c[2] & mz);
-        let part = &self.tiles.part;
-        let at = |a: usize, l: i32| part[a][(l & 31) as usize] as isize;
-        let (mut ix, mut iy, mut iz) = (at(0, lx), at(1, ly), at(2, lz));
-        let slot_base = |b: BrickKey| match self.window.slot(b, self.index) {
-            EMPTY => None,
-            s => Some((s as usize * cpb) as isize),
-        };
-        let mut base = slot_base(brick);
-        let mut missing = 0;
-        let p = cells.params;
-        let (l_miss, l_min, l_max, stamp) = (p.l_miss, p.l_min, p.l_max, cells.stamp);
-        let (words, misses) = (cells.words, cells.misses);
-        // Split axes not stepped along yet: while any is left, the cell lies
-        // on a plane through the origin cell, and is deferred.
-        let (mut px, mut py) = (split[0].is_some(), split[1].is_some());
-        for _ in 0..walk.steps_left() {
-            let index = ix + iy + iz;
-            match base {
-                None => missing += 1,
-                Some(base) if px | py => {
-                    deferred.push(((base + index) as usize, l_miss, Kind::Free));
-                }
-                Some(base) => {
-                    let j = (base + index) as usize;
-                    let w = words[j].load(Relaxed);
-                    let fresh = w as u8 != stamp;
-                    let l = match w as i32 >> STAMP_BITS {
-                        UNKNOWN_PACKED => 0,
-                        l => l,
-                    };
-                    let new = pack((l + l_miss).clamp(l_min, l_max), stamp);
-                    words[j].store(if fresh { new } else { w }, Relaxed);
-                    if COUNTS {
-                        misses[j].store(misses[j].load(Relaxed) + fresh as u32, Relaxed);
-                    }
-                }
-            }
-            // `walk_step`'s choice of face, then the brick and the index.
-            if nx > 0 && (ny == 0 || exy <= 0) && (nz == 0 || exz <= 0) {
-                nx -= 1;
-                exy += ux_ady;
-                exz += ux_adz;
-                px = false;
-                lx += dx;
-                if lx as u32 > mx as u32 {
-                    (lx, brick[0]) = (lx & mx, brick[0] + dx);
-                    base = slot_base(brick);
-                }
-                ix = at(0, lx);
-            } else if ny > 0 && (nz == 0 || eyz <= 0) {
-                ny -= 1;
-                exy -= uy_adx;
-                eyz += uy_adz;
-                py = false;
-                ly += dy;
-                if ly as u32 > my as u32 {
-                    (ly, brick[1]) = (ly & my, brick[1] + dy);
-                    base = slot_base(brick);
-                }
-                iy = at(1, ly);
-            } else {
-                nz -= 1;
-                exz -= uz_adx;
-                eyz -= uz_ady;
-                lz += dz;
-                if lz as u32 > mz as u32 {
-                    (lz, brick[2]) = (lz & mz, brick[2] + dz);
-                    base = slot_base(brick);
-                }
-                iz = at(2, lz);
             }
         }
         missing

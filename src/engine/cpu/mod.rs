@@ -1,0 +1,141 @@
+//! The CPU mapper: the same map as the stages (`engine::twin` runs their
+//! CPU twins, `gpu` their WGSL), by the shortest route a CPU has.
+//!
+//! The stages mark a whole batch of rays, then update every marked cell,
+//! because a GPU has no cheaper way to give each cell one update per scan.
+//! A CPU works scan by scan, and each policy has its own engine:
+//!
+//! - [`per_scan`]: a scan's evidence is two sets of cells (those it hit,
+//!   those it passed). Tasks walk rays into bitsets of their own, with no
+//!   locks and without reading the map; then each touched cell gets one
+//!   update.
+//! - [`per_ray`]: every ray adds its increments into per-cell sums, applied
+//!   with one clamp at the end of the batch.
+//!
+//! Both split a one-sensor scan into quadrant tasks and build the stages'
+//! map bit for bit on any thread count (tests/cpu_engine.rs).
+
+pub mod per_ray;
+pub mod per_scan;
+
+use super::Engine;
+use crate::error::{Error, Result};
+use crate::key::BrickKey;
+use crate::map::MapLayers;
+use crate::mapper::StageTime;
+use crate::stage::{BatchInput, Params, POLICY_PER_SCAN};
+use per_ray::RayEngine;
+use per_scan::ScanEngine;
+
+/// Rays a scan needs for its tasks to run on several threads: a planar
+/// laser's few hundred rays are done before another thread could start.
+const PARALLEL_RAYS: usize = 4096;
+
+/// The CPU backend: the engine of the map's policy, made at its first batch.
+#[derive(Default)]
+pub struct CpuEngine {
+    inner: Option<Inner>,
+}
+
+enum Inner {
+    PerScan(ScanEngine),
+    PerRay(RayEngine),
+}
+
+impl Engine for CpuEngine {
+    fn run(&mut self, batch: &BatchInput) -> Result<()> {
+        let params = &batch.params;
+        let inner = self.inner.get_or_insert_with(|| {
+            if params.policy == POLICY_PER_SCAN {
+                Inner::PerScan(ScanEngine::default())
+            } else {
+                Inner::PerRay(RayEngine::default())
+            }
+        });
+        match inner {
+            Inner::PerRay(e) => e.run(batch),
+            Inner::PerScan(e) => {
+                let rays = &batch.rays[..params.n_rays as usize];
+                // Scans in order (the mapper adds them in order; sort if a
+                // caller did not), each run on its own.
+                let sorted;
+                let rays = if rays.windows(2).all(|w| w[0].scan <= w[1].scan) {
+                    rays
+                } else {
+                    let mut v = rays.to_vec();
+                    v.sort_by_key(|r| r.scan);
+                    sorted = v;
+                    &sorted[..]
+                };
+                for scan in rays.chunk_by(|a, b| a.scan == b.scan) {
+                    e.run_scan(params, scan)?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        Ok(match &self.inner {
+            None => Default::default(),
+            Some(Inner::PerScan(e)) => e.snapshot(),
+            Some(Inner::PerRay(e)) => e.snapshot(),
+        })
+    }
+
+    fn into_layers(self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        Ok(match self.inner {
+            None => Default::default(),
+            Some(Inner::PerScan(e)) => e.into_layers(),
+            Some(Inner::PerRay(e)) => e.into_layers(),
+        })
+    }
+
+    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
+        self.inner = Some(if params.policy == POLICY_PER_SCAN {
+            Inner::PerScan(ScanEngine::load(params, keys, layers)?)
+        } else {
+            let mut e = RayEngine::default();
+            e.load(params, keys, layers)?;
+            Inner::PerRay(e)
+        });
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        let n = rayon::current_num_threads();
+        format!("cpu ({n} thread{})", if n == 1 { "" } else { "s" })
+    }
+
+    fn gains_from_batches(&self) -> bool {
+        false
+    }
+
+    fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
+        Ok(match &self.inner {
+            None => Vec::new(),
+            Some(Inner::PerScan(e)) => e.stage_seconds(),
+            Some(Inner::PerRay(e)) => e.stage_seconds(),
+        })
+    }
+}
+
+/// Grows `v` to `n` elements. Capacity grows by a quarter, not by doubling:
+/// the pool is most of the process's memory, and a large realloc moves pages
+/// rather than copying them.
+fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) -> std::result::Result<(), ()> {
+    if n > v.capacity() {
+        let more = (n - v.len()).max(v.len() / 4);
+        v.try_reserve_exact(more).map_err(|_| ())?;
+    }
+    if n > v.len() {
+        v.resize(n, fill);
+    }
+    Ok(())
+}
+
+fn out_of_memory(what: &str, bytes: usize) -> Error {
+    Error::OutOfMemory(format!(
+        "the {what} need {bytes} bytes of host memory, which could not be allocated"
+    ))
+}
