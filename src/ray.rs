@@ -143,6 +143,20 @@ fn cut(origin: DVec3, end: DVec3, length: f64, max_range: f64) -> DVec3 {
     origin + half * (max_range / (0.5 * length))
 }
 
+/// `v.round()` (half away from zero) up to the sign of a zero, which no
+/// integer conversion sees. `f64::round` is a libm call on x86-64's baseline
+/// (no SSE4.1), a quarter of the time it takes to prepare a ray; this is a
+/// truncating conversion and a compare. `v - trunc(v)` is exact.
+#[inline]
+pub fn round(v: f64) -> f64 {
+    if v.abs() >= (1u64 << 52) as f64 || v.is_nan() {
+        return v.round();
+    }
+    let t = v as i64 as f64;
+    let f = v - t;
+    t + (f >= 0.5) as i64 as f64 - (f <= -0.5) as i64 as f64
+}
+
 /// Cuts a ray to the map's range limits and converts it to fixed point.
 ///
 /// A ray longer than `max_range` is cut there and becomes a `Miss`. In a 2D map
@@ -186,7 +200,7 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
     let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
     let to_fixed = |p: DVec3, what: &str| -> Result<[i32; 3]> {
         let limit = (MAX_COORD_CELLS << FRAC_BITS) as f64;
-        let q = [p.x * scale, p.y * scale, p.z * scale].map(|v| v.round());
+        let q = [p.x * scale, p.y * scale, p.z * scale].map(round);
         if q.iter().any(|v| v.abs() >= limit) {
             return Err(Error::Invalid {
                 what: "ray",
@@ -205,8 +219,8 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
         scan,
         hit_step: 0,
         step_len: 1 << FRAC_BITS,
-        weight: (ray.weight * WEIGHT_ONE as f64).round() as u32,
-        fan: ((ray.fan * 65536.0).round() as u32).min(MAX_FAN),
+        weight: round(ray.weight * WEIGHT_ONE as f64) as u32,
+        fan: (round(ray.fan * 65536.0) as u32).min(MAX_FAN),
     };
     let steps = measured.cell_count() - 1;
     let mut fixed = FixedRay {
@@ -215,13 +229,62 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
     };
     if steps > 0 {
         // Mean length of a step, so that `steps * step_len` measures distance.
-        fixed.step_len = ((length.min(config.max_range) * scale) / steps as f64)
-            .round()
-            .clamp(1.0, 512.0) as u32;
+        fixed.step_len =
+            round((length.min(config.max_range) * scale) / steps as f64).clamp(1.0, 512.0) as u32;
     }
     if config.model == SensorModel::Gaussian && kind == RayKind::Hit && length > 0.0 {
         let tail = end + (end - origin) * (3.0 * config.sigma / length);
         fixed.end = to_fixed(tail, "end")?;
     }
     Ok(Prepared::Ray(fixed))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round;
+
+    #[test]
+    fn round_is_f64_round() {
+        let mut values = vec![
+            0.5,
+            1.5,
+            2.5,
+            -0.5,
+            -1.5,
+            0.49999999999999994,
+            4503599627370495.5,
+        ];
+        values.extend([
+            1e15 + 0.5,
+            2f64.powi(52),
+            2f64.powi(53) + 2.0,
+            1e300,
+            f64::MAX,
+            0.0,
+        ]);
+        let mut x: u64 = 0x9e3779b97f4a7c15;
+        for _ in 0..1_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let scale = [1.0, 256.0, 1e6, 1e12][(x % 4) as usize];
+            values.push(((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * scale);
+            // Halves and their neighbours.
+            let h = (x % 100_000) as f64 + 0.5;
+            values.extend([
+                h,
+                f64::from_bits(h.to_bits() - 1),
+                f64::from_bits(h.to_bits() + 1),
+            ]);
+        }
+        for v in values {
+            for v in [v, -v] {
+                assert_eq!(round(v) as i64, v.round() as i64, "{v:e}");
+                assert_eq!(round(v) == 0.0, v.round() == 0.0, "{v:e}");
+                if v.round() != 0.0 {
+                    assert_eq!(round(v).to_bits(), v.round().to_bits(), "{v:e}");
+                }
+            }
+        }
+    }
 }

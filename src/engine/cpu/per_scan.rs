@@ -30,7 +30,7 @@
 use super::{grow, out_of_memory, PARALLEL_RAYS};
 use crate::cpu::common::Walk;
 use crate::cpu::update::apply;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::fixed::{FRAC_BITS, UNKNOWN};
 use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
@@ -44,6 +44,7 @@ use std::sync::atomic::{AtomicI32, AtomicU32, Ordering::Relaxed};
 /// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
 /// larger box are found in a hash map.
 const WINDOW_CAP: usize = 1 << 20;
+const SPLIT: usize = 2;
 
 /// The steps [`ScanEngine::seconds`] times.
 const STEPS: [&str; 3] = ["walks", "bricks", "updates"];
@@ -122,10 +123,27 @@ impl ScanEngine {
             self.tasks.resize_with(plan.len(), Task::default);
         }
         let tasks = &mut self.tasks[..plan.len()];
-        for (task, rays_of) in tasks.iter_mut().zip(plan) {
+        for (task, rays_of) in tasks.iter_mut().zip(plan.clone()) {
             task.rays = rays_of;
         }
-        let walk = |task: &mut Task| task.walk(&shape, rays);
+        if std::env::var("DBG_TASKS").is_ok() {
+            let v: Vec<u64> = plan
+                .iter()
+                .map(|t| t.iter().map(|&i| rays[i as usize].cell_count()).sum())
+                .collect();
+            eprintln!("tasks cells {:?}", v);
+        }
+        // The walk with the brick shape's masks and shifts as constants.
+        let walk_ray: fn(&mut Bits, &FixedRay) = match shape.log2 {
+            [3, 3, 3] => Bits::walk::<3, 3, 3>,
+            [5, 5, 0] => Bits::walk::<5, 5, 0>,
+            l => {
+                return Err(Error::Internal(format!(
+                    "the CPU engine has no walk for bricks of 2^{l:?} cells"
+                )))
+            }
+        };
+        let walk = |task: &mut Task| task.walk(&shape, rays, walk_ray);
         if rays.len() >= PARALLEL_RAYS {
             tasks.par_iter_mut().for_each(walk);
         } else {
@@ -243,8 +261,23 @@ fn plan(rays: &[FixedRay]) -> Vec<Vec<u32>> {
             tasks[(e[0] >= o[0]) as usize | ((e[1] >= o[1]) as usize) << 1].push(i as u32);
         }
         tasks.retain(|t| !t.is_empty());
+        let mut tasks: Vec<Vec<u32>> = tasks
+            .into_iter()
+            .flat_map(|t| {
+                let half = t.len().div_ceil(SPLIT);
+                t.chunks(half.max(1))
+                    .map(|c| c.to_vec())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
         // Largest first, so the last task to start is a short one.
-        tasks.sort_by_key(|t| std::cmp::Reverse(t.len()));
+        tasks.sort_by_cached_key(|t| {
+            std::cmp::Reverse(
+                t.iter()
+                    .map(|&i| rays[i as usize].cell_count())
+                    .sum::<u64>(),
+            )
+        });
         tasks
     } else {
         let run = PARALLEL_RAYS.max(rays.len().div_ceil(rayon::current_num_threads()));
@@ -268,7 +301,7 @@ struct Task {
 
 impl Task {
     /// Step 1: walks the task's rays into its bitsets.
-    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay]) {
+    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walk_ray: fn(&mut Bits, &FixedRay)) {
         let (lo, hi) =
             self.rays
                 .iter()
@@ -285,7 +318,7 @@ impl Task {
                 });
         self.bits.reset(shape, lo, hi);
         for &i in &self.rays {
-            self.bits.walk(shape, &rays[i as usize]);
+            walk_ray(&mut self.bits, &rays[i as usize]);
         }
     }
 
@@ -332,6 +365,18 @@ impl Bits {
         self.add(k)
     }
 
+    /// `enter` for the brick a step moved into, at `pos` in a dense window.
+    #[inline(always)]
+    fn next(&mut self, dense: bool, pos: usize, k: BrickKey) -> u32 {
+        if !dense {
+            return self.enter(k);
+        }
+        match self.window.slots[pos] {
+            EMPTY => self.add(k),
+            b => b,
+        }
+    }
+
     #[inline(never)]
     fn add(&mut self, k: BrickKey) -> u32 {
         let b = self.keys.len() as u32;
@@ -361,7 +406,8 @@ impl Bits {
     /// step out of a brick flips the local coordinate of that axis (from
     /// its last value to its first) and finds the next brick in the window.
     #[inline(never)]
-    fn walk(&mut self, shape: &BrickShape, ray: &FixedRay) {
+    fn walk<const LX: u32, const LY: u32, const LZ: u32>(&mut self, ray: &FixedRay) {
+        let shape = BrickShape { log2: [LX, LY, LZ] };
         let lg = shape.log2;
         let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
         let [dx, dy, dz] = walk.direction();
@@ -379,8 +425,18 @@ impl Bits {
         let [mx, my, mz] = mask;
         let local =
             |c: [i32; 3]| (0..3).fold(0, |i, a| i | ((c[a] as usize) << shifts[a]) & mask[a]);
-        let bits = self.words << 6;
+        let bits = 1usize << (LX + LY + LZ);
         let mut bit = self.enter(brick) as usize * bits + local(c);
+        // The brick's place in a dense window, followed from brick to brick
+        // (the task's box holds every brick of its rays).
+        let dense = self.window.dims != [0; 3];
+        let mut pos = self.window.position(brick).unwrap_or(0);
+        let wd = self.window.dims.map(|d| d as isize);
+        let [px, py, pz] = [
+            dx as isize,
+            dy as isize * wd[0],
+            dz as isize * wd[0] * wd[1],
+        ];
         // The bits of the word the walk is in gather in a register; the
         // word goes to memory when the walk leaves it (a step along x or y
         // inside a brick never does: a word holds whole rows of x). An `or`
@@ -414,7 +470,9 @@ impl Bits {
                     exz += ux_adz;
                     if bit & mx == ex {
                         brick[0] += dx;
-                        bit = self.enter(brick) as usize * bits + ((bit & (bits - 1)) ^ mx);
+                        pos = pos.wrapping_add(px as usize);
+                        bit = self.next(dense, pos, brick) as usize * bits
+                            + ((bit & (bits - 1)) ^ mx);
                     } else {
                         bit = bit.wrapping_add(ax);
                         if rows_in_word {
@@ -427,7 +485,9 @@ impl Bits {
                     eyz += uy_adz;
                     if bit & my == ey {
                         brick[1] += dy;
-                        bit = self.enter(brick) as usize * bits + ((bit & (bits - 1)) ^ my);
+                        pos = pos.wrapping_add(py as usize);
+                        bit = self.next(dense, pos, brick) as usize * bits
+                            + ((bit & (bits - 1)) ^ my);
                     } else {
                         bit = bit.wrapping_add(ay);
                         if planes_in_word {
@@ -440,7 +500,9 @@ impl Bits {
                     eyz -= uz_ady;
                     if bit & mz == ez {
                         brick[2] += dz;
-                        bit = self.enter(brick) as usize * bits + ((bit & (bits - 1)) ^ mz);
+                        pos = pos.wrapping_add(pz as usize);
+                        bit = self.next(dense, pos, brick) as usize * bits
+                            + ((bit & (bits - 1)) ^ mz);
                     } else {
                         bit = bit.wrapping_add(az);
                     }
