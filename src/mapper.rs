@@ -397,6 +397,8 @@ impl Mapper {
     /// Runs what is left and returns the map (handed over, not copied).
     pub fn finish(mut self) -> Result<(Map, MapperStats)> {
         self.flush()?;
+        // The batch buffers go before the engine hands over the map.
+        (self.rays, self.raw) = (Vec::new(), Vec::new());
         let (keys, layers) = self.engine.into_layers(self.config.counts)?;
         let map = Map::from_parts(self.config, BrickIndex::from_keys(keys), layers);
         Ok((map, self.stats))

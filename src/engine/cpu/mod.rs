@@ -17,6 +17,7 @@
 
 pub mod per_ray;
 pub mod per_scan;
+mod pool;
 
 use super::Engine;
 use crate::error::{Error, Result};
@@ -39,7 +40,7 @@ pub struct CpuEngine {
 
 enum Inner {
     PerScan(ScanEngine),
-    PerRay(RayEngine),
+    PerRay(Box<RayEngine>),
 }
 
 impl Engine for CpuEngine {
@@ -47,9 +48,9 @@ impl Engine for CpuEngine {
         let params = &batch.params;
         let inner = self.inner.get_or_insert_with(|| {
             if params.policy == POLICY_PER_SCAN {
-                Inner::PerScan(ScanEngine::default())
+                Inner::PerScan(ScanEngine::new(params))
             } else {
-                Inner::PerRay(RayEngine::default())
+                Inner::PerRay(Box::default())
             }
         });
         match inner {
@@ -84,18 +85,18 @@ impl Engine for CpuEngine {
     }
 
     fn into_layers(self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        Ok(match self.inner {
-            None => Default::default(),
+        match self.inner {
+            None => Ok(Default::default()),
             Some(Inner::PerScan(e)) => e.into_layers(),
-            Some(Inner::PerRay(e)) => e.into_layers(),
-        })
+            Some(Inner::PerRay(e)) => Ok((*e).into_layers()),
+        }
     }
 
     fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
         self.inner = Some(if params.policy == POLICY_PER_SCAN {
             Inner::PerScan(ScanEngine::load(params, keys, layers)?)
         } else {
-            let mut e = RayEngine::default();
+            let mut e = Box::<RayEngine>::default();
             e.load(params, keys, layers)?;
             Inner::PerRay(e)
         });

@@ -27,11 +27,12 @@
 //! passed it, not on which task or ray saw it first: the map is the same bit
 //! for bit on any thread count, and equal to the stages' (tests/cpu_engine.rs).
 
+use super::pool::{Pool, PoolView};
 use super::{grow, out_of_memory, PARALLEL_RAYS};
 use crate::cpu::common::Walk;
 use crate::cpu::update::apply;
 use crate::error::{Error, Result};
-use crate::fixed::{FRAC_BITS, UNKNOWN};
+use crate::fixed::FRAC_BITS;
 use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
 use crate::mapper::StageTime;
@@ -39,7 +40,7 @@ use crate::ray::FixedRay;
 use crate::stage::{Params, EMPTY};
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
-use std::sync::atomic::{AtomicI32, AtomicU32, Ordering::Relaxed};
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
 /// larger box are found in a hash map.
@@ -50,12 +51,15 @@ const SPLIT: usize = 2;
 const STEPS: [&str; 3] = ["walks", "bricks", "updates"];
 
 /// The per-scan CPU engine (see the module doc).
-#[derive(Default)]
 pub struct ScanEngine {
     index: FxHashMap<BrickKey, u32>,
     keys: Vec<BrickKey>,
-    /// The map's cells, in the map's own layout.
-    layers: MapLayers,
+    /// The map's log-odds, in the map's own layout (2 bytes a cell when
+    /// they fit).
+    pool: Pool,
+    /// Hit and miss counts per cell (when the map keeps them); its `cells`
+    /// stay empty, the log-odds are in `pool`.
+    counts: MapLayers,
     /// Kept from scan to scan, so the steady state allocates nothing.
     tasks: Vec<Task>,
     /// Per pool slot: the scan, task and task brick that claimed it last.
@@ -74,18 +78,33 @@ struct Claim {
 }
 
 impl ScanEngine {
+    /// An engine with an empty map of `params`.
+    pub fn new(params: &Params) -> ScanEngine {
+        ScanEngine {
+            index: FxHashMap::default(),
+            keys: Vec::new(),
+            pool: Pool::new(params),
+            counts: MapLayers::default(),
+            tasks: Vec::new(),
+            claims: Vec::new(),
+            shared: Vec::new(),
+            scan: 0,
+            seconds: [0.0; 3],
+        }
+    }
+
     /// The engine continuing a saved map (slot-major layers, map order).
     pub fn load(params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<ScanEngine> {
-        let mut e = ScanEngine::default();
+        let mut e = ScanEngine::new(params);
         for &k in keys {
             e.slot_of(k);
         }
+        let n = keys.len() * params.shape().cells_per_brick();
+        e.pool = Pool::from_cells(params, &layers.cells[..n])?;
         e.grow_layers(params)?;
-        let n = e.layers.cells.len();
-        e.layers.cells.copy_from_slice(&layers.cells[..n]);
         if params.counts == 1 {
-            e.layers.hits.copy_from_slice(&layers.hits[..n]);
-            e.layers.misses.copy_from_slice(&layers.misses[..n]);
+            e.counts.hits.copy_from_slice(&layers.hits[..n]);
+            e.counts.misses.copy_from_slice(&layers.misses[..n]);
         }
         Ok(e)
     }
@@ -102,14 +121,12 @@ impl ScanEngine {
     }
 
     fn grow_layers(&mut self, params: &Params) -> Result<()> {
-        let n = self.keys.len() * params.shape().cells_per_brick();
-        let counts = params.counts == 1;
-        let bytes = n * (4 + 8 * counts as usize);
-        let oom = || out_of_memory("map's cells", bytes);
-        grow(&mut self.layers.cells, n, UNKNOWN).map_err(|_| oom())?;
-        if counts {
-            grow(&mut self.layers.hits, n, 0).map_err(|_| oom())?;
-            grow(&mut self.layers.misses, n, 0).map_err(|_| oom())?;
+        self.pool.grow(self.keys.len())?;
+        if params.counts == 1 {
+            let n = self.keys.len() * params.shape().cells_per_brick();
+            let oom = || out_of_memory("map's hit and miss counts", n * 8);
+            grow(&mut self.counts.hits, n, 0).map_err(|_| oom())?;
+            grow(&mut self.counts.misses, n, 0).map_err(|_| oom())?;
         }
         Ok(())
     }
@@ -123,15 +140,8 @@ impl ScanEngine {
             self.tasks.resize_with(plan.len(), Task::default);
         }
         let tasks = &mut self.tasks[..plan.len()];
-        for (task, rays_of) in tasks.iter_mut().zip(plan.clone()) {
+        for (task, rays_of) in tasks.iter_mut().zip(plan) {
             task.rays = rays_of;
-        }
-        if std::env::var("DBG_TASKS").is_ok() {
-            let v: Vec<u64> = plan
-                .iter()
-                .map(|t| t.iter().map(|&i| rays[i as usize].cell_count()).sum())
-                .collect();
-            eprintln!("tasks cells {:?}", v);
         }
         // The walk with the brick shape's masks and shifts as constants.
         let walk_ray: fn(&mut Bits, &FixedRay) = match shape.log2 {
@@ -161,9 +171,9 @@ impl ScanEngine {
         let cells = Cells {
             params,
             cpb: shape.cells_per_brick(),
-            cells: atomic_i32(&mut self.layers.cells),
-            hits: atomic_u32(&mut self.layers.hits),
-            misses: atomic_u32(&mut self.layers.misses),
+            pool: self.pool.view(),
+            hits: atomic_u32(&mut self.counts.hits),
+            misses: atomic_u32(&mut self.counts.misses),
         };
         let tasks = &self.tasks[..n_tasks];
         let own = |task: &Task| task.apply_own(&cells);
@@ -233,11 +243,21 @@ impl ScanEngine {
     }
 
     pub fn snapshot(&self) -> (Vec<BrickKey>, MapLayers) {
-        (self.keys.clone(), self.layers.clone())
+        let layers = MapLayers {
+            cells: self.pool.to_layer(),
+            ..self.counts.clone()
+        };
+        (self.keys.clone(), layers)
     }
 
-    pub fn into_layers(self) -> (Vec<BrickKey>, MapLayers) {
-        (self.keys, self.layers)
+    pub fn into_layers(self) -> Result<(Vec<BrickKey>, MapLayers)> {
+        // The scan buffers go before the map's layer is made.
+        drop(self.tasks);
+        let layers = MapLayers {
+            cells: self.pool.into_layer()?,
+            ..self.counts
+        };
+        Ok((self.keys, layers))
     }
 
     pub fn stage_seconds(&self) -> Vec<StageTime> {
@@ -606,7 +626,7 @@ impl Window {
 struct Cells<'a> {
     params: &'a Params,
     cpb: usize,
-    cells: &'a [AtomicI32],
+    pool: PoolView<'a>,
     hits: &'a [AtomicU32],
     misses: &'a [AtomicU32],
 }
@@ -618,30 +638,27 @@ impl Cells<'_> {
         let p = self.params;
         let base = slot as usize * self.cpb;
         let counts = p.counts == 1;
-        for (w, (&f, &h)) in free.iter().zip(hit).enumerate() {
-            for (mut bits, inc, count) in [(h, p.l_hit, self.hits), (f & !h, p.l_miss, self.misses)]
-            {
-                while bits != 0 {
-                    let j = base + w * 64 + bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let c = &self.cells[j];
-                    c.store(apply(p, c.load(Relaxed), inc), Relaxed);
-                    if counts {
-                        count[j].store(count[j].load(Relaxed) + 1, Relaxed);
-                    }
-                }
+        let count = |layer: &[AtomicU32], i: usize| {
+            if counts {
+                let c = &layer[base + i];
+                c.store(c.load(Relaxed) + 1, Relaxed);
             }
-        }
+        };
+        self.pool
+            .update(slot, self.cpb, hit.iter().copied(), |i, l| {
+                count(self.hits, i);
+                apply(p, l, p.l_hit)
+            });
+        let frees = free.iter().zip(hit).map(|(f, h)| f & !h);
+        self.pool.update(slot, self.cpb, frees, |i, l| {
+            count(self.misses, i);
+            apply(p, l, p.l_miss)
+        });
     }
 }
 
-fn atomic_i32(v: &mut [i32]) -> &[AtomicI32] {
-    // SAFETY: AtomicI32 has the size, alignment and bit validity of i32, and
-    // the &mut borrow makes this view the only access.
-    unsafe { &*(v as *mut [i32] as *const [AtomicI32]) }
-}
-
 fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
-    // SAFETY: as in `atomic_i32`.
+    // SAFETY: AtomicU32 has the size, alignment and bit validity of u32, and
+    // the &mut borrow makes this view the only access.
     unsafe { &*(v as *mut [u32] as *const [AtomicU32]) }
 }

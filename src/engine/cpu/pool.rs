@@ -1,0 +1,186 @@
+//! The per-scan engine's log-odds: 2 bytes a cell when the map's clamps fit
+//! `i16` (OctoMap's -2..3.5 nats are -2,048..3,584 in fixed point), else 4.
+//!
+//! The cells live in a `Vec<i32>` either way, two narrow cells to a word, so
+//! that the map's `i32` layer is made in place at the end: the vector grows
+//! to a word a cell and each cell is widened into its own word, from the
+//! last down (cell `i`'s word lies at or past the word holding it, so no cell
+//! is overwritten before it is read). The map's layer and the pool are never
+//! both whole in memory.
+
+use super::{grow, out_of_memory};
+use crate::error::Result;
+use crate::fixed::UNKNOWN;
+use crate::stage::Params;
+use std::sync::atomic::{AtomicI16, AtomicI32, Ordering::Relaxed};
+
+/// The stored value of an unknown narrow cell; known values lie within the
+/// clamps, which fit in the rest of `i16`.
+const UNKNOWN_NARROW: i16 = i16::MIN;
+
+/// Whether `l` can be stored in a narrow cell.
+fn fits_narrow(l: i32) -> bool {
+    l == UNKNOWN || (i16::MIN as i32 + 1..=i16::MAX as i32).contains(&l)
+}
+
+fn narrow(l: i32) -> i16 {
+    if l == UNKNOWN {
+        UNKNOWN_NARROW
+    } else {
+        l as i16
+    }
+}
+
+fn widen(v: i16) -> i32 {
+    if v == UNKNOWN_NARROW {
+        UNKNOWN
+    } else {
+        v as i32
+    }
+}
+
+/// The pool of log-odds, one brick per slot, cells in the map's order.
+pub struct Pool {
+    words: Vec<i32>,
+    narrow: bool,
+    cpb: usize,
+    /// Cells in use (whole bricks).
+    cells: usize,
+}
+
+/// The pool as the update step's tasks share it, each writing only its own
+/// bricks: relaxed loads and stores, plain moves.
+pub enum PoolView<'a> {
+    Narrow(&'a [AtomicI16]),
+    Wide(&'a [AtomicI32]),
+}
+
+impl Pool {
+    /// An empty pool for maps of `params`, narrow when its clamps fit.
+    pub fn new(params: &Params) -> Pool {
+        Pool {
+            words: Vec::new(),
+            narrow: fits_narrow(params.l_min) && fits_narrow(params.l_max),
+            cpb: params.shape().cells_per_brick(),
+            cells: 0,
+        }
+    }
+
+    /// A pool holding `cells` (slot-major, the map's layer): narrow when the
+    /// clamps and every value fit.
+    pub fn from_cells(params: &Params, cells: &[i32]) -> Result<Pool> {
+        let mut pool = Pool::new(params);
+        pool.narrow &= cells.iter().all(|&l| fits_narrow(l));
+        pool.grow(cells.len() / pool.cpb)?;
+        if pool.narrow {
+            let n: &mut [i16] = bytemuck::cast_slice_mut(&mut pool.words);
+            n.iter_mut().zip(cells).for_each(|(n, &l)| *n = narrow(l));
+        } else {
+            pool.words[..cells.len()].copy_from_slice(cells);
+        }
+        Ok(pool)
+    }
+
+    /// Makes room for `bricks` bricks (new cells unknown).
+    pub fn grow(&mut self, bricks: usize) -> Result<()> {
+        let cells = bricks * self.cpb;
+        if cells <= self.cells {
+            return Ok(());
+        }
+        let (words, fill) = if self.narrow {
+            let u = narrow(UNKNOWN) as u16 as u32;
+            (cells.div_ceil(2), (u | u << 16) as i32)
+        } else {
+            (cells, UNKNOWN)
+        };
+        let bytes = words * 4;
+        grow(&mut self.words, words, fill).map_err(|_| out_of_memory("map's cells", bytes))?;
+        self.cells = cells;
+        Ok(())
+    }
+
+    pub fn view(&mut self) -> PoolView<'_> {
+        if self.narrow {
+            let n: &mut [i16] = bytemuck::cast_slice_mut(&mut self.words);
+            // SAFETY: AtomicI16 has the size, alignment and bit validity of
+            // i16, and the &mut borrow makes this view the only access.
+            PoolView::Narrow(unsafe { &*(n as *mut [i16] as *const [AtomicI16]) })
+        } else {
+            let w: &mut [i32] = &mut self.words;
+            // SAFETY: as above, for AtomicI32 and i32.
+            PoolView::Wide(unsafe { &*(w as *mut [i32] as *const [AtomicI32]) })
+        }
+    }
+
+    /// The map's layer (a copy).
+    pub fn to_layer(&self) -> Vec<i32> {
+        if self.narrow {
+            let n: &[i16] = bytemuck::cast_slice(&self.words);
+            n[..self.cells].iter().map(|&v| widen(v)).collect()
+        } else {
+            self.words[..self.cells].to_vec()
+        }
+    }
+
+    /// The map's layer, made in place (see the module doc).
+    pub fn into_layer(mut self) -> Result<Vec<i32>> {
+        let n = self.cells;
+        if self.narrow {
+            release_freed_memory();
+            self.words
+                .try_reserve_exact(n.saturating_sub(self.words.len()))
+                .map_err(|_| out_of_memory("map's cells", n * 4))?;
+            self.words.resize(n.max(self.words.len()), 0);
+            for i in (0..n).rev() {
+                let pair: [i16; 2] = bytemuck::cast(self.words[i / 2]);
+                self.words[i] = widen(pair[i % 2]);
+            }
+        }
+        self.words.truncate(n);
+        self.words.shrink_to_fit();
+        Ok(self.words)
+    }
+}
+
+impl PoolView<'_> {
+    /// Sets each cell of brick `slot` whose bit is set in `bits` (bit `i` of
+    /// word `w` is cell `64 w + i`) to `f(cell index in the brick, its
+    /// log-odds)`.
+    #[inline]
+    pub fn update(
+        &self,
+        slot: u32,
+        cpb: usize,
+        bits: impl Iterator<Item = u64>,
+        mut f: impl FnMut(usize, i32) -> i32,
+    ) {
+        let base = slot as usize * cpb;
+        for (w, mut b) in bits.enumerate() {
+            while b != 0 {
+                let i = w * 64 + b.trailing_zeros() as usize;
+                b &= b - 1;
+                match self {
+                    PoolView::Narrow(c) => {
+                        let c = &c[base + i];
+                        c.store(narrow(f(i, widen(c.load(Relaxed)))), Relaxed);
+                    }
+                    PoolView::Wide(c) => {
+                        let c = &c[base + i];
+                        c.store(f(i, c.load(Relaxed)), Relaxed);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Hands the heap's freed pages back to the system. glibc keeps what the
+/// mapping freed (a scan's buffers, the tasks' bitsets) for reuse, and the
+/// layer about to double would come on top of it in the peak RSS.
+fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free heap memory to the system.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
