@@ -39,7 +39,7 @@ pub struct CpuEngine {
 }
 
 enum Inner {
-    PerScan(ScanEngine),
+    PerScan(Box<ScanEngine>),
     PerRay(Box<RayEngine>),
 }
 
@@ -48,7 +48,7 @@ impl Engine for CpuEngine {
         let params = &batch.params;
         let inner = self.inner.get_or_insert_with(|| {
             if params.policy == POLICY_PER_SCAN {
-                Inner::PerScan(ScanEngine::new(params))
+                Inner::PerScan(Box::new(ScanEngine::new(params)))
             } else {
                 Inner::PerRay(Box::default())
             }
@@ -87,14 +87,14 @@ impl Engine for CpuEngine {
     fn into_layers(self: Box<Self>, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
         match self.inner {
             None => Ok(Default::default()),
-            Some(Inner::PerScan(e)) => e.into_layers(),
+            Some(Inner::PerScan(e)) => (*e).into_layers(),
             Some(Inner::PerRay(e)) => Ok((*e).into_layers()),
         }
     }
 
     fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
         self.inner = Some(if params.policy == POLICY_PER_SCAN {
-            Inner::PerScan(ScanEngine::load(params, keys, layers)?)
+            Inner::PerScan(Box::new(ScanEngine::load(params, keys, layers)?))
         } else {
             let mut e = Box::<RayEngine>::default();
             e.load(params, keys, layers)?;
