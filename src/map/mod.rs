@@ -290,18 +290,42 @@ impl Map {
 
     /// Counts and extent, as `occmap info` reports them.
     pub fn summary(&self) -> MapSummary {
+        use rayon::prelude::*;
         let l_occ = self.config.fixed().l_occupied;
-        let (mut known, mut occ) = (0u64, 0u64);
-        let mut lo = [i32::MAX; 3];
-        let mut hi = [i32::MIN; 3];
-        for (c, v) in self.known_cells() {
-            known += 1;
-            occ += (v > l_occ) as u64;
-            for a in 0..3 {
-                lo[a] = lo[a].min(c[a]);
-                hi[a] = hi[a].max(c[a]);
-            }
-        }
+        let shape = self.shape;
+        let cpb = shape.cells_per_brick();
+        // Brick by brick in parallel: a 10^7-cell map takes as long to sum up
+        // on one thread as to map on two.
+        let none = || (0u64, 0u64, [i32::MAX; 3], [i32::MIN; 3]);
+        let (known, occ, lo, hi) = self
+            .index
+            .keys()
+            .par_iter()
+            .zip(self.cells.par_chunks_exact(cpb))
+            .map(|(&key, cells)| {
+                let (mut known, mut occ, mut lo, mut hi) = none();
+                for (i, &v) in cells.iter().enumerate() {
+                    if v == UNKNOWN {
+                        continue;
+                    }
+                    known += 1;
+                    occ += (v > l_occ) as u64;
+                    let c = shape.cell_at(key, i);
+                    for a in 0..3 {
+                        lo[a] = lo[a].min(c[a]);
+                        hi[a] = hi[a].max(c[a]);
+                    }
+                }
+                (known, occ, lo, hi)
+            })
+            .reduce(none, |a, b| {
+                (
+                    a.0 + b.0,
+                    a.1 + b.1,
+                    [0, 1, 2].map(|i| a.2[i].min(b.2[i])),
+                    [0, 1, 2].map(|i| a.3[i].max(b.3[i])),
+                )
+            });
         let r = self.config.resolution;
         let bounds =
             (known > 0).then(|| (lo.map(|v| v as f64 * r), hi.map(|v| (v as f64 + 1.0) * r)));
