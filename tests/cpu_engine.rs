@@ -1,9 +1,10 @@
-//! The CPU backend's engine (`engine::cpu`, stamps and quadrant tasks) builds
-//! the same map as the stages' CPU twins (`engine::twin`), byte for byte in
-//! the `.occ`, on any thread count: shared-origin scans (the parallel
-//! quadrant path), scans whose rays start in different cells (the serial
-//! path), both policies, the Gaussian model, count layers, and more scans
-//! than the 255 stamps (the stamp reset).
+//! The CPU backend's engines (`engine::cpu`: per-scan bitsets, per-ray
+//! stamped sums) build the same map as the stages' CPU twins
+//! (`engine::twin`), byte for byte in the `.occ`, on any thread count:
+//! shared-origin scans (the quadrant tasks), scans whose rays start in
+//! different cells (runs of rays), both policies, the Gaussian model, count
+//! layers, rays ending exactly on cell faces (the per-scan walk's shortened
+//! checks), and more scans than the per-ray engine's 255 stamps.
 
 mod common;
 
@@ -104,11 +105,19 @@ fn same_map_as_the_twins() {
 #[test]
 fn more_scans_than_stamps() {
     for dims in [Dims::Two, Dims::Three] {
-        let mut c = config(dims, Policy::PerScan, SensorModel::Constant, true);
-        c.max_range = 1.5;
-        // Few origins, so cells are seen again and again across 600 scans.
-        let scans: Vec<Scan> = common::random_scans(&c, 99, 600, 40);
-        check(&c, &one_origin(&scans), &format!("{dims:?}, 600 scans"));
+        for policy in [Policy::PerScan, Policy::PerRay] {
+            let mut c = config(dims, policy, SensorModel::Constant, true);
+            c.max_range = 1.5;
+            // Few origins, so cells are seen again and again across 600
+            // scans (per-ray: 600 batches, past the 255 stamps).
+            c.batch_scans = 1;
+            let scans: Vec<Scan> = common::random_scans(&c, 99, 600, 40);
+            check(
+                &c,
+                &one_origin(&scans),
+                &format!("{dims:?} {policy:?}, 600 scans"),
+            );
+        }
     }
 }
 

@@ -29,8 +29,9 @@ fn both_engines_time_their_stages() {
     cpu.insert_scans(&scans).unwrap();
     cpu.flush().unwrap();
     let t = cpu.times().unwrap();
-    assert!(seconds(&t, "cells") > 0.0, "{:?}", t.stages);
-    assert!(seconds(&t, "bricks") > 0.0, "{:?}", t.stages);
+    for step in ["walks", "bricks", "updates"] {
+        assert!(seconds(&t, step) > 0.0, "{step}: {:?}", t.stages);
+    }
     let steps: f64 = t.stages.iter().map(|s| s.seconds).sum();
     assert!(
         steps <= t.engine_seconds * 1.01 + 1e-3,
