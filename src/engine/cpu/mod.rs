@@ -24,9 +24,11 @@ use crate::error::{Error, Result};
 use crate::key::BrickKey;
 use crate::map::MapLayers;
 use crate::mapper::StageTime;
+use crate::ray::FixedRay;
 use crate::stage::{BatchInput, Params, POLICY_PER_SCAN};
 use per_ray::RayEngine;
 use per_scan::ScanEngine;
+use std::borrow::Cow;
 
 /// Rays a scan needs for its tasks to run on several threads: a planar
 /// laser's few hundred rays are done before another thread could start.
@@ -56,19 +58,8 @@ impl Engine for CpuEngine {
         match inner {
             Inner::PerRay(e) => e.run(batch),
             Inner::PerScan(e) => {
-                let rays = &batch.rays[..params.n_rays as usize];
-                // Scans in order (the mapper adds them in order; sort if a
-                // caller did not), each run on its own.
-                let sorted;
-                let rays = if rays.windows(2).all(|w| w[0].scan <= w[1].scan) {
-                    rays
-                } else {
-                    let mut v = rays.to_vec();
-                    v.sort_by_key(|r| r.scan);
-                    sorted = v;
-                    &sorted[..]
-                };
-                for scan in rays.chunk_by(|a, b| a.scan == b.scan) {
+                let rays = in_scan_order(&batch.rays[..params.n_rays as usize]);
+                for scan in rays.chunk_by(same_scan) {
                     e.run_scan(params, scan)?;
                 }
                 Ok(())
@@ -139,4 +130,30 @@ fn out_of_memory(what: &str, bytes: usize) -> Error {
     Error::OutOfMemory(format!(
         "the {what} need {bytes} bytes of host memory, which could not be allocated"
     ))
+}
+
+/// A batch's rays in scan order (the mapper adds them in order; they are
+/// sorted if a caller did not), for each scan to run on its own.
+fn in_scan_order(rays: &[FixedRay]) -> Cow<'_, [FixedRay]> {
+    if rays.windows(2).all(|w| w[0].scan <= w[1].scan) {
+        Cow::Borrowed(rays)
+    } else {
+        let mut v = rays.to_vec();
+        v.sort_by_key(|r| r.scan);
+        Cow::Owned(v)
+    }
+}
+
+/// Whether two rays belong to one scan.
+fn same_scan(a: &FixedRay, b: &FixedRay) -> bool {
+    a.scan == b.scan
+}
+
+/// An engine's step times, named.
+fn step_times(names: &[&'static str], seconds: &[f64]) -> Vec<StageTime> {
+    names
+        .iter()
+        .zip(seconds)
+        .map(|(&stage, &seconds)| StageTime { stage, seconds })
+        .collect()
 }

@@ -22,7 +22,7 @@
 //! the map is the same bit for bit on any thread count, and equal to the
 //! stages' (tests/cpu_engine.rs).
 
-use super::{grow, out_of_memory, PARALLEL_RAYS};
+use super::{grow, in_scan_order, out_of_memory, same_scan, step_times, PARALLEL_RAYS};
 use crate::cpu::common::Walk;
 use crate::cpu::traverse::{increment, kind_at, Kind};
 use crate::cpu::update::apply;
@@ -261,18 +261,7 @@ impl RayEngine {
         }
         let rays = &batch.rays[..params.n_rays as usize];
         self.next_stamp();
-        // Scans in order (the mapper adds them in order; sort if a caller
-        // did not), each run on its own.
-        let sorted;
-        let rays = if rays.windows(2).all(|w| w[0].scan <= w[1].scan) {
-            rays
-        } else {
-            let mut v = rays.to_vec();
-            v.sort_by_key(|r| r.scan);
-            sorted = v;
-            &sorted[..]
-        };
-        for scan in rays.chunk_by(|a, b| a.scan == b.scan) {
+        for scan in in_scan_order(rays).chunk_by(same_scan) {
             self.run_scan(params, batch.gauss, scan)?;
         }
         let t = std::time::Instant::now();
@@ -323,11 +312,7 @@ impl RayEngine {
     }
 
     pub fn stage_seconds(&self) -> Vec<StageTime> {
-        STEPS
-            .into_iter()
-            .zip(self.seconds)
-            .map(|(stage, seconds)| StageTime { stage, seconds })
-            .collect()
+        step_times(&STEPS, &self.seconds)
     }
 }
 

@@ -9,12 +9,13 @@
 //! 1. **Walks** (in parallel). Each task walks its rays and sets one bit
 //!    per cell, in bitsets of its own, brick by brick: `free` for a cell a
 //!    ray passes, `hit` for a ray's measured cell. A bit costs an `or` into
-//!    memory the task has to itself (a few hundred KB, in cache), so the
+//!    a register, then into memory the task has to itself (a few hundred
+//!    KB, in cache), so the
 //!    walk reads nothing of the map and needs no locks; a task finds the
 //!    bitset of a brick it enters in a dense window over its rays' box. A
-//!    one-sensor scan splits into four tasks, the quadrants (in x and y) of
-//!    the rays' end cells: rays of different quadrants share only the cells
-//!    on the two planes through the sensor's cell.
+//!    one-sensor scan splits by the quadrants (in x and y) of the rays' end
+//!    cells, each into [`SPLIT`] runs of rays: rays of different quadrants
+//!    share only the cells on the two planes through the sensor's cell.
 //! 2. **Bricks** (serial, per touched brick). Every brick a task entered
 //!    gets a pool slot (the stages allocate exactly the bricks of the walked
 //!    cells, a miss ray's end cell included). A brick entered by one task
@@ -28,7 +29,7 @@
 //! for bit on any thread count, and equal to the stages' (tests/cpu_engine.rs).
 
 use super::pool::{Pool, PoolView};
-use super::{grow, out_of_memory, PARALLEL_RAYS};
+use super::{grow, out_of_memory, step_times, PARALLEL_RAYS};
 use crate::cpu::common::Walk;
 use crate::cpu::update::apply;
 use crate::error::{Error, Result};
@@ -45,6 +46,8 @@ use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 /// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
 /// larger box are found in a hash map.
 const WINDOW_CAP: usize = 1 << 20;
+/// Tasks a quadrant's rays are split into (runs of azimuth), so that the
+/// threads end a scan together however unequal the quadrants are.
 const SPLIT: usize = 2;
 
 /// The steps [`ScanEngine::seconds`] times.
@@ -261,11 +264,7 @@ impl ScanEngine {
     }
 
     pub fn stage_seconds(&self) -> Vec<StageTime> {
-        STEPS
-            .into_iter()
-            .zip(self.seconds)
-            .map(|(stage, seconds)| StageTime { stage, seconds })
-            .collect()
+        step_times(&STEPS, &self.seconds)
     }
 }
 
