@@ -3,6 +3,7 @@
 use crate::error::{Error, Result};
 use crate::ray::{Ray, Scan};
 use glam::{DQuat, DVec3};
+use rayon::prelude::*;
 
 /// Points in the sensor frame; the pose takes the sensor frame to the map frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,20 +38,23 @@ impl PointCloud {
         let q = self.rotation.normalize();
         let to_map = |p: DVec3| q * p + self.translation;
         let origin = to_map(self.sensor_origin);
-        let mut scan = Scan {
-            rays: Vec::with_capacity(self.points.len()),
-            dropped: 0,
+        // In parallel: turning a lidar turn's points into the map frame is
+        // a tenth of mapping them.
+        let rays: Vec<Ray> = self
+            .points
+            .par_iter()
+            .with_min_len(4096)
+            .filter_map(|p| {
+                // A point so far out that turning it into the map frame
+                // overflows is dropped with the non-finite ones.
+                let end = to_map(*p);
+                (p.is_finite() && end.is_finite()).then(|| Ray::hit(origin, end))
+            })
+            .collect();
+        let scan = Scan {
+            dropped: (self.points.len() - rays.len()) as u64,
+            rays,
         };
-        for p in &self.points {
-            // A point so far out that turning it into the map frame
-            // overflows is dropped with the non-finite ones.
-            let end = to_map(*p);
-            if p.is_finite() && end.is_finite() {
-                scan.rays.push(Ray::hit(origin, end));
-            } else {
-                scan.dropped += 1;
-            }
-        }
         Ok(scan)
     }
 }

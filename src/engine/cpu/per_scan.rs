@@ -31,7 +31,6 @@
 use super::pool::{Pool, PoolView};
 use super::{grow, out_of_memory, step_times, PARALLEL_RAYS};
 use crate::cpu::common::Walk;
-use crate::cpu::update::apply;
 use crate::error::{Error, Result};
 use crate::fixed::FRAC_BITS;
 use crate::key::{BrickKey, BrickShape};
@@ -199,7 +198,8 @@ impl ScanEngine {
                     hit.iter_mut().zip(h).for_each(|(a, b)| *a |= b);
                 }
             }
-            cells.apply_brick(slot, &free, &hit);
+            // SAFETY: on this thread alone, after the tasks.
+            unsafe { cells.apply_brick(slot, &free, &hit) };
         }
         self.seconds[2] += t.elapsed().as_secs_f64();
         Ok(())
@@ -346,7 +346,9 @@ impl Task {
         for (b, (&slot, &shared)) in self.slots.iter().zip(&self.shared).enumerate() {
             if !shared {
                 let (free, hit) = self.bits.brick(b as u32);
-                cells.apply_brick(slot, free, hit);
+                // SAFETY: only this task entered the brick (step 2), and
+                // the shared bricks are applied after every task.
+                unsafe { cells.apply_brick(slot, free, hit) };
             }
         }
     }
@@ -633,26 +635,25 @@ struct Cells<'a> {
 impl Cells<'_> {
     /// Step 3 for one brick: `l_hit` for its `hit` cells, `l_miss` for its
     /// other `free` cells.
-    fn apply_brick(&self, slot: u32, free: &[u64], hit: &[u64]) {
+    ///
+    /// # Safety
+    /// No other thread touches brick `slot` during the call.
+    unsafe fn apply_brick(&self, slot: u32, free: &[u64], hit: &[u64]) {
         let p = self.params;
-        let base = slot as usize * self.cpb;
-        let counts = p.counts == 1;
-        let count = |layer: &[AtomicU32], i: usize| {
-            if counts {
-                let c = &layer[base + i];
-                c.store(c.load(Relaxed) + 1, Relaxed);
+        // SAFETY: passed on from the caller.
+        unsafe { self.pool.apply(slot, free, hit, p) };
+        if p.counts == 1 {
+            let base = slot as usize * self.cpb;
+            for (w, (&f, &h)) in free.iter().zip(hit).enumerate() {
+                for (mut bits, layer) in [(h, self.hits), (f & !h, self.misses)] {
+                    while bits != 0 {
+                        let c = &layer[base + w * 64 + bits.trailing_zeros() as usize];
+                        bits &= bits - 1;
+                        c.store(c.load(Relaxed) + 1, Relaxed);
+                    }
+                }
             }
-        };
-        self.pool
-            .update(slot, self.cpb, hit.iter().copied(), |i, l| {
-                count(self.hits, i);
-                apply(p, l, p.l_hit)
-            });
-        let frees = free.iter().zip(hit).map(|(f, h)| f & !h);
-        self.pool.update(slot, self.cpb, frees, |i, l| {
-            count(self.misses, i);
-            apply(p, l, p.l_miss)
-        });
+        }
     }
 }
 

@@ -12,7 +12,6 @@ use super::{grow, out_of_memory};
 use crate::error::Result;
 use crate::fixed::UNKNOWN;
 use crate::stage::Params;
-use std::sync::atomic::{AtomicI16, AtomicI32, Ordering::Relaxed};
 
 /// The stored value of an unknown narrow cell; known values lie within the
 /// clamps, which fit in the rest of `i16`.
@@ -48,12 +47,25 @@ pub struct Pool {
     cells: usize,
 }
 
-/// The pool as the update step's tasks share it, each writing only its own
-/// bricks: relaxed loads and stores, plain moves.
-pub enum PoolView<'a> {
-    Narrow(&'a [AtomicI16]),
-    Wide(&'a [AtomicI32]),
+/// The pool as the update step's tasks share it: each writes only its own
+/// bricks, which [`PoolView::apply`] makes the caller promise.
+pub struct PoolView<'a> {
+    cells: Cells,
+    len: usize,
+    cpb: usize,
+    _pool: std::marker::PhantomData<&'a mut Pool>,
 }
+
+#[derive(Clone, Copy)]
+enum Cells {
+    Narrow(*mut i16),
+    Wide(*mut i32),
+}
+
+// SAFETY: the view only writes through `apply`, whose callers write each
+// brick from one thread at a time.
+unsafe impl Send for PoolView<'_> {}
+unsafe impl Sync for PoolView<'_> {}
 
 impl Pool {
     /// An empty pool for maps of `params`, narrow when its clamps fit.
@@ -100,15 +112,17 @@ impl Pool {
     }
 
     pub fn view(&mut self) -> PoolView<'_> {
-        if self.narrow {
+        let (cells, len) = if self.narrow {
             let n: &mut [i16] = bytemuck::cast_slice_mut(&mut self.words);
-            // SAFETY: AtomicI16 has the size, alignment and bit validity of
-            // i16, and the &mut borrow makes this view the only access.
-            PoolView::Narrow(unsafe { &*(n as *mut [i16] as *const [AtomicI16]) })
+            (Cells::Narrow(n.as_mut_ptr()), n.len())
         } else {
-            let w: &mut [i32] = &mut self.words;
-            // SAFETY: as above, for AtomicI32 and i32.
-            PoolView::Wide(unsafe { &*(w as *mut [i32] as *const [AtomicI32]) })
+            (Cells::Wide(self.words.as_mut_ptr()), self.words.len())
+        };
+        PoolView {
+            cells,
+            len,
+            cpb: self.cpb,
+            _pool: std::marker::PhantomData,
         }
     }
 
@@ -143,33 +157,66 @@ impl Pool {
 }
 
 impl PoolView<'_> {
-    /// Sets each cell of brick `slot` whose bit is set in `bits` (bit `i` of
-    /// word `w` is cell `64 w + i`) to `f(cell index in the brick, its
-    /// log-odds)`.
-    #[inline]
-    pub fn update(
-        &self,
-        slot: u32,
-        cpb: usize,
-        bits: impl Iterator<Item = u64>,
-        mut f: impl FnMut(usize, i32) -> i32,
-    ) {
-        let base = slot as usize * cpb;
-        for (w, mut b) in bits.enumerate() {
-            while b != 0 {
-                let i = w * 64 + b.trailing_zeros() as usize;
-                b &= b - 1;
-                match self {
-                    PoolView::Narrow(c) => {
-                        let c = &c[base + i];
-                        c.store(narrow(f(i, widen(c.load(Relaxed)))), Relaxed);
-                    }
-                    PoolView::Wide(c) => {
-                        let c = &c[base + i];
-                        c.store(f(i, c.load(Relaxed)), Relaxed);
-                    }
-                }
+    /// Step 3 for brick `slot`: `l_hit` for its `hit` cells, `l_miss` for
+    /// its other `free` cells (bit `i` of word `w` is cell `64 w + i`).
+    ///
+    /// # Safety
+    /// No other thread reads or writes brick `slot` during the call.
+    pub unsafe fn apply(&self, slot: u32, free: &[u64], hit: &[u64], p: &Params) {
+        let start = slot as usize * self.cpb;
+        assert!(
+            start + self.cpb <= self.len,
+            "brick {slot} outside the pool"
+        );
+        match self.cells {
+            // SAFETY: in bounds (checked), the pool is borrowed for the
+            // view's life, and the caller keeps other threads off the brick.
+            Cells::Narrow(c) => {
+                let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
+                apply_cells(
+                    cells,
+                    free,
+                    hit,
+                    p,
+                    UNKNOWN_NARROW,
+                    |v| v as i32,
+                    |l| l as i16,
+                );
             }
+            Cells::Wide(c) => {
+                let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
+                apply_cells(cells, free, hit, p, UNKNOWN, |l| l, |l| l);
+            }
+        }
+    }
+}
+
+/// `PoolView::apply` on one brick's cells: every cell of a word whose bits
+/// are not all clear is computed, and kept or replaced by a select, so the
+/// loop runs in vector registers (a brick's free cells near the sensor are
+/// most of its cells). The same step as `update::apply`: an unknown cell
+/// starts from 0, the sum is clamped.
+#[inline(always)]
+fn apply_cells<T: Copy + PartialEq>(
+    cells: &mut [T],
+    free: &[u64],
+    hit: &[u64],
+    p: &Params,
+    unknown: T,
+    get: impl Fn(T) -> i32,
+    put: impl Fn(i32) -> T,
+) {
+    let (l_hit, l_miss, l_min, l_max) = (p.l_hit, p.l_miss, p.l_min, p.l_max);
+    for ((cells, &f), &h) in cells.chunks_exact_mut(64).zip(free).zip(hit) {
+        if f | h == 0 {
+            continue;
+        }
+        for (i, c) in cells.iter_mut().enumerate() {
+            let (is_hit, is_free) = ((h >> i) & 1 != 0, (f >> i) & 1 != 0);
+            let inc = if is_hit { l_hit } else { l_miss };
+            let base = if *c == unknown { 0 } else { get(*c) };
+            let new = put((base + inc).max(l_min).min(l_max));
+            *c = if is_hit | is_free { new } else { *c };
         }
     }
 }
