@@ -145,10 +145,25 @@ impl ScanEngine {
         for (task, rays_of) in tasks.iter_mut().zip(plan) {
             task.rays = rays_of;
         }
-        // The walk with the brick shape's masks and shifts as constants.
-        let walk_ray: fn(&mut Bits, &FixedRay) = match shape.log2 {
-            [3, 3, 3] => Bits::walk::<3, 3, 3>,
-            [5, 5, 0] => Bits::walk::<5, 5, 0>,
+        // The walk with the brick shape's masks and shifts, and the ray's
+        // direction on each axis, as constants.
+        macro_rules! walks {
+            ($lx:literal, $ly:literal, $lz:literal) => {
+                [
+                    Bits::walk::<$lx, $ly, $lz, false, false, false>,
+                    Bits::walk::<$lx, $ly, $lz, true, false, false>,
+                    Bits::walk::<$lx, $ly, $lz, false, true, false>,
+                    Bits::walk::<$lx, $ly, $lz, true, true, false>,
+                    Bits::walk::<$lx, $ly, $lz, false, false, true>,
+                    Bits::walk::<$lx, $ly, $lz, true, false, true>,
+                    Bits::walk::<$lx, $ly, $lz, false, true, true>,
+                    Bits::walk::<$lx, $ly, $lz, true, true, true>,
+                ]
+            };
+        }
+        let walk_ray: &Walks = match shape.log2 {
+            [3, 3, 3] => &walks!(3, 3, 3),
+            [5, 5, 0] => &walks!(5, 5, 0),
             l => {
                 return Err(Error::Internal(format!(
                     "the CPU engine has no walk for bricks of 2^{l:?} cells"
@@ -308,6 +323,9 @@ fn plan(rays: &[FixedRay]) -> Vec<Vec<u32>> {
     }
 }
 
+/// The per-scan walk for each octant of directions (x, y, z up: bits 0-2).
+type Walks = [fn(&mut Bits, &FixedRay); 8];
+
 /// One task of a scan: its rays, the cells they saw, and (after step 2) the
 /// pool slot of each of its bricks and whether another task shares it.
 #[derive(Default)]
@@ -320,7 +338,7 @@ struct Task {
 
 impl Task {
     /// Step 1: walks the task's rays into its bitsets.
-    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walk_ray: fn(&mut Bits, &FixedRay)) {
+    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walks: &Walks) {
         let (lo, hi) =
             self.rays
                 .iter()
@@ -337,7 +355,9 @@ impl Task {
                 });
         self.bits.reset(shape, lo, hi);
         for &i in &self.rays {
-            walk_ray(&mut self.bits, &rays[i as usize]);
+            let r = &rays[i as usize];
+            let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
+            walks[up(0) | up(1) << 1 | up(2) << 2](&mut self.bits, r);
         }
     }
 
@@ -427,11 +447,25 @@ impl Bits {
     /// step out of a brick flips the local coordinate of that axis (from
     /// its last value to its first) and finds the next brick in the window.
     #[inline(never)]
-    fn walk<const LX: u32, const LY: u32, const LZ: u32>(&mut self, ray: &FixedRay) {
+    fn walk<
+        const LX: u32,
+        const LY: u32,
+        const LZ: u32,
+        const PX: bool,
+        const PY: bool,
+        const PZ: bool,
+    >(
+        &mut self,
+        ray: &FixedRay,
+    ) {
         let shape = BrickShape { log2: [LX, LY, LZ] };
         let lg = shape.log2;
         let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        let [dx, dy, dz] = walk.direction();
+        // The directions as constants (an axis the ray does not move along
+        // takes either: it is never stepped).
+        let sign = |p: bool| if p { 1 } else { -1 };
+        let [dx, dy, dz] = [sign(PX), sign(PY), sign(PZ)];
+        let moves = walk.direction().map(|d| d != 0);
         let ([mut nx, mut ny, mut nz], [mut exy, mut exz, mut eyz], de) = walk.parts();
         let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
         let c = walk.cell();
@@ -471,15 +505,16 @@ impl Bits {
         // used up crosses next at t >= 1, after every crossing left but
         // those at t = 1 exactly, and at most two of those can be left.
         const BIG: i64 = 1 << 62;
-        let decide = |a: i32, b: i32, e: i64| match (a, b) {
-            (0, _) => BIG,
-            (_, 0) => -BIG,
+        let decide = |a: bool, b: bool, e: i64| match (a, b) {
+            (false, _) => BIG,
+            (_, false) => -BIG,
             _ => e,
         };
+        let [mvx, mvy, mvz] = moves;
         (exy, exz, eyz) = (
-            decide(dx, dy, exy),
-            decide(dx, dz, exz),
-            decide(dy, dz, eyz),
+            decide(mvx, mvy, exy),
+            decide(mvx, mvz, exz),
+            decide(mvy, mvz, eyz),
         );
         let steps = walk.steps_left();
         macro_rules! step {
