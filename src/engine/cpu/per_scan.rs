@@ -466,7 +466,7 @@ impl Bits {
         let sign = |p: bool| if p { 1 } else { -1 };
         let [dx, dy, dz] = [sign(PX), sign(PY), sign(PZ)];
         let moves = walk.direction().map(|d| d != 0);
-        let ([mut nx, mut ny, mut nz], [mut exy, mut exz, mut eyz], de) = walk.parts();
+        let (_, [mut exy, mut exz, mut eyz], de) = walk.parts();
         let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
         let c = walk.cell();
         let mut brick = shape.brick_of(c);
@@ -517,11 +517,16 @@ impl Bits {
             decide(mvy, mvz, eyz),
         );
         let steps = walk.steps_left();
+        // Crossings left per axis: kept only for the last two steps, which
+        // count them from the cell the walk is in.
+        let mut n = [0i64; 3];
         macro_rules! step {
-            ($x:expr, $y:expr) => {{
+            ($x:expr, $y:expr, $count:expr) => {{
                 acc |= 1 << (bit & 63);
                 if $x {
-                    nx -= 1;
+                    if $count {
+                        n[0] -= 1;
+                    }
                     exy += ux_ady;
                     exz += ux_adz;
                     if bit & mx == ex {
@@ -536,7 +541,9 @@ impl Bits {
                         }
                     }
                 } else if $y {
-                    ny -= 1;
+                    if $count {
+                        n[1] -= 1;
+                    }
                     exy -= uy_adx;
                     eyz += uy_adz;
                     if bit & my == ey {
@@ -551,7 +558,9 @@ impl Bits {
                         }
                     }
                 } else {
-                    nz -= 1;
+                    if $count {
+                        n[2] -= 1;
+                    }
                     exz -= uz_adx;
                     eyz -= uz_ady;
                     if bit & mz == ez {
@@ -570,12 +579,17 @@ impl Bits {
             }};
         }
         for _ in 0..steps.saturating_sub(2) {
-            step!(exy <= 0 && exz <= 0, eyz <= 0);
+            step!(exy <= 0 && exz <= 0, eyz <= 0, false);
         }
+        // The crossings left, from the cell the walk is in.
+        let end = ray.end.map(|v| v >> FRAC_BITS);
+        let at = |a: usize| (brick[a] << lg[a]) + ((bit & mask[a]) >> shifts[a]) as i32;
+        n = [0, 1, 2].map(|a| (end[a] - at(a)).unsigned_abs() as i64);
         for _ in steps.saturating_sub(2)..steps {
             step!(
-                nx > 0 && (ny == 0 || exy <= 0) && (nz == 0 || exz <= 0),
-                ny > 0 && (nz == 0 || eyz <= 0)
+                n[0] > 0 && (n[1] == 0 || exy <= 0) && (n[2] == 0 || exz <= 0),
+                n[1] > 0 && (n[2] == 0 || eyz <= 0),
+                true
             );
         }
         self.free[word] |= acc;
