@@ -15,8 +15,13 @@ use crate::ray::{prepare, FixedRay, Prepared, Ray, RayKind, Scan};
 use crate::sensor::raw::{sensor_rays, SensorKey};
 use crate::sensor::{DepthImage, LidarScan};
 use crate::stage::{gauss_table, BatchInput, Params, RawScan, SensorRays};
+use bytemuck::Zeroable;
 use rayon::prelude::*;
 use std::sync::Arc;
+
+/// The scan number a prepared ray shorter than min_range is left with, to be
+/// dropped.
+const TOO_SHORT: u32 = u32::MAX;
 
 /// Sensor direction tables a mapper keeps.
 const SENSOR_TABLES: usize = 8;
@@ -223,21 +228,38 @@ impl Mapper {
         let t = std::time::Instant::now();
         let scan = self.scans;
         let config = &self.config;
-        let prepared: Vec<Prepared> = rays
-            .par_iter()
+        // Straight into the batch, in parallel; the stats add up on the way.
+        let start = self.rays.len();
+        self.rays.resize(start + rays.len(), FixedRay::zeroed());
+        let counted = self.rays[start..]
+            .par_iter_mut()
+            .zip(rays.par_iter())
             .with_min_len(1024)
-            .map(|ray| prepare(ray, config, scan))
-            .collect::<Result<_>>()?;
-        for p in prepared {
-            match p {
+            .map(|(out, ray)| match prepare(ray, config, scan)? {
                 Prepared::Ray(r) => {
-                    self.stats.cell_updates += r.cell_count() - (!r.is_hit()) as u64;
-                    self.stats.rays += 1;
-                    self.rays.push(r);
+                    *out = r;
+                    Ok((1, r.cell_count() - (!r.is_hit()) as u64))
                 }
-                Prepared::TooShort => self.stats.dropped += 1,
+                Prepared::TooShort => {
+                    out.scan = TOO_SHORT;
+                    Ok((0, 0))
+                }
+            })
+            .try_reduce(|| (0u64, 0u64), |a, b| Ok((a.0 + b.0, a.1 + b.1)));
+        let (kept, cells) = match counted {
+            Ok(c) => c,
+            Err(e) => {
+                self.rays.truncate(start);
+                return Err(e);
             }
+        };
+        if kept < rays.len() as u64 {
+            // No real scan number is TOO_SHORT (a batch holds a few scans).
+            self.rays.retain(|r| r.scan != TOO_SHORT);
         }
+        self.stats.rays += kept;
+        self.stats.dropped += rays.len() as u64 - kept;
+        self.stats.cell_updates += cells;
         self.scans += 1;
         self.times.prepare_seconds += t.elapsed().as_secs_f64();
         if self.scans >= self.batch_scans() {

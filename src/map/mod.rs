@@ -294,38 +294,53 @@ impl Map {
         let l_occ = self.config.fixed().l_occupied;
         let shape = self.shape;
         let cpb = shape.cells_per_brick();
-        // Brick by brick in parallel: a 10^7-cell map takes as long to sum up
-        // on one thread as to map on two.
+        // Brick by brick in parallel: counts in a loop over the cells alone
+        // (a 10^7-cell map took as long to sum up on one thread as to map on
+        // two), then the extent from the bricks on the edge of the known
+        // bricks' box, where the outermost cells must lie.
+        type Part = (u64, u64, [i32; 3], [i32; 3]);
         let none = || (0u64, 0u64, [i32::MAX; 3], [i32::MIN; 3]);
-        let (known, occ, lo, hi) = self
-            .index
-            .keys()
-            .par_iter()
-            .zip(self.cells.par_chunks_exact(cpb))
+        let merge = |a: Part, b: Part| {
+            (
+                a.0 + b.0,
+                a.1 + b.1,
+                [0, 1, 2].map(|i| a.2[i].min(b.2[i])),
+                [0, 1, 2].map(|i| a.3[i].max(b.3[i])),
+            )
+        };
+        let bricks = || {
+            self.index
+                .keys()
+                .par_iter()
+                .zip(self.cells.par_chunks_exact(cpb))
+        };
+        let (known, occ, blo, bhi) = bricks()
             .map(|(&key, cells)| {
-                let (mut known, mut occ, mut lo, mut hi) = none();
-                for (i, &v) in cells.iter().enumerate() {
-                    if v == UNKNOWN {
-                        continue;
-                    }
-                    known += 1;
-                    occ += (v > l_occ) as u64;
+                let known = cells.iter().filter(|&&v| v != UNKNOWN).count() as u64;
+                // UNKNOWN is i32::MIN, below any threshold.
+                let occ = cells.iter().filter(|&&v| v > l_occ).count() as u64;
+                let (lo, hi) = if known > 0 {
+                    (key, key)
+                } else {
+                    ([i32::MAX; 3], [i32::MIN; 3])
+                };
+                (known, occ, lo, hi)
+            })
+            .reduce(none, merge);
+        let (_, _, lo, hi) = bricks()
+            .filter(|(key, _)| (0..3).any(|a| key[a] == blo[a] || key[a] == bhi[a]))
+            .map(|(&key, cells)| {
+                let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+                for (i, _) in cells.iter().enumerate().filter(|(_, &v)| v != UNKNOWN) {
                     let c = shape.cell_at(key, i);
                     for a in 0..3 {
                         lo[a] = lo[a].min(c[a]);
                         hi[a] = hi[a].max(c[a]);
                     }
                 }
-                (known, occ, lo, hi)
+                (0, 0, lo, hi)
             })
-            .reduce(none, |a, b| {
-                (
-                    a.0 + b.0,
-                    a.1 + b.1,
-                    [0, 1, 2].map(|i| a.2[i].min(b.2[i])),
-                    [0, 1, 2].map(|i| a.3[i].max(b.3[i])),
-                )
-            });
+            .reduce(none, merge);
         let r = self.config.resolution;
         let bounds =
             (known > 0).then(|| (lo.map(|v| v as f64 * r), hi.map(|v| (v as f64 + 1.0) * r)));
