@@ -186,8 +186,13 @@ impl Mapper {
 
     /// Where the time went so far (waits for a GPU to read its timestamps).
     pub fn times(&mut self) -> Result<MapperTimes> {
+        // What an engine finishes here (the CPU engine's last updates, the
+        // GPU's wait for its timestamps) is engine time too.
+        let t = std::time::Instant::now();
+        let stages = self.engine.stage_seconds()?;
+        self.times.engine_seconds += t.elapsed().as_secs_f64();
         Ok(MapperTimes {
-            stages: self.engine.stage_seconds()?,
+            stages,
             ..self.times.clone()
         })
     }

@@ -32,9 +32,12 @@ fn both_engines_time_their_stages() {
     for step in ["walks", "bricks", "updates"] {
         assert!(seconds(&t, step) > 0.0, "{step}: {:?}", t.stages);
     }
+    // The CPU engine walks a scan while it updates the last one: its steps
+    // overlap, on as many threads as the pool has.
     let steps: f64 = t.stages.iter().map(|s| s.seconds).sum();
+    let threads = rayon::current_num_threads() as f64;
     assert!(
-        steps <= t.engine_seconds * 1.01 + 1e-3,
+        steps <= t.engine_seconds * threads * 1.01 + 1e-3,
         "{:?} vs {}",
         t.stages,
         t.engine_seconds

@@ -68,9 +68,9 @@ impl Engine for CpuEngine {
     }
 
     fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        Ok(match &self.inner {
+        Ok(match &mut self.inner {
             None => Default::default(),
-            Some(Inner::PerScan(e)) => e.snapshot(),
+            Some(Inner::PerScan(e)) => e.snapshot()?,
             Some(Inner::PerRay(e)) => e.snapshot(),
         })
     }
@@ -104,9 +104,9 @@ impl Engine for CpuEngine {
     }
 
     fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
-        Ok(match &self.inner {
+        Ok(match &mut self.inner {
             None => Vec::new(),
-            Some(Inner::PerScan(e)) => e.stage_seconds(),
+            Some(Inner::PerScan(e)) => e.stage_seconds()?,
             Some(Inner::PerRay(e)) => e.stage_seconds(),
         })
     }

@@ -24,6 +24,9 @@
 //!    `hit` bit gets `l_hit`, every other `free` bit `l_miss`. The shared
 //!    bricks are applied after, each from the union of its tasks' bits.
 //!
+//! The walks read nothing of the map, so a scan's walks run beside the last
+//! scan's steps 2 and 3, which fill the threads its last walks leave idle.
+//!
 //! A cell's update depends only on whether the scan hit it and whether it
 //! passed it, not on which task or ray saw it first: the map is the same bit
 //! for bit on any thread count, and equal to the stages' (tests/cpu_engine.rs).
@@ -62,14 +65,78 @@ pub struct ScanEngine {
     /// Hit and miss counts per cell (when the map keeps them); its `cells`
     /// stay empty, the log-odds are in `pool`.
     counts: MapLayers,
-    /// Kept from scan to scan, so the steady state allocates nothing.
-    tasks: Vec<Task>,
+    /// The last scan walked, its steps 2 and 3 still to do.
+    pending: Option<Walked>,
+    /// Tasks to walk the next scan with, kept from scan to scan (with the
+    /// pending scan's, two sets) so the steady state allocates nothing.
+    spare: Vec<Task>,
     /// Per pool slot: the scan, task and task brick that claimed it last.
     claims: Vec<Claim>,
     /// Slots entered by several tasks in the current scan.
     shared: Vec<u32>,
     scan: u32,
     seconds: [f64; 3],
+}
+
+/// A scan after step 1: its tasks (the first `n` of `tasks`), and how to
+/// apply them.
+struct Walked {
+    tasks: Vec<Task>,
+    n: usize,
+    params: Params,
+    parallel: bool,
+}
+
+/// The walk for bricks of `shape`, with its masks and shifts and the ray's
+/// direction on each axis as constants, one per octant.
+fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
+    macro_rules! walks {
+        ($lx:literal, $ly:literal, $lz:literal) => {
+            &[
+                Bits::walk::<$lx, $ly, $lz, false, false, false>,
+                Bits::walk::<$lx, $ly, $lz, true, false, false>,
+                Bits::walk::<$lx, $ly, $lz, false, true, false>,
+                Bits::walk::<$lx, $ly, $lz, true, true, false>,
+                Bits::walk::<$lx, $ly, $lz, false, false, true>,
+                Bits::walk::<$lx, $ly, $lz, true, false, true>,
+                Bits::walk::<$lx, $ly, $lz, false, true, true>,
+                Bits::walk::<$lx, $ly, $lz, true, true, true>,
+            ]
+        };
+    }
+    match shape.log2 {
+        [3, 3, 3] => Ok(walks!(3, 3, 3)),
+        [5, 5, 0] => Ok(walks!(5, 5, 0)),
+        l => Err(Error::Internal(format!(
+            "the CPU engine has no walk for bricks of 2^{l:?} cells"
+        ))),
+    }
+}
+
+/// Step 1 for the rays of one scan, into `tasks` (grown as the plan needs);
+/// the number of tasks used.
+fn walk_scan(
+    tasks: &mut Vec<Task>,
+    shape: &BrickShape,
+    rays: &[FixedRay],
+    walks: &Walks,
+    parallel: bool,
+) -> usize {
+    let plan = plan(rays);
+    if tasks.len() < plan.len() {
+        tasks.resize_with(plan.len(), Task::default);
+    }
+    let tasks = &mut tasks[..plan.len()];
+    for (task, rays_of) in tasks.iter_mut().zip(plan) {
+        task.rays = rays_of;
+    }
+    let walk = |task: &mut Task| task.walk(shape, rays, walks);
+    if parallel {
+        tasks.par_iter_mut().for_each(walk);
+    } else {
+        tasks.iter_mut().for_each(walk);
+    }
+    tasks.len()
 }
 
 #[derive(Clone, Copy, Default)]
@@ -87,7 +154,8 @@ impl ScanEngine {
             keys: Vec::new(),
             pool: Pool::new(params),
             counts: MapLayers::default(),
-            tasks: Vec::new(),
+            pending: None,
+            spare: Vec::new(),
             claims: Vec::new(),
             shared: Vec::new(),
             scan: 0,
@@ -133,68 +201,77 @@ impl ScanEngine {
         Ok(())
     }
 
-    /// Steps 1 to 3 for the rays of one scan.
+    /// Steps 1 to 3 for the rays of one scan. Step 1 of this scan runs
+    /// beside steps 2 and 3 of the last one (the walks read nothing of the
+    /// map), which fill the threads a scan's last walks leave idle; this
+    /// scan's steps 2 and 3 wait for the next scan, or for
+    /// [`Self::finish_scans`].
     pub fn run_scan(&mut self, params: &Params, rays: &[FixedRay]) -> Result<()> {
         let shape = params.shape();
-        let t = std::time::Instant::now();
-        let plan = plan(rays);
-        if self.tasks.len() < plan.len() {
-            self.tasks.resize_with(plan.len(), Task::default);
-        }
-        let tasks = &mut self.tasks[..plan.len()];
-        for (task, rays_of) in tasks.iter_mut().zip(plan) {
-            task.rays = rays_of;
-        }
-        // The walk with the brick shape's masks and shifts, and the ray's
-        // direction on each axis, as constants.
-        macro_rules! walks {
-            ($lx:literal, $ly:literal, $lz:literal) => {
-                [
-                    Bits::walk::<$lx, $ly, $lz, false, false, false>,
-                    Bits::walk::<$lx, $ly, $lz, true, false, false>,
-                    Bits::walk::<$lx, $ly, $lz, false, true, false>,
-                    Bits::walk::<$lx, $ly, $lz, true, true, false>,
-                    Bits::walk::<$lx, $ly, $lz, false, false, true>,
-                    Bits::walk::<$lx, $ly, $lz, true, false, true>,
-                    Bits::walk::<$lx, $ly, $lz, false, true, true>,
-                    Bits::walk::<$lx, $ly, $lz, true, true, true>,
-                ]
-            };
-        }
-        let walk_ray: &Walks = match shape.log2 {
-            [3, 3, 3] => &walks!(3, 3, 3),
-            [5, 5, 0] => &walks!(5, 5, 0),
-            l => {
-                return Err(Error::Internal(format!(
-                    "the CPU engine has no walk for bricks of 2^{l:?} cells"
-                )))
-            }
+        let walks = walks_for(&shape)?;
+        let mut next = std::mem::take(&mut self.spare);
+        let parallel = rays.len() >= PARALLEL_RAYS;
+        let walk = |next: &mut Vec<Task>| {
+            let t = std::time::Instant::now();
+            let n = walk_scan(next, &shape, rays, walks, parallel);
+            (n, t.elapsed().as_secs_f64())
         };
-        let walk = |task: &mut Task| task.walk(&shape, rays, walk_ray);
-        if rays.len() >= PARALLEL_RAYS {
-            tasks.par_iter_mut().for_each(walk);
-        } else {
-            tasks.iter_mut().for_each(walk);
+        let ((n, seconds), applied) = match self.pending.take() {
+            Some(mut last) => {
+                let (walked, applied) = rayon::join(
+                    || walk(&mut next),
+                    || {
+                        let r = self.apply_scan(&mut last);
+                        (r, last)
+                    },
+                );
+                (walked, Some(applied))
+            }
+            None => (walk(&mut next), None),
+        };
+        self.seconds[0] += seconds;
+        self.pending = Some(Walked {
+            tasks: next,
+            n,
+            params: *params,
+            parallel,
+        });
+        if let Some((r, last)) = applied {
+            self.spare = last.tasks;
+            r?;
         }
-        let n_tasks = tasks.len();
-        self.seconds[0] += t.elapsed().as_secs_f64();
+        Ok(())
+    }
 
+    /// Steps 2 and 3 of the last scan walked, if they are still to do.
+    pub fn finish_scans(&mut self) -> Result<()> {
+        if let Some(mut last) = self.pending.take() {
+            let r = self.apply_scan(&mut last);
+            self.spare = last.tasks;
+            r?;
+        }
+        Ok(())
+    }
+
+    /// Steps 2 and 3 for a walked scan.
+    fn apply_scan(&mut self, walked: &mut Walked) -> Result<()> {
+        let params = &walked.params;
+        let tasks = &mut walked.tasks[..walked.n];
         let t = std::time::Instant::now();
-        self.claim_bricks(n_tasks);
+        self.claim_bricks(tasks);
         self.grow_layers(params)?;
         self.seconds[1] += t.elapsed().as_secs_f64();
 
         let t = std::time::Instant::now();
         let cells = Cells {
             params,
-            cpb: shape.cells_per_brick(),
+            cpb: params.shape().cells_per_brick(),
             pool: self.pool.view(),
             hits: atomic_u32(&mut self.counts.hits),
             misses: atomic_u32(&mut self.counts.misses),
         };
-        let tasks = &self.tasks[..n_tasks];
         let own = |task: &Task| task.apply_own(&cells);
-        if rays.len() >= PARALLEL_RAYS {
+        if walked.parallel {
             tasks.par_iter().for_each(own);
         } else {
             tasks.iter().for_each(own);
@@ -206,7 +283,7 @@ impl ScanEngine {
             let key = self.keys[slot as usize];
             free.fill(0);
             hit.fill(0);
-            for task in tasks {
+            for task in tasks.iter() {
                 if let Some(b) = task.bits.find(key) {
                     let (f, h) = task.bits.brick(b);
                     free.iter_mut().zip(f).for_each(|(a, b)| *a |= b);
@@ -222,7 +299,7 @@ impl ScanEngine {
 
     /// Step 2: a slot for every brick the tasks entered; the bricks entered
     /// by several tasks go to `shared`, flagged in each of those tasks.
-    fn claim_bricks(&mut self, n_tasks: usize) {
+    fn claim_bricks(&mut self, tasks: &mut [Task]) {
         self.scan = self.scan.wrapping_add(1);
         if self.scan == 0 {
             // Wrapped: no claim may look like this scan's.
@@ -230,19 +307,18 @@ impl ScanEngine {
             self.scan = 1;
         }
         self.shared.clear();
-        for t in 0..n_tasks {
-            let n = self.tasks[t].bits.keys.len();
-            self.tasks[t].slots.clear();
-            self.tasks[t].shared.clear();
-            for b in 0..n {
-                let slot = self.slot_of(self.tasks[t].bits.keys[b]);
+        for t in 0..tasks.len() {
+            tasks[t].slots.clear();
+            tasks[t].shared.clear();
+            for b in 0..tasks[t].bits.keys.len() {
+                let slot = self.slot_of(tasks[t].bits.keys[b]);
                 if self.claims.len() <= slot as usize {
                     self.claims.resize(slot as usize + 1, Claim::default());
                 }
                 let claim = self.claims[slot as usize];
                 let shared = claim.scan == self.scan;
                 if shared {
-                    let first = &mut self.tasks[claim.task as usize].shared[claim.brick as usize];
+                    let first = &mut tasks[claim.task as usize].shared[claim.brick as usize];
                     if !*first {
                         *first = true;
                         self.shared.push(slot);
@@ -254,23 +330,25 @@ impl ScanEngine {
                         brick: b as u32,
                     };
                 }
-                self.tasks[t].slots.push(slot);
-                self.tasks[t].shared.push(shared);
+                tasks[t].slots.push(slot);
+                tasks[t].shared.push(shared);
             }
         }
     }
 
-    pub fn snapshot(&self) -> (Vec<BrickKey>, MapLayers) {
+    pub fn snapshot(&mut self) -> Result<(Vec<BrickKey>, MapLayers)> {
+        self.finish_scans()?;
         let layers = MapLayers {
             cells: self.pool.to_layer(),
             ..self.counts.clone()
         };
-        (self.keys.clone(), layers)
+        Ok((self.keys.clone(), layers))
     }
 
-    pub fn into_layers(self) -> Result<(Vec<BrickKey>, MapLayers)> {
+    pub fn into_layers(mut self) -> Result<(Vec<BrickKey>, MapLayers)> {
+        self.finish_scans()?;
         // The scan buffers go before the map's layer is made.
-        drop(self.tasks);
+        drop(self.spare);
         let layers = MapLayers {
             cells: self.pool.into_layer()?,
             ..self.counts
@@ -278,8 +356,12 @@ impl ScanEngine {
         Ok((self.keys, layers))
     }
 
-    pub fn stage_seconds(&self) -> Vec<StageTime> {
-        step_times(&STEPS, &self.seconds)
+    /// The steps' seconds, the last scan's steps done first. The walks of
+    /// one scan overlap the updates of the last, so on several threads the
+    /// steps add up to more than the engine's time.
+    pub fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
+        self.finish_scans()?;
+        Ok(step_times(&STEPS, &self.seconds))
     }
 }
 
