@@ -8,7 +8,6 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A configuration value is out of range or inconsistent.
-    /// A configuration value is out of range or inconsistent.
     #[error("invalid {field}: {reason}")]
     Config {
         /// The `MapConfig` field.
@@ -31,7 +30,6 @@ pub enum Error {
         reason: String,
     },
 
-    /// Input that the library API received directly (not from a file).
     /// Input that the library API received directly (not from a file).
     #[error("invalid {what}: {reason}")]
     Invalid {
@@ -63,7 +61,6 @@ pub enum Error {
 
     /// An output could not be written (disk full, no permission, a FIFO
     /// without a reader, a directory in the way): not the input's fault.
-    /// An output could not be written.
     #[error("cannot write {}: {reason}", path.display())]
     Write {
         /// The output.
