@@ -98,16 +98,21 @@ pub fn encode_occ(map: &Map) -> Vec<u8> {
 /// Writes the `.occ` bytes of `map` to `w` as they are made, so a large map
 /// is never held twice; the CRC is computed on the way.
 pub fn write_occ_to(map: &Map, w: &mut dyn Write) -> std::io::Result<()> {
+    use rayon::prelude::*;
     let header = encode_header(&map.config);
     let cpb = map.shape.cells_per_brick();
     let (hits, misses) = map.count_layers();
     let mut bricks: Vec<(usize, BrickKey, &[i32])> = map
-        .bricks()
+        .index()
+        .keys()
+        .par_iter()
+        .copied()
+        .zip(map.cells().par_chunks_exact(cpb))
         .enumerate()
         .map(|(slot, (k, c))| (slot, k, c))
         .filter(|(_, _, cells)| cells.iter().any(|&v| v != UNKNOWN))
         .collect();
-    bricks.sort_unstable_by_key(|(_, k, _)| [k[2], k[1], k[0]]);
+    bricks.par_sort_unstable_by_key(|(_, k, _)| [k[2], k[1], k[0]]);
 
     let mut out = CrcWriter {
         inner: std::io::BufWriter::with_capacity(1 << 16, w),
@@ -118,23 +123,38 @@ pub fn write_occ_to(map: &Map, w: &mut dyn Write) -> std::io::Result<()> {
     out.put(&(header.len() as u32).to_le_bytes())?;
     out.put(&header)?;
     out.put(&(bricks.len() as u64).to_le_bytes())?;
-    let mut record = Vec::with_capacity(brick_bytes(cpb, map.config.counts) as usize);
-    for (slot, key, cells) in bricks {
-        record.clear();
-        for k in key {
-            record.extend_from_slice(&k.to_le_bytes());
-        }
-        for v in cells {
-            record.extend_from_slice(&v.to_le_bytes());
-        }
-        if map.config.counts {
-            for layer in [hits, misses] {
-                for v in &layer[slot * cpb..(slot + 1) * cpb] {
-                    record.extend_from_slice(&v.to_le_bytes());
+    let record = brick_bytes(cpb, map.config.counts) as usize;
+    let encode = |part: &[(usize, BrickKey, &[i32])]| {
+        let mut bytes = Vec::with_capacity(part.len() * record);
+        for &(slot, key, cells) in part {
+            for k in key {
+                bytes.extend_from_slice(&k.to_le_bytes());
+            }
+            for v in cells {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+            if map.config.counts {
+                for layer in [hits, misses] {
+                    for v in &layer[slot * cpb..(slot + 1) * cpb] {
+                        bytes.extend_from_slice(&v.to_le_bytes());
+                    }
                 }
             }
         }
-        out.put(&record)?;
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&bytes);
+        (bytes, crc)
+    };
+    // Records are encoded and checksummed in parallel, a few hundred KB a
+    // part, and written in order; the CRCs are combined.
+    const PART_BRICKS: usize = 256;
+    let parts_at_once = 2 * rayon::current_num_threads();
+    for group in bricks.chunks(PART_BRICKS * parts_at_once) {
+        let parts: Vec<_> = group.par_chunks(PART_BRICKS).map(encode).collect();
+        for (bytes, crc) in parts {
+            out.inner.write_all(&bytes)?;
+            out.crc.combine(&crc);
+        }
     }
     let crc = out.crc.clone().finalize();
     out.inner.write_all(&crc.to_le_bytes())?;
