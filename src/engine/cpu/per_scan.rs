@@ -14,7 +14,7 @@
 //!    walk reads nothing of the map and needs no locks; a task finds the
 //!    bitset of a brick it enters in a dense window over its rays' box. A
 //!    one-sensor scan splits by the quadrants (in x and y) of the rays' end
-//!    cells, each into [`SPLIT`] runs of rays: rays of different quadrants
+//!    cells, each into `SPLIT` runs of rays: rays of different quadrants
 //!    share only the cells on the two planes through the sensor's cell.
 //! 2. **Bricks** (serial, per touched brick). Every brick a task entered
 //!    gets a pool slot (the stages allocate exactly the bricks of the walked
