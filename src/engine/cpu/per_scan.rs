@@ -10,12 +10,12 @@
 //!    per cell, in bitsets of its own, brick by brick: `free` for a cell a
 //!    ray passes, `hit` for a ray's measured cell. A bit costs an `or` into
 //!    a register, then into memory the task has to itself (a few hundred
-//!    KB, in cache), so the
-//!    walk reads nothing of the map and needs no locks; a task finds the
-//!    bitset of a brick it enters in a dense window over its rays' box. A
-//!    one-sensor scan splits by the quadrants (in x and y) of the rays' end
-//!    cells, each into `SPLIT` runs of rays: rays of different quadrants
-//!    share only the cells on the two planes through the sensor's cell.
+//!    KB, in cache), so the walk reads nothing of the map and needs no
+//!    locks; a task finds the bitset of a brick it enters in a dense window
+//!    over its rays' box. A one-sensor scan splits by the quadrants (in x
+//!    and y) of the rays' end cells, each into `SPLIT` runs of rays: rays of
+//!    different quadrants share only the cells on the two planes through
+//!    the sensor's cell.
 //! 2. **Bricks** (serial, per touched brick). Every brick a task entered
 //!    gets a pool slot (the stages allocate exactly the bricks of the walked
 //!    cells, a miss ray's end cell included). A brick entered by one task
