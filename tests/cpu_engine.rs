@@ -135,3 +135,102 @@ fn large_scans_split_among_threads() {
         }
     }
 }
+
+/// Rays 200 m long towards the corners of a cube: a quadrant task's box of
+/// bricks (about 144 x 144 x 289) is too large for the dense window (2^20
+/// bricks), so its bricks are found in a hash map.
+#[test]
+fn boxes_too_large_for_a_dense_window() {
+    let c = MapConfig {
+        max_range: 250.0,
+        ..config(Dims::Three, Policy::PerScan, SensorModel::Constant, false)
+    };
+    let origin = glam::DVec3::new(0.35, -0.2, 0.13);
+    let scans: Vec<Scan> = (0..2)
+        .map(|s| {
+            let rays = (0..24)
+                .map(|i| {
+                    let sign = |b: u32| if (i >> b) & 1 == 1 { 1.0 } else { -1.0 };
+                    // Corners, tilted a little differently each ray.
+                    let t = 0.05 * (i % 3) as f64 + 0.02 * s as f64;
+                    let d = glam::DVec3::new(sign(0), sign(1) * (1.0 - t), sign(2) * (0.9 + t));
+                    let end = origin + d.normalize() * 200.0;
+                    if i % 3 == 0 {
+                        occmap::Ray::miss(origin, end)
+                    } else {
+                        occmap::Ray::hit(origin, end)
+                    }
+                })
+                .collect();
+            Scan { rays, dropped: 0 }
+        })
+        .collect();
+    check(&c, &scans, "3D, 200 m rays");
+}
+
+/// Per-scan rays whose measured cell is not their end cell (a Gaussian tail:
+/// the configuration only allows it per-ray, but the engines take any
+/// batch): the CPU engine's map equals the twins'.
+#[test]
+fn per_scan_rays_that_walk_past_the_measured_cell() {
+    let c = config(Dims::Three, Policy::PerScan, SensorModel::Constant, true);
+    let params = occmap::stage::Params::new(&c);
+    let gauss = occmap::stage::gauss_table(&c);
+    let scans = one_origin(&common::random_scans(&c, 5, 4, 6000));
+    let mut rays = Vec::new();
+    for (s, scan) in scans.iter().enumerate() {
+        for r in &scan.rays {
+            if let occmap::ray::Prepared::Ray(mut f) =
+                occmap::ray::prepare(r, &c, s as u32).unwrap()
+            {
+                if f.is_hit() && f.hit_step >= 4 {
+                    f.hit_step -= 1 + f.hit_step % 3;
+                }
+                rays.push(f);
+            }
+        }
+    }
+    let batch = occmap::stage::BatchInput {
+        params: occmap::stage::Params {
+            n_rays: rays.len() as u32,
+            ..params
+        },
+        rays: &rays,
+        gauss: &gauss,
+    };
+    // Each engine's bricks with their cells, hits and misses, in key order
+    // (the engines give bricks their slots in different orders).
+    let cpb = c.brick_shape().cells_per_brick();
+    let map = |mut e: Box<dyn Engine>| {
+        e.run(&batch).unwrap();
+        let (keys, l) = e.into_layers(true).unwrap();
+        let mut bricks: Vec<_> = keys
+            .iter()
+            .enumerate()
+            .map(|(slot, k)| {
+                let r = slot * cpb..(slot + 1) * cpb;
+                (
+                    *k,
+                    l.cells[r.clone()].to_vec(),
+                    l.hits[r.clone()].to_vec(),
+                    l.misses[r].to_vec(),
+                )
+            })
+            .collect();
+        bricks.sort_by_key(|b| b.0);
+        bricks
+    };
+    let twin = map(Box::new(TwinEngine::default()));
+    assert!(twin.len() > 100, "too few bricks to mean anything");
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let cpu = pool.install(|| map(Box::new(CpuEngine::default())));
+        assert!(
+            cpu == twin,
+            "{threads} threads: the CPU engine's bricks differ from the twins'"
+        );
+    }
+}
