@@ -220,7 +220,7 @@ fn per_scan_rays_that_walk_past_the_measured_cell() {
         bricks.sort_by_key(|b| b.0);
         bricks
     };
-    let twin = map(Box::new(TwinEngine::default()));
+    let twin = map(Box::<TwinEngine>::default());
     assert!(twin.len() > 100, "too few bricks to mean anything");
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
