@@ -227,7 +227,7 @@ fn per_scan_rays_that_walk_past_the_measured_cell() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let cpu = pool.install(|| map(Box::new(CpuEngine::default())));
+        let cpu = pool.install(|| map(Box::<CpuEngine>::default()));
         assert!(
             cpu == twin,
             "{threads} threads: the CPU engine's bricks differ from the twins'"
