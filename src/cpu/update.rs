@@ -10,7 +10,9 @@ use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 #[inline]
 pub fn apply(params: &Params, l: i32, increment: i32) -> i32 {
     let base = if l == UNKNOWN { 0 } else { l };
-    (base + increment).clamp(params.l_min, params.l_max)
+    // max/min rather than clamp (the same for l_min <= l_max, which the
+    // config checks): no assert, so loops over cells vectorise.
+    (base + increment).max(params.l_min).min(params.l_max)
 }
 
 /// One cell's new (log-odds, added hits, added misses) from its marks, or

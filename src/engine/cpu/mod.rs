@@ -15,9 +15,11 @@
 //! Both split a one-sensor scan into quadrant tasks and build the stages'
 //! map bit for bit on any thread count (tests/cpu_engine.rs).
 
+mod bits;
 pub mod per_ray;
 pub mod per_scan;
 mod pool;
+mod window;
 
 use super::Engine;
 use crate::error::{Error, Result};
@@ -29,6 +31,7 @@ use crate::stage::{BatchInput, Params, POLICY_PER_SCAN};
 use per_ray::RayEngine;
 use per_scan::ScanEngine;
 use std::borrow::Cow;
+use std::sync::atomic::{AtomicI32, AtomicU32};
 
 /// Rays a scan needs for its tasks to run on several threads: a planar
 /// laser's few hundred rays are done before another thread could start.
@@ -156,4 +159,19 @@ fn step_times(names: &[&'static str], seconds: &[f64]) -> Vec<StageTime> {
         .zip(seconds)
         .map(|(&stage, &seconds)| StageTime { stage, seconds })
         .collect()
+}
+
+const _: () = assert!(std::mem::align_of::<AtomicI32>() == std::mem::align_of::<i32>());
+const _: () = assert!(std::mem::align_of::<AtomicU32>() == std::mem::align_of::<u32>());
+
+/// A layer as tasks share it, each writing only its own cells.
+fn atomic_i32(v: &mut [i32]) -> &[AtomicI32] {
+    // SAFETY: AtomicI32 has the size, alignment (checked above) and bit
+    // validity of i32, and the &mut borrow makes these views the only access.
+    unsafe { &*(v as *mut [i32] as *const [AtomicI32]) }
+}
+
+fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
+    // SAFETY: as in `atomic_i32`.
+    unsafe { &*(v as *mut [u32] as *const [AtomicU32]) }
 }

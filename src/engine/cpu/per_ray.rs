@@ -1,5 +1,5 @@
-// Long: one engine; its window, tile order, quadrant plan and walks share
-// the pool's private layout and are read together (see the module doc's steps).
+// Long: one engine; its tile order, quadrant plan and walks share the
+// pool's private layout and are read together (see the module doc's steps).
 //! The CPU engine under per-ray: each ray adds its increments into per-cell
 //! sums, applied (with one clamp) at the end of the batch, as `update` does.
 //!
@@ -22,7 +22,11 @@
 //! the map is the same bit for bit on any thread count, and equal to the
 //! stages' (tests/cpu_engine.rs).
 
-use super::{grow, in_scan_order, out_of_memory, same_scan, step_times, PARALLEL_RAYS};
+use super::window::{brick_box, Window};
+use super::{
+    atomic_i32, atomic_u32, grow, in_scan_order, out_of_memory, same_scan, step_times,
+    PARALLEL_RAYS,
+};
 use crate::cpu::common::Walk;
 use crate::cpu::traverse::{increment, kind_at, Kind};
 use crate::cpu::update::apply;
@@ -90,7 +94,7 @@ impl RayEngine {
             if let std::collections::hash_map::Entry::Vacant(e) = self.index.entry(k) {
                 e.insert(self.keys.len() as u32);
                 self.keys.push(k);
-                self.window.set(k, (self.keys.len() - 1) as u32);
+                self.window.set_dense(k, (self.keys.len() - 1) as u32);
             }
         }
         let n = self.keys.len() * cpb;
@@ -115,7 +119,7 @@ impl RayEngine {
     /// bricks it adds.
     fn prepare_bricks(&mut self, params: &Params, rays: &[FixedRay]) -> Result<()> {
         let shape = params.shape();
-        self.window.cover(&shape, rays, &self.index, &self.keys);
+        cover(&mut self.window, &shape, rays, &self.index, &self.keys);
         let shift = shape.log2.map(|l| FRAC_BITS + l);
         let (window, index) = (&self.window, &self.index);
         let missing: Vec<BrickKey> = rays
@@ -125,7 +129,7 @@ impl RayEngine {
                 let mut w = Walk::start(ray.origin, ray.end, shift);
                 loop {
                     let b = w.cell();
-                    if window.slot(b, index) == EMPTY && missing.last() != Some(&b) {
+                    if brick_slot(window, b, index) == EMPTY && missing.last() != Some(&b) {
                         missing.push(b);
                     }
                     if w.done() {
@@ -345,101 +349,46 @@ fn step(params: &Params, w: u32, increment: i32) -> i32 {
 }
 
 /// A dense map from the bricks of a box to their slots.
-#[derive(Default)]
-struct Window {
-    min: [i32; 3],
-    dims: [i32; 3],
-    slots: Vec<u32>,
-}
-
-impl Window {
-    /// Covers the bricks of `rays` (their bounding box, when it has at most
-    /// `WINDOW_CAP` bricks; otherwise nothing) with the slots they have.
-    fn cover(
-        &mut self,
-        shape: &BrickShape,
-        rays: &[FixedRay],
-        index: &FxHashMap<BrickKey, u32>,
-        keys: &[BrickKey],
-    ) {
-        let brick = |p: [i32; 3]| shape.brick_of(p.map(|v| v >> FRAC_BITS));
-        let (lo, hi) = rays
-            .par_iter()
-            .with_min_len(4096)
-            .fold(
-                || ([i32::MAX; 3], [i32::MIN; 3]),
-                |(mut lo, mut hi), r| {
-                    for p in [brick(r.origin), brick(r.end)] {
-                        for a in 0..3 {
-                            lo[a] = lo[a].min(p[a]);
-                            hi[a] = hi[a].max(p[a]);
-                        }
-                    }
-                    (lo, hi)
-                },
-            )
-            .reduce(
-                || ([i32::MAX; 3], [i32::MIN; 3]),
-                |a, b| {
-                    (
-                        [0, 1, 2].map(|i| a.0[i].min(b.0[i])),
-                        [0, 1, 2].map(|i| a.1[i].max(b.1[i])),
-                    )
-                },
-            );
-        let dims = [0, 1, 2].map(|a| (hi[a] as i64 - lo[a] as i64 + 1).max(0));
-        let volume = dims.iter().product::<i64>();
-        self.slots.clear();
-        if rays.is_empty() || volume > WINDOW_CAP as i64 {
-            self.dims = [0; 3];
-            return;
-        }
-        self.min = lo;
-        self.dims = dims.map(|d| d as i32);
-        self.slots.resize(volume as usize, EMPTY);
-        if (volume as usize) < keys.len() {
-            for z in 0..self.dims[2] {
-                for y in 0..self.dims[1] {
-                    for x in 0..self.dims[0] {
-                        let b = [lo[0] + x, lo[1] + y, lo[2] + z];
-                        if let Some(&s) = index.get(&b) {
-                            self.set(b, s);
-                        }
+/// Covers the bricks of `rays` (their bounding box, when it has at most
+/// `WINDOW_CAP` bricks; otherwise nothing) with the slots they have.
+fn cover(
+    window: &mut Window,
+    shape: &BrickShape,
+    rays: &[FixedRay],
+    index: &FxHashMap<BrickKey, u32>,
+    keys: &[BrickKey],
+) {
+    let (lo, hi) = brick_box(shape, rays);
+    window.reset(lo, hi, WINDOW_CAP);
+    if !window.is_dense() {
+        return;
+    }
+    let dims = window.dims.map(|d| d as i32);
+    if window.slots.len() < keys.len() {
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                for x in 0..dims[0] {
+                    let b = [lo[0] + x, lo[1] + y, lo[2] + z];
+                    if let Some(&s) = index.get(&b) {
+                        window.set_dense(b, s);
                     }
                 }
             }
-        } else {
-            for (s, &b) in keys.iter().enumerate() {
-                self.set(b, s as u32);
-            }
+        }
+    } else {
+        for (s, &b) in keys.iter().enumerate() {
+            window.set_dense(b, s as u32);
         }
     }
+}
 
-    #[inline]
-    fn position(&self, b: BrickKey) -> Option<usize> {
-        let r = [0, 1, 2].map(|a| b[a].wrapping_sub(self.min[a]) as u32);
-        if (0..3).all(|a| r[a] < self.dims[a] as u32) {
-            let (dx, dy) = (self.dims[0] as usize, self.dims[1] as usize);
-            Some(r[0] as usize + dx * (r[1] as usize + dy * r[2] as usize))
-        } else {
-            None
-        }
-    }
-
-    fn set(&mut self, b: BrickKey, slot: u32) {
-        if let Some(p) = self.position(b) {
-            self.slots[p] = slot;
-        }
-    }
-
-    /// The slot of brick `b`, or EMPTY when the map lacks it.
-    #[inline]
-    fn slot(&self, b: BrickKey, index: &FxHashMap<BrickKey, u32>) -> u32 {
-        match self.position(b) {
-            Some(p) => self.slots[p],
-            None => index.get(&b).copied().unwrap_or(EMPTY),
-        }
-    }
+/// The slot of brick `b`, or EMPTY when the map lacks it: from the window,
+/// or outside its box from the map's index.
+#[inline]
+fn brick_slot(window: &Window, b: BrickKey, index: &FxHashMap<BrickKey, u32>) -> u32 {
+    window
+        .dense(b)
+        .unwrap_or_else(|| index.get(&b).copied().unwrap_or(EMPTY))
 }
 
 /// The order of a brick's cells in the engine's pool: tiles of 4 x 4
@@ -591,20 +540,6 @@ struct CellsView<'a> {
     sum_frees: &'a [AtomicU32],
 }
 
-const _: () = assert!(std::mem::align_of::<AtomicI32>() == std::mem::align_of::<i32>());
-const _: () = assert!(std::mem::align_of::<AtomicU32>() == std::mem::align_of::<u32>());
-
-fn atomic_i32(v: &mut [i32]) -> &[AtomicI32] {
-    // SAFETY: AtomicI32 has the size, alignment (checked above) and bit
-    // validity of i32, and the &mut borrow makes these views the only access.
-    unsafe { &*(v as *mut [i32] as *const [AtomicI32]) }
-}
-
-fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
-    // SAFETY: as in `atomic_i32`.
-    unsafe { &*(v as *mut [u32] as *const [AtomicU32]) }
-}
-
 impl CellsView<'_> {
     /// One cell's evidence from one ray: adds to the batch's sums.
     #[inline]
@@ -660,7 +595,7 @@ impl Walker<'_> {
 
     #[inline]
     fn cell_index(&self, c: [i32; 3]) -> Option<usize> {
-        let slot = self.window.slot(self.shape.brick_of(c), self.index);
+        let slot = brick_slot(self.window, self.shape.brick_of(c), self.index);
         (slot != EMPTY)
             .then(|| (slot as usize) * self.shape.cells_per_brick() + self.tiles.of_cell(c))
     }
@@ -723,7 +658,7 @@ impl Walker<'_> {
                     let b = shape.brick_of(c);
                     if b != brick {
                         brick = b;
-                        let slot = self.window.slot(b, self.index);
+                        let slot = brick_slot(self.window, b, self.index);
                         base = (slot != EMPTY).then_some(slot as usize * cpb);
                     }
                     match base {

@@ -31,23 +31,21 @@
 //! passed it, not on which task or ray saw it first: the map is the same bit
 //! for bit on any thread count, and equal to the stages' (tests/cpu_engine.rs).
 
+use super::bits::{walks_for, Bits, Walks};
 use super::pool::{Pool, PoolView};
-use super::{grow, out_of_memory, step_times, PARALLEL_RAYS};
-use crate::cpu::common::Walk;
-use crate::error::{Error, Result};
+use super::window::brick_box;
+use super::{atomic_u32, grow, out_of_memory, step_times, PARALLEL_RAYS};
+use crate::error::Result;
 use crate::fixed::FRAC_BITS;
 use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
 use crate::mapper::StageTime;
 use crate::ray::FixedRay;
-use crate::stage::{Params, EMPTY};
+use crate::stage::Params;
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
-/// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
-/// larger box are found in a hash map.
-const WINDOW_CAP: usize = 1 << 20;
 /// Tasks a quadrant's rays are split into (runs of azimuth), so that the
 /// threads end a scan together however unequal the quadrants are.
 const SPLIT: usize = 2;
@@ -85,32 +83,6 @@ struct Walked {
     n: usize,
     params: Params,
     parallel: bool,
-}
-
-/// The walk for bricks of `shape`, with its masks and shifts and the ray's
-/// direction on each axis as constants, one per octant.
-fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
-    macro_rules! walks {
-        ($lx:literal, $ly:literal, $lz:literal) => {
-            &[
-                Bits::walk::<$lx, $ly, $lz, false, false, false>,
-                Bits::walk::<$lx, $ly, $lz, true, false, false>,
-                Bits::walk::<$lx, $ly, $lz, false, true, false>,
-                Bits::walk::<$lx, $ly, $lz, true, true, false>,
-                Bits::walk::<$lx, $ly, $lz, false, false, true>,
-                Bits::walk::<$lx, $ly, $lz, true, false, true>,
-                Bits::walk::<$lx, $ly, $lz, false, true, true>,
-                Bits::walk::<$lx, $ly, $lz, true, true, true>,
-            ]
-        };
-    }
-    match shape.log2 {
-        [3, 3, 3] => Ok(walks!(3, 3, 3)),
-        [5, 5, 0] => Ok(walks!(5, 5, 0)),
-        l => Err(Error::Internal(format!(
-            "the CPU engine has no walk for bricks of 2^{l:?} cells"
-        ))),
-    }
 }
 
 /// Step 1 for the rays of one scan, into `tasks` (grown as the plan needs);
@@ -405,9 +377,6 @@ fn plan(rays: &[FixedRay]) -> Vec<Vec<u32>> {
     }
 }
 
-/// The per-scan walk for each octant of directions (x, y, z up: bits 0-2).
-type Walks = [fn(&mut Bits, &FixedRay); 8];
-
 /// One task of a scan: its rays, the cells they saw, and (after step 2) the
 /// pool slot of each of its bricks and whether another task shares it.
 #[derive(Default)]
@@ -421,20 +390,7 @@ struct Task {
 impl Task {
     /// Step 1: walks the task's rays into its bitsets.
     fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walks: &Walks) {
-        let (lo, hi) =
-            self.rays
-                .iter()
-                .fold(([i32::MAX; 3], [i32::MIN; 3]), |(mut lo, mut hi), &i| {
-                    let r = &rays[i as usize];
-                    for p in [r.origin, r.end] {
-                        let b = shape.brick_of(p.map(|v| v >> FRAC_BITS));
-                        for a in 0..3 {
-                            lo[a] = lo[a].min(b[a]);
-                            hi[a] = hi[a].max(b[a]);
-                        }
-                    }
-                    (lo, hi)
-                });
+        let (lo, hi) = brick_box(shape, self.rays.iter().map(|&i| &rays[i as usize]));
         self.bits.reset(shape, lo, hi);
         for &i in &self.rays {
             let r = &rays[i as usize];
@@ -451,302 +407,6 @@ impl Task {
                 // SAFETY: only this task entered the brick (step 2), and
                 // the shared bricks are applied after every task.
                 unsafe { cells.apply_brick(slot, free, hit) };
-            }
-        }
-    }
-}
-
-/// The cells one task's rays saw in one scan, as bitsets per brick (bit `i`
-/// of a brick is its cell `i` in the map's order, x fastest).
-#[derive(Default)]
-struct Bits {
-    window: Window,
-    /// The bricks entered, in order; brick `b`'s bits are words
-    /// `b * words ..` of `free` and `hit`.
-    keys: Vec<BrickKey>,
-    free: Vec<u64>,
-    hit: Vec<u64>,
-    words: usize,
-}
-
-impl Bits {
-    fn reset(&mut self, shape: &BrickShape, lo: [i32; 3], hi: [i32; 3]) {
-        self.window.reset(lo, hi);
-        self.keys.clear();
-        self.free.clear();
-        self.hit.clear();
-        self.words = shape.cells_per_brick().div_ceil(64);
-    }
-
-    /// The number of brick `k` in this task, given bitsets when new.
-    #[inline(always)]
-    fn enter(&mut self, k: BrickKey) -> u32 {
-        let b = self.window.get(k);
-        if b != EMPTY {
-            return b;
-        }
-        self.add(k)
-    }
-
-    /// `enter` for the brick a step moved into, at `pos` in a dense window.
-    #[inline(always)]
-    fn next(&mut self, dense: bool, pos: usize, k: BrickKey) -> u32 {
-        if !dense {
-            return self.enter(k);
-        }
-        match self.window.slots[pos] {
-            EMPTY => self.add(k),
-            b => b,
-        }
-    }
-
-    #[inline(never)]
-    fn add(&mut self, k: BrickKey) -> u32 {
-        let b = self.keys.len() as u32;
-        self.keys.push(k);
-        self.free.resize(self.free.len() + self.words, 0);
-        self.hit.resize(self.hit.len() + self.words, 0);
-        self.window.set(k, b);
-        b
-    }
-
-    fn find(&self, k: BrickKey) -> Option<u32> {
-        Some(self.window.get(k)).filter(|&b| b != EMPTY)
-    }
-
-    fn brick(&self, b: u32) -> (&[u64], &[u64]) {
-        let r = b as usize * self.words..(b as usize + 1) * self.words;
-        (&self.free[r.clone()], &self.hit[r])
-    }
-
-    /// Sets the bits of one ray: `hit` for its measured cell, `free` for
-    /// every other cell but a miss ray's end cell (which only has its brick
-    /// entered, as the stages allocate it).
-    ///
-    /// The hot loop. The walk's state is its error terms, its crossings left
-    /// per axis and one bit index (the brick's bits, then the cell's in the
-    /// brick), so it stays in registers: a step adds to the index, and a
-    /// step out of a brick flips the local coordinate of that axis (from
-    /// its last value to its first) and finds the next brick in the window.
-    #[inline(never)]
-    fn walk<
-        const LX: u32,
-        const LY: u32,
-        const LZ: u32,
-        const PX: bool,
-        const PY: bool,
-        const PZ: bool,
-    >(
-        &mut self,
-        ray: &FixedRay,
-    ) {
-        let shape = BrickShape { log2: [LX, LY, LZ] };
-        let lg = shape.log2;
-        let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        // The directions as constants (an axis the ray does not move along
-        // takes either: it is never stepped).
-        let sign = |p: bool| if p { 1 } else { -1 };
-        let [dx, dy, dz] = [sign(PX), sign(PY), sign(PZ)];
-        let moves = walk.direction().map(|d| d != 0);
-        let (_, [mut exy, mut exz, mut eyz], de) = walk.parts();
-        let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
-        let c = walk.cell();
-        let mut brick = shape.brick_of(c);
-        // Per axis: the local coordinate's bits in the index, what a step
-        // adds to the index, and the local coordinate a step leaves from.
-        let shifts = [0, lg[0], lg[0] + lg[1]];
-        let mask = [0, 1, 2].map(|a| ((1usize << lg[a]) - 1) << shifts[a]);
-        let d = [dx, dy, dz];
-        let [ax, ay, az] = [0, 1, 2].map(|a| ((d[a] as isize) << shifts[a]) as usize);
-        let [ex, ey, ez] = [0, 1, 2].map(|a| if d[a] > 0 { mask[a] } else { 0 });
-        let [mx, my, mz] = mask;
-        let local =
-            |c: [i32; 3]| (0..3).fold(0, |i, a| i | ((c[a] as usize) << shifts[a]) & mask[a]);
-        let bits = 1usize << (LX + LY + LZ);
-        let mut bit = self.enter(brick) as usize * bits + local(c);
-        // The brick's place in a dense window, followed from brick to brick
-        // (the task's box holds every brick of its rays).
-        let dense = self.window.dims != [0; 3];
-        let mut pos = self.window.position(brick).unwrap_or(0);
-        let wd = self.window.dims.map(|d| d as isize);
-        let [px, py, pz] = [
-            dx as isize,
-            dy as isize * wd[0],
-            dz as isize * wd[0] * wd[1],
-        ];
-        // The bits of the word the walk is in gather in a register; the
-        // word goes to memory when the walk leaves it (a step along x or y
-        // inside a brick never does: a word holds whole rows of x). An `or`
-        // into memory per cell would chain each cell on the last one's store.
-        let (mut word, mut acc) = (bit >> 6, 0u64);
-        let rows_in_word = lg[0] <= 6;
-        let planes_in_word = lg[0] + lg[1] <= 6;
-        // Error terms that decide for an axis the ray does not move along:
-        // a static axis always loses. Then, until the last two steps, the
-        // walk needs no crossings-left counts: an axis whose crossings are
-        // used up crosses next at t >= 1, after every crossing left but
-        // those at t = 1 exactly, and at most two of those can be left.
-        const BIG: i64 = 1 << 62;
-        let decide = |a: bool, b: bool, e: i64| match (a, b) {
-            (false, _) => BIG,
-            (_, false) => -BIG,
-            _ => e,
-        };
-        let [mvx, mvy, mvz] = moves;
-        (exy, exz, eyz) = (
-            decide(mvx, mvy, exy),
-            decide(mvx, mvz, exz),
-            decide(mvy, mvz, eyz),
-        );
-        let steps = walk.steps_left();
-        // Crossings left per axis: kept only for the last two steps, which
-        // count them from the cell the walk is in.
-        let mut n = [0i64; 3];
-        macro_rules! step {
-            ($x:expr, $y:expr, $count:expr) => {{
-                acc |= 1 << (bit & 63);
-                if $x {
-                    if $count {
-                        n[0] -= 1;
-                    }
-                    exy += ux_ady;
-                    exz += ux_adz;
-                    if bit & mx == ex {
-                        brick[0] += dx;
-                        pos = pos.wrapping_add(px as usize);
-                        bit = self.next(dense, pos, brick) as usize * bits
-                            + ((bit & (bits - 1)) ^ mx);
-                    } else {
-                        bit = bit.wrapping_add(ax);
-                        if rows_in_word {
-                            continue;
-                        }
-                    }
-                } else if $y {
-                    if $count {
-                        n[1] -= 1;
-                    }
-                    exy -= uy_adx;
-                    eyz += uy_adz;
-                    if bit & my == ey {
-                        brick[1] += dy;
-                        pos = pos.wrapping_add(py as usize);
-                        bit = self.next(dense, pos, brick) as usize * bits
-                            + ((bit & (bits - 1)) ^ my);
-                    } else {
-                        bit = bit.wrapping_add(ay);
-                        if planes_in_word {
-                            continue;
-                        }
-                    }
-                } else {
-                    if $count {
-                        n[2] -= 1;
-                    }
-                    exz -= uz_adx;
-                    eyz -= uz_ady;
-                    if bit & mz == ez {
-                        brick[2] += dz;
-                        pos = pos.wrapping_add(pz as usize);
-                        bit = self.next(dense, pos, brick) as usize * bits
-                            + ((bit & (bits - 1)) ^ mz);
-                    } else {
-                        bit = bit.wrapping_add(az);
-                    }
-                }
-                if bit >> 6 != word {
-                    self.free[word] |= acc;
-                    (word, acc) = (bit >> 6, 0);
-                }
-            }};
-        }
-        for _ in 0..steps.saturating_sub(2) {
-            step!(exy <= 0 && exz <= 0, eyz <= 0, false);
-        }
-        // The crossings left, from the cell the walk is in.
-        let end = ray.end.map(|v| v >> FRAC_BITS);
-        let at = |a: usize| (brick[a] << lg[a]) + ((bit & mask[a]) >> shifts[a]) as i32;
-        n = [0, 1, 2].map(|a| (end[a] - at(a)).unsigned_abs() as i64);
-        for _ in steps.saturating_sub(2)..steps {
-            step!(
-                n[0] > 0 && (n[1] == 0 || exy <= 0) && (n[2] == 0 || exz <= 0),
-                n[1] > 0 && (n[2] == 0 || eyz <= 0),
-                true
-            );
-        }
-        self.free[word] |= acc;
-        if !ray.is_hit() {
-            return;
-        }
-        if ray.hit_step as u64 + 1 == ray.cell_count() {
-            self.hit[bit >> 6] |= 1 << (bit & 63);
-            return;
-        }
-        // The Gaussian model walks past the measured cell: the end cell is
-        // a free pass too, and the measured cell is found by walking again.
-        self.free[bit >> 6] |= 1 << (bit & 63);
-        let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        for _ in 0..ray.hit_step {
-            w.step();
-        }
-        let c = w.cell();
-        let bit = self.enter(shape.brick_of(c)) as usize * bits + local(c);
-        self.hit[bit >> 6] |= 1 << (bit & 63);
-    }
-}
-
-/// A map from the bricks of a box to numbers: dense over the box when it
-/// spans at most [`WINDOW_CAP`] bricks, a hash map otherwise.
-#[derive(Default)]
-struct Window {
-    min: [i32; 3],
-    dims: [u32; 3],
-    slots: Vec<u32>,
-    outside: FxHashMap<BrickKey, u32>,
-}
-
-impl Window {
-    fn reset(&mut self, lo: [i32; 3], hi: [i32; 3]) {
-        let dims = [0, 1, 2].map(|a| (hi[a] as i64 - lo[a] as i64 + 1).max(0));
-        let volume = dims.iter().product::<i64>();
-        self.slots.clear();
-        self.outside.clear();
-        if volume as u64 > WINDOW_CAP as u64 {
-            self.dims = [0; 3];
-        } else {
-            self.min = lo;
-            self.dims = dims.map(|d| d as u32);
-            self.slots.resize(volume as usize, EMPTY);
-        }
-    }
-
-    #[inline(always)]
-    fn position(&self, b: BrickKey) -> Option<usize> {
-        let r = [0, 1, 2].map(|a| b[a].wrapping_sub(self.min[a]) as u32);
-        ((0..3).all(|a| r[a] < self.dims[a])).then(|| {
-            let (dx, dy) = (self.dims[0] as usize, self.dims[1] as usize);
-            r[0] as usize + dx * (r[1] as usize + dy * r[2] as usize)
-        })
-    }
-
-    #[inline(always)]
-    fn get(&self, b: BrickKey) -> u32 {
-        match self.position(b) {
-            Some(p) => self.slots[p],
-            None => self.get_outside(b),
-        }
-    }
-
-    #[inline(never)]
-    fn get_outside(&self, b: BrickKey) -> u32 {
-        self.outside.get(&b).copied().unwrap_or(EMPTY)
-    }
-
-    fn set(&mut self, b: BrickKey, v: u32) {
-        match self.position(b) {
-            Some(p) => self.slots[p] = v,
-            None => {
-                self.outside.insert(b, v);
             }
         }
     }
@@ -786,10 +446,4 @@ impl Cells<'_> {
             }
         }
     }
-}
-
-fn atomic_u32(v: &mut [u32]) -> &[AtomicU32] {
-    // SAFETY: AtomicU32 has the size, alignment and bit validity of u32, and
-    // the &mut borrow makes this view the only access.
-    unsafe { &*(v as *mut [u32] as *const [AtomicU32]) }
 }

@@ -9,6 +9,7 @@
 //! both whole in memory.
 
 use super::{grow, out_of_memory};
+use crate::cpu::update::apply;
 use crate::error::Result;
 use crate::fixed::UNKNOWN;
 use crate::stage::Params;
@@ -173,19 +174,11 @@ impl PoolView<'_> {
             // view's life, and the caller keeps other threads off the brick.
             Cells::Narrow(c) => {
                 let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
-                apply_cells(
-                    cells,
-                    free,
-                    hit,
-                    p,
-                    UNKNOWN_NARROW,
-                    |v| v as i32,
-                    |l| l as i16,
-                );
+                apply_cells(cells, free, hit, p, widen, narrow);
             }
             Cells::Wide(c) => {
                 let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
-                apply_cells(cells, free, hit, p, UNKNOWN, |l| l, |l| l);
+                apply_cells(cells, free, hit, p, |l| l, |l| l);
             }
         }
     }
@@ -194,19 +187,17 @@ impl PoolView<'_> {
 /// `PoolView::apply` on one brick's cells: every cell of a word whose bits
 /// are not all clear is computed, and kept or replaced by a select, so the
 /// loop runs in vector registers (a brick's free cells near the sensor are
-/// most of its cells). The same step as `update::apply`: an unknown cell
-/// starts from 0, the sum is clamped.
+/// most of its cells).
 #[inline(always)]
-fn apply_cells<T: Copy + PartialEq>(
+fn apply_cells<T: Copy>(
     cells: &mut [T],
     free: &[u64],
     hit: &[u64],
     p: &Params,
-    unknown: T,
     get: impl Fn(T) -> i32,
     put: impl Fn(i32) -> T,
 ) {
-    let (l_hit, l_miss, l_min, l_max) = (p.l_hit, p.l_miss, p.l_min, p.l_max);
+    let (l_hit, l_miss) = (p.l_hit, p.l_miss);
     for ((cells, &f), &h) in cells.chunks_exact_mut(64).zip(free).zip(hit) {
         if f | h == 0 {
             continue;
@@ -214,8 +205,7 @@ fn apply_cells<T: Copy + PartialEq>(
         for (i, c) in cells.iter_mut().enumerate() {
             let (is_hit, is_free) = ((h >> i) & 1 != 0, (f >> i) & 1 != 0);
             let inc = if is_hit { l_hit } else { l_miss };
-            let base = if *c == unknown { 0 } else { get(*c) };
-            let new = put((base + inc).max(l_min).min(l_max));
+            let new = put(apply(p, get(*c), inc));
             *c = if is_hit | is_free { new } else { *c };
         }
     }

@@ -1,0 +1,283 @@
+//! A per-scan task's bitsets and the walk that sets them: the per-scan
+//! engine's hot loop (see `per_scan`, step 1).
+
+use super::window::Window;
+use crate::cpu::common::Walk;
+use crate::error::{Error, Result};
+use crate::fixed::FRAC_BITS;
+use crate::key::{BrickKey, BrickShape};
+use crate::ray::FixedRay;
+use crate::stage::EMPTY;
+
+/// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
+/// larger box are found in a hash map.
+const WINDOW_CAP: usize = 1 << 20;
+
+/// The per-scan walk for each octant of directions (x, y, z up: bits 0-2).
+pub type Walks = [fn(&mut Bits, &FixedRay); 8];
+
+/// The walk for bricks of `shape`, with its masks and shifts and the ray's
+/// direction on each axis as constants, one per octant.
+pub fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
+    macro_rules! walks {
+        ($lx:literal, $ly:literal, $lz:literal) => {
+            &[
+                Bits::walk::<$lx, $ly, $lz, false, false, false>,
+                Bits::walk::<$lx, $ly, $lz, true, false, false>,
+                Bits::walk::<$lx, $ly, $lz, false, true, false>,
+                Bits::walk::<$lx, $ly, $lz, true, true, false>,
+                Bits::walk::<$lx, $ly, $lz, false, false, true>,
+                Bits::walk::<$lx, $ly, $lz, true, false, true>,
+                Bits::walk::<$lx, $ly, $lz, false, true, true>,
+                Bits::walk::<$lx, $ly, $lz, true, true, true>,
+            ]
+        };
+    }
+    match shape.log2 {
+        [3, 3, 3] => Ok(walks!(3, 3, 3)),
+        [5, 5, 0] => Ok(walks!(5, 5, 0)),
+        l => Err(Error::Internal(format!(
+            "the CPU engine has no walk for bricks of 2^{l:?} cells"
+        ))),
+    }
+}
+
+/// The cells one task's rays saw in one scan, as bitsets per brick (bit `i`
+/// of a brick is its cell `i` in the map's order, x fastest).
+#[derive(Default)]
+pub struct Bits {
+    window: Window,
+    /// The bricks entered, in order; brick `b`'s bits are words
+    /// `b * words ..` of `free` and `hit`.
+    pub keys: Vec<BrickKey>,
+    free: Vec<u64>,
+    hit: Vec<u64>,
+    /// Words of a brick's bits.
+    pub words: usize,
+}
+
+impl Bits {
+    pub fn reset(&mut self, shape: &BrickShape, lo: [i32; 3], hi: [i32; 3]) {
+        self.window.reset(lo, hi, WINDOW_CAP);
+        self.keys.clear();
+        self.free.clear();
+        self.hit.clear();
+        self.words = shape.cells_per_brick().div_ceil(64);
+    }
+
+    /// The number of brick `k` in this task, given bitsets when new.
+    #[inline(always)]
+    fn enter(&mut self, k: BrickKey) -> u32 {
+        let b = self.window.get(k);
+        if b != EMPTY {
+            return b;
+        }
+        self.add(k)
+    }
+
+    /// `enter` for the brick a step moved into, at `pos` in a dense window.
+    #[inline(always)]
+    fn next(&mut self, dense: bool, pos: usize, k: BrickKey) -> u32 {
+        if !dense {
+            return self.enter(k);
+        }
+        match self.window.slots[pos] {
+            EMPTY => self.add(k),
+            b => b,
+        }
+    }
+
+    #[inline(never)]
+    fn add(&mut self, k: BrickKey) -> u32 {
+        let b = self.keys.len() as u32;
+        self.keys.push(k);
+        self.free.resize(self.free.len() + self.words, 0);
+        self.hit.resize(self.hit.len() + self.words, 0);
+        self.window.set(k, b);
+        b
+    }
+
+    pub fn find(&self, k: BrickKey) -> Option<u32> {
+        Some(self.window.get(k)).filter(|&b| b != EMPTY)
+    }
+
+    pub fn brick(&self, b: u32) -> (&[u64], &[u64]) {
+        let r = b as usize * self.words..(b as usize + 1) * self.words;
+        (&self.free[r.clone()], &self.hit[r])
+    }
+
+    /// Sets the bits of one ray: `hit` for its measured cell, `free` for
+    /// every other cell but a miss ray's end cell (which only has its brick
+    /// entered, as the stages allocate it).
+    ///
+    /// The hot loop. The walk's state is its error terms, its crossings left
+    /// per axis and one bit index (the brick's bits, then the cell's in the
+    /// brick), so it stays in registers: a step adds to the index, and a
+    /// step out of a brick flips the local coordinate of that axis (from
+    /// its last value to its first) and finds the next brick in the window.
+    #[inline(never)]
+    pub fn walk<
+        const LX: u32,
+        const LY: u32,
+        const LZ: u32,
+        const PX: bool,
+        const PY: bool,
+        const PZ: bool,
+    >(
+        &mut self,
+        ray: &FixedRay,
+    ) {
+        let shape = BrickShape { log2: [LX, LY, LZ] };
+        let lg = shape.log2;
+        let walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        // The directions as constants (an axis the ray does not move along
+        // takes either: it is never stepped).
+        let sign = |p: bool| if p { 1 } else { -1 };
+        let [dx, dy, dz] = [sign(PX), sign(PY), sign(PZ)];
+        let moves = walk.direction().map(|d| d != 0);
+        let (_, [mut exy, mut exz, mut eyz], de) = walk.parts();
+        let [ux_ady, ux_adz, uy_adx, uy_adz, uz_adx, uz_ady] = de;
+        let c = walk.cell();
+        let mut brick = shape.brick_of(c);
+        // Per axis: the local coordinate's bits in the index, what a step
+        // adds to the index, and the local coordinate a step leaves from.
+        let shifts = [0, lg[0], lg[0] + lg[1]];
+        let mask = [0, 1, 2].map(|a| ((1usize << lg[a]) - 1) << shifts[a]);
+        let d = [dx, dy, dz];
+        let [ax, ay, az] = [0, 1, 2].map(|a| ((d[a] as isize) << shifts[a]) as usize);
+        let [ex, ey, ez] = [0, 1, 2].map(|a| if d[a] > 0 { mask[a] } else { 0 });
+        let [mx, my, mz] = mask;
+        let local =
+            |c: [i32; 3]| (0..3).fold(0, |i, a| i | ((c[a] as usize) << shifts[a]) & mask[a]);
+        let bits = 1usize << (LX + LY + LZ);
+        let mut bit = self.enter(brick) as usize * bits + local(c);
+        // The brick's place in a dense window, followed from brick to brick
+        // (the task's box holds every brick of its rays).
+        let dense = self.window.is_dense();
+        let mut pos = self.window.position(brick).unwrap_or(0);
+        let wd = self.window.dims.map(|d| d as isize);
+        let [px, py, pz] = [
+            dx as isize,
+            dy as isize * wd[0],
+            dz as isize * wd[0] * wd[1],
+        ];
+        // The bits of the word the walk is in gather in a register; the
+        // word goes to memory when the walk leaves it (a step along x or y
+        // inside a brick never does: a word holds whole rows of x). An `or`
+        // into memory per cell would chain each cell on the last one's store.
+        let (mut word, mut acc) = (bit >> 6, 0u64);
+        let rows_in_word = lg[0] <= 6;
+        let planes_in_word = lg[0] + lg[1] <= 6;
+        // Error terms that decide for an axis the ray does not move along:
+        // a static axis always loses. Then, until the last two steps, the
+        // walk needs no crossings-left counts: an axis whose crossings are
+        // used up crosses next at t >= 1, after every crossing left but
+        // those at t = 1 exactly, and at most two of those can be left.
+        const BIG: i64 = 1 << 62;
+        let decide = |a: bool, b: bool, e: i64| match (a, b) {
+            (false, _) => BIG,
+            (_, false) => -BIG,
+            _ => e,
+        };
+        let [mvx, mvy, mvz] = moves;
+        (exy, exz, eyz) = (
+            decide(mvx, mvy, exy),
+            decide(mvx, mvz, exz),
+            decide(mvy, mvz, eyz),
+        );
+        let steps = walk.steps_left();
+        // Crossings left per axis: kept only for the last two steps, which
+        // count them from the cell the walk is in.
+        let mut n = [0i64; 3];
+        macro_rules! step {
+            ($x:expr, $y:expr, $count:expr) => {{
+                acc |= 1 << (bit & 63);
+                if $x {
+                    if $count {
+                        n[0] -= 1;
+                    }
+                    exy += ux_ady;
+                    exz += ux_adz;
+                    if bit & mx == ex {
+                        brick[0] += dx;
+                        pos = pos.wrapping_add(px as usize);
+                        bit = self.next(dense, pos, brick) as usize * bits
+                            + ((bit & (bits - 1)) ^ mx);
+                    } else {
+                        bit = bit.wrapping_add(ax);
+                        if rows_in_word {
+                            continue;
+                        }
+                    }
+                } else if $y {
+                    if $count {
+                        n[1] -= 1;
+                    }
+                    exy -= uy_adx;
+                    eyz += uy_adz;
+                    if bit & my == ey {
+                        brick[1] += dy;
+                        pos = pos.wrapping_add(py as usize);
+                        bit = self.next(dense, pos, brick) as usize * bits
+                            + ((bit & (bits - 1)) ^ my);
+                    } else {
+                        bit = bit.wrapping_add(ay);
+                        if planes_in_word {
+                            continue;
+                        }
+                    }
+                } else {
+                    if $count {
+                        n[2] -= 1;
+                    }
+                    exz -= uz_adx;
+                    eyz -= uz_ady;
+                    if bit & mz == ez {
+                        brick[2] += dz;
+                        pos = pos.wrapping_add(pz as usize);
+                        bit = self.next(dense, pos, brick) as usize * bits
+                            + ((bit & (bits - 1)) ^ mz);
+                    } else {
+                        bit = bit.wrapping_add(az);
+                    }
+                }
+                if bit >> 6 != word {
+                    self.free[word] |= acc;
+                    (word, acc) = (bit >> 6, 0);
+                }
+            }};
+        }
+        for _ in 0..steps.saturating_sub(2) {
+            step!(exy <= 0 && exz <= 0, eyz <= 0, false);
+        }
+        // The crossings left, from the cell the walk is in.
+        let end = ray.end.map(|v| v >> FRAC_BITS);
+        let at = |a: usize| (brick[a] << lg[a]) + ((bit & mask[a]) >> shifts[a]) as i32;
+        n = [0, 1, 2].map(|a| (end[a] - at(a)).unsigned_abs() as i64);
+        for _ in steps.saturating_sub(2)..steps {
+            step!(
+                n[0] > 0 && (n[1] == 0 || exy <= 0) && (n[2] == 0 || exz <= 0),
+                n[1] > 0 && (n[2] == 0 || eyz <= 0),
+                true
+            );
+        }
+        self.free[word] |= acc;
+        if !ray.is_hit() {
+            return;
+        }
+        if ray.hit_step as u64 + 1 == ray.cell_count() {
+            self.hit[bit >> 6] |= 1 << (bit & 63);
+            return;
+        }
+        // The Gaussian model walks past the measured cell: the end cell is
+        // a free pass too, and the measured cell is found by walking again.
+        self.free[bit >> 6] |= 1 << (bit & 63);
+        let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        for _ in 0..ray.hit_step {
+            w.step();
+        }
+        let c = w.cell();
+        let bit = self.enter(shape.brick_of(c)) as usize * bits + local(c);
+        self.hit[bit >> 6] |= 1 << (bit & 63);
+    }
+}
