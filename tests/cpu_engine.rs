@@ -168,6 +168,37 @@ fn boxes_too_large_for_a_dense_window() {
     check(&c, &scans, "3D, 200 m rays");
 }
 
+/// Rays 30 m long towards the corners of a cube: a quadrant task's box
+/// (about 38 x 38 x 38 bricks) is past the dense bits' cap (2^14 bricks) but
+/// within the dense window's, so its rays are walked one at a time.
+#[test]
+fn boxes_too_large_for_dense_bits() {
+    let c = MapConfig {
+        max_range: 40.0,
+        ..config(Dims::Three, Policy::PerScan, SensorModel::Constant, true)
+    };
+    let origin = glam::DVec3::new(0.35, -0.2, 0.13);
+    let scans: Vec<Scan> = (0..2)
+        .map(|s| {
+            let rays = (0..400)
+                .map(|i| {
+                    let sign = |b: u32| if (i >> b) & 1 == 1 { 1.0 } else { -1.0 };
+                    let t = 0.003 * (i % 97) as f64 + 0.02 * s as f64;
+                    let d = glam::DVec3::new(sign(0), sign(1) * (1.0 - t), sign(2) * (0.7 + t));
+                    let end = origin + d.normalize() * (30.0 - 0.01 * (i % 50) as f64);
+                    if i % 3 == 0 {
+                        occmap::Ray::miss(origin, end)
+                    } else {
+                        occmap::Ray::hit(origin, end)
+                    }
+                })
+                .collect();
+            Scan { rays, dropped: 0 }
+        })
+        .collect();
+    check(&c, &scans, "3D, 30 m rays");
+}
+
 /// Per-scan rays whose measured cell is not their end cell (a Gaussian tail:
 /// the configuration only allows it per-ray, but the engines take any
 /// batch): the CPU engine's map equals the twins'.

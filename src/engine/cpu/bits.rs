@@ -1,6 +1,7 @@
 //! A per-scan task's bitsets and the walk that sets them: the per-scan
 //! engine's hot loop (see `per_scan`, step 1).
 
+use super::lanes::{lane_walk_for, LaneWalk};
 use super::window::Window;
 use crate::cpu::common::Walk;
 use crate::error::{Error, Result};
@@ -16,9 +17,24 @@ const WINDOW_CAP: usize = 1 << 20;
 /// The per-scan walk for each octant of directions (x, y, z up: bits 0-2).
 pub type Walks = [fn(&mut Bits, &FixedRay); 8];
 
+/// The walks for bricks of one shape: one ray at a time (each octant), and
+/// in lanes over dense bits.
+pub struct Walkers {
+    rays: &'static Walks,
+    lanes: Option<LaneWalk>,
+}
+
+/// The walks for bricks of `shape`.
+pub fn walkers_for(shape: &BrickShape) -> Result<Walkers> {
+    Ok(Walkers {
+        rays: walks_for(shape)?,
+        lanes: lane_walk_for(shape.log2),
+    })
+}
+
 /// The walk for bricks of `shape`, with its masks and shifts and the ray's
 /// direction on each axis as constants, one per octant.
-pub fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
+fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
     macro_rules! walks {
         ($lx:literal, $ly:literal, $lz:literal) => {
             &[
@@ -42,27 +58,94 @@ pub fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
     }
 }
 
+/// Most bricks a task's box may span for its bits to be dense over it: 2
+/// MiB of bits (3D) for the box of a lidar's quadrant at 0.1 m and 20 m.
+/// Larger boxes keep bits for the bricks their rays enter.
+const DENSE_CAP: usize = 1 << 14;
+
 /// The cells one task's rays saw in one scan, as bitsets per brick (bit `i`
 /// of a brick is its cell `i` in the map's order, x fastest).
+///
+/// The bits are dense over the task's box of bricks when it is small enough
+/// (walked by the lanes, `lanes`): a cell's bit is found by arithmetic, and
+/// the bricks entered are listed after the walk ([`Bits::collect`]).
+/// Otherwise they are kept for each brick as its first ray enters it, found
+/// through the window (walked one ray at a time, [`Bits::walk`]).
 #[derive(Default)]
 pub struct Bits {
     window: Window,
-    /// The bricks entered, in order; brick `b`'s bits are words
-    /// `b * words ..` of `free` and `hit`.
+    /// The bricks entered; brick `b`'s bits are words `at[b]..` of `free`
+    /// and `hit`.
     pub keys: Vec<BrickKey>,
+    at: Vec<usize>,
     free: Vec<u64>,
     hit: Vec<u64>,
+    /// Dense bits only: per brick of the box, whether a miss ray ended in
+    /// it (the walk enters a miss ray's end cell but sets no bit there).
+    ends: Vec<u64>,
+    dense: bool,
+    log2: [u32; 3],
     /// Words of a brick's bits.
     pub words: usize,
 }
 
 impl Bits {
     pub fn reset(&mut self, shape: &BrickShape, lo: [i32; 3], hi: [i32; 3]) {
+        // Dense bits are cleared where the last scan set them.
+        if self.dense {
+            for &a in &self.at {
+                self.free[a..a + self.words].fill(0);
+                self.hit[a..a + self.words].fill(0);
+            }
+            if let Some(trash) = self.free.last_mut() {
+                *trash = 0;
+            }
+        } else {
+            self.free.clear();
+            self.hit.clear();
+        }
         self.window.reset(lo, hi, WINDOW_CAP);
         self.keys.clear();
-        self.free.clear();
-        self.hit.clear();
+        self.at.clear();
+        self.log2 = shape.log2;
         self.words = shape.cells_per_brick().div_ceil(64);
+        let volume = self.window.slots.len();
+        self.dense = self.window.is_dense() && volume <= DENSE_CAP;
+        if self.dense {
+            // One more word: the trash that idle lanes set.
+            self.free.resize(volume * self.words + 1, 0);
+            self.hit.resize(volume * self.words + 1, 0);
+            self.ends.clear();
+            self.ends.resize(volume.div_ceil(64), 0);
+        } else {
+            self.free.clear();
+            self.hit.clear();
+        }
+    }
+
+    /// Whether the bits are dense over the box.
+    #[cfg(test)]
+    pub fn is_dense(&self) -> bool {
+        self.dense
+    }
+
+    /// Walks rays `which` of `rays`: in lanes when the bits are dense and
+    /// the shape has a lane walk, else one at a time.
+    pub fn walk_rays(&mut self, rays: &[FixedRay], which: &[u32], walks: &Walkers) {
+        match walks.lanes {
+            Some(lanes) if self.dense => {
+                lanes(self, rays, which);
+                self.collect();
+            }
+            _ => {
+                assert!(!self.dense || walks.lanes.is_some());
+                for &i in which {
+                    let r = &rays[i as usize];
+                    let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
+                    (walks.rays[up(0) | up(1) << 1 | up(2) << 2])(self, r);
+                }
+            }
+        }
     }
 
     /// The number of brick `k` in this task, given bitsets when new.
@@ -91,6 +174,7 @@ impl Bits {
     fn add(&mut self, k: BrickKey) -> u32 {
         let b = self.keys.len() as u32;
         self.keys.push(k);
+        self.at.push(self.free.len());
         self.free.resize(self.free.len() + self.words, 0);
         self.hit.resize(self.hit.len() + self.words, 0);
         self.window.set(k, b);
@@ -102,8 +186,107 @@ impl Bits {
     }
 
     pub fn brick(&self, b: u32) -> (&[u64], &[u64]) {
-        let r = b as usize * self.words..(b as usize + 1) * self.words;
+        let r = self.at[b as usize]..self.at[b as usize] + self.words;
         (&self.free[r.clone()], &self.hit[r])
+    }
+
+    /// Dense bits: the bit of cell `c`, and the bit index's stride of a
+    /// brick along each axis in bricks.
+    #[inline]
+    pub fn dense_index(&self, c: [i32; 3]) -> Option<(usize, [usize; 3])> {
+        debug_assert!(self.dense);
+        let lg = self.log2;
+        let shape = BrickShape { log2: lg };
+        let pos = self.window.position(shape.brick_of(c))?;
+        let local = (0..3).fold(0, |i, a| {
+            let shift = lg[..a].iter().sum::<u32>();
+            i | ((c[a] as usize) & ((1 << lg[a]) - 1)) << shift
+        });
+        let d = self.window.dims.map(|d| d as usize);
+        Some((
+            pos << (lg[0] + lg[1] + lg[2]) | local,
+            [1, d[0], d[0] * d[1]],
+        ))
+    }
+
+    /// Dense bits: the bit idle lanes set, past the box's.
+    pub fn trash_bit(&self) -> i32 {
+        ((self.free.len() - 1) * 64) as i32
+    }
+
+    /// Dense bits: sets the `free` bits `cells`.
+    #[inline(always)]
+    pub fn set_free(&mut self, cells: &[i32]) {
+        for &i in cells {
+            let i = i as usize;
+            self.free[i >> 6] |= 1 << (i & 63);
+        }
+    }
+
+    /// Dense bits: the end cell of ray `r` (bit `end`), as [`Bits::walk`]
+    /// treats it.
+    pub fn end_ray(&mut self, r: &FixedRay, end: usize) {
+        if !r.is_hit() {
+            let b = end >> (self.log2.iter().sum::<u32>());
+            self.ends[b >> 6] |= 1 << (b & 63);
+            return;
+        }
+        if r.hit_step as u64 + 1 == r.cell_count() {
+            self.hit[end >> 6] |= 1 << (end & 63);
+            return;
+        }
+        // The Gaussian tail: see `Bits::walk`.
+        self.free[end >> 6] |= 1 << (end & 63);
+        let mut w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
+        for _ in 0..r.hit_step {
+            w.step();
+        }
+        let (i, _) = self
+            .dense_index(w.cell())
+            .expect("a ray's cells lie in its task's box");
+        self.hit[i >> 6] |= 1 << (i & 63);
+    }
+
+    /// Dense bits: ray `r` walked cell by cell with crossing counts.
+    pub fn walk_exact(&mut self, r: &FixedRay) {
+        let mut w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
+        loop {
+            let (i, _) = self
+                .dense_index(w.cell())
+                .expect("a ray's cells lie in its task's box");
+            if w.done() {
+                return self.end_ray(r, i);
+            }
+            self.free[i >> 6] |= 1 << (i & 63);
+            w.step();
+        }
+    }
+
+    /// Dense bits: lists the bricks entered (those with a bit set, or a
+    /// miss ray's end), x fastest.
+    pub fn collect(&mut self) {
+        let words = self.words;
+        let d = self.window.dims.map(|d| d as i32);
+        let lo = self.window.min;
+        let mut pos = 0;
+        for z in 0..d[2] {
+            for y in 0..d[1] {
+                for x in 0..d[0] {
+                    let a = pos * words;
+                    let set = self.free[a..a + words]
+                        .iter()
+                        .chain(&self.hit[a..a + words])
+                        .fold(0, |o, w| o | w)
+                        != 0;
+                    if set || (self.ends[pos >> 6] >> (pos & 63)) & 1 != 0 {
+                        self.window.slots[pos] = self.keys.len() as u32;
+                        self.keys.push([lo[0] + x, lo[1] + y, lo[2] + z]);
+                        self.at.push(a);
+                    }
+                    pos += 1;
+                }
+            }
+        }
     }
 
     /// Sets the bits of one ray: `hit` for its measured cell, `free` for

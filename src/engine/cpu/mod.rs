@@ -16,6 +16,7 @@
 //! map bit for bit on any thread count (tests/cpu_engine.rs).
 
 mod bits;
+mod lanes;
 pub mod per_ray;
 pub mod per_scan;
 mod pool;

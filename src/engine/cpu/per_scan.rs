@@ -31,7 +31,7 @@
 //! passed it, not on which task or ray saw it first: the map is the same bit
 //! for bit on any thread count, and equal to the stages' (tests/cpu_engine.rs).
 
-use super::bits::{walks_for, Bits, Walks};
+use super::bits::{walkers_for, Bits, Walkers};
 use super::pool::{Pool, PoolView};
 use super::window::brick_box;
 use super::{atomic_u32, grow, out_of_memory, step_times, PARALLEL_RAYS};
@@ -91,7 +91,7 @@ fn walk_scan(
     tasks: &mut Vec<Task>,
     shape: &BrickShape,
     rays: &[FixedRay],
-    walks: &Walks,
+    walks: &Walkers,
     parallel: bool,
 ) -> usize {
     let plan = plan(rays);
@@ -180,7 +180,7 @@ impl ScanEngine {
     /// [`Self::finish_scans`].
     pub fn run_scan(&mut self, params: &Params, rays: &[FixedRay]) -> Result<()> {
         let shape = params.shape();
-        let walks = walks_for(&shape)?;
+        let walks = &walkers_for(&shape)?;
         let mut next = std::mem::take(&mut self.spare);
         let parallel = rays.len() >= PARALLEL_RAYS;
         let walk = |next: &mut Vec<Task>| {
@@ -389,14 +389,10 @@ struct Task {
 
 impl Task {
     /// Step 1: walks the task's rays into its bitsets.
-    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walks: &Walks) {
+    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walks: &Walkers) {
         let (lo, hi) = brick_box(shape, self.rays.iter().map(|&i| &rays[i as usize]));
         self.bits.reset(shape, lo, hi);
-        for &i in &self.rays {
-            let r = &rays[i as usize];
-            let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
-            walks[up(0) | up(1) << 1 | up(2) << 2](&mut self.bits, r);
-        }
+        self.bits.walk_rays(rays, &self.rays, walks);
     }
 
     /// Step 3 for the bricks only this task entered.

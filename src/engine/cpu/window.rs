@@ -10,7 +10,8 @@ use rustc_hash::FxHashMap;
 
 #[derive(Default)]
 pub struct Window {
-    min: [i32; 3],
+    /// The box's first brick.
+    pub min: [i32; 3],
     /// The box's size in bricks; zero when it is too large to be dense.
     pub dims: [u32; 3],
     /// Per brick of the box (x fastest), its number or EMPTY.

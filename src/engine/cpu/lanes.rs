@@ -1,0 +1,432 @@
+//! The per-scan walk over a dense box of bits, many rays at once: one ray
+//! per lane of a vector, every lane's step computed together, then their
+//! cells set.
+//!
+//! A lane takes the steps of [`Walk`] (the stages' face-by-face rule) with
+//! no branches: each step picks its axis from the signs of the error terms
+//! and moves the cell's bit index by what a step along that axis adds, or,
+//! out of the brick, by the next brick's offset in the box. Picks, error
+//! terms and index are selects and adds over all lanes, so no step waits
+//! on a guessed branch; the branchy one-ray walk (`Bits::walk`) loses a
+//! third of its steps to branches that follow the ray's slope. A lane whose
+//! ray ends takes its task's next ray.
+//!
+//! A lane counts no crossings: it runs exactly its ray's steps, and an axis
+//! whose crossings are used up crosses next only after t = 1, after every
+//! crossing left. The one exception is an axis moving down whose end point
+//! lies on a cell face: its next face is the end point itself (t = 1) and
+//! could win a tie with another axis's last crossing there. Such rays, and
+//! rays of one cell, are walked one at a time with counts
+//! ([`Bits::walk_exact`]).
+//!
+//! Error terms stay within ±2^30 (see `cpu::common`), so lanes are `i32`.
+
+use super::bits::Bits;
+use crate::cpu::common::Walk;
+use crate::fixed::FRAC_BITS;
+use crate::ray::FixedRay;
+
+/// Steps the lanes take before their cells are set.
+const CHUNK: usize = 32;
+/// `Lanes::ray` of a lane with no ray.
+const IDLE: u32 = u32::MAX;
+/// The error term against an axis the ray does not move along: that axis
+/// always loses (the term never changes, the other axis's steps add 0).
+const STATIC: i32 = 1 << 30;
+
+/// The walk of [`Bits`] on a dense box for bricks of 2^LX x 2^LY x 2^LZ
+/// cells, with the widest lanes this CPU has.
+pub type LaneWalk = fn(&mut Bits, &[FixedRay], &[u32]);
+
+/// The lane walk for bricks of `log2` cells, if there is one.
+pub fn lane_walk_for(log2: [u32; 3]) -> Option<LaneWalk> {
+    match log2 {
+        [3, 3, 3] => Some(widest::<3, 3, 3>()),
+        [5, 5, 0] => Some(widest::<5, 5, 0>()),
+        _ => None,
+    }
+}
+
+fn widest<const LX: u32, const LY: u32, const LZ: u32>() -> LaneWalk {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512bw") {
+            return |bits, rays, which| {
+                // SAFETY: the CPU has the features (checked above).
+                unsafe { x86::walk_avx512::<LX, LY, LZ>(bits, rays, which) }
+            };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return |bits, rays, which| {
+                // SAFETY: the CPU has the features (checked above).
+                unsafe { x86::walk_avx2::<LX, LY, LZ>(bits, rays, which) }
+            };
+        }
+    }
+    |bits, rays, which| walk_lanes::<LX, LY, LZ, 4>(bits, rays, which)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::*;
+
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,bmi2")]
+    pub unsafe fn walk_avx512<const LX: u32, const LY: u32, const LZ: u32>(
+        bits: &mut Bits,
+        rays: &[FixedRay],
+        which: &[u32],
+    ) {
+        walk_lanes::<LX, LY, LZ, 16>(bits, rays, which)
+    }
+
+    #[target_feature(enable = "avx2,bmi2")]
+    pub unsafe fn walk_avx2<const LX: u32, const LY: u32, const LZ: u32>(
+        bits: &mut Bits,
+        rays: &[FixedRay],
+        which: &[u32],
+    ) {
+        walk_lanes::<LX, LY, LZ, 8>(bits, rays, which)
+    }
+}
+
+/// A lane's walk as it starts (see [`Lanes`]).
+pub struct LaneStart {
+    e: [i32; 3],
+    inc: [i32; 6],
+    idx: i32,
+    inner: [i32; 3],
+    cross: [i32; 3],
+    edge: [i32; 3],
+    steps: u32,
+}
+
+/// The walks in flight, one per lane, field by field (axes x, y, z).
+struct Lanes<const L: usize> {
+    /// Error terms xy, xz, yz (`Walk`'s).
+    e: [[i32; L]; 3],
+    /// What a step along x adds to e_xy and e_xz, along y takes from e_xy
+    /// and adds to e_yz, along z takes from e_xz and e_yz.
+    inc: [[i32; L]; 6],
+    /// The bit of the lane's cell in the box.
+    idx: [i32; L],
+    /// Per axis: what a step adds to the bit index inside a brick, and
+    /// what it adds out of one.
+    inner: [[i32; L]; 3],
+    cross: [[i32; L]; 3],
+    /// Per axis: the local coordinate's bits from which a step leaves the
+    /// brick.
+    edge: [[i32; L]; 3],
+    /// Steps left; u32::MAX for a lane with no ray.
+    left: [u32; L],
+    ray: [u32; L],
+}
+
+impl<const L: usize> Lanes<L> {
+    fn new() -> Self {
+        Lanes {
+            e: [[0; L]; 3],
+            inc: [[0; L]; 6],
+            idx: [0; L],
+            inner: [[0; L]; 3],
+            cross: [[0; L]; 3],
+            edge: [[0; L]; 3],
+            left: [0; L],
+            ray: [IDLE; L],
+        }
+    }
+
+    fn set(&mut self, l: usize, s: &LaneStart, ray: u32) {
+        for a in 0..3 {
+            self.e[a][l] = s.e[a];
+            self.inner[a][l] = s.inner[a];
+            self.cross[a][l] = s.cross[a];
+            self.edge[a][l] = s.edge[a];
+        }
+        for (inc, &v) in self.inc.iter_mut().zip(&s.inc) {
+            inc[l] = v;
+        }
+        self.idx[l] = s.idx;
+        self.left[l] = s.steps;
+        self.ray[l] = ray;
+    }
+
+    /// A lane with no ray: its cell is the trash bit and stays there.
+    fn park(&mut self, l: usize, trash: i32) {
+        for a in 0..3 {
+            self.inner[a][l] = 0;
+            self.cross[a][l] = 0;
+        }
+        self.idx[l] = trash;
+        self.left[l] = u32::MAX;
+        self.ray[l] = IDLE;
+    }
+}
+
+/// Walks rays `which` of `rays` into the dense bits, L at a time.
+#[inline(always)]
+fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
+    bits: &mut Bits,
+    rays: &[FixedRay],
+    which: &[u32],
+) {
+    let mask = masks([LX, LY, LZ]);
+    let trash = bits.trash_bit();
+    let mut lanes = Lanes::<L>::new();
+    let mut out = [[0i32; L]; CHUNK];
+    let mut next = which.iter();
+    loop {
+        // Lanes whose rays ended: the end cell, then the next ray.
+        for l in 0..L {
+            if lanes.left[l] != 0 {
+                continue;
+            }
+            if lanes.ray[l] != IDLE {
+                bits.end_ray(&rays[lanes.ray[l] as usize], lanes.idx[l] as usize);
+            }
+            lanes.park(l, trash);
+            for &i in next.by_ref() {
+                let r = &rays[i as usize];
+                match bits.lane_start(r, [LX, LY, LZ]) {
+                    Some(s) => {
+                        lanes.set(l, &s, i);
+                        break;
+                    }
+                    None => bits.walk_exact(r),
+                }
+            }
+        }
+        let m = lanes.left.iter().copied().min().unwrap_or(u32::MAX);
+        if m == u32::MAX {
+            return;
+        }
+        let m = (m as usize).min(CHUNK);
+        steps(&mut lanes, &mut out[..m], mask);
+        bits.set_free(out[..m].as_flattened());
+        for l in 0..L {
+            if lanes.ray[l] != IDLE {
+                lanes.left[l] -= m as u32;
+            }
+        }
+    }
+}
+
+/// Per axis, the bits of a cell's local coordinate in its index.
+fn masks(log2: [u32; 3]) -> [i32; 3] {
+    let shifts = [0, log2[0], log2[0] + log2[1]];
+    [0, 1, 2].map(|a| ((1i32 << log2[a]) - 1) << shifts[a])
+}
+
+/// `out.len()` steps of every lane; `out[s]` gets each lane's cell before
+/// step `s`.
+#[inline(always)]
+fn steps<const L: usize>(lanes: &mut Lanes<L>, out: &mut [[i32; L]], mask: [i32; 3]) {
+    // Locals, so that they stay in vector registers through the loop.
+    let [mut exy, mut exz, mut eyz] = lanes.e;
+    let mut idx = lanes.idx;
+    let [xy_x, xz_x, xy_y, yz_y, xz_z, yz_z] = lanes.inc;
+    let (inner, cross, edge) = (lanes.inner, lanes.cross, lanes.edge);
+    for o in out.iter_mut() {
+        *o = idx;
+        for l in 0..L {
+            let x = (exy[l] <= 0) & (exz[l] <= 0);
+            let y = !x & (eyz[l] <= 0);
+            let z = !x & !y;
+            let [mx, my, mz] = [x, y, z].map(|b| -(b as i32));
+            exy[l] += (mx & xy_x[l]) - (my & xy_y[l]);
+            exz[l] += (mx & xz_x[l]) - (mz & xz_z[l]);
+            eyz[l] += (my & yz_y[l]) - (mz & yz_z[l]);
+            let i = idx[l];
+            // Selects by value (a select of the array element would be a
+            // gather).
+            let d = |a: usize, m: i32| {
+                let out = -((i & mask[a] == edge[a][l]) as i32);
+                m & ((out & cross[a][l]) | (!out & inner[a][l]))
+            };
+            idx[l] = i + (d(0, mx) | d(1, my) | d(2, mz));
+        }
+    }
+    lanes.e = [exy, exz, eyz];
+    lanes.idx = idx;
+}
+
+impl Bits {
+    /// The lane walk of ray `r`, or None when it must be walked with
+    /// counts (one cell, or an end point on a face it moves down to).
+    pub fn lane_start(&self, r: &FixedRay, log2: [u32; 3]) -> Option<LaneStart> {
+        let w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
+        let steps = w.steps_left();
+        let dir = w.direction();
+        let on_face = |a: usize| r.end[a] & ((1 << FRAC_BITS) - 1) == 0;
+        if steps == 0 || (0..3).any(|a| dir[a] < 0 && on_face(a)) {
+            return None;
+        }
+        let moves = dir.map(|d| d != 0);
+        let (_, [exy, exz, eyz], de) = w.parts();
+        let decide = |a: bool, b: bool, e: i64| match (a, b) {
+            (false, _) => Some(STATIC),
+            (_, false) => Some(-STATIC),
+            _ => i32::try_from(e).ok(),
+        };
+        let e = [
+            decide(moves[0], moves[1], exy)?,
+            decide(moves[0], moves[2], exz)?,
+            decide(moves[1], moves[2], eyz)?,
+        ];
+        let mut inc = [0i32; 6];
+        for (i, &v) in inc.iter_mut().zip(&de) {
+            *i = i32::try_from(v).ok()?;
+        }
+        let (idx, stride) = self.dense_index(w.cell())?;
+        let idx = i32::try_from(idx).ok()?;
+        let mask = masks(log2);
+        let shifts = [0, log2[0], log2[0] + log2[1]];
+        let cpb = 1i64 << (shifts[2] + log2[2]);
+        let mut s = LaneStart {
+            e,
+            inc,
+            idx,
+            inner: [0; 3],
+            cross: [0; 3],
+            edge: [0; 3],
+            steps: u32::try_from(steps).ok()?,
+        };
+        for a in 0..3 {
+            // A static axis is never stepped: any values do.
+            let d = if dir[a] < 0 { -1 } else { 1 };
+            s.inner[a] = d << shifts[a];
+            s.cross[a] =
+                i32::try_from(d as i64 * (stride[a] as i64 * cpb - mask[a] as i64)).ok()?;
+            s.edge[a] = if d > 0 { mask[a] } else { 0 };
+        }
+        Some(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::key::BrickShape;
+    use bytemuck::Zeroable;
+    use rand::{RngExt, SeedableRng};
+
+    /// Random rays in a box, many with end points or origins on cell faces
+    /// (on one, two or three axes), axis-aligned and diagonal ones, and
+    /// rays of one cell.
+    fn rays(seed: u64, n: usize, three: bool) -> Vec<FixedRay> {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let unit = 1 << FRAC_BITS;
+        let reach = if three { 40 * unit } else { 400 * unit };
+        let point = |rng: &mut rand::rngs::StdRng, snap: u32| {
+            let mut p = [0i32; 3];
+            for (a, v) in p.iter_mut().enumerate() {
+                if a == 2 && !three {
+                    *v = 5 * unit + 77;
+                    continue;
+                }
+                *v = rng.random_range(-reach..reach);
+                if (snap >> a) & 1 == 1 {
+                    *v &= !(unit - 1);
+                }
+            }
+            p
+        };
+        (0..n)
+            .map(|i| {
+                let snap = rng.random_range(0..8);
+                let o = point(&mut rng, if i % 5 == 0 { snap } else { 0 });
+                let snap = rng.random_range(0..8);
+                let mut e = point(&mut rng, if i % 3 == 0 { snap } else { 0 });
+                match i % 11 {
+                    // Axis-aligned.
+                    0 => e = [e[0], o[1], o[2]],
+                    1 => e = [o[0], e[1], o[2]],
+                    // Exact diagonals.
+                    2 => {
+                        let d = (e[0] - o[0]) / 2;
+                        e = [o[0] + d, o[1] - d, if three { o[2] + d } else { o[2] }];
+                    }
+                    // Short, often one cell.
+                    3 => e = o.map(|v| v + rng.random_range(-200..200)),
+                    _ => {}
+                }
+                FixedRay {
+                    origin: o,
+                    end: e,
+                    flags: (i % 4 != 0) as u32,
+                    hit_step: 0,
+                    ..FixedRay::zeroed()
+                }
+            })
+            .map(|mut r| {
+                r.hit_step = (r.cell_count() - 1) as u32;
+                r
+            })
+            .collect()
+    }
+
+    fn bricks(bits: &Bits) -> Vec<([i32; 3], Vec<u64>, Vec<u64>)> {
+        let mut v: Vec<_> = (0..bits.keys.len())
+            .map(|b| {
+                let (f, h) = bits.brick(b as u32);
+                (bits.keys[b], f.to_vec(), h.to_vec())
+            })
+            .collect();
+        v.sort_by_key(|b| b.0);
+        v
+    }
+
+    /// Every lane width walks the same bits as the one-ray-at-a-time walk
+    /// with counts, for both brick shapes.
+    #[test]
+    fn lanes_set_the_bits_of_the_exact_walk() {
+        for (log2, three) in [([3, 3, 3], true), ([5, 5, 0], false)] {
+            let shape = BrickShape { log2 };
+            let rays = rays(7 + three as u64, 5000, three);
+            let which: Vec<u32> = (0..rays.len() as u32).collect();
+            let (lo, hi) = super::super::window::brick_box(&shape, &rays);
+            let walk = |f: &dyn Fn(&mut Bits)| {
+                let mut bits = Bits::default();
+                bits.reset(&shape, lo, hi);
+                assert!(bits.is_dense(), "the test box is dense");
+                f(&mut bits);
+                bits.collect();
+                bricks(&bits)
+            };
+            let exact = walk(&|b: &mut Bits| {
+                for r in &rays {
+                    b.walk_exact(r)
+                }
+            });
+            assert!(exact.len() > 100, "too few bricks to mean anything");
+            let widths: [(&str, LaneWalk); 4] = [
+                ("4 lanes", |b, r, w| walk_lanes::<3, 3, 3, 4>(b, r, w)),
+                ("8 lanes", |b, r, w| walk_lanes::<3, 3, 3, 8>(b, r, w)),
+                ("16 lanes", |b, r, w| walk_lanes::<3, 3, 3, 16>(b, r, w)),
+                ("widest", lane_walk_for(log2).unwrap()),
+            ];
+            for (what, w) in widths {
+                let w: LaneWalk = match (what, three) {
+                    ("4 lanes", false) => |b, r, w| walk_lanes::<5, 5, 0, 4>(b, r, w),
+                    ("8 lanes", false) => |b, r, w| walk_lanes::<5, 5, 0, 8>(b, r, w),
+                    ("16 lanes", false) => |b, r, w| walk_lanes::<5, 5, 0, 16>(b, r, w),
+                    _ => w,
+                };
+                let lanes = walk(&|b: &mut Bits| w(b, &rays, &which));
+                assert!(lanes == exact, "{log2:?}, {what}: the bits differ");
+            }
+            // Most rays take the lanes (the rest: faces, one cell).
+            let bits = Bits::default();
+            let mut b = bits;
+            b.reset(&shape, lo, hi);
+            let laned = rays
+                .iter()
+                .filter(|r| b.lane_start(r, log2).is_some())
+                .count();
+            assert!(
+                laned * 2 > rays.len(),
+                "{laned} of {} rays in lanes",
+                rays.len()
+            );
+        }
+    }
+}
