@@ -407,14 +407,18 @@ impl Runner {
         self.insert_rays(&scan)
     }
 
-    /// For a lidar turn or a depth image (Ok(true)), the checks
-    /// [`Runner::rays_of`] makes: its readings and pose, and a sensor within
-    /// the map's reach. Ok(false) for other measurements.
+    /// For a lidar turn, a depth image or a point cloud (Ok(true)), the
+    /// checks [`Runner::rays_of`] makes: its readings and pose, and a sensor
+    /// within the map's reach. Ok(false) for other measurements.
     pub fn check_readings(&mut self, m: &Measurement) -> Result<bool> {
         let i = self.scans;
         let (checked, origin) = match m {
             Measurement::Lidar(l) => (l.check(), l.pose.translation),
             Measurement::Depth(d) => (d.check(), d.pose.translation),
+            Measurement::Cloud(c) => match c.rays() {
+                Ok(rays) => (Ok(()), rays.origin),
+                Err(e) => (Err(e), glam::DVec3::ZERO),
+            },
             _ => return Ok(false),
         };
         checked.map_err(|e| match e {
@@ -428,12 +432,17 @@ impl Runner {
         Ok(true)
     }
 
-    /// Maps a lidar turn or a depth image [`Runner::check_readings`] took
-    /// (the mapper's `rays` stage makes its rays).
+    /// Maps a lidar turn, a depth image or a point cloud
+    /// [`Runner::check_readings`] took (the mapper's `rays` stage makes a
+    /// turn's or an image's rays; a cloud's are prepared as they are made).
     pub fn insert_readings(&mut self, m: &Measurement) -> Result<()> {
         let start = Instant::now();
         let i = self.scans;
         let origin = match m {
+            Measurement::Cloud(c) => {
+                self.mapper.insert_cloud(c)?;
+                c.rays()?.origin
+            }
             Measurement::Lidar(l) => {
                 self.mapper.insert_lidar(l)?;
                 l.pose.translation

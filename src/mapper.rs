@@ -13,7 +13,7 @@ use crate::gpu::{GpuContext, GpuEngine};
 use crate::map::{BrickIndex, Map};
 use crate::ray::{prepare, FixedRay, Prepared, Ray, RayKind, Scan};
 use crate::sensor::raw::{sensor_rays, SensorKey};
-use crate::sensor::{DepthImage, LidarScan};
+use crate::sensor::{DepthImage, LidarScan, PointCloud};
 use crate::stage::{gauss_table, BatchInput, Params, RawScan, SensorRays};
 use bytemuck::Zeroable;
 use rayon::prelude::*;
@@ -230,25 +230,54 @@ impl Mapper {
     /// Adds the rays of one scan (or one part of a large per-ray scan) as
     /// the open batch's next scan.
     fn insert_rays(&mut self, rays: &[Ray]) -> Result<()> {
+        self.insert_each(rays.len(), |i| Some(rays[i]))
+    }
+
+    /// Adds one point cloud as a scan: [`PointCloud::to_scan`]'s rays,
+    /// each prepared as it is made (a lidar turn's 65,536 rays are not
+    /// made into a vector first).
+    pub fn insert_cloud(&mut self, cloud: &PointCloud) -> Result<()> {
+        if self.config.policy == Policy::PerRay {
+            // Per-ray scans go in as parts (`insert_scan`).
+            return self.insert_host(cloud.to_scan()?);
+        }
+        let rays = cloud.rays()?;
+        self.stats.scans += 1;
+        self.insert_each(rays.len(), |i| rays.ray(i))
+    }
+
+    /// Adds `n` rays as the open batch's next scan: `ray_at(i)` for each,
+    /// None for a reading that is dropped.
+    fn insert_each(
+        &mut self,
+        n: usize,
+        ray_at: impl Fn(usize) -> Option<Ray> + Sync,
+    ) -> Result<()> {
         let t = std::time::Instant::now();
         let scan = self.scans;
         let config = &self.config;
         // Straight into the batch, in parallel; the stats add up on the way.
         let start = self.rays.len();
-        self.rays.resize(start + rays.len(), FixedRay::zeroed());
+        self.rays.resize(start + n, FixedRay::zeroed());
         let counted = self.rays[start..]
             .par_iter_mut()
-            .zip(rays.par_iter())
+            .enumerate()
             .with_min_len(1024)
-            .map(|(out, ray)| match prepare(ray, config, scan)? {
-                Prepared::Ray(r) => {
-                    *out = r;
-                    Ok((1, r.cell_count() - (!r.is_hit()) as u64))
-                }
-                Prepared::TooShort => {
-                    out.scan = TOO_SHORT;
-                    Ok((0, 0))
-                }
+            .map(|(i, out)| {
+                let prepared = match ray_at(i) {
+                    Some(ray) => prepare(&ray, config, scan)?,
+                    None => Prepared::TooShort,
+                };
+                Ok(match prepared {
+                    Prepared::Ray(r) => {
+                        *out = r;
+                        (1, r.cell_count() - (!r.is_hit()) as u64)
+                    }
+                    Prepared::TooShort => {
+                        out.scan = TOO_SHORT;
+                        (0, 0)
+                    }
+                })
             })
             .try_reduce(|| (0u64, 0u64), |a, b| Ok((a.0 + b.0, a.1 + b.1)));
         let (kept, cells) = match counted {
@@ -258,12 +287,12 @@ impl Mapper {
                 return Err(e);
             }
         };
-        if kept < rays.len() as u64 {
+        if kept < n as u64 {
             // No real scan number is TOO_SHORT (a batch holds a few scans).
             self.rays.retain(|r| r.scan != TOO_SHORT);
         }
         self.stats.rays += kept;
-        self.stats.dropped += rays.len() as u64 - kept;
+        self.stats.dropped += n as u64 - kept;
         self.stats.cell_updates += cells;
         self.scans += 1;
         self.times.prepare_seconds += t.elapsed().as_secs_f64();

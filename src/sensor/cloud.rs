@@ -23,6 +23,24 @@ impl PointCloud {
     /// max range when mapped). Non-finite points are dropped and counted; a
     /// non-finite pose is an error.
     pub fn to_scan(&self) -> Result<Scan> {
+        let frame = self.rays()?;
+        // In parallel: turning a lidar turn's points into the map frame is
+        // a tenth of mapping them.
+        let rays: Vec<Ray> = (0..self.points.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter_map(|i| frame.ray(i))
+            .collect();
+        let scan = Scan {
+            dropped: (self.points.len() - rays.len()) as u64,
+            rays,
+        };
+        Ok(scan)
+    }
+
+    /// The cloud's rays one at a time (as [`PointCloud::to_scan`] gives
+    /// them, without the vector of them); a non-finite pose is an error.
+    pub fn rays(&self) -> Result<CloudRays<'_>> {
         if !(self.translation.is_finite()
             && self.rotation.is_finite()
             && self.sensor_origin.is_finite())
@@ -35,26 +53,41 @@ impl PointCloud {
                 ),
             });
         }
-        let q = self.rotation.normalize();
-        let to_map = |p: DVec3| q * p + self.translation;
-        let origin = to_map(self.sensor_origin);
-        // In parallel: turning a lidar turn's points into the map frame is
-        // a tenth of mapping them.
-        let rays: Vec<Ray> = self
-            .points
-            .par_iter()
-            .with_min_len(4096)
-            .filter_map(|p| {
-                // A point so far out that turning it into the map frame
-                // overflows is dropped with the non-finite ones.
-                let end = to_map(*p);
-                (p.is_finite() && end.is_finite()).then(|| Ray::hit(origin, end))
-            })
-            .collect();
-        let scan = Scan {
-            dropped: (self.points.len() - rays.len()) as u64,
-            rays,
-        };
-        Ok(scan)
+        let rotation = self.rotation.normalize();
+        Ok(CloudRays {
+            cloud: self,
+            rotation,
+            origin: rotation * self.sensor_origin + self.translation,
+        })
+    }
+}
+
+/// A cloud's rays in the map frame (see [`PointCloud::rays`]).
+pub struct CloudRays<'a> {
+    cloud: &'a PointCloud,
+    rotation: DQuat,
+    /// The sensor origin in the map frame.
+    pub origin: DVec3,
+}
+
+impl CloudRays<'_> {
+    /// The ray of point `i`, None when it is dropped: a point so far out
+    /// that turning it into the map frame overflows is dropped with the
+    /// non-finite ones.
+    #[inline]
+    pub fn ray(&self, i: usize) -> Option<Ray> {
+        let p = self.cloud.points[i];
+        let end = self.rotation * p + self.cloud.translation;
+        (p.is_finite() && end.is_finite()).then(|| Ray::hit(self.origin, end))
+    }
+
+    /// Points in the cloud, dropped ones included.
+    pub fn len(&self) -> usize {
+        self.cloud.points.len()
+    }
+
+    /// Whether the cloud has no points.
+    pub fn is_empty(&self) -> bool {
+        self.cloud.points.is_empty()
     }
 }

@@ -8,7 +8,7 @@ pub mod raw;
 pub mod sonar;
 
 pub use crate::io::pose::Pose3;
-pub use cloud::PointCloud;
+pub use cloud::{CloudRays, PointCloud};
 pub use depth_camera::{frame_image, DepthImage, Intrinsics, PinholeCamera};
 pub use laser2d::{LaserScan, Pose2};
 pub use lidar::{beam_direction, LidarScan, SpinningLidar};
