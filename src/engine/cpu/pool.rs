@@ -13,6 +13,7 @@ use crate::cpu::update::apply;
 use crate::error::Result;
 use crate::fixed::UNKNOWN;
 use crate::stage::Params;
+use rayon::prelude::*;
 
 /// The stored value of an unknown narrow cell; known values lie within the
 /// clamps, which fit in the rest of `i16`.
@@ -142,18 +143,66 @@ impl Pool {
         let n = self.cells;
         if self.narrow {
             release_freed_memory();
+            self.words.truncate(n.div_ceil(2));
             self.words
-                .try_reserve_exact(n.saturating_sub(self.words.len()))
+                .try_reserve_exact(n - self.words.len())
                 .map_err(|_| out_of_memory("map's cells", n * 4))?;
-            self.words.resize(n.max(self.words.len()), 0);
-            for i in (0..n).rev() {
-                let pair: [i16; 2] = bytemuck::cast(self.words[i / 2]);
-                self.words[i] = widen(pair[i % 2]);
-            }
+            widen_in_place(&mut self.words, n);
         }
         self.words.truncate(n);
         self.words.shrink_to_fit();
         Ok(self.words)
+    }
+}
+
+/// Cells a thread widens at a time.
+const WIDEN_RUN: usize = 1 << 16;
+
+/// Widens the `n` narrow cells that `words` holds (two to a word) into one
+/// word each, in place, with room for `n` words reserved.
+///
+/// Cells `n/2..n` (rounded up) are read from below word `n/2` and written
+/// at or past it, which is where the vector grows; so they are widened
+/// first, in parallel, into the new words (not filled before). Then cells
+/// `n/4..n/2` the same way into words `n/4..n/2`, whose narrow cells were
+/// read in the step before, and so on down to a few cells done one by one
+/// from the last.
+fn widen_in_place(words: &mut Vec<i32>, n: usize) {
+    let lo = n.div_ceil(2);
+    assert!(words.len() == lo && words.capacity() >= n);
+    let base = words.as_mut_ptr();
+    // SAFETY: the narrow cells lo..n are i16s lo..n of the `lo` words in
+    // use (bytes 2 lo..2 n), their targets the reserved words lo..n (bytes
+    // 4 lo..4 n, past them as 2 lo >= n), so the two slices are disjoint
+    // and in the allocation; every reserved word is written before the
+    // length takes it in.
+    unsafe {
+        let narrow = std::slice::from_raw_parts((base as *const i16).add(lo), n - lo);
+        let new =
+            std::slice::from_raw_parts_mut(base.add(lo) as *mut std::mem::MaybeUninit<i32>, n - lo);
+        new.par_chunks_mut(WIDEN_RUN)
+            .zip(narrow.par_chunks(WIDEN_RUN))
+            .for_each(|(w, c)| {
+                w.iter_mut().zip(c).for_each(|(w, &c)| {
+                    w.write(widen(c));
+                })
+            });
+        words.set_len(n);
+    }
+    let mut hi = lo;
+    while hi > WIDEN_RUN {
+        let lo = hi.div_ceil(2);
+        let (head, tail) = words.split_at_mut(lo);
+        let narrow: &[i16] = &bytemuck::cast_slice(head)[lo..hi];
+        tail[..hi - lo]
+            .par_chunks_mut(WIDEN_RUN)
+            .zip(narrow.par_chunks(WIDEN_RUN))
+            .for_each(|(w, c)| w.iter_mut().zip(c).for_each(|(w, &c)| *w = widen(c)));
+        hi = lo;
+    }
+    for i in (0..hi).rev() {
+        let pair: [i16; 2] = bytemuck::cast(words[i / 2]);
+        words[i] = widen(pair[i % 2]);
     }
 }
 
@@ -219,5 +268,42 @@ fn release_freed_memory() {
     // SAFETY: malloc_trim only returns free heap memory to the system.
     unsafe {
         libc::malloc_trim(0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Widening in place gives every cell its value, unknown ones included,
+    /// for sizes below, at and across the parallel steps' runs, odd or not.
+    #[test]
+    fn widening_in_place_keeps_every_cell() {
+        for n in [
+            0,
+            1,
+            2,
+            3,
+            64,
+            WIDEN_RUN - 1,
+            WIDEN_RUN + 1,
+            4 * WIDEN_RUN + 3,
+            1_000_001,
+        ] {
+            let value = |i: usize| match i % 7 {
+                0 => UNKNOWN,
+                k => (i as i32 % 3000) * if k % 2 == 0 { 1 } else { -1 },
+            };
+            let narrow: Vec<i16> = (0..n.div_ceil(2) * 2).map(|i| narrow(value(i))).collect();
+            let mut words: Vec<i32> = narrow
+                .chunks(2)
+                .map(|p| bytemuck::cast([p[0], p[1]]))
+                .collect();
+            words.reserve_exact(n - words.len());
+            widen_in_place(&mut words, n);
+            assert_eq!(words.len(), n);
+            let wrong = (0..n).find(|&i| words[i] != value(i));
+            assert!(wrong.is_none(), "{n} cells: cell {wrong:?} differs");
+        }
     }
 }
