@@ -223,7 +223,7 @@ impl PoolView<'_> {
             // view's life, and the caller keeps other threads off the brick.
             Cells::Narrow(c) => {
                 let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
-                apply_cells(cells, free, hit, p, widen, narrow);
+                apply_narrow(cells, free, hit, p);
             }
             Cells::Wide(c) => {
                 let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
@@ -231,6 +231,30 @@ impl PoolView<'_> {
             }
         }
     }
+}
+
+/// `apply_cells` on narrow cells, with the widest vectors this CPU has.
+fn apply_narrow(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq")]
+        fn avx512(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
+            apply_cells(cells, free, hit, p, widen, narrow)
+        }
+        #[target_feature(enable = "avx2")]
+        fn avx2(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
+            apply_cells(cells, free, hit, p, widen, narrow)
+        }
+        if std::is_x86_feature_detected!("avx512bw") {
+            // SAFETY: the CPU has the features (checked).
+            return unsafe { avx512(cells, free, hit, p) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the features (checked).
+            return unsafe { avx2(cells, free, hit, p) };
+        }
+    }
+    apply_cells(cells, free, hit, p, widen, narrow)
 }
 
 /// `PoolView::apply` on one brick's cells: every cell of a word whose bits
