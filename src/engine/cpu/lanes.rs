@@ -14,10 +14,12 @@
 //! A lane counts no crossings: it runs exactly its ray's steps, and an axis
 //! whose crossings are used up crosses next only after t = 1, after every
 //! crossing left. The one exception is an axis moving down whose end point
-//! lies on a cell face: its next face is the end point itself (t = 1) and
-//! could win a tie with another axis's last crossing there. Such rays, and
-//! rays of one cell, are walked one at a time with counts
-//! ([`Bits::walk_exact`]).
+//! lies on a cell face: its next face is the end point itself (t = 1), and
+//! it would win the tie with a later axis (in the order x, y, z) whose last
+//! crossing is there too, which happens when that axis moves up to an end
+//! on a face. Such rays, and rays of one cell, are walked one at a time with
+//! counts ([`Bits::walk_exact`]). (A floor hit, z moving down onto a face, is
+//! not one of them: no axis comes after z.)
 //!
 //! Error terms stay within ±2^30 (see `cpu::common`), so lanes are `i32`.
 
@@ -256,8 +258,14 @@ impl Bits {
         let w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
         let steps = w.steps_left();
         let dir = w.direction();
+        // A ghost crossing at t = 1 (an axis moving down to an end on a
+        // face) wins a tie only against a later axis whose last crossing is
+        // at t = 1 too (one moving up to an end on a face).
         let on_face = |a: usize| r.end[a] & ((1 << FRAC_BITS) - 1) == 0;
-        if steps == 0 || (0..3).any(|a| dir[a] < 0 && on_face(a)) {
+        let ghost = |a: usize| dir[a] < 0 && on_face(a);
+        let last_at_end = |b: usize| dir[b] > 0 && on_face(b);
+        let tie = (0..3).any(|a| ghost(a) && (a + 1..3).any(last_at_end));
+        if steps == 0 || tie {
             return None;
         }
         let moves = dir.map(|d| d != 0);

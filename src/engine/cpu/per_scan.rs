@@ -94,14 +94,8 @@ fn walk_scan(
     walks: &Walkers,
     parallel: bool,
 ) -> usize {
-    let plan = plan(rays);
-    if tasks.len() < plan.len() {
-        tasks.resize_with(plan.len(), Task::default);
-    }
-    let tasks = &mut tasks[..plan.len()];
-    for (task, rays_of) in tasks.iter_mut().zip(plan) {
-        task.rays = rays_of;
-    }
+    let n = plan(rays, tasks);
+    let tasks = &mut tasks[..n];
     let walk = |task: &mut Task| task.walk(shape, rays, walks);
     if parallel {
         tasks.par_iter_mut().for_each(walk);
@@ -337,44 +331,57 @@ impl ScanEngine {
     }
 }
 
-/// The rays (indices into the scan's) of each task: the quadrants of their
-/// end cells when every ray starts in one cell, else runs of rays.
-fn plan(rays: &[FixedRay]) -> Vec<Vec<u32>> {
+/// Fills the rays (indices into the scan's) of each task, the first ones of
+/// `tasks` (grown as needed), and returns how many there are: the
+/// quadrants of the rays' end cells when every ray starts in one cell, each
+/// in `SPLIT` runs, else runs of rays.
+fn plan(rays: &[FixedRay], tasks: &mut Vec<Task>) -> usize {
     let cell = |p: [i32; 3]| p.map(|v| v >> FRAC_BITS);
     let o = rays.first().map(|r| cell(r.origin)).unwrap_or_default();
-    if rays.iter().all(|r| cell(r.origin) == o) {
-        let mut tasks = vec![Vec::new(); 4];
-        for (i, r) in rays.iter().enumerate() {
-            let e = cell(r.end);
-            tasks[(e[0] >= o[0]) as usize | ((e[1] >= o[1]) as usize) << 1].push(i as u32);
-        }
-        tasks.retain(|t| !t.is_empty());
-        let mut tasks: Vec<Vec<u32>> = tasks
-            .into_iter()
-            .flat_map(|t| {
-                let half = t.len().div_ceil(SPLIT);
-                t.chunks(half.max(1))
-                    .map(|c| c.to_vec())
-                    .collect::<Vec<_>>()
-            })
-            .collect();
-        // Largest first, so the last task to start is a short one.
-        tasks.sort_by_cached_key(|t| {
-            std::cmp::Reverse(
-                t.iter()
-                    .map(|&i| rays[i as usize].cell_count())
-                    .sum::<u64>(),
-            )
-        });
-        tasks
+    let one_origin = rays.iter().all(|r| cell(r.origin) == o);
+    let run = PARALLEL_RAYS.max(rays.len().div_ceil(rayon::current_num_threads()));
+    let n = if one_origin {
+        4 * SPLIT
     } else {
-        let run = PARALLEL_RAYS.max(rays.len().div_ceil(rayon::current_num_threads()));
-        (0..rays.len() as u32)
-            .collect::<Vec<_>>()
-            .chunks(run)
-            .map(|c| c.to_vec())
-            .collect()
+        rays.len().div_ceil(run).max(1)
+    };
+    if tasks.len() < n {
+        tasks.resize_with(n, Task::default);
     }
+    let tasks = &mut tasks[..n];
+    for t in tasks.iter_mut() {
+        t.rays.clear();
+        t.cells = 0;
+    }
+    if !one_origin {
+        for (k, t) in tasks.iter_mut().enumerate() {
+            let end = ((k + 1) * run).min(rays.len());
+            t.rays.extend((k * run) as u32..end as u32);
+        }
+        return n;
+    }
+    let quadrant = |r: &FixedRay| {
+        let e = cell(r.end);
+        (e[0] >= o[0]) as usize | ((e[1] >= o[1]) as usize) << 1
+    };
+    let mut count = [0usize; 4];
+    for r in rays {
+        count[quadrant(r)] += 1;
+    }
+    // Run k of a quadrant takes its rays of ranks k * half.. (in ray order).
+    let half = count.map(|c| c.div_ceil(SPLIT).max(1));
+    let mut seen = [0usize; 4];
+    for (i, r) in rays.iter().enumerate() {
+        let q = quadrant(r);
+        let t = &mut tasks[q * SPLIT + seen[q] / half[q]];
+        seen[q] += 1;
+        t.rays.push(i as u32);
+        t.cells += r.cell_count();
+    }
+    // Largest first, so the last task to start is a short one; the empty
+    // ones go last and are left out.
+    tasks.sort_by_key(|t| std::cmp::Reverse(t.cells));
+    tasks.iter().filter(|t| !t.rays.is_empty()).count()
 }
 
 /// One task of a scan: its rays, the cells they saw, and (after step 2) the
@@ -382,6 +389,8 @@ fn plan(rays: &[FixedRay]) -> Vec<Vec<u32>> {
 #[derive(Default)]
 struct Task {
     rays: Vec<u32>,
+    /// Cells its rays cross.
+    cells: u64,
     bits: Bits,
     slots: Vec<u32>,
     shared: Vec<bool>,
