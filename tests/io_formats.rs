@@ -302,6 +302,17 @@ fn octomap_scan_graph_and_log() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("truncated at byte"), "{e}");
+    // A point's dimension tag broken (point 7000 of the node): names its byte.
+    let mut broken = bytes.clone();
+    let at = 8 + 7000 * 28;
+    broken[at..at + 4].copy_from_slice(&5u32.to_le_bytes());
+    let e = graph::read_graph(Path::new("x.graph"), &broken)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!("dimension tag at byte {at} is 5, expected 3")),
+        "{e}"
+    );
 
     // The plain-text log: two nodes, the second turned 90° about z.
     let log = "# log\nNODE 0 0 0 0 0 0\n1 0 0\n2 0 0\nNODE 1 1 0 0 0 1.5707963267948966\n1 0 0\n";

@@ -98,6 +98,37 @@ impl<R: std::io::Read> Reader<'_, R> {
     }
 }
 
+impl<R: std::io::Read> Reader<'_, R> {
+    /// `n` points (the caller checked they fit), read as one block and
+    /// parsed in parallel: a lidar turn's points are a few MB.
+    fn points(&mut self, n: usize) -> Result<Vec<DVec3>> {
+        use rayon::prelude::*;
+        let at = self.pos;
+        let mut block = vec![0u8; n * POINT_BYTES];
+        self.r
+            .read_exact(&mut block)
+            .map_err(|e| Error::io(self.path, e))?;
+        self.pos += block.len() as u64;
+        let records = block.par_chunks_exact(POINT_BYTES).with_min_len(4096);
+        if let Some(k) = records.clone().position_first(|p| u32_at(p, 0) != 3) {
+            let tag = u32_at(&block[k * POINT_BYTES..], 0);
+            let at = at + (k * POINT_BYTES) as u64;
+            return Err(Error::input(
+                self.path,
+                0,
+                "point",
+                format!("dimension tag at byte {at} is {tag}, expected 3 (not an OctoMap .graph, or corrupt)"),
+            ));
+        }
+        let f = |p: &[u8], i: usize| {
+            f64::from_le_bytes(p[4 + 8 * i..12 + 8 * i].try_into().unwrap()) as f32 as f64
+        };
+        Ok(records
+            .map(|p| DVec3::new(f(p, 0), f(p, 1), f(p, 2)))
+            .collect())
+    }
+}
+
 /// Parses a binary scan graph held in memory.
 pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
     let mut clouds = Vec::new();
@@ -170,11 +201,7 @@ fn parse_graph(
                 ),
             ));
         }
-        let mut points = Vec::with_capacity(np as usize);
-        for _ in 0..np {
-            let p = r.vector::<3>("point")?;
-            points.push(DVec3::from(p.map(|v| v as f32 as f64)));
-        }
+        let points = r.points(np as usize)?;
         let t = r.vector::<3>("pose translation")?;
         let q = r.vector::<4>("pose rotation")?;
         r.u32("node id")?;

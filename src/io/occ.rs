@@ -127,17 +127,11 @@ pub fn write_occ_to(map: &Map, w: &mut dyn Write) -> std::io::Result<()> {
     let encode = |part: &[(usize, BrickKey, &[i32])]| {
         let mut bytes = Vec::with_capacity(part.len() * record);
         for &(slot, key, cells) in part {
-            for k in key {
-                bytes.extend_from_slice(&k.to_le_bytes());
-            }
-            for v in cells {
-                bytes.extend_from_slice(&v.to_le_bytes());
-            }
+            put_le(&mut bytes, &key);
+            put_le(&mut bytes, cells);
             if map.config.counts {
                 for layer in [hits, misses] {
-                    for v in &layer[slot * cpb..(slot + 1) * cpb] {
-                        bytes.extend_from_slice(&v.to_le_bytes());
-                    }
+                    put_le(&mut bytes, &layer[slot * cpb..(slot + 1) * cpb]);
                 }
             }
         }
@@ -159,6 +153,18 @@ pub fn write_occ_to(map: &Map, w: &mut dyn Write) -> std::io::Result<()> {
     let crc = out.crc.clone().finalize();
     out.inner.write_all(&crc.to_le_bytes())?;
     out.inner.flush()
+}
+
+/// Appends 32-bit values little endian (on a little-endian machine, their
+/// bytes as they are).
+fn put_le<T: bytemuck::Pod + Into<i64>>(bytes: &mut Vec<u8>, values: &[T]) {
+    if cfg!(target_endian = "little") {
+        bytes.extend_from_slice(bytemuck::cast_slice(values));
+    } else {
+        for &v in values {
+            bytes.extend_from_slice(&(v.into() as u32).to_le_bytes());
+        }
+    }
 }
 
 /// A writer that keeps the CRC of what went through it.
