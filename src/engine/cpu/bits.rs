@@ -216,7 +216,7 @@ impl Bits {
 
     /// Dense bits: sets the `free` bits `cells`.
     #[inline(always)]
-    pub fn set_free(&mut self, cells: &[i32]) {
+    pub fn set_free<const L: usize>(&mut self, cells: &[i32; L]) {
         for &i in cells {
             let i = i as usize;
             self.free[i >> 6] |= 1 << (i & 63);

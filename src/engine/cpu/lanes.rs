@@ -203,7 +203,9 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
         }
         let m = (m as usize).min(CHUNK);
         steps(&mut lanes, &mut out[..m], mask);
-        bits.set_free(out[..m].as_flattened());
+        for row in &out[..m] {
+            bits.set_free(row);
+        }
         for l in 0..L {
             if lanes.ray[l] != IDLE {
                 lanes.left[l] -= m as u32;
