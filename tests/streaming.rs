@@ -130,3 +130,37 @@ fn a_scan_graph_streams_node_by_node() {
     assert!(e.to_string().contains("bytes are left"), "{e}");
     assert!(n < whole.len(), "{n} nodes before the cut");
 }
+
+/// The next node is read beside the sink: an error of the sink at a node
+/// ends the read there (the reader is not left waiting), and is the error
+/// returned; the nodes come in order.
+#[test]
+fn a_sink_error_stops_the_graph_reader() {
+    use occmap::io::graph;
+    use occmap::sensor::PointCloud;
+    let clouds: Vec<PointCloud> = (0..20)
+        .map(|i| PointCloud {
+            points: vec![glam::DVec3::new(1.0 + i as f64, 0.5, 0.25); 1000 + i],
+            sensor_origin: glam::DVec3::ZERO,
+            translation: glam::DVec3::new(i as f64, 0.0, 0.0),
+            rotation: glam::DQuat::IDENTITY,
+        })
+        .collect();
+    let path = std::env::temp_dir().join(format!("occmap-nodes-{}.graph", std::process::id()));
+    std::fs::write(&path, graph::encode_graph(&clouds).unwrap()).unwrap();
+    let mut seen = Vec::new();
+    let e = graph::for_each_node(&path, &mut |c| {
+        seen.push(c.points.len());
+        if seen.len() == 3 {
+            return Err(occmap::Error::Invalid {
+                what: "scan",
+                reason: "the third one".into(),
+            });
+        }
+        Ok(())
+    })
+    .unwrap_err();
+    std::fs::remove_file(&path).ok();
+    assert!(e.to_string().contains("the third one"), "{e}");
+    assert_eq!(seen, [1000, 1001, 1002]);
+}

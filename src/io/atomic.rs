@@ -165,7 +165,11 @@ fn temp_name(name: &str, pid: u32) -> String {
 
 /// Writes, gives the replaced file's owner and mode, syncs.
 fn fill(f: &mut File, bytes: Content, old: Option<&Metadata>) -> std::io::Result<()> {
-    bytes(f)?;
+    bytes(&mut WriteBehind {
+        file: f,
+        written: 0,
+        flushed: 0,
+    })?;
     if let Some(m) = old {
         // The owner first: chown clears set-id bits, chmod puts them back.
         // Only root may give a file away; anyone else keeps their own.
@@ -181,6 +185,44 @@ fn fill(f: &mut File, bytes: Content, old: Option<&Metadata>) -> std::io::Result
         f.set_permissions(std::fs::Permissions::from_mode(m.mode() & 0o7777))?;
     }
     f.sync_all()
+}
+
+/// Bytes written before the disk is asked to start on them.
+const WRITE_BEHIND: u64 = 8 << 20;
+
+/// A file being filled that starts writing each few MB to disk as they come
+/// (`sync_file_range`), so the sync at the end waits for the last few only.
+struct WriteBehind<'a> {
+    file: &'a mut File,
+    written: u64,
+    flushed: u64,
+}
+
+impl Write for WriteBehind<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.written += n as u64;
+        if self.written - self.flushed >= WRITE_BEHIND {
+            #[cfg(target_os = "linux")]
+            // SAFETY: sync_file_range on a descriptor this writer borrows;
+            // it only starts writeback of bytes already written. A failure
+            // is harmless: the sync at the end writes them anyway.
+            unsafe {
+                libc::sync_file_range(
+                    self.file.as_raw_fd(),
+                    self.flushed as i64,
+                    (self.written - self.flushed) as i64,
+                    libc::SYNC_FILE_RANGE_WRITE,
+                );
+            }
+            self.flushed = self.written;
+        }
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
 }
 
 /// Gives an `O_TMPFILE` file the name `tmp` (through /proc, which needs no

@@ -99,18 +99,16 @@ impl<R: std::io::Read> Reader<'_, R> {
 }
 
 impl<R: std::io::Read> Reader<'_, R> {
-    /// `n` points (the caller checked they fit), read as one block and
-    /// parsed in parallel: a lidar turn's points are a few MB.
+    /// `n` points (the caller checked they fit), read as one block.
     fn points(&mut self, n: usize) -> Result<Vec<DVec3>> {
-        use rayon::prelude::*;
         let at = self.pos;
         let mut block = vec![0u8; n * POINT_BYTES];
         self.r
             .read_exact(&mut block)
             .map_err(|e| Error::io(self.path, e))?;
         self.pos += block.len() as u64;
-        let records = block.par_chunks_exact(POINT_BYTES).with_min_len(4096);
-        if let Some(k) = records.clone().position_first(|p| u32_at(p, 0) != 3) {
+        let records = block.chunks_exact(POINT_BYTES);
+        if let Some(k) = records.clone().position(|p| u32_at(p, 0) != 3) {
             let tag = u32_at(&block[k * POINT_BYTES..], 0);
             let at = at + (k * POINT_BYTES) as u64;
             return Err(Error::input(
@@ -140,16 +138,29 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
 }
 
 /// Reads a binary scan graph file a node at a time, handing each node's
-/// cloud to `sink`: the file is never held whole.
+/// cloud to `sink`: the file is never held whole. A thread of its own reads
+/// and parses the next node while `sink` maps this one.
 pub fn for_each_node(path: &Path, sink: &mut dyn FnMut(PointCloud) -> Result<()>) -> Result<()> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
-    parse_graph(
-        path,
-        std::io::BufReader::with_capacity(1 << 16, file),
-        len,
-        sink,
-    )
+    let r = std::io::BufReader::with_capacity(1 << 16, file);
+    std::thread::scope(|s| {
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        let reader = s.spawn(move || {
+            // A send fails only when the sink failed and its end is gone.
+            parse_graph(path, r, len, &mut |c| {
+                tx.send(c)
+                    .map_err(|_| Error::Internal("graph reader stopped".into()))
+            })
+        });
+        let mapped = rx.iter().try_for_each(&mut *sink);
+        drop(rx);
+        let read = reader
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        // The sink's error first: the reader's is then only that it stopped.
+        mapped.and(read)
+    })
 }
 
 /// The parser behind [`read_graph`] and [`for_each_node`]: `len` bytes from `r`.
