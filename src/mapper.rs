@@ -259,25 +259,29 @@ impl Mapper {
         // Straight into the batch, in parallel; the stats add up on the way.
         let start = self.rays.len();
         self.rays.resize(start + n, FixedRay::zeroed());
+        // Chunks of rays, each counted in registers (a fold per ray through
+        // its Result cost as much as preparing the ray).
+        const RUN: usize = 1024;
         let counted = self.rays[start..]
-            .par_iter_mut()
+            .par_chunks_mut(RUN)
             .enumerate()
-            .with_min_len(1024)
-            .map(|(i, out)| {
-                let prepared = match ray_at(i) {
-                    Some(ray) => prepare(&ray, config, scan)?,
-                    None => Prepared::TooShort,
-                };
-                Ok(match prepared {
-                    Prepared::Ray(r) => {
-                        *out = r;
-                        (1, r.cell_count() - (!r.is_hit()) as u64)
+            .map(|(c, out)| {
+                let (mut kept, mut cells) = (0u64, 0u64);
+                for (j, out) in out.iter_mut().enumerate() {
+                    let prepared = match ray_at(c * RUN + j) {
+                        Some(ray) => prepare(&ray, config, scan)?,
+                        None => Prepared::TooShort,
+                    };
+                    match prepared {
+                        Prepared::Ray(r) => {
+                            *out = r;
+                            kept += 1;
+                            cells += r.cell_count() - (!r.is_hit()) as u64;
+                        }
+                        Prepared::TooShort => out.scan = TOO_SHORT,
                     }
-                    Prepared::TooShort => {
-                        out.scan = TOO_SHORT;
-                        (0, 0)
-                    }
-                })
+                }
+                Ok((kept, cells))
             })
             .try_reduce(|| (0u64, 0u64), |a, b| Ok((a.0 + b.0, a.1 + b.1)));
         let (kept, cells) = match counted {

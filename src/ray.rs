@@ -162,6 +162,7 @@ pub fn round(v: f64) -> f64 {
 /// A ray longer than `max_range` is cut there and becomes a `Miss`. In a 2D map
 /// every ray is moved to the middle of layer z = 0. Under the Gaussian model a
 /// hit ray is extended 3 sigma past the measurement, where its tail ends.
+#[inline]
 pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
     if !ray.origin.is_finite() || !ray.end.is_finite() {
         return Err(Error::Invalid {
