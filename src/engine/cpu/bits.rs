@@ -1,5 +1,6 @@
-//! A per-scan task's bitsets and the walk that sets them: the per-scan
-//! engine's hot loop (see `per_scan`, step 1).
+//! A per-scan task's bitsets (see `per_scan`, step 1), and the one-ray
+//! walk that sets them when they are not dense (the lanes' walk, for dense
+//! bits, is in `lanes`).
 
 use super::lanes::{lane_walk_for, LaneWalk};
 use super::window::Window;
@@ -293,7 +294,7 @@ impl Bits {
     /// every other cell but a miss ray's end cell (which only has its brick
     /// entered, as the stages allocate it).
     ///
-    /// The hot loop. The walk's state is its error terms, its crossings left
+    /// The walk's state is its error terms, its crossings left
     /// per axis and one bit index (the brick's bits, then the cell's in the
     /// brick), so it stays in registers: a step adds to the index, and a
     /// step out of a brick flips the local coordinate of that axis (from

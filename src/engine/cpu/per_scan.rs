@@ -8,11 +8,12 @@
 //!
 //! 1. **Walks** (in parallel). Each task walks its rays and sets one bit
 //!    per cell, in bitsets of its own, brick by brick: `free` for a cell a
-//!    ray passes, `hit` for a ray's measured cell. A bit costs an `or` into
-//!    a register, then into memory the task has to itself (a few hundred
-//!    KB, in cache), so the walk reads nothing of the map and needs no
-//!    locks; a task finds the bitset of a brick it enters in a dense window
-//!    over its rays' box. A one-sensor scan splits by the quadrants (in x
+//!    ray passes, `hit` for a ray's measured cell. The bits are memory the
+//!    task has to itself (a few hundred KB, in cache), so the walk reads
+//!    nothing of the map and needs no locks. Over a small box they are dense
+//!    and the rays are walked many at a time in vector lanes (`lanes`);
+//!    otherwise one at a time, each brick's bits found in a window over the
+//!    box (`Bits::walk`). A one-sensor scan splits by the quadrants (in x
 //!    and y) of the rays' end cells, each into `SPLIT` runs of rays: rays of
 //!    different quadrants share only the cells on the two planes through
 //!    the sensor's cell.
