@@ -136,25 +136,19 @@ fn large_scans_split_among_threads() {
     }
 }
 
-/// Rays 200 m long towards the corners of a cube: a quadrant task's box of
-/// bricks (about 144 x 144 x 289) is too large for the dense window (2^20
-/// bricks), so its bricks are found in a hash map.
-#[test]
-fn boxes_too_large_for_a_dense_window() {
-    let c = MapConfig {
-        max_range: 250.0,
-        ..config(Dims::Three, Policy::PerScan, SensorModel::Constant, false)
-    };
+/// Two scans of `n` rays from one origin towards the corners of a cube
+/// (the octant by the ray's number), every third a miss: `shape(ray, scan)`
+/// gives the tilt off the corner, the slope's base and the length.
+fn corner_scans(n: u32, shape: impl Fn(u32, u32) -> (f64, f64, f64)) -> Vec<Scan> {
     let origin = glam::DVec3::new(0.35, -0.2, 0.13);
-    let scans: Vec<Scan> = (0..2)
+    (0..2)
         .map(|s| {
-            let rays = (0..24)
+            let rays = (0..n)
                 .map(|i| {
                     let sign = |b: u32| if (i >> b) & 1 == 1 { 1.0 } else { -1.0 };
-                    // Corners, tilted a little differently each ray.
-                    let t = 0.05 * (i % 3) as f64 + 0.02 * s as f64;
-                    let d = glam::DVec3::new(sign(0), sign(1) * (1.0 - t), sign(2) * (0.9 + t));
-                    let end = origin + d.normalize() * 200.0;
+                    let (t, base, length) = shape(i, s);
+                    let d = glam::DVec3::new(sign(0), sign(1) * (1.0 - t), sign(2) * (base + t));
+                    let end = origin + d.normalize() * length;
                     if i % 3 == 0 {
                         occmap::Ray::miss(origin, end)
                     } else {
@@ -164,7 +158,22 @@ fn boxes_too_large_for_a_dense_window() {
                 .collect();
             Scan { rays, dropped: 0 }
         })
-        .collect();
+        .collect()
+}
+
+/// Rays 200 m long towards the corners of a cube: a quadrant task's box of
+/// bricks (about 144 x 144 x 289) is too large for the dense window (2^20
+/// bricks), so its bricks are found in a hash map.
+#[test]
+fn boxes_too_large_for_a_dense_window() {
+    let c = MapConfig {
+        max_range: 250.0,
+        ..config(Dims::Three, Policy::PerScan, SensorModel::Constant, false)
+    };
+    let scans = corner_scans(24, |i, s| {
+        let t = 0.05 * (i % 3) as f64 + 0.02 * s as f64;
+        (t, 0.9, 200.0)
+    });
     check(&c, &scans, "3D, 200 m rays");
 }
 
@@ -177,25 +186,10 @@ fn boxes_too_large_for_dense_bits() {
         max_range: 40.0,
         ..config(Dims::Three, Policy::PerScan, SensorModel::Constant, true)
     };
-    let origin = glam::DVec3::new(0.35, -0.2, 0.13);
-    let scans: Vec<Scan> = (0..2)
-        .map(|s| {
-            let rays = (0..400)
-                .map(|i| {
-                    let sign = |b: u32| if (i >> b) & 1 == 1 { 1.0 } else { -1.0 };
-                    let t = 0.003 * (i % 97) as f64 + 0.02 * s as f64;
-                    let d = glam::DVec3::new(sign(0), sign(1) * (1.0 - t), sign(2) * (0.7 + t));
-                    let end = origin + d.normalize() * (30.0 - 0.01 * (i % 50) as f64);
-                    if i % 3 == 0 {
-                        occmap::Ray::miss(origin, end)
-                    } else {
-                        occmap::Ray::hit(origin, end)
-                    }
-                })
-                .collect();
-            Scan { rays, dropped: 0 }
-        })
-        .collect();
+    let scans = corner_scans(400, |i, s| {
+        let t = 0.003 * (i % 97) as f64 + 0.02 * s as f64;
+        (t, 0.7, 30.0 - 0.01 * (i % 50) as f64)
+    });
     check(&c, &scans, "3D, 30 m rays");
 }
 

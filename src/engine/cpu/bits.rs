@@ -219,33 +219,27 @@ impl Bits {
     #[inline(always)]
     pub fn set_free<const L: usize>(&mut self, cells: &[i32; L]) {
         for &i in cells {
-            let i = i as usize;
-            self.free[i >> 6] |= 1 << (i & 63);
+            set(&mut self.free, i as usize);
         }
     }
 
     /// Dense bits: the end cell of ray `r` (bit `end`), as [`Bits::walk`]
     /// treats it.
     pub fn end_ray(&mut self, r: &FixedRay, end: usize) {
-        if !r.is_hit() {
-            let b = end >> (self.log2.iter().sum::<u32>());
-            self.ends[b >> 6] |= 1 << (b & 63);
-            return;
+        match End::of(r) {
+            End::Entered => {
+                let b = end >> (self.log2.iter().sum::<u32>());
+                set(&mut self.ends, b);
+            }
+            End::Hit => set(&mut self.hit, end),
+            End::Tail(c) => {
+                set(&mut self.free, end);
+                let (i, _) = self
+                    .dense_index(c)
+                    .expect("a ray's cells lie in its task's box");
+                set(&mut self.hit, i);
+            }
         }
-        if r.hit_step as u64 + 1 == r.cell_count() {
-            self.hit[end >> 6] |= 1 << (end & 63);
-            return;
-        }
-        // The Gaussian tail: see `Bits::walk`.
-        self.free[end >> 6] |= 1 << (end & 63);
-        let mut w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
-        for _ in 0..r.hit_step {
-            w.step();
-        }
-        let (i, _) = self
-            .dense_index(w.cell())
-            .expect("a ray's cells lie in its task's box");
-        self.hit[i >> 6] |= 1 << (i & 63);
     }
 
     /// Dense bits: ray `r` walked cell by cell with crossing counts.
@@ -258,7 +252,7 @@ impl Bits {
             if w.done() {
                 return self.end_ray(r, i);
             }
-            self.free[i >> 6] |= 1 << (i & 63);
+            set(&mut self.free, i);
             w.step();
         }
     }
@@ -446,22 +440,48 @@ impl Bits {
             );
         }
         self.free[word] |= acc;
-        if !ray.is_hit() {
-            return;
+        match End::of(ray) {
+            // The walk entered the end cell's brick.
+            End::Entered => {}
+            End::Hit => set(&mut self.hit, bit),
+            End::Tail(c) => {
+                set(&mut self.free, bit);
+                let bit = self.enter(shape.brick_of(c)) as usize * bits + local(c);
+                set(&mut self.hit, bit);
+            }
         }
-        if ray.hit_step as u64 + 1 == ray.cell_count() {
-            self.hit[bit >> 6] |= 1 << (bit & 63);
-            return;
+    }
+}
+
+/// Sets bit `i` of `words`.
+#[inline(always)]
+fn set(words: &mut [u64], i: usize) {
+    words[i >> 6] |= 1 << (i & 63);
+}
+
+/// What a ray's end cell gets, besides its brick being entered.
+enum End {
+    /// Nothing: a miss ray's end cell is not updated.
+    Entered,
+    /// The hit.
+    Hit,
+    /// A free pass, and the hit goes to this cell short of it: the Gaussian
+    /// model walks past the measured cell (found by walking again).
+    Tail([i32; 3]),
+}
+
+impl End {
+    fn of(r: &FixedRay) -> End {
+        if !r.is_hit() {
+            return End::Entered;
         }
-        // The Gaussian model walks past the measured cell: the end cell is
-        // a free pass too, and the measured cell is found by walking again.
-        self.free[bit >> 6] |= 1 << (bit & 63);
-        let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        for _ in 0..ray.hit_step {
+        if r.hit_step as u64 + 1 == r.cell_count() {
+            return End::Hit;
+        }
+        let mut w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
+        for _ in 0..r.hit_step {
             w.step();
         }
-        let c = w.cell();
-        let bit = self.enter(shape.brick_of(c)) as usize * bits + local(c);
-        self.hit[bit >> 6] |= 1 << (bit & 63);
+        End::Tail(w.cell())
     }
 }
