@@ -52,13 +52,13 @@ pub fn lane_walk_for(log2: [u32; 3]) -> Option<LaneWalk> {
 fn widest<const LX: u32, const LY: u32, const LZ: u32>() -> LaneWalk {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512bw") {
+        if super::has_avx512() {
             return |bits, rays, which| {
                 // SAFETY: the CPU has the features (checked above).
                 unsafe { x86::walk_avx512::<LX, LY, LZ>(bits, rays, which) }
             };
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if super::has_avx2() {
             return |bits, rays, which| {
                 // SAFETY: the CPU has the features (checked above).
                 unsafe { x86::walk_avx2::<LX, LY, LZ>(bits, rays, which) }
@@ -385,6 +385,32 @@ mod tests {
         v
     }
 
+    /// Every lane width, compiled plainly and for the vector extensions
+    /// this CPU has.
+    fn widths<const LX: u32, const LY: u32, const LZ: u32>() -> Vec<(&'static str, LaneWalk)> {
+        let mut w: Vec<(&str, LaneWalk)> = vec![
+            ("4 lanes", |b, r, w| walk_lanes::<LX, LY, LZ, 4>(b, r, w)),
+            ("8 lanes", |b, r, w| walk_lanes::<LX, LY, LZ, 8>(b, r, w)),
+            ("16 lanes", |b, r, w| walk_lanes::<LX, LY, LZ, 16>(b, r, w)),
+        ];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if super::super::has_avx2() {
+                // SAFETY: the CPU has the features (checked).
+                w.push(("AVX2", |b, r, w| unsafe {
+                    x86::walk_avx2::<LX, LY, LZ>(b, r, w)
+                }));
+            }
+            if super::super::has_avx512() {
+                // SAFETY: the CPU has the features (checked).
+                w.push(("AVX-512", |b, r, w| unsafe {
+                    x86::walk_avx512::<LX, LY, LZ>(b, r, w)
+                }));
+            }
+        }
+        w
+    }
+
     /// Every lane width walks the same bits as the one-ray-at-a-time walk
     /// with counts, for both brick shapes.
     #[test]
@@ -408,19 +434,11 @@ mod tests {
                 }
             });
             assert!(exact.len() > 100, "too few bricks to mean anything");
-            let widths: [(&str, LaneWalk); 4] = [
-                ("4 lanes", |b, r, w| walk_lanes::<3, 3, 3, 4>(b, r, w)),
-                ("8 lanes", |b, r, w| walk_lanes::<3, 3, 3, 8>(b, r, w)),
-                ("16 lanes", |b, r, w| walk_lanes::<3, 3, 3, 16>(b, r, w)),
-                ("widest", lane_walk_for(log2).unwrap()),
-            ];
+            let widths = match log2 {
+                [3, 3, 3] => widths::<3, 3, 3>(),
+                _ => widths::<5, 5, 0>(),
+            };
             for (what, w) in widths {
-                let w: LaneWalk = match (what, three) {
-                    ("4 lanes", false) => |b, r, w| walk_lanes::<5, 5, 0, 4>(b, r, w),
-                    ("8 lanes", false) => |b, r, w| walk_lanes::<5, 5, 0, 8>(b, r, w),
-                    ("16 lanes", false) => |b, r, w| walk_lanes::<5, 5, 0, 16>(b, r, w),
-                    _ => w,
-                };
                 let lanes = walk(&|b: &mut Bits| w(b, &rays, &which));
                 assert!(lanes == exact, "{log2:?}, {what}: the bits differ");
             }

@@ -38,6 +38,24 @@ use std::sync::atomic::{AtomicI32, AtomicU32};
 /// laser's few hundred rays are done before another thread could start.
 const PARALLEL_RAYS: usize = 4096;
 
+/// Whether this CPU has what code compiled with
+/// `#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,bmi2")]`
+/// needs (the lanes' walk and the update's select at their widest).
+#[cfg(target_arch = "x86_64")]
+fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512bw")
+        && std::is_x86_feature_detected!("avx512vl")
+        && std::is_x86_feature_detected!("avx512dq")
+        && std::is_x86_feature_detected!("bmi2")
+}
+
+/// The same for `#[target_feature(enable = "avx2,bmi2")]`.
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("bmi2")
+}
+
 /// The CPU backend: the engine of the map's policy, made at its first batch.
 #[derive(Default)]
 pub struct CpuEngine {

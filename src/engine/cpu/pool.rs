@@ -237,24 +237,31 @@ impl PoolView<'_> {
 fn apply_narrow(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
     #[cfg(target_arch = "x86_64")]
     {
-        #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq")]
-        fn avx512(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
-            apply_cells(cells, free, hit, p, widen, narrow)
-        }
-        #[target_feature(enable = "avx2")]
-        fn avx2(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
-            apply_cells(cells, free, hit, p, widen, narrow)
-        }
-        if std::is_x86_feature_detected!("avx512bw") {
+        if super::has_avx512() {
             // SAFETY: the CPU has the features (checked).
-            return unsafe { avx512(cells, free, hit, p) };
+            return unsafe { x86::apply_avx512(cells, free, hit, p) };
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if super::has_avx2() {
             // SAFETY: the CPU has the features (checked).
-            return unsafe { avx2(cells, free, hit, p) };
+            return unsafe { x86::apply_avx2(cells, free, hit, p) };
         }
     }
     apply_cells(cells, free, hit, p, widen, narrow)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::*;
+
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,bmi2")]
+    pub fn apply_avx512(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
+        apply_cells(cells, free, hit, p, widen, narrow)
+    }
+
+    #[target_feature(enable = "avx2,bmi2")]
+    pub fn apply_avx2(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
+        apply_cells(cells, free, hit, p, widen, narrow)
+    }
 }
 
 /// `PoolView::apply` on one brick's cells: every cell of a word whose bits
@@ -298,6 +305,56 @@ fn release_freed_memory() {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The update on narrow cells gives the same cells compiled plainly and
+    /// for each vector extension this CPU has: every value, clamps and
+    /// unknown cells included, hit, free and untouched cells.
+    #[test]
+    fn narrow_updates_agree_on_every_width() {
+        let params = Params::new(&crate::MapConfig::default());
+        let mut x: u64 = 0x9e3779b97f4a7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..200 {
+            let span = (params.l_max - params.l_min + 1) as u64;
+            let cells: Vec<i16> = (0..512)
+                .map(|_| match next() % 5 {
+                    0 => UNKNOWN,
+                    1 => params.l_max,
+                    2 => params.l_min,
+                    _ => params.l_min + (next() % span) as i32,
+                })
+                .map(narrow)
+                .collect();
+            let free: Vec<u64> = (0..8).map(|_| next() & next()).collect();
+            let hit: Vec<u64> = (0..8).map(|_| next() & next() & next()).collect();
+            let mut plain = cells.clone();
+            apply_cells(&mut plain, &free, &hit, &params, widen, narrow);
+            assert!(plain != cells, "the update changes cells");
+            let mut best = cells.clone();
+            apply_narrow(&mut best, &free, &hit, &params);
+            assert_eq!(best, plain, "the widest");
+            #[cfg(target_arch = "x86_64")]
+            {
+                if super::super::has_avx2() {
+                    let mut v = cells.clone();
+                    // SAFETY: the CPU has the features (checked).
+                    unsafe { x86::apply_avx2(&mut v, &free, &hit, &params) };
+                    assert_eq!(v, plain, "AVX2");
+                }
+                if super::super::has_avx512() {
+                    let mut v = cells.clone();
+                    // SAFETY: the CPU has the features (checked).
+                    unsafe { x86::apply_avx512(&mut v, &free, &hit, &params) };
+                    assert_eq!(v, plain, "AVX-512");
+                }
+            }
+        }
+    }
 
     /// Widening in place gives every cell its value, unknown ones included,
     /// for sizes below, at and across the parallel steps' runs, odd or not.
