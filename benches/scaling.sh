@@ -31,6 +31,7 @@ graph() {
 }
 
 run() { # name graph resolution max_range
+    rm -f "$work/$1.occ"
     /usr/bin/time -f "%M" -o "$work/$1.rss" env ${THREADS:+RAYON_NUM_THREADS=$THREADS} \
         "$bin" map "$2" --resolution "$3" --max-range "$4" --backend "$BACKEND" \
         -o "$work/$1.occ" --json >"$work/$1.json"

@@ -44,6 +44,9 @@ timed() {
 }
 
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)" >&2
+# Each tool writes a new file: replacing last run's (freeing its 44 MB) is
+# not part of the job measured.
+rm -f "$work"/octomap.bt "$work"/octomap.bt.ot "$work"/occmap-*.occ
 echo "OctoMap graph2tree, 1 thread ..." >&2
 timed octomap graph2tree -i "$GRAPH" -o "$work/octomap.bt" -res "$RES" -m "$MAX_RANGE" \
     -sensor "$P_MISS" "$P_HIT" -clamping "$CLAMP_MIN" "$CLAMP_MAX"

@@ -46,7 +46,11 @@ impl MapRun {
 
     /// One line for people: what went in, what came out, how fast.
     pub fn summary_line(&self) -> String {
-        let s = self.map.summary();
+        self.summary_line_of(&self.map.summary())
+    }
+
+    /// [`MapRun::summary_line`] with the map's summary counted already.
+    pub fn summary_line_of(&self, s: &crate::map::MapSummary) -> String {
         format!(
             "{}, {} ({} dropped) -> {} known, {} occupied, {} free; backend {}; {:.2} s, {:.2} M rays/s, {:.1} M cell updates/s",
             count(self.stats.scans, "scan"),

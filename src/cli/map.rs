@@ -71,14 +71,22 @@ pub fn run(a: MapArgs) -> Result<i32> {
     // Where the wall time went: mapping is the runner's busy time, reading
     // the rest of the input loop's; then the outputs.
     let read = (start.elapsed() - run.elapsed).as_secs_f64();
-    let written = std::time::Instant::now();
-    write_outputs(&run.map, slice_z, &output, &bt, &ot, &png)?;
-    let write = written.elapsed().as_secs_f64();
+    // The map's facts are counted while the outputs go to disk (most of
+    // writing is waiting for it).
+    let ((wrote, write), summary) = rayon::join(
+        || {
+            let written = std::time::Instant::now();
+            let wrote = write_outputs(&run.map, slice_z, &output, &bt, &ot, &png);
+            (wrote, written.elapsed().as_secs_f64())
+        },
+        || run.map.summary(),
+    );
+    wrote?;
     let round = |v: f64| occmap::numbers::round_to(v, 3);
     if json {
         print_json(&serde_json::json!({
             "stats": run.stats,
-            "map": job::summary_json(&run.map.summary()),
+            "map": job::summary_json(&summary),
             "backend": run.backend,
             "seconds": round(run.elapsed.as_secs_f64()),
             "read_seconds": round(read),
@@ -92,7 +100,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         }));
         return Ok(0);
     }
-    println!("{}", run.summary_line());
+    println!("{}", run.summary_line_of(&summary));
     println!(
         "time: read {:.2} s, map {:.2} s, write {:.2} s",
         read,
