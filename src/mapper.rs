@@ -11,11 +11,12 @@ use crate::error::Result;
 use crate::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::gpu::{GpuContext, GpuEngine};
 use crate::map::{BrickIndex, Map};
-use crate::ray::{prepare, FixedRay, Prepared, Ray, RayKind, Scan};
+use crate::ray::{prepare_run, FixedRay, Ray, RayKind, Scan, PREPARE_RUN};
 use crate::sensor::raw::{sensor_rays, SensorKey};
 use crate::sensor::{DepthImage, LidarScan, PointCloud};
 use crate::stage::{gauss_table, BatchInput, Params, RawScan, SensorRays};
 use bytemuck::Zeroable;
+use glam::DVec3;
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -260,25 +261,35 @@ impl Mapper {
         let start = self.rays.len();
         self.rays.resize(start + n, FixedRay::zeroed());
         // Chunks of rays, each counted in registers (a fold per ray through
-        // its Result cost as much as preparing the ray).
-        const RUN: usize = 1024;
+        // its Result cost as much as preparing the ray), prepared a run at a
+        // time (`prepare_run`).
+        const CHUNK: usize = 1024;
         let counted = self.rays[start..]
-            .par_chunks_mut(RUN)
+            .par_chunks_mut(CHUNK)
             .enumerate()
             .map(|(c, out)| {
                 let (mut kept, mut cells) = (0u64, 0u64);
-                for (j, out) in out.iter_mut().enumerate() {
-                    let prepared = match ray_at(c * RUN + j) {
-                        Some(ray) => prepare(&ray, config, scan)?,
-                        None => Prepared::TooShort,
-                    };
-                    match prepared {
-                        Prepared::Ray(r) => {
-                            *out = r;
-                            kept += 1;
-                            cells += r.cell_count() - (!r.is_hit()) as u64;
+                let mut rays = [Ray::hit(DVec3::ZERO, DVec3::ZERO); PREPARE_RUN];
+                let mut at = [0usize; PREPARE_RUN];
+                let mut prepared = [None; PREPARE_RUN];
+                for (r, out) in out.chunks_mut(PREPARE_RUN).enumerate() {
+                    // The run's rays that were not dropped, and where they go.
+                    let first = c * CHUNK + r * PREPARE_RUN;
+                    let mut m = 0;
+                    for (j, slot) in out.iter_mut().enumerate() {
+                        slot.scan = TOO_SHORT;
+                        if let Some(ray) = ray_at(first + j) {
+                            (rays[m], at[m]) = (ray, j);
+                            m += 1;
                         }
-                        Prepared::TooShort => out.scan = TOO_SHORT,
+                    }
+                    prepare_run(&rays[..m], config, scan, &mut prepared[..m])?;
+                    for (&j, p) in at[..m].iter().zip(&prepared[..m]) {
+                        if let Some(ray) = p {
+                            out[j] = *ray;
+                            kept += 1;
+                            cells += ray.cell_count() - (!ray.is_hit()) as u64;
+                        }
                     }
                 }
                 Ok((kept, cells))

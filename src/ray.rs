@@ -162,8 +162,109 @@ pub fn round(v: f64) -> f64 {
 /// A ray longer than `max_range` is cut there and becomes a `Miss`. In a 2D map
 /// every ray is moved to the middle of layer z = 0. Under the Gaussian model a
 /// hit ray is extended 3 sigma past the measurement, where its tail ends.
-#[inline]
 pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
+    let mut out = [None];
+    prepare_run(std::slice::from_ref(ray), config, scan, &mut out)?;
+    Ok(out[0].map_or(Prepared::TooShort, Prepared::Ray))
+}
+
+/// Most rays [`prepare_run`] takes at once.
+pub const PREPARE_RUN: usize = 64;
+
+/// [`prepare`] for up to [`PREPARE_RUN`] rays: `out[k]` for `rays[k]`, None
+/// for one too short. A ray's steps form one long chain (a square root, a
+/// division or two, roundings), so the rays go through them a step at a
+/// time, each step a loop over the run whose rays are independent.
+/// (Ray by ray, preparing took as long as walking the ray.) The first bad
+/// ray of the run, checks first, is the error.
+pub fn prepare_run(
+    rays: &[Ray],
+    config: &MapConfig,
+    scan: u32,
+    out: &mut [Option<FixedRay>],
+) -> Result<()> {
+    let n = rays.len();
+    assert!(n <= PREPARE_RUN && out.len() == n);
+    for ray in rays {
+        check(ray)?;
+    }
+    let mut origin = [DVec3::ZERO; PREPARE_RUN];
+    let mut end = [DVec3::ZERO; PREPARE_RUN];
+    let mut length = [0.0; PREPARE_RUN];
+    for (k, ray) in rays.iter().enumerate() {
+        let (mut o, mut e) = (ray.origin, ray.end);
+        if config.dims == Dims::Two {
+            o.z = 0.5 * config.resolution;
+            e.z = o.z;
+        }
+        (origin[k], end[k], length[k]) = (o, e, length_of(e, o));
+    }
+    let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
+    // Into the ray's own fields, one coordinate at a time (an array made
+    // and then copied would be read back before its parts are stored).
+    let to_fixed = |p: DVec3, what: &str, out: &mut [i32; 3]| -> Result<()> {
+        let limit = (MAX_COORD_CELLS << FRAC_BITS) as f64;
+        for (o, v) in out.iter_mut().zip([p.x, p.y, p.z]) {
+            let q = round(v * scale);
+            if q.abs() >= limit {
+                return Err(Error::Invalid {
+                    what: "ray",
+                    reason: format!(
+                        "{what} {p:?} is more than {MAX_COORD_CELLS} cells from the map origin"
+                    ),
+                });
+            }
+            *o = q as i32;
+        }
+        Ok(())
+    };
+    for (k, ray) in rays.iter().enumerate() {
+        out[k] = None;
+        if length[k] < config.min_range {
+            continue;
+        }
+        let mut kind = ray.kind;
+        if length[k] > config.max_range {
+            end[k] = cut(origin[k], end[k], length[k], config.max_range);
+            kind = RayKind::Miss;
+        }
+        let fixed = out[k].insert(FixedRay {
+            origin: [0; 3],
+            flags: if kind == RayKind::Hit { FLAG_HIT } else { 0 },
+            end: [0; 3],
+            scan,
+            hit_step: 0,
+            step_len: 1 << FRAC_BITS,
+            weight: round(ray.weight * WEIGHT_ONE as f64) as u32,
+            fan: (round(ray.fan * 65536.0) as u32).min(MAX_FAN),
+        });
+        to_fixed(origin[k], "origin", &mut fixed.origin)?;
+        to_fixed(end[k], "end", &mut fixed.end)?;
+    }
+    for k in 0..n {
+        let Some(fixed) = &mut out[k] else { continue };
+        let steps = fixed.cell_count() - 1;
+        fixed.hit_step = steps as u32;
+        if steps > 0 {
+            // Mean length of a step, so that `steps * step_len` measures
+            // distance.
+            fixed.step_len = round((length[k].min(config.max_range) * scale) / steps as f64)
+                .clamp(1.0, 512.0) as u32;
+        }
+        if config.model == SensorModel::Gaussian && fixed.is_hit() && length[k] > 0.0 {
+            let (o, e) = (origin[k], end[k]);
+            to_fixed(
+                e + (e - o) * (3.0 * config.sigma / length[k]),
+                "end",
+                &mut fixed.end,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// A ray's finite coordinates, weight and fan angle.
+fn check(ray: &Ray) -> Result<()> {
     if !ray.origin.is_finite() || !ray.end.is_finite() {
         return Err(Error::Invalid {
             what: "ray",
@@ -184,65 +285,74 @@ pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
             ),
         });
     }
-    let (mut origin, mut end) = (ray.origin, ray.end);
-    if config.dims == Dims::Two {
-        origin.z = 0.5 * config.resolution;
-        end.z = origin.z;
-    }
-    let length = length_of(end, origin);
-    if length < config.min_range {
-        return Ok(Prepared::TooShort);
-    }
-    let mut kind = ray.kind;
-    if length > config.max_range {
-        end = cut(origin, end, length, config.max_range);
-        kind = RayKind::Miss;
-    }
-    let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
-    let to_fixed = |p: DVec3, what: &str| -> Result<[i32; 3]> {
-        let limit = (MAX_COORD_CELLS << FRAC_BITS) as f64;
-        let q = [p.x * scale, p.y * scale, p.z * scale].map(round);
-        if q.iter().any(|v| v.abs() >= limit) {
-            return Err(Error::Invalid {
-                what: "ray",
-                reason: format!(
-                    "{what} {p:?} is more than {MAX_COORD_CELLS} cells from the map origin"
-                ),
-            });
-        }
-        Ok(q.map(|v| v as i32))
-    };
-    let o = to_fixed(origin, "origin")?;
-    let measured = FixedRay {
-        origin: o,
-        flags: if kind == RayKind::Hit { FLAG_HIT } else { 0 },
-        end: to_fixed(end, "end")?,
-        scan,
-        hit_step: 0,
-        step_len: 1 << FRAC_BITS,
-        weight: round(ray.weight * WEIGHT_ONE as f64) as u32,
-        fan: (round(ray.fan * 65536.0) as u32).min(MAX_FAN),
-    };
-    let steps = measured.cell_count() - 1;
-    let mut fixed = FixedRay {
-        hit_step: steps as u32,
-        ..measured
-    };
-    if steps > 0 {
-        // Mean length of a step, so that `steps * step_len` measures distance.
-        fixed.step_len =
-            round((length.min(config.max_range) * scale) / steps as f64).clamp(1.0, 512.0) as u32;
-    }
-    if config.model == SensorModel::Gaussian && kind == RayKind::Hit && length > 0.0 {
-        let tail = end + (end - origin) * (3.0 * config.sigma / length);
-        fixed.end = to_fixed(tail, "end")?;
-    }
-    Ok(Prepared::Ray(fixed))
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
-    use super::round;
+    use super::*;
+
+    /// A run of rays gives what each ray gives alone: too short, cut at max
+    /// range, Gaussian tails, 2D, weights and fans; and a bad ray anywhere
+    /// in a run fails the run.
+    #[test]
+    fn a_run_prepares_each_ray_as_alone() {
+        let mut x: u64 = 0x2545f4914f6cdd1d;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (dims, model) in [
+            (Dims::Three, SensorModel::Constant),
+            (Dims::Three, SensorModel::Gaussian),
+            (Dims::Two, SensorModel::Constant),
+        ] {
+            let config = MapConfig {
+                dims,
+                model,
+                min_range: 0.3,
+                max_range: 6.0,
+                resolution: 0.1,
+                ..MapConfig::default()
+            };
+            let rays: Vec<Ray> = (0..PREPARE_RUN)
+                .map(|i| {
+                    let o = DVec3::new(next() * 4.0 - 2.0, next() * 4.0 - 2.0, next());
+                    let d = DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5);
+                    let end = o + d.normalize() * (next() * 9.0);
+                    let mut r = if i % 3 == 0 {
+                        Ray::miss(o, end)
+                    } else {
+                        Ray::hit(o, end)
+                    };
+                    r.weight = next();
+                    r.fan = next() * 0.5;
+                    r
+                })
+                .collect();
+            let mut run = vec![None; rays.len()];
+            prepare_run(&rays, &config, 7, &mut run).unwrap();
+            let alone: Vec<Option<FixedRay>> = rays
+                .iter()
+                .map(|r| match prepare(r, &config, 7).unwrap() {
+                    Prepared::Ray(f) => Some(f),
+                    Prepared::TooShort => None,
+                })
+                .collect();
+            assert_eq!(run, alone, "{dims:?} {model:?}");
+            let short = run.iter().filter(|r| r.is_none()).count();
+            let cut = run.iter().flatten().filter(|r| !r.is_hit()).count();
+            assert!(
+                short > 0 && cut > rays.len() / 3,
+                "{short} short, {cut} misses"
+            );
+            let mut bad = rays.clone();
+            bad[40].end.x = f64::NAN;
+            assert!(prepare_run(&bad, &config, 7, &mut run).is_err());
+        }
+    }
 
     #[test]
     fn round_is_f64_round() {
