@@ -3,7 +3,7 @@
 //! rays, 0.1 m, max range 20 m), in rays per second:
 //!
 //! - `rays/f64` turns the sensor's f64 rays into the stages' fixed-point
-//!   rays (`ray::prepare`); `rays/stage` makes them from the raw ranges
+//!   rays (`ray::prepare_run`, as the mapper does); `rays/stage` makes them from the raw ranges
 //!   with the `rays` stage's CPU twin (`Mapper::insert_lidar` less the map);
 //! - `walk` is the face-by-face cell walk alone (`cpu::common::walk`);
 //! - `cpu engine` maps the scan into a map that already holds it (the
@@ -19,7 +19,7 @@ use occmap::engine::twin::TwinEngine;
 use occmap::engine::Engine;
 use occmap::fixed::FRAC_BITS;
 use occmap::measurement::Measurement;
-use occmap::ray::{prepare, Prepared};
+use occmap::ray::{prepare, prepare_run, Prepared, PREPARE_RUN};
 use occmap::sim::Scene3d;
 use occmap::{Dims, MapConfig, Mapper, Scan};
 use std::path::Path;
@@ -66,11 +66,16 @@ fn stages(c: &mut Criterion) {
     g.throughput(Throughput::Elements(scan.rays.len() as u64));
     g.sample_size(10);
     g.bench_function("rays/f64", |b| {
+        let mut out = vec![None; scan.rays.len()];
         b.iter(|| {
-            scan.rays
-                .iter()
-                .map(|r| prepare(r, &config, 0).unwrap())
-                .collect::<Vec<_>>()
+            for (rays, out) in scan
+                .rays
+                .chunks(PREPARE_RUN)
+                .zip(out.chunks_mut(PREPARE_RUN))
+            {
+                prepare_run(rays, &config, 0, out).unwrap();
+            }
+            out.len()
         })
     });
     if let Measurement::Lidar(l) = &lidar {

@@ -164,7 +164,7 @@ pub fn round(v: f64) -> f64 {
 /// hit ray is extended 3 sigma past the measurement, where its tail ends.
 pub fn prepare(ray: &Ray, config: &MapConfig, scan: u32) -> Result<Prepared> {
     let mut out = [None];
-    prepare_run(std::slice::from_ref(ray), config, scan, &mut out)?;
+    prepare_up_to::<1>(std::slice::from_ref(ray), config, scan, &mut out)?;
     Ok(out[0].map_or(Prepared::TooShort, Prepared::Ray))
 }
 
@@ -183,14 +183,25 @@ pub fn prepare_run(
     scan: u32,
     out: &mut [Option<FixedRay>],
 ) -> Result<()> {
+    prepare_up_to::<PREPARE_RUN>(rays, config, scan, out)
+}
+
+/// [`prepare_run`] for runs of up to `N` rays.
+#[inline(always)]
+fn prepare_up_to<const N: usize>(
+    rays: &[Ray],
+    config: &MapConfig,
+    scan: u32,
+    out: &mut [Option<FixedRay>],
+) -> Result<()> {
     let n = rays.len();
-    assert!(n <= PREPARE_RUN && out.len() == n);
+    assert!(n <= N && out.len() == n);
     for ray in rays {
         check(ray)?;
     }
-    let mut origin = [DVec3::ZERO; PREPARE_RUN];
-    let mut end = [DVec3::ZERO; PREPARE_RUN];
-    let mut length = [0.0; PREPARE_RUN];
+    let mut origin = [DVec3::ZERO; N];
+    let mut end = [DVec3::ZERO; N];
+    let mut length = [0.0; N];
     for (k, ray) in rays.iter().enumerate() {
         let (mut o, mut e) = (ray.origin, ray.end);
         if config.dims == Dims::Two {
