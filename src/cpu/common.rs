@@ -136,7 +136,7 @@ impl Walk {
     }
 
     /// What decides the steps, for a walker that takes the same steps its
-    /// own way (the CPU engine's hot loop): crossings left per axis, the
+    /// own way (the CPU engine's walks): crossings left per axis, the
     /// error terms (xy, xz, yz) and what a step along x, y, z adds to them,
     /// `[unit_x * ad_y, unit_x * ad_z, unit_y * ad_x, unit_y * ad_z,
     /// unit_z * ad_x, unit_z * ad_y]`.

@@ -21,7 +21,15 @@
 //! counts ([`Bits::walk_exact`]). (A floor hit, z moving down onto a face, is
 //! not one of them: no axis comes after z.)
 //!
-//! Error terms stay within ±2^30 (see `cpu::common`), so lanes are `i32`.
+//! Lanes are `i32`. An error term `e_ab` is `ad_a * ad_b * (t_a - t_b)`
+//! over the two axes' next crossing times, and those are never more than
+//! one cell step (`unit / ad` of one axis) apart: both come after the last
+//! crossing taken, and each within its own step of it, or, for an axis
+//! whose crossings are used up, at or past t = 1 and still within its step
+//! of its last crossing, while the other's next is at most t = 1. So
+//! `|e_ab| <= unit * max(ad_a, ad_b) < 2^29` (`cpu::common`), also for the
+//! terms of a used-up axis, which the lanes keep reading. An axis the ray
+//! does not move along has a constant term.
 
 use super::bits::Bits;
 use crate::cpu::common::Walk;
@@ -411,50 +419,95 @@ mod tests {
         w
     }
 
+    /// Rays as long as a ray may be (`MAX_RAY_CELLS`), nearly along x (up or
+    /// down, `sign`) so that their box stays dense: the error terms reach
+    /// their largest here, with the other axes' crossings used up long
+    /// before the end.
+    fn long_rays(seed: u64, three: bool, sign: i32) -> Vec<FixedRay> {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let unit = 1 << FRAC_BITS;
+        let cells = crate::fixed::MAX_RAY_CELLS as i32 - 2;
+        (0..200)
+            .map(|i| {
+                let o = [0, 1, 2].map(|a| {
+                    if a == 2 && !three {
+                        5 * unit + 77
+                    } else {
+                        rng.random_range(-3 * unit..3 * unit)
+                    }
+                });
+                let mut e = [
+                    o[0] + sign * (cells * unit - rng.random_range(0..unit)),
+                    0,
+                    o[2],
+                ];
+                e[1] = o[1] + rng.random_range(-6 * unit..6 * unit);
+                if three {
+                    e[2] = o[2] + rng.random_range(-6 * unit..6 * unit);
+                }
+                if i % 7 == 0 {
+                    e[0] &= !(unit - 1);
+                }
+                let mut r = FixedRay {
+                    origin: o,
+                    end: e,
+                    flags: (i % 3 != 0) as u32,
+                    ..FixedRay::zeroed()
+                };
+                r.hit_step = (r.cell_count() - 1) as u32;
+                r
+            })
+            .collect()
+    }
+
     /// Every lane width walks the same bits as the one-ray-at-a-time walk
     /// with counts, for both brick shapes.
     #[test]
     fn lanes_set_the_bits_of_the_exact_walk() {
         for (log2, three) in [([3, 3, 3], true), ([5, 5, 0], false)] {
-            let shape = BrickShape { log2 };
-            let rays = rays(7 + three as u64, 5000, three);
-            let which: Vec<u32> = (0..rays.len() as u32).collect();
-            let (lo, hi) = super::super::window::brick_box(&shape, &rays);
-            let walk = |f: &dyn Fn(&mut Bits)| {
-                let mut bits = Bits::default();
-                bits.reset(&shape, lo, hi);
-                assert!(bits.is_dense(), "the test box is dense");
-                f(&mut bits);
-                bits.collect();
-                bricks(&bits)
-            };
-            let exact = walk(&|b: &mut Bits| {
-                for r in &rays {
-                    b.walk_exact(r)
-                }
-            });
-            assert!(exact.len() > 100, "too few bricks to mean anything");
-            let widths = match log2 {
-                [3, 3, 3] => widths::<3, 3, 3>(),
-                _ => widths::<5, 5, 0>(),
-            };
-            for (what, w) in widths {
-                let lanes = walk(&|b: &mut Bits| w(b, &rays, &which));
-                assert!(lanes == exact, "{log2:?}, {what}: the bits differ");
-            }
-            // Most rays take the lanes (the rest: faces, one cell).
-            let bits = Bits::default();
-            let mut b = bits;
-            b.reset(&shape, lo, hi);
-            let laned = rays
-                .iter()
-                .filter(|r| b.lane_start(r, log2).is_some())
-                .count();
-            assert!(
-                laned * 2 > rays.len(),
-                "{laned} of {} rays in lanes",
-                rays.len()
-            );
+            check_lanes(log2, &rays(7 + three as u64, 5000, three));
+            check_lanes(log2, &long_rays(3, three, 1));
+            check_lanes(log2, &long_rays(4, three, -1));
         }
+    }
+
+    fn check_lanes(log2: [u32; 3], rays: &[FixedRay]) {
+        let shape = BrickShape { log2 };
+        let which: Vec<u32> = (0..rays.len() as u32).collect();
+        let (lo, hi) = super::super::window::brick_box(&shape, rays);
+        let walk = |f: &dyn Fn(&mut Bits)| {
+            let mut bits = Bits::default();
+            bits.reset(&shape, lo, hi);
+            assert!(bits.is_dense(), "the test box is dense");
+            f(&mut bits);
+            bits.collect();
+            bricks(&bits)
+        };
+        let exact = walk(&|b: &mut Bits| {
+            for r in rays {
+                b.walk_exact(r)
+            }
+        });
+        assert!(exact.len() > 100, "too few bricks to mean anything");
+        let widths = match log2 {
+            [3, 3, 3] => widths::<3, 3, 3>(),
+            _ => widths::<5, 5, 0>(),
+        };
+        for (what, w) in widths {
+            let lanes = walk(&|b: &mut Bits| w(b, rays, &which));
+            assert!(lanes == exact, "{log2:?}, {what}: the bits differ");
+        }
+        // Most rays take the lanes (the rest: faces, one cell).
+        let mut b = Bits::default();
+        b.reset(&shape, lo, hi);
+        let laned = rays
+            .iter()
+            .filter(|r| b.lane_start(r, log2).is_some())
+            .count();
+        assert!(
+            laned * 2 > rays.len(),
+            "{laned} of {} rays in lanes",
+            rays.len()
+        );
     }
 }
