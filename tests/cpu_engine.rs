@@ -193,6 +193,38 @@ fn boxes_too_large_for_dense_bits() {
     check(&c, &scans, "3D, 30 m rays");
 }
 
+/// Scans of 9,000 rays at 5 cm, 12 m long and 4 m long in turn: the long
+/// scans' task boxes are past the dense bits' cap (walked one ray at a
+/// time), the short ones' within it (walked in lanes), so each task's bits
+/// change between the two kinds from scan to scan.
+#[test]
+fn dense_and_windowed_tasks_in_one_run() {
+    let c = MapConfig {
+        resolution: 0.05,
+        max_range: 12.0,
+        ..config(Dims::Three, Policy::PerScan, SensorModel::Constant, true)
+    };
+    let long = one_origin(&common::random_scans(&c, 31, 3, 9000));
+    let mut scans = Vec::new();
+    for s in long {
+        let short = Scan {
+            rays: s
+                .rays
+                .iter()
+                .map(|r| {
+                    let mut r = *r;
+                    let d = r.end - r.origin;
+                    r.end = r.origin + d * (4.0 / d.length().max(4.0));
+                    r
+                })
+                .collect(),
+            dropped: 0,
+        };
+        scans.extend([s, short]);
+    }
+    check(&c, &scans, "3D, 5 cm, 12 m and 4 m scans");
+}
+
 /// Per-scan rays whose measured cell is not their end cell (a Gaussian tail:
 /// the configuration only allows it per-ray, but the engines take any
 /// batch): the CPU engine's map equals the twins'.
