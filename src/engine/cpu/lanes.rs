@@ -44,11 +44,12 @@ const IDLE: u32 = u32::MAX;
 /// always loses (the term never changes, the other axis's steps add 0).
 const STATIC: i32 = 1 << 30;
 
-/// The walk of [`Bits`] on a dense box for bricks of 2^LX x 2^LY x 2^LZ
-/// cells, with the widest lanes this CPU has.
+/// A walk of rays `which` of a scan's rays into dense [`Bits`], for one
+/// brick shape and lane width.
 pub type LaneWalk = fn(&mut Bits, &[FixedRay], &[u32]);
 
-/// The lane walk for bricks of `log2` cells, if there is one.
+/// The lane walk for bricks of `log2` cells, with the widest lanes this CPU
+/// has, if there is one.
 pub fn lane_walk_for(log2: [u32; 3]) -> Option<LaneWalk> {
     match log2 {
         [3, 3, 3] => Some(widest::<3, 3, 3>()),
@@ -263,7 +264,8 @@ fn steps<const L: usize>(lanes: &mut Lanes<L>, out: &mut [[i32; L]], mask: [i32;
 
 impl Bits {
     /// The lane walk of ray `r`, or None when it must be walked with
-    /// counts (one cell, or an end point on a face it moves down to).
+    /// counts (one cell, or a tie at t = 1 that a used-up axis would win:
+    /// see the module doc).
     pub fn lane_start(&self, r: &FixedRay, log2: [u32; 3]) -> Option<LaneStart> {
         let w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
         let steps = w.steps_left();
