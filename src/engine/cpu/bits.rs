@@ -22,14 +22,14 @@ pub type Walks = [fn(&mut Bits, &FixedRay); 8];
 /// in lanes over dense bits.
 pub struct Walkers {
     rays: &'static Walks,
-    lanes: Option<LaneWalk>,
+    lanes: LaneWalk,
 }
 
 /// The walks for bricks of `shape`.
 pub fn walkers_for(shape: &BrickShape) -> Result<Walkers> {
     Ok(Walkers {
         rays: walks_for(shape)?,
-        lanes: lane_walk_for(shape.log2),
+        lanes: lane_walk_for(shape.log2)?,
     })
 }
 
@@ -130,22 +130,18 @@ impl Bits {
         self.dense
     }
 
-    /// Walks rays `which` of `rays`: in lanes when the bits are dense and
-    /// the shape has a lane walk, else one at a time.
+    /// Walks rays `which` of `rays`: in lanes when the bits are dense, else
+    /// one at a time.
     pub fn walk_rays(&mut self, rays: &[FixedRay], which: &[u32], walks: &Walkers) {
-        match walks.lanes {
-            Some(lanes) if self.dense => {
-                lanes(self, rays, which);
-                self.collect();
-            }
-            _ => {
-                assert!(!self.dense || walks.lanes.is_some());
-                for &i in which {
-                    let r = &rays[i as usize];
-                    let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
-                    (walks.rays[up(0) | up(1) << 1 | up(2) << 2])(self, r);
-                }
-            }
+        if self.dense {
+            (walks.lanes)(self, rays, which);
+            self.collect();
+            return;
+        }
+        for &i in which {
+            let r = &rays[i as usize];
+            let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
+            (walks.rays[up(0) | up(1) << 1 | up(2) << 2])(self, r);
         }
     }
 

@@ -33,6 +33,7 @@
 
 use super::bits::Bits;
 use crate::cpu::common::Walk;
+use crate::error::{Error, Result};
 use crate::fixed::FRAC_BITS;
 use crate::ray::FixedRay;
 
@@ -49,12 +50,14 @@ const STATIC: i32 = 1 << 30;
 pub type LaneWalk = fn(&mut Bits, &[FixedRay], &[u32]);
 
 /// The lane walk for bricks of `log2` cells, with the widest lanes this CPU
-/// has, if there is one.
-pub fn lane_walk_for(log2: [u32; 3]) -> Option<LaneWalk> {
+/// has.
+pub fn lane_walk_for(log2: [u32; 3]) -> Result<LaneWalk> {
     match log2 {
-        [3, 3, 3] => Some(widest::<3, 3, 3>()),
-        [5, 5, 0] => Some(widest::<5, 5, 0>()),
-        _ => None,
+        [3, 3, 3] => Ok(widest::<3, 3, 3>()),
+        [5, 5, 0] => Ok(widest::<5, 5, 0>()),
+        l => Err(Error::Internal(format!(
+            "the CPU engine has no lane walk for bricks of 2^{l:?} cells"
+        ))),
     }
 }
 

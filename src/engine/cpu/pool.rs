@@ -53,6 +53,8 @@ pub struct Pool {
 /// bricks, which [`PoolView::apply`] makes the caller promise.
 pub struct PoolView<'a> {
     cells: Cells,
+    /// The update on narrow cells, at the widest vectors this CPU has.
+    apply_narrow: ApplyNarrow,
     len: usize,
     cpb: usize,
     _pool: std::marker::PhantomData<&'a mut Pool>,
@@ -122,6 +124,7 @@ impl Pool {
         };
         PoolView {
             cells,
+            apply_narrow: widest_apply_narrow(),
             len,
             cpb: self.cpb,
             _pool: std::marker::PhantomData,
@@ -223,7 +226,7 @@ impl PoolView<'_> {
             // view's life, and the caller keeps other threads off the brick.
             Cells::Narrow(c) => {
                 let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
-                apply_narrow(cells, free, hit, p);
+                (self.apply_narrow)(cells, free, hit, p);
             }
             Cells::Wide(c) => {
                 let cells = unsafe { std::slice::from_raw_parts_mut(c.add(start), self.cpb) };
@@ -233,20 +236,23 @@ impl PoolView<'_> {
     }
 }
 
+/// `apply_cells` on narrow cells.
+type ApplyNarrow = fn(&mut [i16], &[u64], &[u64], &Params);
+
 /// `apply_cells` on narrow cells, with the widest vectors this CPU has.
-fn apply_narrow(cells: &mut [i16], free: &[u64], hit: &[u64], p: &Params) {
+fn widest_apply_narrow() -> ApplyNarrow {
     #[cfg(target_arch = "x86_64")]
     {
         if super::has_avx512() {
             // SAFETY: the CPU has the features (checked).
-            return unsafe { x86::apply_avx512(cells, free, hit, p) };
+            return |c, f, h, p| unsafe { x86::apply_avx512(c, f, h, p) };
         }
         if super::has_avx2() {
             // SAFETY: the CPU has the features (checked).
-            return unsafe { x86::apply_avx2(cells, free, hit, p) };
+            return |c, f, h, p| unsafe { x86::apply_avx2(c, f, h, p) };
         }
     }
-    apply_cells(cells, free, hit, p, widen, narrow)
+    |c, f, h, p| apply_cells(c, f, h, p, widen, narrow)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -336,7 +342,7 @@ mod tests {
             apply_cells(&mut plain, &free, &hit, &params, widen, narrow);
             assert!(plain != cells, "the update changes cells");
             let mut best = cells.clone();
-            apply_narrow(&mut best, &free, &hit, &params);
+            widest_apply_narrow()(&mut best, &free, &hit, &params);
             assert_eq!(best, plain, "the widest");
             #[cfg(target_arch = "x86_64")]
             {
