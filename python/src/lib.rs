@@ -7,12 +7,12 @@
 //! and dtypes `TypeError`, files that cannot be read `OSError`, host memory
 //! `MemoryError`, GPU failures `RuntimeError`. Mapping releases the GIL.
 
+mod arrays;
+
+use arrays::{big, points3, small, three, tuple, values1};
 use glam::{DQuat, DVec3};
 use numpy::ndarray::{Array1, Array2, ArrayD, IxDyn};
-use numpy::{
-    IntoPyArray, PyArrayDescrMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArray,
-    PyUntypedArrayMethods,
-};
+use numpy::{IntoPyArray, PyReadonlyArray2, PyUntypedArrayMethods};
 use occmap::input::InputOptions;
 use occmap::io::depth::{DepthOptions, Intrinsics};
 use occmap::job::{self, MapFile};
@@ -55,83 +55,6 @@ fn parse<T: occmap::choice::Choice>(field: &str, v: &str) -> PyResult<T> {
 /// JSON from the library as Python objects (dicts, lists, numbers).
 fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (v.to_string(),))
-}
-
-/// A small argument (a pose, an origin, a matrix) as float64 values of the
-/// given shape: anything `numpy.asarray` turns into such an array.
-fn small(
-    py: Python<'_>,
-    obj: &Bound<'_, PyAny>,
-    name: &str,
-    shape: &[usize],
-) -> PyResult<Vec<f64>> {
-    let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj, "float64"))
-        .map_err(|e| PyTypeError::new_err(format!("{name}: not an array of numbers ({e})")))?;
-    let arr: numpy::PyReadonlyArrayDyn<f64> = arr.extract()?;
-    if arr.shape() != shape {
-        return Err(PyValueError::new_err(format!(
-            "{name} must have shape {}, got {}",
-            tuple(shape),
-            tuple(arr.shape())
-        )));
-    }
-    Ok(arr.as_array().iter().copied().collect())
-}
-
-/// A shape as Python writes it: (3,), (N, 3).
-fn tuple(shape: &[usize]) -> String {
-    match shape {
-        [n] => format!("({n},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(|n| n.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    }
-}
-
-fn three(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
-    let v = small(py, obj, name, &[3])?;
-    Ok([v[0], v[1], v[2]])
-}
-
-/// A large array argument: a NumPy array (read in place) whose dtype is one
-/// of `dtypes`; other objects go through `numpy.asarray(obj, float64)`.
-fn big<'py>(
-    py: Python<'py>,
-    obj: &Bound<'py, PyAny>,
-    name: &str,
-    dtypes: &[&str],
-    ndim: usize,
-) -> PyResult<Bound<'py, PyUntypedArray>> {
-    let arr = match obj.cast::<PyUntypedArray>() {
-        Ok(a) => a.clone(),
-        Err(_) => py
-            .import("numpy")?
-            .call_method1("asarray", (obj, "float64"))
-            .map_err(|e| PyTypeError::new_err(format!("{name}: not an array of numbers ({e})")))?
-            .cast_into::<PyUntypedArray>()?,
-    };
-    let dtype = arr.dtype().str()?.to_string();
-    let kind = arr.dtype().typeobj().name()?.to_string();
-    if !dtypes.contains(&kind.as_str()) {
-        return Err(PyTypeError::new_err(format!(
-            "{name} must be a {} array, got {kind} ({dtype})",
-            dtypes.join(" or ")
-        )));
-    }
-    if arr.ndim() != ndim {
-        return Err(PyValueError::new_err(format!(
-            "{name} must have {ndim} dimension(s), got shape {}",
-            tuple(arr.shape())
-        )));
-    }
-    Ok(arr)
 }
 
 /// Map configuration: the fields, defaults and checks of `occmap map`'s flags.
@@ -427,8 +350,8 @@ impl PyMapper {
         points: &Bound<'_, PyAny>,
         origin: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let origin = DVec3::from_array(three(py, origin, "origin")?);
-        let arr = big(py, points, "points", &["float32", "float64"], 2)?;
+        let origin = DVec3::from_array(three(origin, "origin")?);
+        let arr = big(points, "points", &["float32", "float64"], 2)?;
         if arr.shape()[1] != 3 {
             return Err(PyValueError::new_err(format!(
                 "points must have shape (N, 3), got {}",
@@ -443,32 +366,8 @@ impl PyMapper {
                 rotation: DQuat::IDENTITY,
             })
         };
-        // Read in place: C-contiguous arrays as slices, others by view.
-        if let Ok(a) = arr.extract::<PyReadonlyArray2<f64>>() {
-            match a.as_slice() {
-                Ok(s) => self.insert(py, || {
-                    cloud(
-                        s.chunks_exact(3)
-                            .map(|p| DVec3::new(p[0], p[1], p[2]))
-                            .collect(),
-                    )
-                }),
-                Err(_) => {
-                    let v = a.as_array();
-                    let pts = v.rows().into_iter().map(|p| DVec3::new(p[0], p[1], p[2]));
-                    let pts: Vec<DVec3> = pts.collect();
-                    self.insert(py, || cloud(pts))
-                }
-            }
-        } else {
-            let a = arr.extract::<PyReadonlyArray2<f32>>()?;
-            let v = a.as_array();
-            let to = |p: numpy::ndarray::ArrayView1<f32>| {
-                DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
-            };
-            let pts: Vec<DVec3> = v.rows().into_iter().map(to).collect();
-            self.insert(py, || cloud(pts))
-        }
+        let points = points3(&arr)?;
+        self.insert(py, || cloud(points))
     }
 
     /// Inserts a planar laser scan: beam i at `theta + angle_min + i *
@@ -487,15 +386,9 @@ impl PyMapper {
         range_min: f64,
         range_max: Option<f64>,
     ) -> PyResult<()> {
-        let [x, y, theta] = three(py, pose, "pose")?;
-        let arr = big(py, ranges, "ranges", &["float32", "float64"], 1)?;
-        let ranges: Vec<f64> = match arr.extract::<PyReadonlyArray1<f64>>() {
-            Ok(a) => a.as_array().to_vec(),
-            Err(_) => {
-                let a = arr.extract::<PyReadonlyArray1<f32>>()?;
-                a.as_array().iter().map(|&r| r as f64).collect()
-            }
-        };
+        let [x, y, theta] = three(pose, "pose")?;
+        let arr = big(ranges, "ranges", &["float32", "float64"], 1)?;
+        let ranges = values1(&arr)?;
         let scan = LaserScan {
             pose: Pose2::new(x, y, theta),
             angle_min,
@@ -525,7 +418,7 @@ impl PyMapper {
         depth_trunc: Option<f64>,
         depth_stride: u32,
     ) -> PyResult<()> {
-        let k = small(py, K, "K", &[3, 3])?;
+        let k = small(K, "K", &[3, 3])?;
         let k = Intrinsics {
             fx: k[0],
             fy: k[4],
@@ -534,7 +427,7 @@ impl PyMapper {
         };
         k.validate()
             .map_err(|e| PyValueError::new_err(format!("K: {e}")))?;
-        let m = small(py, pose, "pose", &[4, 4])?;
+        let m = small(pose, "pose", &[4, 4])?;
         let pose = occmap::io::pose::pose_from_matrix(&m)
             .map_err(|(_, e)| PyValueError::new_err(format!("pose: {e}")))?;
         let opts = DepthOptions {
@@ -543,7 +436,7 @@ impl PyMapper {
             stride: depth_stride,
         };
         opts.check().map_err(py_err)?;
-        let arr = big(py, depth, "depth", &["uint16", "float32", "float64"], 2)?;
+        let arr = big(depth, "depth", &["uint16", "float32", "float64"], 2)?;
         let (h, w) = (arr.shape()[0], arr.shape()[1]);
         if h > u32::MAX as usize || w > u32::MAX as usize {
             return Err(PyValueError::new_err("depth image is too large"));
@@ -866,8 +759,8 @@ impl PyMap {
         direction: &Bound<'py, PyAny>,
         max_range: Option<f64>,
     ) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let o = three(py, origin, "origin")?;
-        let dir = three(py, direction, "direction")?;
+        let o = three(origin, "origin")?;
+        let dir = three(direction, "direction")?;
         let map = self.map();
         let hit = py
             .detach(|| map.cast_ray(o, dir, max_range))
@@ -906,7 +799,7 @@ impl PyMap {
             }
         };
         let corners = match &r#box {
-            Some((lo, hi)) => Some((three(py, lo, "box min")?, three(py, hi, "box max")?)),
+            Some((lo, hi)) => Some((three(lo, "box min")?, three(hi, "box max")?)),
             None => None,
         };
         let (centers, probs) = py
