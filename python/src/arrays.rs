@@ -55,6 +55,12 @@ pub fn small(obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<Ve
     Ok(arr.as_array().iter().copied().collect())
 }
 
+/// Any array of numbers as float64 values (a view: index it, it keeps the
+/// layout's strides).
+pub fn floats<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
+    Ok(float64(obj, name)?.extract()?)
+}
+
 /// A (3,) argument.
 pub fn three(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
     let v = small(obj, name, &[3])?;

@@ -24,6 +24,7 @@ M3 = occmap.MapConfig(resolution=0.1, dims="3d")
         ({"clamp_max": 2.0}, "clamp_max"),
         ({"min_range": -1.0}, "min_range"),
         ({"batch_scans": 0}, "batch_scans"),
+        ({"batch_scans": -1}, "batch_scans must be a positive integer, got -1"),
         ({"sigma": -0.1, "model": "gaussian", "policy": "per-ray"}, "sigma"),
         ({"model": "gaussian"}, "model"),
         ({"policy": "sometimes"}, "policy"),
@@ -43,7 +44,7 @@ def test_bad_config_values(kwargs, field):
         ({"max_range": [1]}, "max_range"),
         ({"policy": 3}, "policy"),
         ({"counts": "yes"}, "counts"),
-        ({"batch_scans": -1}, "batch_scans"),
+        ({"batch_scans": 2.5}, "batch_scans"),
     ],
 )
 def test_bad_config_types(kwargs, field):
@@ -125,7 +126,7 @@ def test_bad_depth_images():
         m.insert_depth(depth, np.eye(4), pose)
     with pytest.raises(ValueError, match="K: invalid camera.fx"):
         m.insert_depth(depth, np.diag([0.0, 50.0, 1.0]), pose)
-    with pytest.raises(ValueError, match=r"pose must have shape \(4, 4\)"):
+    with pytest.raises(ValueError, match=r"pose must be a 4x4 matrix.*got shape \(3, 3\)"):
         m.insert_depth(depth, K, np.eye(3))
     with pytest.raises(ValueError, match="pose: the 3x3 block is not a rotation"):
         m.insert_depth(depth, K, np.diag([2.0, 1.0, 1.0, 1.0]))

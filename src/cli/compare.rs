@@ -31,37 +31,7 @@ pub fn run(args: CompareArgs) -> Result<i32> {
     let classes = occmap::compare_classes(&ma, &mb)?;
     let bits = occmap::compare(&ma, &mb);
     if json {
-        let confusion: serde_json::Map<String, serde_json::Value> = CLASSES
-            .iter()
-            .enumerate()
-            .map(|(i, &ca)| {
-                let row: serde_json::Map<String, serde_json::Value> = CLASSES
-                    .iter()
-                    .enumerate()
-                    .map(|(j, &cb)| (class_name(cb).to_string(), classes.confusion[i][j].into()))
-                    .collect();
-                (class_name(ca).to_string(), row.into())
-            })
-            .collect();
-        let mut v = serde_json::json!({
-            "resolution": ma.config.resolution,
-            "confusion": confusion,
-            "agree": classes.agree(),
-            "known_in_either": classes.known_in_either(),
-            "agreement": classes.agreement(),
-            "exact": bits.is_exact(),
-            "examples": classes.examples,
-        });
-        if exact {
-            v["exact_cells"] = serde_json::json!({
-                "agree": bits.agree,
-                "differ": bits.differ,
-                "only_a": bits.only_a,
-                "only_b": bits.only_b,
-                "agreement": bits.agreement(),
-                "examples": bits.examples,
-            });
-        }
+        let v = occmap::map::compare_json::to_json(ma.config.resolution, &classes, &bits, exact);
         print_json(&v);
     } else if exact {
         println!(

@@ -32,13 +32,21 @@ pub fn sidecar_path(npy: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// The `.npy` bytes and the sidecar JSON. With `layer`, only that
-/// horizontal layer of cells, as a 2D `(ny, nx)` array.
-pub fn encode_npy(
-    map: &Map,
-    values: NpyValues,
-    layer: Option<i32>,
-) -> Result<(Vec<u8>, serde_json::Value)> {
+/// The dense array of the known cells' box (of one layer with `layer`):
+/// what the `.npy` holds, before encoding.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dense {
+    /// Values indexed `[z][y][x]`, NaN where unknown.
+    pub data: Vec<f32>,
+    /// Cells along x, y, z.
+    pub n: [u64; 3],
+    /// The cell at `[0][0][0]` (the box's min corner).
+    pub lo: [i64; 3],
+}
+
+/// The dense array of the known cells' box; with `layer`, of that layer's
+/// known cells only. Fails past [`MAX_CELLS`], or on a layer with no known cell.
+pub fn dense(map: &Map, values: NpyValues, layer: Option<i32>) -> Result<Dense> {
     let in_layer = |c: &[i32; 3]| layer.is_none_or(|z| c[2] == z);
     let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
     for (c, _) in map.known_cells().filter(|(c, _)| in_layer(c)) {
@@ -80,6 +88,17 @@ pub fn encode_npy(
             NpyValues::LogOdds => fixed::to_nats(v) as f32,
         };
     }
+    Ok(Dense { data, n, lo })
+}
+
+/// The `.npy` bytes and the sidecar JSON. With `layer`, only that
+/// horizontal layer of cells, as a 2D `(ny, nx)` array.
+pub fn encode_npy(
+    map: &Map,
+    values: NpyValues,
+    layer: Option<i32>,
+) -> Result<(Vec<u8>, serde_json::Value)> {
+    let Dense { data, n, lo } = dense(map, values, layer)?;
     let flat = map.config.dims == Dims::Two || layer.is_some();
     let shape = if flat {
         format!("({}, {})", n[1], n[0])

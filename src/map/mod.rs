@@ -6,6 +6,7 @@
 //! file format do not depend on).
 
 pub mod compare;
+pub mod compare_json;
 pub mod estimate;
 pub mod query;
 

@@ -123,6 +123,36 @@ impl Map {
         direction: [f64; 3],
         max_range: Option<f64>,
     ) -> Result<Option<RayHit>> {
+        self.cast_ray_within(self.brick_box(), origin, direction, max_range, false)
+    }
+
+    /// [`Map::cast_ray`] of many rays at once (in parallel), each ray's own
+    /// result. With `stop_at_unknown` (OctoMap's `castRay` with
+    /// `ignoreUnknownCells` false) a ray also ends at the first unknown
+    /// cell it reaches, which it returns with a NaN probability.
+    pub fn cast_rays(
+        &self,
+        rays: &[([f64; 3], [f64; 3])],
+        max_range: Option<f64>,
+        stop_at_unknown: bool,
+    ) -> Vec<Result<Option<RayHit>>> {
+        use rayon::prelude::*;
+        // The bricks' box once, not once a ray.
+        let bricks = self.brick_box();
+        rays.par_iter()
+            .with_min_len(256)
+            .map(|&(o, d)| self.cast_ray_within(bricks, o, d, max_range, stop_at_unknown))
+            .collect()
+    }
+
+    fn cast_ray_within(
+        &self,
+        bricks: Option<([i64; 3], [i64; 3])>,
+        origin: [f64; 3],
+        direction: [f64; 3],
+        max_range: Option<f64>,
+        stop_at_unknown: bool,
+    ) -> Result<Option<RayHit>> {
         let planar = self.config.dims == Dims::Two;
         let flat = |v: [f64; 3]| {
             let mut v = DVec3::from_array(v);
@@ -150,7 +180,7 @@ impl Map {
         let d = d.normalize();
         // Past the bricks every cell is unknown: the walk can stop where the
         // ray leaves them.
-        let Some(exit) = self.brick_exit(o, d) else {
+        let Some(exit) = bricks.and_then(|b| self.brick_exit(b, o, d)) else {
             return Ok(None);
         };
         let length = max_range.map_or(exit, |r| r.min(exit));
@@ -168,8 +198,10 @@ impl Map {
         let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
         let hit = loop {
             let c = walk.cell();
-            if self.state(c) == CellState::Occupied {
-                break Some(c);
+            match self.state(c) {
+                CellState::Occupied => break Some(c),
+                CellState::Unknown if stop_at_unknown => break Some(c),
+                _ => {}
             }
             if walk.done() {
                 break None;
@@ -191,17 +223,7 @@ impl Map {
     /// leaves the box of the map's bricks; None when it never meets it or
     /// the map is empty. A walk that starts outside the box still starts at
     /// `o`: its cells are the mapper's.
-    fn brick_exit(&self, o: DVec3, d: DVec3) -> Option<f64> {
-        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-        for k in self.index().keys() {
-            for a in 0..3 {
-                lo[a] = lo[a].min(k[a] as i64);
-                hi[a] = hi[a].max(k[a] as i64);
-            }
-        }
-        if lo[0] > hi[0] {
-            return None;
-        }
+    fn brick_exit(&self, (lo, hi): ([i64; 3], [i64; 3]), o: DVec3, d: DVec3) -> Option<f64> {
         let r = self.config.resolution;
         let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
         for a in 0..3 {
@@ -222,6 +244,18 @@ impl Map {
         }
         // A hair past the edge, so the last cell inside is walked.
         (t0 <= t1).then_some(t1 + 0.5 * r)
+    }
+
+    /// The min and max brick keys of the map; None when it has no bricks.
+    fn brick_box(&self) -> Option<([i64; 3], [i64; 3])> {
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for k in self.index().keys() {
+            for a in 0..3 {
+                lo[a] = lo[a].min(k[a] as i64);
+                hi[a] = hi[a].max(k[a] as i64);
+            }
+        }
+        (lo[0] <= hi[0]).then_some((lo, hi))
     }
 
     /// Every occupied cell with its raw log-odds, in slot order.
