@@ -213,3 +213,28 @@ def test_bad_maps_and_queries(tmp_path):
         m3.map().render_png(tmp_path / "b.png", slice=[1])
     with pytest.raises(TypeError):
         occmap.compare(m, "not a map")
+
+
+def test_messages_speak_python(tmp_path):
+    m = occmap.Mapper(M3)
+    K = np.array([[50.0, 0, 8], [0, 50.0, 6], [0, 0, 1]])
+    depth = np.full((12, 16), 1000, dtype=np.uint16)
+    with pytest.raises(ValueError, match="depth_stride must be a positive integer, got -1"):
+        m.insert_depth(depth, K, np.eye(4), depth_stride=-1)
+    with pytest.raises(ValueError, match="depth_stride must be a positive integer, got -1"):
+        occmap.map_files(INTEL, depth_stride=-1)
+    with pytest.raises(TypeError, match="points must be an array of numbers, got None"):
+        m.insert_pointcloud(None, (0, 0, 0))
+    m.insert_pointcloud(np.array([[1.0, 1.0, 1.0]]), (0.0, 0.0, 1.05))
+    grid = m.map()
+    with pytest.raises(ValueError, match="PNG"):
+        grid.render_png(tmp_path / "x.jpg")
+    assert not (tmp_path / "x.jpg").exists()
+    # save takes the slice forms render_png takes.
+    assert [p.name for p in grid.save(tmp_path / "a.pgm", slice="z=1.05")] == ["a.pgm", "a.yaml"]
+    assert (tmp_path / "a.pgm").read_bytes() == (grid.save(tmp_path / "b.pgm", slice=1.05) and (tmp_path / "b.pgm").read_bytes())
+    with pytest.raises(ValueError, match="horizontal"):
+        grid.save(tmp_path / "c.pgm", slice="x=1")
+    # help() shows the defaults.
+    assert "resolution=0.05" in occmap.MapConfig.__text_signature__
+    assert "units" not in occmap.MapConfig.__doc__ and "(m, 0.05)" in occmap.MapConfig.__doc__

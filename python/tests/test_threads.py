@@ -1,0 +1,109 @@
+"""Ctrl-C during a long insert, one Mapper shared by threads, and batch
+queries with bad rows."""
+
+import _thread
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import occmap
+
+
+def shell(n, seed=1, r=(2.0, 8.0)):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return d * rng.uniform(*r, (n, 1))
+
+
+def test_ctrl_c_stops_a_long_insert_and_leaves_the_map_as_it_was():
+    M3 = occmap.MapConfig(resolution=0.1, dims="3d")
+    m = occmap.Mapper(M3, backend="cpu")
+    m.insert_pointcloud(shell(5000, seed=2), (0.0, 0.0, 0.0))
+    before, stats = m.map(), m.stats
+    big = shell(400_000)
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        m.insert_pointcloud(big, (0.0, 0.0, 0.0))
+    waited = time.perf_counter() - t0
+    timer.join()
+    # Raised soon after the signal (0.3 s in), not when the insert would end.
+    assert waited < 1.5, waited
+    # The map and the counts are those before the call...
+    assert occmap.compare(m.map(), before, exact=True)["exact"]
+    assert m.stats == stats
+    # ...and the mapper goes on as if the call had not been made.
+    small = shell(3000, seed=3)
+    m.insert_pointcloud(small, (0.0, 0.0, 0.0))
+    fresh = occmap.Mapper(M3, backend="cpu")
+    fresh.insert_pointcloud(shell(5000, seed=2), (0.0, 0.0, 0.0))
+    fresh.insert_pointcloud(small, (0.0, 0.0, 0.0))
+    assert occmap.compare(m.map(), fresh.map(), exact=True)["exact"]
+    # An insert that is not interrupted takes the same path and keeps its
+    # scan; it lasts longer than the interrupted call did.
+    t0 = time.perf_counter()
+    m.insert_pointcloud(big, (0.0, 0.0, 0.0))
+    assert time.perf_counter() - t0 > waited
+    fresh.insert_pointcloud(big, (0.0, 0.0, 0.0))
+    assert occmap.compare(m.map(), fresh.map())["exact"]
+    assert m.stats == fresh.stats
+
+
+def test_one_mapper_from_several_threads():
+    M3 = occmap.MapConfig(resolution=0.1, dims="3d")
+    m = occmap.Mapper(M3, backend="cpu")
+    # Two long inserts (on workers) and two short ones.
+    clouds = [shell(n, seed=s, r=(1.0, 3.0)) + 10.0 * s for s, n in enumerate([140_000, 140_000, 5000, 5000])]
+    errors, snapshots = [], []
+
+    def insert(c):
+        try:
+            m.insert_pointcloud(c, c.mean(axis=0))
+        except Exception as e:  # noqa: BLE001 - any error fails the test below
+            errors.append(e)
+
+    def watch():
+        try:
+            for _ in range(5):
+                snapshots.append(m.map())
+                m.stats
+        except Exception as e:  # noqa: BLE001
+            errors.append(e)
+
+    threads = [threading.Thread(target=insert, args=(c,)) for c in clouds] + [threading.Thread(target=watch)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert m.stats["scans"] == 4 and len(snapshots) == 5
+    # Far-apart clouds: the map is that of the four in any order.
+    one = occmap.Mapper(M3, backend="cpu")
+    for c in clouds:
+        one.insert_pointcloud(c, c.mean(axis=0))
+    assert occmap.compare(m.map(), one.map())["exact"]
+
+
+def test_bad_rows_answer_unknown():
+    m = occmap.Mapper(occmap.MapConfig(resolution=0.1, dims="3d"), backend="cpu")
+    m.insert_pointcloud(shell(20000, r=(1.0, 3.0)), (0.0, 0.0, 0.0))
+    room = m.map()
+    pts = shell(1000, seed=5, r=(0.0, 3.5))
+    good_states, good_p = room.occupancy(pts), room.occupancy(pts, probability=True)
+    bad = pts.copy()
+    bad[7] = (np.nan, 0.0, 0.0)
+    bad[500] = (3e5, 0.0, 0.0)  # 3,000,000 cells out: past the map's reach
+    bad[999] = (0.0, np.inf, 0.0)
+    states, p, lo = room.occupancy(bad), room.occupancy(bad, probability=True), room.log_odds(bad)
+    rows = [7, 500, 999]
+    assert (states[rows] == occmap.UNKNOWN).all() and np.isnan(p[rows]).all() and np.isnan(lo[rows]).all()
+    keep = np.setdiff1d(np.arange(1000), rows)
+    assert np.array_equal(states[keep], good_states[keep])
+    assert np.array_equal(p[keep], good_p[keep], equal_nan=True)
+    # One point still raises, naming it.
+    with pytest.raises(ValueError, match="point"):
+        room.occupancy((np.nan, 0.0, 0.0))
