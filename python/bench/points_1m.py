@@ -11,6 +11,7 @@ of a few runs each, interleaved so that load on the machine hits both alike.
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -37,7 +38,8 @@ def main():
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--resolution", type=float, default=0.1)
     ap.add_argument("--points", type=int, default=1_000_000)
-    ap.add_argument("--bin", default=str(ROOT / "target" / "release" / "occmap"))
+    target = ROOT / os.environ.get("CARGO_TARGET_DIR", "target")
+    ap.add_argument("--bin", default=str(target / "release" / "occmap"))
     a = ap.parse_args()
 
     rng = np.random.default_rng(1)

@@ -158,13 +158,11 @@ pub fn from_numpy(
     config: Option<PyMapConfig>,
 ) -> PyResult<occmap::Map> {
     let values = values_of(layer)?;
-    let arr = big(array, "array", &["float32", "float64"], usize::MAX).or_else(|e| {
-        if array.cast::<numpy::PyUntypedArray>().is_ok() {
-            Err(e)
-        } else {
-            big(array, "array", &["float64"], usize::MAX)
-        }
-    })?;
+    let ndim: usize = py
+        .import("numpy")?
+        .call_method1("ndim", (array,))?
+        .extract()?;
+    let arr = big(array, "array", &["float32", "float64"], ndim)?;
     let dims = match arr.ndim() {
         2 => Dims::Two,
         3 => Dims::Three,

@@ -10,8 +10,8 @@ use occmap::job::MapFile;
 use occmap::{CellState, Dims};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::IntoPyObjectExt;
 use pyo3::types::PyDict;
+use pyo3::IntoPyObjectExt;
 use rayon::prelude::*;
 use std::path::PathBuf;
 

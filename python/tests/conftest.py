@@ -1,5 +1,6 @@
 """Shared fixtures: the repository's test data and the CLI built beside the
-package (`cargo build --release`; `make test-python` builds it first)."""
+package (`cargo build --release`, in $CARGO_TARGET_DIR when that is set;
+`make test-python` builds it first)."""
 
 import json
 import math
@@ -16,10 +17,17 @@ INTEL = DATA / "2d" / "intel.gfs.log"
 RGBD = DATA / "3d" / "rgbd_studyroom"
 
 
+def target_dir():
+    """Cargo's target directory: $CARGO_TARGET_DIR when set (relative to the
+    clone, as cargo run from it reads it), else target/ in the clone."""
+    t = os.environ.get("CARGO_TARGET_DIR")
+    return ROOT / t if t else ROOT / "target"
+
+
 @pytest.fixture(scope="session")
 def cli():
     """Runs the occmap binary; returns the completed process (text)."""
-    exe = Path(os.environ.get("OCCMAP_BIN", ROOT / "target" / "release" / "occmap"))
+    exe = Path(os.environ.get("OCCMAP_BIN", target_dir() / "release" / "occmap"))
     if not exe.is_file():
         pytest.fail(f"{exe} is missing: run `cargo build --release` first (make test-python does)")
 
