@@ -24,10 +24,12 @@ test-python:
 	cd target && ../$(PYENV)/bin/python -c "import occmap; print('occmap', occmap.__version__, 'from', occmap.__file__)"
 	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests
 
-# 1 M points from NumPy against the CLI on the same points (rays/s).
+# 1 M points from NumPy against the CLI on the same points (rays/s); batched
+# cast_ray (rays/s) and to_numpy (time, peak memory) on the RGB-D room at 2 cm.
 bench-python:
 	cargo build --release
 	$(PYENV)/bin/python python/bench/points_1m.py
+	$(PYENV)/bin/python python/bench/rays_grid.py
 
 run:
 	cargo run --release

@@ -29,7 +29,7 @@ def layouts(a):
         ("big-endian negative strides", big[back].copy()[back]),
     ]
     for name, v in out:
-        assert np.array_equal(v, a), name
+        assert np.array_equal(v, a, equal_nan=a.dtype.kind == "f"), name
     return out
 
 
@@ -145,3 +145,29 @@ def test_2d_map_queries():
     m.insert_laser_scan(np.random.default_rng(2).uniform(0.5, 10.0, 151), -1.5, 0.02, (0, 0, 0), range_max=9.0)
     flat = m.map()
     check_each_argument(lambda p: flat.occupancy(p), [probes()[:, :2]])
+
+
+def test_batched_rays_log_odds_and_poses(room):
+    rng = np.random.default_rng(3)
+    dirs = rng.normal(size=(200, 3))
+    origins = rng.uniform(-1, 1, (200, 3))
+
+    def rays(o, d):
+        out = room.cast_ray(o, d)
+        return np.concatenate([out["cell"].ravel(), out["distance"], out["probability"]])
+
+    check_each_argument(rays, [origins, dirs])
+    check_each_argument(lambda p: room.log_odds(p), [probes()])
+
+    def posed(points, m):
+        mapper = occmap.Mapper(M3, backend="cpu")
+        mapper.insert_pointcloud(points, pose=m)
+        return mapper.map()
+
+    check_each_argument(posed, [cloud(), occmap.Pose((0.5, 0.2, 0.1), (0.1, -0.2, 0.3, np.sqrt(0.86))).matrix])
+    check_each_argument(lambda t, q: occmap.Pose(t, q).matrix, [np.array([0.5, 0.2, 0.1]), np.array([0.1, -0.2, 0.3, np.sqrt(0.86)])])
+
+
+def test_from_numpy(room):
+    grid, origin, res = room.to_numpy("logodds")
+    check_each_argument(lambda g, o: occmap.Map.from_numpy(g, o, res, layer="logodds"), [grid, np.array(origin)])

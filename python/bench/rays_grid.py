@@ -1,0 +1,95 @@
+"""Batched ray casts and `to_numpy` on the RGB-D study room at 2 cm.
+
+Maps the five RGB-D frames (tests/data/3d/rgbd_studyroom, up y) at 2 cm on
+the CPU, then times
+  - `Map.cast_ray` of (N, 3) origins and directions (rays/s), against a
+    Python loop of one-ray casts;
+  - `Map.to_numpy()`: seconds and the peak memory it adds (VmHWM, reset
+    before the call), against the grid's own size and against the .npy
+    round trip (`save` + `numpy.load`).
+
+    python python/bench/rays_grid.py [--rays 1000000] [--resolution 0.02]
+"""
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import occmap
+
+ROOT = Path(__file__).resolve().parents[2]
+RGBD = ROOT / "tests" / "data" / "3d" / "rgbd_studyroom"
+
+
+def rss_kib(field):
+    for line in open("/proc/self/status"):
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+    raise RuntimeError(field)
+
+
+def peak_added(f):
+    """(result, seconds, MiB the peak resident memory rose above the start)."""
+    Path("/proc/self/clear_refs").write_text("5")  # resets VmHWM to VmRSS
+    start = rss_kib("VmRSS")
+    t = time.perf_counter()
+    out = f()
+    seconds = time.perf_counter() - t
+    return out, seconds, (rss_kib("VmHWM") - start) / 1024
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rays", type=int, default=1_000_000)
+    ap.add_argument("--resolution", type=float, default=0.02)
+    ap.add_argument("--runs", type=int, default=3)
+    a = ap.parse_args()
+
+    t = time.perf_counter()
+    config = occmap.MapConfig(resolution=a.resolution, max_range=8.0)
+    room = occmap.map_files(RGBD, config, backend="cpu", up="y")
+    print(f"RGB-D room at {a.resolution} m: {room} (mapped in {time.perf_counter() - t:.1f} s)")
+
+    lo, hi = room.bounds()
+    centre = (np.array(lo) + np.array(hi)) / 2
+    rng = np.random.default_rng(1)
+    origins = centre + rng.uniform(-0.5, 0.5, (a.rays, 3))
+    dirs = rng.normal(size=(a.rays, 3))
+    best = min(_timed(lambda: room.cast_ray(origins, dirs)) for _ in range(a.runs))
+    out = room.cast_ray(origins, dirs)
+    n_loop = min(a.rays, 20_000)
+    t = time.perf_counter()
+    for i in range(n_loop):
+        room.cast_ray(origins[i], dirs[i])
+    loop = n_loop / (time.perf_counter() - t)
+    print(f"  cast_ray, {a.rays:,} rays at once  {a.rays / best / 1e6:.2f} M rays/s "
+          f"({out['hit'].mean():.0%} hit)")
+    print(f"  cast_ray, one ray a call        {loop / 1e6:.3f} M rays/s")
+
+    (grid, _, _), secs, added = peak_added(lambda: room.to_numpy())
+    mib = grid.nbytes / 2**20
+    print(f"  to_numpy()                      {secs:.3f} s, grid {grid.shape} {mib:.0f} MiB, "
+          f"peak memory +{added:.0f} MiB")
+    del grid
+    with tempfile.TemporaryDirectory() as tmp:
+        def npy_round_trip():
+            room.save(Path(tmp) / "g.npy")
+            return np.load(Path(tmp) / "g.npy")
+
+        grid, secs, added = peak_added(npy_round_trip)
+        print(f"  .npy save + numpy.load          {secs:.3f} s, peak memory +{added:.0f} MiB")
+    return 0
+
+
+def _timed(f):
+    t = time.perf_counter()
+    f()
+    return time.perf_counter() - t
+
+
+if __name__ == "__main__":
+    sys.exit(main())
