@@ -16,9 +16,24 @@ PathLike = Union[str, os.PathLike]
 ArrayLike = npt.ArrayLike
 Vec3 = Union[Sequence[float], npt.NDArray[np.floating]]
 
+PoseLike = Union["Pose", ArrayLike, tuple[Vec3, Sequence[float]]]
+
+class Pose:
+    """World-from-sensor: Pose(4x4), Pose(xyz, quat_xyzw), Pose((xyz, quat_xyzw)) or Pose((x, y, theta))."""
+
+    def __init__(self, pose: PoseLike, quat_xyzw: Optional[Sequence[float]] = None) -> None: ...
+    @property
+    def matrix(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def translation(self) -> tuple[float, float, float]: ...
+    @property
+    def quat_xyzw(self) -> tuple[float, float, float, float]: ...
+    def __eq__(self, other: object) -> bool: ...
+
 class MapConfig:
     """The fields, defaults and checks of `occmap map`'s flags; a bad value
-    raises ValueError naming the field, a wrong type TypeError."""
+    raises ValueError naming the field, a wrong type TypeError. Equal configs
+    compare equal; configs pickle and copy."""
 
     def __init__(
         self,
@@ -66,21 +81,27 @@ class MapConfig:
     def ignore_no_return(self) -> bool: ...
     @property
     def dims(self) -> Optional[str]: ...
+    def __eq__(self, other: object) -> bool: ...
 
 class Mapper:
-    """Builds a map from NumPy measurements; mapping releases the GIL."""
+    """Builds a map from NumPy measurements; mapping releases the GIL, calls
+    from several threads run one at a time, Ctrl-C stops a long insert and
+    leaves the mapper as it was. Pickles as its map so far."""
 
     def __init__(
-        self, config: Optional[MapConfig] = None, backend: Literal["auto", "cpu", "gpu"] = "auto"
+        self,
+        config: Optional[MapConfig] = None,
+        backend: Literal["auto", "cpu", "gpu"] = "auto",
+        up: Literal["x", "y", "z", "-x", "-y", "-z"] = "z",
     ) -> None: ...
-    def insert_pointcloud(self, points: ArrayLike, origin: Vec3) -> None:
-        """points (N, 3) float32/float64 in the map frame, seen from origin (3,)."""
+    def insert_pointcloud(self, points: ArrayLike, origin: Optional[Vec3] = None, *, pose: Optional[PoseLike] = None) -> None:
+        """points (N, 3): in the map frame seen from origin (3,), or in the sensor frame with pose."""
     def insert_laser_scan(
         self,
         ranges: ArrayLike,
         angle_min: float,
         angle_increment: float,
-        pose: Vec3,
+        pose: PoseLike,
         range_min: float = 0.0,
         range_max: Optional[float] = None,
     ) -> None:
@@ -89,7 +110,7 @@ class Mapper:
         self,
         depth: ArrayLike,
         K: ArrayLike,
-        pose: ArrayLike,
+        pose: PoseLike,
         depth_scale: float = 0.001,
         depth_trunc: Optional[float] = None,
         depth_stride: int = 1,
@@ -103,24 +124,43 @@ class Mapper:
     def backend(self) -> Optional[str]: ...
 
 class Map:
+    """An occupancy map; Map(config) is an empty one. Pickles as .occ bytes."""
+
+    def __init__(self, config: Optional[MapConfig] = None) -> None: ...
+    @staticmethod
+    def from_numpy(
+        array: ArrayLike,
+        origin: Vec3,
+        resolution: float,
+        layer: Literal["probability", "logodds"] = "probability",
+        config: Optional[MapConfig] = None,
+    ) -> Map:
+        """The inverse of to_numpy (exact with layer="logodds"); NaN = unknown."""
     @property
     def resolution(self) -> float: ...
     @property
     def dims(self) -> str: ...
     @property
     def config(self) -> MapConfig: ...
-    def save(self, path: PathLike, slice: Optional[float] = None, log_odds: bool = False) -> list[pathlib.Path]:
+    def save(
+        self, path: PathLike, slice: Optional[Union[float, str]] = None, log_odds: bool = False
+    ) -> list[pathlib.Path]:
         """.occ, .bt, .pgm/.yaml, .npy by extension; returns the paths written."""
     def to_numpy(
         self, layer: Literal["probability", "logodds"] = "probability", slice: Optional[float] = None
     ) -> tuple[npt.NDArray[np.float32], tuple[float, float, float], float]:
         """(array, origin, resolution), as the .npy export; NaN = unknown."""
     def occupancy(self, points: ArrayLike, probability: bool = False) -> Union[npt.NDArray, int, float]:
-        """int8 states (UNKNOWN/FREE/OCCUPIED) or probabilities of (N, 3) points."""
+        """int8 states (UNKNOWN/FREE/OCCUPIED) or probabilities of (N, 3) points; bad rows unknown."""
+    def log_odds(self, points: ArrayLike) -> Union[npt.NDArray[np.float64], float]:
+        """Log-odds (nats) at points, NaN where unknown."""
     def query(self, point: Vec3) -> dict:
         """state, probability, cell, center of one point (as `occmap query --json`)."""
-    def cast_ray(self, origin: Vec3, direction: Vec3, max_range: Optional[float] = None) -> Optional[dict]:
-        """First occupied cell along the ray: cell, center, distance, probability; or None."""
+    def cast_ray(
+        self, origin: ArrayLike, direction: ArrayLike, max_range: Optional[float] = None, ignore_unknown: bool = True
+    ) -> Optional[dict]:
+        """One ray: a dict (cell, center, distance, probability) or None. (N, 3) rays: a dict of
+        arrays hit, cell, center, distance, probability."""
     def cells(
         self,
         which: Literal["occupied", "free", "known"] = "occupied",
@@ -145,8 +185,8 @@ class Map:
 def load(path: PathLike) -> Map:
     """Any map format occmap reads (.occ, OctoMap .bt)."""
 
-def compare(a: Map, b: Map) -> dict:
-    """agree, differ, only_a, only_b, agreement, exact (as `occmap compare --json`)."""
+def compare(a: Map, b: Map, exact: bool = False) -> dict:
+    """The dict of `occmap compare --json` (`--exact --json` with exact=True)."""
 
 def map_files(
     paths: Union[PathLike, Sequence[PathLike]],
@@ -160,6 +200,6 @@ def map_files(
     depth_scale: float = 0.001,
     depth_trunc: Optional[float] = None,
     depth_stride: int = 1,
-    up: str = "z",
+    up: Literal["x", "y", "z", "-x", "-y", "-z"] = "z",
 ) -> Map:
     """Exactly what `occmap map PATHS...` does with the same flags."""

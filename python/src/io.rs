@@ -227,7 +227,7 @@ pub fn from_numpy(
             }
             occmap::io::npy::NpyValues::LogOdds => p,
         };
-        if !(l.abs() < 1e6) {
+        if l.is_nan() || l.abs() >= 1e6 {
             return Err(PyValueError::new_err(format!(
                 "array: log-odds must be NaN or finite and under 1e6 nats, got {l}"
             )));

@@ -182,6 +182,19 @@ impl PyMapper {
         })
     }
 
+    /// A warning when a 3D measurement goes into a 2D map, whose cells
+    /// take x and y only.
+    fn warn_if_flat(&self, py: Python<'_>, what: &str) -> PyResult<()> {
+        let dims = self.with(py, |st| st.mapper.as_ref().map(|m| m.config().dims));
+        if dims.or(self.config.dims) == Some(Dims::Two) {
+            let msg = format!(
+                "a {what} into a 2D map: its z is dropped (make the Mapper with MapConfig(dims=\"3d\") for a 3D map)"
+            );
+            py.import("warnings")?.call_method1("warn", (msg,))?;
+        }
+        Ok(())
+    }
+
     fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut State) -> T + Send) -> T {
         py.detach(|| f(&mut lock(&self.state)))
     }
@@ -259,6 +272,7 @@ impl PyMapper {
                 tuple(arr.shape())
             )));
         }
+        self.warn_if_flat(py, "3D point cloud")?;
         let cloud = self.cloud(points3(&arr)?, origin, &pose.unwrap_or(IDENTITY));
         self.insert(py, arr.shape()[0], || cloud)
     }
@@ -355,6 +369,7 @@ impl PyMapper {
                 (z.is_finite() && z > 0.0).then_some(z)
             })
         };
+        self.warn_if_flat(py, "depth image")?;
         let n = points.len();
         let cloud = self.cloud(points, DVec3::ZERO, &pose);
         self.insert(py, n, || cloud)

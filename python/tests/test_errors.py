@@ -238,3 +238,13 @@ def test_messages_speak_python(tmp_path):
     # help() shows the defaults.
     assert "resolution=0.05" in occmap.MapConfig.__text_signature__
     assert "units" not in occmap.MapConfig.__doc__ and "(m, 0.05)" in occmap.MapConfig.__doc__
+
+
+def test_a_cloud_into_a_2d_map_warns():
+    m = occmap.Mapper(occmap.MapConfig(resolution=0.1, dims="2d"))
+    with pytest.warns(UserWarning, match="2D map"):
+        m.insert_pointcloud(np.array([[1.0, 1.0, 1.0]]), (0.0, 0.0, 0.0))
+    laser_first = occmap.Mapper(occmap.MapConfig(resolution=0.1))
+    laser_first.insert_laser_scan(np.ones(10), 0.0, 0.1, (0, 0, 0))
+    with pytest.warns(UserWarning, match="z is dropped"):
+        laser_first.insert_pointcloud(np.array([[1.0, 1.0, 1.0]]), (0.0, 0.0, 0.0))
