@@ -58,7 +58,7 @@ pub fn small(obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<Ve
 /// Any array of numbers as float64 values (a view: index it, it keeps the
 /// layout's strides).
 pub fn floats<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
-    float64(obj, name)?.extract().map_err(Into::into)
+    float64(obj, name)?.extract()
 }
 
 /// A (3,) argument.
