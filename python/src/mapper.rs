@@ -111,6 +111,10 @@ fn insert_into(
     let Some(undo) = undo else {
         return mapper.insert_scan(&scan);
     };
+    if undo.load(Ordering::SeqCst) {
+        // Interrupted while it waited for the lock: nothing to do or undo.
+        return Ok(());
+    }
     let before = (mapper.snapshot()?, stats);
     let result = mapper.insert_scan(&scan);
     if undo.load(Ordering::SeqCst) || result.is_err() {
