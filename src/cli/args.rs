@@ -63,6 +63,9 @@ pub enum Command {
     OneD(OneDArgs),
     /// What a map holds at a world point, or the first occupied cell along a ray.
     Query(super::query::QueryArgs),
+    /// Serve a map to the browser: 3D maps as boxes to orbit, clip and click
+    /// (with `query`'s readout), 2D maps as a zoomable picture.
+    View(super::view::ViewArgs),
 }
 
 /// Flags of `occmap one-d` (see occmap::teaching::one_d for the model). Numbers may be

@@ -28,6 +28,9 @@ pub struct ExportArgs {
 }
 
 pub fn run(a: ExportArgs) -> Result<i32> {
+    if super::view::page::is_html(&a.output) {
+        return super::view::page::export_run(&a.map, &a.output);
+    }
     let m = occmap::io::read_map(&a.map)?;
     let opts = SaveOptions {
         slice_z: a.slice,

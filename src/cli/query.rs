@@ -43,60 +43,77 @@ pub fn run(a: QueryArgs) -> Result<i32> {
     }
 }
 
-fn point(map: &Map, p: [f64; 3], json: bool) -> Result<i32> {
+/// What `--point --json` prints; `occmap view` answers a click with it too.
+pub fn point_json(map: &Map, p: [f64; 3]) -> Result<serde_json::Value> {
     let q = map.query_point(p)?;
-    if json {
-        print_json(&serde_json::json!({
-            "point": p,
-            "state": q.state.name(),
-            "probability": q.probability,
-            "cell": q.cell,
-            "center": q.center,
-        }));
-    } else {
-        let prob = q
-            .probability
-            .map_or("none (unknown)".to_string(), |v| format!("{v:.4}"));
-        println!(
-            "{}: probability {prob}, cell {:?}, centre {}",
-            q.state.name(),
-            q.cell,
-            metres(q.center)
-        );
+    Ok(serde_json::json!({
+        "point": p,
+        "state": q.state.name(),
+        "probability": q.probability,
+        "cell": q.cell,
+        "center": q.center,
+    }))
+}
+
+/// What `--ray --json` prints; `occmap view` asks it where a click's ray
+/// enters a coarse box.
+pub fn ray_json(
+    map: &Map,
+    o: [f64; 3],
+    d: [f64; 3],
+    max_range: Option<f64>,
+) -> Result<serde_json::Value> {
+    let hit = map.cast_ray(o, d, max_range)?;
+    let mut v = serde_json::json!({
+        "origin": o,
+        "direction": d,
+        "max_range": max_range,
+        "hit": hit.is_some(),
+    });
+    if let Some(h) = &hit {
+        v["cell"] = serde_json::json!(h.cell);
+        v["center"] = serde_json::json!(h.center);
+        v["distance"] = h.distance.into();
+        v["probability"] = h.probability.into();
     }
+    Ok(v)
+}
+
+fn point(map: &Map, p: [f64; 3], json: bool) -> Result<i32> {
+    if json {
+        print_json(&point_json(map, p)?);
+        return Ok(0);
+    }
+    let q = map.query_point(p)?;
+    let prob = q
+        .probability
+        .map_or("none (unknown)".to_string(), |v| format!("{v:.4}"));
+    println!(
+        "{}: probability {prob}, cell {:?}, centre {}",
+        q.state.name(),
+        q.cell,
+        metres(q.center)
+    );
     Ok(0)
 }
 
 fn cast(map: &Map, o: [f64; 3], d: [f64; 3], max_range: Option<f64>, json: bool) -> Result<i32> {
-    let hit = map.cast_ray(o, d, max_range)?;
     if json {
-        let mut v = serde_json::json!({
-            "origin": o,
-            "direction": d,
-            "max_range": max_range,
-            "hit": hit.is_some(),
-        });
-        if let Some(h) = &hit {
-            v["cell"] = serde_json::json!(h.cell);
-            v["center"] = serde_json::json!(h.center);
-            v["distance"] = h.distance.into();
-            v["probability"] = h.probability.into();
-        }
-        print_json(&v);
-    } else {
-        match hit {
-            Some(h) => println!(
-                "hit: cell {:?}, centre {}, distance {:.3} m, probability {:.4}",
-                h.cell,
-                metres(h.center),
-                h.distance,
-                h.probability
-            ),
-            None => match max_range {
-                Some(r) => println!("no occupied cell within {r} m"),
-                None => println!("no occupied cell before the edge of the map"),
-            },
-        }
+        print_json(&ray_json(map, o, d, max_range)?);
+        return Ok(0);
+    }
+    match map.cast_ray(o, d, max_range)? {
+        Some(h) => println!(
+            "hit: cell {:?}, centre {}, distance {:.3} m, probability {:.4}",
+            h.cell,
+            metres(h.center),
+            h.distance,
+            h.probability
+        ),
+        None => match max_range {
+            Some(r) => println!("no occupied cell within {r} m"),
+            None => println!("no occupied cell before the edge of the map"),
+        },
     }
     Ok(0)
 }

@@ -29,14 +29,21 @@ pub use atomic::{write_atomic, write_atomic_with};
 /// magic bytes), not by its extension.
 pub fn read_map(path: &Path) -> Result<Map> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if occ::is_occ(&bytes) {
-        return occ::decode_occ(&bytes, path);
+    decode_map(&bytes, path)
+}
+
+/// A map from the bytes of a map file (any format [`read_map`] reads);
+/// `path` names the file in errors. For readers that must know which bytes
+/// they decoded (`occmap view` checksums them to tell versions apart).
+pub fn decode_map(bytes: &[u8], path: &Path) -> Result<Map> {
+    if occ::is_occ(bytes) {
+        return occ::decode_occ(bytes, path);
     }
-    if bt::is_bt(&bytes) {
-        return bt::decode_bt(&bytes, path)?.to_map(path);
+    if bt::is_bt(bytes) {
+        return bt::decode_bt(bytes, path)?.to_map(path);
     }
-    if ot::is_ot(&bytes) {
-        return ot::decode_ot(&bytes, path)?.to_map(path);
+    if ot::is_ot(bytes) {
+        return ot::decode_ot(bytes, path)?.to_map(path);
     }
     Err(Error::input(
         path,
