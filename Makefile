@@ -19,7 +19,7 @@ test-python:
 	cargo build --release
 	rm -rf $(PYENV)
 	python3 -m venv $(PYENV)
-	$(PYENV)/bin/pip install -q maturin numpy pytest
+	$(PYENV)/bin/pip install -q maturin numpy pytest playwright pillow
 	PATH="$(CURDIR)/$(PYENV)/bin:$$PATH" $(PYENV)/bin/pip install -q --no-build-isolation ./python
 	cd target && ../$(PYENV)/bin/python -c "import occmap; print('occmap', occmap.__version__, 'from', occmap.__file__)"
 	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests

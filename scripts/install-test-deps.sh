@@ -3,7 +3,8 @@
 #  - Mesa's software Vulkan driver (lavapipe) and the Vulkan loader, so the GPU
 #    tests run without a GPU;
 #  - OctoMap (library + tools), which the format tests compare against;
-#  - python3 with venv, for the Python package's tests.
+#  - python3 with venv, for the Python package's tests;
+#  - chromium, the browser `occmap view`'s page is tested in.
 # Safe to run again: it installs nothing that is already there.
 set -euo pipefail
 
@@ -20,6 +21,8 @@ command -v g++ >/dev/null || need+=(g++)
 # The Python package's tests (make test-python) run in a fresh venv.
 command -v python3 >/dev/null || need+=(python3)
 python3 -c 'import ensurepip, venv' 2>/dev/null || need+=(python3-venv)
+# `occmap view`'s page is tested in Debian's headless chromium (Playwright drives it).
+command -v chromium >/dev/null || need+=(chromium)
 
 if [ ${#need[@]} -eq 0 ]; then
     exit 0

@@ -11,7 +11,7 @@ use occmap::{fixed, Map};
 use rustc_hash::FxHashMap as HashMap;
 
 /// Levels are added until one has at most this many cells.
-const TOP_CELLS: usize = 20_000;
+const TOP_CELLS: usize = 1_000;
 
 /// No coarser level than this (a cell of 2^20 cells on each edge).
 const MAX_LEVEL: usize = 20;
