@@ -70,10 +70,26 @@ def plane_map(cli, tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def floor_map(cli, tmp_path_factory):
+    """3,000 occupied cells of 0.1 m: a floor 2 m below the sensor."""
+    d = tmp_path_factory.mktemp("viewlod")
+    pts = [(-3 + 0.1 * i + 0.05, -2.5 + 0.1 * j + 0.05, -1.95) for i in range(60) for j in range(50)]
+    ply = d / "floor.ply"
+    ply.write_text(
+        f"ply\nformat ascii 1.0\nelement vertex {len(pts)}\n"
+        "property float x\nproperty float y\nproperty float z\nend_header\n"
+        + "".join(f"{x:.3f} {y:.3f} {z:.3f}\n" for x, y, z in pts)
+    )
+    out = d / "floor.occ"
+    cli("map", ply, "--resolution", "0.1", "-o", out)
+    return out
+
+
 @contextmanager
-def serving(cli_path, map_path):
+def serving(cli_path, map_path, *extra):
     p = subprocess.Popen(
-        [str(cli_path), "view", str(map_path), "--port", "0"],
+        [str(cli_path), "view", str(map_path), "--port", "0", *map(str, extra)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -273,3 +289,27 @@ def test_an_exported_page_works_offline_with_the_same_readout(browser, cli, boxe
     assert got["cell"] == want["cell"] and got["probability"] == want["probability"]
     page.close()
     assert errors == [] and outside == []
+
+
+def test_past_the_budget_a_coarse_level_shows_and_zooming_in_refines_it(browser, exe, cli, floor_map):
+    occupied = json.loads(cli("info", floor_map, "--json").stdout)["occupied_cells"]
+    assert occupied > 2500
+    with serving(exe, floor_map, "--budget", 1000) as url, opened(browser, url) as (page, errors):
+        stats = page.evaluate("__occmap.stats")
+        assert stats["baseLevel"] >= 1 and 0 < stats["boxes"] <= 1000, stats
+        # Close to one corner of the floor: the cells there come at level 0.
+        page.evaluate("__occmap.setCamera({target: [-2.5, -2.0, -1.9], dist: 1.0, pitch: 1.2})")
+        page.wait_for_function("__occmap.stats.detailLevel === 0", timeout=20000)
+        stats = page.evaluate("__occmap.stats")
+        assert stats["boxes"] <= 1000, stats
+        page.evaluate("__occmap.frame()")
+        # A click there reads a level-0 cell, as occmap query does.
+        p = [-2.45, -1.95, -1.95]
+        x, y, _ = page.evaluate("(p) => __occmap.project(p)", p)
+        page.mouse.click(x, y)
+        page.wait_for_function("__occmap.lastReadout !== null")
+        got = page.evaluate("__occmap.lastReadout")
+        want = json.loads(cli("query", floor_map, "--point", ",".join(map(str, got["center"])), "--json").stdout)
+        assert got["cell"] == want["cell"] and got["probability"] == want["probability"]
+        assert abs(got["center"][0] - p[0]) < 0.11 and abs(got["center"][1] - p[1]) < 0.11, got
+    assert errors == []

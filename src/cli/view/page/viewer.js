@@ -639,7 +639,11 @@ Object.assign(hook, {
   setCamera(c) { Object.assign(view.cam, c); view.moved(); },
   set(o) {
     if ("grid" in o) { $("grid").checked = o.grid; $("grid").onchange(); }
-    if ("clip" in o) { view.setClip(0, o.clip[0]); view.setClip(1, o.clip[1]); }
+    // clip: [bottom, top] in metres; null keeps that end where it is.
+    if ("clip" in o) {
+      if (o.clip[0] !== null) view.setClip(0, o.clip[0]);
+      if (o.clip[1] !== null) view.setClip(1, o.clip[1]);
+    }
     if ("slice" in o) view.setSlice(o.slice);
   },
   // Resolves after the next frame is drawn.

@@ -1,0 +1,199 @@
+#!/usr/bin/env python3
+"""`occmap view` in headless chromium (software GL), for pictures and numbers.
+
+  benches/view.py shot MAP OUT.png [--clip-top Z] [--yaw DEG --pitch DEG --dist M]
+      a screenshot of the page (docs/images/ are made with it);
+  benches/view.py bench MAP [MAP ...] [--octovis]
+      per map: time to first frame, boxes drawn, bytes the page received,
+      the tab's JS heap and the browser's memory; with --octovis, whether
+      octovis opens the map's .ot (`occmap export MAP x.ot`), in how long and
+      with how much memory.
+
+Needs Debian's chromium and Playwright (make test-python's venv has both):
+  target/pyenv/bin/python benches/view.py bench map.occ
+"""
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+EXE = Path(os.environ.get("OCCMAP_BIN", ROOT / "target" / "release" / "occmap"))
+ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--no-first-run", "--enable-precise-memory-info"]
+
+
+def serve(map_path, extra=()):
+    p = subprocess.Popen([str(EXE), "view", str(map_path), "--port", "0", *extra],
+                         stdout=subprocess.PIPE, text=True)
+    t = time.monotonic()
+    line = p.stdout.readline()
+    m = re.search(r"http://\S+/", line)
+    if not m:
+        p.kill()
+        sys.exit(f"occmap view printed no URL: {line!r}")
+    return p, m.group(0), time.monotonic() - t
+
+
+def tree_rss_kib(pid):
+    """Resident memory of a process and its descendants (KiB), from /proc."""
+    total, todo = 0, [pid]
+    children = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                children.setdefault(ppid, []).append(int(d.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    while todo:
+        q = todo.pop()
+        try:
+            for line in Path(f"/proc/{q}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1])
+        except OSError:
+            pass
+        todo.extend(children.get(q, []))
+    return total
+
+
+def open_page(pw, url, size):
+    b = pw.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS, headless=True)
+    page = b.new_page(viewport={"width": size[0], "height": size[1]}, bypass_csp=True)
+    errors = []
+    page.on("console", lambda m: m.type == "error" and errors.append(m.text))
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    t = time.monotonic()
+    page.goto(url)
+    page.wait_for_function("window.__occmap && window.__occmap.stats.firstFrameMs !== null",
+                           timeout=600_000)
+    first = time.monotonic() - t
+    return b, page, first, errors
+
+
+def shot(a):
+    from playwright.sync_api import sync_playwright
+    server, url, _ = serve(a.map)
+    try:
+        with sync_playwright() as pw:
+            b, page, _, errors = open_page(pw, url, (1280, 800))
+            cam = {k: v for k, v in (("yaw", a.yaw), ("pitch", a.pitch), ("dist", a.dist)) if v is not None}
+            for k in ("yaw", "pitch"):
+                if k in cam:
+                    cam[k] = cam[k] * 3.141592653589793 / 180
+            if cam:
+                page.evaluate("(c) => __occmap.setCamera(c)", cam)
+            if a.clip_top is not None:
+                page.evaluate("(z) => __occmap.set({clip: [null, z]})", a.clip_top)
+            time.sleep(1.0)  # the detail level, where there is one
+            page.evaluate("__occmap.frame()")
+            page.screenshot(path=a.out)
+            print(f"wrote {a.out}; {page.evaluate('__occmap.stats')}")
+            if errors:
+                sys.exit(f"console errors: {errors}")
+            b.close()
+    finally:
+        server.terminate()
+        server.wait()
+
+
+def octovis(map_path, tmp):
+    """Opens the map's .ot in octovis under a virtual X server; seconds
+    until its window is mapped and the peak RSS, or why it did not open."""
+    if not Path("/usr/bin/octovis").exists():
+        return {"octovis": "not installed (Debian package octovis)"}
+    ot = Path(tmp) / "map.ot"
+    subprocess.run([str(EXE), "export", str(map_path), str(ot)], check=True, capture_output=True)
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    t = time.monotonic()
+    p = subprocess.Popen(["/usr/bin/octovis", str(ot)], env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    peak = 0
+    # octovis prints nothing when it has drawn; wait until its memory stops
+    # growing for 2 s (the tree is built and drawn) or it exits.
+    last_growth = time.monotonic()
+    while p.poll() is None and time.monotonic() - t < 600:
+        rss = tree_rss_kib(p.pid)
+        if rss > peak:
+            peak, last_growth = rss, time.monotonic()
+        if time.monotonic() - last_growth > 2.0:
+            break
+        time.sleep(0.1)
+    took = last_growth - t
+    status = "opened" if p.poll() is None else f"exited {p.returncode}: {p.stderr.read()[-300:]}"
+    p.kill()
+    p.wait()
+    return {"octovis": status, "octovis_s": round(took, 2), "octovis_rss_mib": round(peak / 1024, 1)}
+
+
+def bench(a):
+    from playwright.sync_api import sync_playwright
+    rows = []
+    for m in a.maps:
+        info = json.loads(subprocess.run([str(EXE), "info", m, "--json"], capture_output=True,
+                                         text=True, check=True).stdout)
+        server, url, startup = serve(m)
+        try:
+            with sync_playwright() as pw:
+                b, page, first, errors = open_page(pw, url, (1280, 800))
+                time.sleep(1.5)  # let the detail level arrive
+                page.evaluate("__occmap.frame()")
+                stats = page.evaluate("__occmap.stats")
+                heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize : null")
+                browser_rss = tree_rss_kib(b._impl_obj._browser_process_pid) \
+                    if hasattr(b._impl_obj, "_browser_process_pid") else None
+                b.close()
+        finally:
+            server_rss = tree_rss_kib(server.pid)
+            server.terminate()
+            server.wait()
+        row = {
+            "map": str(m),
+            "occupied": info["occupied_cells"],
+            "server_start_s": round(startup, 2),
+            "first_frame_s": round(first, 2),
+            "boxes": stats["boxes"],
+            "base_level": stats.get("baseLevel"),
+            "detail_level": stats.get("detailLevel"),
+            "bytes": stats["bytes"],
+            "js_heap_mib": round(heap / 2**20, 1) if heap else None,
+            "server_rss_mib": round(server_rss / 1024, 1),
+            "browser_rss_mib": round(browser_rss / 1024, 1) if browser_rss else None,
+            "errors": errors,
+        }
+        if a.octovis:
+            with tempfile.TemporaryDirectory() as tmp:
+                row.update(octovis(m, tmp))
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("shot")
+    s.add_argument("map")
+    s.add_argument("out")
+    s.add_argument("--clip-top", type=float)
+    s.add_argument("--yaw", type=float)
+    s.add_argument("--pitch", type=float)
+    s.add_argument("--dist", type=float)
+    s.set_defaults(f=shot)
+    b = sub.add_parser("bench")
+    b.add_argument("maps", nargs="+")
+    b.add_argument("--octovis", action="store_true")
+    b.set_defaults(f=bench)
+    a = ap.parse_args()
+    a.f(a)
+
+
+if __name__ == "__main__":
+    main()
