@@ -23,6 +23,10 @@ from ._occmap import (
     load,
     map_files,
 )
+from .view import Viewer, view
+
+# m.view(): the same as occmap.view(m) (the browser page of `occmap view`).
+Map.view = view
 
 __all__ = [
     "FREE",
@@ -35,4 +39,6 @@ __all__ = [
     "compare",
     "load",
     "map_files",
+    "view",
+    "Viewer",
 ]

@@ -313,3 +313,27 @@ def test_past_the_budget_a_coarse_level_shows_and_zooming_in_refines_it(browser,
         assert got["cell"] == want["cell"] and got["probability"] == want["probability"]
         assert abs(got["center"][0] - p[0]) < 0.11 and abs(got["center"][1] - p[1]) < 0.11, got
     assert errors == []
+
+
+def test_python_view_serves_the_same_page_and_shows_inline_in_jupyter(browser, exe, boxes_map, monkeypatch):
+    import occmap
+
+    monkeypatch.setenv("OCCMAP_BIN", str(exe))
+    v = occmap.view(boxes_map)
+    try:
+        assert re.fullmatch(r"http://127\.0\.0\.1:\d+/", v.url), v.url
+        assert f'src="{v.url}"' in v._repr_html_() and "<iframe" in v._repr_html_()
+        with opened(browser, v.url) as (page, errors):
+            assert page.evaluate("__occmap.stats.boxes") == len(BOXES)
+        assert errors == []
+        # A Map, saved for the server first; Map.view is occmap.view.
+        m = occmap.load(boxes_map)
+        w = m.view()
+        try:
+            with opened(browser, w.url) as (page, errors):
+                assert page.evaluate("__occmap.stats.boxes") == len(BOXES)
+        finally:
+            w.close()
+    finally:
+        v.close()
+    assert v.process.poll() is not None

@@ -50,7 +50,7 @@ pub enum Command {
     /// Write a map (any format occmap reads) as another format, by the output's
     /// extension: .bt / .ot (OctoMap), .pgm (ROS map_server, with .yaml beside
     /// it), .npy (NumPy, with .npy.json beside it), .ply / .pcd (occupied
-    /// voxel centres), .occ.
+    /// voxel centres), .occ, .html (`occmap view`'s page with the map inside).
     Export(super::export::ExportArgs),
     /// Compare two maps of the same resolution (any formats) cell by cell,
     /// in both directions: by class (occupied / free / unknown), or bit for

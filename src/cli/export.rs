@@ -12,7 +12,8 @@ pub struct ExportArgs {
     /// Map to read (any format occmap reads: .occ, .bt, .ot).
     pub map: PathBuf,
     /// File to write; its extension picks the format: .occ, .bt, .ot,
-    /// .pgm or .yaml (map_server), .npy, .ply or .pcd (voxel centres).
+    /// .pgm or .yaml (map_server), .npy, .ply or .pcd (voxel centres),
+    /// .html (a self-contained page of `occmap view`, for small maps).
     pub output: PathBuf,
     /// One horizontal layer of a 3D map, the one holding height H (m), e.g.
     /// `z=1.2`: for .pgm (required for a 3D map) and .npy (a 2D array).
