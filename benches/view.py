@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -105,33 +106,64 @@ def shot(a):
         server.wait()
 
 
+def descendants(pid):
+    kids = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                kids.setdefault(ppid, []).append(int(d.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    out, todo = [], [pid]
+    while todo:
+        q = todo.pop()
+        out.append(q)
+        todo.extend(kids.get(q, []))
+    return out
+
+
+def rss_of_named(pid, name):
+    """RSS (KiB) of the descendants of pid whose command starts with `name`."""
+    total = 0
+    for q in descendants(pid):
+        try:
+            if not Path(f"/proc/{q}/comm").read_text().strip().startswith(name):
+                continue
+            for line in Path(f"/proc/{q}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1])
+        except OSError:
+            pass
+    return total
+
+
 def octovis(map_path, tmp):
-    """Opens the map's .ot in octovis under a virtual X server; seconds
-    until its window is mapped and the peak RSS, or why it did not open."""
-    if not Path("/usr/bin/octovis").exists():
-        return {"octovis": "not installed (Debian package octovis)"}
+    """Opens the map's .ot in octovis on a virtual X server (xvfb-run);
+    seconds until its memory stops growing (the tree read and drawn) and
+    its peak RSS, or why it did not open."""
+    if not Path("/usr/bin/octovis").exists() or not shutil.which("xvfb-run"):
+        return {"octovis": "not installed (Debian packages octovis, xvfb)"}
     ot = Path(tmp) / "map.ot"
     subprocess.run([str(EXE), "export", str(map_path), str(ot)], check=True, capture_output=True)
-    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
     t = time.monotonic()
-    p = subprocess.Popen(["/usr/bin/octovis", str(ot)], env=env,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    peak = 0
-    # octovis prints nothing when it has drawn; wait until its memory stops
-    # growing for 2 s (the tree is built and drawn) or it exits.
-    last_growth = time.monotonic()
+    p = subprocess.Popen(["xvfb-run", "-a", "/usr/bin/octovis", str(ot)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    peak, last_growth = 0, time.monotonic()
     while p.poll() is None and time.monotonic() - t < 600:
-        rss = tree_rss_kib(p.pid)
+        rss = rss_of_named(p.pid, "octovis")
         if rss > peak:
             peak, last_growth = rss, time.monotonic()
-        if time.monotonic() - last_growth > 2.0:
+        if peak > 0 and time.monotonic() - last_growth > 3.0:
             break
         time.sleep(0.1)
     took = last_growth - t
     status = "opened" if p.poll() is None else f"exited {p.returncode}: {p.stderr.read()[-300:]}"
-    p.kill()
+    os.killpg(p.pid, 15)
     p.wait()
-    return {"octovis": status, "octovis_s": round(took, 2), "octovis_rss_mib": round(peak / 1024, 1)}
+    return {"octovis": status, "octovis_s": round(took, 2), "octovis_rss_mib": round(peak / 1024, 1),
+            "ot_bytes": ot.stat().st_size}
 
 
 def bench(a):
@@ -148,8 +180,8 @@ def bench(a):
                 page.evaluate("__occmap.frame()")
                 stats = page.evaluate("__occmap.stats")
                 heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize : null")
-                browser_rss = tree_rss_kib(b._impl_obj._browser_process_pid) \
-                    if hasattr(b._impl_obj, "_browser_process_pid") else None
+                # Every chromium process (browser, GPU, renderer) under this one.
+                browser_rss = rss_of_named(os.getpid(), "chromium")
                 b.close()
         finally:
             server_rss = tree_rss_kib(server.pid)

@@ -337,3 +337,19 @@ def test_python_view_serves_the_same_page_and_shows_inline_in_jupyter(browser, e
     finally:
         v.close()
     assert v.process.poll() is not None
+
+
+def test_the_page_shows_the_new_version_when_the_map_file_changes(browser, exe, boxes_map, floor_map, tmp_path):
+    import os
+    import shutil
+
+    served = tmp_path / "served.occ"
+    shutil.copy(boxes_map, served)
+    with serving(exe, served) as url, opened(browser, url) as (page, errors):
+        assert page.evaluate("__occmap.stats.boxes") == len(BOXES)
+        beside = tmp_path / "served.occ.new"
+        shutil.copy(floor_map, beside)
+        os.replace(beside, served)
+        page.wait_for_function("__occmap.stats.boxes > 2500", timeout=20000)
+        assert "changed" in page.inner_text("#notice")
+    assert errors == []

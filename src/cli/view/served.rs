@@ -58,6 +58,8 @@ impl Snapshot {
         }
         let map = occmap::io::decode_map(&bytes, path)?;
         let version = format!("{:08x}-{}", crc32fast::hash(&bytes), bytes.len());
+        // Before the pyramid is built, which for a large map needs as much again.
+        drop(bytes);
         let (pyramid, image) = match map.config.dims {
             Dims::Three => (Pyramid::build(&map), None),
             Dims::Two => (Pyramid::default(), Some(picture(&map)?)),

@@ -183,7 +183,8 @@ class View3D {
     this.zRange = info.occupied_z || [lo[2], hi[2]];
     this.clip = [lo[2], hi[2]];
     this.setupSliders();
-    this.resetCamera();
+    if (!this.cam) this.resetCamera(); // a reloaded file keeps the view
+
     const levels = info.levels, budget = info.budget;
     // One level for the whole map within a quarter of the budget, and the
     // rest for finer cells near where the view looks.
