@@ -124,7 +124,7 @@ pub fn clean_path(path: &str) -> bool {
     let ok = |p: &str| {
         p.starts_with('/')
             && !p.contains('\\')
-            && !p[1..].contains("//")
+            && !p.contains("//")
             && !p.split('/').any(|s| s == ".." || s == ".")
     };
     ok(path) && percent_decode(path).is_some_and(|d| ok(&d) && !d.contains('\0'))
