@@ -50,7 +50,7 @@ pub enum Command {
     /// Write a map (any format occmap reads) as another format, by the output's
     /// extension: .bt / .ot (OctoMap), .pgm (ROS map_server, with .yaml beside
     /// it), .npy (NumPy, with .npy.json beside it), .ply / .pcd (occupied
-    /// voxel centres), .occ.
+    /// voxel centres), .occ, .html (`occmap view`'s page with the map inside).
     Export(super::export::ExportArgs),
     /// Compare two maps of the same resolution (any formats) cell by cell,
     /// in both directions: by class (occupied / free / unknown), or bit for
@@ -63,6 +63,9 @@ pub enum Command {
     OneD(OneDArgs),
     /// What a map holds at a world point, or the first occupied cell along a ray.
     Query(super::query::QueryArgs),
+    /// Serve a map to the browser: 3D maps as boxes to orbit, clip and click
+    /// (with `query`'s readout), 2D maps as a zoomable picture.
+    View(super::view::ViewArgs),
 }
 
 /// Flags of `occmap one-d` (see occmap::teaching::one_d for the model). Numbers may be
