@@ -12,14 +12,15 @@ test:
 	$(MAKE) test-python
 
 # The Python package (python/) in a fresh virtual environment: maturin,
-# numpy and pytest from PyPI, the package built and installed from the
+# numpy and pytest (and rosbags and mcap, the independent ROS 2 bag
+# implementation python/tests/test_bags.py checks against) from PyPI, the package built and installed from the
 # clone (reusing target/), then its pytest suite, which compares its maps
 # with the CLI's. pytest's status is the target's (5, no tests, fails too).
 test-python:
 	cargo build --release
 	rm -rf $(PYENV)
 	python3 -m venv $(PYENV)
-	$(PYENV)/bin/pip install -q maturin numpy pytest
+	$(PYENV)/bin/pip install -q maturin numpy pytest rosbags mcap
 	PATH="$(CURDIR)/$(PYENV)/bin:$$PATH" $(PYENV)/bin/pip install -q --no-build-isolation ./python
 	cd target && ../$(PYENV)/bin/python -c "import occmap; print('occmap', occmap.__version__, 'from', occmap.__file__)"
 	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests

@@ -2,7 +2,8 @@
 //! byte and token replacement with awkward values, insertion, deletion,
 //! duplication, splicing) over a kept corpus in `fuzz/corpus/TARGET/`, one
 //! target per reader (CARMEN, `.graph`, the `.graph` text log, `.bt`, PCD,
-//! PLY, depth + pose + intrinsics, scene TOML, `.occ`) and one for the
+//! PLY, depth + pose + intrinsics, scene TOML, `.occ`, ROS 2 bags, one CDR
+//! message) and one for the
 //! command line's flags. Each input is read the way `occmap map` (or
 //! `info` for maps) reads it, and mapped on the CPU: a panic, or an exit
 //! status other than 0, 1 or 2 for the flags, is a crash. A crash is saved
@@ -22,7 +23,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const TARGETS: &[&str] = &[
-    "carmen", "graph", "graphlog", "bt", "pcd", "ply", "depth", "scene", "occ", "flags",
+    "carmen", "graph", "graphlog", "bt", "pcd", "ply", "depth", "scene", "occ", "flags", "bag",
+    "cdr",
 ];
 
 /// Small limits, so that a declared size cannot make the driver allocate
@@ -160,6 +162,26 @@ fn exec(target: &str, input: &[u8], dir: &Path) {
             }
         }
         "flags" => flags(input, dir),
+        // A ROS 2 bag (MCAP or SQLite3, told by its bytes), its one sensor
+        // topic mapped with tf.
+        "bag" => read("mcap", InputFormat::Bag, true),
+        // One CDR message: the first byte picks the type, the rest is the
+        // serialized message.
+        "cdr" => {
+            let types = occmap::io::bag::DECODED_TYPES;
+            if let Some((&pick, data)) = input.split_first() {
+                let ty = types[pick as usize % types.len()];
+                if let Ok(Some(m)) = occmap::io::bag::decode_at_identity(ty, data) {
+                    map_loaded(
+                        input::Loaded {
+                            measurements: vec![m],
+                            ..Default::default()
+                        },
+                        ty != occmap::io::bag::LASER_SCAN,
+                    );
+                }
+            }
+        }
         t => panic!("unknown fuzz target {t}"),
     }
 }

@@ -63,6 +63,9 @@ pub enum Command {
     OneD(OneDArgs),
     /// What a map holds at a world point, or the first occupied cell along a ray.
     Query(super::query::QueryArgs),
+    /// What a ROS 2 bag holds (topics, counts, time range, tf tree), and
+    /// where its sensor messages are placed.
+    Bag(super::bag::BagArgs),
 }
 
 /// Flags of `occmap one-d` (see occmap::teaching::one_d for the model). Numbers may be
@@ -136,6 +139,8 @@ pub struct InputFlags {
     /// Also print what reading found but did not need (padding after PCD data, ...).
     #[arg(long, short)]
     pub verbose: bool,
+    #[command(flatten)]
+    pub bag: super::bag::BagFlags,
 }
 
 #[derive(Args, Debug)]

@@ -28,6 +28,9 @@ pub struct ExportArgs {
 }
 
 pub fn run(a: ExportArgs) -> Result<i32> {
+    if occmap::io::bag::export::is_mcap(&a.output) {
+        return super::bag::export(&a.map, &a.output, a.slice);
+    }
     let m = occmap::io::read_map(&a.map)?;
     let opts = SaveOptions {
         slice_z: a.slice,

@@ -306,6 +306,7 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
         cloud_frame: f.cloud_frame,
         max_cloud_bytes: Some(f.max_cloud_bytes),
         reach: None,
+        bag: f.bag.options(),
     }
 }
 

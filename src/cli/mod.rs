@@ -3,6 +3,7 @@
 //! flags (as clap does for usage errors).
 
 mod args;
+mod bag;
 mod bench;
 mod compare;
 mod export;
@@ -56,6 +57,7 @@ fn run(cli: Cli) -> occmap::Result<i32> {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::OneD(a)) => one_d::run(a),
         Some(Command::Query(a)) => query::run(a),
+        Some(Command::Bag(a)) => bag::run(a),
     }
 }
 

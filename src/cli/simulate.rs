@@ -23,6 +23,9 @@ pub struct SimulateArgs {
 }
 
 pub fn run(a: SimulateArgs) -> Result<i32> {
+    if occmap::io::bag::export::is_mcap(&a.output) {
+        return super::bag::simulate(&a.scene, &a.output);
+    }
     let text = occmap::io::read_text(&a.scene)?;
     if is_3d_scene(&text) {
         return run_3d(&Scene3d::parse(&text, &a.scene)?, &a.output);

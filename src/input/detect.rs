@@ -24,6 +24,8 @@ pub enum InputFormat {
     /// 16-bit depth PNGs with 4x4 pose files and camera intrinsics (a
     /// directory, or one frame's PNG).
     Depth,
+    /// A ROS 2 bag: MCAP, SQLite3 (`.db3`), or a rosbag2 directory.
+    Bag,
 }
 
 const CARMEN_TAGS: &[&str] = &[
@@ -52,6 +54,9 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
     }
     if bytes.is_empty() {
         return Err(Error::input(path, 0, "", "file is empty"));
+    }
+    if crate::io::bag::storage::kind_of_bytes(bytes).is_some() {
+        return Ok(InputFormat::Bag);
     }
     if bytes.starts_with(b"\x89PNG") {
         return Ok(InputFormat::Depth);
@@ -116,6 +121,9 @@ pub(super) fn source_of(path: &Path, opts: &InputOptions) -> Result<Source> {
     if let Some(f) = opts.format {
         return Ok(Source::File(f));
     }
+    if path.is_dir() && crate::io::bag::is_bag(path) {
+        return Ok(Source::File(InputFormat::Bag));
+    }
     if path.is_dir() {
         return Ok(if path.join(crate::io::depth::INTRINSICS_FILE).is_file() {
             Source::File(InputFormat::Depth)
@@ -135,6 +143,7 @@ pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
     let scene_3d = || crate::io::read_text(path).is_ok_and(|t| sim::is_3d_scene(&t));
     match source_of(path, opts) {
         Ok(Source::File(InputFormat::Scene)) if scene_3d() => Dims::Three,
+        Ok(Source::File(InputFormat::Bag)) => crate::io::bag::dims(path, &opts.bag),
         Err(_) | Ok(Source::File(InputFormat::Scene | InputFormat::Carmen)) => Dims::Two,
         Ok(_) => Dims::Three,
     }

@@ -44,6 +44,8 @@ pub struct InputOptions {
     /// [`pose_reach`]. Readers that know lines report a pose past it as a
     /// bad line (skipped under `skip_bad`). None: checked only by the mapper.
     pub reach: Option<f64>,
+    /// ROS 2 bags: topics, fixed frame, pose topic, strictness.
+    pub bag: crate::io::bag::BagOptions,
 }
 
 /// An error about a reading of `path` (from `Runner::rays_of`) as an input

@@ -58,6 +58,9 @@ pub(super) fn read_source(
             clouds(vec![opts.cloud_frame.apply(d.cloud)], sink)?;
         }
         InputFormat::Ply => clouds(vec![opts.cloud_frame.apply(ply::load_ply(path)?)], sink)?,
+        InputFormat::Bag => {
+            report = crate::io::bag::read_bag(path, &opts.bag, opts.depth.trunc, sink)?
+        }
     }
     Ok(report)
 }
@@ -157,6 +160,10 @@ fn cloud_dir(
 /// directory's depth frames or cloud files (one each, from their names), a
 /// scan graph's nodes (from its first word). None for anything else.
 pub fn count_measurements(path: &Path, opts: &InputOptions) -> Option<u64> {
+    // A bag is always streamed; its count is what it says without a read.
+    if opts.format == Some(InputFormat::Bag) || crate::io::bag::is_bag(path) {
+        return Some(crate::io::bag::count(path, &opts.bag));
+    }
     if !path.is_dir() {
         // A scan graph says how many nodes it holds in its first word.
         let head = crate::io::read_prefix(path, 64 * 1024).ok()?;

@@ -1,6 +1,7 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
 mod atomic;
+pub mod bag;
 pub mod bt;
 pub mod carmen;
 pub mod depth;
