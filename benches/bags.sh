@@ -4,9 +4,10 @@
 #     against the same scans from its OctoMap scan graph (`.graph`): wall
 #     time, best of N runs each, and the ratio (target: at most 1.3x);
 #  2. a bag of 2 GB or more (written by the `rosbags` package: many
-#     PointCloud2 messages, 1 MiB each) mapped, its peak RSS from
-#     /usr/bin/time (target: under 300 MB).
-#   benches/bags.sh [RUNS] [BIG_GB]
+#     PointCloud2 messages, 1 MiB each, one point in 20 a return and the
+#     rest NaN, so the run is the reading of the bag more than the mapping)
+#     mapped, its peak RSS from /usr/bin/time (target: under 300 MB).
+#   benches/bags.sh [RUNS] [BIG_GB]   (BIG_GB 0: the first part only)
 # Needs target/release/occmap (cargo build --release) and a Python with
 # rosbags and numpy ($PYTHON, default target/pyenv/bin/python).
 set -euo pipefail
@@ -23,7 +24,7 @@ best() { # best wall seconds of $runs runs of "$@"
     for _ in $(seq "$runs"); do
         local t0 t1
         t0=$(date +%s.%N)
-        "$@" >/dev/null
+        "$@" >/dev/null 2>&1
         t1=$(date +%s.%N)
         b=$(python3 -c "t=$t1-$t0; b='$b'; print(t if not b else min(t, float(b)))")
     done
@@ -40,6 +41,7 @@ echo "building-lidar-10, --backend cpu --resolution 0.1, best of $runs:"
 printf '  from .graph %.2f s, from .mcap %.2f s: %.2fx (bag %s MB)\n' "$g" "$b" \
     "$(python3 -c "print($b/$g)")" "$(($(stat -c %s "$work/b.mcap") / 1000000))"
 
+[ "$big_gb" = 0 ] && exit 0
 "$py" - "$work/big" "$big_gb" <<'PY'
 import sys
 from pathlib import Path
@@ -51,6 +53,7 @@ rng = np.random.default_rng(0)
 n = 87_000  # 12-byte points: ~1 MiB per message
 count = int(gb * 1e9 / (n * 12)) + 1
 pts = tb.random_points(rng, n, scale=3.0)
+pts[np.arange(n) % 20 != 0] = np.nan
 layout = (12, ((0, tb.FLOAT32), (4, tb.FLOAT32), (8, tb.FLOAT32)))
 from rosbags.rosbag2 import StoragePlugin, Writer
 with Writer(out, version=8, storage_plugin=StoragePlugin.MCAP) as w:

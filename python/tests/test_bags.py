@@ -500,3 +500,50 @@ def test_exported_maps_read_back_as_ros_messages(cli, tmp_path):
     want = np.where(pixels == 0, 100, np.where(pixels == 254, 0, -1))
     assert (grid.data.reshape(h, w) == want).all()
     assert grid.info.resolution == np.float32(0.05)
+
+
+def odometry(ns, parent, child, t, q):
+    V, P, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
+    pose = T["geometry_msgs/msg/Pose"](
+        position=P(x=float(t[0]), y=float(t[1]), z=float(t[2])),
+        orientation=Q(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+    )
+    zero = V(x=0.0, y=0.0, z=0.0)
+    return T["nav_msgs/msg/Odometry"](
+        header=header(ns, parent),
+        child_frame_id=child,
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)
+        ),
+    ), pose
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_pose_topics_place_clouds_as_tf_does(cli, exact, tmp_path, storage):
+    rng = np.random.default_rng(9)
+    clouds = [random_points(rng, 200) for _ in POSES]
+    static = ("/tf_static", "tf2_msgs/msg/TFMessage", T0, tf_message([("base_link", "lidar", T0, MOUNT_T, MOUNT_Q)]))
+    via_tf, via_odom, via_pose, pcds = [static], [static], [], []
+    for k, ((t, q), pts) in enumerate(zip(POSES, clouds)):
+        ns = T0 + k * 10**8
+        cloud = ("/points", "sensor_msgs/msg/PointCloud2", ns, cloud2(ns, "lidar", pts, F32_PADDED))
+        odom, pose = odometry(ns, "odom", "base_link", t, q)
+        via_tf += [("/tf", "tf2_msgs/msg/TFMessage", ns, tf_message([("odom", "base_link", ns, t, q)])), cloud]
+        via_odom += [("/odom", "nav_msgs/msg/Odometry", ns, odom), cloud]
+        stamped = T["geometry_msgs/msg/PoseStamped"](header=header(ns, "map"), pose=pose)
+        via_pose += [("/pose", "geometry_msgs/msg/PoseStamped", ns, stamped), cloud]
+        pcds.append(write_pcd(tmp_path / f"c{k}.pcd", as_stored(pts, F32_PADDED), t, q))
+    a = write_bag(tmp_path / "tf", storage, via_tf)
+    b = write_bag(tmp_path / "odom", storage, via_odom)
+    c = write_bag(tmp_path / "pose", storage, via_pose)
+    cli("map", a, "--topic", "/points", *map_args(tmp_path / "tf.occ"))
+    cli("map", b, "--topic", "/points", "--pose-topic", "/odom", *map_args(tmp_path / "odom.occ"))
+    exact(tmp_path / "odom.occ", tmp_path / "tf.occ")
+    # PoseStamped: the pose of the clouds' frame itself, in the topic's frame.
+    cli("map", c, "--topic", "/points", "--pose-topic", "/pose", *map_args(tmp_path / "pose.occ"))
+    cli("map", *pcds, *map_args(tmp_path / "pcd.occ"))
+    exact(tmp_path / "pose.occ", tmp_path / "pcd.occ")
+    # A pose topic of another type is refused.
+    p = cli("map", a, "--topic", "/points", "--pose-topic", "/tf", "-o", tmp_path / "x.occ", check=False)
+    assert p.returncode == 2 and "--pose-topic" in p.stderr, p.stderr

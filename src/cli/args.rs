@@ -31,7 +31,8 @@ pub enum Command {
     Simulate(super::simulate::SimulateArgs),
     /// Build a map from scan sets: CARMEN logs (.log, .clf, .gfs.log, also
     /// .bz2), OctoMap scan graphs (.graph) and scan logs, PCD/PLY clouds,
-    /// depth image directories, or scene files (simulated on the fly).
+    /// depth image directories, ROS 2 bags (.mcap, .db3, rosbag2
+    /// directories; --topic), or scene files (simulated on the fly).
     /// Planar lasers make a 2D map, anything 3D a 3D map.
     Map(super::map::MapArgs),
     /// Render a map (any format occmap reads) to PNG, with its resolution,
@@ -50,7 +51,7 @@ pub enum Command {
     /// Write a map (any format occmap reads) as another format, by the output's
     /// extension: .bt / .ot (OctoMap), .pgm (ROS map_server, with .yaml beside
     /// it), .npy (NumPy, with .npy.json beside it), .ply / .pcd (occupied
-    /// voxel centres), .occ.
+    /// voxel centres), .occ, .mcap (ROS 2: OccupancyGrid, and a 3D map's Octomap).
     Export(super::export::ExportArgs),
     /// Compare two maps of the same resolution (any formats) cell by cell,
     /// in both directions: by class (occupied / free / unknown), or bit for

@@ -17,7 +17,8 @@ pub struct SimulateArgs {
     /// Scene file (TOML; see scenes/README.md).
     pub scene: PathBuf,
     /// Output: a CARMEN log for 2D scenes; for 3D scenes `NAME.graph`
-    /// (OctoMap scan graph) or `DIR/` (one PCD file per scan).
+    /// (OctoMap scan graph) or `DIR/` (one PCD file per scan); any scene as
+    /// `NAME.mcap` (a ROS 2 bag with tf).
     #[arg(short, long)]
     pub output: PathBuf,
 }

@@ -292,6 +292,7 @@ impl Context {
     /// pose topic's frame with a PoseStamped pose topic).
     pub fn default_fixed(&self, frame: &str) -> std::result::Result<String, LookupError> {
         match &self.pose_link {
+            Some(l) if !self.tf.has_frame(&l.parent) => Ok(l.parent.clone()),
             Some(l) => self.tf.root_of(&l.parent),
             None => self.tf.root_of(frame),
         }

@@ -136,8 +136,20 @@ impl TfTree {
         s
     }
 
-    fn has_frame(&self, f: &str) -> bool {
+    /// Whether `f` is a frame of the tree (a child or a parent).
+    pub fn has_frame(&self, f: &str) -> bool {
         self.links.contains_key(f) || self.links.values().any(|l| l.parent == f)
+    }
+
+    /// A frame not in the tree is an error that lists those that are.
+    fn known(&self, f: &str) -> Result<(), LookupError> {
+        if self.has_frame(f) {
+            return Ok(());
+        }
+        Err(LookupError::Tree(format!(
+            "frame `{f}` is not in the tf tree (frames: {})",
+            list(&self.frames())
+        )))
     }
 
     /// `frame`, its parent, its parent's parent, ... to the root.
@@ -162,6 +174,7 @@ impl TfTree {
 
     /// The root of `frame`'s tree.
     pub fn root_of(&self, frame: &str) -> Result<String, LookupError> {
+        self.known(frame)?;
         Ok(self.chain(frame)?.pop().expect("a chain holds its frame"))
     }
 
@@ -174,14 +187,8 @@ impl TfTree {
         if source == target {
             return Ok(Rigid::IDENTITY);
         }
-        for f in [source, target] {
-            if !self.has_frame(f) {
-                return Err(LookupError::Tree(format!(
-                    "frame `{f}` is not in the tf tree (frames: {})",
-                    list(&self.frames())
-                )));
-            }
-        }
+        self.known(source)?;
+        self.known(target)?;
         let up = self.chain(source)?;
         let down = self.chain(target)?;
         let Some(common) = up.iter().find(|f| down.contains(f)).cloned() else {
