@@ -726,6 +726,23 @@ fn seeds_are_valid_inputs() {
                         .map_err(|e| e.to_string())
                 }
                 "flags" => Ok(()),
+                "cdr" => {
+                    let types = occmap::io::bag::DECODED_TYPES;
+                    let (&pick, data) = input.split_first().expect("a cdr seed");
+                    occmap::io::bag::decode_at_identity(types[pick as usize % types.len()], data)
+                        .map(|_| ())
+                }
+                "bag" => {
+                    let p = dir.join("seed.mcap");
+                    std::fs::write(&p, &input).unwrap();
+                    let opts = InputOptions {
+                        format: Some(InputFormat::Bag),
+                        ..Default::default()
+                    };
+                    input::load_input(&p, &opts)
+                        .map(|l| assert!(!l.measurements.is_empty(), "bag/{name}"))
+                        .map_err(|e| e.to_string())
+                }
                 "depth" => {
                     exec("depth", &input, &dir);
                     input::load_input(&dir.join("frames"), &InputOptions::default())
