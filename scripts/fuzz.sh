@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fuzzes occmap's readers and flags on the stable toolchain.
 #   scripts/fuzz.sh TARGET SECONDS [SEED]
-# TARGET: carmen graph graphlog bt pcd ply depth scene occ flags, or all
+# TARGET: carmen graph graphlog bt pcd ply depth scene occ flags bag cdr, or all
 # (SECONDS each). Prints executions and crashes per target and exits 1 if
 # any crashed; a crash is saved to fuzz/corpus/TARGET/crash-HASH, where
 # `cargo test --test fuzz_regressions` replays it from then on.

@@ -99,12 +99,12 @@ fn base_pose(sensor: Rigid, mount: Rigid) -> Rigid {
     sensor.then(mount.inverse())
 }
 
+/// Where a scan source hands each measurement.
+pub type Scans<'a> = &'a mut dyn FnMut(Measurement) -> Result<()>;
+
 /// Writes the 3D scene's (or, with `planar`, the 2D scene's) scans to `out`.
 /// `scans` hands each measurement over in order (it may be called twice).
-pub fn write_scene_bag(
-    out: &Path,
-    scans: &mut dyn FnMut(&mut dyn FnMut(Measurement) -> Result<()>) -> Result<()>,
-) -> Result<Written> {
+pub fn write_scene_bag(out: &Path, scans: &mut dyn FnMut(Scans) -> Result<()>) -> Result<Written> {
     let mut written = Written::default();
     write_mcap(out, &mut |put| {
         written = Written::default();

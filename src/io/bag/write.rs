@@ -125,13 +125,13 @@ impl Outgoing {
     }
 }
 
+/// Where a message source puts each message.
+pub type Put<'a> = &'a mut dyn FnMut(Outgoing) -> Result<()>;
+
 /// Writes the messages `each` hands over to an MCAP bag at `path`
 /// (atomically: the file appears only once the bag is complete). `each`
 /// may be called twice (see [`crate::io::write_atomic_with`]).
-pub fn write_mcap(
-    path: &Path,
-    each: &mut dyn FnMut(&mut dyn FnMut(Outgoing) -> Result<()>) -> Result<()>,
-) -> Result<()> {
+pub fn write_mcap(path: &Path, each: &mut dyn FnMut(Put) -> Result<()>) -> Result<()> {
     let mut failure: Option<Error> = None;
     let r = crate::io::write_atomic_with(path, &mut |w: &mut dyn Write| {
         let io = |e: mcap::McapError| std::io::Error::other(e.to_string());
