@@ -32,6 +32,9 @@ pub fn run(a: ExportArgs) -> Result<i32> {
     if super::view::page::is_html(&a.output) {
         return super::view::page::export_run(&a.map, &a.output);
     }
+    if occmap::io::bag::export::is_mcap(&a.output) {
+        return super::bag::export(&a.map, &a.output, a.slice);
+    }
     let m = occmap::io::read_map(&a.map)?;
     let opts = SaveOptions {
         slice_z: a.slice,

@@ -17,12 +17,16 @@ pub struct SimulateArgs {
     /// Scene file (TOML; see scenes/README.md).
     pub scene: PathBuf,
     /// Output: a CARMEN log for 2D scenes; for 3D scenes `NAME.graph`
-    /// (OctoMap scan graph) or `DIR/` (one PCD file per scan).
+    /// (OctoMap scan graph) or `DIR/` (one PCD file per scan); any scene as
+    /// `NAME.mcap` (a ROS 2 bag with tf).
     #[arg(short, long)]
     pub output: PathBuf,
 }
 
 pub fn run(a: SimulateArgs) -> Result<i32> {
+    if occmap::io::bag::export::is_mcap(&a.output) {
+        return super::bag::simulate(&a.scene, &a.output);
+    }
     let text = occmap::io::read_text(&a.scene)?;
     if is_3d_scene(&text) {
         return run_3d(&Scene3d::parse(&text, &a.scene)?, &a.output);
