@@ -56,3 +56,43 @@ pub fn counted(pb: &ProgressBar, n: u64) {
     pb.set_message("measuring the rate");
     pb.reset_eta();
 }
+
+/// A bar for a write of `total` steps that appears only once the write has
+/// taken a second, so short writes print nothing.
+pub struct Delayed {
+    bar: ProgressBar,
+    start: std::time::Instant,
+    shown: bool,
+}
+
+impl Delayed {
+    /// A hidden bar for writing `total` steps of `what`.
+    pub fn new(total: u64, what: &str) -> Self {
+        let bar = ProgressBar::hidden();
+        bar.set_length(total);
+        set_template(&bar, "writing {msg} [{bar:30}] {percent}%, ETA {eta}");
+        bar.set_message(what.to_string());
+        Delayed {
+            bar,
+            start: std::time::Instant::now(),
+            shown: false,
+        }
+    }
+
+    /// One more step done.
+    pub fn inc(&mut self) {
+        self.bar.inc(1);
+        if !self.shown && self.start.elapsed() > Duration::from_secs(1) {
+            self.shown = true;
+            if enabled() {
+                self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            }
+        }
+    }
+}
+
+impl Drop for Delayed {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}

@@ -29,11 +29,12 @@
 //! bounds (occupied = `l_max`, free = `l_min`), as OctoMap's reader does.
 
 use super::header::HeaderLines;
+use super::octree::{Children, Node, Tree, TreeFormat};
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
 use crate::limits::Limit;
 use crate::map::{CellState, Map};
-use std::collections::HashMap;
+use std::io::Write;
 use std::path::Path;
 
 /// The first line of every `.bt` file.
@@ -433,99 +434,83 @@ const FREE_CODE: u8 = 1;
 const OCC_CODE: u8 = 2;
 const INNER_CODE: u8 = 3;
 
-/// Encodes a map as OctoMap would write it after `toMaxLikelihood()` and
-/// `prune()`: every known cell becomes an occupied or free leaf at depth 16,
-/// and eight equal leaf siblings merge into their parent, level by level.
-/// A 2D map becomes a one-cell-thick tree at z in [0, res).
-pub fn encode_bt(map: &Map) -> Result<Vec<u8>> {
-    // codes[d]: for each node at depth d (key prefix at that depth), the codes
-    // of its 8 children (at depth d + 1).
-    let depth = TREE_DEPTH as usize;
-    let mut codes: Vec<HashMap<[u32; 3], [u8; 8]>> = vec![HashMap::new(); depth];
-    for (c, v) in map.known_cells() {
-        let mut key = [0u32; 3];
-        for a in 0..3 {
-            let k = c[a] as i64 + KEY_OFFSET as i64;
-            if !(0..(1i64 << TREE_DEPTH)).contains(&k) {
-                return Err(Error::Invalid {
-                    what: "map for .bt",
-                    reason: format!(
-                        "cell {c:?} lies outside OctoMap's key range (cells -32768..32767 per axis, \
-                         ±{:.1} m at {} m)",
-                        KEY_OFFSET as f64 * map.config.resolution,
-                        map.config.resolution
-                    ),
-                });
-            }
-            key[a] = k as u32;
-        }
-        let code = match map.state_of_value(v) {
+/// `.bt` nodes: a leaf is occupied or free, and an inner node's record is the
+/// two-bit codes of its eight children.
+struct BtFormat<'a>(&'a Map);
+
+impl TreeFormat for BtFormat<'_> {
+    type Leaf = u8;
+    const INNER_LEN: usize = 2;
+
+    fn leaf(&self, value: i32) -> u8 {
+        match self.0.state_of_value(value) {
             CellState::Occupied => OCC_CODE,
             _ => FREE_CODE,
-        };
-        let parent = key.map(|k| k >> 1);
-        let i = child_index(key);
-        codes[depth - 1].entry(parent).or_insert([UNKNOWN_CODE; 8])[i] = code;
-    }
-    // Prune bottom-up: a node whose 8 children are equal leaves becomes a
-    // leaf in its parent; otherwise it is an inner node there.
-    for d in (1..depth).rev() {
-        let level = std::mem::take(&mut codes[d]);
-        let mut kept = HashMap::with_capacity(level.len());
-        for (node, ch) in level {
-            let c0 = ch[0];
-            let merged = (c0 == OCC_CODE || c0 == FREE_CODE) && ch.iter().all(|&c| c == c0);
-            let parent = node.map(|k| k >> 1);
-            codes[d - 1].entry(parent).or_insert([UNKNOWN_CODE; 8])[child_index(node)] =
-                if merged { c0 } else { INNER_CODE };
-            if !merged {
-                kept.insert(node, ch);
-            }
-        }
-        codes[d] = kept;
-    }
-    let mut data = Vec::new();
-    let mut nodes = 0u64;
-    if let Some(root) = codes[0].get(&[0, 0, 0]) {
-        nodes = 1;
-        // Depth-first, children in order, as writeBinaryNode recurses.
-        let mut stack = vec![(0usize, [0u32; 3], *root)];
-        while let Some((d, key, ch)) = stack.pop() {
-            let mut bytes = [0u8; 2];
-            for (i, &c) in ch.iter().enumerate() {
-                bytes[i / 4] |= c << (2 * (i % 4));
-                nodes += (c != UNKNOWN_CODE) as u64;
-            }
-            data.extend_from_slice(&bytes);
-            for i in (0..8u32).rev() {
-                if ch[i as usize] == INNER_CODE {
-                    let child = [
-                        (key[0] << 1) | (i & 1),
-                        (key[1] << 1) | ((i >> 1) & 1),
-                        (key[2] << 1) | ((i >> 2) & 1),
-                    ];
-                    stack.push((d + 1, child, codes[d + 1][&child]));
-                }
-            }
         }
     }
-    let mut out = format!(
+
+    fn inner(&self, _: &Children<u8>) -> u8 {
+        INNER_CODE
+    }
+
+    fn write_inner(
+        &self,
+        _: u8,
+        children: &Children<u8>,
+        out: &mut dyn Write,
+    ) -> std::io::Result<()> {
+        let mut bytes = [0u8; 2];
+        for (i, c) in children.iter().enumerate() {
+            let code = match c {
+                None => UNKNOWN_CODE,
+                Some(Node::Leaf(code)) => *code,
+                Some(Node::Inner(_)) => INNER_CODE,
+            };
+            bytes[i / 4] |= code << (2 * (i % 4));
+        }
+        out.write_all(&bytes)
+    }
+
+    fn write_leaf(&self, _: u8, _: &mut dyn Write) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The tree OctoMap would write after `toMaxLikelihood()` and `prune()`:
+/// every known cell an occupied or free leaf at depth 16, and eight equal
+/// leaf siblings merged into their parent, level by level. A 2D map becomes
+/// a one-cell-thick tree at z in [0, res).
+fn bt_tree(map: &Map) -> Result<Tree<'_, BtFormat<'_>>> {
+    Tree::new(map, BtFormat(map), "map for .bt")
+}
+
+fn bt_header(map: &Map, nodes: u64) -> String {
+    format!(
         "{FILE_HEADER}\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n\
          # written by occmap {}\nid OcTree\nsize {nodes}\nres {}\ndata\n",
         env!("CARGO_PKG_VERSION"),
         map.config.resolution
     )
-    .into_bytes();
-    out.extend_from_slice(&data);
+}
+
+/// Encodes a map as a `.bt` file's bytes (see [`write_bt`]).
+pub fn encode_bt(map: &Map) -> Result<Vec<u8>> {
+    let tree = bt_tree(map)?;
+    let mut out = bt_header(map, tree.nodes()).into_bytes();
+    tree.write(&mut out).expect("writing to a Vec cannot fail");
     Ok(out)
 }
 
-/// The index of a node among its siblings: the low bit of each axis' key.
-fn child_index(key: [u32; 3]) -> usize {
-    ((key[0] & 1) | ((key[1] & 1) << 1) | ((key[2] & 1) << 2)) as usize
-}
-
 /// Writes `map` as an OctoMap `.bt`, atomically.
+/// The tree is streamed to the file as it is walked, so memory stays the
+/// map's.
 pub fn write_bt(map: &Map, path: &Path) -> Result<()> {
-    super::write_atomic(path, &encode_bt(map)?)
+    let tree = bt_tree(map)?;
+    let header = bt_header(map, tree.nodes());
+    super::write_atomic_with(path, &mut |w| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, w);
+        w.write_all(header.as_bytes())?;
+        tree.write(&mut w)?;
+        w.flush()
+    })
 }

@@ -8,6 +8,7 @@ pub mod graph;
 pub(crate) mod header;
 pub mod npy;
 pub mod occ;
+mod octree;
 pub mod ot;
 pub mod pcd;
 pub mod pcd_write;

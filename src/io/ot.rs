@@ -20,11 +20,12 @@
 //! keys are occmap cells plus 32768, as in `.bt`. An inner node's value is
 //! the largest of its children's (OctoMap's `updateOccupancyChildren`).
 
-use super::bt::{decode_header, fill_leaf, Leaf, KEY_OFFSET, MAX_EXPANDED_CELLS, TREE_DEPTH};
+use super::bt::{decode_header, fill_leaf, Leaf, MAX_EXPANDED_CELLS, TREE_DEPTH};
+use super::octree::{Children, Node, Tree, TreeFormat};
 use crate::error::{Error, Result};
 use crate::fixed;
 use crate::map::Map;
-use std::collections::HashMap;
+use std::io::Write;
 use std::path::Path;
 
 /// The first line of every `.ot` file.
@@ -210,124 +211,82 @@ pub fn read_ot_map(path: &Path) -> Result<Map> {
     read_ot(path)?.to_map(path)
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Node {
-    Leaf(f32),
-    Inner(f32),
+/// `.ot` nodes: each node's record is its value (log-odds in nats) and a
+/// mask of the children that follow; an inner node holds the largest of its
+/// children's values (OctoMap's `updateOccupancyChildren`).
+struct OtFormat;
+
+impl TreeFormat for OtFormat {
+    type Leaf = f32;
+    const INNER_LEN: usize = 5;
+
+    fn leaf(&self, value: i32) -> f32 {
+        fixed::to_nats(value) as f32
+    }
+
+    fn inner(&self, children: &Children<f32>) -> f32 {
+        children
+            .iter()
+            .flatten()
+            .map(|n| match n {
+                Node::Leaf(v) | Node::Inner(v) => *v,
+            })
+            .fold(f32::NEG_INFINITY, f32::max)
+    }
+
+    fn write_inner(
+        &self,
+        own: f32,
+        children: &Children<f32>,
+        out: &mut dyn Write,
+    ) -> std::io::Result<()> {
+        let mask = (0..8)
+            .filter(|&i| children[i].is_some())
+            .fold(0u8, |m, i| m | 1 << i);
+        out.write_all(&own.to_le_bytes())?;
+        out.write_all(&[mask])
+    }
+
+    fn write_leaf(&self, value: f32, out: &mut dyn Write) -> std::io::Result<()> {
+        out.write_all(&value.to_le_bytes())?;
+        out.write_all(&[0])
+    }
 }
 
-impl Node {
-    fn value(self) -> f32 {
-        match self {
-            Node::Leaf(v) | Node::Inner(v) => v,
-        }
-    }
+/// The tree OctoMap writes for a pruned `OcTree`: every known cell a leaf at
+/// depth 16 with its log-odds, eight leaf siblings of equal value merged into
+/// their parent (`prune()`). A 2D map is a one-cell-thick tree.
+fn ot_tree(map: &Map) -> Result<Tree<'_, OtFormat>> {
+    Tree::new(map, OtFormat, "map for .ot")
 }
 
-/// Encodes a map as OctoMap writes a pruned `OcTree`: every known cell is a
-/// leaf at depth 16 with its log-odds; eight leaf siblings of equal value
-/// merge into their parent (`prune()`), and an inner node holds the largest
-/// of its children's values. A 2D map is a one-cell-thick tree.
-pub fn encode_ot(map: &Map) -> Result<Vec<u8>> {
-    let depth = TREE_DEPTH as usize;
-    let mut level: HashMap<[u32; 3], Node> = HashMap::new();
-    for (c, v) in map.known_cells() {
-        let mut key = [0u32; 3];
-        for a in 0..3 {
-            let k = c[a] as i64 + KEY_OFFSET as i64;
-            if !(0..(1i64 << TREE_DEPTH)).contains(&k) {
-                return Err(Error::Invalid {
-                    what: "map for .ot",
-                    reason: format!(
-                        "cell {c:?} lies outside OctoMap's key range (cells -32768..32767 per axis)"
-                    ),
-                });
-            }
-            key[a] = k as u32;
-        }
-        level.insert(key, Node::Leaf(fixed::to_nats(v) as f32));
-    }
-    // children[d]: the children of each inner node at depth d.
-    let mut children: Vec<HashMap<[u32; 3], [Option<Node>; 8]>> = vec![HashMap::new(); depth];
-    for d in (0..depth).rev() {
-        let mut parents: HashMap<[u32; 3], [Option<Node>; 8]> = HashMap::new();
-        for (key, node) in level {
-            parents.entry(key.map(|k| k >> 1)).or_insert([None; 8])[child_index(key)] = Some(node);
-        }
-        level = HashMap::with_capacity(parents.len());
-        for (key, ch) in parents {
-            let first = ch[0];
-            let collapsible =
-                matches!(first, Some(Node::Leaf(_))) && ch.iter().all(|c| *c == first);
-            let node = if collapsible {
-                first.unwrap()
-            } else {
-                let max = ch
-                    .iter()
-                    .flatten()
-                    .map(|n| n.value())
-                    .fold(f32::NEG_INFINITY, f32::max);
-                children[d].insert(key, ch);
-                Node::Inner(max)
-            };
-            level.insert(key, node);
-        }
-    }
-    let mut data = Vec::new();
-    let mut nodes = 0u64;
-    if let Some(root) = level.get(&[0, 0, 0]) {
-        write_node(&children, 0, [0, 0, 0], *root, &mut data, &mut nodes);
-    }
-    let mut out = format!(
+fn ot_header(map: &Map, nodes: u64) -> String {
+    format!(
         "{FILE_HEADER}\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n\
          # written by occmap {}\nid OcTree\nsize {nodes}\nres {}\ndata\n",
         env!("CARGO_PKG_VERSION"),
         map.config.resolution
     )
-    .into_bytes();
-    out.extend_from_slice(&data);
+}
+
+/// Encodes a map as an `.ot` file's bytes (see [`write_ot`]).
+pub fn encode_ot(map: &Map) -> Result<Vec<u8>> {
+    let tree = ot_tree(map)?;
+    let mut out = ot_header(map, tree.nodes()).into_bytes();
+    tree.write(&mut out).expect("writing to a Vec cannot fail");
     Ok(out)
 }
 
-/// A node and (for an inner node) its subtree, as `writeNodesRecurs` does.
-fn write_node(
-    children: &[HashMap<[u32; 3], [Option<Node>; 8]>],
-    depth: usize,
-    key: [u32; 3],
-    node: Node,
-    out: &mut Vec<u8>,
-    nodes: &mut u64,
-) {
-    *nodes += 1;
-    out.extend_from_slice(&node.value().to_le_bytes());
-    let Node::Inner(_) = node else {
-        out.push(0);
-        return;
-    };
-    let ch = &children[depth][&key];
-    let mask = (0..8)
-        .filter(|&i| ch[i].is_some())
-        .fold(0u8, |m, i| m | 1 << i);
-    out.push(mask);
-    for (i, c) in ch.iter().enumerate() {
-        if let Some(c) = c {
-            let i = i as u32;
-            let child = [
-                (key[0] << 1) | (i & 1),
-                (key[1] << 1) | ((i >> 1) & 1),
-                (key[2] << 1) | ((i >> 2) & 1),
-            ];
-            write_node(children, depth + 1, child, *c, out, nodes);
-        }
-    }
-}
-
-/// The index of a node among its siblings: the low bit of each axis' key.
-fn child_index(key: [u32; 3]) -> usize {
-    ((key[0] & 1) | ((key[1] & 1) << 1) | ((key[2] & 1) << 2)) as usize
-}
-
 /// Writes `map` as an OctoMap `.ot`, atomically.
+/// The tree is streamed to the file as it is walked, so memory stays the
+/// map's.
 pub fn write_ot(map: &Map, path: &Path) -> Result<()> {
-    super::write_atomic(path, &encode_ot(map)?)
+    let tree = ot_tree(map)?;
+    let header = ot_header(map, tree.nodes());
+    super::write_atomic_with(path, &mut |w| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, w);
+        w.write_all(header.as_bytes())?;
+        tree.write(&mut w)?;
+        w.flush()
+    })
 }

@@ -1,0 +1,337 @@
+//! Writing OctoMap trees (`.bt`, `.ot`) straight from the brick map.
+//!
+//! OctoMap writes a pruned tree depth first, children in the order
+//! `i = x | y << 1 | z << 2`: the Morton order of the keys. A brick is an
+//! aligned block of cells, so it lies inside one aligned cube of the tree (a
+//! subtree at depth `16 - log2(largest brick edge)`). Sorting the bricks by
+//! their cube's Morton code puts every subtree's bricks in one run, and the
+//! tree can be walked from the sorted bricks with no per-cell table: memory is
+//! the map's plus one entry per brick, and each cell is read a few times.
+//!
+//! Two passes: the first counts the nodes (the header's `size` comes before
+//! the data), the second streams the nodes out. A node's children are
+//! summarised before it is written, since its record names them.
+
+use super::bt::{KEY_OFFSET, TREE_DEPTH};
+use crate::error::{Error, Result};
+use crate::fixed::UNKNOWN;
+use crate::key::CellKey;
+use crate::map::Map;
+use crate::progress::Delayed;
+use std::io::Write;
+
+/// What a tree file stores per node; `.bt` and `.ot` differ only here.
+pub(crate) trait TreeFormat {
+    /// A leaf's content: eight sibling leaves that are equal merge into one.
+    type Leaf: Copy + PartialEq;
+    /// Bytes in an inner node's record.
+    const INNER_LEN: usize;
+    /// The leaf of a known cell with raw log-odds `value`.
+    fn leaf(&self, value: i32) -> Self::Leaf;
+    /// What an inner node carries, from its children.
+    fn inner(&self, children: &Children<Self::Leaf>) -> Self::Leaf;
+    /// The record of an inner node, before its children's.
+    fn write_inner(
+        &self,
+        own: Self::Leaf,
+        children: &Children<Self::Leaf>,
+        out: &mut dyn Write,
+    ) -> std::io::Result<()>;
+    /// The record of a leaf (none in `.bt`, where the parent's record holds it).
+    fn write_leaf(&self, leaf: Self::Leaf, out: &mut dyn Write) -> std::io::Result<()>;
+}
+
+/// A node of the pruned tree.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Node<L> {
+    /// No children: covers its whole cube with one value.
+    Leaf(L),
+    /// Has children; carries what the format keeps for inner nodes.
+    Inner(L),
+}
+
+/// The eight children of a node (`None`: nothing known there).
+pub(crate) type Children<L> = [Option<Node<L>>; 8];
+
+/// A subtree's root and how many nodes the subtree holds.
+type Summary<L> = (Option<Node<L>>, u64);
+
+/// One brick inside its cube: its slot and the key of its min corner
+/// relative to the cube's.
+#[derive(Clone, Copy)]
+struct Placed {
+    morton: u64,
+    slot: u32,
+    local: [u32; 3],
+}
+
+/// The bricks of one cube (a run of `placed`) and the cube's summary.
+struct Cube<L> {
+    morton: u64,
+    start: usize,
+    end: usize,
+    summary: Summary<L>,
+}
+
+/// A map laid out as an OctoMap tree, ready to count and write.
+pub(crate) struct Tree<'a, F: TreeFormat> {
+    map: &'a Map,
+    format: F,
+    /// Depth of the cubes in the tree.
+    cube_depth: u32,
+    placed: Vec<Placed>,
+    cubes: Vec<Cube<F::Leaf>>,
+    root: Summary<F::Leaf>,
+}
+
+impl<'a, F: TreeFormat> Tree<'a, F> {
+    /// Lays out `map`; `what` names the file kind in the error for a known
+    /// cell outside OctoMap's key range.
+    pub(crate) fn new(map: &'a Map, format: F, what: &'static str) -> Result<Self> {
+        let shape = map.shape;
+        let cube_log2 = *shape.log2.iter().max().unwrap_or(&0);
+        let cube_depth = TREE_DEPTH - cube_log2;
+        let key_range = 0..(1i64 << TREE_DEPTH);
+        let mut placed = Vec::with_capacity(map.index().len());
+        for (slot, (brick, cells)) in map.bricks().enumerate() {
+            let min = [0, 1, 2].map(|a| ((brick[a] as i64) << shape.log2[a]) + KEY_OFFSET as i64);
+            // Brick edges divide 2^15, so a brick is wholly inside the key
+            // range or wholly outside it.
+            if !min.iter().all(|k| key_range.contains(k)) {
+                if let Some(i) = cells.iter().position(|&v| v != UNKNOWN) {
+                    return Err(out_of_range(map, shape.cell_at(brick, i), what));
+                }
+                continue;
+            }
+            let cube = min.map(|k| (k as u64) >> cube_log2);
+            placed.push(Placed {
+                morton: morton(cube),
+                slot: slot as u32,
+                local: min.map(|k| (k as u64 & ((1 << cube_log2) - 1)) as u32),
+            });
+        }
+        placed.sort_unstable_by_key(|p| p.morton);
+        let mut tree = Tree {
+            map,
+            format,
+            cube_depth,
+            placed,
+            cubes: Vec::new(),
+            root: (None, 0),
+        };
+        let mut scratch = Vec::new();
+        let mut start = 0;
+        while start < tree.placed.len() {
+            let m = tree.placed[start].morton;
+            let end = start + tree.placed[start..].partition_point(|p| p.morton == m);
+            let mut cube = Cube {
+                morton: m,
+                start,
+                end,
+                summary: (None, 0),
+            };
+            scratch.clear();
+            cube.summary = tree.emit_local(&cube, cube_depth, [0; 3], &mut scratch);
+            tree.cubes.push(cube);
+            start = end;
+        }
+        tree.root = tree.summarise_upper(0, tree.cubes.len(), 0);
+        Ok(tree)
+    }
+
+    /// Nodes in the pruned tree: the root, inner nodes and leaves.
+    pub(crate) fn nodes(&self) -> u64 {
+        self.root.1
+    }
+
+    /// The tree's nodes, depth first (the file's `data` section).
+    /// Past a second, a bar counts the cubes written.
+    pub(crate) fn write(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        let mut bar = Delayed::new(self.cubes.len() as u64, "the tree");
+        match self.root.0 {
+            None => Ok(()),
+            Some(Node::Leaf(l)) => self.format.write_leaf(l, out),
+            Some(Node::Inner(_)) => {
+                self.write_upper(0, self.cubes.len(), 0, out, &mut Vec::new(), &mut bar)
+            }
+        }
+    }
+
+    /// Index (0..8) of the child at `depth + 1` (of a node at `depth`
+    /// above the cubes) holding the cube with Morton code `m`.
+    fn child_of(&self, m: u64, depth: u32) -> usize {
+        (m >> (3 * (self.cube_depth - 1 - depth)) & 7) as usize
+    }
+
+    /// The runs of cubes `lo..hi` (a node at `depth` above the cubes) that
+    /// fall in each of its children: the cubes are in Morton order, so each
+    /// child's run follows the one before.
+    fn split(&self, lo: usize, hi: usize, depth: u32) -> [(usize, usize); 8] {
+        let mut at = lo;
+        std::array::from_fn(|i| {
+            let start = at;
+            at += self.cubes[at..hi].partition_point(|c| self.child_of(c.morton, depth) <= i);
+            (start, at)
+        })
+    }
+
+    fn summarise_upper(&self, lo: usize, hi: usize, depth: u32) -> Summary<F::Leaf> {
+        if lo == hi {
+            return (None, 0);
+        }
+        if depth == self.cube_depth {
+            return self.cubes[lo].summary;
+        }
+        let runs = self.split(lo, hi, depth);
+        self.merge(runs.map(|(a, b)| self.summarise_upper(a, b, depth + 1)))
+    }
+
+    /// Writes the inner node at `depth` over cubes `lo..hi` and its subtree;
+    /// `scratch` holds one cube's records at a time.
+    fn write_upper(
+        &self,
+        lo: usize,
+        hi: usize,
+        depth: u32,
+        out: &mut dyn Write,
+        scratch: &mut Vec<u8>,
+        bar: &mut Delayed,
+    ) -> std::io::Result<()> {
+        if depth == self.cube_depth {
+            bar.inc();
+            scratch.clear();
+            self.emit_local(&self.cubes[lo], depth, [0; 3], scratch);
+            return out.write_all(scratch);
+        }
+        let runs = self.split(lo, hi, depth);
+        let children = runs.map(|(a, b)| self.summarise_upper(a, b, depth + 1).0);
+        self.format
+            .write_inner(self.format.inner(&children), &children, out)?;
+        for (&(a, b), child) in runs.iter().zip(children) {
+            match child {
+                None => {}
+                Some(Node::Leaf(l)) => self.format.write_leaf(l, out)?,
+                Some(Node::Inner(_)) => self.write_upper(a, b, depth + 1, out, scratch, bar)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// The child of a node inside a cube: its min corner relative to the cube.
+    fn local_child(&self, depth: u32, origin: [u32; 3], i: usize) -> [u32; 3] {
+        let half = 1u32 << (TREE_DEPTH - depth - 1);
+        [0, 1, 2].map(|a| origin[a] + ((i as u32 >> a) & 1) * half)
+    }
+
+    /// Appends the records of the subtree at `depth` with min corner
+    /// `origin` (cube-relative) to `out`, and returns its summary. A node's
+    /// record is reserved before its children's and filled in after them;
+    /// when the children merge into a leaf, what they wrote is taken back.
+    fn emit_local(
+        &self,
+        cube: &Cube<F::Leaf>,
+        depth: u32,
+        origin: [u32; 3],
+        out: &mut Vec<u8>,
+    ) -> Summary<F::Leaf> {
+        if depth == TREE_DEPTH {
+            let Some(v) = self.cell(cube, origin) else {
+                return (None, 0);
+            };
+            let leaf = self.format.leaf(v);
+            self.format.write_leaf(leaf, out).expect("writing to a Vec");
+            return (Some(Node::Leaf(leaf)), 1);
+        }
+        if !self.touches(cube, depth, origin) {
+            return (None, 0);
+        }
+        let at = out.len();
+        out.resize(at + F::INNER_LEN, 0);
+        let children: [Summary<F::Leaf>; 8] = std::array::from_fn(|i| {
+            self.emit_local(cube, depth + 1, self.local_child(depth, origin, i), out)
+        });
+        let roots = children.map(|c| c.0);
+        let merged = self.merge(children);
+        match merged.0 {
+            None => out.truncate(at),
+            Some(Node::Leaf(l)) => {
+                out.truncate(at);
+                self.format.write_leaf(l, out).expect("writing to a Vec");
+            }
+            Some(Node::Inner(own)) => {
+                let mut record = &mut out[at..at + F::INNER_LEN];
+                self.format
+                    .write_inner(own, &roots, &mut record)
+                    .expect("the record's length is INNER_LEN");
+            }
+        }
+        merged
+    }
+
+    /// Eight children's summaries into their parent's: a leaf when all eight
+    /// are equal leaves (OctoMap's `prune`), otherwise an inner node.
+    fn merge(&self, children: [Summary<F::Leaf>; 8]) -> Summary<F::Leaf> {
+        let nodes: u64 = children.iter().map(|c| c.1).sum();
+        if nodes == 0 {
+            return (None, 0);
+        }
+        let roots = children.map(|c| c.0);
+        if let Some(Node::Leaf(first)) = roots[0] {
+            if roots.iter().all(|c| *c == Some(Node::Leaf(first))) {
+                return (Some(Node::Leaf(first)), 1);
+            }
+        }
+        (Some(Node::Inner(self.format.inner(&roots))), nodes + 1)
+    }
+
+    /// True when some brick of `cube` overlaps the node at `depth` with min
+    /// corner `origin` (cube-relative).
+    fn touches(&self, cube: &Cube<F::Leaf>, depth: u32, origin: [u32; 3]) -> bool {
+        let edge = 1u32 << (TREE_DEPTH - depth);
+        let log2 = self.map.shape.log2;
+        self.placed[cube.start..cube.end].iter().any(|p| {
+            (0..3).all(|a| p.local[a] < origin[a] + edge && origin[a] < p.local[a] + (1 << log2[a]))
+        })
+    }
+
+    /// The raw value of the known cell at `local` in `cube`, if any.
+    fn cell(&self, cube: &Cube<F::Leaf>, local: [u32; 3]) -> Option<i32> {
+        let log2 = self.map.shape.log2;
+        let cpb = self.map.shape.cells_per_brick();
+        self.placed[cube.start..cube.end].iter().find_map(|p| {
+            let d = [0, 1, 2].map(|a| local[a].wrapping_sub(p.local[a]));
+            if (0..3).any(|a| d[a] >= 1 << log2[a]) {
+                return None;
+            }
+            // Brick edges divide the key offset, so a cell's place in its
+            // brick is its key's offset from the brick's min corner.
+            let i =
+                d[0] as usize | (d[1] as usize) << log2[0] | (d[2] as usize) << (log2[0] + log2[1]);
+            let v = self.map.cells()[p.slot as usize * cpb + i];
+            (v != UNKNOWN).then_some(v)
+        })
+    }
+}
+
+/// Interleaves the bits of three coordinates, x lowest (child index order).
+fn morton(c: [u64; 3]) -> u64 {
+    let mut m = 0;
+    for bit in 0..TREE_DEPTH as u64 {
+        for (a, &v) in c.iter().enumerate() {
+            m |= ((v >> bit) & 1) << (3 * bit + a as u64);
+        }
+    }
+    m
+}
+
+fn out_of_range(map: &Map, c: CellKey, what: &'static str) -> Error {
+    Error::Invalid {
+        what,
+        reason: format!(
+            "cell {c:?} lies outside OctoMap's key range (cells -32768..32767 per axis, \
+             ±{:.1} m at {} m)",
+            KEY_OFFSET as f64 * map.config.resolution,
+            map.config.resolution
+        ),
+    }
+}
