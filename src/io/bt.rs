@@ -33,7 +33,7 @@ use super::octree::{Children, Node, Tree, TreeFormat};
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
 use crate::limits::Limit;
-use crate::map::{CellState, Map};
+use crate::map::Map;
 use std::io::Write;
 use std::path::Path;
 
@@ -435,17 +435,21 @@ const OCC_CODE: u8 = 2;
 const INNER_CODE: u8 = 3;
 
 /// `.bt` nodes: a leaf is occupied or free, and an inner node's record is the
-/// two-bit codes of its eight children.
-struct BtFormat<'a>(&'a Map);
+/// two-bit codes of its eight children. A cell is occupied above
+/// `l_occupied` (the map's threshold, as [`Map::state_of_value`] reads it).
+struct BtFormat {
+    l_occupied: i32,
+}
 
-impl TreeFormat for BtFormat<'_> {
+impl TreeFormat for BtFormat {
     type Leaf = u8;
     const INNER_LEN: usize = 2;
 
     fn leaf(&self, value: i32) -> u8 {
-        match self.0.state_of_value(value) {
-            CellState::Occupied => OCC_CODE,
-            _ => FREE_CODE,
+        if value > self.l_occupied {
+            OCC_CODE
+        } else {
+            FREE_CODE
         }
     }
 
@@ -480,8 +484,9 @@ impl TreeFormat for BtFormat<'_> {
 /// every known cell an occupied or free leaf at depth 16, and eight equal
 /// leaf siblings merged into their parent, level by level. A 2D map becomes
 /// a one-cell-thick tree at z in [0, res).
-fn bt_tree(map: &Map) -> Result<Tree<'_, BtFormat<'_>>> {
-    Tree::new(map, BtFormat(map), "map for .bt")
+fn bt_tree(map: &Map) -> Result<Tree<'_, BtFormat>> {
+    let l_occupied = map.config.fixed().l_occupied;
+    Tree::new(map, BtFormat { l_occupied }, "map for .bt")
 }
 
 fn bt_header(map: &Map, nodes: u64) -> String {

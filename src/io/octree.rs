@@ -18,12 +18,13 @@ use crate::fixed::UNKNOWN;
 use crate::key::CellKey;
 use crate::map::Map;
 use crate::progress::Delayed;
+use rayon::prelude::*;
 use std::io::Write;
 
 /// What a tree file stores per node; `.bt` and `.ot` differ only here.
-pub(crate) trait TreeFormat {
+pub(crate) trait TreeFormat: Sync {
     /// A leaf's content: eight sibling leaves that are equal merge into one.
-    type Leaf: Copy + PartialEq;
+    type Leaf: Copy + PartialEq + Send + Sync;
     /// Bytes in an inner node's record.
     const INNER_LEN: usize;
     /// The leaf of a known cell with raw log-odds `value`.
@@ -119,21 +120,25 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             cubes: Vec::new(),
             root: (None, 0),
         };
-        let mut scratch = Vec::new();
         let mut start = 0;
         while start < tree.placed.len() {
             let m = tree.placed[start].morton;
             let end = start + tree.placed[start..].partition_point(|p| p.morton == m);
-            let mut cube = Cube {
+            tree.cubes.push(Cube {
                 morton: m,
                 start,
                 end,
                 summary: (None, 0),
-            };
-            scratch.clear();
-            cube.summary = tree.emit_local(&cube, cube_depth, [0; 3], &mut scratch);
-            tree.cubes.push(cube);
+            });
             start = end;
+        }
+        let summaries: Vec<_> = tree
+            .cubes
+            .par_iter()
+            .map_init(Scratch::default, |s, c| tree.emit_cube(c, s))
+            .collect();
+        for (c, s) in tree.cubes.iter_mut().zip(summaries) {
+            c.summary = s;
         }
         tree.root = tree.summarise_upper(0, tree.cubes.len(), 0);
         Ok(tree)
@@ -152,7 +157,8 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             None => Ok(()),
             Some(Node::Leaf(l)) => self.format.write_leaf(l, out),
             Some(Node::Inner(_)) => {
-                self.write_upper(0, self.cubes.len(), 0, out, &mut Vec::new(), &mut bar)
+                let mut window = Window::default();
+                self.write_upper(0, self.cubes.len(), 0, out, &mut window, &mut bar)
             }
         }
     }
@@ -194,14 +200,12 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
         hi: usize,
         depth: u32,
         out: &mut dyn Write,
-        scratch: &mut Vec<u8>,
+        window: &mut Window,
         bar: &mut Delayed,
     ) -> std::io::Result<()> {
         if depth == self.cube_depth {
             bar.inc();
-            scratch.clear();
-            self.emit_local(&self.cubes[lo], depth, [0; 3], scratch);
-            return out.write_all(scratch);
+            return out.write_all(self.cube_records(lo, window));
         }
         let runs = self.split(lo, hi, depth);
         let children = runs.map(|(a, b)| self.summarise_upper(a, b, depth + 1).0);
@@ -211,7 +215,142 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             match child {
                 None => {}
                 Some(Node::Leaf(l)) => self.format.write_leaf(l, out)?,
-                Some(Node::Inner(_)) => self.write_upper(a, b, depth + 1, out, scratch, bar)?,
+                Some(Node::Inner(_)) => self.write_upper(a, b, depth + 1, out, window, bar)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// The records of cube `c`. The walk reaches cubes in order, so they
+    /// are made a window at a time, in parallel.
+    fn cube_records<'w>(&self, c: usize, window: &'w mut Window) -> &'w [u8] {
+        if !(window.first..window.first + window.records.len()).contains(&c) {
+            let end = (c + WINDOW).min(self.cubes.len());
+            window.first = c;
+            window.records = self.cubes[c..end]
+                .par_iter()
+                .map_init(Scratch::default, |s, cube| {
+                    self.emit_cube(cube, s);
+                    s.records.clone()
+                })
+                .collect();
+        }
+        &window.records[c - window.first]
+    }
+
+    /// The records of a cube's subtree into `scratch.records`, and its
+    /// summary. A cube of one brick (every 3D cube, and 2D ones at z = 0)
+    /// is summarised level by level over the brick's cells; others walk
+    /// the cube node by node.
+    fn emit_cube(&self, cube: &Cube<F::Leaf>, scratch: &mut Scratch<F::Leaf>) -> Summary<F::Leaf> {
+        scratch.records.clear();
+        if cube.end - cube.start != 1 {
+            return self.emit_local(cube, self.cube_depth, [0; 3], &mut scratch.records);
+        }
+        let p = self.placed[cube.start];
+        let top = self.summarise_brick(p, &mut scratch.levels);
+        let summary = scratch.levels[top][0];
+        match summary.0 {
+            Some(Node::Inner(_)) => {
+                self.emit_brick(p, top, [0; 3], &scratch.levels, &mut scratch.records)
+            }
+            Some(Node::Leaf(l)) => self.format.write_leaf(l, &mut scratch.records),
+            None => Ok(()),
+        }
+        .expect("writing to a Vec");
+        summary
+    }
+
+    /// Nodes per axis at `level` (edge 2^level cells) over a brick's box.
+    fn level_dims(&self, level: usize) -> [usize; 3] {
+        self.map
+            .shape
+            .log2
+            .map(|b| 1 << (b as usize).saturating_sub(level))
+    }
+
+    /// Fills `levels[j]` with the summary of every node of edge 2^j over
+    /// the brick (x fastest), from its cells (j = 0) to its cube (the last
+    /// level, returned).
+    fn summarise_brick(&self, p: Placed, levels: &mut Vec<Vec<Summary<F::Leaf>>>) -> usize {
+        let top = (TREE_DEPTH - self.cube_depth) as usize;
+        levels.resize_with(top + 1, Vec::new);
+        let cpb = self.map.shape.cells_per_brick();
+        let cells = &self.map.cells()[p.slot as usize * cpb..][..cpb];
+        levels[0].clear();
+        levels[0].extend(cells.iter().map(|&v| {
+            if v == UNKNOWN {
+                (None, 0)
+            } else {
+                (Some(Node::Leaf(self.format.leaf(v))), 1)
+            }
+        }));
+        for j in 1..=top {
+            let (below, rest) = levels.split_at_mut(j);
+            let (below, this) = (&below[j - 1], &mut rest[0]);
+            let d = self.level_dims(j);
+            this.clear();
+            for i in 0..d[0] * d[1] * d[2] {
+                let at = [i % d[0], (i / d[0]) % d[1], i / (d[0] * d[1])];
+                this.push(self.merge(std::array::from_fn(|t| {
+                    self.brick_child(p, j, at, t)
+                        .map_or((None, 0), |c| below[c])
+                })));
+            }
+        }
+        top
+    }
+
+    /// The index in level `j - 1` of child `t` of the node at `at` in level
+    /// `j`, or None where the child lies outside the brick (a thin axis).
+    fn brick_child(&self, p: Placed, j: usize, at: [usize; 3], t: usize) -> Option<usize> {
+        let d = self.level_dims(j - 1);
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            let bit = (t >> a) & 1;
+            if j - 1 >= self.map.shape.log2[a] as usize {
+                // One node spans the brick on this axis: the child on the
+                // brick's side holds it, the other is outside.
+                if bit != (p.local[a] as usize >> (j - 1)) & 1 {
+                    return None;
+                }
+            } else {
+                c[a] = 2 * at[a] + bit;
+            }
+        }
+        Some(c[0] + d[0] * (c[1] + d[1] * c[2]))
+    }
+
+    /// Writes the inner node at `at` in level `j` of a one-brick cube and
+    /// its subtree, from the summaries of [`Tree::summarise_brick`].
+    fn emit_brick(
+        &self,
+        p: Placed,
+        j: usize,
+        at: [usize; 3],
+        levels: &[Vec<Summary<F::Leaf>>],
+        out: &mut Vec<u8>,
+    ) -> std::io::Result<()> {
+        let d = self.level_dims(j - 1);
+        let index: [Option<usize>; 8] = std::array::from_fn(|t| self.brick_child(p, j, at, t));
+        let children = index.map(|c| c.and_then(|c| levels[j - 1][c].0));
+        let own = match levels[j]
+            [at[0] + self.level_dims(j)[0] * (at[1] + self.level_dims(j)[1] * at[2])]
+            .0
+        {
+            Some(Node::Inner(own)) => own,
+            _ => unreachable!("emit_brick is called on inner nodes"),
+        };
+        self.format.write_inner(own, &children, out)?;
+        for (c, child) in index.iter().zip(children) {
+            match child {
+                None => {}
+                Some(Node::Leaf(l)) => self.format.write_leaf(l, out)?,
+                Some(Node::Inner(_)) => {
+                    let c = c.expect("a child that exists has an index");
+                    let at = [c % d[0], (c / d[0]) % d[1], c / (d[0] * d[1])];
+                    self.emit_brick(p, j - 1, at, levels, out)?
+                }
             }
         }
         Ok(())
@@ -310,6 +449,32 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             let v = self.map.cells()[p.slot as usize * cpb + i];
             (v != UNKNOWN).then_some(v)
         })
+    }
+}
+
+/// Cubes whose records are made at once while writing.
+const WINDOW: usize = 4096;
+
+/// The records of the cubes `first..`, made ahead of the write.
+#[derive(Default)]
+struct Window {
+    first: usize,
+    records: Vec<Vec<u8>>,
+}
+
+/// Buffers reused from cube to cube: one cube's records, and the node
+/// summaries of a one-brick cube by level.
+struct Scratch<L> {
+    records: Vec<u8>,
+    levels: Vec<Vec<Summary<L>>>,
+}
+
+impl<L> Default for Scratch<L> {
+    fn default() -> Self {
+        Scratch {
+            records: Vec::new(),
+            levels: Vec::new(),
+        }
     }
 }
 
