@@ -5,12 +5,14 @@
 //! aligned block of cells, so it lies inside one aligned cube of the tree (a
 //! subtree at depth `16 - log2(largest brick edge)`). Sorting the bricks by
 //! their cube's Morton code puts every subtree's bricks in one run, and the
-//! tree can be walked from the sorted bricks with no per-cell table: memory is
-//! the map's plus one entry per brick, and each cell is read a few times.
+//! tree can be walked from the sorted bricks with no per-cell table.
 //!
-//! Two passes: the first counts the nodes (the header's `size` comes before
-//! the data), the second streams the nodes out. A node's children are
-//! summarised before it is written, since its record names them.
+//! First each cube's subtree is pruned and its records made, cubes in
+//! parallel; those records (a few bytes per node of the pruned tree) are
+//! kept, with the node count the header needs before the data. Then the
+//! levels above the cubes are walked and streamed out with the cubes'
+//! records in between. A node's children are summarised before it is
+//! written, since its record names them.
 
 use super::bt::{KEY_OFFSET, TREE_DEPTH};
 use crate::error::{Error, Result};
@@ -72,6 +74,8 @@ struct Cube<L> {
     start: usize,
     end: usize,
     summary: Summary<L>,
+    /// Where the cube's records lie in [`Tree::records`].
+    records: std::ops::Range<usize>,
 }
 
 /// A map laid out as an OctoMap tree, ready to count and write.
@@ -82,6 +86,10 @@ pub(crate) struct Tree<'a, F: TreeFormat> {
     cube_depth: u32,
     placed: Vec<Placed>,
     cubes: Vec<Cube<F::Leaf>>,
+    /// Every cube's records, in cube order: the bottom levels of the file,
+    /// a fraction of the map's memory (a few bytes per node of the pruned
+    /// tree, against a few bytes per cell).
+    records: Vec<u8>,
     root: Summary<F::Leaf>,
 }
 
@@ -118,6 +126,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             cube_depth,
             placed,
             cubes: Vec::new(),
+            records: Vec::new(),
             root: (None, 0),
         };
         let mut start = 0;
@@ -129,17 +138,25 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
                 start,
                 end,
                 summary: (None, 0),
+                records: 0..0,
             });
             start = end;
         }
-        let summaries: Vec<_> = tree
+        let made: Vec<_> = tree
             .cubes
             .par_iter()
-            .map_init(Scratch::default, |s, c| tree.emit_cube(c, s))
+            .map_init(Scratch::default, |s, c| {
+                let summary = tree.emit_cube(c, s);
+                (summary, s.records.clone())
+            })
             .collect();
-        for (c, s) in tree.cubes.iter_mut().zip(summaries) {
-            c.summary = s;
+        let mut records = Vec::with_capacity(made.iter().map(|m| m.1.len()).sum());
+        for (c, (summary, r)) in tree.cubes.iter_mut().zip(made) {
+            c.summary = summary;
+            c.records = records.len()..records.len() + r.len();
+            records.extend_from_slice(&r);
         }
+        tree.records = records;
         tree.root = tree.summarise_upper(0, tree.cubes.len(), 0);
         Ok(tree)
     }
@@ -156,10 +173,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
         match self.root.0 {
             None => Ok(()),
             Some(Node::Leaf(l)) => self.format.write_leaf(l, out),
-            Some(Node::Inner(_)) => {
-                let mut window = Window::default();
-                self.write_upper(0, self.cubes.len(), 0, out, &mut window, &mut bar)
-            }
+            Some(Node::Inner(_)) => self.write_upper(0, self.cubes.len(), 0, out, &mut bar),
         }
     }
 
@@ -200,12 +214,11 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
         hi: usize,
         depth: u32,
         out: &mut dyn Write,
-        window: &mut Window,
         bar: &mut Delayed,
     ) -> std::io::Result<()> {
         if depth == self.cube_depth {
             bar.inc();
-            return out.write_all(self.cube_records(lo, window));
+            return out.write_all(&self.records[self.cubes[lo].records.clone()]);
         }
         let runs = self.split(lo, hi, depth);
         let children = runs.map(|(a, b)| self.summarise_upper(a, b, depth + 1).0);
@@ -215,27 +228,10 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             match child {
                 None => {}
                 Some(Node::Leaf(l)) => self.format.write_leaf(l, out)?,
-                Some(Node::Inner(_)) => self.write_upper(a, b, depth + 1, out, window, bar)?,
+                Some(Node::Inner(_)) => self.write_upper(a, b, depth + 1, out, bar)?,
             }
         }
         Ok(())
-    }
-
-    /// The records of cube `c`. The walk reaches cubes in order, so they
-    /// are made a window at a time, in parallel.
-    fn cube_records<'w>(&self, c: usize, window: &'w mut Window) -> &'w [u8] {
-        if !(window.first..window.first + window.records.len()).contains(&c) {
-            let end = (c + WINDOW).min(self.cubes.len());
-            window.first = c;
-            window.records = self.cubes[c..end]
-                .par_iter()
-                .map_init(Scratch::default, |s, cube| {
-                    self.emit_cube(cube, s);
-                    s.records.clone()
-                })
-                .collect();
-        }
-        &window.records[c - window.first]
     }
 
     /// The records of a cube's subtree into `scratch.records`, and its
@@ -308,7 +304,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
         let mut c = [0usize; 3];
         for a in 0..3 {
             let bit = (t >> a) & 1;
-            if j - 1 >= self.map.shape.log2[a] as usize {
+            if j > self.map.shape.log2[a] as usize {
                 // One node spans the brick on this axis: the child on the
                 // brick's side holds it, the other is outside.
                 if bit != (p.local[a] as usize >> (j - 1)) & 1 {
@@ -450,16 +446,6 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             (v != UNKNOWN).then_some(v)
         })
     }
-}
-
-/// Cubes whose records are made at once while writing.
-const WINDOW: usize = 4096;
-
-/// The records of the cubes `first..`, made ahead of the write.
-#[derive(Default)]
-struct Window {
-    first: usize,
-    records: Vec<Vec<u8>>,
 }
 
 /// Buffers reused from cube to cube: one cube's records, and the node
