@@ -141,9 +141,14 @@ pub fn read_graph(path: &Path, bytes: &[u8]) -> Result<Vec<PointCloud>> {
 /// cloud to `sink`: the file is never held whole. A thread of its own reads
 /// and parses the next node while `sink` maps this one.
 pub fn for_each_node(path: &Path, sink: &mut dyn FnMut(PointCloud) -> Result<()>) -> Result<()> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
-    let r = std::io::BufReader::with_capacity(1 << 16, file);
+    // A pipe's length is not known: its counts are checked against the
+    // limits alone, and the edges against what follows them.
+    let len = if super::stream::is_stream(path) {
+        UNKNOWN_LEN
+    } else {
+        std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len()
+    };
+    let r = super::open(path)?;
     std::thread::scope(|s| {
         let (tx, rx) = std::sync::mpsc::sync_channel(1);
         let reader = s.spawn(move || {
@@ -163,10 +168,14 @@ pub fn for_each_node(path: &Path, sink: &mut dyn FnMut(PointCloud) -> Result<()>
     })
 }
 
-/// The parser behind [`read_graph`] and [`for_each_node`]: `len` bytes from `r`.
+/// The length of a stream that does not say it (a pipe).
+const UNKNOWN_LEN: u64 = u64::MAX;
+
+/// The parser behind [`read_graph`] and [`for_each_node`]: `len` bytes from
+/// `r` ([`UNKNOWN_LEN`]: up to its end).
 fn parse_graph(
     path: &Path,
-    r: impl std::io::Read,
+    r: impl std::io::BufRead,
     len: u64,
     sink: &mut dyn FnMut(PointCloud) -> Result<()>,
 ) -> Result<()> {
@@ -235,10 +244,25 @@ fn parse_graph(
         })?;
     }
     // Edges are optional trailing data for mapping; check they fit.
-    if r.left() > 0 {
+    let more = if len == UNKNOWN_LEN {
+        !r.r.fill_buf().map_err(|e| Error::io(path, e))?.is_empty()
+    } else {
+        r.left() > 0
+    };
+    if more {
         let at = r.pos;
         let m = r.u32("edge count")? as u64;
-        let left = r.left();
+        let left = if len == UNKNOWN_LEN {
+            // What follows, read up to one byte past what the edges need.
+            let need = m.saturating_mul(EDGE_BYTES as u64);
+            std::io::copy(
+                &mut std::io::Read::take(&mut r.r, need.saturating_add(1)),
+                &mut std::io::sink(),
+            )
+            .map_err(|e| Error::io(path, e))?
+        } else {
+            r.left()
+        };
         if m.checked_mul(EDGE_BYTES as u64) != Some(left) {
             return Err(Error::input(
                 path,

@@ -1,6 +1,7 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
 mod atomic;
+pub mod stream;
 pub mod bt;
 pub mod carmen;
 pub mod depth;
@@ -51,6 +52,9 @@ pub fn read_map(path: &Path) -> Result<Map> {
 /// A stream that fails to decompress gives what came out before the failure.
 /// One that fails before giving anything is an error.
 pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
+    if stream::is_stream(path) {
+        return stream::prefix(path, n, decoding)?.map_err(|e| read_error(path, 0, 0, e));
+    }
     let mut out = Vec::new();
     match open(path)?.take(n as u64).read_to_end(&mut out) {
         Err(e) if out.is_empty() => Err(read_error(path, 0, 0, e)),
@@ -70,10 +74,28 @@ const BOM: &[u8] = b"\xEF\xBB\xBF";
 /// name) as it is read. Decompressed bytes past the limit
 /// (`OCCMAP_MAX_DECOMPRESSED_BYTES`) are a read error, so a bzip2 bomb
 /// never fills memory.
-pub fn open(path: &Path) -> Result<Box<dyn BufRead>> {
-    let mut f = BufReader::new(File::open(path).map_err(|e| Error::io(path, e))?);
-    let head = f.fill_buf().map_err(|e| Error::io(path, e))?;
-    if !is_bzip2(head) {
+pub fn open(path: &Path) -> Result<Box<dyn BufRead + Send>> {
+    if stream::is_stream(path) {
+        // A pipe is read once: see [`stream`].
+        return stream::open(path, decoding);
+    }
+    decoding(
+        path,
+        Box::new(File::open(path).map_err(|e| Error::io(path, e))?),
+    )
+}
+
+/// `raw`, decompressed when it starts with the bzip2 magic.
+fn decoding(path: &Path, mut raw: Box<dyn Read + Send>) -> Result<Box<dyn BufRead + Send>> {
+    // The magic's 4 bytes, however few a pipe gives per read.
+    let mut magic = Vec::with_capacity(4);
+    (&mut raw)
+        .take(4)
+        .read_to_end(&mut magic)
+        .map_err(|e| Error::io(path, e))?;
+    let is_bz = is_bzip2(&magic);
+    let f = BufReader::new(std::io::Cursor::new(magic).chain(raw));
+    if !is_bz {
         return Ok(Box::new(f));
     }
     let limit = Limit::DecompressedBytes.value();
@@ -118,14 +140,15 @@ fn read_error(path: &Path, line: usize, done: u64, e: std::io::Error) -> Error {
             ),
         );
     }
-    let compressed = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let size = match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => format!("; the compressed file is {} bytes", m.len()),
+        _ => String::new(),
+    };
     Error::input(
         path,
         line,
         "bzip2",
-        format!(
-            "corrupt .bz2 stream ({e}) after {done} decompressed bytes; the compressed file is {compressed} bytes"
-        ),
+        format!("corrupt .bz2 stream ({e}) after {done} decompressed bytes{size}"),
     )
 }
 
