@@ -87,9 +87,20 @@ fn far_rays_are_cut_at_max_range_on_both_backends() {
 #[test]
 fn far_readings_of_every_sensor_clear_space() {
     let d = tmp("far");
-    // FLASER: 180 x 1e200 (taken as the no-return value, so misses).
+    // FLASER: 180 x 1e200 (taken as the no-return value, so misses when
+    // no-returns clear).
     std::fs::write(d.join("far.log"), flaser(0.0, 0.0, "1e200")).unwrap();
-    let o = occmap(&d, &["map", "far.log", "--backend", "cpu", "--json"]);
+    let o = occmap(
+        &d,
+        &[
+            "map",
+            "far.log",
+            "--backend",
+            "cpu",
+            "--json",
+            "--clear-no-return",
+        ],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["map"]["free_cells"].as_u64().unwrap() > 20_000, "{v}");
@@ -486,4 +497,171 @@ fn cloud_points_past_f64_in_the_map_frame_are_dropped() {
     };
     let s = c.to_scan().unwrap();
     assert_eq!((s.rays.len(), s.dropped), (1, 1));
+}
+
+// ---- Issue 19: no aborts under a memory cap ----
+
+/// `occmap ARGS` in `dir` with its address space capped at `kib` KiB
+/// (`ulimit -v`), as a user with a memory limit runs it.
+fn occmap_capped(dir: &Path, kib: u64, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new("sh");
+    c.current_dir(dir)
+        .arg("-c")
+        .arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_occmap"))
+        .args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run occmap")
+}
+
+/// A 4 GB address-space cap (the issue's probe).
+const CAP_4G: u64 = 4_000_000;
+
+/// Ended cleanly: exit 1 or 2, an error message, no abort or panic.
+fn assert_clean_failure(o: &Output, what: &str) {
+    let t = text(o);
+    assert!(
+        matches!(o.status.code(), Some(1 | 2)),
+        "{what}: {:?} {t}",
+        o.status
+    );
+    assert!(t.contains("occmap: error"), "{what}: {t}");
+    assert!(
+        !t.contains("memory allocation of") && !t.contains("panicked"),
+        "{what}: {t}"
+    );
+}
+
+/// A `.bt` of one occupied leaf at depth 6: 2^10 cells per axis, 2^30 in
+/// all (the default cell limit, so it is expanded), in 70-odd bytes.
+fn tiny_bt() -> Vec<u8> {
+    let mut b = b"# Octomap OcTree binary file\nid OcTree\nsize 7\nres 0.1\ndata\n".to_vec();
+    // Depths 0..=4: child 0 is an inner node; depth 5: child 0 an occupied leaf.
+    for _ in 0..5 {
+        b.extend([0x03, 0x00]);
+    }
+    b.extend([0x02, 0x00]);
+    b
+}
+
+/// The same tree as an `.ot`: each node its log-odds and its child mask.
+fn tiny_ot() -> Vec<u8> {
+    let mut b = b"# Octomap OcTree file\nid OcTree\nsize 7\nres 0.1\ndata\n".to_vec();
+    for depth in 0..=6 {
+        b.extend(2.0f32.to_le_bytes());
+        b.push(if depth < 6 { 0x01 } else { 0x00 });
+    }
+    b
+}
+
+#[test]
+fn tiny_trees_that_expand_to_2_30_cells_fail_cleanly_under_a_4gb_cap() {
+    let d = tmp("tiny-tree");
+    std::fs::write(d.join("tiny.bt"), tiny_bt()).unwrap();
+    std::fs::write(d.join("tiny.ot"), tiny_ot()).unwrap();
+    assert!(std::fs::metadata(d.join("tiny.bt")).unwrap().len() < 100);
+    // Uncapped, `info` reads the tree's facts: 2^30 cells, one leaf.
+    let o = occmap(&d, &["info", "tiny.bt", "--json"]);
+    let t = text(&o);
+    assert!(t.contains("1073741824"), "{t}");
+    for tree in ["tiny.bt", "tiny.ot"] {
+        for args in [
+            vec!["info", tree],
+            vec!["export", tree, "x.occ"],
+            vec!["render", tree, "-o", "x.png"],
+            vec!["query", tree, "--point", "0,0,0"],
+            vec!["compare", tree, tree],
+        ] {
+            let o = occmap_capped(&d, CAP_4G, &args, &[]);
+            assert_clean_failure(&o, &format!("{args:?}"));
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+            assert!(
+                text(&o).contains("out of memory") && text(&o).contains("1073741824 cells"),
+                "{args:?}: {}",
+                text(&o)
+            );
+        }
+    }
+    assert!(!d.join("x.occ").exists() && !d.join("x.png").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn ot_expansion_honours_the_cell_limit_as_bt_does() {
+    let d = tmp("ot-limit");
+    std::fs::write(d.join("tiny.bt"), tiny_bt()).unwrap();
+    std::fs::write(d.join("tiny.ot"), tiny_ot()).unwrap();
+    for tree in ["tiny.bt", "tiny.ot"] {
+        let o = occmap_env(
+            &d,
+            &["render", tree, "-o", "x.png"],
+            &[("OCCMAP_MAX_CELLS", "1M")],
+        );
+        assert_eq!(o.status.code(), Some(2), "{tree}: {}", text(&o));
+        assert!(
+            text(&o).contains("OCCMAP_MAX_CELLS"),
+            "{tree}: {}",
+            text(&o)
+        );
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// A bzip2 file of `copies` streams, each ten FLASER lines of 100,000
+/// beams that read -1 (no reading): 300 KB of text per scan, 800 KB
+/// parsed. A multi-stream file decompresses as one.
+fn flaser_bomb(copies: usize) -> Vec<u8> {
+    use std::io::Write;
+    let line = format!("FLASER 100000 {}0 0 0 0 0 0 1 h 1\n", "-1 ".repeat(100_000));
+    let mut enc = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::fast());
+    enc.write_all(line.repeat(10).as_bytes()).unwrap();
+    enc.finish().unwrap().repeat(copies)
+}
+
+#[test]
+fn a_bzip2_flaser_bomb_streams_in_bounded_memory() {
+    // 1,400 scans, 420 MB of text: kept whole, their parsed ranges alone
+    // (1.1 GB) are over a 1 GB cap; streamed, they map in a few MB. (A
+    // bomb past a 4 GB cap takes four times as long to decompress and
+    // shows the same.)
+    let d = tmp("bz2-bomb");
+    let bomb = flaser_bomb(140);
+    assert!(bomb.len() < 1 << 20, "{}", bomb.len());
+    std::fs::write(d.join("bomb.log.bz2"), bomb).unwrap();
+    let o = occmap_capped(
+        &d,
+        1_000_000,
+        &["map", "bomb.log.bz2", "--backend", "cpu", "-o", "bomb.occ"],
+        &[],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("1,400 scans"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn pgm_export_of_far_bricks_past_memory_fails_cleanly() {
+    // Two cells 370,000 apart: a 137 GB picture once the cell limit is
+    // raised past it.
+    let d = tmp("far-pgm");
+    let mut map = Map::new(MapConfig::default());
+    map.set([-185_000, -185_000, 0], 100);
+    map.set([185_000, 185_000, 0], -100);
+    occmap::io::occ::write_occ(&map, &d.join("far.occ")).unwrap();
+    let env = [("OCCMAP_MAX_CELLS", "1024G")];
+    for args in [
+        vec!["export", "far.occ", "far.pgm"],
+        vec!["export", "far.occ", "far.npy"],
+        vec!["render", "far.occ", "-o", "far.png"],
+    ] {
+        let o = occmap_capped(&d, CAP_4G, &args, &env);
+        assert_clean_failure(&o, &format!("{args:?}"));
+    }
+    let o = occmap_capped(&d, CAP_4G, &["export", "far.occ", "far.pgm"], &env);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("out of memory"), "{}", text(&o));
+    assert!(!d.join("far.pgm").exists());
+    std::fs::remove_dir_all(&d).unwrap();
 }

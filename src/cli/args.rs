@@ -102,11 +102,15 @@ pub struct InputFlags {
     /// Force the input format instead of detecting it from the content.
     #[arg(long, value_enum)]
     pub format: Option<InputFormat>,
-    /// CARMEN: readings at or above this range (m) saw nothing and only
-    /// clear free space [default: FLASER: the log's saturation reading,
-    /// else 81.83; ROBOTLASER1: the line's max range].
+    /// CARMEN: readings at or above this range (m) saw nothing (no-returns)
+    /// [default: FLASER: the lowest of the log's saturation codes, else
+    /// 81.83; ROBOTLASER1: the line's max range].
     #[arg(long, value_name = "METRES")]
     pub no_return: Option<f64>,
+    /// CARMEN: let no-returns clear free space up to --max-range [default:
+    /// they are dropped: on real logs they clear through walls].
+    #[arg(long)]
+    pub clear_no_return: bool,
     /// CARMEN: which pose places the laser.
     #[arg(long, value_enum, default_value_t = PoseSource::default())]
     pub pose: PoseSource,

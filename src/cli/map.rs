@@ -52,6 +52,12 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let mut opts = input_options(&input);
     // Bad flags are reported before any input is read.
     map_config(&map, Dims::Two)?;
+    if input.clear_no_return && map.ignore_no_return {
+        return Err(occmap::Error::Invalid {
+            what: "--clear-no-return",
+            reason: "contradicts --ignore-no-return: give one".into(),
+        });
+    }
     if output.is_none() && bt.is_none() && ot.is_none() && png.is_none() && !json {
         return Err(occmap::Error::Invalid {
             what: "outputs",
@@ -192,26 +198,16 @@ fn read_inputs(
     let mut skipped = Vec::new();
     for path in inputs {
         runner.reading(path);
-        // An input whose length is known without reading it (a directory, a
-        // scan graph) is streamed, a measurement at a time, so it never has
-        // to fit in memory; another file is read whole, so its measurements
-        // are counted.
-        let report = if let Some(n) = input::count_measurements(path, opts) {
+        // Every input is streamed, a measurement at a time, so none has to
+        // fit in memory; one whose length is known without reading it (a
+        // directory, a scan graph) gives the progress bar its total.
+        if let Some(n) = input::count_measurements(path, opts) {
             runner.add_total(n);
-            let report = input::stream_input(path, opts, &mut |m| {
-                runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
-            })?;
-            print_notes(runner, &report, verbose);
-            report
-        } else {
-            let l = input::load_input(path, opts)?;
-            print_notes(runner, &l.report, verbose);
-            runner.add_total(l.measurements.len() as u64);
-            for m in &l.measurements {
-                runner.insert_checked(m, path, opts.skip_bad, &mut skipped)?;
-            }
-            l.report
-        };
+        }
+        let report = input::stream_input(path, opts, &mut |m| {
+            runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
+        })?;
+        print_notes(runner, &report, verbose);
         skipped.extend(report.skipped);
     }
     if !skipped.is_empty() {
@@ -295,6 +291,7 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
     InputOptions {
         format: f.format,
         no_return: f.no_return,
+        clear_no_return: f.clear_no_return,
         pose: f.pose,
         depth: DepthOptions {
             scale: f.depth_scale,

@@ -25,6 +25,9 @@ pub struct InputOptions {
     /// CARMEN: readings at or above this range saw nothing and only clear
     /// free space (None: FLASER's saturation reading, ROBOTLASER1's max range).
     pub no_return: Option<f64>,
+    /// CARMEN: let no-returns clear free space up to max range (else they
+    /// are read as no reading, NaN, and dropped).
+    pub clear_no_return: bool,
     /// CARMEN: which of a line's poses places the laser.
     pub pose: PoseSource,
     /// Depth images: scale, truncation and stride.

@@ -82,6 +82,11 @@ fn scene(path: &Path, sink: Sink) -> Result<()> {
     Ok(())
 }
 
+/// A CARMEN log, a scan at a time. Unless `opts.clear_no_return`, its
+/// no-returns (readings at or past the scan's no-return value) are read as
+/// no reading (NaN: dropped and counted), not as rays that clear free space
+/// out to max range: on real logs those clear through walls (see
+/// docs/formats.md). What was found and done is noted.
 fn carmen_log(path: &Path, opts: &InputOptions, sink: Sink) -> Result<LoadReport> {
     let copts = CarmenOptions {
         no_return: opts.no_return,
@@ -89,22 +94,64 @@ fn carmen_log(path: &Path, opts: &InputOptions, sink: Sink) -> Result<LoadReport
         skip_bad: opts.skip_bad,
         reach: opts.reach,
     };
-    let log = carmen::parse_carmen_file(path, &copts)?;
+    let drop = !opts.clear_no_return;
+    let log = carmen::for_each_scan(path, &copts, &mut |mut s| {
+        if drop {
+            for r in s.ranges.iter_mut().filter(|r| **r >= s.range_max) {
+                *r = f64::NAN;
+            }
+        }
+        sink(Measurement::Laser(s))
+    })?;
     let mut report = LoadReport {
         skipped: log.skipped,
         ..Default::default()
     };
-    if let (Some(v), None) = (log.flaser_no_return, opts.no_return) {
-        report.notes.push(format!(
-            "{}: FLASER no-return reading {} m",
-            path.display(),
-            crate::error::num(v)
-        ));
-    }
-    for s in log.scans {
-        sink(Measurement::Laser(s))?;
-    }
+    report.notes.push(no_return_note(
+        path,
+        &log.no_returns,
+        log.flaser_no_return,
+        opts,
+    ));
     Ok(report)
+}
+
+/// What a log's no-returns were and what was done with them.
+fn no_return_note(
+    path: &Path,
+    n: &carmen::NoReturnCount,
+    flaser: Option<f64>,
+    opts: &InputOptions,
+) -> String {
+    use crate::error::num;
+    let value = match (flaser, opts.no_return, n.detected) {
+        (_, Some(v), _) => format!("at or past {} m (--no-return)", num(v)),
+        (Some(_), None, Some((lo, hi))) if lo < hi => format!(
+            "at or past {} m (the log's saturation codes, {}..{} m)",
+            num(lo),
+            num(lo),
+            num(hi)
+        ),
+        (Some(v), None, Some(_)) => {
+            format!("at or past {} m (the log's saturation reading)", num(v))
+        }
+        (Some(v), None, None) => format!(
+            "at or past {} m (the SICK LMS default: no saturation reading found)",
+            num(v)
+        ),
+        (None, None, _) => "at or past each line's max_range".to_string(),
+    };
+    let done = if opts.clear_no_return {
+        "cleared free space up to --max-range (--clear-no-return)"
+    } else {
+        "dropped, not cleared (--clear-no-return clears with them)"
+    };
+    format!(
+        "{}: {} of {} were no-returns, {value}: {done}",
+        path.display(),
+        crate::numbers::count(n.no_returns, "reading"),
+        crate::numbers::s_int(n.readings),
+    )
 }
 
 /// The `.pcd` and `.ply` files of a directory, sorted by name; under

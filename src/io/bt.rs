@@ -380,12 +380,34 @@ impl BtTree {
         }
         let f = config.fixed();
         let mut map = Map::new(config);
+        map.try_reserve_bricks(bricks_of(&map, self.leaves.iter().copied()))?;
         for l in &self.leaves {
             let v = if l.occupied { f.l_max } else { f.l_min };
             fill_leaf(&mut map, l, v);
         }
         Ok(map)
     }
+}
+
+/// How many bricks of `map` the leaves fill: a leaf as large as a brick
+/// fills whole bricks of its own (octree leaves do not overlap), smaller
+/// ones share theirs.
+pub(crate) fn bricks_of(map: &Map, leaves: impl Iterator<Item = Leaf>) -> u64 {
+    let shape = map.shape;
+    let be = [shape.edge(0), shape.edge(1), shape.edge(2)];
+    let mut shared = std::collections::HashSet::new();
+    let mut whole = 0u64;
+    for l in leaves {
+        let edge = l.edge() as i32;
+        if (0..3).all(|a| edge >= be[a]) {
+            let per = (0..3).map(|a| (edge / be[a]) as u64).product::<u64>();
+            whole = whole.saturating_add(per);
+        } else {
+            let base = l.key.map(|k| k as i32 - KEY_OFFSET);
+            shared.insert(shape.brick_of(base));
+        }
+    }
+    whole.saturating_add(shared.len() as u64)
 }
 
 /// Sets every cell of a leaf, a brick at a time where the leaf covers whole

@@ -74,6 +74,22 @@ pub struct CarmenLog {
     pub skipped: Vec<Error>,
     /// The no-return value FLASER scans got, when the log had FLASER lines.
     pub flaser_no_return: Option<f64>,
+    /// What was read about no-returns.
+    pub no_returns: NoReturnCount,
+}
+
+/// How many readings of a log were no-returns, and how the FLASER value
+/// was chosen.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NoReturnCount {
+    /// Readings of every scan.
+    pub readings: u64,
+    /// Readings at or past their scan's no-return value (`range_max`).
+    pub no_returns: u64,
+    /// The FLASER value found in the log ([`detect_no_return_codes`]): the
+    /// lowest and highest saturation code; None when it was given, or none
+    /// was found (the SICK default), or the log has no FLASER line.
+    pub detected: Option<(f64, f64)>,
 }
 
 /// Reads a CARMEN log file.
@@ -88,27 +104,62 @@ pub fn read_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<Vec<
 
 /// Parses CARMEN log text, with the skipped lines and the no-return used.
 pub fn parse_carmen(path: &Path, text: &str, opts: &CarmenOptions) -> Result<CarmenLog> {
+    let mut scans = Vec::new();
+    let mut sink = |s| {
+        scans.push(s);
+        Ok(())
+    };
     let mut p = Parser::new(path, opts)?;
     for (i, line) in text.lines().enumerate() {
-        p.line(i + 1, line)?;
+        p.line(i + 1, line, &mut sink)?;
     }
-    Ok(p.finish())
+    let mut log = p.finish(&mut sink)?;
+    log.scans = scans;
+    Ok(log)
 }
 
-/// Parses a CARMEN log file as it is read (bzip2 decompressed on the way):
-/// the text is never held whole, only the scans.
+/// Parses a CARMEN log file whole (see [`for_each_scan`]).
 pub fn parse_carmen_file(path: &Path, opts: &CarmenOptions) -> Result<CarmenLog> {
-    let mut p = Parser::new(path, opts)?;
-    super::for_each_line(path, &mut |i, line| p.line(i, line))?;
-    Ok(p.finish())
+    let mut scans = Vec::new();
+    let mut log = for_each_scan(path, opts, &mut |s| {
+        scans.push(s);
+        Ok(())
+    })?;
+    log.scans = scans;
+    Ok(log)
 }
+
+/// Streams a CARMEN log file (bzip2 decompressed on the way) a scan at a
+/// time into `sink`: the text is never held whole, nor are the scans (but
+/// those of the first [`DETECT_BEAMS`] readings of a FLASER log, kept
+/// until its no-return value is found). The returned log holds no scans.
+pub fn for_each_scan(
+    path: &Path,
+    opts: &CarmenOptions,
+    sink: &mut dyn FnMut(LaserScan) -> Result<()>,
+) -> Result<CarmenLog> {
+    let mut p = Parser::new(path, opts)?;
+    super::for_each_line(path, &mut |i, line| p.line(i, line, sink))?;
+    p.finish(sink)
+}
+
+/// Readings of FLASER scans looked at to find a log's no-return value
+/// (8 MB of scans): the scans up to here wait, the rest stream through.
+pub const DETECT_BEAMS: u64 = 1 << 20;
+
+type ScanSink<'s> = &'s mut dyn FnMut(LaserScan) -> Result<()>;
 
 /// A log read one line at a time.
 struct Parser<'a> {
     path: &'a Path,
     opts: &'a CarmenOptions,
     log: CarmenLog,
-    flaser_at: Vec<usize>,
+    /// FLASER lines' no-return value, once known.
+    flaser_value: Option<f64>,
+    /// Scans waiting for it (with whether each is FLASER's), in log order,
+    /// and their readings: others', FLASER's.
+    pending: Vec<(LaserScan, bool)>,
+    pending_beams: [u64; 2],
     range_min: f64,
 }
 
@@ -126,12 +177,14 @@ impl<'a> Parser<'a> {
             path,
             opts,
             log: CarmenLog::default(),
-            flaser_at: Vec::new(),
+            flaser_value: opts.no_return,
+            pending: Vec::new(),
+            pending_beams: [0; 2],
             range_min: 0.0,
         })
     }
 
-    fn line(&mut self, number: usize, line: &str) -> Result<()> {
+    fn line(&mut self, number: usize, line: &str, sink: ScanSink) -> Result<()> {
         let tokens: Vec<&str> = line.split_whitespace().collect();
         let mut f = Fields {
             tokens: &tokens,
@@ -152,12 +205,7 @@ impl<'a> Parser<'a> {
             _ => Ok(None),
         };
         match parsed {
-            Ok(Some(s)) => {
-                if tokens[0] == "FLASER" {
-                    self.flaser_at.push(self.log.scans.len());
-                }
-                self.log.scans.push(s);
-            }
+            Ok(Some(s)) => self.scan(s, tokens[0] == "FLASER", sink)?,
             Ok(None) => {}
             Err(e) if self.opts.skip_bad => self.log.skipped.push(e),
             Err(e) => return Err(e),
@@ -165,51 +213,105 @@ impl<'a> Parser<'a> {
         Ok(())
     }
 
-    fn finish(mut self) -> CarmenLog {
-        let log = &mut self.log;
-        if !self.flaser_at.is_empty() {
-            let v = self
-                .opts
-                .no_return
-                .unwrap_or_else(|| detect_no_return(self.flaser_at.iter().map(|&i| &log.scans[i])));
-            for &i in &self.flaser_at {
-                log.scans[i].range_max = v;
-            }
-            log.flaser_no_return = Some(v);
+    /// A scan to the sink, or to wait until FLASER's no-return value is known.
+    fn scan(&mut self, s: LaserScan, flaser: bool, sink: ScanSink) -> Result<()> {
+        if self.pending.is_empty() && (!flaser || self.flaser_value.is_some()) {
+            return self.emit(s, flaser, sink);
         }
-        self.log
+        let n = s.ranges.len() as u64;
+        self.pending_beams[usize::from(flaser)] += n;
+        self.pending.push((s, flaser));
+        // Enough FLASER readings to tell, or so many others between them
+        // that waiting longer would hold too much.
+        let [others, flaser] = self.pending_beams;
+        if flaser >= DETECT_BEAMS || others >= 4 * DETECT_BEAMS {
+            self.decide(sink)?;
+        }
+        Ok(())
+    }
+
+    /// FLASER's no-return value from the waiting scans; they go to the sink.
+    fn decide(&mut self, sink: ScanSink) -> Result<()> {
+        if self.flaser_value.is_none() {
+            let flaser = || self.pending.iter().filter(|p| p.1).map(|p| &p.0);
+            let codes = detect_no_return_codes(flaser());
+            self.log.no_returns.detected = codes;
+            self.flaser_value = Some(codes.map_or(SICK_NO_RETURN, |c| c.0));
+        }
+        for (s, flaser) in std::mem::take(&mut self.pending) {
+            self.emit(s, flaser, sink)?;
+        }
+        self.pending_beams = [0; 2];
+        Ok(())
+    }
+
+    fn emit(&mut self, mut s: LaserScan, flaser: bool, sink: ScanSink) -> Result<()> {
+        if flaser {
+            s.range_max = self
+                .flaser_value
+                .expect("decided before a FLASER scan goes out");
+            self.log.flaser_no_return = self.flaser_value;
+        }
+        let n = &mut self.log.no_returns;
+        n.readings += s.ranges.len() as u64;
+        n.no_returns += s.ranges.iter().filter(|r| **r >= s.range_max).count() as u64;
+        sink(s)
+    }
+
+    fn finish(mut self, sink: ScanSink) -> Result<CarmenLog> {
+        if !self.pending.is_empty() {
+            self.decide(sink)?;
+        }
+        Ok(self.log)
     }
 }
 
 /// FLASER lines do not say what "no return" reads as. A scanner reports it
-/// as its saturation value, so it is the largest reading when that reading
-/// recurs (at least 1 in 2000 beams, and at least 3 times), is at least
+/// as its saturation value: see [`detect_no_return_codes`]. A log without
+/// one gets the SICK LMS default, 81.83 m.
+pub fn detect_no_return<'a>(scans: impl Iterator<Item = &'a LaserScan> + Clone) -> f64 {
+    detect_no_return_codes(scans).map_or(SICK_NO_RETURN, |c| c.0)
+}
+
+/// Width of the band of saturation codes below a log's largest reading:
+/// some scanners report "no return" as several codes just under their
+/// maximum (orebro's SICK: 32.759, 32.763, 32.765 and 32.767 m).
+pub const CODE_BAND: f64 = 0.0005;
+
+/// A log's saturation codes, as (lowest, highest): the readings within
+/// [`CODE_BAND`] (0.05 %) below the largest reading, when they recur (at
+/// least 1 in 2000 beams, and at least 3 times), the largest is at least
 /// [`MIN_NO_RETURN`] (no scanner saturates closer; a small test log whose
 /// beams all read the same short range is not saturation), and readings
-/// pile up at it: at least as many read exactly it as read anything in the
-/// 5 % below it. A wall seen again and again at one range is not
-/// saturation: the readings of the room around it fill that band. A log
-/// without such a value gets the SICK LMS default, 81.83 m.
-pub fn detect_no_return<'a>(scans: impl Iterator<Item = &'a LaserScan> + Clone) -> f64 {
-    let (mut max, mut count, mut total) = (f64::NEG_INFINITY, 0u64, 0u64);
-    let finite = |s: &'a LaserScan| s.ranges.iter().filter(|r| r.is_finite());
+/// pile up there: at least as many read a code as read anything in the
+/// 5 % below the lowest code. A wall seen again and again at one range is
+/// not saturation: the readings of the room around it fill that band.
+/// Readings at or past the lowest code are the no-returns.
+pub fn detect_no_return_codes<'a>(
+    scans: impl Iterator<Item = &'a LaserScan> + Clone,
+) -> Option<(f64, f64)> {
+    let finite = |s: &'a LaserScan| s.ranges.iter().copied().filter(|r| r.is_finite());
+    let (mut max, mut total) = (f64::NEG_INFINITY, 0u64);
     for r in scans.clone().flat_map(finite) {
         total += 1;
-        if *r > max {
-            (max, count) = (*r, 1);
-        } else if *r == max {
+        max = max.max(r);
+    }
+    let floor = max * (1.0 - CODE_BAND);
+    let lowest = scans
+        .clone()
+        .flat_map(finite)
+        .filter(|&r| r >= floor)
+        .fold(max, f64::min);
+    let (mut count, mut below) = (0u64, 0u64);
+    for r in scans.flat_map(finite) {
+        if r >= lowest {
             count += 1;
+        } else if r >= 0.95 * lowest {
+            below += 1;
         }
     }
-    let below = scans
-        .flat_map(finite)
-        .filter(|r| **r < max && **r >= 0.95 * max)
-        .count() as u64;
-    if max >= MIN_NO_RETURN && count >= 3 && count * 2000 >= total && count >= below {
-        max
-    } else {
-        SICK_NO_RETURN
-    }
+    (max >= MIN_NO_RETURN && count >= 3 && count * 2000 >= total && count >= below)
+        .then_some((lowest, max))
 }
 
 /// Writes scans as `ROBOTLASER1` lines, atomically. `{}` formatting of an f64
@@ -351,8 +453,17 @@ impl<'a> Fields<'a> {
     }
 
     fn ranges(&mut self, n: usize) -> Result<Vec<f64>> {
+        // The field's name is made only for an error: a log has millions.
         (0..n)
-            .map(|i| self.number(&format!("range[{i}]")))
+            .map(
+                |i| match self.tokens.get(self.pos).map(|t| t.parse::<f64>()) {
+                    Some(Ok(v)) => {
+                        self.pos += 1;
+                        Ok(v)
+                    }
+                    _ => self.number(&format!("range[{i}]")),
+                },
+            )
             .collect()
     }
 

@@ -102,7 +102,8 @@ impl<R: std::io::Read> Reader<'_, R> {
     /// `n` points (the caller checked they fit), read as one block.
     fn points(&mut self, n: usize) -> Result<Vec<DVec3>> {
         let at = self.pos;
-        let mut block = vec![0u8; n * POINT_BYTES];
+        let mut block =
+            crate::limits::try_filled(n * POINT_BYTES, 0u8, "scan graph node's points")?;
         self.r
             .read_exact(&mut block)
             .map_err(|e| Error::io(self.path, e))?;
@@ -146,7 +147,9 @@ pub fn for_each_node(path: &Path, sink: &mut dyn FnMut(PointCloud) -> Result<()>
     let len = if super::stream::is_stream(path) {
         UNKNOWN_LEN
     } else {
-        std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len()
+        std::fs::metadata(path)
+            .map_err(|e| Error::io(path, e))?
+            .len()
     };
     let r = super::open(path)?;
     std::thread::scope(|s| {

@@ -1,7 +1,6 @@
 //! Reading and writing files. Every writer goes through [`write_atomic`].
 
 mod atomic;
-pub mod stream;
 pub mod bt;
 pub mod carmen;
 pub mod depth;
@@ -15,6 +14,7 @@ pub mod pcd_write;
 pub mod pgm;
 pub mod ply;
 pub mod pose;
+pub mod stream;
 pub mod voxels;
 
 use crate::error::{Error, Result};
@@ -140,6 +140,16 @@ fn read_error(path: &Path, line: usize, done: u64, e: std::io::Error) -> Error {
             ),
         );
     }
+    if e.kind() == std::io::ErrorKind::OutOfMemory {
+        return Error::OutOfMemory(format!(
+            "reading {} needs more than the {done} bytes of host memory it had",
+            path.display()
+        ));
+    }
+    let plain = !stream::is_stream(path) && !is_bzip2(&raw_head(path));
+    if plain {
+        return Error::io(path, e);
+    }
     let size = match std::fs::metadata(path) {
         Ok(m) if m.is_file() => format!("; the compressed file is {} bytes", m.len()),
         _ => String::new(),
@@ -150,6 +160,15 @@ fn read_error(path: &Path, line: usize, done: u64, e: std::io::Error) -> Error {
         "bzip2",
         format!("corrupt .bz2 stream ({e}) after {done} decompressed bytes{size}"),
     )
+}
+
+/// A file's first 4 bytes as stored (empty when it cannot be read).
+fn raw_head(path: &Path) -> Vec<u8> {
+    let mut head = Vec::new();
+    if let Ok(f) = File::open(path) {
+        let _ = f.take(4).read_to_end(&mut head);
+    }
+    head
 }
 
 /// Reads a file's bytes, decompressing bzip2 transparently (see [`open`]).

@@ -71,7 +71,7 @@ pub fn encode_npy(
             ),
         });
     }
-    let mut data = vec![f32::NAN; total as usize];
+    let mut data = crate::limits::try_filled(total as usize, f32::NAN, ".npy grid's values")?;
     for (c, v) in map.known_cells().filter(|(c, _)| in_layer(c)) {
         let i = (((c[2] as i64 - lo[2]) as u64 * n[1] + (c[1] as i64 - lo[1]) as u64) * n[0]
             + (c[0] as i64 - lo[0]) as u64) as usize;

@@ -20,9 +20,10 @@
 //! keys are occmap cells plus 32768, as in `.bt`. An inner node's value is
 //! the largest of its children's (OctoMap's `updateOccupancyChildren`).
 
-use super::bt::{decode_header, fill_leaf, Leaf, KEY_OFFSET, MAX_EXPANDED_CELLS, TREE_DEPTH};
+use super::bt::{bricks_of, decode_header, fill_leaf, Leaf, KEY_OFFSET, TREE_DEPTH};
 use crate::error::{Error, Result};
 use crate::fixed;
+use crate::limits::Limit;
 use crate::map::Map;
 use std::collections::HashMap;
 use std::path::Path;
@@ -170,29 +171,35 @@ pub fn decode_ot(bytes: &[u8], path: &Path) -> Result<OtTree> {
 impl OtTree {
     /// Expands every leaf into cells at the tree's resolution, each holding
     /// the leaf's log-odds. Refuses trees whose leaves cover more than
-    /// [`MAX_EXPANDED_CELLS`].
+    /// the cell limit (`OCCMAP_MAX_CELLS`), as a `.bt` does.
     pub fn to_map(&self, path: &Path) -> Result<Map> {
         let config = super::bt::config_for(self.resolution);
         config
             .validate()
             .map_err(|e| Error::input(path, 0, "res", format!("not usable as a map: {e}")))?;
-        let cells: u64 = self
+        let cells = self
             .leaves
             .iter()
             .map(|l| 1u64 << (3 * (TREE_DEPTH - l.depth as u32)))
-            .sum();
-        if cells > MAX_EXPANDED_CELLS {
+            .fold(0u64, u64::saturating_add);
+        if cells > Limit::Cells.value() {
             return Err(Error::input(
                 path,
                 0,
                 "",
                 format!(
-                    "the tree's leaves cover {cells} cells, more than the {MAX_EXPANDED_CELLS} \
-                     a map read from an .ot may hold"
+                    "the tree's leaves cover {cells} cells, more than a map read from an .ot may hold; {}",
+                    Limit::Cells.hint()
                 ),
             ));
         }
         let mut map = Map::new(config);
+        let leaves = self.leaves.iter().map(|l| Leaf {
+            key: l.key,
+            depth: l.depth,
+            occupied: false,
+        });
+        map.try_reserve_bricks(bricks_of(&map, leaves))?;
         for l in &self.leaves {
             let leaf = Leaf {
                 key: l.key,

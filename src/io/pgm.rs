@@ -68,7 +68,8 @@ pub fn to_map_server(map: &Map, layer: i32) -> Result<MapServerMap> {
             reason: format!("the picture would be {w} x {h} pixels; {}", limit.hint()),
         });
     }
-    let mut pixels = vec![UNKNOWN; (w * h) as usize];
+    // Asked for, not assumed: a raised limit may still be more than memory.
+    let mut pixels = crate::limits::try_filled((w * h) as usize, UNKNOWN, "picture's pixels")?;
     for (c, v) in cells {
         let x = (c[0] as i64 - lo[0]) as u64;
         let y = (hi[1] - c[1] as i64) as u64;
@@ -96,13 +97,15 @@ pub fn yaml_path(pgm: &Path) -> PathBuf {
 /// Writes `F.pgm` and `F.yaml` (atomically, the picture first).
 pub fn write_map_server(map: &Map, pgm: &Path, layer: i32) -> Result<MapServerMap> {
     let m = to_map_server(map, layer)?;
-    let mut bytes = format!(
+    let head = format!(
         "P5\n# occmap map, resolution {} m\n{} {}\n255\n",
         m.resolution, m.width, m.height
-    )
-    .into_bytes();
-    bytes.extend_from_slice(&m.pixels);
-    super::write_atomic(pgm, &bytes)?;
+    );
+    // Written from the pixels, not from a copy of them.
+    super::write_atomic_with(pgm, &mut |w| {
+        w.write_all(head.as_bytes())?;
+        w.write_all(&m.pixels)
+    })?;
     let name = pgm
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

@@ -217,6 +217,33 @@ impl Map {
         &self.cells
     }
 
+    /// Makes room for `bricks` more bricks, failing (not aborting) when
+    /// memory runs out: a reader that expands a small file into many cells
+    /// (an octree's large leaves) asks first, so a file that stands for more
+    /// cells than memory holds is a clean error, not an abort.
+    pub(crate) fn try_reserve_bricks(&mut self, bricks: u64) -> crate::Result<()> {
+        fn more<T>(v: &mut Vec<T>, n: u64) -> bool {
+            usize::try_from(n).is_ok_and(|n| v.try_reserve_exact(n).is_ok())
+        }
+        let cells = bricks.saturating_mul(self.shape.cells_per_brick() as u64);
+        let counts = if self.config.counts { cells } else { 0 };
+        let fits = more(&mut self.cells, cells)
+            && more(&mut self.hits, counts)
+            && more(&mut self.misses, counts)
+            && more(&mut self.index.keys, bricks)
+            && usize::try_from(bricks).is_ok_and(|n| self.index.slots.try_reserve(n).is_ok());
+        if fits {
+            return Ok(());
+        }
+        let bytes = cells
+            .saturating_add(2 * counts)
+            .saturating_mul(4)
+            .saturating_add(bricks.saturating_mul(32));
+        Err(crate::Error::OutOfMemory(format!(
+            "the map's {cells} cells need {bytes} bytes of host memory, which could not be allocated"
+        )))
+    }
+
     /// Adds a brick of unknown cells if it is not there; returns its slot.
     pub(crate) fn ensure_brick(&mut self, key: BrickKey) -> u32 {
         let (slot, new) = self.index.get_or_insert(key);

@@ -169,7 +169,7 @@ fn fold_columns<R: PartialOrd>(
             ),
         });
     }
-    let mut best = vec![NO_CELL; w as usize * h as usize];
+    let mut best = crate::limits::try_filled(w as usize * h as usize, NO_CELL, "picture's pixels")?;
     for c in view::cells(map, axis, None) {
         let Some(r) = rank(&c) else { continue };
         let (px, py) = frame.pixel(plane_of(axis, c.c));
