@@ -665,3 +665,106 @@ fn pgm_export_of_far_bricks_past_memory_fails_cleanly() {
     assert!(!d.join("far.pgm").exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+// ---- Issue 19: map outputs ----
+
+/// A tiny log beside its map outputs.
+fn log_dir(name: &str) -> PathBuf {
+    let d = tmp(name);
+    std::fs::write(d.join("scan.log"), flaser(0.0, 0.0, "3.0")).unwrap();
+    d
+}
+
+#[test]
+fn map_outputs_take_their_format_from_the_extension_or_are_refused() {
+    let d = log_dir("out-ext");
+    // -o x.bt is a .bt (OctoMap's), not .occ bytes under that name.
+    let o = occmap(&d, &["map", "scan.log", "-o", "x.bt"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bytes = std::fs::read(d.join("x.bt")).unwrap();
+    assert!(occmap::io::bt::is_bt(&bytes), "{:?}", &bytes[..16]);
+    for (out, magic) in [("x.ot", "# Octomap OcTree file"), ("x.png", "\u{89}PNG")] {
+        let o = occmap(&d, &["map", "scan.log", "-o", out]);
+        assert!(o.status.success(), "{}", text(&o));
+        let b = std::fs::read(d.join(out)).unwrap();
+        let want: Vec<u8> = if out.ends_with("png") {
+            b"\x89PNG".to_vec()
+        } else {
+            magic.as_bytes().to_vec()
+        };
+        assert!(b.starts_with(&want), "{out}");
+    }
+    // Wrong or unknown extensions are refused before the mapping.
+    for args in [
+        vec!["-o", "a.pgm"],
+        vec!["--png", "a.occ"],
+        vec!["--bt", "a.ot"],
+        vec!["--ot", "a"],
+    ] {
+        let mut a = vec!["map", "scan.log"];
+        a.extend(&args);
+        let o = occmap(&d, &a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(
+            text(&o).contains("the extension picks the format"),
+            "{}",
+            text(&o)
+        );
+        assert!(!text(&o).contains("scans"), "mapped first: {}", text(&o));
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_failing_output_is_found_before_mapping_and_nothing_is_written() {
+    let d = log_dir("out-check");
+    std::fs::create_dir(d.join("adir.bt")).unwrap();
+    let fifo = d.join("noreader.bt");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    for bad in ["adir.bt", "noreader.bt", "/proc/x.bt", "missing/x.bt"] {
+        let o = occmap(&d, &["map", "scan.log", "-o", "new.occ", "--bt", bad]);
+        assert!(
+            matches!(o.status.code(), Some(1 | 2)),
+            "{bad}: {}",
+            text(&o)
+        );
+        assert!(
+            !text(&o).contains("scans"),
+            "{bad}: mapped first: {}",
+            text(&o)
+        );
+        assert!(!d.join("new.occ").exists(), "{bad}: new.occ was written");
+    }
+    // A missing folder is made only when asked.
+    assert!(!d.join("missing").exists());
+    let o = occmap(&d, &["map", "scan.log", "--bt", "missing/x.bt", "--mkdir"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(d.join("missing/x.bt").is_file());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn an_output_that_is_also_an_input_is_refused() {
+    let d = log_dir("out-in");
+    // A log named like a map (formats are told by content).
+    std::fs::copy(d.join("scan.log"), d.join("log.occ")).unwrap();
+    let before = std::fs::read(d.join("log.occ")).unwrap();
+    for (args, why) in [
+        (vec!["map", "log.occ", "-o", "log.occ"], "also an input"),
+        (vec!["map", "log.occ", "-o", "./log.occ"], "also an input"),
+        (
+            vec!["map", "log.occ", "-o", "a.bt", "--bt", "a.bt"],
+            "two outputs",
+        ),
+    ] {
+        let o = occmap(&d, &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(why), "{args:?}: {}", text(&o));
+    }
+    assert_eq!(std::fs::read(d.join("log.occ")).unwrap(), before);
+    std::fs::remove_dir_all(&d).unwrap();
+}

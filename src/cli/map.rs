@@ -20,7 +20,8 @@ pub struct MapArgs {
     pub map: MapFlags,
     #[command(flatten)]
     pub input: InputFlags,
-    /// Native map file to write (.occ: lossless, log-odds and counts).
+    /// Map file to write, in the format its extension names: .occ
+    /// (occmap's own, lossless: log-odds and counts), .bt, .ot or .png.
     #[arg(short, long, value_name = "FILE.occ")]
     pub output: Option<PathBuf>,
     /// Also write the map as an OctoMap .bt (occupied / free leaves).
@@ -36,6 +37,9 @@ pub struct MapArgs {
     /// Print the summary as JSON (alone, it is the only output).
     #[arg(long)]
     pub json: bool,
+    /// Make an output's missing folder (else it is an error).
+    #[arg(long)]
+    pub mkdir: bool,
 }
 
 pub fn run(a: MapArgs) -> Result<i32> {
@@ -48,6 +52,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         ot,
         png,
         json,
+        mkdir,
     } = a;
     let mut opts = input_options(&input);
     // Bad flags are reported before any input is read.
@@ -66,6 +71,22 @@ pub fn run(a: MapArgs) -> Result<i32> {
                 .into(),
         });
     }
+    // Every output is checked before any input is read: one that cannot be
+    // written fails the run before the mapping, with nothing written.
+    use super::output::{check_outputs, output_kind, MapOutput::*};
+    let mut outputs = Vec::new();
+    for (flag, p, allowed) in [
+        ("-o", &output, &[Occ, Bt, Ot, Png][..]),
+        ("--bt", &bt, &[Bt]),
+        ("--ot", &ot, &[Ot]),
+        ("--png", &png, &[Png]),
+    ] {
+        if let Some(p) = p {
+            outputs.push((output_kind(flag, p, allowed)?, p.clone()));
+        }
+    }
+    let paths: Vec<&Path> = outputs.iter().map(|(_, p)| p.as_path()).collect();
+    let _held_fifos = check_outputs(&paths, &inputs, mkdir)?;
     let config = map_config(&map, input::map_dims(&inputs, &opts))?;
     opts.reach = Some(input::pose_reach(&config));
     let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, Some(0));
@@ -82,7 +103,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let ((wrote, write), summary) = rayon::join(
         || {
             let written = std::time::Instant::now();
-            let wrote = write_outputs(&run.map, slice_z, &output, &bt, &ot, &png);
+            let wrote = write_outputs(&run.map, slice_z, &outputs);
             (wrote, written.elapsed().as_secs_f64())
         },
         || run.map.summary(),
@@ -119,69 +140,67 @@ pub fn run(a: MapArgs) -> Result<i32> {
             occmap::numbers::count(skipped.len() as u64, "bad reading")
         );
     }
-    for (what, p) in [
-        ("map", &output),
-        ("OctoMap tree", &bt),
-        ("OctoMap full tree", &ot),
-        ("picture", &png),
-    ] {
-        if let Some(p) = p {
-            println!("wrote {what} {}", p.display());
-        }
+    for (kind, p) in &outputs {
+        let what = match kind {
+            Occ => "map",
+            Bt => "OctoMap tree",
+            Ot => "OctoMap full tree",
+            Png => "picture",
+        };
+        println!("wrote {what} {}", p.display());
     }
     Ok(0)
 }
 
-/// The outputs asked for. Every output is made before any is written: one
-/// that cannot be made (a map OctoMap cannot hold, an empty picture) leaves
-/// no file behind. A 3D map's picture is the layer at `slice_z`, the first
-/// sensor's height.
+/// The outputs asked for, each in the format of its kind. Every output is
+/// made before any is written: one that cannot be made (a map OctoMap
+/// cannot hold, an empty picture) leaves no file behind. A 3D map's picture
+/// is the layer at `slice_z`, the first sensor's height.
 fn write_outputs(
     map: &Map,
     slice_z: Option<f64>,
-    occ: &Option<PathBuf>,
-    bt: &Option<PathBuf>,
-    ot: &Option<PathBuf>,
-    png: &Option<PathBuf>,
+    outputs: &[(super::output::MapOutput, PathBuf)],
 ) -> Result<()> {
-    let tree = |p: &Option<PathBuf>, encode: fn(&Map) -> Result<Vec<u8>>| {
-        p.as_ref()
-            .map(|p| encode(map).map_err(|e| occmap::Error::write(p, e)))
-            .transpose()
-    };
-    let bt_bytes = tree(bt, occmap::io::bt::encode_bt)?;
-    let ot_bytes = tree(ot, occmap::io::ot::encode_ot)?;
+    use super::output::MapOutput::*;
     let three = map.config.dims == Dims::Three;
-    let pic = png
-        .as_ref()
-        .map(|_| {
-            let view = match slice_z.filter(|_| three) {
-                Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
-                None => View::Auto,
-            };
-            let opts = RenderOptions {
-                view,
-                ..Default::default()
-            };
-            picture(map, &opts)
-        })
-        .transpose()?;
-    if let Some(out) = occ {
-        // Encoded straight into the file: a large map is never held twice.
-        occmap::io::occ::write_occ(map, out)?;
+    let mut made = Vec::new();
+    for (kind, p) in outputs {
+        let bytes = match kind {
+            Bt => Some(occmap::io::bt::encode_bt(map).map_err(|e| occmap::Error::write(p, e))?),
+            Ot => Some(occmap::io::ot::encode_ot(map).map_err(|e| occmap::Error::write(p, e))?),
+            Occ | Png => None,
+        };
+        let pic = match kind {
+            Png => {
+                let view = match slice_z.filter(|_| three) {
+                    Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
+                    None => View::Auto,
+                };
+                let opts = RenderOptions {
+                    view,
+                    ..Default::default()
+                };
+                Some(picture(map, &opts)?)
+            }
+            _ => None,
+        };
+        made.push((kind, p, bytes, pic));
     }
-    for (p, bytes) in [(bt, bt_bytes), (ot, ot_bytes)] {
-        if let (Some(p), Some(bytes)) = (p, bytes) {
-            occmap::io::write_atomic(p, &bytes)?;
-        }
-    }
-    if let (Some(p), Some(pic)) = (png, pic) {
-        write_picture(&pic, p)?;
-        if three {
-            eprintln!(
-                "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
-                pic.caption
-            );
+    for (kind, p, bytes, pic) in made {
+        match (kind, bytes, pic) {
+            // Encoded straight into the file: a large map is never held twice.
+            (Occ, _, _) => occmap::io::occ::write_occ(map, p)?,
+            (_, Some(bytes), _) => occmap::io::write_atomic(p, &bytes)?,
+            (_, _, Some(pic)) => {
+                write_picture(&pic, p)?;
+                if three {
+                    eprintln!(
+                        "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
+                        pic.caption
+                    );
+                }
+            }
+            _ => unreachable!("every output kind was made above"),
         }
     }
     Ok(())
