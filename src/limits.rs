@@ -125,8 +125,10 @@ pub fn check_env() -> Result<()> {
         Limit::DecompressedBytes,
         Limit::Cells,
     ] {
-        if let Ok(v) = std::env::var(l.var()) {
-            if parse_size(&v).is_none() {
+        if let Some(raw) = std::env::var_os(l.var()) {
+            // Bytes that are not UTF-8 are no size either: shown lossily.
+            let v = raw.to_string_lossy();
+            if raw.to_str().and_then(parse_size).is_none() {
                 return Err(Error::Config {
                     field: l.var(),
                     reason: format!(

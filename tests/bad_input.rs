@@ -699,7 +699,7 @@ fn map_outputs_take_their_format_from_the_extension_or_are_refused() {
         vec!["-o", "a.pgm"],
         vec!["--png", "a.occ"],
         vec!["--bt", "a.ot"],
-        vec!["--ot", "a"],
+        vec!["--ot", "a.png"],
     ] {
         let mut a = vec!["map", "scan.log"];
         a.extend(&args);
@@ -766,5 +766,96 @@ fn an_output_that_is_also_an_input_is_refused() {
         assert!(text(&o).contains(why), "{args:?}: {}", text(&o));
     }
     assert_eq!(std::fs::read(d.join("log.occ")).unwrap(), before);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn latin1_bytes_in_fields_nobody_parses_are_tolerated() {
+    let d = tmp("latin1");
+    let scan = flaser(0.0, 0.0, "3.0");
+    std::fs::write(d.join("clean.log"), &scan).unwrap();
+    // A Latin-1 byte (0xE9, é) in a comment, a PARAM line, an ODOM line
+    // and the FLASER line's host field.
+    let mut log = b"# caf\xe9 log\nPARAM robot_name K\xf6ln\nODOM 0 0 0 0 0 0 1 h\xe9 1\n".to_vec();
+    let (before, after) = scan.split_once(" host ").unwrap();
+    log.extend(before.as_bytes());
+    log.extend(b" h\xe9st ");
+    log.extend(after.as_bytes());
+    std::fs::write(d.join("latin1.log"), &log).unwrap();
+    for f in ["clean.log", "latin1.log"] {
+        let o = occmap(&d, &["map", f, "-o", &format!("{f}.occ")]);
+        assert!(o.status.success(), "{f}: {}", text(&o));
+    }
+    let o = occmap(
+        &d,
+        &["compare", "--exact", "clean.log.occ", "latin1.log.occ"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    // A NUL byte still says binary.
+    std::fs::write(d.join("nul.log"), b"FLASER 1 1.0\n\x00\x01binary").unwrap();
+    let o = occmap(&d, &["map", "nul.log", "--format", "carmen", "-o", "n.occ"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("binary file passed as text"),
+        "{}",
+        text(&o)
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn folders_are_read_in_natural_order() {
+    let mut v: Vec<PathBuf> = ["f10.pcd", "f2.pcd", "f1.pcd", "f11.pcd", "g.pcd", "f02.pcd"]
+        .iter()
+        .map(PathBuf::from)
+        .collect();
+    v.sort_by(|a, b| occmap::io::natural_order(a, b));
+    let names: Vec<_> = v.iter().map(|p| p.to_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["f1.pcd", "f02.pcd", "f2.pcd", "f10.pcd", "f11.pcd", "g.pcd"]
+    );
+}
+
+#[test]
+fn a_bom_is_accepted_in_pcd_and_ply() {
+    let d = tmp("bom-clouds");
+    let pcd = "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n\
+               WIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\nDATA ascii\n1 0 0\n0 1 0\n";
+    let ply = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n\
+               property float z\nend_header\n1 0 0\n0 1 0\n";
+    for (name, body) in [("a.pcd", pcd), ("a.ply", ply)] {
+        std::fs::write(d.join(name), format!("\u{FEFF}{body}")).unwrap();
+        let o = occmap(&d, &["map", name, "--json"]);
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["map"]["occupied_cells"], 2, "{name}: {v}");
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_limit_variable_that_is_not_utf8_is_an_error() {
+    use std::os::unix::ffi::OsStrExt;
+    let d = log_dir("env-utf8");
+    let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(&d)
+        .args(["map", "scan.log", "-o", "x.occ"])
+        .env("OCCMAP_MAX_BEAMS", std::ffi::OsStr::from_bytes(b"10\xff"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("OCCMAP_MAX_BEAMS"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_short_line_with_a_large_beam_count_says_so_without_negative_counts() {
+    let d = tmp("short-line");
+    std::fs::write(d.join("s.log"), "FLASER 99999 1 2 3 host 1\n").unwrap();
+    let o = occmap(&d, &["map", "s.log", "-o", "x.occ"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("holds only 7 fields"), "{}", text(&o));
+    assert!(!text(&o).contains("holds -"), "{}", text(&o));
     std::fs::remove_dir_all(&d).unwrap();
 }

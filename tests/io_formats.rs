@@ -95,10 +95,11 @@ fn intel_lab_maps_with_thin_walls_and_clf_is_blurred() {
         "intel.gfs.log: {} occupied, {} free, thick share {share:.4}",
         s.occupied_cells, s.free_cells
     );
-    // Walls one or two cells thick: 95 % of the occupied cells have at most
-    // two occupied cells in a row through them on some axis (measured 4.6 %
-    // inside 3x3 crosses: corners, pillars, furniture).
-    assert!(share < 0.06, "{share}");
+    // Walls one or two cells thick: 93 % of the occupied cells have at most
+    // two occupied cells in a row through them on some axis (measured 6.4 %
+    // inside 3x3 crosses: corners, pillars, furniture; 4.6 % when
+    // no-returns cleared, eroding walls, before they were dropped).
+    assert!(share < 0.07, "{share}");
     // The lab is about 30 m across: occupied cells stay within it.
     let occ: Vec<_> = run
         .map
@@ -134,8 +135,9 @@ fn intel_lab_maps_with_thin_walls_and_clf_is_blurred() {
     // Odometry drift spreads the walls over more cells and a larger area.
     assert!(c.occupied_cells > s.occupied_cells);
     assert!(c.known_cells > 2 * s.known_cells);
-    // ... and thickens them (measured 11.9 % against 4.6 %).
-    assert!(clf_share > 2.0 * share, "{clf_share} vs {share}");
+    // ... and thickens them (measured 10.8 % against 6.4 % with no-returns
+    // dropped; 11.9 % against 4.6 % when they cleared).
+    assert!(clf_share > 1.5 * share, "{clf_share} vs {share}");
 }
 
 #[test]

@@ -21,7 +21,8 @@ pub struct MapArgs {
     #[command(flatten)]
     pub input: InputFlags,
     /// Map file to write, in the format its extension names: .occ
-    /// (occmap's own, lossless: log-odds and counts), .bt, .ot or .png.
+    /// (occmap's own, lossless: log-odds and counts; also without an
+    /// extension), .bt, .ot or .png.
     #[arg(short, long, value_name = "FILE.occ")]
     pub output: Option<PathBuf>,
     /// Also write the map as an OctoMap .bt (occupied / free leaves).

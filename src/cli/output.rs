@@ -45,12 +45,17 @@ impl MapOutput {
 }
 
 /// The kind of output `path`, given with `flag`, is by its extension: one
-/// of `allowed`, or an error saying which extensions the flag takes.
+/// of `allowed` (without one: the first, the flag's own), or an error
+/// saying which extensions the flag takes.
 pub fn output_kind(flag: &str, path: &Path, allowed: &[MapOutput]) -> Result<MapOutput> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
+    // No extension (a device, a FIFO, a plain name): the flag's own format.
+    if ext.is_empty() {
+        return Ok(allowed[0]);
+    }
     match MapOutput::of(&ext).filter(|k| allowed.contains(k)) {
         Some(k) => Ok(k),
         None => {
@@ -92,8 +97,8 @@ pub fn check_outputs(outputs: &[&Path], inputs: &[PathBuf], mkdir: bool) -> Resu
             ));
         }
         match std::fs::metadata(out) {
-            Ok(m) if m.is_dir() => return Err(refused(out, "it is a directory")),
-            Ok(m) if m.file_type().is_socket() => return Err(refused(out, "it is a socket")),
+            Ok(m) if m.is_dir() => return Err(Error::write(out, "it is a directory")),
+            Ok(m) if m.file_type().is_socket() => return Err(Error::write(out, "it is a socket")),
             Ok(m) if m.file_type().is_fifo() => {
                 // No reader: ENXIO at once, never a wait.
                 match OpenOptions::new()
@@ -103,7 +108,10 @@ pub fn check_outputs(outputs: &[&Path], inputs: &[PathBuf], mkdir: bool) -> Resu
                 {
                     Ok(f) => held.push(f),
                     Err(e) if e.raw_os_error() == Some(libc::ENXIO) => {
-                        return Err(refused(out, "it is a FIFO and no process is reading it"))
+                        return Err(Error::write(
+                            out,
+                            "it is a FIFO and no process is reading it",
+                        ))
                     }
                     Err(e) => return Err(Error::write(out, e)),
                 }
@@ -141,7 +149,10 @@ fn check_folder(out: &Path, mkdir: bool) -> Result<()> {
         std::fs::create_dir_all(&dir).map_err(|e| Error::write(&dir, e))?;
     }
     if !dir.is_dir() {
-        return Err(refused(out, &format!("{} is not a folder", dir.display())));
+        return Err(Error::write(
+            out,
+            format!("{} is not a folder", dir.display()),
+        ));
     }
     // A file made and removed at once: the folder takes new files.
     let probe = dir.join(format!(".occmap-probe.{}", std::process::id()));

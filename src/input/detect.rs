@@ -53,6 +53,8 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
     if bytes.is_empty() {
         return Err(Error::input(path, 0, "", "file is empty"));
     }
+    // Text formats may start with a byte order mark.
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.starts_with(b"\x89PNG") {
         return Ok(InputFormat::Depth);
     }
@@ -71,7 +73,6 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
         return Ok(InputFormat::Graph);
     }
     // Text formats: look at the first data line.
-    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64 * 1024)]);
     let first = head
         .lines()

@@ -154,7 +154,8 @@ fn no_return_note(
     )
 }
 
-/// The `.pcd` and `.ply` files of a directory, sorted by name; under
+/// The `.pcd` and `.ply` files of a directory, in natural order (`2`
+/// before `10`); under
 /// `skip_bad` a file that fails is skipped.
 fn cloud_dir(
     dir: &Path,
@@ -169,7 +170,7 @@ fn cloud_dir(
                 .is_some_and(|e| e.eq_ignore_ascii_case("pcd") || e.eq_ignore_ascii_case("ply"))
         })
         .collect();
-    files.sort();
+    files.sort_by(|a, b| crate::io::natural_order(a, b));
     if files.is_empty() {
         return Err(Error::input(
             dir,

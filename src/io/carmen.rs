@@ -435,10 +435,13 @@ impl<'a> Fields<'a> {
         match host {
             Some(h) if h != host_at => {
                 let held = n as isize + h as isize - host_at as isize;
-                Err(self.err(
-                    count_field,
-                    format!("declares {n} beams but the line holds {held} ranges"),
-                ))
+                let reason = if held >= 0 {
+                    format!("declares {n} beams but the line holds {held} ranges")
+                } else {
+                    // Too short to hold even the fields around the ranges.
+                    format!("declares {n} beams but the line holds only {len} fields")
+                };
+                Err(self.err(count_field, reason))
             }
             _ if len > expected => Err(self.err(
                 "logger_timestamp",

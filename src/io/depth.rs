@@ -99,7 +99,7 @@ fn frames(path: &Path) -> Result<(PathBuf, Vec<PathBuf>)> {
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.to_string_lossy().ends_with(".depth.png"))
             .collect();
-        v.sort();
+        v.sort_by(|a, b| super::natural_order(a, b));
         if v.is_empty() {
             return Err(Error::input(
                 path,

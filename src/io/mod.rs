@@ -203,12 +203,9 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
     // parse error on it would say less): the first 64 KiB are checked whole.
     let head = read_prefix(path, 64 * 1024)?;
     let body = head.strip_prefix(BOM).unwrap_or(&head);
-    let bad = match std::str::from_utf8(body) {
-        Ok(s) => s.bytes().position(|b| b == 0),
-        // A character cut by the end of the prefix is not an error.
-        Err(e) if e.error_len().is_none() => body[..e.valid_up_to()].iter().position(|&b| b == 0),
-        Err(e) => Some(e.valid_up_to()),
-    };
+    // Text with a stray Latin-1 byte (a comment, a host name) is text; a
+    // NUL byte says binary, and the first byte that is not text is named.
+    let bad = body.contains(&0).then(|| first_bad_byte(body)).flatten();
     if let Some(at) = bad {
         let line = body[..at].iter().filter(|&&b| b == b'\n').count() + 1;
         let at = at + (head.len() - body.len());
@@ -232,10 +229,7 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
             bytes = &bytes[BOM.len()..];
             offset += BOM.len() as u64;
         }
-        let bad = match std::str::from_utf8(bytes) {
-            Ok(s) => s.bytes().position(|b| b == 0),
-            Err(e) => Some(e.valid_up_to()),
-        };
+        let bad = bytes.contains(&0).then(|| first_bad_byte(bytes)).flatten();
         if let Some(at) = bad {
             let reason = format!(
                 "binary file passed as text (not UTF-8 text at byte offset {})",
@@ -244,9 +238,61 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
             return Err(Error::input(path, line, "", reason));
         }
         offset += bytes.len() as u64;
-        let text = std::str::from_utf8(bytes).expect("checked above");
-        let text = text.strip_suffix('\n').unwrap_or(text);
+        // Bytes that are not UTF-8 (Latin-1 in a field no reader parses)
+        // read as U+FFFD: a field that is parsed then names them.
+        let text = String::from_utf8_lossy(bytes);
+        let text = text.strip_suffix('\n').unwrap_or(&text);
         f(line, text.strip_suffix('\r').unwrap_or(text))?;
+    }
+}
+
+/// Orders file names as people number them: digit runs by their value
+/// (`2` before `10`), the rest by character; ties by the plain name.
+pub fn natural_order(a: &Path, b: &Path) -> std::cmp::Ordering {
+    fn parts(p: &Path) -> Vec<(bool, String)> {
+        let s = p.to_string_lossy();
+        let mut v: Vec<(bool, String)> = Vec::new();
+        for c in s.chars() {
+            let d = c.is_ascii_digit();
+            match v.last_mut() {
+                Some((k, run)) if *k == d => run.push(c),
+                _ => v.push((d, c.to_string())),
+            }
+        }
+        v
+    }
+    let key = |p: &Path| {
+        parts(p)
+            .into_iter()
+            .map(|(d, run)| {
+                if d {
+                    let t = run.trim_start_matches('0');
+                    (0u8, format!("{:0>40}", t), run)
+                } else {
+                    (1u8, run, String::new())
+                }
+            })
+            .collect::<Vec<_>>()
+    };
+    key(a).cmp(&key(b)).then_with(|| a.cmp(b))
+}
+
+/// Where `bytes` stop being UTF-8 text without NUL bytes (a character cut
+/// at the end is not counted).
+fn first_bad_byte(bytes: &[u8]) -> Option<usize> {
+    match std::str::from_utf8(bytes) {
+        Ok(s) => s.bytes().position(|b| b == 0),
+        Err(e) => {
+            let text = &bytes[..e.valid_up_to()];
+            text.iter()
+                .position(|&b| b == 0)
+                .or(e.error_len().map(|_| e.valid_up_to()))
+                .or_else(|| {
+                    bytes[e.valid_up_to()..]
+                        .contains(&0)
+                        .then_some(e.valid_up_to())
+                })
+        }
     }
 }
 

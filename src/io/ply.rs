@@ -31,6 +31,8 @@ fn type_size(t: &str) -> Option<usize> {
 
 /// Parses the bytes of a PLY point cloud (`path` for messages).
 pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
+    // A text header an editor saved with a byte order mark.
+    let bytes = bytes.strip_prefix(super::BOM).unwrap_or(bytes);
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
     let mut lines = HeaderLines::new(bytes);
     let mut pos;

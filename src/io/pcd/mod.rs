@@ -52,6 +52,8 @@ pub fn decode_pcd(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
 /// points is allocated. Bytes after binary data are padding (PCL's
 /// `writeBinary` sizes its file to whole pages) and are reported in the notes.
 pub fn decode_pcd_with(path: &Path, bytes: &[u8], max_data_bytes: u64) -> Result<PcdCloud> {
+    // A text header an editor saved with a byte order mark.
+    let bytes = bytes.strip_prefix(super::BOM).unwrap_or(bytes);
     let h = parse_header(path, bytes)?;
     let layout = layout(path, &h)?;
     let (n, record) = (h.points, layout.record);
