@@ -155,6 +155,21 @@ pub fn parse_size(s: &str) -> Option<u64> {
     (v > 0).then_some(v)
 }
 
+/// `n` copies of `fill`, or the out-of-memory error naming `what` when
+/// memory runs out (a size that comes from an input is asked for, never
+/// assumed: the allocator's failure would abort).
+pub fn try_filled<T: Clone>(n: usize, fill: T, what: &str) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    if v.try_reserve_exact(n).is_err() {
+        let bytes = (n as u128) * std::mem::size_of::<T>() as u128;
+        return Err(Error::OutOfMemory(format!(
+            "the {what} need {bytes} bytes of host memory, which could not be allocated"
+        )));
+    }
+    v.resize(n, fill);
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -176,19 +191,4 @@ mod tests {
             assert_eq!(parse_size(bad), None, "{bad}");
         }
     }
-}
-
-/// `n` copies of `fill`, or the out-of-memory error naming `what` when
-/// memory runs out (a size that comes from an input is asked for, never
-/// assumed: the allocator's failure would abort).
-pub fn try_filled<T: Clone>(n: usize, fill: T, what: &str) -> Result<Vec<T>> {
-    let mut v = Vec::new();
-    if v.try_reserve_exact(n).is_err() {
-        let bytes = (n as u128) * std::mem::size_of::<T>() as u128;
-        return Err(Error::OutOfMemory(format!(
-            "the {what} need {bytes} bytes of host memory, which could not be allocated"
-        )));
-    }
-    v.resize(n, fill);
-    Ok(v)
 }
