@@ -125,8 +125,10 @@ pub fn check_env() -> Result<()> {
         Limit::DecompressedBytes,
         Limit::Cells,
     ] {
-        if let Ok(v) = std::env::var(l.var()) {
-            if parse_size(&v).is_none() {
+        if let Some(raw) = std::env::var_os(l.var()) {
+            // Bytes that are not UTF-8 are no size either: shown lossily.
+            let v = raw.to_string_lossy();
+            if raw.to_str().and_then(parse_size).is_none() {
                 return Err(Error::Config {
                     field: l.var(),
                     reason: format!(
@@ -151,6 +153,21 @@ pub fn parse_size(s: &str) -> Option<u64> {
     let n: u64 = digits.parse().ok()?;
     let v = n.checked_mul(1u64 << shift)?;
     (v > 0).then_some(v)
+}
+
+/// `n` copies of `fill`, or the out-of-memory error naming `what` when
+/// memory runs out (a size that comes from an input is asked for, never
+/// assumed: the allocator's failure would abort).
+pub fn try_filled<T: Clone>(n: usize, fill: T, what: &str) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    if v.try_reserve_exact(n).is_err() {
+        let bytes = (n as u128) * std::mem::size_of::<T>() as u128;
+        return Err(Error::OutOfMemory(format!(
+            "the {what} need {bytes} bytes of host memory, which could not be allocated"
+        )));
+    }
+    v.resize(n, fill);
+    Ok(v)
 }
 
 #[cfg(test)]

@@ -87,9 +87,20 @@ fn far_rays_are_cut_at_max_range_on_both_backends() {
 #[test]
 fn far_readings_of_every_sensor_clear_space() {
     let d = tmp("far");
-    // FLASER: 180 x 1e200 (taken as the no-return value, so misses).
+    // FLASER: 180 x 1e200 (taken as the no-return value, so misses when
+    // no-returns clear).
     std::fs::write(d.join("far.log"), flaser(0.0, 0.0, "1e200")).unwrap();
-    let o = occmap(&d, &["map", "far.log", "--backend", "cpu", "--json"]);
+    let o = occmap(
+        &d,
+        &[
+            "map",
+            "far.log",
+            "--backend",
+            "cpu",
+            "--json",
+            "--clear-no-return",
+        ],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["map"]["free_cells"].as_u64().unwrap() > 20_000, "{v}");
@@ -486,4 +497,365 @@ fn cloud_points_past_f64_in_the_map_frame_are_dropped() {
     };
     let s = c.to_scan().unwrap();
     assert_eq!((s.rays.len(), s.dropped), (1, 1));
+}
+
+// ---- Issue 19: no aborts under a memory cap ----
+
+/// `occmap ARGS` in `dir` with its address space capped at `kib` KiB
+/// (`ulimit -v`), as a user with a memory limit runs it.
+fn occmap_capped(dir: &Path, kib: u64, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new("sh");
+    c.current_dir(dir)
+        .arg("-c")
+        .arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_occmap"))
+        .args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run occmap")
+}
+
+/// A 4 GB address-space cap (the issue's probe).
+const CAP_4G: u64 = 4_000_000;
+
+/// Ended cleanly: exit 1 or 2, an error message, no abort or panic.
+fn assert_clean_failure(o: &Output, what: &str) {
+    let t = text(o);
+    assert!(
+        matches!(o.status.code(), Some(1 | 2)),
+        "{what}: {:?} {t}",
+        o.status
+    );
+    assert!(t.contains("occmap: error"), "{what}: {t}");
+    assert!(
+        !t.contains("memory allocation of") && !t.contains("panicked"),
+        "{what}: {t}"
+    );
+}
+
+/// A `.bt` of one occupied leaf at depth 6: 2^10 cells per axis, 2^30 in
+/// all (the default cell limit, so it is expanded), in 70-odd bytes.
+fn tiny_bt() -> Vec<u8> {
+    let mut b = b"# Octomap OcTree binary file\nid OcTree\nsize 7\nres 0.1\ndata\n".to_vec();
+    // Depths 0..=4: child 0 is an inner node; depth 5: child 0 an occupied leaf.
+    for _ in 0..5 {
+        b.extend([0x03, 0x00]);
+    }
+    b.extend([0x02, 0x00]);
+    b
+}
+
+/// The same tree as an `.ot`: each node its log-odds and its child mask.
+fn tiny_ot() -> Vec<u8> {
+    let mut b = b"# Octomap OcTree file\nid OcTree\nsize 7\nres 0.1\ndata\n".to_vec();
+    for depth in 0..=6 {
+        b.extend(2.0f32.to_le_bytes());
+        b.push(if depth < 6 { 0x01 } else { 0x00 });
+    }
+    b
+}
+
+#[test]
+fn tiny_trees_that_expand_to_2_30_cells_fail_cleanly_under_a_4gb_cap() {
+    let d = tmp("tiny-tree");
+    std::fs::write(d.join("tiny.bt"), tiny_bt()).unwrap();
+    std::fs::write(d.join("tiny.ot"), tiny_ot()).unwrap();
+    assert!(std::fs::metadata(d.join("tiny.bt")).unwrap().len() < 100);
+    // Uncapped, `info` reads the tree's facts: 2^30 cells, one leaf.
+    let o = occmap(&d, &["info", "tiny.bt", "--json"]);
+    let t = text(&o);
+    assert!(t.contains("1073741824"), "{t}");
+    for tree in ["tiny.bt", "tiny.ot"] {
+        for args in [
+            vec!["info", tree],
+            vec!["export", tree, "x.occ"],
+            vec!["render", tree, "-o", "x.png"],
+            vec!["query", tree, "--point", "0,0,0"],
+            vec!["compare", tree, tree],
+        ] {
+            let o = occmap_capped(&d, CAP_4G, &args, &[]);
+            assert_clean_failure(&o, &format!("{args:?}"));
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+            assert!(
+                text(&o).contains("out of memory") && text(&o).contains("1073741824 cells"),
+                "{args:?}: {}",
+                text(&o)
+            );
+        }
+    }
+    assert!(!d.join("x.occ").exists() && !d.join("x.png").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn ot_expansion_honours_the_cell_limit_as_bt_does() {
+    let d = tmp("ot-limit");
+    std::fs::write(d.join("tiny.bt"), tiny_bt()).unwrap();
+    std::fs::write(d.join("tiny.ot"), tiny_ot()).unwrap();
+    for tree in ["tiny.bt", "tiny.ot"] {
+        let o = occmap_env(
+            &d,
+            &["render", tree, "-o", "x.png"],
+            &[("OCCMAP_MAX_CELLS", "1M")],
+        );
+        assert_eq!(o.status.code(), Some(2), "{tree}: {}", text(&o));
+        assert!(
+            text(&o).contains("OCCMAP_MAX_CELLS"),
+            "{tree}: {}",
+            text(&o)
+        );
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// A bzip2 file of `copies` streams, each ten FLASER lines of 100,000
+/// beams that read -1 (no reading): 300 KB of text per scan, 800 KB
+/// parsed. A multi-stream file decompresses as one.
+fn flaser_bomb(copies: usize) -> Vec<u8> {
+    use std::io::Write;
+    let line = format!("FLASER 100000 {}0 0 0 0 0 0 1 h 1\n", "-1 ".repeat(100_000));
+    let mut enc = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::fast());
+    enc.write_all(line.repeat(10).as_bytes()).unwrap();
+    enc.finish().unwrap().repeat(copies)
+}
+
+#[test]
+fn a_bzip2_flaser_bomb_streams_in_bounded_memory() {
+    // 1,400 scans, 420 MB of text: kept whole, their parsed ranges alone
+    // (1.1 GB) are over a 1 GB cap; streamed, they map in a few MB. (A
+    // bomb past a 4 GB cap takes four times as long to decompress and
+    // shows the same.)
+    let d = tmp("bz2-bomb");
+    let bomb = flaser_bomb(140);
+    assert!(bomb.len() < 1 << 20, "{}", bomb.len());
+    std::fs::write(d.join("bomb.log.bz2"), bomb).unwrap();
+    let o = occmap_capped(
+        &d,
+        1_000_000,
+        &["map", "bomb.log.bz2", "--backend", "cpu", "-o", "bomb.occ"],
+        &[],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("1,400 scans"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn pgm_export_of_far_bricks_past_memory_fails_cleanly() {
+    // Two cells 370,000 apart: a 137 GB picture once the cell limit is
+    // raised past it.
+    let d = tmp("far-pgm");
+    let mut map = Map::new(MapConfig::default());
+    map.set([-185_000, -185_000, 0], 100);
+    map.set([185_000, 185_000, 0], -100);
+    occmap::io::occ::write_occ(&map, &d.join("far.occ")).unwrap();
+    let env = [("OCCMAP_MAX_CELLS", "1024G")];
+    for args in [
+        vec!["export", "far.occ", "far.pgm"],
+        vec!["export", "far.occ", "far.npy"],
+        vec!["render", "far.occ", "-o", "far.png"],
+    ] {
+        let o = occmap_capped(&d, CAP_4G, &args, &env);
+        assert_clean_failure(&o, &format!("{args:?}"));
+    }
+    let o = occmap_capped(&d, CAP_4G, &["export", "far.occ", "far.pgm"], &env);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("out of memory"), "{}", text(&o));
+    assert!(!d.join("far.pgm").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+// ---- Issue 19: map outputs ----
+
+/// A tiny log beside its map outputs.
+fn log_dir(name: &str) -> PathBuf {
+    let d = tmp(name);
+    std::fs::write(d.join("scan.log"), flaser(0.0, 0.0, "3.0")).unwrap();
+    d
+}
+
+#[test]
+fn map_outputs_take_their_format_from_the_extension_or_are_refused() {
+    let d = log_dir("out-ext");
+    // -o x.bt is a .bt (OctoMap's), not .occ bytes under that name.
+    let o = occmap(&d, &["map", "scan.log", "-o", "x.bt"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bytes = std::fs::read(d.join("x.bt")).unwrap();
+    assert!(occmap::io::bt::is_bt(&bytes), "{:?}", &bytes[..16]);
+    for (out, magic) in [("x.ot", "# Octomap OcTree file"), ("x.png", "\u{89}PNG")] {
+        let o = occmap(&d, &["map", "scan.log", "-o", out]);
+        assert!(o.status.success(), "{}", text(&o));
+        let b = std::fs::read(d.join(out)).unwrap();
+        let want: Vec<u8> = if out.ends_with("png") {
+            b"\x89PNG".to_vec()
+        } else {
+            magic.as_bytes().to_vec()
+        };
+        assert!(b.starts_with(&want), "{out}");
+    }
+    // Wrong or unknown extensions are refused before the mapping.
+    for args in [
+        vec!["-o", "a.pgm"],
+        vec!["--png", "a.occ"],
+        vec!["--bt", "a.ot"],
+        vec!["--ot", "a.png"],
+    ] {
+        let mut a = vec!["map", "scan.log"];
+        a.extend(&args);
+        let o = occmap(&d, &a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(
+            text(&o).contains("the extension picks the format"),
+            "{}",
+            text(&o)
+        );
+        assert!(!text(&o).contains("scans"), "mapped first: {}", text(&o));
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_failing_output_is_found_before_mapping_and_nothing_is_written() {
+    let d = log_dir("out-check");
+    std::fs::create_dir(d.join("adir.bt")).unwrap();
+    let fifo = d.join("noreader.bt");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    for bad in ["adir.bt", "noreader.bt", "/proc/x.bt", "missing/x.bt"] {
+        let o = occmap(&d, &["map", "scan.log", "-o", "new.occ", "--bt", bad]);
+        assert!(
+            matches!(o.status.code(), Some(1 | 2)),
+            "{bad}: {}",
+            text(&o)
+        );
+        assert!(
+            !text(&o).contains("scans"),
+            "{bad}: mapped first: {}",
+            text(&o)
+        );
+        assert!(!d.join("new.occ").exists(), "{bad}: new.occ was written");
+    }
+    // A missing folder is made only when asked.
+    assert!(!d.join("missing").exists());
+    let o = occmap(&d, &["map", "scan.log", "--bt", "missing/x.bt", "--mkdir"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(d.join("missing/x.bt").is_file());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn an_output_that_is_also_an_input_is_refused() {
+    let d = log_dir("out-in");
+    // A log named like a map (formats are told by content).
+    std::fs::copy(d.join("scan.log"), d.join("log.occ")).unwrap();
+    let before = std::fs::read(d.join("log.occ")).unwrap();
+    for (args, why) in [
+        (vec!["map", "log.occ", "-o", "log.occ"], "also an input"),
+        (vec!["map", "log.occ", "-o", "./log.occ"], "also an input"),
+        (
+            vec!["map", "log.occ", "-o", "a.bt", "--bt", "a.bt"],
+            "two outputs",
+        ),
+    ] {
+        let o = occmap(&d, &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(why), "{args:?}: {}", text(&o));
+    }
+    assert_eq!(std::fs::read(d.join("log.occ")).unwrap(), before);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn latin1_bytes_in_fields_nobody_parses_are_tolerated() {
+    let d = tmp("latin1");
+    let scan = flaser(0.0, 0.0, "3.0");
+    std::fs::write(d.join("clean.log"), &scan).unwrap();
+    // A Latin-1 byte (0xE9, é) in a comment, a PARAM line, an ODOM line
+    // and the FLASER line's host field.
+    let mut log = b"# caf\xe9 log\nPARAM robot_name K\xf6ln\nODOM 0 0 0 0 0 0 1 h\xe9 1\n".to_vec();
+    let (before, after) = scan.split_once(" host ").unwrap();
+    log.extend(before.as_bytes());
+    log.extend(b" h\xe9st ");
+    log.extend(after.as_bytes());
+    std::fs::write(d.join("latin1.log"), &log).unwrap();
+    for f in ["clean.log", "latin1.log"] {
+        let o = occmap(&d, &["map", f, "-o", &format!("{f}.occ")]);
+        assert!(o.status.success(), "{f}: {}", text(&o));
+    }
+    let o = occmap(
+        &d,
+        &["compare", "--exact", "clean.log.occ", "latin1.log.occ"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    // A NUL byte still says binary.
+    std::fs::write(d.join("nul.log"), b"FLASER 1 1.0\n\x00\x01binary").unwrap();
+    let o = occmap(&d, &["map", "nul.log", "--format", "carmen", "-o", "n.occ"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("binary file passed as text"),
+        "{}",
+        text(&o)
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn folders_are_read_in_natural_order() {
+    let mut v: Vec<PathBuf> = ["f10.pcd", "f2.pcd", "f1.pcd", "f11.pcd", "g.pcd", "f02.pcd"]
+        .iter()
+        .map(PathBuf::from)
+        .collect();
+    v.sort_by(|a, b| occmap::io::natural_order(a, b));
+    let names: Vec<_> = v.iter().map(|p| p.to_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["f1.pcd", "f02.pcd", "f2.pcd", "f10.pcd", "f11.pcd", "g.pcd"]
+    );
+}
+
+#[test]
+fn a_bom_is_accepted_in_pcd_and_ply() {
+    let d = tmp("bom-clouds");
+    let pcd = "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n\
+               WIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\nDATA ascii\n1 0 0\n0 1 0\n";
+    let ply = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n\
+               property float z\nend_header\n1 0 0\n0 1 0\n";
+    for (name, body) in [("a.pcd", pcd), ("a.ply", ply)] {
+        std::fs::write(d.join(name), format!("\u{FEFF}{body}")).unwrap();
+        let o = occmap(&d, &["map", name, "--json"]);
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["map"]["occupied_cells"], 2, "{name}: {v}");
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_limit_variable_that_is_not_utf8_is_an_error() {
+    use std::os::unix::ffi::OsStrExt;
+    let d = log_dir("env-utf8");
+    let o = Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(&d)
+        .args(["map", "scan.log", "-o", "x.occ"])
+        .env("OCCMAP_MAX_BEAMS", std::ffi::OsStr::from_bytes(b"10\xff"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("OCCMAP_MAX_BEAMS"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_short_line_with_a_large_beam_count_says_so_without_negative_counts() {
+    let d = tmp("short-line");
+    std::fs::write(d.join("s.log"), "FLASER 99999 1 2 3 host 1\n").unwrap();
+    let o = occmap(&d, &["map", "s.log", "-o", "x.occ"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("holds only 7 fields"), "{}", text(&o));
+    assert!(!text(&o).contains("holds -"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
 }

@@ -16,6 +16,7 @@ pub mod pcd_write;
 pub mod pgm;
 pub mod ply;
 pub mod pose;
+pub mod stream;
 pub mod voxels;
 
 use crate::error::{Error, Result};
@@ -60,6 +61,9 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<Map> {
 /// A stream that fails to decompress gives what came out before the failure.
 /// One that fails before giving anything is an error.
 pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
+    if stream::is_stream(path) {
+        return stream::prefix(path, n, decoding)?.map_err(|e| read_error(path, 0, 0, e));
+    }
     let mut out = Vec::new();
     match open(path)?.take(n as u64).read_to_end(&mut out) {
         Err(e) if out.is_empty() => Err(read_error(path, 0, 0, e)),
@@ -79,10 +83,28 @@ const BOM: &[u8] = b"\xEF\xBB\xBF";
 /// name) as it is read. Decompressed bytes past the limit
 /// (`OCCMAP_MAX_DECOMPRESSED_BYTES`) are a read error, so a bzip2 bomb
 /// never fills memory.
-pub fn open(path: &Path) -> Result<Box<dyn BufRead>> {
-    let mut f = BufReader::new(File::open(path).map_err(|e| Error::io(path, e))?);
-    let head = f.fill_buf().map_err(|e| Error::io(path, e))?;
-    if !is_bzip2(head) {
+pub fn open(path: &Path) -> Result<Box<dyn BufRead + Send>> {
+    if stream::is_stream(path) {
+        // A pipe is read once: see [`stream`].
+        return stream::open(path, decoding);
+    }
+    decoding(
+        path,
+        Box::new(File::open(path).map_err(|e| Error::io(path, e))?),
+    )
+}
+
+/// `raw`, decompressed when it starts with the bzip2 magic.
+fn decoding(path: &Path, mut raw: Box<dyn Read + Send>) -> Result<Box<dyn BufRead + Send>> {
+    // The magic's 4 bytes, however few a pipe gives per read.
+    let mut magic = Vec::with_capacity(4);
+    (&mut raw)
+        .take(4)
+        .read_to_end(&mut magic)
+        .map_err(|e| Error::io(path, e))?;
+    let is_bz = is_bzip2(&magic);
+    let f = BufReader::new(std::io::Cursor::new(magic).chain(raw));
+    if !is_bz {
         return Ok(Box::new(f));
     }
     let limit = Limit::DecompressedBytes.value();
@@ -127,15 +149,35 @@ fn read_error(path: &Path, line: usize, done: u64, e: std::io::Error) -> Error {
             ),
         );
     }
-    let compressed = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if e.kind() == std::io::ErrorKind::OutOfMemory {
+        return Error::OutOfMemory(format!(
+            "reading {} needs more than the {done} bytes of host memory it had",
+            path.display()
+        ));
+    }
+    let plain = !stream::is_stream(path) && !is_bzip2(&raw_head(path));
+    if plain {
+        return Error::io(path, e);
+    }
+    let size = match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => format!("; the compressed file is {} bytes", m.len()),
+        _ => String::new(),
+    };
     Error::input(
         path,
         line,
         "bzip2",
-        format!(
-            "corrupt .bz2 stream ({e}) after {done} decompressed bytes; the compressed file is {compressed} bytes"
-        ),
+        format!("corrupt .bz2 stream ({e}) after {done} decompressed bytes{size}"),
     )
+}
+
+/// A file's first 4 bytes as stored (empty when it cannot be read).
+fn raw_head(path: &Path) -> Vec<u8> {
+    let mut head = Vec::new();
+    if let Ok(f) = File::open(path) {
+        let _ = f.take(4).read_to_end(&mut head);
+    }
+    head
 }
 
 /// Reads a file's bytes, decompressing bzip2 transparently (see [`open`]).
@@ -170,12 +212,9 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
     // parse error on it would say less): the first 64 KiB are checked whole.
     let head = read_prefix(path, 64 * 1024)?;
     let body = head.strip_prefix(BOM).unwrap_or(&head);
-    let bad = match std::str::from_utf8(body) {
-        Ok(s) => s.bytes().position(|b| b == 0),
-        // A character cut by the end of the prefix is not an error.
-        Err(e) if e.error_len().is_none() => body[..e.valid_up_to()].iter().position(|&b| b == 0),
-        Err(e) => Some(e.valid_up_to()),
-    };
+    // Text with a stray Latin-1 byte (a comment, a host name) is text; a
+    // NUL byte says binary, and the first byte that is not text is named.
+    let bad = body.contains(&0).then(|| first_bad_byte(body)).flatten();
     if let Some(at) = bad {
         let line = body[..at].iter().filter(|&&b| b == b'\n').count() + 1;
         let at = at + (head.len() - body.len());
@@ -199,10 +238,7 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
             bytes = &bytes[BOM.len()..];
             offset += BOM.len() as u64;
         }
-        let bad = match std::str::from_utf8(bytes) {
-            Ok(s) => s.bytes().position(|b| b == 0),
-            Err(e) => Some(e.valid_up_to()),
-        };
+        let bad = bytes.contains(&0).then(|| first_bad_byte(bytes)).flatten();
         if let Some(at) = bad {
             let reason = format!(
                 "binary file passed as text (not UTF-8 text at byte offset {})",
@@ -211,9 +247,61 @@ pub fn for_each_line(path: &Path, f: &mut dyn FnMut(usize, &str) -> Result<()>) 
             return Err(Error::input(path, line, "", reason));
         }
         offset += bytes.len() as u64;
-        let text = std::str::from_utf8(bytes).expect("checked above");
-        let text = text.strip_suffix('\n').unwrap_or(text);
+        // Bytes that are not UTF-8 (Latin-1 in a field no reader parses)
+        // read as U+FFFD: a field that is parsed then names them.
+        let text = String::from_utf8_lossy(bytes);
+        let text = text.strip_suffix('\n').unwrap_or(&text);
         f(line, text.strip_suffix('\r').unwrap_or(text))?;
+    }
+}
+
+/// Orders file names as people number them: digit runs by their value
+/// (`2` before `10`), the rest by character; ties by the plain name.
+pub fn natural_order(a: &Path, b: &Path) -> std::cmp::Ordering {
+    fn parts(p: &Path) -> Vec<(bool, String)> {
+        let s = p.to_string_lossy();
+        let mut v: Vec<(bool, String)> = Vec::new();
+        for c in s.chars() {
+            let d = c.is_ascii_digit();
+            match v.last_mut() {
+                Some((k, run)) if *k == d => run.push(c),
+                _ => v.push((d, c.to_string())),
+            }
+        }
+        v
+    }
+    let key = |p: &Path| {
+        parts(p)
+            .into_iter()
+            .map(|(d, run)| {
+                if d {
+                    let t = run.trim_start_matches('0');
+                    (0u8, format!("{:0>40}", t), run)
+                } else {
+                    (1u8, run, String::new())
+                }
+            })
+            .collect::<Vec<_>>()
+    };
+    key(a).cmp(&key(b)).then_with(|| a.cmp(b))
+}
+
+/// Where `bytes` stop being UTF-8 text without NUL bytes (a character cut
+/// at the end is not counted).
+fn first_bad_byte(bytes: &[u8]) -> Option<usize> {
+    match std::str::from_utf8(bytes) {
+        Ok(s) => s.bytes().position(|b| b == 0),
+        Err(e) => {
+            let text = &bytes[..e.valid_up_to()];
+            text.iter()
+                .position(|&b| b == 0)
+                .or(e.error_len().map(|_| e.valid_up_to()))
+                .or_else(|| {
+                    bytes[e.valid_up_to()..]
+                        .contains(&0)
+                        .then_some(e.valid_up_to())
+                })
+        }
     }
 }
 
