@@ -133,6 +133,12 @@ impl MapFile {
     /// Reads any map format occmap reads (told by content, not name).
     pub fn read(path: &Path) -> Result<MapFile> {
         use crate::io::bt;
+        if path.is_dir() {
+            return Ok(MapFile {
+                map: crate::io::read_map(path)?,
+                bt: None,
+            });
+        }
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         if bt::is_bt(&bytes) {
             let tree = bt::decode_bt(&bytes, path)?;
@@ -398,6 +404,12 @@ impl Runner {
     /// The sensor origin of the first ray mapped, if any.
     pub fn first_origin(&self) -> Option<glam::DVec3> {
         self.first_origin
+    }
+
+    /// While `on`, measurements are passed, not mapped: see
+    /// [`Mapper::set_passing`] (a tile's run keeps every batch's cuts).
+    pub fn set_passing(&mut self, on: bool) {
+        self.mapper.set_passing(on);
     }
 
     /// Maps one measurement: [`Runner::rays_of`], then [`Runner::insert_rays`];

@@ -25,6 +25,7 @@ mod progress;
 pub mod render;
 pub mod sim;
 pub mod teaching;
+pub mod tiles;
 
 // The engine's inside: public so that the parity, layout and fuzz tests can
 // drive each stage and executor directly, hidden from the API docs.

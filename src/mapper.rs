@@ -90,6 +90,11 @@ pub struct Mapper {
     raw: Vec<RawScan>,
     raw_readings: usize,
     scans: u32,
+    /// While set, scans count toward their batch (scans and rays, as the
+    /// cuts are made) but leave no rays: see [`Mapper::set_passing`].
+    passing: bool,
+    /// Rays of the open batch's passed scans.
+    passed: usize,
     /// The direction tables of the sensor configurations seen so far
     /// (None: the `rays` stage cannot take that one).
     sensors: Vec<(SensorKey, Option<Arc<SensorRays>>)>,
@@ -164,6 +169,8 @@ impl Mapper {
             raw: Vec::new(),
             raw_readings: 0,
             scans: 0,
+            passing: false,
+            passed: 0,
             sensors: Vec::new(),
             stats: MapperStats::default(),
             times: MapperTimes::default(),
@@ -209,6 +216,21 @@ impl Mapper {
         self.config.batch_scans.min(MAX_SCANS_PER_BATCH)
     }
 
+    /// While `on`, inserted scans are passed: each takes its place in the
+    /// open batch (its scan and its rays count where batches are cut, as
+    /// if it were mapped) but none of its rays reaches the map. A spatial
+    /// tile is mapped exactly by passing the scans that cannot reach it:
+    /// per-ray sums are clamped once per batch, so the batches must end
+    /// where they end for the whole map.
+    pub fn set_passing(&mut self, on: bool) {
+        self.passing = on;
+    }
+
+    /// Rays and readings the open batch holds, passed ones included.
+    fn batch_rays(&self) -> usize {
+        self.rays.len() + self.raw_readings + self.passed
+    }
+
     /// Adds one scan. It joins the open batch, which runs when full.
     pub fn insert_scan(&mut self, scan: &Scan) -> Result<()> {
         self.stats.scans += 1;
@@ -218,7 +240,7 @@ impl Mapper {
             // MAX_RAYS_PER_RAY_BATCH rays, and a larger scan goes in as
             // several parts (per-ray has no per-scan semantics to keep).
             for part in scan.rays.chunks(MAX_RAYS_PER_RAY_BATCH) {
-                if self.rays.len() + self.raw_readings + part.len() > MAX_RAYS_PER_RAY_BATCH {
+                if self.batch_rays() + part.len() > MAX_RAYS_PER_RAY_BATCH {
                     self.flush()?;
                 }
                 self.insert_rays(part)?;
@@ -302,13 +324,18 @@ impl Mapper {
                 return Err(e);
             }
         };
-        if kept < n as u64 {
-            // No real scan number is TOO_SHORT (a batch holds a few scans).
-            self.rays.retain(|r| r.scan != TOO_SHORT);
+        if self.passing {
+            self.rays.truncate(start);
+            self.passed += kept as usize;
+        } else {
+            if kept < n as u64 {
+                // No real scan number is TOO_SHORT (a batch holds a few scans).
+                self.rays.retain(|r| r.scan != TOO_SHORT);
+            }
+            self.stats.rays += kept;
+            self.stats.dropped += n as u64 - kept;
+            self.stats.cell_updates += cells;
         }
-        self.stats.rays += kept;
-        self.stats.dropped += n as u64 - kept;
-        self.stats.cell_updates += cells;
         self.scans += 1;
         self.times.prepare_seconds += t.elapsed().as_secs_f64();
         if self.scans >= self.batch_scans() {
@@ -393,16 +420,20 @@ impl Mapper {
         for first in (0..n.max(1)).step_by(part) {
             let count = part.min(n - first.min(n));
             if self.config.policy == Policy::PerRay
-                && self.rays.len() + self.raw_readings + count > MAX_RAYS_PER_RAY_BATCH
+                && self.batch_rays() + count > MAX_RAYS_PER_RAY_BATCH
             {
                 self.flush()?;
             }
-            let mut p = raw.clone();
-            p.params.first = first as u32;
-            p.params.n_readings = count as u32;
-            p.params.scan = self.scans;
-            self.raw_readings += count;
-            self.raw.push(p);
+            if self.passing {
+                self.passed += count;
+            } else {
+                let mut p = raw.clone();
+                p.params.first = first as u32;
+                p.params.n_readings = count as u32;
+                p.params.scan = self.scans;
+                self.raw_readings += count;
+                self.raw.push(p);
+            }
             self.scans += 1;
             if self.scans >= self.batch_scans() {
                 self.flush()?;
@@ -422,6 +453,12 @@ impl Mapper {
     /// Runs the open batch, if any.
     pub fn flush(&mut self) -> Result<()> {
         if self.scans == 0 {
+            return Ok(());
+        }
+        if self.rays.is_empty() && self.raw.is_empty() && self.passed > 0 {
+            // Only passed scans: nothing reaches the map.
+            self.scans = 0;
+            self.passed = 0;
             return Ok(());
         }
         let input = BatchInput {
@@ -447,6 +484,7 @@ impl Mapper {
         self.times.engine_seconds += t.elapsed().as_secs_f64();
         self.rays.clear();
         self.scans = 0;
+        self.passed = 0;
         self.stats.batches += 1;
         Ok(())
     }

@@ -63,6 +63,9 @@ pub enum Command {
     OneD(OneDArgs),
     /// What a map holds at a world point, or the first occupied cell along a ray.
     Query(super::query::QueryArgs),
+    /// Join a tile store (`occmap map --tiles DIR`) into one map file, in
+    /// any format `occmap export` writes.
+    Merge(super::tiles::MergeArgs),
 }
 
 /// Flags of `occmap one-d` (see occmap::teaching::one_d for the model). Numbers may be

@@ -28,6 +28,9 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         return gpu_info(json);
     }
     let path = map.expect("clap requires MAP unless --gpu");
+    if path.is_dir() {
+        return super::tiles::info(&path, json);
+    }
     let f = read(&path)?;
     let s = f.map.as_ref().map(|m| m.summary());
     if json {
@@ -125,7 +128,7 @@ fn print_ot(t: &OtTree) {
     println!("  as an occmap map:");
 }
 
-fn print_summary(s: &MapSummary) {
+pub fn print_summary(s: &MapSummary) {
     let dims = match s.dims {
         occmap::Dims::Two => "2D",
         occmap::Dims::Three => "3D",

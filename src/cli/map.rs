@@ -36,6 +36,8 @@ pub struct MapArgs {
     /// Print the summary as JSON (alone, it is the only output).
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub tiles: super::tiles::TileFlags,
 }
 
 pub fn run(a: MapArgs) -> Result<i32> {
@@ -48,10 +50,23 @@ pub fn run(a: MapArgs) -> Result<i32> {
         ot,
         png,
         json,
+        tiles,
     } = a;
     let mut opts = input_options(&input);
     // Bad flags are reported before any input is read.
     map_config(&map, Dims::Two)?;
+    if tiles.tiles.is_some() {
+        if output.is_some() || bt.is_some() || ot.is_some() || png.is_some() {
+            return Err(occmap::Error::Invalid {
+                what: "outputs",
+                reason: "--tiles writes a tile store only; `occmap merge DIR` writes the map files"
+                    .into(),
+            });
+        }
+        let config = map_config(&map, input::map_dims(&inputs, &opts))?;
+        opts.reach = Some(input::pose_reach(&config));
+        return super::tiles::map_tiled(&inputs, &config, &map, &opts, &tiles, json);
+    }
     if output.is_none() && bt.is_none() && ot.is_none() && png.is_none() && !json {
         return Err(occmap::Error::Invalid {
             what: "outputs",

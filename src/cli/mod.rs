@@ -13,6 +13,7 @@ mod output;
 mod query;
 mod render;
 mod simulate;
+mod tiles;
 
 use args::{Cli, Command};
 
@@ -56,6 +57,7 @@ fn run(cli: Cli) -> occmap::Result<i32> {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::OneD(a)) => one_d::run(a),
         Some(Command::Query(a)) => query::run(a),
+        Some(Command::Merge(a)) => tiles::merge(a),
     }
 }
 

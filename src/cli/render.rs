@@ -13,6 +13,11 @@ use std::path::{Path, PathBuf};
 pub struct RenderArgs {
     /// The map: .occ, OctoMap .bt, or any map format occmap reads.
     pub map: PathBuf,
+    /// Only the part of the map with x in [X0, X1) and y in [Y0, Y1)
+    /// (metres); of a tile store, only the tiles it overlaps are read.
+    #[arg(long, value_name = "X0,Y0:X1,Y1", value_parser = super::tiles::parse_region,
+          allow_hyphen_values = true)]
+    pub region: Option<super::tiles::Region>,
     /// The PNG to write. With --slices, the name the slices' PNGs are made
     /// from: `-o room.png --slices z=0.2:1.0:0.2` writes room-z0.20.png,
     /// room-z0.40.png, ... room-z1.00.png.
@@ -67,7 +72,7 @@ pub struct RenderArgs {
 }
 
 pub fn run(a: RenderArgs) -> Result<i32> {
-    let m = occmap::io::read_map(&a.map)?;
+    let m = super::tiles::read_region(&a.map, a.region)?;
     let view = match (a.slice, a.project, a.heightmap) {
         (Some(s), _, _) => View::Slice(s),
         (_, Some(axis), _) => View::Project(axis),

@@ -27,7 +27,12 @@ pub use atomic::{write_atomic, write_atomic_with};
 
 /// Reads a map file of any supported format, told apart by its content (the
 /// magic bytes), not by its extension.
+/// A directory is a tile store ([`crate::tiles::store`]): its tiles are
+/// read, checked and joined.
 pub fn read_map(path: &Path) -> Result<Map> {
+    if path.is_dir() {
+        return crate::tiles::load_store(path, None);
+    }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     if occ::is_occ(&bytes) {
         return occ::decode_occ(&bytes, path);

@@ -185,7 +185,7 @@ fn brick_bytes(cells_per_brick: usize, counts: bool) -> u64 {
     12 + if counts { 12 } else { 4 } * cells_per_brick as u64
 }
 
-fn encode_header(config: &MapConfig) -> Vec<u8> {
+pub(crate) fn encode_header(config: &MapConfig) -> Vec<u8> {
     // MapConfig only holds numbers, strings and enums: serializing cannot fail.
     let mut v = serde_json::to_value(config).expect("MapConfig serializes to JSON");
     if let Value::Object(obj) = &mut v {
@@ -376,7 +376,7 @@ pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
 }
 
 /// Parses and validates the JSON header, restoring exact floats.
-fn decode_header(header: &[u8], path: &Path) -> Result<MapConfig> {
+pub(crate) fn decode_header(header: &[u8], path: &Path) -> Result<MapConfig> {
     let err = |reason: String| Error::input(path, 0, "header", reason);
     let mut v: Value = serde_json::from_slice(header).map_err(|e| {
         // The header is written on one line, so the column is the byte.

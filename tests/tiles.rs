@@ -1,0 +1,451 @@
+//! Tile stores: `occmap map --tiles DIR` then `occmap merge DIR` gives the
+//! untiled run's bytes, for every policy, model and kind of input; a store
+//! is one map to the other commands; and a store that is not what it
+//! should be is an error naming what is wrong.
+
+mod common;
+
+use common::cli::{occmap, text, tmp};
+use std::path::{Path, PathBuf};
+
+fn data(p: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(p)
+        .display()
+        .to_string()
+}
+
+fn street() -> String {
+    data("tiles/street.toml")
+}
+
+fn ok(dir: &Path, args: &[&str]) -> String {
+    let o = occmap(dir, args);
+    assert!(o.status.success(), "occmap {args:?} failed:\n{}", text(&o));
+    text(&o)
+}
+
+/// Maps `input` with `flags` untiled and tiled (tile edge `tile`, at most
+/// `group` tiles per group), merges the store, and checks the merged
+/// `.occ` is the untiled one byte for byte (and `compare --exact` agrees).
+/// Returns the scratch folder and the tiled run's JSON.
+fn same_bytes(
+    name: &str,
+    input: &str,
+    flags: &[&str],
+    tile: &str,
+    group: Option<usize>,
+) -> (PathBuf, serde_json::Value) {
+    let d = tmp("tiles", name);
+    let mut untiled = vec!["map", input, "-o", "full.occ"];
+    untiled.extend(flags);
+    ok(&d, &untiled);
+    let g = group.map(|g| g.to_string());
+    let mut tiled = vec!["map", input, "--tiles", "store", "--tile-size", tile, "--json"];
+    if let Some(g) = &g {
+        tiled.extend(["--group-tiles", g.as_str()]);
+    }
+    tiled.extend(flags);
+    let out = ok(&d, &tiled);
+    let json: serde_json::Value = serde_json::from_str(out.trim()).expect("the run's JSON");
+    ok(&d, &["merge", "store", "-o", "merged.occ"]);
+    let a = std::fs::read(d.join("full.occ")).unwrap();
+    let b = std::fs::read(d.join("merged.occ")).unwrap();
+    assert!(
+        a == b,
+        "{name}: merged tiles differ from the untiled map ({} vs {} bytes)",
+        a.len(),
+        b.len()
+    );
+    let cmp = ok(&d, &["compare", "--exact", "full.occ", "merged.occ"]);
+    assert!(cmp.contains("identical"), "{name}: {cmp}");
+    (d, json)
+}
+
+const STREET: &[&str] = &["--resolution", "0.1", "--max-range", "10", "--backend", "cpu"];
+
+fn with(extra: &[&'static str]) -> Vec<&'static str> {
+    let mut v = STREET.to_vec();
+    v.extend(extra);
+    v
+}
+
+#[test]
+fn street_per_scan_in_groups_is_the_untiled_map() {
+    let (_, j) = same_bytes("per-scan", &street(), STREET, "3.2", Some(6));
+    assert!(j["groups"].as_u64().unwrap() > 5, "{j}");
+    assert_eq!(j["tiles"], j["mapped_tiles"]);
+    assert_eq!(j["tile_bricks"], 4);
+}
+
+#[test]
+fn street_per_ray_gaussian_keeps_batch_cuts() {
+    // 6,144 rays a scan: batches are cut by ray count after 21 scans, and
+    // by --batch-scans 5 in the second run; passed scans keep both cuts.
+    same_bytes(
+        "per-ray-gauss",
+        &street(),
+        &with(&["--policy", "per-ray", "--model", "gaussian", "--sigma", "0.1"]),
+        "2.4",
+        Some(5),
+    );
+    same_bytes(
+        "per-ray-b5",
+        &street(),
+        &with(&["--policy", "per-ray", "--batch-scans", "5"]),
+        "4",
+        Some(3),
+    );
+}
+
+#[test]
+fn counts_per_scan_and_per_ray() {
+    same_bytes("counts", &street(), &with(&["--counts"]), "3.2", Some(4));
+    same_bytes(
+        "counts-per-ray",
+        &street(),
+        &with(&["--counts", "--policy", "per-ray", "--batch-scans", "7"]),
+        "3.2",
+        Some(4),
+    );
+}
+
+#[test]
+fn tile_of_one_brick_odd_size_and_one_tile_for_all() {
+    // One brick (0.8 m at 0.1 m), an odd 3 bricks (2.35 m rounds to 2.4 m),
+    // and one tile bigger than the street.
+    let (_, j) = same_bytes("one-brick", &street(), STREET, "0.8", Some(400));
+    assert_eq!(j["tile_bricks"], 1);
+    let (_, j) = same_bytes("odd", &street(), STREET, "2.35", Some(9));
+    assert_eq!(j["tile_bricks"], 3);
+    assert_eq!(j["tile_size"], 2.4);
+    let (_, j) = same_bytes("one-tile", &street(), STREET, "500", None);
+    assert_eq!(j["tiles"], 1);
+}
+
+#[test]
+fn rgbd_frames() {
+    same_bytes(
+        "rgbd",
+        &data("3d/rgbd_studyroom"),
+        &[
+            "--resolution",
+            "0.05",
+            "--up",
+            "y",
+            "--depth-stride",
+            "4",
+            "--max-range",
+            "4",
+            "--backend",
+            "cpu",
+        ],
+        "0.8",
+        Some(7),
+    );
+}
+
+#[test]
+fn intel_2d_log() {
+    let (_, j) = same_bytes(
+        "intel",
+        &data("2d/intel.gfs.log"),
+        &["--resolution", "0.1", "--max-range", "15", "--backend", "cpu"],
+        "6.4",
+        Some(8),
+    );
+    assert!(j["groups"].as_u64().unwrap() > 3, "{j}");
+}
+
+#[test]
+fn gpu_backend_lavapipe() {
+    // The GPU backend's tiles are the CPU's untiled map too.
+    let (d, _) = same_bytes(
+        "gpu",
+        &street(),
+        &["--resolution", "0.2", "--max-range", "8", "--backend", "gpu"],
+        "6.4",
+        Some(3),
+    );
+    ok(
+        &d,
+        &[
+            "map",
+            &street(),
+            "--resolution",
+            "0.2",
+            "--max-range",
+            "8",
+            "--backend",
+            "cpu",
+            "-o",
+            "cpu.occ",
+        ],
+    );
+    assert_eq!(
+        std::fs::read(d.join("cpu.occ")).unwrap(),
+        std::fs::read(d.join("merged.occ")).unwrap()
+    );
+}
+
+/// A street store at 0.2 m in `name`'s folder, and its untiled map.
+fn store(name: &str) -> PathBuf {
+    let flags = ["--resolution", "0.2", "--max-range", "8", "--backend", "cpu"];
+    same_bytes(name, &street(), &flags, "3.2", Some(4)).0
+}
+
+fn tile_files(d: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(d.join("store/tiles"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "occ"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn failing(d: &Path, args: &[&str]) -> String {
+    let o = occmap(d, args);
+    assert_eq!(o.status.code(), Some(2), "occmap {args:?}:\n{}", text(&o));
+    text(&o)
+}
+
+#[test]
+fn resume_maps_only_missing_tiles() {
+    let d = store("resume");
+    let mut args = vec!["map", &street(), "--tiles", "store", "--tile-size", "3.2"];
+    let street = street();
+    args[1] = &street;
+    args.extend(["--group-tiles", "4", "--json", "--resolution", "0.2"]);
+    args.extend(["--max-range", "8", "--backend", "cpu"]);
+    // A killed run: some groups' entries and a tile gone, the manifest not
+    // written yet, and its lock left behind by a process that is gone.
+    let entries: Vec<_> = std::fs::read_dir(d.join("store/tiles"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("done_"))
+        .collect();
+    let gone: Vec<serde_json::Value> = entries[..2]
+        .iter()
+        .flat_map(|p| {
+            let v: Vec<serde_json::Value> =
+                serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap();
+            v
+        })
+        .collect();
+    for p in &entries[..2] {
+        std::fs::remove_file(p).unwrap();
+    }
+    std::fs::remove_file(d.join("store/manifest.json")).unwrap();
+    std::fs::write(d.join("store/lock"), "999999999\n").unwrap();
+    let out = ok(&d, &args);
+    let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(j["mapped_tiles"].as_u64().unwrap(), gone.len() as u64, "{j}");
+    assert!(!d.join("store/lock").exists());
+    ok(&d, &["merge", "store", "-o", "again.occ"]);
+    assert_eq!(
+        std::fs::read(d.join("full.occ")).unwrap(),
+        std::fs::read(d.join("again.occ")).unwrap()
+    );
+    // Nothing missing: nothing mapped.
+    let out = ok(&d, &args);
+    let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(j["mapped_tiles"], 0);
+}
+
+#[test]
+fn a_second_run_into_a_locked_store_refuses() {
+    let d = store("lock");
+    // This test's own process holds the lock: it is alive.
+    std::fs::write(d.join("store/lock"), format!("{}\n", std::process::id())).unwrap();
+    let street = street();
+    let t = failing(
+        &d,
+        &["map", &street, "--tiles", "store", "--tile-size", "3.2", "--resolution", "0.2"],
+    );
+    assert!(t.contains("another run") && t.contains("lock"), "{t}");
+}
+
+#[test]
+fn damaged_or_missing_tile_is_named_and_nothing_written() {
+    let d = store("damaged");
+    let tiles = tile_files(&d);
+    let victim = &tiles[tiles.len() / 2];
+    let name = victim.file_name().unwrap().to_string_lossy().into_owned();
+    let mut bytes = std::fs::read(victim).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x40;
+    std::fs::write(victim, &bytes).unwrap();
+    for cmd in [
+        vec!["merge", "store", "-o", "out.occ"],
+        vec!["render", "store", "-o", "out.png", "--project", "z"],
+    ] {
+        let t = failing(&d, &cmd);
+        assert!(t.contains(&name) && t.contains("damaged"), "{cmd:?}: {t}");
+    }
+    assert!(!d.join("out.occ").exists() && !d.join("out.png").exists());
+    std::fs::remove_file(victim).unwrap();
+    for cmd in [vec!["merge", "store", "-o", "out.occ"], vec!["info", "store"]] {
+        let t = failing(&d, &cmd);
+        assert!(t.contains(&name) && t.contains("missing"), "{cmd:?}: {t}");
+    }
+    assert!(!d.join("out.occ").exists());
+}
+
+#[test]
+fn store_of_another_config_is_refused_and_left_alone() {
+    let d = store("config");
+    let before = listing(&d.join("store"));
+    let street = street();
+    let t = failing(
+        &d,
+        &["map", &street, "--tiles", "store", "--tile-size", "3.2", "--resolution", "0.1"],
+    );
+    assert!(t.contains("plan.json") && t.contains("resolution"), "{t}");
+    let t = failing(
+        &d,
+        &["map", &street, "--tiles", "store", "--tile-size", "1.6", "--resolution", "0.2", "--max-range", "8"],
+    );
+    assert!(t.contains("tile"), "{t}");
+    assert_eq!(before, listing(&d.join("store")));
+    // A manifest edited to another resolution: its tiles are of another config.
+    let m = d.join("store/manifest.json");
+    let text_m = std::fs::read_to_string(&m).unwrap();
+    let edited = text_m
+        .replace("\"resolution\": 0.2", "\"resolution\": 0.25")
+        .replace("3fc999999999999a", "3fd0000000000000");
+    assert_ne!(edited, text_m);
+    std::fs::write(&m, edited).unwrap();
+    let t = failing(&d, &["merge", "store", "-o", "out.occ"]);
+    assert!(t.contains("tile (") && t.contains("another map config"), "{t}");
+    assert!(!d.join("out.occ").exists());
+}
+
+/// Every file under `dir` with its size and time of change.
+fn listing(dir: &Path) -> Vec<(PathBuf, u64, std::time::SystemTime)> {
+    let mut v: Vec<_> = walk(dir)
+        .into_iter()
+        .map(|e| {
+            let m = std::fs::metadata(&e).unwrap();
+            (e, m.len(), m.modified().unwrap())
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn merging_into_a_tile_is_refused() {
+    let d = store("into-tile");
+    let tiles = tile_files(&d);
+    let victim = tiles[0].clone();
+    let before = std::fs::read(&victim).unwrap();
+    let t = failing(&d, &["merge", "store", "-o", victim.to_str().unwrap()]);
+    assert!(t.contains("inside the tile store"), "{t}");
+    let t = failing(&d, &["merge", "store", "--bt", "store/manifest.json"]);
+    assert!(t.contains("inside the tile store"), "{t}");
+    assert_eq!(before, std::fs::read(&victim).unwrap());
+}
+
+#[test]
+fn memory_limit_below_one_tile_is_refused_at_once() {
+    let d = tmp("tiles", "limit");
+    let street = street();
+    // A tile of 32 bricks at 0.1 m: 32^3 bricks of 512 cells, 67 MB.
+    let t = failing(
+        &d,
+        &["map", &street, "--tiles", "store", "--tile-size", "25.6", "--resolution", "0.1", "--memory-limit", "10MB"],
+    );
+    assert!(t.contains("one tile") && t.contains("needs up to 64.9 MiB"), "{t}");
+    assert!(!d.join("store").exists() || walk(&d.join("store")).is_empty());
+    let t = failing(&d, &["map", &street, "--tiles", "s2", "--memory-limit", "lots"]);
+    assert!(t.contains("not a size"), "{t}");
+}
+
+#[test]
+fn memory_limit_groups_and_split() {
+    // Groups sized to a quarter of the limit; the run stays within it.
+    let d = tmp("tiles", "groups");
+    let street = street();
+    let out = ok(
+        &d,
+        &["map", &street, "--tiles", "store", "--tile-size", "1.6", "--resolution", "0.1", "--max-range", "10", "--memory-limit", "8MiB", "--json", "--backend", "cpu"],
+    );
+    let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    // 1.6 m tiles: 8 bricks a side, 512 bricks of 2,076 bytes: 1 MiB each.
+    assert!(j["groups"].as_u64().unwrap() >= 10, "{j}");
+    assert!(j["untiled_memory_bytes"].as_u64().unwrap() > 8 << 20, "{j}");
+    ok(
+        &d,
+        &["map", &street, "--resolution", "0.1", "--max-range", "10", "--backend", "cpu", "-o", "full.occ"],
+    );
+    ok(&d, &["merge", "store", "-o", "m.occ"]);
+    assert_eq!(
+        std::fs::read(d.join("full.occ")).unwrap(),
+        std::fs::read(d.join("m.occ")).unwrap()
+    );
+}
+
+#[test]
+fn a_store_is_one_map_to_every_command() {
+    let d = store("commands");
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&d, &["info", "store", "--json"])).unwrap();
+    let f: serde_json::Value =
+        serde_json::from_str(&ok(&d, &["info", "full.occ", "--json"])).unwrap();
+    assert!(j["tiles"].as_u64().unwrap() > 4, "{j}");
+    assert_eq!(j["tile_size"], 3.2);
+    for k in ["known_cells", "occupied_cells", "bounds_min", "bounds_max", "memory_bytes"] {
+        assert_eq!(j[k], f[k], "{k}: {j} vs {f}");
+    }
+    ok(&d, &["compare", "--exact", "store", "full.occ"]);
+    for (a, b) in [("store", "s.png"), ("full.occ", "f.png")] {
+        ok(&d, &["render", a, "--slice", "z=1.0", "-o", b]);
+    }
+    assert_eq!(
+        std::fs::read(d.join("s.png")).unwrap(),
+        std::fs::read(d.join("f.png")).unwrap()
+    );
+    for (a, b) in [("store", "s.ply"), ("full.occ", "f.ply")] {
+        ok(&d, &["export", a, b]);
+    }
+    assert_eq!(
+        std::fs::read(d.join("s.ply")).unwrap(),
+        std::fs::read(d.join("f.ply")).unwrap()
+    );
+    let q = |m: &str| ok(&d, &["query", m, "--point", "20.0,0.1,1.0", "--json"]);
+    assert_eq!(q("store"), q("full.occ"));
+    // A region: only the tiles it overlaps are read, and only its cells drawn.
+    ok(&d, &["render", "store", "--slice", "z=1.0", "--region", "10,0:20,10", "-o", "r.png"]);
+    let full = image_size(&d.join("s.png"));
+    let part = image_size(&d.join("r.png"));
+    assert!(part.0 < full.0 / 2, "{part:?} vs {full:?}");
+    ok(&d, &["merge", "store", "--bt", "m.bt", "--ot", "m.ot"]);
+    ok(&d, &["export", "full.occ", "f.bt"]);
+    assert_eq!(
+        std::fs::read(d.join("m.bt")).unwrap(),
+        std::fs::read(d.join("f.bt")).unwrap()
+    );
+}
+
+fn image_size(p: &Path) -> (u32, u32) {
+    let b = std::fs::read(p).unwrap();
+    (
+        u32::from_be_bytes(b[16..20].try_into().unwrap()),
+        u32::from_be_bytes(b[20..24].try_into().unwrap()),
+    )
+}
