@@ -214,9 +214,8 @@ fn failing(d: &Path, args: &[&str]) -> String {
 #[test]
 fn resume_maps_only_missing_tiles() {
     let d = store("resume");
-    let mut args = vec!["map", &street(), "--tiles", "store", "--tile-size", "3.2"];
     let street = street();
-    args[1] = &street;
+    let mut args = vec!["map", &street, "--tiles", "store", "--tile-size", "3.2"];
     args.extend(["--group-tiles", "4", "--json", "--resolution", "0.2"]);
     args.extend(["--max-range", "8", "--backend", "cpu"]);
     // A killed run: some groups' entries and a tile gone, the manifest not
@@ -262,9 +261,10 @@ fn a_second_run_into_a_locked_store_refuses() {
     let street = street();
     let t = failing(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "3.2", "--resolution", "0.2"],
+        &["map", &street, "--tiles", "store", "--tile-size", "3.2", "--resolution", "0.2", "--max-range", "8", "--backend", "cpu"],
     );
     assert!(t.contains("another run") && t.contains("lock"), "{t}");
+    assert!(d.join("store/lock").exists());
 }
 
 #[test]
@@ -377,18 +377,21 @@ fn memory_limit_below_one_tile_is_refused_at_once() {
 }
 
 #[test]
-fn memory_limit_groups_and_split() {
-    // Groups sized to a quarter of the limit; the run stays within it.
+fn memory_limit_sizes_groups_and_holds() {
+    // Groups sized to the limit; the run adds no more than the limit to
+    // the process's resident memory.
     let d = tmp("tiles", "groups");
     let street = street();
     let out = ok(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "1.6", "--resolution", "0.1", "--max-range", "10", "--memory-limit", "8MiB", "--json", "--backend", "cpu"],
+        &["map", &street, "--tiles", "store", "--tile-size", "1.6", "--resolution", "0.1", "--max-range", "10", "--memory-limit", "64MiB", "--json", "--backend", "cpu"],
     );
     let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    // 1.6 m tiles: 8 bricks a side, 512 bricks of 2,076 bytes: 1 MiB each.
-    assert!(j["groups"].as_u64().unwrap() >= 10, "{j}");
-    assert!(j["untiled_memory_bytes"].as_u64().unwrap() > 8 << 20, "{j}");
+    assert!(j["groups"].as_u64().unwrap() >= 4, "{j}");
+    let peak = j["peak_rss_bytes"].as_u64().unwrap();
+    let base = j["baseline_rss_bytes"].as_u64().unwrap();
+    assert!(peak <= base + (64 << 20), "{j}");
+    assert!(j["untiled_memory_bytes"].as_u64().unwrap() > 16 << 20, "{j}");
     ok(
         &d,
         &["map", &street, "--resolution", "0.1", "--max-range", "10", "--backend", "cpu", "-o", "full.occ"],

@@ -101,6 +101,7 @@ pub fn map_tiled(
             "untiled_memory_bytes": m.map(|m| m.memory_bytes),
             "memory_limit": t.memory_limit,
             "peak_rss_bytes": run.peak_rss,
+            "baseline_rss_bytes": run.baseline_rss,
             "seconds": occmap::numbers::round_to(secs, 3),
         }));
         return Ok(0);

@@ -47,6 +47,9 @@ pub struct StoreRun {
     pub manifest: Option<Manifest>,
     /// The process's peak resident memory (bytes).
     pub peak_rss: Option<u64>,
+    /// Its resident memory before the run (bytes): the limit is on what
+    /// the run adds to it.
+    pub baseline_rss: u64,
 }
 
 /// The message a group's mapping stops with when it outgrows the limit.
@@ -118,6 +121,7 @@ pub fn map_to_store(
         scans: plan.reaches.len(),
         manifest: None,
         peak_rss: None,
+        baseline_rss: baseline,
     };
     if o.plan_only {
         return Ok(run);
@@ -141,8 +145,11 @@ pub fn map_to_store(
         grid: &grid,
         plan: &plan,
         // The limit is on what the mapping adds to the process as it was
-        // before (its code, the inputs' buffers): a fixed overhead.
-        limit: o.memory_limit.map(|l| l.saturating_add(baseline)),
+        // before (its code, the inputs' buffers): a fixed overhead. At the
+        // end of a group its bricks are in memory three times at most (the
+        // engine's, the map handed over, the tiles cut from it), so the
+        // mapping itself is held to a third.
+        limit: o.memory_limit.map(|l| (l / 3).saturating_add(baseline)),
     };
     for k in chosen {
         let done = store::done_tiles(dir);

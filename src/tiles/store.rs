@@ -28,6 +28,9 @@ use crate::map::Map;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// A brick key as (z, y, x), the order of a `.occ`.
+type BrickKeyZyx = [i32; 3];
+
 /// The store format this build writes and reads.
 pub const STORE_VERSION: u32 = 1;
 /// The manifest's `format` field.
@@ -382,6 +385,7 @@ pub fn load_store(dir: &Path, region: Option<([f64; 3], [f64; 3])>) -> Result<Ma
     let grid = grid_of(&m, &config);
     let mut out = Map::new(config.clone());
     let cpb = out.shape.cells_per_brick();
+    let mut tiles = Vec::new();
     for e in &m.tiles {
         if e.file.is_empty() {
             continue;
@@ -392,10 +396,20 @@ pub fn load_store(dir: &Path, region: Option<([f64; 3], [f64; 3])>) -> Result<Ma
                 continue;
             }
         }
-        let tile = read_tile(dir, e, &config, &grid)?;
-        for (slot, (key, _)) in tile.bricks().enumerate() {
-            super::copy_brick(&mut out, &tile, key, slot, cpb);
+        tiles.push(read_tile(dir, e, &config, &grid)?);
+    }
+    // Bricks in the order a `.occ` holds them (z, y, x), as a map read from
+    // the merged file has them: what walks bricks in slot order (exports)
+    // writes the same bytes.
+    let mut order: Vec<(BrickKeyZyx, usize, usize)> = Vec::new();
+    for (i, t) in tiles.iter().enumerate() {
+        for (slot, (k, _)) in t.bricks().enumerate() {
+            order.push(([k[2], k[1], k[0]], i, slot));
         }
+    }
+    order.sort_unstable();
+    for (k, i, slot) in order {
+        super::copy_brick(&mut out, &tiles[i], [k[2], k[1], k[0]], slot, cpb);
     }
     Ok(out)
 }

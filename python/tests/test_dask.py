@@ -1,0 +1,93 @@
+"""occmap.dask on a LocalCluster of two worker processes: the tile store it
+makes is the single-process store file for file (so its merge is the
+untiled map byte for byte), also when a worker dies mid-run; and map_many
+makes one map per scan set, each the CLI's."""
+
+import filecmp
+import os
+from pathlib import Path
+
+import pytest
+from dask.distributed import Client, LocalCluster
+
+import occmap.dask as odask
+
+from conftest import DATA, ROOT
+
+STREET = DATA / "tiles" / "street.toml"
+CONFIG = {"resolution": 0.2, "max_range": 8, "backend": "cpu"}
+FLAGS = ["--resolution", "0.2", "--max-range", "8", "--backend", "cpu"]
+BIN = os.environ.get("OCCMAP_BIN", str(ROOT / "target" / "release" / "occmap"))
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def files(store):
+    return sorted(
+        p.relative_to(store).as_posix() for p in Path(store).rglob("*") if p.is_file()
+    )
+
+
+def assert_same_store(a, b):
+    assert files(a) == files(b)
+    for f in files(a):
+        assert filecmp.cmp(Path(a) / f, Path(b) / f, shallow=False), f
+
+
+@pytest.fixture(scope="module")
+def single(tmp_path_factory, cli):
+    """The single-process store and the untiled map."""
+    d = tmp_path_factory.mktemp("single")
+    cli("map", STREET, *FLAGS, "--tiles", d / "store", "--tile-size", "3.2",
+        "--group-tiles", "4")
+    cli("map", STREET, *FLAGS, "-o", d / "full.occ")
+    return d
+
+
+def check_store(store, single, cli, exact):
+    assert_same_store(store, single / "store")
+    merged = Path(store).parent / "merged.occ"
+    cli("merge", store, "-o", merged)
+    assert merged.read_bytes() == (single / "full.occ").read_bytes()
+    exact(merged, single / "full.occ")
+
+
+def test_local_cluster_makes_the_identical_store(client, single, tmp_path, cli, exact):
+    manifest = odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client,
+                               out=tmp_path / "store", group_tiles=4, binary=BIN)
+    assert len(manifest["tiles"]) > 10
+    check_store(tmp_path / "store", single, cli, exact)
+
+
+def test_a_worker_killed_mid_run_leaves_the_store_exact(client, single, tmp_path, cli, exact):
+    marker = tmp_path / "killed"
+    odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client,
+                    out=tmp_path / "store", group_tiles=4, binary=BIN,
+                    _kill_marker=str(marker))
+    assert marker.exists(), "no worker was killed"
+    check_store(tmp_path / "store", single, cli, exact)
+
+
+def test_map_many_one_map_per_scan_set(client, tmp_path, cli):
+    sets = [STREET, DATA / "2d" / "intel.gfs.log"]
+    paths = odask.map_many(sets, {"resolution": 0.2, "backend": "cpu"}, client=client,
+                           out_dir=tmp_path / "maps", binary=BIN)
+    assert [Path(p).name for p in paths] == ["map-0000.occ", "map-0001.occ"]
+    for s, p in zip(sets, paths):
+        cli("map", s, "--resolution", "0.2", "--backend", "cpu", "-o", tmp_path / "one.occ")
+        assert Path(p).read_bytes() == (tmp_path / "one.occ").read_bytes()
+
+
+def test_cli_flags():
+    assert odask.cli_flags({"resolution": 0.1, "counts": True, "skip_bad": False,
+                            "policy": "per-ray"}) == [
+        "--resolution", "0.1", "--counts", "--policy", "per-ray"]
