@@ -2,7 +2,7 @@
 # OctoMap when missing, then runs every test (GPU tests on lavapipe if there
 # is no GPU). `make run` maps the embedded default scene.
 
-.PHONY: test test-python bench-python run bench lint fuzz
+.PHONY: test test-python bench-python run bench lint fuzz city bench-tiles
 
 PYENV := target/pyenv
 
@@ -19,7 +19,7 @@ test-python:
 	cargo build --release
 	rm -rf $(PYENV)
 	python3 -m venv $(PYENV)
-	$(PYENV)/bin/pip install -q maturin numpy pytest
+	$(PYENV)/bin/pip install -q maturin numpy pytest "dask[distributed]"
 	PATH="$(CURDIR)/$(PYENV)/bin:$$PATH" $(PYENV)/bin/pip install -q --no-build-isolation ./python
 	cd target && ../$(PYENV)/bin/python -c "import occmap; print('occmap', occmap.__version__, 'from', occmap.__file__)"
 	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests
@@ -46,3 +46,22 @@ lint:
 FUZZ_SECONDS ?= 60
 fuzz:
 	./scripts/fuzz.sh all $(FUZZ_SECONDS)
+
+# The city (scenes/city.toml, 2,400 scans, 157 M rays) mapped into a tile
+# store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),
+# then a slice of part of it at 1.5 m into docs/images/. Long: not in `make test`.
+city:
+	cargo build --release
+	rm -rf target/city-tiles
+	/usr/bin/time -v target/release/occmap map scenes/city.toml --resolution 0.1 \
+		--max-range 40 --backend cpu --tiles target/city-tiles --tile-size 51.2 \
+		--memory-limit 2GiB 2>&1 | tee target/city.log
+	target/release/occmap info target/city-tiles --json
+	target/release/occmap render target/city-tiles --slice z=1.5 --region 0,0:420,420 \
+		-o docs/images/city-slice-z1.5.png
+
+# Tiled against untiled on the warehouse at 0.1 m, time against tile count,
+# and one process against 1 and 2 Dask workers (benches/tiles.sh).
+bench-tiles:
+	cargo build --release
+	./benches/tiles.sh

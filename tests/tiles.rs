@@ -42,7 +42,15 @@ fn same_bytes(
     untiled.extend(flags);
     ok(&d, &untiled);
     let g = group.map(|g| g.to_string());
-    let mut tiled = vec!["map", input, "--tiles", "store", "--tile-size", tile, "--json"];
+    let mut tiled = vec![
+        "map",
+        input,
+        "--tiles",
+        "store",
+        "--tile-size",
+        tile,
+        "--json",
+    ];
     if let Some(g) = &g {
         tiled.extend(["--group-tiles", g.as_str()]);
     }
@@ -63,7 +71,14 @@ fn same_bytes(
     (d, json)
 }
 
-const STREET: &[&str] = &["--resolution", "0.1", "--max-range", "10", "--backend", "cpu"];
+const STREET: &[&str] = &[
+    "--resolution",
+    "0.1",
+    "--max-range",
+    "10",
+    "--backend",
+    "cpu",
+];
 
 fn with(extra: &[&'static str]) -> Vec<&'static str> {
     let mut v = STREET.to_vec();
@@ -86,7 +101,9 @@ fn street_per_ray_gaussian_keeps_batch_cuts() {
     same_bytes(
         "per-ray-gauss",
         &street(),
-        &with(&["--policy", "per-ray", "--model", "gaussian", "--sigma", "0.1"]),
+        &with(&[
+            "--policy", "per-ray", "--model", "gaussian", "--sigma", "0.1",
+        ]),
         "2.4",
         Some(5),
     );
@@ -151,7 +168,14 @@ fn intel_2d_log() {
     let (_, j) = same_bytes(
         "intel",
         &data("2d/intel.gfs.log"),
-        &["--resolution", "0.1", "--max-range", "15", "--backend", "cpu"],
+        &[
+            "--resolution",
+            "0.1",
+            "--max-range",
+            "15",
+            "--backend",
+            "cpu",
+        ],
         "6.4",
         Some(8),
     );
@@ -164,7 +188,14 @@ fn gpu_backend_lavapipe() {
     let (d, _) = same_bytes(
         "gpu",
         &street(),
-        &["--resolution", "0.2", "--max-range", "8", "--backend", "gpu"],
+        &[
+            "--resolution",
+            "0.2",
+            "--max-range",
+            "8",
+            "--backend",
+            "gpu",
+        ],
         "6.4",
         Some(3),
     );
@@ -191,7 +222,14 @@ fn gpu_backend_lavapipe() {
 
 /// A street store at 0.2 m in `name`'s folder, and its untiled map.
 fn store(name: &str) -> PathBuf {
-    let flags = ["--resolution", "0.2", "--max-range", "8", "--backend", "cpu"];
+    let flags = [
+        "--resolution",
+        "0.2",
+        "--max-range",
+        "8",
+        "--backend",
+        "cpu",
+    ];
     same_bytes(name, &street(), &flags, "3.2", Some(4)).0
 }
 
@@ -223,7 +261,12 @@ fn resume_maps_only_missing_tiles() {
     let entries: Vec<_> = std::fs::read_dir(d.join("store/tiles"))
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("done_"))
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("done_")
+        })
         .collect();
     let gone: Vec<serde_json::Value> = entries[..2]
         .iter()
@@ -240,7 +283,11 @@ fn resume_maps_only_missing_tiles() {
     std::fs::write(d.join("store/lock"), "999999999\n").unwrap();
     let out = ok(&d, &args);
     let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    assert_eq!(j["mapped_tiles"].as_u64().unwrap(), gone.len() as u64, "{j}");
+    assert_eq!(
+        j["mapped_tiles"].as_u64().unwrap(),
+        gone.len() as u64,
+        "{j}"
+    );
     assert!(!d.join("store/lock").exists());
     ok(&d, &["merge", "store", "-o", "again.occ"]);
     assert_eq!(
@@ -261,7 +308,20 @@ fn a_second_run_into_a_locked_store_refuses() {
     let street = street();
     let t = failing(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "3.2", "--resolution", "0.2", "--max-range", "8", "--backend", "cpu"],
+        &[
+            "map",
+            &street,
+            "--tiles",
+            "store",
+            "--tile-size",
+            "3.2",
+            "--resolution",
+            "0.2",
+            "--max-range",
+            "8",
+            "--backend",
+            "cpu",
+        ],
     );
     assert!(t.contains("another run") && t.contains("lock"), "{t}");
     assert!(d.join("store/lock").exists());
@@ -286,7 +346,10 @@ fn damaged_or_missing_tile_is_named_and_nothing_written() {
     }
     assert!(!d.join("out.occ").exists() && !d.join("out.png").exists());
     std::fs::remove_file(victim).unwrap();
-    for cmd in [vec!["merge", "store", "-o", "out.occ"], vec!["info", "store"]] {
+    for cmd in [
+        vec!["merge", "store", "-o", "out.occ"],
+        vec!["info", "store"],
+    ] {
         let t = failing(&d, &cmd);
         assert!(t.contains(&name) && t.contains("missing"), "{cmd:?}: {t}");
     }
@@ -300,12 +363,32 @@ fn store_of_another_config_is_refused_and_left_alone() {
     let street = street();
     let t = failing(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "3.2", "--resolution", "0.1"],
+        &[
+            "map",
+            &street,
+            "--tiles",
+            "store",
+            "--tile-size",
+            "3.2",
+            "--resolution",
+            "0.1",
+        ],
     );
     assert!(t.contains("plan.json") && t.contains("resolution"), "{t}");
     let t = failing(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "1.6", "--resolution", "0.2", "--max-range", "8"],
+        &[
+            "map",
+            &street,
+            "--tiles",
+            "store",
+            "--tile-size",
+            "1.6",
+            "--resolution",
+            "0.2",
+            "--max-range",
+            "8",
+        ],
     );
     assert!(t.contains("tile"), "{t}");
     assert_eq!(before, listing(&d.join("store")));
@@ -318,7 +401,10 @@ fn store_of_another_config_is_refused_and_left_alone() {
     assert_ne!(edited, text_m);
     std::fs::write(&m, edited).unwrap();
     let t = failing(&d, &["merge", "store", "-o", "out.occ"]);
-    assert!(t.contains("tile (") && t.contains("another map config"), "{t}");
+    assert!(
+        t.contains("tile (") && t.contains("another map config"),
+        "{t}"
+    );
     assert!(!d.join("out.occ").exists());
 }
 
@@ -368,11 +454,28 @@ fn memory_limit_below_one_tile_is_refused_at_once() {
     // A tile of 32 bricks at 0.1 m: 32^3 bricks of 512 cells, 67 MB.
     let t = failing(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "25.6", "--resolution", "0.1", "--memory-limit", "10MB"],
+        &[
+            "map",
+            &street,
+            "--tiles",
+            "store",
+            "--tile-size",
+            "25.6",
+            "--resolution",
+            "0.1",
+            "--memory-limit",
+            "10MB",
+        ],
     );
-    assert!(t.contains("one tile") && t.contains("needs up to 64.9 MiB"), "{t}");
+    assert!(
+        t.contains("one tile") && t.contains("needs up to 64.9 MiB"),
+        "{t}"
+    );
     assert!(!d.join("store").exists() || walk(&d.join("store")).is_empty());
-    let t = failing(&d, &["map", &street, "--tiles", "s2", "--memory-limit", "lots"]);
+    let t = failing(
+        &d,
+        &["map", &street, "--tiles", "s2", "--memory-limit", "lots"],
+    );
     assert!(t.contains("not a size"), "{t}");
 }
 
@@ -384,17 +487,47 @@ fn memory_limit_sizes_groups_and_holds() {
     let street = street();
     let out = ok(
         &d,
-        &["map", &street, "--tiles", "store", "--tile-size", "1.6", "--resolution", "0.1", "--max-range", "10", "--memory-limit", "64MiB", "--json", "--backend", "cpu"],
+        &[
+            "map",
+            &street,
+            "--tiles",
+            "store",
+            "--tile-size",
+            "1.6",
+            "--resolution",
+            "0.1",
+            "--max-range",
+            "10",
+            "--memory-limit",
+            "64MiB",
+            "--json",
+            "--backend",
+            "cpu",
+        ],
     );
     let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert!(j["groups"].as_u64().unwrap() >= 4, "{j}");
     let peak = j["peak_rss_bytes"].as_u64().unwrap();
     let base = j["baseline_rss_bytes"].as_u64().unwrap();
     assert!(peak <= base + (64 << 20), "{j}");
-    assert!(j["untiled_memory_bytes"].as_u64().unwrap() > 16 << 20, "{j}");
+    assert!(
+        j["untiled_memory_bytes"].as_u64().unwrap() > 16 << 20,
+        "{j}"
+    );
     ok(
         &d,
-        &["map", &street, "--resolution", "0.1", "--max-range", "10", "--backend", "cpu", "-o", "full.occ"],
+        &[
+            "map",
+            &street,
+            "--resolution",
+            "0.1",
+            "--max-range",
+            "10",
+            "--backend",
+            "cpu",
+            "-o",
+            "full.occ",
+        ],
     );
     ok(&d, &["merge", "store", "-o", "m.occ"]);
     assert_eq!(
@@ -406,13 +539,18 @@ fn memory_limit_sizes_groups_and_holds() {
 #[test]
 fn a_store_is_one_map_to_every_command() {
     let d = store("commands");
-    let j: serde_json::Value =
-        serde_json::from_str(&ok(&d, &["info", "store", "--json"])).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&ok(&d, &["info", "store", "--json"])).unwrap();
     let f: serde_json::Value =
         serde_json::from_str(&ok(&d, &["info", "full.occ", "--json"])).unwrap();
     assert!(j["tiles"].as_u64().unwrap() > 4, "{j}");
     assert_eq!(j["tile_size"], 3.2);
-    for k in ["known_cells", "occupied_cells", "bounds_min", "bounds_max", "memory_bytes"] {
+    for k in [
+        "known_cells",
+        "occupied_cells",
+        "bounds_min",
+        "bounds_max",
+        "memory_bytes",
+    ] {
         assert_eq!(j[k], f[k], "{k}: {j} vs {f}");
     }
     ok(&d, &["compare", "--exact", "store", "full.occ"]);
@@ -433,7 +571,19 @@ fn a_store_is_one_map_to_every_command() {
     let q = |m: &str| ok(&d, &["query", m, "--point", "20.0,0.1,1.0", "--json"]);
     assert_eq!(q("store"), q("full.occ"));
     // A region: only the tiles it overlaps are read, and only its cells drawn.
-    ok(&d, &["render", "store", "--slice", "z=1.0", "--region", "10,0:20,10", "-o", "r.png"]);
+    ok(
+        &d,
+        &[
+            "render",
+            "store",
+            "--slice",
+            "z=1.0",
+            "--region",
+            "10,0:20,10",
+            "-o",
+            "r.png",
+        ],
+    );
     let full = image_size(&d.join("s.png"));
     let part = image_size(&d.join("r.png"));
     assert!(part.0 < full.0 / 2, "{part:?} vs {full:?}");

@@ -18,7 +18,12 @@ pub struct TileFlags {
     #[arg(long, value_name = "DIR")]
     pub tiles: Option<PathBuf>,
     /// Tile edge (m), rounded to whole bricks.
-    #[arg(long, default_value_t = 25.6, value_name = "METRES", requires = "tiles")]
+    #[arg(
+        long,
+        default_value_t = 25.6,
+        value_name = "METRES",
+        requires = "tiles"
+    )]
     pub tile_size: f64,
     /// Resident memory the run keeps under (e.g. 2GiB, 500MB): tiles are
     /// mapped in groups that fit.

@@ -176,9 +176,7 @@ pub fn split_map(map: &Map, grid: &TileGrid) -> std::collections::BTreeMap<TileK
             continue;
         }
         let t = grid.tile_of_brick(key);
-        let tile = out
-            .entry(t)
-            .or_insert_with(|| Map::new(map.config.clone()));
+        let tile = out.entry(t).or_insert_with(|| Map::new(map.config.clone()));
         copy_brick(tile, map, key, slot, cpb);
     }
     out
@@ -199,9 +197,10 @@ pub fn crop(map: &Map, lo: [f64; 2], hi: [f64; 2]) -> Map {
     for (slot, (key, cells)) in map.bricks().enumerate() {
         let first = shape.cell_at(key, 0);
         let last = shape.cell_at(key, cpb - 1);
-        if !(inside(first) || inside(last) || (0..2).all(|a| {
-            (first[a] as i64) <= chi[a] && (last[a] as i64) >= clo[a]
-        })) {
+        if !(inside(first)
+            || inside(last)
+            || (0..2).all(|a| (first[a] as i64) <= chi[a] && (last[a] as i64) >= clo[a]))
+        {
             continue;
         }
         if inside(first) && inside(last) {

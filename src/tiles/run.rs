@@ -8,8 +8,8 @@ use crate::config::{MapConfig, Policy};
 use crate::error::{Error, Result};
 use crate::input::{stream_input, InputOptions};
 use crate::job::Runner;
-use crate::mapper::{Backend, Mapper};
 use crate::map::Map;
+use crate::mapper::{Backend, Mapper};
 use std::path::{Path, PathBuf};
 
 /// How a tiled run goes.

@@ -138,7 +138,10 @@ pub fn tile_file(t: TileKey) -> String {
 }
 
 fn entries_path(dir: &Path, first: TileKey) -> PathBuf {
-    dir.join(format!("{TILES}/done_{}_{}_{}.json", first[0], first[1], first[2]))
+    dir.join(format!(
+        "{TILES}/done_{}_{}_{}.json",
+        first[0], first[1], first[2]
+    ))
 }
 
 /// Reads a JSON file of the store.
@@ -391,7 +394,11 @@ pub fn load_store(dir: &Path, region: Option<([f64; 3], [f64; 3])>) -> Result<Ma
             continue;
         }
         if let Some((lo, hi)) = region {
-            let dims = if config.dims == crate::Dims::Two { 2 } else { 3 };
+            let dims = if config.dims == crate::Dims::Two {
+                2
+            } else {
+                3
+            };
             if (0..dims).any(|a| e.bounds_max[a] <= lo[a] || e.bounds_min[a] > hi[a]) {
                 continue;
             }
