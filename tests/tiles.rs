@@ -129,16 +129,27 @@ fn counts_per_scan_and_per_ray() {
 }
 
 #[test]
-fn tile_of_one_brick_odd_size_and_one_tile_for_all() {
-    // One brick (0.8 m at 0.1 m), an odd 3 bricks (2.35 m rounds to 2.4 m),
+fn tile_of_one_brick_odd_size_and_tiles_larger_than_the_map() {
+    // One brick (1.6 m at 0.2 m), an odd 3 bricks (2.35 m rounds to 2.4 m),
     // and one tile bigger than the street.
-    let (_, j) = same_bytes("one-brick", &street(), STREET, "0.8", Some(400));
+    let coarse = [
+        "--resolution",
+        "0.2",
+        "--max-range",
+        "8",
+        "--backend",
+        "cpu",
+    ];
+    let (_, j) = same_bytes("one-brick", &street(), &coarse, "1.6", Some(300));
     assert_eq!(j["tile_bricks"], 1);
     let (_, j) = same_bytes("odd", &street(), STREET, "2.35", Some(9));
     assert_eq!(j["tile_bricks"], 3);
     assert_eq!(j["tile_size"], 2.4);
+    // Tiles start at the map's origin, and the street's cells reach below
+    // x = 0 and z = 0: a 500 m tile per octant holds everything.
     let (_, j) = same_bytes("one-tile", &street(), STREET, "500", None);
-    assert_eq!(j["tiles"], 1);
+    assert!(j["tiles"].as_u64().unwrap() <= 8, "{j}");
+    assert_eq!(j["groups"], 1);
 }
 
 #[test]
@@ -568,25 +579,26 @@ fn a_store_is_one_map_to_every_command() {
         std::fs::read(d.join("s.ply")).unwrap(),
         std::fs::read(d.join("f.ply")).unwrap()
     );
-    let q = |m: &str| ok(&d, &["query", m, "--point", "20.0,0.1,1.0", "--json"]);
+    let q = |m: &str| ok(&d, &["query", m, "--point", "20.0,3.0,1.0", "--json"]);
     assert_eq!(q("store"), q("full.occ"));
-    // A region: only the tiles it overlaps are read, and only its cells drawn.
-    ok(
-        &d,
-        &[
-            "render",
-            "store",
-            "--slice",
-            "z=1.0",
-            "--region",
-            "10,0:20,10",
-            "-o",
-            "r.png",
-        ],
+    // A region: of a store only the tiles it overlaps are read, and of
+    // either only its cells drawn: 10 m x 10 m at 0.2 m.
+    for (m, png) in [("store", "rs.png"), ("full.occ", "rf.png")] {
+        let args = ["render", m, "--slice", "z=1.0", "--region", "10,0:20,10"];
+        let mut args = args.to_vec();
+        args.extend(["--no-annotations", "-o", png]);
+        ok(&d, &args);
+    }
+    // 50 cells a side, and the frame's margin.
+    let (w, h) = image_size(&d.join("rs.png"));
+    assert!(
+        (50..=56).contains(&w) && (50..=56).contains(&h),
+        "{w} x {h}"
     );
-    let full = image_size(&d.join("s.png"));
-    let part = image_size(&d.join("r.png"));
-    assert!(part.0 < full.0 / 2, "{part:?} vs {full:?}");
+    assert_eq!(
+        std::fs::read(d.join("rs.png")).unwrap(),
+        std::fs::read(d.join("rf.png")).unwrap()
+    );
     ok(&d, &["merge", "store", "--bt", "m.bt", "--ot", "m.ot"]);
     ok(&d, &["export", "full.occ", "f.bt"]);
     assert_eq!(
