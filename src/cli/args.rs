@@ -71,6 +71,9 @@ pub enum Command {
     /// What a ROS 2 bag holds (topics, counts, time range, tf tree), and
     /// where its sensor messages are placed.
     Bag(super::bag::BagArgs),
+    /// Join a tile store (`occmap map --tiles DIR`) into one map file, in
+    /// any format `occmap export` writes.
+    Merge(super::tiles::MergeArgs),
 }
 
 /// Flags of `occmap one-d` (see occmap::teaching::one_d for the model). Numbers may be

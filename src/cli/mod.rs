@@ -15,6 +15,7 @@ mod query;
 mod render;
 mod simulate;
 mod view;
+mod tiles;
 
 use args::{Cli, Command};
 
@@ -60,6 +61,7 @@ fn run(cli: Cli) -> occmap::Result<i32> {
         Some(Command::Query(a)) => query::run(a),
         Some(Command::View(a)) => view::run(a),
         Some(Command::Bag(a)) => bag::run(a),
+        Some(Command::Merge(a)) => tiles::merge(a),
     }
 }
 
