@@ -14,8 +14,8 @@ mod output;
 mod query;
 mod render;
 mod simulate;
-mod view;
 mod tiles;
+mod view;
 
 use args::{Cli, Command};
 

@@ -20,7 +20,7 @@
 //! keys are occmap cells plus 32768, as in `.bt`. An inner node's value is
 //! the largest of its children's (OctoMap's `updateOccupancyChildren`).
 
-use super::bt::{bricks_of, decode_header, fill_leaf, Leaf, KEY_OFFSET, MAX_EXPANDED_CELLS, TREE_DEPTH};
+use super::bt::{bricks_of, decode_header, fill_leaf, Leaf, TREE_DEPTH};
 use super::octree::{Children, Node, Tree, TreeFormat};
 use crate::error::{Error, Result};
 use crate::fixed;
