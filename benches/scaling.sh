@@ -9,6 +9,10 @@
 #   benches/scaling.sh                 # every core
 #   BACKEND=gpu benches/scaling.sh     # lavapipe when there is no GPU
 #   THREADS=1 benches/scaling.sh
+#   THREADS_LIST="1 2 4 8 16" benches/scaling.sh   # the base run at each thread count
+#
+# The base run is also made at each count of THREADS_LIST (default: 1 and
+# every core), with its speed-up over one thread.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BACKEND=${BACKEND:-cpu}
@@ -30,12 +34,15 @@ graph() {
     echo "$out"
 }
 
-run() { # name graph resolution max_range
+THREADS_LIST=${THREADS_LIST:-1 $(nproc)}
+
+run() { # name graph resolution max_range [threads]
     rm -f "$work/$1.occ"
-    /usr/bin/time -f "%M" -o "$work/$1.rss" env ${THREADS:+RAYON_NUM_THREADS=$THREADS} \
+    local threads=${5:-${THREADS:-}}
+    /usr/bin/time -f "%M" -o "$work/$1.rss" env ${threads:+RAYON_NUM_THREADS=$threads} \
         "$bin" map "$2" --resolution "$3" --max-range "$4" --backend "$BACKEND" \
         -o "$work/$1.occ" --json >"$work/$1.json"
-    echo "$1 $3 $4"
+    echo "$1 $3 $4 ${threads:-$(nproc)}"
 }
 
 {
@@ -45,6 +52,9 @@ run() { # name graph resolution max_range
     run resolution-0.05 "$(graph 1)" 0.05 20
     run range-10 "$(graph 1)" 0.1 10
     run range-30 "$(graph 1)" 0.1 30
+    for t in $THREADS_LIST; do
+        run "threads-$t" "$(graph 1)" 0.1 20 "$t"
+    done
 } >"$work/runs.txt"
 
 WORK=$work python3 - <<'EOF'
@@ -52,19 +62,21 @@ import json, os
 work = os.environ["WORK"]
 rows = []
 for line in open(f"{work}/runs.txt"):
-    name, res, rng = line.split()
+    name, res, rng, threads = line.split()
     s = json.load(open(f"{work}/{name}.json"))
     rss = int(open(f"{work}/{name}.rss").read().split()[-1]) * 1024
-    rows.append((name, res, rng, s, rss))
+    rows.append((name, res, rng, threads, s, rss))
 b = rows[0]
-print(f"backend: {b[3]['backend']}")
+print(f"backend: {b[4]['backend']}")
 print()
-print("| run | resolution | max range | rays | cell updates | mapping | peak RSS | known cells | time ratio | updates ratio | RSS ratio | known ratio |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-for name, res, rng, s, rss in rows:
-    st, bs = s["stats"], b[3]["stats"]
-    known, bknown = s["map"]["known_cells"], b[3]["map"]["known_cells"]
-    print(f"| {name} | {res} m | {rng} m | {st['rays']:,} | {st['cell_updates']:,} | {s['seconds']:.2f} s | "
-          f"{rss / 1e6:.0f} MB | {known:,} | {s['seconds'] / b[3]['seconds']:.2f} | "
-          f"{st['cell_updates'] / bs['cell_updates']:.2f} | {rss / b[4]:.2f} | {known / bknown:.2f} |")
+one = next((r for r in rows if r[0] == "threads-1"), None)
+print("| run | threads | resolution | max range | rays | cell updates | mapping | peak RSS | known cells | time ratio | updates ratio | RSS ratio | known ratio | speed-up over 1 thread |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+for name, res, rng, threads, s, rss in rows:
+    st, bs = s["stats"], b[4]["stats"]
+    known, bknown = s["map"]["known_cells"], b[4]["map"]["known_cells"]
+    speedup = f"{one[4]['seconds'] / s['seconds']:.2f}" if one and name.startswith("threads-") else ""
+    print(f"| {name} | {threads} | {res} m | {rng} m | {st['rays']:,} | {st['cell_updates']:,} | {s['seconds']:.2f} s | "
+          f"{rss / 1e6:.0f} MB | {known:,} | {s['seconds'] / b[4]['seconds']:.2f} | "
+          f"{st['cell_updates'] / bs['cell_updates']:.2f} | {rss / b[5]:.2f} | {known / bknown:.2f} | {speedup} |")
 EOF
