@@ -196,11 +196,14 @@ impl Map {
             Prepared::TooShort => unreachable!("min_range is 0"),
         };
         let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+        // The threshold once a ray: `state` works it out from the
+        // probabilities at every call, which cost more than the walk.
+        let l_occupied = self.config.fixed().l_occupied;
         let hit = loop {
             let c = walk.cell();
-            match self.state(c) {
-                CellState::Occupied => break Some(c),
-                CellState::Unknown if stop_at_unknown => break Some(c),
+            match self.get(c) {
+                Some(v) if v > l_occupied => break Some(c),
+                None if stop_at_unknown => break Some(c),
                 _ => {}
             }
             if walk.done() {
