@@ -72,9 +72,14 @@ fn parity_on_real_data() {
     let to_scans = |ms: &[Measurement], c: &MapConfig| -> Vec<occmap::Scan> {
         ms.iter().map(|m| m.to_scan(c).unwrap()).collect()
     };
+    // No-returns clear free space here (`--clear-no-return`): many more
+    // cells, and rays that end in misses.
     let intel = load_input(
         std::path::Path::new(&format!("{data}/2d/intel.gfs.log")),
-        &InputOptions::default(),
+        &InputOptions {
+            clear_no_return: true,
+            ..InputOptions::default()
+        },
     )
     .unwrap()
     .measurements;

@@ -201,5 +201,10 @@ def map_files(
     depth_trunc: Optional[float] = None,
     depth_stride: int = 1,
     up: Literal["x", "y", "z", "-x", "-y", "-z"] = "z",
+    topic: Optional[Union[str, Sequence[str]]] = None,
+    fixed_frame: Optional[str] = None,
+    pose_topic: Optional[str] = None,
+    strict: bool = False,
 ) -> Map:
-    """Exactly what `occmap map PATHS...` does with the same flags."""
+    """Exactly what `occmap map PATHS...` does with the same flags (a ROS 2
+    bag's: topic, fixed_frame, pose_topic, strict)."""

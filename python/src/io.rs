@@ -295,12 +295,15 @@ pub fn render_png(
 
 /// Exactly what `occmap map PATHS...` does with the same flags: the inputs
 /// (CARMEN logs, scan graphs, PCD/PLY files or directories, depth image
-/// directories, scenes) mapped in order into one map. Planar inputs make a
+/// directories, ROS 2 bags, scenes) mapped in order into one map. For bags,
+/// `topic` (a name or a list), `fixed_frame`, `pose_topic` and `strict` are
+/// `--topic`, `--fixed-frame`, `--pose-topic` and `--strict`. Planar inputs make a
 /// 2D map, any 3D input a 3D map. Notes go to the `occmap` logger (INFO),
 /// readings skipped under `skip_bad` to a warning.
 #[pyfunction]
 #[pyo3(signature = (paths, config=None, backend="auto", *, format=None, no_return=None,
-    pose="laser", skip_bad=false, depth_scale=0.001, depth_trunc=None, depth_stride=None, up="z"))]
+    pose="laser", skip_bad=false, depth_scale=0.001, depth_trunc=None, depth_stride=None, up="z",
+    topic=None, fixed_frame=None, pose_topic=None, strict=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn map_files(
     py: Python<'_>,
@@ -315,7 +318,22 @@ pub fn map_files(
     depth_trunc: Option<f64>,
     depth_stride: Option<&Bound<'_, PyAny>>,
     up: &str,
+    topic: Option<&Bound<'_, PyAny>>,
+    fixed_frame: Option<String>,
+    pose_topic: Option<String>,
+    strict: bool,
 ) -> PyResult<PyMap> {
+    // ROS 2 bags: `--topic` (one or several), `--fixed-frame`,
+    // `--pose-topic`, `--strict`.
+    let topics: Vec<String> = match topic {
+        None => Vec::new(),
+        Some(t) => match t.extract::<String>() {
+            Ok(one) => vec![one],
+            Err(_) => t.extract().map_err(|_| {
+                PyTypeError::new_err("topic must be a topic name or a list of them")
+            })?,
+        },
+    };
     let paths: Vec<PathBuf> = match paths.extract::<PathBuf>() {
         Ok(p) => vec![p],
         Err(_) => paths
@@ -335,6 +353,12 @@ pub fn map_files(
         },
         skip_bad,
         up: parse("up", up)?,
+        bag: occmap::io::bag::BagOptions {
+            topics,
+            fixed_frame,
+            pose_topic,
+            strict,
+        },
         ..Default::default()
     };
     let run = py

@@ -544,6 +544,16 @@ def test_pose_topics_place_clouds_as_tf_does(cli, exact, tmp_path, storage):
     cli("map", c, "--topic", "/points", "--pose-topic", "/pose", *map_args(tmp_path / "pose.occ"))
     cli("map", *pcds, *map_args(tmp_path / "pcd.occ"))
     exact(tmp_path / "pose.occ", tmp_path / "pcd.occ")
+    # From Python, map_files takes the same bag options as the CLI.
+    import occmap
+
+    config = occmap.MapConfig(resolution=0.1, max_range=20.0)
+    occmap.map_files([a], config, "cpu", topic="/points").save(tmp_path / "py-tf.occ")
+    exact(tmp_path / "py-tf.occ", tmp_path / "tf.occ")
+    occmap.map_files([b], config, "cpu", topic=["/points"], pose_topic="/odom").save(tmp_path / "py-odom.occ")
+    exact(tmp_path / "py-odom.occ", tmp_path / "tf.occ")
+    with pytest.raises(Exception, match="/nope"):
+        occmap.map_files([a], config, "cpu", topic="/nope")
     # A pose topic of another type is refused.
     p = cli("map", a, "--topic", "/points", "--pose-topic", "/tf", "-o", tmp_path / "x.occ", check=False)
     assert p.returncode == 2 and "--pose-topic" in p.stderr, p.stderr
