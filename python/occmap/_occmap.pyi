@@ -205,6 +205,7 @@ def map_files(
     fixed_frame: Optional[str] = None,
     pose_topic: Optional[str] = None,
     strict: bool = False,
+    clear_no_return: bool = False,
 ) -> Map:
     """Exactly what `occmap map PATHS...` does with the same flags (a ROS 2
     bag's: topic, fixed_frame, pose_topic, strict)."""

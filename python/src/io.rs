@@ -297,13 +297,14 @@ pub fn render_png(
 /// (CARMEN logs, scan graphs, PCD/PLY files or directories, depth image
 /// directories, ROS 2 bags, scenes) mapped in order into one map. For bags,
 /// `topic` (a name or a list), `fixed_frame`, `pose_topic` and `strict` are
-/// `--topic`, `--fixed-frame`, `--pose-topic` and `--strict`. Planar inputs make a
+/// `--topic`, `--fixed-frame`, `--pose-topic` and `--strict`. CARMEN
+/// no-returns are dropped unless `clear_no_return` (`--clear-no-return`). Planar inputs make a
 /// 2D map, any 3D input a 3D map. Notes go to the `occmap` logger (INFO),
 /// readings skipped under `skip_bad` to a warning.
 #[pyfunction]
 #[pyo3(signature = (paths, config=None, backend="auto", *, format=None, no_return=None,
     pose="laser", skip_bad=false, depth_scale=0.001, depth_trunc=None, depth_stride=None, up="z",
-    topic=None, fixed_frame=None, pose_topic=None, strict=false))]
+    topic=None, fixed_frame=None, pose_topic=None, strict=false, clear_no_return=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn map_files(
     py: Python<'_>,
@@ -322,6 +323,7 @@ pub fn map_files(
     fixed_frame: Option<String>,
     pose_topic: Option<String>,
     strict: bool,
+    clear_no_return: bool,
 ) -> PyResult<PyMap> {
     // ROS 2 bags: `--topic` (one or several), `--fixed-frame`,
     // `--pose-topic`, `--strict`.
@@ -345,6 +347,7 @@ pub fn map_files(
     let opts = InputOptions {
         format: format.map(|f| parse("format", f)).transpose()?,
         no_return,
+        clear_no_return,
         pose: parse("pose", pose)?,
         depth: DepthOptions {
             scale: depth_scale,

@@ -215,7 +215,7 @@ def test_laserscan_maps_as_the_same_scan_in_carmen(cli, exact, tmp_path, storage
         lines.append(carmen_line((angle_min, inc, rmax, carmen), (t[0], t[1], heading)))
     bag = write_bag(tmp_path / "bag", storage, msgs)
     (tmp_path / "scans.log").write_text("".join(lines))
-    cli("map", tmp_path / "scans.log", *map_args(tmp_path / "carmen.occ"))
+    cli("map", tmp_path / "scans.log", "--clear-no-return", *map_args(tmp_path / "carmen.occ"))
     cli("map", bag, "--topic", "/scan", *map_args(tmp_path / "bag.occ"))
     info = json.loads(cli("info", tmp_path / "bag.occ", "--json").stdout)
     assert info["dims"] == "2d", info  # a LaserScan bag makes a 2D map

@@ -43,7 +43,7 @@ def test_laser_scans_from_numpy_equal_cli(tmp_path, cli, exact):
         mapper.insert_laser_scan(ranges, FLASER_ANGLE_MIN, FLASER_INCREMENT, pose, range_max=NO_RETURN)
     assert mapper.stats["scans"] == 910
     mapper.map().save(tmp_path / "py.occ")
-    cli("map", INTEL, "--resolution", "0.05", "-o", tmp_path / "cli.occ")
+    cli("map", INTEL, "--resolution", "0.05", "--clear-no-return", "-o", tmp_path / "cli.occ")
     exact(tmp_path / "py.occ", tmp_path / "cli.occ")
 
 
@@ -61,7 +61,7 @@ def test_snapshot_mid_run_equals_a_run_over_the_prefix(tmp_path, exact):
     assert d["exact"] and d["agree"] > 100_000, d
     # The mapper went on after the snapshot: its final map is the whole run's.
     assert not occmap.compare(mid, whole.map())["exact"]
-    assert occmap.compare(whole.map(), occmap.map_files(INTEL, config))["exact"]
+    assert occmap.compare(whole.map(), occmap.map_files(INTEL, config, clear_no_return=True))["exact"]
 
 
 @pytest.fixture(scope="module")

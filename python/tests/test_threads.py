@@ -23,15 +23,17 @@ def test_ctrl_c_stops_a_long_insert_and_leaves_the_map_as_it_was():
     m = occmap.Mapper(M3, backend="cpu")
     m.insert_pointcloud(shell(5000, seed=2), (0.0, 0.0, 0.0))
     before, stats = m.map(), m.stats
-    big = shell(400_000)
-    timer = threading.Timer(0.3, _thread.interrupt_main)
+    # Long enough that the insert is still running when the signal comes,
+    # on an idle machine too.
+    big = shell(2_000_000)
+    timer = threading.Timer(0.2, _thread.interrupt_main)
     t0 = time.perf_counter()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
         m.insert_pointcloud(big, (0.0, 0.0, 0.0))
     waited = time.perf_counter() - t0
     timer.join()
-    # Raised soon after the signal (0.3 s in), not when the insert would end.
+    # Raised soon after the signal (0.2 s in), not when the insert would end.
     assert waited < 1.5, waited
     # The map and the counts are those before the call...
     assert occmap.compare(m.map(), before, exact=True)["exact"]
