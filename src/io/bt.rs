@@ -511,33 +511,14 @@ fn bt_tree(map: &Map) -> Result<Tree<'_, BtFormat>> {
     Tree::new(map, BtFormat { l_occupied }, "map for .bt")
 }
 
-fn bt_header(map: &Map, nodes: u64) -> String {
-    format!(
-        "{FILE_HEADER}\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n\
-         # written by occmap {}\nid OcTree\nsize {nodes}\nres {}\ndata\n",
-        env!("CARGO_PKG_VERSION"),
-        map.config.resolution
-    )
-}
-
 /// Encodes a map as a `.bt` file's bytes (see [`write_bt`]).
 pub fn encode_bt(map: &Map) -> Result<Vec<u8>> {
-    let tree = bt_tree(map)?;
-    let mut out = bt_header(map, tree.nodes()).into_bytes();
-    tree.write(&mut out).expect("writing to a Vec cannot fail");
-    Ok(out)
+    Ok(bt_tree(map)?.encode(FILE_HEADER))
 }
 
 /// Writes `map` as an OctoMap `.bt`, atomically.
 /// The tree is streamed to the file as it is walked, so memory stays the
 /// map's.
 pub fn write_bt(map: &Map, path: &Path) -> Result<()> {
-    let tree = bt_tree(map)?;
-    let header = bt_header(map, tree.nodes());
-    super::write_atomic_with(path, &mut |w| {
-        let mut w = std::io::BufWriter::with_capacity(1 << 20, w);
-        w.write_all(header.as_bytes())?;
-        tree.write(&mut w)?;
-        w.flush()
-    })
+    bt_tree(map)?.write_file(FILE_HEADER, path)
 }

@@ -22,6 +22,7 @@ use crate::map::Map;
 use crate::progress::Delayed;
 use rayon::prelude::*;
 use std::io::Write;
+use std::path::Path;
 
 /// What a tree file stores per node; `.bt` and `.ot` differ only here.
 pub(crate) trait TreeFormat: Sync {
@@ -159,6 +160,36 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
         tree.records = records;
         tree.root = tree.summarise_upper(0, tree.cubes.len(), 0);
         Ok(tree)
+    }
+
+    /// The file: OctoMap's header (`first` is its first line, which tells
+    /// `.bt` from `.ot`), then the nodes.
+    pub(crate) fn encode(&self, first: &str) -> Vec<u8> {
+        let mut out = self.header(first).into_bytes();
+        self.write(&mut out).expect("writing to a Vec cannot fail");
+        out
+    }
+
+    /// Writes the file to `path` atomically, the nodes streamed as they are
+    /// walked, so memory stays the map's.
+    pub(crate) fn write_file(&self, first: &str, path: &Path) -> Result<()> {
+        let header = self.header(first);
+        super::write_atomic_with(path, &mut |w| {
+            let mut w = std::io::BufWriter::with_capacity(1 << 20, w);
+            w.write_all(header.as_bytes())?;
+            self.write(&mut w)?;
+            w.flush()
+        })
+    }
+
+    fn header(&self, first: &str) -> String {
+        format!(
+            "{first}\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n\
+             # written by occmap {}\nid OcTree\nsize {}\nres {}\ndata\n",
+            env!("CARGO_PKG_VERSION"),
+            self.nodes(),
+            self.map.config.resolution
+        )
     }
 
     /// Nodes in the pruned tree: the root, inner nodes and leaves.

@@ -267,33 +267,14 @@ fn ot_tree(map: &Map) -> Result<Tree<'_, OtFormat>> {
     Tree::new(map, OtFormat, "map for .ot")
 }
 
-fn ot_header(map: &Map, nodes: u64) -> String {
-    format!(
-        "{FILE_HEADER}\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n\
-         # written by occmap {}\nid OcTree\nsize {nodes}\nres {}\ndata\n",
-        env!("CARGO_PKG_VERSION"),
-        map.config.resolution
-    )
-}
-
 /// Encodes a map as an `.ot` file's bytes (see [`write_ot`]).
 pub fn encode_ot(map: &Map) -> Result<Vec<u8>> {
-    let tree = ot_tree(map)?;
-    let mut out = ot_header(map, tree.nodes()).into_bytes();
-    tree.write(&mut out).expect("writing to a Vec cannot fail");
-    Ok(out)
+    Ok(ot_tree(map)?.encode(FILE_HEADER))
 }
 
 /// Writes `map` as an OctoMap `.ot`, atomically.
 /// The tree is streamed to the file as it is walked, so memory stays the
 /// map's.
 pub fn write_ot(map: &Map, path: &Path) -> Result<()> {
-    let tree = ot_tree(map)?;
-    let header = ot_header(map, tree.nodes());
-    super::write_atomic_with(path, &mut |w| {
-        let mut w = std::io::BufWriter::with_capacity(1 << 20, w);
-        w.write_all(header.as_bytes())?;
-        tree.write(&mut w)?;
-        w.flush()
-    })
+    ot_tree(map)?.write_file(FILE_HEADER, path)
 }
