@@ -1,5 +1,3 @@
-// Long: the reader, the writer and the tree expansion of one format, kept beside each other
-// because they must agree.
 //! OctoMap's binary octree, `.bt` (`OcTree::writeBinary` / `readBinary`).
 //!
 //! The file is a text header, then the tree depth first:
@@ -25,11 +23,17 @@
 //! is OctoMap key `c + 32768`, and a leaf at depth `d` covers `2^(16-d)` cells
 //! per axis.
 //!
+//! The header, the node walk with its checks, and the streamed writer are
+//! shared with `.ot` (`io/octree/`); this module reads and writes the
+//! two-byte node record.
+//!
 //! `.bt` keeps only max-likelihood states, so cells read back as the clamping
 //! bounds (occupied = `l_max`, free = `l_min`), as OctoMap's reader does.
 
-use super::header::HeaderLines;
-use super::octree::{Children, Node, Tree, TreeFormat};
+use super::octree::read::{self, Walk};
+use super::octree::write::{Children, Node, Tree, TreeFormat};
+use super::octree::{bricks_of, fill_leaf};
+pub use super::octree::{Leaf, KEY_OFFSET, TREE_DEPTH};
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
 use crate::limits::Limit;
@@ -39,10 +43,6 @@ use std::path::Path;
 
 /// The first line of every `.bt` file.
 pub const FILE_HEADER: &str = "# Octomap OcTree binary file";
-/// OctoMap's tree depth: keys have 16 bits per axis.
-pub const TREE_DEPTH: u32 = 16;
-/// OctoMap key of occmap cell 0.
-pub const KEY_OFFSET: i32 = 1 << (TREE_DEPTH - 1);
 /// A `.bt` expands into at most this many occmap cells (4 GiB of log-odds):
 /// beyond it `read_map` refuses, and `info` still reports the tree.
 pub const MAX_EXPANDED_CELLS: u64 = 1 << 30; // the default of `OCCMAP_MAX_CELLS`
@@ -78,24 +78,6 @@ pub struct BtInfo {
     pub bounds_max: Option<[f64; 3]>,
 }
 
-/// A leaf: the OctoMap key of its min corner, its depth, and its state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Leaf {
-    /// The OctoMap key of the leaf's min corner.
-    pub key: [u32; 3],
-    /// Its depth, 0 (root) to 16.
-    pub depth: u8,
-    /// Occupied or free.
-    pub occupied: bool,
-}
-
-impl Leaf {
-    /// Cells per axis the leaf covers.
-    pub fn edge(&self) -> u32 {
-        1 << (TREE_DEPTH - self.depth as u32)
-    }
-}
-
 /// A `.bt` file as read: its facts and its leaves.
 #[derive(Clone, Debug)]
 pub struct BtTree {
@@ -116,101 +98,81 @@ pub fn read_bt(path: &Path) -> Result<BtTree> {
     decode_bt(&bytes, path)
 }
 
-/// Parses the header the way OctoMap's `readHeader` does: keyword lines
-/// `id`, `size`, `res` in any order, `#` comments, until `data`. `first` is
-/// the first line (`.bt` and `.ot` differ only there), `ext` names the kind.
-pub(crate) fn decode_header(
-    bytes: &[u8],
-    path: &Path,
-    first: &str,
-    ext: &str,
-) -> Result<(String, u64, f64, usize)> {
-    let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
-    let mut lines = HeaderLines::new(bytes);
-    let (mut id, mut size, mut res) = (None, None, None);
-    loop {
-        let Some(l) = lines.next_line() else {
-            return Err(err(
-                lines.number(),
-                "data",
-                format!(
-                    "header ends at byte {} without a `data` line",
-                    lines.offset()
-                ),
-            ));
-        };
-        let line_no = l.number;
-        let Ok(line) = std::str::from_utf8(l.bytes) else {
-            return Err(err(
-                line_no,
-                "",
-                format!(
-                    "header line at byte {} is not text (a binary file, or the header is cut off)",
-                    l.start
-                ),
-            ));
-        };
-        let line = line.trim();
-        if line_no == 1 {
-            if !line.starts_with(first) {
-                return Err(err(
-                    1,
-                    "",
-                    format!("not an OctoMap {ext} file (first line must start with `{first}`)"),
-                ));
-            }
-            continue;
-        }
-        let mut t = line.split_whitespace();
-        match t.next() {
-            None => {}
-            Some(c) if c.starts_with('#') => {}
-            Some("data") => break,
-            Some("id") => id = t.next().map(str::to_string),
-            Some("size") => {
-                let v = t.next().unwrap_or("");
-                size = Some(
-                    v.parse::<u64>()
-                        .map_err(|_| err(line_no, "size", format!("`{v}` is not a node count")))?,
-                );
-            }
-            Some("res") => {
-                let v = t.next().unwrap_or("");
-                let r = v.parse::<f64>().ok().filter(|r| r.is_finite() && *r > 0.0);
-                res = Some(r.ok_or_else(|| {
-                    err(
-                        line_no,
-                        "res",
-                        format!("`{v}` is not a resolution (finite metres > 0)"),
-                    )
-                })?);
-            }
-            // OctoMap warns about unknown keywords and goes on.
-            Some(_) => {}
-        }
-    }
-    let id = id.ok_or_else(|| err(0, "id", "header has no `id` line".into()))?;
-    if id != "OcTree" {
-        return Err(err(
-            0,
-            "id",
-            format!("tree type `{id}` is not supported (only `OcTree` {ext} files)"),
-        ));
-    }
-    let size = size.ok_or_else(|| err(0, "size", "header has no `size` line".into()))?;
-    let res = res.ok_or_else(|| err(0, "res", "header has no `res` line".into()))?;
-    Ok((id, size, res, lines.offset()))
+/// Parses the bytes of a `.bt` file (`path` for messages): the header, the
+/// tree's leaves, then OctoMap's counts of them.
+pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
+    let h = read::header(bytes, path, FILE_HEADER, ".bt")?;
+    let (leaves, nodes, inner_nodes) = read_nodes(bytes, path, &h)?;
+    let info = summarize(h.id, h.res, nodes, inner_nodes, &leaves);
+    Ok(BtTree { info, leaves })
 }
 
-/// Parses the bytes of a `.bt` file (`path` for messages).
-pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
-    let (id, size, res, data_start) = decode_header(bytes, path, FILE_HEADER, ".bt")?;
-    let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
+/// The tree's leaves, depth first, with the counts of all nodes and of
+/// inner nodes. A node's record is the two-bit codes of its eight children.
+fn read_nodes(bytes: &[u8], path: &Path, h: &read::Header) -> Result<(Vec<Leaf>, u64, u64)> {
+    let mut walk = Walk::new(bytes, path, h);
+    let mut leaves = Vec::new();
+    let mut inner_nodes = 0;
+    // Depth-first with an explicit stack: (key of the node, its depth).
+    let mut stack = Vec::new();
+    if h.size > 0 {
+        walk.count(1, h.data_start)?;
+        inner_nodes = 1;
+        stack.push(([0u32; 3], 0u32));
+    }
+    while let Some((key, depth)) = stack.pop() {
+        let (node_at, record) = walk.record(2)?;
+        let codes = u16::from_le_bytes([record[0], record[1]]);
+        if depth >= TREE_DEPTH {
+            return Err(walk.bad_node(
+                node_at,
+                &format!("is deeper than the tree's {TREE_DEPTH} levels"),
+            ));
+        }
+        let mut inner = Vec::new();
+        let mut children = 0;
+        for i in 0..8u32 {
+            let code = (codes >> (2 * i)) & 3;
+            if code == 0 {
+                continue;
+            }
+            children += 1;
+            let child = read::child_key(key, depth, i);
+            if code == 3 {
+                inner_nodes += 1;
+                inner.push((child, depth + 1));
+            } else {
+                leaves.push(Leaf {
+                    key: child,
+                    depth: (depth + 1) as u8,
+                    occupied: code == OCC_CODE as u16,
+                });
+            }
+        }
+        if codes == 0 {
+            // OctoMap would make this "inner" node a leaf of no value.
+            return Err(Error::input(
+                path,
+                0,
+                "data",
+                format!("inner node at byte {node_at} has no children (corrupt tree)"),
+            ));
+        }
+        // Visit children in order: push in reverse.
+        stack.extend(inner.into_iter().rev());
+        walk.count(children, node_at)?;
+    }
+    let nodes = walk.finish()?;
+    Ok((leaves, nodes, inner_nodes))
+}
+
+/// What OctoMap would report for a tree of these leaves.
+fn summarize(id: String, res: f64, nodes: u64, inner_nodes: u64, leaves: &[Leaf]) -> BtInfo {
     let mut info = BtInfo {
         id,
         resolution: res,
-        nodes: 0,
-        inner_nodes: 0,
+        nodes,
+        inner_nodes,
         occupied_leaves: 0,
         free_leaves: 0,
         occupied_volume_m3: 0.0,
@@ -221,99 +183,9 @@ pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
         bounds_min: None,
         bounds_max: None,
     };
-    let mut leaves = Vec::new();
-    let mut pos = data_start;
-    if size > 0 {
-        info.nodes = 1;
-        info.inner_nodes = 1;
-        // Depth-first with an explicit stack: (key of the node, its depth).
-        let mut stack = vec![([0u32; 3], 0u32)];
-        while let Some((key, depth)) = stack.pop() {
-            if pos + 2 > bytes.len() {
-                return Err(err(
-                    "data",
-                    format!(
-                        "tree data is truncated at byte {pos} after {} of {size} nodes \
-                         (the size field or the file is wrong)",
-                        info.nodes
-                    ),
-                ));
-            }
-            let codes = u16::from_le_bytes([bytes[pos], bytes[pos + 1]]);
-            let node_at = pos;
-            pos += 2;
-            if depth >= TREE_DEPTH {
-                return Err(err(
-                    "data",
-                    format!("node at byte {node_at} is deeper than the tree's {TREE_DEPTH} levels"),
-                ));
-            }
-            let half = 1u32 << (TREE_DEPTH - depth - 1);
-            let mut inner = Vec::new();
-            for i in 0..8u32 {
-                let code = (codes >> (2 * i)) & 3;
-                if code == 0 {
-                    continue;
-                }
-                info.nodes += 1;
-                let child = [
-                    key[0] + (i & 1) * half,
-                    key[1] + ((i >> 1) & 1) * half,
-                    key[2] + ((i >> 2) & 1) * half,
-                ];
-                if code == 3 {
-                    info.inner_nodes += 1;
-                    inner.push((child, depth + 1));
-                } else {
-                    leaves.push(Leaf {
-                        key: child,
-                        depth: (depth + 1) as u8,
-                        occupied: code == OCC_CODE as u16,
-                    });
-                }
-            }
-            if codes == 0 {
-                // OctoMap would make this "inner" node a leaf of no value.
-                return Err(err(
-                    "data",
-                    format!("inner node at byte {node_at} has no children (corrupt tree)"),
-                ));
-            }
-            // Visit children in order: push in reverse.
-            stack.extend(inner.into_iter().rev());
-            if info.nodes > size {
-                return Err(err(
-                    "size",
-                    format!(
-                        "the tree holds more nodes than its size field ({size}) says \
-                         (reading node at byte {node_at})"
-                    ),
-                ));
-            }
-        }
-    }
-    if info.nodes != size {
-        return Err(err(
-            "size",
-            format!(
-                "size field says {size} nodes but the tree data holds {}",
-                info.nodes
-            ),
-        ));
-    }
-    if pos != bytes.len() {
-        return Err(err(
-            "data",
-            format!(
-                "{} unexpected bytes at byte {pos} after the tree's {size} nodes \
-                 (the size field or the file is wrong)",
-                bytes.len() - pos
-            ),
-        ));
-    }
     let mut lo = [u32::MAX; 3];
     let mut hi = [0u32; 3];
-    for l in &leaves {
+    for l in leaves {
         let edge = l.edge() as f64;
         let vol = (res * edge).powi(3);
         let cells = 1u64 << (3 * (TREE_DEPTH - l.depth as u32));
@@ -337,7 +209,7 @@ pub fn decode_bt(bytes: &[u8], path: &Path) -> Result<BtTree> {
         info.bounds_min = Some(lo.map(m));
         info.bounds_max = Some(hi.map(m));
     }
-    Ok(BtTree { info, leaves })
+    info
 }
 
 /// The occmap config a `.bt` map gets: 3D at the file's resolution, OctoMap's
@@ -387,60 +259,6 @@ impl BtTree {
             fill_leaf(&mut map, l, v);
         }
         Ok(map)
-    }
-}
-
-/// How many bricks of `map` the leaves fill: a leaf as large as a brick
-/// fills whole bricks of its own (octree leaves do not overlap), smaller
-/// ones share theirs.
-pub(crate) fn bricks_of(map: &Map, leaves: impl Iterator<Item = Leaf>) -> u64 {
-    let shape = map.shape;
-    let be = [shape.edge(0), shape.edge(1), shape.edge(2)];
-    let mut shared = std::collections::HashSet::new();
-    let mut whole = 0u64;
-    for l in leaves {
-        let edge = l.edge() as i32;
-        if (0..3).all(|a| edge >= be[a]) {
-            let per = (0..3).map(|a| (edge / be[a]) as u64).product::<u64>();
-            whole = whole.saturating_add(per);
-        } else {
-            let base = l.key.map(|k| k as i32 - KEY_OFFSET);
-            shared.insert(shape.brick_of(base));
-        }
-    }
-    whole.saturating_add(shared.len() as u64)
-}
-
-/// Sets every cell of a leaf, a brick at a time where the leaf covers whole
-/// bricks (large free leaves are most of a building's volume).
-pub(crate) fn fill_leaf(map: &mut Map, l: &Leaf, v: i32) {
-    let shape = map.shape;
-    let edge = l.edge() as i32;
-    let base = l.key.map(|k| k as i32 - KEY_OFFSET);
-    let be = [shape.edge(0), shape.edge(1), shape.edge(2)];
-    if (0..3).all(|a| edge >= be[a]) {
-        let cpb = shape.cells_per_brick();
-        for bz in 0..edge / be[2] {
-            for by in 0..edge / be[1] {
-                for bx in 0..edge / be[0] {
-                    let key = [
-                        (base[0] >> shape.log2[0]) + bx,
-                        (base[1] >> shape.log2[1]) + by,
-                        (base[2] >> shape.log2[2]) + bz,
-                    ];
-                    let slot = map.ensure_brick(key) as usize;
-                    map.layers_mut().cells[slot * cpb..(slot + 1) * cpb].fill(v);
-                }
-            }
-        }
-    } else {
-        for z in 0..edge {
-            for y in 0..edge {
-                for x in 0..edge {
-                    map.set([base[0] + x, base[1] + y, base[2] + z], v);
-                }
-            }
-        }
     }
 }
 

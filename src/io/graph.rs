@@ -339,47 +339,8 @@ pub fn read_graph_log(
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
-        let mut toks = t.split_whitespace();
         let is_node = t.starts_with("NODE");
-        if is_node {
-            toks.next();
-        }
-        let names: &[&str] = if is_node {
-            &["x", "y", "z", "roll", "pitch", "yaw"]
-        } else {
-            &["x", "y", "z"]
-        };
-        let parsed: Result<Vec<f64>> = names
-            .iter()
-            .map(|&f| {
-                let tok = toks.next().ok_or_else(|| {
-                    Error::input(
-                        path,
-                        line_no,
-                        f,
-                        format!("truncated line: `{f}` is missing"),
-                    )
-                })?;
-                let v: f64 = tok.parse().map_err(|_| {
-                    Error::input(path, line_no, f, format!("{} is not a number", shown(tok)))
-                })?;
-                if v.is_finite() {
-                    Ok(v)
-                } else {
-                    Err(Error::input(path, line_no, f, format!("{v} is not finite")))
-                }
-            })
-            .collect();
-        let parsed = parsed.and_then(|v| match toks.next() {
-            Some(extra) => Err(Error::input(
-                path,
-                line_no,
-                "",
-                format!("unexpected extra field {}", shown(extra)),
-            )),
-            None => Ok(v),
-        });
-        let v = match parsed {
+        let v = match log_numbers(path, line_no, t, is_node) {
             Ok(v) => v,
             Err(e) if skip_bad => {
                 skipped.push(e);
@@ -399,40 +360,89 @@ pub fn read_graph_log(
                 rotation: DQuat::from_euler(EulerRot::ZYX, v[5], v[4], v[3]),
             });
             current = Some(true);
-        } else {
-            match current {
-                Some(true) => {
-                    let points = &mut clouds.last_mut().expect("a NODE came first").points;
-                    let limit = crate::limits::Limit::Points;
-                    if points.len() as u64 >= limit.value() {
-                        return Err(Error::input(
-                            path,
-                            line_no,
-                            "",
-                            format!(
-                                "more points in one NODE than a cloud may hold; {}",
-                                limit.hint()
-                            ),
-                        ));
-                    }
-                    points.push(DVec3::new(v[0], v[1], v[2]));
+            continue;
+        }
+        match current {
+            Some(true) => {
+                let cloud = clouds.last_mut().expect("a NODE came first");
+                add_log_point(path, line_no, cloud, DVec3::new(v[0], v[1], v[2]))?;
+            }
+            Some(false) => {}
+            None => {
+                let e = Error::input(
+                    path,
+                    line_no,
+                    "NODE",
+                    "a point before the first `NODE x y z roll pitch yaw` line",
+                );
+                if !skip_bad {
+                    return Err(e);
                 }
-                Some(false) => {}
-                None => {
-                    let e = Error::input(
-                        path,
-                        line_no,
-                        "NODE",
-                        "a point before the first `NODE x y z roll pitch yaw` line",
-                    );
-                    if skip_bad {
-                        skipped.push(e);
-                    } else {
-                        return Err(e);
-                    }
-                }
+                skipped.push(e);
             }
         }
     }
     Ok((clouds, skipped))
+}
+
+/// The numbers of one log line: `x y z roll pitch yaw` after `NODE`, else
+/// a point's `x y z`; each finite, and nothing after them.
+fn log_numbers(path: &Path, line_no: usize, t: &str, is_node: bool) -> Result<Vec<f64>> {
+    let mut toks = t.split_whitespace();
+    if is_node {
+        toks.next();
+    }
+    let names: &[&str] = if is_node {
+        &["x", "y", "z", "roll", "pitch", "yaw"]
+    } else {
+        &["x", "y", "z"]
+    };
+    let v = names
+        .iter()
+        .map(|&f| {
+            let tok = toks.next().ok_or_else(|| {
+                Error::input(
+                    path,
+                    line_no,
+                    f,
+                    format!("truncated line: `{f}` is missing"),
+                )
+            })?;
+            let v: f64 = tok.parse().map_err(|_| {
+                Error::input(path, line_no, f, format!("{} is not a number", shown(tok)))
+            })?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(Error::input(path, line_no, f, format!("{v} is not finite")))
+            }
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    match toks.next() {
+        Some(extra) => Err(Error::input(
+            path,
+            line_no,
+            "",
+            format!("unexpected extra field {}", shown(extra)),
+        )),
+        None => Ok(v),
+    }
+}
+
+/// Adds a point to the current NODE's cloud, within the points limit.
+fn add_log_point(path: &Path, line_no: usize, cloud: &mut PointCloud, p: DVec3) -> Result<()> {
+    let limit = crate::limits::Limit::Points;
+    if cloud.points.len() as u64 >= limit.value() {
+        return Err(Error::input(
+            path,
+            line_no,
+            "",
+            format!(
+                "more points in one NODE than a cloud may hold; {}",
+                limit.hint()
+            ),
+        ));
+    }
+    cloud.points.push(p);
+    Ok(())
 }

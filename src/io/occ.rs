@@ -223,8 +223,32 @@ fn truncated(path: &Path, len: usize, expected: impl std::fmt::Display) -> Error
 }
 
 /// Parses the bytes of a `.occ` file (`path` for messages); a damaged file is an input error
-/// naming the field.
+/// naming the field. The frame (magic, version, lengths) and the checksum
+/// are checked first, then the header, then the brick layout, then the
+/// bricks are read.
 pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
+    let frame = read_frame(bytes, path)?;
+    check_checksum(bytes, path, &frame)?;
+    let config = decode_header(&bytes[HEADER_START..frame.header_end], path)?;
+    let bb = check_layout(path, &frame, &config)?;
+    read_bricks(bytes, path, &frame, config, bb)
+}
+
+/// Where the parts of a `.occ` file lie.
+struct Frame {
+    /// First byte after the JSON header: the brick count.
+    header_end: usize,
+    /// The brick count.
+    count: u64,
+    /// First byte of the first brick.
+    bricks_start: usize,
+    /// Where the checksum is: the last 4 bytes.
+    crc_at: usize,
+}
+
+/// Checks the magic and version, and that the file is long enough for the
+/// header it declares.
+fn read_frame(bytes: &[u8], path: &Path) -> Result<Frame> {
     let len = bytes.len();
     let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
 
@@ -275,52 +299,66 @@ pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
         ));
     }
     let header_end = header_end as usize;
-    let header = &bytes[HEADER_START..header_end];
-    let count = u64_at(bytes, header_end);
-    let bricks_start = header_end + 8;
-    let crc_at = len - 4;
+    Ok(Frame {
+        header_end,
+        count: u64_at(bytes, header_end),
+        bricks_start: header_end + 8,
+        crc_at: len - 4,
+    })
+}
 
+/// The stored checksum must match the bytes before it. A mismatch in a file
+/// shorter than its header says is reported as the truncation it is.
+fn check_checksum(bytes: &[u8], path: &Path, f: &Frame) -> Result<()> {
+    let (len, crc_at, count) = (bytes.len(), f.crc_at, f.count);
     let stored = u32_at(bytes, crc_at);
     let computed = crc32fast::hash(&bytes[..crc_at]);
-    if stored != computed {
-        // The commonest cause is a cut-off file; say so when the header
-        // still tells how long the file should be.
-        if let Ok(config) = decode_header(header, path) {
-            let bb = brick_bytes(config.brick_shape().cells_per_brick(), config.counts) as u128;
-            let expected = bricks_start as u128 + count as u128 * bb + 4;
-            if expected > len as u128 {
-                return Err(truncated(
-                    path,
-                    len,
-                    format_args!("{expected} ({count} bricks)"),
-                ));
-            }
-        }
-        return Err(err(
-            "checksum",
-            format!(
-                "checksum mismatch at byte {crc_at}: stored {stored:08x}, computed {computed:08x} \
-                 (the file is corrupt)"
-            ),
-        ));
+    if stored == computed {
+        return Ok(());
     }
+    // The commonest cause is a cut-off file; say so when the header
+    // still tells how long the file should be.
+    if let Ok(config) = decode_header(&bytes[HEADER_START..f.header_end], path) {
+        let bb = brick_bytes(config.brick_shape().cells_per_brick(), config.counts) as u128;
+        let expected = f.bricks_start as u128 + count as u128 * bb + 4;
+        if expected > len as u128 {
+            return Err(truncated(
+                path,
+                len,
+                format_args!("{expected} ({count} bricks)"),
+            ));
+        }
+    }
+    Err(Error::input(
+        path,
+        0,
+        "checksum",
+        format!(
+            "checksum mismatch at byte {crc_at}: stored {stored:08x}, computed {computed:08x} \
+             (the file is corrupt)"
+        ),
+    ))
+}
 
-    let config = decode_header(header, path)?;
-    let shape = config.brick_shape();
-    let cpb = shape.cells_per_brick();
-    let bb = brick_bytes(cpb, config.counts);
-    let room = (crc_at - bricks_start) as u64;
+/// The brick count must fill the bytes between header and checksum
+/// exactly; checked before any brick is allocated. Gives a brick's bytes.
+fn check_layout(path: &Path, f: &Frame, config: &MapConfig) -> Result<u64> {
+    let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
+    let (count, crc_at) = (f.count, f.crc_at);
+    let bb = brick_bytes(config.brick_shape().cells_per_brick(), config.counts);
+    let room = (crc_at - f.bricks_start) as u64;
     if count > room / bb {
         return Err(err(
             "brick_count",
             format!(
-                "brick count {count} at byte {header_end} is larger than the file can hold: \
+                "brick count {count} at byte {} is larger than the file can hold: \
                  {room} bytes of brick data hold at most {} bricks of {bb} bytes",
+                f.header_end,
                 room / bb
             ),
         ));
     }
-    let end = bricks_start + (count * bb) as usize;
+    let end = f.bricks_start + (count * bb) as usize;
     if end != crc_at {
         return Err(err(
             "size",
@@ -330,10 +368,17 @@ pub fn decode_occ(bytes: &[u8], path: &Path) -> Result<Map> {
             ),
         ));
     }
+    Ok(bb)
+}
 
+/// The bricks, each key checked (in range, not seen before).
+fn read_bricks(bytes: &[u8], path: &Path, f: &Frame, config: MapConfig, bb: u64) -> Result<Map> {
+    let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
+    let shape = config.brick_shape();
+    let cpb = shape.cells_per_brick();
     let mut map = Map::new(config);
-    for i in 0..count as usize {
-        let off = bricks_start + i * bb as usize;
+    for i in 0..f.count as usize {
+        let off = f.bricks_start + i * bb as usize;
         let key: BrickKey = [
             i32_at(bytes, off),
             i32_at(bytes, off + 4),

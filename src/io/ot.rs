@@ -20,8 +20,9 @@
 //! keys are occmap cells plus 32768, as in `.bt`. An inner node's value is
 //! the largest of its children's (OctoMap's `updateOccupancyChildren`).
 
-use super::bt::{bricks_of, decode_header, fill_leaf, Leaf, TREE_DEPTH};
-use super::octree::{Children, Node, Tree, TreeFormat};
+use super::octree::read::{self, Walk};
+use super::octree::write::{Children, Node, Tree, TreeFormat};
+use super::octree::{bricks_of, fill_leaf, Leaf, TREE_DEPTH};
 use crate::error::{Error, Result};
 use crate::fixed;
 use crate::limits::Limit;
@@ -71,52 +72,32 @@ pub fn read_ot(path: &Path) -> Result<OtTree> {
     decode_ot(&bytes, path)
 }
 
-/// Parses the bytes of an `.ot` file (`path` for messages).
+/// Parses the bytes of an `.ot` file (`path` for messages): the header,
+/// then the nodes.
 pub fn decode_ot(bytes: &[u8], path: &Path) -> Result<OtTree> {
-    let (_, size, res, data_start) = decode_header(bytes, path, FILE_HEADER, ".ot")?;
-    let err = |field: &str, reason: String| Error::input(path, 0, field, reason);
+    let h = read::header(bytes, path, FILE_HEADER, ".ot")?;
+    let mut walk = Walk::new(bytes, path, &h);
     let mut t = OtTree {
-        resolution: res,
+        resolution: h.res,
         nodes: 0,
         inner_nodes: 0,
         leaves: Vec::new(),
     };
-    let mut pos = data_start;
     // Depth first with an explicit stack: (key of the node's min corner, depth).
-    let mut stack = if size > 0 {
+    let mut stack = if h.size > 0 {
         vec![([0u32; 3], 0u32)]
     } else {
         Vec::new()
     };
     while let Some((key, depth)) = stack.pop() {
-        if pos + 5 > bytes.len() {
-            return Err(err(
-                "data",
-                format!(
-                    "tree data is truncated at byte {pos} after {} of {size} nodes \
-                     (the size field or the file is wrong)",
-                    t.nodes
-                ),
-            ));
-        }
-        let value = f32::from_le_bytes(bytes[pos..pos + 4].try_into().unwrap());
-        let children = bytes[pos + 4];
-        let node_at = pos;
-        pos += 5;
-        t.nodes += 1;
-        if t.nodes > size {
-            return Err(err(
-                "size",
-                format!(
-                    "the tree holds more nodes than its size field ({size}) says \
-                     (reading node at byte {node_at})"
-                ),
-            ));
-        }
+        let (node_at, record) = walk.record(5)?;
+        let value = f32::from_le_bytes(record[..4].try_into().unwrap());
+        let children = record[4];
+        walk.count(1, node_at)?;
         if !(value.is_finite() && value.abs() <= MAX_LOG_ODDS) {
-            return Err(err(
-                "data",
-                format!("node at byte {node_at} holds log-odds {value}, not a finite value within ±{MAX_LOG_ODDS}"),
+            return Err(walk.bad_node(
+                node_at,
+                &format!("holds log-odds {value}, not a finite value within ±{MAX_LOG_ODDS}"),
             ));
         }
         if children == 0 {
@@ -128,44 +109,20 @@ pub fn decode_ot(bytes: &[u8], path: &Path) -> Result<OtTree> {
             continue;
         }
         if depth >= TREE_DEPTH {
-            return Err(err(
-                "data",
-                format!("node at byte {node_at} has children below the tree's {TREE_DEPTH} levels"),
+            return Err(walk.bad_node(
+                node_at,
+                &format!("has children below the tree's {TREE_DEPTH} levels"),
             ));
         }
         t.inner_nodes += 1;
-        let half = 1u32 << (TREE_DEPTH - depth - 1);
         // Visit children in order: push in reverse.
         for i in (0..8u32).rev() {
             if children & (1 << i) != 0 {
-                let child = [
-                    key[0] + (i & 1) * half,
-                    key[1] + ((i >> 1) & 1) * half,
-                    key[2] + ((i >> 2) & 1) * half,
-                ];
-                stack.push((child, depth + 1));
+                stack.push((read::child_key(key, depth, i), depth + 1));
             }
         }
     }
-    if t.nodes != size {
-        return Err(err(
-            "size",
-            format!(
-                "size field says {size} nodes but the tree data holds {}",
-                t.nodes
-            ),
-        ));
-    }
-    if pos != bytes.len() {
-        return Err(err(
-            "data",
-            format!(
-                "{} unexpected bytes at byte {pos} after the tree's {size} nodes \
-                 (the size field or the file is wrong)",
-                bytes.len() - pos
-            ),
-        ));
-    }
+    t.nodes = walk.finish()?;
     Ok(t)
 }
 

@@ -29,19 +29,71 @@ fn type_size(t: &str) -> Option<usize> {
     })
 }
 
-/// Parses the bytes of a PLY point cloud (`path` for messages).
+/// Parses the bytes of a PLY point cloud (`path` for messages): the header,
+/// where x, y and z lie in a vertex, then the vertices.
 pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
     // A text header an editor saved with a byte order mark.
     let bytes = bytes.strip_prefix(super::BOM).unwrap_or(bytes);
+    let h = parse_header(path, bytes)?;
+    let n = h
+        .vertices
+        .ok_or_else(|| Error::input(path, 0, "element", "no `element vertex` in the header"))?;
+    let layout = layout(path, &h.props)?;
+    let points = match h.format.as_str() {
+        "ascii" => ascii_vertices(path, bytes, &h, &layout, n)?,
+        "binary_little_endian" | "binary_big_endian" => {
+            let le = h.format == "binary_little_endian";
+            binary_vertices(path, bytes, h.data_start, &layout, n, le)?
+        }
+        other => {
+            return Err(Error::input(
+                path,
+                0,
+                "format",
+                format!("unknown PLY format `{other}`"),
+            ))
+        }
+    };
+    Ok(PointCloud {
+        points,
+        sensor_origin: DVec3::ZERO,
+        translation: DVec3::ZERO,
+        rotation: DQuat::IDENTITY,
+    })
+}
+
+/// A vertex property: its name, its size in bytes, and whether it is a float.
+struct Property {
+    name: String,
+    size: usize,
+    float: bool,
+}
+
+/// What the header says: the data's format, the vertex count and
+/// properties, and where the data starts.
+struct Header {
+    format: String,
+    vertices: Option<usize>,
+    props: Vec<Property>,
+    /// Lines up to and including `end_header`.
+    lines: usize,
+    /// First byte of the data.
+    data_start: usize,
+}
+
+/// Reads the header lines up to `end_header`.
+fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
     let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
     let mut lines = HeaderLines::new(bytes);
-    let mut pos;
-    let mut format = String::new();
-    let mut n_vertex = None;
+    let mut h = Header {
+        format: String::new(),
+        vertices: None,
+        props: Vec::new(),
+        lines: 0,
+        data_start: 0,
+    };
     let mut in_vertex = false;
     let mut seen_other_first = false;
-    // (name, size) of the vertex properties, in order.
-    let mut props: Vec<(String, usize, bool)> = Vec::new();
     loop {
         let Some(l) = lines.next_line() else {
             return Err(err(
@@ -63,7 +115,7 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                 )
             })?
             .trim_end_matches('\r');
-        pos = lines.offset();
+        h.data_start = lines.offset();
         let t: Vec<&str> = line.split_whitespace().collect();
         match t.as_slice() {
             ["ply"] if line_no == 1 => {}
@@ -74,7 +126,7 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     "not a PLY file (first line must be `ply`)".into(),
                 ))
             }
-            ["format", f, ..] => format = f.to_string(),
+            ["format", f, ..] => h.format = f.to_string(),
             ["comment", ..] | ["obj_info", ..] | [] => {}
             ["element", name, count] => {
                 let c: usize = count
@@ -82,11 +134,11 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     .map_err(|_| err(line_no, "element", format!("`{count}` is not a count")))?;
                 in_vertex = *name == "vertex";
                 if in_vertex {
-                    if n_vertex.is_some() {
+                    if h.vertices.is_some() {
                         return Err(err(line_no, "element", "two vertex elements".into()));
                     }
-                    n_vertex = Some(c);
-                } else if n_vertex.is_none() && c > 0 {
+                    h.vertices = Some(c);
+                } else if h.vertices.is_none() && c > 0 {
                     seen_other_first = true;
                 }
             }
@@ -102,7 +154,11 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
                     let size = type_size(ty)
                         .ok_or_else(|| err(line_no, "property", format!("unknown type `{ty}`")))?;
                     let float = matches!(*ty, "float" | "float32" | "double" | "float64");
-                    props.push((name.to_string(), size, float));
+                    h.props.push(Property {
+                        name: name.to_string(),
+                        size,
+                        float,
+                    });
                 } else if seen_other_first {
                     return Err(err(
                         line_no,
@@ -116,101 +172,127 @@ pub fn decode_ply(path: &Path, bytes: &[u8]) -> Result<PointCloud> {
             _ => return Err(err(line_no, "", format!("unexpected header line `{line}`"))),
         }
     }
-    let header_lines = lines.number();
-    let n =
-        n_vertex.ok_or_else(|| err(0, "element", "no `element vertex` in the header".into()))?;
+    h.lines = lines.number();
+    Ok(h)
+}
+
+/// Where x, y and z are in a vertex: (byte offset in a binary record,
+/// column in an ascii row, size), and the record's length.
+struct Layout {
+    xyz: Vec<(usize, usize, usize)>,
+    record: usize,
+    columns: usize,
+}
+
+/// The layout of the vertex properties; x, y and z must be floats.
+fn layout(path: &Path, props: &[Property]) -> Result<Layout> {
     let mut xyz = [None; 3];
     let mut off = 0;
-    for (i, (name, size, float)) in props.iter().enumerate() {
-        if let Some(a) = ["x", "y", "z"].iter().position(|c| c == name) {
-            if !float {
-                return Err(err(
+    for (i, p) in props.iter().enumerate() {
+        if let Some(a) = ["x", "y", "z"].iter().position(|c| *c == p.name) {
+            if !p.float {
+                return Err(Error::input(
+                    path,
                     0,
-                    name,
-                    format!("vertex `{name}` must be float or double"),
+                    &p.name,
+                    format!("vertex `{}` must be float or double", p.name),
                 ));
             }
-            xyz[a] = Some((off, i, *size));
+            xyz[a] = Some((off, i, p.size));
         }
-        off += size;
+        off += p.size;
     }
-    let record = off;
-    let xyz: Vec<(usize, usize, usize)> = xyz
-        .iter()
-        .copied()
-        .collect::<Option<_>>()
-        .ok_or_else(|| err(0, "property", "vertex has no x, y and z properties".into()))?;
-    let mut pts = Vec::new();
-    match format.as_str() {
-        "ascii" => {
-            let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
-                err(
-                    0,
-                    "",
-                    format!("ascii data is not text at byte {}", pos + e.valid_up_to()),
-                )
-            })?;
-            // A row is at least "0 0 0\n": no more vertices than that fit.
-            pts.reserve(n.min(text.len() / 6 + 1));
-            let mut lines = text
-                .lines()
-                .enumerate()
-                .filter(|(_, l)| !l.trim().is_empty());
-            for _ in 0..n {
-                let Some((i, line)) = lines.next() else {
-                    return Err(err(
-                        0,
-                        "vertex",
-                        format!("header declares {n} vertices, the data holds {}", pts.len()),
-                    ));
-                };
-                let ln = header_lines + i + 1;
-                let toks: Vec<&str> = line.split_whitespace().collect();
-                if toks.len() != props.len() {
-                    return Err(err(
-                        ln,
-                        "",
-                        format!(
-                            "row has {} values, the header declares {}",
-                            toks.len(),
-                            props.len()
-                        ),
-                    ));
-                }
-                pts.push(crate::io::ascii_xyz(&toks, &xyz, ln, err)?);
-            }
-        }
-        "binary_little_endian" | "binary_big_endian" => {
-            let le = format == "binary_little_endian";
-            let need = n as u128 * record as u128;
-            if need > (bytes.len() - pos) as u128 {
-                return Err(err(0, "vertex", format!(
-                    "header declares {n} vertices of {record} bytes ({need} bytes from byte {pos}), the file holds {}",
-                    bytes.len() - pos
-                )));
-            }
-            pts.reserve(n);
-            for i in 0..n {
-                let base = pos + i * record;
-                let mut p = [0.0; 3];
-                for (a, &(o, _, size)) in xyz.iter().enumerate() {
-                    let b = &bytes[base + o..base + o + size];
-                    p[a] = match (size, le) {
-                        (4, true) => f32::from_le_bytes(b.try_into().unwrap()) as f64,
-                        (4, false) => f32::from_be_bytes(b.try_into().unwrap()) as f64,
-                        (_, true) => f64::from_le_bytes(b.try_into().unwrap()),
-                        (_, false) => f64::from_be_bytes(b.try_into().unwrap()),
-                    };
-                }
-                pts.push(DVec3::from(p));
-            }
-        }
-        other => return Err(err(0, "format", format!("unknown PLY format `{other}`"))),
-    }
-    Ok(PointCloud {
-        points: pts,
-        sensor_origin: DVec3::ZERO,
-        translation: DVec3::ZERO,
-        rotation: DQuat::IDENTITY,
+    let xyz =
+        xyz.iter().copied().collect::<Option<_>>().ok_or_else(|| {
+            Error::input(path, 0, "property", "vertex has no x, y and z properties")
+        })?;
+    Ok(Layout {
+        xyz,
+        record: off,
+        columns: props.len(),
     })
+}
+
+/// `n` vertices as text rows after the header; blank lines are skipped.
+fn ascii_vertices(
+    path: &Path,
+    bytes: &[u8],
+    h: &Header,
+    layout: &Layout,
+    n: usize,
+) -> Result<Vec<DVec3>> {
+    let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
+    let pos = h.data_start;
+    let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
+        err(
+            0,
+            "",
+            format!("ascii data is not text at byte {}", pos + e.valid_up_to()),
+        )
+    })?;
+    // A row is at least "0 0 0\n": no more vertices than that fit.
+    let mut pts = Vec::with_capacity(n.min(text.len() / 6 + 1));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    for _ in 0..n {
+        let Some((i, line)) = lines.next() else {
+            return Err(err(
+                0,
+                "vertex",
+                format!("header declares {n} vertices, the data holds {}", pts.len()),
+            ));
+        };
+        let ln = h.lines + i + 1;
+        let toks: Vec<&str> = line.split_whitespace().collect();
+        if toks.len() != layout.columns {
+            return Err(err(
+                ln,
+                "",
+                format!(
+                    "row has {} values, the header declares {}",
+                    toks.len(),
+                    layout.columns
+                ),
+            ));
+        }
+        pts.push(crate::io::ascii_xyz(&toks, &layout.xyz, ln, err)?);
+    }
+    Ok(pts)
+}
+
+/// `n` binary vertex records from byte `pos`, little- or big-endian.
+fn binary_vertices(
+    path: &Path,
+    bytes: &[u8],
+    pos: usize,
+    layout: &Layout,
+    n: usize,
+    le: bool,
+) -> Result<Vec<DVec3>> {
+    let record = layout.record;
+    let need = n as u128 * record as u128;
+    if need > (bytes.len() - pos) as u128 {
+        return Err(Error::input(path, 0, "vertex", format!(
+            "header declares {n} vertices of {record} bytes ({need} bytes from byte {pos}), the file holds {}",
+            bytes.len() - pos
+        )));
+    }
+    let mut pts = Vec::with_capacity(n);
+    for i in 0..n {
+        let base = pos + i * record;
+        let mut p = [0.0; 3];
+        for (a, &(o, _, size)) in layout.xyz.iter().enumerate() {
+            let b = &bytes[base + o..base + o + size];
+            p[a] = match (size, le) {
+                (4, true) => f32::from_le_bytes(b.try_into().unwrap()) as f64,
+                (4, false) => f32::from_be_bytes(b.try_into().unwrap()) as f64,
+                (_, true) => f64::from_le_bytes(b.try_into().unwrap()),
+                (_, false) => f64::from_be_bytes(b.try_into().unwrap()),
+            };
+        }
+        pts.push(DVec3::from(p));
+    }
+    Ok(pts)
 }

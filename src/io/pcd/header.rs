@@ -2,8 +2,8 @@
 //! where x, y and z lie in a point.
 
 use super::super::header::HeaderLines;
-use super::super::pose::Pose3;
 use crate::error::{Error, Result};
+use super::super::pose::Pose3;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 
@@ -48,32 +48,110 @@ pub(super) struct Layout {
     pub(super) columns: usize,
 }
 
-/// Reads the header lines up to DATA.
+/// The keyword lines as read, before they are checked against each other.
+#[derive(Default)]
+struct Keywords {
+    names: Vec<String>,
+    sizes: Vec<usize>,
+    types: Vec<char>,
+    counts: Vec<usize>,
+    width: Option<usize>,
+    height: Option<usize>,
+    points: Option<usize>,
+    pose: Option<Pose3>,
+    line_of: Vec<(&'static str, usize)>,
+}
+
+impl Keywords {
+    /// Takes one keyword line (`key` and the words after it). Gives the DATA
+    /// kind once the DATA line is reached.
+    fn take(
+        &mut self,
+        path: &Path,
+        line_no: usize,
+        key: &str,
+        rest: &[&str],
+    ) -> Result<Option<String>> {
+        let num = |f: &str, v: &str| -> Result<usize> {
+            v.parse().map_err(|_| {
+                Error::input(
+                    path,
+                    line_no,
+                    f,
+                    format!("`{v}` is not a whole number of at most {}", usize::MAX),
+                )
+            })
+        };
+        let first = rest.first().unwrap_or(&"");
+        let mut at = |k: &'static str| self.line_of.push((k, line_no));
+        match key {
+            "VERSION" => {}
+            "FIELDS" => {
+                at("FIELDS");
+                self.names = rest.iter().map(|s| s.to_string()).collect()
+            }
+            "SIZE" => {
+                at("SIZE");
+                self.sizes = rest.iter().map(|v| num("SIZE", v)).collect::<Result<_>>()?
+            }
+            "TYPE" => {
+                at("TYPE");
+                self.types = rest
+                    .iter()
+                    .map(|v| v.chars().next().unwrap_or('?'))
+                    .collect()
+            }
+            "COUNT" => {
+                at("COUNT");
+                self.counts = rest
+                    .iter()
+                    .map(|v| num("COUNT", v))
+                    .collect::<Result<_>>()?
+            }
+            "WIDTH" => {
+                at("WIDTH");
+                self.width = Some(num("WIDTH", first)?)
+            }
+            "HEIGHT" => {
+                at("HEIGHT");
+                self.height = Some(num("HEIGHT", first)?)
+            }
+            "POINTS" => {
+                at("POINTS");
+                self.points = Some(num("POINTS", first)?)
+            }
+            "VIEWPOINT" => self.pose = Some(viewpoint(path, line_no, rest)?),
+            "DATA" => return Ok(Some(first.to_string())),
+            other => {
+                return Err(Error::input(
+                    path,
+                    line_no,
+                    other,
+                    format!("unknown PCD header keyword `{other}`"),
+                ))
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// Reads the header lines up to DATA, then checks them against each other.
 pub(super) fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
-    let err = |line: usize, field: &str, reason: String| Error::input(path, line, field, reason);
     let mut lines = HeaderLines::new(bytes);
-    let mut pos;
-    let mut names: Vec<String> = Vec::new();
-    let (mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut width, mut height, mut points) = (None, None, None);
-    let mut line_of: Vec<(&'static str, usize)> = Vec::new();
-    let mut pose = Pose3 {
-        translation: DVec3::ZERO,
-        rotation: DQuat::IDENTITY,
-    };
-    let data_kind;
-    loop {
+    let mut k = Keywords::default();
+    let data_kind = loop {
         let Some(l) = lines.next_line() else {
-            return Err(err(
+            return Err(Error::input(
+                path,
                 lines.number(),
                 "DATA",
                 format!("header ends at byte {} without a DATA line", lines.offset()),
             ));
         };
-        let line_no = l.number;
         let line = std::str::from_utf8(l.bytes).map_err(|_| {
-            err(
-                line_no,
+            Error::input(
+                path,
+                l.number,
                 "",
                 format!(
                     "header line at byte {} is not text (a binary file passed as PCD?)",
@@ -81,84 +159,30 @@ pub(super) fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
                 ),
             )
         })?;
-        pos = lines.offset();
         let mut t = line.split_whitespace();
         let Some(key) = t.next() else { continue };
         if key.starts_with('#') {
             continue;
         }
         let rest: Vec<&str> = t.collect();
-        let num = |f: &str, v: &str| -> Result<usize> {
-            v.parse().map_err(|_| {
-                err(
-                    line_no,
-                    f,
-                    format!("`{v}` is not a whole number of at most {}", usize::MAX),
-                )
-            })
-        };
-        match key {
-            "VERSION" => {}
-            "FIELDS" => {
-                line_of.push(("FIELDS", line_no));
-                names = rest.iter().map(|s| s.to_string()).collect()
-            }
-            "SIZE" => {
-                line_of.push(("SIZE", line_no));
-                sizes = rest.iter().map(|v| num("SIZE", v)).collect::<Result<_>>()?
-            }
-            "TYPE" => {
-                line_of.push(("TYPE", line_no));
-                types = rest
-                    .iter()
-                    .map(|v| v.chars().next().unwrap_or('?'))
-                    .collect()
-            }
-            "COUNT" => {
-                line_of.push(("COUNT", line_no));
-                counts = rest
-                    .iter()
-                    .map(|v| num("COUNT", v))
-                    .collect::<Result<_>>()?
-            }
-            "WIDTH" => {
-                line_of.push(("WIDTH", line_no));
-                width = Some(num("WIDTH", rest.first().unwrap_or(&""))?)
-            }
-            "HEIGHT" => {
-                line_of.push(("HEIGHT", line_no));
-                height = Some(num("HEIGHT", rest.first().unwrap_or(&""))?)
-            }
-            "POINTS" => {
-                line_of.push(("POINTS", line_no));
-                points = Some(num("POINTS", rest.first().unwrap_or(&""))?)
-            }
-            "VIEWPOINT" => pose = viewpoint(path, line_no, &rest)?,
-            "DATA" => {
-                data_kind = rest.first().map(|s| s.to_string()).unwrap_or_default();
-                break;
-            }
-            other => {
-                return Err(err(
-                    line_no,
-                    other,
-                    format!("unknown PCD header keyword `{other}`"),
-                ))
-            }
+        if let Some(kind) = k.take(path, l.number, key, &rest)? {
+            break kind;
         }
-    }
-    let header_lines = lines.number();
+    };
     let mut h = Header {
         fields: Vec::new(),
         points: 0,
-        pose,
+        pose: k.pose.unwrap_or(Pose3 {
+            translation: DVec3::ZERO,
+            rotation: DQuat::IDENTITY,
+        }),
         data_kind,
-        data_start: pos,
-        lines: header_lines,
-        line_of,
+        data_start: lines.offset(),
+        lines: lines.number(),
+        line_of: k.line_of,
     };
-    h.fields = fields_of(path, &h, names, sizes, types, counts)?;
-    h.points = point_count(path, &h, width, height, points)?;
+    h.fields = fields_of(path, &h, k.names, k.sizes, k.types, k.counts)?;
+    h.points = point_count(path, &h, k.width, k.height, k.points)?;
     Ok(h)
 }
 

@@ -14,7 +14,7 @@
 //! records in between. A node's children are summarised before it is
 //! written, since its record names them.
 
-use super::bt::{KEY_OFFSET, TREE_DEPTH};
+use super::{KEY_OFFSET, TREE_DEPTH};
 use crate::error::{Error, Result};
 use crate::fixed::UNKNOWN;
 use crate::key::CellKey;
@@ -174,7 +174,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
     /// walked, so memory stays the map's.
     pub(crate) fn write_file(&self, first: &str, path: &Path) -> Result<()> {
         let header = self.header(first);
-        super::write_atomic_with(path, &mut |w| {
+        crate::io::write_atomic_with(path, &mut |w| {
             let mut w = std::io::BufWriter::with_capacity(1 << 20, w);
             w.write_all(header.as_bytes())?;
             self.write(&mut w)?;
