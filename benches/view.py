@@ -3,11 +3,12 @@
 
   benches/view.py shot MAP OUT.png [--clip-top Z] [--yaw DEG --pitch DEG --dist M]
       a screenshot of the page (docs/images/ are made with it);
-  benches/view.py bench MAP [MAP ...] [--octovis]
+  benches/view.py bench MAP [MAP ...] [--octovis | --octovis-only]
+                 [--octovis-timeout S] [--octovis-max-rss GIB]
       per map: time to first frame, boxes drawn, bytes the page received,
       the tab's JS heap and the browser's memory; with --octovis, whether
       octovis opens the map's .ot (`occmap export MAP x.ot`), in how long and
-      with how much memory.
+      with how much memory (--octovis-only: octovis alone).
 
 Needs Debian's chromium and Playwright (make test-python's venv has both):
   target/pyenv/bin/python benches/view.py bench map.occ
@@ -138,74 +139,111 @@ def rss_of_named(pid, name):
     return total
 
 
-def octovis(map_path, tmp):
+def octovis(map_path, tmp, timeout_s=600, max_rss_gib=None):
     """Opens the map's .ot in octovis on a virtual X server (xvfb-run);
-    seconds until its memory stops growing (the tree read and drawn) and
-    its peak RSS, or why it did not open."""
-    if not Path("/usr/bin/octovis").exists() or not shutil.which("xvfb-run"):
-        return {"octovis": "not installed (Debian packages octovis, xvfb)"}
+    seconds until its window is shown and its memory stops growing (the
+    tree read and drawn) and its peak RSS, or why it did not open: it exited, it was still growing
+    at `timeout_s`, or it passed `max_rss_gib` (stopped there, so that it
+    cannot take a shared machine's memory)."""
+    if not all(shutil.which(x) for x in ("/usr/bin/octovis", "xvfb-run", "xwininfo")):
+        return {"octovis": "not installed (Debian packages octovis, xvfb, x11-utils)"}
     ot = Path(tmp) / "map.ot"
-    subprocess.run([str(EXE), "export", str(map_path), str(ot)], check=True, capture_output=True)
     t = time.monotonic()
-    p = subprocess.Popen(["xvfb-run", "-a", "/usr/bin/octovis", str(ot)],
+    subprocess.run([str(EXE), "export", str(map_path), str(ot)], check=True, capture_output=True)
+    export_s = time.monotonic() - t
+    t = time.monotonic()
+    display = Path(tmp) / "display"
+    p = subprocess.Popen(["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "sh", "-c",
+                          'echo "$DISPLAY $XAUTHORITY" > "$0"; exec /usr/bin/octovis "$1"', str(display), str(ot)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
-    peak, last_growth = 0, time.monotonic()
-    while p.poll() is None and time.monotonic() - t < 600:
+    peak, last_growth, why, shown = 0, time.monotonic(), None, None
+    while p.poll() is None:
         rss = rss_of_named(p.pid, "octovis")
         if rss > peak:
             peak, last_growth = rss, time.monotonic()
-        if peak > 0 and time.monotonic() - last_growth > 3.0:
+        if shown is None and display.exists() and octovis_window_shown(*display.read_text().split()):
+            shown = time.monotonic() - t
+        # Open: its window is on the screen and its memory stopped growing.
+        if shown is not None and time.monotonic() - last_growth > 3.0:
+            break
+        if max_rss_gib is not None and peak > max_rss_gib * 2**20:
+            why = f"stopped at {max_rss_gib} GiB of RSS, still reading ({time.monotonic() - t:.0f} s in)"
+            break
+        if time.monotonic() - t > timeout_s:
+            why = f"not open after {timeout_s} s (its memory still growing)"
             break
         time.sleep(0.1)
     took = last_growth - t
-    status = "opened" if p.poll() is None else f"exited {p.returncode}: {p.stderr.read()[-300:]}"
-    os.killpg(p.pid, 15)
+    if why is None:
+        why = "opened" if p.poll() is None else f"exited {p.returncode}: {p.stderr.read()[-300:]}"
+    if p.poll() is None:
+        os.killpg(p.pid, 15)
     p.wait()
-    return {"octovis": status, "octovis_s": round(took, 2), "octovis_rss_mib": round(peak / 1024, 1),
-            "ot_bytes": ot.stat().st_size}
+    return {"octovis": why, "octovis_s": round(took, 2), "octovis_window_s": shown and round(shown, 2),
+            "octovis_rss_mib": round(peak / 1024, 1),
+            "ot_bytes": ot.stat().st_size, "ot_export_s": round(export_s, 2)}
+
+
+def octovis_window_shown(display, xauthority=""):
+    """True when the X server `display` shows (maps) a window of octovis."""
+    env = {**os.environ, "XAUTHORITY": xauthority}
+    tree = subprocess.run(["xwininfo", "-display", display, "-root", "-tree"], capture_output=True, text=True, env=env)
+    for line in tree.stdout.splitlines():
+        # `0x200006 "room.ot": ("octovis" "octovis")  1000x700+0+0`: its main window.
+        m = re.match(r'\s*(0x[0-9a-f]+) "[^"]*": \("octovis" "octovis"\)', line)
+        if m:
+            one = subprocess.run(["xwininfo", "-display", display, "-id", m.group(1)],
+                                 capture_output=True, text=True, env=env).stdout
+            if "IsViewable" in one:
+                return True
+    return False
 
 
 def bench(a):
-    from playwright.sync_api import sync_playwright
     rows = []
     for m in a.maps:
         info = json.loads(subprocess.run([str(EXE), "info", m, "--json"], capture_output=True,
                                          text=True, check=True).stdout)
-        server, url, startup = serve(m)
-        try:
-            with sync_playwright() as pw:
-                b, page, first, errors = open_page(pw, url, (1280, 800))
-                time.sleep(1.5)  # let the detail level arrive
-                page.evaluate("__occmap.frame()")
-                stats = page.evaluate("__occmap.stats")
-                heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize : null")
-                # Every chromium process (browser, GPU, renderer) under this one.
-                browser_rss = rss_of_named(os.getpid(), "chromium")
-                b.close()
-        finally:
-            server_rss = tree_rss_kib(server.pid)
-            server.terminate()
-            server.wait()
-        row = {
-            "map": str(m),
-            "occupied": info["occupied_cells"],
-            "server_start_s": round(startup, 2),
-            "first_frame_s": round(first, 2),
-            "boxes": stats["boxes"],
-            "base_level": stats.get("baseLevel"),
-            "detail_level": stats.get("detailLevel"),
-            "bytes": stats["bytes"],
-            "js_heap_mib": round(heap / 2**20, 1) if heap else None,
-            "server_rss_mib": round(server_rss / 1024, 1),
-            "browser_rss_mib": round(browser_rss / 1024, 1) if browser_rss else None,
-            "errors": errors,
-        }
-        if a.octovis:
+        row = {"map": str(m), "occupied": info["occupied_cells"]}
+        if not a.octovis_only:
+            row.update(in_browser(m))
+        if a.octovis or a.octovis_only:
             with tempfile.TemporaryDirectory() as tmp:
-                row.update(octovis(m, tmp))
+                row.update(octovis(m, tmp, a.octovis_timeout, a.octovis_max_rss))
         rows.append(row)
         print(json.dumps(row), flush=True)
+
+
+def in_browser(m):
+    from playwright.sync_api import sync_playwright
+    server, url, startup = serve(m)
+    try:
+        with sync_playwright() as pw:
+            b, page, first, errors = open_page(pw, url, (1280, 800))
+            time.sleep(1.5)  # let the detail level arrive
+            page.evaluate("__occmap.frame()")
+            stats = page.evaluate("__occmap.stats")
+            heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize : null")
+            # Every chromium process (browser, GPU, renderer) under this one.
+            browser_rss = rss_of_named(os.getpid(), "chromium")
+            b.close()
+    finally:
+        server_rss = tree_rss_kib(server.pid)
+        server.terminate()
+        server.wait()
+    return {
+        "server_start_s": round(startup, 2),
+        "first_frame_s": round(first, 2),
+        "boxes": stats["boxes"],
+        "base_level": stats.get("baseLevel"),
+        "detail_level": stats.get("detailLevel"),
+        "bytes": stats["bytes"],
+        "js_heap_mib": round(heap / 2**20, 1) if heap else None,
+        "server_rss_mib": round(server_rss / 1024, 1),
+        "browser_rss_mib": round(browser_rss / 1024, 1) if browser_rss else None,
+        "errors": errors,
+    }
 
 
 def main():
@@ -222,6 +260,10 @@ def main():
     b = sub.add_parser("bench")
     b.add_argument("maps", nargs="+")
     b.add_argument("--octovis", action="store_true")
+    b.add_argument("--octovis-timeout", type=float, default=600, metavar="S")
+    b.add_argument("--octovis-max-rss", type=float, metavar="GIB",
+                   help="stop octovis past this much RSS (a shared machine)")
+    b.add_argument("--octovis-only", action="store_true", help="skip the browser, run octovis alone")
     b.set_defaults(f=bench)
     a = ap.parse_args()
     a.f(a)

@@ -425,3 +425,123 @@ fn bad_flags_and_missing_maps_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--host"), "{}", text(&o));
 }
+
+#[test]
+fn free_space_is_served_at_the_finest_level_within_its_budget() {
+    let dir = tmp("view", "free");
+    let map = dir.join("m.occ");
+    let mut m = map_of(&[[0, 0, 9]]);
+    let free = m.config.fixed().l_occupied - 1000;
+    // A block of 16 x 16 x 8 free cells under the occupied one: 2,048
+    // cells, 256 at level 1 (where the pyramid stops: under 1,000).
+    let mut want = Vec::new();
+    for x in 0..16 {
+        for y in 0..16 {
+            for z in 0..8 {
+                m.set([x, y, z], free);
+                want.push([x, y, z]);
+            }
+        }
+    }
+    write_map(&m, &map);
+    let s = Server::start(&map, &[]);
+    let info = s.json("/api/info");
+    assert_eq!(info["free_cells"], 2048);
+    assert_eq!(info["occupied_cells"], 1);
+    let (st, body) = s.get("/api/free?budget=3000");
+    assert_eq!(st, 200);
+    let (l, mut k) = keys_of(&body);
+    k.sort();
+    assert_eq!((l, k), (0, want.clone()));
+    let (l, mut k) = keys_of(&s.get("/api/free?budget=1000").1);
+    k.sort();
+    let mut parents: Vec<[i32; 3]> = want.iter().map(|c| c.map(|v| v >> 1)).collect();
+    parents.sort();
+    parents.dedup();
+    assert_eq!((l, k), (1, parents));
+    // None fits 100: the coarsest level.
+    let (l, k) = keys_of(&s.get("/api/free?budget=100").1);
+    assert_eq!((l, k.len()), (1, 256));
+    // The occupied cell is not free space.
+    let (_, k) = keys_of(&s.get("/api/cells?level=0").1);
+    assert_eq!(k, vec![[0, 0, 9]]);
+    let (st, body) = s.get("/api/free");
+    assert_eq!(st, 400, "{}", String::from_utf8_lossy(&body));
+    assert!(String::from_utf8_lossy(&body).contains("budget"));
+}
+
+/// Every answer the page asks for, from one server, for comparing two.
+fn answers(s: &Server) -> Vec<(String, Vec<u8>)> {
+    let mut info = s.json("/api/info");
+    let levels = info["levels"].as_array().unwrap().len();
+    for k in ["name", "version", "loaded_at"] {
+        info[k] = serde_json::Value::Null;
+    }
+    let mut out = vec![("/api/info".to_string(), info.to_string().into_bytes())];
+    let mut targets: Vec<String> = (0..levels)
+        .map(|l| format!("/api/cells?level={l}"))
+        .collect();
+    targets.extend([
+        "/api/free?budget=50000000".to_string(),
+        "/api/free?budget=2000".to_string(),
+        "/api/detail?min=10,2,0&max=20,8,4&below=2&budget=100000".to_string(),
+    ]);
+    for x in [2.1, 10.5, 20.3, 33.7, 46.9] {
+        for y in [0.3, 5.1, 9.7] {
+            targets.push(format!("/api/query?p={x},{y},1.1"));
+        }
+    }
+    targets.push("/api/ray?o=1,5,1.6&d=1,0.2,0&max_range=30".to_string());
+    for t in targets {
+        let (st, body) = s.get(&t);
+        assert_eq!(st, 200, "{t}: {}", String::from_utf8_lossy(&body));
+        out.push((t, body));
+    }
+    out
+}
+
+#[test]
+fn a_tile_store_is_served_exactly_as_its_merged_map() {
+    let dir = tmp("view", "store");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tiles/street.toml");
+    let scene = scene.to_str().unwrap();
+    let flags = [
+        "--resolution",
+        "0.2",
+        "--max-range",
+        "8",
+        "--backend",
+        "cpu",
+    ];
+    let mut args = vec!["map", scene, "--tiles", "store", "--tile-size", "3.2"];
+    args.extend(flags);
+    let o = occmap(&dir, &args);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&dir, &["merge", "store", "-o", "merged.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let tiles = std::fs::read_dir(dir.join("store/tiles")).unwrap().count();
+    assert!(
+        tiles > 4,
+        "{tiles} tile files: the store should have several"
+    );
+
+    let from_store = answers(&Server::start(&dir.join("store"), &[]));
+    let from_file = answers(&Server::start(&dir.join("merged.occ"), &[]));
+    assert_eq!(from_store.len(), from_file.len());
+    for ((t, a), (_, b)) in from_store.iter().zip(&from_file) {
+        assert!(
+            a == b,
+            "{t}: the store's answer differs from the merged map's:\n{}\n{}",
+            String::from_utf8_lossy(&a[..a.len().min(300)]),
+            String::from_utf8_lossy(&b[..b.len().min(300)])
+        );
+    }
+    let occupied = &from_store[1].1;
+    assert!(keys_of(occupied).1.len() > 100, "the street has walls");
+
+    // A folder that is not a finished store is a clear error.
+    std::fs::create_dir_all(dir.join("empty")).unwrap();
+    let o = occmap(&dir, &["view", "empty", "--port", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("manifest.json"), "{}", text(&o));
+}

@@ -112,7 +112,7 @@ def exe():
 
 
 @contextmanager
-def opened(browser, url, size=(960, 720)):
+def opened(browser, url, size=(960, 720), query=""):
     # bypass_csp: Playwright's evaluate() runs strings, which the page's
     # Content-Security-Policy (scripts from the server only) forbids.
     page = browser.new_page(
@@ -122,7 +122,7 @@ def opened(browser, url, size=(960, 720)):
     page.on("console", lambda m: m.type in ("error", "warning") and errors.append(m.text))
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.on("request", lambda r: r.url.startswith(url) or r.url.startswith("data:") or outside.append(r.url))
-    page.goto(url)
+    page.goto(url + query)
     page.wait_for_function("window.__occmap && window.__occmap.stats.firstFrameMs !== null", timeout=30000)
     try:
         yield page, errors
@@ -218,6 +218,46 @@ def test_moving_the_clip_below_the_top_box_hides_it(browser, exe, boxes_map):
     assert errors == []
 
 
+def test_free_space_shows_translucent_and_goes_with_its_toggle(browser, exe, cli, boxes_map):
+    free = json.loads(cli("info", boxes_map, "--json").stdout)["free_cells"]
+    assert free > 0
+    # A free cell on the ray to the first box, away from the others.
+    p = [0.4 * c for c in BOXES[0]]
+    q = json.loads(cli("query", boxes_map, "--point", ",".join(map(str, p)), "--json").stdout)
+    assert q["state"] == "free", q
+    with serving(exe, boxes_map) as url, opened(browser, url, query="?free=1") as (page, errors):
+        page.wait_for_function("__occmap.stats.freeBoxes > 0")
+        assert page.evaluate("__occmap.stats.freeBoxes") == free
+        assert page.evaluate("__occmap.stats.freeLevel") == 0
+        assert page.is_checked("#free")
+        top_view(page)
+        bg = page.evaluate("__occmap.background")
+        fc, a = page.evaluate("__occmap.free"), page.evaluate("__occmap.freeAlpha")
+        c = q["center"]
+        x, y, _ = page.evaluate("(p) => __occmap.project(p)", [c[0], c[1], c[2] + RES / 2])
+        got = shot(page).getpixel((round(x), round(y)))
+        # Behind n translucent boxes the background has moved n times
+        # towards the free colour.
+        blends = [tuple(f + (b - f) * (1 - a) ** n for f, b in zip(fc, bg)) for n in range(1, 8)]
+        assert any(close(got, w, 3) for w in blends), (got, blends)
+        img = shot(page)
+        for b in BOXES:
+            bx, by, _ = page.evaluate("(p) => __occmap.project(p)", [b[0], b[1], b[2] + RES / 2])
+            want = tuple(page.evaluate("(z) => __occmap.colorOfHeight(z)", b[2]))
+            assert close(img.getpixel((round(bx), round(by))), want), f"box at {b} under free space"
+        # The key turns it off: the background again.
+        page.keyboard.press("f")
+        page.evaluate("__occmap.frame()")
+        assert page.evaluate("__occmap.stats.freeBoxes") == 0 and not page.is_checked("#free")
+        assert shot(page).getpixel((round(x), round(y))) == tuple(bg)
+        # And the checkbox turns it on again.
+        page.check("#free")
+        page.evaluate("__occmap.frame()")
+        assert page.evaluate("__occmap.stats.freeBoxes") == free
+        assert shot(page).getpixel((round(x), round(y))) != tuple(bg)
+    assert errors == []
+
+
 def test_a_click_on_a_box_reads_what_occmap_query_says_of_it(browser, exe, cli, boxes_map):
     with serving(exe, boxes_map) as url, opened(browser, url) as (page, errors):
         # From the default oblique view, not only from above.
@@ -230,6 +270,32 @@ def test_a_click_on_a_box_reads_what_occmap_query_says_of_it(browser, exe, cli, 
             assert got["cell"] == want["cell"] and got["probability"] == want["probability"], (got, want)
             assert got["state"] == "occupied" == want["state"]
             assert f"({', '.join(map(str, want['cell']))})" in page.inner_text("#readout")
+            page.evaluate("__occmap.lastReadout = null")
+    assert errors == []
+
+
+def test_a_tile_store_opens_and_reads_as_its_merged_map(browser, exe, cli, boxes_map, tmp_path):
+    ply = tmp_path / "boxes.ply"
+    pts = "\n".join(" ".join(map(str, b)) for b in BOXES)
+    ply.write_text(
+        f"ply\nformat ascii 1.0\nelement vertex {len(BOXES)}\n"
+        f"property float x\nproperty float y\nproperty float z\nend_header\n{pts}\n"
+    )
+    store = tmp_path / "store"
+    cli("map", ply, "--resolution", RES, "--tiles", store, "--tile-size", "1")
+    assert len(list((store / "tiles").glob("t_*.occ"))) > 1, "the boxes should lie in several tiles"
+    with serving(exe, store) as url, opened(browser, url) as (page, errors):
+        page.evaluate("__occmap.frame()")
+        assert page.evaluate("__occmap.stats.boxes") == len(BOXES)
+        for b in BOXES:
+            x, y, _ = page.evaluate("(p) => __occmap.project(p)", list(b))
+            page.mouse.click(x, y)
+            page.wait_for_function("__occmap.lastReadout !== null")
+            got = page.evaluate("__occmap.lastReadout")
+            # The same as the store's `occmap query`, and as the untiled map's.
+            for m in (store, boxes_map):
+                want = json.loads(cli("query", m, "--point", ",".join(map(str, b)), "--json").stdout)
+                assert got["cell"] == want["cell"] and got["probability"] == want["probability"], (m, got, want)
             page.evaluate("__occmap.lastReadout = null")
     assert errors == []
 
@@ -287,6 +353,10 @@ def test_an_exported_page_works_offline_with_the_same_readout(browser, cli, boxe
     got = page.evaluate("__occmap.lastReadout")
     want = json.loads(cli("query", boxes_map, "--point", ",".join(map(str, b)), "--json").stdout)
     assert got["cell"] == want["cell"] and got["probability"] == want["probability"]
+    # Its free space comes from the known cells inside it.
+    page.evaluate("__occmap.set({free: true})")
+    page.wait_for_function("__occmap.stats.freeBoxes > 0")
+    assert page.evaluate("__occmap.stats.freeBoxes") == json.loads(cli("info", boxes_map, "--json").stdout)["free_cells"]
     page.close()
     assert errors == [] and outside == []
 

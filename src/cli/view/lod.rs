@@ -1,9 +1,10 @@
-//! The level-of-detail pyramid of a 3D map's occupied cells.
+//! The level-of-detail pyramid of a 3D map's occupied cells (and, built
+//! when the page first shows free space, one of its free cells).
 //!
-//! Level 0 holds the occupied cells themselves; a cell of level k + 1 is a
-//! 2 x 2 x 2 block of level k (key >> 1 on each axis, which rounds negative
-//! keys down as the cells do), occupied if any of its children is, with the
-//! highest probability among them. Each level is sorted by key (x, y, z), so
+//! Level 0 holds the cells themselves; a cell of level k + 1 is a 2 x 2 x 2
+//! block of level k (key >> 1 on each axis, which rounds negative keys down
+//! as the cells do), there if any of its children is, with the highest
+//! probability among them. Each level is sorted by key (x, y, z), so
 //! the cells of a box are found by a binary search on x and a scan of that
 //! range, without reading the whole level.
 
@@ -34,9 +35,18 @@ fn prob_byte(p: f64) -> u8 {
 }
 
 impl Pyramid {
+    /// The pyramid of the occupied cells.
     pub fn build(map: &Map) -> Pyramid {
-        let mut cells: Vec<([i32; 3], u8)> = map
-            .occupied_cells()
+        Pyramid::of_cells(map.occupied_cells())
+    }
+
+    /// The pyramid of the free cells.
+    pub fn build_free(map: &Map) -> Pyramid {
+        Pyramid::of_cells(map.free_cells())
+    }
+
+    fn of_cells(cells: impl Iterator<Item = ([i32; 3], i32)>) -> Pyramid {
+        let mut cells: Vec<([i32; 3], u8)> = cells
             .map(|(k, v)| (k, prob_byte(fixed::probability(v))))
             .collect();
         cells.sort_unstable_by_key(|c| c.0);
@@ -53,6 +63,14 @@ impl Pyramid {
             levels.push(next);
         }
         Pyramid { levels }
+    }
+
+    /// The finest level of at most `budget` cells (the coarsest when none is).
+    pub fn finest_within(&self, budget: usize) -> usize {
+        let n = self.levels.len();
+        (0..n)
+            .find(|&l| self.levels[l].keys.len() <= budget)
+            .unwrap_or(n.saturating_sub(1))
     }
 
     /// Cells of `level` whose keys lie in `lo..=hi` (keys of that level), as

@@ -20,7 +20,8 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ViewArgs {
-    /// Map file (any format occmap reads). When it changes, the page reloads it.
+    /// Map file (any format occmap reads) or tile store (a folder made by
+    /// `occmap map --tiles`). When it changes, the page reloads it.
     pub map: PathBuf,
     /// Port to listen on; 0 picks a free one. The URL is printed.
     #[arg(long, default_value_t = 8000)]

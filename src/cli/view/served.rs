@@ -1,5 +1,5 @@
-//! The map being served, as one immutable snapshot, and the watch that
-//! replaces it when its file changes.
+//! The map being served (a map file, or a tile store read whole), as one
+//! immutable snapshot, and the watch that replaces it when it changes.
 //!
 //! A snapshot is decoded from one read of the file's bytes, taken only when
 //! the file's size and modification time are the same before and after the
@@ -15,7 +15,7 @@ use super::lod::Pyramid;
 use occmap::render::{self, world_file::Placement, RenderOptions};
 use occmap::{Dims, Map, Result};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Mutex, OnceLock, RwLock};
 use std::time::{Duration, SystemTime};
 
 /// How often the file's size and modification time are looked at.
@@ -27,6 +27,9 @@ pub struct Snapshot {
     pub version: String,
     /// 3D maps: the occupied cells' pyramid (empty for 2D maps).
     pub pyramid: Pyramid,
+    /// 3D maps: the free cells' pyramid, built when first asked for (most
+    /// views never show free space, and it often has many more cells).
+    free: OnceLock<Pyramid>,
     /// 2D maps: the picture `occmap render --no-annotations` draws, and where it lies.
     pub image: Option<(Vec<u8>, Placement)>,
     /// Unix seconds at which this version was loaded.
@@ -36,30 +39,57 @@ pub struct Snapshot {
 /// Size and modification time: what tells that a file changed.
 type Stamp = (u64, Option<SystemTime>);
 
+/// A tile store is read through its manifest, written last by every run
+/// (each tile is checked against the size and CRC32 the manifest gives),
+/// so the manifest's stamp and bytes stand for the whole store.
+fn stamped_file(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        path.join(occmap::tiles::store::MANIFEST)
+    } else {
+        path.to_path_buf()
+    }
+}
+
 fn stamp(path: &Path) -> std::io::Result<Stamp> {
-    let m = std::fs::metadata(path)?;
+    let m = std::fs::metadata(stamped_file(path))?;
     Ok((m.len(), m.modified().ok()))
 }
 
+/// The map at `path` (a map file, or a tile store), the CRC32 and length
+/// of the bytes that name its version (the file's, or the manifest's), and
+/// the stamp before the read; an error when it changed during the read.
+fn read_whole(path: &Path) -> Result<(Map, String, Stamp)> {
+    if path.is_dir() {
+        // A folder that is no finished store says so, not "no manifest.json".
+        occmap::tiles::store::read_manifest(path)?;
+    }
+    let file = stamped_file(path);
+    let io = |e| occmap::Error::io(&file, e);
+    let before = stamp(path).map_err(io)?;
+    let bytes = std::fs::read(&file).map_err(io)?;
+    let map = if path.is_dir() {
+        occmap::tiles::load_store(path, None)?
+    } else {
+        occmap::io::decode_map(&bytes, path)?
+    };
+    let after = stamp(path).map_err(io)?;
+    if before != after || after.0 != bytes.len() as u64 {
+        return Err(occmap::Error::input(
+            &file,
+            0,
+            "file",
+            "changed while it was read; will read it again once it stops changing",
+        ));
+    }
+    let version = format!("{:08x}-{}", crc32fast::hash(&bytes), bytes.len());
+    Ok((map, version, before))
+}
+
 impl Snapshot {
-    /// Reads and decodes `path`; the stamp is the file's before the read.
+    /// Reads and decodes `path` (a map file or a tile store); the stamp is
+    /// the file's before the read.
     pub fn load(path: &Path) -> Result<(Snapshot, Stamp)> {
-        let io = |e| occmap::Error::io(path, e);
-        let before = stamp(path).map_err(io)?;
-        let bytes = std::fs::read(path).map_err(io)?;
-        let after = stamp(path).map_err(io)?;
-        if before != after || after.0 != bytes.len() as u64 {
-            return Err(occmap::Error::input(
-                path,
-                0,
-                "file",
-                "changed while it was read; will read it again once it stops changing",
-            ));
-        }
-        let map = occmap::io::decode_map(&bytes, path)?;
-        let version = format!("{:08x}-{}", crc32fast::hash(&bytes), bytes.len());
-        // Before the pyramid is built, which for a large map needs as much again.
-        drop(bytes);
+        let (map, version, before) = read_whole(path)?;
         let (pyramid, image) = match map.config.dims {
             Dims::Three => (Pyramid::build(&map), None),
             Dims::Two => (Pyramid::default(), Some(picture(&map)?)),
@@ -71,10 +101,16 @@ impl Snapshot {
             map,
             version,
             pyramid,
+            free: OnceLock::new(),
             image,
             loaded_at,
         };
         Ok((snap, before))
+    }
+
+    /// The free cells' pyramid (3D maps), built on the first call.
+    pub fn free(&self) -> &Pyramid {
+        self.free.get_or_init(|| Pyramid::build_free(&self.map))
     }
 }
 

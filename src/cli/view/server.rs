@@ -210,6 +210,7 @@ fn route(path: &str, p: &Params, served: &Served, opts: &Options) -> Reply {
     let result = match path {
         "/api/cells" => cells(&snap, p),
         "/api/detail" => detail(&snap, p),
+        "/api/free" => free(&snap, p),
         "/api/query" => p
             .point("p")
             .and_then(|pt| query::point_json(&snap.map, pt).map_err(|e| e.to_string()))
@@ -246,6 +247,7 @@ pub fn info_of(snap: &Snapshot, name: &str, budget: usize) -> serde_json::Value 
         "bounds_max": s.bounds_max,
         "known_cells": s.known_cells,
         "occupied_cells": s.occupied_cells,
+        "free_cells": s.free_cells,
         "occupied_z": (zlo <= zhi).then(|| [zlo as f64 * r, (zhi + 1) as f64 * r]),
         "levels": snap.pyramid.levels.iter().map(|l| l.keys.len()).collect::<Vec<_>>(),
         "budget": budget,
@@ -303,6 +305,21 @@ fn detail(snap: &Snapshot, p: &Params) -> Result<Reply, String> {
         None => snap.pyramid.levels[below].encode(below, Some(&[])),
     };
     Ok(Reply::ok("application/octet-stream", body))
+}
+
+/// `/api/free?budget=N`: the free cells at the finest level of their
+/// pyramid that has at most N cells (the coarsest when none has).
+fn free(snap: &Snapshot, p: &Params) -> Result<Reply, String> {
+    if snap.image.is_some() {
+        return Err("a 2D map shows its free cells in its picture".into());
+    }
+    let budget = p.num("budget")?.clamp(0.0, 50_000_000.0) as usize;
+    let pyr = snap.free();
+    let level = pyr.finest_within(budget);
+    Ok(Reply::ok(
+        "application/octet-stream",
+        pyr.levels[level].encode(level, None),
+    ))
 }
 
 /// `/api/ray?o=X,Y,Z&d=X,Y,Z&max_range=M`: `occmap query --ray`'s answer.

@@ -80,6 +80,12 @@ function colorAt(t) {
 // above shows exactly its colour-bar colour.
 const SHADE = { top: 1.0, bottom: 0.5, x: 0.82, y: 0.68 };
 
+// Free space: one flat colour, unshaded and translucent, so that a pixel
+// behind n free boxes is the background moved n times by FREE_ALPHA
+// towards FREE (whatever the order the boxes are drawn in).
+const FREE = [120, 200, 255];
+const FREE_ALPHA = 0.25;
+
 const BOX_VS = `#version 300 es
 layout(location=0) in vec3 aPos;
 layout(location=1) in float aShade;
@@ -95,6 +101,8 @@ uniform vec3 uHideMin, uHideMax;
 uniform int uByProb;
 uniform vec2 uZRange;
 uniform vec3 uStops[9];
+uniform int uFlat;
+uniform vec3 uFlatColor;
 out vec3 vColor;
 vec3 cmap(float t) {
   t = clamp(t, 0.0, 1.0) * 8.0;
@@ -109,8 +117,15 @@ void main() {
   if (hide) { gl_Position = vec4(0.0, 0.0, -2.0, 1.0); vColor = vec3(0.0); return; }
   gl_Position = uViewProj * vec4(c + aPos * uCell, 1.0);
   float t = uByProb == 1 ? aProb : (c.z - uZRange.x) / max(uZRange.y - uZRange.x, 1e-9);
-  vColor = cmap(t) * aShade;
+  vColor = uFlat == 1 ? uFlatColor : cmap(t) * aShade;
 }`;
+
+const BOX_FS = `#version 300 es
+precision highp float;
+in vec3 vColor;
+uniform float uAlpha;
+out vec4 o;
+void main() { o = vec4(vColor, uAlpha); }`;
 
 const COLOR_FS = `#version 300 es
 precision highp float;
@@ -166,7 +181,7 @@ class Renderer {
     const gl = canvas.getContext("webgl2", { antialias: true, preserveDrawingBuffer: true });
     if (!gl) throw new Error("this browser has no WebGL2");
     this.gl = gl;
-    this.box = compile(gl, BOX_VS, COLOR_FS);
+    this.box = compile(gl, BOX_VS, BOX_FS);
     this.line = compile(gl, LINE_VS, COLOR_FS);
     this.cube = gl.createBuffer();
     gl.bindBuffer(gl.ARRAY_BUFFER, this.cube);
@@ -222,7 +237,8 @@ class Renderer {
   }
 
   // u: viewProj, cell, clip [lo, hi], sliceAxis (-1 off), slicePos, hide
-  // (null or [min, max]), byProb, zRange.
+  // (null or [min, max]), byProb, zRange; flat (a colour, 0..255) and
+  // alpha for translucent boxes of one colour, drawn after the opaque ones.
   drawBoxes(layer, u) {
     if (!layer || layer.count === 0) return;
     const gl = this.gl, b = this.box;
@@ -239,9 +255,23 @@ class Renderer {
     gl.uniform1i(b.u.uByProb, u.byProb ? 1 : 0);
     gl.uniform2f(b.u.uZRange, u.zRange[0], u.zRange[1]);
     gl.uniform3fv(b.u.uStops, this.stops);
+    const flat = u.flat || [0, 0, 0], alpha = u.alpha === undefined ? 1 : u.alpha;
+    gl.uniform1i(b.u.uFlat, u.flat ? 1 : 0);
+    gl.uniform3f(b.u.uFlatColor, flat[0] / 255, flat[1] / 255, flat[2] / 255);
+    gl.uniform1f(b.u.uAlpha, alpha);
+    if (alpha < 1) {
+      // Blend the colour only; the canvas stays opaque.
+      gl.enable(gl.BLEND);
+      gl.blendFuncSeparate(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA, gl.ZERO, gl.ONE);
+      gl.depthMask(false);
+    }
     gl.bindVertexArray(layer.vao);
     gl.drawArraysInstanced(gl.TRIANGLES, 0, 36, layer.count);
     gl.bindVertexArray(null);
+    if (alpha < 1) {
+      gl.disable(gl.BLEND);
+      gl.depthMask(true);
+    }
   }
 
   // points: Float32Array of segment ends (x, y, z each).

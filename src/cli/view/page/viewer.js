@@ -41,6 +41,7 @@ class ServerSource {
   detail(min, max, below, budget) {
     return this.binary(`/api/detail?min=${min.join(",")}&max=${max.join(",")}&below=${below}&budget=${budget}&${this.v()}`);
   }
+  async free(budget) { return decodeCells(await this.binary(`/api/free?budget=${budget}&${this.v()}`)); }
   query(p) { return this.json(`/api/query?p=${p.join(",")}&${this.v()}`); }
   ray(o, d, maxRange) {
     return this.json(`/api/ray?o=${o.join(",")}&d=${d.join(",")}&max_range=${maxRange}&${this.v()}`);
@@ -64,6 +65,16 @@ class EmbeddedSource {
   }
   async info() { return this.e.info; }
   async cells() { return fromBase64(this.e.cells); }
+  // The free cells among the known ones (an exported map is small: level 0).
+  async free() {
+    const keys = [], probs = [];
+    for (let i = 0; i < this.states.length; i++) {
+      if (this.states[i] !== 1) continue;
+      keys.push(this.keys[3 * i], this.keys[3 * i + 1], this.keys[3 * i + 2]);
+      probs.push(Math.round(this.probs[i] * 255));
+    }
+    return { level: 0, keys: new Int32Array(keys), probs: new Uint8Array(probs) };
+  }
   async query(p) {
     const info = this.e.info, r = info.resolution;
     const cell = [0, 1, 2].map((a) => (a === 2 && info.dims === 2 ? 0 : Math.floor(p[a] / r)));
@@ -167,8 +178,10 @@ class View3D {
   constructor() {
     this.canvas = $("gl");
     this.r = new Renderer(this.canvas);
-    this.base = null; this.detail = null;
-    this.opt = { grid: true, byProb: false, sliceAxis: -1 };
+    this.base = null; this.detail = null; this.free = null;
+    // ?free=1 in the page's address opens it with free space shown.
+    const free = new URLSearchParams(location.search).get("free");
+    this.opt = { grid: true, byProb: false, sliceAxis: -1, free: free === "1" || free === "true" };
     this.dirty = true;
     this.bindInput();
     $("controls3d").style.display = "block";
@@ -198,13 +211,34 @@ class View3D {
     if (!c) return;
     this.setBase(decodeCells(c));
     this.lastRegion = null;
+    if (this.opt.free) await this.loadFree();
     this.scheduleDetail();
     this.colorBar();
   }
 
   async reload() {
     this.r.drop(this.detail); this.detail = null;
+    this.r.drop(this.free); this.free = null;
     await this.load();
+  }
+
+  // Free space takes at most a quarter of the budget, at one level.
+  async loadFree() {
+    const version = info.version;
+    const c = await guarded(() => src.free(Math.max(1, Math.floor(info.budget / 4))));
+    if (!c || version !== info.version || !this.opt.free) return;
+    this.r.drop(this.free);
+    this.free = Object.assign(this.r.layer(c.keys, c.probs), c, { cell: info.resolution * 2 ** c.level });
+    this.status();
+    this.dirty = true;
+  }
+
+  setFree(on) {
+    this.opt.free = on;
+    $("free").checked = on;
+    if (on && !this.free) guarded(() => this.loadFree());
+    this.status();
+    this.dirty = true;
   }
 
   setBase(c) {
@@ -215,14 +249,17 @@ class View3D {
   }
 
   status() {
-    const b = this.base, d = this.detail;
+    const b = this.base, d = this.detail, f = this.opt.free ? this.free : null;
     hook.stats.boxes = (b ? b.count : 0) + (d ? d.count : 0);
+    hook.stats.freeBoxes = f ? f.count : 0;
+    hook.stats.freeLevel = f ? f.level : null;
     hook.stats.baseLevel = b ? b.level : null;
     hook.stats.detailLevel = d ? d.level : null;
     hook.stats.bytes = src.bytes;
     let s = `${hook.stats.boxes.toLocaleString()} boxes; level ${b ? b.level : "-"}` +
       (b && b.level > 0 ? ` (${2 ** b.level} cells a side)` : "");
     if (d) s += `, near the centre level ${d.level}`;
+    if (f) s += `; ${f.count.toLocaleString()} free, level ${f.level}`;
     $("lod").textContent = s;
   }
 
@@ -277,6 +314,9 @@ class View3D {
     if (this.opt.sliceAxis >= 0) this.r.drawLines(this.sliceOutline(), m.viewProj, [230, 120, 40]);
     if (this.base) this.r.drawBoxes(this.base, this.uniforms(this.base, m, this.detail ? this.detail.region : null));
     if (this.detail) this.r.drawBoxes(this.detail, this.uniforms(this.detail, m, null));
+    if (this.opt.free && this.free) {
+      this.r.drawBoxes(this.free, Object.assign(this.uniforms(this.free, m, null), { flat: FREE, alpha: FREE_ALPHA }));
+    }
     this.gizmo(m.view);
     if (this.base) frameCount();
     if (hook.onFrame) { const f = hook.onFrame; hook.onFrame = null; f(); }
@@ -339,6 +379,8 @@ class View3D {
     $("slice-pos").oninput = () => { this.slicePos = parseFloat($("slice-pos").value); this.sliderText(); this.dirty = true; };
     $("color-by").onchange = () => { this.opt.byProb = $("color-by").value === "probability"; this.colorBar(); this.dirty = true; };
     $("grid").onchange = () => { this.opt.grid = $("grid").checked; this.dirty = true; };
+    $("free").checked = this.opt.free;
+    $("free").onchange = () => this.setFree($("free").checked);
     this.sliderText();
   }
 
@@ -420,6 +462,7 @@ class View3D {
       r: () => this.resetCamera(), t: () => { this.cam.pitch = 1.5705; this.moved(); },
       c: () => { $("color-by").value = this.opt.byProb ? "height" : "probability"; $("color-by").onchange(); },
       g: () => { $("grid").checked = !this.opt.grid; $("grid").onchange(); },
+      f: () => this.setFree(!this.opt.free),
       "[": () => this.setClip(1, this.clip[1] - r), "]": () => this.setClip(1, this.clip[1] + r),
       "{": () => this.setClip(0, this.clip[0] - r), "}": () => this.setClip(0, this.clip[0] + r),
       x: () => this.setSlice(this.opt.sliceAxis === 0 ? -1 : 0),
@@ -459,7 +502,9 @@ class View3D {
     if (key === this.lastRegion) return;
     this.lastRegion = key;
     const version = info.version;
-    const c = decodeCells(await src.detail(min, max.map((v) => v - 1e-9 * cell), this.baseLevel, this.detailBudget));
+    // Free space shown takes its boxes out of the detail's share.
+    const budget = Math.max(0, this.detailBudget - (this.opt.free && this.free ? this.free.count : 0));
+    const c = decodeCells(await src.detail(min, max.map((v) => v - 1e-9 * cell), this.baseLevel, budget));
     if (version !== info.version || key !== this.lastRegion) return;
     this.r.drop(this.detail);
     this.detail = null;
@@ -646,7 +691,10 @@ Object.assign(hook, {
       if (o.clip[1] !== null) view.setClip(1, o.clip[1]);
     }
     if ("slice" in o) view.setSlice(o.slice);
+    if ("free" in o) view.setFree(o.free);
   },
+  free: FREE,
+  freeAlpha: FREE_ALPHA,
   // Resolves after the next frame is drawn.
   frame() { return new Promise((res) => { hook.onFrame = res; view.dirty = true; if (view instanceof View2D) view.draw(); }); },
   overlayRects() {
