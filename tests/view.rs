@@ -525,7 +525,8 @@ fn a_tile_store_is_served_exactly_as_its_merged_map() {
         "{tiles} tile files: the store should have several"
     );
 
-    let from_store = answers(&Server::start(&dir.join("store"), &[]));
+    let served = Server::start(&dir.join("store"), &[]);
+    let from_store = answers(&served);
     let from_file = answers(&Server::start(&dir.join("merged.occ"), &[]));
     assert_eq!(from_store.len(), from_file.len());
     for ((t, a), (_, b)) in from_store.iter().zip(&from_file) {
@@ -538,6 +539,31 @@ fn a_tile_store_is_served_exactly_as_its_merged_map() {
     }
     let occupied = &from_store[1].1;
     assert!(keys_of(occupied).1.len() > 100, "the street has walls");
+
+    // Queries read tiles as they need them, each checked against the
+    // manifest served: a tile damaged since is named, never read as cells.
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("store/manifest.json")).unwrap()).unwrap();
+    let tile = manifest["tiles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["known_cells"].as_u64().unwrap() > 0)
+        .unwrap();
+    let (lo, hi) = (&tile["known_min"], &tile["known_max"]);
+    let mid: Vec<f64> = (0..3)
+        .map(|a| (lo[a].as_f64().unwrap() + hi[a].as_f64().unwrap()) / 2.0)
+        .collect();
+    let q = format!("/api/query?p={},{},{}", mid[0], mid[1], mid[2]);
+    assert_eq!(served.get(&q).0, 200);
+    let file = dir.join("store").join(tile["file"].as_str().unwrap());
+    let len = std::fs::metadata(&file).unwrap().len() as usize;
+    std::fs::write(&file, vec![0u8; len]).unwrap();
+    let (st, body) = served.get(&q);
+    let body = String::from_utf8_lossy(&body).into_owned();
+    assert_eq!(st, 400, "{body}");
+    assert!(body.contains("damaged"), "{body}");
+    assert_eq!(served.get("/api/cells?level=0").1, from_store[1].1);
 
     // A folder that is not a finished store is a clear error.
     std::fs::create_dir_all(dir.join("empty")).unwrap();

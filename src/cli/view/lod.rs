@@ -37,16 +37,18 @@ fn prob_byte(p: f64) -> u8 {
 impl Pyramid {
     /// The pyramid of the occupied cells.
     pub fn build(map: &Map) -> Pyramid {
-        Pyramid::of_cells(map.occupied_cells())
+        Pyramid::from_cells(map.occupied_cells())
     }
 
     /// The pyramid of the free cells.
     pub fn build_free(map: &Map) -> Pyramid {
-        Pyramid::of_cells(map.free_cells())
+        Pyramid::from_cells(map.free_cells())
     }
 
-    fn of_cells(cells: impl Iterator<Item = ([i32; 3], i32)>) -> Pyramid {
+    /// The pyramid of these cells (keys and log-odds).
+    pub fn from_cells(cells: impl IntoIterator<Item = ([i32; 3], i32)>) -> Pyramid {
         let mut cells: Vec<([i32; 3], u8)> = cells
+            .into_iter()
             .map(|(k, v)| (k, prob_byte(fixed::probability(v))))
             .collect();
         cells.sort_unstable_by_key(|c| c.0);

@@ -11,6 +11,7 @@ mod lod;
 pub mod page;
 mod served;
 mod server;
+mod store;
 
 use clap::Args;
 use occmap::{Error, Result};

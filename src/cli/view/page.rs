@@ -34,8 +34,8 @@ pub fn export_run(map_path: &Path, out: &Path) -> Result<i32> {
 
 /// Writes `out` as one HTML file holding the page and the map `map_path`.
 pub fn export_html(map_path: &Path, out: &Path) -> Result<u64> {
-    let (snap, _) = Snapshot::load(map_path)?;
-    let known = snap.map.summary().known_cells;
+    let snap = Snapshot::load_whole(map_path)?;
+    let known = snap.summary().known_cells;
     if known > EXPORT_MAX_KNOWN_CELLS {
         return Err(Error::Invalid {
             what: "export",
@@ -83,7 +83,8 @@ fn self_contained(data_json: &str) -> String {
 /// `OCCK`, count u32, then count f64 probabilities, count x 3 i32 keys and
 /// count u8 states (1 free, 2 occupied), as `occmap query` reads them.
 fn known_cells(snap: &Snapshot) -> Vec<u8> {
-    let cells: Vec<_> = snap.map.known_cells().collect();
+    let map = snap.whole().expect("an export loads the whole map");
+    let cells: Vec<_> = map.known_cells().collect();
     let mut out = Vec::with_capacity(8 + cells.len() * 21 + 3);
     out.extend_from_slice(b"OCCK");
     out.extend_from_slice(&(cells.len() as u32).to_le_bytes());
@@ -96,7 +97,7 @@ fn known_cells(snap: &Snapshot) -> Vec<u8> {
         }
     }
     for (_, v) in &cells {
-        out.push(match snap.map.state_of_value(*v) {
+        out.push(match map.state_of_value(*v) {
             CellState::Unknown => 0,
             CellState::Free => 1,
             CellState::Occupied => 2,

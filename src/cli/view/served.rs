@@ -1,5 +1,5 @@
-//! The map being served (a map file, or a tile store read whole), as one
-//! immutable snapshot, and the watch that replaces it when it changes.
+//! The map being served (a map file, or a tile store), as one immutable
+//! snapshot, and the watch that replaces it when it changes.
 //!
 //! A snapshot is decoded from one read of the file's bytes, taken only when
 //! the file's size and modification time are the same before and after the
@@ -10,10 +10,17 @@
 //! so the page never mixes cells of two versions. A file that changed but
 //! does not read (half written, not a map) is reported in `/api/info` while
 //! the last good version stays served.
+//!
+//! A 3D tile store is not loaded whole: its pyramids are built a tile at a
+//! time and a query reads the tiles it needs (store.rs). Its version is
+//! its manifest's, written last by every run and naming each tile's CRC32.
 
 use super::lod::Pyramid;
+use super::store::TiledStore;
+use occmap::map::MapSummary;
 use occmap::render::{self, world_file::Placement, RenderOptions};
-use occmap::{Dims, Map, Result};
+use occmap::{CellState, Dims, Map, MapConfig, Result};
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock, RwLock};
 use std::time::{Duration, SystemTime};
@@ -21,15 +28,24 @@ use std::time::{Duration, SystemTime};
 /// How often the file's size and modification time are looked at.
 const POLL: Duration = Duration::from_millis(250);
 
+/// Where a snapshot's cells are.
+pub enum Source {
+    /// In memory: a map file, a 2D store, or (for `export`) any store.
+    Whole(Map),
+    /// A 3D tile store, read a tile at a time.
+    Tiles(TiledStore),
+}
+
 pub struct Snapshot {
-    pub map: Map,
-    /// `crc32-length` of the bytes the map was decoded from.
+    pub source: Source,
+    /// `crc32-length` of the bytes the map was decoded from (a store's
+    /// manifest's).
     pub version: String,
     /// 3D maps: the occupied cells' pyramid (empty for 2D maps).
     pub pyramid: Pyramid,
     /// 3D maps: the free cells' pyramid, built when first asked for (most
     /// views never show free space, and it often has many more cells).
-    free: OnceLock<Pyramid>,
+    free: OnceLock<std::result::Result<Pyramid, String>>,
     /// 2D maps: the picture `occmap render --no-annotations` draws, and where it lies.
     pub image: Option<(Vec<u8>, Placement)>,
     /// Unix seconds at which this version was loaded.
@@ -55,10 +71,16 @@ fn stamp(path: &Path) -> std::io::Result<Stamp> {
     Ok((m.len(), m.modified().ok()))
 }
 
-/// The map at `path` (a map file, or a tile store), the CRC32 and length
-/// of the bytes that name its version (the file's, or the manifest's), and
-/// the stamp before the read; an error when it changed during the read.
-fn read_whole(path: &Path) -> Result<(Map, String, Stamp)> {
+/// The version that names these bytes: `crc32-length`.
+fn version_of(bytes: &[u8]) -> String {
+    format!("{:08x}-{}", crc32fast::hash(bytes), bytes.len())
+}
+
+/// The map at `path` (a map file, or a tile store: a 3D one as tiles
+/// unless `whole`), the CRC32 and length of the bytes that name its version
+/// (the file's, or the manifest's), and the stamp before the read; an error
+/// when it changed during the read.
+fn read(path: &Path, whole: bool) -> Result<(Source, String, Stamp)> {
     if path.is_dir() {
         // A folder that is no finished store says so, not "no manifest.json".
         occmap::tiles::store::read_manifest(path)?;
@@ -67,10 +89,15 @@ fn read_whole(path: &Path) -> Result<(Map, String, Stamp)> {
     let io = |e| occmap::Error::io(&file, e);
     let before = stamp(path).map_err(io)?;
     let bytes = std::fs::read(&file).map_err(io)?;
-    let map = if path.is_dir() {
-        occmap::tiles::load_store(path, None)?
+    let source = if !path.is_dir() {
+        Source::Whole(occmap::io::decode_map(&bytes, path)?)
     } else {
-        occmap::io::decode_map(&bytes, path)?
+        let tiles = TiledStore::open(path)?;
+        if whole || tiles.config.dims == Dims::Two {
+            Source::Whole(occmap::tiles::load_store(path, None)?)
+        } else {
+            Source::Tiles(tiles)
+        }
     };
     let after = stamp(path).map_err(io)?;
     if before != after || after.0 != bytes.len() as u64 {
@@ -81,24 +108,36 @@ fn read_whole(path: &Path) -> Result<(Map, String, Stamp)> {
             "changed while it was read; will read it again once it stops changing",
         ));
     }
-    let version = format!("{:08x}-{}", crc32fast::hash(&bytes), bytes.len());
-    Ok((map, version, before))
+    Ok((source, version_of(&bytes), before))
 }
 
 impl Snapshot {
-    /// Reads and decodes `path` (a map file or a tile store); the stamp is
-    /// the file's before the read.
+    /// Reads `path` (a map file or a tile store, a 3D one as tiles); the
+    /// stamp is the file's before the read.
     pub fn load(path: &Path) -> Result<(Snapshot, Stamp)> {
-        let (map, version, before) = read_whole(path)?;
-        let (pyramid, image) = match map.config.dims {
-            Dims::Three => (Pyramid::build(&map), None),
-            Dims::Two => (Pyramid::default(), Some(picture(&map)?)),
+        Snapshot::load_as(path, false)
+    }
+
+    /// [`Snapshot::load`] with every cell in memory (`export` writes them all).
+    pub fn load_whole(path: &Path) -> Result<Snapshot> {
+        Snapshot::load_as(path, true).map(|(s, _)| s)
+    }
+
+    fn load_as(path: &Path, whole: bool) -> Result<(Snapshot, Stamp)> {
+        let (source, version, before) = read(path, whole)?;
+        let (pyramid, image) = match (&source, source_dims(&source)) {
+            (Source::Whole(map), Dims::Three) => (Pyramid::build(map), None),
+            (Source::Whole(map), Dims::Two) => (Pyramid::default(), Some(picture(map)?)),
+            (Source::Tiles(t), _) => (
+                Pyramid::from_cells(t.cells(|m, v| m.state_of_value(v) == CellState::Occupied)?),
+                None,
+            ),
         };
         let loaded_at = SystemTime::now()
             .duration_since(SystemTime::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
         let snap = Snapshot {
-            map,
+            source,
             version,
             pyramid,
             free: OnceLock::new(),
@@ -108,9 +147,54 @@ impl Snapshot {
         Ok((snap, before))
     }
 
+    pub fn config(&self) -> &MapConfig {
+        match &self.source {
+            Source::Whole(m) => &m.config,
+            Source::Tiles(t) => &t.config,
+        }
+    }
+
+    pub fn summary(&self) -> MapSummary {
+        match &self.source {
+            Source::Whole(m) => m.summary(),
+            Source::Tiles(t) => t.summary.clone(),
+        }
+    }
+
+    /// The whole map, when it is in memory.
+    pub fn whole(&self) -> Option<&Map> {
+        match &self.source {
+            Source::Whole(m) => Some(m),
+            Source::Tiles(_) => None,
+        }
+    }
+
+    /// What a query inside the box `lo..=hi` (metres) needs: the map, or
+    /// the tiles that meet the box.
+    pub fn around(&self, lo: [f64; 3], hi: [f64; 3]) -> Result<Cow<'_, Map>> {
+        match &self.source {
+            Source::Whole(m) => Ok(Cow::Borrowed(m)),
+            Source::Tiles(t) => t.around(lo, hi).map(Cow::Owned),
+        }
+    }
+
     /// The free cells' pyramid (3D maps), built on the first call.
-    pub fn free(&self) -> &Pyramid {
-        self.free.get_or_init(|| Pyramid::build_free(&self.map))
+    pub fn free(&self) -> std::result::Result<&Pyramid, String> {
+        let built = self.free.get_or_init(|| match &self.source {
+            Source::Whole(m) => Ok(Pyramid::build_free(m)),
+            Source::Tiles(t) => t
+                .cells(|m, v| m.state_of_value(v) == CellState::Free)
+                .map(Pyramid::from_cells)
+                .map_err(|e| e.to_string()),
+        });
+        built.as_ref().map_err(Clone::clone)
+    }
+}
+
+fn source_dims(s: &Source) -> Dims {
+    match s {
+        Source::Whole(m) => m.config.dims,
+        Source::Tiles(t) => t.config.dims,
     }
 }
 
@@ -201,6 +285,12 @@ impl Served {
                 }
             }
         });
+    }
+
+    /// True when the file (a store's manifest) no longer holds `snap`'s
+    /// version, or cannot be read.
+    pub fn changed_since(&self, snap: &Snapshot) -> bool {
+        std::fs::read(stamped_file(&self.path)).map_or(true, |b| version_of(&b) != snap.version)
     }
 
     fn report(&self, msg: String) {

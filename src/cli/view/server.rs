@@ -211,10 +211,12 @@ fn route(path: &str, p: &Params, served: &Served, opts: &Options) -> Reply {
         "/api/cells" => cells(&snap, p),
         "/api/detail" => detail(&snap, p),
         "/api/free" => free(&snap, p),
-        "/api/query" => p
-            .point("p")
-            .and_then(|pt| query::point_json(&snap.map, pt).map_err(|e| e.to_string()))
-            .map(|v| Reply::json(&v)),
+        "/api/query" => p.point("p").and_then(|pt| {
+            let map = snap.around(pt, pt).map_err(|e| e.to_string())?;
+            query::point_json(&map, pt)
+                .map(|v| Reply::json(&v))
+                .map_err(|e| e.to_string())
+        }),
         "/api/ray" => ray(&snap, p),
         "/api/image.png" => match &snap.image {
             Some((png, _)) => Ok(Reply::ok("image/png", png.clone())),
@@ -222,27 +224,35 @@ fn route(path: &str, p: &Params, served: &Served, opts: &Options) -> Reply {
         },
         _ => return Reply::error(404, "not found"),
     };
-    result.unwrap_or_else(|e| Reply::error(400, &e))
+    match result {
+        Ok(r) => r,
+        // A tile that no longer matches this version's manifest: a run
+        // rewrote the store, and the page is to take the new version.
+        Err(_) if served.changed_since(&snap) => {
+            Reply::error(409, "the map file changed: reload /api/info")
+        }
+        Err(e) => Reply::error(400, &e),
+    }
 }
 
 /// The map's facts the page needs, and the served version.
 pub fn info_of(snap: &Snapshot, name: &str, budget: usize) -> serde_json::Value {
-    let m = &snap.map;
-    let s = m.summary();
+    let s = snap.summary();
+    let config = snap.config();
     let l0 = snap.pyramid.levels.first();
     let (zlo, zhi) = l0.map_or((0, 0), |l| {
         l.keys
             .iter()
             .fold((i32::MAX, i32::MIN), |(a, b), k| (a.min(k[2]), b.max(k[2])))
     });
-    let r = m.config.resolution;
+    let r = config.resolution;
     json!({
         "name": name,
         "version": snap.version,
         "loaded_at": snap.loaded_at,
-        "dims": if m.config.dims == occmap::Dims::Three { 3 } else { 2 },
+        "dims": if config.dims == occmap::Dims::Three { 3 } else { 2 },
         "resolution": r,
-        "occupied_threshold": m.config.occupied_threshold,
+        "occupied_threshold": config.occupied_threshold,
         "bounds_min": s.bounds_min,
         "bounds_max": s.bounds_max,
         "known_cells": s.known_cells,
@@ -299,7 +309,7 @@ fn detail(snap: &Snapshot, p: &Params) -> Result<Reply, String> {
     let (min, max) = (p.point("min")?, p.point("max")?);
     let below = level_of(&snap.pyramid, p, "below")?;
     let budget = p.num("budget")?.clamp(0.0, 50_000_000.0) as usize;
-    let r = snap.map.config.resolution;
+    let r = snap.config().resolution;
     let body = match snap.pyramid.finest_in_box(r, min, max, below, budget) {
         Some((level, ix)) => snap.pyramid.levels[level].encode(level, Some(&ix)),
         None => snap.pyramid.levels[below].encode(below, Some(&[])),
@@ -314,7 +324,7 @@ fn free(snap: &Snapshot, p: &Params) -> Result<Reply, String> {
         return Err("a 2D map shows its free cells in its picture".into());
     }
     let budget = p.num("budget")?.clamp(0.0, 50_000_000.0) as usize;
-    let pyr = snap.free();
+    let pyr = snap.free()?;
     let level = pyr.finest_within(budget);
     Ok(Reply::ok(
         "application/octet-stream",
@@ -326,7 +336,25 @@ fn free(snap: &Snapshot, p: &Params) -> Result<Reply, String> {
 fn ray(snap: &Snapshot, p: &Params) -> Result<Reply, String> {
     let (o, d) = (p.point("o")?, p.point("d")?);
     let max_range = p.get("max_range").map(|_| p.num("max_range")).transpose()?;
-    query::ray_json(&snap.map, o, d, max_range)
+    // The cells the ray can reach: the box of its segment, or everywhere.
+    let (lo, hi) = match max_range {
+        Some(r) => {
+            let n = d
+                .iter()
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt()
+                .max(f64::MIN_POSITIVE);
+            let end: [f64; 3] = std::array::from_fn(|a| o[a] + d[a] / n * r.max(0.0));
+            (
+                std::array::from_fn(|a| o[a].min(end[a])),
+                std::array::from_fn(|a| o[a].max(end[a])),
+            )
+        }
+        None => ([f64::NEG_INFINITY; 3], [f64::INFINITY; 3]),
+    };
+    let map = snap.around(lo, hi).map_err(|e| e.to_string())?;
+    query::ray_json(&map, o, d, max_range)
         .map(|v| Reply::json(&v))
         .map_err(|e| e.to_string())
 }
