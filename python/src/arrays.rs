@@ -2,6 +2,11 @@
 //! their values in logical order, whatever their memory layout (C or
 //! Fortran order, strides, negative strides) and byte order, so every
 //! layout gives exactly what a C-order copy gives.
+//!
+//! Objects that are not NumPy arrays but export `__dlpack__` (torch, JAX,
+//! CuPy tensors) are first viewed as NumPy arrays through
+//! `numpy.from_dlpack`: no copy for memory on the CPU, their own dtype kept
+//! (a uint16 depth tensor stays uint16).
 
 use glam::DVec3;
 use numpy::{
@@ -26,6 +31,24 @@ pub fn tuple(shape: &[usize]) -> String {
     }
 }
 
+/// `obj` itself, or, for an object that is not a NumPy array but has
+/// `__dlpack__`, the NumPy array that shares its memory
+/// (`numpy.from_dlpack`). A tensor NumPy cannot view (one on a GPU, one
+/// that needs its gradient) is a TypeError naming the argument.
+pub fn numpy_of<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    if obj.cast::<PyUntypedArray>().is_ok() || !obj.hasattr("__dlpack__")? {
+        return Ok(obj.clone());
+    }
+    obj.py()
+        .import("numpy")?
+        .call_method1("from_dlpack", (obj,))
+        .map_err(|e| {
+            PyTypeError::new_err(format!(
+                "{name}: NumPy cannot read this DLPack array ({e}); give it in CPU memory (for torch: tensor.detach().cpu())"
+            ))
+        })
+}
+
 /// `obj` as a float64 NumPy array (native byte order), or a TypeError
 /// naming the argument.
 fn float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -34,9 +57,10 @@ fn float64<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyAn
             "{name} must be an array of numbers, got None"
         )));
     }
+    let obj = numpy_of(obj, name)?;
     obj.py()
         .import("numpy")?
-        .call_method1("asarray", (obj, "float64"))
+        .call_method1("asarray", (&obj, "float64"))
         .map_err(|e| PyTypeError::new_err(format!("{name}: not an array of numbers ({e})")))
 }
 
@@ -78,9 +102,10 @@ pub fn big<'py>(
     dtypes: &[&str],
     ndim: usize,
 ) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let obj = numpy_of(obj, name)?;
     let arr = match obj.cast::<PyUntypedArray>() {
         Ok(a) => a.clone(),
-        Err(_) => float64(obj, name)?.cast_into::<PyUntypedArray>()?,
+        Err(_) => float64(&obj, name)?.cast_into::<PyUntypedArray>()?,
     };
     let dtype = arr.dtype();
     let kind = dtype.typeobj().name()?.to_string();

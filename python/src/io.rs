@@ -158,6 +158,7 @@ pub fn from_numpy(
     config: Option<PyMapConfig>,
 ) -> PyResult<occmap::Map> {
     let values = values_of(layer)?;
+    let array = &crate::arrays::numpy_of(array, "array")?;
     let ndim: usize = py
         .import("numpy")?
         .call_method1("ndim", (array,))?

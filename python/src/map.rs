@@ -335,6 +335,8 @@ impl PyMap {
         max_range: Option<f64>,
         ignore_unknown: bool,
     ) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let origin = &crate::arrays::numpy_of(origin, "origin")?;
+        let direction = &crate::arrays::numpy_of(direction, "direction")?;
         let batched = |o: &Bound<'py, PyAny>| -> PyResult<bool> {
             Ok(py
                 .import("numpy")?

@@ -82,10 +82,12 @@ impl PyPose {
         }
         // (xyz, quat): a pair whose second item has four numbers.
         if let Ok((xyz, q)) = obj.extract::<(Bound<'_, PyAny>, Bound<'_, PyAny>)>() {
+            let q = crate::arrays::numpy_of(&q, "pose quaternion (x, y, z, w)")?;
             if q.len().ok() == Some(4) {
                 return Self::from_xyz_quat(&xyz, &q);
             }
         }
+        let obj = &crate::arrays::numpy_of(obj, "pose")?;
         let shape: Vec<usize> = obj
             .py()
             .import("numpy")?
