@@ -70,7 +70,7 @@ pub enum Error {
     },
 
     /// A reading file could not be opened or read.
-    #[error("{path}: {source}")]
+    #[error("{}: {}", path.display(), io_reason(source))]
     Io {
         /// The file.
         path: PathBuf,
@@ -78,6 +78,25 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+}
+
+/// The operating system's reason in words, without the "(os error 2)" that
+/// means nothing to a user.
+pub(crate) fn io_reason(e: &std::io::Error) -> String {
+    use std::io::ErrorKind::*;
+    match e.kind() {
+        NotFound => "no such file or directory".into(),
+        IsADirectory => "is a directory, not a file".into(),
+        NotADirectory => "a part of the path is not a directory".into(),
+        PermissionDenied => "permission denied".into(),
+        _ => {
+            let s = e.to_string();
+            match s.rfind(" (os error ") {
+                Some(at) if s.ends_with(')') => s[..at].to_string(),
+                _ => s,
+            }
+        }
+    }
 }
 
 fn location(path: &std::path::Path, line: usize) -> String {

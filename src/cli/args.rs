@@ -134,6 +134,10 @@ pub struct InputFlags {
     /// Depth images: drop depths beyond this (m) [default: keep all].
     #[arg(long, value_name = "METRES")]
     pub depth_trunc: Option<f64>,
+    /// Depth images: the camera intrinsics (a 3x3 matrix) [default:
+    /// camera-intrinsics.txt beside the frames or in the folder above].
+    #[arg(long, value_name = "FILE")]
+    pub intrinsics: Option<std::path::PathBuf>,
     /// Depth images: use every N-th pixel in each direction (1 = all).
     #[arg(long, default_value_t = DepthOptions::default().stride, value_name = "N")]
     pub depth_stride: u32,

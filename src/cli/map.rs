@@ -333,6 +333,7 @@ pub fn input_options(f: &InputFlags) -> InputOptions {
             trunc: f.depth_trunc,
             stride: f.depth_stride,
         },
+        intrinsics: f.intrinsics.clone(),
         skip_bad: f.skip_bad,
         up: f.up,
         cloud_frame: f.cloud_frame,

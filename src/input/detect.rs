@@ -61,7 +61,7 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
     // Text formats may start with a byte order mark.
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.starts_with(b"\x89PNG") {
-        return Ok(InputFormat::Depth);
+        return depth_png(path, bytes);
     }
     if bytes.starts_with(b"ply") {
         return Ok(InputFormat::Ply);
@@ -126,7 +126,7 @@ pub(super) fn source_of(path: &Path, opts: &InputOptions) -> Result<Source> {
         return Ok(Source::File(InputFormat::Bag));
     }
     if path.is_dir() {
-        return Ok(if path.join(crate::io::depth::INTRINSICS_FILE).is_file() {
+        return Ok(if crate::io::depth::is_depth_dir(path) {
             Source::File(InputFormat::Depth)
         } else {
             Source::CloudDir
@@ -161,4 +161,32 @@ pub fn map_dims(paths: &[impl AsRef<Path>], opts: &InputOptions) -> Dims {
     } else {
         Dims::Two
     }
+}
+
+/// A PNG is a depth frame only if it is 16-bit greyscale (its IHDR says so
+/// at bytes 24 and 25): an 8-bit picture, such as an occupancy image, is
+/// refused for what it is rather than asked for camera intrinsics.
+fn depth_png(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
+    let (depth, colour) = (bytes.get(24).copied(), bytes.get(25).copied());
+    if depth == Some(16) && colour == Some(0) {
+        return Ok(InputFormat::Depth);
+    }
+    let kind = match colour {
+        Some(0) => "greyscale",
+        Some(2) => "RGB",
+        Some(3) => "palette",
+        Some(4) => "greyscale with alpha",
+        Some(6) => "RGBA",
+        _ => "unreadable",
+    };
+    let bits = depth.map_or(String::new(), |d| format!("{d}-bit "));
+    Err(Error::input(
+        path,
+        0,
+        "format",
+        format!(
+            "not a depth image: this PNG is {bits}{kind}, depth frames are 16-bit greyscale \
+             (an occupancy picture is not a scan input)"
+        ),
+    ))
 }

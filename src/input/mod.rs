@@ -32,6 +32,9 @@ pub struct InputOptions {
     pub pose: PoseSource,
     /// Depth images: scale, truncation and stride.
     pub depth: crate::io::depth::DepthOptions,
+    /// Depth images: the camera intrinsics file; None: found beside the
+    /// frames or in the folder above (3DMatch's scene folder).
+    pub intrinsics: Option<std::path::PathBuf>,
     /// Skip readings that do not parse (lines, frames, files in a directory)
     /// instead of failing; they are listed in [`LoadReport::skipped`].
     pub skip_bad: bool,

@@ -36,7 +36,8 @@ pub(super) fn read_source(
     match format {
         InputFormat::Scene => scene(path, sink)?,
         InputFormat::Depth => {
-            report.skipped = depth::for_each_frame(path, &opts.depth, opts.skip_bad, |c| {
+            let source = depth::depth_source(path, opts.intrinsics.as_deref())?;
+            report.skipped = depth::for_each_frame(&source, &opts.depth, opts.skip_bad, |c| {
                 sink(Measurement::Cloud(upright(c, opts.up)))
             })?;
         }
@@ -180,7 +181,8 @@ fn cloud_dir(
             0,
             "",
             format!(
-                "directory holds neither {} (depth frames) nor .pcd/.ply clouds",
+                "directory holds neither depth frames (*.depth.png with {} beside them, in the \
+                 folder above, or given with --intrinsics) nor .pcd/.ply clouds",
                 crate::io::depth::INTRINSICS_FILE
             ),
         ));
@@ -222,18 +224,16 @@ pub fn count_measurements(path: &Path, opts: &InputOptions) -> Option<u64> {
         return (graph && head.len() >= 4)
             .then(|| u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as u64);
     }
-    let depth = opts.format == Some(InputFormat::Depth)
-        || path.join(crate::io::depth::INTRINSICS_FILE).is_file();
+    if opts.format == Some(InputFormat::Depth) || crate::io::depth::is_depth_dir(path) {
+        let source = crate::io::depth::depth_source(path, opts.intrinsics.as_deref()).ok()?;
+        return Some(source.frames.len() as u64);
+    }
     let n = std::fs::read_dir(path)
         .ok()?
         .filter_map(|e| e.ok())
         .filter(|e| {
             let name = e.file_name().to_string_lossy().to_ascii_lowercase();
-            if depth {
-                name.ends_with(".depth.png")
-            } else {
-                name.ends_with(".pcd") || name.ends_with(".ply")
-            }
+            name.ends_with(".pcd") || name.ends_with(".ply")
         })
         .count();
     Some(n as u64)

@@ -1,6 +1,8 @@
 //! Depth image sequences (the 3DMatch / SUN3D layout): `frame-*.depth.png`
 //! 16-bit greyscale depth, `frame-*.pose.txt` 4x4 camera-to-world matrices
-//! beside them, and `camera-intrinsics.txt` (3x3 K) in the directory.
+//! beside them, and `camera-intrinsics.txt` (3x3 K) in the directory or the
+//! folder above it: 3DMatch ships a scene folder holding the intrinsics and
+//! `seq-01/`, `seq-02/`, … of frames, read in that order.
 //!
 //! A pixel (u, v) with raw depth d > 0 is the camera-frame point (x right,
 //! y down, z forward) `z = d * scale, x = (u - cx) z / fx, y = (v - cy) z / fy`,
@@ -91,31 +93,117 @@ impl DepthOptions {
     }
 }
 
-/// The depth PNGs of a directory (sorted), or the one given.
-fn frames(path: &Path) -> Result<(PathBuf, Vec<PathBuf>)> {
-    if path.is_dir() {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(path)
-            .map_err(|e| Error::io(path, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.to_string_lossy().ends_with(".depth.png"))
-            .collect();
-        v.sort_by(|a, b| super::natural_order(a, b));
-        if v.is_empty() {
-            return Err(Error::input(
+/// Where a depth input's frames and camera intrinsics are.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthSource {
+    /// The intrinsics file the frames share.
+    pub intrinsics: PathBuf,
+    /// The frames' PNGs, in order.
+    pub frames: Vec<PathBuf>,
+}
+
+fn is_frame(p: &Path) -> bool {
+    p.to_string_lossy().ends_with(".depth.png")
+}
+
+/// A directory's entries that `keep` takes, in natural order (`2` before
+/// `10`).
+fn entries(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| keep(p))
+        .collect();
+    v.sort_by(|a, b| super::natural_order(a, b));
+    Ok(v)
+}
+
+/// The `seq-*` folders of a 3DMatch scene folder, in order.
+fn sequences(dir: &Path) -> Result<Vec<PathBuf>> {
+    entries(dir, |p| {
+        p.is_dir()
+            && p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("seq-"))
+    })
+}
+
+/// The frames of a directory: its own `*.depth.png`, or else those of each
+/// of its `seq-*` folders in turn (a 3DMatch scene folder as it ships).
+fn frames_of_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    let own = entries(dir, is_frame)?;
+    if !own.is_empty() {
+        return Ok(own);
+    }
+    let mut all = Vec::new();
+    for seq in sequences(dir)? {
+        all.extend(entries(&seq, is_frame)?);
+    }
+    if all.is_empty() {
+        return Err(Error::input(
+            dir,
+            0,
+            "",
+            "directory holds no *.depth.png frames, nor seq-* folders of them",
+        ));
+    }
+    Ok(all)
+}
+
+/// The intrinsics file beside the frames of `dir`, or in the folder above
+/// (3DMatch keeps it in the scene folder, its frames in `seq-01/`).
+fn find_intrinsics(dir: &Path) -> Option<PathBuf> {
+    let here = dir.join(INTRINSICS_FILE);
+    if here.is_file() {
+        return Some(here);
+    }
+    let up = dir.parent()?.join(INTRINSICS_FILE);
+    up.is_file().then_some(up)
+}
+
+/// Whether `dir` is a depth sequence: frames or `seq-*` folders of them,
+/// with intrinsics found as [`depth_source`] finds them (or a bare
+/// intrinsics file, which reading then reports on).
+pub fn is_depth_dir(dir: &Path) -> bool {
+    dir.join(INTRINSICS_FILE).is_file()
+        || (find_intrinsics(dir).is_some() && frames_of_dir(dir).is_ok())
+}
+
+/// The frames and intrinsics of a depth input: a folder of frames, a
+/// 3DMatch scene folder (its `seq-*` folders in order), or one frame's PNG.
+/// The intrinsics are `intrinsics` when given, else found beside the
+/// frames or in the folder above.
+pub fn depth_source(path: &Path, intrinsics: Option<&Path>) -> Result<DepthSource> {
+    let (dir, frames) = if path.is_dir() {
+        (path.to_path_buf(), frames_of_dir(path)?)
+    } else {
+        if !path.is_file() {
+            return Err(Error::io(
                 path,
-                0,
-                "",
-                "directory holds no *.depth.png frames",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
             ));
         }
-        Ok((path.to_path_buf(), v))
-    } else {
         let dir = path
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
-        Ok((dir.to_path_buf(), vec![path.to_path_buf()]))
-    }
+        (dir.to_path_buf(), vec![path.to_path_buf()])
+    };
+    let intrinsics = match intrinsics {
+        Some(k) => k.to_path_buf(),
+        None => find_intrinsics(&dir).ok_or_else(|| {
+            Error::input(
+                path,
+                0,
+                "intrinsics",
+                format!(
+                    "no {INTRINSICS_FILE} in {} or the folder above it: give the camera \
+                     matrix with --intrinsics FILE",
+                    dir.display()
+                ),
+            )
+        })?,
+    };
+    Ok(DepthSource { intrinsics, frames })
 }
 
 /// Reads a directory of frames (or one frame's PNG). Under `skip_bad`, a
@@ -126,7 +214,8 @@ pub fn load_depth(
     skip_bad: bool,
 ) -> Result<(Vec<PointCloud>, Vec<Error>)> {
     let mut clouds = Vec::new();
-    let skipped = for_each_frame(path, opts, skip_bad, |c| {
+    let source = depth_source(path, None)?;
+    let skipped = for_each_frame(&source, opts, skip_bad, |c| {
         clouds.push(c);
         Ok(())
     })?;
@@ -137,17 +226,16 @@ pub fn load_depth(
 /// read, so a long sequence never has to fit in memory at once. Returns the
 /// frames skipped under `skip_bad`.
 pub fn for_each_frame(
-    path: &Path,
+    source: &DepthSource,
     opts: &DepthOptions,
     skip_bad: bool,
     mut f: impl FnMut(PointCloud) -> Result<()>,
 ) -> Result<Vec<Error>> {
     opts.check()?;
-    let (dir, list) = frames(path)?;
-    let k = read_intrinsics(&dir.join(INTRINSICS_FILE))?;
+    let k = read_intrinsics(&source.intrinsics)?;
     let mut skipped = Vec::new();
-    for png in list {
-        match load_frame(&png, &k, opts) {
+    for png in &source.frames {
+        match load_frame(png, &k, opts) {
             Ok(c) => f(c)?,
             Err(e) if skip_bad => skipped.push(e),
             Err(e) => return Err(e),
