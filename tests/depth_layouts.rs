@@ -195,3 +195,26 @@ fn a_missing_input_is_named_in_words() {
     let t = text(&o);
     assert!(!o.status.success() && !t.contains("os error"), "{t}");
 }
+
+#[test]
+fn bad_depth_options_are_told_by_name() {
+    let dir = tmp("depth", "options");
+    for (flag, value, says) in [
+        ("--depth-trunc", "0", "depth truncation"),
+        ("--depth-stride", "0", "depth stride"),
+        ("--depth-scale=-1", "", "depth scale"),
+    ] {
+        let input = studyroom();
+        let mut args = vec!["map", input.to_str().unwrap(), "-o", "x.occ", flag];
+        if !value.is_empty() {
+            args.push(value);
+        }
+        let o = occmap(&dir, &args);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {t}");
+        assert!(
+            t.contains(says) && !t.contains("DepthOptions"),
+            "{flag}: {t}"
+        );
+    }
+}

@@ -80,13 +80,19 @@ impl DepthOptions {
         if !(self.scale.is_finite() && self.scale > 0.0) {
             return Err(Error::Invalid {
                 what: "depth scale",
-                reason: format!("{} must be finite and > 0", self.scale),
+                reason: format!("{} must be finite and > 0", crate::error::num(self.scale)),
             });
         }
-        if self.trunc.is_some_and(|t| !(t.is_finite() && t > 0.0)) || self.stride == 0 {
+        if let Some(t) = self.trunc.filter(|t| !(t.is_finite() && *t > 0.0)) {
             return Err(Error::Invalid {
-                what: "depth options",
-                reason: format!("trunc must be > 0 and stride >= 1: {self:?}"),
+                what: "depth truncation",
+                reason: format!("{} m must be finite and > 0", crate::error::num(t)),
+            });
+        }
+        if self.stride == 0 {
+            return Err(Error::Invalid {
+                what: "depth stride",
+                reason: "0 must be at least 1 (1 uses every pixel)".into(),
             });
         }
         Ok(())
