@@ -13,13 +13,13 @@
 //!   the same scan, as the GPU would run the shaders.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use occmap::cpu::common::walk;
-use occmap::engine::cpu::CpuEngine;
+use occmap::engine::direct::CpuEngine;
+use occmap::engine::fixed::FRAC_BITS;
+use occmap::engine::ray::{prepare, prepare_run, Prepared, PREPARE_RUN};
+use occmap::engine::stages::common::walk;
 use occmap::engine::twin::TwinEngine;
 use occmap::engine::Engine;
-use occmap::fixed::FRAC_BITS;
 use occmap::measurement::Measurement;
-use occmap::ray::{prepare, prepare_run, Prepared, PREPARE_RUN};
 use occmap::sim::Scene3d;
 use occmap::{Dims, MapConfig, Mapper, Scan};
 use std::path::Path;

@@ -1,9 +1,9 @@
 //! Validated map configuration. Defaults follow OctoMap so maps are comparable:
 //! p_hit 0.7, p_miss 0.4, clamping to [0.1192, 0.971], occupied above 0.5.
 
+use crate::engine::fixed::{self, LOGODDS_SCALE, MAX_RAY_CELLS, MAX_SCANS_PER_BATCH};
+use crate::engine::key::BrickShape;
 use crate::error::{Error, Result};
-use crate::fixed::{self, LOGODDS_SCALE, MAX_RAY_CELLS, MAX_SCANS_PER_BATCH};
-use crate::key::BrickShape;
 use serde::{Deserialize, Serialize};
 
 /// How one batch of rays changes a cell.

@@ -3,13 +3,13 @@
 //! The jobs the CLI runs, as library functions: map measurements and time it.
 //! Reading inputs is [`crate::input`].
 
+use crate::engine::mapper::{Backend, Mapper, MapperStats, MapperTimes};
+use crate::engine::ray::Scan;
 use crate::error::{num, Error, Result};
 use crate::input::{in_file, map_dims, pose_reach, stream_input, InputOptions};
 use crate::map::Map;
-use crate::mapper::{Backend, Mapper, MapperStats, MapperTimes};
 use crate::measurement::Measurement;
 use crate::numbers::{count, round_to, s_int};
-use crate::ray::Scan;
 use crate::sensor::LaserScan;
 use crate::{Dims, MapConfig};
 use std::path::{Path, PathBuf};

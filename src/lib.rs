@@ -6,17 +6,16 @@
 //! stage, from raw readings) -> `bricks` (per ray, insert bricks in the
 //! map's table) -> `traverse` (per ray, marks per cell) -> `update` (per cell,
 //! inverse sensor model, clamp) -> map. Each stage has one WGSL file in
-//! `shaders/` and a CPU twin of the same name in `cpu/`; `engine` has the
-//! pipeline and its two executors.
+//! `shaders/` and a CPU twin of the same name in `engine/stages/`; `engine`
+//! holds the whole pipeline: the mapper, the stage contract, the twins, the
+//! twin and GPU executors, and the direct CPU backend.
 
 pub mod choice;
 pub mod config;
 pub mod error;
-pub mod gpu;
 pub mod input;
 pub mod io;
 pub mod job;
-pub mod key;
 pub mod limits;
 pub mod map;
 pub mod measurement;
@@ -27,25 +26,13 @@ pub mod sim;
 pub mod teaching;
 pub mod tiles;
 
-// The engine's inside: public so that the parity, layout and fuzz tests can
-// drive each stage and executor directly, hidden from the API docs.
-#[doc(hidden)]
-pub mod cpu;
-#[doc(hidden)]
 pub mod engine;
-#[doc(hidden)]
-pub mod fixed;
-#[doc(hidden)]
-pub mod stage;
-
-pub mod mapper;
-pub mod ray;
 pub mod sensor;
 
 pub use config::{Dims, MapConfig, Policy, SensorModel};
+pub use engine::mapper::{Backend, Mapper, MapperStats, MapperTimes};
+pub use engine::ray::{Ray, RayKind, Scan};
 pub use error::{Error, Result};
 pub use map::compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use map::query::{Bounds, PointInfo, RayHit};
 pub use map::{CellState, Map};
-pub use mapper::{Backend, Mapper, MapperStats, MapperTimes};
-pub use ray::{Ray, RayKind, Scan};

@@ -2,8 +2,8 @@
 //! simulator produce), and its rays.
 
 use crate::config::{Dims, MapConfig};
+use crate::engine::ray::{RayKind, Scan};
 use crate::error::Result;
-use crate::ray::{RayKind, Scan};
 use crate::sensor::{DepthImage, LaserScan, LidarScan, PointCloud, SonarReading};
 
 /// One measurement at one pose, as the readers produce them.

@@ -1,11 +1,11 @@
 //! The brick table's hash, run on the GPU: the WGSL `key_words` and
 //! `brick_hash` of `shaders/common.wgsl` against their Rust twins in
-//! `occmap::stage`, for many keys (both executors must put every brick in
+//! `occmap::engine::contract`, for many keys (both executors must put every brick in
 //! the same table entry, or their maps differ).
 
 mod common;
 
-use occmap::stage::{self, COMMON_WGSL, KEY_BIAS};
+use occmap::engine::contract::{self, COMMON_WGSL, KEY_BIAS};
 
 /// One invocation per input: `out[2i]` = brick_hash(words[i]) (any u32
 /// words) and `out[2i + 1]` = brick_hash(key_words(keys[i])).
@@ -153,9 +153,9 @@ fn wgsl_brick_hash_equals_the_rust_hash_on_many_keys() {
     assert_eq!(got.len(), 2 * words.len());
     let mut distinct = std::collections::HashSet::new();
     for (i, (w, k)) in words.iter().zip(&keys).enumerate() {
-        let want = stage::brick_hash([w[0], w[1], w[2]]);
+        let want = contract::brick_hash([w[0], w[1], w[2]]);
         assert_eq!(got[2 * i], want, "brick_hash({w:?})");
-        let want = stage::brick_hash(stage::key_words([k[0], k[1], k[2]]));
+        let want = contract::brick_hash(contract::key_words([k[0], k[1], k[2]]));
         assert_eq!(got[2 * i + 1], want, "brick_hash(key_words({k:?}))");
         distinct.insert(got[2 * i]);
     }
@@ -171,6 +171,6 @@ fn wgsl_brick_hash_equals_the_rust_hash_on_many_keys() {
 /// must change on purpose (and on both sides, as the test above checks).
 #[test]
 fn brick_hash_value_is_pinned() {
-    let h = stage::brick_hash(stage::key_words([1, 0, 0]));
+    let h = contract::brick_hash(contract::key_words([1, 0, 0]));
     assert_eq!(h, 0x64db_96ca, "CPU hash changed: {h:#x}");
 }

@@ -5,10 +5,10 @@
 
 mod common;
 
-use occmap::engine::cpu::CpuEngine;
+use occmap::engine::direct::CpuEngine;
+use occmap::engine::gpu::GpuEngine;
 use occmap::engine::twin::TwinEngine;
 use occmap::engine::Engine;
-use occmap::gpu::GpuEngine;
 use occmap::io::occ::{decode_occ, encode_occ};
 use occmap::{Dims, Map, MapConfig, Mapper, Policy, Scan};
 use std::path::Path;

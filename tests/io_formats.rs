@@ -686,7 +686,7 @@ fn pgm_yaml_export_reads_back_like_map_server() {
         for col in 0..w {
             let x = origin[0] + (col as f64 + 0.5) * res;
             let y = origin[1] + ((h - 1 - row) as f64 + 0.5) * res;
-            let c = occmap::key::cell_of([x, y, 0.0], res);
+            let c = occmap::engine::key::cell_of([x, y, 0.0], res);
             let want = match run.map.state(c) {
                 CellState::Occupied => Some(true),
                 CellState::Free => Some(false),

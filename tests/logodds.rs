@@ -4,7 +4,7 @@
 mod common;
 
 use glam::DVec3;
-use occmap::fixed::{logit, probability, sigmoid};
+use occmap::engine::fixed::{logit, probability, sigmoid};
 use occmap::{Backend, Map, MapConfig, Mapper, Policy, Ray, Scan};
 
 const RES: f64 = 0.1;

@@ -7,9 +7,9 @@
 mod common;
 
 use glam::DVec3;
-use occmap::engine::cpu::CpuEngine;
+use occmap::engine::direct::CpuEngine;
+use occmap::engine::gpu::GpuEngine;
 use occmap::engine::twin::TwinEngine;
-use occmap::gpu::GpuEngine;
 use occmap::{Dims, Map, MapConfig, Mapper, Policy, Ray, Scan};
 
 fn run(config: &MapConfig, scans: &[Scan], engine: Box<dyn occmap::engine::Engine>) -> Map {

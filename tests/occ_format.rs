@@ -1,7 +1,7 @@
 //! The `.occ` file: exact round trips, deterministic bytes, and an Input error
 //! (never a panic) for every kind of damaged file.
 
-use occmap::fixed::UNKNOWN;
+use occmap::engine::fixed::UNKNOWN;
 use occmap::io::occ::{decode_occ, encode_occ, read_occ, write_occ};
 use occmap::io::read_map;
 use occmap::{compare, Error, Map, MapConfig, Policy};

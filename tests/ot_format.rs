@@ -5,7 +5,7 @@
 mod common;
 
 use common::octomap::{self, tmp};
-use occmap::fixed;
+use occmap::engine::fixed;
 use occmap::io::{bt, ot};
 use occmap::Error;
 use std::path::Path;

@@ -6,14 +6,14 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use occmap::cpu::rays::{generate, rays};
-use occmap::gpu::GpuEngine;
+use occmap::engine::contract::{stages, RawScan, RayParams};
+use occmap::engine::gpu::GpuEngine;
+use occmap::engine::raw::{camera_rays, lidar_rays};
+use occmap::engine::ray::{prepare, FixedRay, Prepared};
+use occmap::engine::stages::rays::{generate, rays};
 use occmap::io::pose::Pose3;
 use occmap::measurement::Measurement;
-use occmap::ray::{prepare, FixedRay, Prepared};
-use occmap::sensor::raw::{camera_rays, lidar_rays};
 use occmap::sensor::{DepthImage, Intrinsics, LidarScan, PinholeCamera, SpinningLidar};
-use occmap::stage::{stages, RawScan, RayParams};
 use occmap::{compare, compare_classes, Backend, Dims, MapConfig, Mapper, Policy, SensorModel};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -610,7 +610,7 @@ fn large_per_ray_scans_go_in_parts() {
             pose: pose(&mut rng, k + 3),
         })
         .collect();
-    assert!(l.rays_per_scan() > occmap::fixed::MAX_RAYS_PER_RAY_BATCH);
+    assert!(l.rays_per_scan() > occmap::engine::fixed::MAX_RAYS_PER_RAY_BATCH);
     let (cpu, a) = map_raw(&config, &Input::Lidar(&scans), false);
     let (gpu, b) = map_raw(&config, &Input::Lidar(&scans), true);
     let d = compare(&cpu, &gpu);

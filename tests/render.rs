@@ -100,7 +100,7 @@ fn probability_style_colours() {
     let (px, py) = pixel_of(3, 5);
     assert_eq!(
         *img.get_pixel(px, py),
-        colormap::viridis(occmap::fixed::probability(f.l_max))
+        colormap::viridis(occmap::engine::fixed::probability(f.l_max))
     );
     let (px, py) = pixel_of(0, 0);
     assert_eq!(*img.get_pixel(px, py), colormap::viridis(0.5));
@@ -203,7 +203,7 @@ fn empty_map_errors() {
         );
         assert!(reason.contains("empty"), "{reason}");
         // Allocated but unknown cells are still nothing to draw.
-        map.set([1, 1, 0], occmap::fixed::UNKNOWN);
+        map.set([1, 1, 0], occmap::engine::fixed::UNKNOWN);
         let reason = invalid_reason(render(&map, &opts(Style::Probability)));
         assert!(reason.contains("map has no known cells"), "{reason}");
     }
@@ -385,7 +385,7 @@ fn projection_keeps_the_most_occupied_cell_of_each_column() {
         ..o
     };
     let img = render(&map, &o).unwrap();
-    let p = |v: i32| colormap::viridis(occmap::fixed::probability(v)).0;
+    let p = |v: i32| colormap::viridis(occmap::engine::fixed::probability(v)).0;
     let cells = [
         (at(0, 0), p(f.l_max)),
         (at(2, 0), p(-100)),

@@ -1,8 +1,8 @@
 //! Every shader parses and validates with naga, and every WGSL struct has the
 //! layout of the #[repr(C)] Rust struct it mirrors.
 
-use occmap::ray::FixedRay;
-use occmap::stage::{stages, Params};
+use occmap::engine::contract::{stages, Params};
+use occmap::engine::ray::FixedRay;
 use std::mem::{offset_of, size_of};
 
 fn module(src: &str) -> naga::Module {
@@ -130,64 +130,100 @@ fn shared_constants_match() {
     };
     assert_eq!(
         value("POLICY_PER_SCAN"),
-        occmap::stage::POLICY_PER_SCAN as i64
+        occmap::engine::contract::POLICY_PER_SCAN as i64
     );
     assert_eq!(
         value("POLICY_PER_RAY"),
-        occmap::stage::POLICY_PER_RAY as i64
+        occmap::engine::contract::POLICY_PER_RAY as i64
     );
-    assert_eq!(value("EMPTY"), occmap::stage::EMPTY as i64);
-    assert_eq!(value("UNKNOWN"), occmap::fixed::UNKNOWN as i64);
-    assert_eq!(value("WORKGROUP"), occmap::stage::WORKGROUP as i64);
-    assert_eq!(value("FLAG_HIT"), occmap::ray::FLAG_HIT as i64);
+    assert_eq!(value("EMPTY"), occmap::engine::contract::EMPTY as i64);
+    assert_eq!(value("UNKNOWN"), occmap::engine::fixed::UNKNOWN as i64);
+    assert_eq!(
+        value("WORKGROUP"),
+        occmap::engine::contract::WORKGROUP as i64
+    );
+    assert_eq!(value("FLAG_HIT"), occmap::engine::ray::FLAG_HIT as i64);
     assert_eq!(
         value("MODEL_CONSTANT"),
-        occmap::stage::MODEL_CONSTANT as i64
+        occmap::engine::contract::MODEL_CONSTANT as i64
     );
     assert_eq!(
         value("MODEL_GAUSSIAN"),
-        occmap::stage::MODEL_GAUSSIAN as i64
+        occmap::engine::contract::MODEL_GAUSSIAN as i64
     );
-    assert_eq!(value("WEIGHT_ONE"), occmap::stage::WEIGHT_ONE as i64);
-    assert_eq!(value("TABLE_SHIFT"), occmap::stage::TABLE_SHIFT as i64);
-    assert_eq!(value("WEIGHT_SHIFT"), occmap::stage::WEIGHT_SHIFT as i64);
-    assert_eq!(value("FAN_SHIFT"), occmap::stage::FAN_SHIFT as i64);
-    assert_eq!(value("FRAC_BITS"), occmap::fixed::FRAC_BITS as i64);
-    assert_eq!(value("ENTRY_WORDS"), occmap::stage::ENTRY_WORDS as i64);
-    assert_eq!(value("KEY_BIAS"), occmap::stage::KEY_BIAS as i64);
-    assert_eq!(value("COUNTER_SLOTS"), occmap::stage::COUNTER_SLOTS as i64);
+    assert_eq!(
+        value("WEIGHT_ONE"),
+        occmap::engine::contract::WEIGHT_ONE as i64
+    );
+    assert_eq!(
+        value("TABLE_SHIFT"),
+        occmap::engine::contract::TABLE_SHIFT as i64
+    );
+    assert_eq!(
+        value("WEIGHT_SHIFT"),
+        occmap::engine::contract::WEIGHT_SHIFT as i64
+    );
+    assert_eq!(
+        value("FAN_SHIFT"),
+        occmap::engine::contract::FAN_SHIFT as i64
+    );
+    assert_eq!(value("FRAC_BITS"), occmap::engine::fixed::FRAC_BITS as i64);
+    assert_eq!(
+        value("ENTRY_WORDS"),
+        occmap::engine::contract::ENTRY_WORDS as i64
+    );
+    assert_eq!(value("KEY_BIAS"), occmap::engine::contract::KEY_BIAS as i64);
+    assert_eq!(
+        value("COUNTER_SLOTS"),
+        occmap::engine::contract::COUNTER_SLOTS as i64
+    );
     assert_eq!(
         value("COUNTER_BATCH_BRICKS"),
-        occmap::stage::COUNTER_BATCH_BRICKS as i64
+        occmap::engine::contract::COUNTER_BATCH_BRICKS as i64
     );
     assert_eq!(
         value("COUNTER_OVERFLOW"),
-        occmap::stage::COUNTER_OVERFLOW as i64
+        occmap::engine::contract::COUNTER_OVERFLOW as i64
     );
     assert_eq!(
         value("COUNTER_MISSING"),
-        occmap::stage::COUNTER_MISSING as i64
+        occmap::engine::contract::COUNTER_MISSING as i64
     );
-    assert_eq!(value("RAYS_RANGE"), occmap::stage::RAYS_RANGE as i64);
-    assert_eq!(value("RAYS_DEPTH"), occmap::stage::RAYS_DEPTH as i64);
+    assert_eq!(
+        value("RAYS_RANGE"),
+        occmap::engine::contract::RAYS_RANGE as i64
+    );
+    assert_eq!(
+        value("RAYS_DEPTH"),
+        occmap::engine::contract::RAYS_DEPTH as i64
+    );
     assert_eq!(
         value("RAYS_IGNORE_NO_RETURN"),
-        occmap::stage::RAYS_IGNORE_NO_RETURN as i64
+        occmap::engine::contract::RAYS_IGNORE_NO_RETURN as i64
     );
-    assert_eq!(value("RANGE_SHIFT"), occmap::stage::RANGE_SHIFT as i64);
-    assert_eq!(value("DIR_SHIFT"), occmap::stage::DIR_SHIFT as i64);
-    assert_eq!(value("NORM_SHIFT"), occmap::stage::NORM_SHIFT as i64);
+    assert_eq!(
+        value("RANGE_SHIFT"),
+        occmap::engine::contract::RANGE_SHIFT as i64
+    );
+    assert_eq!(
+        value("DIR_SHIFT"),
+        occmap::engine::contract::DIR_SHIFT as i64
+    );
+    assert_eq!(
+        value("NORM_SHIFT"),
+        occmap::engine::contract::NORM_SHIFT as i64
+    );
     assert_eq!(
         value("RAY_COUNTER_RAYS"),
-        occmap::stage::RAY_COUNTER_RAYS as i64
+        occmap::engine::contract::RAY_COUNTER_RAYS as i64
     );
     assert_eq!(
         value("RAY_COUNTER_CELLS_LO"),
-        occmap::stage::RAY_COUNTER_CELLS_LO as i64
+        occmap::engine::contract::RAY_COUNTER_CELLS_LO as i64
     );
     assert_eq!(
         value("RAY_COUNTER_CELLS_HI"),
-        occmap::stage::RAY_COUNTER_CELLS_HI as i64
+        occmap::engine::contract::RAY_COUNTER_CELLS_HI as i64
     );
     // The Rust side derives WEIGHT_ONE from WEIGHT_SHIFT; so must the WGSL.
     assert_eq!(1 << value("WEIGHT_SHIFT"), value("WEIGHT_ONE"));

@@ -6,8 +6,8 @@
 mod common;
 
 use glam::{DQuat, DVec3};
+use occmap::engine::key::{cell_center, cell_of};
 use occmap::input::{self, InputOptions};
-use occmap::key::{cell_center, cell_of};
 use occmap::measurement::Measurement;
 use occmap::sensor::depth_camera::optical_to_body;
 use occmap::sim::solid::{box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane};

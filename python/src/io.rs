@@ -191,7 +191,7 @@ pub fn from_numpy(
         .extract()?;
     let v = a.as_array();
     let shape = v.shape().to_vec();
-    let limit = occmap::fixed::MAX_COORD_CELLS;
+    let limit = occmap::engine::fixed::MAX_COORD_CELLS;
     let (nz, ny, nx) = match dims {
         Dims::Two => (1, shape[0], shape[1]),
         Dims::Three => (shape[0], shape[1], shape[2]),
@@ -223,7 +223,7 @@ pub fn from_numpy(
                             .join(", ")
                     )));
                 }
-                occmap::fixed::logit(p)
+                occmap::engine::fixed::logit(p)
             }
             occmap::io::npy::NpyValues::LogOdds => p,
         };
@@ -242,7 +242,7 @@ pub fn from_numpy(
             (first[1] + y as i64) as i32,
             zc as i32,
         ];
-        map.set(cell, occmap::fixed::to_fixed(l));
+        map.set(cell, occmap::engine::fixed::to_fixed(l));
     }
     Ok(map)
 }

@@ -283,7 +283,7 @@ impl PyMap {
                 .with_min_len(4096)
                 .map(|p| {
                     let v = map.cell_at_point(*p).ok().and_then(|c| map.get(c));
-                    v.map_or(f64::NAN, occmap::fixed::to_nats)
+                    v.map_or(f64::NAN, occmap::engine::fixed::to_nats)
                 })
                 .collect()
         });
@@ -405,10 +405,10 @@ impl PyMap {
         let (centers, probs) = py
             .detach(|| -> occmap::Result<(Vec<f64>, Vec<f64>)> {
                 let (mut centers, mut probs) = (Vec::new(), Vec::new());
-                let mut add = |(c, v): (occmap::key::CellKey, i32)| {
+                let mut add = |(c, v): (occmap::engine::key::CellKey, i32)| {
                     if keep(v, l_occ) {
                         centers.extend(map.center_of(c));
-                        probs.push(occmap::fixed::probability(v));
+                        probs.push(occmap::engine::fixed::probability(v));
                     }
                 };
                 match corners {

@@ -17,9 +17,9 @@ use crate::map::PyMap;
 use crate::pose::PyPose;
 use glam::DVec3;
 use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
+use occmap::engine::mapper::MapperStats;
 use occmap::input::Up;
 use occmap::io::depth::{DepthOptions, Intrinsics};
-use occmap::mapper::MapperStats;
 use occmap::measurement::Measurement;
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
 use occmap::{Backend, Dims, MapConfig};
@@ -31,7 +31,7 @@ use std::time::Duration;
 
 /// Readings from which an insert runs on a worker and can be interrupted
 /// (the per-ray batch size: such a scan starts its own batch anyway).
-const LONG: usize = occmap::fixed::MAX_RAYS_PER_RAY_BATCH;
+const LONG: usize = occmap::engine::fixed::MAX_RAYS_PER_RAY_BATCH;
 
 /// How often a waiting caller looks for signals.
 const POLL: Duration = Duration::from_millis(40);

@@ -162,11 +162,11 @@ pub fn print_summary(s: &MapSummary) {
 }
 
 fn gpu_info(json: bool) -> Result<i32> {
-    let adapters = occmap::gpu::adapters();
+    let adapters = occmap::engine::gpu::adapters();
     if json {
         print_json(&serde_json::json!({ "adapters": adapters }));
     } else if adapters.is_empty() {
-        println!("{}", occmap::gpu::LAVAPIPE_HINT);
+        println!("{}", occmap::engine::gpu::LAVAPIPE_HINT);
     } else {
         for a in &adapters {
             println!("adapter  {}", a.name);

@@ -4,17 +4,17 @@
 //! of a batch are kept under [`MARK_BUDGET_WORDS`] by running groups.
 
 use super::{check_missing, groups, keys_of_slots, rebuild_table, Capacity, Engine};
-use crate::cpu::bricks::{bricks, BrickBuffers};
-use crate::cpu::traverse::{traverse, TraverseBuffers};
-use crate::cpu::update::{update, Layers};
-use crate::error::{Error, Result};
-use crate::fixed::UNKNOWN;
-use crate::key::BrickKey;
-use crate::map::MapLayers;
-use crate::stage::{
+use crate::engine::contract::{
     key_words, BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING,
     COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
 };
+use crate::engine::fixed::UNKNOWN;
+use crate::engine::key::BrickKey;
+use crate::engine::stages::bricks::{bricks, BrickBuffers};
+use crate::engine::stages::traverse::{traverse, TraverseBuffers};
+use crate::engine::stages::update::{update, Layers};
+use crate::error::{Error, Result};
+use crate::map::MapLayers;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 

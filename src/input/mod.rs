@@ -69,7 +69,7 @@ pub fn pose_reach(config: &MapConfig) -> f64 {
     } else {
         0.0
     };
-    let extent = crate::fixed::MAX_COORD_CELLS as f64 * config.resolution;
+    let extent = crate::engine::fixed::MAX_COORD_CELLS as f64 * config.resolution;
     (extent - config.max_range - tail - config.resolution).max(0.0)
 }
 

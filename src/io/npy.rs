@@ -8,8 +8,8 @@
 //! of the min corner of cell `[0][0][0]`), resolution and axes.
 
 use crate::config::Dims;
+use crate::engine::fixed;
 use crate::error::{Error, Result};
-use crate::fixed;
 use crate::map::Map;
 use std::path::{Path, PathBuf};
 

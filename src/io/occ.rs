@@ -34,9 +34,9 @@
 //! the file size before anything is allocated.
 
 use crate::config::MapConfig;
+use crate::engine::fixed::UNKNOWN;
+use crate::engine::key::BrickKey;
 use crate::error::{Error, Result};
-use crate::fixed::UNKNOWN;
-use crate::key::BrickKey;
 use crate::map::Map;
 use serde_json::Value;
 use std::io::Write;

@@ -15,9 +15,9 @@
 //! written, since its record names them.
 
 use super::bt::{KEY_OFFSET, TREE_DEPTH};
+use crate::engine::fixed::UNKNOWN;
+use crate::engine::key::CellKey;
 use crate::error::{Error, Result};
-use crate::fixed::UNKNOWN;
-use crate::key::CellKey;
 use crate::map::Map;
 use crate::progress::Delayed;
 use rayon::prelude::*;

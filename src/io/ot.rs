@@ -22,8 +22,8 @@
 
 use super::bt::{bricks_of, decode_header, fill_leaf, Leaf, TREE_DEPTH};
 use super::octree::{Children, Node, Tree, TreeFormat};
+use crate::engine::fixed;
 use crate::error::{Error, Result};
-use crate::fixed;
 use crate::limits::Limit;
 use crate::map::Map;
 use std::io::Write;

@@ -3,8 +3,8 @@
 //! occupancy probability, as a binary little-endian PLY (`x y z
 //! probability`, floats) or a binary PCD v0.7 (the same fields).
 
+use crate::engine::key::cell_center;
 use crate::error::{Error, Result};
-use crate::key::cell_center;
 use crate::map::{CellState, Map};
 use std::path::Path;
 
@@ -44,7 +44,7 @@ pub fn voxels(map: &Map, free: bool) -> Result<Vec<Voxel>> {
             }
             out.push(Voxel {
                 centre: cell_center(c, r).map(|x| x as f32),
-                probability: crate::fixed::probability(v) as f32,
+                probability: crate::engine::fixed::probability(v) as f32,
             });
         }
     }

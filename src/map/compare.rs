@@ -3,7 +3,7 @@
 //! maps from different tools, or bit for bit for maps that must be equal
 //! (CPU vs GPU).
 
-use crate::key::{cell_center, CellKey};
+use crate::engine::key::{cell_center, CellKey};
 use crate::map::{CellState, Map};
 use crate::{Error, Result};
 

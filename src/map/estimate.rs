@@ -10,9 +10,9 @@
 //! The counting estimators need the map's hit/miss count layers
 //! (`MapConfig::counts`, `occmap map --counts`).
 
+use crate::engine::fixed::{self, UNKNOWN};
+use crate::engine::key::CellKey;
 use crate::error::{Error, Result};
-use crate::fixed::{self, UNKNOWN};
-use crate::key::CellKey;
 use crate::map::Map;
 
 /// What to read out of a cell.

@@ -11,8 +11,8 @@ pub mod estimate;
 pub mod query;
 
 use crate::config::MapConfig;
-use crate::fixed::{self, UNKNOWN};
-use crate::key::{BrickKey, BrickShape, CellKey};
+use crate::engine::fixed::{self, UNKNOWN};
+use crate::engine::key::{BrickKey, BrickShape, CellKey};
 use rustc_hash::FxHashMap as HashMap;
 
 /// Brick key -> slot, and the key of each slot.
@@ -89,7 +89,7 @@ pub enum CellState {
 }
 
 /// An occupancy map: bricks of cells, each cell a log-odds value (fixed point,
-/// [`crate::fixed`]) or unknown, with optional hit/miss counts. Read it in world coordinates
+/// [`crate::engine::fixed`]) or unknown, with optional hit/miss counts. Read it in world coordinates
 /// with [`Map::query_point`], [`Map::cast_ray`], [`Map::occupied_cells`], [`Map::cells_in_box`]
 /// and [`Map::bounds`].
 #[derive(Clone, Debug)]

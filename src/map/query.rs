@@ -6,17 +6,17 @@
 //! `MAX_COORD_CELLS` cells of the map origin, as every ray endpoint does.
 //!
 //! [`Map::cast_ray`] walks cells with the mapper's own traversal (the
-//! fixed-point endpoints of [`crate::ray::prepare`] and the integer DDA of
-//! [`crate::cpu::common::Walk`]), so "the cells a ray crosses" means the
+//! fixed-point endpoints of [`crate::engine::ray::prepare`] and the integer DDA of
+//! [`crate::engine::stages::common::Walk`]), so "the cells a ray crosses" means the
 //! same thing when mapping and when querying.
 
 use crate::config::{Dims, SensorModel};
-use crate::cpu::common::Walk;
+use crate::engine::fixed::{self, FRAC_BITS, MAX_COORD_CELLS};
+use crate::engine::key::{cell_center, CellKey};
+use crate::engine::ray::{prepare, Prepared, Ray};
+use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
-use crate::fixed::{self, FRAC_BITS, MAX_COORD_CELLS};
-use crate::key::{cell_center, CellKey};
 use crate::map::{CellState, Map};
-use crate::ray::{prepare, Prepared, Ray};
 use glam::DVec3;
 
 impl CellState {

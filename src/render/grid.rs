@@ -3,8 +3,8 @@
 
 use super::view::{self, Axis, CellRef};
 use super::{annotate, colormap, RenderOptions, Style, ABSOLUTE_MAX_PIXELS, MARGIN};
+use crate::engine::fixed;
 use crate::error::{Error, Result};
-use crate::fixed;
 use crate::map::estimate::{self, Estimate};
 use crate::map::{CellState, Map};
 use image::{Rgb, RgbImage};

@@ -236,7 +236,7 @@ pub fn cells(map: &Map, axis: Axis, layer: Option<i32>) -> impl Iterator<Item = 
             cells
                 .iter()
                 .enumerate()
-                .filter(|(_, v)| **v != crate::fixed::UNKNOWN)
+                .filter(|(_, v)| **v != crate::engine::fixed::UNKNOWN)
                 .map(move |(i, v)| CellRef {
                     c: shape.cell_at(key, i),
                     v: *v,

@@ -1,7 +1,7 @@
 //! A 3D point cloud measured from a sensor origin at a 6-DoF pose.
 
+use crate::engine::ray::{Ray, Scan};
 use crate::error::{Error, Result};
-use crate::ray::{Ray, Scan};
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 

@@ -6,9 +6,9 @@
 //! (u, v) at depth z is the point [`Intrinsics::backproject`]: `x = (u - cx)
 //! z / fx, y = (v - cy) z / fy`, the formula of 3DMatch's own TSDF fusion.
 
+use crate::engine::ray::{Ray, Scan};
 use crate::error::{Error, Result};
 use crate::io::pose::Pose3;
-use crate::ray::{Ray, Scan};
 use crate::sensor::PointCloud;
 use glam::{DMat3, DQuat, DVec3};
 

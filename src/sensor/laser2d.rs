@@ -1,7 +1,7 @@
 //! A planar laser scanner: ranges at evenly spaced angles from a 2D pose.
 
+use crate::engine::ray::{Ray, Scan};
 use crate::error::{Error, Result};
-use crate::ray::{Ray, Scan};
 use glam::DVec3;
 
 /// A planar pose: position in metres, heading in radians.

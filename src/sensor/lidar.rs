@@ -6,9 +6,9 @@
 //! azimuth counter-clockwise from +x seen from above). Ranges are stored
 //! row-major: `ranges[b * azimuth_steps + a]`.
 
+use crate::engine::ray::{Ray, Scan};
 use crate::error::{Error, Result};
 use crate::io::pose::Pose3;
-use crate::ray::{Ray, Scan};
 use crate::sensor::PointCloud;
 use glam::DVec3;
 

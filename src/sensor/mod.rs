@@ -4,7 +4,6 @@ pub mod cloud;
 pub mod depth_camera;
 pub mod laser2d;
 pub mod lidar;
-pub mod raw;
 pub mod sonar;
 
 pub use crate::io::pose::Pose3;

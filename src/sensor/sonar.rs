@@ -8,8 +8,8 @@
 //! Under any other model the reading is the single ray along the axis.
 
 use crate::config::SensorModel;
+use crate::engine::ray::{Ray, Scan};
 use crate::error::{Error, Result};
-use crate::ray::{Ray, Scan};
 use crate::sensor::Pose2;
 use glam::DVec3;
 

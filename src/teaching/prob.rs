@@ -182,12 +182,12 @@ pub fn posterior(prior: f64, p_e_given_h: f64, p_e_given_not_h: f64) -> f64 {
 
 /// Log-odds l = ln(p / (1 - p)) of a probability.
 pub fn log_odds(p: f64) -> f64 {
-    crate::fixed::logit(p)
+    crate::engine::fixed::logit(p)
 }
 
 /// Probability p = 1 - 1 / (1 + exp(l)) of a log-odds value.
 pub fn from_log_odds(l: f64) -> f64 {
-    crate::fixed::sigmoid(l)
+    crate::engine::fixed::sigmoid(l)
 }
 
 /// One Bayes update of a cell's occupancy from the forward model of a

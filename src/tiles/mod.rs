@@ -18,8 +18,8 @@ pub use run::{map_to_store, StoreRun, TileRunOptions};
 pub use store::{is_store, load_store, merge_store, Manifest, TileEntry};
 
 use crate::config::{Dims, MapConfig};
+use crate::engine::key::{BrickKey, BrickShape, CellKey};
 use crate::error::Error;
-use crate::key::{BrickKey, BrickShape, CellKey};
 use crate::map::Map;
 
 /// A tile's key: its brick keys divided by the tile's edge in bricks.
@@ -172,7 +172,7 @@ pub fn split_map(map: &Map, grid: &TileGrid) -> std::collections::BTreeMap<TileK
     let mut out = std::collections::BTreeMap::new();
     let cpb = map.shape.cells_per_brick();
     for (slot, (key, cells)) in map.bricks().enumerate() {
-        if cells.iter().all(|&v| v == crate::fixed::UNKNOWN) {
+        if cells.iter().all(|&v| v == crate::engine::fixed::UNKNOWN) {
             continue;
         }
         let t = grid.tile_of_brick(key);
@@ -209,7 +209,7 @@ pub fn crop(map: &Map, lo: [f64; 2], hi: [f64; 2]) -> Map {
         }
         for (i, &v) in cells.iter().enumerate() {
             let c = shape.cell_at(key, i);
-            if v != crate::fixed::UNKNOWN && inside(c) {
+            if v != crate::engine::fixed::UNKNOWN && inside(c) {
                 out.set(c, v);
                 if let Some((h, m)) = map.counts(c) {
                     out.set_counts(c, h, m);

@@ -5,11 +5,11 @@ use super::plan::{self, group_box};
 use super::store::{self, Manifest, Plan, StoreLock, TileEntry};
 use super::{size_text, split_map, TileGrid, TileKey};
 use crate::config::{MapConfig, Policy};
+use crate::engine::mapper::{Backend, Mapper};
 use crate::error::{Error, Result};
 use crate::input::{stream_input, InputOptions};
 use crate::job::Runner;
 use crate::map::Map;
-use crate::mapper::{Backend, Mapper};
 use std::path::{Path, PathBuf};
 
 /// How a tiled run goes.

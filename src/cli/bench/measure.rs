@@ -2,7 +2,7 @@
 //! the same scans on each backend (and OctoMap, when it is installed), best
 //! of N runs, with rays/s, cell updates/s, memory per cell and ratios.
 
-use occmap::gpu::GpuContext;
+use occmap::engine::gpu::GpuContext;
 use occmap::job::{self, MapRun};
 use occmap::measurement::Measurement;
 use occmap::{Backend, Error, MapConfig, Mapper, Result};
@@ -19,7 +19,7 @@ pub struct BenchRow {
     pub prepare_seconds: f64,
     pub engine_seconds: f64,
     /// Of `engine_seconds`, by stage (the CPU engine's steps).
-    pub stage_seconds: Vec<occmap::mapper::StageTime>,
+    pub stage_seconds: Vec<occmap::engine::mapper::StageTime>,
     pub rays_per_second: f64,
     pub cell_updates_per_second: f64,
     pub known_cells: u64,

@@ -4,8 +4,8 @@
 //! a note in the report, not an error.
 
 use super::measure::BenchRow;
+use occmap::engine::ray::RayKind;
 use occmap::measurement::Measurement;
-use occmap::ray::RayKind;
 use occmap::MapConfig;
 use std::path::Path;
 use std::process::Command;

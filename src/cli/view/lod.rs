@@ -7,7 +7,8 @@
 //! the cells of a box are found by a binary search on x and a scan of that
 //! range, without reading the whole level.
 
-use occmap::{fixed, Map};
+use occmap::engine::fixed;
+use occmap::Map;
 use rustc_hash::FxHashMap as HashMap;
 
 /// Levels are added until one has at most this many cells.

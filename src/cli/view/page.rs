@@ -3,8 +3,9 @@
 
 use super::served::Snapshot;
 use super::server::info_of;
+use occmap::engine::fixed;
 use occmap::numbers::s_int;
-use occmap::{fixed, CellState, Error, Result};
+use occmap::{CellState, Error, Result};
 use std::path::Path;
 
 pub const INDEX_HTML: &str = include_str!("page/index.html");

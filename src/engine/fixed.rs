@@ -8,7 +8,7 @@
 //!   multiply-adds still walks the same cells as the CPU.
 //!
 //! The bounds below are what keeps the GPU's `i32` arithmetic from overflowing;
-//! `cpu::common` documents the proof.
+//! `stages::common` documents the proof.
 
 /// Log-odds fixed-point scale: 1 nat = 1024 units.
 pub const LOGODDS_SCALE: f64 = 1024.0;

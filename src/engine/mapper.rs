@@ -5,16 +5,16 @@
 //! builds the same map.
 
 use crate::config::{MapConfig, Policy, SensorModel};
-use crate::engine::cpu::CpuEngine;
+use crate::engine::contract::{gauss_table, BatchInput, Params, RawScan, SensorRays};
+use crate::engine::direct::CpuEngine;
+use crate::engine::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
+use crate::engine::gpu::{GpuContext, GpuEngine};
+use crate::engine::raw::{sensor_rays, SensorKey};
+use crate::engine::ray::{prepare_run, FixedRay, Ray, RayKind, Scan, PREPARE_RUN};
 use crate::engine::Engine;
 use crate::error::Result;
-use crate::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
-use crate::gpu::{GpuContext, GpuEngine};
 use crate::map::{BrickIndex, Map};
-use crate::ray::{prepare_run, FixedRay, Ray, RayKind, Scan, PREPARE_RUN};
-use crate::sensor::raw::{sensor_rays, SensorKey};
 use crate::sensor::{DepthImage, LidarScan, PointCloud};
-use crate::stage::{gauss_table, BatchInput, Params, RawScan, SensorRays};
 use bytemuck::Zeroable;
 use glam::DVec3;
 use rayon::prelude::*;

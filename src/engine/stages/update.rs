@@ -1,8 +1,8 @@
 //! CPU twin of `shaders/update.wgsl`: applies the group's marks to its
 //! bricks' cells. The CPU's pool is one page holding every slot.
 
-use crate::fixed::UNKNOWN;
-use crate::stage::{Params, POLICY_PER_RAY, POLICY_PER_SCAN};
+use crate::engine::contract::{Params, POLICY_PER_RAY, POLICY_PER_SCAN};
+use crate::engine::fixed::UNKNOWN;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 

@@ -7,8 +7,8 @@
 
 use crate::config::SensorModel;
 use crate::config::{MapConfig, Policy};
-use crate::fixed::FRAC_BITS;
-use crate::key::{BrickKey, BrickShape};
+use crate::engine::fixed::FRAC_BITS;
+use crate::engine::key::{BrickKey, BrickShape};
 
 pub const POLICY_PER_SCAN: u32 = 0;
 pub const POLICY_PER_RAY: u32 = 1;
@@ -293,7 +293,7 @@ pub struct RayCounts {
 /// per-scan mark), their rays in fixed point, the Gaussian table.
 pub struct BatchInput<'a> {
     pub params: Params,
-    pub rays: &'a [crate::ray::FixedRay],
+    pub rays: &'a [crate::engine::ray::FixedRay],
     /// The Gaussian model's table (at least one entry, unused otherwise).
     pub gauss: &'a [i32],
 }
@@ -316,11 +316,11 @@ pub fn gauss_table(config: &MapConfig) -> Vec<i32> {
         .collect()
 }
 
-pub const COMMON_WGSL: &str = include_str!("../shaders/common.wgsl");
-pub const BRICKS_WGSL: &str = include_str!("../shaders/bricks.wgsl");
-pub const TRAVERSE_WGSL: &str = include_str!("../shaders/traverse.wgsl");
-pub const UPDATE_WGSL: &str = include_str!("../shaders/update.wgsl");
-pub const RAYS_WGSL: &str = include_str!("../shaders/rays.wgsl");
+pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
+pub const BRICKS_WGSL: &str = include_str!("../../shaders/bricks.wgsl");
+pub const TRAVERSE_WGSL: &str = include_str!("../../shaders/traverse.wgsl");
+pub const UPDATE_WGSL: &str = include_str!("../../shaders/update.wgsl");
+pub const RAYS_WGSL: &str = include_str!("../../shaders/rays.wgsl");
 
 /// A stage's full source: the shared definitions, then the stage.
 pub fn stage_source(stage: &str) -> String {

@@ -1,9 +1,9 @@
 //! Rays: what every sensor turns its measurements into.
 
 use crate::config::{Dims, MapConfig, SensorModel};
+use crate::engine::contract::WEIGHT_ONE;
+use crate::engine::fixed::{FRAC_BITS, MAX_COORD_CELLS};
 use crate::error::{Error, Result};
-use crate::fixed::{FRAC_BITS, MAX_COORD_CELLS};
-use crate::stage::WEIGHT_ONE;
 use glam::DVec3;
 
 /// What the end of a ray saw.

@@ -4,15 +4,15 @@
 //!
 //! The one difference is the walk: this twin walks at brick resolution (i64
 //! error terms), which visits exactly the bricks the GPU's cell walk changes
-//! into (see `cpu::common`), at an eighth of the steps.
+//! into (see `stages::common`), at an eighth of the steps.
 
 use super::common::Walk;
-use crate::fixed::FRAC_BITS;
-use crate::ray::FixedRay;
-use crate::stage::{
+use crate::engine::contract::{
     brick_hash, key_words, Params, COUNTER_BATCH_BRICKS, COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
     ENTRY_WORDS, MAX_PROBES,
 };
+use crate::engine::fixed::FRAC_BITS;
+use crate::engine::ray::FixedRay;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 

@@ -27,16 +27,16 @@ use super::{
     atomic_i32, atomic_u32, grow, in_scan_order, out_of_memory, same_scan, step_times,
     PARALLEL_RAYS,
 };
-use crate::cpu::common::Walk;
-use crate::cpu::traverse::{increment, kind_at, Kind};
-use crate::cpu::update::apply;
+use crate::engine::contract::{BatchInput, Params, EMPTY};
+use crate::engine::fixed::{FRAC_BITS, UNKNOWN};
+use crate::engine::key::{BrickKey, BrickShape};
+use crate::engine::mapper::StageTime;
+use crate::engine::ray::FixedRay;
+use crate::engine::stages::common::Walk;
+use crate::engine::stages::traverse::{increment, kind_at, Kind};
+use crate::engine::stages::update::apply;
 use crate::error::{Error, Result};
-use crate::fixed::{FRAC_BITS, UNKNOWN};
-use crate::key::{BrickKey, BrickShape};
 use crate::map::MapLayers;
-use crate::mapper::StageTime;
-use crate::ray::FixedRay;
-use crate::stage::{BatchInput, Params, EMPTY};
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 use std::sync::atomic::{AtomicI32, AtomicU32, Ordering::Relaxed};

@@ -27,15 +27,15 @@
 //! crossing taken, and each within its own step of it, or, for an axis
 //! whose crossings are used up, at or past t = 1 and still within its step
 //! of its last crossing, while the other's next is at most t = 1. So
-//! `|e_ab| <= unit * max(ad_a, ad_b) < 2^29` (`cpu::common`), also for the
+//! `|e_ab| <= unit * max(ad_a, ad_b) < 2^29` (`stages::common`), also for the
 //! terms of a used-up axis, which the lanes keep reading. An axis the ray
 //! does not move along has a constant term.
 
 use super::bits::Bits;
-use crate::cpu::common::Walk;
+use crate::engine::fixed::FRAC_BITS;
+use crate::engine::ray::FixedRay;
+use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
-use crate::fixed::FRAC_BITS;
-use crate::ray::FixedRay;
 
 /// Steps the lanes take before their cells are set.
 const CHUNK: usize = 32;
@@ -328,7 +328,7 @@ impl Bits {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::key::BrickShape;
+    use crate::engine::key::BrickShape;
     use bytemuck::Zeroable;
     use rand::{RngExt, SeedableRng};
 
@@ -431,7 +431,7 @@ mod tests {
     fn long_rays(seed: u64, three: bool, sign: i32) -> Vec<FixedRay> {
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let unit = 1 << FRAC_BITS;
-        let cells = crate::fixed::MAX_RAY_CELLS as i32 - 2;
+        let cells = crate::engine::fixed::MAX_RAY_CELLS as i32 - 2;
         (0..200)
             .map(|i| {
                 let o = [0, 1, 2].map(|a| {

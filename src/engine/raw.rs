@@ -11,14 +11,14 @@
 //! out that an end point could leave the map's reach.
 
 use crate::config::{Dims, MapConfig, SensorModel};
-use crate::error::Result;
-use crate::fixed::{FRAC_BITS, MAX_COORD_CELLS};
-use crate::io::pose::Pose3;
-use crate::sensor::{DepthImage, LidarScan, PinholeCamera, SpinningLidar};
-use crate::stage::{
+use crate::engine::contract::{
     RawScan, RayParams, SensorRays, DIR_SHIFT, NORM_SHIFT, RANGE_SHIFT, RAYS_DEPTH,
     RAYS_IGNORE_NO_RETURN, RAYS_RANGE,
 };
+use crate::engine::fixed::{FRAC_BITS, MAX_COORD_CELLS};
+use crate::error::Result;
+use crate::io::pose::Pose3;
+use crate::sensor::{DepthImage, LidarScan, PinholeCamera, SpinningLidar};
 use glam::{DMat3, DVec3};
 use std::sync::Arc;
 

@@ -4,12 +4,12 @@
 
 use super::lanes::{lane_walk_for, LaneWalk};
 use super::window::Window;
-use crate::cpu::common::Walk;
+use crate::engine::contract::EMPTY;
+use crate::engine::fixed::FRAC_BITS;
+use crate::engine::key::{BrickKey, BrickShape};
+use crate::engine::ray::FixedRay;
+use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
-use crate::fixed::FRAC_BITS;
-use crate::key::{BrickKey, BrickShape};
-use crate::ray::FixedRay;
-use crate::stage::EMPTY;
 
 /// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
 /// larger box are found in a hash map.

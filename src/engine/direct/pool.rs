@@ -9,10 +9,10 @@
 //! both whole in memory.
 
 use super::{grow, out_of_memory};
-use crate::cpu::update::apply;
+use crate::engine::contract::Params;
+use crate::engine::fixed::UNKNOWN;
+use crate::engine::stages::update::apply;
 use crate::error::Result;
-use crate::fixed::UNKNOWN;
-use crate::stage::Params;
 use rayon::prelude::*;
 
 /// The stored value of an unknown narrow cell; known values lie within the

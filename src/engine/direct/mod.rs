@@ -23,12 +23,12 @@ mod pool;
 mod window;
 
 use super::Engine;
+use crate::engine::contract::{BatchInput, Params, POLICY_PER_SCAN};
+use crate::engine::key::BrickKey;
+use crate::engine::mapper::StageTime;
+use crate::engine::ray::FixedRay;
 use crate::error::{Error, Result};
-use crate::key::BrickKey;
 use crate::map::MapLayers;
-use crate::mapper::StageTime;
-use crate::ray::FixedRay;
-use crate::stage::{BatchInput, Params, POLICY_PER_SCAN};
 use per_ray::RayEngine;
 use per_scan::ScanEngine;
 use std::borrow::Cow;

@@ -12,20 +12,20 @@
 
 use super::timer::{Stage, Timer};
 use super::GpuContext;
-use crate::engine::{
-    check_missing, groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine,
-};
-use crate::error::{Error, Result};
-use crate::fixed::UNKNOWN;
-use crate::key::BrickKey;
-use crate::map::MapLayers;
-use crate::mapper::StageTime;
-use crate::ray::FixedRay;
-use crate::stage::{
+use crate::engine::contract::{
     key_words, BatchInput, Params, RawScan, RayCounts, RayParams, COUNTERS, COUNTER_BATCH_BRICKS,
     COUNTER_MISSING, COUNTER_OVERFLOW, COUNTER_SLOTS, RAY_COUNTERS, RAY_COUNTER_CELLS_HI,
     RAY_COUNTER_CELLS_LO, RAY_COUNTER_RAYS, WORKGROUP,
 };
+use crate::engine::fixed::UNKNOWN;
+use crate::engine::key::BrickKey;
+use crate::engine::mapper::StageTime;
+use crate::engine::ray::FixedRay;
+use crate::engine::{
+    check_missing, groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine,
+};
+use crate::error::{Error, Result};
+use crate::map::MapLayers;
 use std::sync::Arc;
 
 /// A storage buffer that grows (by doubling) when a batch needs more.
@@ -119,7 +119,11 @@ impl RayGen {
     }
 
     /// The direction table of `sensor`, uploaded the first time it is seen.
-    fn sensor(&mut self, ctx: &GpuContext, sensor: &crate::stage::SensorRays) -> wgpu::Buffer {
+    fn sensor(
+        &mut self,
+        ctx: &GpuContext,
+        sensor: &crate::engine::contract::SensorRays,
+    ) -> wgpu::Buffer {
         if let Some((_, b)) = self.sensors.iter().find(|(id, _)| *id == sensor.id) {
             return b.clone();
         }

@@ -1,7 +1,7 @@
 //! Finding an adapter and opening a device, headless.
 
+use crate::engine::contract;
 use crate::error::{Error, Result};
-use crate::stage;
 use std::sync::{Arc, Mutex};
 
 /// What to tell someone whose machine has no Vulkan driver.
@@ -246,7 +246,7 @@ impl GpuContext {
                 cache: None,
             })
         };
-        let [(rn, rs), (bn, bs), (tn, ts), (un, us)] = stage::stages();
+        let [(rn, rs), (bn, bs), (tn, ts), (un, us)] = contract::stages();
         let rays = RaysPipelines::new(&device, rn, rs);
         let bricks = pipeline(bn, bs);
         let traverse = pipeline(tn, ts);

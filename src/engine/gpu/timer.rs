@@ -3,8 +3,8 @@
 //! its start and end into a query set that fills over many batches; it is
 //! read back (a wait for the device) only when full and when asked.
 
+use crate::engine::mapper::StageTime;
 use crate::error::{Error, Result};
-use crate::mapper::StageTime;
 
 /// The stages timed, in pipeline order.
 pub const STAGES: [&str; 4] = ["rays", "bricks", "traverse", "update"];

@@ -1,0 +1,186 @@
+//! The pipeline, its two executors, and the CPU mapper.
+//!
+//! Every batch (whole scans, their rays in fixed point) runs the same list
+//! of stages, each a WGSL file in `shaders/` with a CPU twin of the same name
+//! in `cpu/`:
+//!
+//! ```text
+//! rays      per reading  (raw lidar ranges / depth images only) the rays of
+//!                        the readings at the scan's fixed-point pose, the
+//!                        dropped ones left out, in reading order
+//! bricks    per ray    insert the ray's bricks in the map's brick table
+//!                      (new ones get a pool slot) and list the batch's bricks
+//!           -- the executor reads the counters: slots in use, batch bricks,
+//!              overflow (grow the table and run `bricks` again) --
+//! for each group of batch bricks whose marks fit one binding:
+//!   clear the marks
+//!   traverse  per ray   mark what the batch saw in the group's cells
+//!   update    per cell  apply the marks to the log-odds (once per pool page)
+//! ```
+//!
+//! [`twin::TwinEngine`] runs the twins, [`crate::engine::gpu::GpuEngine`] the
+//! shaders; both keep the same host-side bookkeeping ([`Capacity`],
+//! [`groups`], [`rebuild_table`]), so they build the same map bit for bit,
+//! whatever the thread count or scheduling. [`direct::CpuEngine`], the CPU
+//! backend, builds that same map without marks (one walk per ray, a stamp
+//! per cell; see its module doc). All three implement [`Engine`].
+
+use crate::engine::contract::{
+    brick_hash, key_of_words, BatchInput, Params, RawScan, RayCounts, EMPTY, ENTRY_WORDS,
+};
+use crate::engine::key::BrickKey;
+use crate::error::{Error, Result};
+use crate::map::MapLayers;
+
+/// What the mapper needs from an executor. `Send`, so a mapper can work on
+/// another thread (the Python bindings map with the GIL released).
+pub trait Engine: Send {
+    /// Runs one batch through every stage.
+    fn run(&mut self, batch: &BatchInput) -> Result<()>;
+    /// Runs one batch whose rays are `batch.rays` followed by the rays the
+    /// `rays` stage makes of `raw` (scan by scan). By default the CPU twin
+    /// makes them on the host ([`run_raw_on_host`]); the GPU executor makes
+    /// them on the device from the uploaded readings.
+    fn run_raw(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
+        run_raw_on_host(self, batch, raw)
+    }
+    /// The map so far: the brick of each slot, and the slot-major layers.
+    fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)>;
+    /// The map at the end of a run: as `snapshot`, but an executor whose map
+    /// lives in host memory hands it over instead of copying it.
+    fn into_layers(mut self: Box<Self>, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
+        self.snapshot(counts)
+    }
+    /// "cpu (2 threads)" or "gpu (adapter, backend, type)".
+    fn describe(&self) -> String;
+    /// Starts a fresh engine from a saved map: the brick of each slot and
+    /// the slot-major layers (as `into_layers` hands them out), for maps of
+    /// `params`' shape, policy and count layers.
+    fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()>;
+    /// Whether several scans per batch run faster than one at a time (a GPU
+    /// fills its lanes; the CPU engine works scan by scan anyway).
+    fn gains_from_batches(&self) -> bool {
+        true
+    }
+    /// Seconds spent so far in each of the engine's stages, in order (empty
+    /// for an engine that does not time them). The GPU engine waits for the
+    /// device here, to read its timestamps.
+    fn stage_seconds(&mut self) -> Result<Vec<crate::engine::mapper::StageTime>> {
+        Ok(Vec::new())
+    }
+}
+
+/// [`Engine::run_raw`] with the rays made by the CPU twin (`stages::rays`).
+pub fn run_raw_on_host<E: Engine + ?Sized>(
+    engine: &mut E,
+    batch: &BatchInput,
+    raw: &[RawScan],
+) -> Result<RayCounts> {
+    let mut rays = batch.rays.to_vec();
+    let counts = crate::engine::stages::rays::generate(raw, &mut rays);
+    engine.run(&BatchInput {
+        params: Params {
+            n_rays: rays.len() as u32,
+            ..batch.params
+        },
+        rays: &rays,
+        gauss: batch.gauss,
+    })?;
+    Ok(counts)
+}
+
+/// Slots the slot arrays hold and the brick table's size. The table has
+/// twice as many entries as slots, so it is at most half full and every
+/// probe sequence ends at an empty entry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Capacity {
+    pub slots: u32,
+}
+
+impl Capacity {
+    pub const INITIAL: Capacity = Capacity { slots: 1 << 10 };
+
+    pub fn table_entries(self) -> usize {
+        2 * self.slots as usize
+    }
+
+    pub fn table_mask(self) -> u32 {
+        (self.table_entries() - 1) as u32
+    }
+
+    /// The capacity to grow to before a batch: at most half the slots in
+    /// use, so a batch has room to add as many bricks as the map holds.
+    pub fn for_slots(self, used: u32) -> Capacity {
+        let mut c = self;
+        while used as u64 * 2 > c.slots as u64 {
+            c.slots *= 2;
+        }
+        c
+    }
+
+    /// The `bricks` params of batch number `batch` on a table of this capacity.
+    pub fn bricks_params(self, batch: u32, base: &Params) -> Params {
+        Params {
+            batch,
+            table_mask: self.table_mask(),
+            max_slots: self.slots,
+            ..*base
+        }
+    }
+
+    /// The capacity after an overflow: eight times as large, so a batch
+    /// that adds many bricks to a small map runs `bricks` again few times.
+    pub fn after_overflow(self) -> Capacity {
+        Capacity {
+            slots: self.slots.saturating_mul(8),
+        }
+    }
+}
+
+/// The groups `(first, bricks)` of a batch's `n` bricks that fit
+/// `max_bricks` each.
+pub fn groups(n: u32, max_bricks: u32) -> impl Iterator<Item = (u32, u32)> {
+    let max = max_bricks.max(1);
+    (0..n.div_ceil(max)).map(move |g| (g * max, max.min(n - g * max)))
+}
+
+/// A brick table of `capacity` holding the bricks of slots `0..n` (key words
+/// from `slot_keys`, four per slot), as `bricks` would have inserted them.
+pub fn rebuild_table(slot_keys: &[u32], n: usize, capacity: Capacity) -> Vec<u32> {
+    let mask = capacity.table_mask();
+    let mut table = vec![EMPTY; capacity.table_entries() * ENTRY_WORDS];
+    for slot in 0..n {
+        let w = [
+            slot_keys[slot * 4],
+            slot_keys[slot * 4 + 1],
+            slot_keys[slot * 4 + 2],
+        ];
+        let mut h = brick_hash(w) & mask;
+        while table[h as usize * ENTRY_WORDS] != EMPTY {
+            h = (h + 1) & mask;
+        }
+        let e = h as usize * ENTRY_WORDS;
+        table[e..e + 3].copy_from_slice(&w);
+        table[e + 3] = slot as u32;
+    }
+    table
+}
+
+/// The bricks of slots `0..n`.
+pub fn keys_of_slots(slot_keys: &[u32], n: usize) -> Vec<BrickKey> {
+    (0..n)
+        .map(|s| key_of_words([slot_keys[s * 4], slot_keys[s * 4 + 1], slot_keys[s * 4 + 2]]))
+        .collect()
+}
+
+/// Every executor fails the same way when `traverse` met a brick `bricks`
+/// had not inserted.
+pub fn check_missing(missing: u32) -> Result<()> {
+    if missing == 0 {
+        Ok(())
+    } else {
+        Err(Error::Internal(format!(
+            "{missing} brick lookups found no brick in the table"
+        )))
+    }
+}
