@@ -23,8 +23,8 @@
 use super::octree::read::{self, Walk};
 use super::octree::write::{Children, Node, Tree, TreeFormat};
 use super::octree::{bricks_of, fill_leaf, Leaf, TREE_DEPTH};
+use crate::engine::fixed;
 use crate::error::{Error, Result};
-use crate::fixed;
 use crate::limits::Limit;
 use crate::map::Map;
 use std::io::Write;
