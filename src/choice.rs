@@ -1,69 +1,309 @@
 //! The library's named choices (backend, policy, sensor model, estimate,
-//! input format, ...) read from text: clap's `ValueEnum` gives each value
-//! its one name, so the command line (`--help` lists them), the Python
-//! bindings and error messages all use the same names and one parser.
+//! input format, ...) read from text. Each value has one name, perhaps
+//! other spellings, and a line saying what it means, all in the tables
+//! below; the command line (`--help` lists them), the Python bindings and
+//! error messages use these names and this one parser.
 
+use crate::config::{Policy, SensorModel};
+use crate::input::{CloudFrame, InputFormat, Up};
+use crate::io::carmen::PoseSource;
+use crate::map::estimate::Estimate;
 use crate::mapper::Backend;
-use clap::builder::PossibleValue;
-use clap::ValueEnum;
+use crate::render::view::Axis;
+use crate::render::world_file::WorldFile;
+use crate::render::Style;
 
-/// A named choice: any `clap::ValueEnum` (so users of the library need not
-/// depend on clap to name the bound).
-pub trait Choice: ValueEnum {}
+/// One value of a choice, as it is read and written.
+#[derive(Clone, Copy, Debug)]
+pub struct Named<T: 'static> {
+    /// The value.
+    pub value: T,
+    /// Its name: what is printed, and what is read.
+    pub name: &'static str,
+    /// Other spellings that are read too.
+    pub aliases: &'static [&'static str],
+    /// What it means, in one line (`--help`).
+    pub help: &'static str,
+}
 
-impl<T: ValueEnum> Choice for T {}
+/// A type whose values are chosen by name.
+pub trait Choice: Copy + PartialEq + 'static {
+    /// Every value, in the order `--help` and error messages list them.
+    const VALUES: &'static [Named<Self>];
+}
+
+/// The value named `s` (its name or an alias, case sensitive, as on the
+/// command line).
+pub fn find<T: Choice>(s: &str) -> Option<T> {
+    T::VALUES
+        .iter()
+        .find(|v| v.name == s || v.aliases.contains(&s))
+        .map(|v| v.value)
+}
 
 /// `s` as a value of `T`, by its name or an alias (case sensitive, as on
 /// the command line). The error names `field` and every accepted value:
 /// "invalid policy: `sometimes` (expected per-scan or per-ray)".
 pub fn parse_choice<T: Choice>(field: &str, s: &str) -> Result<T, String> {
-    T::from_str(s, false).map_err(|_| format!("invalid {field}: `{s}` (expected {})", names::<T>()))
+    find(s).ok_or_else(|| format!("invalid {field}: `{s}` (expected {})", names::<T>()))
 }
 
 /// The name of a value, as `parse_choice` reads it.
-pub fn name_of<T: ValueEnum>(v: &T) -> String {
-    v.to_possible_value()
-        .map(|p| p.get_name().to_string())
+pub fn name_of<T: Choice>(v: &T) -> String {
+    T::VALUES
+        .iter()
+        .find(|n| n.value == *v)
+        .map(|n| n.name.to_string())
         .unwrap_or_default()
 }
 
 /// "a, b or c": every value of `T` by name.
 pub fn names<T: Choice>() -> String {
-    let all: Vec<String> = T::value_variants().iter().map(name_of).collect();
+    let all: Vec<&str> = T::VALUES.iter().map(|v| v.name).collect();
     match all.split_last() {
         Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
-        Some((last, _)) => last.clone(),
+        Some((last, _)) => (*last).to_string(),
         None => String::new(),
     }
 }
 
-// `Backend` lives with the mapper; its names are given here.
-impl ValueEnum for Backend {
-    fn value_variants<'a>() -> &'a [Self] {
-        &[Backend::Cpu, Backend::Gpu, Backend::Auto]
+const fn named<T>(value: T, name: &'static str, help: &'static str) -> Named<T> {
+    Named {
+        value,
+        name,
+        aliases: &[],
+        help,
     }
+}
 
-    fn to_possible_value(&self) -> Option<PossibleValue> {
-        Some(match self {
-            Backend::Cpu => {
-                PossibleValue::new("cpu").help("The CPU twins of the shaders, on every core")
-            }
-            Backend::Gpu => PossibleValue::new("gpu")
-                .help("The WGSL stages on any adapter, software (lavapipe) included"),
-            Backend::Auto => {
-                PossibleValue::new("auto").help("A hardware GPU if there is one, otherwise the CPU")
-            }
-        })
+const fn aka<T>(
+    value: T,
+    name: &'static str,
+    aliases: &'static [&'static str],
+    help: &'static str,
+) -> Named<T> {
+    Named {
+        value,
+        name,
+        aliases,
+        help,
     }
+}
+
+impl Choice for Backend {
+    const VALUES: &'static [Named<Self>] = &[
+        named(
+            Backend::Cpu,
+            "cpu",
+            "The CPU twins of the shaders, on every core",
+        ),
+        named(
+            Backend::Gpu,
+            "gpu",
+            "The WGSL stages on any adapter, software (lavapipe) included",
+        ),
+        named(
+            Backend::Auto,
+            "auto",
+            "A hardware GPU if there is one, otherwise the CPU",
+        ),
+    ];
+}
+
+impl Choice for Policy {
+    const VALUES: &'static [Named<Self>] = &[
+        aka(
+            Policy::PerScan,
+            "per-scan",
+            &["per_scan"],
+            "OctoMap's semantics: a cell is updated at most once per scan; a hit in the scan \
+             wins over a free pass. Scans are applied in order, each clamped",
+        ),
+        aka(
+            Policy::PerRay,
+            "per-ray",
+            &["per_ray"],
+            "Every ray adds its increment; the sum over a batch of scans is clamped once per \
+             batch (`batch_scans` scans per batch)",
+        ),
+    ];
+}
+
+impl Choice for SensorModel {
+    const VALUES: &'static [Named<Self>] = &[
+        named(
+            SensorModel::Constant,
+            "constant",
+            "OctoMap's: `logit(p_hit)` at the measured cell, `logit(p_miss)` on the way",
+        ),
+        named(
+            SensorModel::Gaussian,
+            "gaussian",
+            "For a sensor with range noise `sigma`: the occupied increment spread around the \
+             measured range by a Gaussian, free before it, unknown beyond (3 sigma past the \
+             measurement). Needs the per-ray policy",
+        ),
+        named(
+            SensorModel::Sonar,
+            "sonar",
+            "Sonar cones: each reading is a fan of rays over the opening angle, free inside the \
+             cone, occupied on the arc, weighted by the angle off the axis and by how densely \
+             the fan covers each cell (per-ray policy for the weights; per-scan maps the cone \
+             unweighted)",
+        ),
+    ];
+}
+
+impl Choice for InputFormat {
+    const VALUES: &'static [Named<Self>] = &[
+        named(
+            InputFormat::Scene,
+            "scene",
+            "A scene file, simulated on the fly",
+        ),
+        named(
+            InputFormat::Carmen,
+            "carmen",
+            "A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2",
+        ),
+        named(
+            InputFormat::Graph,
+            "graph",
+            "An OctoMap binary scan graph (`.graph`)",
+        ),
+        named(
+            InputFormat::GraphLog,
+            "graph-log",
+            "OctoMap's plain-text scan log (`NODE x y z roll pitch yaw`, then points)",
+        ),
+        named(
+            InputFormat::Pcd,
+            "pcd",
+            "A PCD point cloud (ascii or binary)",
+        ),
+        named(
+            InputFormat::Ply,
+            "ply",
+            "A PLY point cloud (ascii or binary little/big endian)",
+        ),
+        named(
+            InputFormat::Depth,
+            "depth",
+            "16-bit depth PNGs with 4x4 pose files and camera intrinsics (a directory, or one \
+             frame's PNG)",
+        ),
+        named(
+            InputFormat::Bag,
+            "bag",
+            "A ROS 2 bag: MCAP, SQLite3 (`.db3`), or a rosbag2 directory",
+        ),
+    ];
+}
+
+impl Choice for CloudFrame {
+    const VALUES: &'static [Named<Self>] = &[
+        named(
+            CloudFrame::Sensor,
+            "sensor",
+            "PCL's meaning: the points are in the sensor frame, and the pose (`VIEWPOINT`, or a \
+             pose file) takes them to the world",
+        ),
+        named(
+            CloudFrame::World,
+            "world",
+            "The points are already in the world frame; the pose gives only the sensor's \
+             origin, where every ray starts",
+        ),
+    ];
+}
+
+impl Choice for Up {
+    const VALUES: &'static [Named<Self>] = &[
+        named(Up::X, "x", "+x is up"),
+        named(Up::Y, "y", "+y is up (SUN3D, 3DMatch)"),
+        named(Up::Z, "z", "+z is up (the map's own frame)"),
+        named(Up::NegX, "-x", "-x is up"),
+        named(Up::NegY, "-y", "-y is up"),
+        named(Up::NegZ, "-z", "-z is up"),
+    ];
+}
+
+impl Choice for PoseSource {
+    const VALUES: &'static [Named<Self>] = &[
+        aka(
+            PoseSource::Laser,
+            "laser",
+            &["corrected"],
+            "The first triple: FLASER `x y theta`, ROBOTLASER1 `laser_x laser_y laser_theta`",
+        ),
+        aka(
+            PoseSource::Odometry,
+            "odom",
+            &["odometry"],
+            "The second: FLASER `odom_x odom_y odom_theta`, ROBOTLASER1 `robot_x ...`",
+        ),
+    ];
+}
+
+impl Choice for Estimate {
+    const VALUES: &'static [Named<Self>] = &[
+        named(
+            Estimate::LogOdds,
+            "logodds",
+            "The Bayes filter's log-odds, as the map holds them",
+        ),
+        named(
+            Estimate::Ml,
+            "ml",
+            "Maximum likelihood: hits / (hits + misses)",
+        ),
+        named(Estimate::Map, "map", "Mode of the Beta posterior"),
+        named(Estimate::Mean, "mean", "Mean of the Beta posterior"),
+    ];
+}
+
+impl Choice for Style {
+    const VALUES: &'static [Named<Self>] = &[
+        aka(
+            Style::MapServer,
+            "map-server",
+            &["map_server"],
+            "ROS map_server trinary greys: occupied 0, free 254, unknown 205",
+        ),
+        named(
+            Style::Probability,
+            "probability",
+            "Occupancy probability on the viridis colour map; unknown dark grey",
+        ),
+    ];
+}
+
+impl Choice for Axis {
+    const VALUES: &'static [Named<Self>] = &[
+        named(Axis::X, "x", "The x axis"),
+        named(Axis::Y, "y", "The y axis"),
+        named(Axis::Z, "z", "The z axis"),
+    ];
+}
+
+impl Choice for WorldFile {
+    const VALUES: &'static [Named<Self>] = &[
+        named(
+            WorldFile::Yaml,
+            "yaml",
+            "ROS map_server YAML (image, resolution, origin, thresholds)",
+        ),
+        named(
+            WorldFile::Pgw,
+            "pgw",
+            "ESRI world file (pixel size and top-left pixel centre)",
+        ),
+    ];
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{Policy, SensorModel};
-    use crate::input::{InputFormat, Up};
-    use crate::io::carmen::PoseSource;
-    use crate::map::estimate::Estimate;
 
     #[test]
     fn names_aliases_and_errors() {
@@ -97,26 +337,78 @@ mod tests {
             parse_choice::<Backend>("backend", "tpu").unwrap_err(),
             "invalid backend: `tpu` (expected cpu, gpu or auto)"
         );
+        // Names are case sensitive, as clap's were.
+        assert_eq!(find::<Policy>("Per-Scan"), None);
+    }
+
+    /// Every value is in its table once, and no two values share a spelling.
+    #[test]
+    fn each_value_once_each_spelling_once() {
+        fn check<T: Choice + std::fmt::Debug>(every: &[T]) {
+            assert_eq!(T::VALUES.len(), every.len(), "{every:?}");
+            for v in every {
+                assert_eq!(T::VALUES.iter().filter(|n| n.value == *v).count(), 1);
+                assert_eq!(find::<T>(&name_of(v)), Some(*v));
+            }
+            let mut spellings: Vec<&str> = T::VALUES
+                .iter()
+                .flat_map(|n| std::iter::once(n.name).chain(n.aliases.iter().copied()))
+                .collect();
+            let n = spellings.len();
+            spellings.sort_unstable();
+            spellings.dedup();
+            assert_eq!(spellings.len(), n, "{every:?}");
+        }
+        // Written out by hand so a new variant must be added here too.
+        check(&[Backend::Cpu, Backend::Gpu, Backend::Auto]);
+        check(&[Policy::PerScan, Policy::PerRay]);
+        check(&[
+            SensorModel::Constant,
+            SensorModel::Gaussian,
+            SensorModel::Sonar,
+        ]);
+        check(&[
+            InputFormat::Scene,
+            InputFormat::Carmen,
+            InputFormat::Graph,
+            InputFormat::GraphLog,
+            InputFormat::Pcd,
+            InputFormat::Ply,
+            InputFormat::Depth,
+            InputFormat::Bag,
+        ]);
+        check(&[CloudFrame::Sensor, CloudFrame::World]);
+        check(&[Up::X, Up::Y, Up::Z, Up::NegX, Up::NegY, Up::NegZ]);
+        check(&[PoseSource::Laser, PoseSource::Odometry]);
+        check(&[
+            Estimate::LogOdds,
+            Estimate::Ml,
+            Estimate::Map,
+            Estimate::Mean,
+        ]);
+        check(&[Style::MapServer, Style::Probability]);
+        check(&[Axis::X, Axis::Y, Axis::Z]);
+        check(&[WorldFile::Yaml, WorldFile::Pgw]);
     }
 
     /// The names the library prints (JSON, summaries, .occ headers) are the
     /// names it reads.
     #[test]
     fn printed_names_are_the_parsed_names() {
-        for p in Policy::value_variants() {
-            assert_eq!(p.name(), name_of(p));
+        for p in Policy::VALUES {
+            assert_eq!(p.value.name(), p.name);
         }
-        for m in SensorModel::value_variants() {
-            assert_eq!(m.name(), name_of(m));
+        for m in SensorModel::VALUES {
+            assert_eq!(m.value.name(), m.name);
         }
-        for e in Estimate::value_variants() {
-            assert_eq!(e.name(), name_of(e));
+        for e in Estimate::VALUES {
+            assert_eq!(e.value.name(), e.name);
         }
         // serde (the .occ header) writes the same kebab-case names.
-        for p in Policy::value_variants() {
+        for p in Policy::VALUES {
             assert_eq!(
-                serde_json::to_string(p).unwrap(),
-                format!("\"{}\"", name_of(p))
+                serde_json::to_string(&p.value).unwrap(),
+                format!("\"{}\"", p.name)
             );
         }
     }

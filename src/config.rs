@@ -7,16 +7,14 @@ use crate::key::BrickShape;
 use serde::{Deserialize, Serialize};
 
 /// How one batch of rays changes a cell.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Policy {
     /// OctoMap's semantics: a cell is updated at most once per scan; a hit in
     /// the scan wins over a free pass. Scans are applied in order, each clamped.
-    #[value(alias = "per_scan")]
     PerScan,
     /// Every ray adds its increment; the sum over a batch of scans is clamped
     /// once per batch (`batch_scans` scans per batch).
-    #[value(alias = "per_ray")]
     PerRay,
 }
 
@@ -31,7 +29,7 @@ impl Policy {
 }
 
 /// The inverse sensor model: what one ray says about the cells it crosses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum SensorModel {
     /// OctoMap's: `logit(p_hit)` at the measured cell, `logit(p_miss)` on the way.

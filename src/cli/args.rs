@@ -1,5 +1,6 @@
 //! Flags and subcommands (clap).
 
+use super::choice::{choice, name};
 use clap::{Args, Parser, Subcommand};
 use occmap::input::{CloudFrame, InputFormat, Up};
 use occmap::io::carmen::PoseSource;
@@ -111,7 +112,7 @@ pub struct OneDArgs {
 #[derive(Args, Debug, Clone)]
 pub struct InputFlags {
     /// Force the input format instead of detecting it from the content.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = choice::<InputFormat>())]
     pub format: Option<InputFormat>,
     /// CARMEN: readings at or above this range (m) saw nothing (no-returns)
     /// [default: FLASER: the lowest of the log's saturation codes, else
@@ -123,7 +124,7 @@ pub struct InputFlags {
     #[arg(long)]
     pub clear_no_return: bool,
     /// CARMEN: which pose places the laser.
-    #[arg(long, value_enum, default_value_t = PoseSource::default())]
+    #[arg(long, value_parser = choice::<PoseSource>(), default_value = name(PoseSource::default()))]
     pub pose: PoseSource,
     /// Skip readings (lines, frames, files) that do not parse, and report how many.
     #[arg(long)]
@@ -139,10 +140,11 @@ pub struct InputFlags {
     pub depth_stride: u32,
     /// 3D inputs: the axis of their world frame that points up; it
     /// becomes the map's +z (SUN3D / 3DMatch depth frames: y).
-    #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
+    #[arg(long, value_parser = choice::<Up>(), default_value = name(Up::default()),
+          allow_hyphen_values = true)]
     pub up: Up,
     /// PCD / PLY clouds: the frame their points are in.
-    #[arg(long, value_enum, default_value_t = CloudFrame::default())]
+    #[arg(long, value_parser = choice::<CloudFrame>(), default_value = name(CloudFrame::default()))]
     pub cloud_frame: CloudFrame,
     /// PCD clouds: refuse a file whose header declares more point data than
     /// this (bytes), before anything is allocated.
@@ -186,10 +188,11 @@ pub struct MapFlags {
           allow_negative_numbers = true, value_name = "METRES")]
     pub resolution: f64,
     /// Where the mapping runs.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value = name(Backend::Auto))]
     pub backend: Backend,
     /// How a batch of rays updates a cell.
-    #[arg(long, value_enum, default_value_t = MapConfig::default().policy)]
+    #[arg(long, value_parser = choice::<Policy>(),
+          default_value = name(MapConfig::default().policy))]
     pub policy: Policy,
     /// Rays are cut here and only clear free space (m); above --min-range,
     /// at most 8,000 cells.
@@ -223,7 +226,8 @@ pub struct MapFlags {
     #[arg(long, default_value_t = MapConfig::default().batch_scans, value_name = "N")]
     pub batch_scans: u32,
     /// Inverse sensor model.
-    #[arg(long, value_enum, default_value_t = MapConfig::default().model)]
+    #[arg(long, value_parser = choice::<SensorModel>(),
+          default_value = name(MapConfig::default().model))]
     pub model: SensorModel,
     /// Range noise of the sensor (m), > 0, at most 80 cells (gaussian model).
     #[arg(long, default_value_t = MapConfig::default().sigma,

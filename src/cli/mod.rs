@@ -5,6 +5,7 @@
 mod args;
 mod bag;
 mod bench;
+mod choice;
 mod compare;
 mod export;
 mod info;

@@ -1,5 +1,6 @@
 //! `occmap render`: a map (any format occmap reads) to PNG.
 
+use super::choice::{choice, name};
 use clap::Args;
 use occmap::map::estimate::{BetaPrior, Estimate};
 use occmap::render::{
@@ -24,7 +25,7 @@ pub struct RenderArgs {
     #[arg(short, long, value_name = "PNG")]
     pub output: PathBuf,
     /// Cell colours (--heightmap colours by height instead).
-    #[arg(long, value_enum, default_value_t = Style::MapServer)]
+    #[arg(long, value_parser = choice::<Style>(), default_value = name(Style::MapServer))]
     pub style: Style,
     /// One slice across an axis at a coordinate in metres: `z=1.2` (a
     /// horizontal slice, +x right, +y up), `y=0.5` (+x right, +z up) or
@@ -40,7 +41,7 @@ pub struct RenderArgs {
     /// Max projection along an axis: each pixel shows the most occupied
     /// cell of its column (occupied over free over unknown; in the
     /// probability style the highest probability).
-    #[arg(long, value_enum, value_name = "AXIS", group = "view")]
+    #[arg(long, value_parser = choice::<Axis>(), value_name = "AXIS", group = "view")]
     pub project: Option<Axis>,
     /// Height map: each (x, y) column coloured by the height (metres, the
     /// voxel's lower face) of its top occupied voxel, with a colour bar;
@@ -53,7 +54,7 @@ pub struct RenderArgs {
     /// Also write a file beside the PNG that places it in the world: yaml
     /// (ROS map_server: resolution, origin of the lower-left corner) or pgw
     /// (ESRI world file). For map_server loading, add --no-annotations.
-    #[arg(long, value_enum, value_name = "KIND")]
+    #[arg(long, value_parser = choice::<world_file::WorldFile>(), value_name = "KIND")]
     pub world_file: Option<world_file::WorldFile>,
     /// Refuse pictures with more map pixels than this (pixels).
     #[arg(long, value_name = "PIXELS", default_value_t = occmap::render::DEFAULT_MAX_PIXELS)]
@@ -61,7 +62,7 @@ pub struct RenderArgs {
     /// What each cell shows. ml, map and mean need a map built with
     /// --counts. The map-server style thresholds the estimate at the map's
     /// occupied threshold; the probability style shows its value.
-    #[arg(long, value_enum, default_value_t = Estimate::LogOdds)]
+    #[arg(long, value_parser = choice::<Estimate>(), default_value = name(Estimate::LogOdds))]
     pub estimate: Estimate,
     /// Beta prior alpha (pseudo hits) of the map and mean estimates, > 0.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]

@@ -7,7 +7,7 @@ use crate::sim;
 use std::path::Path;
 
 /// Where a scan set came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InputFormat {
     /// A scene file, simulated on the fly.
     Scene,

@@ -4,7 +4,7 @@
 use crate::sensor::PointCloud;
 
 /// The frame the points of a PCD or PLY file are in.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum CloudFrame {
     /// PCL's meaning: the points are in the sensor frame, and the pose
     /// (`VIEWPOINT`, or a pose file) takes them to the world.
@@ -31,7 +31,7 @@ impl CloudFrame {
 }
 
 /// An axis of the input's world frame that points up.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Up {
     /// +x is up.
     X,
@@ -41,13 +41,10 @@ pub enum Up {
     #[default]
     Z,
     /// -x is up.
-    #[value(name = "-x")]
     NegX,
     /// -y is up.
-    #[value(name = "-y")]
     NegY,
     /// -z is up.
-    #[value(name = "-z")]
     NegZ,
 }
 

@@ -53,14 +53,12 @@ pub struct CarmenOptions {
 /// FLASER and ROBOTLASER1 lines carry two poses: the laser's (corrected, in
 /// GMapping's `.gfs.log`; odometry plus the laser offset in a raw `.clf`) and
 /// the robot's odometry.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum PoseSource {
     /// The first triple: FLASER `x y theta`, ROBOTLASER1 `laser_x laser_y laser_theta`.
     #[default]
-    #[value(alias = "corrected")]
     Laser,
     /// The second: FLASER `odom_x odom_y odom_theta`, ROBOTLASER1 `robot_x ...`.
-    #[value(name = "odom", alias = "odometry")]
     Odometry,
 }
 

@@ -16,11 +16,10 @@ use crate::key::CellKey;
 use crate::map::Map;
 
 /// What to read out of a cell.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Estimate {
     /// The Bayes filter's log-odds, as the map holds them.
     #[default]
-    #[value(name = "logodds")]
     LogOdds,
     /// Maximum likelihood: hits / (hits + misses).
     Ml,

@@ -45,10 +45,9 @@ pub const DEFAULT_MAX_PIXELS: u64 = 100_000_000;
 pub const ABSOLUTE_MAX_PIXELS: u64 = 1 << 31;
 
 /// How cells are coloured.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Style {
     /// ROS map_server trinary greys: occupied 0, free 254, unknown 205.
-    #[value(alias = "map_server")]
     MapServer,
     /// Occupancy probability on the viridis colour map; unknown dark grey.
     Probability,

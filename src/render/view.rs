@@ -13,7 +13,7 @@ use std::fmt;
 use std::str::FromStr;
 
 /// An axis of the map's grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Axis {
     /// The x axis.
     X,

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use super::view::Axis;
 
 /// Which world file to write.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WorldFile {
     /// ROS map_server YAML (image, resolution, origin, thresholds).
     Yaml,
