@@ -12,6 +12,7 @@
 pub mod choice;
 pub mod config;
 pub mod error;
+pub mod geometry;
 pub mod gpu;
 pub mod input;
 pub mod io;

@@ -7,7 +7,7 @@
 //! z / fx, y = (v - cy) z / fy`, the formula of 3DMatch's own TSDF fusion.
 
 use crate::error::{Error, Result};
-use crate::io::pose::Pose3;
+use crate::geometry::Pose3;
 use crate::ray::{Ray, Scan};
 use crate::sensor::PointCloud;
 use glam::{DMat3, DQuat, DVec3};

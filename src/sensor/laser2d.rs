@@ -1,6 +1,7 @@
 //! A planar laser scanner: ranges at evenly spaced angles from a 2D pose.
 
 use crate::error::{Error, Result};
+use crate::geometry::MAX_ANGLE;
 use crate::ray::{Ray, Scan};
 use glam::DVec3;
 
@@ -65,7 +66,6 @@ impl LaserScan {
             });
         }
         // Past this an f64 angle cannot tell neighbouring beams apart.
-        const MAX_ANGLE: f64 = crate::io::carmen::MAX_ANGLE;
         let span = self.angle_increment.abs() * self.ranges.len().saturating_sub(1) as f64;
         if self.pose.theta.abs() > MAX_ANGLE
             || self.angle_min.abs() > MAX_ANGLE

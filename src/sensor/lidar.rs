@@ -7,7 +7,7 @@
 //! row-major: `ranges[b * azimuth_steps + a]`.
 
 use crate::error::{Error, Result};
-use crate::io::pose::Pose3;
+use crate::geometry::Pose3;
 use crate::ray::{Ray, Scan};
 use crate::sensor::PointCloud;
 use glam::DVec3;

@@ -7,7 +7,7 @@ pub mod lidar;
 pub mod raw;
 pub mod sonar;
 
-pub use crate::io::pose::Pose3;
+pub use crate::geometry::Pose3;
 pub use cloud::{CloudRays, PointCloud};
 pub use depth_camera::{frame_image, DepthImage, Intrinsics, PinholeCamera};
 pub use laser2d::{LaserScan, Pose2};

@@ -13,7 +13,7 @@
 use crate::config::{Dims, MapConfig, SensorModel};
 use crate::error::Result;
 use crate::fixed::{FRAC_BITS, MAX_COORD_CELLS};
-use crate::io::pose::Pose3;
+use crate::geometry::Pose3;
 use crate::sensor::{DepthImage, LidarScan, PinholeCamera, SpinningLidar};
 use crate::stage::{
     RawScan, RayParams, SensorRays, DIR_SHIFT, NORM_SHIFT, RANGE_SHIFT, RAYS_DEPTH,

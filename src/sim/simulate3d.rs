@@ -9,7 +9,7 @@
 use super::scene3d::{Scene3d, Sensor3d, SimCamera, SimLidar, Trajectory3d};
 use super::simulate::stations;
 use crate::error::{Error, Result};
-use crate::io::pose::Pose3;
+use crate::geometry::Pose3;
 use crate::measurement::Measurement;
 use crate::sensor::depth_camera::optical_to_body;
 use crate::sensor::{DepthImage, LidarScan};

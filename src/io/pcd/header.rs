@@ -3,7 +3,7 @@
 
 use super::super::header::HeaderLines;
 use crate::error::{Error, Result};
-use super::super::pose::Pose3;
+use crate::geometry::Pose3;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 
