@@ -204,6 +204,14 @@ impl MapConfig {
             "resolution",
             || format!("{r} m is not in [0.0001, 100] m"),
         )?;
+        self.validate_probabilities()?;
+        self.validate_ranges()?;
+        self.validate_model()
+    }
+
+    /// The sensor model's probabilities, the clamping bounds and the
+    /// occupied threshold.
+    fn validate_probabilities(&self) -> Result<()> {
         let max_l = fixed::MAX_INCREMENT as f64 / LOGODDS_SCALE;
         check(
             open_unit(self.p_hit) && self.p_hit > 0.5 && fixed::logit(self.p_hit) <= max_l,
@@ -247,6 +255,12 @@ impl MapConfig {
             "occupied_threshold",
             || format!("{} is not in (0, 1)", self.occupied_threshold),
         )?;
+        Ok(())
+    }
+
+    /// The range limits and sigma, in metres and in cells.
+    fn validate_ranges(&self) -> Result<()> {
+        let r = self.resolution;
         check(
             self.min_range.is_finite() && self.min_range >= 0.0,
             "min_range",
@@ -280,6 +294,12 @@ impl MapConfig {
                 )
             },
         )?;
+        Ok(())
+    }
+
+    /// The sensor model against the policy and the ray length, and the batch size.
+    fn validate_model(&self) -> Result<()> {
+        let r = self.resolution;
         check(
             self.model != SensorModel::Gaussian || self.policy == Policy::PerRay,
             "model",

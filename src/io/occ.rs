@@ -1,4 +1,3 @@
-// Long: the format's writer and its reader with every check, kept together.
 //! The native map file, `.occ`: a lossless dump of a [`Map`] and its config.
 //!
 //! Layout, all integers little endian:

@@ -252,27 +252,45 @@ pub fn annotate(
         w: bar_px,
         h: bar_h,
     };
-    fill(&mut img, scale_bar, BLACK);
+    draw_scale_bar(&mut img, scale_bar, &label, k);
+    let colour_bar = draw_key(&mut img, &items, pad, key_top, k);
+    let layout = Layout {
+        band_top: mh,
+        scale: k,
+        scale_bar,
+        scale_metres: metres,
+        colour_bar,
+    };
+    (img, layout)
+}
+
+/// The scale bar at `bar`, its end ticks and its label, at band scale `k`.
+fn draw_scale_bar(img: &mut RgbImage, bar: Rect, label: &str, k: u32) {
+    fill(img, bar, BLACK);
     // End ticks stand out above and below the bar, inside its length.
-    for x in [pad, pad + bar_px - 1] {
+    for x in [bar.x, bar.x + bar.w - 1] {
         let tick = Rect {
             x,
-            y: bar_top - 3 * k,
+            y: bar.y - 3 * k,
             w: 1,
-            h: bar_h + 6 * k,
+            h: bar.h + 6 * k,
         };
-        fill(&mut img, tick, BLACK);
+        fill(img, tick, BLACK);
     }
-    let label_x = pad + bar_px + 6 * k;
-    let label_y = bar_top as i64 + (bar_h as i64 - 8 * k as i64) / 2;
-    draw_text(&mut img, label_x as i64, label_y, &label, k, BLACK);
+    let label_x = bar.x + bar.w + 6 * k;
+    let label_y = bar.y as i64 + (bar.h as i64 - 8 * k as i64) / 2;
+    draw_text(img, label_x as i64, label_y, label, k, BLACK);
+}
 
-    let mut x = pad;
+/// The key's items left to right from column `x0`, row `key_top`; gives
+/// where the colour bar went, if the key has one.
+fn draw_key(img: &mut RgbImage, items: &[Item], x0: u32, key_top: u32, k: u32) -> Option<Rect> {
+    let mut x = x0;
     let mut colour_bar = None;
-    for item in &items {
+    for item in items {
         match item {
             Item::Text(s) => {
-                draw_text(&mut img, x as i64, (key_top + k) as i64, s, k, BLACK);
+                draw_text(img, x as i64, (key_top + k) as i64, s, k, BLACK);
             }
             Item::Ramp => {
                 let r = Rect {
@@ -284,7 +302,7 @@ pub fn annotate(
                 for i in 0..r.w {
                     let c = colormap::viridis(i as f64 / (r.w - 1) as f64);
                     fill(
-                        &mut img,
+                        img,
                         Rect {
                             x: x + i,
                             w: 1,
@@ -303,25 +321,18 @@ pub fn annotate(
                     w,
                     h: w,
                 };
-                fill(&mut img, outer, BLACK);
+                fill(img, outer, BLACK);
                 let inner = Rect {
                     x: x + b,
                     y: key_top + b,
                     w: w - 2 * b,
                     h: w - 2 * b,
                 };
-                fill(&mut img, inner, *c);
+                fill(img, inner, *c);
             }
             Item::Gap => {}
         }
         x += item.width(k);
     }
-    let layout = Layout {
-        band_top: mh,
-        scale: k,
-        scale_bar,
-        scale_metres: metres,
-        colour_bar,
-    };
-    (img, layout)
+    colour_bar
 }
