@@ -1,5 +1,5 @@
 //! The `.bt` and `.ot` writers walk the brick map in OctoMap's depth-first
-//! order (io/octree.rs). Checked here on maps made to exercise the walk:
+//! order (io/octree/write.rs). Checked here on maps made to exercise the walk:
 //! uniform blocks that prune at every level (inside a brick, across bricks
 //! and across cubes of bricks), cells at both ends of the key range, 2D and
 //! 3D, and mixed values; what is written reads back as the map, the header's

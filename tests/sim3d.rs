@@ -241,22 +241,70 @@ fn sensor_tables_are_checked() {
     );
 }
 
+/// Garbage gives an input error naming the file, the line and the field;
+/// every cut of the base scene's last table is either the whole scene (only
+/// its final newline gone) or an error inside that table.
 #[test]
 fn garbage_never_panics() {
-    for junk in [
-        "",
-        "[lidar",
-        "lidar = 3",
-        "[lidar]\nbeams = \"x\"",
-        "\u{0}\u{1}",
-    ] {
-        let _ = parse(junk);
+    let cases: &[(&str, usize, &str, &str)] = &[
+        // (text, line, field, the reason starts with)
+        ("", 1, "trajectory", "missing field `trajectory`"),
+        ("[lidar", 1, "lidar", "unclosed table"),
+        ("lidar = 3", 1, "lidar", "invalid type: integer `3`"),
+        (
+            "[lidar]\nbeams = \"x\"",
+            2,
+            "lidar.beams",
+            "invalid type: string",
+        ),
+        ("\u{0}\u{1}", 1, "", "key with no value"),
+    ];
+    for &(junk, want_line, want_field, want_reason) in cases {
+        let (line, field, reason) = input_error(junk);
+        assert_eq!(
+            (line, field.as_str()),
+            (want_line, want_field),
+            "{junk:?}: {reason}"
+        );
+        assert!(reason.starts_with(want_reason), "{junk:?}: {reason}");
     }
+
+    let table = line_of(BASE, "[[cylinder]]");
     let mut text = BASE.to_string();
-    for _ in 0..40 {
+    text.pop();
+    // Only the final newline gone: the same scene.
+    let s = parse(&text).unwrap();
+    assert_eq!(s.solids.cylinders.len(), 1);
+    assert_eq!(s.solids.boxes.len(), 1);
+    assert_eq!(s.solids.planes.len(), 1);
+    let mut missing = Vec::new();
+    for _ in 1..40 {
         text.pop();
-        let _ = parse(&text);
+        let last = text.lines().count();
+        let (line, field, reason) = input_error(&text);
+        assert!(
+            (table..=last).contains(&line),
+            "cut to {last} lines: error on line {line}: {reason}"
+        );
+        assert!(
+            field.starts_with("cylinder[0]."),
+            "cut to {last} lines: field `{field}`: {reason}"
+        );
+        if let Some(f) = reason.strip_prefix("missing field ") {
+            assert_eq!(field, format!("cylinder[0].{}", f.trim_matches('`')));
+            assert_eq!(line, table, "a missing field is the table's: {reason}");
+            missing.push(field);
+        }
     }
+    // Cut before `z`, then before `radius`: each named once its line is gone.
+    assert!(
+        missing.contains(&"cylinder[0].z".to_string()),
+        "{missing:?}"
+    );
+    assert!(
+        missing.contains(&"cylinder[0].radius".to_string()),
+        "{missing:?}"
+    );
 }
 
 #[test]
