@@ -13,6 +13,7 @@
 pub mod choice;
 pub mod config;
 pub mod error;
+pub mod geometry;
 pub mod input;
 pub mod io;
 pub mod job;

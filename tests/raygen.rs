@@ -11,7 +11,7 @@ use occmap::engine::gpu::GpuEngine;
 use occmap::engine::raw::{camera_rays, lidar_rays};
 use occmap::engine::ray::{prepare, FixedRay, Prepared};
 use occmap::engine::stages::rays::{generate, rays};
-use occmap::io::pose::Pose3;
+use occmap::geometry::Pose3;
 use occmap::measurement::Measurement;
 use occmap::sensor::{DepthImage, Intrinsics, LidarScan, PinholeCamera, SpinningLidar};
 use occmap::{compare, compare_classes, Backend, Dims, MapConfig, Mapper, Policy, SensorModel};

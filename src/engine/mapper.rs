@@ -350,7 +350,7 @@ impl Mapper {
     /// fixed-point pose. The map takes the readings as
     /// [`LidarScan::to_scan`] gives them (with `ignore_no_return`, the
     /// no-returns dropped), end points within 1/256 cell of those rays; a
-    /// scan the stage cannot take (a 2D map, see `sensor::raw`) is mapped
+    /// scan the stage cannot take (a 2D map, see `engine::raw`) is mapped
     /// through `to_scan`. Bad scans are the same errors as `to_scan`'s.
     pub fn insert_lidar(&mut self, scan: &LidarScan) -> Result<()> {
         let t = std::time::Instant::now();

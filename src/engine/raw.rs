@@ -17,7 +17,7 @@ use crate::engine::contract::{
 };
 use crate::engine::fixed::{FRAC_BITS, MAX_COORD_CELLS};
 use crate::error::Result;
-use crate::io::pose::Pose3;
+use crate::geometry::Pose3;
 use crate::sensor::{DepthImage, LidarScan, PinholeCamera, SpinningLidar};
 use glam::{DMat3, DVec3};
 use std::sync::Arc;

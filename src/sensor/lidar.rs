@@ -8,7 +8,7 @@
 
 use crate::engine::ray::{Ray, Scan};
 use crate::error::{Error, Result};
-use crate::io::pose::Pose3;
+use crate::geometry::Pose3;
 use crate::sensor::PointCloud;
 use glam::DVec3;
 

@@ -6,7 +6,7 @@ pub mod laser2d;
 pub mod lidar;
 pub mod sonar;
 
-pub use crate::io::pose::Pose3;
+pub use crate::geometry::Pose3;
 pub use cloud::{CloudRays, PointCloud};
 pub use depth_camera::{frame_image, DepthImage, Intrinsics, PinholeCamera};
 pub use laser2d::{LaserScan, Pose2};
