@@ -5,7 +5,8 @@
       a screenshot of the page (docs/images/ are made with it);
   benches/view.py bench MAP [MAP ...] [--octovis | --octovis-only]
                  [--octovis-timeout S] [--octovis-max-rss GIB]
-      per map: time to first frame, boxes drawn, bytes the page received,
+      per map: time to first frame (--free: with free space shown), the
+      time of one more frame, boxes drawn, bytes the page received,
       the tab's JS heap and the browser's memory; with --octovis, whether
       octovis opens the map's .ot (`occmap export MAP x.ot`), in how long and
       with how much memory (--octovis-only: octovis alone).
@@ -67,16 +68,18 @@ def tree_rss_kib(pid):
     return total
 
 
-def open_page(pw, url, size):
+def open_page(pw, url, size, free=False):
     b = pw.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS, headless=True)
     page = b.new_page(viewport={"width": size[0], "height": size[1]}, bypass_csp=True)
     errors = []
     page.on("console", lambda m: m.type == "error" and errors.append(m.text))
     page.on("pageerror", lambda e: errors.append(str(e)))
     t = time.monotonic()
-    page.goto(url)
+    page.goto(url + ("?free=1" if free else ""))
     page.wait_for_function("window.__occmap && window.__occmap.stats.firstFrameMs !== null",
                            timeout=600_000)
+    if free:
+        page.wait_for_function("__occmap.stats.freeBoxes > 0", timeout=600_000)
     first = time.monotonic() - t
     return b, page, first, errors
 
@@ -207,7 +210,7 @@ def bench(a):
                                          text=True, check=True).stdout)
         row = {"map": str(m), "occupied": info["occupied_cells"]}
         if not a.octovis_only:
-            row.update(in_browser(m))
+            row.update(in_browser(m, a.free))
         if a.octovis or a.octovis_only:
             with tempfile.TemporaryDirectory() as tmp:
                 row.update(octovis(m, tmp, a.octovis_timeout, a.octovis_max_rss))
@@ -215,14 +218,20 @@ def bench(a):
         print(json.dumps(row), flush=True)
 
 
-def in_browser(m):
+def in_browser(m, free=False):
     from playwright.sync_api import sync_playwright
     server, url, startup = serve(m)
     try:
         with sync_playwright() as pw:
-            b, page, first, errors = open_page(pw, url, (1280, 800))
+            b, page, first, errors = open_page(pw, url, (1280, 800), free)
             time.sleep(1.5)  # let the detail level arrive
             page.evaluate("__occmap.frame()")
+            page.evaluate("__occmap.finish()")
+            # One more frame, drawn to its last pixel.
+            t = time.monotonic()
+            page.evaluate("__occmap.frame()")
+            page.evaluate("__occmap.finish()")
+            frame_s = time.monotonic() - t
             stats = page.evaluate("__occmap.stats")
             heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize : null")
             # Every chromium process (browser, GPU, renderer) under this one.
@@ -235,7 +244,10 @@ def in_browser(m):
     return {
         "server_start_s": round(startup, 2),
         "first_frame_s": round(first, 2),
+        "frame_s": round(frame_s, 3),
         "boxes": stats["boxes"],
+        "free_boxes": stats.get("freeBoxes"),
+        "free_level": stats.get("freeLevel"),
         "base_level": stats.get("baseLevel"),
         "detail_level": stats.get("detailLevel"),
         "bytes": stats["bytes"],
@@ -259,6 +271,8 @@ def main():
     s.set_defaults(f=shot)
     b = sub.add_parser("bench")
     b.add_argument("maps", nargs="+")
+    b.add_argument("--free", action="store_true", help="open with free space shown (?free=1); "
+                   "first frame is then the first frame with it")
     b.add_argument("--octovis", action="store_true")
     b.add_argument("--octovis-timeout", type=float, default=600, metavar="S")
     b.add_argument("--octovis-max-rss", type=float, metavar="GIB",

@@ -233,10 +233,9 @@ def test_free_space_shows_translucent_and_goes_with_its_toggle(browser, exe, cli
         top_view(page)
         bg = page.evaluate("__occmap.background")
         fc, a = page.evaluate("__occmap.free"), page.evaluate("__occmap.freeAlpha")
-        c = q["center"]
-        x, y, _ = page.evaluate("(p) => __occmap.project(p)", [c[0], c[1], c[2] + RES / 2])
+        x, y, _ = page.evaluate("(p) => __occmap.project(p)", q["center"])
         got = shot(page).getpixel((round(x), round(y)))
-        # Behind n translucent boxes the background has moved n times
+        # Under n translucent points the background has moved n times
         # towards the free colour.
         blends = [tuple(f + (b - f) * (1 - a) ** n for f, b in zip(fc, bg)) for n in range(1, 8)]
         assert any(close(got, w, 3) for w in blends), (got, blends)

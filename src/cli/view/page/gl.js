@@ -80,11 +80,13 @@ function colorAt(t) {
 // above shows exactly its colour-bar colour.
 const SHADE = { top: 1.0, bottom: 0.5, x: 0.82, y: 0.68 };
 
-// Free space: one flat colour, unshaded and translucent, so that a pixel
-// behind n free boxes is the background moved n times by FREE_ALPHA
-// towards FREE (whatever the order the boxes are drawn in).
+// Free space: a translucent point at each free cell's centre, one flat
+// colour, so that a pixel under n points is the background moved n times by
+// FREE_ALPHA towards FREE (whatever the order they are drawn in). Points,
+// not boxes: translucent boxes of a room's free space cover each pixel
+// dozens of times, which software GL takes seconds a frame to fill.
 const FREE = [120, 200, 255];
-const FREE_ALPHA = 0.25;
+const FREE_ALPHA = 0.35;
 
 const BOX_VS = `#version 300 es
 layout(location=0) in vec3 aPos;
@@ -103,6 +105,8 @@ uniform vec2 uZRange;
 uniform vec3 uStops[9];
 uniform int uFlat;
 uniform vec3 uFlatColor;
+uniform int uPoints;
+uniform float uPointScale;
 out vec3 vColor;
 vec3 cmap(float t) {
   t = clamp(t, 0.0, 1.0) * 8.0;
@@ -115,7 +119,13 @@ void main() {
   if (uSliceAxis >= 0) hide = hide || abs(c[uSliceAxis] - uSlicePos) > 0.5 * uCell;
   if (uHide == 1) hide = hide || (all(greaterThan(c, uHideMin)) && all(lessThan(c, uHideMax)));
   if (hide) { gl_Position = vec4(0.0, 0.0, -2.0, 1.0); vColor = vec3(0.0); return; }
-  gl_Position = uViewProj * vec4(c + aPos * uCell, 1.0);
+  if (uPoints == 1) {
+    // A third of the cell's size on the screen, 2 to 16 pixels.
+    gl_Position = uViewProj * vec4(c, 1.0);
+    gl_PointSize = clamp(uCell * uPointScale / gl_Position.w / 3.0, 2.0, 16.0);
+  } else {
+    gl_Position = uViewProj * vec4(c + aPos * uCell, 1.0);
+  }
   float t = uByProb == 1 ? aProb : (c.z - uZRange.x) / max(uZRange.y - uZRange.x, 1e-9);
   vColor = uFlat == 1 ? uFlatColor : cmap(t) * aShade;
 }`;
@@ -221,6 +231,13 @@ class Renderer {
     return { vao, buffers: [kb, pb], count: probs.length };
   }
 
+  // Waits until the frame drawn so far is done (reading one pixel back
+  // does): software GL may otherwise draw it long after draw() returns.
+  finish() {
+    const gl = this.gl, px = new Uint8Array(4);
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  }
+
   drop(layer) {
     if (!layer) return;
     this.gl.deleteVertexArray(layer.vao);
@@ -238,7 +255,8 @@ class Renderer {
 
   // u: viewProj, cell, clip [lo, hi], sliceAxis (-1 off), slicePos, hide
   // (null or [min, max]), byProb, zRange; flat (a colour, 0..255) and
-  // alpha for translucent boxes of one colour, drawn after the opaque ones.
+  // alpha for translucent boxes of one colour, drawn after the opaque ones;
+  // pointScale (pixels a metre at distance 1): a point at each centre instead.
   drawBoxes(layer, u) {
     if (!layer || layer.count === 0) return;
     const gl = this.gl, b = this.box;
@@ -259,6 +277,8 @@ class Renderer {
     gl.uniform1i(b.u.uFlat, u.flat ? 1 : 0);
     gl.uniform3f(b.u.uFlatColor, flat[0] / 255, flat[1] / 255, flat[2] / 255);
     gl.uniform1f(b.u.uAlpha, alpha);
+    gl.uniform1i(b.u.uPoints, u.pointScale ? 1 : 0);
+    gl.uniform1f(b.u.uPointScale, u.pointScale || 0);
     if (alpha < 1) {
       // Blend the colour only; the canvas stays opaque.
       gl.enable(gl.BLEND);
@@ -266,7 +286,8 @@ class Renderer {
       gl.depthMask(false);
     }
     gl.bindVertexArray(layer.vao);
-    gl.drawArraysInstanced(gl.TRIANGLES, 0, 36, layer.count);
+    if (u.pointScale) gl.drawArraysInstanced(gl.POINTS, 0, 1, layer.count);
+    else gl.drawArraysInstanced(gl.TRIANGLES, 0, 36, layer.count);
     gl.bindVertexArray(null);
     if (alpha < 1) {
       gl.disable(gl.BLEND);

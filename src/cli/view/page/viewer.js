@@ -315,9 +315,12 @@ class View3D {
     if (this.base) this.r.drawBoxes(this.base, this.uniforms(this.base, m, this.detail ? this.detail.region : null));
     if (this.detail) this.r.drawBoxes(this.detail, this.uniforms(this.detail, m, null));
     if (this.opt.free && this.free) {
-      this.r.drawBoxes(this.free, Object.assign(this.uniforms(this.free, m, null), { flat: FREE, alpha: FREE_ALPHA }));
+      const pointScale = H / (2 * Math.tan(FOV / 2));
+      this.r.drawBoxes(this.free, Object.assign(this.uniforms(this.free, m, null), { flat: FREE, alpha: FREE_ALPHA, pointScale }));
     }
     this.gizmo(m.view);
+    // The first frame counts once its pixels are there, not once it is sent.
+    if (this.base && hook.stats.firstFrameMs === null) this.r.finish();
     if (this.base) frameCount();
     if (hook.onFrame) { const f = hook.onFrame; hook.onFrame = null; f(); }
   }
@@ -678,6 +681,8 @@ Object.assign(hook, {
     return colorAt((z - a) / Math.max(b - a, 1e-9)).map(Math.round);
   },
   project: (p) => view.project(p),
+  // Waits until what is drawn is on the canvas (3D).
+  finish() { if (view.r) view.r.finish(); },
   imageToScreen: (px, py) => view.imageToScreen(px, py),
   // 2D: this many screen pixels a cell, the picture's top-left corner at (x, y).
   setZoom(scale, x, y) { view.scale = scale; view.ox = x; view.oy = y; view.draw(); },
