@@ -33,7 +33,7 @@ fn slice_arg(v: &Bound<'_, PyAny>) -> PyResult<Slice> {
 #[pyfunction]
 pub fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyMap> {
     let file = py.detach(|| MapFile::read(&path)).map_err(py_err)?;
-    Ok(PyMap { file })
+    Ok(PyMap::of_file(file))
 }
 
 /// The inverse of `Map.__reduce__` (pickling's constructor).
@@ -80,6 +80,7 @@ pub fn save(
             ))
         }
     };
+    check_save(map, &path, slice_z, log_odds)?;
     let opts = job::SaveOptions {
         slice_z,
         log_odds,
@@ -89,6 +90,48 @@ pub fn save(
         .detach(|| job::save_map(map, &path, &opts))
         .map_err(py_err)?;
     Ok(saved.files)
+}
+
+/// What `job::save_map` refuses, said with this method's keywords (the
+/// library speaks of the command line's flags).
+fn check_save(
+    map: &occmap::Map,
+    path: &std::path::Path,
+    slice_z: Option<f64>,
+    log_odds: bool,
+) -> PyResult<()> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let at = path.display();
+    let map_server = matches!(ext.as_str(), "pgm" | "yaml");
+    if slice_z.is_some() && !(map_server || ext == "npy") {
+        return Err(PyValueError::new_err(format!(
+            "{at}: slice applies to .pgm, .yaml and .npy files, not to a .{ext} file"
+        )));
+    }
+    if log_odds && ext != "npy" {
+        return Err(PyValueError::new_err(format!(
+            "{at}: log_odds applies to .npy files, not to a .{ext} file"
+        )));
+    }
+    if !map_server {
+        return Ok(());
+    }
+    if map.config.dims == Dims::Three && slice_z.is_none() {
+        return Err(PyValueError::new_err(format!(
+            "{at}: a 3D map exports to map_server one layer at a time: give slice (a height in metres, or \"z=1.2\")"
+        )));
+    }
+    let layer = occmap::render::layer_of(map, slice_z).map_err(py_err)?;
+    if !map.known_cells().any(|(c, _)| c[2] == layer) {
+        let z = slice_z.map_or(String::new(), |z| format!(" (slice {z} m)"));
+        return Err(PyValueError::new_err(format!(
+            "{at}: the map has no known cells in layer z={layer}{z}: give slice at a height the map has cells"
+        )));
+    }
+    Ok(())
 }
 
 fn values_of(layer: &str) -> PyResult<occmap::io::npy::NpyValues> {

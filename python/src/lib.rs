@@ -21,9 +21,27 @@ mod rays;
 use occmap::CellState;
 use pyo3::prelude::*;
 
+/// On a machine with no display, Mesa's Vulkan device-select layer prints
+/// "XDG_RUNTIME_DIR is invalid" twice at every adapter probe (each
+/// `backend="auto"` mapper), though the probe succeeds. It only reorders
+/// adapters, which occmap ranks itself: without a display it is turned off,
+/// as the tests run.
+fn quiet_vulkan_layers() {
+    let unset = |v: &str| std::env::var_os(v).is_none_or(|s| s.is_empty());
+    if unset("NODEVICE_SELECT")
+        && unset("XDG_RUNTIME_DIR")
+        && unset("WAYLAND_DISPLAY")
+        && unset("DISPLAY")
+    {
+        // At import, before any GPU thread of this module starts.
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+}
+
 #[pymodule]
 fn _occmap(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use map::state_code;
+    quiet_vulkan_layers();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("UNKNOWN", state_code(CellState::Unknown))?;
     m.add("FREE", state_code(CellState::Free))?;

@@ -27,17 +27,28 @@ pub type Grid<'py> = (Bound<'py, PyAny>, Xyz, f64);
 /// Maps pickle and copy (as `.occ` bytes).
 #[pyclass(name = "Map", module = "occmap", frozen)]
 pub struct PyMap {
-    pub file: MapFile,
+    file: MapFile,
+    /// The map's states as bits for batched ray casts, made at the first
+    /// (a Map never changes).
+    ray_cells: std::sync::OnceLock<occmap::map::query::RayCells>,
 }
 
 impl PyMap {
     pub fn of(map: occmap::Map) -> Self {
+        Self::of_file(MapFile { map, bt: None })
+    }
+    pub fn of_file(file: MapFile) -> Self {
         PyMap {
-            file: MapFile { map, bt: None },
+            file,
+            ray_cells: std::sync::OnceLock::new(),
         }
     }
     pub fn map(&self) -> &occmap::Map {
         &self.file.map
+    }
+    /// `ray_cells` (made with the GIL released by the caller).
+    pub fn ray_cells(&self) -> &occmap::map::query::RayCells {
+        self.ray_cells.get_or_init(|| self.map().ray_cells())
     }
 }
 
@@ -345,15 +356,8 @@ impl PyMap {
                 == 2)
         };
         if batched(origin)? || batched(direction)? {
-            return crate::rays::cast_rays(
-                py,
-                self.map(),
-                origin,
-                direction,
-                max_range,
-                ignore_unknown,
-            )
-            .map(Some);
+            return crate::rays::cast_rays(py, self, origin, direction, max_range, ignore_unknown)
+                .map(Some);
         }
         let o = three(origin, "origin")?;
         let dir = three(direction, "direction")?;

@@ -261,7 +261,16 @@ impl PyMapper {
     ) -> PyResult<()> {
         let pose = pose.map(PyPose::of).transpose()?;
         let origin = match (origin, &pose) {
-            (Some(o), _) => DVec3::from_array(three(o, "origin")?),
+            (Some(o), _) => {
+                let o = three(o, "origin")?;
+                if !o.iter().all(|v| v.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "origin must be finite, got ({}, {}, {})",
+                        o[0], o[1], o[2]
+                    )));
+                }
+                DVec3::from_array(o)
+            }
             (None, Some(_)) => DVec3::ZERO,
             (None, None) => {
                 return Err(PyValueError::new_err(
@@ -341,6 +350,15 @@ impl PyMapper {
         k.validate()
             .map_err(|e| PyValueError::new_err(format!("K: {e}")))?;
         let pose = PyPose::of(pose)?;
+        let bad = |name: &str, v: f64| {
+            PyValueError::new_err(format!("{name} must be finite and > 0, got {v}"))
+        };
+        if !(depth_scale.is_finite() && depth_scale > 0.0) {
+            return Err(bad("depth_scale", depth_scale));
+        }
+        if let Some(t) = depth_trunc.filter(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(bad("depth_trunc", t));
+        }
         let opts = DepthOptions {
             scale: depth_scale,
             trunc: depth_trunc,

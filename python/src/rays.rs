@@ -1,7 +1,7 @@
 //! Batched ray casts: many rays through one map, in parallel with the GIL
 //! released, answered as arrays.
 
-use crate::map::rows_arg;
+use crate::map::{rows_arg, PyMap};
 use numpy::ndarray::{Array1, Array2};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 /// bad row (non-finite, zero direction, out of the map's reach) is no hit.
 pub fn cast_rays<'py>(
     py: Python<'py>,
-    map: &occmap::Map,
+    me: &PyMap,
     origin: &Bound<'py, PyAny>,
     direction: &Bound<'py, PyAny>,
     max_range: Option<f64>,
@@ -40,7 +40,9 @@ pub fn cast_rays<'py>(
         .map(|i| (origins[if one_origin { 0 } else { i }], dirs[i]))
         .collect();
     let (hit, cell, center, distance, probability) = py.detach(|| {
-        let results = map.cast_rays(&rays, max_range, !ignore_unknown);
+        let results = me
+            .map()
+            .cast_rays_in(me.ray_cells(), &rays, max_range, !ignore_unknown);
         let mut hit = Vec::with_capacity(n);
         let mut cell = Vec::with_capacity(3 * n);
         let mut center = Vec::with_capacity(3 * n);

@@ -134,7 +134,7 @@ def test_bad_depth_images():
     bad_row[3, 0] = 1.0
     with pytest.raises(ValueError, match="last row"):
         m.insert_depth(depth, K, bad_row)
-    with pytest.raises(ValueError, match="depth scale"):
+    with pytest.raises(ValueError, match="depth_scale"):
         m.insert_depth(depth, K, pose, depth_scale=0.0)
     with pytest.raises(ValueError, match="stride"):
         m.insert_depth(depth, K, pose, depth_stride=0)

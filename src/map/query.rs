@@ -14,7 +14,7 @@ use crate::config::{Dims, SensorModel};
 use crate::cpu::common::Walk;
 use crate::error::{Error, Result};
 use crate::fixed::{self, FRAC_BITS, MAX_COORD_CELLS};
-use crate::key::{cell_center, CellKey};
+use crate::key::{cell_center, BrickKey, CellKey};
 use crate::map::{CellState, Map};
 use crate::ray::{prepare, Prepared, Ray};
 use glam::DVec3;
@@ -64,6 +64,77 @@ pub struct Bounds {
     pub min: [f64; 3],
     /// Max corner (metres).
     pub max: [f64; 3],
+}
+
+/// What the rays of one batch share (see `Map::ray_setup`).
+struct RaySetup<'a> {
+    bricks: Option<([i64; 3], [i64; 3])>,
+    config: crate::config::MapConfig,
+    l_occupied: i32,
+    /// The states as bits, when the caller made them.
+    cells: Option<&'a RayCells>,
+}
+
+/// A map's cell states as bits (known, occupied), brick by brick in slot
+/// order: what ray walks read ([`Map::ray_cells`]). It describes the map
+/// it was made from, as that map was then.
+#[derive(Clone, Debug)]
+pub struct RayCells {
+    /// Per brick: `words` words of known bits, then `words` of occupied.
+    bits: Vec<u64>,
+    words: usize,
+    /// Bricks of the map it was made from.
+    bricks: usize,
+    /// Per brick: ANY_OCCUPIED, ALL_KNOWN.
+    brick: Vec<u8>,
+    /// Their slots by brick key, when that array is small.
+    grid: Option<SlotGrid>,
+}
+
+/// `RayCells::brick` flags.
+const ANY_OCCUPIED: u8 = 1;
+const ALL_KNOWN: u8 = 2;
+
+/// Brick slots in a dense array over the box of the bricks.
+#[derive(Clone, Debug)]
+struct SlotGrid {
+    lo: [i64; 3],
+    dims: [i64; 3],
+    /// u32::MAX: no brick.
+    slots: Vec<u32>,
+}
+
+impl SlotGrid {
+    #[inline]
+    fn slot(&self, key: BrickKey) -> Option<usize> {
+        let at = [0, 1, 2].map(|a| key[a] as i64 - self.lo[a]);
+        if (0..3).any(|a| at[a] < 0 || at[a] >= self.dims[a]) {
+            return None;
+        }
+        let s = self.slots[((at[2] * self.dims[1] + at[1]) * self.dims[0] + at[0]) as usize];
+        (s != u32::MAX).then_some(s as usize)
+    }
+}
+
+impl RayCells {
+    /// Whether a ray passes the brick in `slot` whatever cells it crosses:
+    /// none occupied and (when unknown cells stop it) none unknown.
+    #[inline]
+    fn passes(&self, slot: usize, stop_at_unknown: bool) -> bool {
+        let b = self.brick[slot];
+        b & ANY_OCCUPIED == 0 && (!stop_at_unknown || b & ALL_KNOWN != 0)
+    }
+
+    /// (known, occupied) of cell `i` of the brick in `slot`.
+    #[inline]
+    fn state(&self, slot: usize, i: usize) -> (bool, bool) {
+        let at = 2 * self.words * slot + i / 64;
+        let bit = 1u64 << (i % 64);
+        (
+            self.bits[at] & bit != 0,
+            self.bits[at + self.words] & bit != 0,
+        )
+    }
 }
 
 fn invalid(what: &'static str, reason: String) -> Error {
@@ -123,7 +194,7 @@ impl Map {
         direction: [f64; 3],
         max_range: Option<f64>,
     ) -> Result<Option<RayHit>> {
-        self.cast_ray_within(self.brick_box(), origin, direction, max_range, false)
+        self.cast_ray_within(&self.ray_setup(), origin, direction, max_range, false)
     }
 
     /// [`Map::cast_ray`] of many rays at once (in parallel), each ray's own
@@ -137,17 +208,121 @@ impl Map {
         stop_at_unknown: bool,
     ) -> Vec<Result<Option<RayHit>>> {
         use rayon::prelude::*;
-        // The bricks' box once, not once a ray.
-        let bricks = self.brick_box();
+        // What every ray needs, once, not once a ray.
+        let setup = self.ray_setup();
         rays.par_iter()
             .with_min_len(256)
-            .map(|&(o, d)| self.cast_ray_within(bricks, o, d, max_range, stop_at_unknown))
+            .map(|&(o, d)| self.cast_ray_within(&setup, o, d, max_range, stop_at_unknown))
             .collect()
+    }
+
+    /// [`Map::cast_rays`] through `cells`, the map's [`Map::ray_cells`]:
+    /// the same results, from a copy of the map a sixteenth its size, which
+    /// the walks read from the caches rather than memory.
+    pub fn cast_rays_in(
+        &self,
+        cells: &RayCells,
+        rays: &[([f64; 3], [f64; 3])],
+        max_range: Option<f64>,
+        stop_at_unknown: bool,
+    ) -> Vec<Result<Option<RayHit>>> {
+        use rayon::prelude::*;
+        let setup = RaySetup {
+            cells: (cells.bricks == self.index.keys().len()).then_some(cells),
+            ..self.ray_setup()
+        };
+        rays.par_iter()
+            .with_min_len(256)
+            .map(|&(o, d)| self.cast_ray_within(&setup, o, d, max_range, stop_at_unknown))
+            .collect()
+    }
+
+    /// The map's cell states, two bits a cell, in brick slot order, for
+    /// [`Map::cast_rays_in`]. A ray walks a few hundred cells; in the map
+    /// itself each brick it enters is a cache miss, in this copy (a
+    /// sixteenth of the map) mostly not. Made in one pass over the cells.
+    pub fn ray_cells(&self) -> RayCells {
+        use rayon::prelude::*;
+        let per_brick = self.shape.cells_per_brick();
+        let words = per_brick.div_ceil(64);
+        let l_occupied = self.config.fixed().l_occupied;
+        let mut bits = vec![0u64; 2 * words * self.index.keys().len()];
+        bits.par_chunks_mut(2 * words)
+            .zip(self.cells.par_chunks(per_brick))
+            .for_each(|(out, cells)| {
+                let (known, occupied) = out.split_at_mut(words);
+                for (i, &v) in cells.iter().enumerate() {
+                    let bit = 1u64 << (i % 64);
+                    if v != fixed::UNKNOWN {
+                        known[i / 64] |= bit;
+                        if v > l_occupied {
+                            occupied[i / 64] |= bit;
+                        }
+                    }
+                }
+            });
+        let brick = bits
+            .par_chunks(2 * words)
+            .map(|b| {
+                let (known, occupied) = b.split_at(words);
+                let all = |i: usize| match per_brick - 64 * i {
+                    n if n >= 64 => u64::MAX,
+                    n => (1u64 << n) - 1,
+                };
+                let all_known = known.iter().enumerate().all(|(i, &w)| w == all(i));
+                let any_occupied = occupied.iter().any(|&w| w != 0);
+                (any_occupied as u8 * ANY_OCCUPIED) | (all_known as u8 * ALL_KNOWN)
+            })
+            .collect();
+        RayCells {
+            bits,
+            words,
+            brick,
+            bricks: self.index.keys().len(),
+            grid: self.brick_box().and_then(|b| self.slot_grid(b)),
+        }
+    }
+
+    /// The slot of every brick of the box `lo..=hi`, in a dense array, when
+    /// it is not much larger than the bricks themselves (a walk crosses a
+    /// brick every few cells, and a hash lookup each time costs more than
+    /// the cells).
+    fn slot_grid(&self, (lo, hi): ([i64; 3], [i64; 3])) -> Option<SlotGrid> {
+        let dims = [0, 1, 2].map(|a| hi[a] - lo[a] + 1);
+        let volume = dims.iter().try_fold(1i64, |v, &d| v.checked_mul(d))?;
+        let keys = self.index.keys();
+        if volume > 8 * keys.len() as i64 + (1 << 20) {
+            return None;
+        }
+        let mut slots = vec![u32::MAX; volume as usize];
+        for (slot, k) in keys.iter().enumerate() {
+            let at = [0, 1, 2].map(|a| k[a] as i64 - lo[a]);
+            slots[((at[2] * dims[1] + at[1]) * dims[0] + at[0]) as usize] = slot as u32;
+        }
+        Some(SlotGrid { lo, dims, slots })
+    }
+
+    /// What a batch of rays shares: the bricks' box, the walk's
+    /// configuration and the occupancy threshold (worked out from the
+    /// probabilities, which costs more than a short walk).
+    fn ray_setup(&self) -> RaySetup<'static> {
+        RaySetup {
+            bricks: self.brick_box(),
+            // The mapper's fixed-point endpoints (and its 2D layer), uncut.
+            config: crate::config::MapConfig {
+                min_range: 0.0,
+                max_range: f64::INFINITY,
+                model: SensorModel::Constant,
+                ..self.config.clone()
+            },
+            l_occupied: self.config.fixed().l_occupied,
+            cells: None,
+        }
     }
 
     fn cast_ray_within(
         &self,
-        bricks: Option<([i64; 3], [i64; 3])>,
+        setup: &RaySetup,
         origin: [f64; 3],
         direction: [f64; 3],
         max_range: Option<f64>,
@@ -180,31 +355,57 @@ impl Map {
         let d = d.normalize();
         // Past the bricks every cell is unknown: the walk can stop where the
         // ray leaves them.
-        let Some(exit) = bricks.and_then(|b| self.brick_exit(b, o, d)) else {
+        let Some(exit) = setup.bricks.and_then(|b| self.brick_exit(b, o, d)) else {
             return Ok(None);
         };
         let length = max_range.map_or(exit, |r| r.min(exit));
-        // The mapper's fixed-point endpoints (and its 2D layer), uncut.
-        let config = crate::config::MapConfig {
-            min_range: 0.0,
-            max_range: f64::INFINITY,
-            model: SensorModel::Constant,
-            ..self.config.clone()
-        };
-        let ray = match prepare(&Ray::miss(o, o + d * length), &config, 0)? {
+        let ray = match prepare(&Ray::miss(o, o + d * length), &setup.config, 0)? {
             Prepared::Ray(r) => r,
             Prepared::TooShort => unreachable!("min_range is 0"),
         };
         let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        // The threshold once a ray: `state` works it out from the
-        // probabilities at every call, which cost more than the walk.
-        let l_occupied = self.config.fixed().l_occupied;
+        // A walk stays in one brick for several cells: the brick's slot is
+        // looked up when the walk enters it, not at every cell.
+        let shape = self.shape;
+        let per_brick = shape.cells_per_brick();
+        // A brick where nothing can end the ray (no brick and unknown
+        // cells passed; with the bits, none occupied and, when unknown cells
+        // stop it, none unknown) is walked through without reading a cell.
+        let mut brick: Option<(BrickKey, Option<usize>, bool)> = None;
         let hit = loop {
             let c = walk.cell();
-            match self.get(c) {
-                Some(v) if v > l_occupied => break Some(c),
-                None if stop_at_unknown => break Some(c),
-                _ => {}
+            let key = shape.brick_of(c);
+            let (slot, skip) = match brick {
+                Some((k, slot, skip)) if k == key => (slot, skip),
+                _ => {
+                    let slot = match setup.cells.and_then(|c| c.grid.as_ref()) {
+                        Some(grid) => grid.slot(key),
+                        None => self.index.get(&key).map(|s| s as usize),
+                    };
+                    let skip = match (slot, setup.cells) {
+                        (None, _) => !stop_at_unknown,
+                        (Some(s), Some(cells)) => cells.passes(s, stop_at_unknown),
+                        (Some(_), None) => false,
+                    };
+                    brick = Some((key, slot, skip));
+                    (slot, skip)
+                }
+            };
+            if !skip {
+                let (known, occupied) = match (slot, setup.cells) {
+                    (None, _) => (false, false),
+                    (Some(s), Some(cells)) => cells.state(s, shape.index_in_brick(c)),
+                    (Some(s), None) => {
+                        let v = self.cells[s * per_brick + shape.index_in_brick(c)];
+                        (
+                            v != fixed::UNKNOWN,
+                            v != fixed::UNKNOWN && v > setup.l_occupied,
+                        )
+                    }
+                };
+                if occupied || (!known && stop_at_unknown) {
+                    break Some(c);
+                }
             }
             if walk.done() {
                 break None;
