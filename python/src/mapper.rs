@@ -107,12 +107,20 @@ fn insert_into(
     }
     let stats = st.stats();
     let mapper = st.mapper.as_mut().expect("started above");
-    let scan = m.to_scan(mapper.config())?;
     let Some(undo) = undo else {
-        return mapper.insert_scan(&scan);
+        return mapper.insert_scan(&m.to_scan(mapper.config())?);
     };
-    if undo.load(Ordering::SeqCst) {
-        // Interrupted while it waited for the lock: nothing to do or undo.
+    // Interrupted while it waited for the lock, or while the rays were
+    // made: nothing to do or undo.
+    let stop = || undo.load(Ordering::SeqCst);
+    let scan = match &m {
+        Measurement::Cloud(c) => match cloud_scan(c, mapper.config(), &stop)? {
+            Some(scan) => scan,
+            None => return Ok(()),
+        },
+        _ => m.to_scan(mapper.config())?,
+    };
+    if stop() {
         return Ok(());
     }
     let before = (mapper.snapshot()?, stats);
@@ -125,6 +133,41 @@ fn insert_into(
         }
     }
     result
+}
+
+/// `Measurement::Cloud(c).to_scan(config)`, made a part at a time so that
+/// it ends (None) soon after `stop` says so.
+fn cloud_scan(
+    c: &PointCloud,
+    config: &MapConfig,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> occmap::Result<Option<occmap::Scan>> {
+    use rayon::prelude::*;
+    const PART: usize = 1 << 18;
+    let frame = c.rays()?;
+    let mut rays = Vec::with_capacity(c.points.len());
+    for first in (0..c.points.len()).step_by(PART) {
+        if stop() {
+            return Ok(None);
+        }
+        let part = first..(first + PART).min(c.points.len());
+        let made: Vec<_> = part
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter_map(|i| frame.ray(i))
+            .collect();
+        rays.extend(made);
+    }
+    let mut scan = occmap::Scan {
+        dropped: (c.points.len() - rays.len()) as u64,
+        rays,
+    };
+    if config.ignore_no_return {
+        let before = scan.rays.len();
+        scan.rays.retain(|r| r.kind == occmap::RayKind::Hit);
+        scan.dropped += (before - scan.rays.len()) as u64;
+    }
+    Ok(Some(scan))
 }
 
 fn lock_rx<T>(rx: &Mutex<T>) -> MutexGuard<'_, T> {

@@ -55,6 +55,34 @@ def test_ctrl_c_stops_a_long_insert_and_leaves_the_map_as_it_was():
     assert m.stats == fresh.stats
 
 
+def test_an_interrupted_insert_stops_its_worker():
+    # The worker gives the mapper back soon after the signal, not when the
+    # cloud's rays are all made (they are made a part at a time, the
+    # signal looked at between parts): a call right after the
+    # KeyboardInterrupt (it waits for the mapper's lock) is answered in a
+    # small fraction of the insert's time. A signal during the engine's own
+    # batch is acted on when the batch ends (the engine has no stop).
+    M3 = occmap.MapConfig(resolution=0.1, dims="3d")
+    m = occmap.Mapper(M3, backend="cpu")
+    m.insert_pointcloud(shell(5000, seed=2), (0.0, 0.0, 0.0))
+    before, stats = m.map(), m.stats
+    big = shell(3_000_000, seed=5)
+    timer = threading.Timer(0.05, _thread.interrupt_main)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        m.insert_pointcloud(big, (0.0, 0.0, 0.0))
+    t0 = time.perf_counter()
+    assert m.stats == stats
+    stopped = time.perf_counter() - t0
+    timer.join()
+    assert occmap.compare(m.map(), before, exact=True)["exact"]
+    t0 = time.perf_counter()
+    m.insert_pointcloud(big, (0.0, 0.0, 0.0))
+    full = time.perf_counter() - t0
+    assert stopped < 0.1 * full, (stopped, full)
+    assert m.stats["scans"] == stats["scans"] + 1
+
+
 def test_one_mapper_from_several_threads():
     M3 = occmap.MapConfig(resolution=0.1, dims="3d")
     m = occmap.Mapper(M3, backend="cpu")
