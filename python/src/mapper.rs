@@ -5,9 +5,10 @@
 //! snapshot from a viewer thread waits for the insert that runs). A long
 //! insert (`LONG` readings or more) runs on a worker thread while the
 //! caller checks for signals every `POLL`: Ctrl-C raises KeyboardInterrupt
-//! at once, and the worker, when its insert ends, puts back the mapper as
-//! it was before the call (from a snapshot taken first), so an interrupted
-//! insert leaves no trace. Shorter inserts end before a signal is looked
+//! at once, and the worker stops (between parts of a cloud's rays, or,
+//! once the engine runs the batch, when the batch ends: the engine has no
+//! stop) and puts back the mapper as it was before the call (from a
+//! snapshot taken first), so an interrupted insert leaves no trace. Shorter inserts end before a signal is looked
 //! at, as any Python call does.
 
 use crate::arrays::{big, points3, small, three, tuple, values1};
