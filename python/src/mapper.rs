@@ -5,9 +5,10 @@
 //! snapshot from a viewer thread waits for the insert that runs). A long
 //! insert (`LONG` readings or more) runs on a worker thread while the
 //! caller checks for signals every `POLL`: Ctrl-C raises KeyboardInterrupt
-//! at once, and the worker, when its insert ends, puts back the mapper as
-//! it was before the call (from a snapshot taken first), so an interrupted
-//! insert leaves no trace. Shorter inserts end before a signal is looked
+//! at once, and the worker stops (between parts of a cloud's rays, or,
+//! once the engine runs the batch, when the batch ends: the engine has no
+//! stop) and puts back the mapper as it was before the call (from a
+//! snapshot taken first), so an interrupted insert leaves no trace. Shorter inserts end before a signal is looked
 //! at, as any Python call does.
 
 use crate::arrays::{big, points3, small, three, tuple, values1};
@@ -107,12 +108,20 @@ fn insert_into(
     }
     let stats = st.stats();
     let mapper = st.mapper.as_mut().expect("started above");
-    let scan = m.to_scan(mapper.config())?;
     let Some(undo) = undo else {
-        return mapper.insert_scan(&scan);
+        return mapper.insert_scan(&m.to_scan(mapper.config())?);
     };
-    if undo.load(Ordering::SeqCst) {
-        // Interrupted while it waited for the lock: nothing to do or undo.
+    // Interrupted while it waited for the lock, or while the rays were
+    // made: nothing to do or undo.
+    let stop = || undo.load(Ordering::SeqCst);
+    let scan = match &m {
+        Measurement::Cloud(c) => match cloud_scan(c, mapper.config(), &stop)? {
+            Some(scan) => scan,
+            None => return Ok(()),
+        },
+        _ => m.to_scan(mapper.config())?,
+    };
+    if stop() {
         return Ok(());
     }
     let before = (mapper.snapshot()?, stats);
@@ -125,6 +134,41 @@ fn insert_into(
         }
     }
     result
+}
+
+/// `Measurement::Cloud(c).to_scan(config)`, made a part at a time so that
+/// it ends (None) soon after `stop` says so.
+fn cloud_scan(
+    c: &PointCloud,
+    config: &MapConfig,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> occmap::Result<Option<occmap::Scan>> {
+    use rayon::prelude::*;
+    const PART: usize = 1 << 18;
+    let frame = c.rays()?;
+    let mut rays = Vec::with_capacity(c.points.len());
+    for first in (0..c.points.len()).step_by(PART) {
+        if stop() {
+            return Ok(None);
+        }
+        let part = first..(first + PART).min(c.points.len());
+        let made: Vec<_> = part
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter_map(|i| frame.ray(i))
+            .collect();
+        rays.extend(made);
+    }
+    let mut scan = occmap::Scan {
+        dropped: (c.points.len() - rays.len()) as u64,
+        rays,
+    };
+    if config.ignore_no_return {
+        let before = scan.rays.len();
+        scan.rays.retain(|r| r.kind == occmap::RayKind::Hit);
+        scan.dropped += (before - scan.rays.len()) as u64;
+    }
+    Ok(Some(scan))
 }
 
 fn lock_rx<T>(rx: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -261,7 +305,16 @@ impl PyMapper {
     ) -> PyResult<()> {
         let pose = pose.map(PyPose::of).transpose()?;
         let origin = match (origin, &pose) {
-            (Some(o), _) => DVec3::from_array(three(o, "origin")?),
+            (Some(o), _) => {
+                let o = three(o, "origin")?;
+                if !o.iter().all(|v| v.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "origin must be finite, got ({}, {}, {})",
+                        o[0], o[1], o[2]
+                    )));
+                }
+                DVec3::from_array(o)
+            }
             (None, Some(_)) => DVec3::ZERO,
             (None, None) => {
                 return Err(PyValueError::new_err(
@@ -341,6 +394,15 @@ impl PyMapper {
         k.validate()
             .map_err(|e| PyValueError::new_err(format!("K: {e}")))?;
         let pose = PyPose::of(pose)?;
+        let bad = |name: &str, v: f64| {
+            PyValueError::new_err(format!("{name} must be finite and > 0, got {v}"))
+        };
+        if !(depth_scale.is_finite() && depth_scale > 0.0) {
+            return Err(bad("depth_scale", depth_scale));
+        }
+        if let Some(t) = depth_trunc.filter(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(bad("depth_trunc", t));
+        }
         let opts = DepthOptions {
             scale: depth_scale,
             trunc: depth_trunc,
