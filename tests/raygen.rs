@@ -8,7 +8,7 @@ mod common;
 use glam::{DQuat, DVec3};
 use occmap::cpu::rays::{generate, rays};
 use occmap::gpu::GpuEngine;
-use occmap::geometry::Pose3;
+use occmap::io::pose::Pose3;
 use occmap::measurement::Measurement;
 use occmap::ray::{prepare, FixedRay, Prepared};
 use occmap::sensor::raw::{camera_rays, lidar_rays};
