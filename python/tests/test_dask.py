@@ -77,6 +77,35 @@ def test_a_worker_killed_mid_run_leaves_the_store_exact(client, single, tmp_path
     check_store(tmp_path / "store", single, cli, exact)
 
 
+def test_load_reads_a_store_as_the_untiled_map(single, tmp_path):
+    """occmap.load(DIR) joins the store's tiles into the untiled map: saved,
+    it is the untiled .occ byte for byte, and it answers queries as that
+    map does; a damaged tile is an error naming it."""
+    import shutil
+
+    import numpy as np
+
+    import occmap
+
+    store = occmap.load(single / "store")
+    full = occmap.load(single / "full.occ")
+    assert occmap.compare(store, full, exact=True)["exact"]
+    store.save(tmp_path / "loaded.occ")
+    assert (tmp_path / "loaded.occ").read_bytes() == (single / "full.occ").read_bytes()
+    pts = np.array([[x, y, 1.0] for x in np.arange(1, 47, 1.3) for y in np.arange(0.5, 9.5, 0.7)])
+    assert np.array_equal(store.occupancy(pts), full.occupancy(pts))
+    assert (full.occupancy(pts) != occmap.UNKNOWN).any()
+
+    broken = tmp_path / "broken"
+    shutil.copytree(single / "store", broken)
+    tile = sorted((broken / "tiles").glob("*.occ"))[0]
+    data = bytearray(tile.read_bytes())
+    data[len(data) // 2] ^= 0x40
+    tile.write_bytes(bytes(data))
+    with pytest.raises(Exception, match=tile.name):
+        occmap.load(broken)
+
+
 def test_map_many_one_map_per_scan_set(client, tmp_path, cli):
     sets = [STREET, DATA / "2d" / "intel.gfs.log"]
     paths = odask.map_many(sets, {"resolution": 0.2, "backend": "cpu"}, client=client,

@@ -27,7 +27,11 @@ pub struct QueryArgs {
 }
 
 pub fn run(a: QueryArgs) -> Result<i32> {
-    let map = occmap::io::read_map(&a.map)?;
+    let map = match (&a.point, a.map.is_dir()) {
+        // A tile store: only the tile that holds the point.
+        (Some(p), true) => occmap::tiles::load_store_at(&a.map, &[p.xyz])?,
+        _ => occmap::io::read_map(&a.map)?,
+    };
     match &a.ray {
         Some(ray) => cast(
             &map,

@@ -101,6 +101,7 @@ pub fn map_tiled(
             "tile_size": occmap::numbers::round_to(metres, 9),
             "mapped_tiles": run.mapped,
             "splits": run.splits,
+            "mapped_groups": run.batches,
             "scans": run.scans,
             "known_cells": m.map(|m| m.known_cells),
             "untiled_memory_bytes": m.map(|m| m.memory_bytes),

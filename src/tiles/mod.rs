@@ -12,10 +12,11 @@
 
 pub mod plan;
 mod run;
+mod spill;
 pub mod store;
 
 pub use run::{map_to_store, StoreRun, TileRunOptions};
-pub use store::{is_store, load_store, merge_store, Manifest, TileEntry};
+pub use store::{is_store, load_store, load_store_at, merge_store, Manifest, TileEntry};
 
 use crate::config::{Dims, MapConfig};
 use crate::error::Error;

@@ -147,3 +147,61 @@ pub fn groups(tiles: Vec<TileKey>, per_group: usize) -> Vec<Vec<TileKey>> {
     });
     out
 }
+
+/// A per-scan lidar turn with the readings that cannot reach `b` dropped
+/// (set to a range below the lidar's minimum, which both ray paths drop):
+/// under per-scan a cell's value depends only on the rays that visit it, so
+/// the group's cells come out the same, and its engine walks only its own
+/// rays. None: keep the turn whole (every reading may reach `b`, the turn
+/// is bad, or its minimum range is too short to drop readings below it).
+pub fn readings_reaching(
+    scan: &crate::sensor::LidarScan,
+    config: &MapConfig,
+    b: &CellBox,
+) -> Option<crate::sensor::LidarScan> {
+    use rayon::prelude::*;
+    let l = &scan.lidar;
+    let res = config.resolution;
+    if l.range_min() < res || scan.check().is_err() {
+        return None;
+    }
+    let tail = if config.model == SensorModel::Gaussian {
+        3.0 * config.sigma
+    } else {
+        0.0
+    };
+    let near = tail + SLACK_CELLS * res;
+    let q = scan.pose.rotation.normalize();
+    let o = scan.pose.translation;
+    let flat = config.dims == Dims::Two;
+    let cell = |v: f64| (v / res).floor().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+    let reaches = |i: usize, r: f64| {
+        let no_return = !(r.is_finite() && r > 0.0);
+        let len = if no_return || r >= l.range_max() {
+            l.range_max()
+        } else {
+            r
+        };
+        let e = o + q * l.direction(i) * len.min(config.max_range);
+        let (o, e) = (o.to_array(), e.to_array());
+        (0..if flat { 2 } else { 3 }).all(|a| {
+            cell(o[a].min(e[a]) - near) <= b.hi[a] && b.lo[a] <= cell(o[a].max(e[a]) + near)
+        })
+    };
+    let drop = l.range_min() * 0.5;
+    let ranges: Vec<f64> = scan
+        .ranges
+        .par_iter()
+        .enumerate()
+        .with_min_len(4096)
+        .map(|(i, &r)| if reaches(i, r) { r } else { drop })
+        .collect();
+    if ranges.iter().all(|&r| r != drop) {
+        return None;
+    }
+    Some(crate::sensor::LidarScan {
+        lidar: l.clone(),
+        ranges,
+        pose: scan.pose,
+    })
+}

@@ -2,6 +2,7 @@
 //! tiles at a time, each group in bounded memory.
 
 use super::plan::{self, group_box};
+use super::spill::{Spill, SpillWriter, SPILL};
 use super::store::{self, Manifest, Plan, StoreLock, TileEntry};
 use super::{size_text, split_map, TileGrid, TileKey};
 use crate::config::{MapConfig, Policy};
@@ -10,6 +11,7 @@ use crate::input::{stream_input, InputOptions};
 use crate::job::Runner;
 use crate::map::Map;
 use crate::mapper::{Backend, Mapper};
+use crate::measurement::Measurement;
 use std::path::{Path, PathBuf};
 
 /// How a tiled run goes.
@@ -41,6 +43,9 @@ pub struct StoreRun {
     pub mapped: usize,
     /// Times a group outgrew the memory limit and was split.
     pub splits: usize,
+    /// Groups mapped (with a memory limit, groups grow to what the first
+    /// ones took).
+    pub batches: usize,
     /// Scans in the inputs.
     pub scans: usize,
     /// The manifest written (None for a plan or one group).
@@ -94,15 +99,34 @@ pub fn map_to_store(
         Some(_) => None,
         None => Some(StoreLock::take(dir)?),
     };
-    let plan = match existing {
-        Some(p) => p,
+    if o.group.is_none() {
+        // One a stopped run left.
+        let _ = std::fs::remove_file(dir.join(SPILL));
+    }
+    let (plan, spill) = match existing {
+        Some(p) => (p, None),
         None => {
             if o.group.is_some() {
                 return Err(store_error_plan(dir));
             }
-            let p = make_plan(inputs, config, opts, &grid, o, &input_names)?;
+            // Bucketing the turns in the first pass: each group reads back
+            // the turns that reach it, not the inputs (see `spill`).
+            let mut writer = match o.plan_only {
+                true => None,
+                false => Some(SpillWriter::create(dir)?),
+            };
+            let p = make_plan(
+                inputs,
+                config,
+                opts,
+                &grid,
+                o,
+                &input_names,
+                writer.as_mut(),
+            )?;
+            let spill = writer.map(SpillWriter::finish).transpose()?.flatten();
             store::write_plan(dir, &p)?;
-            p
+            (p, spill)
         }
     };
     let tiles: usize = plan.groups.iter().map(Vec::len).sum();
@@ -118,6 +142,7 @@ pub fn map_to_store(
         tiles,
         mapped: 0,
         splits: 0,
+        batches: 0,
         scans: plan.reaches.len(),
         manifest: None,
         peak_rss: None,
@@ -150,38 +175,57 @@ pub fn map_to_store(
         // engine's, the map handed over, the tiles cut from it), so the
         // mapping itself is held to a third.
         limit: o.memory_limit.map(|l| (l / 3).saturating_add(baseline)),
+        spill: spill.as_ref(),
     };
-    for k in chosen {
-        let done = store::done_tiles(dir);
-        let missing: Vec<TileKey> = plan.groups[k]
-            .iter()
-            .copied()
-            .filter(|t| !done.contains_key(t))
-            .collect();
-        let mut todo = vec![missing];
-        while let Some(g) = todo.pop() {
-            if g.is_empty() {
-                continue;
+    // Groups of a run with a memory limit grow to what the groups mapped
+    // so far took per tile (a tile rarely has every brick mapped, as the
+    // plan assumes), with half the room to spare; a group that still
+    // outgrows the limit is halved and mapped again.
+    let adaptive = o.memory_limit.is_some() && o.group.is_none() && o.group_tiles.is_none();
+    let done = store::done_tiles(dir);
+    let mut todo: Vec<Vec<TileKey>> = chosen
+        .iter()
+        .rev()
+        .map(|&k| {
+            let g = plan.groups[k].iter();
+            g.copied().filter(|t| !done.contains_key(t)).collect()
+        })
+        .collect();
+    let mut per_tile = 0u64;
+    while let Some(g) = todo.pop() {
+        if g.is_empty() {
+            continue;
+        }
+        match mapping.group(&g)? {
+            Some(used) => {
+                run.mapped += g.len();
+                run.batches += 1;
+                if adaptive {
+                    per_tile = per_tile.max(used / g.len() as u64).max(1);
+                    // `used` counts the whole group: the engine's bricks, the map
+                    // handed over and the tiles cut from it.
+                    let room = o.memory_limit.unwrap_or(0) / 2;
+                    let rest: Vec<TileKey> = todo.drain(..).flatten().collect();
+                    let cap = (room / per_tile).max(1) as usize;
+                    todo = plan::groups(rest, cap).into_iter().rev().collect();
+                }
             }
-            match mapping.group(&g)? {
-                Some(n) => run.mapped += n,
-                None if g.len() == 1 => {
-                    let t = g[0];
-                    return Err(Error::Invalid {
-                        what: "--memory-limit",
-                        reason: format!(
-                            "mapping tile ({}, {}, {}) alone took the process past the limit of {}: the rays that reach the tile touch more bricks than that; raise --memory-limit or use a smaller --tile-size",
-                            t[0], t[1], t[2],
-                            size_text(o.memory_limit.unwrap_or(0))
-                        ),
-                    });
-                }
-                None => {
-                    run.splits += 1;
-                    let (a, b) = plan::halves(&g);
-                    todo.push(b);
-                    todo.push(a);
-                }
+            None if g.len() == 1 => {
+                let t = g[0];
+                return Err(Error::Invalid {
+                    what: "--memory-limit",
+                    reason: format!(
+                        "mapping tile ({}, {}, {}) alone took the process past the limit of {}: the rays that reach the tile touch more bricks than that; raise --memory-limit or use a smaller --tile-size",
+                        t[0], t[1], t[2],
+                        size_text(o.memory_limit.unwrap_or(0))
+                    ),
+                });
+            }
+            None => {
+                run.splits += 1;
+                let (a, b) = plan::halves(&g);
+                todo.push(b);
+                todo.push(a);
             }
         }
     }
@@ -233,10 +277,11 @@ fn open_dir(dir: &Path) -> Result<Option<Plan>> {
     if let Some(p) = store::read_plan(dir)? {
         return Ok(Some(p));
     }
+    // A spill is what a run stopped in its first pass leaves.
     let empty = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
-        .next()
-        .is_none();
+        .filter_map(|e| e.ok())
+        .all(|e| e.file_name() == SPILL);
     if !empty {
         return Err(Error::input(
             dir,
@@ -319,6 +364,7 @@ fn make_plan(
     grid: &TileGrid,
     o: &TileRunOptions,
     names: &[String],
+    mut spill: Option<&mut SpillWriter>,
 ) -> Result<Plan> {
     use rayon::prelude::*;
     let mut reaches = Vec::new();
@@ -334,8 +380,11 @@ fn make_plan(
         reaches.extend(r);
         pending.clear();
     };
-    for path in inputs {
+    for (k, path) in inputs.iter().enumerate() {
         stream_input(path, opts, &mut |m| {
+            if let Some(w) = spill.as_deref_mut() {
+                w.push(&m, k)?;
+            }
             pending.push(m);
             if pending.len() >= 8 {
                 flush(&mut pending, &mut reaches);
@@ -380,63 +429,102 @@ struct Mapping<'a> {
     grid: &'a TileGrid,
     plan: &'a Plan,
     limit: Option<u64>,
+    /// The first pass's turns (None: read the inputs again).
+    spill: Option<&'a Spill>,
 }
 
 impl Mapping<'_> {
-    /// Maps the tiles `tiles` and writes them: Some(tiles written), or None
-    /// when the process outgrew the memory limit (nothing written).
-    fn group(&self, tiles: &[TileKey]) -> Result<Option<usize>> {
+    /// Maps the tiles `tiles` and writes them: Some(the most resident
+    /// memory the mapping added, bytes), or None when the process outgrew
+    /// the memory limit (nothing written).
+    fn group(&self, tiles: &[TileKey]) -> Result<Option<u64>> {
         let b = group_box(self.grid, tiles);
-        let per_ray = self.config.policy == Policy::PerRay;
+        let before = current_rss();
+        let mut peak = before;
         let mut runner = Runner::new(Mapper::new(self.config.clone(), self.backend)?, Some(0));
         let mut skipped = Vec::new();
-        let mut i = 0usize;
-        let mut over = false;
         let reaches = &self.plan.reaches;
-        for path in self.inputs {
-            let read = stream_input(path, self.opts, &mut |m| {
-                let idx = i;
-                i += 1;
-                let reach = match reaches.get(idx) {
-                    Some(r) => *r,
-                    None => return Err(changed(path)),
+        let per_ray = self.config.policy == Policy::PerRay;
+        let mut over = false;
+        let mut feed = |idx: usize, m: &Measurement, path: &Path| -> Result<()> {
+            let Some(&reach) = reaches.get(idx) else {
+                return Err(changed(path));
+            };
+            if reach.is_none_or(|r| r.intersects(&b)) {
+                let kept = match m {
+                    Measurement::Lidar(l) if !per_ray => {
+                        plan::readings_reaching(l, self.config, &b)
+                    }
+                    _ => None,
                 };
-                let touches = reach.is_none_or(|r| r.intersects(&b));
-                if touches {
-                    runner.insert_checked(&m, path, self.opts.skip_bad, &mut skipped)?;
-                } else if per_ray {
-                    // Its place in its batch is kept: per-ray clamps once per batch.
-                    runner.set_passing(true);
-                    let r = runner.insert_checked(&m, path, self.opts.skip_bad, &mut skipped);
-                    runner.set_passing(false);
-                    r?;
+                match kept {
+                    Some(l) => runner.insert_checked(
+                        &Measurement::Lidar(l),
+                        path,
+                        self.opts.skip_bad,
+                        &mut skipped,
+                    )?,
+                    None => runner.insert_checked(m, path, self.opts.skip_bad, &mut skipped)?,
                 }
-                if let Some(limit) = self.limit {
-                    if current_rss() > limit {
-                        over = true;
-                        return Err(Error::Invalid {
-                            what: "memory",
-                            reason: OVER_LIMIT.into(),
-                        });
+            } else if per_ray {
+                // Its place in its batch is kept: per-ray clamps once per batch.
+                runner.set_passing(true);
+                let r = runner.insert_checked(m, path, self.opts.skip_bad, &mut skipped);
+                runner.set_passing(false);
+                r?;
+            }
+            if let Some(limit) = self.limit {
+                let now = current_rss();
+                peak = peak.max(now);
+                if now > limit {
+                    over = true;
+                    return Err(Error::Invalid {
+                        what: "memory",
+                        reason: OVER_LIMIT.into(),
+                    });
+                }
+            }
+            Ok(())
+        };
+        let read = match self.spill {
+            // The spilled turns that reach the group (per-ray: every turn,
+            // the others passed).
+            Some(spill) => (|| {
+                let mut file = spill.open()?;
+                for (idx, reach) in reaches.iter().enumerate() {
+                    if per_ray || reach.is_none_or(|r| r.intersects(&b)) {
+                        let (turn, k) = spill.read(&mut file, idx)?;
+                        feed(idx, &Measurement::Lidar(turn), &self.inputs[k])?;
                     }
                 }
                 Ok(())
-            });
-            match read {
-                Err(_) if over => {
-                    drop(runner);
-                    trim();
-                    return Ok(None);
+            })(),
+            None => (|| {
+                let mut i = 0usize;
+                for path in self.inputs {
+                    stream_input(path, self.opts, &mut |m| {
+                        i += 1;
+                        feed(i - 1, &m, path)
+                    })?;
                 }
-                Err(e) => return Err(e),
-                Ok(_) => {}
+                if i != reaches.len() {
+                    return Err(changed(&self.inputs[self.inputs.len() - 1]));
+                }
+                Ok(())
+            })(),
+        };
+        match read {
+            Err(_) if over => {
+                drop(runner);
+                trim();
+                return Ok(None);
             }
-        }
-        if i != reaches.len() {
-            return Err(changed(&self.inputs[self.inputs.len() - 1]));
+            Err(e) => return Err(e),
+            Ok(()) => {}
         }
         let run = runner.finish()?;
         let parts = split_map(&run.map, self.grid);
+        peak = peak.max(current_rss());
         drop(run);
         let empty = Map::new(self.config.clone());
         // Tiles are written in parallel (each file is synced), then their
@@ -449,7 +537,7 @@ impl Mapping<'_> {
         store::write_entries(self.dir, &entries)?;
         drop(parts);
         trim();
-        Ok(Some(tiles.len()))
+        Ok(Some(peak.saturating_sub(before)))
     }
 }
 

@@ -384,24 +384,46 @@ pub fn grid_of(m: &Manifest, config: &MapConfig) -> TileGrid {
 /// The whole map a store holds, or (`region`, min and max corner in metres,
 /// z ignored in 2D) the tiles that overlap that box, read and joined.
 pub fn load_store(dir: &Path, region: Option<([f64; 3], [f64; 3])>) -> Result<Map> {
+    let dims = |config: &MapConfig| match config.dims {
+        crate::Dims::Two => 2,
+        crate::Dims::Three => 3,
+    };
+    load_tiles(dir, |e, config, _| match region {
+        Some((lo, hi)) => {
+            !(0..dims(config)).any(|a| e.bounds_max[a] <= lo[a] || e.bounds_min[a] > hi[a])
+        }
+        None => true,
+    })
+}
+
+/// The tiles of a store that hold the points `points` (metres), read and
+/// joined: a point query reads one tile, not the store. A point no map
+/// can hold (not finite, too far out) loads nothing; the query on the
+/// map says why.
+pub fn load_store_at(dir: &Path, points: &[[f64; 3]]) -> Result<Map> {
+    load_tiles(dir, |e, config, grid| {
+        let probe = Map::new(config.clone());
+        points.iter().any(|&p| {
+            probe
+                .cell_at_point(p)
+                .is_ok_and(|c| grid.tile_of_brick(probe.shape.brick_of(c)) == e.key)
+        })
+    })
+}
+
+/// The tiles of a store that `wanted` picks, read and joined.
+fn load_tiles(
+    dir: &Path,
+    wanted: impl Fn(&TileEntry, &MapConfig, &TileGrid) -> bool,
+) -> Result<Map> {
     let (m, config) = read_manifest(dir)?;
     let grid = grid_of(&m, &config);
     let mut out = Map::new(config.clone());
     let cpb = out.shape.cells_per_brick();
     let mut tiles = Vec::new();
     for e in &m.tiles {
-        if e.file.is_empty() {
+        if e.file.is_empty() || !wanted(e, &config, &grid) {
             continue;
-        }
-        if let Some((lo, hi)) = region {
-            let dims = if config.dims == crate::Dims::Two {
-                2
-            } else {
-                3
-            };
-            if (0..dims).any(|a| e.bounds_max[a] <= lo[a] || e.bounds_min[a] > hi[a]) {
-                continue;
-            }
         }
         tiles.push(read_tile(dir, e, &config, &grid)?);
     }
