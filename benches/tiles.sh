@@ -1,7 +1,8 @@
 #!/bin/sh
 # Tiled against untiled: the warehouse at 0.1 m (121 scans, 7.9 M rays) on
 # the CPU, untiled, then into a tile store with 1, 2, 4, 8 and 16 groups of
-# tiles (the inputs are read, here simulated, once per group); then the same
+# tiles (the first pass spills the lidar turns; each group reads back those
+# that reach it); then the same
 # store made by `occmap.dask` on a LocalCluster of 1 and 2 workers. Prints
 # wall seconds per run. Needs target/release/occmap and, for Dask, a Python
 # with dask[distributed] and occmap (PYTHON, default target/pyenv/bin/python).
