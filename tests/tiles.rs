@@ -6,7 +6,9 @@
 mod common;
 
 use common::cli::{occmap, text, tmp};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
 
 fn data(p: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -26,6 +28,29 @@ fn ok(dir: &Path, args: &[&str]) -> String {
     text(&o)
 }
 
+/// The untiled map of `input` with `flags`, made once per test process:
+/// several tests compare their tiles with the same map.
+fn untiled(input: &str, flags: &[&str]) -> PathBuf {
+    type Cache = Mutex<HashMap<String, Arc<OnceLock<PathBuf>>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = format!("{input} {}", flags.join(" "));
+    let cell = {
+        let mut c = CACHE.get_or_init(Default::default).lock().unwrap();
+        let n = c.len();
+        let cell = c.entry(key).or_default().clone();
+        (cell, n)
+    };
+    cell.0
+        .get_or_init(|| {
+            let d = tmp("tiles-untiled", &cell.1.to_string());
+            let mut args = vec!["map", input, "-o", "full.occ"];
+            args.extend(flags);
+            ok(&d, &args);
+            d.join("full.occ")
+        })
+        .clone()
+}
+
 /// Maps `input` with `flags` untiled and tiled (tile edge `tile`, at most
 /// `group` tiles per group), merges the store, and checks the merged
 /// `.occ` is the untiled one byte for byte (and `compare --exact` agrees).
@@ -38,9 +63,7 @@ fn same_bytes(
     group: Option<usize>,
 ) -> (PathBuf, serde_json::Value) {
     let d = tmp("tiles", name);
-    let mut untiled = vec!["map", input, "-o", "full.occ"];
-    untiled.extend(flags);
-    ok(&d, &untiled);
+    std::fs::copy(untiled(input, flags), d.join("full.occ")).unwrap();
     let g = group.map(|g| g.to_string());
     let mut tiled = vec![
         "map",
@@ -97,34 +120,37 @@ fn street_per_scan_in_groups_is_the_untiled_map() {
 #[test]
 fn street_per_ray_gaussian_keeps_batch_cuts() {
     // 6,144 rays a scan: batches are cut by ray count after 21 scans, and
-    // by --batch-scans 5 in the second run; passed scans keep both cuts.
-    same_bytes(
+    // by --batch-scans 5 in the second run; passed scans keep both cuts
+    // (a few groups along the street, each passing the scans at the far end).
+    let (_, j) = same_bytes(
         "per-ray-gauss",
         &street(),
         &with(&[
             "--policy", "per-ray", "--model", "gaussian", "--sigma", "0.1",
         ]),
-        "2.4",
-        Some(5),
+        "4.8",
+        Some(6),
     );
-    same_bytes(
+    assert!(j["groups"].as_u64().unwrap() >= 3, "{j}");
+    let (_, j) = same_bytes(
         "per-ray-b5",
         &street(),
         &with(&["--policy", "per-ray", "--batch-scans", "5"]),
         "4",
-        Some(3),
+        Some(12),
     );
+    assert!(j["groups"].as_u64().unwrap() >= 3, "{j}");
 }
 
 #[test]
 fn counts_per_scan_and_per_ray() {
-    same_bytes("counts", &street(), &with(&["--counts"]), "3.2", Some(4));
+    same_bytes("counts", &street(), &with(&["--counts"]), "3.2", Some(16));
     same_bytes(
         "counts-per-ray",
         &street(),
         &with(&["--counts", "--policy", "per-ray", "--batch-scans", "7"]),
-        "3.2",
-        Some(4),
+        "4.8",
+        Some(8),
     );
 }
 
@@ -132,17 +158,9 @@ fn counts_per_scan_and_per_ray() {
 fn tile_of_one_brick_odd_size_and_tiles_larger_than_the_map() {
     // One brick (1.6 m at 0.2 m), an odd 3 bricks (2.35 m rounds to 2.4 m),
     // and one tile bigger than the street.
-    let coarse = [
-        "--resolution",
-        "0.2",
-        "--max-range",
-        "8",
-        "--backend",
-        "cpu",
-    ];
-    let (_, j) = same_bytes("one-brick", &street(), &coarse, "1.6", Some(300));
+    let (_, j) = same_bytes("one-brick", &street(), COARSE, "1.6", Some(300));
     assert_eq!(j["tile_bricks"], 1);
-    let (_, j) = same_bytes("odd", &street(), STREET, "2.35", Some(9));
+    let (_, j) = same_bytes("odd", &street(), STREET, "2.35", Some(40));
     assert_eq!(j["tile_bricks"], 3);
     assert_eq!(j["tile_size"], 2.4);
     // Tiles start at the map's origin, and the street's cells reach below
@@ -208,40 +226,45 @@ fn gpu_backend_lavapipe() {
             "gpu",
         ],
         "6.4",
-        Some(3),
-    );
-    ok(
-        &d,
-        &[
-            "map",
-            &street(),
-            "--resolution",
-            "0.2",
-            "--max-range",
-            "8",
-            "--backend",
-            "cpu",
-            "-o",
-            "cpu.occ",
-        ],
+        Some(12),
     );
     assert_eq!(
-        std::fs::read(d.join("cpu.occ")).unwrap(),
+        std::fs::read(untiled(&street(), COARSE)).unwrap(),
         std::fs::read(d.join("merged.occ")).unwrap()
     );
 }
 
-/// A street store at 0.2 m in `name`'s folder, and its untiled map.
+/// The street at 0.2 m (the stores the store tests change).
+const COARSE: &[&str] = &[
+    "--resolution",
+    "0.2",
+    "--max-range",
+    "8",
+    "--backend",
+    "cpu",
+];
+
+/// A street store at 0.2 m in `name`'s folder, and its untiled map: a copy
+/// of one made (and checked against the untiled map) once per process.
 fn store(name: &str) -> PathBuf {
-    let flags = [
-        "--resolution",
-        "0.2",
-        "--max-range",
-        "8",
-        "--backend",
-        "cpu",
-    ];
-    same_bytes(name, &street(), &flags, "3.2", Some(4)).0
+    static BASE: OnceLock<PathBuf> = OnceLock::new();
+    let base = BASE.get_or_init(|| same_bytes("store", &street(), COARSE, "3.2", Some(10)).0);
+    let d = tmp("tiles", name);
+    copy_dir(&base.join("store"), &d.join("store"));
+    std::fs::copy(base.join("full.occ"), d.join("full.occ")).unwrap();
+    d
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &to.join(e.file_name()));
+        } else {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
 }
 
 fn tile_files(d: &Path) -> Vec<PathBuf> {
@@ -265,7 +288,7 @@ fn resume_maps_only_missing_tiles() {
     let d = store("resume");
     let street = street();
     let mut args = vec!["map", &street, "--tiles", "store", "--tile-size", "3.2"];
-    args.extend(["--group-tiles", "4", "--json", "--resolution", "0.2"]);
+    args.extend(["--group-tiles", "10", "--json", "--resolution", "0.2"]);
     args.extend(["--max-range", "8", "--backend", "cpu"]);
     // A killed run: some groups' entries and a tile gone, the manifest not
     // written yet, and its lock left behind by a process that is gone.
@@ -344,10 +367,45 @@ fn damaged_or_missing_tile_is_named_and_nothing_written() {
     let tiles = tile_files(&d);
     let victim = &tiles[tiles.len() / 2];
     let name = victim.file_name().unwrap().to_string_lossy().into_owned();
+    // A point query reads the one tile that holds the point: one in
+    // another tile is answered (as the untiled map answers it) while the
+    // victim is damaged; one in the victim is refused, naming it.
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("store/manifest.json")).unwrap()).unwrap();
+    let entries = manifest["tiles"].as_array().unwrap();
+    let centre = |e: &serde_json::Value| -> String {
+        let (lo, hi) = (&e["known_min"], &e["known_max"]);
+        (0..3)
+            .map(|a| {
+                let v = (lo[a].as_f64().unwrap() + hi[a].as_f64().unwrap()) / 2.0;
+                format!("{v}")
+            })
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let victim_entry = entries
+        .iter()
+        .find(|e| e["file"].as_str().unwrap().ends_with(&format!("/{name}")))
+        .expect("the victim's entry");
+    let other = entries
+        .iter()
+        .find(|e| e["key"] != victim_entry["key"] && e["known_cells"].as_u64().unwrap() > 0)
+        .expect("another tile");
+    let (here, there) = (centre(other), centre(victim_entry));
+    let query = |map: &str, p: &str| {
+        let o = occmap(&d, &["query", map, "--point", p, "--json"]);
+        (o.status.code(), text(&o))
+    };
+    let before = query("full.occ", &here);
+    assert_eq!(before.0, Some(0), "{}", before.1);
     let mut bytes = std::fs::read(victim).unwrap();
     let at = bytes.len() / 2;
     bytes[at] ^= 0x40;
     std::fs::write(victim, &bytes).unwrap();
+    assert_eq!(query("store", &here), before, "a query of another tile");
+    let (code, t) = query("store", &there);
+    assert_eq!(code, Some(2), "{t}");
+    assert!(t.contains(&name) && t.contains("damaged"), "{t}");
     for cmd in [
         vec!["merge", "store", "-o", "out.occ"],
         vec!["render", "store", "-o", "out.png", "--project", "z"],
@@ -525,24 +583,9 @@ fn memory_limit_sizes_groups_and_holds() {
         j["untiled_memory_bytes"].as_u64().unwrap() > 16 << 20,
         "{j}"
     );
-    ok(
-        &d,
-        &[
-            "map",
-            &street,
-            "--resolution",
-            "0.1",
-            "--max-range",
-            "10",
-            "--backend",
-            "cpu",
-            "-o",
-            "full.occ",
-        ],
-    );
     ok(&d, &["merge", "store", "-o", "m.occ"]);
     assert_eq!(
-        std::fs::read(d.join("full.occ")).unwrap(),
+        std::fs::read(untiled(&street, STREET)).unwrap(),
         std::fs::read(d.join("m.occ")).unwrap()
     );
 }
