@@ -249,14 +249,14 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
         range_max: 30.0,
         timestamp: 0.0,
     });
-    match runner.rays_of(&far) {
+    match runner.insert(&far) {
         Err(Error::Invalid {
             what: "pose",
             reason,
         }) => {
             assert!(reason.contains("scan 0"), "{reason}")
         }
-        r => panic!("expected a pose error, got {:?}", r.map(|_| ())),
+        r => panic!("expected a pose error, got {r:?}"),
     }
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -81,17 +81,18 @@ fn map_loaded(loaded: input::Loaded, three: bool) {
         ..MapConfig::default()
     };
     let mut runner = job::Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
-    let mut rays = 0;
+    let (mut rays, mut skipped) = (0, Vec::new());
     for m in loaded.measurements.iter().take(8) {
-        if let Ok(scan) = runner.rays_of(m) {
+        if let Ok(scan) = m.to_scan(runner.config()) {
             rays += scan.rays.len();
             if rays > 200_000 {
                 break;
             }
-            runner
-                .insert_rays(&scan)
-                .expect("mapping checked rays fails");
         }
+        // A bad reading is skipped; the mapper may not fail on one it took.
+        runner
+            .insert_checked(m, std::path::Path::new("fuzz input"), true, &mut skipped)
+            .expect("mapping checked rays fails");
     }
     let run = runner.finish().expect("finishing a CPU map fails");
     let _ = run.map.summary();

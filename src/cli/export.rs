@@ -1,6 +1,5 @@
 //! `occmap export`: a map written as another format, chosen by extension.
 
-use super::args::parse_slice;
 use clap::Args;
 use occmap::job::{layer_text, save_map, SaveOptions};
 use occmap::numbers::s_int;
@@ -73,4 +72,19 @@ pub fn run(a: ExportArgs) -> Result<i32> {
         _ => println!("wrote {}", a.output.display()),
     }
     Ok(0)
+}
+
+/// `--slice z=H`: the height H (m) of the layer to export.
+pub fn parse_slice(s: &str) -> std::result::Result<f64, String> {
+    let v = s
+        .strip_prefix("z=")
+        .ok_or_else(|| format!("`{s}`: expected z=HEIGHT, e.g. z=1.2"))?;
+    let z: f64 = v
+        .parse()
+        .map_err(|_| format!("`{v}` is not a number (expected z=HEIGHT in metres)"))?;
+    if z.is_finite() {
+        Ok(z)
+    } else {
+        Err(format!("`{v}` is not a finite height"))
+    }
 }

@@ -1,14 +1,13 @@
 //! `occmap map`: scan inputs streamed into one map, written as asked; and
 //! the default job (no subcommand).
 
-use super::args::{InputFlags, MapFlags};
+use super::flags::{input_options, map_config, InputFlags, MapFlags};
 use super::output::print_json;
 use clap::Args;
-use occmap::input::{self, InputOptions, LoadReport};
-use occmap::io::depth::DepthOptions;
+use occmap::input::{self, LoadReport};
 use occmap::job::{self, MapRun};
 use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
-use occmap::{Dims, Map, MapConfig, Mapper, Result};
+use occmap::{Dims, Map, Mapper, Result};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -105,15 +104,18 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let _held_fifos = check_outputs(&paths, &inputs, mkdir)?;
     let config = map_config(&map, input::map_dims(&inputs, &opts))?;
     opts.reach = Some(input::pose_reach(&config));
-    let mut runner = job::Runner::new(Mapper::new(config.clone(), map.backend)?, Some(0));
-    let start = std::time::Instant::now();
-    let skipped = read_inputs(&mut runner, &inputs, &opts, input.verbose)?;
+    let mapper = Mapper::new(config.clone(), map.backend)?;
+    let files = job::map_inputs(mapper, &inputs, &opts, &mut |runner, report| {
+        print_notes(runner, report, input.verbose)
+    })?;
+    let skipped = files.skipped;
+    print_skipped(&skipped);
     // A 3D map's picture: the layer at the first sensor's height.
-    let slice_z = runner.first_origin().map(|o| o.z);
-    let run = runner.finish()?;
+    let slice_z = files.first_origin.map(|o| o.z);
+    let run = files.run;
     // Where the wall time went: mapping is the runner's busy time, reading
     // the rest of the input loop's; then the outputs.
-    let read = (start.elapsed() - run.elapsed).as_secs_f64();
+    let read = (files.wall - run.elapsed).as_secs_f64();
     // The map's facts are counted while the outputs go to disk (most of
     // writing is waiting for it).
     let ((wrote, write), summary) = rayon::join(
@@ -222,39 +224,17 @@ fn write_outputs(
     Ok(())
 }
 
-/// Every input into the runner's map, in order; the readings skipped
-/// under --skip-bad are returned (and the first few noted).
-fn read_inputs(
-    runner: &mut job::Runner,
-    inputs: &[PathBuf],
-    opts: &InputOptions,
-    verbose: bool,
-) -> Result<Vec<occmap::Error>> {
-    let mut skipped = Vec::new();
-    for path in inputs {
-        runner.reading(path);
-        // Every input is streamed, a measurement at a time, so none has to
-        // fit in memory; one whose length is known without reading it (a
-        // directory, a scan graph) gives the progress bar its total.
-        if let Some(n) = input::count_measurements(path, opts) {
-            runner.add_total(n);
-        }
-        let report = input::stream_input(path, opts, &mut |m| {
-            runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
-        })?;
-        print_notes(runner, &report, verbose);
-        skipped.extend(report.skipped);
-    }
+/// The readings skipped under --skip-bad: how many, and the first few.
+fn print_skipped(skipped: &[occmap::Error]) {
     if !skipped.is_empty() {
-        runner.note(&format!(
+        eprintln!(
             "occmap: skipped {} (--skip-bad); the first:",
             occmap::numbers::count(skipped.len() as u64, "bad reading")
-        ));
+        );
         for e in skipped.iter().take(5) {
-            runner.note(&format!("  {e}"));
+            eprintln!("  {e}");
         }
     }
-    Ok(skipped)
 }
 
 /// What reading an input noted, above the progress bar.
@@ -267,29 +247,6 @@ fn print_notes(runner: &job::Runner, report: &LoadReport, verbose: bool) {
             runner.note(&format!("occmap: {n}"));
         }
     }
-}
-
-/// The map configuration from flags, validated.
-pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
-    let c = MapConfig {
-        resolution: f.resolution,
-        dims,
-        p_hit: f.p_hit,
-        p_miss: f.p_miss,
-        clamp_min: f.clamp_min,
-        clamp_max: f.clamp_max,
-        min_range: f.min_range,
-        max_range: f.max_range,
-        policy: f.policy,
-        batch_scans: f.batch_scans,
-        model: f.model,
-        sigma: f.sigma,
-        counts: f.counts,
-        ignore_no_return: f.ignore_no_return,
-        ..MapConfig::default()
-    };
-    c.validate()?;
-    Ok(c)
 }
 
 /// No subcommand: the embedded floor scene, mapped and pictured.
@@ -319,27 +276,6 @@ pub fn default_job(out_dir: &Path, flags: &MapFlags) -> Result<i32> {
         occ.display()
     );
     Ok(0)
-}
-
-/// Reading options from the input flags.
-pub fn input_options(f: &InputFlags) -> InputOptions {
-    InputOptions {
-        format: f.format,
-        no_return: f.no_return,
-        clear_no_return: f.clear_no_return,
-        pose: f.pose,
-        depth: DepthOptions {
-            scale: f.depth_scale,
-            trunc: f.depth_trunc,
-            stride: f.depth_stride,
-        },
-        skip_bad: f.skip_bad,
-        up: f.up,
-        cloud_frame: f.cloud_frame,
-        max_cloud_bytes: Some(f.max_cloud_bytes),
-        reach: None,
-        bag: f.bag.options(),
-    }
 }
 
 /// The engine's time by stage, as a JSON object in pipeline order.

@@ -8,6 +8,7 @@ mod bench;
 mod choice;
 mod compare;
 mod export;
+mod flags;
 mod info;
 mod map;
 mod one_d;

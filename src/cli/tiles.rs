@@ -1,7 +1,7 @@
 //! Tile stores on the command line: `occmap map --tiles DIR` (with
 //! `--tile-size` and `--memory-limit`) and `occmap merge DIR`.
 
-use super::args::MapFlags;
+use super::flags::MapFlags;
 use super::output::print_json;
 use clap::Args;
 use occmap::input::InputOptions;

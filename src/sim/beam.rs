@@ -17,7 +17,6 @@
 //! and [`BeamModel::point_mass`] the probability of reading exactly z_max;
 //! together they integrate to 1.
 
-use super::scene::Laser;
 use crate::error::{Error, Result};
 use crate::teaching::prob;
 use rand::RngExt;
@@ -173,25 +172,4 @@ fn sample_hit<R: rand::Rng + ?Sized>(t: f64, sigma: f64, range_max: f64, rng: &m
     }
     // Largest float below range_max, so the reading is not taken for a no-return.
     t.clamp(0.0, f64::from_bits(range_max.to_bits() - 1))
-}
-
-impl Laser {
-    /// The beam model in effect: the scene's `[laser.beam_model]`, or
-    /// [`BeamModel::GAUSSIAN`] without one. (Without one the simulator keeps
-    /// its original sampling: Gaussian noise clipped at range_max rather than
-    /// truncated; see [`crate::sim::simulate()`].)
-    pub fn beam(&self) -> BeamModel {
-        self.beam_model.unwrap_or(BeamModel::GAUSSIAN)
-    }
-
-    /// Density of reading z on [0, range_max) given the true range (None:
-    /// nothing within range_max); see [`BeamModel::pdf`].
-    pub fn pdf(&self, z: f64, z_true: Option<f64>) -> f64 {
-        self.beam().pdf(z, z_true, self.sigma, self.range_max)
-    }
-
-    /// Probability of reading exactly range_max; see [`BeamModel::point_mass`].
-    pub fn point_mass(&self, z_true: Option<f64>) -> f64 {
-        self.beam().point_mass(z_true)
-    }
 }

@@ -103,6 +103,27 @@ pub struct Laser {
     pub beam_model: Option<BeamModel>,
 }
 
+impl Laser {
+    /// The beam model in effect: the scene's `[laser.beam_model]`, or
+    /// [`BeamModel::GAUSSIAN`] without one. (Without one the simulator keeps
+    /// its original sampling: Gaussian noise clipped at range_max rather than
+    /// truncated; see [`crate::sim::simulate()`].)
+    pub fn beam(&self) -> BeamModel {
+        self.beam_model.unwrap_or(BeamModel::GAUSSIAN)
+    }
+
+    /// Density of reading z on [0, range_max) given the true range (None:
+    /// nothing within range_max); see [`BeamModel::pdf`].
+    pub fn pdf(&self, z: f64, z_true: Option<f64>) -> f64 {
+        self.beam().pdf(z, z_true, self.sigma, self.range_max)
+    }
+
+    /// Probability of reading exactly range_max; see [`BeamModel::point_mass`].
+    pub fn point_mass(&self, z_true: Option<f64>) -> f64 {
+        self.beam().point_mass(z_true)
+    }
+}
+
 /// The path the scanner drives along.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {

@@ -3,7 +3,7 @@
 //! the same rays. OctoMap is an optional comparison, so every failure here is
 //! a note in the report, not an error.
 
-use super::measure::BenchRow;
+use super::report::BenchRow;
 use occmap::measurement::Measurement;
 use occmap::ray::RayKind;
 use occmap::MapConfig;
