@@ -2,7 +2,7 @@
 //! the default job (no subcommand).
 
 use super::flags::{input_options, map_config, InputFlags, MapFlags};
-use super::output::print_json;
+use super::output::{print_json, MapOutput};
 use clap::Args;
 use occmap::input::{self, LoadReport};
 use occmap::job::{self, MapRun};
@@ -88,20 +88,9 @@ pub fn run(a: MapArgs) -> Result<i32> {
     }
     // Every output is checked before any input is read: one that cannot be
     // written fails the run before the mapping, with nothing written.
-    use super::output::{check_outputs, output_kind, MapOutput::*};
-    let mut outputs = Vec::new();
-    for (flag, p, allowed) in [
-        ("-o", &output, &[Occ, Bt, Ot, Png][..]),
-        ("--bt", &bt, &[Bt]),
-        ("--ot", &ot, &[Ot]),
-        ("--png", &png, &[Png]),
-    ] {
-        if let Some(p) = p {
-            outputs.push((output_kind(flag, p, allowed)?, p.clone()));
-        }
-    }
+    let outputs = outputs_asked(&output, &bt, &ot, &png)?;
     let paths: Vec<&Path> = outputs.iter().map(|(_, p)| p.as_path()).collect();
-    let _held_fifos = check_outputs(&paths, &inputs, mkdir)?;
+    let _held_fifos = super::output::check_outputs(&paths, &inputs, mkdir)?;
     let config = map_config(&map, input::map_dims(&inputs, &opts))?;
     opts.reach = Some(input::pose_reach(&config));
     let mapper = Mapper::new(config.clone(), map.backend)?;
@@ -152,13 +141,42 @@ pub fn run(a: MapArgs) -> Result<i32> {
         run.elapsed.as_secs_f64(),
         write
     );
-    if !skipped.is_empty() {
+    print_written(skipped.len(), &outputs);
+    Ok(0)
+}
+
+/// The outputs of the flags, each with its kind.
+fn outputs_asked(
+    output: &Option<PathBuf>,
+    bt: &Option<PathBuf>,
+    ot: &Option<PathBuf>,
+    png: &Option<PathBuf>,
+) -> Result<Vec<(MapOutput, PathBuf)>> {
+    use super::output::{output_kind, MapOutput::*};
+    let mut outputs = Vec::new();
+    for (flag, p, allowed) in [
+        ("-o", output, &[Occ, Bt, Ot, Png][..]),
+        ("--bt", bt, &[Bt]),
+        ("--ot", ot, &[Ot]),
+        ("--png", png, &[Png]),
+    ] {
+        if let Some(p) = p {
+            outputs.push((output_kind(flag, p, allowed)?, p.clone()));
+        }
+    }
+    Ok(outputs)
+}
+
+/// How many readings were skipped, and what was written.
+fn print_written(skipped: usize, outputs: &[(MapOutput, PathBuf)]) {
+    use super::output::MapOutput::*;
+    if skipped > 0 {
         println!(
             "skipped {}",
-            occmap::numbers::count(skipped.len() as u64, "bad reading")
+            occmap::numbers::count(skipped as u64, "bad reading")
         );
     }
-    for (kind, p) in &outputs {
+    for (kind, p) in outputs {
         let what = match kind {
             Occ => "map",
             Bt => "OctoMap tree",
@@ -167,7 +185,6 @@ pub fn run(a: MapArgs) -> Result<i32> {
         };
         println!("wrote {what} {}", p.display());
     }
-    Ok(0)
 }
 
 /// The outputs asked for, each in the format of its kind. Every output is
