@@ -3,9 +3,9 @@
 //! the same rays. OctoMap is an optional comparison, so every failure here is
 //! a note in the report, not an error.
 
-use super::measure::BenchRow;
-use occmap::engine::ray::RayKind;
+use super::report::BenchRow;
 use occmap::measurement::Measurement;
+use occmap::engine::ray::RayKind;
 use occmap::MapConfig;
 use std::path::Path;
 use std::process::Command;
