@@ -3,7 +3,7 @@
 //! its one name, so the command line (`--help` lists them), the Python
 //! bindings and error messages all use the same names and one parser.
 
-use crate::engine::mapper::Backend;
+use crate::config::Backend;
 use clap::builder::PossibleValue;
 use clap::ValueEnum;
 

@@ -319,3 +319,14 @@ impl MapConfig {
         }
     }
 }
+
+/// Which engine runs the stages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// The CPU engine (`engine::direct`: the same map as the stages), on every core.
+    Cpu,
+    /// The WGSL stages on any adapter, software (lavapipe) included.
+    Gpu,
+    /// A hardware GPU if there is one, otherwise the CPU.
+    Auto,
+}

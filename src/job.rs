@@ -3,7 +3,8 @@
 //! The jobs the CLI runs, as library functions: map measurements and time it.
 //! Reading inputs is [`crate::input`].
 
-use crate::engine::mapper::{Backend, Mapper, MapperStats, MapperTimes};
+use crate::config::Backend;
+use crate::engine::mapper::{Mapper, MapperStats, MapperTimes};
 use crate::engine::ray::Scan;
 use crate::error::{num, Error, Result};
 use crate::input::{in_file, map_dims, pose_reach, stream_input, InputOptions};

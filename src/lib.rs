@@ -29,9 +29,10 @@ pub mod tiles;
 pub mod engine;
 pub mod sensor;
 
-pub use config::{Dims, MapConfig, Policy, SensorModel};
-pub use engine::mapper::{Backend, Mapper, MapperStats, MapperTimes};
+pub use config::{Backend, Dims, MapConfig, Policy, SensorModel};
+pub use engine::mapper::{Mapper, MapperStats, MapperTimes};
 pub use engine::ray::{Ray, RayKind, Scan};
+pub use engine::timing::StageTime;
 pub use error::{Error, Result};
 pub use map::compare::{compare, compare_classes, ClassDiff, MapDiff};
 pub use map::query::{Bounds, PointInfo, RayHit};

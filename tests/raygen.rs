@@ -6,10 +6,11 @@
 mod common;
 
 use glam::{DQuat, DVec3};
+use occmap::engine::contract::FixedRay;
 use occmap::engine::contract::{stages, RawScan, RayParams};
 use occmap::engine::gpu::GpuEngine;
 use occmap::engine::raw::{camera_rays, lidar_rays};
-use occmap::engine::ray::{prepare, FixedRay, Prepared};
+use occmap::engine::ray::{prepare, Prepared};
 use occmap::engine::stages::rays::{generate, rays};
 use occmap::io::pose::Pose3;
 use occmap::measurement::Measurement;

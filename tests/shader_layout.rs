@@ -1,8 +1,8 @@
 //! Every shader parses and validates with naga, and every WGSL struct has the
 //! layout of the #[repr(C)] Rust struct it mirrors.
 
+use occmap::engine::contract::FixedRay;
 use occmap::engine::contract::{stages, Params};
-use occmap::engine::ray::FixedRay;
 use std::mem::{offset_of, size_of};
 
 fn module(src: &str) -> naga::Module {
@@ -142,7 +142,7 @@ fn shared_constants_match() {
         value("WORKGROUP"),
         occmap::engine::contract::WORKGROUP as i64
     );
-    assert_eq!(value("FLAG_HIT"), occmap::engine::ray::FLAG_HIT as i64);
+    assert_eq!(value("FLAG_HIT"), occmap::engine::contract::FLAG_HIT as i64);
     assert_eq!(
         value("MODEL_CONSTANT"),
         occmap::engine::contract::MODEL_CONSTANT as i64

@@ -1,8 +1,8 @@
 //! The traversal by its invariants, on seeded random and degenerate rays.
 
+use occmap::engine::contract::FixedRay;
 use occmap::engine::fixed::FRAC_BITS;
 use occmap::engine::key::BrickShape;
-use occmap::engine::ray::FixedRay;
 use occmap::engine::stages::common::{ray_cells, walk};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};

@@ -4,13 +4,15 @@
 //! the scans and the configuration, never of the backend, so every backend
 //! builds the same map.
 
-use crate::config::{MapConfig, Policy, SensorModel};
+use crate::config::{Backend, MapConfig, Policy, SensorModel};
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{gauss_table, BatchInput, Params, RawScan, SensorRays};
 use crate::engine::direct::CpuEngine;
 use crate::engine::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::engine::gpu::{GpuContext, GpuEngine};
 use crate::engine::raw::{sensor_rays, SensorKey};
-use crate::engine::ray::{prepare_run, FixedRay, Ray, RayKind, Scan, PREPARE_RUN};
+use crate::engine::ray::{prepare_run, Ray, RayKind, Scan, PREPARE_RUN};
+use crate::engine::timing::StageTime;
 use crate::engine::Engine;
 use crate::error::Result;
 use crate::map::{BrickIndex, Map};
@@ -26,17 +28,6 @@ const TOO_SHORT: u32 = u32::MAX;
 
 /// Sensor direction tables a mapper keeps.
 const SENSOR_TABLES: usize = 8;
-
-/// Which engine runs the stages.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Backend {
-    /// The CPU engine (`engine::cpu`: the same map as the stages), on every core.
-    Cpu,
-    /// The WGSL stages on any adapter, software (lavapipe) included.
-    Gpu,
-    /// A hardware GPU if there is one, otherwise the CPU.
-    Auto,
-}
 
 /// Counts of what went into the map.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
@@ -65,15 +56,6 @@ pub struct MapperTimes {
     /// Of `engine_seconds`, by the engine's own stages (see
     /// [`Engine::stage_seconds`]), in pipeline order.
     pub stages: Vec<StageTime>,
-}
-
-/// Seconds one stage of an engine took.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct StageTime {
-    /// The stage's name.
-    pub stage: &'static str,
-    /// Seconds it took.
-    pub seconds: f64,
 }
 
 /// Builds a map from scans: cuts them into batches (see the module docs) and

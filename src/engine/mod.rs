@@ -20,6 +20,7 @@ pub mod key;
 pub mod mapper;
 pub mod raw;
 pub mod ray;
+pub mod timing;
 
 #[doc(hidden)]
 pub use pipeline::*;

@@ -65,9 +65,80 @@ pub trait Engine: Send {
     /// Seconds spent so far in each of the engine's stages, in order (empty
     /// for an engine that does not time them). The GPU engine waits for the
     /// device here, to read its timestamps.
-    fn stage_seconds(&mut self) -> Result<Vec<crate::engine::mapper::StageTime>> {
+    fn stage_seconds(&mut self) -> Result<Vec<crate::engine::timing::StageTime>> {
         Ok(Vec::new())
     }
+}
+
+/// What `bricks` left in the counters.
+#[derive(Clone, Copy, Debug)]
+pub struct BrickCounts {
+    /// Bricks the batch touched (`COUNTER_BATCH_BRICKS`).
+    pub batch_bricks: u32,
+    /// Insertions that found no free entry (`COUNTER_OVERFLOW`).
+    pub overflow: u32,
+}
+
+/// One batch on an executor: each method is one step of [`run_stages`],
+/// a stage's dispatch or the host-side bookkeeping between two. The twin
+/// executor runs the CPU twins, the GPU executor the shaders.
+pub trait Stages {
+    /// `rays`: makes the rays of the batch's raw readings, after its
+    /// prepared rays (nothing for a batch without raw readings).
+    fn rays(&mut self) -> Result<RayCounts>;
+    /// The brick table's capacity now.
+    fn capacity(&self) -> Capacity;
+    /// The slots in use.
+    fn slots(&self) -> u32;
+    /// Grows the slot arrays and rebuilds the table for `to`.
+    fn grow(&mut self, to: Capacity) -> Result<()>;
+    /// The next batch number, which `bricks` stamps.
+    fn next_batch(&mut self) -> u32;
+    /// `bricks` over all the batch's rays at `params`; then the counters.
+    fn bricks(&mut self, params: &Params) -> Result<BrickCounts>;
+    /// Makes room in the cell pool for the slots in use; returns the most
+    /// batch bricks whose marks one group holds.
+    fn reserve_pool(&mut self, params: &Params) -> Result<u32>;
+    /// Zeroes the marks of the group `params` names.
+    fn clear_marks(&mut self, params: &Params) -> Result<()>;
+    /// `traverse` over all the batch's rays, for the group.
+    fn traverse(&mut self, params: &Params) -> Result<()>;
+    /// `update` of the group's cells (every pool page).
+    fn update(&mut self, params: &Params) -> Result<()>;
+    /// After the last group: the executor's own checks.
+    fn finish(&mut self) -> Result<()>;
+}
+
+/// THE stage list: the order in which every executor of the stages runs
+/// one batch (`base`: the batch's params). Written here once; the twin and
+/// GPU executors only say how each step runs on them.
+pub fn run_stages<S: Stages>(s: &mut S, base: &Params) -> Result<RayCounts> {
+    let counts = s.rays()?;
+    let grown = s.capacity().for_slots(s.slots());
+    if grown != s.capacity() {
+        s.grow(grown)?;
+    }
+    // `bricks` until no insertion overflows, on a table eight times as
+    // large each time one does.
+    let (mut params, n) = loop {
+        let batch = s.next_batch();
+        let params = s.capacity().bricks_params(batch, base);
+        let c = s.bricks(&params)?;
+        if c.overflow == 0 {
+            break (params, c.batch_bricks);
+        }
+        s.grow(s.capacity().after_overflow())?;
+    };
+    let max_group = s.reserve_pool(&params)?;
+    for (first, count) in groups(n, max_group) {
+        params.group_first = first;
+        params.group_bricks = count;
+        s.clear_marks(&params)?;
+        s.traverse(&params)?;
+        s.update(&params)?;
+    }
+    s.finish()?;
+    Ok(counts)
 }
 
 /// [`Engine::run_raw`] with the rays made by the CPU twin (`stages::rays`).

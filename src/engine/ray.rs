@@ -1,7 +1,7 @@
 //! Rays: what every sensor turns its measurements into.
 
 use crate::config::{Dims, MapConfig, SensorModel};
-use crate::engine::contract::WEIGHT_ONE;
+use crate::engine::contract::{FixedRay, FLAG_HIT, MAX_FAN, WEIGHT_ONE};
 use crate::engine::fixed::{FRAC_BITS, MAX_COORD_CELLS};
 use crate::error::{Error, Result};
 use glam::DVec3;
@@ -60,53 +60,6 @@ pub struct Scan {
     pub rays: Vec<Ray>,
     /// Readings the sensor dropped (NaN, inf, negative, below min range).
     pub dropped: u64,
-}
-
-/// A ray as the traversal stages see it: fixed-point cell coordinates
-/// (`FRAC_BITS` fractional bits). Mirrors `struct Ray` in `shaders/common.wgsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct FixedRay {
-    /// Origin point, fixed-point cell coordinates.
-    pub origin: [i32; 3],
-    /// Bit 0: the end cell is a hit.
-    pub flags: u32,
-    /// End point, fixed-point cell coordinates.
-    pub end: [i32; 3],
-    /// Index of the ray's scan inside its batch (0..32).
-    pub scan: u32,
-    /// Traversal step (0 = origin cell) of the measured cell. Equals the last
-    /// step unless the Gaussian model extends hit rays past the measurement.
-    pub hit_step: u32,
-    /// Mean length of one traversal step, 1/256 cell: the Gaussian model's
-    /// distance from the measured cell is `steps * step_len`.
-    pub step_len: u32,
-    /// Weight of every increment of this ray, 1/1024 (sonar: by angle off axis).
-    pub weight: u32,
-    /// Angle between neighbouring rays of a fan (sonar cone), 2^-16 rad; 0 =
-    /// not a fan. Increments are scaled by the fan's density where rays crowd.
-    pub fan: u32,
-}
-
-/// `FixedRay::flags` bit: the end cell is a hit.
-pub const FLAG_HIT: u32 = 1;
-/// Largest fan spacing (2^-16 rad units) that keeps the density term in range.
-pub const MAX_FAN: u32 = 1 << 15;
-
-impl FixedRay {
-    /// Whether the end cell is a hit (`FLAG_HIT` set).
-    pub fn is_hit(&self) -> bool {
-        self.flags & FLAG_HIT != 0
-    }
-
-    /// Number of cells the traversal visits: 1 + the face steps on each axis.
-    pub fn cell_count(&self) -> u64 {
-        let mut n = 1u64;
-        for a in 0..3 {
-            n += ((self.end[a] >> FRAC_BITS) - (self.origin[a] >> FRAC_BITS)).unsigned_abs() as u64;
-        }
-        n
-    }
 }
 
 /// The outcome of preparing one ray for the map.

@@ -3,19 +3,23 @@
 //! CPU. Its pool is one page (host memory has no binding limit); the marks
 //! of a batch are kept under [`MARK_BUDGET_WORDS`] by running groups.
 
-use super::{check_missing, groups, keys_of_slots, rebuild_table, Capacity, Engine};
+use super::{
+    check_missing, keys_of_slots, rebuild_table, run_stages, BrickCounts, Capacity, Engine, Stages,
+};
 use crate::engine::contract::{
-    key_words, BatchInput, Params, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING,
-    COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
+    key_words, BatchInput, FixedRay, Params, RawScan, RayCounts, COUNTERS, COUNTER_BATCH_BRICKS,
+    COUNTER_MISSING, COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
 };
 use crate::engine::fixed::UNKNOWN;
 use crate::engine::key::BrickKey;
 use crate::engine::stages::bricks::{bricks, BrickBuffers};
+use crate::engine::stages::rays::generate;
 use crate::engine::stages::traverse::{traverse, TraverseBuffers};
 use crate::engine::stages::update::{update, Layers};
 use crate::error::{Error, Result};
 use crate::map::MapLayers;
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Most mark words one group holds by default (256 MiB).
@@ -125,30 +129,6 @@ impl TwinEngine {
         Ok(())
     }
 
-    /// Runs `bricks` until no insertion overflows; returns the params with
-    /// the batch number and table that held.
-    fn run_bricks(&mut self, batch: &BatchInput) -> Result<Params> {
-        loop {
-            self.batch += 1;
-            let params = self.capacity.bricks_params(self.batch, &batch.params);
-            self.counters[COUNTER_BATCH_BRICKS].store(0, Relaxed);
-            self.counters[COUNTER_OVERFLOW].store(0, Relaxed);
-            let b = BrickBuffers {
-                table: &self.table,
-                counters: &self.counters,
-                slot_keys: &self.slot_keys,
-                stamps: &self.stamps,
-                slot_local: &self.slot_local,
-                batch_slots: &self.batch_slots,
-            };
-            bricks(&params, batch.rays, &b);
-            if self.counters[COUNTER_OVERFLOW].load(Relaxed) == 0 {
-                return Ok(params);
-            }
-            self.grow(self.capacity.after_overflow())?;
-        }
-    }
-
     /// Makes room in the pool for `slots` slots of unknown cells.
     fn reserve_pool(&mut self, slots: usize, cpb: usize, counts: bool) -> Result<()> {
         let n = slots * cpb;
@@ -175,51 +155,147 @@ impl TwinEngine {
     }
 }
 
+/// One batch on a [`TwinEngine`]: its rays (those made by `rays` added
+/// after the batch's own).
+struct TwinBatch<'a> {
+    e: &'a mut TwinEngine,
+    rays: Cow<'a, [FixedRay]>,
+    raw: &'a [RawScan],
+    gauss: &'a [i32],
+}
+
+impl TwinBatch<'_> {
+    fn with_rays(&self, params: &Params) -> Params {
+        Params {
+            n_rays: self.rays.len() as u32,
+            ..*params
+        }
+    }
+}
+
+impl Stages for TwinBatch<'_> {
+    fn rays(&mut self) -> Result<RayCounts> {
+        if self.raw.is_empty() {
+            return Ok(RayCounts::default());
+        }
+        Ok(generate(self.raw, self.rays.to_mut()))
+    }
+
+    fn capacity(&self) -> Capacity {
+        self.e.capacity
+    }
+
+    fn slots(&self) -> u32 {
+        self.e.slots_in_use()
+    }
+
+    fn grow(&mut self, to: Capacity) -> Result<()> {
+        self.e.grow(to)
+    }
+
+    fn next_batch(&mut self) -> u32 {
+        self.e.batch += 1;
+        self.e.batch
+    }
+
+    fn bricks(&mut self, params: &Params) -> Result<BrickCounts> {
+        let e = &*self.e;
+        e.counters[COUNTER_BATCH_BRICKS].store(0, Relaxed);
+        e.counters[COUNTER_OVERFLOW].store(0, Relaxed);
+        let b = BrickBuffers {
+            table: &e.table,
+            counters: &e.counters,
+            slot_keys: &e.slot_keys,
+            stamps: &e.stamps,
+            slot_local: &e.slot_local,
+            batch_slots: &e.batch_slots,
+        };
+        bricks(&self.with_rays(params), &self.rays, &b);
+        Ok(BrickCounts {
+            batch_bricks: e.counters[COUNTER_BATCH_BRICKS].load(Relaxed),
+            overflow: e.counters[COUNTER_OVERFLOW].load(Relaxed),
+        })
+    }
+
+    fn reserve_pool(&mut self, params: &Params) -> Result<u32> {
+        let cpb = 1usize << params.cells_log2();
+        let slots = self.e.slots_in_use() as usize;
+        self.e.reserve_pool(slots, cpb, params.counts == 1)?;
+        Ok((self.e.mark_budget / (params.mark_words as usize * cpb)) as u32)
+    }
+
+    fn clear_marks(&mut self, params: &Params) -> Result<()> {
+        let marks = &mut self.e.marks;
+        let len = params.group_bricks as usize
+            * (1usize << params.cells_log2())
+            * params.mark_words as usize;
+        if marks.len() < len {
+            marks
+                .try_reserve(len - marks.len())
+                .map_err(|_| out_of_memory("marks", len * 4))?;
+            marks.resize_with(len, || AtomicU32::new(0));
+        }
+        marks[..len]
+            .par_iter()
+            .with_min_len(1 << 16)
+            .for_each(|m| m.store(0, Relaxed));
+        Ok(())
+    }
+
+    fn traverse(&mut self, params: &Params) -> Result<()> {
+        let e = &*self.e;
+        let b = TraverseBuffers {
+            table: &e.table,
+            slot_local: &e.slot_local,
+            marks: &e.marks,
+            counters: &e.counters,
+            gauss: self.gauss,
+        };
+        traverse(&self.with_rays(params), &self.rays, &b);
+        Ok(())
+    }
+
+    fn update(&mut self, params: &Params) -> Result<()> {
+        // Host memory has no binding limit: the pool is one page.
+        let params = Params {
+            page_first: 0,
+            page_slots: self.e.slots_in_use(),
+            ..self.with_rays(params)
+        };
+        let e = &mut *self.e;
+        let layers = Layers {
+            cells: &mut e.layers.cells,
+            hits: &mut e.layers.hits,
+            misses: &mut e.layers.misses,
+        };
+        update(&params, &e.marks, &e.batch_slots, layers);
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        check_missing(self.e.counters[COUNTER_MISSING].load(Relaxed))
+    }
+}
+
+impl TwinEngine {
+    fn run_batch(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
+        let mut b = TwinBatch {
+            e: self,
+            rays: Cow::Borrowed(batch.rays),
+            raw,
+            gauss: batch.gauss,
+        };
+        run_stages(&mut b, &batch.params)
+    }
+}
+
 impl Engine for TwinEngine {
     fn run(&mut self, batch: &BatchInput) -> Result<()> {
-        let grown = self.capacity.for_slots(self.slots_in_use());
-        if grown != self.capacity {
-            self.grow(grown)?;
-        }
-        let mut params = self.run_bricks(batch)?;
-        let cpb = 1usize << params.cells_log2();
-        let slots = self.slots_in_use() as usize;
-        self.reserve_pool(slots, cpb, params.counts == 1)?;
-        params.page_first = 0;
-        params.page_slots = slots as u32;
-        let words = params.mark_words as usize;
-        let n = self.counters[COUNTER_BATCH_BRICKS].load(Relaxed);
-        let max_group = (self.mark_budget / (words * cpb)) as u32;
-        for (first, count) in groups(n, max_group) {
-            params.group_first = first;
-            params.group_bricks = count;
-            let len = count as usize * cpb * words;
-            if self.marks.len() < len {
-                self.marks
-                    .try_reserve(len - self.marks.len())
-                    .map_err(|_| out_of_memory("marks", len * 4))?;
-                self.marks.resize_with(len, || AtomicU32::new(0));
-            }
-            self.marks[..len]
-                .par_iter()
-                .with_min_len(1 << 16)
-                .for_each(|m| m.store(0, Relaxed));
-            let b = TraverseBuffers {
-                table: &self.table,
-                slot_local: &self.slot_local,
-                marks: &self.marks,
-                counters: &self.counters,
-                gauss: batch.gauss,
-            };
-            traverse(&params, batch.rays, &b);
-            let layers = Layers {
-                cells: &mut self.layers.cells,
-                hits: &mut self.layers.hits,
-                misses: &mut self.layers.misses,
-            };
-            update(&params, &self.marks, &self.batch_slots, layers);
-        }
-        check_missing(self.counters[COUNTER_MISSING].load(Relaxed))
+        self.run_batch(batch, &[]).map(|_| ())
+    }
+
+    fn run_raw(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
+        self.run_batch(batch, raw)
     }
 
     fn snapshot(&mut self, _counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {

@@ -4,8 +4,9 @@
 use super::plan::{self, group_box};
 use super::store::{self, Manifest, Plan, StoreLock, TileEntry};
 use super::{size_text, split_map, TileGrid, TileKey};
+use crate::config::Backend;
 use crate::config::{MapConfig, Policy};
-use crate::engine::mapper::{Backend, Mapper};
+use crate::engine::mapper::Mapper;
 use crate::error::{Error, Result};
 use crate::input::{stream_input, InputOptions};
 use crate::job::Runner;

@@ -19,7 +19,7 @@ pub struct BenchRow {
     pub prepare_seconds: f64,
     pub engine_seconds: f64,
     /// Of `engine_seconds`, by stage (the CPU engine's steps).
-    pub stage_seconds: Vec<occmap::engine::mapper::StageTime>,
+    pub stage_seconds: Vec<occmap::StageTime>,
     pub rays_per_second: f64,
     pub cell_updates_per_second: f64,
     pub known_cells: u64,

@@ -4,10 +4,10 @@
 
 use super::lanes::{lane_walk_for, LaneWalk};
 use super::window::Window;
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::EMPTY;
 use crate::engine::fixed::FRAC_BITS;
 use crate::engine::key::{BrickKey, BrickShape};
-use crate::engine::ray::FixedRay;
 use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
 

@@ -32,8 +32,8 @@
 //! does not move along has a constant term.
 
 use super::bits::Bits;
+use crate::engine::contract::FixedRay;
 use crate::engine::fixed::FRAC_BITS;
-use crate::engine::ray::FixedRay;
 use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
 

@@ -23,10 +23,10 @@ mod pool;
 mod window;
 
 use super::Engine;
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{BatchInput, Params, POLICY_PER_SCAN};
 use crate::engine::key::BrickKey;
-use crate::engine::mapper::StageTime;
-use crate::engine::ray::FixedRay;
+use crate::engine::timing::StageTime;
 use crate::error::{Error, Result};
 use crate::map::MapLayers;
 use per_ray::RayEngine;

@@ -27,14 +27,14 @@ use super::{
     atomic_i32, atomic_u32, grow, in_scan_order, out_of_memory, same_scan, step_times,
     PARALLEL_RAYS,
 };
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{BatchInput, Params, EMPTY};
 use crate::engine::fixed::{FRAC_BITS, UNKNOWN};
 use crate::engine::key::{BrickKey, BrickShape};
-use crate::engine::mapper::StageTime;
-use crate::engine::ray::FixedRay;
 use crate::engine::stages::common::Walk;
 use crate::engine::stages::traverse::{increment, kind_at, Kind};
 use crate::engine::stages::update::apply;
+use crate::engine::timing::StageTime;
 use crate::error::{Error, Result};
 use crate::map::MapLayers;
 use rayon::prelude::*;

@@ -2,10 +2,10 @@
 //! so that a walk finds the brick it enters without hashing: dense over the
 //! box when it spans at most a cap of bricks, a hash map for the rest.
 
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::EMPTY;
 use crate::engine::fixed::FRAC_BITS;
 use crate::engine::key::{BrickKey, BrickShape};
-use crate::engine::ray::FixedRay;
 use rustc_hash::FxHashMap;
 
 #[derive(Default)]

@@ -1,5 +1,3 @@
-// Long: one executor; every stage's dispatch shares the device buffers, their
-// growth and the paging, which live here and nowhere else.
 //! The GPU executor: runs the WGSL stages with the map on the device for the
 //! whole run. The brick table, the slot arrays and the cell pool grow as
 //! bricks are added; the pool is split into pages of at most one storage
@@ -9,221 +7,60 @@
 //! stage makes the rays on the device and the host reads back their count.
 //! A batch whose rays would not fit one binding gets them from the CPU
 //! twin (the same rays) and uploads them in chunks as any other batch.
+//!
+//! This file holds the engine's state, its growth and paging and its
+//! read-backs; `batch.rs` runs the stage list on it, `raygen.rs` the `rays`
+//! stage, `buffers.rs` has the growing buffers.
 
+use super::batch::GpuBatch;
+use super::buffers::{bind_group, dispatch_size, Grow, Page};
+use super::raygen::RayGen;
 use super::timer::{Stage, Timer};
 use super::GpuContext;
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{
-    key_words, BatchInput, Params, RawScan, RayCounts, RayParams, COUNTERS, COUNTER_BATCH_BRICKS,
-    COUNTER_MISSING, COUNTER_OVERFLOW, COUNTER_SLOTS, RAY_COUNTERS, RAY_COUNTER_CELLS_HI,
-    RAY_COUNTER_CELLS_LO, RAY_COUNTER_RAYS, WORKGROUP,
+    key_words, BatchInput, Params, RawScan, RayCounts, COUNTERS, COUNTER_MISSING,
 };
 use crate::engine::fixed::UNKNOWN;
 use crate::engine::key::BrickKey;
-use crate::engine::mapper::StageTime;
-use crate::engine::ray::FixedRay;
-use crate::engine::{
-    check_missing, groups, keys_of_slots, rebuild_table, run_raw_on_host, Capacity, Engine,
-};
+use crate::engine::timing::StageTime;
+use crate::engine::{check_missing, keys_of_slots, rebuild_table, run_stages, Capacity, Engine};
 use crate::error::{Error, Result};
 use crate::map::MapLayers;
+use std::borrow::Cow;
 use std::sync::Arc;
-
-/// A storage buffer that grows (by doubling) when a batch needs more.
-struct Grow {
-    buffer: wgpu::Buffer,
-    usage: wgpu::BufferUsages,
-    label: &'static str,
-}
-
-impl Grow {
-    fn new(ctx: &GpuContext, label: &'static str) -> Self {
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_DST
-            | wgpu::BufferUsages::COPY_SRC;
-        Grow {
-            buffer: ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: 256,
-                usage,
-                mapped_at_creation: false,
-            }),
-            usage,
-            label,
-        }
-    }
-
-    /// Makes room for `bytes`, at most `max`. New bytes are zero (wgpu
-    /// zero-initialises buffers); old ones are copied over when `keep`.
-    fn reserve(&mut self, ctx: &GpuContext, bytes: u64, max: u64, keep: bool) -> Result<()> {
-        if bytes <= self.buffer.size() {
-            return Ok(());
-        }
-        if bytes > max {
-            return Err(Error::GpuLimit(format!(
-                "the {} need {bytes} bytes, more than one storage binding of {} holds \
-                 ({max} bytes); use a coarser resolution or --backend cpu",
-                self.label, ctx.info.name
-            )));
-        }
-        let size = bytes.next_power_of_two().clamp(256, max);
-        let new = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(self.label),
-            size,
-            usage: self.usage,
-            mapped_at_creation: false,
-        });
-        if keep {
-            let mut enc = ctx.device.create_command_encoder(&Default::default());
-            enc.copy_buffer_to_buffer(&self.buffer, 0, &new, 0, self.buffer.size());
-            ctx.queue.submit([enc.finish()]);
-        }
-        self.buffer = new;
-        Ok(())
-    }
-}
-
-/// A chunk of a batch's rays: the rays to upload (None: already on the
-/// device) and how many.
-type RayChunk<'a> = (Option<&'a [FixedRay]>, u32);
-
-/// The `rays` stage's buffers: the sensors' direction tables (kept for the
-/// configurations seen last), the readings, the per-workgroup counts, the
-/// counters, and a uniform block per part of a batch.
-struct RayGen {
-    sensors: Vec<(u64, wgpu::Buffer)>,
-    words: Grow,
-    groups: Grow,
-    counters: wgpu::Buffer,
-    params: Vec<wgpu::Buffer>,
-}
-
-/// Direction tables a GPU engine keeps (a run rarely has more than one sensor).
-const SENSOR_CACHE: usize = 4;
-
-impl RayGen {
-    fn new(ctx: &GpuContext) -> Self {
-        RayGen {
-            sensors: Vec::new(),
-            words: Grow::new(ctx, "raw readings"),
-            groups: Grow::new(ctx, "reading group counts"),
-            counters: ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("ray counters"),
-                size: (RAY_COUNTERS * 4) as u64,
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            params: Vec::new(),
-        }
-    }
-
-    /// The direction table of `sensor`, uploaded the first time it is seen.
-    fn sensor(
-        &mut self,
-        ctx: &GpuContext,
-        sensor: &crate::engine::contract::SensorRays,
-    ) -> wgpu::Buffer {
-        if let Some((_, b)) = self.sensors.iter().find(|(id, _)| *id == sensor.id) {
-            return b.clone();
-        }
-        let bytes: &[u8] = bytemuck::cast_slice(&sensor.dirs);
-        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sensor directions"),
-            size: (bytes.len() as u64).max(16),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        ctx.queue.write_buffer(&buffer, 0, bytes);
-        if self.sensors.len() >= SENSOR_CACHE {
-            self.sensors.remove(0);
-        }
-        self.sensors.push((sensor.id, buffer.clone()));
-        buffer
-    }
-
-    fn params(&mut self, ctx: &GpuContext, i: usize, p: &RayParams) -> wgpu::Buffer {
-        while self.params.len() <= i {
-            self.params
-                .push(ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("ray params"),
-                    size: std::mem::size_of::<RayParams>() as u64,
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }));
-        }
-        ctx.queue
-            .write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
-        self.params[i].clone()
-    }
-}
-
-/// One page of the cell pool: the cells of slots `first..first + page_slots`.
-struct Page {
-    cells: Grow,
-    hits: Grow,
-    misses: Grow,
-}
 
 /// The GPU engine: the map's bricks and cells live on one device for the
 /// whole run, and each batch runs the WGSL stages there.
 pub struct GpuEngine {
-    ctx: Arc<GpuContext>,
-    capacity: Capacity,
-    table: Grow,
-    counters: wgpu::Buffer,
-    slot_keys: Grow,
-    stamps: Grow,
-    slot_local: Grow,
-    batch_slots: Grow,
-    marks: Grow,
-    rays: Grow,
-    gauss: Grow,
+    pub(super) ctx: Arc<GpuContext>,
+    pub(super) capacity: Capacity,
+    pub(super) table: Grow,
+    pub(super) counters: wgpu::Buffer,
+    pub(super) slot_keys: Grow,
+    pub(super) stamps: Grow,
+    pub(super) slot_local: Grow,
+    pub(super) batch_slots: Grow,
+    pub(super) marks: Grow,
+    pub(super) rays: Grow,
+    pub(super) gauss: Grow,
     /// The `rays` stage's buffers (raw readings in, rays into `rays`).
-    raygen: RayGen,
-    pages: Vec<Page>,
-    params: Vec<wgpu::Buffer>,
+    pub(super) raygen: RayGen,
+    pub(super) pages: Vec<Page>,
+    pub(super) params: Vec<wgpu::Buffer>,
     /// Slots in use (known after each batch's `bricks`).
-    slots: u32,
+    pub(super) slots: u32,
     /// Slots whose cells are initialised (to UNKNOWN) on the device.
-    initialised: u32,
+    pub(super) initialised: u32,
     /// The last batch number stamped.
-    batch: u32,
-    cells_log2: u32,
+    pub(super) batch: u32,
+    pub(super) cells_log2: u32,
     /// Uniform buffers used so far in this batch.
-    dispatches: usize,
+    pub(super) dispatches: usize,
     /// A binding size below the device's, if set (see `with_binding_cap`).
-    binding_cap: Option<u64>,
+    pub(super) binding_cap: Option<u64>,
     /// GPU time per stage, where the device has timestamp queries.
-    timer: Option<Timer>,
-}
-
-/// A bind group of `buffers`, bound in order (binding i = buffers[i]).
-fn bind_group(
-    device: &wgpu::Device,
-    layout: &wgpu::BindGroupLayout,
-    buffers: &[&wgpu::Buffer],
-) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry> = buffers
-        .iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry {
-            binding: i as u32,
-            resource: b.as_entire_binding(),
-        })
-        .collect();
-    device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout,
-        entries: &entries,
-    })
-}
-
-fn dispatch_size(ctx: &GpuContext, invocations: u32) -> (u32, u32) {
-    let groups = invocations.div_ceil(WORKGROUP).max(1);
-    let max_x = ctx.limits.max_compute_workgroups_per_dimension.max(1);
-    let x = groups.min(max_x);
-    (x, groups.div_ceil(x))
+    pub(super) timer: Option<Timer>,
 }
 
 impl GpuEngine {
@@ -280,7 +117,7 @@ impl GpuEngine {
         self
     }
 
-    fn max_binding(&self) -> u64 {
+    pub(super) fn max_binding(&self) -> u64 {
         let device = self.ctx.max_binding();
         self.binding_cap.map_or(device, |c| c.min(device)) & !255
     }
@@ -305,7 +142,7 @@ impl GpuEngine {
 
     /// Grows the slot arrays and rebuilds the table (on the host, from the
     /// slots' keys) for `to`.
-    fn grow(&mut self, to: Capacity) -> Result<()> {
+    pub(super) fn grow(&mut self, to: Capacity) -> Result<()> {
         let n = self.slots.min(self.capacity.slots) as usize;
         let keys: Vec<u32> =
             bytemuck::pod_collect_to_vec(&self.read(&self.slot_keys.buffer, n as u64 * 16)?);
@@ -316,7 +153,7 @@ impl GpuEngine {
     }
 
     /// A uniform buffer per dispatch of a batch (all in flight at once).
-    fn params_buffer(&mut self, p: &Params) -> wgpu::Buffer {
+    pub(super) fn params_buffer(&mut self, p: &Params) -> wgpu::Buffer {
         let i = self.dispatches;
         self.dispatches += 1;
         while self.params.len() <= i {
@@ -334,169 +171,25 @@ impl GpuEngine {
         self.params[i].clone()
     }
 
-    fn read_counters(&self) -> Result<[u32; COUNTERS]> {
+    pub(super) fn read_counters(&self) -> Result<[u32; COUNTERS]> {
         let v: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read(&self.counters, 16)?);
         Ok([v[0], v[1], v[2], v[3]])
     }
 
     /// Sets the first three counters. The missing count is left alone: the
     /// previous batch's `traverse` may still add to it.
-    fn write_counters(&self, c: [u32; COUNTER_MISSING]) {
+    pub(super) fn write_counters(&self, c: [u32; COUNTER_MISSING]) {
         self.ctx
             .queue
             .write_buffer(&self.counters, 0, bytemuck::cast_slice(&c));
     }
 
     /// Rays per dispatch: as many as one binding holds.
-    fn chunk_rays(&self) -> usize {
+    pub(super) fn chunk_rays(&self) -> usize {
         (self.max_binding() / std::mem::size_of::<FixedRay>() as u64) as usize
     }
 
-    /// The batch's rays in chunks of one binding each: `(rays to upload,
-    /// count)`, or, for rays the `rays` stage left on the device, one chunk
-    /// with nothing to upload.
-    fn ray_chunks<'a>(&self, batch: &BatchInput<'a>, resident: Option<u32>) -> Vec<RayChunk<'a>> {
-        match resident {
-            Some(0) => Vec::new(),
-            Some(n) => vec![(None, n)],
-            None => batch
-                .rays
-                .chunks(self.chunk_rays())
-                .map(|c| (Some(c), c.len() as u32))
-                .collect(),
-        }
-    }
-
-    /// Runs `bricks` over every chunk of rays until no insertion overflows;
-    /// returns the params that held and the batch's brick count.
-    fn run_bricks(&mut self, batch: &BatchInput, chunks: &[RayChunk]) -> Result<(Params, u32)> {
-        let ctx = self.ctx.clone();
-        loop {
-            self.batch += 1;
-            let params = self.capacity.bricks_params(self.batch, &batch.params);
-            self.write_counters([self.slots, 0, 0]);
-            for &(chunk, n) in chunks {
-                if let Some(chunk) = chunk {
-                    self.upload_rays(chunk)?;
-                }
-                let p = self.params_buffer(&Params {
-                    n_rays: n,
-                    ..params
-                });
-                let bind = self.bind(
-                    &ctx.bricks,
-                    &[
-                        &p,
-                        &self.rays.buffer,
-                        &self.table.buffer,
-                        &self.counters,
-                        &self.slot_keys.buffer,
-                        &self.stamps.buffer,
-                        &self.slot_local.buffer,
-                        &self.batch_slots.buffer,
-                    ],
-                );
-                self.submit(Stage::Bricks, &ctx.bricks, &bind, n)?;
-            }
-            let c = self.read_counters()?;
-            check_missing(c[COUNTER_MISSING])?;
-            self.slots = c[COUNTER_SLOTS].min(self.capacity.slots);
-            if c[COUNTER_OVERFLOW] == 0 {
-                return Ok((params, c[COUNTER_BATCH_BRICKS]));
-            }
-            self.grow(self.capacity.after_overflow())?;
-        }
-    }
-
-    /// The `rays` stage: writes `fixed`, then the rays of every part of
-    /// `raw` (in order, compacted), into the ray buffer, which holds `most`
-    /// rays. Returns the rays written and the cell updates of those made.
-    fn generate(&mut self, fixed: &[FixedRay], raw: &[RawScan], most: u64) -> Result<(u32, u64)> {
-        let (ctx, max) = (self.ctx.clone(), self.max_binding());
-        let ray_bytes = most * std::mem::size_of::<FixedRay>() as u64;
-        self.rays.reserve(&ctx, ray_bytes.max(32), max, false)?;
-        if !fixed.is_empty() {
-            ctx.queue
-                .write_buffer(&self.rays.buffer, 0, bytemuck::cast_slice(fixed));
-        }
-        let mut words = Vec::new();
-        let mut parts = Vec::with_capacity(raw.len());
-        let mut n_groups = 0u32;
-        for s in raw {
-            let p = RayParams {
-                word_offset: words.len() as u32,
-                group_first: n_groups,
-                ..s.params
-            };
-            words.extend_from_slice(&s.words);
-            n_groups += p.n_readings.div_ceil(WORKGROUP);
-            parts.push(p);
-        }
-        let g = &mut self.raygen;
-        g.words
-            .reserve(&ctx, (words.len() as u64 * 4).max(16), max, false)?;
-        ctx.queue
-            .write_buffer(&g.words.buffer, 0, bytemuck::cast_slice(&words));
-        let group_bytes = (n_groups as u64 * 4).max(16);
-        g.groups.reserve(&ctx, group_bytes, max, false)?;
-        let start = [fixed.len() as u32, 0, 0, 0];
-        ctx.queue
-            .write_buffer(&g.counters, 0, bytemuck::cast_slice(&start));
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&g.groups.buffer, 0, Some(group_bytes));
-        for (i, (s, p)) in raw.iter().zip(&parts).enumerate() {
-            let uniform = g.params(&ctx, i, p);
-            let dirs = g.sensor(&ctx, &s.sensor);
-            let buffers = [
-                &uniform,
-                &g.words.buffer,
-                &dirs,
-                &g.groups.buffer,
-                &self.rays.buffer,
-                &g.counters,
-            ];
-            let bind = bind_group(&ctx.device, &ctx.rays.layout, &buffers);
-            let (x, y) = dispatch_size(&ctx, p.n_readings);
-            for (pipeline, size) in [
-                (&ctx.rays.count, (x, y)),
-                (&ctx.rays.offsets, (1, 1)),
-                (&ctx.rays.main, (x, y)),
-            ] {
-                let timer = self.timer.as_mut().filter(|t| t.has_room());
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: None,
-                    timestamp_writes: timer.map(|t| t.writes(Stage::Rays)),
-                });
-                pass.set_pipeline(pipeline);
-                pass.set_bind_group(0, &bind, &[]);
-                pass.dispatch_workgroups(size.0, size.1, 1);
-            }
-        }
-        ctx.queue.submit([enc.finish()]);
-        let c: Vec<u32> = bytemuck::pod_collect_to_vec(
-            &self.read(&self.raygen.counters, (RAY_COUNTERS * 4) as u64)?,
-        );
-        let n = c[RAY_COUNTER_RAYS];
-        if n as u64 > most {
-            return Err(Error::Internal(format!(
-                "the rays stage wrote {n} rays, more than the {most} readings and rays it had"
-            )));
-        }
-        let cells = c[RAY_COUNTER_CELLS_LO] as u64 | (c[RAY_COUNTER_CELLS_HI] as u64) << 32;
-        Ok((n, cells))
-    }
-
-    /// The rays the `rays` stage makes on the device of `raw`, read back
-    /// (what `run_raw` maps, for tests and tools), with the cell updates.
-    pub fn generate_rays(&mut self, raw: &[RawScan]) -> Result<(Vec<FixedRay>, u64)> {
-        let most: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
-        let (n, cells) = self.generate(&[], raw, most)?;
-        let bytes = n as u64 * std::mem::size_of::<FixedRay>() as u64;
-        let rays = bytemuck::pod_collect_to_vec(&self.read(&self.rays.buffer, bytes)?);
-        Ok((rays, cells))
-    }
-
-    fn upload_rays(&mut self, chunk: &[FixedRay]) -> Result<()> {
+    pub(super) fn upload_rays(&mut self, chunk: &[FixedRay]) -> Result<()> {
         let (ctx, max) = (self.ctx.clone(), self.max_binding());
         self.rays.reserve(
             &ctx,
@@ -510,14 +203,14 @@ impl GpuEngine {
     }
 
     /// Slots one page holds.
-    fn page_slots(&self) -> u32 {
+    pub(super) fn page_slots(&self) -> u32 {
         (self.max_binding() >> (self.cells_log2 + 2)).min(u32::MAX as u64) as u32
     }
 
     /// Adds pages and grows the last one so the pool holds `self.slots`
     /// slots; new slots' cells become UNKNOWN (counts start at zero, as new
     /// buffer bytes do).
-    fn reserve_pool(&mut self, counts: bool) -> Result<()> {
+    pub(super) fn reserve_pool(&mut self, counts: bool) -> Result<()> {
         let ctx = self.ctx.clone();
         let per_page = self.page_slots();
         let max = (per_page as u64) << (self.cells_log2 + 2);
@@ -560,7 +253,11 @@ impl GpuEngine {
         Ok(())
     }
 
-    fn bind(&self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    pub(super) fn bind(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
         bind_group(
             &self.ctx.device,
             &pipeline.get_bind_group_layout(0),
@@ -568,7 +265,7 @@ impl GpuEngine {
         )
     }
 
-    fn submit(
+    pub(super) fn submit(
         &mut self,
         stage: Stage,
         pipeline: &wgpu::ComputePipeline,
@@ -595,7 +292,7 @@ impl GpuEngine {
     }
 
     /// Reads a buffer back to the host (waits for the work before it).
-    fn read(&self, src: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
+    pub(super) fn read(&self, src: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
         if bytes == 0 {
             return Ok(Vec::new());
         }
@@ -631,130 +328,27 @@ impl GpuEngine {
 }
 
 impl GpuEngine {
-    /// Runs the stages after `rays`; `resident`: the batch's rays are
-    /// already on the device (that many, in the ray buffer).
-    fn run_stages(&mut self, batch: &BatchInput, resident: Option<u32>) -> Result<()> {
-        let ctx = self.ctx.clone();
+    fn run_batch(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
         self.cells_log2 = batch.params.cells_log2();
-        let grown = self.capacity.for_slots(self.slots);
-        if grown != self.capacity {
-            self.grow(grown)?;
-        }
         self.dispatches = 0;
-        let chunks = self.ray_chunks(batch, resident);
-        let (mut params, n) = self.run_bricks(batch, &chunks)?;
-        let counts = params.counts == 1;
-        self.reserve_pool(counts)?;
-        let (max, cpb) = (self.max_binding(), 1u64 << self.cells_log2);
-        let gauss_bytes = std::mem::size_of_val(batch.gauss) as u64;
-        self.gauss.reserve(&ctx, gauss_bytes, max, false)?;
-        ctx.queue
-            .write_buffer(&self.gauss.buffer, 0, bytemuck::cast_slice(batch.gauss));
-        let words = params.mark_words as u64;
-        let max_group = (max / (words * cpb * 4)) as u32;
-        let per_page = self.page_slots();
-        let pages: Vec<[wgpu::Buffer; 3]> = self
-            .pages
-            .iter()
-            .map(|p| {
-                [
-                    p.cells.buffer.clone(),
-                    p.hits.buffer.clone(),
-                    p.misses.buffer.clone(),
-                ]
-            })
-            .collect();
-        for (first, count) in groups(n, max_group) {
-            params.group_first = first;
-            params.group_bricks = count;
-            let mark_bytes = count as u64 * cpb * words * 4;
-            self.marks.reserve(&ctx, mark_bytes, max, false)?;
-            let mut enc = ctx.device.create_command_encoder(&Default::default());
-            enc.clear_buffer(&self.marks.buffer, 0, Some(mark_bytes));
-            ctx.queue.submit([enc.finish()]);
-            for &(chunk, n_rays) in &chunks {
-                // One chunk stays in the ray buffer from `bricks`.
-                if let (Some(chunk), true) = (chunk, chunks.len() > 1) {
-                    self.upload_rays(chunk)?;
-                }
-                let p = self.params_buffer(&Params { n_rays, ..params });
-                let bind = self.bind(
-                    &ctx.traverse,
-                    &[
-                        &p,
-                        &self.rays.buffer,
-                        &self.table.buffer,
-                        &self.slot_local.buffer,
-                        &self.marks.buffer,
-                        &self.counters,
-                        &self.gauss.buffer,
-                    ],
-                );
-                self.submit(Stage::Traverse, &ctx.traverse, &bind, n_rays)?;
-            }
-            for (i, [cells, hits, misses]) in pages.iter().enumerate() {
-                let p = self.params_buffer(&Params {
-                    page_first: i as u32 * per_page,
-                    page_slots: per_page,
-                    ..params
-                });
-                let bind = self.bind(
-                    &ctx.update,
-                    &[
-                        &p,
-                        &self.marks.buffer,
-                        &self.batch_slots.buffer,
-                        cells,
-                        hits,
-                        misses,
-                    ],
-                );
-                self.submit(
-                    Stage::Update,
-                    &ctx.update,
-                    &bind,
-                    ((count as u64) * cpb) as u32,
-                )?;
-            }
-        }
-        ctx.check_errors()
+        let mut b = GpuBatch {
+            e: self,
+            rays: Cow::Borrowed(batch.rays),
+            resident: None,
+            raw,
+            gauss: batch.gauss,
+        };
+        run_stages(&mut b, &batch.params)
     }
 }
 
 impl Engine for GpuEngine {
     fn run(&mut self, batch: &BatchInput) -> Result<()> {
-        self.run_stages(batch, None)
+        self.run_batch(batch, &[]).map(|_| ())
     }
 
     fn run_raw(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
-        let readings: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
-        let most = batch.rays.len() as u64 + readings;
-        let max = self.max_binding();
-        let dirs_fit = raw
-            .iter()
-            .all(|s| std::mem::size_of_val(s.sensor.dirs.as_slice()) as u64 <= max);
-        let words: u64 = raw.iter().map(|s| s.words.len() as u64 * 4).sum();
-        // Rays the stage makes stay in one binding; a batch that would need
-        // several (or a sensor table or readings past one) gets its rays from
-        // the CPU twin instead, which makes the same rays.
-        if most > self.chunk_rays() as u64 || !dirs_fit || words > max {
-            return run_raw_on_host(self, batch, raw);
-        }
-        let (n, cell_updates) = self.generate(batch.rays, raw, most)?;
-        let input = BatchInput {
-            params: Params {
-                n_rays: n,
-                ..batch.params
-            },
-            rays: &[],
-            gauss: batch.gauss,
-        };
-        self.run_stages(&input, Some(n))?;
-        Ok(RayCounts {
-            rays: (n as usize - batch.rays.len()) as u64,
-            readings,
-            cell_updates,
-        })
+        self.run_batch(batch, raw)
     }
 
     fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {

@@ -2,8 +2,11 @@
 //! the stages on it ([`GpuEngine`]). Device creation is separate from the work
 //! so tests and tools can share one device.
 
+mod batch;
+mod buffers;
 mod context;
 mod engine;
+mod raygen;
 mod timer;
 
 pub use context::{adapters, check_fault_var, AdapterReport, GpuContext, FAULT_VAR, LAVAPIPE_HINT};

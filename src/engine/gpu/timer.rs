@@ -3,7 +3,7 @@
 //! its start and end into a query set that fills over many batches; it is
 //! read back (a wait for the device) only when full and when asked.
 
-use crate::engine::mapper::StageTime;
+use crate::engine::timing::StageTime;
 use crate::error::{Error, Result};
 
 /// The stages timed, in pipeline order.

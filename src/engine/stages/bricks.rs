@@ -7,12 +7,12 @@
 //! into (see `stages::common`), at an eighth of the steps.
 
 use super::common::Walk;
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{
     brick_hash, key_words, Params, COUNTER_BATCH_BRICKS, COUNTER_OVERFLOW, COUNTER_SLOTS, EMPTY,
     ENTRY_WORDS, MAX_PROBES,
 };
 use crate::engine::fixed::FRAC_BITS;
-use crate::engine::ray::FixedRay;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 

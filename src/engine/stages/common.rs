@@ -25,9 +25,9 @@
 //! error terms need i64, which WGSL lacks, so the GPU's `bricks` stage walks
 //! cells and acts on each change of brick.
 
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{brick_hash, EMPTY, ENTRY_WORDS};
 use crate::engine::fixed::FRAC_BITS;
-use crate::engine::ray::FixedRay;
 use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The walk's state (`struct Walk` in common.wgsl).

@@ -30,12 +30,12 @@
 //! reading order. The GPU gets the same order from a count per workgroup,
 //! a prefix over the counts and a prefix inside each workgroup.
 
+use crate::engine::contract::{FixedRay, FLAG_HIT};
 use crate::engine::contract::{
     RawScan, RayCounts, RayParams, DIR_SHIFT, NORM_SHIFT, RANGE_SHIFT, RAYS_DEPTH,
     RAYS_IGNORE_NO_RETURN, WEIGHT_ONE,
 };
 use crate::engine::fixed::FRAC_BITS;
-use crate::engine::ray::{FixedRay, FLAG_HIT};
 use rayon::prelude::*;
 
 /// `sat_u32` in rays.wgsl: a 64-bit value, or `u32::MAX` if it does not fit.

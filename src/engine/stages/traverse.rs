@@ -3,12 +3,12 @@
 //! bricks. Functions are named and shaped as in the shader.
 
 use super::common::{lookup, Walk};
+use crate::engine::contract::FixedRay;
 use crate::engine::contract::{
     key_words, Params, COUNTER_MISSING, EMPTY, FAN_SHIFT, MODEL_GAUSSIAN, POLICY_PER_RAY,
     POLICY_PER_SCAN, TABLE_SHIFT, WEIGHT_ONE, WEIGHT_SHIFT,
 };
 use crate::engine::fixed::FRAC_BITS;
-use crate::engine::ray::FixedRay;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
