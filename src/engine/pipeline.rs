@@ -1,8 +1,10 @@
-//! The pipeline, its two executors, and the CPU mapper.
+//! The pipeline: the [`Engine`] trait every executor implements, the one
+//! stage list ([`run_stages`]) over the [`Stages`] steps, and the host-side
+//! bookkeeping the executors share.
 //!
 //! Every batch (whole scans, their rays in fixed point) runs the same list
 //! of stages, each a WGSL file in `shaders/` with a CPU twin of the same name
-//! in `cpu/`:
+//! in `stages/`:
 //!
 //! ```text
 //! rays      per reading  (raw lidar ranges / depth images only) the rays of
