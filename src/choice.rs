@@ -4,11 +4,10 @@
 //! below; the command line (`--help` lists them), the Python bindings and
 //! error messages use these names and this one parser.
 
-use crate::config::{Policy, SensorModel};
+use crate::config::{Backend, Policy, SensorModel};
 use crate::input::{CloudFrame, InputFormat, Up};
 use crate::io::carmen::PoseSource;
 use crate::map::estimate::Estimate;
-use crate::engine::mapper::Backend;
 use crate::render::view::Axis;
 use crate::render::world_file::WorldFile;
 use crate::render::Style;

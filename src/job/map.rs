@@ -2,11 +2,12 @@
 //! `occmap.map_files`), or measurements already in memory.
 
 use super::runner::{MapRun, Runner};
+use crate::config::Backend;
+use crate::engine::mapper::Mapper;
 use crate::error::{Error, Result};
 use crate::input::{
     count_measurements, map_dims, pose_reach, stream_input, InputOptions, LoadReport,
 };
-use crate::engine::mapper::{Backend, Mapper};
 use crate::measurement::Measurement;
 use crate::sensor::LaserScan;
 use crate::MapConfig;

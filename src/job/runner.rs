@@ -1,13 +1,13 @@
 //! A mapping run fed one measurement at a time, as inputs stream in, and
 //! what it did.
 
+use crate::engine::mapper::{Mapper, MapperStats, MapperTimes};
+use crate::engine::ray::Scan;
 use crate::error::{num, Error, Result};
 use crate::input::{in_file, pose_reach};
 use crate::map::Map;
-use crate::engine::mapper::{Mapper, MapperStats, MapperTimes};
 use crate::measurement::Measurement;
 use crate::numbers::{count, s_int};
-use crate::engine::ray::Scan;
 use crate::sensor::{DepthImage, LidarScan, PointCloud};
 use crate::MapConfig;
 use std::path::Path;

@@ -4,8 +4,8 @@
 //! a note in the report, not an error.
 
 use super::report::BenchRow;
-use occmap::measurement::Measurement;
 use occmap::engine::ray::RayKind;
+use occmap::measurement::Measurement;
 use occmap::MapConfig;
 use std::path::Path;
 use std::process::Command;
