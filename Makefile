@@ -39,10 +39,13 @@ bench:
 	./scripts/install-test-deps.sh
 	NODEVICE_SELECT=1 cargo run --release -- bench --octomap
 
+# The architecture checks (module cycles, the library root, file sizes,
+# each shader's twin) run in `make test` once they hold; until then here.
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
 	cargo clippy --release -p occmap-python -- -D warnings
+	cargo test --release --test architecture -- --include-ignored
 
 # Fuzzes every reader and the flags for FUZZ_SECONDS each (the regression
 # replay of the kept corpus is part of `make test`).

@@ -3,7 +3,8 @@
 //! What is at the output path decides how it is written:
 //! - nothing, or a regular file: the bytes go to an unnamed temporary file
 //!   in the same directory (`O_TMPFILE`, so a process killed mid-write leaves
-//!   nothing behind), which is synced, given the replaced file's mode and
+//!   nothing behind; only once complete does it get a temporary name, for
+//!   the instant before the rename), which is synced, given the replaced file's mode and
 //!   owner, and renamed over the path: a reader sees the old file or the new
 //!   one, never a mix;
 //! - a symlink: its target is replaced the same way, the link stays;
