@@ -5,12 +5,9 @@
 //! error messages use these names and this one parser.
 
 use crate::config::{Backend, Policy, SensorModel};
-use crate::input::{CloudFrame, InputFormat, Up};
+use crate::input::{CloudFrame, Up};
 use crate::io::carmen::PoseSource;
 use crate::map::estimate::Estimate;
-use crate::render::view::Axis;
-use crate::render::world_file::WorldFile;
-use crate::render::Style;
 
 /// One value of a choice, as it is read and written.
 #[derive(Clone, Copy, Debug)]
@@ -66,7 +63,8 @@ pub fn names<T: Choice>() -> String {
     }
 }
 
-const fn named<T>(value: T, name: &'static str, help: &'static str) -> Named<T> {
+/// A value with its name and help line (no other spellings).
+pub(crate) const fn named<T>(value: T, name: &'static str, help: &'static str) -> Named<T> {
     Named {
         value,
         name,
@@ -75,7 +73,8 @@ const fn named<T>(value: T, name: &'static str, help: &'static str) -> Named<T> 
     }
 }
 
-const fn aka<T>(
+/// A value with its name, other spellings and help line.
+pub(crate) const fn aka<T>(
     value: T,
     name: &'static str,
     aliases: &'static [&'static str],
@@ -153,52 +152,6 @@ impl Choice for SensorModel {
     ];
 }
 
-impl Choice for InputFormat {
-    const VALUES: &'static [Named<Self>] = &[
-        named(
-            InputFormat::Scene,
-            "scene",
-            "A scene file, simulated on the fly",
-        ),
-        named(
-            InputFormat::Carmen,
-            "carmen",
-            "A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2",
-        ),
-        named(
-            InputFormat::Graph,
-            "graph",
-            "An OctoMap binary scan graph (`.graph`)",
-        ),
-        named(
-            InputFormat::GraphLog,
-            "graph-log",
-            "OctoMap's plain-text scan log (`NODE x y z roll pitch yaw`, then points)",
-        ),
-        named(
-            InputFormat::Pcd,
-            "pcd",
-            "A PCD point cloud (ascii or binary)",
-        ),
-        named(
-            InputFormat::Ply,
-            "ply",
-            "A PLY point cloud (ascii or binary little/big endian)",
-        ),
-        named(
-            InputFormat::Depth,
-            "depth",
-            "16-bit depth PNGs with 4x4 pose files and camera intrinsics (a directory, or one \
-             frame's PNG)",
-        ),
-        named(
-            InputFormat::Bag,
-            "bag",
-            "A ROS 2 bag: MCAP, SQLite3 (`.db3`), or a rosbag2 directory",
-        ),
-    ];
-}
-
 impl Choice for CloudFrame {
     const VALUES: &'static [Named<Self>] = &[
         named(
@@ -261,48 +214,11 @@ impl Choice for Estimate {
     ];
 }
 
-impl Choice for Style {
-    const VALUES: &'static [Named<Self>] = &[
-        aka(
-            Style::MapServer,
-            "map-server",
-            &["map_server"],
-            "ROS map_server trinary greys: occupied 0, free 254, unknown 205",
-        ),
-        named(
-            Style::Probability,
-            "probability",
-            "Occupancy probability on the viridis colour map; unknown dark grey",
-        ),
-    ];
-}
-
-impl Choice for Axis {
-    const VALUES: &'static [Named<Self>] = &[
-        named(Axis::X, "x", "The x axis"),
-        named(Axis::Y, "y", "The y axis"),
-        named(Axis::Z, "z", "The z axis"),
-    ];
-}
-
-impl Choice for WorldFile {
-    const VALUES: &'static [Named<Self>] = &[
-        named(
-            WorldFile::Yaml,
-            "yaml",
-            "ROS map_server YAML (image, resolution, origin, thresholds)",
-        ),
-        named(
-            WorldFile::Pgw,
-            "pgw",
-            "ESRI world file (pixel size and top-left pixel centre)",
-        ),
-    ];
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::input::InputFormat;
+    use crate::render::{view::Axis, world_file::WorldFile, Style};
 
     #[test]
     fn names_aliases_and_errors() {

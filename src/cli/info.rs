@@ -6,6 +6,7 @@ use occmap::io::bt::BtTree;
 use occmap::io::ot::OtTree;
 use occmap::job;
 use occmap::map::MapSummary;
+use occmap::tiles;
 use occmap::{Error, Map, Result};
 use std::path::{Path, PathBuf};
 
@@ -29,7 +30,7 @@ pub fn run(a: InfoArgs) -> Result<i32> {
     }
     let path = map.expect("clap requires MAP unless --gpu");
     if path.is_dir() {
-        return super::tiles::info(&path, json);
+        return store_info(&path, json);
     }
     let f = read(&path)?;
     let s = f.map.as_ref().map(|m| m.summary());
@@ -126,6 +127,49 @@ fn print_ot(t: &OtTree) {
         occmap::numbers::s_int(t.leaves.len() as u64)
     );
     println!("  as an occmap map:");
+}
+
+/// `occmap info DIR`: a store's facts from its manifest (no tile is read;
+/// each tile's file is checked to be there at its size).
+pub fn store_info(dir: &Path, json: bool) -> Result<i32> {
+    let (s, m) = tiles::store::store_summary(dir)?;
+    for e in m.tiles.iter().filter(|e| !e.file.is_empty()) {
+        let p = dir.join(&e.file);
+        let len = std::fs::metadata(&p).map(|m| m.len()).ok();
+        if len != Some(e.bytes) {
+            let what = match len {
+                None => "is missing".to_string(),
+                Some(n) => format!("is {n} bytes, the manifest says {}", e.bytes),
+            };
+            return Err(Error::input(
+                &p,
+                0,
+                "tile",
+                format!(
+                    "tile ({}, {}, {}) {what}: the store is damaged",
+                    e.key[0], e.key[1], e.key[2]
+                ),
+            ));
+        }
+    }
+    if json {
+        let mut v = occmap::job::summary_json(&s);
+        v["format"] = "tiles".into();
+        v["tiles"] = m.tiles.len().into();
+        v["tile_size"] = occmap::numbers::round_to(m.tile_size, 9).into();
+        v["tile_bricks"] = m.tile_bricks.into();
+        print_json(&v);
+        return Ok(0);
+    }
+    println!("{}", dir.display());
+    println!(
+        "  tile store      {} tiles of {} m ({} bricks a side)",
+        m.tiles.len(),
+        occmap::numbers::round_to(m.tile_size, 6),
+        m.tile_bricks
+    );
+    print_summary(&s);
+    Ok(0)
 }
 
 pub fn print_summary(s: &MapSummary) {

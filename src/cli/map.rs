@@ -4,7 +4,8 @@
 use super::flags::{input_options, map_config, InputFlags, MapFlags};
 use super::output::{print_json, MapOutput};
 use clap::Args;
-use occmap::input::{self, LoadReport};
+use occmap::input;
+use occmap::io::LoadReport;
 use occmap::job::{self, MapRun};
 use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
 use occmap::{Dims, Map, Mapper, Result};

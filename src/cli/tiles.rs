@@ -185,49 +185,6 @@ fn refuse_store_files(store: &Path, outs: &[&PathBuf]) -> Result<()> {
     Ok(())
 }
 
-/// `occmap info DIR`: a store's facts from its manifest (no tile is read;
-/// each tile's file is checked to be there at its size).
-pub fn info(dir: &Path, json: bool) -> Result<i32> {
-    let (s, m) = tiles::store::store_summary(dir)?;
-    for e in m.tiles.iter().filter(|e| !e.file.is_empty()) {
-        let p = dir.join(&e.file);
-        let len = std::fs::metadata(&p).map(|m| m.len()).ok();
-        if len != Some(e.bytes) {
-            let what = match len {
-                None => "is missing".to_string(),
-                Some(n) => format!("is {n} bytes, the manifest says {}", e.bytes),
-            };
-            return Err(Error::input(
-                &p,
-                0,
-                "tile",
-                format!(
-                    "tile ({}, {}, {}) {what}: the store is damaged",
-                    e.key[0], e.key[1], e.key[2]
-                ),
-            ));
-        }
-    }
-    if json {
-        let mut v = occmap::job::summary_json(&s);
-        v["format"] = "tiles".into();
-        v["tiles"] = m.tiles.len().into();
-        v["tile_size"] = occmap::numbers::round_to(m.tile_size, 9).into();
-        v["tile_bricks"] = m.tile_bricks.into();
-        print_json(&v);
-        return Ok(0);
-    }
-    println!("{}", dir.display());
-    println!(
-        "  tile store      {} tiles of {} m ({} bricks a side)",
-        m.tiles.len(),
-        occmap::numbers::round_to(m.tile_size, 6),
-        m.tile_bricks
-    );
-    super::info::print_summary(&s);
-    Ok(0)
-}
-
 /// A box in x and y (metres): min and max corner.
 pub type Region = ([f64; 2], [f64; 2]);
 

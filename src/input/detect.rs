@@ -190,3 +190,49 @@ fn depth_png(path: &Path, bytes: &[u8]) -> Result<InputFormat> {
         ),
     ))
 }
+
+impl crate::choice::Choice for InputFormat {
+    const VALUES: &'static [crate::choice::Named<Self>] = &[
+        crate::choice::named(
+            InputFormat::Scene,
+            "scene",
+            "A scene file, simulated on the fly",
+        ),
+        crate::choice::named(
+            InputFormat::Carmen,
+            "carmen",
+            "A CARMEN log (FLASER / ROBOTLASER1), plain or bzip2",
+        ),
+        crate::choice::named(
+            InputFormat::Graph,
+            "graph",
+            "An OctoMap binary scan graph (`.graph`)",
+        ),
+        crate::choice::named(
+            InputFormat::GraphLog,
+            "graph-log",
+            "OctoMap's plain-text scan log (`NODE x y z roll pitch yaw`, then points)",
+        ),
+        crate::choice::named(
+            InputFormat::Pcd,
+            "pcd",
+            "A PCD point cloud (ascii or binary)",
+        ),
+        crate::choice::named(
+            InputFormat::Ply,
+            "ply",
+            "A PLY point cloud (ascii or binary little/big endian)",
+        ),
+        crate::choice::named(
+            InputFormat::Depth,
+            "depth",
+            "16-bit depth PNGs with 4x4 pose files and camera intrinsics (a directory, or one \
+             frame's PNG)",
+        ),
+        crate::choice::named(
+            InputFormat::Bag,
+            "bag",
+            "A ROS 2 bag: MCAP, SQLite3 (`.db3`), or a rosbag2 directory",
+        ),
+    ];
+}

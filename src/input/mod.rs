@@ -14,6 +14,7 @@ pub use read::count_measurements;
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
 use crate::io::carmen::PoseSource;
+use crate::io::LoadReport;
 use crate::measurement::Measurement;
 use std::path::Path;
 
@@ -74,25 +75,6 @@ pub fn pose_reach(config: &MapConfig) -> f64 {
     };
     let extent = crate::engine::fixed::MAX_COORD_CELLS as f64 * config.resolution;
     (extent - config.max_range - tail - config.resolution).max(0.0)
-}
-
-/// What reading an input reported besides its measurements.
-#[derive(Debug, Default)]
-pub struct LoadReport {
-    /// Readings skipped under `skip_bad`, with their errors.
-    pub skipped: Vec<Error>,
-    /// Facts worth telling the user (e.g. the no-return value chosen).
-    pub notes: Vec<String>,
-    /// Facts for a user who asks (`--verbose`): padding ignored, and such.
-    pub details: Vec<String>,
-}
-
-impl LoadReport {
-    fn append(&mut self, other: LoadReport) {
-        self.skipped.extend(other.skipped);
-        self.notes.extend(other.notes);
-        self.details.extend(other.details);
-    }
 }
 
 /// One input read whole: its measurements and the report.

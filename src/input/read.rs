@@ -4,9 +4,10 @@
 
 use super::detect::{InputFormat, Source};
 use super::frame::upright;
-use super::{InputOptions, LoadReport};
+use super::InputOptions;
 use crate::error::{Error, Result};
 use crate::io::carmen::{self, CarmenOptions};
+use crate::io::LoadReport;
 use crate::io::{depth, graph, pcd, ply};
 use crate::measurement::Measurement;
 use crate::sensor::PointCloud;

@@ -331,3 +331,22 @@ pub(crate) fn ascii_xyz(
     }
     Ok(glam::DVec3::from(p))
 }
+
+/// What reading an input reported besides its measurements.
+#[derive(Debug, Default)]
+pub struct LoadReport {
+    /// Readings skipped under `skip_bad`, with their errors.
+    pub skipped: Vec<Error>,
+    /// Facts worth telling the user (e.g. the no-return value chosen).
+    pub notes: Vec<String>,
+    /// Facts for a user who asks (`--verbose`): padding ignored, and such.
+    pub details: Vec<String>,
+}
+
+impl LoadReport {
+    pub(crate) fn append(&mut self, other: LoadReport) {
+        self.skipped.extend(other.skipped);
+        self.notes.extend(other.notes);
+        self.details.extend(other.details);
+    }
+}

@@ -5,9 +5,8 @@ use super::runner::{MapRun, Runner};
 use crate::config::Backend;
 use crate::engine::mapper::Mapper;
 use crate::error::{Error, Result};
-use crate::input::{
-    count_measurements, map_dims, pose_reach, stream_input, InputOptions, LoadReport,
-};
+use crate::input::{count_measurements, map_dims, pose_reach, stream_input, InputOptions};
+use crate::io::LoadReport;
 use crate::measurement::Measurement;
 use crate::sensor::LaserScan;
 use crate::MapConfig;

@@ -324,3 +324,19 @@ fn empty_slice(map: &Map, axis: Axis, layer: i32) -> Error {
         reason,
     }
 }
+
+impl crate::choice::Choice for Style {
+    const VALUES: &'static [crate::choice::Named<Self>] = &[
+        crate::choice::aka(
+            Style::MapServer,
+            "map-server",
+            &["map_server"],
+            "ROS map_server trinary greys: occupied 0, free 254, unknown 205",
+        ),
+        crate::choice::named(
+            Style::Probability,
+            "probability",
+            "Occupancy probability on the viridis colour map; unknown dark grey",
+        ),
+    ];
+}

@@ -255,3 +255,11 @@ pub fn known_range(map: &Map, axis: Axis) -> Option<(i32, i32)> {
         }))
     })
 }
+
+impl crate::choice::Choice for Axis {
+    const VALUES: &'static [crate::choice::Named<Self>] = &[
+        crate::choice::named(Axis::X, "x", "The x axis"),
+        crate::choice::named(Axis::Y, "y", "The y axis"),
+        crate::choice::named(Axis::Z, "z", "The z axis"),
+    ];
+}

@@ -122,3 +122,18 @@ pub fn write(p: &Placement, png: &Path, kind: WorldFile) -> Result<PathBuf> {
     crate::io::write_atomic(&path, contents(p, &name, kind).as_bytes())?;
     Ok(path)
 }
+
+impl crate::choice::Choice for WorldFile {
+    const VALUES: &'static [crate::choice::Named<Self>] = &[
+        crate::choice::named(
+            WorldFile::Yaml,
+            "yaml",
+            "ROS map_server YAML (image, resolution, origin, thresholds)",
+        ),
+        crate::choice::named(
+            WorldFile::Pgw,
+            "pgw",
+            "ESRI world file (pixel size and top-left pixel centre)",
+        ),
+    ];
+}

@@ -1,8 +1,8 @@
 //! The page's files (the project's own code, embedded in the binary), and
 //! `occmap export MAP x.html`: the same page in one file with the map inside.
 
+use super::served::info_of;
 use super::served::Snapshot;
-use super::server::info_of;
 use occmap::engine::fixed;
 use occmap::numbers::s_int;
 use occmap::{CellState, Error, Result};

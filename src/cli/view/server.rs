@@ -10,7 +10,7 @@
 
 use super::lod::Pyramid;
 use super::page;
-use super::served::{Served, Snapshot};
+use super::served::{info_of, Served, Snapshot};
 use crate::cli::query;
 use serde_json::json;
 use std::sync::Arc;
@@ -233,42 +233,6 @@ fn route(path: &str, p: &Params, served: &Served, opts: &Options) -> Reply {
         }
         Err(e) => Reply::error(400, &e),
     }
-}
-
-/// The map's facts the page needs, and the served version.
-pub fn info_of(snap: &Snapshot, name: &str, budget: usize) -> serde_json::Value {
-    let s = snap.summary();
-    let config = snap.config();
-    let l0 = snap.pyramid.levels.first();
-    let (zlo, zhi) = l0.map_or((0, 0), |l| {
-        l.keys
-            .iter()
-            .fold((i32::MAX, i32::MIN), |(a, b), k| (a.min(k[2]), b.max(k[2])))
-    });
-    let r = config.resolution;
-    json!({
-        "name": name,
-        "version": snap.version,
-        "loaded_at": snap.loaded_at,
-        "dims": if config.dims == occmap::Dims::Three { 3 } else { 2 },
-        "resolution": r,
-        "occupied_threshold": config.occupied_threshold,
-        "bounds_min": s.bounds_min,
-        "bounds_max": s.bounds_max,
-        "known_cells": s.known_cells,
-        "occupied_cells": s.occupied_cells,
-        "free_cells": s.free_cells,
-        "occupied_z": (zlo <= zhi).then(|| [zlo as f64 * r, (zhi + 1) as f64 * r]),
-        "levels": snap.pyramid.levels.iter().map(|l| l.keys.len()).collect::<Vec<_>>(),
-        "budget": budget,
-        "image": snap.image.as_ref().map(|(_, pl)| json!({
-            "width": pl.width,
-            "height": pl.height,
-            "left": pl.left,
-            "top": pl.top,
-            "resolution": pl.resolution,
-        })),
-    })
 }
 
 fn info(served: &Served, opts: &Options) -> serde_json::Value {

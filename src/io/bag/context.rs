@@ -1,8 +1,9 @@
 //! The first pass over a bag: every topic counted, and what placing the
 //! sensor messages needs (tf, the pose topic, CameraInfo) gathered.
 
+use super::message::{RawMessage, Topics};
 use super::msgs::{self, CameraInfo, OdometryPose, PoseStamped, TfMessage};
-use super::storage::{self, RawMessage, Topics};
+use super::storage;
 use super::tf::{self, Link, LookupError, Rigid, TfTree};
 use super::{decode, msg_error, BagOptions};
 use super::{CAMERA_INFO, ODOMETRY, POSE_STAMPED, TF_MESSAGE, TF_STATIC_TOPIC, TF_TOPIC};

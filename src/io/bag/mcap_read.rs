@@ -3,7 +3,7 @@
 //! before any of its messages is handed over), so a bag far larger than
 //! memory reads in the memory of its largest chunk.
 
-use super::storage::{count, RawMessage, Topics};
+use super::message::{count, RawMessage, Topics};
 use crate::error::{Error, Result};
 use mcap::sans_io::LinearReaderOptions;
 use std::path::Path;

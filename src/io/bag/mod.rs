@@ -11,6 +11,7 @@ mod context;
 mod convert;
 pub mod export;
 mod mcap_read;
+pub mod message;
 pub mod msgs;
 pub mod scene;
 mod sqlite;
@@ -20,17 +21,17 @@ pub mod tf;
 pub mod write;
 
 use crate::error::{Error, Result};
-use crate::input::LoadReport;
+use crate::io::LoadReport;
 use crate::measurement::Measurement;
 use context::{pose_rigid, rigid};
+use message::{RawMessage, Topics};
 use msgs::{CameraInfo, Image, LaserScan, OdometryPose, PointCloud2, PoseStamped, TfMessage};
 use std::collections::HashMap;
 use std::path::Path;
-use storage::{RawMessage, Topics};
 use tf::{LookupError, Rigid};
 
 pub use context::{camera_info_topic, gather, Context};
-pub use storage::TopicInfo;
+pub use message::TopicInfo;
 
 /// A point cloud (x, y, z read; other fields skipped).
 pub const POINT_CLOUD2: &str = "sensor_msgs/msg/PointCloud2";

@@ -1,7 +1,7 @@
 //! rosbag2's SQLite3 storage (`.db3`): a `topics` table and a `messages`
 //! table of (topic_id, timestamp, data) rows, streamed in timestamp order.
 
-use super::storage::{count, RawMessage, Topics};
+use super::message::{count, RawMessage, Topics};
 use crate::error::{Error, Result};
 use rusqlite::{Connection, OpenFlags};
 use std::collections::HashMap;

@@ -2,7 +2,8 @@
 //! summary section (channels and per-channel counts, found from the footer),
 //! a SQLite3 bag's topics table and counts.
 
-use super::storage::{self, Kind, TopicInfo, Topics};
+use super::message::{TopicInfo, Topics};
+use super::storage::{self, Kind};
 use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use std::io::{Read, Seek};
 use std::path::Path;
