@@ -29,16 +29,21 @@ fn copy_frame(name: &str, to: &Path) {
     }
 }
 
+/// A folder `to` holding the study room's intrinsics and these frames.
+fn flat_folder(to: &Path, frames: &[&str]) -> PathBuf {
+    std::fs::create_dir_all(to).unwrap();
+    let k = "camera-intrinsics.txt";
+    std::fs::copy(studyroom().join(k), to.join(k)).unwrap();
+    for f in frames {
+        copy_frame(f, to);
+    }
+    to.to_path_buf()
+}
+
 /// The study room laid out as 3DMatch ships a scene: intrinsics at the
 /// top, the first three frames in `seq-01`, the others in `seq-02`.
 fn scene_folder(root: &Path) -> PathBuf {
-    let scene = root.join("studyroom");
-    std::fs::create_dir_all(&scene).unwrap();
-    std::fs::copy(
-        studyroom().join("camera-intrinsics.txt"),
-        scene.join("camera-intrinsics.txt"),
-    )
-    .unwrap();
+    let scene = flat_folder(&root.join("studyroom"), &[]);
     for (i, f) in FRAMES.iter().enumerate() {
         copy_frame(f, &scene.join(if i < 3 { "seq-01" } else { "seq-02" }));
     }
@@ -83,30 +88,14 @@ fn a_3dmatch_scene_folder_maps_as_the_flat_folder() {
 fn a_sequence_folder_finds_the_intrinsics_above_it() {
     let dir = tmp("depth", "seq");
     let scene = scene_folder(&dir);
-    let flat = dir.join("first3");
-    std::fs::create_dir_all(&flat).unwrap();
-    std::fs::copy(
-        studyroom().join("camera-intrinsics.txt"),
-        flat.join("camera-intrinsics.txt"),
-    )
-    .unwrap();
-    for f in &FRAMES[..3] {
-        copy_frame(f, &flat);
-    }
+    let flat = flat_folder(&dir.join("first3"), &FRAMES[..3]);
     map(&dir, &flat, "flat.occ", &[]);
     map(&dir, &scene.join("seq-01"), "seq.occ", &[]);
     same(&dir, "flat.occ", "seq.occ");
     // One frame, its intrinsics two folders up from nothing but the frame.
     let one = scene.join("seq-02/frame-000116.depth.png");
     map(&dir, &one, "one.occ", &[]);
-    let single = dir.join("single");
-    std::fs::create_dir_all(&single).unwrap();
-    std::fs::copy(
-        studyroom().join("camera-intrinsics.txt"),
-        single.join("camera-intrinsics.txt"),
-    )
-    .unwrap();
-    copy_frame("frame-000116", &single);
+    let single = flat_folder(&dir.join("single"), &["frame-000116"]);
     map(&dir, &single, "single.occ", &[]);
     same(&dir, "one.occ", "single.occ");
 }
