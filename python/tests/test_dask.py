@@ -12,12 +12,12 @@ from dask.distributed import Client, LocalCluster
 
 import occmap.dask as odask
 
-from conftest import DATA, ROOT
+from conftest import DATA, target_dir
 
 STREET = DATA / "tiles" / "street.toml"
 CONFIG = {"resolution": 0.2, "max_range": 8, "backend": "cpu"}
 FLAGS = ["--resolution", "0.2", "--max-range", "8", "--backend", "cpu"]
-BIN = os.environ.get("OCCMAP_BIN", str(ROOT / "target" / "release" / "occmap"))
+BIN = os.environ.get("OCCMAP_BIN", str(target_dir() / "release" / "occmap"))
 
 
 @pytest.fixture(scope="module")

@@ -108,7 +108,9 @@ def serving(cli_path, map_path, *extra):
 def exe():
     import os
 
-    return Path(os.environ.get("OCCMAP_BIN", ROOT / "target" / "release" / "occmap"))
+    from conftest import target_dir
+
+    return Path(os.environ.get("OCCMAP_BIN", target_dir() / "release" / "occmap"))
 
 
 @contextmanager
