@@ -540,7 +540,7 @@ fn the_cycle_checker_finds_cycles() {
         "b.rs",
         "// crate::c::C is only a comment\npub struct B;\nconst S: &str = \"crate::a::Thing\";\n",
     );
-    write("c.rs", "pub fn f() -> crate::a::Thing { todo!() }\n");
+    write("c.rs", "pub fn f(_: crate::a::Thing) {}\n");
     let files = || {
         let mut f = Vec::new();
         rust_files(&src, &mut f);
@@ -592,7 +592,6 @@ fn each_shader_has_its_twin() {
 }
 
 #[test]
-#[ignore = "issue 24 is open: engine/direct/per_ray.rs is 699 lines (run with --ignored, or `make lint`)"]
 fn no_file_over_600_lines_without_a_reason() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
