@@ -1,63 +1,17 @@
 //! A per-scan task's bitsets (see `per_scan`, step 1), and the one-ray
 //! walk that sets them when they are not dense (the lanes' walk, for dense
-//! bits, is in `lanes`).
+//! bits, is in `lanes`; `walkers` picks between them).
 
-use super::lanes::{lane_walk_for, LaneWalk};
 use super::window::Window;
 use crate::engine::contract::FixedRay;
 use crate::engine::contract::EMPTY;
 use crate::engine::fixed::FRAC_BITS;
 use crate::engine::key::{BrickKey, BrickShape};
 use crate::engine::stages::common::Walk;
-use crate::error::{Error, Result};
 
 /// Most bricks a task's dense window spans (4 MiB of slots); bricks of a
 /// larger box are found in a hash map.
 const WINDOW_CAP: usize = 1 << 20;
-
-/// The per-scan walk for each octant of directions (x, y, z up: bits 0-2).
-pub type Walks = [fn(&mut Bits, &FixedRay); 8];
-
-/// The walks for bricks of one shape: one ray at a time (each octant), and
-/// in lanes over dense bits.
-pub struct Walkers {
-    rays: &'static Walks,
-    lanes: LaneWalk,
-}
-
-/// The walks for bricks of `shape`.
-pub fn walkers_for(shape: &BrickShape) -> Result<Walkers> {
-    Ok(Walkers {
-        rays: walks_for(shape)?,
-        lanes: lane_walk_for(shape.log2)?,
-    })
-}
-
-/// The walk for bricks of `shape`, with its masks and shifts and the ray's
-/// direction on each axis as constants, one per octant.
-fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
-    macro_rules! walks {
-        ($lx:literal, $ly:literal, $lz:literal) => {
-            &[
-                Bits::walk::<$lx, $ly, $lz, false, false, false>,
-                Bits::walk::<$lx, $ly, $lz, true, false, false>,
-                Bits::walk::<$lx, $ly, $lz, false, true, false>,
-                Bits::walk::<$lx, $ly, $lz, true, true, false>,
-                Bits::walk::<$lx, $ly, $lz, false, false, true>,
-                Bits::walk::<$lx, $ly, $lz, true, false, true>,
-                Bits::walk::<$lx, $ly, $lz, false, true, true>,
-                Bits::walk::<$lx, $ly, $lz, true, true, true>,
-            ]
-        };
-    }
-    match shape.log2 {
-        [3, 3, 3] => Ok(walks!(3, 3, 3)),
-        [5, 5, 0] => Ok(walks!(5, 5, 0)),
-        l => Err(Error::Internal(format!(
-            "the CPU engine has no walk for bricks of 2^{l:?} cells"
-        ))),
-    }
-}
 
 /// Most bricks a task's box may span for its bits to be dense over it: 2
 /// MiB of bits (3D) for the box of a lidar's quadrant at 0.1 m and 20 m.
@@ -124,25 +78,9 @@ impl Bits {
         }
     }
 
-    /// Whether the bits are dense over the box.
-    #[cfg(test)]
+    /// Whether the bits are dense over the box (walked by the lanes).
     pub fn is_dense(&self) -> bool {
         self.dense
-    }
-
-    /// Walks rays `which` of `rays`: in lanes when the bits are dense, else
-    /// one at a time.
-    pub fn walk_rays(&mut self, rays: &[FixedRay], which: &[u32], walks: &Walkers) {
-        if self.dense {
-            (walks.lanes)(self, rays, which);
-            self.collect();
-            return;
-        }
-        for &i in which {
-            let r = &rays[i as usize];
-            let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
-            (walks.rays[up(0) | up(1) << 1 | up(2) << 2])(self, r);
-        }
     }
 
     /// The number of brick `k` in this task, given bitsets when new.

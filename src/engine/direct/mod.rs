@@ -20,6 +20,7 @@ mod lanes;
 pub mod per_ray;
 pub mod per_scan;
 mod pool;
+mod walkers;
 mod window;
 
 use super::Engine;

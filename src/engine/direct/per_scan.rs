@@ -32,8 +32,9 @@
 //! passed it, not on which task or ray saw it first: the map is the same bit
 //! for bit on any thread count, and equal to the stages' (tests/cpu_engine.rs).
 
-use super::bits::{walkers_for, Bits, Walkers};
+use super::bits::Bits;
 use super::pool::{Pool, PoolView};
+use super::walkers::{walkers_for, Walkers};
 use super::window::brick_box;
 use super::{atomic_u32, grow, out_of_memory, step_times, PARALLEL_RAYS};
 use crate::engine::contract::FixedRay;
@@ -402,7 +403,7 @@ impl Task {
     fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walks: &Walkers) {
         let (lo, hi) = brick_box(shape, self.rays.iter().map(|&i| &rays[i as usize]));
         self.bits.reset(shape, lo, hi);
-        self.bits.walk_rays(rays, &self.rays, walks);
+        walks.walk_rays(&mut self.bits, rays, &self.rays);
     }
 
     /// Step 3 for the bricks only this task entered.
