@@ -3,7 +3,8 @@
 //! chunks of one binding each (one chunk stays on the device between
 //! `bricks` and `traverse`); rays the `rays` stage made stay on the device.
 
-use super::engine::GpuEngine;
+use super::device_map::DeviceMap;
+use super::raygen::RayGen;
 use super::timer::Stage;
 use crate::engine::contract::{
     FixedRay, Params, RawScan, RayCounts, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
@@ -18,10 +19,11 @@ use std::borrow::Cow;
 /// device) and how many.
 type RayChunk<'a> = (Option<&'a [FixedRay]>, u32);
 
-/// One batch on a [`GpuEngine`]: its rays on the host, or (`resident`) the
-/// count the `rays` stage left in the device's ray buffer.
+/// One batch on the map on the device: its rays on the host, or
+/// (`resident`) the count the `rays` stage left in the device's ray buffer.
 pub(super) struct GpuBatch<'a> {
-    pub(super) e: &'a mut GpuEngine,
+    pub(super) e: &'a mut DeviceMap,
+    pub(super) raygen: &'a mut RayGen,
     pub(super) rays: Cow<'a, [FixedRay]>,
     pub(super) resident: Option<u32>,
     pub(super) raw: &'a [RawScan],
@@ -63,7 +65,7 @@ impl Stages for GpuBatch<'_> {
         if most > e.chunk_rays() as u64 || !dirs_fit || words > max {
             return Ok(generate(raw, self.rays.to_mut()));
         }
-        let (n, cell_updates) = e.generate(&self.rays, raw, most)?;
+        let (n, cell_updates) = self.raygen.generate(e, &self.rays, raw, most)?;
         self.resident = Some(n);
         Ok(RayCounts {
             rays: (n as usize - fixed) as u64,

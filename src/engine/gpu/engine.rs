@@ -1,31 +1,21 @@
 //! The GPU executor: runs the WGSL stages with the map on the device for the
-//! whole run. The brick table, the slot arrays and the cell pool grow as
-//! bricks are added; the pool is split into pages of at most one storage
-//! binding each, so a map is limited by device memory, not by a binding.
-//! Per batch the host uploads rays and reads back four counters; for lidar
-//! turns and depth images it uploads the raw readings instead, the `rays`
-//! stage makes the rays on the device and the host reads back their count.
-//! A batch whose rays would not fit one binding gets them from the CPU
-//! twin (the same rays) and uploads them in chunks as any other batch.
-//!
-//! This file holds the engine's state, its growth and paging and its
-//! read-backs; `batch.rs` runs the stage list on it, `raygen.rs` the `rays`
-//! stage, `buffers.rs` has the growing buffers.
+//! whole run ([`DeviceMap`]). Per batch the host uploads rays and reads back
+//! four counters; for lidar turns and depth images it uploads the raw
+//! readings instead, the `rays` stage ([`RayGen`]) makes the rays on the
+//! device and the host reads back their count. A batch whose rays would not
+//! fit one binding gets them from the CPU twin (the same rays) and uploads
+//! them in chunks as any other batch. `batch.rs` says how each step of the
+//! stage list runs on the device.
 
 use super::batch::GpuBatch;
-use super::buffers::{bind_group, dispatch_size, Grow, Page};
+use super::device_map::DeviceMap;
 use super::raygen::RayGen;
-use super::timer::{Stage, Timer};
 use super::GpuContext;
-use crate::engine::contract::FixedRay;
-use crate::engine::contract::{
-    key_words, BatchInput, Params, RawScan, RayCounts, COUNTERS, COUNTER_MISSING,
-};
-use crate::engine::fixed::UNKNOWN;
+use crate::engine::contract::{BatchInput, FixedRay, Params, RawScan, RayCounts};
 use crate::engine::key::BrickKey;
 use crate::engine::timing::StageTime;
-use crate::engine::{check_missing, keys_of_slots, rebuild_table, run_stages, Capacity, Engine};
-use crate::error::{Error, Result};
+use crate::engine::{run_stages, Engine};
+use crate::error::Result;
 use crate::map::MapLayers;
 use std::borrow::Cow;
 use std::sync::Arc;
@@ -33,306 +23,51 @@ use std::sync::Arc;
 /// The GPU engine: the map's bricks and cells live on one device for the
 /// whole run, and each batch runs the WGSL stages there.
 pub struct GpuEngine {
-    pub(super) ctx: Arc<GpuContext>,
-    pub(super) capacity: Capacity,
-    pub(super) table: Grow,
-    pub(super) counters: wgpu::Buffer,
-    pub(super) slot_keys: Grow,
-    pub(super) stamps: Grow,
-    pub(super) slot_local: Grow,
-    pub(super) batch_slots: Grow,
-    pub(super) marks: Grow,
-    pub(super) rays: Grow,
-    pub(super) gauss: Grow,
-    /// The `rays` stage's buffers (raw readings in, rays into `rays`).
-    pub(super) raygen: RayGen,
-    pub(super) pages: Vec<Page>,
-    pub(super) params: Vec<wgpu::Buffer>,
-    /// Slots in use (known after each batch's `bricks`).
-    pub(super) slots: u32,
-    /// Slots whose cells are initialised (to UNKNOWN) on the device.
-    pub(super) initialised: u32,
-    /// The last batch number stamped.
-    pub(super) batch: u32,
-    pub(super) cells_log2: u32,
-    /// Uniform buffers used so far in this batch.
-    pub(super) dispatches: usize,
-    /// A binding size below the device's, if set (see `with_binding_cap`).
-    pub(super) binding_cap: Option<u64>,
-    /// GPU time per stage, where the device has timestamp queries.
-    pub(super) timer: Option<Timer>,
+    map: DeviceMap,
+    /// The `rays` stage's buffers (raw readings in, rays into the map's ray
+    /// buffer).
+    raygen: RayGen,
 }
 
 impl GpuEngine {
     /// An engine on `ctx`'s device with an empty map (the initial brick table
     /// and slot arrays allocated).
     pub fn new(ctx: Arc<GpuContext>) -> Result<Self> {
-        let c = &ctx;
-        let counters = c.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("counters"),
-            size: (COUNTERS * 4) as u64,
-            usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::COPY_SRC
-                | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut e = GpuEngine {
-            capacity: Capacity::INITIAL,
-            table: Grow::new(c, "brick table"),
-            counters,
-            slot_keys: Grow::new(c, "slot keys"),
-            stamps: Grow::new(c, "slot stamps"),
-            slot_local: Grow::new(c, "slot batch indices"),
-            batch_slots: Grow::new(c, "batch brick list"),
-            marks: Grow::new(c, "marks"),
-            rays: Grow::new(c, "rays"),
-            gauss: Grow::new(c, "gaussian table"),
-            raygen: RayGen::new(c),
-            pages: Vec::new(),
-            params: Vec::new(),
-            slots: 0,
-            initialised: 0,
-            batch: 0,
-            cells_log2: 0,
-            dispatches: 0,
-            binding_cap: None,
-            timer: Timer::new(&c.device, &c.queue),
-            ctx: ctx.clone(),
-        };
-        e.reserve_slot_arrays(Capacity::INITIAL)?;
-        e.upload_table(&[], 0, Capacity::INITIAL)?;
-        Ok(e)
+        Ok(GpuEngine {
+            raygen: RayGen::new(&ctx),
+            map: DeviceMap::new(ctx)?,
+        })
     }
 
     /// The device this engine runs on.
     pub fn context(&self) -> &GpuContext {
-        &self.ctx
+        &self.map.ctx
     }
 
     /// An engine that binds at most `bytes` per buffer, as a device with a
     /// smaller limit would: tests force many pages, groups and ray chunks on
     /// small maps with it. The map does not change.
     pub fn with_binding_cap(mut self, bytes: u64) -> Self {
-        self.binding_cap = Some(bytes.max(4096));
+        self.map.binding_cap = Some(bytes.max(4096));
         self
     }
 
-    pub(super) fn max_binding(&self) -> u64 {
-        let device = self.ctx.max_binding();
-        self.binding_cap.map_or(device, |c| c.min(device)) & !255
+    /// The rays the `rays` stage makes on the device of `raw`, read back
+    /// (what `run_raw` maps, for tests and tools), with the cell updates.
+    pub fn generate_rays(&mut self, raw: &[RawScan]) -> Result<(Vec<FixedRay>, u64)> {
+        let most: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
+        let (n, cells) = self.raygen.generate(&mut self.map, &[], raw, most)?;
+        let bytes = n as u64 * std::mem::size_of::<FixedRay>() as u64;
+        let rays = bytemuck::pod_collect_to_vec(&self.map.read(&self.map.rays.buffer, bytes)?);
+        Ok((rays, cells))
     }
 
-    fn reserve_slot_arrays(&mut self, c: Capacity) -> Result<()> {
-        let (ctx, max, s) = (self.ctx.clone(), self.max_binding(), c.slots as u64);
-        self.slot_keys.reserve(&ctx, s * 16, max, true)?;
-        self.stamps.reserve(&ctx, s * 4, max, true)?;
-        self.slot_local.reserve(&ctx, s * 4, max, false)?;
-        self.batch_slots.reserve(&ctx, s * 4, max, false)
-    }
-
-    fn upload_table(&mut self, slot_keys: &[u32], n: usize, c: Capacity) -> Result<()> {
-        let table = rebuild_table(slot_keys, n, c);
-        let bytes = (table.len() * 4) as u64;
-        let (ctx, max) = (self.ctx.clone(), self.max_binding());
-        self.table.reserve(&ctx, bytes, max, false)?;
-        ctx.queue
-            .write_buffer(&self.table.buffer, 0, bytemuck::cast_slice(&table));
-        Ok(())
-    }
-
-    /// Grows the slot arrays and rebuilds the table (on the host, from the
-    /// slots' keys) for `to`.
-    pub(super) fn grow(&mut self, to: Capacity) -> Result<()> {
-        let n = self.slots.min(self.capacity.slots) as usize;
-        let keys: Vec<u32> =
-            bytemuck::pod_collect_to_vec(&self.read(&self.slot_keys.buffer, n as u64 * 16)?);
-        self.reserve_slot_arrays(to)?;
-        self.upload_table(&keys, n, to)?;
-        self.capacity = to;
-        Ok(())
-    }
-
-    /// A uniform buffer per dispatch of a batch (all in flight at once).
-    pub(super) fn params_buffer(&mut self, p: &Params) -> wgpu::Buffer {
-        let i = self.dispatches;
-        self.dispatches += 1;
-        while self.params.len() <= i {
-            self.params
-                .push(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("params"),
-                    size: std::mem::size_of::<Params>() as u64,
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }));
-        }
-        self.ctx
-            .queue
-            .write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
-        self.params[i].clone()
-    }
-
-    pub(super) fn read_counters(&self) -> Result<[u32; COUNTERS]> {
-        let v: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read(&self.counters, 16)?);
-        Ok([v[0], v[1], v[2], v[3]])
-    }
-
-    /// Sets the first three counters. The missing count is left alone: the
-    /// previous batch's `traverse` may still add to it.
-    pub(super) fn write_counters(&self, c: [u32; COUNTER_MISSING]) {
-        self.ctx
-            .queue
-            .write_buffer(&self.counters, 0, bytemuck::cast_slice(&c));
-    }
-
-    /// Rays per dispatch: as many as one binding holds.
-    pub(super) fn chunk_rays(&self) -> usize {
-        (self.max_binding() / std::mem::size_of::<FixedRay>() as u64) as usize
-    }
-
-    pub(super) fn upload_rays(&mut self, chunk: &[FixedRay]) -> Result<()> {
-        let (ctx, max) = (self.ctx.clone(), self.max_binding());
-        self.rays.reserve(
-            &ctx,
-            (std::mem::size_of_val(chunk) as u64).max(32),
-            max,
-            false,
-        )?;
-        ctx.queue
-            .write_buffer(&self.rays.buffer, 0, bytemuck::cast_slice(chunk));
-        Ok(())
-    }
-
-    /// Slots one page holds.
-    pub(super) fn page_slots(&self) -> u32 {
-        (self.max_binding() >> (self.cells_log2 + 2)).min(u32::MAX as u64) as u32
-    }
-
-    /// Adds pages and grows the last one so the pool holds `self.slots`
-    /// slots; new slots' cells become UNKNOWN (counts start at zero, as new
-    /// buffer bytes do).
-    pub(super) fn reserve_pool(&mut self, counts: bool) -> Result<()> {
-        let ctx = self.ctx.clone();
-        let per_page = self.page_slots();
-        let max = (per_page as u64) << (self.cells_log2 + 2);
-        let pages_needed = self.slots.div_ceil(per_page) as usize;
-        while self.pages.len() < pages_needed {
-            self.pages.push(Page {
-                cells: Grow::new(&ctx, "map cells"),
-                hits: Grow::new(&ctx, "hit counts"),
-                misses: Grow::new(&ctx, "miss counts"),
-            });
-        }
-        for (p, page) in self.pages.iter_mut().enumerate() {
-            let first = p as u32 * per_page;
-            let used = self.slots.saturating_sub(first).min(per_page) as u64;
-            let bytes = used << (self.cells_log2 + 2);
-            page.cells.reserve(&ctx, bytes, max, true)?;
-            if counts {
-                page.hits.reserve(&ctx, bytes, max, true)?;
-                page.misses.reserve(&ctx, bytes, max, true)?;
-            }
-        }
-        // UNKNOWN into the new slots, a few MiB per write.
-        const CHUNK: usize = 1 << 20;
-        let fresh = vec![UNKNOWN; CHUNK];
-        let mut cell = (self.initialised as u64) << self.cells_log2;
-        let end = (self.slots as u64) << self.cells_log2;
-        let page_cells = (per_page as u64) << self.cells_log2;
-        while cell < end {
-            let page = (cell / page_cells) as usize;
-            let offset = cell % page_cells;
-            let n = (end - cell).min(page_cells - offset).min(CHUNK as u64);
-            ctx.queue.write_buffer(
-                &self.pages[page].cells.buffer,
-                offset * 4,
-                bytemuck::cast_slice(&fresh[..n as usize]),
-            );
-            cell += n;
-        }
-        self.initialised = self.slots;
-        Ok(())
-    }
-
-    pub(super) fn bind(
-        &self,
-        pipeline: &wgpu::ComputePipeline,
-        buffers: &[&wgpu::Buffer],
-    ) -> wgpu::BindGroup {
-        bind_group(
-            &self.ctx.device,
-            &pipeline.get_bind_group_layout(0),
-            buffers,
-        )
-    }
-
-    pub(super) fn submit(
-        &mut self,
-        stage: Stage,
-        pipeline: &wgpu::ComputePipeline,
-        bind: &wgpu::BindGroup,
-        invocations: u32,
-    ) -> Result<()> {
-        let ctx = self.ctx.clone();
-        if let Some(t) = self.timer.as_mut().filter(|t| !t.has_room()) {
-            t.read_back(&ctx.device, &ctx.queue)?;
-        }
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        {
-            let (x, y) = dispatch_size(&ctx, invocations);
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: None,
-                timestamp_writes: self.timer.as_mut().map(|t| t.writes(stage)),
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
-        ctx.queue.submit([enc.finish()]);
-        Ok(())
-    }
-
-    /// Reads a buffer back to the host (waits for the work before it).
-    pub(super) fn read(&self, src: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
-        if bytes == 0 {
-            return Ok(Vec::new());
-        }
-        let ctx = &self.ctx;
-        let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, bytes);
-        ctx.queue.submit([enc.finish()]);
-        let slice = staging.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| Error::Gpu(e.to_string()))?
-            .map_err(|e| Error::Gpu(e.to_string()))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Gpu(e.to_string()))?
-            .to_vec();
-        staging.unmap();
-        ctx.check_errors()?;
-        Ok(data)
-    }
-}
-
-impl GpuEngine {
     fn run_batch(&mut self, batch: &BatchInput, raw: &[RawScan]) -> Result<RayCounts> {
-        self.cells_log2 = batch.params.cells_log2();
-        self.dispatches = 0;
+        self.map.cells_log2 = batch.params.cells_log2();
+        self.map.dispatches = 0;
         let mut b = GpuBatch {
-            e: self,
+            e: &mut self.map,
+            raygen: &mut self.raygen,
             rays: Cow::Borrowed(batch.rays),
             resident: None,
             raw,
@@ -352,88 +87,20 @@ impl Engine for GpuEngine {
     }
 
     fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        let c = self.read_counters()?;
-        check_missing(c[COUNTER_MISSING])?;
-        let n = self.slots as usize;
-        let words: Vec<u32> =
-            bytemuck::pod_collect_to_vec(&self.read(&self.slot_keys.buffer, n as u64 * 16)?);
-        let per_page = self.page_slots() as u64;
-        let mut layers = MapLayers::default();
-        for (i, page) in self.pages.iter().enumerate() {
-            let used = (n as u64).saturating_sub(i as u64 * per_page).min(per_page);
-            let bytes = used << (self.cells_log2 + 2);
-            layers.cells.extend(bytemuck::pod_collect_to_vec::<u8, i32>(
-                &self.read(&page.cells.buffer, bytes)?,
-            ));
-            if counts {
-                layers.hits.extend(bytemuck::pod_collect_to_vec::<u8, u32>(
-                    &self.read(&page.hits.buffer, bytes)?,
-                ));
-                layers
-                    .misses
-                    .extend(bytemuck::pod_collect_to_vec::<u8, u32>(
-                        &self.read(&page.misses.buffer, bytes)?,
-                    ));
-            }
-        }
-        Ok((keys_of_slots(&words, n), layers))
+        self.map.snapshot(counts)
     }
 
     fn describe(&self) -> String {
-        format!("gpu ({})", self.ctx.describe())
+        format!("gpu ({})", self.map.ctx.describe())
     }
 
     fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
-        let ctx = self.ctx.clone();
-        let n = keys.len() as u32;
-        self.cells_log2 = params.cells_log2();
-        let capacity = self.capacity.for_slots(n);
-        let words: Vec<u32> = keys
-            .iter()
-            .flat_map(|&k| {
-                let w = key_words(k);
-                [w[0], w[1], w[2], 0]
-            })
-            .collect();
-        self.reserve_slot_arrays(capacity)?;
-        if !words.is_empty() {
-            ctx.queue
-                .write_buffer(&self.slot_keys.buffer, 0, bytemuck::cast_slice(&words));
-        }
-        self.upload_table(&words, n as usize, capacity)?;
-        self.capacity = capacity;
-        self.slots = n;
-        self.write_counters([n, 0, 0]);
-        let counts = params.counts == 1;
-        self.reserve_pool(counts)?;
-        let page_cells = (self.page_slots() as usize) << self.cells_log2;
-        for (p, page) in self.pages.iter().enumerate() {
-            let cells = p * page_cells..((p + 1) * page_cells).min(layers.cells.len());
-            if cells.is_empty() {
-                continue;
-            }
-            let write = |b: &wgpu::Buffer, v: &[u8]| ctx.queue.write_buffer(b, 0, v);
-            write(
-                &page.cells.buffer,
-                bytemuck::cast_slice(&layers.cells[cells.clone()]),
-            );
-            if counts {
-                write(
-                    &page.hits.buffer,
-                    bytemuck::cast_slice(&layers.hits[cells.clone()]),
-                );
-                write(
-                    &page.misses.buffer,
-                    bytemuck::cast_slice(&layers.misses[cells]),
-                );
-            }
-        }
-        ctx.check_errors()
+        self.map.load(params, keys, layers)
     }
 
     fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {
-        let ctx = self.ctx.clone();
-        match &mut self.timer {
+        let ctx = self.map.ctx.clone();
+        match &mut self.map.timer {
             Some(t) => {
                 t.read_back(&ctx.device, &ctx.queue)?;
                 Ok(t.stage_seconds())

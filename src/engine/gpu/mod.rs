@@ -5,6 +5,7 @@
 mod batch;
 mod buffers;
 mod context;
+mod device_map;
 mod engine;
 mod raygen;
 mod timer;

@@ -3,7 +3,7 @@
 //! three passes (count, offsets, rays) per raw scan of a batch.
 
 use super::buffers::{bind_group, dispatch_size, Grow};
-use super::engine::GpuEngine;
+use super::device_map::DeviceMap;
 use super::timer::Stage;
 use super::GpuContext;
 use crate::engine::contract::{
@@ -78,24 +78,24 @@ impl RayGen {
             .write_buffer(&self.params[i], 0, bytemuck::bytes_of(p));
         self.params[i].clone()
     }
-}
 
-impl GpuEngine {
     /// The `rays` stage: writes `fixed`, then the rays of every part of
-    /// `raw` (in order, compacted), into the ray buffer, which holds `most`
-    /// rays. Returns the rays written and the cell updates of those made.
+    /// `raw` (in order, compacted), into `map`'s ray buffer, which holds
+    /// `most` rays. Returns the rays written and the cell updates of those
+    /// made.
     pub(super) fn generate(
         &mut self,
+        map: &mut DeviceMap,
         fixed: &[FixedRay],
         raw: &[RawScan],
         most: u64,
     ) -> Result<(u32, u64)> {
-        let (ctx, max) = (self.ctx.clone(), self.max_binding());
+        let (ctx, max) = (map.ctx.clone(), map.max_binding());
         let ray_bytes = most * std::mem::size_of::<FixedRay>() as u64;
-        self.rays.reserve(&ctx, ray_bytes.max(32), max, false)?;
+        map.rays.reserve(&ctx, ray_bytes.max(32), max, false)?;
         if !fixed.is_empty() {
             ctx.queue
-                .write_buffer(&self.rays.buffer, 0, bytemuck::cast_slice(fixed));
+                .write_buffer(&map.rays.buffer, 0, bytemuck::cast_slice(fixed));
         }
         let mut words = Vec::new();
         let mut parts = Vec::with_capacity(raw.len());
@@ -110,28 +110,27 @@ impl GpuEngine {
             n_groups += p.n_readings.div_ceil(WORKGROUP);
             parts.push(p);
         }
-        let g = &mut self.raygen;
-        g.words
+        self.words
             .reserve(&ctx, (words.len() as u64 * 4).max(16), max, false)?;
         ctx.queue
-            .write_buffer(&g.words.buffer, 0, bytemuck::cast_slice(&words));
+            .write_buffer(&self.words.buffer, 0, bytemuck::cast_slice(&words));
         let group_bytes = (n_groups as u64 * 4).max(16);
-        g.groups.reserve(&ctx, group_bytes, max, false)?;
+        self.groups.reserve(&ctx, group_bytes, max, false)?;
         let start = [fixed.len() as u32, 0, 0, 0];
         ctx.queue
-            .write_buffer(&g.counters, 0, bytemuck::cast_slice(&start));
+            .write_buffer(&self.counters, 0, bytemuck::cast_slice(&start));
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&g.groups.buffer, 0, Some(group_bytes));
+        enc.clear_buffer(&self.groups.buffer, 0, Some(group_bytes));
         for (i, (s, p)) in raw.iter().zip(&parts).enumerate() {
-            let uniform = g.params(&ctx, i, p);
-            let dirs = g.sensor(&ctx, &s.sensor);
+            let uniform = self.params(&ctx, i, p);
+            let dirs = self.sensor(&ctx, &s.sensor);
             let buffers = [
                 &uniform,
-                &g.words.buffer,
+                &self.words.buffer,
                 &dirs,
-                &g.groups.buffer,
-                &self.rays.buffer,
-                &g.counters,
+                &self.groups.buffer,
+                &map.rays.buffer,
+                &self.counters,
             ];
             let bind = bind_group(&ctx.device, &ctx.rays.layout, &buffers);
             let (x, y) = dispatch_size(&ctx, p.n_readings);
@@ -140,7 +139,7 @@ impl GpuEngine {
                 (&ctx.rays.offsets, (1, 1)),
                 (&ctx.rays.main, (x, y)),
             ] {
-                let timer = self.timer.as_mut().filter(|t| t.has_room());
+                let timer = map.timer.as_mut().filter(|t| t.has_room());
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: None,
                     timestamp_writes: timer.map(|t| t.writes(Stage::Rays)),
@@ -151,9 +150,8 @@ impl GpuEngine {
             }
         }
         ctx.queue.submit([enc.finish()]);
-        let c: Vec<u32> = bytemuck::pod_collect_to_vec(
-            &self.read(&self.raygen.counters, (RAY_COUNTERS * 4) as u64)?,
-        );
+        let c: Vec<u32> =
+            bytemuck::pod_collect_to_vec(&map.read(&self.counters, (RAY_COUNTERS * 4) as u64)?);
         let n = c[RAY_COUNTER_RAYS];
         if n as u64 > most {
             return Err(Error::Internal(format!(
@@ -162,15 +160,5 @@ impl GpuEngine {
         }
         let cells = c[RAY_COUNTER_CELLS_LO] as u64 | (c[RAY_COUNTER_CELLS_HI] as u64) << 32;
         Ok((n, cells))
-    }
-
-    /// The rays the `rays` stage makes on the device of `raw`, read back
-    /// (what `run_raw` maps, for tests and tools), with the cell updates.
-    pub fn generate_rays(&mut self, raw: &[RawScan]) -> Result<(Vec<FixedRay>, u64)> {
-        let most: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
-        let (n, cells) = self.generate(&[], raw, most)?;
-        let bytes = n as u64 * std::mem::size_of::<FixedRay>() as u64;
-        let rays = bytemuck::pod_collect_to_vec(&self.read(&self.rays.buffer, bytes)?);
-        Ok((rays, cells))
     }
 }
