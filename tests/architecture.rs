@@ -503,7 +503,6 @@ fn crates() -> Vec<(&'static str, Crate)> {
 }
 
 #[test]
-#[ignore = "issue 24 is open: cycles remain (run with --ignored, or `make lint`, to list them)"]
 fn no_module_cycles() {
     let mut report = Vec::new();
     for (what, krate) in crates() {
