@@ -39,12 +39,15 @@ bench:
 	./scripts/install-test-deps.sh
 	NODEVICE_SELECT=1 cargo run --release -- bench --octomap
 
-# The architecture checks (module cycles, the library root, file sizes,
-# each shader's twin) run in `make test` once they hold; until then here.
+# The architecture checks (module cycles, the library root, one public path
+# per item, file sizes, each shader's twin) run in `make test` once they
+# hold; until then here. The API docs build without a warning (broken or
+# private intra-doc links fail).
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
 	cargo clippy --release -p occmap-python -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --release
 	cargo test --release --test architecture -- --include-ignored
 
 # Fuzzes every reader and the flags for FUZZ_SECONDS each (the regression

@@ -13,14 +13,14 @@
 //!   the same scan, as the GPU would run the shaders.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use occmap::engine::direct::CpuEngine;
 use occmap::engine::fixed::FRAC_BITS;
-use occmap::engine::ray::{prepare, prepare_run, Prepared, PREPARE_RUN};
-use occmap::engine::stages::common::walk;
-use occmap::engine::twin::TwinEngine;
-use occmap::engine::Engine;
-use occmap::measurement::Measurement;
+use occmap::sensor::Measurement;
 use occmap::sim::Scene3d;
+use occmap::testing::direct::CpuEngine;
+use occmap::testing::ray::{prepare, prepare_run, Prepared, PREPARE_RUN};
+use occmap::testing::stages::common::walk;
+use occmap::testing::twin::TwinEngine;
+use occmap::testing::Engine;
 use occmap::{Dims, MapConfig, Mapper, Scan};
 use std::path::Path;
 

@@ -10,31 +10,45 @@
 //! holds the whole pipeline: the mapper, the stage contract, the twins, the
 //! twin and GPU executors, and the direct CPU backend.
 
-pub mod choice;
-pub mod config;
-pub mod error;
-pub mod geometry;
+// The public modules: what the command line, the Python bindings and other
+// programs use besides the mapping API re-exported below. Each item has one
+// public path (tests/architecture.rs checks it).
+pub mod engine;
 pub mod input;
 pub mod io;
 pub mod job;
 pub mod limits;
-pub mod map;
-pub mod measurement;
-pub mod numbers;
-mod progress;
 pub mod render;
+pub mod sensor;
 pub mod sim;
 pub mod teaching;
+pub mod text;
 pub mod tiles;
 
-pub mod engine;
-pub mod sensor;
+// The engine's inside, for the tests and benches only (the `testing` feature,
+// which they turn on through this crate's dev-dependency on itself).
+#[cfg(feature = "testing")]
+pub mod testing;
+
+// Private: their items are re-exported once, here or in a public module
+// (`sensor` has the measurement and the poses, `text` the numbers, names and
+// comparison reports).
+mod choice;
+mod config;
+mod error;
+mod geometry;
+mod map;
+mod measurement;
+mod numbers;
+mod progress;
 
 pub use config::{Backend, Dims, MapConfig, Policy, SensorModel};
+pub use engine::key::CellKey;
 pub use engine::mapper::{Mapper, MapperStats, MapperTimes};
 pub use engine::ray::{Ray, RayKind, Scan};
 pub use engine::timing::StageTime;
 pub use error::{Error, Result};
-pub use map::compare::{compare, compare_classes, ClassDiff, MapDiff};
-pub use map::query::{Bounds, PointInfo, RayHit};
-pub use map::{CellState, Map};
+pub use map::compare::{compare, compare_classes, CellDifference, ClassDiff, MapDiff};
+pub use map::estimate::{BetaPrior, Estimate};
+pub use map::query::{Bounds, PointInfo, RayCells, RayHit};
+pub use map::{CellState, Map, MapSummary};

@@ -29,6 +29,14 @@ struct Module {
     imports: BTreeMap<String, ModPath>,
     globs: Vec<ModPath>,
     paths: Vec<ModPath>,
+    /// Children declared `pub mod name;` (not `pub(crate)`).
+    pub_children: BTreeSet<String>,
+    /// Items declared `pub` here (fn, struct, enum, const, static, type,
+    /// trait, union, mod), by name.
+    pub_items: BTreeSet<String>,
+    /// `pub use` trees: each path (a trailing `self` dropped) with the name
+    /// it binds, None for a glob.
+    pub_uses: Vec<(ModPath, Option<String>)>,
 }
 
 /// The files of one crate, by module path.
@@ -239,7 +247,13 @@ fn use_tree(
                     i += 1;
                     continue;
                 }
-                let name = path.last().cloned();
+                let mut name = path.last().cloned();
+                if let (Some(Tok::Ident(k)), Some(Tok::Ident(alias))) = (t.get(i), t.get(i + 1)) {
+                    if k == "as" {
+                        name = Some(alias.clone());
+                        i += 2;
+                    }
+                }
                 out.push((path.clone(), name));
                 return i;
             }
@@ -275,18 +289,39 @@ fn read_crate(src: &Path, files: &[PathBuf], root: &str) -> Crate {
         let mut i = 0;
         while i < t.len() {
             match &t[i] {
+                Tok::Ident(k) if k == "pub" => {
+                    if let Some(name) = declared_name(&t, i + 1) {
+                        m.pub_items.insert(name);
+                    }
+                    i += 1;
+                }
                 Tok::Ident(k) if k == "mod" => {
                     if let (Some(Tok::Ident(name)), Some(Tok::Punct(';'))) =
                         (t.get(i + 1), t.get(i + 2))
                     {
                         m.children.insert(name.clone());
+                        if is_pub(&t, i) {
+                            m.pub_children.insert(name.clone());
+                        }
                     }
                     i += 2;
                 }
                 Tok::Ident(k) if k == "use" => {
+                    let public = is_pub(&t, i);
                     let mut uses = Vec::new();
                     i = use_tree(&t, i + 1, &Vec::new(), &mut uses);
                     for (p, name) in uses {
+                        if public {
+                            let mut q = p.clone();
+                            if q.last().is_some_and(|s| s == "self") {
+                                q.pop();
+                            }
+                            let name = match name.as_deref() {
+                                Some("self") => q.last().cloned(),
+                                _ => name.clone(),
+                            };
+                            m.pub_uses.push((q, name));
+                        }
                         match name {
                             Some(n) if n != "self" => {
                                 m.imports.insert(n, p.clone());
@@ -328,6 +363,34 @@ fn read_crate(src: &Path, files: &[PathBuf], root: &str) -> Crate {
         modules.insert(path, m);
     }
     Crate { modules }
+}
+
+/// Whether the keyword at `t[i]` is declared plain `pub` (not `pub(crate)`).
+fn is_pub(t: &[Tok], i: usize) -> bool {
+    i > 0 && t[i - 1] == Tok::Ident("pub".into())
+}
+
+/// The name an item declaration starting at `t[i]` (after `pub`) declares.
+fn declared_name(t: &[Tok], mut i: usize) -> Option<String> {
+    while let Some(Tok::Ident(k)) = t.get(i) {
+        match k.as_str() {
+            "const" | "unsafe" | "async" | "extern" if matches!(t.get(i + 1), Some(Tok::Ident(n)) if n == "fn" || n == "unsafe") => {
+                i += 1
+            }
+            "fn" | "struct" | "enum" | "const" | "static" | "type" | "trait" | "union" | "mod" => {
+                return match t.get(i + 1) {
+                    Some(Tok::Ident(n)) if n != "mut" => Some(n.clone()),
+                    Some(Tok::Ident(_)) => match t.get(i + 2) {
+                        Some(Tok::Ident(n)) => Some(n.clone()),
+                        _ => None,
+                    },
+                    _ => None,
+                };
+            }
+            _ => return None,
+        }
+    }
+    None
 }
 
 impl Crate {
@@ -485,6 +548,101 @@ impl Crate {
     }
 }
 
+impl Crate {
+    /// Whether every module from the root down to `path` is `pub mod`.
+    fn is_public(&self, path: &ModPath) -> bool {
+        (0..path.len()).all(|k| {
+            self.modules
+                .get(&path[..k].to_vec())
+                .is_some_and(|m| m.pub_children.contains(&path[k]))
+        })
+    }
+
+    /// The module that defines the item `path` names (seen from `at`),
+    /// following re-exports, with the item's name; None outside the crate.
+    fn home(&self, at: &ModPath, path: &ModPath, depth: usize) -> Option<(ModPath, String)> {
+        let (name, prefix) = path.split_last()?;
+        if depth > 8 {
+            return None;
+        }
+        let module = match prefix {
+            [] => at.clone(),
+            _ => self.resolve(at, &prefix.to_vec(), 0)?,
+        };
+        let m = self.modules.get(&module)?;
+        if !m.children.contains(name) {
+            if let Some(full) = m.imports.get(name).filter(|f| f.last() == Some(name)) {
+                if full != path {
+                    if let Some(h) = self.home(&module, full, depth + 1) {
+                        return Some(h);
+                    }
+                }
+            }
+        }
+        Some((module, name.clone()))
+    }
+
+    /// Every public path of every item: its definition when its module is
+    /// public, and each `pub use` in a public module (a glob names each
+    /// `pub` item of its module and each of that module's `pub use`s).
+    fn public_paths(&self) -> BTreeMap<(ModPath, String), Vec<String>> {
+        let shown = |p: &ModPath, n: &str| {
+            let mut v = vec!["crate".to_string()];
+            v.extend(p.iter().cloned());
+            v.push(n.to_string());
+            v.join("::")
+        };
+        let mut out: BTreeMap<(ModPath, String), Vec<String>> = BTreeMap::new();
+        for (at, m) in &self.modules {
+            if !self.is_public(at) {
+                continue;
+            }
+            for name in &m.pub_items {
+                out.entry((at.clone(), name.clone()))
+                    .or_default()
+                    .push(shown(at, name));
+            }
+            for (path, bound) in &m.pub_uses {
+                match bound {
+                    Some(bound) => {
+                        if let Some(home) = self.home(at, path, 0) {
+                            out.entry(home).or_default().push(shown(at, bound));
+                        }
+                    }
+                    None => {
+                        let Some(from) = self.resolve(at, path, 0) else {
+                            continue;
+                        };
+                        let Some(src) = self.modules.get(&from) else {
+                            continue;
+                        };
+                        for name in &src.pub_items {
+                            out.entry((from.clone(), name.clone()))
+                                .or_default()
+                                .push(shown(at, name));
+                        }
+                        for (p, b) in &src.pub_uses {
+                            if let (Some(b), Some(home)) = (b, self.home(&from, p, 0)) {
+                                out.entry(home).or_default().push(shown(at, b));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The items with more than one public path, one line each.
+    fn twice_exported(&self) -> Vec<String> {
+        self.public_paths()
+            .into_values()
+            .filter(|paths| paths.len() > 1)
+            .map(|paths| paths.join(" and "))
+            .collect()
+    }
+}
+
 fn src() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
 }
@@ -555,8 +713,79 @@ fn the_cycle_checker_finds_cycles() {
     fs::remove_dir_all(&dir).unwrap();
 }
 
+/// No item of the library has two public paths (say `occmap::Map` and
+/// `occmap::map::Map`): a module that something is re-exported from is not
+/// itself public, and no two `pub use` name the same item. The `testing`
+/// module counts as public.
 #[test]
-#[ignore = "issue 24 is open: src/lib.rs still has 17 `pub mod` (run with --ignored, or `make lint`)"]
+fn each_item_has_one_public_path() {
+    let (_, lib) = crates().remove(0);
+    assert!(
+        lib.is_public(&vec!["io".to_string()]),
+        "the library was not read"
+    );
+    let twice = lib.twice_exported();
+    assert!(
+        twice.is_empty(),
+        "items with two public paths (make one module private, or drop a re-export):\n  {}",
+        twice.join("\n  ")
+    );
+}
+
+/// The one-path checker sees a second path where there is one: a
+/// re-export from a public module, through `self`, a glob, or a chain of
+/// re-exports; and none where the home is private.
+#[test]
+fn the_public_path_checker_finds_second_paths() {
+    let dir = std::env::temp_dir().join(format!("occmap-arch-paths-{}", std::process::id()));
+    let src = dir.join("src");
+    fs::create_dir_all(src.join("a")).unwrap();
+    let write = |p: &str, s: &str| fs::write(src.join(p), s).unwrap();
+    let twice = || {
+        let mut f = Vec::new();
+        rust_files(&src, &mut f);
+        read_crate(&src, &f, "lib").twice_exported()
+    };
+    write(
+        "lib.rs",
+        "pub mod a;\nmod b;\npub(crate) mod c;\npub use b::{Thing, self as bee};\npub use c::*;\n",
+    );
+    write("a/mod.rs", "mod x;\npub use x::X;\npub fn f() {}\n");
+    write("a/x.rs", "pub struct X;\n");
+    write(
+        "b.rs",
+        "pub struct Thing;\nimpl Thing { pub fn new() -> Self { Thing } }\n",
+    );
+    write("c.rs", "pub const C: u8 = 1;\npub(crate) fn g() {}\n");
+    assert_eq!(twice(), Vec::<String>::new());
+    // A second path to the public `a::X` through a chain of re-exports.
+    write(
+        "lib.rs",
+        "pub mod a;\nmod b;\npub(crate) mod c;\npub use b::{Thing, self as bee};\npub use c::*;\npub use a::X;\n",
+    );
+    assert_eq!(twice(), ["crate::X and crate::a::X"]);
+    // A public module re-exported from by a glob, and `b` made public.
+    write(
+        "lib.rs",
+        "pub mod a;\npub mod b;\npub(crate) mod c;\npub use b::{Thing, self as bee};\npub mod d { pub use crate::a::*; }\n",
+    );
+    let found = twice();
+    assert!(
+        found.contains(&"crate::b and crate::bee".to_string()),
+        "{found:?}"
+    );
+    assert!(
+        found.contains(&"crate::Thing and crate::b::Thing".to_string()),
+        "{found:?}"
+    );
+    assert!(
+        found.contains(&"crate::f and crate::a::f".to_string()),
+        "{found:?}"
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_short_library_root() {
     let lib = fs::read_to_string(src().join("lib.rs")).unwrap();
     let public: Vec<&str> = lib

@@ -240,7 +240,7 @@ fn out_of_range_poses_name_the_line_and_are_skipped_with_skip_bad() {
     // The library backstop: a mapper never gets such a scan silently.
     let config = MapConfig::default();
     let mut runner = occmap::job::Runner::new(Mapper::new(config, Backend::Cpu).unwrap(), None);
-    let far = occmap::measurement::Measurement::Laser(LaserScan {
+    let far = occmap::sensor::Measurement::Laser(LaserScan {
         pose: Pose2::new(1e12, 0.0, 0.0),
         angle_min: 0.0,
         angle_increment: 0.1,
@@ -389,10 +389,10 @@ fn control_bytes_are_never_echoed_raw() {
 
 #[test]
 fn large_numbers_are_printed_short() {
-    assert_eq!(occmap::error::num(1e200), "1e200");
-    assert_eq!(occmap::error::num(-2.5e-300), "-2.5e-300");
-    assert_eq!(occmap::error::num(30.0), "30");
-    assert_eq!(occmap::error::num(0.05), "0.05");
+    assert_eq!(occmap::text::num(1e200), "1e200");
+    assert_eq!(occmap::text::num(-2.5e-300), "-2.5e-300");
+    assert_eq!(occmap::text::num(30.0), "30");
+    assert_eq!(occmap::text::num(0.05), "0.05");
     let d = tmp("numbers");
     let line = "ROBOTLASER1 0 0 1 0.1 1e200 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 1 h 1\n";
     std::fs::write(d.join("r.log"), line.replace("1e200", "-1e200")).unwrap();

@@ -1,7 +1,7 @@
 //! The beam mixture of sim::beam: its density, its sampler, the scene table
 //! and that scenes without the table simulate exactly as before.
 
-use occmap::sim::beam::BeamModel;
+use occmap::sim::BeamModel;
 use occmap::sim::{default_scene, simulate, Scene};
 use occmap::Error;
 use rand::rngs::StdRng;

@@ -1,11 +1,11 @@
 //! The brick table's hash, run on the GPU: the WGSL `key_words` and
 //! `brick_hash` of `shaders/common.wgsl` against their Rust twins in
-//! `occmap::engine::contract`, for many keys (both executors must put every brick in
+//! `occmap::testing::contract`, for many keys (both executors must put every brick in
 //! the same table entry, or their maps differ).
 
 mod common;
 
-use occmap::engine::contract::{self, COMMON_WGSL, KEY_BIAS};
+use occmap::testing::contract::{self, COMMON_WGSL, KEY_BIAS};
 
 /// One invocation per input: `out[2i]` = brick_hash(words[i]) (any u32
 /// words) and `out[2i + 1]` = brick_hash(key_words(keys[i])).

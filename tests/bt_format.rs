@@ -247,7 +247,7 @@ fn a_2d_map_exports_as_a_flat_tree_octomap_reads() {
 #[test]
 fn rgbd_room_matches_octomaps_map_of_the_same_clouds() {
     use occmap::input::{self, InputOptions};
-    use occmap::measurement::Measurement;
+    use occmap::sensor::Measurement;
     // The five real depth frames, every 4th pixel, as a scan graph both
     // mappers read: the same f32 points and poses on both sides.
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/3d/rgbd_studyroom");

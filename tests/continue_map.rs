@@ -5,11 +5,11 @@
 
 mod common;
 
-use occmap::engine::direct::CpuEngine;
-use occmap::engine::gpu::GpuEngine;
-use occmap::engine::twin::TwinEngine;
-use occmap::engine::Engine;
 use occmap::io::occ::{decode_occ, encode_occ};
+use occmap::testing::direct::CpuEngine;
+use occmap::testing::gpu::GpuEngine;
+use occmap::testing::twin::TwinEngine;
+use occmap::testing::Engine;
 use occmap::{Dims, Map, MapConfig, Mapper, Policy, Scan};
 use std::path::Path;
 

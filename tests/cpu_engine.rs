@@ -8,10 +8,10 @@
 
 mod common;
 
-use occmap::engine::direct::CpuEngine;
-use occmap::engine::twin::TwinEngine;
-use occmap::engine::Engine;
 use occmap::io::occ::encode_occ;
+use occmap::testing::direct::CpuEngine;
+use occmap::testing::twin::TwinEngine;
+use occmap::testing::Engine;
 use occmap::{compare, Dims, Map, MapConfig, Mapper, Policy, Scan, SensorModel};
 
 fn run(config: &MapConfig, scans: &[Scan], engine: Box<dyn Engine>) -> Map {
@@ -231,14 +231,14 @@ fn dense_and_windowed_tasks_in_one_run() {
 #[test]
 fn per_scan_rays_that_walk_past_the_measured_cell() {
     let c = config(Dims::Three, Policy::PerScan, SensorModel::Constant, true);
-    let params = occmap::engine::contract::Params::new(&c);
-    let gauss = occmap::engine::contract::gauss_table(&c);
+    let params = occmap::testing::contract::Params::new(&c);
+    let gauss = occmap::testing::contract::gauss_table(&c);
     let scans = one_origin(&common::random_scans(&c, 5, 4, 6000));
     let mut rays = Vec::new();
     for (s, scan) in scans.iter().enumerate() {
         for r in &scan.rays {
-            if let occmap::engine::ray::Prepared::Ray(mut f) =
-                occmap::engine::ray::prepare(r, &c, s as u32).unwrap()
+            if let occmap::testing::ray::Prepared::Ray(mut f) =
+                occmap::testing::ray::prepare(r, &c, s as u32).unwrap()
             {
                 if f.is_hit() && f.hit_step >= 4 {
                     f.hit_step -= 1 + f.hit_step % 3;
@@ -247,8 +247,8 @@ fn per_scan_rays_that_walk_past_the_measured_cell() {
             }
         }
     }
-    let batch = occmap::engine::contract::BatchInput {
-        params: occmap::engine::contract::Params {
+    let batch = occmap::testing::contract::BatchInput {
+        params: occmap::testing::contract::Params {
             n_rays: rays.len() as u32,
             ..params
         },

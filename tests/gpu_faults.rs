@@ -1,7 +1,7 @@
 //! GPU faults are clear errors (exit status 1), never a hang or a panic;
 //! with `--backend auto` they are a fallback to the CPU that is said out
 //! loud. Each fault is forced for real through `OCCMAP_GPU_FAULT` (see
-//! `occmap::engine::gpu::FAULT_VAR`): a device that cannot be created, a lost
+//! `occmap::engine::FAULT_VAR`): a device that cannot be created, a lost
 //! device, buffers the device cannot allocate, a wgpu validation error.
 
 use std::path::PathBuf;

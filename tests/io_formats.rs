@@ -5,7 +5,7 @@
 use occmap::input::{self, InputFormat, InputOptions};
 use occmap::io::{carmen, depth, graph, npy, pcd, pgm, ply};
 use occmap::job;
-use occmap::measurement::Measurement;
+use occmap::sensor::Measurement;
 use occmap::{Backend, CellState, Error, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -582,7 +582,7 @@ fn rgbd_studyroom_maps_to_a_room() {
     let l = load(&data("3d/rgbd_studyroom"), &opts).unwrap();
     assert_eq!(l.measurements.len(), 5);
     assert_eq!(
-        occmap::measurement::dims_of(&l.measurements),
+        occmap::sensor::dims_of(&l.measurements),
         occmap::Dims::Three
     );
     let run =
@@ -686,7 +686,7 @@ fn pgm_yaml_export_reads_back_like_map_server() {
         for col in 0..w {
             let x = origin[0] + (col as f64 + 0.5) * res;
             let y = origin[1] + ((h - 1 - row) as f64 + 0.5) * res;
-            let c = occmap::engine::key::cell_of([x, y, 0.0], res);
+            let c = occmap::testing::key::cell_of([x, y, 0.0], res);
             let want = match run.map.state(c) {
                 CellState::Occupied => Some(true),
                 CellState::Free => Some(false),

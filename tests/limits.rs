@@ -102,7 +102,7 @@ fn bad_readings_are_dropped_and_counted() {
         ignore_no_return: true,
         ..MapConfig::default()
     };
-    let s = occmap::measurement::Measurement::Laser(scan)
+    let s = occmap::sensor::Measurement::Laser(scan)
         .to_scan(&config)
         .unwrap();
     assert_eq!((s.rays.len(), s.dropped), (2, 6));

@@ -6,9 +6,10 @@ mod common;
 use common::build;
 
 use glam::DVec3;
-use occmap::map::estimate::{self, BetaPrior, Estimate};
 use occmap::sensor::{Pose2, SonarReading};
+use occmap::testing::estimate;
 use occmap::{compare, Dims, Map, MapConfig, Policy, Ray, Scan, SensorModel};
+use occmap::{BetaPrior, Estimate};
 
 fn parity(config: MapConfig, scans: &[Scan]) {
     let what = format!(
@@ -37,7 +38,7 @@ fn cfg(dims: Dims, policy: Policy, model: SensorModel, counts: bool) -> MapConfi
 }
 
 /// Seeded random sonar ring measurements (degenerate ranges included).
-fn sonar_scans(seed: u64, n: usize) -> Vec<occmap::measurement::Measurement> {
+fn sonar_scans(seed: u64, n: usize) -> Vec<occmap::sensor::Measurement> {
     use rand::{RngExt, SeedableRng};
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let ring = occmap::sensor::SonarRing::CLASSIC;
@@ -56,7 +57,7 @@ fn sonar_scans(seed: u64, n: usize) -> Vec<occmap::measurement::Measurement> {
                     _ => rng.random_range(0.05..ring.range_max),
                 })
                 .collect();
-            occmap::measurement::Measurement::Sonar(ring.readings(pose, &ranges))
+            occmap::sensor::Measurement::Sonar(ring.readings(pose, &ranges))
         })
         .collect()
 }

@@ -7,12 +7,12 @@
 mod common;
 
 use glam::DVec3;
-use occmap::engine::direct::CpuEngine;
-use occmap::engine::gpu::GpuEngine;
-use occmap::engine::twin::TwinEngine;
+use occmap::testing::direct::CpuEngine;
+use occmap::testing::gpu::GpuEngine;
+use occmap::testing::twin::TwinEngine;
 use occmap::{Dims, Map, MapConfig, Mapper, Policy, Ray, Scan};
 
-fn run(config: &MapConfig, scans: &[Scan], engine: Box<dyn occmap::engine::Engine>) -> Map {
+fn run(config: &MapConfig, scans: &[Scan], engine: Box<dyn occmap::testing::Engine>) -> Map {
     let mut m = Mapper::with_engine(config.clone(), engine).unwrap();
     m.insert_scans(scans).unwrap();
     m.finish().unwrap().0

@@ -67,7 +67,7 @@ fn parity_small_batches_and_odd_resolution() {
 #[test]
 fn parity_on_real_data() {
     use occmap::input::{load_input, InputOptions};
-    use occmap::measurement::Measurement;
+    use occmap::sensor::Measurement;
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
     let to_scans = |ms: &[Measurement], c: &MapConfig| -> Vec<occmap::Scan> {
         ms.iter().map(|m| m.to_scan(c).unwrap()).collect()

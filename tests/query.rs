@@ -2,10 +2,11 @@
 //! the Intel lab (tests/data/2d/intel.gfs.log at 5 cm, no-returns ignored)
 //! and on small maps built by hand.
 
-use occmap::engine::ray::{prepare, Prepared, Ray};
-use occmap::engine::stages::common::ray_cells;
 use occmap::input::InputOptions;
 use occmap::job;
+use occmap::testing::ray::{prepare, Prepared};
+use occmap::testing::stages::common::ray_cells;
+use occmap::Ray;
 use occmap::{Backend, CellState, Map, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -6,15 +6,15 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use occmap::engine::contract::FixedRay;
-use occmap::engine::contract::{stages, RawScan, RayParams};
-use occmap::engine::gpu::GpuEngine;
-use occmap::engine::raw::{camera_rays, lidar_rays};
-use occmap::engine::ray::{prepare, Prepared};
-use occmap::engine::stages::rays::{generate, rays};
-use occmap::geometry::Pose3;
-use occmap::measurement::Measurement;
+use occmap::sensor::Measurement;
+use occmap::sensor::Pose3;
 use occmap::sensor::{DepthImage, Intrinsics, LidarScan, PinholeCamera, SpinningLidar};
+use occmap::testing::contract::FixedRay;
+use occmap::testing::contract::{stages, RawScan, RayParams};
+use occmap::testing::gpu::GpuEngine;
+use occmap::testing::raw::{camera_rays, lidar_rays};
+use occmap::testing::ray::{prepare, Prepared};
+use occmap::testing::stages::rays::{generate, rays};
 use occmap::{compare, compare_classes, Backend, Dims, MapConfig, Mapper, Policy, SensorModel};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};

@@ -4,13 +4,13 @@
 //! bar), world files, estimates, the `render` command's flags, and the
 //! errors for empty and oversized pictures.
 
-use occmap::map::estimate::{BetaPrior, Estimate};
 use occmap::render::colormap::{self, HEIGHT_FREE, PROBABILITY_UNKNOWN};
 use occmap::render::world_file::{self, WorldFile};
 use occmap::render::{
     annotate, chosen_view, picture, render, render_png, slice_path, slices, Axis, RenderOptions,
     Slice, SliceRange, Style, View, MARGIN,
 };
+use occmap::{BetaPrior, Estimate};
 use occmap::{Error, Map, MapConfig};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -602,7 +602,7 @@ fn slice_series_share_one_frame() {
 
 #[test]
 fn a_slice_on_a_layer_boundary_is_the_layer_that_starts_there() {
-    use occmap::render::view::layer_at;
+    use occmap::render::layer_at;
     // 1.2 / 0.05 and 0.7 / 0.05 fall just short of 24 and 14 in floating point.
     assert_eq!(layer_at(1.2, 0.05, "z").unwrap(), 24);
     assert_eq!(layer_at(0.7, 0.05, "z").unwrap(), 14);

@@ -2,8 +2,8 @@
 //! configs checked field by field, and their rays against hand-computed ones.
 
 use glam::{DQuat, DVec3};
-use occmap::measurement::Measurement;
-use occmap::sensor::depth_camera::optical_to_body;
+use occmap::sensor::optical_to_body;
+use occmap::sensor::Measurement;
 use occmap::sensor::{
     beam_direction, DepthImage, Intrinsics, LidarScan, PinholeCamera, Pose3, SpinningLidar,
 };

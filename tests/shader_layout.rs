@@ -1,8 +1,8 @@
 //! Every shader parses and validates with naga, and every WGSL struct has the
 //! layout of the #[repr(C)] Rust struct it mirrors.
 
-use occmap::engine::contract::FixedRay;
-use occmap::engine::contract::{stages, Params};
+use occmap::testing::contract::FixedRay;
+use occmap::testing::contract::{stages, Params};
 use std::mem::{offset_of, size_of};
 
 fn module(src: &str) -> naga::Module {
@@ -130,100 +130,106 @@ fn shared_constants_match() {
     };
     assert_eq!(
         value("POLICY_PER_SCAN"),
-        occmap::engine::contract::POLICY_PER_SCAN as i64
+        occmap::testing::contract::POLICY_PER_SCAN as i64
     );
     assert_eq!(
         value("POLICY_PER_RAY"),
-        occmap::engine::contract::POLICY_PER_RAY as i64
+        occmap::testing::contract::POLICY_PER_RAY as i64
     );
-    assert_eq!(value("EMPTY"), occmap::engine::contract::EMPTY as i64);
+    assert_eq!(value("EMPTY"), occmap::testing::contract::EMPTY as i64);
     assert_eq!(value("UNKNOWN"), occmap::engine::fixed::UNKNOWN as i64);
     assert_eq!(
         value("WORKGROUP"),
-        occmap::engine::contract::WORKGROUP as i64
+        occmap::testing::contract::WORKGROUP as i64
     );
-    assert_eq!(value("FLAG_HIT"), occmap::engine::contract::FLAG_HIT as i64);
+    assert_eq!(
+        value("FLAG_HIT"),
+        occmap::testing::contract::FLAG_HIT as i64
+    );
     assert_eq!(
         value("MODEL_CONSTANT"),
-        occmap::engine::contract::MODEL_CONSTANT as i64
+        occmap::testing::contract::MODEL_CONSTANT as i64
     );
     assert_eq!(
         value("MODEL_GAUSSIAN"),
-        occmap::engine::contract::MODEL_GAUSSIAN as i64
+        occmap::testing::contract::MODEL_GAUSSIAN as i64
     );
     assert_eq!(
         value("WEIGHT_ONE"),
-        occmap::engine::contract::WEIGHT_ONE as i64
+        occmap::testing::contract::WEIGHT_ONE as i64
     );
     assert_eq!(
         value("TABLE_SHIFT"),
-        occmap::engine::contract::TABLE_SHIFT as i64
+        occmap::testing::contract::TABLE_SHIFT as i64
     );
     assert_eq!(
         value("WEIGHT_SHIFT"),
-        occmap::engine::contract::WEIGHT_SHIFT as i64
+        occmap::testing::contract::WEIGHT_SHIFT as i64
     );
     assert_eq!(
         value("FAN_SHIFT"),
-        occmap::engine::contract::FAN_SHIFT as i64
+        occmap::testing::contract::FAN_SHIFT as i64
     );
     assert_eq!(value("FRAC_BITS"), occmap::engine::fixed::FRAC_BITS as i64);
     assert_eq!(
         value("ENTRY_WORDS"),
-        occmap::engine::contract::ENTRY_WORDS as i64
+        occmap::testing::contract::ENTRY_WORDS as i64
     );
-    assert_eq!(value("KEY_BIAS"), occmap::engine::contract::KEY_BIAS as i64);
+    assert_eq!(
+        value("KEY_BIAS"),
+        occmap::testing::contract::KEY_BIAS as i64
+    );
     assert_eq!(
         value("COUNTER_SLOTS"),
-        occmap::engine::contract::COUNTER_SLOTS as i64
+        occmap::testing::contract::COUNTER_SLOTS as i64
     );
     assert_eq!(
         value("COUNTER_BATCH_BRICKS"),
-        occmap::engine::contract::COUNTER_BATCH_BRICKS as i64
+        occmap::testing::contract::COUNTER_BATCH_BRICKS as i64
     );
     assert_eq!(
         value("COUNTER_OVERFLOW"),
-        occmap::engine::contract::COUNTER_OVERFLOW as i64
+        occmap::testing::contract::COUNTER_OVERFLOW as i64
     );
     assert_eq!(
         value("COUNTER_MISSING"),
-        occmap::engine::contract::COUNTER_MISSING as i64
+        occmap::testing::contract::COUNTER_MISSING as i64
     );
     assert_eq!(
         value("RAYS_RANGE"),
-        occmap::engine::contract::RAYS_RANGE as i64
+        occmap::testing::contract::RAYS_RANGE as i64
     );
     assert_eq!(
         value("RAYS_DEPTH"),
-        occmap::engine::contract::RAYS_DEPTH as i64
+        occmap::testing::contract::RAYS_DEPTH as i64
     );
     assert_eq!(
         value("RAYS_IGNORE_NO_RETURN"),
-        occmap::engine::contract::RAYS_IGNORE_NO_RETURN as i64
+        occmap::testing::contract::RAYS_IGNORE_NO_RETURN as i64
     );
     assert_eq!(
         value("RANGE_SHIFT"),
-        occmap::engine::contract::RANGE_SHIFT as i64
+        occmap::testing::contract::RANGE_SHIFT as i64
     );
     assert_eq!(
         value("DIR_SHIFT"),
-        occmap::engine::contract::DIR_SHIFT as i64
+        occmap::testing::contract::DIR_SHIFT as i64
     );
     assert_eq!(
         value("NORM_SHIFT"),
-        occmap::engine::contract::NORM_SHIFT as i64
+        occmap::testing::contract::NORM_SHIFT as i64
     );
     assert_eq!(
         value("RAY_COUNTER_RAYS"),
-        occmap::engine::contract::RAY_COUNTER_RAYS as i64
+        occmap::testing::contract::RAY_COUNTER_RAYS as i64
     );
     assert_eq!(
         value("RAY_COUNTER_CELLS_LO"),
-        occmap::engine::contract::RAY_COUNTER_CELLS_LO as i64
+        occmap::testing::contract::RAY_COUNTER_CELLS_LO as i64
     );
     assert_eq!(
         value("RAY_COUNTER_CELLS_HI"),
-        occmap::engine::contract::RAY_COUNTER_CELLS_HI as i64
+        occmap::testing::contract::RAY_COUNTER_CELLS_HI as i64
     );
     // The Rust side derives WEIGHT_ONE from WEIGHT_SHIFT; so must the WGSL.
     assert_eq!(1 << value("WEIGHT_SHIFT"), value("WEIGHT_ONE"));

@@ -1,7 +1,7 @@
 //! The simulator: scene parsing and its errors, ray casting, simulation.
 
-use occmap::sim::raycast::{ray_circle, ray_segment};
 use occmap::sim::{default_scene, simulate, Circle, Obstacles, Scene, Segment, DEFAULT_SCENE};
+use occmap::sim::{ray_circle, ray_segment};
 use occmap::Error;
 use std::path::Path;
 

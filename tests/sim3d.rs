@@ -6,12 +6,12 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use occmap::engine::key::{cell_center, cell_of};
 use occmap::input::{self, InputOptions};
-use occmap::measurement::Measurement;
-use occmap::sensor::depth_camera::optical_to_body;
-use occmap::sim::solid::{box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane};
+use occmap::sensor::optical_to_body;
+use occmap::sensor::Measurement;
+use occmap::sim::{box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane};
 use occmap::sim::{Cuboid, Cylinder, Plane, Scene3d, Sensor3d, Solids};
+use occmap::testing::key::{cell_center, cell_of};
 use occmap::{Backend, CellState, Dims, Error, Map, MapConfig, Mapper};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -879,7 +879,7 @@ fn scene_input_is_3d() {
         .unwrap()
         .measurements;
     assert!(!ms.is_empty() && ms.iter().all(|m| matches!(m, Measurement::Lidar(_))));
-    assert_eq!(occmap::measurement::dims_of(&ms), Dims::Three);
+    assert_eq!(occmap::sensor::dims_of(&ms), Dims::Three);
 }
 
 #[test]

@@ -1,9 +1,9 @@
 //! The traversal by its invariants, on seeded random and degenerate rays.
 
-use occmap::engine::contract::FixedRay;
 use occmap::engine::fixed::FRAC_BITS;
-use occmap::engine::key::BrickShape;
-use occmap::engine::stages::common::{ray_cells, walk};
+use occmap::testing::contract::FixedRay;
+use occmap::testing::key::BrickShape;
+use occmap::testing::stages::common::{ray_cells, walk};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use std::collections::HashSet;

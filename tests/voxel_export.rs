@@ -111,7 +111,7 @@ fn free_cells_too_with_their_probability() {
         "--free",
     ]));
     let known = m.summary().known_cells as usize;
-    let n = occmap::numbers::s_int(known as u64);
+    let n = occmap::text::s_int(known as u64);
     assert!(
         text.contains(&format!("{n} centres of occupied and free cells")),
         "{text}"

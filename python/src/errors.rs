@@ -28,8 +28,8 @@ pub fn py_err(e: Error) -> PyErr {
 /// A keyword's string value parsed by the library's one parser of named
 /// choices (the command line's names); a bad one raises ValueError naming
 /// the keyword and the accepted values.
-pub fn parse<T: occmap::choice::Choice>(field: &str, v: &str) -> PyResult<T> {
-    occmap::choice::parse_choice(field, v).map_err(PyValueError::new_err)
+pub fn parse<T: occmap::text::Choice>(field: &str, v: &str) -> PyResult<T> {
+    occmap::text::parse_choice(field, v).map_err(PyValueError::new_err)
 }
 
 /// JSON from the library as Python objects (dicts, lists, numbers).

@@ -58,7 +58,7 @@ pub fn compare<'py>(
     exact: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let v = py
-        .detach(|| occmap::map::compare_json::compare_json(a.map(), b.map(), exact))
+        .detach(|| occmap::text::compare_json(a.map(), b.map(), exact))
         .map_err(py_err)?;
     json_to_py(py, &v)
 }
@@ -168,7 +168,7 @@ pub fn to_numpy<'py>(
         .detach(|| occmap::io::npy::dense(map, values, None))
         .map_err(py_err)?;
     let [nx, ny, nz] = dense.n.map(|n| n as usize);
-    let o = dense.lo.map(|v| occmap::numbers::round_to(v as f64 * r, 9));
+    let o = dense.lo.map(|v| occmap::text::round_to(v as f64 * r, 9));
     let bad = |e: numpy::ndarray::ShapeError| PyRuntimeError::new_err(e.to_string());
     let Some(z) = layer else {
         let shape: Vec<usize> = if map.config.dims == Dims::Two {

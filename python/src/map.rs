@@ -30,7 +30,7 @@ pub struct PyMap {
     file: MapFile,
     /// The map's states as bits for batched ray casts, made at the first
     /// (a Map never changes).
-    ray_cells: std::sync::OnceLock<occmap::map::query::RayCells>,
+    ray_cells: std::sync::OnceLock<occmap::RayCells>,
 }
 
 impl PyMap {
@@ -47,7 +47,7 @@ impl PyMap {
         &self.file.map
     }
     /// `ray_cells` (made with the GIL released by the caller).
-    pub fn ray_cells(&self) -> &occmap::map::query::RayCells {
+    pub fn ray_cells(&self) -> &occmap::RayCells {
         self.ray_cells.get_or_init(|| self.map().ray_cells())
     }
 }
@@ -411,7 +411,7 @@ impl PyMap {
         let (centers, probs) = py
             .detach(|| -> occmap::Result<(Vec<f64>, Vec<f64>)> {
                 let (mut centers, mut probs) = (Vec::new(), Vec::new());
-                let mut add = |(c, v): (occmap::engine::key::CellKey, i32)| {
+                let mut add = |(c, v): (occmap::CellKey, i32)| {
                     if keep(v, l_occ) {
                         centers.extend(map.center_of(c));
                         probs.push(occmap::engine::fixed::probability(v));

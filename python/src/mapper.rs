@@ -18,11 +18,12 @@ use crate::map::PyMap;
 use crate::pose::PyPose;
 use glam::DVec3;
 use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
-use occmap::engine::mapper::MapperStats;
 use occmap::input::Up;
-use occmap::io::depth::{DepthOptions, Intrinsics};
-use occmap::measurement::Measurement;
+use occmap::io::depth::DepthOptions;
+use occmap::sensor::Intrinsics;
+use occmap::sensor::Measurement;
 use occmap::sensor::{LaserScan, PointCloud, Pose2};
+use occmap::MapperStats;
 use occmap::{Backend, Dims, MapConfig};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -487,8 +488,8 @@ impl PyMapper {
         let occ = occ.map(|b| pyo3::types::PyBytes::new(py, &b));
         let args = (
             me.config.clone(),
-            occmap::choice::name_of(&me.backend),
-            occmap::choice::name_of(&me.up),
+            occmap::text::name_of(&me.backend),
+            occmap::text::name_of(&me.up),
             occ,
             (
                 stats.scans,

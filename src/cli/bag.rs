@@ -115,8 +115,8 @@ fn info(path: &std::path::Path, json: bool) -> Result<i32> {
     println!(
         "{}: {}, {}",
         path.display(),
-        occmap::numbers::count(cx.topics.len() as u64, "topic"),
-        occmap::numbers::count(total, "message")
+        occmap::text::count(cx.topics.len() as u64, "topic"),
+        occmap::text::count(total, "message")
     );
     if let Some((a, b)) = span {
         println!(
@@ -266,16 +266,16 @@ pub fn simulate(scene: &std::path::Path, out: &std::path::Path) -> Result<i32> {
         let scans = occmap::sim::simulate(&s)?;
         bag::scene::write_scene_bag(out, &mut |f| {
             for l in &scans {
-                f(occmap::measurement::Measurement::Laser(l.clone()))?;
+                f(occmap::sensor::Measurement::Laser(l.clone()))?;
             }
             Ok(())
         })?
     };
     println!(
         "simulated {} on {}, {} -> {}",
-        occmap::numbers::count(written.scans, "scan"),
+        occmap::text::count(written.scans, "scan"),
         written.topic,
-        occmap::numbers::count(written.readings, "reading"),
+        occmap::text::count(written.readings, "reading"),
         out.display()
     );
     Ok(0)

@@ -1,9 +1,9 @@
-//! The library's named choices (`occmap::choice`) as clap arguments: the
+//! The library's named choices (`occmap::text`) as clap arguments: the
 //! same possible values, help lines and errors as a `clap::ValueEnum`,
 //! without the library depending on clap.
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
-use occmap::choice::Choice;
+use occmap::text::Choice;
 use std::ffi::OsStr;
 use std::marker::PhantomData;
 
@@ -72,8 +72,8 @@ impl<T: Choice + Send + Sync> TypedValueParser for ChoiceParser<T> {
 mod tests {
     use super::*;
     use clap::Parser;
-    use occmap::config::Policy;
     use occmap::input::Up;
+    use occmap::Policy;
 
     #[derive(Parser)]
     struct Flags {

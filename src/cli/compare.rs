@@ -3,8 +3,9 @@
 
 use super::output::print_json;
 use clap::Args;
-use occmap::map::compare::{class_name, CellDifference, CLASSES};
-use occmap::numbers::s_int;
+use occmap::text::s_int;
+use occmap::text::{class_name, CLASSES};
+use occmap::CellDifference;
 use occmap::Result;
 use std::path::PathBuf;
 
@@ -31,7 +32,7 @@ pub fn run(args: CompareArgs) -> Result<i32> {
     let classes = occmap::compare_classes(&ma, &mb)?;
     let bits = occmap::compare(&ma, &mb);
     if json {
-        let v = occmap::map::compare_json::to_json(ma.config.resolution, &classes, &bits, exact);
+        let v = occmap::text::comparison_json(ma.config.resolution, &classes, &bits, exact);
         print_json(&v);
     } else if exact {
         println!(

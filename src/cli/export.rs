@@ -2,7 +2,7 @@
 
 use clap::Args;
 use occmap::job::{layer_text, save_map, SaveOptions};
-use occmap::numbers::s_int;
+use occmap::text::s_int;
 use occmap::Result;
 use std::path::PathBuf;
 

@@ -5,8 +5,8 @@ use clap::Args;
 use occmap::io::bt::BtTree;
 use occmap::io::ot::OtTree;
 use occmap::job;
-use occmap::map::MapSummary;
 use occmap::tiles;
+use occmap::MapSummary;
 use occmap::{Error, Map, Result};
 use std::path::{Path, PathBuf};
 
@@ -97,11 +97,11 @@ fn print_bt(t: &BtTree, expanded: bool) {
         "  OctoMap .bt     id {}, resolution {} m",
         i.id, i.resolution
     );
-    println!("  nodes           {}", occmap::numbers::s_int(i.nodes));
+    println!("  nodes           {}", occmap::text::s_int(i.nodes));
     println!(
         "  leaves          {} occupied, {} free",
-        occmap::numbers::s_int(i.occupied_leaves),
-        occmap::numbers::s_int(i.free_leaves)
+        occmap::text::s_int(i.occupied_leaves),
+        occmap::text::s_int(i.free_leaves)
     );
     println!(
         "  volume          {:.6} m^3 occupied, {:.6} m^3 free",
@@ -112,8 +112,8 @@ fn print_bt(t: &BtTree, expanded: bool) {
     } else {
         println!(
                 "  as an occmap map: not expanded ({} cells, over {}; set OCCMAP_MAX_CELLS to expand it)",
-                occmap::numbers::s_int(i.occupied_cells.saturating_add(i.free_cells)),
-                occmap::numbers::s_int(occmap::limits::Limit::Cells.value())
+                occmap::text::s_int(i.occupied_cells.saturating_add(i.free_cells)),
+                occmap::text::s_int(occmap::limits::Limit::Cells.value())
             );
     }
 }
@@ -122,9 +122,9 @@ fn print_ot(t: &OtTree) {
     println!("  OctoMap .ot     id OcTree, resolution {} m", t.resolution);
     println!(
         "  nodes           {} ({} inner, {} leaves)",
-        occmap::numbers::s_int(t.nodes),
-        occmap::numbers::s_int(t.inner_nodes),
-        occmap::numbers::s_int(t.leaves.len() as u64)
+        occmap::text::s_int(t.nodes),
+        occmap::text::s_int(t.inner_nodes),
+        occmap::text::s_int(t.leaves.len() as u64)
     );
     println!("  as an occmap map:");
 }
@@ -132,7 +132,7 @@ fn print_ot(t: &OtTree) {
 /// `occmap info DIR`: a store's facts from its manifest (no tile is read;
 /// each tile's file is checked to be there at its size).
 pub fn store_info(dir: &Path, json: bool) -> Result<i32> {
-    let (s, m) = tiles::store::store_summary(dir)?;
+    let (s, m) = tiles::store_summary(dir)?;
     for e in m.tiles.iter().filter(|e| !e.file.is_empty()) {
         let p = dir.join(&e.file);
         let len = std::fs::metadata(&p).map(|m| m.len()).ok();
@@ -156,7 +156,7 @@ pub fn store_info(dir: &Path, json: bool) -> Result<i32> {
         let mut v = occmap::job::summary_json(&s);
         v["format"] = "tiles".into();
         v["tiles"] = m.tiles.len().into();
-        v["tile_size"] = occmap::numbers::round_to(m.tile_size, 9).into();
+        v["tile_size"] = occmap::text::round_to(m.tile_size, 9).into();
         v["tile_bricks"] = m.tile_bricks.into();
         print_json(&v);
         return Ok(0);
@@ -165,7 +165,7 @@ pub fn store_info(dir: &Path, json: bool) -> Result<i32> {
     println!(
         "  tile store      {} tiles of {} m ({} bricks a side)",
         m.tiles.len(),
-        occmap::numbers::round_to(m.tile_size, 6),
+        occmap::text::round_to(m.tile_size, 6),
         m.tile_bricks
     );
     print_summary(&s);
@@ -180,21 +180,18 @@ pub fn print_summary(s: &MapSummary) {
     println!("  resolution      {} m, {dims}", s.resolution);
     println!(
         "  bricks          {} of {} cells each",
-        occmap::numbers::s_int(s.bricks as u64),
-        occmap::numbers::s_int(s.cells_per_brick as u64)
+        occmap::text::s_int(s.bricks as u64),
+        occmap::text::s_int(s.cells_per_brick as u64)
     );
-    println!(
-        "  known cells     {}",
-        occmap::numbers::s_int(s.known_cells)
-    );
+    println!("  known cells     {}", occmap::text::s_int(s.known_cells));
     println!(
         "  occupied cells  {}",
-        occmap::numbers::s_int(s.occupied_cells)
+        occmap::text::s_int(s.occupied_cells)
     );
-    println!("  free cells      {}", occmap::numbers::s_int(s.free_cells));
+    println!("  free cells      {}", occmap::text::s_int(s.free_cells));
     println!(
         "  memory          {} bytes",
-        occmap::numbers::s_int(s.memory_bytes)
+        occmap::text::s_int(s.memory_bytes)
     );
     match (s.bounds_min, s.bounds_max) {
         (Some(lo), Some(hi)) => println!(
@@ -206,11 +203,11 @@ pub fn print_summary(s: &MapSummary) {
 }
 
 fn gpu_info(json: bool) -> Result<i32> {
-    let adapters = occmap::engine::gpu::adapters();
+    let adapters = occmap::engine::adapters();
     if json {
         print_json(&serde_json::json!({ "adapters": adapters }));
     } else if adapters.is_empty() {
-        println!("{}", occmap::engine::gpu::LAVAPIPE_HINT);
+        println!("{}", occmap::engine::LAVAPIPE_HINT);
     } else {
         for a in &adapters {
             println!("adapter  {}", a.name);
@@ -219,8 +216,8 @@ fn gpu_info(json: bool) -> Result<i32> {
             println!("  driver        {}", a.driver);
             println!(
                 "  limits        storage binding {} B, buffer {} B, {} workgroups per dimension, {} invocations per workgroup",
-                occmap::numbers::s_int(a.max_storage_buffer_binding_size),
-                occmap::numbers::s_int(a.max_buffer_size),
+                occmap::text::s_int(a.max_storage_buffer_binding_size),
+                occmap::text::s_int(a.max_buffer_size),
                 a.max_compute_workgroups_per_dimension,
                 a.max_compute_invocations_per_workgroup
             );

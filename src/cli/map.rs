@@ -117,7 +117,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
         || run.map.summary(),
     );
     wrote?;
-    let round = |v: f64| occmap::numbers::round_to(v, 3);
+    let round = |v: f64| occmap::text::round_to(v, 3);
     if json {
         print_json(&serde_json::json!({
             "stats": run.stats,
@@ -127,8 +127,8 @@ pub fn run(a: MapArgs) -> Result<i32> {
             "read_seconds": round(read),
             "write_seconds": round(write),
             "rays_per_second": run.rays_per_second().round(),
-            "prepare_seconds": occmap::numbers::round_to(run.times.prepare_seconds, 3),
-            "engine_seconds": occmap::numbers::round_to(run.times.engine_seconds, 3),
+            "prepare_seconds": occmap::text::round_to(run.times.prepare_seconds, 3),
+            "engine_seconds": occmap::text::round_to(run.times.engine_seconds, 3),
             "stage_seconds": stage_seconds(&run.times),
             "peak_rss_bytes": job::peak_rss_bytes(),
             "skipped_readings": skipped.len(),
@@ -174,7 +174,7 @@ fn print_written(skipped: usize, outputs: &[(MapOutput, PathBuf)]) {
     if skipped > 0 {
         println!(
             "skipped {}",
-            occmap::numbers::count(skipped as u64, "bad reading")
+            occmap::text::count(skipped as u64, "bad reading")
         );
     }
     for (kind, p) in outputs {
@@ -247,7 +247,7 @@ fn print_skipped(skipped: &[occmap::Error]) {
     if !skipped.is_empty() {
         eprintln!(
             "occmap: skipped {} (--skip-bad); the first:",
-            occmap::numbers::count(skipped.len() as u64, "bad reading")
+            occmap::text::count(skipped.len() as u64, "bad reading")
         );
         for e in skipped.iter().take(5) {
             eprintln!("  {e}");
@@ -304,7 +304,7 @@ fn stage_seconds(times: &occmap::MapperTimes) -> serde_json::Value {
         .map(|t| {
             (
                 t.stage.to_string(),
-                occmap::numbers::round_to(t.seconds, 3).into(),
+                occmap::text::round_to(t.seconds, 3).into(),
             )
         })
         .collect();

@@ -49,7 +49,7 @@ pub fn main() -> i32 {
 /// One subcommand, one file: each has its flags and its `run`.
 fn run(cli: Cli) -> occmap::Result<i32> {
     occmap::limits::check_env()?;
-    occmap::engine::gpu::check_fault_var()?;
+    occmap::engine::check_fault_var()?;
     match cli.command {
         None => map::default_job(&cli.out_dir, &cli.map),
         Some(Command::Simulate(a)) => simulate::run(a),

@@ -2,10 +2,10 @@
 
 use super::choice::{choice, name};
 use clap::Args;
-use occmap::map::estimate::{BetaPrior, Estimate};
 use occmap::render::{
     self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View,
 };
+use occmap::{BetaPrior, Estimate};
 use occmap::{Map, Result};
 use std::path::{Path, PathBuf};
 

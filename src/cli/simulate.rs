@@ -5,8 +5,8 @@
 use clap::Args;
 use occmap::input::{load_input, InputFormat, InputOptions};
 use occmap::io::carmen::write_carmen;
-use occmap::measurement::Measurement;
 use occmap::sensor::LaserScan;
+use occmap::sensor::Measurement;
 use occmap::sensor::PointCloud;
 use occmap::sim::{is_3d_scene, Scene3d};
 use occmap::{Error, Result};
@@ -44,8 +44,8 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
     let rays: usize = scans.iter().map(|s| s.ranges.len()).sum();
     println!(
         "simulated {}, {} -> {}",
-        occmap::numbers::count(scans.len() as u64, "scan"),
-        occmap::numbers::count(rays as u64, "beam"),
+        occmap::text::count(scans.len() as u64, "scan"),
+        occmap::text::count(rays as u64, "beam"),
         a.output.display()
     );
     Ok(0)
@@ -110,9 +110,9 @@ fn run_3d(scene: &Scene3d, out: &Path) -> Result<i32> {
     let points: usize = clouds.iter().map(|c| c.points.len()).sum();
     println!(
         "simulated {} scans, {} readings, {} hits (no-returns left out) -> {}",
-        occmap::numbers::s_int(clouds.len() as u64),
-        occmap::numbers::s_int(readings as u64),
-        occmap::numbers::s_int(points as u64),
+        occmap::text::s_int(clouds.len() as u64),
+        occmap::text::s_int(readings as u64),
+        occmap::text::s_int(points as u64),
         out.display()
     );
     Ok(0)

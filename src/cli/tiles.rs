@@ -62,7 +62,7 @@ pub fn map_tiled(
     if !json && (metres - t.tile_size).abs() > 1e-9 * metres {
         eprintln!(
             "occmap: tile size {} m: {bricks} bricks of {brick} cells at {} m (asked {} m)",
-            occmap::numbers::round_to(metres, 6),
+            occmap::text::round_to(metres, 6),
             config.resolution,
             t.tile_size
         );
@@ -98,7 +98,7 @@ pub fn map_tiled(
             "groups": run.groups,
             "tiles": run.tiles,
             "tile_bricks": bricks,
-            "tile_size": occmap::numbers::round_to(metres, 9),
+            "tile_size": occmap::text::round_to(metres, 9),
             "mapped_tiles": run.mapped,
             "splits": run.splits,
             "mapped_groups": run.batches,
@@ -108,7 +108,7 @@ pub fn map_tiled(
             "memory_limit": t.memory_limit,
             "peak_rss_bytes": run.peak_rss,
             "baseline_rss_bytes": run.baseline_rss,
-            "seconds": occmap::numbers::round_to(secs, 3),
+            "seconds": occmap::text::round_to(secs, 3),
         }));
         return Ok(0);
     }
@@ -158,7 +158,7 @@ pub fn merge(a: MergeArgs) -> Result<i32> {
 /// An output that is a file of the store (a tile, its manifest) is refused
 /// before anything is read.
 fn refuse_store_files(store: &Path, outs: &[&PathBuf]) -> Result<()> {
-    let files = tiles::store::store_files(store);
+    let files = tiles::store_files(store);
     let dir = std::fs::canonicalize(store).ok();
     for p in outs {
         let canon = std::fs::canonicalize(p).ok().or_else(|| {

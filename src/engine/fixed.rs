@@ -31,10 +31,12 @@ pub const MAX_SCANS_PER_BATCH: u32 = 32;
 /// split into several batches (per-ray has no per-scan semantics to keep).
 pub const MAX_RAYS_PER_RAY_BATCH: usize = 1 << 17;
 
+/// Log-odds in nats of probability `p`: ln(p / (1 - p)).
 pub fn logit(p: f64) -> f64 {
     (p / (1.0 - p)).ln()
 }
 
+/// The probability of log-odds `l` (nats): 1 / (1 + e^-l).
 pub fn sigmoid(l: f64) -> f64 {
     1.0 / (1.0 + (-l).exp())
 }

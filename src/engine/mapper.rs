@@ -53,8 +53,7 @@ pub struct MapperTimes {
     /// Time spent in the engine's batches (for the GPU: uploads, dispatches
     /// and the wait for each batch's brick counters).
     pub engine_seconds: f64,
-    /// Of `engine_seconds`, by the engine's own stages (see
-    /// [`Engine::stage_seconds`]), in pipeline order.
+    /// Of `engine_seconds`, by the engine's own stages, in pipeline order.
     pub stages: Vec<StageTime>,
 }
 
@@ -112,7 +111,8 @@ impl Mapper {
         Ok(m)
     }
 
-    /// [`Mapper::from_map`] on an engine the caller made.
+    /// [`Mapper::from_map`] on an engine the caller made (`testing` feature).
+    #[cfg(feature = "testing")]
     pub fn from_map_with_engine(map: Map, engine: Box<dyn Engine>) -> Result<Self> {
         let mut m = Self::with_engine(map.config.clone(), engine)?;
         m.load(map)?;
@@ -126,11 +126,13 @@ impl Mapper {
 
     /// A GPU mapper on a device the caller already has (tests share one).
     pub fn with_gpu(config: MapConfig, ctx: Arc<GpuContext>) -> Result<Self> {
-        Self::with_engine(config, Box::new(GpuEngine::new(ctx)?))
+        config.validate()?;
+        Ok(Self::build(config, Box::new(GpuEngine::new(ctx)?)))
     }
 
     /// A mapper on an engine the caller made (e.g. with a smaller binding
-    /// cap or mark budget).
+    /// cap or mark budget), from `occmap::testing` (`testing` feature).
+    #[cfg(feature = "testing")]
     pub fn with_engine(config: MapConfig, engine: Box<dyn Engine>) -> Result<Self> {
         config.validate()?;
         Ok(Self::build(config, engine))

@@ -11,7 +11,7 @@
 
 use super::pose::{pose_file_beside, read_pose_matrix};
 use crate::error::{Error, Result};
-pub use crate::sensor::Intrinsics;
+use crate::sensor::Intrinsics;
 use crate::sensor::PointCloud;
 use glam::DVec3;
 use std::path::{Path, PathBuf};

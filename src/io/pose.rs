@@ -4,9 +4,10 @@
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
-// Pose3 and pose_from_matrix live in `crate::geometry`; kept here too for
-// the callers that name them under `io::pose`.
-pub use crate::geometry::{pose_from_matrix, Pose3};
+// pose_from_matrix lives in `crate::geometry`; its public path is here, beside
+// the pose files it reads (Pose3's is `sensor::Pose3`).
+pub use crate::geometry::pose_from_matrix;
+use crate::geometry::Pose3;
 
 /// `dir/stem.pose.txt` for `dir/stem.ext` (also `frame-000000.depth.png` ->
 /// `frame-000000.pose.txt`: every extension is stripped).

@@ -138,7 +138,9 @@ pub fn check(map: &Map, est: Estimate, prior: BetaPrior) -> Result<()> {
     Ok(())
 }
 
-/// The estimate of a cell of `map` (see [`of_cell`]).
+/// The estimate of a cell of `map` (see [`of_cell`]); the tests' way in
+/// (`occmap::testing::estimate`).
+#[cfg_attr(not(feature = "testing"), allow(dead_code))]
 pub fn at(map: &Map, cell: CellKey, est: Estimate, prior: BetaPrior) -> Option<f64> {
     let v = map.get(cell)?;
     let (h, m) = map.counts(cell).unwrap_or((0, 0));

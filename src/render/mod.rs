@@ -21,11 +21,11 @@ pub mod annotate;
 pub mod colormap;
 mod grid;
 pub mod plot;
-pub mod view;
+pub(crate) mod view;
 pub mod world_file;
 
-pub use view::{Axis, Slice, SliceRange, View};
-pub use world_file::{Placement, WorldFile};
+pub use view::{layer_at, Axis, Slice, SliceRange, View};
+use world_file::Placement;
 
 use crate::config::Dims;
 use crate::error::{Error, Result};

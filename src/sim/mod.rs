@@ -4,21 +4,24 @@
 //! simulated scans along a trajectory. They give test data whose ground
 //! truth is known exactly.
 
-pub mod beam;
-pub mod raycast;
-pub mod scene;
-pub mod scene3d;
-pub mod simulate;
+pub(crate) mod beam;
+pub(crate) mod raycast;
+pub(crate) mod scene;
+pub(crate) mod scene3d;
+pub(crate) mod simulate;
 mod simulate3d;
-pub mod solid;
+pub(crate) mod solid;
 mod toml_location;
 
 pub use beam::BeamModel;
-pub use raycast::{Circle, Obstacles, Segment};
+pub use raycast::{ray_circle, ray_segment, Circle, Obstacles, Segment};
 pub use scene::{Laser, Scene, Sonar, Trajectory};
 pub use scene3d::{is_3d_scene, Scene3d, Sensor3d, Trajectory3d};
 pub use simulate::{simulate, simulate_sonar};
-pub use solid::{Cuboid, Cylinder, Plane, Solids};
+pub use solid::{
+    box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane, Cuboid, Cylinder, Plane,
+    Solids,
+};
 
 /// The built-in office floor scene (`scenes/floor.toml`).
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/floor.toml");

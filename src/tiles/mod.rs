@@ -13,10 +13,13 @@
 pub mod plan;
 mod run;
 mod spill;
-pub mod store;
+pub(crate) mod store;
 
 pub use run::{map_to_store, StoreRun, TileRunOptions};
-pub use store::{is_store, load_store, load_store_at, merge_store, Manifest, TileEntry};
+pub use store::{
+    grid_of, is_store, load_store, load_store_at, merge_store, read_manifest, read_tile,
+    store_files, store_summary, Manifest, TileEntry, MANIFEST,
+};
 
 use crate::config::{Dims, MapConfig};
 use crate::engine::key::{BrickKey, BrickShape, CellKey};

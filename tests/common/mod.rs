@@ -6,7 +6,7 @@ pub mod cli;
 pub mod octomap;
 
 use glam::DVec3;
-use occmap::engine::gpu::GpuContext;
+use occmap::engine::GpuContext;
 use occmap::{Backend, Dims, Map, MapConfig, Mapper, Ray, Scan};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};

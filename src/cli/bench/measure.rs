@@ -3,9 +3,9 @@
 //! of N runs, with rays/s, cell updates/s, memory per cell and ratios.
 
 use super::report::{BenchReport, BenchRow};
-use occmap::engine::gpu::GpuContext;
+use occmap::engine::GpuContext;
 use occmap::job::{self, MapRun};
-use occmap::measurement::Measurement;
+use occmap::sensor::Measurement;
 use occmap::{Backend, Error, MapConfig, Mapper, Result};
 use std::path::Path;
 use std::sync::Arc;

@@ -47,12 +47,12 @@ pub fn run(args: BenchArgs) -> Result<i32> {
                 format!("embedded scene `{}`", scene.name),
                 scans
                     .into_iter()
-                    .map(occmap::measurement::Measurement::Laser)
+                    .map(occmap::sensor::Measurement::Laser)
                     .collect(),
             )
         }
     };
-    let config = map_config(&args.map, occmap::measurement::dims_of(&scans))?;
+    let config = map_config(&args.map, occmap::sensor::dims_of(&scans))?;
     let report = measure::run(
         &name,
         &config,

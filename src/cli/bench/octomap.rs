@@ -4,9 +4,9 @@
 //! a note in the report, not an error.
 
 use super::report::BenchRow;
-use occmap::engine::ray::RayKind;
-use occmap::measurement::Measurement;
+use occmap::sensor::Measurement;
 use occmap::MapConfig;
+use occmap::RayKind;
 use std::path::Path;
 use std::process::Command;
 

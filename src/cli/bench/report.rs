@@ -42,9 +42,9 @@ impl BenchReport {
         let mut s = format!(
             "input {}: {} scans, {} rays, {} cell updates; resolution {} m, {}, best of {}\n",
             self.input,
-            occmap::numbers::s_int(self.scans),
-            occmap::numbers::s_int(self.rays),
-            occmap::numbers::s_int(self.cell_updates),
+            occmap::text::s_int(self.scans),
+            occmap::text::s_int(self.rays),
+            occmap::text::s_int(self.cell_updates),
             self.resolution,
             self.policy,
             self.repeats
@@ -72,7 +72,7 @@ impl BenchReport {
                 r.engine_seconds,
                 r.rays_per_second / 1e6,
                 r.cell_updates_per_second / 1e6,
-                occmap::numbers::s_int(r.known_cells),
+                occmap::text::s_int(r.known_cells),
                 r.bytes_per_known_cell,
                 ratio(r.vs_cpu1),
                 ratio(r.vs_octomap),

@@ -89,7 +89,7 @@ pub fn run(a: ViewArgs) -> Result<i32> {
         Some(_) => "2D map".to_string(),
         None => format!(
             "3D map, {} occupied cells, {} levels",
-            occmap::numbers::s_int(snap.pyramid.levels[0].keys.len() as u64),
+            occmap::text::s_int(snap.pyramid.levels[0].keys.len() as u64),
             snap.pyramid.levels.len()
         ),
     };

@@ -4,7 +4,7 @@
 use super::served::info_of;
 use super::served::Snapshot;
 use occmap::engine::fixed;
-use occmap::numbers::s_int;
+use occmap::text::s_int;
 use occmap::{CellState, Error, Result};
 use std::path::Path;
 

@@ -17,8 +17,8 @@
 
 use super::lod::Pyramid;
 use super::store::TiledStore;
-use occmap::map::MapSummary;
 use occmap::render::{self, world_file::Placement, RenderOptions};
+use occmap::MapSummary;
 use occmap::{CellState, Dims, Map, MapConfig, Result};
 use serde_json::json;
 use std::borrow::Cow;
@@ -61,7 +61,7 @@ type Stamp = (u64, Option<SystemTime>);
 /// so the manifest's stamp and bytes stand for the whole store.
 fn stamped_file(path: &Path) -> PathBuf {
     if path.is_dir() {
-        path.join(occmap::tiles::store::MANIFEST)
+        path.join(occmap::tiles::MANIFEST)
     } else {
         path.to_path_buf()
     }
@@ -84,7 +84,7 @@ fn version_of(bytes: &[u8]) -> String {
 fn read(path: &Path, whole: bool) -> Result<(Source, String, Stamp)> {
     if path.is_dir() {
         // A folder that is no finished store says so, not "no manifest.json".
-        occmap::tiles::store::read_manifest(path)?;
+        occmap::tiles::read_manifest(path)?;
     }
     let file = stamped_file(path);
     let io = |e| occmap::Error::io(&file, e);

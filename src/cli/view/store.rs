@@ -8,9 +8,9 @@
 //! so a tile that a later run rewrote is never mixed into this version:
 //! its read fails, and the page is told that the store changed.
 
-use occmap::map::MapSummary;
-use occmap::tiles::store::{self, Manifest};
 use occmap::tiles::TileGrid;
+use occmap::tiles::{self, Manifest};
+use occmap::MapSummary;
 use occmap::{Map, MapConfig, Result};
 use std::path::{Path, PathBuf};
 
@@ -27,9 +27,9 @@ impl TiledStore {
     /// store's own code; the caller tells, from the manifest's stamp, that
     /// it did not change meanwhile).
     pub fn open(dir: &Path) -> Result<TiledStore> {
-        let (manifest, config) = store::read_manifest(dir)?;
-        let (summary, _) = store::store_summary(dir)?;
-        let grid = store::grid_of(&manifest, &config);
+        let (manifest, config) = tiles::read_manifest(dir)?;
+        let (summary, _) = tiles::store_summary(dir)?;
+        let grid = tiles::grid_of(&manifest, &config);
         Ok(TiledStore {
             dir: dir.to_path_buf(),
             manifest,
@@ -43,7 +43,7 @@ impl TiledStore {
     pub fn cells(&self, pick: impl Fn(&Map, i32) -> bool) -> Result<Vec<([i32; 3], i32)>> {
         let mut out = Vec::new();
         for e in self.manifest.tiles.iter().filter(|e| !e.file.is_empty()) {
-            let tile = store::read_tile(&self.dir, e, &self.config, &self.grid)?;
+            let tile = tiles::read_tile(&self.dir, e, &self.config, &self.grid)?;
             out.extend(tile.known_cells().filter(|(_, v)| pick(&tile, *v)));
         }
         Ok(out)
@@ -57,7 +57,7 @@ impl TiledStore {
             if (0..3).any(|a| e.bounds_max[a] <= lo[a] || e.bounds_min[a] > hi[a]) {
                 continue;
             }
-            let tile = store::read_tile(&self.dir, e, &self.config, &self.grid)?;
+            let tile = tiles::read_tile(&self.dir, e, &self.config, &self.grid)?;
             for (k, v) in tile.known_cells() {
                 out.set(k, v);
             }

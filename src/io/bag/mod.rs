@@ -11,7 +11,7 @@ mod context;
 mod convert;
 pub mod export;
 mod mcap_read;
-pub mod message;
+pub(crate) mod message;
 pub mod msgs;
 pub mod scene;
 mod sqlite;
