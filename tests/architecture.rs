@@ -553,7 +553,7 @@ impl Crate {
     fn is_public(&self, path: &ModPath) -> bool {
         (0..path.len()).all(|k| {
             self.modules
-                .get(&path[..k].to_vec())
+                .get(&path[..k])
                 .is_some_and(|m| m.pub_children.contains(&path[k]))
         })
     }

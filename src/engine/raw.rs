@@ -142,7 +142,7 @@ fn base_params(pose: &Pose3, config: &MapConfig, n: usize) -> Option<RayParams> 
 }
 
 impl LidarScan {
-    /// The scan as raw readings on `sensor` (from [`lidar_rays`] of this
+    /// The scan as raw readings on `sensor` (from `lidar_rays` of this
     /// scan's lidar), checked as [`LidarScan::to_scan`] checks it; Ok(None)
     /// when the stage cannot take it (use `to_scan`).
     pub fn to_raw(&self, sensor: Arc<SensorRays>, config: &MapConfig) -> Result<Option<RawScan>> {
@@ -188,7 +188,7 @@ fn first_raw_at(m: f64, scale: f64) -> u32 {
 }
 
 impl DepthImage {
-    /// The image as raw readings on `sensor` (from [`camera_rays`] of this
+    /// The image as raw readings on `sensor` (from `camera_rays` of this
     /// image's camera), checked as [`DepthImage::to_scan`] checks it;
     /// Ok(None) when the stage cannot take it (use `to_scan`).
     pub fn to_raw(&self, sensor: Arc<SensorRays>, config: &MapConfig) -> Result<Option<RawScan>> {

@@ -30,7 +30,7 @@ pub use atomic::{write_atomic, write_atomic_with};
 
 /// Reads a map file of any supported format, told apart by its content (the
 /// magic bytes), not by its extension.
-/// A directory is a tile store ([`crate::tiles::store`]): its tiles are
+/// A directory is a tile store ([`crate::tiles`]): its tiles are
 /// read, checked and joined.
 pub fn read_map(path: &Path) -> Result<Map> {
     if path.is_dir() {

@@ -90,7 +90,7 @@ pub struct Runner {
 
 impl Runner {
     /// `total`: the number of measurements, when known (for the progress
-    /// bar); `Some(0)` when inputs will say ([`crate::progress::mapping`]).
+    /// bar); `Some(0)` when inputs will say (`progress::mapping`).
     pub fn new(mapper: Mapper, total: Option<u64>) -> Self {
         Runner {
             config: mapper.config().clone(),

@@ -81,7 +81,7 @@ impl Laser {
 /// Simulates the scene's laser run: one scan per trajectory pose.
 ///
 /// With a `[laser.beam_model]` each reading is drawn from that mixture (see
-/// [`super::beam`]), from a generator of its own per beam seeded by one
+/// [`super::BeamModel`]), from a generator of its own per beam seeded by one
 /// `u64` drawn in beam order from the scene's `StdRng`. Without one (below),
 /// the original pure-Gaussian sampling, bit for bit as before:
 ///

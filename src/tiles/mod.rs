@@ -1,6 +1,6 @@
 //! Spatial tiles: a map cut into cubes (squares in 2D) of a whole number of
 //! bricks per side, mapped a group at a time in bounded memory, kept on disk
-//! as a tile store (see [`store`]) and joined back into one map.
+//! as a tile store (see [`Manifest`]) and joined back into one map.
 //!
 //! Why a tile is exact: every update is local to its cell. A cell's value
 //! depends only on the rays that visit it, in scan order, and (per-ray) on

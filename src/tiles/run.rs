@@ -61,7 +61,7 @@ pub struct StoreRun {
 /// The message a group's mapping stops with when it outgrows the limit.
 const OVER_LIMIT: &str = "over the memory limit";
 
-/// Maps `inputs` into the tile store `dir` (see [`super::store`]); a store
+/// Maps `inputs` into the tile store `dir` (see [`super::Manifest`]); a store
 /// there from a stopped run of the same arguments is finished. `notes`
 /// gets what is worth telling (the plan, the memory).
 pub fn map_to_store(

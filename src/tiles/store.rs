@@ -76,9 +76,9 @@ pub struct TileEntry {
 /// The store's manifest.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Manifest {
-    /// Always [`STORE_FORMAT`].
+    /// Always `STORE_FORMAT`.
     pub format: String,
-    /// [`STORE_VERSION`].
+    /// `STORE_VERSION`.
     pub format_version: u32,
     /// The map config, as the `.occ` header holds it (exact floats).
     pub config: serde_json::Value,
