@@ -269,6 +269,26 @@ impl Checker<'_> {
             }
         };
         let trajectory = self.trajectory3d(&raw.trajectory)?;
+        self.size_caps(&raw, &trajectory, &sensor)?;
+        let solids = self.solids(&raw)?;
+        Ok(Scene3d {
+            name: raw.name,
+            seed: raw.seed,
+            sensor,
+            trajectory,
+            solids,
+            path: self.path.to_path_buf(),
+        })
+    }
+
+    /// Refuses a scene of more scans, readings per scan or rays than the
+    /// simulator's caps, at the line of the field that sets them.
+    fn size_caps(
+        &self,
+        raw: &RawScene3d,
+        trajectory: &Trajectory3d,
+        sensor: &Sensor3d,
+    ) -> Result<()> {
         let scans = trajectory.scan_count_estimate();
         let step_span = raw
             .trajectory
@@ -295,6 +315,11 @@ impl Checker<'_> {
                 format!("{scans} scans x {per_scan} readings is {rays} rays, more than {MAX_RAYS}");
             return Err(self.err(step_span, "trajectory.step", reason));
         }
+        Ok(())
+    }
+
+    /// The boxes, cylinders and planes, each checked at its line.
+    fn solids(&self, raw: &RawScene3d) -> Result<Solids> {
         let mut solids = Solids::default();
         for (i, b) in raw.boxes.iter().enumerate() {
             let min = self.point3(&b.min, &format!("box[{i}].min"))?;
@@ -349,14 +374,7 @@ impl Checker<'_> {
                 offset: normal.dot(point),
             });
         }
-        Ok(Scene3d {
-            name: raw.name,
-            seed: raw.seed,
-            sensor,
-            trajectory,
-            solids,
-            path: self.path.to_path_buf(),
-        })
+        Ok(solids)
     }
 
     fn lidar(&self, l: &Spanned<RawLidar>) -> Result<SimLidar> {
