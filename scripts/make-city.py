@@ -4,7 +4,8 @@
 of varied heights (6 to 60 m) with gaps between them, and a 64 x 1024 lidar
 on a vehicle (2 m up) driving every east-west street in turn (a serpentine
 through the north-south streets at the ends): 12 km, a scan every 5 m,
-2,400 scans, 157,286,400 rays. The simulator makes it a scan at a time.
+2,401 scans (one at each end), 157,351,936 rays. The simulator makes it a
+scan at a time.
 
     python3 scripts/make-city.py > scenes/city.toml
     python3 scripts/make-city.py --part > city-part.toml   # the first street: 200 scans

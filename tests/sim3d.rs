@@ -596,6 +596,58 @@ fn shipped_scenes_are_what_they_say() {
     }
 }
 
+#[test]
+fn city_scene_is_city_scale() {
+    // Issue 18: >= 1 km x 1 km of buildings of varied heights, a 64 x 1024
+    // lidar, >= 2,000 scans and >= 130 M rays; past the 2D scenes' cap on
+    // rays, as a 3D scene streams a scan at a time.
+    let c = load("city.toml");
+    let Sensor3d::Lidar(l) = &c.sensor else {
+        panic!()
+    };
+    assert_eq!((l.lidar.beams(), l.lidar.azimuth_steps()), (64, 1024));
+    let scans = c.scan_count();
+    assert!(scans >= 2_000, "{scans}");
+    assert!(scans * l.lidar.rays_per_scan() >= 130_000_000);
+    assert!(scans * l.lidar.rays_per_scan() > occmap::sim::scene::MAX_RAYS);
+    // Buildings from 16 m to 1,000 m, streets round them to 1,016 m.
+    let (lo, hi) = extent(&c.solids);
+    assert!(hi.x - lo.x >= 980.0 && hi.y - lo.y >= 980.0, "{lo} {hi}");
+    let poses = c.trajectory.poses();
+    let (x, y) = (
+        poses.iter().map(|p| p.translation.x),
+        poses.iter().map(|p| p.translation.y),
+    );
+    let span = |v: Vec<f64>| {
+        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+    };
+    assert!(span(x.collect()) >= 1_000.0 && span(y.collect()) >= 1_000.0);
+    let tops: std::collections::BTreeSet<i64> = c
+        .solids
+        .boxes
+        .iter()
+        .map(|b| b.max.z.round() as i64)
+        .collect();
+    assert!(tops.len() >= 20, "varied heights: {tops:?}");
+    for p in poses {
+        assert!(!c.solids.contains(p.translation), "{p:?}");
+        assert!(c.solids.distance(p.translation) > 0.5, "{p:?}");
+    }
+}
+
+#[test]
+fn too_many_streamed_rays_is_refused() {
+    // 16 x 62,500 readings a scan, 2,001 scans: 2.0e9 readings.
+    let text = BASE
+        .replacen("beams = 4", "beams = 16", 1)
+        .replacen("azimuth_steps = 16", "azimuth_steps = 62500", 1)
+        .replacen("step = 1.0", "step = 0.001", 1);
+    let (line, f, reason) = input_error(&text);
+    assert_eq!(f, "trajectory.step");
+    assert_eq!(line, line_of(&text, "step = 0.001"));
+    assert!(reason.contains("more than 1000000000"), "{reason}");
+}
+
 /// The bounding box of the boxes and cylinders.
 fn extent(s: &Solids) -> (DVec3, DVec3) {
     let mut lo = DVec3::splat(f64::INFINITY);

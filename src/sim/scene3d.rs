@@ -20,6 +20,13 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
+/// At most this many readings over all scans of a 3D scene. Higher than a 2D
+/// scene's [`MAX_RAYS`]: a 3D scene is simulated a scan at a time
+/// ([`Scene3d::for_each_scan`]), never held whole, so the cap only stops a
+/// mistyped step from running for days; the city (`scenes/city.toml`,
+/// 157 M readings) is well inside it.
+pub const MAX_STREAMED_RAYS: usize = 1_000_000_000;
+
 /// The tables that make a scene 3D.
 const SENSOR_TABLES: [&str; 2] = ["lidar", "depth_camera"];
 
@@ -310,9 +317,10 @@ impl Checker<'_> {
             return Err(self.err(span, table, reason));
         }
         let rays = scans * per_scan as f64;
-        if rays > MAX_RAYS as f64 {
-            let reason =
-                format!("{scans} scans x {per_scan} readings is {rays} rays, more than {MAX_RAYS}");
+        if rays > MAX_STREAMED_RAYS as f64 {
+            let reason = format!(
+                "{scans} scans x {per_scan} readings is {rays} rays, more than {MAX_STREAMED_RAYS}"
+            );
             return Err(self.err(step_span, "trajectory.step", reason));
         }
         Ok(())
