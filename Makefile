@@ -53,17 +53,20 @@ FUZZ_SECONDS ?= 60
 fuzz:
 	./scripts/fuzz.sh all $(FUZZ_SECONDS)
 
-# The city (scenes/city.toml, 2,400 scans, 157 M rays) mapped into a tile
+# The city (scenes/city.toml, 2,401 scans, 157 M rays) mapped into a tile
 # store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),
-# then a slice of part of it at 1.5 m into docs/images/. Long: not in `make test`.
+# then its slice at 1.5 m into docs/images/. Long: not in `make test`. At
+# 0.1 m the store is about 40 GB of disk (README, "The city"); CITY_RES=0.4
+# makes the whole city's street map in a store of about 1.2 GB.
+CITY_RES ?= 0.1
 city:
 	cargo build --release
 	rm -rf target/city-tiles
-	/usr/bin/time -v target/release/occmap map scenes/city.toml --resolution 0.1 \
+	/usr/bin/time -v target/release/occmap map scenes/city.toml --resolution $(CITY_RES) \
 		--max-range 40 --backend cpu --tiles target/city-tiles --tile-size 51.2 \
 		--memory-limit 2GiB 2>&1 | tee target/city.log
 	target/release/occmap info target/city-tiles --json
-	target/release/occmap render target/city-tiles --slice z=1.5 --region 0,0:420,420 \
+	target/release/occmap render target/city-tiles --slice z=1.5 --region 0,0:1016,1016 \
 		-o docs/images/city-slice-z1.5.png
 
 # Tiled against untiled on the warehouse at 0.1 m, time against tile count,
