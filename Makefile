@@ -57,7 +57,7 @@ fuzz:
 # store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),
 # then its slice at 1.5 m into docs/images/. Long: not in `make test`. At
 # 0.1 m the store is about 40 GB of disk (README, "The city"); CITY_RES=0.4
-# makes the whole city's street map in a store of about 1.2 GB.
+# makes the whole city's street map in a store of 0.7 GB.
 CITY_RES ?= 0.1
 city:
 	cargo build --release
