@@ -56,9 +56,12 @@ fuzz:
 # The city (scenes/city.toml, 2,401 scans, 157 M rays) mapped into a tile
 # store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),
 # then its slice at 1.5 m into docs/images/. Long: not in `make test`. At
-# 0.1 m the store is about 40 GB of disk (README, "The city"); CITY_RES=0.4
-# makes the whole city's street map in a store of 0.7 GB.
+# 0.1 m the store is about 40 GB of disk (README, "The city"). The render
+# loads the region's tiles (7.9 GB for the whole city at 0.2 m), hence the
+# default region; the README's picture is
+# `make city CITY_RES=0.2 CITY_REGION=0,0:1016,1016` (a 4.3 GB store).
 CITY_RES ?= 0.1
+CITY_REGION ?= 0,0:420,420
 city:
 	cargo build --release
 	rm -rf target/city-tiles
@@ -66,7 +69,7 @@ city:
 		--max-range 40 --backend cpu --tiles target/city-tiles --tile-size 51.2 \
 		--memory-limit 2GiB 2>&1 | tee target/city.log
 	target/release/occmap info target/city-tiles --json
-	target/release/occmap render target/city-tiles --slice z=1.5 --region 0,0:1016,1016 \
+	target/release/occmap render target/city-tiles --slice z=1.5 --region $(CITY_REGION) \
 		-o docs/images/city-slice-z1.5.png
 
 # Tiled against untiled on the warehouse at 0.1 m, time against tile count,
