@@ -20,6 +20,13 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
+/// At most this many readings over all scans of a 3D scene. Higher than a 2D
+/// scene's [`MAX_RAYS`]: a 3D scene is simulated a scan at a time
+/// ([`Scene3d::for_each_scan`]), never held whole, so the cap only stops a
+/// mistyped step from running for days; the city (`scenes/city.toml`,
+/// 157 M readings) is well inside it.
+pub const MAX_STREAMED_RAYS: usize = 1_000_000_000;
+
 /// The tables that make a scene 3D.
 const SENSOR_TABLES: [&str; 2] = ["lidar", "depth_camera"];
 
@@ -269,6 +276,26 @@ impl Checker<'_> {
             }
         };
         let trajectory = self.trajectory3d(&raw.trajectory)?;
+        self.size_caps(&raw, &trajectory, &sensor)?;
+        let solids = self.solids(&raw)?;
+        Ok(Scene3d {
+            name: raw.name,
+            seed: raw.seed,
+            sensor,
+            trajectory,
+            solids,
+            path: self.path.to_path_buf(),
+        })
+    }
+
+    /// Refuses a scene of more scans, readings per scan or rays than the
+    /// simulator's caps, at the line of the field that sets them.
+    fn size_caps(
+        &self,
+        raw: &RawScene3d,
+        trajectory: &Trajectory3d,
+        sensor: &Sensor3d,
+    ) -> Result<()> {
         let scans = trajectory.scan_count_estimate();
         let step_span = raw
             .trajectory
@@ -290,11 +317,17 @@ impl Checker<'_> {
             return Err(self.err(span, table, reason));
         }
         let rays = scans * per_scan as f64;
-        if rays > MAX_RAYS as f64 {
-            let reason =
-                format!("{scans} scans x {per_scan} readings is {rays} rays, more than {MAX_RAYS}");
+        if rays > MAX_STREAMED_RAYS as f64 {
+            let reason = format!(
+                "{scans} scans x {per_scan} readings is {rays} rays, more than {MAX_STREAMED_RAYS}"
+            );
             return Err(self.err(step_span, "trajectory.step", reason));
         }
+        Ok(())
+    }
+
+    /// The boxes, cylinders and planes, each checked at its line.
+    fn solids(&self, raw: &RawScene3d) -> Result<Solids> {
         let mut solids = Solids::default();
         for (i, b) in raw.boxes.iter().enumerate() {
             let min = self.point3(&b.min, &format!("box[{i}].min"))?;
@@ -349,14 +382,7 @@ impl Checker<'_> {
                 offset: normal.dot(point),
             });
         }
-        Ok(Scene3d {
-            name: raw.name,
-            seed: raw.seed,
-            sensor,
-            trajectory,
-            solids,
-            path: self.path.to_path_buf(),
-        })
+        Ok(solids)
     }
 
     fn lidar(&self, l: &Spanned<RawLidar>) -> Result<SimLidar> {
