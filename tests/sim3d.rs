@@ -609,7 +609,7 @@ fn city_scene_is_city_scale() {
     let scans = c.scan_count();
     assert!(scans >= 2_000, "{scans}");
     assert!(scans * l.lidar.rays_per_scan() >= 130_000_000);
-    assert!(scans * l.lidar.rays_per_scan() > occmap::sim::scene::MAX_RAYS);
+    assert!(scans * l.lidar.rays_per_scan() > occmap::sim::MAX_RAYS);
     // Buildings from 16 m to 1,000 m, streets round them to 1,016 m.
     let (lo, hi) = extent(&c.solids);
     assert!(hi.x - lo.x >= 980.0 && hi.y - lo.y >= 980.0, "{lo} {hi}");

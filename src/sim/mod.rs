@@ -15,8 +15,8 @@ mod toml_location;
 
 pub use beam::BeamModel;
 pub use raycast::{ray_circle, ray_segment, Circle, Obstacles, Segment};
-pub use scene::{Laser, Scene, Sonar, Trajectory};
-pub use scene3d::{is_3d_scene, Scene3d, Sensor3d, Trajectory3d};
+pub use scene::{Laser, Scene, Sonar, Trajectory, MAX_RAYS};
+pub use scene3d::{is_3d_scene, Scene3d, Sensor3d, Trajectory3d, MAX_STREAMED_RAYS};
 pub use simulate::{simulate, simulate_sonar};
 pub use solid::{
     box_distance, cylinder_distance, ray_box, ray_cylinder, ray_plane, Cuboid, Cylinder, Plane,
