@@ -3,7 +3,7 @@
 
 use crate::engine::fixed::{self, LOGODDS_SCALE, MAX_RAY_CELLS, MAX_SCANS_PER_BATCH};
 use crate::engine::key::BrickShape;
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// How one batch of rays changes a cell.
@@ -200,7 +200,7 @@ impl MapConfig {
         check(
             r.is_finite() && (1e-4..=100.0).contains(&r),
             "resolution",
-            || format!("{r} m is not in [0.0001, 100] m"),
+            || format!("{} m is not in [0.0001, 100] m", num(r)),
         )?;
         self.validate_probabilities()?;
         self.validate_ranges()?;
@@ -217,7 +217,7 @@ impl MapConfig {
             || {
                 format!(
                     "{} is not in (0.5, {:.5}]",
-                    self.p_hit,
+                    num(self.p_hit),
                     fixed::sigmoid(max_l)
                 )
             },
@@ -228,7 +228,7 @@ impl MapConfig {
             || {
                 format!(
                     "{} is not in [{:.5}, 0.5)",
-                    self.p_miss,
+                    num(self.p_miss),
                     fixed::sigmoid(-max_l)
                 )
             },
@@ -236,22 +236,25 @@ impl MapConfig {
         check(
             open_unit(self.clamp_min) && self.clamp_min <= 0.5,
             "clamp_min",
-            || format!("{} is not in (0, 0.5]", self.clamp_min),
+            || format!("{} is not in (0, 0.5]", num(self.clamp_min)),
         )?;
         check(
             open_unit(self.clamp_max) && self.clamp_max >= 0.5,
             "clamp_max",
-            || format!("{} is not in [0.5, 1)", self.clamp_max),
+            || format!("{} is not in [0.5, 1)", num(self.clamp_max)),
         )?;
         check(
             fixed::logit(self.clamp_max) - fixed::logit(self.clamp_min) < 60.0,
             "clamp_max",
-            || "clamping range is wider than 60 nats".into(),
+            || {
+                "the clamping range (from the lower to the upper clamp) is wider than 60 nats"
+                    .into()
+            },
         )?;
         check(
             open_unit(self.occupied_threshold),
             "occupied_threshold",
-            || format!("{} is not in (0, 1)", self.occupied_threshold),
+            || format!("{} is not in (0, 1)", num(self.occupied_threshold)),
         )?;
         Ok(())
     }
@@ -262,7 +265,7 @@ impl MapConfig {
         check(
             self.min_range.is_finite() && self.min_range >= 0.0,
             "min_range",
-            || format!("{} m must be finite and >= 0", self.min_range),
+            || format!("{} m must be finite and >= 0", num(self.min_range)),
         )?;
         let max_cells = self.max_range / r;
         check(
@@ -272,23 +275,28 @@ impl MapConfig {
             "max_range",
             || {
                 format!(
-                    "{} m must be above min_range ({} m) and at most {} cells ({:.1} m at {} m resolution)",
-                    self.max_range,
-                    self.min_range,
+                    "{} m must be above the min range ({} m) and at most {} cells ({} m at {} m resolution)",
+                    num(self.max_range),
+                    num(self.min_range),
                     MAX_RAY_CELLS,
-                    MAX_RAY_CELLS as f64 * r,
-                    r
+                    num((MAX_RAY_CELLS as f64 * r * 10.0).round() / 10.0),
+                    num(r)
                 )
             },
         )?;
+        // Only the gaussian model reads sigma: the constant one takes any
+        // resolution with the default sigma.
         check(
-            self.sigma.is_finite() && self.sigma > 0.0 && self.sigma / r <= 80.0,
+            self.sigma.is_finite()
+                && self.sigma > 0.0
+                && (self.model != SensorModel::Gaussian || self.sigma / r <= 80.0),
             "sigma",
             || {
                 format!(
-                    "{} m must be > 0 and at most 80 cells ({} m at {r} m resolution)",
-                    self.sigma,
-                    80.0 * r
+                    "{} m must be > 0 and at most 80 cells ({} m at {} m resolution) with the gaussian model",
+                    num(self.sigma),
+                    num(80.0 * r),
+                    num(r)
                 )
             },
         )?;
@@ -302,7 +310,7 @@ impl MapConfig {
             self.model != SensorModel::Gaussian || self.policy == Policy::PerRay,
             "model",
             || {
-                "the gaussian model gives every ray its own increments; it needs --policy per-ray \
+                "the gaussian model gives every ray its own increments; it needs the per-ray policy \
                  (per-scan updates each cell once per scan with the constant model)"
                     .into()
             },
@@ -313,8 +321,8 @@ impl MapConfig {
             "max_range",
             || {
                 format!(
-                    "max_range + 3 sigma ({} m) is more than {MAX_RAY_CELLS} cells",
-                    self.max_range + 3.0 * self.sigma
+                    "the max range and 3 sigma ({} m) are more than {MAX_RAY_CELLS} cells",
+                    num(self.max_range + 3.0 * self.sigma)
                 )
             },
         )?;

@@ -41,3 +41,41 @@ pub fn pose_from_matrix(m: &[f64]) -> std::result::Result<Pose3, (usize, String)
         rotation: DQuat::from_mat3(&r).normalize(),
     })
 }
+
+/// How far from the map origin (metres, per axis) a sensor may stand for
+/// its rays, cut at max range, to fit the map's fixed-point coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reach {
+    /// The map's extent less the rays' tail (the Gaussian model's) and one
+    /// cell: the reach of a sensor whose rays have no length.
+    pub room: f64,
+    /// The longest ray the map takes (its max range).
+    pub max_range: f64,
+}
+
+impl Reach {
+    /// The reach of a sensor whose longest ray is `longest` metres (cut at
+    /// max range; NaN counts as max range).
+    pub fn with_rays(&self, longest: f64) -> f64 {
+        let ray = if longest.is_nan() {
+            self.max_range
+        } else {
+            longest.clamp(0.0, self.max_range)
+        };
+        (self.room - ray).max(0.0)
+    }
+
+    /// The reach of a sensor whose rays may all be max range long.
+    pub fn full(&self) -> f64 {
+        self.with_rays(self.max_range)
+    }
+}
+
+/// The longest of `ranges` (metres) that is a real reading: finite and
+/// positive; 0 when there is none.
+pub fn longest_reading(ranges: &[f64]) -> f64 {
+    ranges
+        .iter()
+        .filter(|r| r.is_finite() && **r > 0.0)
+        .fold(0.0, |a: f64, &r| a.max(r))
+}

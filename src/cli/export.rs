@@ -3,7 +3,7 @@
 use clap::Args;
 use occmap::job::{layer_text, save_map, SaveOptions};
 use occmap::numbers::s_int;
-use occmap::Result;
+use occmap::{Error, Result};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -40,7 +40,17 @@ pub fn run(a: ExportArgs) -> Result<i32> {
         log_odds: a.log_odds,
         free: a.free,
     };
-    let saved = save_map(&m, &a.output, &opts)?;
+    let saved = save_map(&m, &a.output, &opts).map_err(|e| match e {
+        // The library names its option; here it is the flag.
+        Error::Invalid {
+            what: "slice_z",
+            reason,
+        } => Error::Invalid {
+            what: "--slice",
+            reason,
+        },
+        e => e,
+    })?;
     let layer = |before: &str, after: &str| {
         saved.layer.map_or(String::new(), |z| {
             format!("{before}{}{after}", layer_text(&m, z))

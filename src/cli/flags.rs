@@ -142,8 +142,32 @@ pub fn map_config(f: &MapFlags, dims: Dims) -> Result<MapConfig> {
         ignore_no_return: f.ignore_no_return,
         ..MapConfig::default()
     };
-    c.validate()?;
+    c.validate().map_err(as_flag)?;
     Ok(c)
+}
+
+/// A configuration error naming the flag the user wrote (`--max-range`),
+/// not the library's field (`max_range`).
+fn as_flag(e: occmap::Error) -> occmap::Error {
+    match e {
+        occmap::Error::Config { field, reason } => occmap::Error::Config {
+            field: match field {
+                "resolution" => "--resolution",
+                "p_hit" => "--p-hit",
+                "p_miss" => "--p-miss",
+                "clamp_min" => "--clamp-min",
+                "clamp_max" => "--clamp-max",
+                "min_range" => "--min-range",
+                "max_range" => "--max-range",
+                "sigma" => "--sigma",
+                "model" => "--model",
+                "batch_scans" => "--batch-scans",
+                other => other,
+            },
+            reason,
+        },
+        e => e,
+    }
 }
 
 /// Reading options from the input flags.

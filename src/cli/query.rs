@@ -3,6 +3,7 @@
 
 use super::output::print_json;
 use clap::Args;
+use occmap::error::num;
 use occmap::{Dims, Error, Map, Result};
 use std::path::PathBuf;
 
@@ -55,6 +56,8 @@ pub fn point_json(map: &Map, p: [f64; 3]) -> Result<serde_json::Value> {
         "state": q.state.name(),
         "probability": q.probability,
         "cell": q.cell,
+        // `centre`, as `compare --json` spells it; `center` is the older key.
+        "centre": q.center,
         "center": q.center,
     }))
 }
@@ -67,7 +70,7 @@ pub fn ray_json(
     d: [f64; 3],
     max_range: Option<f64>,
 ) -> Result<serde_json::Value> {
-    let hit = map.cast_ray(o, d, max_range)?;
+    let hit = map.cast_ray(o, direction(map, d, max_range)?, max_range)?;
     let mut v = serde_json::json!({
         "origin": o,
         "direction": d,
@@ -76,6 +79,7 @@ pub fn ray_json(
     });
     if let Some(h) = &hit {
         v["cell"] = serde_json::json!(h.cell);
+        v["centre"] = serde_json::json!(h.center);
         v["center"] = serde_json::json!(h.center);
         v["distance"] = h.distance.into();
         v["probability"] = h.probability.into();
@@ -106,7 +110,7 @@ fn cast(map: &Map, o: [f64; 3], d: [f64; 3], max_range: Option<f64>, json: bool)
         print_json(&ray_json(map, o, d, max_range)?);
         return Ok(0);
     }
-    match map.cast_ray(o, d, max_range)? {
+    match map.cast_ray(o, direction(map, d, max_range)?, max_range)? {
         Some(h) => println!(
             "hit: cell {:?}, centre {}, distance {:.3} m, probability {:.4}",
             h.cell,
@@ -115,11 +119,43 @@ fn cast(map: &Map, o: [f64; 3], d: [f64; 3], max_range: Option<f64>, json: bool)
             h.probability
         ),
         None => match max_range {
-            Some(r) => println!("no occupied cell within {r} m"),
+            Some(r) => println!("no occupied cell within {} m", num(r)),
             None => println!("no occupied cell before the edge of the map"),
         },
     }
     Ok(0)
+}
+
+/// The ray's direction `d` scaled so its largest part is ±1 (a direction
+/// of 1e200 or 1e-200 is a direction; its length would overflow or vanish),
+/// after `--ray`'s direction and `--max-range` are checked.
+fn direction(map: &Map, d: [f64; 3], max_range: Option<f64>) -> Result<[f64; 3]> {
+    if let Some(r) = max_range.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(Error::Invalid {
+            what: "--max-range",
+            reason: format!("{} m must be finite and > 0", num(r)),
+        });
+    }
+    let planar = map.config.dims == Dims::Two;
+    let used = if planar { &d[..2] } else { &d[..] };
+    let big = used.iter().fold(0.0, |a: f64, v| a.max(v.abs()));
+    if !(d.iter().all(|v| v.is_finite()) && big > 0.0) {
+        return Err(Error::Invalid {
+            what: "--ray direction",
+            reason: format!(
+                "({}, {}, {}) must be finite and not zero{}",
+                num(d[0]),
+                num(d[1]),
+                num(d[2]),
+                if planar {
+                    " in the plane (x, y) of a 2D map"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
+    Ok(d.map(|v| v / big))
 }
 
 fn metres(p: [f64; 3]) -> String {

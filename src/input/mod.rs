@@ -13,6 +13,7 @@ pub use read::count_measurements;
 
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
+use crate::geometry::Reach;
 use crate::io::carmen::PoseSource;
 use crate::io::LoadReport;
 use crate::measurement::Measurement;
@@ -47,10 +48,11 @@ pub struct InputOptions {
     /// Largest point data one cloud file may declare (bytes); None: the
     /// reader's default ([`crate::io::pcd::DEFAULT_MAX_DATA_BYTES`]).
     pub max_cloud_bytes: Option<u64>,
-    /// How far from the map origin (metres, per axis) a sensor may be: see
-    /// [`pose_reach`]. Readers that know lines report a pose past it as a
-    /// bad line (skipped under `skip_bad`). None: checked only by the mapper.
-    pub reach: Option<f64>,
+    /// How far from the map origin (metres, per axis) a sensor may be for
+    /// its rays to fit: see [`pose_reach`]. Readers that know lines report a
+    /// pose past it as a bad line (skipped under `skip_bad`). None: checked
+    /// only by the mapper.
+    pub reach: Option<Reach>,
     /// ROS 2 bags: topics, fixed frame, pose topic, strictness.
     pub bag: crate::io::bag::BagOptions,
 }
@@ -65,16 +67,19 @@ pub fn in_file(path: &Path, e: Error) -> Error {
 }
 
 /// How far from the map origin (metres, per axis) a sensor may stand for
-/// every ray from it, cut at max range, to fit the map's fixed-point
-/// coordinates: the map's extent less the longest ray and one cell.
-pub fn pose_reach(config: &MapConfig) -> f64 {
+/// its rays, cut at max range, to fit the map's fixed-point coordinates:
+/// the map's extent less the scan's longest ray, the tail and one cell.
+pub fn pose_reach(config: &MapConfig) -> Reach {
     let tail = if config.model == crate::SensorModel::Gaussian {
         3.0 * config.sigma
     } else {
         0.0
     };
     let extent = crate::engine::fixed::MAX_COORD_CELLS as f64 * config.resolution;
-    (extent - config.max_range - tail - config.resolution).max(0.0)
+    Reach {
+        room: extent - tail - config.resolution,
+        max_range: config.max_range,
+    }
 }
 
 /// One input read whole: its measurements and the report.

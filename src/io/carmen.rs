@@ -40,10 +40,11 @@ pub struct CarmenOptions {
     /// Skip lines that do not parse (counted in [`CarmenLog::skipped`])
     /// instead of failing on the first.
     pub skip_bad: bool,
-    /// How far from the map origin (metres) a pose may be for every ray
-    /// from it to fit the map (see `input::pose_reach`); a pose farther is
-    /// a bad line. None: not checked here (the mapper still refuses it).
-    pub reach: Option<f64>,
+    /// How far from the map origin (metres) a pose may be for its line's
+    /// rays to fit the map (see `input::pose_reach`; the longest real
+    /// reading counts, cut at max range); a pose farther is a bad line.
+    /// None: not checked here (the mapper still refuses it).
+    pub reach: Option<crate::geometry::Reach>,
 }
 
 /// FLASER and ROBOTLASER1 lines carry two poses: the laser's (corrected, in

@@ -45,10 +45,13 @@ pub struct MapServerMap {
 pub fn to_map_server(map: &Map, layer: i32) -> Result<MapServerMap> {
     let cells: Vec<([i32; 3], i32)> = map.known_cells().filter(|(c, _)| c[2] == layer).collect();
     if cells.is_empty() {
+        let metres = |z: i32| (z as f64 * map.config.resolution * 1e6).round() / 1e6;
         return Err(Error::Invalid {
             what: "map_server export",
             reason: format!(
-                "the map has no known cells in layer z={layer} (pick one with --slice z=H)"
+                "the map has no known cells in layer {layer} (z {} to {} m; pick one with --slice z=H)",
+                crate::error::num(metres(layer)),
+                crate::error::num(metres(layer + 1))
             ),
         });
     }

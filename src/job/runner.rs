@@ -172,26 +172,37 @@ impl Runner {
         let checked = match m {
             Measurement::Lidar(l) => {
                 l.check().map_err(in_scan)?;
-                self.check_reach(l.pose.translation)?;
+                self.check_reach(l.pose.translation, lidar_longest(l, &self.config))?;
                 Checked::Lidar(l)
             }
             Measurement::Depth(d) => {
                 d.check().map_err(in_scan)?;
-                self.check_reach(d.pose.translation)?;
+                self.check_reach(d.pose.translation, self.config.max_range)?;
                 Checked::Depth(d)
             }
             Measurement::Cloud(c) => {
                 let origin = c.rays().map_err(in_scan)?.origin;
-                self.check_reach(origin)?;
+                let longest = c
+                    .points
+                    .iter()
+                    .map(|p| (*p - c.sensor_origin).length())
+                    .filter(|l| l.is_finite())
+                    .fold(0.0, f64::max);
+                self.check_reach(origin, longest)?;
                 Checked::Cloud(c, origin)
             }
             _ => {
                 let scan = m.to_scan(&self.config).map_err(in_scan)?;
+                let longest = scan
+                    .rays
+                    .iter()
+                    .map(|r| (r.end - r.origin).length())
+                    .fold(0.0, f64::max);
                 let mut last = None;
                 for r in &scan.rays {
                     if last != Some(r.origin) {
                         last = Some(r.origin);
-                        self.check_reach(r.origin)?;
+                        self.check_reach(r.origin, longest)?;
                     }
                 }
                 Checked::Rays(scan)
@@ -201,21 +212,23 @@ impl Runner {
         Ok(checked)
     }
 
-    /// A sensor at `origin` is within the map's reach.
-    fn check_reach(&self, origin: glam::DVec3) -> Result<()> {
+    /// A sensor at `origin` whose longest ray is `longest` metres (cut at
+    /// max range) is within the map's reach.
+    fn check_reach(&self, origin: glam::DVec3, longest: f64) -> Result<()> {
         let (i, r) = (self.scans, origin);
-        let reach = pose_reach(&self.config);
+        let longest = longest.min(self.config.max_range);
+        let reach = pose_reach(&self.config).with_rays(longest);
         if r.abs().max_element() > reach {
             return Err(Error::Invalid {
                     what: "pose",
                     reason: format!(
-                        "scan {i}: sensor at ({}, {}, {}) m is farther from the map origin than the map reaches (±{} m at {} m resolution and {} m max range)",
+                        "scan {i}: sensor at ({}, {}, {}) m is farther from the map origin than the map reaches for its rays (±{} m with rays up to {} m at {} m resolution)",
                         num(r.x),
                         num(r.y),
                         num(r.z),
                         num(reach.floor()),
+                        num(longest),
                         num(self.config.resolution),
-                        num(self.config.max_range)
                     ),
                 });
         }
@@ -281,6 +294,25 @@ impl Runner {
             times,
         })
     }
+}
+
+/// The longest ray of a lidar turn as the mapper makes them (before the
+/// cut at max range): a hit's range, a no-return's range_max unless
+/// no-returns are dropped; readings below range_min make none.
+fn lidar_longest(l: &LidarScan, config: &MapConfig) -> f64 {
+    let (min, max) = (l.lidar.range_min(), l.lidar.range_max());
+    l.ranges
+        .iter()
+        .filter_map(|&r| {
+            let no_return = !(r.is_finite() && r > 0.0) || r >= max;
+            match no_return {
+                true if config.ignore_no_return => None,
+                true => Some(max),
+                false if r < min => None,
+                false => Some(r),
+            }
+        })
+        .fold(0.0, f64::max)
 }
 
 /// A reading's error, naming the scan it is in.

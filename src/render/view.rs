@@ -194,7 +194,10 @@ pub fn layer_at(at: f64, resolution: f64, what: &'static str) -> Result<i32> {
     if !layer.is_finite() || layer < i32::MIN as f64 || layer > i32::MAX as f64 {
         return Err(Error::Invalid {
             what,
-            reason: format!("{at} m is not a position inside the map's grid"),
+            reason: format!(
+                "{} m is not a position inside the map's grid",
+                crate::error::num(at)
+            ),
         });
     }
     Ok(layer as i32)

@@ -11,6 +11,27 @@ use occmap::input;
 use occmap::Result;
 use std::path::PathBuf;
 
+/// The backends to measure: `--backends`, or the one `--backend` names
+/// (cpu, gpu), or all three; both flags at once is an error.
+fn backends(args: &BenchArgs) -> Result<Vec<String>> {
+    let one = match args.map.backend {
+        occmap::Backend::Auto => None,
+        b => Some(occmap::choice::name_of(&b)),
+    };
+    match (&args.backends, one) {
+        (Some(list), Some(b)) => Err(occmap::Error::Invalid {
+            what: "--backend",
+            reason: format!(
+                "`{b}` and --backends `{}` both say what to measure; give one",
+                list.join(",")
+            ),
+        }),
+        (Some(list), None) => Ok(list.clone()),
+        (None, Some(b)) => Ok(vec![b]),
+        (None, None) => Ok(["cpu1", "cpu", "gpu"].map(String::from).to_vec()),
+    }
+}
+
 /// Flags of `occmap bench` (its description is on `Command::Bench`).
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -20,11 +41,13 @@ pub struct BenchArgs {
     pub map: MapFlags,
     #[command(flatten)]
     pub read: InputFlags,
-    /// Backends to measure, comma separated: cpu1 (one thread), cpu, gpu.
-    #[arg(long, value_delimiter = ',', default_value = "cpu1,cpu,gpu")]
-    pub backends: Vec<String>,
-    /// Runs per backend; the best is reported.
-    #[arg(long, default_value_t = 3, value_name = "N")]
+    /// Backends to measure, comma separated: cpu1 (one thread), cpu, gpu;
+    /// default: all three, or the one `--backend` names.
+    #[arg(long, value_delimiter = ',')]
+    pub backends: Option<Vec<String>>,
+    /// Runs per backend, at least 1; the best is reported.
+    #[arg(long, default_value_t = 3, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..))]
     pub repeats: u32,
     /// Also measure OctoMap on the same rays (needs liboctomap-dev and g++).
     #[arg(long)]
@@ -53,15 +76,21 @@ pub fn run(args: BenchArgs) -> Result<i32> {
         }
     };
     let config = map_config(&args.map, occmap::measurement::dims_of(&scans))?;
+    let backends = backends(&args)?;
+    // OctoMap's baseline is built in a scratch folder of its own, not left
+    // in the folder the user runs from.
+    let work = std::env::temp_dir().join(format!("occmap-bench-{}", std::process::id()));
     let report = measure::run(
         &name,
         &config,
         &scans,
-        &args.backends,
+        &backends,
         args.repeats,
         args.octomap,
-        &PathBuf::from("target/occmap-bench"),
-    )?;
+        &work,
+    );
+    let _ = std::fs::remove_dir_all(&work);
+    let report = report?;
     if args.json {
         print_json(&serde_json::to_value(&report).map_err(json_err)?);
     } else {

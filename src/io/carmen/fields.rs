@@ -3,7 +3,7 @@
 
 use super::{flaser_angles, CarmenOptions, PoseSource, SICK_NO_RETURN};
 use crate::error::{num, shown, Error, Result};
-use crate::geometry::MAX_ANGLE;
+use crate::geometry::{longest_reading, Reach, MAX_ANGLE};
 use crate::limits::Limit;
 use crate::sensor::{LaserScan, Pose2};
 use std::f64::consts::PI;
@@ -15,7 +15,7 @@ pub(super) struct Fields<'a> {
     pub(super) pos: usize,
     pub(super) path: &'a Path,
     pub(super) line: usize,
-    pub(super) reach: Option<f64>,
+    pub(super) reach: Option<Reach>,
 }
 
 impl<'a> Fields<'a> {
@@ -126,22 +126,29 @@ impl<'a> Fields<'a> {
     }
 
     /// A pose triple (x, y, theta) of finite numbers, fields named as given:
-    /// the position within the map's reach, the heading within [`MAX_ANGLE`].
-    fn pose(&mut self, names: [&str; 3]) -> Result<Pose2> {
+    /// the position within the map's reach for rays as long as the line's
+    /// longest reading (`ranges`, cut at max range), the heading within
+    /// [`MAX_ANGLE`].
+    fn pose(&mut self, names: [&str; 3], ranges: &[f64]) -> Result<Pose2> {
         let mut p = [0.0; 3];
         for (v, name) in p.iter_mut().zip(names) {
             *v = self.pose_part(name)?;
         }
-        for (v, name) in p[..2].iter().zip(names) {
-            if let Some(reach) = self.reach.filter(|r| v.abs() > *r) {
-                return Err(self.err(
-                    name,
-                    format!(
-                        "pose {} m is farther from the map origin than the map reaches (±{} m at this resolution and max range)",
-                        num(*v),
-                        num(reach.floor())
-                    ),
-                ));
+        if let Some(reach) = self.reach {
+            let longest = longest_reading(ranges).min(reach.max_range);
+            let far = reach.with_rays(longest);
+            for (v, name) in p[..2].iter().zip(names) {
+                if v.abs() > far {
+                    return Err(self.err(
+                        name,
+                        format!(
+                            "pose {} m is farther from the map origin than the map reaches for this line's rays (±{} m with rays up to {} m at this resolution)",
+                            num(*v),
+                            num(far.floor()),
+                            num(longest)
+                        ),
+                    ));
+                }
             }
         }
         self.angle(p[2], names[2])?;
@@ -169,8 +176,8 @@ impl<'a> Fields<'a> {
         self.check_length(n, n + 11, n + 9, "n")?;
         let ranges = self.ranges(n)?;
         // The first pose: the corrected one in GMapping's .gfs.log files.
-        let laser = self.pose(["x", "y", "theta"])?;
-        let odom = self.pose(["odom_x", "odom_y", "odom_theta"])?;
+        let laser = self.pose(["x", "y", "theta"], &ranges)?;
+        let odom = self.pose(["odom_x", "odom_y", "odom_theta"], &ranges)?;
         let pose = match opts.pose {
             PoseSource::Laser => laser,
             PoseSource::Odometry => odom,
@@ -228,8 +235,8 @@ impl<'a> Fields<'a> {
         for i in 0..m {
             self.number(&format!("remission[{i}]"))?;
         }
-        let laser = self.pose(["laser_x", "laser_y", "laser_theta"])?;
-        let robot = self.pose(["robot_x", "robot_y", "robot_theta"])?;
+        let laser = self.pose(["laser_x", "laser_y", "laser_theta"], &ranges)?;
+        let robot = self.pose(["robot_x", "robot_y", "robot_theta"], &ranges)?;
         let pose = match opts.pose {
             PoseSource::Laser => laser,
             PoseSource::Odometry => robot,

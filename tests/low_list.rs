@@ -1,0 +1,221 @@
+//! Issue 19's Low list and the far pose, as a user meets them through the
+//! `occmap` binary: each test here failed before its fix.
+
+mod common;
+
+use common::cli::{occmap, text};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    common::cli::tmp("low", name)
+}
+
+/// A FLASER log of `scans` turns of 181 beams, each `range` m, at `x` m.
+fn far_log(x: f64, range: f64, scans: usize) -> String {
+    let mut s = String::new();
+    for i in 0..scans {
+        let ranges = vec![format!("{range}"); 181].join(" ");
+        let y = i as f64 * 0.1;
+        s += &format!("FLASER 181 {ranges} {x} {y} 0 {x} {y} 0 {i}.0 host {i}.0\n");
+    }
+    s
+}
+
+#[test]
+fn far_pose_with_short_rays_maps() {
+    let d = tmp("far-pose");
+    // 2^22 cells at 5 cm reach ±209,715.2 m: a sensor at -209,699 m with
+    // 2 m rays fits, though one with 30 m (max range) rays would not.
+    std::fs::write(d.join("far.log"), far_log(-209_699.0, 2.0, 3)).unwrap();
+    let o = occmap(&d, &["map", "far.log", "--backend", "cpu", "-o", "far.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let info = occmap(&d, &["info", "far.occ"]);
+    assert!(info.status.success(), "{}", text(&info));
+    let out = text(&o);
+    assert!(out.contains("3 scans"), "{out}");
+    assert!(!out.contains(" 0 occupied"), "{out}");
+
+    // Rays that do not fit are still refused, naming the line and field.
+    std::fs::write(d.join("over.log"), far_log(-209_714.0, 2.0, 1)).unwrap();
+    let o = occmap(
+        &d,
+        &["map", "over.log", "--backend", "cpu", "-o", "over.occ"],
+    );
+    let e = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("over.log:1:") && e.contains("`x`"), "{e}");
+    assert!(e.contains("2 m"), "the message says the rays' length: {e}");
+}
+
+/// A small 2D map (and its log) in `d`: `s.log`, `s.occ`.
+fn small_map(d: &std::path::Path) {
+    let scene = format!("{}/scenes/small.toml", env!("CARGO_MANIFEST_DIR"));
+    let o = occmap(d, &["simulate", &scene, "-o", "s.log"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(d, &["map", "s.log", "--backend", "cpu", "-o", "s.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+/// `args` fails with exit 2, its message holding each of `want` and no
+/// run of more than 12 digits.
+fn refused(d: &std::path::Path, args: &[&str], want: &[&str]) {
+    let o = occmap(d, args);
+    let e = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+    for w in want {
+        assert!(e.contains(w), "{args:?}: wants {w:?}: {e}");
+    }
+    let mut run = 0;
+    for c in e.chars() {
+        run = if c.is_ascii_digit() { run + 1 } else { 0 };
+        assert!(run <= 12, "{args:?}: a long number: {e}");
+    }
+}
+
+#[test]
+fn config_messages_name_the_flag_and_print_numbers_short() {
+    let d = tmp("config-messages");
+    small_map(&d);
+    let map = |extra: &[&'static str]| {
+        let mut a = vec!["map", "s.log", "-o", "x.occ"];
+        a.extend_from_slice(extra);
+        a
+    };
+    refused(
+        &d,
+        &map(&["--resolution", "1e300"]),
+        &["--resolution", "1e300"],
+    );
+    refused(
+        &d,
+        &map(&["--max-range", "1e300"]),
+        &["--max-range", "1e300"],
+    );
+    refused(
+        &d,
+        &map(&["--min-range", "-1e300"]),
+        &["--min-range", "-1e300"],
+    );
+    refused(&d, &map(&["--p-hit", "1e300"]), &["--p-hit", "1e300"]);
+    refused(&d, &map(&["--batch-scans", "0"]), &["--batch-scans"]);
+    refused(
+        &d,
+        &map(&[
+            "--model", "gaussian", "--policy", "per-ray", "--sigma", "1e300",
+        ]),
+        &["--sigma", "1e300"],
+    );
+    for args in [
+        map(&["--resolution", "1e300"]),
+        map(&["--max-range", "1e300"]),
+        map(&["--p-hit", "2"]),
+    ] {
+        let e = text(&occmap(&d, &args));
+        for field in ["max_range", "min_range", "p_hit", "batch_scans"] {
+            assert!(!e.contains(field), "{args:?} names a Rust field: {e}");
+        }
+    }
+    // The documented minimum resolution maps with the constant model and
+    // the default sigma (which only the gaussian model reads).
+    let o = occmap(&d, &map(&["--resolution", "0.0001", "--max-range", "0.5"]));
+    assert!(o.status.success(), "{}", text(&o));
+    // The query's and the slice's numbers, and the flags.
+    refused(
+        &d,
+        &[
+            "query",
+            "s.occ",
+            "--ray",
+            "1,1,0",
+            "1,0,0",
+            "--max-range",
+            "-1e300",
+        ],
+        &["--max-range", "-1e300"],
+    );
+    refused(
+        &d,
+        &["export", "s.occ", "a.pgm", "--slice", "z=1e300"],
+        &["--slice", "1e300"],
+    );
+    // A layer is told in metres, not as its index.
+    refused(
+        &d,
+        &["export", "s.occ", "a.pgm", "--slice", "z=10"],
+        &["z 10 to 10.05 m"],
+    );
+}
+
+#[test]
+fn query_directions_are_normalised_safely() {
+    let d = tmp("query-direction");
+    small_map(&d);
+    let hit = |dir: &str| {
+        let o = occmap(&d, &["query", "s.occ", "--ray", "1,1,0", dir, "--json"]);
+        assert!(o.status.success(), "{dir}: {}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v["cell"].clone(), v["centre"].clone(), v["center"].clone())
+    };
+    let want = hit("1,1,0");
+    assert!(want.0.is_array() && want.1.is_array(), "{want:?}");
+    // `centre`, as compare spells it; `center` is kept as the older key.
+    assert_eq!(want.1, want.2);
+    assert_eq!(hit("1e200,1e200,0"), want);
+    assert_eq!(hit("1e-200,1e-200,0"), want);
+    refused(
+        &d,
+        &["query", "s.occ", "--ray", "1,1,0", "0,0,0"],
+        &["--ray direction", "(0, 0, 0)"],
+    );
+    let o = occmap(&d, &["query", "s.occ", "--point", "1,1", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["centre"].is_array() && v["centre"] == v["center"], "{v}");
+}
+
+#[test]
+fn bench_flags_are_taken_or_refused() {
+    let d = tmp("bench");
+    small_map(&d);
+    refused(&d, &["bench", "s.log", "--repeats", "0"], &["--repeats"]);
+    refused(
+        &d,
+        &["bench", "s.log", "--backend", "cpu", "--backends", "gpu"],
+        &["--backend", "--backends"],
+    );
+    let o = occmap(
+        &d,
+        &[
+            "bench",
+            "s.log",
+            "--backend",
+            "cpu",
+            "--repeats",
+            "1",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows: Vec<&str> = v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["backend"].as_str().unwrap())
+        .collect();
+    assert_eq!(rows, ["cpu"], "{v}");
+    // OctoMap's baseline (built or not) leaves nothing where bench runs.
+    let o = occmap(
+        &d,
+        &[
+            "bench",
+            "s.log",
+            "--backends",
+            "cpu",
+            "--repeats",
+            "1",
+            "--octomap",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!d.join("target").exists(), "bench left ./target behind");
+}
