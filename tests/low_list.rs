@@ -219,3 +219,120 @@ fn bench_flags_are_taken_or_refused() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(!d.join("target").exists(), "bench left ./target behind");
 }
+
+fn graph() -> String {
+    format!(
+        "{}/tests/data/octomap/spherical_scan.graph",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+#[test]
+fn planar_and_3d_inputs_are_not_mixed() {
+    let d = tmp("mixed");
+    small_map(&d);
+    let g = graph();
+    refused(
+        &d,
+        &["map", "s.log", &g, "-o", "x.occ"],
+        &["s.log", "2D", "3D"],
+    );
+    assert!(!d.join("x.occ").exists());
+    let o = occmap(&d, &["map", &g, "--backend", "cpu", "-o", "g.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // A 2D map against a 3D one with other layers: refused.
+    refused(
+        &d,
+        &["compare", "s.occ", "g.occ"],
+        &["s.occ", "g.occ", "2D", "3D"],
+    );
+    // A 2D map read back from .bt is 3D with one layer: it compares with
+    // the 2D map and exports to PGM without --slice.
+    let o = occmap(&d, &["export", "s.occ", "s.bt"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&d, &["compare", "s.occ", "s.bt"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&d, &["export", "s.bt", "back.pgm"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(d.join("back.pgm").exists() && d.join("back.yaml").exists());
+}
+
+#[test]
+fn map_png_and_render_draw_the_same_layer() {
+    let d = tmp("png-rule");
+    // The camera stands at 0.3 m; the known heights' middle is lower.
+    let g = format!(
+        "{}/tests/data/3d/rgbd_studyroom",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = occmap(
+        &d,
+        &[
+            "map",
+            &g,
+            "--backend",
+            "cpu",
+            "-o",
+            "g.occ",
+            "--png",
+            "map.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&d, &["render", "g.occ", "-o", "render.png"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let a = image::open(d.join("map.png")).unwrap().to_rgb8();
+    let b = image::open(d.join("render.png")).unwrap().to_rgb8();
+    assert!(a == b, "map --png and render draw different pictures");
+}
+
+#[test]
+fn slices_share_one_width_and_stay_inside_the_map() {
+    let d = tmp("slices");
+    let o = occmap(&d, &["map", &graph(), "--backend", "cpu", "-o", "g.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // Known layers: z from -2.2 to 1.25 m.
+    let o = occmap(
+        &d,
+        &[
+            "render",
+            "g.occ",
+            "-o",
+            "r.png",
+            "--slices",
+            "z=-1.0:1.0:0.5",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let mut widths = std::collections::BTreeSet::new();
+    for z in ["-1.00", "-0.50", "0.00", "0.50", "1.00"] {
+        let p = d.join(format!("r-z{z}.png"));
+        widths.insert(image::open(&p).unwrap().width());
+    }
+    assert_eq!(widths.len(), 1, "slice widths {widths:?}");
+    // Outside the known layers, as --slice z=100: refused, nothing written.
+    refused(
+        &d,
+        &[
+            "render",
+            "g.occ",
+            "-o",
+            "far.png",
+            "--slices",
+            "z=2.0:50:10",
+        ],
+        &["no known cells", "layers -44 to 24"],
+    );
+    assert!(!d.join("far-z2.00.png").exists() && !d.join("far-z12.00.png").exists());
+    // A series that runs past the map says which slices are outside it.
+    let o = occmap(
+        &d,
+        &["render", "g.occ", "-o", "p.png", "--slices", "z=1.0:11:10"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("outside the map's known layers") && text(&o).contains("z=11"),
+        "{}",
+        text(&o)
+    );
+}

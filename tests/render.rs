@@ -182,7 +182,7 @@ fn slice_picks_the_right_layer_of_a_3d_map() {
     };
     let reason = invalid_reason(render(&map, &o));
     assert!(reason.contains("no known cells in layer z=5"), "{reason}");
-    assert!(reason.contains("z=-3..=9"), "{reason}");
+    assert!(reason.contains("layers -3 to 9"), "{reason}");
     assert!(reason.contains("--slice"), "{reason}");
 
     let o = RenderOptions {
@@ -332,7 +332,7 @@ fn slices_across_each_axis_land_the_right_pixels() {
     // An x slice with nothing in it names the layers that hold cells.
     let reason = invalid_reason(render(&map, &slice(Axis::X, 0.95)));
     assert!(reason.contains("layer x=9"), "{reason}");
-    assert!(reason.contains("x=1..=4"), "{reason}");
+    assert!(reason.contains("layers 1 to 4"), "{reason}");
     assert!(reason.contains("--slice x="), "{reason}");
 }
 

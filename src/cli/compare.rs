@@ -5,8 +5,30 @@ use super::output::print_json;
 use clap::Args;
 use occmap::map::compare::{class_name, CellDifference, CLASSES};
 use occmap::numbers::s_int;
-use occmap::Result;
-use std::path::PathBuf;
+use occmap::{Dims, Error, Map, Result};
+use std::path::{Path, PathBuf};
+
+/// A 2D map compares with a 3D map only when the 3D map holds nothing
+/// above or below layer 0, as a 2D map written to .bt or .ot and read back
+/// does; otherwise the 2D map's one layer would be set against a building.
+fn same_kind(a: &Path, ma: &Map, b: &Path, mb: &Map) -> Result<()> {
+    let (flat, solid, solid_path) = match (ma.config.dims, mb.config.dims) {
+        (Dims::Two, Dims::Three) => (a, mb, b),
+        (Dims::Three, Dims::Two) => (b, ma, a),
+        _ => return Ok(()),
+    };
+    if solid.known_cells().all(|(c, _)| c[2] == 0) {
+        return Ok(());
+    }
+    Err(Error::Invalid {
+        what: "maps",
+        reason: format!(
+            "{} is a 2D map and {} a 3D map with cells above or below layer 0: compare maps of the same kind",
+            flat.display(),
+            solid_path.display()
+        ),
+    })
+}
 
 #[derive(Args, Debug)]
 pub struct CompareArgs {
@@ -28,6 +50,7 @@ pub fn run(args: CompareArgs) -> Result<i32> {
     let CompareArgs { a, b, exact, json } = args;
     let ma = occmap::io::read_map(&a)?;
     let mb = occmap::io::read_map(&b)?;
+    same_kind(&a, &ma, &b, &mb)?;
     let classes = occmap::compare_classes(&ma, &mb)?;
     let bits = occmap::compare(&ma, &mb);
     if json {

@@ -7,7 +7,7 @@ use clap::Args;
 use occmap::input;
 use occmap::io::LoadReport;
 use occmap::job::{self, MapRun};
-use occmap::render::{picture, render_png, write_picture, Axis, RenderOptions, Slice, Style, View};
+use occmap::render::{picture, render_png, write_picture, RenderOptions, Style, View};
 use occmap::{Dims, Map, Mapper, Result};
 use std::path::{Path, PathBuf};
 
@@ -75,7 +75,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
                     .into(),
             });
         }
-        let config = map_config(&map, input::map_dims(&inputs, &opts))?;
+        let config = map_config(&map, input::map_dims(&inputs, &opts)?)?;
         opts.reach = Some(input::pose_reach(&config));
         return super::tiles::map_tiled(&inputs, &config, &map, &opts, &tiles, json);
     }
@@ -92,7 +92,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let outputs = outputs_asked(&output, &bt, &ot, &png)?;
     let paths: Vec<&Path> = outputs.iter().map(|(_, p)| p.as_path()).collect();
     let _held_fifos = super::output::check_outputs(&paths, &inputs, mkdir)?;
-    let config = map_config(&map, input::map_dims(&inputs, &opts))?;
+    let config = map_config(&map, input::map_dims(&inputs, &opts)?)?;
     opts.reach = Some(input::pose_reach(&config));
     let mapper = Mapper::new(config.clone(), map.backend)?;
     let files = job::map_inputs(mapper, &inputs, &opts, &mut |runner, report| {
@@ -100,8 +100,6 @@ pub fn run(a: MapArgs) -> Result<i32> {
     })?;
     let skipped = files.skipped;
     print_skipped(&skipped);
-    // A 3D map's picture: the layer at the first sensor's height.
-    let slice_z = files.first_origin.map(|o| o.z);
     let run = files.run;
     // Where the wall time went: mapping is the runner's busy time, reading
     // the rest of the input loop's; then the outputs.
@@ -111,7 +109,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let ((wrote, write), summary) = rayon::join(
         || {
             let written = std::time::Instant::now();
-            let wrote = write_outputs(&run.map, slice_z, &outputs);
+            let wrote = write_outputs(&run.map, &outputs);
             (wrote, written.elapsed().as_secs_f64())
         },
         || run.map.summary(),
@@ -191,12 +189,8 @@ fn print_written(skipped: usize, outputs: &[(MapOutput, PathBuf)]) {
 /// The outputs asked for, each in the format of its kind. Every output is
 /// made before any is written: one that cannot be made (a map OctoMap
 /// cannot hold, an empty picture) leaves no file behind. A 3D map's picture
-/// is the layer at `slice_z`, the first sensor's height.
-fn write_outputs(
-    map: &Map,
-    slice_z: Option<f64>,
-    outputs: &[(super::output::MapOutput, PathBuf)],
-) -> Result<()> {
+/// is the layer `occmap render` draws by default (one rule for both).
+fn write_outputs(map: &Map, outputs: &[(super::output::MapOutput, PathBuf)]) -> Result<()> {
     use super::output::MapOutput::*;
     let three = map.config.dims == Dims::Three;
     let mut made = Vec::new();
@@ -208,12 +202,8 @@ fn write_outputs(
         };
         let pic = match kind {
             Png => {
-                let view = match slice_z.filter(|_| three) {
-                    Some(at) => View::Slice(Slice { axis: Axis::Z, at }),
-                    None => View::Auto,
-                };
                 let opts = RenderOptions {
-                    view,
+                    view: View::Auto,
                     ..Default::default()
                 };
                 Some(picture(map, &opts)?)
@@ -231,7 +221,7 @@ fn write_outputs(
                 write_picture(&pic, p)?;
                 if three {
                     eprintln!(
-                        "occmap: picture: {} (the first sensor's height; `occmap render` draws others)",
+                        "occmap: picture: {} (the known layer nearest the middle of the map's heights, as `occmap render` chooses; it draws others)",
                         pic.caption
                     );
                 }

@@ -94,10 +94,19 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     let world = a.world_file;
     if let Some(range) = a.slices {
         let decimals = range.decimals();
-        render::slices(&m, &opts, &range, |at, pic| {
+        let outside = render::slices(&m, &opts, &range, |at, pic| {
             let path = render::slice_path(&a.output, range.axis, at, decimals);
             write(&pic, &path, world)
         })?;
+        if !outside.is_empty() {
+            let at: Vec<String> = outside.iter().map(|v| format!("{v:.decimals$}")).collect();
+            println!(
+                "note: {} of the slices ({}={} m) lie outside the map's known layers: drawn all unknown",
+                outside.len(),
+                range.axis,
+                at.join(", ")
+            );
+        }
     } else {
         let pic = render::picture(&m, &opts)?;
         write(&pic, &a.output, world)?;

@@ -141,25 +141,45 @@ pub(super) fn source_of(path: &Path, opts: &InputOptions) -> Result<Source> {
 /// else is 3D. An input whose format cannot be told counts as planar;
 /// reading it reports why.
 pub fn input_dims(path: &Path, opts: &InputOptions) -> Dims {
+    told_dims(path, opts).unwrap_or(Dims::Two)
+}
+
+/// [`input_dims`], None when the format cannot be told.
+fn told_dims(path: &Path, opts: &InputOptions) -> Option<Dims> {
     let scene_3d = || crate::io::read_text(path).is_ok_and(|t| sim::is_3d_scene(&t));
     match source_of(path, opts) {
-        Ok(Source::File(InputFormat::Scene)) if scene_3d() => Dims::Three,
-        Ok(Source::File(InputFormat::Bag)) => crate::io::bag::dims(path, &opts.bag),
-        Err(_) | Ok(Source::File(InputFormat::Scene | InputFormat::Carmen)) => Dims::Two,
-        Ok(_) => Dims::Three,
+        Err(_) => None,
+        Ok(Source::File(InputFormat::Scene)) if scene_3d() => Some(Dims::Three),
+        Ok(Source::File(InputFormat::Bag)) => Some(crate::io::bag::dims(path, &opts.bag)),
+        Ok(Source::File(InputFormat::Scene | InputFormat::Carmen)) => Some(Dims::Two),
+        Ok(_) => Some(Dims::Three),
     }
 }
 
-/// The map a set of inputs makes: planar inputs a 2D map, any 3D input a
-/// 3D map.
-pub fn map_dims(paths: &[impl AsRef<Path>], opts: &InputOptions) -> Dims {
-    if paths
-        .iter()
-        .any(|p| input_dims(p.as_ref(), opts) == Dims::Three)
-    {
-        Dims::Three
-    } else {
-        Dims::Two
+/// The map a set of inputs makes: planar inputs a 2D map, 3D inputs a 3D
+/// map. Planar and 3D inputs together are refused: a planar scan has no
+/// height to stand at in a 3D map (it would be drawn into one layer).
+pub fn map_dims(paths: &[impl AsRef<Path>], opts: &InputOptions) -> Result<Dims> {
+    let (mut planar, mut solid) = (None, None);
+    for p in paths {
+        match told_dims(p.as_ref(), opts) {
+            Some(Dims::Two) => planar = planar.or(Some(p.as_ref())),
+            Some(Dims::Three) => solid = solid.or(Some(p.as_ref())),
+            None => {}
+        }
+    }
+    match (planar, solid) {
+        (Some(two), Some(three)) => Err(Error::input(
+            two,
+            0,
+            "input",
+            format!(
+                "a planar (2D) input, but {} is 3D: map 2D and 3D inputs separately",
+                three.display()
+            ),
+        )),
+        (_, Some(_)) => Ok(Dims::Three),
+        _ => Ok(Dims::Two),
     }
 }
 

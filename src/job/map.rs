@@ -41,7 +41,7 @@ pub fn map_files(
 ) -> Result<FilesRun> {
     config.validate()?;
     let config = MapConfig {
-        dims: map_dims(paths, opts),
+        dims: map_dims(paths, opts)?,
         ..config.clone()
     };
     let opts = InputOptions {

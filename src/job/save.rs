@@ -60,10 +60,15 @@ pub fn save_map(map: &Map, path: &Path, opts: &SaveOptions) -> Result<Saved> {
     if opts.free && !matches!(ext.as_str(), "ply" | "pcd") {
         refuse("--free", ".ply and .pcd exports")?;
     }
-    let layer = opts
+    let mut layer = opts
         .slice_z
         .map(|z| crate::render::layer_of(map, Some(z)))
         .transpose()?;
+    // A 3D map of one layer (a 2D map read back from .bt or .ot) has only
+    // that layer to show.
+    if layer.is_none() && map.config.dims == Dims::Three && matches!(ext.as_str(), "pgm" | "yaml") {
+        layer = only_layer(map);
+    }
     let mut saved = Saved {
         files: vec![path.to_path_buf()],
         pixels: None,
@@ -115,6 +120,13 @@ pub fn save_map(map: &Map, path: &Path, opts: &SaveOptions) -> Result<Saved> {
         }
     }
     Ok(saved)
+}
+
+/// The one layer every known cell of `map` is in, if there is one.
+fn only_layer(map: &Map) -> Option<i32> {
+    let mut cells = map.known_cells();
+    let z = cells.next()?.0[2];
+    cells.all(|(c, _)| c[2] == z).then_some(z)
 }
 
 /// "layer z 1.2 to 1.25 m".

@@ -211,28 +211,38 @@ fn fill(img: &mut RgbImage, r: Rect, c: Rgb<u8>) {
     }
 }
 
-/// The map part with the band under it.
-pub fn annotate(
-    map: &RgbImage,
-    resolution: f64,
-    lines: &[String],
-    key: &Key,
-) -> (RgbImage, Layout) {
-    let (mw, mh) = map.dimensions();
-    let k = band_scale(mw);
-    let (pad, line) = (PAD * k, LINE * k);
-    let items = key_items(key, resolution);
-    let key_w: u32 = items.iter().map(|i| i.width(k)).sum();
-    let (metres, bar_px) = scale_bar(resolution, mw);
-    let label = metres_label(metres);
-    let bar_w = bar_px + 6 * k + text_width(&label, k);
+/// The width of [`annotate`]'s picture of a map `map_width` pixels wide:
+/// the map's, or the widest line of text, key or scale bar.
+pub fn annotated_width(map_width: u32, resolution: f64, lines: &[String], key: &Key) -> u32 {
+    let k = band_scale(map_width);
+    let key_w: u32 = key_items(key, resolution).iter().map(|i| i.width(k)).sum();
+    let (metres, bar_px) = scale_bar(resolution, map_width);
+    let bar_w = bar_px + 6 * k + text_width(&metres_label(metres), k);
     let content = lines
         .iter()
         .map(|l| text_width(l, k))
         .chain([key_w, bar_w])
         .max()
         .unwrap_or(0);
-    let width = mw.max(content + 2 * pad);
+    map_width.max(content + 2 * PAD * k)
+}
+
+/// The map part with the band under it, at least `min_width` wide (a
+/// series of pictures shares one width).
+pub fn annotate(
+    map: &RgbImage,
+    resolution: f64,
+    lines: &[String],
+    key: &Key,
+    min_width: u32,
+) -> (RgbImage, Layout) {
+    let (mw, mh) = map.dimensions();
+    let k = band_scale(mw);
+    let (pad, line) = (PAD * k, LINE * k);
+    let items = key_items(key, resolution);
+    let (metres, bar_px) = scale_bar(resolution, mw);
+    let label = metres_label(metres);
+    let width = annotated_width(mw, resolution, lines, key).max(min_width);
     let text_top = mh + pad;
     let bar_top = text_top + lines.len() as u32 * line + 4 * k;
     let bar_h = BAR_HEIGHT * k;

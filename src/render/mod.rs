@@ -154,7 +154,7 @@ pub fn picture(map: &Map, opts: &RenderOptions) -> Result<Picture> {
         View::Project(axis) => project_grid(map, opts, axis, whole_frame(map, axis)?)?,
         View::HeightMap => heightmap_grid(map, opts, whole_frame(map, Axis::Z)?)?,
     };
-    Ok(finish(map, opts, view, grid))
+    Ok(finish(map, opts, view, grid, 0))
 }
 
 /// A single slice, framed by its own known cells.
@@ -175,12 +175,14 @@ pub fn render(map: &Map, opts: &RenderOptions) -> Result<RgbImage> {
 /// (so a long series is never all in memory), all with the same frame (the
 /// bounding box of every known cell, seen along the axis): they line up,
 /// and an empty slice is an all-unknown picture rather than an error.
+/// Returns the positions outside the map's known layers (drawn unknown);
+/// a series with none inside is an error.
 pub fn slices(
     map: &Map,
     opts: &RenderOptions,
     range: &SliceRange,
     mut each: impl FnMut(f64, Picture) -> Result<()>,
-) -> Result<()> {
+) -> Result<Vec<f64>> {
     estimate::check(map, opts.estimate, opts.prior)?;
     let r = map.config.resolution;
     if range.step < r * (1.0 - 1e-9) {
@@ -193,16 +195,46 @@ pub fn slices(
         });
     }
     let frame = whole_frame(map, range.axis)?;
+    let known = view::known_range(map, range.axis);
+    let (mut width, mut outside) = (0, Vec::new());
     for at in range.positions() {
+        let layer = view::layer_at(at, r, "slices")?;
+        if known.is_none_or(|(a, b)| layer < a || layer > b) {
+            outside.push(at);
+        }
+        let view = View::Slice(Slice {
+            axis: range.axis,
+            at,
+        });
+        if opts.annotations {
+            // One width for the series: the widest caption's.
+            let (right, up) = range.axis.plane();
+            let lines = [
+                annotate::describe_resolution(r, right, up, opts.estimate),
+                caption(view, r),
+            ];
+            let key = annotate::Key::of_style(opts.style);
+            let map_w = frame.size(opts)?.0;
+            width = width.max(annotate::annotated_width(map_w, r, &lines, &key));
+        }
+    }
+    // A series that misses the map is a mistake, as --slice z=100 is; one
+    // that runs past it draws those slices unknown and says which.
+    let positions = range.positions();
+    if outside.len() == positions.len() {
+        let layer = view::layer_at(positions[0], r, "slices")?;
+        return Err(empty_slice(map, range.axis, layer));
+    }
+    for at in positions {
         let layer = view::layer_at(at, r, "slices")?;
         let grid = slice_grid(map, opts, range.axis, layer, frame)?;
         let view = View::Slice(Slice {
             axis: range.axis,
             at,
         });
-        each(at, finish(map, opts, view, grid))?;
+        each(at, finish(map, opts, view, grid, width))?;
     }
-    Ok(())
+    Ok(outside)
 }
 
 /// The file of the slice at `at` in a series written to `out`:
@@ -239,7 +271,8 @@ pub fn render_png(map: &Map, opts: &RenderOptions, path: &Path) -> Result<(u32, 
 }
 
 /// Caption, placement and annotations of a drawn grid.
-fn finish(map: &Map, opts: &RenderOptions, view: View, grid: Grid) -> Picture {
+/// `min_width`: the picture's least width in pixels (0: as drawn).
+fn finish(map: &Map, opts: &RenderOptions, view: View, grid: Grid, min_width: u32) -> Picture {
     let r = map.config.resolution;
     // A 2D map's only layer is the map itself, not a slice of it.
     let whole_2d = map.config.dims == Dims::Two
@@ -257,7 +290,7 @@ fn finish(map: &Map, opts: &RenderOptions, view: View, grid: Grid) -> Picture {
             annotate::describe_resolution(r, right, up, opts.estimate),
             caption.clone(),
         ];
-        let (img, layout) = annotate::annotate(&grid.image, r, &lines, &grid.key);
+        let (img, layout) = annotate::annotate(&grid.image, r, &lines, &grid.key, min_width);
         (img, Some(layout))
     } else {
         (grid.image, None)
@@ -312,7 +345,7 @@ fn empty_slice(map: &Map, axis: Axis, layer: i32) -> Error {
     );
     let reason = match view::known_range(map, axis) {
         Some((a, b)) => format!(
-            "{here}; its known cells are in layers {axis}={a}..={b} ({:.4} to {:.4} m): \
+            "{here}; its known cells are in layers {a} to {b} ({:.4} to {:.4} m): \
              pick one with --slice {axis}=M (metres)",
             a as f64 * r,
             (b as f64 + 1.0) * r
