@@ -165,7 +165,7 @@ fn query_directions_are_normalised_safely() {
     refused(
         &d,
         &["query", "s.occ", "--ray", "1,1,0", "0,0,0"],
-        &["--ray direction", "(0, 0, 0)"],
+        &["ray direction", "(0, 0, 0)"],
     );
     let o = occmap(&d, &["query", "s.occ", "--point", "1,1", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

@@ -248,7 +248,7 @@ fn cli_bad_queries_exit_2_with_a_message() {
         (vec!["--ray", "0,0", "0,0"], "invalid ray direction"),
         (
             vec!["--ray", "0,0", "1,0", "--max-range", "-1"],
-            "max_range",
+            "--max-range",
         ),
         (vec![], "--point"),
     ] {

@@ -141,7 +141,7 @@ fn direction(map: &Map, d: [f64; 3], max_range: Option<f64>) -> Result<[f64; 3]>
     let big = used.iter().fold(0.0, |a: f64, v| a.max(v.abs()));
     if !(d.iter().all(|v| v.is_finite()) && big > 0.0) {
         return Err(Error::Invalid {
-            what: "--ray direction",
+            what: "ray direction",
             reason: format!(
                 "({}, {}, {}) must be finite and not zero{}",
                 num(d[0]),
