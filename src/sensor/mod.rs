@@ -6,7 +6,7 @@ pub(crate) mod laser2d;
 pub(crate) mod lidar;
 pub(crate) mod sonar;
 
-pub use crate::geometry::Pose3;
+pub use crate::geometry::{Pose3, Reach};
 pub use crate::measurement::{dims_of, Measurement};
 pub use cloud::{CloudRays, PointCloud};
 pub use depth_camera::{frame_image, optical_to_body, DepthImage, Intrinsics, PinholeCamera};
