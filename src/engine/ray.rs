@@ -164,24 +164,7 @@ fn prepare_up_to<const N: usize>(
         (origin[k], end[k], length[k]) = (o, e, length_of(e, o));
     }
     let scale = (1u32 << FRAC_BITS) as f64 / config.resolution;
-    // Into the ray's own fields, one coordinate at a time (an array made
-    // and then copied would be read back before its parts are stored).
-    let to_fixed = |p: DVec3, what: &str, out: &mut [i32; 3]| -> Result<()> {
-        let limit = (MAX_COORD_CELLS << FRAC_BITS) as f64;
-        for (o, v) in out.iter_mut().zip([p.x, p.y, p.z]) {
-            let q = round(v * scale);
-            if q.abs() >= limit {
-                return Err(Error::Invalid {
-                    what: "ray",
-                    reason: format!(
-                        "{what} {p:?} is more than {MAX_COORD_CELLS} cells from the map origin"
-                    ),
-                });
-            }
-            *o = q as i32;
-        }
-        Ok(())
-    };
+    let to_fixed = |p: DVec3, what: &str, out: &mut [i32; 3]| to_fixed(p, scale, what, out);
     for (k, ray) in rays.iter().enumerate() {
         out[k] = None;
         if length[k] < config.min_range {
@@ -225,6 +208,31 @@ fn prepare_up_to<const N: usize>(
         }
     }
     Ok(())
+}
+
+/// `p` in fixed point (`scale` fixed units a metre), into the ray's own
+/// fields one coordinate at a time (an array made and then copied would be
+/// read back before its parts are stored). Inlined whole: a call per point
+/// cost as much as the rest of preparing a ray.
+#[inline(always)]
+fn to_fixed(p: DVec3, scale: f64, what: &str, out: &mut [i32; 3]) -> Result<()> {
+    let limit = (MAX_COORD_CELLS << FRAC_BITS) as f64;
+    let q = [p.x, p.y, p.z].map(|v| round(v * scale));
+    if q.iter().any(|q| q.abs() >= limit) {
+        return Err(too_far(p, what));
+    }
+    for (o, q) in out.iter_mut().zip(q) {
+        *o = q as i32;
+    }
+    Ok(())
+}
+
+#[cold]
+fn too_far(p: DVec3, what: &str) -> Error {
+    Error::Invalid {
+        what: "ray",
+        reason: format!("{what} {p:?} is more than {MAX_COORD_CELLS} cells from the map origin"),
+    }
 }
 
 /// A ray's finite coordinates, weight and fan angle.

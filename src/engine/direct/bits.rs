@@ -144,6 +144,13 @@ impl Bits {
         ))
     }
 
+    /// Dense bits: the bit index's stride of a brick along each axis in
+    /// bricks (as `dense_index` gives it).
+    pub fn dense_stride(&self) -> [usize; 3] {
+        let d = self.window.dims.map(|d| d as usize);
+        [1, d[0], d[0] * d[1]]
+    }
+
     /// Dense bits: the bit idle lanes set, past the box's.
     pub fn trash_bit(&self) -> i32 {
         ((self.free.len() - 1) * 64) as i32
@@ -405,6 +412,7 @@ enum End {
 }
 
 impl End {
+    #[inline]
     fn of(r: &FixedRay) -> End {
         if !r.is_hit() {
             return End::Entered;
@@ -412,6 +420,13 @@ impl End {
         if r.hit_step as u64 + 1 == r.cell_count() {
             return End::Hit;
         }
+        End::tail(r)
+    }
+
+    /// The Gaussian model's case, found by walking again.
+    #[cold]
+    #[inline(never)]
+    fn tail(r: &FixedRay) -> End {
         let mut w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
         for _ in 0..r.hit_step {
             w.step();

@@ -103,15 +103,54 @@ mod x86 {
     }
 }
 
-/// A lane's walk as it starts (see [`Lanes`]).
+/// A lane's walk as it starts (see [`Lanes`]): what depends on the ray.
+/// What depends only on its octant of directions is in [`Octants`].
 pub struct LaneStart {
     e: [i32; 3],
     inc: [i32; 6],
     idx: i32,
+    octant: usize,
+    steps: u32,
+}
+
+/// Per axis, for one octant of directions: what a step adds to the bit
+/// index inside a brick and out of one, and the local coordinate's bits
+/// from which a step leaves the brick.
+#[derive(Clone, Copy)]
+struct Octant {
     inner: [i32; 3],
     cross: [i32; 3],
     edge: [i32; 3],
-    steps: u32,
+}
+
+/// The [`Octant`] of each octant (x, y, z up: bits 0-2; an axis the ray
+/// does not move along counts as up, and is never stepped), over one dense
+/// box: the same for every ray of a task. None where a step out of a brick
+/// would not fit a lane.
+pub struct Octants([Option<Octant>; 8]);
+
+impl Octants {
+    pub fn of(bits: &Bits, log2: [u32; 3]) -> Octants {
+        let stride = bits.dense_stride();
+        let mask = masks(log2);
+        let shifts = [0, log2[0], log2[0] + log2[1]];
+        let cpb = 1i64 << (shifts[2] + log2[2]);
+        Octants(std::array::from_fn(|o| {
+            let mut s = Octant {
+                inner: [0; 3],
+                cross: [0; 3],
+                edge: [0; 3],
+            };
+            for a in 0..3 {
+                let d = if (o >> a) & 1 == 1 { 1 } else { -1 };
+                s.inner[a] = d << shifts[a];
+                s.cross[a] =
+                    i32::try_from(d as i64 * (stride[a] as i64 * cpb - mask[a] as i64)).ok()?;
+                s.edge[a] = if d > 0 { mask[a] } else { 0 };
+            }
+            Some(s)
+        }))
+    }
 }
 
 /// The walks in flight, one per lane, field by field (axes x, y, z).
@@ -149,12 +188,12 @@ impl<const L: usize> Lanes<L> {
         }
     }
 
-    fn set(&mut self, l: usize, s: &LaneStart, ray: u32) {
+    fn set(&mut self, l: usize, s: &LaneStart, o: &Octant, ray: u32) {
         for a in 0..3 {
             self.e[a][l] = s.e[a];
-            self.inner[a][l] = s.inner[a];
-            self.cross[a][l] = s.cross[a];
-            self.edge[a][l] = s.edge[a];
+            self.inner[a][l] = o.inner[a];
+            self.cross[a][l] = o.cross[a];
+            self.edge[a][l] = o.edge[a];
         }
         for (inc, &v) in self.inc.iter_mut().zip(&s.inc) {
             inc[l] = v;
@@ -185,6 +224,7 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
 ) {
     let mask = masks([LX, LY, LZ]);
     let trash = bits.trash_bit();
+    let octants = Octants::of(bits, [LX, LY, LZ]);
     let mut lanes = Lanes::<L>::new();
     let mut out = [[0i32; L]; CHUNK];
     let mut next = which.iter();
@@ -200,9 +240,10 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
             lanes.park(l, trash);
             for &i in next.by_ref() {
                 let r = &rays[i as usize];
-                match bits.lane_start(r, [LX, LY, LZ]) {
+                match bits.lane_start(r, &octants) {
                     Some(s) => {
-                        lanes.set(l, &s, i);
+                        let o = octants.0[s.octant].as_ref().expect("lane_start checks it");
+                        lanes.set(l, &s, o, i);
                         break;
                     }
                     None => bits.walk_exact(r),
@@ -269,7 +310,8 @@ impl Bits {
     /// The lane walk of ray `r`, or None when it must be walked with
     /// counts (one cell, or a tie at t = 1 that a used-up axis would win:
     /// see the module doc).
-    pub fn lane_start(&self, r: &FixedRay, log2: [u32; 3]) -> Option<LaneStart> {
+    #[inline]
+    pub fn lane_start(&self, r: &FixedRay, octants: &Octants) -> Option<LaneStart> {
         let w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
         let steps = w.steps_left();
         let dir = w.direction();
@@ -277,12 +319,18 @@ impl Bits {
         // face) wins a tie only against a later axis whose last crossing is
         // at t = 1 too (one moving up to an end on a face).
         let on_face = |a: usize| r.end[a] & ((1 << FRAC_BITS) - 1) == 0;
-        let ghost = |a: usize| dir[a] < 0 && on_face(a);
-        let last_at_end = |b: usize| dir[b] > 0 && on_face(b);
-        let tie = (0..3).any(|a| ghost(a) && (a + 1..3).any(last_at_end));
+        let (mut ghost, mut last_at_end) = (0, 0);
+        for (a, &d) in dir.iter().enumerate() {
+            ghost |= ((d < 0 && on_face(a)) as u32) << a;
+            last_at_end |= ((d > 0 && on_face(a)) as u32) << a;
+        }
+        let tie =
+            (ghost & 1 != 0 && last_at_end & 6 != 0) || (ghost & 2 != 0 && last_at_end & 4 != 0);
         if steps == 0 || tie {
             return None;
         }
+        let octant = (0..3).fold(0, |o, a| o | ((dir[a] >= 0) as usize) << a);
+        octants.0[octant]?;
         let moves = dir.map(|d| d != 0);
         let (_, [exy, exz, eyz], de) = w.parts();
         let decide = |a: bool, b: bool, e: i64| match (a, b) {
@@ -295,33 +343,18 @@ impl Bits {
             decide(moves[0], moves[2], exz)?,
             decide(moves[1], moves[2], eyz)?,
         ];
-        let mut inc = [0i32; 6];
-        for (i, &v) in inc.iter_mut().zip(&de) {
-            *i = i32::try_from(v).ok()?;
+        // Each is one axis's |d| times a cell's fixed units (>= 0).
+        if de.iter().any(|&v| v > i32::MAX as i64) {
+            return None;
         }
-        let (idx, stride) = self.dense_index(w.cell())?;
-        let idx = i32::try_from(idx).ok()?;
-        let mask = masks(log2);
-        let shifts = [0, log2[0], log2[0] + log2[1]];
-        let cpb = 1i64 << (shifts[2] + log2[2]);
-        let mut s = LaneStart {
+        let (idx, _) = self.dense_index(w.cell())?;
+        Some(LaneStart {
             e,
-            inc,
-            idx,
-            inner: [0; 3],
-            cross: [0; 3],
-            edge: [0; 3],
+            inc: de.map(|v| v as i32),
+            idx: i32::try_from(idx).ok()?,
+            octant,
             steps: u32::try_from(steps).ok()?,
-        };
-        for a in 0..3 {
-            // A static axis is never stepped: any values do.
-            let d = if dir[a] < 0 { -1 } else { 1 };
-            s.inner[a] = d << shifts[a];
-            s.cross[a] =
-                i32::try_from(d as i64 * (stride[a] as i64 * cpb - mask[a] as i64)).ok()?;
-            s.edge[a] = if d > 0 { mask[a] } else { 0 };
-        }
-        Some(s)
+        })
     }
 }
 
@@ -505,9 +538,10 @@ mod tests {
         // Most rays take the lanes (the rest: faces, one cell).
         let mut b = Bits::default();
         b.reset(&shape, lo, hi);
+        let octants = Octants::of(&b, log2);
         let laned = rays
             .iter()
-            .filter(|r| b.lane_start(r, log2).is_some())
+            .filter(|r| b.lane_start(r, &octants).is_some())
             .count();
         assert!(
             laned * 2 > rays.len(),

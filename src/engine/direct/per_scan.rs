@@ -370,13 +370,18 @@ fn plan(rays: &[FixedRay], tasks: &mut Vec<Task>) -> usize {
     for r in rays {
         count[quadrant(r)] += 1;
     }
-    // Run k of a quadrant takes its rays of ranks k * half.. (in ray order).
+    // Run k of a quadrant takes its rays of ranks k * half.. (in ray order),
+    // counted down per quadrant (a division per ray cost as much as the
+    // rest of the plan).
     let half = count.map(|c| c.div_ceil(SPLIT).max(1));
-    let mut seen = [0usize; 4];
+    let (mut run, mut left) = ([0usize; 4], half);
     for (i, r) in rays.iter().enumerate() {
         let q = quadrant(r);
-        let t = &mut tasks[q * SPLIT + seen[q] / half[q]];
-        seen[q] += 1;
+        if left[q] == 0 {
+            (run[q], left[q]) = (run[q] + 1, half[q]);
+        }
+        left[q] -= 1;
+        let t = &mut tasks[q * SPLIT + run[q]];
         t.rays.push(i as u32);
         t.cells += r.cell_count();
     }
