@@ -2,9 +2,10 @@
 // updates is in the map's brick table — inserted with compare-exchange, given
 // a slot of the cell pool from a counter — and lists the bricks this batch
 // touches: the first invocation to stamp a slot with the batch's number gives
-// it the next index of the batch's brick list. The walk is the cell walk,
-// acting on each change of brick (a walk at brick resolution would need i64).
-// CPU twin: src/cpu/bricks.rs.
+// it the next index of the batch's brick list. The walk is at brick
+// resolution wherever its i32 error terms allow (`walks_bricks`), else the
+// cell walk acting on each change of brick; both visit the same bricks.
+// CPU twin: src/engine/stages/bricks.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> rays: array<Ray>;
@@ -97,6 +98,16 @@ fn touch(slot: u32) {
     }
 }
 
+// Whether the walk of `ray` at brick resolution keeps its error terms in
+// i32: they stay within unit * max(ad) (common.wgsl), so a ray whose longest
+// axis is under 2^30 / unit fixed units walks bricks (exactly the bricks of
+// its cells, an eighth of the steps or fewer); a longer one walks cells.
+fn walks_bricks(ray: Ray, shift: vec3<u32>) -> bool {
+    let ad = abs(ray.end - ray.origin);
+    let longest = u32(max(ad.x, max(ad.y, ad.z)));
+    return longest < (1u << (30u - max(shift.x, max(shift.y, shift.z))));
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = linear_index(gid, nwg);
@@ -105,22 +116,32 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let ray = rays[i];
     let shape = brick_shape();
-    var w = walk_start(ray.origin, ray.end);
-    var brick = w.c >> shape;
+    let brick_shift = vec3<u32>(FRAC_BITS) + shape;
+    let coarse = walks_bricks(ray, brick_shift);
+    // From the walk's coordinates to a brick's: none on a brick walk.
+    let to_brick = select(shape, vec3<u32>(0u), coarse);
+    let shift = select(vec3<u32>(FRAC_BITS), brick_shift, coarse);
+    let unit = vec3<i32>(1) << shift;
+    var w = walk_start(ray.origin, ray.end, shift);
+    var brick = w.c >> to_brick;
     var first = true;
     loop {
-        let b = w.c >> shape;
+        let b = w.c >> to_brick;
         if (first || any(b != brick)) {
             first = false;
             brick = b;
             let slot = insert(key_words(b));
             if (slot != EMPTY) {
                 touch(slot);
+            } else if (atomicLoad(&counters[COUNTER_OVERFLOW]) != 0u) {
+                // The batch runs again on a grown table: the rest of this
+                // walk would insert nothing.
+                return;
             }
         }
         if (walk_done(w)) {
             break;
         }
-        walk_step(&w);
+        walk_step(&w, unit);
     }
 }

@@ -1,5 +1,5 @@
 // Definitions shared by every stage; prepended to each stage's source.
-// Each struct mirrors a #[repr(C)] Rust struct (src/stage.rs, src/ray.rs);
+// Each struct mirrors a #[repr(C)] Rust struct (src/engine/contract.rs);
 // tests/shader_layout.rs checks offsets and sizes through naga, and the
 // constants below against their Rust twins by value.
 
@@ -99,9 +99,12 @@ fn index_in_brick(c: vec3<i32>, b: vec3<i32>) -> u32 {
     return l.x | (l.y << log2.x) | (l.z << (log2.x + log2.y));
 }
 
-// The cell walk, an integer Amanatides-Woo DDA on fixed-point endpoints that
-// moves one face at a time. CPU twin: `Walk` in src/cpu/walk.rs, where the
-// proof that these i32 terms never overflow is written down.
+// The walk, an integer Amanatides-Woo DDA on fixed-point endpoints that
+// moves one face at a time, over cells (`shift` = FRAC_BITS on each axis) or
+// over bricks (`shift` = FRAC_BITS + the brick's log2 on each axis). CPU twin:
+// `Walk` in src/engine/stages/common.rs, where the proof that these i32 terms
+// never overflow on a cell walk is written down; a brick walk stays within
+// i32 when `unit * max(ad) < 2^29` (see `walks_bricks` in bricks.wgsl).
 struct Walk {
     c: vec3<i32>,
     step: vec3<i32>,
@@ -114,18 +117,17 @@ struct Walk {
     eyz: i32,
 }
 
-fn walk_start(o: vec3<i32>, e: vec3<i32>) -> Walk {
-    let f = vec3<u32>(FRAC_BITS);
-    let c = o >> f;
+fn walk_start(o: vec3<i32>, e: vec3<i32>, shift: vec3<u32>) -> Walk {
+    let c = o >> shift;
     let d = e - o;
     let ad = abs(d);
     // Distance (fixed units) from the origin to the first face on each axis.
-    let db = select(select(vec3<i32>(0), o - (c << f), d < vec3<i32>(0)), ((c + vec3<i32>(1)) << f) - o, d > vec3<i32>(0));
+    let db = select(select(vec3<i32>(0), o - (c << shift), d < vec3<i32>(0)), ((c + vec3<i32>(1)) << shift) - o, d > vec3<i32>(0));
     var w: Walk;
     w.c = c;
     w.step = sign(d);
     w.ad = ad;
-    w.n = abs((e >> f) - c);
+    w.n = abs((e >> shift) - c);
     w.exy = db.x * ad.y - db.y * ad.x;
     w.exz = db.x * ad.z - db.z * ad.x;
     w.eyz = db.y * ad.z - db.z * ad.y;
@@ -136,24 +138,25 @@ fn walk_done(w: Walk) -> bool {
     return all(w.n == vec3<i32>(0));
 }
 
-// Crosses the next face (corner ties: x, then y, then z).
-fn walk_step(w: ptr<function, Walk>) {
-    let unit = 1i << FRAC_BITS;
+// Crosses the next face (corner ties: x, then y, then z). `u`: a cell's (or
+// brick's) edge in fixed units on each axis, 1 << the walk's shift; a
+// parameter rather than a field, so the cell walk's stays a constant.
+fn walk_step(w: ptr<function, Walk>, u: vec3<i32>) {
     let n = (*w).n;
     if (n.x > 0 && (n.y == 0 || (*w).exy <= 0) && (n.z == 0 || (*w).exz <= 0)) {
         (*w).c.x += (*w).step.x;
         (*w).n.x -= 1;
-        (*w).exy += unit * (*w).ad.y;
-        (*w).exz += unit * (*w).ad.z;
+        (*w).exy += u.x * (*w).ad.y;
+        (*w).exz += u.x * (*w).ad.z;
     } else if (n.y > 0 && (n.z == 0 || (*w).eyz <= 0)) {
         (*w).c.y += (*w).step.y;
         (*w).n.y -= 1;
-        (*w).exy -= unit * (*w).ad.x;
-        (*w).eyz += unit * (*w).ad.z;
+        (*w).exy -= u.y * (*w).ad.x;
+        (*w).eyz += u.y * (*w).ad.z;
     } else {
         (*w).c.z += (*w).step.z;
         (*w).n.z -= 1;
-        (*w).exz -= unit * (*w).ad.x;
-        (*w).eyz -= unit * (*w).ad.y;
+        (*w).exz -= u.z * (*w).ad.x;
+        (*w).eyz -= u.z * (*w).ad.y;
     }
 }

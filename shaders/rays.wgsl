@@ -3,7 +3,7 @@
 // WGSL has no 64-bit integers: the products are formed from 16-bit halves
 // (a `vec2<u32>` is (low word, high word), two's complement when signed).
 // The bounds that keep every value in range are proven in the CPU twin,
-// src/cpu/rays.rs.
+// src/engine/stages/rays.rs.
 //
 // Three entry points per scan, so the rays come out compacted in reading
 // order (dropped readings leave no gap): `count` (readings each workgroup

@@ -5,7 +5,7 @@
 // Marks are order-independent integers, so the result does not depend on
 // thread scheduling. Only cells of the current group of batch bricks are
 // marked: a batch whose marks do not fit one binding runs in several groups,
-// each cell in exactly one. CPU twin: src/cpu/traverse.rs.
+// each cell in exactly one. CPU twin: src/engine/stages/traverse.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> rays: array<Ray>;
@@ -106,7 +106,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ray = rays[i];
     let is_hit = (ray.flags & FLAG_HIT) != 0u;
     let shape = brick_shape();
-    var w = walk_start(ray.origin, ray.end);
+    var w = walk_start(ray.origin, ray.end, vec3<u32>(FRAC_BITS));
     var brick = vec3<i32>(0);
     // The current brick's index in the group, EMPTY before the first cell
     // and outside the group.
@@ -148,6 +148,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             break;
         }
         k += 1u;
-        walk_step(&w);
+        walk_step(&w, vec3<i32>(1i << FRAC_BITS));
     }
 }

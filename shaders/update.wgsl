@@ -2,7 +2,7 @@
 // batch's evidence to the stored log-odds (and hit/miss counts) and clamps.
 // Each invocation owns its cell, so no atomics are needed. The cell pool is
 // split into pages (each within one binding); a dispatch binds one page and
-// updates the cells whose slot lies in it. CPU twin: src/cpu/update.rs.
+// updates the cells whose slot lies in it. CPU twin: src/engine/stages/update.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> marks: array<u32>;

@@ -62,6 +62,23 @@ fn parity_small_batches_and_odd_resolution() {
     check(c, 40, 20, 500);
 }
 
+/// The `bricks` shader walks bricks where its i32 error terms allow (rays
+/// under 2048 cells along every axis on 8-cell bricks) and cells past that;
+/// rays on both sides of that bound build the twin's map.
+#[test]
+fn parity_3d_rays_past_the_brick_walk() {
+    for (seed, policy) in [(50, Policy::PerScan), (51, Policy::PerRay)] {
+        let c = config(Dims::Three, policy, 0.01, 25.0);
+        let data = common::random_scans(&c, seed, 4, 60);
+        let longest = |r: &occmap::Ray| (r.end - r.origin).abs().max_element() / c.resolution;
+        let rays = || data.iter().flat_map(|s| &s.rays);
+        assert!(rays().any(|r| longest(r) > 2100.0), "no ray past the bound");
+        assert!(rays().any(|r| longest(r) < 2000.0), "no ray within it");
+        let what = format!("long rays {policy:?}");
+        common::assert_parity(&c, &data, 1000, &what);
+    }
+}
+
 /// Real data, GPU vs CPU: the Intel lab log (2D, both policies) and the five
 /// RGB-D frames (3D, every 4th pixel).
 #[test]

@@ -2,9 +2,9 @@
 //! the map's brick table (compare-exchange, a slot from a counter) and lists
 //! the bricks the batch touches. Same table layout, keys and hash as the GPU.
 //!
-//! The one difference is the walk: this twin walks at brick resolution (i64
-//! error terms), which visits exactly the bricks the GPU's cell walk changes
-//! into (see `stages::common`), at an eighth of the steps.
+//! The walk is at brick resolution here with i64 error terms; the GPU walks
+//! bricks in i32 where that cannot overflow and cells otherwise, which
+//! visits exactly the same bricks (see `stages::common`).
 
 use super::common::Walk;
 use crate::engine::contract::FixedRay;

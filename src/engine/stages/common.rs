@@ -21,9 +21,12 @@
 //! The same walk with `shift = FRAC_BITS + brick log2` visits exactly the
 //! bricks of the cells the cell-level walk visits: both cross the same planes
 //! at the same times in the same tie order (tested in tests/traversal.rs).
-//! Only the CPU walks at brick resolution: there `unit` is up to 2^13 and the
-//! error terms need i64, which WGSL lacks, so the GPU's `bricks` stage walks
-//! cells and acts on each change of brick.
+//! There the same bound reads `|e_ab| <= unit * max(ad)` with `unit` up to
+//! 2^13, so the error terms need i64 for the longest rays. The CPU twin uses
+//! i64; the GPU's `bricks` stage walks bricks in i32 where
+//! `unit * max(ad) < 2^30` (`walks_bricks` in bricks.wgsl: every ray of
+//! fewer than 2^19 fixed units, 2048 cells, on 8-cell bricks), and walks
+//! cells, acting on each change of brick, for longer rays.
 
 use crate::engine::contract::FixedRay;
 use crate::engine::contract::{brick_hash, EMPTY, ENTRY_WORDS};
