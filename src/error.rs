@@ -55,6 +55,11 @@ pub enum Error {
     #[error("internal error: {0}")]
     Internal(String),
 
+    /// The caller's cancel flag stopped the work (see
+    /// `Mapper::set_cancel`); the message says what was left as it was.
+    #[error("cancelled: {0}")]
+    Cancelled(String),
+
     /// Host memory ran out; the message says how much was needed.
     #[error("out of memory: {0}")]
     OutOfMemory(String),

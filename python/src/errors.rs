@@ -3,7 +3,8 @@
 
 use occmap::Error;
 use pyo3::exceptions::{
-    PyFileNotFoundError, PyMemoryError, PyOSError, PyRuntimeError, PyValueError,
+    PyFileNotFoundError, PyKeyboardInterrupt, PyMemoryError, PyOSError, PyRuntimeError,
+    PyValueError,
 };
 use pyo3::prelude::*;
 
@@ -19,6 +20,7 @@ pub fn py_err(e: Error) -> PyErr {
         }
         Error::Io { .. } | Error::Write { .. } => PyOSError::new_err(msg),
         Error::OutOfMemory(_) => PyMemoryError::new_err(msg),
+        Error::Cancelled(_) => PyKeyboardInterrupt::new_err(msg),
         Error::GpuLimit(_) | Error::NoGpu(_) | Error::Gpu(_) | Error::Internal(_) => {
             PyRuntimeError::new_err(msg)
         }

@@ -5,11 +5,13 @@
 //! snapshot from a viewer thread waits for the insert that runs). A long
 //! insert (`LONG` readings or more) runs on a worker thread while the
 //! caller checks for signals every `POLL`: Ctrl-C raises KeyboardInterrupt
-//! at once, and the worker stops (between parts of a cloud's rays, or,
-//! once the engine runs the batch, when the batch ends: the engine has no
-//! stop) and puts back the mapper as it was before the call (from a
-//! snapshot taken first), so an interrupted insert leaves no trace. Shorter inserts end before a signal is looked
-//! at, as any Python call does.
+//! at once, and the worker stops soon after (between parts of a cloud's
+//! rays, through the mapper's cancel flag while it prepares the rays and
+//! between batches, and within the CPU engine's walks of a scan) and leaves
+//! the mapper as it was before the call: the mapper undoes a cancelled
+//! insert itself when none of its batches ran, else it is put back from a
+//! snapshot taken first. So an interrupted insert leaves no trace. Shorter
+//! inserts end before a signal is looked at, as any Python call does.
 
 use crate::arrays::{big, points3, small, three, tuple, values1};
 use crate::config::{config_or_default, PyMapConfig};
@@ -94,7 +96,7 @@ fn insert_into(
     config: &PyMapConfig,
     backend: Backend,
     m: Measurement,
-    undo: Option<&AtomicBool>,
+    undo: Option<&Arc<AtomicBool>>,
 ) -> occmap::Result<()> {
     if let Some(why) = &st.broken {
         return Err(occmap::Error::Internal(why.clone()));
@@ -125,8 +127,15 @@ fn insert_into(
         return Ok(());
     }
     let before = (mapper.snapshot()?, stats);
+    let own = mapper.stats().clone();
+    mapper.set_cancel(Some(undo.clone()));
     let result = mapper.insert_scan(&scan);
-    if undo.load(Ordering::SeqCst) || result.is_err() {
+    mapper.set_cancel(None);
+    // The mapper undoes an insert it stopped before any of its batches ran
+    // (every per-scan insert); one that ran whole (the signal came as it
+    // ended) or in part is put back from the snapshot.
+    let undone = matches!(result, Err(occmap::Error::Cancelled(_))) && mapper.stats() == &own;
+    if !undone && (undo.load(Ordering::SeqCst) || result.is_err()) {
         let (map, stats) = before;
         match occmap::Mapper::from_map(map, backend) {
             Ok(m) => (st.mapper, st.base) = (Some(m), stats),

@@ -60,8 +60,7 @@ def test_an_interrupted_insert_stops_its_worker():
     # cloud's rays are all made (they are made a part at a time, the
     # signal looked at between parts): a call right after the
     # KeyboardInterrupt (it waits for the mapper's lock) is answered in a
-    # small fraction of the insert's time. A signal during the engine's own
-    # batch is acted on when the batch ends (the engine has no stop).
+    # small fraction of the insert's time.
     M3 = occmap.MapConfig(resolution=0.1, dims="3d")
     m = occmap.Mapper(M3, backend="cpu")
     m.insert_pointcloud(shell(5000, seed=2), (0.0, 0.0, 0.0))
@@ -81,6 +80,63 @@ def test_an_interrupted_insert_stops_its_worker():
     full = time.perf_counter() - t0
     assert stopped < 0.1 * full, (stopped, full)
     assert m.stats["scans"] == stats["scans"] + 1
+
+
+def test_ctrl_c_inside_the_engine_batch_stops_its_worker_soon():
+    # Most of a big insert is one engine batch (the CPU engine's walks of
+    # the scan); the mapper's cancel flag stops it there, not when the batch
+    # ends: the mapper's lock is free again after a small part of the
+    # insert's time, and the map is as before, bit for bit.
+    M3 = occmap.MapConfig(resolution=0.05, dims="3d")
+    big = shell(2_000_000, seed=7)
+    t0 = time.perf_counter()
+    occmap.Mapper(M3, backend="cpu").insert_pointcloud(big, (0.0, 0.0, 0.0))
+    full = time.perf_counter() - t0
+    for at in (0.5,):
+        m = occmap.Mapper(M3, backend="cpu")
+        m.insert_pointcloud(shell(5000, seed=2), (0.0, 0.0, 0.0))
+        before, stats = m.map(), m.stats
+        timer = threading.Timer(at * full, _thread.interrupt_main)
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            m.insert_pointcloud(big, (0.0, 0.0, 0.0))
+        raised = time.perf_counter() - t0 - at * full
+        t1 = time.perf_counter()
+        assert m.stats == stats
+        stopped = time.perf_counter() - t1
+        timer.join()
+        assert raised < 0.2 + 0.05 * full, (raised, full)
+        # Left to run, the batch would go on for about a third of the insert.
+        assert stopped < 0.25 * full, (at, stopped, full)
+        assert occmap.compare(m.map(), before, exact=True)["exact"]
+
+
+def test_ctrl_c_stops_occmap_map_and_leaves_its_output(tmp_path):
+    # The command line ends at SIGINT (the default action: nothing to flush,
+    # outputs are written whole or not at all), and the map already at the
+    # output path is untouched; nothing else is left in its folder.
+    import os
+    import signal
+    import subprocess
+
+    from conftest import ROOT, target_dir
+
+    exe = os.environ.get("OCCMAP_BIN", target_dir() / "release" / "occmap")
+    out = tmp_path / "map.occ"
+    out.write_bytes(b"the old map")
+    scene = ROOT / "scenes" / "warehouse.toml"
+    p = subprocess.Popen([str(exe), "map", str(scene), "-o", str(out), "--backend", "cpu"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.0)
+    assert p.poll() is None, "the run ended before the signal: make the scene larger"
+    t0 = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    code = p.wait(timeout=30)
+    assert time.perf_counter() - t0 < 1.0
+    assert code == -signal.SIGINT
+    assert out.read_bytes() == b"the old map"
+    assert [x.name for x in tmp_path.iterdir()] == ["map.occ"]
 
 
 def test_one_mapper_from_several_threads():

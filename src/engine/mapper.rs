@@ -14,12 +14,13 @@ use crate::engine::raw::{sensor_rays, SensorKey};
 use crate::engine::ray::{prepare_run, Ray, RayKind, Scan, PREPARE_RUN};
 use crate::engine::timing::StageTime;
 use crate::engine::Engine;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::map::{BrickIndex, Map};
 use crate::sensor::{DepthImage, LidarScan, PointCloud};
 use bytemuck::Zeroable;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// The scan number a prepared ray shorter than min_range is left with, to be
@@ -83,6 +84,20 @@ pub struct Mapper {
     stats: MapperStats,
     times: MapperTimes,
     gauss: Vec<i32>,
+    /// Set by the caller to stop the inserts (see [`Mapper::set_cancel`]).
+    cancel: Option<Arc<AtomicBool>>,
+}
+
+/// The mapper's state before an insert, what a cancelled insert goes back
+/// to: the open batch's lengths (an insert only appends to it until a batch
+/// runs) and the stats.
+struct Mark {
+    rays: usize,
+    raw: usize,
+    raw_readings: usize,
+    scans: u32,
+    passed: usize,
+    stats: MapperStats,
 }
 
 impl Mapper {
@@ -156,7 +171,77 @@ impl Mapper {
             sensors: Vec::new(),
             stats: MapperStats::default(),
             times: MapperTimes::default(),
+            cancel: None,
         }
+    }
+
+    /// A flag that stops the inserts: once it is set, an insert returns
+    /// [`crate::Error::Cancelled`] soon (between runs of 1,024 rays while
+    /// they are prepared, before each batch, and within a batch where the
+    /// engine can: the CPU engine between the walks of a scan).
+    ///
+    /// A cancelled insert leaves the mapper exactly as it was before the
+    /// call (map, open batch and stats) when it is stopped before one of
+    /// its batches ran: always under per-scan (an insert's scan runs in one
+    /// batch, the engine keeping none of it when it stops) and for per-ray
+    /// inserts of at most `MAX_RAYS_PER_RAY_BATCH` rays. A longer per-ray
+    /// insert stopped after some of its batches ran keeps those (its error
+    /// says so): take a [`Mapper::snapshot`] before it to undo it, as the
+    /// Python module does. Flushes, snapshots and `finish` are never
+    /// cancelled. `None` removes the flag.
+    pub fn set_cancel(&mut self, flag: Option<Arc<AtomicBool>>) {
+        self.cancel = flag;
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel
+            .as_ref()
+            .is_some_and(|c| c.load(Ordering::Relaxed))
+    }
+
+    fn mark(&self) -> Mark {
+        Mark {
+            rays: self.rays.len(),
+            raw: self.raw.len(),
+            raw_readings: self.raw_readings,
+            scans: self.scans,
+            passed: self.passed,
+            stats: self.stats.clone(),
+        }
+    }
+
+    /// Runs one insert under the cancel flag; a cancelled one is undone
+    /// (see [`Mapper::set_cancel`]).
+    fn cancellable(&mut self, insert: impl FnOnce(&mut Self) -> Result<()>) -> Result<()> {
+        let Some(flag) = self.cancel.clone() else {
+            return insert(self);
+        };
+        let mark = self.mark();
+        self.engine.set_cancel(Some(flag));
+        let result = insert(self);
+        self.engine.set_cancel(None);
+        let Err(Error::Cancelled(_)) = result else {
+            return result;
+        };
+        let ran = self.stats.batches - mark.stats.batches;
+        if ran == 0 {
+            // Nothing of it ran: the open batch goes back to what it held.
+            self.rays.truncate(mark.rays);
+            self.raw.truncate(mark.raw);
+            (self.raw_readings, self.scans, self.passed) =
+                (mark.raw_readings, mark.scans, mark.passed);
+            self.stats = mark.stats;
+            return Err(Error::Cancelled(
+                "the insert was stopped; the map is as it was before it".into(),
+            ));
+        }
+        // Batches of it ran, so the open batch holds only its rays.
+        self.rays.clear();
+        self.raw.clear();
+        (self.raw_readings, self.scans, self.passed) = (0, 0, 0);
+        Err(Error::Cancelled(format!(
+            "the insert was stopped after {ran} of its batches went into the map (the rest were dropped)"
+        )))
     }
 
     /// "cpu (N threads)" or "gpu (adapter name, backend)".
@@ -215,6 +300,10 @@ impl Mapper {
 
     /// Adds one scan. It joins the open batch, which runs when full.
     pub fn insert_scan(&mut self, scan: &Scan) -> Result<()> {
+        self.cancellable(|m| m.add_scan(scan))
+    }
+
+    fn add_scan(&mut self, scan: &Scan) -> Result<()> {
         self.stats.scans += 1;
         self.stats.dropped += scan.dropped;
         if self.config.policy == Policy::PerRay {
@@ -223,7 +312,7 @@ impl Mapper {
             // several parts (per-ray has no per-scan semantics to keep).
             for part in scan.rays.chunks(MAX_RAYS_PER_RAY_BATCH) {
                 if self.batch_rays() + part.len() > MAX_RAYS_PER_RAY_BATCH {
-                    self.flush()?;
+                    self.run_batch()?;
                 }
                 self.insert_rays(part)?;
             }
@@ -242,6 +331,10 @@ impl Mapper {
     /// each prepared as it is made (a lidar turn's 65,536 rays are not
     /// made into a vector first).
     pub fn insert_cloud(&mut self, cloud: &PointCloud) -> Result<()> {
+        self.cancellable(|m| m.add_cloud(cloud))
+    }
+
+    fn add_cloud(&mut self, cloud: &PointCloud) -> Result<()> {
         if self.config.policy == Policy::PerRay {
             // Per-ray scans go in as parts (`insert_scan`).
             return self.insert_host(cloud.to_scan()?);
@@ -261,6 +354,7 @@ impl Mapper {
         let t = std::time::Instant::now();
         let scan = self.scans;
         let config = &self.config;
+        let cancel = self.cancel.as_deref();
         // Straight into the batch, in parallel; the stats add up on the way.
         let start = self.rays.len();
         self.rays.resize(start + n, FixedRay::zeroed());
@@ -276,6 +370,9 @@ impl Mapper {
                 let mut rays = [Ray::hit(DVec3::ZERO, DVec3::ZERO); PREPARE_RUN];
                 let mut at = [0usize; PREPARE_RUN];
                 let mut prepared = [None; PREPARE_RUN];
+                if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    return Err(Error::Cancelled("while its rays were prepared".into()));
+                }
                 for (r, out) in out.chunks_mut(PREPARE_RUN).enumerate() {
                     // The run's rays that were not dropped, and where they go.
                     let first = c * CHUNK + r * PREPARE_RUN;
@@ -321,7 +418,7 @@ impl Mapper {
         self.scans += 1;
         self.times.prepare_seconds += t.elapsed().as_secs_f64();
         if self.scans >= self.batch_scans() {
-            self.flush()?;
+            self.run_batch()?;
         }
         Ok(())
     }
@@ -335,6 +432,10 @@ impl Mapper {
     /// scan the stage cannot take (a 2D map, see `engine::raw`) is mapped
     /// through `to_scan`. Bad scans are the same errors as `to_scan`'s.
     pub fn insert_lidar(&mut self, scan: &LidarScan) -> Result<()> {
+        self.cancellable(|m| m.add_lidar(scan))
+    }
+
+    fn add_lidar(&mut self, scan: &LidarScan) -> Result<()> {
         let t = std::time::Instant::now();
         let raw = match self.sensor(SensorKey::Lidar(scan.lidar.clone())) {
             Some(sensor) => scan.to_raw(sensor, &self.config)?,
@@ -351,6 +452,10 @@ impl Mapper {
     /// [`Mapper::insert_lidar`] adds a lidar turn (the rays are those of
     /// [`DepthImage::to_scan`]).
     pub fn insert_depth(&mut self, image: &DepthImage) -> Result<()> {
+        self.cancellable(|m| m.add_depth(image))
+    }
+
+    fn add_depth(&mut self, image: &DepthImage) -> Result<()> {
         let t = std::time::Instant::now();
         let raw = match self.sensor(SensorKey::Camera(image.camera)) {
             Some(sensor) => image.to_raw(sensor, &self.config)?,
@@ -371,7 +476,7 @@ impl Mapper {
             scan.rays.retain(|r| r.kind == RayKind::Hit);
             scan.dropped += (before - scan.rays.len()) as u64;
         }
-        self.insert_scan(&scan)
+        self.add_scan(&scan)
     }
 
     /// The direction table of a sensor configuration, made the first time.
@@ -404,7 +509,7 @@ impl Mapper {
             if self.config.policy == Policy::PerRay
                 && self.batch_rays() + count > MAX_RAYS_PER_RAY_BATCH
             {
-                self.flush()?;
+                self.run_batch()?;
             }
             if self.passing {
                 self.passed += count;
@@ -418,7 +523,7 @@ impl Mapper {
             }
             self.scans += 1;
             if self.scans >= self.batch_scans() {
-                self.flush()?;
+                self.run_batch()?;
             }
         }
         Ok(())
@@ -432,8 +537,20 @@ impl Mapper {
         Ok(())
     }
 
-    /// Runs the open batch, if any.
+    /// Runs the open batch, if any (never cancelled).
     pub fn flush(&mut self) -> Result<()> {
+        let cancel = self.cancel.take();
+        let r = self.run_batch();
+        self.cancel = cancel;
+        r
+    }
+
+    /// Runs the open batch, if any: an insert's, which stops before the
+    /// batch (or, with the engine, within it) when the cancel flag is set.
+    fn run_batch(&mut self) -> Result<()> {
+        if self.cancelled() {
+            return Err(Error::Cancelled("before a batch".into()));
+        }
         if self.scans == 0 {
             return Ok(());
         }

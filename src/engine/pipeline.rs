@@ -70,6 +70,11 @@ pub trait Engine: Send {
     fn stage_seconds(&mut self) -> Result<Vec<crate::engine::timing::StageTime>> {
         Ok(Vec::new())
     }
+    /// A flag that, once set, makes `run` return [`crate::Error::Cancelled`]
+    /// as soon as it can, with none of the batch in the map. By default an
+    /// engine runs its batches whole (the mapper looks at the flag between
+    /// them).
+    fn set_cancel(&mut self, _flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>) {}
 }
 
 /// What `bricks` left in the counters.

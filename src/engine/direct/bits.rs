@@ -131,14 +131,26 @@ impl Bits {
     }
 
     /// Walks rays `which` of `rays`: in lanes when the bits are dense, else
-    /// one at a time.
-    pub fn walk_rays(&mut self, rays: &[FixedRay], which: &[u32], walks: &Walkers) {
+    /// one at a time; `stop` is asked every 16,384 rays (a cancelled scan's
+    /// bits are dropped half made).
+    pub fn walk_rays(
+        &mut self,
+        rays: &[FixedRay],
+        which: &[u32],
+        walks: &Walkers,
+        stop: &dyn Fn() -> bool,
+    ) {
         if self.dense {
-            (walks.lanes)(self, rays, which);
+            for part in which.chunks(1 << 14).take_while(|_| !stop()) {
+                (walks.lanes)(self, rays, part);
+            }
             self.collect();
             return;
         }
-        for &i in which {
+        for (k, &i) in which.iter().enumerate() {
+            if k % (1 << 14) == 0 && stop() {
+                return;
+            }
             let r = &rays[i as usize];
             let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
             (walks.rays[up(0) | up(1) << 1 | up(2) << 2])(self, r);

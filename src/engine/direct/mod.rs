@@ -60,6 +60,7 @@ fn has_avx2() -> bool {
 #[derive(Default)]
 pub struct CpuEngine {
     inner: Option<Inner>,
+    cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 enum Inner {
@@ -81,8 +82,9 @@ impl Engine for CpuEngine {
             Inner::PerRay(e) => e.run(batch),
             Inner::PerScan(e) => {
                 let rays = in_scan_order(&batch.rays[..params.n_rays as usize]);
-                for scan in rays.chunk_by(same_scan) {
-                    e.run_scan(params, scan)?;
+                for (i, scan) in rays.chunk_by(same_scan).enumerate() {
+                    // Only a batch's first scan can stop with none of the batch in the map.
+                    e.run_scan(params, scan, self.cancel.as_deref().filter(|_| i == 0))?;
                 }
                 Ok(())
             }
@@ -123,6 +125,10 @@ impl Engine for CpuEngine {
 
     fn gains_from_batches(&self) -> bool {
         false
+    }
+
+    fn set_cancel(&mut self, flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>) {
+        self.cancel = flag;
     }
 
     fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {

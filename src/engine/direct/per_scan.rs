@@ -41,11 +41,11 @@ use crate::engine::contract::Params;
 use crate::engine::fixed::FRAC_BITS;
 use crate::engine::key::{BrickKey, BrickShape};
 use crate::engine::timing::StageTime;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::map::MapLayers;
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
-use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering::Relaxed};
 
 /// Tasks a quadrant's rays are split into (runs of azimuth), so that the
 /// threads end a scan together however unequal the quadrants are.
@@ -94,10 +94,12 @@ fn walk_scan(
     rays: &[FixedRay],
     walks: &Walkers,
     parallel: bool,
+    cancel: Option<&AtomicBool>,
 ) -> usize {
     let n = plan(rays, tasks);
     let tasks = &mut tasks[..n];
-    let walk = |task: &mut Task| task.walk(shape, rays, walks);
+    let stop = || cancel.is_some_and(|c| c.load(Relaxed));
+    let walk = |task: &mut Task| task.walk(shape, rays, walks, &stop);
     if parallel {
         tasks.par_iter_mut().for_each(walk);
     } else {
@@ -173,14 +175,22 @@ impl ScanEngine {
     /// map), which fill the threads a scan's last walks leave idle; this
     /// scan's steps 2 and 3 wait for the next scan, or for
     /// [`Self::finish_scans`].
-    pub fn run_scan(&mut self, params: &Params, rays: &[FixedRay]) -> Result<()> {
+    ///
+    /// Once `cancel` is set, the tasks not yet walked are left out and the
+    /// scan is dropped ([`Error::Cancelled`]); the last scan's steps are done.
+    pub fn run_scan(
+        &mut self,
+        params: &Params,
+        rays: &[FixedRay],
+        cancel: Option<&AtomicBool>,
+    ) -> Result<()> {
         let shape = params.shape();
         let walks = &walkers_for(&shape)?;
         let mut next = std::mem::take(&mut self.spare);
         let parallel = rays.len() >= PARALLEL_RAYS;
         let walk = |next: &mut Vec<Task>| {
             let t = std::time::Instant::now();
-            let n = walk_scan(next, &shape, rays, walks, parallel);
+            let n = walk_scan(next, &shape, rays, walks, parallel, cancel);
             (n, t.elapsed().as_secs_f64())
         };
         let ((n, seconds), applied) = match self.pending.take() {
@@ -197,6 +207,11 @@ impl ScanEngine {
             None => (walk(&mut next), None),
         };
         self.seconds[0] += seconds;
+        if cancel.is_some_and(|c| c.load(Relaxed)) {
+            self.spare = next;
+            applied.map_or(Ok(()), |(r, _)| r)?;
+            return Err(Error::Cancelled("within a scan's walks".into()));
+        }
         self.pending = Some(Walked {
             tasks: next,
             n,
@@ -399,10 +414,16 @@ struct Task {
 
 impl Task {
     /// Step 1: walks the task's rays into its bitsets.
-    fn walk(&mut self, shape: &BrickShape, rays: &[FixedRay], walks: &Walkers) {
+    fn walk(
+        &mut self,
+        shape: &BrickShape,
+        rays: &[FixedRay],
+        walks: &Walkers,
+        stop: &dyn Fn() -> bool,
+    ) {
         let (lo, hi) = brick_box(shape, self.rays.iter().map(|&i| &rays[i as usize]));
         self.bits.reset(shape, lo, hi);
-        self.bits.walk_rays(rays, &self.rays, walks);
+        self.bits.walk_rays(rays, &self.rays, walks, stop);
     }
 
     /// Step 3 for the bricks only this task entered.
