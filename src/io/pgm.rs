@@ -70,10 +70,11 @@ pub fn to_map_server(map: &Map, layer: i32) -> Result<MapServerMap> {
     }
     // Asked for, not assumed: a raised limit may still be more than memory.
     let mut pixels = crate::limits::try_filled((w * h) as usize, UNKNOWN, "picture's pixels")?;
+    let states = map.states();
     for (c, v) in cells {
         let x = (c[0] as i64 - lo[0]) as u64;
         let y = (hi[1] - c[1] as i64) as u64;
-        pixels[(y * w + x) as usize] = match map.state_of_value(v) {
+        pixels[(y * w + x) as usize] = match states.of(v) {
             CellState::Occupied => OCCUPIED,
             CellState::Free => FREE,
             CellState::Unknown => UNKNOWN,

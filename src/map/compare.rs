@@ -3,6 +3,7 @@
 //! maps from different tools, or bit for bit for maps that must be equal
 //! (CPU vs GPU).
 
+use crate::engine::fixed::UNKNOWN;
 use crate::engine::key::{cell_center, CellKey};
 use crate::map::{CellState, Map};
 use crate::{Error, Result};
@@ -116,12 +117,13 @@ pub fn compare_classes(a: &Map, b: &Map) -> Result<ClassDiff> {
             d.examples.push(difference(a, b, c));
         }
     };
+    let (sa, sb) = (a.states(), b.states());
     for (c, va) in a.known_cells() {
-        tally(&mut d, c, a.state_of_value(va), b.state(c));
+        tally(&mut d, c, sa.of(va), sb.of(b.get(c).unwrap_or(UNKNOWN)));
     }
     for (c, vb) in b.known_cells() {
         if a.get(c).is_none() {
-            tally(&mut d, c, CellState::Unknown, b.state_of_value(vb));
+            tally(&mut d, c, CellState::Unknown, sb.of(vb));
         }
     }
     Ok(d)

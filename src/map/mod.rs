@@ -106,6 +106,27 @@ pub struct Map {
     misses: Vec<u32>,
 }
 
+/// A map's occupancy threshold in fixed point ([`Map::states`]): what a
+/// log-odds value means.
+#[derive(Clone, Copy, Debug)]
+pub struct States {
+    l_occupied: i32,
+}
+
+impl States {
+    /// The state that log-odds `v` means.
+    #[inline]
+    pub fn of(&self, v: i32) -> CellState {
+        if v == UNKNOWN {
+            CellState::Unknown
+        } else if v > self.l_occupied {
+            CellState::Occupied
+        } else {
+            CellState::Free
+        }
+    }
+}
+
 /// Counts and extent of a map, as `occmap info` reports them.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct MapSummary {
@@ -278,14 +299,17 @@ impl Map {
         self.get(cell).map(fixed::probability)
     }
 
-    /// The state a log-odds value means under this map's threshold.
+    /// The state a log-odds value means under this map's threshold. The
+    /// threshold is worked out from the configured probability at each
+    /// call; a loop over cells takes [`Map::states`] once instead.
     pub fn state_of_value(&self, v: i32) -> CellState {
-        if v == UNKNOWN {
-            CellState::Unknown
-        } else if v > self.config.fixed().l_occupied {
-            CellState::Occupied
-        } else {
-            CellState::Free
+        self.states().of(v)
+    }
+
+    /// The map's threshold, worked out once, to classify many values.
+    pub fn states(&self) -> States {
+        States {
+            l_occupied: fixed::to_fixed(fixed::logit(self.config.occupied_threshold)),
         }
     }
 

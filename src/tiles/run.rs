@@ -76,21 +76,7 @@ pub fn map_to_store(
     config.validate()?;
     let baseline = current_rss();
     let grid = TileGrid::new(config, o.tile_bricks);
-    let tile_bytes = grid.tile_bytes(config);
-    if let Some(limit) = o.memory_limit {
-        if tile_bytes > limit {
-            return Err(Error::Invalid {
-                what: "--memory-limit",
-                reason: format!(
-                    "one tile ({} bricks, {} m a side) needs up to {} ({tile_bytes} bytes) with every brick mapped, more than the limit of {} ({limit} bytes): raise --memory-limit or use a smaller --tile-size",
-                    grid.bricks_per_tile(),
-                    crate::numbers::round_to(store::tile_size(config, &grid), 6),
-                    size_text(tile_bytes),
-                    size_text(limit),
-                ),
-            });
-        }
-    }
+    check_memory_limit(config, &grid, o)?;
     let input_names: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
     let existing = open_dir(dir)?;
     if let Some(p) = &existing {
@@ -106,29 +92,7 @@ pub fn map_to_store(
     }
     let (plan, spill) = match existing {
         Some(p) => (p, None),
-        None => {
-            if o.group.is_some() {
-                return Err(store_error_plan(dir));
-            }
-            // Bucketing the turns in the first pass: each group reads back
-            // the turns that reach it, not the inputs (see `spill`).
-            let mut writer = match o.plan_only {
-                true => None,
-                false => Some(SpillWriter::create(dir)?),
-            };
-            let p = make_plan(
-                inputs,
-                config,
-                opts,
-                &grid,
-                o,
-                &input_names,
-                writer.as_mut(),
-            )?;
-            let spill = writer.map(SpillWriter::finish).transpose()?.flatten();
-            store::write_plan(dir, &p)?;
-            (p, spill)
-        }
+        None => new_plan(inputs, config, opts, dir, &grid, o, &input_names)?,
     };
     let tiles: usize = plan.groups.iter().map(Vec::len).sum();
     notes(&format!(
@@ -152,16 +116,7 @@ pub fn map_to_store(
     if o.plan_only {
         return Ok(run);
     }
-    let chosen: Vec<usize> = match o.group {
-        Some(k) if k >= plan.groups.len() => {
-            return Err(Error::Invalid {
-                what: "--tile-group",
-                reason: format!("group {k}: the plan has {} groups", plan.groups.len()),
-            })
-        }
-        Some(k) => vec![k],
-        None => (0..plan.groups.len()).collect(),
-    };
+    let chosen = chosen_groups(&plan, o)?;
     let mapping = Mapping {
         inputs,
         config,
@@ -178,10 +133,93 @@ pub fn map_to_store(
         limit: o.memory_limit.map(|l| (l / 3).saturating_add(baseline)),
         spill: spill.as_ref(),
     };
-    // Groups of a run with a memory limit grow to what the groups mapped
-    // so far took per tile (a tile rarely has every brick mapped, as the
-    // plan assumes), with half the room to spare; a group that still
-    // outgrows the limit is halved and mapped again.
+    map_groups(&mapping, &chosen, o, &mut run)?;
+    if o.group.is_none() {
+        let m = write_manifest(dir, config, &grid, &plan, tiles)?;
+        notes(&format!(
+            "untiled, this map would need {} in memory ({} bytes, {} bricks)",
+            size_text(m.memory_bytes),
+            m.memory_bytes,
+            m.tiles.iter().map(|e| e.bricks).sum::<u64>()
+        ));
+        run.manifest = Some(m);
+    }
+    run.peak_rss = crate::job::peak_rss_bytes();
+    Ok(run)
+}
+
+/// Refuses a `--memory-limit` below what one tile can need.
+fn check_memory_limit(config: &MapConfig, grid: &TileGrid, o: &TileRunOptions) -> Result<()> {
+    let tile_bytes = grid.tile_bytes(config);
+    if let Some(limit) = o.memory_limit {
+        if tile_bytes > limit {
+            return Err(Error::Invalid {
+                what: "--memory-limit",
+                reason: format!(
+                    "one tile ({} bricks, {} m a side) needs up to {} ({tile_bytes} bytes) with every brick mapped, more than the limit of {} ({limit} bytes): raise --memory-limit or use a smaller --tile-size",
+                    grid.bricks_per_tile(),
+                    crate::numbers::round_to(store::tile_size(config, grid), 6),
+                    size_text(tile_bytes),
+                    size_text(limit),
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// A new store's plan, written to `dir`, and (unless only the plan is
+/// made) the turns bucketed by the groups they reach.
+fn new_plan(
+    inputs: &[PathBuf],
+    config: &MapConfig,
+    opts: &InputOptions,
+    dir: &Path,
+    grid: &TileGrid,
+    o: &TileRunOptions,
+    input_names: &[String],
+) -> Result<(Plan, Option<Spill>)> {
+    if o.group.is_some() {
+        return Err(store_error_plan(dir));
+    }
+    // Bucketing the turns in the first pass: each group reads back
+    // the turns that reach it, not the inputs (see `spill`).
+    let mut writer = match o.plan_only {
+        true => None,
+        false => Some(SpillWriter::create(dir)?),
+    };
+    let p = make_plan(inputs, config, opts, grid, o, input_names, writer.as_mut())?;
+    let spill = writer.map(SpillWriter::finish).transpose()?.flatten();
+    store::write_plan(dir, &p)?;
+    Ok((p, spill))
+}
+
+/// The groups this run maps: `--tile-group`'s one, or all.
+fn chosen_groups(plan: &Plan, o: &TileRunOptions) -> Result<Vec<usize>> {
+    Ok(match o.group {
+        Some(k) if k >= plan.groups.len() => {
+            return Err(Error::Invalid {
+                what: "--tile-group",
+                reason: format!("group {k}: the plan has {} groups", plan.groups.len()),
+            })
+        }
+        Some(k) => vec![k],
+        None => (0..plan.groups.len()).collect(),
+    })
+}
+
+/// Maps the tiles of the chosen groups not done yet. Groups of a run with a
+/// memory limit grow to what the groups mapped so far took per tile (a
+/// tile rarely has every brick mapped, as the plan assumes), with half the
+/// room to spare; a group that still outgrows the limit is halved and
+/// mapped again.
+fn map_groups(
+    mapping: &Mapping,
+    chosen: &[usize],
+    o: &TileRunOptions,
+    run: &mut StoreRun,
+) -> Result<()> {
+    let (plan, dir) = (mapping.plan, mapping.dir);
     let adaptive = o.memory_limit.is_some() && o.group.is_none() && o.group_tiles.is_none();
     let done = store::done_tiles(dir);
     let mut todo: Vec<Vec<TileKey>> = chosen
@@ -230,31 +268,31 @@ pub fn map_to_store(
             }
         }
     }
-    if o.group.is_none() {
-        let mut entries: Vec<TileEntry> = Vec::with_capacity(tiles);
-        let mut done = store::done_tiles(dir);
-        for t in plan.groups.iter().flatten() {
-            match done.remove(t) {
-                Some(e) => entries.push(e),
-                None => {
-                    return Err(Error::write(
-                        dir.join(store::tile_file(*t)),
-                        "the tile is missing after its group was mapped",
-                    ))
-                }
+    Ok(())
+}
+
+/// The manifest, written last, from the entries of every tile of the plan.
+fn write_manifest(
+    dir: &Path,
+    config: &MapConfig,
+    grid: &TileGrid,
+    plan: &Plan,
+    tiles: usize,
+) -> Result<Manifest> {
+    let mut entries: Vec<TileEntry> = Vec::with_capacity(tiles);
+    let mut done = store::done_tiles(dir);
+    for t in plan.groups.iter().flatten() {
+        match done.remove(t) {
+            Some(e) => entries.push(e),
+            None => {
+                return Err(Error::write(
+                    dir.join(store::tile_file(*t)),
+                    "the tile is missing after its group was mapped",
+                ))
             }
         }
-        let m = store::write_manifest(dir, config, &grid, entries)?;
-        notes(&format!(
-            "untiled, this map would need {} in memory ({} bytes, {} bricks)",
-            size_text(m.memory_bytes),
-            m.memory_bytes,
-            m.tiles.iter().map(|e| e.bricks).sum::<u64>()
-        ));
-        run.manifest = Some(m);
     }
-    run.peak_rss = crate::job::peak_rss_bytes();
-    Ok(run)
+    store::write_manifest(dir, config, grid, entries)
 }
 
 /// The plan of an existing store in `dir`, or None for a new or empty
