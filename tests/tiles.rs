@@ -657,3 +657,72 @@ fn image_size(p: &Path) -> (u32, u32) {
         u32::from_be_bytes(b[20..24].try_into().unwrap()),
     )
 }
+
+#[test]
+fn a_ray_on_a_store_reads_only_the_tiles_it_crosses() {
+    // Rays from inside and outside the map, in every direction, with and
+    // without a range: the store's answer is the merged map's, exactly,
+    // from fewer tiles than the store has; and with every tile it did not
+    // read deleted, the answer is the same (it reads nothing else).
+    let d = store("rays");
+    let merged = occmap::io::read_map(&d.join("full.occ")).unwrap();
+    let s = d.join("store");
+    let all = tile_files(&d).len();
+    let b = merged.bounds().unwrap();
+    let mid = [0, 1, 2].map(|a| (b.min[a] + b.max[a]) / 2.0);
+    let mut fewer = 0;
+    let mut hits = 0;
+    let mut probe = None;
+    for k in 0..40 {
+        let t = k as f64 * 0.61;
+        let origin = match k % 3 {
+            0 => mid,
+            1 => [
+                b.min[0] + 0.37 * k as f64 % (b.max[0] - b.min[0]),
+                mid[1],
+                mid[2] - 0.3,
+            ],
+            _ => [b.min[0] - 2.0, b.min[1] + 1.3, mid[2]],
+        };
+        let dir = [t.cos(), t.sin(), 0.2 * (1.7 * t).sin()];
+        let range = if k % 4 == 3 { Some(3.5) } else { None };
+        let want = merged.cast_ray(origin, dir, range).unwrap();
+        let got = occmap::tiles::cast_ray_in_store(&s, origin, dir, range).unwrap();
+        assert_eq!(got.hit, want, "ray {k} from {origin:?} along {dir:?}");
+        hits += want.is_some() as usize;
+        fewer += (got.tiles_read < all) as usize;
+        if want.is_some() && range.is_none() && got.tiles_read < all {
+            probe = Some((origin, dir));
+        }
+    }
+    assert!(hits >= 10, "{hits} of 40 rays hit: the rays prove little");
+    assert!(
+        fewer > 30,
+        "{fewer} of 40 rays read fewer than all {all} tiles"
+    );
+
+    let (origin, dir) = probe.expect("a ray that hits and reads fewer tiles");
+    let want = merged.cast_ray(origin, dir, None).unwrap();
+    let got = occmap::tiles::cast_ray_in_store(&s, origin, dir, None).unwrap();
+    assert!(got.tiles_read < all);
+    // Which tiles it read: those that, removed, change its answer or fail.
+    let kept: Vec<PathBuf> = tile_files(&d)
+        .into_iter()
+        .filter(|f| {
+            let moved = f.with_extension("moved");
+            std::fs::rename(f, &moved).unwrap();
+            let r = occmap::tiles::cast_ray_in_store(&s, origin, dir, None);
+            std::fs::rename(&moved, f).unwrap();
+            r.is_err()
+        })
+        .collect();
+    assert_eq!(kept.len(), got.tiles_read, "the tiles it needs: {kept:?}");
+    for f in tile_files(&d) {
+        if !kept.contains(&f) {
+            std::fs::remove_file(f).unwrap();
+        }
+    }
+    let again = occmap::tiles::cast_ray_in_store(&s, origin, dir, None).unwrap();
+    assert_eq!(again.hit, want);
+    assert!(want.is_some());
+}

@@ -66,6 +66,9 @@ pub struct Bounds {
     pub max: [f64; 3],
 }
 
+/// The min and max brick keys of a map.
+pub(crate) type BrickBox = ([i64; 3], [i64; 3]);
+
 /// What the rays of one batch share (see `Map::ray_setup`).
 struct RaySetup<'a> {
     bricks: Option<([i64; 3], [i64; 3])>,
@@ -336,29 +339,10 @@ impl Map {
             }
             v
         };
-        self.cell_at_point(origin)?;
-        let (o, d) = (flat(origin), flat(direction));
-        if !(d.is_finite() && d.length() > 0.0) {
-            return Err(invalid(
-                "ray direction",
-                format!(
-                    "{direction:?} must be finite and not zero{}",
-                    if planar { " in the plane (x, y)" } else { "" }
-                ),
-            ));
-        }
-        if let Some(r) = max_range {
-            if !(r.is_finite() && r > 0.0) {
-                return Err(invalid("max_range", format!("{r} must be finite and > 0")));
-            }
-        }
-        let d = d.normalize();
-        // Past the bricks every cell is unknown: the walk can stop where the
-        // ray leaves them.
-        let Some(exit) = setup.bricks.and_then(|b| self.brick_exit(b, o, d)) else {
+        let Some((o, d, length)) = self.ray_segment(setup.bricks, origin, direction, max_range)?
+        else {
             return Ok(None);
         };
-        let length = max_range.map_or(exit, |r| r.min(exit));
         let ray = match prepare(&Ray::miss(o, o + d * length), &setup.config, 0)? {
             Prepared::Ray(r) => r,
             Prepared::TooShort => unreachable!("min_range is 0"),
@@ -423,6 +407,70 @@ impl Map {
         }))
     }
 
+    /// The segment a ray's walk covers on a map whose bricks span `bricks`
+    /// (this map's, or a larger one's this map is a part of): its start, unit
+    /// direction and length (z dropped in 2D); None when it meets no brick.
+    /// The walk visits only cells within one cell of it.
+    pub(crate) fn ray_segment(
+        &self,
+        bricks: Option<BrickBox>,
+        origin: [f64; 3],
+        direction: [f64; 3],
+        max_range: Option<f64>,
+    ) -> Result<Option<(DVec3, DVec3, f64)>> {
+        let planar = self.config.dims == Dims::Two;
+        let flat = |v: [f64; 3]| {
+            let mut v = DVec3::from_array(v);
+            if planar {
+                v.z = 0.0;
+            }
+            v
+        };
+        self.cell_at_point(origin)?;
+        let (o, d) = (flat(origin), flat(direction));
+        if !(d.is_finite() && d.length() > 0.0) {
+            return Err(invalid(
+                "ray direction",
+                format!(
+                    "{direction:?} must be finite and not zero{}",
+                    if planar { " in the plane (x, y)" } else { "" }
+                ),
+            ));
+        }
+        if let Some(r) = max_range {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(invalid("max_range", format!("{r} must be finite and > 0")));
+            }
+        }
+        let d = d.normalize();
+        // Past the bricks every cell is unknown: the walk can stop where the
+        // ray leaves them.
+        let Some(exit) = bricks.and_then(|b| self.brick_exit(b, o, d)) else {
+            return Ok(None);
+        };
+        let length = max_range.map_or(exit, |r| r.min(exit));
+        Ok(Some((o, d, length)))
+    }
+
+    /// [`Map::cast_ray`] on this map as a part (some tiles) of a larger map
+    /// whose bricks span `bricks`: the larger map's answer when this part
+    /// holds every brick of it within one cell of the ray's
+    /// [`Map::ray_segment`] (the walk's length, and so its cells, depends on
+    /// the larger map's bricks).
+    pub(crate) fn cast_ray_part(
+        &self,
+        bricks: Option<BrickBox>,
+        origin: [f64; 3],
+        direction: [f64; 3],
+        max_range: Option<f64>,
+    ) -> Result<Option<RayHit>> {
+        let setup = RaySetup {
+            bricks,
+            ..self.ray_setup()
+        };
+        self.cast_ray_within(&setup, origin, direction, max_range, false)
+    }
+
     /// Distance along the ray `o + t d` (`d` a unit vector) at which it
     /// leaves the box of the map's bricks; None when it never meets it or
     /// the map is empty. A walk that starts outside the box still starts at
@@ -451,7 +499,7 @@ impl Map {
     }
 
     /// The min and max brick keys of the map; None when it has no bricks.
-    fn brick_box(&self) -> Option<([i64; 3], [i64; 3])> {
+    pub(crate) fn brick_box(&self) -> Option<BrickBox> {
         let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
         for k in self.index().keys() {
             for a in 0..3 {

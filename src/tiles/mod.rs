@@ -11,10 +11,12 @@
 //! always does; nothing is clipped, so nothing can differ.
 
 pub mod plan;
+mod ray;
 mod run;
 mod spill;
 pub mod store;
 
+pub use ray::{cast_ray_in_store, StoreRay};
 pub use run::{map_to_store, StoreRun, TileRunOptions};
 pub use store::{is_store, load_store, load_store_at, merge_store, Manifest, TileEntry};
 
