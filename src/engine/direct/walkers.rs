@@ -55,14 +55,26 @@ fn walks_for(shape: &BrickShape) -> Result<&'static Walks> {
 
 impl Walkers {
     /// Walks rays `which` of `rays` into `bits`: in lanes when the bits are
-    /// dense, else one at a time.
-    pub fn walk_rays(&self, bits: &mut Bits, rays: &[FixedRay], which: &[u32]) {
+    /// dense, else one at a time; `stop` is asked every 16,384 rays (a
+    /// cancelled scan's bits are dropped half made).
+    pub fn walk_rays(
+        &self,
+        bits: &mut Bits,
+        rays: &[FixedRay],
+        which: &[u32],
+        stop: &dyn Fn() -> bool,
+    ) {
         if bits.is_dense() {
-            (self.lanes)(bits, rays, which);
+            for part in which.chunks(1 << 14).take_while(|_| !stop()) {
+                (self.lanes)(bits, rays, part);
+            }
             bits.collect();
             return;
         }
-        for &i in which {
+        for (k, &i) in which.iter().enumerate() {
+            if k % (1 << 14) == 0 && stop() {
+                return;
+            }
             let r = &rays[i as usize];
             let up = |a: usize| (r.end[a] >= r.origin[a]) as usize;
             (self.rays[up(0) | up(1) << 1 | up(2) << 2])(bits, r);
