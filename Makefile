@@ -39,10 +39,11 @@ bench:
 	./scripts/install-test-deps.sh
 	NODEVICE_SELECT=1 cargo run --release -- bench --octomap
 
-# The architecture checks (module cycles, the library root, one public path
-# per item, file sizes, each shader's twin) run in `make test` once they
-# hold; until then here. The API docs build without a warning (broken or
-# private intra-doc links fail).
+# What CI does not run: formatting, clippy with -D warnings (functions over
+# 100 lines included, clippy.toml), the API docs built without a warning
+# (broken or private intra-doc links fail), and every architecture check
+# (module cycles, the library root, one public path per item, file sizes,
+# each shader's twin), ignored ones included.
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings

@@ -1,4 +1,6 @@
 #![warn(missing_docs)]
+// No function over 100 lines (clippy.toml), but the hot walk, which says why.
+#![warn(clippy::too_many_lines)]
 //! occmap: occupancy grid mapping with known poses, on the GPU (WGSL through
 //! wgpu) and on the CPU, with bit-exact parity between the two.
 //!
@@ -44,8 +46,9 @@ mod progress;
 
 pub use config::{Backend, Dims, MapConfig, Policy, SensorModel};
 pub use engine::key::CellKey;
-pub use engine::mapper::{Mapper, MapperStats, MapperTimes};
+pub use engine::mapper::Mapper;
 pub use engine::ray::{Ray, RayKind, Scan};
+pub use engine::stats::{MapperStats, MapperTimes};
 pub use engine::timing::StageTime;
 pub use error::{Error, Result};
 pub use map::compare::{compare, compare_classes, CellDifference, ClassDiff, MapDiff};

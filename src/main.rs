@@ -1,5 +1,8 @@
 //! The `occmap` command line: a thin layer over the library.
 
+// No function over 100 lines (clippy.toml).
+#![warn(clippy::too_many_lines)]
+
 mod cli;
 
 fn main() {

@@ -9,6 +9,9 @@
 //!
 //! One module an area; this file only registers them.
 
+// No function over 100 lines (clippy.toml).
+#![warn(clippy::too_many_lines)]
+
 mod arrays;
 mod config;
 mod errors;

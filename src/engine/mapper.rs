@@ -1,4 +1,3 @@
-// Long: the mapper's whole surface (inputs, batching, snapshot, continuing).
 //! The `Mapper`: cuts a stream of scans into batches and runs each batch on
 //! an engine (see `engine` for the stages). Batching is a pure function of
 //! the scans and the configuration, never of the backend, so every backend
@@ -12,7 +11,7 @@ use crate::engine::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::engine::gpu::{GpuContext, GpuEngine};
 use crate::engine::raw::{sensor_rays, SensorKey};
 use crate::engine::ray::{prepare_run, Ray, RayKind, Scan, PREPARE_RUN};
-use crate::engine::timing::StageTime;
+use crate::engine::stats::{MapperStats, MapperTimes};
 use crate::engine::Engine;
 use crate::error::{Error, Result};
 use crate::map::{BrickIndex, Map};
@@ -29,34 +28,6 @@ const TOO_SHORT: u32 = u32::MAX;
 
 /// Sensor direction tables a mapper keeps.
 const SENSOR_TABLES: usize = 8;
-
-/// Counts of what went into the map.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct MapperStats {
-    /// Scans inserted.
-    pub scans: u64,
-    /// Rays that went into the map.
-    pub rays: u64,
-    /// Readings the sensors dropped plus rays shorter than min_range.
-    pub dropped: u64,
-    /// Cell visits of all rays (each is one mark; the end cell of a miss ray excluded).
-    pub cell_updates: u64,
-    /// Batches run on the engine.
-    pub batches: u64,
-}
-
-/// Where a mapper's time went (apart from `MapperStats`, which holds only
-/// what does not change from run to run).
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct MapperTimes {
-    /// Host time spent turning rays into the stages' fixed-point rays.
-    pub prepare_seconds: f64,
-    /// Time spent in the engine's batches (for the GPU: uploads, dispatches
-    /// and the wait for each batch's brick counters).
-    pub engine_seconds: f64,
-    /// Of `engine_seconds`, by the engine's own stages, in pipeline order.
-    pub stages: Vec<StageTime>,
-}
 
 /// Builds a map from scans: cuts them into batches (see the module docs) and
 /// runs each batch on its engine. `snapshot` copies the map out so far,

@@ -7,7 +7,8 @@
 //! which `twin` runs on the CPU twins in `stages` and `gpu` on the
 //! WGSL in `shaders/`; both follow the stage `contract`. `direct` is the
 //! CPU backend: the same map, walking each ray and updating cells directly,
-//! without marks. `timing` is what every executor reports.
+//! without marks. `timing` is what every executor reports, `stats` what the
+//! mapper does (its counts and times).
 //!
 //! The engine imports only `config`, `error`, `limits`, `map` (its layers
 //! and brick index), `sensor` and `io::pose` (the measurements and poses it
@@ -43,6 +44,7 @@ pub(crate) mod ray;
 #[cfg_attr(not(feature = "testing"), allow(dead_code))]
 #[cfg_attr(feature = "testing", allow(missing_docs))]
 pub(crate) mod stages;
+pub(crate) mod stats;
 pub(crate) mod timing;
 #[cfg_attr(not(feature = "testing"), allow(dead_code))]
 #[cfg_attr(feature = "testing", allow(missing_docs))]

@@ -1,8 +1,9 @@
 //! A mapping run fed one measurement at a time, as inputs stream in, and
 //! what it did.
 
-use crate::engine::mapper::{Mapper, MapperStats, MapperTimes};
+use crate::engine::mapper::Mapper;
 use crate::engine::ray::Scan;
+use crate::engine::stats::{MapperStats, MapperTimes};
 use crate::error::{num, Error, Result};
 use crate::input::{in_file, pose_reach};
 use crate::map::Map;

@@ -10,6 +10,7 @@
 //! only the group's bricks are kept. The engine walks whole rays as it
 //! always does; nothing is clipped, so nothing can differ.
 
+mod open;
 pub mod plan;
 mod ray;
 mod run;

@@ -234,6 +234,9 @@ impl Bits {
     /// brick), so it stays in registers: a step adds to the index, and a
     /// step out of a brick flips the local coordinate of that axis (from
     /// its last value to its first) and finds the next brick in the window.
+    // The hot walk is one piece: split into calls, its state would leave the
+    // registers on every step.
+    #[allow(clippy::too_many_lines)]
     #[inline(never)]
     pub fn walk<
         const LX: u32,
