@@ -91,11 +91,15 @@ fn auto_falls_back_to_the_cpu_and_says_so() {
         );
         assert!(text.contains("backend cpu"), "{fault}: {text}");
     }
-    // A fault the device only meets while mapping (its buffers do not fit)
-    // is an error under auto too: the map is not silently made elsewhere.
+    // Buffers the device cannot hold, met before anything is in the map:
+    // auto maps on the CPU and says why.
     let (code, text) = map_with("auto", &[("OCCMAP_GPU_FAULT", "oom")]);
-    assert_eq!(code, 1, "{text}");
-    assert!(text.contains("GPU limit"), "{text}");
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("GPU limit") && text.contains("falls back to the CPU"),
+        "{text}"
+    );
+    assert!(text.contains("backend cpu"), "{text}");
     // A misspelt fault is bad input, not a GPU failure to fall back from.
     let (code, text) = map_with("auto", &[("OCCMAP_GPU_FAULT", "bogus")]);
     assert_eq!(code, 2, "{text}");

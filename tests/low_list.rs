@@ -336,3 +336,40 @@ fn slices_share_one_width_and_stay_inside_the_map() {
         text(&o)
     );
 }
+
+/// `occmap ARGS` in `d` with `OCCMAP_GPU_FAULT=oom`: a GPU whose buffers
+/// hold 256 bytes, forced for real (see `occmap::engine::FAULT_VAR`).
+fn with_gpu_oom(d: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_occmap"))
+        .current_dir(d)
+        .args(args)
+        .env("OCCMAP_GPU_FAULT", "oom")
+        .output()
+        .expect("run occmap")
+}
+
+#[test]
+fn gpu_oom_under_auto_falls_back_to_the_same_cpu_map() {
+    let d = tmp("gpu-oom");
+    small_map(&d);
+    let o = with_gpu_oom(&d, &["map", "s.log", "--backend", "auto", "-o", "a.occ"]);
+    let out = text(&o);
+    assert!(o.status.success(), "{out}");
+    assert!(out.contains("GPU limit"), "says why: {out}");
+    assert!(out.contains("falls back to the CPU"), "{out}");
+    assert!(out.contains("backend cpu"), "{out}");
+    let o = occmap(&d, &["compare", "--exact", "a.occ", "s.occ"]);
+    assert!(o.status.success(), "the CPU's map: {}", text(&o));
+    assert!(text(&o).contains("0 differ"), "{}", text(&o));
+
+    // Asked for the GPU by name, the limit stays an error.
+    let o = with_gpu_oom(&d, &["map", "s.log", "--backend", "gpu", "-o", "g.occ"]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains("GPU limit") && out.contains("--backend cpu"),
+        "{out}"
+    );
+    assert!(!out.contains("falls back"), "{out}");
+    assert!(!d.join("g.occ").exists(), "{out}");
+}

@@ -85,6 +85,9 @@ pub struct Mapper {
     gauss: Vec<i32>,
     /// Set by the caller to stop the inserts (see [`Mapper::set_cancel`]).
     cancel: Option<Arc<AtomicBool>>,
+    /// `--backend auto` on a GPU: a GPU limit met before any batch reached
+    /// the map moves the mapper to the CPU (see [`Mapper::run_on_engine`]).
+    may_fall_back: bool,
 }
 
 /// The mapper's state before an insert, what a cancelled insert goes back
@@ -107,10 +110,21 @@ impl Mapper {
         let engine: Box<dyn Engine> = match backend {
             Backend::Cpu => Box::new(CpuEngine::default()),
             Backend::Gpu => Box::new(GpuEngine::new(Arc::new(GpuContext::new()?))?),
-            Backend::Auto => match GpuContext::new_hardware() {
-                Some(ctx) => Box::new(GpuEngine::new(Arc::new(ctx))?),
-                None => Box::new(CpuEngine::default()),
-            },
+            Backend::Auto => {
+                match GpuContext::new_hardware().map(|c| GpuEngine::new(Arc::new(c))) {
+                    Some(Ok(gpu)) => {
+                        let mut m = Self::build(config, Box::new(gpu));
+                        m.may_fall_back = true;
+                        return Ok(m);
+                    }
+                    Some(Err(e @ Error::GpuLimit(_))) => {
+                        say_fallback(&e);
+                        Box::new(CpuEngine::default())
+                    }
+                    Some(Err(e)) => return Err(e),
+                    None => Box::new(CpuEngine::default()),
+                }
+            }
         };
         Ok(Self::build(config, engine))
     }
@@ -136,6 +150,8 @@ impl Mapper {
 
     fn load(&mut self, map: Map) -> Result<()> {
         let (_, keys, layers) = map.into_parts();
+        // A loaded map is not empty: a GPU limit later is an error.
+        self.may_fall_back = false;
         self.engine.load(&self.params, &keys, layers)
     }
 
@@ -174,6 +190,7 @@ impl Mapper {
             stats: MapperStats::default(),
             times: MapperTimes::default(),
             cancel: None,
+            may_fall_back: false,
         }
     }
 
@@ -572,10 +589,14 @@ impl Mapper {
             gauss: &self.gauss,
         };
         let t = std::time::Instant::now();
-        if self.raw.is_empty() {
-            self.engine.run(&input)?;
-        } else {
-            let c = self.engine.run_raw(&input, &self.raw)?;
+        let counts = Self::run_on_engine(
+            &mut self.engine,
+            &mut self.may_fall_back,
+            self.stats.batches == 0,
+            &input,
+            &self.raw,
+        )?;
+        if let Some(c) = counts {
             self.stats.rays += c.rays;
             self.stats.dropped += c.readings - c.rays;
             self.stats.cell_updates += c.cell_updates;
@@ -588,6 +609,38 @@ impl Mapper {
         self.passed = 0;
         self.stats.batches += 1;
         Ok(())
+    }
+
+    /// Runs one batch on `engine` (raw readings: the counts of their rays).
+    /// Under `--backend auto`, a GPU that meets its limits on the first
+    /// batch gives way to the CPU, which runs the batch again: the map is
+    /// still empty then, so the CPU's map is the one the GPU would have made.
+    /// Later, the GPU holds a map the CPU cannot take over exactly, so the
+    /// limit is an error.
+    fn run_on_engine(
+        engine: &mut Box<dyn Engine>,
+        may_fall_back: &mut bool,
+        first: bool,
+        input: &BatchInput,
+        raw: &[RawScan],
+    ) -> Result<Option<crate::engine::contract::RayCounts>> {
+        let run = |e: &mut Box<dyn Engine>| match raw.is_empty() {
+            true => e.run(input).map(|()| None),
+            false => e.run_raw(input, raw).map(Some),
+        };
+        let result = run(engine);
+        if result.is_ok() {
+            *may_fall_back = false;
+        }
+        match result {
+            Err(e @ Error::GpuLimit(_)) if first && *may_fall_back => {
+                *may_fall_back = false;
+                say_fallback(&e);
+                *engine = Box::new(CpuEngine::default());
+                run(engine)
+            }
+            other => other,
+        }
     }
 
     /// The map so far: runs the open batch and copies the map out, leaving
@@ -613,4 +666,9 @@ impl Mapper {
         let map = Map::from_parts(self.config, BrickIndex::from_keys(keys), layers);
         Ok((map, self.stats))
     }
+}
+
+/// Says on stderr why `--backend auto` maps on the CPU after all.
+fn say_fallback(e: &Error) {
+    eprintln!("occmap: {e}; --backend auto falls back to the CPU");
 }
