@@ -373,3 +373,94 @@ fn gpu_oom_under_auto_falls_back_to_the_same_cpu_map() {
     assert!(!out.contains("falls back"), "{out}");
     assert!(!d.join("g.occ").exists(), "{out}");
 }
+
+#[test]
+fn simulate_on_a_sonar_scene_names_no_format_field() {
+    let d = tmp("sonar-sim");
+    let scene = format!("{}/scenes/sonar-ring.toml", env!("CARGO_MANIFEST_DIR"));
+    let o = occmap(&d, &["simulate", &scene, "-o", "s.log"]);
+    let e = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("sonar-ring.toml") && e.contains("sonar scene"),
+        "{e}"
+    );
+    assert!(e.contains("occmap map"), "says what to do: {e}");
+    assert!(!e.contains("format"), "simulate has no --format: {e}");
+    assert!(!d.join("s.log").exists(), "{e}");
+}
+
+/// A binary PCD header of `n` points of x y z floats.
+fn pcd_head(n: usize) -> Vec<u8> {
+    format!(
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\n\
+         HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+    )
+    .into_bytes()
+}
+
+fn pcd_points(pts: &[[f32; 3]]) -> Vec<u8> {
+    pts.iter()
+        .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
+        .collect()
+}
+
+#[test]
+fn a_binary_pcd_with_more_records_than_points_is_refused() {
+    let d = tmp("pcd-extra");
+    let mut b = pcd_head(2);
+    b.extend(pcd_points(&[
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ]));
+    std::fs::write(d.join("extra.pcd"), &b).unwrap();
+    let o = occmap(&d, &["map", "extra.pcd", "--backend", "cpu", "-o", "x.occ"]);
+    let e = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("extra.pcd:9") && e.contains("`POINTS`"), "{e}");
+    assert!(
+        e.contains("declares 2 points") && e.contains("12 bytes more"),
+        "{e}"
+    );
+    assert!(!d.join("x.occ").exists(), "{e}");
+
+    // PCL's zero padding to a page is still read (and the cloud mapped).
+    let mut b = pcd_head(2);
+    b.extend(pcd_points(&[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]));
+    b.resize(4096, 0);
+    std::fs::write(d.join("padded.pcd"), &b).unwrap();
+    let o = occmap(&d, &["map", "padded.pcd", "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["map"]["occupied_cells"], 2, "{v}");
+
+    // More than a page of zeros is not padding either.
+    b.resize(3 * 4096, 0);
+    std::fs::write(d.join("zeros.pcd"), &b).unwrap();
+    let o = occmap(&d, &["map", "zeros.pcd", "-o", "z.occ"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("`POINTS`"), "{}", text(&o));
+}
+
+#[test]
+fn a_huge_sparse_pcd_is_refused_by_its_size_before_it_is_read() {
+    let d = tmp("pcd-sparse");
+    let mut b = pcd_head(1);
+    b.extend(pcd_points(&[[1.0, 0.0, 0.0]]));
+    let path = d.join("big.pcd");
+    std::fs::write(&path, &b).unwrap();
+    // 6 GB that take no room on disk.
+    let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+    f.set_len(6_000_000_000).unwrap();
+    drop(f);
+    let o = occmap(&d, &["map", "big.pcd", "-o", "b.occ"]);
+    let e = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(!e.contains("bz2"), "{e}");
+    assert!(
+        e.contains("big.pcd") && e.contains("6000000000 bytes") && e.contains("--max-cloud-bytes"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}

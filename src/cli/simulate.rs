@@ -65,8 +65,9 @@ fn laser_scans(scene: &Path) -> Result<Vec<LaserScan>> {
             _ => Err(Error::input(
                 scene,
                 0,
-                "format",
-                "holds sonar ring readings, not laser scans",
+                "",
+                "is a sonar scene, and `simulate` writes laser logs only: \
+                 map the scene itself (`occmap map SCENE`)",
             )),
         })
         .collect()

@@ -94,7 +94,16 @@ pub(super) fn binary_points(
             )));
     }
     if left > data_bytes {
-        notes.push(padding_note(path, left - data_bytes, pos + data_bytes));
+        let (extra, at) = (left - data_bytes, pos + data_bytes);
+        // PCL pads to the next page with zeros; anything else is more
+        // records than POINTS declares (the ASCII reader refuses those too).
+        if extra >= PAGE || bytes[at..].iter().any(|&b| b != 0) {
+            return Err(err(h.at_line("POINTS"), "POINTS", format!(
+                "header declares {n} points of {record} bytes ({data_bytes} bytes from byte {pos}), \
+                 the file holds {extra} bytes more, which are not PCL's zero padding to a page"
+            )));
+        }
+        notes.push(padding_note(path, extra, at));
     }
     pts.reserve(n);
     for i in 0..n {
@@ -171,6 +180,9 @@ pub(super) fn compressed_points(
     }
     Ok(pts)
 }
+
+/// The page PCL pads a binary file's data to.
+const PAGE: usize = 4096;
 
 fn padding_note(path: &Path, bytes: usize, at: usize) -> String {
     format!(

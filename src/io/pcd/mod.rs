@@ -25,6 +25,9 @@ use std::path::Path;
 /// caller sets another limit: checked before anything is allocated.
 pub const DEFAULT_MAX_DATA_BYTES: u64 = 4 << 30;
 
+/// Room for a PCD header (and PCL's padding) beyond the data limit.
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+
 /// A cloud as read, with what is worth telling a user who asks (`--verbose`).
 #[derive(Clone, Debug)]
 pub struct PcdCloud {
@@ -36,6 +39,20 @@ pub struct PcdCloud {
 
 /// Reads a PCD file; a `NAME.pose.txt` beside it replaces its VIEWPOINT.
 pub fn load_pcd(path: &Path, max_data_bytes: u64) -> Result<PcdCloud> {
+    // A file larger than any cloud the limit allows (and its header) is
+    // refused before it is read into memory.
+    let len = std::fs::metadata(path).map_or(0, |m| if m.is_file() { m.len() } else { 0 });
+    if len > max_data_bytes.saturating_add(MAX_HEADER_BYTES) {
+        return Err(Error::input(
+            path,
+            0,
+            "",
+            format!(
+                "the file holds {len} bytes, more than a cloud of {max_data_bytes} bytes \
+                 (--max-cloud-bytes) and its header"
+            ),
+        ));
+    }
     let bytes = super::read_bytes(path)?;
     let mut d = decode_pcd_with(path, &bytes, max_data_bytes)?;
     d.cloud = with_pose_beside(path, d.cloud)?;
