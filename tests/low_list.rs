@@ -45,6 +45,7 @@ fn far_pose_with_short_rays_maps() {
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("over.log:1:") && e.contains("`x`"), "{e}");
     assert!(e.contains("2 m"), "the message says the rays' length: {e}");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 /// A small 2D map (and its log) in `d`: `s.log`, `s.occ`.
@@ -117,7 +118,7 @@ fn config_messages_name_the_flag_and_print_numbers_short() {
     }
     // The documented minimum resolution maps with the constant model and
     // the default sigma (which only the gaussian model reads).
-    let o = occmap(&d, &map(&["--resolution", "0.0001", "--max-range", "0.5"]));
+    let o = occmap(&d, &map(&["--resolution", "0.0001", "--max-range", "0.05"]));
     assert!(o.status.success(), "{}", text(&o));
     // The query's and the slice's numbers, and the flags.
     refused(
@@ -144,6 +145,7 @@ fn config_messages_name_the_flag_and_print_numbers_short() {
         &["export", "s.occ", "a.pgm", "--slice", "z=10"],
         &["z 10 to 10.05 m"],
     );
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
@@ -170,6 +172,7 @@ fn query_directions_are_normalised_safely() {
     let o = occmap(&d, &["query", "s.occ", "--point", "1,1", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["centre"].is_array() && v["centre"] == v["center"], "{v}");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
@@ -218,6 +221,7 @@ fn bench_flags_are_taken_or_refused() {
     );
     assert!(o.status.success(), "{}", text(&o));
     assert!(!d.join("target").exists(), "bench left ./target behind");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 fn graph() -> String {
@@ -255,6 +259,7 @@ fn planar_and_3d_inputs_are_not_mixed() {
     let o = occmap(&d, &["export", "s.bt", "back.pgm"]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(d.join("back.pgm").exists() && d.join("back.yaml").exists());
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
@@ -284,6 +289,7 @@ fn map_png_and_render_draw_the_same_layer() {
     let a = image::open(d.join("map.png")).unwrap().to_rgb8();
     let b = image::open(d.join("render.png")).unwrap().to_rgb8();
     assert!(a == b, "map --png and render draw different pictures");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
@@ -335,6 +341,7 @@ fn slices_share_one_width_and_stay_inside_the_map() {
         "{}",
         text(&o)
     );
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 /// `occmap ARGS` in `d` with `OCCMAP_GPU_FAULT=oom`: a GPU whose buffers
@@ -372,6 +379,7 @@ fn gpu_oom_under_auto_falls_back_to_the_same_cpu_map() {
     );
     assert!(!out.contains("falls back"), "{out}");
     assert!(!d.join("g.occ").exists(), "{out}");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
@@ -388,6 +396,7 @@ fn simulate_on_a_sonar_scene_names_no_format_field() {
     assert!(e.contains("occmap map"), "says what to do: {e}");
     assert!(!e.contains("format"), "simulate has no --format: {e}");
     assert!(!d.join("s.log").exists(), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 /// A binary PCD header of `n` points of x y z floats.
@@ -441,6 +450,7 @@ fn a_binary_pcd_with_more_records_than_points_is_refused() {
     let o = occmap(&d, &["map", "zeros.pcd", "-o", "z.occ"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("`POINTS`"), "{}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
@@ -462,5 +472,60 @@ fn a_huge_sparse_pcd_is_refused_by_its_size_before_it_is_read() {
         e.contains("big.pcd") && e.contains("6000000000 bytes") && e.contains("--max-cloud-bytes"),
         "{e}"
     );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_ray_on_a_tile_store_reads_only_the_tiles_it_crosses() {
+    let d = tmp("store-ray");
+    small_map(&d);
+    let o = occmap(
+        &d,
+        &[
+            "map",
+            "s.log",
+            "--backend",
+            "cpu",
+            "--tiles",
+            "store",
+            "--tile-size",
+            "1.6",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let o = occmap(&d, &["merge", "store", "-o", "merged.occ"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // Rays up the first column of tiles (x < 1.6 m) never come near the
+    // tiles from x = 4.8 m on: spoil those, and the store still answers.
+    let mut spoilt = 0;
+    for e in std::fs::read_dir(d.join("store/tiles")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_str().unwrap().to_string();
+        if name.starts_with("t_3_") || name.starts_with("t_4_") || name.starts_with("t_5_") {
+            std::fs::write(&p, b"not a tile").unwrap();
+            spoilt += 1;
+        }
+    }
+    assert!(spoilt > 0, "the store has tiles from x = 4.8 m on");
+    let rays: [&[&str]; 4] = [
+        &["--ray", "0.5,0.5", "0,1"],
+        &["--ray", "0.5,0.5", "0,1", "--json"],
+        &["--ray", "0.8,7.5", "0,-1", "--max-range", "3", "--json"],
+        &["--ray", "0.5,0.5,0", "0.1,1,0", "--json"],
+    ];
+    for ray in rays {
+        let run = |map: &str| {
+            let o = occmap(&d, &[&["query", map][..], ray].concat());
+            assert!(o.status.success(), "{map} {ray:?}: {}", text(&o));
+            String::from_utf8(o.stdout).unwrap()
+        };
+        let (store, merged) = (run("store"), run("merged.occ"));
+        assert_eq!(store, merged, "{ray:?}");
+        assert!(store.contains("hit"), "{ray:?}: {store}");
+    }
+    // A ray into the spoilt tiles reads them (and says so).
+    let o = occmap(&d, &["query", "store", "--ray", "4.0,4.0", "1,0"]);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("t_"), "names the tile: {}", text(&o));
     std::fs::remove_dir_all(&d).unwrap();
 }

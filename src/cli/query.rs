@@ -4,7 +4,7 @@
 use super::output::print_json;
 use clap::Args;
 use occmap::text::num;
-use occmap::{Dims, Error, Map, Result};
+use occmap::{Dims, Error, Map, RayHit, Result};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -28,19 +28,24 @@ pub struct QueryArgs {
 }
 
 pub fn run(a: QueryArgs) -> Result<i32> {
-    let map = match (&a.point, a.map.is_dir()) {
-        // A tile store: only the tile that holds the point.
+    let store = a.map.is_dir();
+    let map = match (&a.point, store) {
+        // A tile store: only the tile that holds the point; for a ray, no
+        // tile yet (the map's configuration), then the tiles it crosses.
         (Some(p), true) => occmap::tiles::load_store_at(&a.map, &[p.xyz])?,
+        (None, true) => occmap::tiles::load_store_at(&a.map, &[])?,
         _ => occmap::io::read_map(&a.map)?,
     };
     match &a.ray {
-        Some(ray) => cast(
-            &map,
-            ray[0].xyz(&map)?,
-            ray[1].xyz(&map)?,
-            a.max_range,
-            a.json,
-        ),
+        Some(ray) => {
+            let (o, d) = (ray[0].xyz(&map)?, ray[1].xyz(&map)?);
+            let unit = direction(&map, d, a.max_range)?;
+            let hit = match store {
+                true => occmap::tiles::cast_ray_in_store(&a.map, o, unit, a.max_range)?.hit,
+                false => map.cast_ray(o, unit, a.max_range)?,
+            };
+            cast(o, d, a.max_range, hit, a.json)
+        }
         None => {
             let p = a.point.expect("clap requires --point or --ray");
             point(&map, p.xyz(&map)?, a.json)
@@ -71,6 +76,16 @@ pub fn ray_json(
     max_range: Option<f64>,
 ) -> Result<serde_json::Value> {
     let hit = map.cast_ray(o, direction(map, d, max_range)?, max_range)?;
+    Ok(hit_json(o, d, max_range, &hit))
+}
+
+/// The `--ray --json` answer for the hit found.
+fn hit_json(
+    o: [f64; 3],
+    d: [f64; 3],
+    max_range: Option<f64>,
+    hit: &Option<RayHit>,
+) -> serde_json::Value {
     let mut v = serde_json::json!({
         "origin": o,
         "direction": d,
@@ -84,7 +99,7 @@ pub fn ray_json(
         v["distance"] = h.distance.into();
         v["probability"] = h.probability.into();
     }
-    Ok(v)
+    v
 }
 
 fn point(map: &Map, p: [f64; 3], json: bool) -> Result<i32> {
@@ -105,12 +120,18 @@ fn point(map: &Map, p: [f64; 3], json: bool) -> Result<i32> {
     Ok(0)
 }
 
-fn cast(map: &Map, o: [f64; 3], d: [f64; 3], max_range: Option<f64>, json: bool) -> Result<i32> {
+fn cast(
+    o: [f64; 3],
+    d: [f64; 3],
+    max_range: Option<f64>,
+    hit: Option<RayHit>,
+    json: bool,
+) -> Result<i32> {
     if json {
-        print_json(&ray_json(map, o, d, max_range)?);
+        print_json(&hit_json(o, d, max_range, &hit));
         return Ok(0);
     }
-    match map.cast_ray(o, direction(map, d, max_range)?, max_range)? {
+    match hit {
         Some(h) => println!(
             "hit: cell {:?}, centre {}, distance {:.3} m, probability {:.4}",
             h.cell,
