@@ -155,11 +155,11 @@ class Map:
     def log_odds(self, points: ArrayLike) -> Union[npt.NDArray[np.float64], float]:
         """Log-odds (nats) at points, NaN where unknown."""
     def query(self, point: Vec3) -> dict:
-        """state, probability, cell, center of one point (as `occmap query --json`)."""
+        """state, probability, cell, centre (and center) of one point (as `occmap query --json`)."""
     def cast_ray(
         self, origin: ArrayLike, direction: ArrayLike, max_range: Optional[float] = None, ignore_unknown: bool = True
     ) -> Optional[dict]:
-        """One ray: a dict (cell, center, distance, probability) or None. (N, 3) rays: a dict of
+        """One ray: a dict (cell, centre and center, distance, probability) or None. (N, 3) rays: a dict of
         arrays hit, cell, center, distance, probability."""
     def cells(
         self,

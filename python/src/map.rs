@@ -322,6 +322,8 @@ impl PyMap {
         d.set_item("state", q.state.name())?;
         d.set_item("probability", q.probability)?;
         d.set_item("cell", q.cell.to_vec())?;
+        // `centre` as `compare` spells it, `center` the older key (as the CLI).
+        d.set_item("centre", q.center.to_vec())?;
         d.set_item("center", q.center.to_vec())?;
         Ok(d)
     }
@@ -373,6 +375,7 @@ impl PyMap {
         };
         let d = PyDict::new(py);
         d.set_item("cell", h.cell.to_vec())?;
+        d.set_item("centre", h.center.to_vec())?;
         d.set_item("center", h.center.to_vec())?;
         d.set_item("distance", h.distance)?;
         d.set_item("probability", h.probability)?;
