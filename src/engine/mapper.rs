@@ -4,9 +4,9 @@
 //! builds the same map.
 
 use crate::config::{Backend, MapConfig, Policy, SensorModel};
+use crate::engine::backend::{engine_for, run_on_engine};
 use crate::engine::contract::FixedRay;
 use crate::engine::contract::{gauss_table, BatchInput, Params, RawScan, SensorRays};
-use crate::engine::direct::CpuEngine;
 use crate::engine::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::engine::gpu::{GpuContext, GpuEngine};
 use crate::engine::raw::{sensor_rays, SensorKey};
@@ -57,7 +57,7 @@ pub struct Mapper {
     /// Set by the caller to stop the inserts (see [`Mapper::set_cancel`]).
     cancel: Option<Arc<AtomicBool>>,
     /// `--backend auto` on a GPU: a GPU limit met before any batch reached
-    /// the map moves the mapper to the CPU (see [`Mapper::run_on_engine`]).
+    /// the map moves the mapper to the CPU (see `engine::backend::run_on_engine`).
     may_fall_back: bool,
 }
 
@@ -78,26 +78,10 @@ impl Mapper {
     /// adapter is found; `Auto` falls back to the CPU when no hardware GPU is.
     pub fn new(config: MapConfig, backend: Backend) -> Result<Self> {
         config.validate()?;
-        let engine: Box<dyn Engine> = match backend {
-            Backend::Cpu => Box::new(CpuEngine::default()),
-            Backend::Gpu => Box::new(GpuEngine::new(Arc::new(GpuContext::new()?))?),
-            Backend::Auto => {
-                match GpuContext::new_hardware().map(|c| GpuEngine::new(Arc::new(c))) {
-                    Some(Ok(gpu)) => {
-                        let mut m = Self::build(config, Box::new(gpu));
-                        m.may_fall_back = true;
-                        return Ok(m);
-                    }
-                    Some(Err(e @ Error::GpuLimit(_))) => {
-                        say_fallback(&e);
-                        Box::new(CpuEngine::default())
-                    }
-                    Some(Err(e)) => return Err(e),
-                    None => Box::new(CpuEngine::default()),
-                }
-            }
-        };
-        Ok(Self::build(config, engine))
+        let (engine, may_fall_back) = engine_for(backend)?;
+        let mut m = Self::build(config, engine);
+        m.may_fall_back = may_fall_back;
+        Ok(m)
     }
 
     /// A mapper that goes on from `map` (one made by a mapper, or read from
@@ -560,7 +544,7 @@ impl Mapper {
             gauss: &self.gauss,
         };
         let t = std::time::Instant::now();
-        let counts = Self::run_on_engine(
+        let counts = run_on_engine(
             &mut self.engine,
             &mut self.may_fall_back,
             self.stats.batches == 0,
@@ -580,38 +564,6 @@ impl Mapper {
         self.passed = 0;
         self.stats.batches += 1;
         Ok(())
-    }
-
-    /// Runs one batch on `engine` (raw readings: the counts of their rays).
-    /// Under `--backend auto`, a GPU that meets its limits on the first
-    /// batch gives way to the CPU, which runs the batch again: the map is
-    /// still empty then, so the CPU's map is the one the GPU would have made.
-    /// Later, the GPU holds a map the CPU cannot take over exactly, so the
-    /// limit is an error.
-    fn run_on_engine(
-        engine: &mut Box<dyn Engine>,
-        may_fall_back: &mut bool,
-        first: bool,
-        input: &BatchInput,
-        raw: &[RawScan],
-    ) -> Result<Option<crate::engine::contract::RayCounts>> {
-        let run = |e: &mut Box<dyn Engine>| match raw.is_empty() {
-            true => e.run(input).map(|()| None),
-            false => e.run_raw(input, raw).map(Some),
-        };
-        let result = run(engine);
-        if result.is_ok() {
-            *may_fall_back = false;
-        }
-        match result {
-            Err(e @ Error::GpuLimit(_)) if first && *may_fall_back => {
-                *may_fall_back = false;
-                say_fallback(&e);
-                *engine = Box::new(CpuEngine::default());
-                run(engine)
-            }
-            other => other,
-        }
     }
 
     /// The map so far: runs the open batch and copies the map out, leaving
@@ -637,9 +589,4 @@ impl Mapper {
         let map = Map::from_parts(self.config, BrickIndex::from_keys(keys), layers);
         Ok((map, self.stats))
     }
-}
-
-/// Says on stderr why `--backend auto` maps on the CPU after all.
-fn say_fallback(e: &Error) {
-    eprintln!("occmap: {e}; --backend auto falls back to the CPU");
 }

@@ -8,7 +8,8 @@
 //! WGSL in `shaders/`; both follow the stage `contract`. `direct` is the
 //! CPU backend: the same map, walking each ray and updating cells directly,
 //! without marks. `timing` is what every executor reports, `stats` what the
-//! mapper does (its counts and times).
+//! mapper does (its counts and times); `backend` picks the engine a
+//! `Backend` names.
 //!
 //! The engine imports only `config`, `error`, `limits`, `map` (its layers
 //! and brick index), `sensor` and `io::pose` (the measurements and poses it
@@ -27,6 +28,7 @@ pub mod fixed;
 // requirement; and the stage twins, the twin executor and some knobs (a
 // smaller binding cap or mark budget, one stage run alone) serve only the
 // tests: without the feature nothing calls them.
+pub(crate) mod backend;
 #[cfg_attr(not(feature = "testing"), allow(dead_code))]
 #[cfg_attr(feature = "testing", allow(missing_docs))]
 pub(crate) mod contract;
