@@ -76,12 +76,13 @@ pub fn cast_rays<'py>(
             .map_err(bad)?
             .into_pyarray(py),
     )?;
-    d.set_item(
-        "center",
-        Array2::from_shape_vec((n, 3), center)
-            .map_err(bad)?
-            .into_pyarray(py),
-    )?;
+    // `centre` as the CLI and `compare` spell it, `center` the older key:
+    // one array under both names.
+    let centre = Array2::from_shape_vec((n, 3), center)
+        .map_err(bad)?
+        .into_pyarray(py);
+    d.set_item("centre", &centre)?;
+    d.set_item("center", centre)?;
     d.set_item("distance", Array1::from(distance).into_pyarray(py))?;
     d.set_item("probability", Array1::from(probability).into_pyarray(py))?;
     Ok(d)

@@ -12,6 +12,7 @@ import occmap
 
 def each_rays_cast(m, origins, dirs, **kw):
     out = m.cast_ray(origins, dirs, **kw)
+    assert out["centre"] is out["center"]  # one array, both spellings
     hits = 0
     for i in range(len(dirs)):
         one = m.cast_ray(origins[i], dirs[i], **kw)
@@ -19,6 +20,7 @@ def each_rays_cast(m, origins, dirs, **kw):
             assert not out["hit"][i] and np.isnan(out["distance"][i]), i
             continue
         assert list(out["cell"][i]) == one["cell"], i
+        assert list(out["centre"][i]) == one["centre"] == one["center"], i
         assert out["distance"][i] == one["distance"], i
         assert np.array_equal(out["probability"][i], one["probability"], equal_nan=True), i
         assert out["hit"][i] == (not np.isnan(one["probability"])), i
