@@ -2,7 +2,7 @@
 # OctoMap when missing, then runs every test (GPU tests on lavapipe if there
 # is no GPU). `make run` maps the embedded default scene.
 
-.PHONY: test test-python bench-python run bench lint fuzz city bench-tiles
+.PHONY: test test-python bench-python run bench lint fuzz fuzz-seeds city bench-tiles
 
 PYENV := target/pyenv
 
@@ -56,6 +56,12 @@ lint:
 FUZZ_SECONDS ?= 60
 fuzz:
 	./scripts/fuzz.sh all $(FUZZ_SECONDS)
+
+# Rewrites the fuzzers' seed corpus (fuzz/corpus/) from small real-format
+# inputs; the seeds are kept in the repository, so this runs only when a
+# format changes.
+fuzz-seeds:
+	cargo test --release --test fuzz_regressions -- --ignored --exact write_seed_corpus
 
 # The city (scenes/city.toml, 2,401 scans, 157 M rays) mapped into a tile
 # store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),

@@ -79,3 +79,28 @@ pub fn longest_reading(ranges: &[f64]) -> f64 {
         .filter(|r| r.is_finite() && **r > 0.0)
         .fold(0.0, |a: f64, &r| a.max(r))
 }
+
+/// The part `[t0, t1]` of the ray `o + t d`, `0 <= t <= t_max`, inside the
+/// box `[lo, hi]` (the slab test; `planar`: the box has no bound in z), or
+/// None when the ray misses it.
+pub fn ray_in_box(
+    o: DVec3,
+    d: DVec3,
+    (lo, hi): (DVec3, DVec3),
+    planar: bool,
+    t_max: f64,
+) -> Option<(f64, f64)> {
+    let (mut t0, mut t1) = (0.0f64, t_max);
+    for a in 0..if planar { 2 } else { 3 } {
+        if d[a] == 0.0 {
+            if o[a] < lo[a] || o[a] > hi[a] {
+                return None;
+            }
+            continue;
+        }
+        let (ta, tb) = ((lo[a] - o[a]) / d[a], (hi[a] - o[a]) / d[a]);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    (t0 <= t1).then_some((t0, t1))
+}

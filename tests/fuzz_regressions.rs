@@ -600,7 +600,7 @@ fn fuzz() {
 /// Writes the seed corpus from small real-format inputs (run once; the
 /// files are kept in the repository).
 #[test]
-#[ignore = "writes fuzz/corpus seeds"]
+#[ignore = "writes fuzz/corpus seeds: make fuzz-seeds"]
 fn write_seed_corpus() {
     use glam::{DQuat, DVec3};
     let put = |t: &str, name: &str, b: &[u8]| {

@@ -4,7 +4,7 @@
 use crate::config::Backend;
 use crate::engine::contract::{BatchInput, RawScan, RayCounts};
 use crate::engine::direct::CpuEngine;
-use crate::engine::gpu::{GpuContext, GpuEngine};
+use crate::engine::gpu::{say_fallback, GpuContext, GpuEngine};
 use crate::engine::Engine;
 use crate::error::{Error, Result};
 use std::sync::Arc;
@@ -61,9 +61,4 @@ pub(crate) fn run_on_engine(
         }
         other => other,
     }
-}
-
-/// Says on stderr why `--backend auto` maps on the CPU after all.
-fn say_fallback(e: &Error) {
-    eprintln!("occmap: {e}; --backend auto falls back to the CPU");
 }

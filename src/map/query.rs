@@ -16,6 +16,7 @@ use crate::engine::key::{cell_center, BrickKey, CellKey};
 use crate::engine::ray::{prepare, Prepared, Ray};
 use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
+use crate::geometry::ray_in_box;
 use crate::map::{CellState, Map};
 use glam::DVec3;
 
@@ -477,25 +478,12 @@ impl Map {
     /// `o`: its cells are the mapper's.
     fn brick_exit(&self, (lo, hi): ([i64; 3], [i64; 3]), o: DVec3, d: DVec3) -> Option<f64> {
         let r = self.config.resolution;
-        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
-        for a in 0..3 {
-            if a == 2 && self.config.dims == Dims::Two {
-                continue;
-            }
-            let edge = self.shape.edge(a) as f64 * r;
-            let (min, max) = (lo[a] as f64 * edge, (hi[a] + 1) as f64 * edge);
-            if d[a] == 0.0 {
-                if o[a] < min || o[a] > max {
-                    return None;
-                }
-                continue;
-            }
-            let (ta, tb) = ((min - o[a]) / d[a], (max - o[a]) / d[a]);
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-        }
+        let edge = |a: usize| self.shape.edge(a) as f64 * r;
+        let min = DVec3::from_array([0, 1, 2].map(|a| lo[a] as f64 * edge(a)));
+        let max = DVec3::from_array([0, 1, 2].map(|a| (hi[a] + 1) as f64 * edge(a)));
+        let planar = self.config.dims == Dims::Two;
         // A hair past the edge, so the last cell inside is walked.
-        (t0 <= t1).then_some(t1 + 0.5 * r)
+        ray_in_box(o, d, (min, max), planar, f64::INFINITY).map(|(_, t1)| t1 + 0.5 * r)
     }
 
     /// The min and max brick keys of the map; None when it has no bricks.

@@ -10,6 +10,7 @@ use super::store::{grid_of, read_manifest, read_tile, TileEntry};
 use super::TileGrid;
 use crate::config::Dims;
 use crate::error::Result;
+use crate::geometry::ray_in_box;
 use crate::map::query::{BrickBox, RayHit};
 use crate::map::Map;
 use glam::DVec3;
@@ -97,21 +98,7 @@ fn crosses(
 ) -> bool {
     let r = config.resolution;
     let b = grid.cell_box(e.key);
-    let (mut t0, mut t1) = (0.0f64, length);
-    for a in 0..3 {
-        if a == 2 && config.dims == Dims::Two {
-            continue;
-        }
-        let (min, max) = ((b.lo[a] as f64 - 1.0) * r, (b.hi[a] as f64 + 2.0) * r);
-        if d[a] == 0.0 {
-            if o[a] < min || o[a] > max {
-                return false;
-            }
-            continue;
-        }
-        let (ta, tb) = ((min - o[a]) / d[a], (max - o[a]) / d[a]);
-        t0 = t0.max(ta.min(tb));
-        t1 = t1.min(ta.max(tb));
-    }
-    t0 <= t1
+    let lo = DVec3::from_array(b.lo.map(|c| (c as f64 - 1.0) * r));
+    let hi = DVec3::from_array(b.hi.map(|c| (c as f64 + 2.0) * r));
+    ray_in_box(o, d, (lo, hi), config.dims == Dims::Two, length).is_some()
 }

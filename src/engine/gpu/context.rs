@@ -158,7 +158,7 @@ impl GpuContext {
         match Self::open(true) {
             Ok(ctx) => ctx,
             Err(e) => {
-                eprintln!("occmap: {e}; --backend auto falls back to the CPU");
+                say_fallback(&e);
                 None
             }
         }
@@ -391,4 +391,9 @@ impl RaysPipelines {
             layout,
         }
     }
+}
+
+/// Says on stderr why `--backend auto` maps on the CPU after all.
+pub(crate) fn say_fallback(e: &Error) {
+    eprintln!("occmap: {e}; --backend auto falls back to the CPU");
 }

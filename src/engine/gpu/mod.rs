@@ -10,5 +10,6 @@ mod engine;
 mod raygen;
 mod timer;
 
+pub(crate) use context::say_fallback;
 pub use context::{adapters, check_fault_var, AdapterReport, GpuContext, FAULT_VAR, LAVAPIPE_HINT};
 pub use engine::GpuEngine;
