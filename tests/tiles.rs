@@ -271,7 +271,7 @@ fn tile_files(d: &Path) -> Vec<PathBuf> {
     let mut v: Vec<_> = std::fs::read_dir(d.join("store/tiles"))
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "occ"))
+        .filter(|p| p.to_string_lossy().ends_with(".occ.zst"))
         .collect();
     v.sort();
     v
@@ -725,4 +725,114 @@ fn a_ray_on_a_store_reads_only_the_tiles_it_crosses() {
     let again = occmap::tiles::cast_ray_in_store(&s, origin, dir, None).unwrap();
     assert_eq!(again.hit, want);
     assert!(want.is_some());
+}
+
+/// Rewrites the store in `d` as a version-1 store: plain `.occ` tiles,
+/// entries without `occ_bytes`, plan and manifest at version 1.
+fn as_version_1(d: &Path) {
+    let dir = d.join("store");
+    let (manifest, config) = occmap::tiles::read_manifest(&dir).unwrap();
+    let grid = occmap::tiles::grid_of(&manifest, &config);
+    let path = dir.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    for (e, j) in manifest
+        .tiles
+        .iter()
+        .zip(m["tiles"].as_array_mut().unwrap())
+    {
+        if e.file.is_empty() {
+            continue;
+        }
+        let tile = occmap::tiles::read_tile(&dir, e, &config, &grid).unwrap();
+        let plain = occmap::io::occ::encode_occ(&tile);
+        let file = e.file.strip_suffix(".zst").unwrap().to_string();
+        std::fs::write(dir.join(&file), &plain).unwrap();
+        std::fs::remove_file(dir.join(&e.file)).unwrap();
+        j["file"] = file.into();
+        j["bytes"] = plain.len().into();
+        j["crc32"] = format!("{:08x}", crc32fast::hash(&plain)).into();
+        j.as_object_mut().unwrap().remove("occ_bytes").unwrap();
+    }
+    m["format_version"] = 1.into();
+    std::fs::write(&path, serde_json::to_vec(&m).unwrap()).unwrap();
+    let plan = dir.join("plan.json");
+    let mut p: serde_json::Value = serde_json::from_slice(&std::fs::read(&plan).unwrap()).unwrap();
+    p["format_version"] = 1.into();
+    std::fs::write(&plan, serde_json::to_vec(&p).unwrap()).unwrap();
+}
+
+#[test]
+fn tiles_are_compressed_and_a_version_1_store_is_read_not_resumed() {
+    let d = store("version1");
+    let zst = tile_files(&d);
+    assert!(!zst.is_empty());
+    for p in &zst {
+        let plain = zstd::decode_all(std::fs::File::open(p).unwrap()).unwrap();
+        assert!(occmap::io::occ::is_occ(&plain), "{}", p.display());
+        let stored = std::fs::metadata(p).unwrap().len() as usize;
+        assert!(
+            stored * 2 < plain.len(),
+            "{}: {stored} of {}",
+            p.display(),
+            plain.len()
+        );
+    }
+    as_version_1(&d);
+    assert!(tile_files(&d).is_empty());
+    ok(&d, &["info", "store"]);
+    ok(&d, &["merge", "store", "-o", "v1.occ"]);
+    assert_eq!(
+        std::fs::read(d.join("full.occ")).unwrap(),
+        std::fs::read(d.join("v1.occ")).unwrap()
+    );
+    let before = listing(&d.join("store"));
+    let street = street();
+    let mut args = vec!["map", &street, "--tiles", "store", "--tile-size", "3.2"];
+    args.extend(["--group-tiles", "10"]);
+    args.extend(COARSE);
+    let t = failing(&d, &args);
+    assert!(
+        t.contains("plan.json") && t.contains("version 1") && t.contains("new directory"),
+        "{t}"
+    );
+    assert_eq!(before, listing(&d.join("store")));
+    let path = d.join("store/manifest.json");
+    let m = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(
+        &path,
+        m.replace("\"format_version\":1", "\"format_version\":3"),
+    )
+    .unwrap();
+    let t = failing(&d, &["merge", "store", "-o", "v3.occ"]);
+    assert!(
+        t.contains("version 3") && t.contains("versions 1 to 2"),
+        "{t}"
+    );
+    assert!(!d.join("v3.occ").exists());
+}
+
+#[test]
+fn a_tile_holding_other_than_its_entry_says_is_damaged() {
+    let d = store("occ-bytes");
+    let path = d.join("store/manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let tiles = m["tiles"].as_array().unwrap();
+    let i = tiles.iter().position(|e| e["occ_bytes"].is_u64()).unwrap();
+    let name = tiles[i]["file"]
+        .as_str()
+        .unwrap()
+        .rsplit('/')
+        .next()
+        .unwrap()
+        .to_string();
+    let n = tiles[i]["occ_bytes"].as_u64().unwrap();
+    // One byte short, one byte over, and a claim of a terabyte (nothing of
+    // that size is allocated).
+    for n in [n - 1, n + 1, 1 << 40] {
+        m["tiles"][i]["occ_bytes"] = n.into();
+        std::fs::write(&path, serde_json::to_vec(&m).unwrap()).unwrap();
+        let t = failing(&d, &["merge", "store", "-o", "out.occ"]);
+        assert!(t.contains(&name) && t.contains("damaged"), "{t}");
+        assert!(!d.join("out.occ").exists());
+    }
 }

@@ -16,6 +16,7 @@ mod ray;
 mod run;
 mod spill;
 pub(crate) mod store;
+pub(crate) mod tile_io;
 
 pub use ray::{cast_ray_in_store, StoreRay};
 pub use run::{map_to_store, StoreRun, TileRunOptions};

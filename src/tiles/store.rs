@@ -5,13 +5,15 @@
 //! |-------------------------|---------------------------------------------------------|
 //! | `plan.json`             | written first: the config, the tile edge, the inputs,   |
 //! |                         | each scan's reach and the groups of tiles               |
-//! | `tiles/t_X_Y_Z.occ`     | one tile: an `.occ` of the bricks of tile (X, Y, Z)     |
-//! |                         | (a tile with no known cell has no file)                 |
+//! | `tiles/t_X_Y_Z.occ.zst` | one tile: the `.occ` of the bricks of tile (X, Y, Z),   |
+//! |                         | as one zstd frame ([`super::tile_io`]; a tile with no   |
+//! |                         | known cell has no file)                                 |
 //! | `tiles/done_X_Y_Z.json` | the entries (below) of a group of tiles mapped together |
 //! |                         | (named by its first tile), written after their files    |
 //! | `manifest.json`         | written last: format version, the map config, the tile  |
 //! |                         | edge, and per tile its key, file, bounds, counts, bytes |
-//! |                         | and CRC32 of the whole file                             |
+//! |                         | and CRC32 of the file as stored, and the size of the    |
+//! |                         | `.occ` inside                                           |
 //! | `lock`                  | while a run writes the store: its process id            |
 //!
 //! Every file is written atomically ([`crate::io::write_atomic`]), so a
@@ -19,7 +21,11 @@
 //! arguments maps only the tiles whose entry is missing. A store is read
 //! only through its manifest: a tile whose file is missing, of another size
 //! or checksum, or of another config is an error naming the tile.
+//!
+//! Version 2 compresses the tiles. A finished version-1 store (plain `.occ`
+//! tiles) is still read; one is not resumed or written into.
 
+pub use super::tile_io::{read_tile, tile_file, write_tile};
 use super::{store_error, CellBox, TileGrid, TileKey};
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
@@ -31,8 +37,11 @@ use std::path::{Path, PathBuf};
 /// A brick key as (z, y, x), the order of a `.occ`.
 type BrickKeyZyx = [i32; 3];
 
-/// The store format this build writes and reads.
-pub const STORE_VERSION: u32 = 1;
+/// The store format this build writes (and resumes).
+pub const STORE_VERSION: u32 = 2;
+/// The first version whose tiles are compressed; older finished stores
+/// are read, not resumed.
+const OLDEST_READ: u32 = 1;
 /// The manifest's `format` field.
 pub const STORE_FORMAT: &str = "occmap-tiles";
 /// The manifest's file name.
@@ -65,8 +74,12 @@ pub struct TileEntry {
     pub free_cells: u64,
     /// The file's size in bytes.
     pub bytes: u64,
-    /// CRC32 (crc32fast) of the whole file, 8 hex digits.
+    /// CRC32 (crc32fast) of the whole file as stored, 8 hex digits.
     pub crc32: String,
+    /// Size of the `.occ` inside the compressed file (absent in a
+    /// version-1 store, whose tiles are plain `.occ`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub occ_bytes: Option<u64>,
     /// Min corner of its known cells (metres).
     pub known_min: Option<[f64; 3]>,
     /// Max corner of its known cells (metres).
@@ -132,11 +145,6 @@ pub fn is_store(path: &Path) -> bool {
     path.is_dir() && path.join(MANIFEST).is_file()
 }
 
-/// The file of tile `t`, relative to the store.
-pub fn tile_file(t: TileKey) -> String {
-    format!("{TILES}/t_{}_{}_{}.occ", t[0], t[1], t[2])
-}
-
 fn entries_path(dir: &Path, first: TileKey) -> PathBuf {
     dir.join(format!(
         "{TILES}/done_{}_{}_{}.json",
@@ -157,7 +165,8 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     })
 }
 
-fn check_format(path: &Path, format: &str, version: u32) -> Result<()> {
+/// Checks the format and that `version` is one of `oldest..=STORE_VERSION`.
+fn check_format(path: &Path, format: &str, version: u32, oldest: u32) -> Result<()> {
     if format != STORE_FORMAT {
         return Err(store_error(
             path,
@@ -165,11 +174,23 @@ fn check_format(path: &Path, format: &str, version: u32) -> Result<()> {
             format!("`{format}` is not an occmap tile store (expected `{STORE_FORMAT}`)"),
         ));
     }
-    if version != STORE_VERSION {
+    if version < oldest && version >= OLDEST_READ {
         return Err(store_error(
             path,
             "format_version",
-            format!("tile store version {version}; this build reads version {STORE_VERSION}"),
+            format!(
+                "tile store version {version} was written by an older occmap; this build reads \
+                 it once finished but resumes only version {STORE_VERSION}: map into a new directory"
+            ),
+        ));
+    }
+    if !(oldest..=STORE_VERSION).contains(&version) {
+        return Err(store_error(
+            path,
+            "format_version",
+            format!(
+                "tile store version {version}; this build reads versions {OLDEST_READ} to {STORE_VERSION}"
+            ),
         ));
     }
     Ok(())
@@ -182,7 +203,7 @@ pub fn read_plan(dir: &Path) -> Result<Option<Plan>> {
         return Ok(None);
     }
     let plan: Plan = read_json(&path)?;
-    check_format(&path, &plan.format, plan.format_version)?;
+    check_format(&path, &plan.format, plan.format_version, STORE_VERSION)?;
     Ok(Some(plan))
 }
 
@@ -206,7 +227,26 @@ pub fn read_manifest(dir: &Path) -> Result<(Manifest, MapConfig)> {
         ));
     }
     let m: Manifest = read_json(&path)?;
-    check_format(&path, &m.format, m.format_version)?;
+    check_format(&path, &m.format, m.format_version, OLDEST_READ)?;
+    let compressed = m.format_version >= 2;
+    if let Some(e) = m
+        .tiles
+        .iter()
+        .find(|e| !e.file.is_empty() && e.occ_bytes.is_some() != compressed)
+    {
+        return Err(store_error(
+            &path,
+            "occ_bytes",
+            format!(
+                "tile ({}, {}, {}): `occ_bytes` is {} in a version-{} store",
+                e.key[0],
+                e.key[1],
+                e.key[2],
+                if compressed { "missing" } else { "given" },
+                m.format_version
+            ),
+        ));
+    }
     let config = config_of(&m.config, &path)?;
     let shape = config.brick_shape();
     let cells = [0, 1, 2].map(|a| shape.edge(a));
@@ -259,47 +299,6 @@ pub fn write_entries(dir: &Path, entries: &[TileEntry]) -> Result<()> {
     crate::io::write_atomic(&entries_path(dir, first.key), &json)
 }
 
-/// Writes tile `t` (the bricks of `map` in it; no file when it has none)
-/// and returns its entry.
-pub fn write_tile(dir: &Path, grid: &TileGrid, t: TileKey, map: &Map) -> Result<TileEntry> {
-    let (lo, hi) = grid.bounds(t, map.config.resolution);
-    let s = map.summary();
-    if s.known_cells == 0 {
-        return Ok(TileEntry {
-            key: t,
-            file: String::new(),
-            bounds_min: lo,
-            bounds_max: hi,
-            bricks: 0,
-            known_cells: 0,
-            occupied_cells: 0,
-            free_cells: 0,
-            bytes: 0,
-            crc32: String::new(),
-            known_min: None,
-            known_max: None,
-        });
-    }
-    let file = tile_file(t);
-    let bytes = occ::encode_occ(map);
-    let entry = TileEntry {
-        key: t,
-        file: file.clone(),
-        known_min: s.bounds_min,
-        known_max: s.bounds_max,
-        bounds_min: lo,
-        bounds_max: hi,
-        bricks: map.bricks().count() as u64,
-        known_cells: s.known_cells,
-        occupied_cells: s.occupied_cells,
-        free_cells: s.free_cells,
-        bytes: bytes.len() as u64,
-        crc32: format!("{:08x}", crc32fast::hash(&bytes)),
-    };
-    crate::io::write_atomic(&dir.join(&file), &bytes)?;
-    Ok(entry)
-}
-
 /// Writes the manifest (atomically), from the tiles' entries.
 pub fn write_manifest(
     dir: &Path,
@@ -323,57 +322,6 @@ pub fn write_manifest(
     let bytes = serde_json::to_vec_pretty(&m).expect("JSON encodes");
     crate::io::write_atomic(&dir.join(MANIFEST), &bytes)?;
     Ok(m)
-}
-
-/// Reads one tile of a store and checks it against its entry: size,
-/// checksum, config, and that its bricks lie in the tile.
-pub fn read_tile(dir: &Path, e: &TileEntry, config: &MapConfig, grid: &TileGrid) -> Result<Map> {
-    if e.file.is_empty() {
-        return Ok(Map::new(config.clone()));
-    }
-    let path = dir.join(&e.file);
-    let name = format!("tile ({}, {}, {})", e.key[0], e.key[1], e.key[2]);
-    let bytes = std::fs::read(&path).map_err(|err| {
-        let what = if err.kind() == std::io::ErrorKind::NotFound {
-            "is missing".to_string()
-        } else {
-            format!("cannot be read ({err})")
-        };
-        store_error(
-            &path,
-            "tile",
-            format!("{name} {what}: the store is incomplete or damaged"),
-        )
-    })?;
-    let crc = format!("{:08x}", crc32fast::hash(&bytes));
-    if bytes.len() as u64 != e.bytes || crc != e.crc32 {
-        return Err(store_error(
-            &path,
-            "tile",
-            format!(
-                "{name} is damaged: {} bytes with CRC32 {crc}, the manifest says {} bytes with CRC32 {}",
-                bytes.len(),
-                e.bytes,
-                e.crc32
-            ),
-        ));
-    }
-    let map = occ::decode_occ(&bytes, &path)?;
-    if occ::encode_header(&map.config) != occ::encode_header(config) {
-        return Err(store_error(
-            &path,
-            "header",
-            format!("{name} was made with another map config than the store's manifest"),
-        ));
-    }
-    if let Some((k, _)) = map.bricks().find(|(k, _)| grid.tile_of_brick(*k) != e.key) {
-        return Err(store_error(
-            &path,
-            "tile",
-            format!("{name} holds brick {k:?}, which is not in the tile"),
-        ));
-    }
-    Ok(map)
 }
 
 /// The tile grid of a store's manifest.
