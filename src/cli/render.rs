@@ -3,10 +3,10 @@
 use super::choice::{choice, name};
 use clap::Args;
 use occmap::render::{
-    self, world_file, Axis, Picture, RenderOptions, Slice, SliceRange, Style, View,
+    self, world_file, Axis, Cells, Picture, RenderOptions, Slice, SliceRange, Style, View,
 };
+use occmap::Result;
 use occmap::{BetaPrior, Estimate};
-use occmap::{Map, Result};
 use std::path::{Path, PathBuf};
 
 /// Flags of `occmap render` (its description is on `Command::Render`).
@@ -73,7 +73,13 @@ pub struct RenderArgs {
 }
 
 pub fn run(a: RenderArgs) -> Result<i32> {
-    let m = super::tiles::read_region(&a.map, a.region)?;
+    // A tile store is drawn a tile at a time, never loaded whole.
+    let m: Box<dyn Cells> = if a.map.is_dir() {
+        Box::new(occmap::tiles::StoreTiles::open(&a.map, a.region)?)
+    } else {
+        Box::new(super::tiles::read_region(&a.map, a.region)?)
+    };
+    let m = m.as_ref();
     let view = match (a.slice, a.project, a.heightmap) {
         (Some(s), _, _) => View::Slice(s),
         (_, Some(axis), _) => View::Project(axis),
@@ -94,7 +100,7 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     let world = a.world_file;
     if let Some(range) = a.slices {
         let decimals = range.decimals();
-        let outside = render::slices(&m, &opts, &range, |at, pic| {
+        let outside = render::slices_of(m, &opts, &range, |at, pic| {
             let path = render::slice_path(&a.output, range.axis, at, decimals);
             write(&pic, &path, world)
         })?;
@@ -108,9 +114,9 @@ pub fn run(a: RenderArgs) -> Result<i32> {
             );
         }
     } else {
-        let pic = render::picture(&m, &opts)?;
+        let pic = render::picture_of(m, &opts)?;
         write(&pic, &a.output, world)?;
-        if view == View::Auto && m.config.dims == occmap::Dims::Three {
+        if view == View::Auto && m.config().dims == occmap::Dims::Three {
             println!(
                 "rendered {} of a 3D map, the known layer nearest the middle of its heights; \
                  choose with --slice, --slices, --project or --heightmap",
@@ -118,7 +124,7 @@ pub fn run(a: RenderArgs) -> Result<i32> {
             );
         }
     }
-    if let Some(note) = estimate_note(&m, &opts) {
+    if let Some(note) = estimate_note(m.config(), &opts) {
         println!("note: {note}");
     }
     Ok(0)
@@ -143,13 +149,13 @@ fn write(pic: &Picture, path: &Path, world: Option<world_file::WorldFile>) -> Re
 /// When the map-server style cannot show a difference between counting
 /// estimates, says so: with a uniform prior and a threshold of 0.5, ml, map
 /// and mean are each above 0.5 exactly when hits > misses.
-fn estimate_note(m: &Map, o: &RenderOptions) -> Option<String> {
+fn estimate_note(config: &occmap::MapConfig, o: &RenderOptions) -> Option<String> {
     let uniform = o.prior.alpha == 1.0 && o.prior.beta == 1.0;
     (o.style == Style::MapServer
         && o.view != View::HeightMap
         && o.estimate.needs_counts()
         && uniform
-        && m.config.occupied_threshold == 0.5)
+        && config.occupied_threshold == 0.5)
         .then(|| {
             format!(
                 "the map-server style shows only estimate > 0.5, and with the uniform prior \

@@ -1,6 +1,7 @@
 //! The map part of a picture: the cells a view shows, read with the chosen
 //! estimate, coloured and placed at their pixels.
 
+use super::source::Cells;
 use super::view::{self, Axis, CellRef};
 use super::{annotate, colormap, RenderOptions, Style, ABSOLUTE_MAX_PIXELS, MARGIN};
 use crate::engine::fixed;
@@ -36,6 +37,14 @@ impl Frame {
         })
     }
 
+    /// The smallest frame holding both.
+    pub(super) fn union(self, o: Frame) -> Frame {
+        Frame {
+            lo: [self.lo[0].min(o.lo[0]), self.lo[1].min(o.lo[1])],
+            hi: [self.hi[0].max(o.hi[0]), self.hi[1].max(o.hi[1])],
+        }
+    }
+
     /// Image size with the margin, checked against the pixel limit.
     pub(super) fn size(&self, opts: &RenderOptions) -> Result<(u32, u32)> {
         let m = MARGIN as i64;
@@ -66,14 +75,57 @@ impl Frame {
     }
 }
 
+/// The plane bounds of the known cells of `src` (with `layer`, of that
+/// cell layer along `axis` only); None when there are none.
+pub(super) fn frame_of(src: &dyn Cells, axis: Axis, layer: Option<i32>) -> Result<Option<Frame>> {
+    let mut frame: Option<Frame> = None;
+    src.parts(layer.map(|l| (axis, l)), &mut |part| {
+        let here = Frame::around(view::cells(part, axis, layer).map(|c| plane_of(axis, c.c)));
+        frame = match (frame, here) {
+            (Some(a), Some(b)) => Some(a.union(b)),
+            (a, b) => a.or(b),
+        };
+        Ok(())
+    })?;
+    Ok(frame)
+}
+
 /// Every known cell's plane bounds: the frame of projections and series.
-pub(super) fn whole_frame(map: &Map, axis: Axis) -> Result<Frame> {
-    Frame::around(view::cells(map, axis, None).map(|c| plane_of(axis, c.c))).ok_or_else(|| {
-        Error::Invalid {
-            what: "render",
-            reason: "the map is empty: it has no known cells to draw".into(),
+pub(super) fn whole_frame(src: &dyn Cells, axis: Axis) -> Result<Frame> {
+    frame_of(src, axis, None)?.ok_or_else(empty_map)
+}
+
+/// The error of a picture of a map without known cells.
+pub(super) fn empty_map() -> Error {
+    Error::Invalid {
+        what: "render",
+        reason: "the map is empty: it has no known cells to draw".into(),
+    }
+}
+
+/// Lowest and highest cell layer along an axis of the known cells.
+pub(super) type Layers = Option<(i32, i32)>;
+
+/// In one pass: every known cell's plane bounds seen along `axis`, and the
+/// lowest and highest cell layer along it of the known cells.
+pub(super) fn extent(src: &dyn Cells, axis: Axis) -> Result<(Option<Frame>, Layers)> {
+    let (mut frame, mut range): (Option<Frame>, Layers) = (None, None);
+    let a = axis.index();
+    src.parts(None, &mut |part| {
+        for c in view::cells(part, axis, None) {
+            let p = plane_of(axis, c.c);
+            let here = Frame {
+                lo: [p[0] as i64, p[1] as i64],
+                hi: [p[0] as i64, p[1] as i64],
+            };
+            frame = Some(frame.map_or(here, |f| f.union(here)));
+            range = Some(range.map_or((c.c[a], c.c[a]), |(lo, hi)| {
+                (lo.min(c.c[a]), hi.max(c.c[a]))
+            }));
         }
-    })
+        Ok(())
+    })?;
+    Ok((frame, range))
 }
 
 /// A cell as the picture reads it.
@@ -127,7 +179,7 @@ pub(super) struct Grid {
 }
 
 pub(super) fn slice_grid(
-    map: &Map,
+    src: &dyn Cells,
     opts: &RenderOptions,
     axis: Axis,
     layer: i32,
@@ -135,10 +187,13 @@ pub(super) fn slice_grid(
 ) -> Result<Grid> {
     let (w, h) = frame.size(opts)?;
     let mut image = RgbImage::from_pixel(w, h, unknown_colour(opts.style));
-    for c in view::cells(map, axis, Some(layer)) {
-        let (px, py) = frame.pixel(plane_of(axis, c.c));
-        image.put_pixel(px, py, colour(reading(map, opts, &c), opts.style));
-    }
+    src.parts(Some((axis, layer)), &mut |part| {
+        for c in view::cells(part, axis, Some(layer)) {
+            let (px, py) = frame.pixel(plane_of(axis, c.c));
+            image.put_pixel(px, py, colour(reading(part, opts, &c), opts.style));
+        }
+        Ok(())
+    })?;
     Ok(Grid {
         image,
         frame,
@@ -147,47 +202,52 @@ pub(super) fn slice_grid(
     })
 }
 
-/// No cell in [`fold_columns`]' result.
-const NO_CELL: u32 = u32::MAX;
+/// No cell in [`fold_columns`]' result (no rank reaches it).
+const NO_CELL: u64 = u64::MAX;
+/// The low 63 bits of a rank.
+const LOW: u64 = u64::MAX >> 1;
 
-/// For every pixel of `frame`, the cell along `axis` that ranks highest (the
-/// first of equals): its index in the map's layers, or [`NO_CELL`]. Four
-/// bytes a pixel; ranks are recomputed rather than stored.
-fn fold_columns<R: PartialOrd>(
-    map: &Map,
+/// For every pixel of `frame`, the highest rank along `axis` of its cells,
+/// or [`NO_CELL`]. A rank is a flag (the top bit) and 63 bits below it;
+/// equal ranks draw the same colour, so which cell of equals wins does not
+/// matter, and the parts can come in any order. Eight bytes a pixel.
+fn fold_columns(
+    src: &dyn Cells,
     axis: Axis,
     frame: Frame,
     (w, h): (u32, u32),
-    rank: impl Fn(&CellRef) -> Option<R>,
-) -> Result<Vec<u32>> {
-    if map.cells().len() >= NO_CELL as usize {
-        return Err(Error::Invalid {
-            what: "render",
-            reason: format!(
-                "the map has {} cells, more than a projection can index ({NO_CELL})",
-                map.cells().len()
-            ),
-        });
-    }
+    rank: impl Fn(&Map, &CellRef) -> Option<u64>,
+) -> Result<Vec<u64>> {
     let mut best = crate::limits::try_filled(w as usize * h as usize, NO_CELL, "picture's pixels")?;
-    for c in view::cells(map, axis, None) {
-        let Some(r) = rank(&c) else { continue };
-        let (px, py) = frame.pixel(plane_of(axis, c.c));
-        let slot = &mut best[py as usize * w as usize + px as usize];
-        if *slot == NO_CELL || rank(&view::cell_ref(map, *slot as usize)).is_none_or(|b| r > b) {
-            *slot = c.i as u32;
+    src.parts(None, &mut |part| {
+        for c in view::cells(part, axis, None) {
+            let Some(r) = rank(part, &c) else { continue };
+            let (px, py) = frame.pixel(plane_of(axis, c.c));
+            let slot = &mut best[py as usize * w as usize + px as usize];
+            if *slot == NO_CELL || r > *slot {
+                *slot = r;
+            }
         }
-    }
+        Ok(())
+    })?;
     Ok(best)
 }
 
-/// The cell a [`fold_columns`] entry names.
-fn folded(map: &Map, b: u32) -> Option<CellRef> {
-    (b != NO_CELL).then(|| view::cell_ref(map, b as usize))
+/// A reading as a rank: occupied first, then the probability (in [0, 1],
+/// whose bits order as its values do).
+fn reading_rank(r: Reading) -> u64 {
+    (r.occupied as u64) << 63 | (r.p.to_bits() & LOW)
+}
+
+fn rank_reading(b: u64) -> Option<Reading> {
+    (b != NO_CELL).then(|| Reading {
+        p: f64::from_bits(b & LOW),
+        occupied: b >> 63 == 1,
+    })
 }
 
 pub(super) fn project_grid(
-    map: &Map,
+    src: &dyn Cells,
     opts: &RenderOptions,
     axis: Axis,
     frame: Frame,
@@ -195,12 +255,11 @@ pub(super) fn project_grid(
     let (w, h) = frame.size(opts)?;
     // Occupied first, then the probability: "occupied wins" even where the
     // estimate's threshold and its probability could disagree.
-    let best = fold_columns(map, axis, frame, (w, h), |c| {
-        reading(map, opts, c).map(|r| (r.occupied, r.p))
+    let best = fold_columns(src, axis, frame, (w, h), |part, c| {
+        reading(part, opts, c).map(reading_rank)
     })?;
     let image = RgbImage::from_fn(w, h, |x, y| {
-        let r = folded(map, best[(y * w + x) as usize]).and_then(|c| reading(map, opts, &c));
-        colour(r, opts.style)
+        colour(rank_reading(best[(y * w + x) as usize]), opts.style)
     });
     Ok(Grid {
         image,
@@ -210,21 +269,27 @@ pub(super) fn project_grid(
     })
 }
 
-pub(super) fn heightmap_grid(map: &Map, opts: &RenderOptions, frame: Frame) -> Result<Grid> {
+pub(super) fn heightmap_grid(src: &dyn Cells, opts: &RenderOptions, frame: Frame) -> Result<Grid> {
     let (w, h) = frame.size(opts)?;
     // A column's top occupied cell, else any known cell (free, nothing
     // occupied); cells the estimator has no value for are not known.
-    let best = fold_columns(map, Axis::Z, frame, (w, h), |c| {
-        reading(map, opts, c).map(|r| (r.occupied, if r.occupied { c.c[2] } else { 0 }))
+    let height = |z: i32| (z as i64 - i32::MIN as i64) as u64;
+    let best = fold_columns(src, Axis::Z, frame, (w, h), |part, c| {
+        reading(part, opts, c).map(|r| {
+            let z = if r.occupied {
+                height(c.c[2])
+            } else {
+                height(0)
+            };
+            (r.occupied as u64) << 63 | z
+        })
     })?;
-    let top = |b: &u32| {
-        folded(map, *b)
-            .filter(|c| reading(map, opts, c).is_some_and(|r| r.occupied))
-            .map(|c| c.c[2])
+    let top = |b: u64| {
+        (b != NO_CELL && b >> 63 == 1).then(|| ((b & LOW) as i64 + i32::MIN as i64) as i32)
     };
     let (lo, hi) = best
         .iter()
-        .filter_map(top)
+        .filter_map(|&b| top(b))
         .fold((i32::MAX, i32::MIN), |(a, b), z| (a.min(z), b.max(z)));
     let t = |z: i32| {
         if hi > lo {
@@ -234,14 +299,14 @@ pub(super) fn heightmap_grid(map: &Map, opts: &RenderOptions, frame: Frame) -> R
         }
     };
     let image = RgbImage::from_fn(w, h, |x, y| {
-        let b = &best[(y * w + x) as usize];
-        match (*b != NO_CELL, top(b)) {
+        let b = best[(y * w + x) as usize];
+        match (b != NO_CELL, top(b)) {
             (_, Some(z)) => colormap::viridis(t(z)),
             (true, None) => colormap::HEIGHT_FREE,
             (false, None) => colormap::PROBABILITY_UNKNOWN,
         }
     });
-    let r = map.config.resolution;
+    let r = src.config().resolution;
     let key = annotate::Key::Height {
         range: (lo <= hi).then_some((lo as f64 * r, hi as f64 * r)),
     };

@@ -21,17 +21,19 @@ pub mod annotate;
 pub mod colormap;
 mod grid;
 pub mod plot;
+pub mod source;
 pub(crate) mod view;
 pub mod world_file;
 
+pub use source::Cells;
 pub use view::{layer_at, Axis, Slice, SliceRange, View};
 use world_file::Placement;
 
-use crate::config::Dims;
+use crate::config::{Dims, MapConfig};
 use crate::error::{Error, Result};
 use crate::map::estimate::{self, BetaPrior, Estimate};
 use crate::map::Map;
-use grid::{heightmap_grid, plane_of, project_grid, slice_grid, whole_frame, Frame, Grid};
+use grid::{frame_of, heightmap_grid, project_grid, slice_grid, whole_frame, Grid};
 use image::RgbImage;
 use std::path::{Path, PathBuf};
 
@@ -117,23 +119,30 @@ pub fn layer_of(map: &Map, z: Option<f64>) -> Result<i32> {
 /// rather than its floor. Other views are returned as they are.
 pub fn chosen_view(map: &Map, view: View) -> View {
     match view {
-        View::Auto => View::Slice(auto_slice(map)),
+        View::Auto => View::Slice(auto_slice(map).unwrap_or(Slice {
+            axis: Axis::Z,
+            at: 0.5 * map.config.resolution,
+        })),
         v => v,
     }
 }
 
-fn auto_slice(map: &Map) -> Slice {
-    let r = map.config.resolution;
+fn auto_slice(src: &dyn Cells) -> Result<Slice> {
+    let r = src.config().resolution;
     let z_slice = |layer: i32| Slice {
         axis: Axis::Z,
         at: (layer as f64 + 0.5) * r,
     };
-    if map.config.dims == Dims::Two {
-        return z_slice(0);
+    if src.config().dims == Dims::Two {
+        return Ok(z_slice(0));
     }
-    let layers: std::collections::BTreeSet<i32> = map.known_cells().map(|(c, _)| c[2]).collect();
+    let mut layers = std::collections::BTreeSet::new();
+    src.parts(None, &mut |part| {
+        layers.extend(part.known_cells().map(|(c, _)| c[2]));
+        Ok(())
+    })?;
     let (Some(&lo), Some(&hi)) = (layers.first(), layers.last()) else {
-        return z_slice(0);
+        return Ok(z_slice(0));
     };
     let mid = (lo as i64 + hi as i64).div_euclid(2);
     let nearest = layers
@@ -141,28 +150,45 @@ fn auto_slice(map: &Map) -> Slice {
         .copied()
         .min_by_key(|&l| ((l as i64 - mid).abs(), l))
         .unwrap_or(0);
-    z_slice(nearest)
+    Ok(z_slice(nearest))
 }
 
 /// The picture `opts` asks for, with its annotations when they are on.
 pub fn picture(map: &Map, opts: &RenderOptions) -> Result<Picture> {
-    estimate::check(map, opts.estimate, opts.prior)?;
-    let view = chosen_view(map, opts.view);
-    let grid = match view {
-        View::Auto => slice_picture_grid(map, opts, auto_slice(map))?,
-        View::Slice(s) => slice_picture_grid(map, opts, s)?,
-        View::Project(axis) => project_grid(map, opts, axis, whole_frame(map, axis)?)?,
-        View::HeightMap => heightmap_grid(map, opts, whole_frame(map, Axis::Z)?)?,
+    picture_of(map, opts)
+}
+
+/// [`picture`] of any [`Cells`]: of a tile store read a tile at a time
+/// ([`crate::tiles::StoreTiles`]), the same picture as of its merged map,
+/// holding only the picture and one tile.
+pub fn picture_of(src: &dyn Cells, opts: &RenderOptions) -> Result<Picture> {
+    check_estimate(src.config(), opts)?;
+    let mut view = opts.view;
+    let grid = match opts.view {
+        View::Auto => {
+            let s = auto_slice(src)?;
+            view = View::Slice(s);
+            slice_picture_grid(src, opts, s)?
+        }
+        View::Slice(s) => slice_picture_grid(src, opts, s)?,
+        View::Project(axis) => project_grid(src, opts, axis, whole_frame(src, axis)?)?,
+        View::HeightMap => heightmap_grid(src, opts, whole_frame(src, Axis::Z)?)?,
     };
-    Ok(finish(map, opts, view, grid, 0))
+    Ok(finish(src.config(), opts, view, grid, 0))
+}
+
+fn check_estimate(config: &MapConfig, opts: &RenderOptions) -> Result<()> {
+    estimate::check(&Map::new(config.clone()), opts.estimate, opts.prior)
 }
 
 /// A single slice, framed by its own known cells.
-fn slice_picture_grid(map: &Map, opts: &RenderOptions, s: Slice) -> Result<Grid> {
-    let layer = view::layer_at(s.at, map.config.resolution, "slice")?;
-    let frame = Frame::around(view::cells(map, s.axis, Some(layer)).map(|c| plane_of(s.axis, c.c)))
-        .ok_or_else(|| empty_slice(map, s.axis, layer))?;
-    slice_grid(map, opts, s.axis, layer, frame)
+fn slice_picture_grid(src: &dyn Cells, opts: &RenderOptions, s: Slice) -> Result<Grid> {
+    let layer = view::layer_at(s.at, src.config().resolution, "slice")?;
+    let frame = match frame_of(src, s.axis, Some(layer))? {
+        Some(f) => f,
+        None => return Err(empty_slice(src, s.axis, layer)?),
+    };
+    slice_grid(src, opts, s.axis, layer, frame)
 }
 
 /// Renders the picture's image.
@@ -181,10 +207,21 @@ pub fn slices(
     map: &Map,
     opts: &RenderOptions,
     range: &SliceRange,
+    each: impl FnMut(f64, Picture) -> Result<()>,
+) -> Result<Vec<f64>> {
+    slices_of(map, opts, range, each)
+}
+
+/// [`slices`] of any [`Cells`]: of a tile store, each slice reads the
+/// tiles that cross it, one at a time.
+pub fn slices_of(
+    src: &dyn Cells,
+    opts: &RenderOptions,
+    range: &SliceRange,
     mut each: impl FnMut(f64, Picture) -> Result<()>,
 ) -> Result<Vec<f64>> {
-    estimate::check(map, opts.estimate, opts.prior)?;
-    let r = map.config.resolution;
+    check_estimate(src.config(), opts)?;
+    let r = src.config().resolution;
     if range.step < r * (1.0 - 1e-9) {
         return Err(Error::Invalid {
             what: "slices",
@@ -194,8 +231,8 @@ pub fn slices(
             ),
         });
     }
-    let frame = whole_frame(map, range.axis)?;
-    let known = view::known_range(map, range.axis);
+    let (frame, known) = grid::extent(src, range.axis)?;
+    let frame = frame.ok_or_else(grid::empty_map)?;
     let (mut width, mut outside) = (0, Vec::new());
     for at in range.positions() {
         let layer = view::layer_at(at, r, "slices")?;
@@ -223,16 +260,16 @@ pub fn slices(
     let positions = range.positions();
     if outside.len() == positions.len() {
         let layer = view::layer_at(positions[0], r, "slices")?;
-        return Err(empty_slice(map, range.axis, layer));
+        return Err(empty_slice_in(r, range.axis, layer, known));
     }
     for at in positions {
         let layer = view::layer_at(at, r, "slices")?;
-        let grid = slice_grid(map, opts, range.axis, layer, frame)?;
+        let grid = slice_grid(src, opts, range.axis, layer, frame)?;
         let view = View::Slice(Slice {
             axis: range.axis,
             at,
         });
-        each(at, finish(map, opts, view, grid, width))?;
+        each(at, finish(src.config(), opts, view, grid, width))?;
     }
     Ok(outside)
 }
@@ -272,10 +309,16 @@ pub fn render_png(map: &Map, opts: &RenderOptions, path: &Path) -> Result<(u32, 
 
 /// Caption, placement and annotations of a drawn grid.
 /// `min_width`: the picture's least width in pixels (0: as drawn).
-fn finish(map: &Map, opts: &RenderOptions, view: View, grid: Grid, min_width: u32) -> Picture {
-    let r = map.config.resolution;
+fn finish(
+    config: &MapConfig,
+    opts: &RenderOptions,
+    view: View,
+    grid: Grid,
+    min_width: u32,
+) -> Picture {
+    let r = config.resolution;
     // A 2D map's only layer is the map itself, not a slice of it.
-    let whole_2d = map.config.dims == Dims::Two
+    let whole_2d = config.dims == Dims::Two
         && matches!(view, View::Slice(s) if s.axis == Axis::Z && s.at >= 0.0 && s.at < r);
     let caption = if whole_2d {
         "2D map".to_string()
@@ -335,15 +378,22 @@ pub fn caption(view: View, resolution: f64) -> String {
     }
 }
 
-/// The error for a slice without known cells, naming the layers that have some.
-fn empty_slice(map: &Map, axis: Axis, layer: i32) -> Error {
-    let r = map.config.resolution;
+/// The error for a slice without known cells, naming the layers that have
+/// some (which reads `src` once more).
+fn empty_slice(src: &dyn Cells, axis: Axis, layer: i32) -> Result<Error> {
+    let (_, known) = grid::extent(src, axis)?;
+    Ok(empty_slice_in(src.config().resolution, axis, layer, known))
+}
+
+/// The error for a slice without known cells, given the layers that have
+/// some along `axis` (None: the map is empty).
+fn empty_slice_in(r: f64, axis: Axis, layer: i32, known: Option<(i32, i32)>) -> Error {
     let here = format!(
         "map has no known cells in layer {axis}={layer} ({:.4} to {:.4} m)",
         layer as f64 * r,
         (layer as f64 + 1.0) * r
     );
-    let reason = match view::known_range(map, axis) {
+    let reason = match known {
         Some((a, b)) => format!(
             "{here}; its known cells are in layers {a} to {b} ({:.4} to {:.4} m): \
              pick one with --slice {axis}=M (metres)",

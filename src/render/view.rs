@@ -214,17 +214,6 @@ pub struct CellRef {
     pub i: usize,
 }
 
-/// The cell at index `i` of the map's slot-major layers.
-pub fn cell_ref(map: &Map, i: usize) -> CellRef {
-    let cpb = map.shape.cells_per_brick();
-    let key = map.index().keys()[i / cpb];
-    CellRef {
-        c: map.shape.cell_at(key, i % cpb),
-        v: map.cells()[i],
-        i,
-    }
-}
-
 /// Every known cell of the map with `c[axis] == layer` (all cells when
 /// `layer` is None), reading only the bricks that can hold such cells.
 pub fn cells(map: &Map, axis: Axis, layer: Option<i32>) -> impl Iterator<Item = CellRef> + '_ {
@@ -247,16 +236,6 @@ pub fn cells(map: &Map, axis: Axis, layer: Option<i32>) -> impl Iterator<Item = 
                 })
                 .filter(move |r| layer.is_none_or(|l| r.c[a] == l))
         })
-}
-
-/// Lowest and highest cell index along `axis` of the known cells.
-pub fn known_range(map: &Map, axis: Axis) -> Option<(i32, i32)> {
-    let a = axis.index();
-    map.known_cells().fold(None, |acc, (c, _)| {
-        Some(acc.map_or((c[a], c[a]), |(lo, hi): (i32, i32)| {
-            (lo.min(c[a]), hi.max(c[a]))
-        }))
-    })
 }
 
 impl crate::choice::Choice for Axis {

@@ -10,6 +10,7 @@
 //! only the group's bricks are kept. The engine walks whole rays as it
 //! always does; nothing is clipped, so nothing can differ.
 
+mod each;
 mod open;
 pub mod plan;
 mod ray;
@@ -17,6 +18,7 @@ mod run;
 mod spill;
 pub(crate) mod store;
 
+pub use each::{Region, StoreTiles};
 pub use ray::{cast_ray_in_store, StoreRay};
 pub use run::{map_to_store, StoreRun, TileRunOptions};
 pub use store::{
