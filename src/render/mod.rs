@@ -21,7 +21,7 @@ pub mod annotate;
 pub mod colormap;
 mod grid;
 pub mod plot;
-pub mod source;
+mod source;
 pub(crate) mod view;
 pub mod world_file;
 
