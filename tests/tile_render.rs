@@ -181,7 +181,8 @@ fn tiles_where(store: &Path, pick: impl Fn([i32; 3]) -> bool) -> Vec<PathBuf> {
     for e in std::fs::read_dir(store.join("tiles")).unwrap() {
         let p = e.unwrap().path();
         let name = p.file_name().unwrap().to_string_lossy().into_owned();
-        let Some(key) = name.strip_prefix("t_").and_then(|n| n.strip_suffix(".occ")) else {
+        // t_X_Y_Z.occ, whatever the extension after it.
+        let Some(key) = name.strip_prefix("t_").and_then(|n| n.split('.').next()) else {
             continue;
         };
         let k: Vec<i32> = key.split('_').map(|v| v.parse().unwrap()).collect();
