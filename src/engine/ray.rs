@@ -6,6 +6,8 @@ use crate::engine::fixed::{FRAC_BITS, MAX_COORD_CELLS};
 use crate::error::{Error, Result};
 use glam::DVec3;
 
+mod lanes;
+
 /// What the end of a ray saw.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RayKind {
@@ -136,6 +138,9 @@ pub fn prepare_run(
     scan: u32,
     out: &mut [Option<FixedRay>],
 ) -> Result<()> {
+    if lanes::try_run(rays, config, scan, out) {
+        return Ok(());
+    }
     prepare_up_to::<PREPARE_RUN>(rays, config, scan, out)
 }
 

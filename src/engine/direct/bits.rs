@@ -156,11 +156,21 @@ impl Bits {
         ((self.free.len() - 1) * 64) as i32
     }
 
-    /// Dense bits: sets the `free` bits `cells`.
+    /// Dense bits: sets the `free` bits of cells given as their words and
+    /// bits in them (`words[s][l]`, `bits[s][l]`).
+    ///
+    /// The lanes' walk sets a bit a step, so this is most of its work: the
+    /// words and bits come from the steps' vector operations, their bound
+    /// is one vector loop, and a cell costs its `or` alone.
     #[inline(always)]
-    pub fn set_free<const L: usize>(&mut self, cells: &[i32; L]) {
-        for &i in cells {
-            set(&mut self.free, i as usize);
+    pub fn set_free<const L: usize>(&mut self, words: &[[u32; L]], bits: &[[u64; L]]) {
+        let top = words.iter().flatten().fold(0, |m, &w| m.max(w));
+        assert!((top as usize) < self.free.len(), "the lanes' cells lie in their box");
+        for (w, b) in words.iter().zip(bits) {
+            for (&w, &b) in w.iter().zip(b) {
+                // SAFETY: w <= top < len (checked above).
+                unsafe { *self.free.get_unchecked_mut(w as usize) |= b };
+            }
         }
     }
 

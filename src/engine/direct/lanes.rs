@@ -226,7 +226,8 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
     let trash = bits.trash_bit();
     let octants = Octants::of(bits, [LX, LY, LZ]);
     let mut lanes = Lanes::<L>::new();
-    let mut out = [[0i32; L]; CHUNK];
+    let mut words = [[0u32; L]; CHUNK];
+    let mut bits_of = [[0u64; L]; CHUNK];
     let mut next = which.iter();
     loop {
         // Lanes whose rays ended: the end cell, then the next ray.
@@ -255,10 +256,8 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
             return;
         }
         let m = (m as usize).min(CHUNK);
-        steps(&mut lanes, &mut out[..m], mask);
-        for row in &out[..m] {
-            bits.set_free(row);
-        }
+        steps(&mut lanes, &mut words[..m], &mut bits_of[..m], mask);
+        bits.set_free(&words[..m], &bits_of[..m]);
         for l in 0..L {
             if lanes.ray[l] != IDLE {
                 lanes.left[l] -= m as u32;
@@ -273,17 +272,25 @@ fn masks(log2: [u32; 3]) -> [i32; 3] {
     [0, 1, 2].map(|a| ((1i32 << log2[a]) - 1) << shifts[a])
 }
 
-/// `out.len()` steps of every lane; `out[s]` gets each lane's cell before
-/// step `s`.
+/// `words.len()` steps of every lane; `words[s]` and `bits[s]` get each
+/// lane's cell before step `s` as its bit's word and the bit in it.
 #[inline(always)]
-fn steps<const L: usize>(lanes: &mut Lanes<L>, out: &mut [[i32; L]], mask: [i32; 3]) {
+fn steps<const L: usize>(
+    lanes: &mut Lanes<L>,
+    words: &mut [[u32; L]],
+    bits: &mut [[u64; L]],
+    mask: [i32; 3],
+) {
     // Locals, so that they stay in vector registers through the loop.
     let [mut exy, mut exz, mut eyz] = lanes.e;
     let mut idx = lanes.idx;
     let [xy_x, xz_x, xy_y, yz_y, xz_z, yz_z] = lanes.inc;
     let (inner, cross, edge) = (lanes.inner, lanes.cross, lanes.edge);
-    for o in out.iter_mut() {
-        *o = idx;
+    for (w, b) in words.iter_mut().zip(bits.iter_mut()) {
+        for l in 0..L {
+            w[l] = idx[l] as u32 >> 6;
+            b[l] = 1 << (idx[l] & 63);
+        }
         for l in 0..L {
             let x = (exy[l] <= 0) & (exz[l] <= 0);
             let y = !x & (eyz[l] <= 0);

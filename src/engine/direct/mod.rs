@@ -43,7 +43,7 @@ const PARALLEL_RAYS: usize = 4096;
 /// `#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,bmi2")]`
 /// needs (the lanes' walk and the update's select at their widest).
 #[cfg(target_arch = "x86_64")]
-fn has_avx512() -> bool {
+pub(crate) fn has_avx512() -> bool {
     std::is_x86_feature_detected!("avx512f")
         && std::is_x86_feature_detected!("avx512bw")
         && std::is_x86_feature_detected!("avx512vl")
@@ -53,7 +53,7 @@ fn has_avx512() -> bool {
 
 /// The same for `#[target_feature(enable = "avx2,bmi2")]`.
 #[cfg(target_arch = "x86_64")]
-fn has_avx2() -> bool {
+pub(crate) fn has_avx2() -> bool {
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("bmi2")
 }
 
