@@ -1,11 +1,12 @@
 //! The mapping job: inputs streamed in order into one map (`occmap map`,
 //! `occmap.map_files`), or measurements already in memory.
 
+use super::produce::{read_beside, Item};
 use super::runner::{MapRun, Runner};
 use crate::config::Backend;
 use crate::engine::mapper::Mapper;
 use crate::error::{Error, Result};
-use crate::input::{count_measurements, map_dims, pose_reach, stream_input, InputOptions};
+use crate::input::{count_measurements, map_dims, pose_reach, InputOptions};
 use crate::io::LoadReport;
 use crate::measurement::Measurement;
 use crate::sensor::LaserScan;
@@ -64,20 +65,30 @@ pub fn map_inputs(
     let mut runner = Runner::new(mapper, Some(0));
     let start = Instant::now();
     let (mut skipped, mut notes) = (Vec::new(), Vec::new());
-    for path in paths {
-        runner.reading(path);
-        // An input whose length is known without reading it (a directory,
-        // a scan graph) gives the progress bar its total.
-        if let Some(n) = count_measurements(path, opts) {
-            runner.add_total(n);
+    // A batch's worth of scans read ahead: the next batch is read (or
+    // simulated) while this one maps.
+    let ahead = runner.config().batch_scans as usize;
+    let mut at = 0;
+    read_beside(paths, opts, ahead, &mut |item| {
+        match item {
+            Item::Start(i) => {
+                at = i;
+                runner.reading(&paths[i]);
+                // An input whose length is known without reading it (a
+                // directory, a scan graph) gives the progress bar its total.
+                if let Some(n) = count_measurements(&paths[i], opts) {
+                    runner.add_total(n);
+                }
+            }
+            Item::Scan(m) => runner.insert_checked(&m, &paths[at], opts.skip_bad, &mut skipped)?,
+            Item::Done(report) => {
+                read(&runner, &report);
+                notes.extend(report.notes);
+                skipped.extend(report.skipped);
+            }
         }
-        let report = stream_input(path, opts, &mut |m| {
-            runner.insert_checked(&m, path, opts.skip_bad, &mut skipped)
-        })?;
-        read(&runner, &report);
-        notes.extend(report.notes);
-        skipped.extend(report.skipped);
-    }
+        Ok(())
+    })?;
     let first_origin = runner.first_origin();
     let run = runner.finish()?;
     Ok(FilesRun {

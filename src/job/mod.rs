@@ -6,6 +6,7 @@
 
 mod info;
 mod map;
+mod produce;
 mod runner;
 mod save;
 
