@@ -120,3 +120,66 @@ def test_cli_flags():
     assert odask.cli_flags({"resolution": 0.1, "counts": True, "skip_bad": False,
                             "policy": "per-ray"}) == [
         "--resolution", "0.1", "--counts", "--policy", "per-ray"]
+
+
+def test_a_file_url_store_is_the_local_store(client, single, tmp_path, cli, exact):
+    """out= an fsspec URL: each worker maps its group in a folder of its own
+    and uploads the tiles; the store at the URL is the local store file for
+    file, and so is a second run into it (retries and reruns are idempotent)."""
+    url = (tmp_path / "store").as_uri()
+    assert url.startswith("file:///")
+    for _ in range(2):
+        manifest = odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client,
+                                   out=url, group_tiles=4, binary=BIN)
+        assert len(manifest["tiles"]) > 10
+        check_store(tmp_path / "store", single, cli, exact)
+    assert not list(Path(tmp_path / "store").rglob("*.part-*"))
+
+
+def test_a_worker_killed_before_its_upload_leaves_the_url_store_exact(
+        client, single, tmp_path, cli, exact):
+    marker = tmp_path / "killed"
+    odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client,
+                    out=(tmp_path / "store").as_uri(), group_tiles=4, binary=BIN,
+                    _kill_marker=str(marker))
+    assert marker.exists(), "no worker was killed"
+    check_store(tmp_path / "store", single, cli, exact)
+
+
+def test_a_url_without_fsspec_or_its_file_system_is_a_clear_error(
+        client, tmp_path, monkeypatch):
+    def tiled(out):
+        odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client, out=out, binary=BIN)
+
+    with pytest.raises(ValueError, match="cannot open the file system of 'nosuchfs://a/b'"):
+        tiled("nosuchfs://a/b")
+    with pytest.raises(ValueError, match="memory:// file system is each process's own"):
+        tiled("memory://store")
+    monkeypatch.setitem(__import__("sys").modules, "fsspec", None)
+    with pytest.raises(ImportError, match="needs fsspec"):
+        tiled((tmp_path / "store").as_uri())
+    assert not (tmp_path / "store").exists()
+
+
+def test_the_manifest_from_the_entries_alone(single, tmp_path, cli):
+    """--tile-manifest (what a URL store's client runs on its plan and the
+    groups' entries, without the tiles) writes the store's manifest byte for
+    byte; a group without entries is an error naming its tile."""
+    import shutil
+
+    local = tmp_path / "entries"
+    (local / "tiles").mkdir(parents=True)
+    shutil.copy(single / "store" / "plan.json", local / "plan.json")
+    done = sorted((single / "store" / "tiles").glob("done_*.json"))
+    for f in done:
+        shutil.copy(f, local / "tiles" / f.name)
+    args = ["map", STREET, *FLAGS, "--tiles", local, "--tile-size", "3.2", "--group-tiles", "4"]
+    cli(*args, "--tile-manifest")
+    assert (local / "manifest.json").read_bytes() == (
+        single / "store" / "manifest.json").read_bytes()
+    (local / "manifest.json").unlink()
+    (local / "tiles" / done[1].name).unlink()
+    p = cli(*args, "--tile-manifest", check=False)
+    assert p.returncode == 2, p.stderr
+    assert "has no entry" in p.stderr and "tile (" in p.stderr, p.stderr
+    assert not (local / "manifest.json").exists()

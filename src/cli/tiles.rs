@@ -36,6 +36,10 @@ pub struct TileFlags {
     /// Map only this group of the plan (no manifest): one worker's share.
     #[arg(long, hide = true, value_name = "K", requires = "tiles")]
     pub tile_group: Option<usize>,
+    /// Write the manifest from the groups' entries alone, reading no tile:
+    /// for a store whose tiles were uploaded elsewhere (`occmap.dask` with a URL).
+    #[arg(long, hide = true, requires = "tiles", conflicts_with_all = ["tile_plan", "tile_group"])]
+    pub tile_manifest: bool,
     /// At most N tiles per group (tests and benchmarks of the grouping).
     #[arg(long, hide = true, value_name = "N", requires = "tiles")]
     pub group_tiles: Option<usize>,
@@ -74,6 +78,17 @@ pub fn map_tiled(
         plan_only: t.tile_plan,
         group_tiles: t.group_tiles,
     };
+    if t.tile_manifest {
+        let names: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
+        let grid = TileGrid::new(config, bricks);
+        let m = tiles::manifest_from_entries(dir, &names, config, &grid)?;
+        println!(
+            "wrote the manifest of {} ({} tiles)",
+            dir.display(),
+            m.tiles.len()
+        );
+        return Ok(0);
+    }
     let start = std::time::Instant::now();
     let mut notes = Vec::new();
     let run = tiles::map_to_store(

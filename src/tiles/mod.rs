@@ -11,6 +11,7 @@
 //! always does; nothing is clipped, so nothing can differ.
 
 mod each;
+mod finish;
 mod open;
 pub mod plan;
 mod ray;
@@ -19,6 +20,7 @@ mod spill;
 pub(crate) mod store;
 
 pub use each::{Region, StoreTiles};
+pub use finish::manifest_from_entries;
 pub use ray::{cast_ray_in_store, StoreRay};
 pub use run::{map_to_store, StoreRun, TileRunOptions};
 pub use store::{
