@@ -20,7 +20,7 @@ test-python:
 	cargo build --release
 	rm -rf $(PYENV)
 	python3 -m venv $(PYENV)
-	$(PYENV)/bin/pip install -q maturin numpy pytest playwright pillow rosbags mcap "dask[distributed]"
+	$(PYENV)/bin/pip install -q maturin numpy pytest playwright pillow rosbags mcap "dask[distributed]" fsspec
 	PATH="$(CURDIR)/$(PYENV)/bin:$$PATH" $(PYENV)/bin/pip install -q --no-build-isolation ./python
 	cd target && ../$(PYENV)/bin/python -c "import occmap; print('occmap', occmap.__version__, 'from', occmap.__file__)"
 	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests
