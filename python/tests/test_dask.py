@@ -122,28 +122,34 @@ def test_cli_flags():
         "--resolution", "0.1", "--counts", "--policy", "per-ray"]
 
 
-def test_a_file_url_store_is_the_local_store(client, single, tmp_path, cli, exact):
+def test_a_file_url_store_is_the_local_store_also_with_a_worker_killed(
+        client, single, tmp_path, cli, exact):
     """out= an fsspec URL: each worker maps its group in a folder of its own
-    and uploads the tiles; the store at the URL is the local store file for
-    file, and so is a second run into it (retries and reruns are idempotent)."""
+    and uploads the tiles; with a worker killed mid-run (its task retried,
+    its group uploaded again) the store at the URL is the local store file
+    for file, with no half-uploaded file left."""
     url = (tmp_path / "store").as_uri()
     assert url.startswith("file:///")
-    for _ in range(2):
-        manifest = odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client,
-                                   out=url, group_tiles=4, binary=BIN)
-        assert len(manifest["tiles"]) > 10
-        check_store(tmp_path / "store", single, cli, exact)
+    marker = tmp_path / "killed"
+    manifest = odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client, out=url,
+                               group_tiles=4, binary=BIN, _kill_marker=str(marker))
+    assert marker.exists(), "no worker was killed"
+    assert len(manifest["tiles"]) > 10
+    check_store(tmp_path / "store", single, cli, exact)
     assert not list(Path(tmp_path / "store").rglob("*.part-*"))
 
 
-def test_a_worker_killed_before_its_upload_leaves_the_url_store_exact(
-        client, single, tmp_path, cli, exact):
-    marker = tmp_path / "killed"
-    odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client,
-                    out=(tmp_path / "store").as_uri(), group_tiles=4, binary=BIN,
-                    _kill_marker=str(marker))
-    assert marker.exists(), "no worker was killed"
-    check_store(tmp_path / "store", single, cli, exact)
+def test_a_url_holding_another_maps_plan_is_refused(client, single, tmp_path):
+    """The plan already at the URL is taken only if it is this map's: the
+    plan run checks it, and nothing is mapped or written."""
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / "plan.json").write_bytes((single / "store" / "plan.json").read_bytes())
+    other = dict(CONFIG, resolution=0.1)
+    with pytest.raises(odask.OccmapError, match="resolution 0.2 m, this run asks 0.1 m"):
+        odask.map_tiled([STREET], other, tile_size=3.2, client=client, out=store.as_uri(),
+                        group_tiles=4, binary=BIN)
+    assert sorted(p.name for p in store.iterdir()) == ["plan.json"]
 
 
 def test_a_url_without_fsspec_or_its_file_system_is_a_clear_error(

@@ -8,6 +8,7 @@ use crate::engine::fixed;
 use crate::error::{Error, Result};
 use crate::map::estimate::{self, Estimate};
 use crate::map::{CellState, Map};
+use crate::tiles::KnownPart;
 use image::{Rgb, RgbImage};
 
 /// (right, up) cell coordinates of a cell seen along `axis`.
@@ -92,7 +93,7 @@ pub(super) fn frame_of(src: &dyn Cells, axis: Axis, layer: Option<i32>) -> Resul
 
 /// Every known cell's plane bounds: the frame of projections and series.
 pub(super) fn whole_frame(src: &dyn Cells, axis: Axis) -> Result<Frame> {
-    frame_of(src, axis, None)?.ok_or_else(empty_map)
+    extent(src, axis)?.0.ok_or_else(empty_map)
 }
 
 /// The error of a picture of a map without known cells.
@@ -111,17 +112,19 @@ pub(super) type Layers = Option<(i32, i32)>;
 pub(super) fn extent(src: &dyn Cells, axis: Axis) -> Result<(Option<Frame>, Layers)> {
     let (mut frame, mut range): (Option<Frame>, Layers) = (None, None);
     let a = axis.index();
-    src.parts(None, &mut |part| {
-        for c in view::cells(part, axis, None) {
-            let p = plane_of(axis, c.c);
-            let here = Frame {
-                lo: [p[0] as i64, p[1] as i64],
-                hi: [p[0] as i64, p[1] as i64],
-            };
-            frame = Some(frame.map_or(here, |f| f.union(here)));
-            range = Some(range.map_or((c.c[a], c.c[a]), |(lo, hi)| {
-                (lo.min(c.c[a]), hi.max(c.c[a]))
-            }));
+    let mut add = |lo: [i32; 3], hi: [i32; 3]| {
+        let (l, h) = (plane_of(axis, lo), plane_of(axis, hi));
+        let here = Frame {
+            lo: [l[0] as i64, l[1] as i64],
+            hi: [h[0] as i64, h[1] as i64],
+        };
+        frame = Some(frame.map_or(here, |f| f.union(here)));
+        range = Some(range.map_or((lo[a], hi[a]), |(x, y)| (x.min(lo[a]), y.max(hi[a]))));
+    };
+    src.known(&mut |part| {
+        match part {
+            KnownPart::Box(b) => add(b.lo, b.hi),
+            KnownPart::Map(m) => view::cells(m, axis, None).for_each(|c| add(c.c, c.c)),
         }
         Ok(())
     })?;

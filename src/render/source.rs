@@ -7,7 +7,7 @@
 use crate::config::MapConfig;
 use crate::error::Result;
 use crate::map::Map;
-use crate::tiles::StoreTiles;
+use crate::tiles::{KnownPart, StoreTiles};
 
 use super::view::Axis;
 
@@ -25,6 +25,13 @@ pub trait Cells {
         layer: Option<(Axis, i32)>,
         each: &mut dyn FnMut(&Map) -> Result<()>,
     ) -> Result<()>;
+
+    /// Calls `each` with the known cells of disjoint parts that together
+    /// hold every known cell: a part, or only the box of its known cells
+    /// where the source knows it without reading the part.
+    fn known(&self, each: &mut dyn FnMut(KnownPart) -> Result<()>) -> Result<()> {
+        self.parts(None, &mut |part| each(KnownPart::Map(part)))
+    }
 }
 
 impl Cells for Map {
@@ -52,5 +59,9 @@ impl Cells for StoreTiles {
         each: &mut dyn FnMut(&Map) -> Result<()>,
     ) -> Result<()> {
         self.each_tile(layer.map(|(a, l)| (a.index(), l)), each)
+    }
+
+    fn known(&self, each: &mut dyn FnMut(KnownPart) -> Result<()>) -> Result<()> {
+        self.each_known(each)
     }
 }

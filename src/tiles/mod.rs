@@ -19,7 +19,7 @@ mod run;
 mod spill;
 pub(crate) mod store;
 
-pub use each::{Region, StoreTiles};
+pub use each::{KnownPart, Region, StoreTiles};
 pub use finish::manifest_from_entries;
 pub use ray::{cast_ray_in_store, StoreRay};
 pub use run::{map_to_store, StoreRun, TileRunOptions};
