@@ -120,3 +120,72 @@ def test_cli_flags():
     assert odask.cli_flags({"resolution": 0.1, "counts": True, "skip_bad": False,
                             "policy": "per-ray"}) == [
         "--resolution", "0.1", "--counts", "--policy", "per-ray"]
+
+
+def test_a_file_url_store_is_the_local_store_also_with_a_worker_killed(
+        client, single, tmp_path, cli, exact):
+    """out= an fsspec URL: each worker maps its group in a folder of its own
+    and uploads the tiles; with a worker killed mid-run (its task retried,
+    its group uploaded again) the store at the URL is the local store file
+    for file, with no half-uploaded file left."""
+    url = (tmp_path / "store").as_uri()
+    assert url.startswith("file:///")
+    marker = tmp_path / "killed"
+    manifest = odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client, out=url,
+                               group_tiles=4, binary=BIN, _kill_marker=str(marker))
+    assert marker.exists(), "no worker was killed"
+    assert len(manifest["tiles"]) > 10
+    check_store(tmp_path / "store", single, cli, exact)
+    assert not list(Path(tmp_path / "store").rglob("*.part-*"))
+
+
+def test_a_url_holding_another_maps_plan_is_refused(client, single, tmp_path):
+    """The plan already at the URL is taken only if it is this map's: the
+    plan run checks it, and nothing is mapped or written."""
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / "plan.json").write_bytes((single / "store" / "plan.json").read_bytes())
+    other = dict(CONFIG, resolution=0.1)
+    with pytest.raises(odask.OccmapError, match="resolution 0.2 m, this run asks 0.1 m"):
+        odask.map_tiled([STREET], other, tile_size=3.2, client=client, out=store.as_uri(),
+                        group_tiles=4, binary=BIN)
+    assert sorted(p.name for p in store.iterdir()) == ["plan.json"]
+
+
+def test_a_url_without_fsspec_or_its_file_system_is_a_clear_error(
+        client, tmp_path, monkeypatch):
+    def tiled(out):
+        odask.map_tiled([STREET], CONFIG, tile_size=3.2, client=client, out=out, binary=BIN)
+
+    with pytest.raises(ValueError, match="cannot open the file system of 'nosuchfs://a/b'"):
+        tiled("nosuchfs://a/b")
+    with pytest.raises(ValueError, match="memory:// file system is each process's own"):
+        tiled("memory://store")
+    monkeypatch.setitem(__import__("sys").modules, "fsspec", None)
+    with pytest.raises(ImportError, match="needs fsspec"):
+        tiled((tmp_path / "store").as_uri())
+    assert not (tmp_path / "store").exists()
+
+
+def test_the_manifest_from_the_entries_alone(single, tmp_path, cli):
+    """--tile-manifest (what a URL store's client runs on its plan and the
+    groups' entries, without the tiles) writes the store's manifest byte for
+    byte; a group without entries is an error naming its tile."""
+    import shutil
+
+    local = tmp_path / "entries"
+    (local / "tiles").mkdir(parents=True)
+    shutil.copy(single / "store" / "plan.json", local / "plan.json")
+    done = sorted((single / "store" / "tiles").glob("done_*.json"))
+    for f in done:
+        shutil.copy(f, local / "tiles" / f.name)
+    args = ["map", STREET, *FLAGS, "--tiles", local, "--tile-size", "3.2", "--group-tiles", "4"]
+    cli(*args, "--tile-manifest")
+    assert (local / "manifest.json").read_bytes() == (
+        single / "store" / "manifest.json").read_bytes()
+    (local / "manifest.json").unlink()
+    (local / "tiles" / done[1].name).unlink()
+    p = cli(*args, "--tile-manifest", check=False)
+    assert p.returncode == 2, p.stderr
+    assert "has no entry" in p.stderr and "tile (" in p.stderr, p.stderr
+    assert not (local / "manifest.json").exists()

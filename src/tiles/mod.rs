@@ -11,6 +11,7 @@
 //! always does; nothing is clipped, so nothing can differ.
 
 mod each;
+mod finish;
 mod open;
 pub mod plan;
 mod ray;
@@ -19,7 +20,8 @@ mod spill;
 pub(crate) mod store;
 pub(crate) mod tile_io;
 
-pub use each::{Region, StoreTiles};
+pub use each::{KnownPart, Region, StoreTiles};
+pub use finish::manifest_from_entries;
 pub use ray::{cast_ray_in_store, StoreRay};
 pub use run::{map_to_store, StoreRun, TileRunOptions};
 pub use store::{
