@@ -250,7 +250,8 @@ mod tests {
         let mut nan = ray;
         nan.end.y = f64::NAN;
         let mut far = ray;
-        far.end.x = 1e9;
+        far.origin.x = 1e9;
+        far.end.x = 1e9 + 1.0;
         let mut heavy = ray;
         heavy.weight = 1.5;
         for bad in [nan, far, heavy] {
