@@ -165,7 +165,10 @@ impl Bits {
     #[inline(always)]
     pub fn set_free<const L: usize>(&mut self, words: &[[u32; L]], bits: &[[u64; L]]) {
         let top = words.iter().flatten().fold(0, |m, &w| m.max(w));
-        assert!((top as usize) < self.free.len(), "the lanes' cells lie in their box");
+        assert!(
+            (top as usize) < self.free.len(),
+            "the lanes' cells lie in their box"
+        );
         for (w, b) in words.iter().zip(bits) {
             for (&w, &b) in w.iter().zip(b) {
                 // SAFETY: w <= top < len (checked above).
