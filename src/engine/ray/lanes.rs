@@ -140,7 +140,9 @@ fn run(rays: &[Ray], config: &MapConfig, scan: u32, out: &mut [Option<FixedRay>]
     for (q, p) in q.iter_mut().zip(&f.p) {
         for k in 0..N {
             let s = p[k] * scale;
-            bad |= !(s.abs() < limit);
+            // Also true for an infinite product.
+            let near = s.abs() < limit;
+            bad |= !near;
             q[k] = round(s) as i32;
         }
     }
