@@ -140,7 +140,9 @@ fn run(rays: &[Ray], config: &MapConfig, scan: u32, out: &mut [Option<FixedRay>]
     for (q, p) in q.iter_mut().zip(&f.p) {
         for k in 0..N {
             let s = p[k] * scale;
-            bad |= !(s.abs() < limit);
+            // Also true for an infinite product.
+            let near = s.abs() < limit;
+            bad |= !near;
             q[k] = round(s) as i32;
         }
     }
@@ -250,7 +252,8 @@ mod tests {
         let mut nan = ray;
         nan.end.y = f64::NAN;
         let mut far = ray;
-        far.end.x = 1e9;
+        far.origin.x = 1e9;
+        far.end.x = 1e9 + 1.0;
         let mut heavy = ray;
         heavy.weight = 1.5;
         for bad in [nan, far, heavy] {
