@@ -118,5 +118,8 @@ fn a_read_error_after_good_scans_is_the_runs_error() {
         input::stream_input(&g, &opts(), &mut |_| Ok(())).map_err(|e| direct = Some(e.to_string()));
     std::fs::remove_file(&g).ok();
     assert_eq!(Some(e.clone()), direct, "{e}");
-    assert!(e.contains("occmap-beside-cut") && e.contains("truncated"), "{e}");
+    assert!(
+        e.contains("occmap-beside-cut") && e.contains("truncated"),
+        "{e}"
+    );
 }

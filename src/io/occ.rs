@@ -376,6 +376,8 @@ fn read_bricks(bytes: &[u8], path: &Path, f: &Frame, config: MapConfig, bb: u64)
     let shape = config.brick_shape();
     let cpb = shape.cells_per_brick();
     let mut map = Map::new(config);
+    // The count fits the file (check_layout): room for every brick at once.
+    map.try_reserve_bricks(f.count)?;
     for i in 0..f.count as usize {
         let off = f.bricks_start + i * bb as usize;
         let key: BrickKey = [
@@ -395,24 +397,32 @@ fn read_bricks(bytes: &[u8], path: &Path, f: &Frame, config: MapConfig, bb: u64)
                 ));
             }
         }
-        if map.index().get(&key).is_some() {
+        let before = map.index().len();
+        let slot = map.ensure_brick(key) as usize;
+        if map.index().len() == before {
             return Err(err(
                 "brick_key",
                 format!("duplicate brick key {key:?} at byte {off}"),
             ));
         }
-        let slot = map.ensure_brick(key) as usize;
-        let word = |j: usize| -> [u8; 4] {
-            let at = off + 12 + 4 * j;
-            bytes[at..at + 4].try_into().unwrap()
+        // Layer `j` of the brick: cells, then hits and misses.
+        let words = |j: usize| {
+            bytes[off + 12 + 4 * j * cpb..][..4 * cpb]
+                .chunks_exact(4)
+                .map(|w| [w[0], w[1], w[2], w[3]])
         };
         let counts = map.config.counts;
         let layers = map.layers_mut();
-        for c in 0..cpb {
-            layers.cells[slot * cpb + c] = i32::from_le_bytes(word(c));
-            if counts {
-                layers.hits[slot * cpb + c] = u32::from_le_bytes(word(cpb + c));
-                layers.misses[slot * cpb + c] = u32::from_le_bytes(word(2 * cpb + c));
+        let at = slot * cpb..(slot + 1) * cpb;
+        for (c, w) in layers.cells[at.clone()].iter_mut().zip(words(0)) {
+            *c = i32::from_le_bytes(w);
+        }
+        if counts {
+            for (c, w) in layers.hits[at.clone()].iter_mut().zip(words(1)) {
+                *c = u32::from_le_bytes(w);
+            }
+            for (c, w) in layers.misses[at].iter_mut().zip(words(2)) {
+                *c = u32::from_le_bytes(w);
             }
         }
     }

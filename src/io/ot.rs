@@ -207,13 +207,13 @@ impl TreeFormat for OtFormat {
         let mask = (0..8)
             .filter(|&i| children[i].is_some())
             .fold(0u8, |m, i| m | 1 << i);
-        out.write_all(&own.to_le_bytes())?;
-        out.write_all(&[mask])
+        let v = own.to_le_bytes();
+        out.write_all(&[v[0], v[1], v[2], v[3], mask])
     }
 
     fn write_leaf(&self, value: f32, out: &mut dyn Write) -> std::io::Result<()> {
-        out.write_all(&value.to_le_bytes())?;
-        out.write_all(&[0])
+        let v = value.to_le_bytes();
+        out.write_all(&[v[0], v[1], v[2], v[3], 0])
     }
 }
 

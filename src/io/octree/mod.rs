@@ -11,6 +11,7 @@
 //! [`super::ot`] read and write. May import `io`'s helpers, the map and the
 //! fixed-point values; nothing above `io`.
 
+mod morton;
 pub(crate) mod read;
 pub(crate) mod write;
 

@@ -14,6 +14,7 @@
 //! records in between. A node's children are summarised before it is
 //! written, since its record names them.
 
+use super::morton::MortonBrick;
 use super::{KEY_OFFSET, TREE_DEPTH};
 use crate::engine::fixed::UNKNOWN;
 use crate::engine::key::CellKey;
@@ -58,7 +59,7 @@ pub(crate) enum Node<L> {
 pub(crate) type Children<L> = [Option<Node<L>>; 8];
 
 /// A subtree's root and how many nodes the subtree holds.
-type Summary<L> = (Option<Node<L>>, u64);
+pub(super) type Summary<L> = (Option<Node<L>>, u64);
 
 /// One brick inside its cube: its slot and the key of its min corner
 /// relative to the cube's.
@@ -75,8 +76,10 @@ struct Cube<L> {
     start: usize,
     end: usize,
     summary: Summary<L>,
-    /// Where the cube's records lie in [`Tree::records`].
-    records: std::ops::Range<usize>,
+    /// The records of the cube's subtree: the bottom levels of the file,
+    /// a fraction of the map's memory (a few bytes per node of the pruned
+    /// tree, against a few bytes per cell).
+    records: Vec<u8>,
 }
 
 /// A map laid out as an OctoMap tree, ready to count and write.
@@ -87,10 +90,8 @@ pub(crate) struct Tree<'a, F: TreeFormat> {
     cube_depth: u32,
     placed: Vec<Placed>,
     cubes: Vec<Cube<F::Leaf>>,
-    /// Every cube's records, in cube order: the bottom levels of the file,
-    /// a fraction of the map's memory (a few bytes per node of the pruned
-    /// tree, against a few bytes per cell).
-    records: Vec<u8>,
+    /// The Morton order of a brick's cells, when bricks are cubes.
+    morton: Option<MortonBrick>,
     root: Summary<F::Leaf>,
 }
 
@@ -127,7 +128,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             cube_depth,
             placed,
             cubes: Vec::new(),
-            records: Vec::new(),
+            morton: MortonBrick::new(shape.log2),
             root: (None, 0),
         };
         let mut start = 0;
@@ -139,7 +140,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
                 start,
                 end,
                 summary: (None, 0),
-                records: 0..0,
+                records: Vec::new(),
             });
             start = end;
         }
@@ -148,16 +149,13 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             .par_iter()
             .map_init(Scratch::default, |s, c| {
                 let summary = tree.emit_cube(c, s);
-                (summary, s.records.clone())
+                (summary, s.records.as_slice().to_vec())
             })
             .collect();
-        let mut records = Vec::with_capacity(made.iter().map(|m| m.1.len()).sum());
-        for (c, (summary, r)) in tree.cubes.iter_mut().zip(made) {
+        for (c, (summary, records)) in tree.cubes.iter_mut().zip(made) {
             c.summary = summary;
-            c.records = records.len()..records.len() + r.len();
-            records.extend_from_slice(&r);
+            c.records = records;
         }
-        tree.records = records;
         tree.root = tree.summarise_upper(0, tree.cubes.len(), 0);
         Ok(tree)
     }
@@ -249,7 +247,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
     ) -> std::io::Result<()> {
         if depth == self.cube_depth {
             bar.inc();
-            return out.write_all(&self.records[self.cubes[lo].records.clone()]);
+            return out.write_all(&self.cubes[lo].records);
         }
         let runs = self.split(lo, hi, depth);
         let children = runs.map(|(a, b)| self.summarise_upper(a, b, depth + 1).0);
@@ -271,6 +269,17 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
     /// the cube node by node.
     fn emit_cube(&self, cube: &Cube<F::Leaf>, scratch: &mut Scratch<F::Leaf>) -> Summary<F::Leaf> {
         scratch.records.clear();
+        if let Some(m) = &self.morton {
+            let cpb = self.map.shape.cells_per_brick();
+            let slot = self.placed[cube.start].slot as usize;
+            let cells = &self.map.cells()[slot * cpb..][..cpb];
+            return m.emit(
+                &self.format,
+                cells,
+                &mut scratch.levels,
+                &mut scratch.records,
+            );
+        }
         if cube.end - cube.start != 1 {
             return self.emit_local(cube, self.cube_depth, [0; 3], &mut scratch.records);
         }
@@ -437,17 +446,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
     /// Eight children's summaries into their parent's: a leaf when all eight
     /// are equal leaves (OctoMap's `prune`), otherwise an inner node.
     fn merge(&self, children: [Summary<F::Leaf>; 8]) -> Summary<F::Leaf> {
-        let nodes: u64 = children.iter().map(|c| c.1).sum();
-        if nodes == 0 {
-            return (None, 0);
-        }
-        let roots = children.map(|c| c.0);
-        if let Some(Node::Leaf(first)) = roots[0] {
-            if roots.iter().all(|c| *c == Some(Node::Leaf(first))) {
-                return (Some(Node::Leaf(first)), 1);
-            }
-        }
-        (Some(Node::Inner(self.format.inner(&roots))), nodes + 1)
+        merge(&self.format, children)
     }
 
     /// True when some brick of `cube` overlaps the node at `depth` with min
@@ -477,6 +476,25 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             (v != UNKNOWN).then_some(v)
         })
     }
+}
+
+/// Eight children's summaries into their parent's: a leaf when all eight
+/// are equal leaves (OctoMap's `prune`), otherwise an inner node.
+pub(super) fn merge<F: TreeFormat>(
+    format: &F,
+    children: [Summary<F::Leaf>; 8],
+) -> Summary<F::Leaf> {
+    let nodes: u64 = children.iter().map(|c| c.1).sum();
+    if nodes == 0 {
+        return (None, 0);
+    }
+    let roots = children.map(|c| c.0);
+    if let Some(Node::Leaf(first)) = roots[0] {
+        if roots.iter().all(|c| *c == Some(Node::Leaf(first))) {
+            return (Some(Node::Leaf(first)), 1);
+        }
+    }
+    (Some(Node::Inner(format.inner(&roots))), nodes + 1)
 }
 
 /// Buffers reused from cube to cube: one cube's records, and the node

@@ -1,0 +1,97 @@
+//! A cubic brick (edge 2^b cells on every axis: every 3D map's) is its own
+//! cube of the tree, and over its cells in Morton order the subtree is
+//! implicit: the node at level `j` (edge 2^j) with index `k` has children
+//! `8k..8k + 8` at level `j - 1`, in OctoMap's child order. So the brick is
+//! summarised level by level over flat runs of eight, and written depth
+//! first, with no index arithmetic per node.
+
+use super::write::Node;
+use super::write::{merge, Summary, TreeFormat};
+
+/// The brick's cells in Morton order: `order[m]` is the place in the brick
+/// (x fastest) of the cell with Morton index `m`.
+pub(super) struct MortonBrick {
+    order: Vec<u32>,
+    /// log2 of the brick's edge: the levels above its cells.
+    levels: usize,
+}
+
+impl MortonBrick {
+    /// The order for bricks of edge 2^`log2` on every axis; None for any
+    /// other shape (a 2D map's flat bricks).
+    pub(super) fn new(log2: [u32; 3]) -> Option<Self> {
+        let b = log2[0];
+        if log2 != [b; 3] {
+            return None;
+        }
+        let order = (0..1u32 << (3 * b))
+            .map(|m| {
+                let axis = |a: u32| (0..b).fold(0, |v, bit| v | ((m >> (3 * bit + a)) & 1) << bit);
+                axis(0) | axis(1) << b | axis(2) << (2 * b)
+            })
+            .collect();
+        Some(MortonBrick {
+            order,
+            levels: b as usize,
+        })
+    }
+
+    /// The records of the subtree over a brick's `cells` (x fastest) into
+    /// `out`, and its summary; `levels` is scratch.
+    pub(super) fn emit<F: TreeFormat>(
+        &self,
+        format: &F,
+        cells: &[i32],
+        levels: &mut Vec<Vec<Summary<F::Leaf>>>,
+        out: &mut Vec<u8>,
+    ) -> Summary<F::Leaf> {
+        use crate::engine::fixed::UNKNOWN;
+        levels.resize_with(self.levels + 1, Vec::new);
+        levels[0].clear();
+        levels[0].extend(self.order.iter().map(|&i| match cells[i as usize] {
+            UNKNOWN => (None, 0),
+            v => (Some(Node::Leaf(format.leaf(v))), 1),
+        }));
+        for j in 1..=self.levels {
+            let (below, rest) = levels.split_at_mut(j);
+            let this = &mut rest[0];
+            this.clear();
+            this.extend(
+                below[j - 1]
+                    .chunks_exact(8)
+                    .map(|c| merge(format, std::array::from_fn(|t| c[t]))),
+            );
+        }
+        let summary = levels[self.levels][0];
+        match summary.0 {
+            Some(Node::Inner(_)) => emit_node(format, self.levels, 0, levels, out),
+            Some(Node::Leaf(l)) => format.write_leaf(l, out),
+            None => Ok(()),
+        }
+        .expect("writing to a Vec");
+        summary
+    }
+}
+
+/// Writes inner node `k` of level `j` and its subtree.
+fn emit_node<F: TreeFormat>(
+    format: &F,
+    j: usize,
+    k: usize,
+    levels: &[Vec<Summary<F::Leaf>>],
+    out: &mut Vec<u8>,
+) -> std::io::Result<()> {
+    let Some(Node::Inner(own)) = levels[j][k].0 else {
+        unreachable!("emit_node is called on inner nodes")
+    };
+    let children: [_; 8] = std::array::from_fn(|t| levels[j - 1][8 * k + t].0);
+    format.write_inner(own, &children, out)?;
+    for (t, child) in children.into_iter().enumerate() {
+        match child {
+            None => {}
+            Some(Node::Leaf(l)) => format.write_leaf(l, out)?,
+            Some(Node::Inner(_)) => emit_node(format, j - 1, 8 * k + t, levels, out)?,
+        }
+    }
+    Ok(())
+}
