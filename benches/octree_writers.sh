@@ -15,7 +15,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v convert_octree >/dev/null || ./scripts/install-test-deps.sh
 cargo build --release --quiet
-bin=target/release/occmap
+bin=${BIN:-target/release/occmap}
 work=target/octree_writers
 mkdir -p "$work"
 export OCCMAP_NO_PROGRESS=1
@@ -34,13 +34,14 @@ if [ -z "${MAPS:-}" ]; then
     make_map intel-2d tests/data/2d/intel.gfs.log
 fi
 
-timed() { # NAME CMD...: wall (s) and peak RSS (KiB) into $work/NAME.time
+timed() { # NAME CMD...: wall (s), peak RSS (KiB), user and system CPU (s) into $work/NAME.time
     local name=$1
     shift
-    /usr/bin/time -f "%e %M" -o "$work/$name.time" "$@" >"$work/$name.out" 2>&1
+    /usr/bin/time -f "%e %M %U %S" -o "$work/$name.time" "$@" >"$work/$name.out" 2>&1
 }
 
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
+echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "each cell: wall time (CPU time, user + system: what to compare on a loaded machine), peak RSS"
 echo
 echo "| map | known cells | tree nodes | occmap .bt | OctoMap .bt | occmap .ot | OctoMap .ot | occmap RSS / map's |"
 echo "|---|---|---|---|---|---|---|---|"
@@ -58,12 +59,12 @@ for m in $MAPS; do
 import json, os
 w, n = os.environ["WORK"], os.environ["N"]
 def t(k):
-    s, kib = open(f"{w}/{n}-{k}.time").read().split()[-2:]
-    return float(s), int(kib) * 1024
+    s, kib, user, system = open(f"{w}/{n}-{k}.time").read().split()[-4:]
+    return float(s), int(kib) * 1024, float(user) + float(system)
 info = json.load(open(f"{w}/{n}-info.out"))
 nodes = int(next(l for l in open(f"{w}/{n}.bt", "rb").read(4096).decode("latin-1").splitlines() if l.startswith("size ")).split()[1])
 base = t("info")[1]
-cell = lambda k: f"{t(k)[0]:.2f} s, {t(k)[1] / 1e6:.0f} MB"
+cell = lambda k: f"{t(k)[0]:.2f} s ({t(k)[2]:.2f} s), {t(k)[1] / 1e6:.0f} MB"
 worst = max(t("occmap-bt")[1], t("occmap-ot")[1])
 print(f"| {n} | {info['known_cells']:,} | {nodes:,} | {cell('occmap-bt')} | {cell('octomap-bt')} | "
       f"{cell('occmap-ot')} | {cell('octomap-ot')} | {worst / base:.2f} |")

@@ -94,8 +94,9 @@ pub fn run(a: MapArgs) -> Result<i32> {
     let _held_fifos = super::output::check_outputs(&paths, &inputs, mkdir)?;
     let config = map_config(&map, input::map_dims(&inputs, &opts)?)?;
     opts.reach = Some(input::pose_reach(&config));
-    let mapper = Mapper::new(config.clone(), map.backend)?;
-    let files = job::map_inputs(mapper, &inputs, &opts, &mut |runner, report| {
+    // The engine is set up (a GPU probed) while the first inputs are read.
+    let mapper = || Mapper::new(config.clone(), map.backend);
+    let files = job::map_inputs_with(mapper, &inputs, &opts, &mut |runner, report| {
         print_notes(runner, report, input.verbose)
     })?;
     let skipped = files.skipped;

@@ -4,6 +4,7 @@
 use super::produce::{read_beside, Item};
 use super::runner::{MapRun, Runner};
 use crate::config::Backend;
+use crate::engine::fixed::MAX_SCANS_PER_BATCH;
 use crate::engine::mapper::Mapper;
 use crate::error::{Error, Result};
 use crate::input::{count_measurements, map_dims, pose_reach, InputOptions};
@@ -49,7 +50,12 @@ pub fn map_files(
         reach: opts.reach.or(Some(pose_reach(&config))),
         ..opts.clone()
     };
-    map_inputs(Mapper::new(config, backend)?, paths, &opts, &mut |_, _| {})
+    map_inputs_with(
+        || Mapper::new(config, backend),
+        paths,
+        &opts,
+        &mut |_, _| {},
+    )
 }
 
 /// The one mapping loop (`occmap map`, [`map_files`]): every input streamed
@@ -62,41 +68,55 @@ pub fn map_inputs(
     opts: &InputOptions,
     read: &mut dyn FnMut(&Runner, &LoadReport),
 ) -> Result<FilesRun> {
-    let mut runner = Runner::new(mapper, Some(0));
+    map_inputs_with(|| Ok(mapper), paths, opts, read)
+}
+
+/// [`map_inputs`] with the mapper made by `make` while the first inputs
+/// are read (a GPU probe or a device's setup overlaps reading). Its error
+/// is the run's.
+pub fn map_inputs_with(
+    make: impl FnOnce() -> Result<Mapper>,
+    paths: &[PathBuf],
+    opts: &InputOptions,
+    read: &mut dyn FnMut(&Runner, &LoadReport),
+) -> Result<FilesRun> {
     let start = Instant::now();
-    let (mut skipped, mut notes) = (Vec::new(), Vec::new());
-    // A batch's worth of scans read ahead: the next batch is read (or
-    // simulated) while this one maps.
-    let ahead = runner.config().batch_scans as usize;
-    let mut at = 0;
-    read_beside(paths, opts, ahead, &mut |item| {
-        match item {
-            Item::Start(i) => {
-                at = i;
-                runner.reading(&paths[i]);
-                // An input whose length is known without reading it (a
-                // directory, a scan graph) gives the progress bar its total.
-                if let Some(n) = count_measurements(&paths[i], opts) {
-                    runner.add_total(n);
+    // A full batch read ahead: the next batch is read (or simulated) while
+    // this one maps.
+    read_beside(paths, opts, MAX_SCANS_PER_BATCH as usize, |next| {
+        let mut runner = Runner::new(make()?, Some(0));
+        let (mut skipped, mut notes) = (Vec::new(), Vec::new());
+        let mut at = 0;
+        while let Some(item) = next()? {
+            match item {
+                Item::Start(i) => {
+                    at = i;
+                    runner.reading(&paths[i]);
+                    // An input whose length is known without reading it (a
+                    // directory, a scan graph) gives the progress bar its total.
+                    if let Some(n) = count_measurements(&paths[i], opts) {
+                        runner.add_total(n);
+                    }
+                }
+                Item::Scan(m) => {
+                    runner.insert_checked(&m, &paths[at], opts.skip_bad, &mut skipped)?
+                }
+                Item::Done(report) => {
+                    read(&runner, &report);
+                    notes.extend(report.notes);
+                    skipped.extend(report.skipped);
                 }
             }
-            Item::Scan(m) => runner.insert_checked(&m, &paths[at], opts.skip_bad, &mut skipped)?,
-            Item::Done(report) => {
-                read(&runner, &report);
-                notes.extend(report.notes);
-                skipped.extend(report.skipped);
-            }
         }
-        Ok(())
-    })?;
-    let first_origin = runner.first_origin();
-    let run = runner.finish()?;
-    Ok(FilesRun {
-        run,
-        skipped,
-        notes,
-        first_origin,
-        wall: start.elapsed(),
+        let first_origin = runner.first_origin();
+        let run = runner.finish()?;
+        Ok(FilesRun {
+            run,
+            skipped,
+            notes,
+            first_origin,
+            wall: start.elapsed(),
+        })
     })
 }
 

@@ -11,6 +11,8 @@ mod runner;
 mod save;
 
 pub use info::{info_json, rounded, summary_json, MapFile};
-pub use map::{map_files, map_inputs, map_laser_scans, map_measurements, run_mapper, FilesRun};
+pub use map::{
+    map_files, map_inputs, map_inputs_with, map_laser_scans, map_measurements, run_mapper, FilesRun,
+};
 pub use runner::{peak_rss_bytes, MapRun, Runner};
 pub use save::{layer_text, save_map, SaveOptions, Saved, SAVE_FORMATS};

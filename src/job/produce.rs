@@ -7,7 +7,8 @@
 //! same order (an input's start, its measurements, its report), so the map
 //! is the same byte for byte. Whichever side fails first decides the error:
 //! a read error reaches the loop after every measurement read before it,
-//! and an error of the loop stops the producer at its next measurement.
+//! and an error of the loop stops the producer at its next measurement (the
+//! loop's error is the run's).
 
 use crate::error::{Error, Result};
 use crate::input::{stream_input, InputOptions};
@@ -32,35 +33,32 @@ pub(super) enum Item {
 /// depth frames, small beside the map.
 const QUEUE_BYTES: usize = 64 << 20;
 
-/// Reads `paths` on a thread of its own and gives `consume` each [`Item`]
-/// in order, holding at most `max_items` measurements (and about
-/// [`QUEUE_BYTES`]) between the two. An error of `consume` ends the run
-/// with that error; else the producer's, if it failed.
-pub(super) fn read_beside(
+/// Reads `paths` on a thread of its own while `run` takes each [`Item`] in
+/// order from the `next` it is given (None once every input is read; a
+/// read error in its place), holding at most `max_items` measurements (and
+/// about [`QUEUE_BYTES`]) between the two. Reading starts before `run`
+/// does, so what `run` sets up first (an engine to probe) overlaps it.
+pub(super) fn read_beside<T>(
     paths: &[PathBuf],
     opts: &InputOptions,
     max_items: usize,
-    consume: &mut dyn FnMut(Item) -> Result<()>,
-) -> Result<()> {
+    run: impl FnOnce(&mut dyn FnMut() -> Result<Option<Item>>) -> Result<T>,
+) -> Result<T> {
     let queue = Queue::new(max_items.max(1));
     std::thread::scope(|s| {
         let producer = s.spawn(|| {
-            let produced = produce(paths, opts, &queue);
-            queue.close();
-            produced
-        });
-        let consumed = (|| {
-            while let Some(item) = queue.pop() {
-                consume(item)?;
+            if let Err(e) = produce(paths, opts, &queue) {
+                queue.fail(e);
             }
-            Ok(())
-        })();
+            queue.close();
+        });
+        let ran = run(&mut || queue.pop());
         // The producer stops at its next push once the loop has gone.
         queue.abandon();
-        let produced = producer
+        producer
             .join()
             .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        consumed.and(produced)
+        ran
     })
 }
 
@@ -99,6 +97,8 @@ struct State {
     bytes: usize,
     /// The producer is done: nothing more will come.
     closed: bool,
+    /// Why reading failed, given after every item read before it.
+    failed: Option<Error>,
     /// The loop has gone: nothing more will be taken.
     abandoned: bool,
 }
@@ -111,6 +111,7 @@ impl Queue {
                 scans: 0,
                 bytes: 0,
                 closed: false,
+                failed: None,
                 abandoned: false,
             }),
             changed: Condvar::new(),
@@ -152,21 +153,29 @@ impl Queue {
     }
 
     /// The next item, waiting for one; None once the producer is done and
-    /// everything it made was taken.
-    fn pop(&self) -> Option<Item> {
+    /// everything it made was taken, or its error if it failed.
+    fn pop(&self) -> Result<Option<Item>> {
         let mut s = self.lock();
         loop {
             if let Some((item, size)) = s.items.pop_front() {
                 s.scans -= matches!(item, Item::Scan(_)) as usize;
                 s.bytes -= size;
                 self.changed.notify_all();
-                return Some(item);
+                return Ok(Some(item));
+            }
+            if let Some(e) = s.failed.take() {
+                return Err(e);
             }
             if s.closed {
-                return None;
+                return Ok(None);
             }
             s = self.changed.wait(s).unwrap_or_else(|e| e.into_inner());
         }
+    }
+
+    fn fail(&self, e: Error) {
+        self.lock().failed = Some(e);
+        self.changed.notify_all();
     }
 
     fn close(&self) {

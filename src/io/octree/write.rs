@@ -273,12 +273,7 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             let cpb = self.map.shape.cells_per_brick();
             let slot = self.placed[cube.start].slot as usize;
             let cells = &self.map.cells()[slot * cpb..][..cpb];
-            return m.emit(
-                &self.format,
-                cells,
-                &mut scratch.levels,
-                &mut scratch.records,
-            );
+            return m.emit(&self.format, cells, scratch);
         }
         if cube.end - cube.start != 1 {
             return self.emit_local(cube, self.cube_depth, [0; 3], &mut scratch.records);
@@ -497,11 +492,12 @@ pub(super) fn merge<F: TreeFormat>(
     (Some(Node::Inner(format.inner(&roots))), nodes + 1)
 }
 
-/// Buffers reused from cube to cube: one cube's records, and the node
-/// summaries of a one-brick cube by level.
-struct Scratch<L> {
-    records: Vec<u8>,
-    levels: Vec<Vec<Summary<L>>>,
+/// Buffers reused from cube to cube: one cube's records, the node
+/// summaries of a one-brick cube by level, and a cubic brick's leaves.
+pub(super) struct Scratch<L> {
+    pub(super) records: Vec<u8>,
+    pub(super) levels: Vec<Vec<Summary<L>>>,
+    pub(super) leaves: Vec<Option<L>>,
 }
 
 impl<L> Default for Scratch<L> {
@@ -509,6 +505,7 @@ impl<L> Default for Scratch<L> {
         Scratch {
             records: Vec::new(),
             levels: Vec::new(),
+            leaves: Vec::new(),
         }
     }
 }
