@@ -271,3 +271,136 @@ fn cli_bad_queries_exit_2_with_a_message() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("a 3D map needs X,Y,Z"));
 }
+
+/// A small seeded generator (xorshift64*), so the rays are the same each run.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+    /// Uniform in [lo, hi).
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A 3D map, `at` cells from the origin: known free everywhere in a block
+/// (so whole bricks are known), one cell in `1 / sparse` occupied in part
+/// of it, an unknown hole and a cluster of bricks far away when `far`.
+fn block_map(seed: u64, far: bool) -> Map {
+    let mut m = Map::new(MapConfig::new_3d(0.1));
+    let l_hit = m.config.fixed().l_max;
+    let mut rng = Rng(seed);
+    for x in -20..44 {
+        for y in -8..40 {
+            for z in 0..40 {
+                let hole = (4..14).contains(&x) && (10..22).contains(&y) && (5..13).contains(&z);
+                if hole {
+                    continue;
+                }
+                let occupied = z < 24 && rng.next() % 80 == 0;
+                m.set([x, y, z], if occupied { l_hit } else { -100 });
+            }
+        }
+    }
+    if far {
+        for i in 0..30 {
+            m.set(
+                [3000 + i, -2900, 3100 - i],
+                if i % 7 == 0 { l_hit } else { -50 },
+            );
+        }
+    }
+    m
+}
+
+/// Every field of a cast's answer, NaN probabilities compared by bits.
+fn answer(r: &occmap::Result<Option<occmap::RayHit>>) -> String {
+    match r {
+        Ok(Some(h)) => format!(
+            "{:?} {:?} {:x} {:x}",
+            h.cell,
+            h.center.map(f64::to_bits),
+            h.distance.to_bits(),
+            h.probability.to_bits()
+        ),
+        Ok(None) => "none".into(),
+        Err(e) => format!("error {e}"),
+    }
+}
+
+/// Seeded rays about `centre`: random, axis-aligned and in-plane diagonal
+/// directions, origins inside and far outside the bricks, zero and
+/// non-finite directions.
+fn some_rays(rng: &mut Rng, n: usize, centre: [f64; 3], spread: f64) -> Vec<([f64; 3], [f64; 3])> {
+    let axes: [[f64; 3]; 12] = [
+        [1.0, 0.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -1.0],
+        [1.0, 1.0, 0.0],
+        [-1.0, 0.0, 1.0],
+        [0.0, 1.0, -1.0],
+        [1.0, -1.0, 1.0],
+        [0.0, 0.0, 0.0],
+        [f64::NAN, 1.0, 0.0],
+    ];
+    (0..n)
+        .map(|i| {
+            let mut o = centre.map(|c| c + rng.uniform(-spread, spread));
+            if i % 5 == 0 {
+                // On a cell face or corner: the walk's ties.
+                o = o.map(|v| (v * 10.0).round() / 10.0);
+            }
+            if i % 11 == 0 {
+                o = centre.map(|c| c + rng.uniform(-12.0 * spread, 12.0 * spread));
+            }
+            let d = if i % 4 == 0 {
+                axes[(rng.next() % 12) as usize]
+            } else {
+                [0; 3].map(|_| rng.uniform(-1.0, 1.0))
+            };
+            (o, d)
+        })
+        .collect()
+}
+
+/// Batched casts through the map's bits, which jump over whole bricks where
+/// nothing can end a ray, answer exactly what the cell-by-cell walk
+/// (`Map::cast_rays`, the reference) answers: cell, centre, distance and
+/// probability, with and without stopping at unknown cells, with and without
+/// a max range, on maps whose brick slots are in a dense array and in a hash.
+#[test]
+fn batched_casts_jump_bricks_and_answer_as_the_cell_walk() {
+    let maps = [
+        (block_map(7, false), [1.2f64, 1.6, 2.0], 3.0),
+        (block_map(8, true), [1.2, 1.6, 2.0], 3.0),
+        (intel().clone(), CORRIDOR, 10.0),
+    ];
+    let mut rng = Rng(0x5eed);
+    for (m, centre, spread) in &maps {
+        let cells = m.ray_cells();
+        let rays = some_rays(&mut rng, 6000, *centre, *spread);
+        let mut hits = 0;
+        for max_range in [None, Some(0.35), Some(2.5), Some(1e4)] {
+            for stop_at_unknown in [false, true] {
+                let want = m.cast_rays(&rays, max_range, stop_at_unknown);
+                let got = m.cast_rays_in(&cells, &rays, max_range, stop_at_unknown);
+                for (i, (w, g)) in want.iter().zip(&got).enumerate() {
+                    assert_eq!(answer(g), answer(w), "ray {i} {:?} {max_range:?}", rays[i]);
+                    hits += matches!(w, Ok(Some(h)) if !h.probability.is_nan()) as usize;
+                }
+            }
+        }
+        assert!(
+            hits > 1000,
+            "{hits} hits: the rays must meet occupied cells"
+        );
+    }
+}

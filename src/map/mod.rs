@@ -5,6 +5,7 @@
 //! bytes as one the CPU built (up to slot order, which the comparison and the
 //! file format do not depend on).
 
+mod brick_walk;
 pub mod compare;
 pub mod compare_json;
 pub mod estimate;

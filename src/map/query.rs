@@ -16,6 +16,7 @@ use crate::engine::key::{cell_center, BrickKey, CellKey};
 use crate::engine::ray::{prepare, Prepared, Ray};
 use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
+use crate::map::brick_walk::BrickWalk;
 use crate::map::{CellState, Map};
 use glam::DVec3;
 
@@ -348,53 +349,9 @@ impl Map {
             Prepared::TooShort => unreachable!("min_range is 0"),
         };
         let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        // A walk stays in one brick for several cells: the brick's slot is
-        // looked up when the walk enters it, not at every cell.
-        let shape = self.shape;
-        let per_brick = shape.cells_per_brick();
-        // A brick where nothing can end the ray (no brick and unknown
-        // cells passed; with the bits, none occupied and, when unknown cells
-        // stop it, none unknown) is walked through without reading a cell.
-        let mut brick: Option<(BrickKey, Option<usize>, bool)> = None;
-        let hit = loop {
-            let c = walk.cell();
-            let key = shape.brick_of(c);
-            let (slot, skip) = match brick {
-                Some((k, slot, skip)) if k == key => (slot, skip),
-                _ => {
-                    let slot = match setup.cells.and_then(|c| c.grid.as_ref()) {
-                        Some(grid) => grid.slot(key),
-                        None => self.index.get(&key).map(|s| s as usize),
-                    };
-                    let skip = match (slot, setup.cells) {
-                        (None, _) => !stop_at_unknown,
-                        (Some(s), Some(cells)) => cells.passes(s, stop_at_unknown),
-                        (Some(_), None) => false,
-                    };
-                    brick = Some((key, slot, skip));
-                    (slot, skip)
-                }
-            };
-            if !skip {
-                let (known, occupied) = match (slot, setup.cells) {
-                    (None, _) => (false, false),
-                    (Some(s), Some(cells)) => cells.state(s, shape.index_in_brick(c)),
-                    (Some(s), None) => {
-                        let v = self.cells[s * per_brick + shape.index_in_brick(c)];
-                        (
-                            v != fixed::UNKNOWN,
-                            v != fixed::UNKNOWN && v > setup.l_occupied,
-                        )
-                    }
-                };
-                if occupied || (!known && stop_at_unknown) {
-                    break Some(c);
-                }
-            }
-            if walk.done() {
-                break None;
-            }
-            walk.step();
+        let hit = match setup.cells {
+            Some(cells) => self.first_stop_in(cells, &walk, stop_at_unknown),
+            None => self.first_stop(setup, &mut walk, stop_at_unknown),
         };
         Ok(hit.map(|cell| {
             let center = self.center_of(cell);
@@ -405,6 +362,101 @@ impl Map {
                 probability: self.probability(cell).unwrap_or(f64::NAN),
             }
         }))
+    }
+
+    /// The first cell of `walk` through the bits `cells` that ends it (see
+    /// [`Map::first_stop`]), crossing bricks where no cell can end it in
+    /// one jump rather than cell by cell.
+    fn first_stop_in(
+        &self,
+        cells: &RayCells,
+        walk: &Walk,
+        stop_at_unknown: bool,
+    ) -> Option<CellKey> {
+        let shape = self.shape;
+        let mut walk = BrickWalk::new(walk);
+        loop {
+            let c = walk.cell();
+            let key = shape.brick_of(c);
+            let slot = match cells.grid.as_ref() {
+                Some(grid) => grid.slot(key),
+                None => self.index.get(&key).map(|s| s as usize),
+            };
+            let passes = match slot {
+                None => !stop_at_unknown,
+                Some(s) => cells.passes(s, stop_at_unknown),
+            };
+            if passes {
+                if !walk.leave_brick(shape) {
+                    return None;
+                }
+                continue;
+            }
+            // Cell by cell while the walk stays in this brick.
+            loop {
+                let c = walk.cell();
+                if shape.brick_of(c) != key {
+                    break;
+                }
+                let (known, occupied) = match slot {
+                    None => (false, false),
+                    Some(s) => cells.state(s, shape.index_in_brick(c)),
+                };
+                if occupied || (!known && stop_at_unknown) {
+                    return Some(c);
+                }
+                if walk.done() {
+                    return None;
+                }
+                walk.step();
+            }
+        }
+    }
+
+    /// The first cell of `walk` that ends it: an occupied one or, with
+    /// `stop_at_unknown`, an unknown one; None when there is none. Reads the
+    /// map's cells one by one (the reference [`Map::first_stop_in`] agrees
+    /// with).
+    fn first_stop(
+        &self,
+        setup: &RaySetup,
+        walk: &mut Walk,
+        stop_at_unknown: bool,
+    ) -> Option<CellKey> {
+        let shape = self.shape;
+        let per_brick = shape.cells_per_brick();
+        // The brick's slot is looked up when the walk enters it, not at
+        // every cell.
+        let mut brick: Option<(BrickKey, Option<usize>)> = None;
+        loop {
+            let c = walk.cell();
+            let key = shape.brick_of(c);
+            let slot = match brick {
+                Some((k, slot)) if k == key => slot,
+                _ => {
+                    let slot = self.index.get(&key).map(|s| s as usize);
+                    brick = Some((key, slot));
+                    slot
+                }
+            };
+            let (known, occupied) = match slot {
+                None => (false, false),
+                Some(s) => {
+                    let v = self.cells[s * per_brick + shape.index_in_brick(c)];
+                    (
+                        v != fixed::UNKNOWN,
+                        v != fixed::UNKNOWN && v > setup.l_occupied,
+                    )
+                }
+            };
+            if occupied || (!known && stop_at_unknown) {
+                return Some(c);
+            }
+            if walk.done() {
+                return None;
+            }
+            walk.step();
+        }
     }
 
     /// The segment a ray's walk covers on a map whose bricks span `bricks`
