@@ -160,16 +160,21 @@ impl BrickWalk {
             let k = (out[x] - 1) as i128 * self.unit_ad(x, b) - self.error(b, x);
             let per = self.unit_ad(b, x);
             // per > 0: x has steps, so a non-zero extent.
+            // i64 division where it fits: i128's is several times slower.
+            let div = |k: i128| match (i64::try_from(k), i64::try_from(per)) {
+                (Ok(k), Ok(per)) => (k / per) as i128,
+                _ => k / per,
+            };
             let j = if b < x {
                 if k < 0 {
                     0
                 } else {
-                    k / per + 1
+                    div(k) + 1
                 }
             } else if k <= 0 {
                 0
             } else {
-                (k + per - 1) / per
+                div(k + per - 1)
             };
             count[b] = j.min(self.n[b] as i128) as i64;
         }
