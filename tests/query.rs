@@ -302,7 +302,7 @@ fn block_map(seed: u64, far: bool) -> Map {
                 if hole {
                     continue;
                 }
-                let occupied = z < 24 && rng.next() % 80 == 0;
+                let occupied = z < 24 && rng.next().is_multiple_of(80);
                 m.set([x, y, z], if occupied { l_hit } else { -100 });
             }
         }
@@ -354,14 +354,14 @@ fn some_rays(rng: &mut Rng, n: usize, centre: [f64; 3], spread: f64) -> Vec<([f6
     (0..n)
         .map(|i| {
             let mut o = centre.map(|c| c + rng.uniform(-spread, spread));
-            if i % 5 == 0 {
+            if i.is_multiple_of(5) {
                 // On a cell face or corner: the walk's ties.
                 o = o.map(|v| (v * 10.0).round() / 10.0);
             }
-            if i % 11 == 0 {
+            if i.is_multiple_of(11) {
                 o = centre.map(|c| c + rng.uniform(-12.0 * spread, 12.0 * spread));
             }
-            let d = if i % 4 == 0 {
+            let d = if i.is_multiple_of(4) {
                 axes[(rng.next() % 12) as usize]
             } else {
                 [0; 3].map(|_| rng.uniform(-1.0, 1.0))

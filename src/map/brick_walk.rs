@@ -71,9 +71,9 @@ impl BrickWalk {
     #[inline]
     fn advance(&mut self, k: [i64; 3]) {
         let inc = self.inc;
-        for a in 0..3 {
-            self.c[a] += self.step[a] * k[a];
-            self.n[a] -= k[a];
+        for (a, k) in k.into_iter().enumerate() {
+            self.c[a] += self.step[a] * k;
+            self.n[a] -= k;
         }
         self.e[0] += k[0] * inc[0] - k[1] * inc[2];
         self.e[1] += k[0] * inc[1] - k[2] * inc[4];
@@ -152,9 +152,12 @@ impl BrickWalk {
         // crossing precedes when E_bx + j u ad_x - (r - 1) u ad_b < 0, or
         // == 0 and b < x.
         let mut count = [0i64; 3];
-        count[x] = out[x];
-        for b in 0..3 {
-            if b == x || self.n[b] == 0 {
+        for (b, count) in count.iter_mut().enumerate() {
+            if b == x {
+                *count = out[x];
+                continue;
+            }
+            if self.n[b] == 0 {
                 continue;
             }
             let k = (out[x] - 1) as i128 * self.unit_ad(x, b) - self.error(b, x);
@@ -176,7 +179,7 @@ impl BrickWalk {
             } else {
                 div(k + per - 1)
             };
-            count[b] = j.min(self.n[b] as i128) as i64;
+            *count = j.min(self.n[b] as i128) as i64;
         }
         self.advance(count);
         true
