@@ -163,18 +163,10 @@ impl BrickWalk {
             let k = (out[x] - 1) as i128 * self.unit_ad(x, b) - self.error(b, x);
             let per = self.unit_ad(b, x);
             // per > 0: x has steps, so a non-zero extent.
-            // floor(k / per) for k >= 0, capped past n_b (the count is
-            // capped there anyway): a float estimate made exact in integers,
-            // as integer division costs more than the rest of the jump.
-            let cap = self.n[b] as i128 + 1;
-            let div = |k: i128| {
-                let q = ((k as f64 / per as f64) as i128).min(cap);
-                let q = if q * per > k { q - 1 } else { q };
-                if q < cap && (q + 1) * per <= k {
-                    q + 1
-                } else {
-                    q
-                }
+            // i64 division where it fits: i128's is several times slower.
+            let div = |k: i128| match (i64::try_from(k), i64::try_from(per)) {
+                (Ok(k), Ok(per)) => (k / per) as i128,
+                _ => k / per,
             };
             let j = if b < x {
                 if k < 0 {
