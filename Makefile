@@ -2,7 +2,7 @@
 # OctoMap when missing, then runs every test (GPU tests on lavapipe if there
 # is no GPU). `make run` maps the embedded default scene.
 
-.PHONY: test test-python bench-python run bench lint fuzz city bench-tiles
+.PHONY: test test-python bench-python run bench lint fuzz fuzz-seeds city bench-tiles
 
 PYENV := target/pyenv
 
@@ -39,10 +39,11 @@ bench:
 	./scripts/install-test-deps.sh
 	NODEVICE_SELECT=1 cargo run --release -- bench --octomap
 
-# The architecture checks (module cycles, the library root, one public path
-# per item, file sizes, each shader's twin) run in `make test` once they
-# hold; until then here. The API docs build without a warning (broken or
-# private intra-doc links fail).
+# What CI does not run: formatting, clippy with -D warnings (functions over
+# 100 lines included, clippy.toml), the API docs built without a warning
+# (broken or private intra-doc links fail), and every architecture check
+# (module cycles, the library root, one public path per item, file sizes,
+# each shader's twin), ignored ones included.
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
@@ -55,6 +56,12 @@ lint:
 FUZZ_SECONDS ?= 60
 fuzz:
 	./scripts/fuzz.sh all $(FUZZ_SECONDS)
+
+# Rewrites the fuzzers' seed corpus (fuzz/corpus/) from small real-format
+# inputs; the seeds are kept in the repository, so this runs only when a
+# format changes.
+fuzz-seeds:
+	cargo test --release --test fuzz_regressions -- --ignored --exact write_seed_corpus
 
 # The city (scenes/city.toml, 2,401 scans, 157 M rays) mapped into a tile
 # store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),

@@ -1,18 +1,17 @@
-// Long: the mapper's whole surface (inputs, batching, snapshot, continuing).
 //! The `Mapper`: cuts a stream of scans into batches and runs each batch on
 //! an engine (see `engine` for the stages). Batching is a pure function of
 //! the scans and the configuration, never of the backend, so every backend
 //! builds the same map.
 
 use crate::config::{Backend, MapConfig, Policy, SensorModel};
+use crate::engine::backend::{engine_for, run_on_engine};
 use crate::engine::contract::FixedRay;
 use crate::engine::contract::{gauss_table, BatchInput, Params, RawScan, SensorRays};
-use crate::engine::direct::CpuEngine;
 use crate::engine::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::engine::gpu::{GpuContext, GpuEngine};
 use crate::engine::raw::{sensor_rays, SensorKey};
 use crate::engine::ray::{prepare_run, Ray, RayKind, Scan, PREPARE_RUN};
-use crate::engine::timing::StageTime;
+use crate::engine::stats::{MapperStats, MapperTimes};
 use crate::engine::Engine;
 use crate::error::{Error, Result};
 use crate::map::{BrickIndex, Map};
@@ -29,34 +28,6 @@ const TOO_SHORT: u32 = u32::MAX;
 
 /// Sensor direction tables a mapper keeps.
 const SENSOR_TABLES: usize = 8;
-
-/// Counts of what went into the map.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct MapperStats {
-    /// Scans inserted.
-    pub scans: u64,
-    /// Rays that went into the map.
-    pub rays: u64,
-    /// Readings the sensors dropped plus rays shorter than min_range.
-    pub dropped: u64,
-    /// Cell visits of all rays (each is one mark; the end cell of a miss ray excluded).
-    pub cell_updates: u64,
-    /// Batches run on the engine.
-    pub batches: u64,
-}
-
-/// Where a mapper's time went (apart from `MapperStats`, which holds only
-/// what does not change from run to run).
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct MapperTimes {
-    /// Host time spent turning rays into the stages' fixed-point rays.
-    pub prepare_seconds: f64,
-    /// Time spent in the engine's batches (for the GPU: uploads, dispatches
-    /// and the wait for each batch's brick counters).
-    pub engine_seconds: f64,
-    /// Of `engine_seconds`, by the engine's own stages, in pipeline order.
-    pub stages: Vec<StageTime>,
-}
 
 /// Builds a map from scans: cuts them into batches (see the module docs) and
 /// runs each batch on its engine. `snapshot` copies the map out so far,
@@ -85,6 +56,9 @@ pub struct Mapper {
     gauss: Vec<i32>,
     /// Set by the caller to stop the inserts (see [`Mapper::set_cancel`]).
     cancel: Option<Arc<AtomicBool>>,
+    /// `--backend auto` on a GPU: a GPU limit met before any batch reached
+    /// the map moves the mapper to the CPU (see `engine::backend::run_on_engine`).
+    may_fall_back: bool,
 }
 
 /// The mapper's state before an insert, what a cancelled insert goes back
@@ -104,15 +78,10 @@ impl Mapper {
     /// adapter is found; `Auto` falls back to the CPU when no hardware GPU is.
     pub fn new(config: MapConfig, backend: Backend) -> Result<Self> {
         config.validate()?;
-        let engine: Box<dyn Engine> = match backend {
-            Backend::Cpu => Box::new(CpuEngine::default()),
-            Backend::Gpu => Box::new(GpuEngine::new(Arc::new(GpuContext::new()?))?),
-            Backend::Auto => match GpuContext::new_hardware() {
-                Some(ctx) => Box::new(GpuEngine::new(Arc::new(ctx))?),
-                None => Box::new(CpuEngine::default()),
-            },
-        };
-        Ok(Self::build(config, engine))
+        let (engine, may_fall_back) = engine_for(backend)?;
+        let mut m = Self::build(config, engine);
+        m.may_fall_back = may_fall_back;
+        Ok(m)
     }
 
     /// A mapper that goes on from `map` (one made by a mapper, or read from
@@ -136,6 +105,8 @@ impl Mapper {
 
     fn load(&mut self, map: Map) -> Result<()> {
         let (_, keys, layers) = map.into_parts();
+        // A loaded map is not empty: a GPU limit later is an error.
+        self.may_fall_back = false;
         self.engine.load(&self.params, &keys, layers)
     }
 
@@ -174,6 +145,7 @@ impl Mapper {
             stats: MapperStats::default(),
             times: MapperTimes::default(),
             cancel: None,
+            may_fall_back: false,
         }
     }
 
@@ -572,10 +544,14 @@ impl Mapper {
             gauss: &self.gauss,
         };
         let t = std::time::Instant::now();
-        if self.raw.is_empty() {
-            self.engine.run(&input)?;
-        } else {
-            let c = self.engine.run_raw(&input, &self.raw)?;
+        let counts = run_on_engine(
+            &mut self.engine,
+            &mut self.may_fall_back,
+            self.stats.batches == 0,
+            &input,
+            &self.raw,
+        )?;
+        if let Some(c) = counts {
             self.stats.rays += c.rays;
             self.stats.dropped += c.readings - c.rays;
             self.stats.cell_updates += c.cell_updates;
