@@ -53,5 +53,6 @@ pub use engine::timing::StageTime;
 pub use error::{Error, Result};
 pub use map::compare::{compare, compare_classes, CellDifference, ClassDiff, MapDiff};
 pub use map::estimate::{BetaPrior, Estimate};
-pub use map::query::{Bounds, PointInfo, RayCells, RayHit};
+pub use map::query::{Bounds, PointInfo, RayCast, RayHit};
+pub use map::ray_cells::RayCells;
 pub use map::{CellState, Map, MapSummary};

@@ -288,10 +288,10 @@ impl Rng {
     }
 }
 
-/// A 3D map, `at` cells from the origin: known free everywhere in a block
-/// (so whole bricks are known), one cell in `1 / sparse` occupied in part
-/// of it, an unknown hole and a cluster of bricks far away when `far`.
-fn block_map(seed: u64, far: bool) -> Map {
+/// A 3D map: known free everywhere in a block (so whole bricks are known),
+/// one cell in `sparse` occupied in part of it, an unknown hole and a
+/// cluster of bricks far away when `far`.
+fn block_map(seed: u64, sparse: u64, far: bool) -> Map {
     let mut m = Map::new(MapConfig::new_3d(0.1));
     let l_hit = m.config.fixed().l_max;
     let mut rng = Rng(seed);
@@ -302,7 +302,7 @@ fn block_map(seed: u64, far: bool) -> Map {
                 if hole {
                     continue;
                 }
-                let occupied = z < 24 && rng.next().is_multiple_of(80);
+                let occupied = z < 24 && rng.next().is_multiple_of(sparse);
                 m.set([x, y, z], if occupied { l_hit } else { -100 });
             }
         }
@@ -319,16 +319,19 @@ fn block_map(seed: u64, far: bool) -> Map {
 }
 
 /// Every field of a cast's answer, NaN probabilities compared by bits.
-fn answer(r: &occmap::Result<Option<occmap::RayHit>>) -> String {
+fn answer(r: &occmap::Result<occmap::RayCast>) -> String {
     match r {
-        Ok(Some(h)) => format!(
-            "{:?} {:?} {:x} {:x}",
+        Ok(occmap::RayCast {
+            hit: Some(h),
+            cells,
+        }) => format!(
+            "{:?} {:?} {:x} {:x}, {cells} cells",
             h.cell,
             h.center.map(f64::to_bits),
             h.distance.to_bits(),
             h.probability.to_bits()
         ),
-        Ok(None) => "none".into(),
+        Ok(occmap::RayCast { hit: None, cells }) => format!("none, {cells} cells"),
         Err(e) => format!("error {e}"),
     }
 }
@@ -358,11 +361,18 @@ fn some_rays(rng: &mut Rng, n: usize, centre: [f64; 3], spread: f64) -> Vec<([f6
                 // On a cell face or corner: the walk's ties.
                 o = o.map(|v| (v * 10.0).round() / 10.0);
             }
+            if i.is_multiple_of(7) {
+                // On a brick face or corner (bricks of 8 cells of 0.1 m).
+                o = o.map(|v| (v / 0.8).round() * 0.8);
+            }
             if i.is_multiple_of(11) {
                 o = centre.map(|c| c + rng.uniform(-12.0 * spread, 12.0 * spread));
             }
             let d = if i.is_multiple_of(4) {
                 axes[(rng.next() % 12) as usize]
+            } else if i.is_multiple_of(3) {
+                // Small whole ratios: crossings of several axes at once.
+                [0; 3].map(|_| (rng.next() % 7) as f64 - 3.0)
             } else {
                 [0; 3].map(|_| rng.uniform(-1.0, 1.0))
             };
@@ -379,8 +389,10 @@ fn some_rays(rng: &mut Rng, n: usize, centre: [f64; 3], spread: f64) -> Vec<([f6
 #[test]
 fn batched_casts_jump_bricks_and_answer_as_the_cell_walk() {
     let maps = [
-        (block_map(7, false), [1.2f64, 1.6, 2.0], 3.0),
-        (block_map(8, true), [1.2, 1.6, 2.0], 3.0),
+        (block_map(7, 80, false), [1.2f64, 1.6, 2.0], 3.0),
+        (block_map(8, 80, true), [1.2, 1.6, 2.0], 3.0),
+        // Bricks that pass and bricks that don't, side by side.
+        (block_map(9, 600, false), [1.2, 1.6, 2.0], 3.0),
         (intel().clone(), CORRIDOR, 10.0),
     ];
     let mut rng = Rng(0x5eed);
@@ -394,13 +406,11 @@ fn batched_casts_jump_bricks_and_answer_as_the_cell_walk() {
                 let got = m.cast_rays_in(&cells, &rays, max_range, stop_at_unknown);
                 for (i, (w, g)) in want.iter().zip(&got).enumerate() {
                     assert_eq!(answer(g), answer(w), "ray {i} {:?} {max_range:?}", rays[i]);
-                    hits += matches!(w, Ok(Some(h)) if !h.probability.is_nan()) as usize;
+                    hits += matches!(w, Ok(occmap::RayCast { hit: Some(h), .. }) if !h.probability.is_nan())
+                        as usize;
                 }
             }
         }
-        assert!(
-            hits > 1000,
-            "{hits} hits: the rays must meet occupied cells"
-        );
+        assert!(hits > 400, "{hits} hits: the rays must meet occupied cells");
     }
 }

@@ -160,7 +160,7 @@ class Map:
         self, origin: ArrayLike, direction: ArrayLike, max_range: Optional[float] = None, ignore_unknown: bool = True
     ) -> Optional[dict]:
         """One ray: a dict (cell, centre and center, distance, probability) or None. (N, 3) rays: a dict of
-        arrays hit, cell, centre (also center), distance, probability."""
+        arrays hit, cell, centre (also center), distance, probability, and cells (the cells each walk visited)."""
     def cells(
         self,
         which: Literal["occupied", "free", "known"] = "occupied",

@@ -335,8 +335,9 @@ impl PyMap {
     /// cell's centre) and probability. Many rays ((N, 3) origins and
     /// directions, or one origin for all) give a dict of arrays: hit (N,)
     /// bool, cell (N, 3) int32, center (N, 3), distance and probability
-    /// (N,), NaN (and cell 0) where nothing is hit or the row is bad; run
-    /// in parallel. `ignore_unknown=False` ends a ray at the first unknown
+    /// (N,), NaN (and cell 0) where nothing is hit or the row is bad, and
+    /// cells (N,) uint64, the cells each ray's walk visited (0 for a bad
+    /// row); run in parallel. `ignore_unknown=False` ends a ray at the first unknown
     /// cell too (OctoMap's ignoreUnknownCells): not a hit, its cell and
     /// distance given, probability NaN.
     #[pyo3(signature = (origin, direction, max_range=None, ignore_unknown=true))]
@@ -367,7 +368,7 @@ impl PyMap {
         let hit = py
             .detach(|| {
                 let mut r = map.cast_rays(&[(o, dir)], max_range, !ignore_unknown);
-                r.pop().unwrap_or(Ok(None))
+                r.pop().map_or(Ok(None), |c| c.map(|c| c.hit))
             })
             .map_err(py_err)?;
         let Some(h) = hit else {

@@ -9,8 +9,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// `Map.cast_ray` of (N, 3) origins (or one (3,) origin for every ray) and
-/// (N, 3) directions: hit, cell, center, distance, probability arrays. A
-/// bad row (non-finite, zero direction, out of the map's reach) is no hit.
+/// (N, 3) directions: hit, cell, center, distance, probability and cells
+/// (walked) arrays. A bad row (non-finite, zero direction, out of the map's
+/// reach) is no hit, no cells walked.
 pub fn cast_rays<'py>(
     py: Python<'py>,
     me: &PyMap,
@@ -39,7 +40,7 @@ pub fn cast_rays<'py>(
     let rays: Vec<([f64; 3], [f64; 3])> = (0..n)
         .map(|i| (origins[if one_origin { 0 } else { i }], dirs[i]))
         .collect();
-    let (hit, cell, center, distance, probability) = py.detach(|| {
+    let (hit, cell, center, distance, probability, walked) = py.detach(|| {
         let results = me
             .map()
             .cast_rays_in(me.ray_cells(), &rays, max_range, !ignore_unknown);
@@ -47,8 +48,10 @@ pub fn cast_rays<'py>(
         let mut cell = Vec::with_capacity(3 * n);
         let mut center = Vec::with_capacity(3 * n);
         let (mut distance, mut probability) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut walked = Vec::with_capacity(n);
         for r in results {
-            match r {
+            walked.push(r.as_ref().map_or(0, |c| c.cells));
+            match r.map(|c| c.hit) {
                 Ok(Some(h)) => {
                     hit.push(!h.probability.is_nan());
                     cell.extend(h.cell);
@@ -65,7 +68,7 @@ pub fn cast_rays<'py>(
                 }
             }
         }
-        (hit, cell, center, distance, probability)
+        (hit, cell, center, distance, probability, walked)
     });
     let bad = |e: numpy::ndarray::ShapeError| PyRuntimeError::new_err(e.to_string());
     let d = PyDict::new(py);
@@ -85,5 +88,6 @@ pub fn cast_rays<'py>(
     d.set_item("center", centre)?;
     d.set_item("distance", Array1::from(distance).into_pyarray(py))?;
     d.set_item("probability", Array1::from(probability).into_pyarray(py))?;
+    d.set_item("cells", Array1::from(walked).into_pyarray(py))?;
     Ok(d)
 }

@@ -10,6 +10,7 @@ pub mod compare;
 pub mod compare_json;
 pub mod estimate;
 pub mod query;
+pub mod ray_cells;
 
 use crate::config::MapConfig;
 use crate::engine::fixed::{self, UNKNOWN};

@@ -17,7 +17,8 @@ use crate::engine::ray::{prepare, Prepared, Ray};
 use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
 use crate::geometry::ray_in_box;
-use crate::map::brick_walk::BrickWalk;
+use crate::map::brick_walk::{Segment, Stop};
+use crate::map::ray_cells::{slot_of, RayCells, Stops};
 use crate::map::{CellState, Map};
 use glam::DVec3;
 
@@ -80,66 +81,15 @@ struct RaySetup<'a> {
     cells: Option<&'a RayCells>,
 }
 
-/// A map's cell states as bits (known, occupied), brick by brick in slot
-/// order: what ray walks read ([`Map::ray_cells`]). It describes the map
-/// it was made from, as that map was then.
-#[derive(Clone, Debug)]
-pub struct RayCells {
-    /// Per brick: `words` words of known bits, then `words` of occupied.
-    bits: Vec<u64>,
-    words: usize,
-    /// Bricks of the map it was made from.
-    bricks: usize,
-    /// Per brick: ANY_OCCUPIED, ALL_KNOWN.
-    brick: Vec<u8>,
-    /// Their slots by brick key, when that array is small.
-    grid: Option<SlotGrid>,
-}
-
-/// `RayCells::brick` flags.
-const ANY_OCCUPIED: u8 = 1;
-const ALL_KNOWN: u8 = 2;
-
-/// Brick slots in a dense array over the box of the bricks.
-#[derive(Clone, Debug)]
-struct SlotGrid {
-    lo: [i64; 3],
-    dims: [i64; 3],
-    /// u32::MAX: no brick.
-    slots: Vec<u32>,
-}
-
-impl SlotGrid {
-    #[inline]
-    fn slot(&self, key: BrickKey) -> Option<usize> {
-        let at = [0, 1, 2].map(|a| key[a] as i64 - self.lo[a]);
-        if (0..3).any(|a| at[a] < 0 || at[a] >= self.dims[a]) {
-            return None;
-        }
-        let s = self.slots[((at[2] * self.dims[1] + at[1]) * self.dims[0] + at[0]) as usize];
-        (s != u32::MAX).then_some(s as usize)
-    }
-}
-
-impl RayCells {
-    /// Whether a ray passes the brick in `slot` whatever cells it crosses:
-    /// none occupied and (when unknown cells stop it) none unknown.
-    #[inline]
-    fn passes(&self, slot: usize, stop_at_unknown: bool) -> bool {
-        let b = self.brick[slot];
-        b & ANY_OCCUPIED == 0 && (!stop_at_unknown || b & ALL_KNOWN != 0)
-    }
-
-    /// (known, occupied) of cell `i` of the brick in `slot`.
-    #[inline]
-    fn state(&self, slot: usize, i: usize) -> (bool, bool) {
-        let at = 2 * self.words * slot + i / 64;
-        let bit = 1u64 << (i % 64);
-        (
-            self.bits[at] & bit != 0,
-            self.bits[at + self.words] & bit != 0,
-        )
-    }
+/// What one ray of a batch met ([`Map::cast_rays`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayCast {
+    /// The cell that ended it: an occupied one, or an unknown one (NaN
+    /// probability) where unknown cells stop rays; None when none did.
+    pub hit: Option<RayHit>,
+    /// The cells its walk visited, the last included: the lookups a
+    /// cell-by-cell walk makes (0 for a ray that meets no brick).
+    pub cells: u64,
 }
 
 fn invalid(what: &'static str, reason: String) -> Error {
@@ -199,7 +149,8 @@ impl Map {
         direction: [f64; 3],
         max_range: Option<f64>,
     ) -> Result<Option<RayHit>> {
-        self.cast_ray_within(&self.ray_setup(), origin, direction, max_range, false)
+        let cast = self.cast_ray_within(&self.ray_setup(), origin, direction, max_range, false);
+        cast.map(|c| c.hit)
     }
 
     /// [`Map::cast_ray`] of many rays at once (in parallel), each ray's own
@@ -211,103 +162,43 @@ impl Map {
         rays: &[([f64; 3], [f64; 3])],
         max_range: Option<f64>,
         stop_at_unknown: bool,
-    ) -> Vec<Result<Option<RayHit>>> {
-        use rayon::prelude::*;
-        // What every ray needs, once, not once a ray.
-        let setup = self.ray_setup();
-        rays.par_iter()
-            .with_min_len(256)
-            .map(|&(o, d)| self.cast_ray_within(&setup, o, d, max_range, stop_at_unknown))
-            .collect()
+    ) -> Vec<Result<RayCast>> {
+        self.cast_rays_with(&self.ray_setup(), rays, max_range, stop_at_unknown)
     }
 
     /// [`Map::cast_rays`] through `cells`, the map's [`Map::ray_cells`]:
     /// the same results, from a copy of the map a sixteenth its size, which
-    /// the walks read from the caches rather than memory.
+    /// the walks read from the caches rather than memory, crossing bricks
+    /// where no cell can end a ray in one step rather than cell by cell.
     pub fn cast_rays_in(
         &self,
         cells: &RayCells,
         rays: &[([f64; 3], [f64; 3])],
         max_range: Option<f64>,
         stop_at_unknown: bool,
-    ) -> Vec<Result<Option<RayHit>>> {
-        use rayon::prelude::*;
+    ) -> Vec<Result<RayCast>> {
         let setup = RaySetup {
-            cells: (cells.bricks == self.index.keys().len()).then_some(cells),
+            cells: cells.fits(self).then_some(cells),
             ..self.ray_setup()
         };
+        self.cast_rays_with(&setup, rays, max_range, stop_at_unknown)
+    }
+
+    fn cast_rays_with(
+        &self,
+        setup: &RaySetup,
+        rays: &[([f64; 3], [f64; 3])],
+        max_range: Option<f64>,
+        stop_at_unknown: bool,
+    ) -> Vec<Result<RayCast>> {
+        use rayon::prelude::*;
         rays.par_iter()
             .with_min_len(256)
-            .map(|&(o, d)| self.cast_ray_within(&setup, o, d, max_range, stop_at_unknown))
+            .map(|&(o, d)| self.cast_ray_within(setup, o, d, max_range, stop_at_unknown))
             .collect()
     }
 
-    /// The map's cell states, two bits a cell, in brick slot order, for
-    /// [`Map::cast_rays_in`]. A ray walks a few hundred cells; in the map
-    /// itself each brick it enters is a cache miss, in this copy (a
-    /// sixteenth of the map) mostly not. Made in one pass over the cells.
-    pub fn ray_cells(&self) -> RayCells {
-        use rayon::prelude::*;
-        let per_brick = self.shape.cells_per_brick();
-        let words = per_brick.div_ceil(64);
-        let l_occupied = self.config.fixed().l_occupied;
-        let mut bits = vec![0u64; 2 * words * self.index.keys().len()];
-        bits.par_chunks_mut(2 * words)
-            .zip(self.cells.par_chunks(per_brick))
-            .for_each(|(out, cells)| {
-                let (known, occupied) = out.split_at_mut(words);
-                for (i, &v) in cells.iter().enumerate() {
-                    let bit = 1u64 << (i % 64);
-                    if v != fixed::UNKNOWN {
-                        known[i / 64] |= bit;
-                        if v > l_occupied {
-                            occupied[i / 64] |= bit;
-                        }
-                    }
-                }
-            });
-        let brick = bits
-            .par_chunks(2 * words)
-            .map(|b| {
-                let (known, occupied) = b.split_at(words);
-                let all = |i: usize| match per_brick - 64 * i {
-                    n if n >= 64 => u64::MAX,
-                    n => (1u64 << n) - 1,
-                };
-                let all_known = known.iter().enumerate().all(|(i, &w)| w == all(i));
-                let any_occupied = occupied.iter().any(|&w| w != 0);
-                (any_occupied as u8 * ANY_OCCUPIED) | (all_known as u8 * ALL_KNOWN)
-            })
-            .collect();
-        RayCells {
-            bits,
-            words,
-            brick,
-            bricks: self.index.keys().len(),
-            grid: self.brick_box().and_then(|b| self.slot_grid(b)),
-        }
-    }
-
-    /// The slot of every brick of the box `lo..=hi`, in a dense array, when
-    /// it is not much larger than the bricks themselves (a walk crosses a
-    /// brick every few cells, and a hash lookup each time costs more than
-    /// the cells).
-    fn slot_grid(&self, (lo, hi): ([i64; 3], [i64; 3])) -> Option<SlotGrid> {
-        let dims = [0, 1, 2].map(|a| hi[a] - lo[a] + 1);
-        let volume = dims.iter().try_fold(1i64, |v, &d| v.checked_mul(d))?;
-        let keys = self.index.keys();
-        if volume > 8 * keys.len() as i64 + (1 << 20) {
-            return None;
-        }
-        let mut slots = vec![u32::MAX; volume as usize];
-        for (slot, k) in keys.iter().enumerate() {
-            let at = [0, 1, 2].map(|a| k[a] as i64 - lo[a]);
-            slots[((at[2] * dims[1] + at[1]) * dims[0] + at[0]) as usize] = slot as u32;
-        }
-        Some(SlotGrid { lo, dims, slots })
-    }
-
-    /// What a batch of rays shares: the bricks' box, the walk's
+    /// What every ray of a batch shares: the bricks' box, the walk's
     /// configuration and the occupancy threshold (worked out from the
     /// probabilities, which costs more than a short walk).
     fn ray_setup(&self) -> RaySetup<'static> {
@@ -332,7 +223,7 @@ impl Map {
         direction: [f64; 3],
         max_range: Option<f64>,
         stop_at_unknown: bool,
-    ) -> Result<Option<RayHit>> {
+    ) -> Result<RayCast> {
         let planar = self.config.dims == Dims::Two;
         let flat = |v: [f64; 3]| {
             let mut v = DVec3::from_array(v);
@@ -343,93 +234,70 @@ impl Map {
         };
         let Some((o, d, length)) = self.ray_segment(setup.bricks, origin, direction, max_range)?
         else {
-            return Ok(None);
+            return Ok(RayCast {
+                hit: None,
+                cells: 0,
+            });
         };
         let ray = match prepare(&Ray::miss(o, o + d * length), &setup.config, 0)? {
             Prepared::Ray(r) => r,
             Prepared::TooShort => unreachable!("min_range is 0"),
         };
-        let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-        let hit = match setup.cells {
-            Some(cells) => self.first_stop_in(cells, &walk, stop_at_unknown),
-            None => self.first_stop(setup, &mut walk, stop_at_unknown),
+        let (stop, cells) = match setup.cells {
+            Some(cells) => {
+                let segment = Segment::new(ray.origin, ray.end, self.shape);
+                let stop = segment.first_stop(cells, &self.index, Stops::new(stop_at_unknown));
+                let value = |s: &Stop| match slot_of(s.entry) {
+                    Some(slot) => self.cells[slot * self.shape.cells_per_brick() + s.index],
+                    None => fixed::UNKNOWN,
+                };
+                // A walk's steps move one cell along one axis, in one
+                // direction per axis.
+                let last = stop.map_or(ray.end.map(|v| v >> FRAC_BITS), |s| s.cell);
+                let start = ray.origin.map(|v| v >> FRAC_BITS);
+                let walked = (0..3)
+                    .map(|a| last[a].abs_diff(start[a]) as u64)
+                    .sum::<u64>();
+                (stop.map(|s| (s.cell, value(&s))), walked + 1)
+            }
+            None => {
+                let mut walk = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+                self.first_stop(setup, &mut walk, stop_at_unknown)
+            }
         };
-        Ok(hit.map(|cell| {
+        let hit = stop.map(|(cell, value)| {
             let center = self.center_of(cell);
             RayHit {
                 cell,
                 center,
                 distance: (flat(center) - o).length(),
-                probability: self.probability(cell).unwrap_or(f64::NAN),
+                probability: match value {
+                    fixed::UNKNOWN => f64::NAN,
+                    v => fixed::probability(v),
+                },
             }
-        }))
+        });
+        Ok(RayCast { hit, cells })
     }
 
-    /// The first cell of `walk` through the bits `cells` that ends it (see
-    /// [`Map::first_stop`]), crossing bricks where no cell can end it in
-    /// one jump rather than cell by cell.
-    fn first_stop_in(
-        &self,
-        cells: &RayCells,
-        walk: &Walk,
-        stop_at_unknown: bool,
-    ) -> Option<CellKey> {
-        let shape = self.shape;
-        let mut walk = BrickWalk::new(walk);
-        loop {
-            let c = walk.cell();
-            let key = shape.brick_of(c);
-            let slot = match cells.grid.as_ref() {
-                Some(grid) => grid.slot(key),
-                None => self.index.get(&key).map(|s| s as usize),
-            };
-            let passes = match slot {
-                None => !stop_at_unknown,
-                Some(s) => cells.passes(s, stop_at_unknown),
-            };
-            if passes {
-                if !walk.leave_brick(shape) {
-                    return None;
-                }
-                continue;
-            }
-            // Cell by cell while the walk stays in this brick.
-            loop {
-                let c = walk.cell();
-                if shape.brick_of(c) != key {
-                    break;
-                }
-                let (known, occupied) = match slot {
-                    None => (false, false),
-                    Some(s) => cells.state(s, shape.index_in_brick(c)),
-                };
-                if occupied || (!known && stop_at_unknown) {
-                    return Some(c);
-                }
-                if walk.done() {
-                    return None;
-                }
-                walk.step();
-            }
-        }
-    }
-
-    /// The first cell of `walk` that ends it: an occupied one or, with
-    /// `stop_at_unknown`, an unknown one; None when there is none. Reads the
-    /// map's cells one by one (the reference [`Map::first_stop_in`] agrees
-    /// with).
+    /// The first cell of `walk` that ends it (an occupied one or, with
+    /// `stop_at_unknown`, an unknown one) with its value, and the cells
+    /// walked. Reads the map's cells one by one: the reference the brick
+    /// walk ([`Segment::first_stop`]) agrees with.
     fn first_stop(
         &self,
         setup: &RaySetup,
         walk: &mut Walk,
         stop_at_unknown: bool,
-    ) -> Option<CellKey> {
+    ) -> (Option<(CellKey, i32)>, u64) {
         let shape = self.shape;
         let per_brick = shape.cells_per_brick();
         // The brick's slot is looked up when the walk enters it, not at
         // every cell.
         let mut brick: Option<(BrickKey, Option<usize>)> = None;
+        let mut walked = 0;
         loop {
+            walked += 1;
             let c = walk.cell();
             let key = shape.brick_of(c);
             let slot = match brick {
@@ -440,21 +308,16 @@ impl Map {
                     slot
                 }
             };
-            let (known, occupied) = match slot {
-                None => (false, false),
-                Some(s) => {
-                    let v = self.cells[s * per_brick + shape.index_in_brick(c)];
-                    (
-                        v != fixed::UNKNOWN,
-                        v != fixed::UNKNOWN && v > setup.l_occupied,
-                    )
-                }
-            };
-            if occupied || (!known && stop_at_unknown) {
-                return Some(c);
+            let v = slot.map_or(fixed::UNKNOWN, |s| {
+                self.cells[s * per_brick + shape.index_in_brick(c)]
+            });
+            if (v != fixed::UNKNOWN && v > setup.l_occupied)
+                || (v == fixed::UNKNOWN && stop_at_unknown)
+            {
+                return (Some((c, v)), walked);
             }
             if walk.done() {
-                return None;
+                return (None, walked);
             }
             walk.step();
         }
@@ -521,7 +384,8 @@ impl Map {
             bricks,
             ..self.ray_setup()
         };
-        self.cast_ray_within(&setup, origin, direction, max_range, false)
+        let cast = self.cast_ray_within(&setup, origin, direction, max_range, false);
+        cast.map(|c| c.hit)
     }
 
     /// Distance along the ray `o + t d` (`d` a unit vector) at which it
