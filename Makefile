@@ -26,7 +26,8 @@ test-python:
 	NODEVICE_SELECT=1 $(PYENV)/bin/pytest -q -p no:cacheprovider python/tests
 
 # 1 M points from NumPy against the CLI on the same points (rays/s); batched
-# cast_ray (rays/s) and to_numpy (time, peak memory) on the RGB-D room at 2 cm.
+# cast_ray (rays/s, cells walked/s) beside occupancy (points/s), and to_numpy
+# (time, peak memory), on the RGB-D room at 2 cm.
 bench-python:
 	cargo build --release
 	$(PYENV)/bin/python python/bench/points_1m.py

@@ -1,9 +1,13 @@
 """Batched ray casts and `to_numpy` on the RGB-D study room at 2 cm.
 
 Maps the five RGB-D frames (tests/data/3d/rgbd_studyroom, up y) at 2 cm on
-the CPU, then times
-  - `Map.cast_ray` of (N, 3) origins and directions (rays/s), against a
-    Python loop of one-ray casts;
+the CPU, then times, in the same run
+  - `Map.cast_ray` of (N, 3) origins and directions (rays/s), with unknown
+    cells passed and stopping rays, against a Python loop of one-ray casts;
+    and the cells those walks visited per second (its `cells`: a cell a
+    ray walks is the unit of work one `occupancy` lookup is);
+  - `Map.occupancy` of (N, 3) points (points/s), the same points as the
+    cells the rays visit would be: uniform in the map's bounds;
   - `Map.to_numpy()`: seconds and the peak memory it adds (VmHWM, reset
     before the call), against the grid's own size and against the .npy
     round trip (`save` + `numpy.load`).
@@ -12,6 +16,7 @@ the CPU, then times
 """
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -52,22 +57,36 @@ def main():
     t = time.perf_counter()
     config = occmap.MapConfig(resolution=a.resolution, max_range=8.0)
     room = occmap.map_files(RGBD, config, backend="cpu", up="y")
-    print(f"RGB-D room at {a.resolution} m: {room} (mapped in {time.perf_counter() - t:.1f} s)")
+    print(f"RGB-D room at {a.resolution} m: {room} (mapped in {time.perf_counter() - t:.1f} s); "
+          f"load average {os.getloadavg()[0]:.1f}, best of {a.runs}")
 
     lo, hi = room.bounds()
     centre = (np.array(lo) + np.array(hi)) / 2
     rng = np.random.default_rng(1)
     origins = centre + rng.uniform(-0.5, 0.5, (a.rays, 3))
     dirs = rng.normal(size=(a.rays, 3))
-    best = min(_timed(lambda: room.cast_ray(origins, dirs)) for _ in range(a.runs))
+    points = rng.uniform(lo, hi, (a.rays, 3))
+    # Interleaved, so that load on the machine hits all alike.
+    times = {True: [], False: [], "occupancy": []}
+    for _ in range(a.runs):
+        for ignore in (True, False):
+            times[ignore].append(_timed(lambda: room.cast_ray(origins, dirs, ignore_unknown=ignore)))
+        times["occupancy"].append(_timed(lambda: room.occupancy(points)))
+    for ignore in (True, False):
+        out = room.cast_ray(origins, dirs, ignore_unknown=ignore)
+        best = min(times[ignore])
+        cells = int(out["cells"].sum())
+        what = "unknown passed " if ignore else "unknown stops  "
+        print(f"  cast_ray, {a.rays:,} rays, {what} {a.rays / best / 1e6:.2f} M rays/s, "
+              f"{cells / best / 1e6:.0f} M cells walked/s ({cells / a.rays:.0f} a ray, "
+              f"{out['hit'].mean():.0%} hit)")
+    print(f"  occupancy, {a.rays:,} points          {a.rays / min(times['occupancy']) / 1e6:.2f} M points/s")
     out = room.cast_ray(origins, dirs)
     n_loop = min(a.rays, 20_000)
     t = time.perf_counter()
     for i in range(n_loop):
         room.cast_ray(origins[i], dirs[i])
     loop = n_loop / (time.perf_counter() - t)
-    print(f"  cast_ray, {a.rays:,} rays at once  {a.rays / best / 1e6:.2f} M rays/s "
-          f"({out['hit'].mean():.0%} hit)")
     print(f"  cast_ray, one ray a call        {loop / 1e6:.3f} M rays/s")
 
     (grid, _, _), secs, added = peak_added(lambda: room.to_numpy())

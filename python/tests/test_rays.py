@@ -70,3 +70,25 @@ def test_sparse_map_far_apart(ignore_unknown):
     for c in (np.zeros(3), far):
         o, d = rays(300, c, 0.5, seed=3)
         assert 0 < each_rays_cast(room, o, d, ignore_unknown=ignore_unknown) <= 300
+
+
+def test_cells_walked(block):
+    # A walk moves one cell along one axis a step, so a ray that ends at a
+    # cell walked the cells between it and the origin's (the origin rounded
+    # to the walk's 1/256 cell), both included; a bad row walked none.
+    o, d = rays(500, np.array([0.8, 0.4, 1.0]), 1.5, seed=4)
+    d[7] = 0.0
+    o[9] = np.nan
+    for ignore_unknown in (True, False):
+        out = block.cast_ray(o, d, ignore_unknown=ignore_unknown)
+        assert out["cells"].dtype == np.uint64
+        ended = ~np.isnan(out["distance"])
+        start = np.floor(np.round(o[ended] / 0.1 * 256) / 256).astype(np.int64)
+        want = np.abs(out["cell"][ended] - start).sum(axis=1) + 1
+        assert np.array_equal(out["cells"][ended], want)
+        assert out["cells"][7] == out["cells"][9] == 0
+        assert (out["cells"] > 0).sum() == 498
+    # Along x from the middle of cell 12 through free cells: the 5 cells
+    # 12..16 to where max_range ends (0.42 m on, in cell 16).
+    out = block.cast_ray(np.array([[1.25, 0.05, 0.05]]), np.array([[1.0, 0, 0]]), max_range=0.42)
+    assert not out["hit"][0] and out["cells"][0] == 5

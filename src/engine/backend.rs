@@ -7,6 +7,7 @@ use crate::engine::direct::CpuEngine;
 use crate::engine::gpu::{say_fallback, GpuContext, GpuEngine};
 use crate::engine::Engine;
 use crate::error::{Error, Result};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 /// The engine for `backend`, and whether it may still fall back to the CPU
@@ -36,13 +37,15 @@ pub(crate) fn engine_for(backend: Backend) -> Result<(Box<dyn Engine>, bool)> {
 /// batch gives way to the CPU, which runs the batch again: the map is
 /// still empty then, so the CPU's map is the one the GPU would have made.
 /// Later, the GPU holds a map the CPU cannot take over exactly, so the
-/// limit is an error.
+/// limit is an error. `cancel` is the flag the engine was given: the CPU
+/// engine that takes over gets it too.
 pub(crate) fn run_on_engine(
     engine: &mut Box<dyn Engine>,
     may_fall_back: &mut bool,
     first: bool,
     input: &BatchInput,
     raw: &[RawScan],
+    cancel: Option<Arc<AtomicBool>>,
 ) -> Result<Option<RayCounts>> {
     let run = |e: &mut Box<dyn Engine>| match raw.is_empty() {
         true => e.run(input).map(|()| None),
@@ -57,6 +60,7 @@ pub(crate) fn run_on_engine(
             *may_fall_back = false;
             say_fallback(&e);
             *engine = Box::new(CpuEngine::default());
+            engine.set_cancel(cancel);
             run(engine)
         }
         other => other,

@@ -550,6 +550,8 @@ impl Mapper {
             self.stats.batches == 0,
             &input,
             &self.raw,
+            // What `cancellable` gave the engine (none in a flush).
+            self.cancel.clone(),
         )?;
         if let Some(c) = counts {
             self.stats.rays += c.rays;

@@ -229,6 +229,29 @@ impl Segment {
         c
     }
 
+    /// Crosses bricks from `b` on while they pass (`flags_after(a)`: the
+    /// flags of the brick entered along `a`): the place before the crossing
+    /// into the first that does not, and its axis; None when the walk ends
+    /// first.
+    #[inline(always)]
+    fn cross_bricks(
+        &self,
+        mut b: Place,
+        stops: Stops,
+        mut flags_after: impl FnMut(usize) -> Entry,
+    ) -> Option<(Place, usize)> {
+        loop {
+            if b.done() {
+                return None;
+            }
+            let (before, x) = (b, b.axis());
+            b.cross(x, &self.step, &self.brick_inc);
+            if !stops.passes(flags_after(x)) {
+                return Some((before, x));
+            }
+        }
+    }
+
     /// The walk's first cell that ends the ray under `stops` (an occupied
     /// one, or an unknown one when unknown cells stop it); None when it
     /// ends without one. Bricks where no cell can end it are crossed whole.
@@ -243,20 +266,28 @@ impl Segment {
         let mut entry = cells.entry(index, brick);
         loop {
             if stops.passes(entry) {
-                let mut b = self.brick_place(brick);
-                loop {
-                    if b.done() {
-                        return None;
+                let b = self.brick_place(brick);
+                let crossed = match cells.grid() {
+                    Some(grid) => {
+                        let mut at = grid.cursor(brick);
+                        self.cross_bricks(b, stops, |a| {
+                            at.step(a, self.step[a]);
+                            grid.flags(&at)
+                        })
                     }
-                    let (before, x) = (b, b.axis());
-                    b.cross(x, &self.step, &self.brick_inc);
-                    entry = cells.entry(index, b.at);
-                    if !stops.passes(entry) {
-                        w = self.cell_place(self.entry_cell(&before, x));
-                        brick = b.at;
-                        break;
+                    None => {
+                        let mut key = brick;
+                        self.cross_bricks(b, stops, |a| {
+                            key[a] += self.step[a];
+                            cells.entry(index, key)
+                        })
                     }
-                }
+                };
+                let (before, x) = crossed?;
+                brick = before.at;
+                brick[x] += self.step[x];
+                entry = cells.entry(index, brick);
+                w = self.cell_place(self.entry_cell(&before, x));
             }
             // Cell by cell while the walk stays in this brick, its place in
             // the brick followed along.

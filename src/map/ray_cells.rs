@@ -3,7 +3,6 @@
 //! the walks read them from the caches rather than from memory.
 
 use crate::engine::fixed;
-use crate::engine::key::BrickKey;
 use crate::map::{BrickIndex, Map};
 
 /// A map's cell states as bits (known, occupied), brick by brick in slot
@@ -30,23 +29,69 @@ pub(crate) type Entry = u32;
 const ANY_OCCUPIED: Entry = 1;
 const ALL_KNOWN: Entry = 2;
 
-/// Brick entries in a dense array over the box of the bricks.
+/// Brick entries in a dense array over the box of the bricks, and their
+/// flags alone in another (a quarter the size: what a walk across bricks
+/// reads, from the nearest cache).
 #[derive(Clone, Debug)]
-struct EntryGrid {
+pub(crate) struct EntryGrid {
     lo: [i64; 3],
     dims: [i64; 3],
     entries: Vec<Entry>,
+    flags: Vec<u8>,
 }
 
 impl EntryGrid {
-    #[inline]
+    /// Where brick `key` is in the arrays (it may lie outside them).
+    #[inline(always)]
+    pub(crate) fn cursor(&self, key: [i64; 3]) -> Cursor {
+        let at = [0, 1, 2].map(|a| key[a] - self.lo[a]);
+        let stride = [1, self.dims[0], self.dims[0] * self.dims[1]];
+        Cursor {
+            at,
+            i: at[0] + at[1] * stride[1] + at[2] * stride[2],
+            stride,
+        }
+    }
+
+    #[inline(always)]
+    fn inside(&self, c: &Cursor) -> bool {
+        (0..3).all(|a| (c.at[a] as u64) < self.dims[a] as u64)
+    }
+
+    #[inline(always)]
     fn entry(&self, key: [i64; 3]) -> Entry {
-        let at = [0, 1, 2].map(|a| (key[a] - self.lo[a]) as u64);
-        if (0..3).any(|a| at[a] >= self.dims[a] as u64) {
+        let c = self.cursor(key);
+        if !self.inside(&c) {
             return 0;
         }
-        let [dx, dy, _] = self.dims.map(|d| d as u64);
-        self.entries[((at[2] * dy + at[1]) * dx + at[0]) as usize]
+        self.entries[c.i as usize]
+    }
+
+    /// The flags of the brick at `c` (an [`Entry`]'s, so [`Stops::passes`]
+    /// reads them).
+    #[inline(always)]
+    pub(crate) fn flags(&self, c: &Cursor) -> Entry {
+        if !self.inside(c) {
+            return 0;
+        }
+        self.flags[c.i as usize] as Entry
+    }
+}
+
+/// A brick's place in an [`EntryGrid`], followed along a walk.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Cursor {
+    at: [i64; 3],
+    i: i64,
+    stride: [i64; 3],
+}
+
+impl Cursor {
+    /// To the next brick along axis `a` (`step` -1 or 1).
+    #[inline(always)]
+    pub(crate) fn step(&mut self, a: usize, step: i64) {
+        self.at[a] += step;
+        self.i += step * self.stride[a];
     }
 }
 
@@ -91,24 +136,30 @@ impl RayCells {
         self.entries.len() == map.index.len()
     }
 
+    /// The dense array of the entries, when there is one.
+    #[inline(always)]
+    pub(crate) fn grid(&self) -> Option<&EntryGrid> {
+        self.grid.as_ref()
+    }
+
     /// The entry of brick `key`, from the dense array or else the map's
     /// index.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn entry(&self, index: &BrickIndex, key: [i64; 3]) -> Entry {
         match &self.grid {
             Some(grid) => grid.entry(key),
-            None => {
-                let key: Option<BrickKey> = (|| {
-                    Some([
-                        i32::try_from(key[0]).ok()?,
-                        i32::try_from(key[1]).ok()?,
-                        i32::try_from(key[2]).ok()?,
-                    ])
-                })();
-                key.and_then(|k| index.get(&k))
-                    .map_or(0, |s| self.entries[s as usize])
-            }
+            None => self.hashed_entry(index, key),
         }
+    }
+
+    #[inline(never)]
+    fn hashed_entry(&self, index: &BrickIndex, key: [i64; 3]) -> Entry {
+        let key = key.map(i32::try_from);
+        match key {
+            [Ok(x), Ok(y), Ok(z)] => index.get(&[x, y, z]),
+            _ => None,
+        }
+        .map_or(0, |s| self.entries[s as usize])
     }
 
     /// The bits of brick `entry` as a walk under `stops` reads them; None
@@ -217,6 +268,10 @@ impl Map {
         Some(EntryGrid {
             lo,
             dims,
+            flags: grid
+                .iter()
+                .map(|&e| (e & (ANY_OCCUPIED | ALL_KNOWN)) as u8)
+                .collect(),
             entries: grid,
         })
     }
