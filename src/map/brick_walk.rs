@@ -86,24 +86,15 @@ impl Place {
     }
 }
 
-/// The cell that ended a walk, and where its state is in [`RayCells`].
+/// The cell that ended a walk, and where its state is in the map.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Stop {
     pub cell: CellKey,
+    /// Occupied, not unknown.
+    pub occupied: bool,
     pub entry: Entry,
     /// The cell's index in its brick.
     pub index: usize,
-}
-
-impl Stop {
-    #[inline]
-    fn at(c: [i64; 3], entry: Entry, index: usize) -> Stop {
-        Stop {
-            cell: c.map(|v| v as i32),
-            entry,
-            index,
-        }
-    }
 }
 
 impl Segment {
@@ -296,12 +287,19 @@ impl Segment {
             let mut i = (local[0] | (local[1] << stride[1]) | (local[2] << stride[2])) as usize;
             // No brick, and it does not pass: its first cell, unknown, ends
             // the ray.
+            let stop = |c: [i64; 3], i| Stop {
+                cell: c.map(|v| v as i32),
+                // Unknown cells end rays only when they stop them.
+                occupied: !stops.unknown || cells.occupied(entry, i),
+                entry,
+                index: i,
+            };
             let Some(bits) = cells.brick(entry, stops) else {
-                return Some(Stop::at(w.at, entry, i));
+                return Some(stop(w.at, i));
             };
             loop {
                 if bits.stops(i) {
-                    return Some(Stop::at(w.at, entry, i));
+                    return Some(stop(w.at, i));
                 }
                 if w.done() {
                     return None;

@@ -247,9 +247,11 @@ impl Map {
             Some(cells) => {
                 let segment = Segment::new(ray.origin, ray.end, self.shape);
                 let stop = segment.first_stop(cells, &self.index, Stops::new(stop_at_unknown));
-                let value = |s: &Stop| match slot_of(s.entry) {
-                    Some(slot) => self.cells[slot * self.shape.cells_per_brick() + s.index],
-                    None => fixed::UNKNOWN,
+                // The map's own cell (a read from memory) for its
+                // probability only where it is known.
+                let value = |s: &Stop| match (s.occupied, slot_of(s.entry)) {
+                    (true, Some(slot)) => self.cells[slot * self.shape.cells_per_brick() + s.index],
+                    _ => fixed::UNKNOWN,
                 };
                 // A walk's steps move one cell along one axis, in one
                 // direction per axis.

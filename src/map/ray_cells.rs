@@ -5,13 +5,15 @@
 use crate::engine::fixed;
 use crate::map::{BrickIndex, Map};
 
-/// A map's cell states as bits (known, occupied), brick by brick in slot
-/// order, and what each brick holds: what ray walks read
+/// A map's cells as bits, brick by brick in slot order: which are occupied
+/// and which end a ray that unknown cells stop too (occupied or unknown),
+/// and what each brick holds: what ray walks read
 /// ([`Map::ray_cells`]). It describes the map it was made from, as that
 /// map was then.
 #[derive(Clone, Debug)]
 pub struct RayCells {
-    /// Per brick: `words` words of known bits, then `words` of occupied.
+    /// Per brick: `words` words of occupied bits, then `words` of occupied
+    /// or unknown (a walk reads one of the two: one cache line a brick).
     bits: Vec<u64>,
     words: usize,
     /// Per brick: its [`Entry`].
@@ -166,30 +168,32 @@ impl RayCells {
     /// for no brick.
     #[inline]
     pub(crate) fn brick(&self, entry: Entry, stops: Stops) -> Option<BrickBits<'_>> {
-        let at = 2 * self.words * slot_of(entry)?;
-        let (known, occupied) = self.bits[at..at + 2 * self.words].split_at(self.words);
+        let at = (2 * slot_of(entry)? + stops.unknown as usize) * self.words;
         Some(BrickBits {
-            known,
-            occupied,
-            unknown: stops.unknown,
+            stops: &self.bits[at..at + self.words],
+        })
+    }
+
+    /// Whether cell `i` of brick `entry` is occupied.
+    #[inline]
+    pub(crate) fn occupied(&self, entry: Entry, i: usize) -> bool {
+        slot_of(entry).is_some_and(|s| {
+            let at = 2 * s * self.words + i / 64;
+            self.bits[at] & (1u64 << (i % 64)) != 0
         })
     }
 }
 
-/// One brick's bits, for a walk through it.
+/// One brick's bits, for a walk through it: the cells that end it.
 pub(crate) struct BrickBits<'a> {
-    known: &'a [u64],
-    occupied: &'a [u64],
-    unknown: bool,
+    stops: &'a [u64],
 }
 
 impl BrickBits<'_> {
     /// Whether the brick's cell `i` ends a ray.
     #[inline]
     pub(crate) fn stops(&self, i: usize) -> bool {
-        let (w, bit) = (i / 64, 1u64 << (i % 64));
-        let unknown = if self.unknown { !self.known[w] } else { 0 };
-        (self.occupied[w] | unknown) & bit != 0
+        self.stops[i / 64] & (1u64 << (i % 64)) != 0
     }
 }
 
@@ -213,14 +217,15 @@ impl Map {
         bits.par_chunks_mut(2 * words)
             .zip(self.cells.par_chunks(per_brick))
             .for_each(|(out, cells)| {
-                let (known, occupied) = out.split_at_mut(words);
+                let (occupied, stops) = out.split_at_mut(words);
                 for (i, &v) in cells.iter().enumerate() {
                     let bit = 1u64 << (i % 64);
-                    if v != fixed::UNKNOWN {
-                        known[i / 64] |= bit;
-                        if v > l_occupied {
-                            occupied[i / 64] |= bit;
-                        }
+                    // UNKNOWN is below any threshold.
+                    if v > l_occupied {
+                        occupied[i / 64] |= bit;
+                    }
+                    if v > l_occupied || v == fixed::UNKNOWN {
+                        stops[i / 64] |= bit;
                     }
                 }
             });
@@ -228,12 +233,9 @@ impl Map {
             .par_chunks(2 * words)
             .enumerate()
             .map(|(slot, b)| {
-                let (known, occupied) = b.split_at(words);
-                let all = |i: usize| match per_brick - 64 * i {
-                    n if n >= 64 => u64::MAX,
-                    n => (1u64 << n) - 1,
-                };
-                let all_known = known.iter().enumerate().all(|(i, &w)| w == all(i));
+                let (occupied, stops) = b.split_at(words);
+                // No cell unknown: those that end rays are the occupied.
+                let all_known = occupied == stops;
                 let any_occupied = occupied.iter().any(|&w| w != 0);
                 ((slot as Entry + 1) << 2)
                     | (any_occupied as Entry * ANY_OCCUPIED)
