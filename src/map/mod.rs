@@ -5,10 +5,12 @@
 //! bytes as one the CPU built (up to slot order, which the comparison and the
 //! file format do not depend on).
 
+mod brick_walk;
 pub mod compare;
 pub mod compare_json;
 pub mod estimate;
 pub mod query;
+pub mod ray_cells;
 
 use crate::config::MapConfig;
 use crate::engine::fixed::{self, UNKNOWN};
