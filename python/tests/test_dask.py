@@ -98,7 +98,7 @@ def test_load_reads_a_store_as_the_untiled_map(single, tmp_path):
 
     broken = tmp_path / "broken"
     shutil.copytree(single / "store", broken)
-    tile = sorted((broken / "tiles").glob("t_*"))[0]
+    tile = sorted((broken / "tiles").glob("t_*.occ.zst"))[0]
     data = bytearray(tile.read_bytes())
     data[len(data) // 2] ^= 0x40
     tile.write_bytes(bytes(data))

@@ -284,7 +284,7 @@ def test_a_tile_store_opens_and_reads_as_its_merged_map(browser, exe, cli, boxes
     )
     store = tmp_path / "store"
     cli("map", ply, "--resolution", RES, "--tiles", store, "--tile-size", "1")
-    assert len(list((store / "tiles").glob("t_*.occ"))) > 1, "the boxes should lie in several tiles"
+    assert len(list((store / "tiles").glob("t_*.occ.zst"))) > 1, "the boxes should lie in several tiles"
     with serving(exe, store) as url, opened(browser, url) as (page, errors):
         page.evaluate("__occmap.frame()")
         assert page.evaluate("__occmap.stats.boxes") == len(BOXES)

@@ -174,7 +174,14 @@ pub fn readings_reaching(
     let q = scan.pose.rotation.normalize();
     let o = scan.pose.translation;
     let flat = config.dims == Dims::Two;
-    let cell = |v: f64| (v / res).floor().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+    // The group's box grown by `near`: a cell the engine's walk visits in
+    // the group is crossed by its fixed-point segment, within 1/256 cell of
+    // this f64 segment, so a segment (extended by the tail) that misses the
+    // grown box visits no cell of the group.
+    let grown = (
+        glam::DVec3::from_array(b.lo.map(|c| c as f64 * res - near)),
+        glam::DVec3::from_array(b.hi.map(|c| (c as f64 + 1.0) * res + near)),
+    );
     let reaches = |i: usize, r: f64| {
         let no_return = !(r.is_finite() && r > 0.0);
         let len = if no_return || r >= l.range_max() {
@@ -182,11 +189,8 @@ pub fn readings_reaching(
         } else {
             r
         };
-        let e = o + q * l.direction(i) * len.min(config.max_range);
-        let (o, e) = (o.to_array(), e.to_array());
-        (0..if flat { 2 } else { 3 }).all(|a| {
-            cell(o[a].min(e[a]) - near) <= b.hi[a] && b.lo[a] <= cell(o[a].max(e[a]) + near)
-        })
+        let d = q * l.direction(i);
+        crate::geometry::ray_in_box(o, d, grown, flat, len.min(config.max_range) + tail).is_some()
     };
     let drop = l.range_min() * 0.5;
     let ranges: Vec<f64> = scan

@@ -19,8 +19,9 @@ use crate::io::occ;
 use crate::map::Map;
 use std::path::Path;
 
-/// zstd's level for tiles: level 1 is within a few per cent of level 3's
-/// size on maps and twice as fast to write (README, "The city").
+/// zstd's level for tiles: on the warehouse and city tiles, level 3 is
+/// 6-8 % smaller and about 1.3x slower to write, lz4 half as small, gzip
+/// slower at the same size (README, "Compressed tiles").
 const LEVEL: i32 = 1;
 
 /// The file of tile `t`, relative to the store.
