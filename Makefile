@@ -65,8 +65,9 @@ fuzz-seeds:
 
 # The city (scenes/city.toml, 2,401 scans, 157 M rays) mapped into a tile
 # store at 0.1 m within --memory-limit 2GiB, under /usr/bin/time (peak RSS),
-# then its slice at 1.5 m into docs/images/. Long: not in `make test`. At
-# 0.1 m the store is about 40 GB of disk (README, "The city"). The render
+# then its slice at 1.5 m into docs/images/. Long: not in `make test` (70 min
+# on the loaded 2-core VM). At 0.1 m the store is 2.4 GB of disk, its tiles
+# compressed (README, "The city"). The render
 # loads the region's tiles (7.9 GB for the whole city at 0.2 m), hence the
 # default region; the README's picture is
 # `make city CITY_RES=0.2 CITY_REGION=0,0:1016,1016` (a 4.3 GB store).
