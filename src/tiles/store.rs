@@ -25,7 +25,7 @@
 //! Version 2 compresses the tiles. A finished version-1 store (plain `.occ`
 //! tiles) is still read; one is not resumed or written into.
 
-pub use super::tile_io::{read_tile, tile_file, write_tile};
+pub use super::tile_io::{read_tile, tile_file, write_tile, TileEntry, TILES};
 use super::{store_error, CellBox, TileGrid, TileKey};
 use crate::config::MapConfig;
 use crate::error::{Error, Result};
@@ -50,41 +50,6 @@ pub const MANIFEST: &str = "manifest.json";
 pub const PLAN: &str = "plan.json";
 /// The lock's file name.
 pub const LOCK: &str = "lock";
-/// The folder of the tiles.
-pub const TILES: &str = "tiles";
-
-/// One tile as the manifest lists it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TileEntry {
-    /// The tile's key (its bricks' keys divided by the tile edge in bricks).
-    pub key: TileKey,
-    /// Its file, relative to the store.
-    pub file: String,
-    /// Min corner of the tile (metres).
-    pub bounds_min: [f64; 3],
-    /// Max corner of the tile (metres).
-    pub bounds_max: [f64; 3],
-    /// Bricks with a known cell.
-    pub bricks: u64,
-    /// Cells a measurement reached.
-    pub known_cells: u64,
-    /// Known cells above the occupancy threshold.
-    pub occupied_cells: u64,
-    /// Known cells at or below it.
-    pub free_cells: u64,
-    /// The file's size in bytes.
-    pub bytes: u64,
-    /// CRC32 (crc32fast) of the whole file as stored, 8 hex digits.
-    pub crc32: String,
-    /// Size of the `.occ` inside the compressed file (absent in a
-    /// version-1 store, whose tiles are plain `.occ`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub occ_bytes: Option<u64>,
-    /// Min corner of its known cells (metres).
-    pub known_min: Option<[f64; 3]>,
-    /// Max corner of its known cells (metres).
-    pub known_max: Option<[f64; 3]>,
-}
 
 /// The store's manifest.
 #[derive(Clone, Debug, Serialize, Deserialize)]

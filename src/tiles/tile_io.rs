@@ -10,29 +10,59 @@
 //! must match. The `.occ` inside carries its own CRC32 too. Tiles of a
 //! version-1 store (plain `.occ`, no `occ_bytes`) are read as they are.
 
-use super::store::TileEntry;
 use super::store_error;
 use super::{TileGrid, TileKey};
 use crate::config::MapConfig;
 use crate::error::Result;
 use crate::io::occ;
 use crate::map::Map;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The folder of the tiles.
+pub const TILES: &str = "tiles";
 
 /// zstd's level for tiles: on the warehouse and city tiles, level 3 is
 /// 6-8 % smaller and about 1.3x slower to write, lz4 half as small, gzip
 /// slower at the same size (README, "Compressed tiles").
 const LEVEL: i32 = 1;
 
+/// One tile as the manifest lists it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TileEntry {
+    /// The tile's key (its bricks' keys divided by the tile edge in bricks).
+    pub key: TileKey,
+    /// Its file, relative to the store.
+    pub file: String,
+    /// Min corner of the tile (metres).
+    pub bounds_min: [f64; 3],
+    /// Max corner of the tile (metres).
+    pub bounds_max: [f64; 3],
+    /// Bricks with a known cell.
+    pub bricks: u64,
+    /// Cells a measurement reached.
+    pub known_cells: u64,
+    /// Known cells above the occupancy threshold.
+    pub occupied_cells: u64,
+    /// Known cells at or below it.
+    pub free_cells: u64,
+    /// The file's size in bytes.
+    pub bytes: u64,
+    /// CRC32 (crc32fast) of the whole file as stored, 8 hex digits.
+    pub crc32: String,
+    /// Size of the `.occ` inside the compressed file (absent in a
+    /// version-1 store, whose tiles are plain `.occ`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub occ_bytes: Option<u64>,
+    /// Min corner of its known cells (metres).
+    pub known_min: Option<[f64; 3]>,
+    /// Max corner of its known cells (metres).
+    pub known_max: Option<[f64; 3]>,
+}
+
 /// The file of tile `t`, relative to the store.
 pub fn tile_file(t: TileKey) -> String {
-    format!(
-        "{}/t_{}_{}_{}.occ.zst",
-        super::store::TILES,
-        t[0],
-        t[1],
-        t[2]
-    )
+    format!("{}/t_{}_{}_{}.occ.zst", TILES, t[0], t[1], t[2])
 }
 
 /// Writes tile `t` (the bricks of `map` in it; no file when it has none)
