@@ -25,7 +25,7 @@ struct Params {
     group_bricks: u32,
     page_first: u32,
     page_slots: u32,
-    _pad0: u32,
+    mark_bits: u32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -93,6 +93,19 @@ fn cells_log2() -> u32 {
 }
 
 // Index of a cell inside its brick: x fastest, then y, then z.
+// Packed per-scan marks (params.mark_bits 4, 8 or 16; 0: not packed): a
+// cell's hit bits, then its free bits, mark_bits each, 16 / mark_bits cells
+// to a word. The word of group cell `c`, and the shift of its hit bits in
+// that word. CPU twins in src/engine/stages/common.rs.
+fn packed_word(c: u32) -> u32 {
+    return c >> (4u - firstTrailingBit(params.mark_bits));
+}
+
+fn packed_shift(c: u32) -> u32 {
+    let lane = c & ((1u << (4u - firstTrailingBit(params.mark_bits))) - 1u);
+    return lane << (firstTrailingBit(params.mark_bits) + 1u);
+}
+
 fn index_in_brick(c: vec3<i32>, b: vec3<i32>) -> u32 {
     let log2 = brick_shape();
     let l = vec3<u32>(c - (b << log2));

@@ -2,10 +2,11 @@
 // and records per cell what this batch saw. Under per-scan: a bit per scan
 // (atomicOr) for "hit" and for "free". Under per-ray: a hit count, a free
 // count and the sum of the inverse sensor model's increments (atomicAdd).
-// Marks are order-independent integers, so the result does not depend on
-// thread scheduling. Only cells of the current group of batch bricks are
-// marked: a batch whose marks do not fit one binding runs in several groups,
-// each cell in exactly one. CPU twin: src/engine/stages/traverse.rs.
+// A per-scan batch of at most 16 scans packs both bit sets of a cell in a
+// part of a word (common.wgsl's packed_word). Marks are order-independent integers, so the result does
+// not depend on thread scheduling. Only cells of the current group of batch
+// bricks are marked: a batch whose marks do not fit one binding runs in
+// several groups, each cell in exactly one. CPU twin: src/engine/stages/traverse.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> rays: array<Ray>;
@@ -16,6 +17,12 @@
 @group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
 // Gaussian model: exp(-d^2 / 2 sigma^2) * WEIGHT_ONE at d = i / 16 cell.
 @group(0) @binding(6) var<storage, read> gauss: array<i32>;
+
+// The policy (params.policy), fixed when the pipeline is made, one pipeline
+// per policy: a SIMD device (lavapipe) runs every branch of the walk's body
+// on each step, lanes masked, so the other policy's branches would cost
+// every step. The CPU twin tests params.policy.
+override POLICY: u32 = POLICY_PER_SCAN;
 
 // The slot of a brick (its key words), or EMPTY.
 fn lookup(w: vec3<u32>) -> u32 {
@@ -79,11 +86,16 @@ fn increment(ray: Ray, k: u32, kind: u32) -> i32 {
     return (((base * i32(ray.weight)) >> WEIGHT_SHIFT) * density) >> WEIGHT_SHIFT;
 }
 
-// Records one cell's evidence in its marks (word index `w`).
-fn mark(w: u32, ray: Ray, kind: u32, inc: i32) {
-    if (params.policy == POLICY_PER_SCAN) {
-        let word = w + select(1u, 0u, kind == KIND_HIT);
-        let bit = 1u << ray.scan;
+// Records the evidence of cell `c` of the group in its marks.
+fn mark(c: u32, ray: Ray, kind: u32, inc: i32) {
+    let w = params.mark_words * c;
+    if (POLICY == POLICY_PER_SCAN) {
+        var word = w + select(1u, 0u, kind == KIND_HIT);
+        var bit = 1u << ray.scan;
+        if (params.mark_bits != 0u) {
+            word = packed_word(c);
+            bit = bit << (packed_shift(c) + select(params.mark_bits, 0u, kind == KIND_HIT));
+        }
         // Rays of one scan share the cells near the sensor: a load skips
         // most read-modify-writes (same result).
         if ((atomicLoad(&marks[word]) & bit) == 0u) {
@@ -97,6 +109,23 @@ fn mark(w: u32, ray: Ray, kind: u32, inc: i32) {
     }
 }
 
+// The group index of brick `b` (EMPTY outside the group). `bricks` has put
+// every brick of the ray's walk in the table; one that is not there is
+// counted as missing.
+fn group_index_of(b: vec3<i32>) -> u32 {
+    let slot = lookup(key_words(b));
+    if (slot == EMPTY) {
+        atomicAdd(&counters[COUNTER_MISSING], 1u);
+        return EMPTY;
+    }
+    // Unsigned: a brick before the group wraps past its end.
+    let g = slot_local[slot] - params.group_first;
+    return select(EMPTY, g, g < params.group_bricks);
+}
+
+// Two loops, bricks outside and their cells inside, so the lookup runs once
+// per brick and not on every step: a SIMD device (lavapipe) executes the
+// whole loop body, lanes masked, on each step.
 @compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = linear_index(gid, nwg);
@@ -107,47 +136,37 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let is_hit = (ray.flags & FLAG_HIT) != 0u;
     let shape = brick_shape();
     var w = walk_start(ray.origin, ray.end, vec3<u32>(FRAC_BITS));
-    var brick = vec3<i32>(0);
-    // The current brick's index in the group, EMPTY before the first cell
-    // and outside the group.
-    var group_index = EMPTY;
-    var first = true;
     var k = 0u;
     loop {
-        let last = walk_done(w);
-        let kind = kind_at(ray, k);
-        // A miss ray does not update its end cell.
-        var skip = last && !is_hit;
-        var inc = 0i;
-        if (!skip && params.policy == POLICY_PER_RAY) {
-            inc = increment(ray, k, kind);
-            // A zero increment carries no evidence: the cell stays as it is.
-            skip = inc == 0i;
-        }
-        if (!skip) {
-            let b = w.c >> shape;
-            if (first || any(b != brick)) {
-                first = false;
-                brick = b;
-                let slot = lookup(key_words(b));
-                if (slot == EMPTY) {
-                    atomicAdd(&counters[COUNTER_MISSING], 1u);
-                    group_index = EMPTY;
-                } else {
-                    // Unsigned: a brick before the group wraps past its end.
-                    let g = slot_local[slot] - params.group_first;
-                    group_index = select(EMPTY, g, g < params.group_bricks);
-                }
+        let b = w.c >> shape;
+        let group_index = group_index_of(b);
+        var last = false;
+        loop {
+            last = walk_done(w);
+            let kind = kind_at(ray, k);
+            // A miss ray does not update its end cell.
+            var skip = last && !is_hit;
+            var inc = 0i;
+            if (!skip && POLICY == POLICY_PER_RAY) {
+                inc = increment(ray, k, kind);
+                // A zero increment carries no evidence: the cell stays as it is.
+                skip = inc == 0i;
             }
-            if (group_index != EMPTY) {
+            if (!skip && group_index != EMPTY) {
                 let cell = index_in_brick(w.c, b);
-                mark(params.mark_words * ((group_index << cells_log2()) | cell), ray, kind, inc);
+                mark((group_index << cells_log2()) | cell, ray, kind, inc);
+            }
+            if (last) {
+                break;
+            }
+            k += 1u;
+            walk_step(&w, vec3<i32>(1i << FRAC_BITS));
+            if (any((w.c >> shape) != b)) {
+                break;
             }
         }
         if (last) {
             break;
         }
-        k += 1u;
-        walk_step(&w, vec3<i32>(1i << FRAC_BITS));
     }
 }

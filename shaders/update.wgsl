@@ -32,8 +32,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let m = params.mark_words * i;
-    let hit_mark = marks[m];
-    let free_mark = marks[m + 1u];
+    var hit_mark = 0u;
+    var free_mark = 0u;
+    if (params.mark_bits != 0u) {
+        // Packed per-scan marks (common.wgsl's packed_word).
+        let bits = marks[packed_word(i)] >> packed_shift(i);
+        let one = (1u << params.mark_bits) - 1u;
+        hit_mark = bits & one;
+        free_mark = (bits >> params.mark_bits) & one;
+    } else {
+        hit_mark = marks[m];
+        free_mark = marks[m + 1u];
+    }
     var touched = (hit_mark | free_mark) != 0u;
     if (params.policy == POLICY_PER_RAY) {
         touched = touched || marks[m + 2u] != 0u;

@@ -62,6 +62,18 @@ fn parity_small_batches_and_odd_resolution() {
     check(c, 40, 20, 500);
 }
 
+/// Per-scan batches of up to 4, 8 and 16 scans pack their marks in 4, 8 and
+/// 16 bits per scan (several cells to a word), larger ones keep two words
+/// per cell; batches of 3, 7, 12 and 20 scans, with a last shorter batch.
+#[test]
+fn parity_packed_marks() {
+    for (seed, batch) in [(60, 3), (61, 7), (62, 12), (63, 20)] {
+        let mut c = config(Dims::Three, Policy::PerScan, 0.1, 4.0);
+        c.batch_scans = batch;
+        check(c, seed, 25, 300);
+    }
+}
+
 /// The `bricks` shader walks bricks where its i32 error terms allow (rays
 /// under 2048 cells along every axis on 8-cell bricks) and cells past that;
 /// rays on both sides of that bound build the twin's map.

@@ -84,7 +84,7 @@ fn params_layout_matches() {
             ("group_bricks", offset_of!(Params, group_bricks)),
             ("page_first", offset_of!(Params, page_first)),
             ("page_slots", offset_of!(Params, page_slots)),
-            ("_pad0", offset_of!(Params, _pad0)),
+            ("mark_bits", offset_of!(Params, mark_bits)),
             ("_pad1", offset_of!(Params, _pad1)),
             ("_pad2", offset_of!(Params, _pad2)),
         ],

@@ -128,6 +128,7 @@ pub fn run(a: MapArgs) -> Result<i32> {
             "prepare_seconds": occmap::text::round_to(run.times.prepare_seconds, 3),
             "engine_seconds": occmap::text::round_to(run.times.engine_seconds, 3),
             "stage_seconds": stage_seconds(&run.times),
+            "host_waits": run.times.host_waits,
             "peak_rss_bytes": job::peak_rss_bytes(),
             "skipped_readings": skipped.len(),
         }));

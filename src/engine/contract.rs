@@ -118,7 +118,8 @@ pub struct Params {
     /// `bricks`: slots the slot arrays hold; inserting past it overflows.
     pub max_slots: u32,
     /// Words of marks per cell: 2 under per-scan (hit bits, free bits), 3
-    /// under per-ray (hit count, free count, sum of increments).
+    /// under per-ray (hit count, free count, sum of increments); unused
+    /// when `mark_bits` packs them.
     pub mark_words: u32,
     /// MODEL_CONSTANT or MODEL_GAUSSIAN: how a ray's base increments are made.
     pub model: u32,
@@ -135,7 +136,11 @@ pub struct Params {
     /// `[page_first, page_first + page_slots)`.
     pub page_first: u32,
     pub page_slots: u32,
-    pub _pad0: u32,
+    /// Per-scan marks packed into part of a word (0: not packed, else 4, 8
+    /// or 16, at least `n_scans`): a cell's hit bits then its free bits,
+    /// `mark_bits` each, so 32 / (2 `mark_bits`) cells share a word and a
+    /// group holds that many times the bricks of two words per cell.
+    pub mark_bits: u32,
     pub _pad1: u32,
     pub _pad2: u32,
 }
@@ -176,7 +181,7 @@ impl Params {
             group_bricks: 0,
             page_first: 0,
             page_slots: 0,
-            _pad0: 0,
+            mark_bits: 0,
             _pad1: 0,
             _pad2: 0,
         }

@@ -242,6 +242,7 @@ impl Mapper {
         self.times.engine_seconds += t.elapsed().as_secs_f64();
         Ok(MapperTimes {
             stages,
+            host_waits: self.engine.host_waits(),
             ..self.times.clone()
         })
     }

@@ -29,6 +29,7 @@
 
 use crate::engine::contract::{
     brick_hash, key_of_words, BatchInput, Params, RawScan, RayCounts, EMPTY, ENTRY_WORDS,
+    POLICY_PER_SCAN,
 };
 use crate::engine::key::BrickKey;
 use crate::error::{Error, Result};
@@ -70,6 +71,11 @@ pub trait Engine: Send {
     fn stage_seconds(&mut self) -> Result<Vec<crate::engine::timing::StageTime>> {
         Ok(Vec::new())
     }
+    /// Times the host has waited for a device so far (read-backs of
+    /// counters, timestamps and the map), or None for an engine on the host.
+    fn host_waits(&self) -> Option<u64> {
+        None
+    }
     /// A flag that, once set, makes `run` return [`crate::Error::Cancelled`]
     /// as soon as it can, with none of the batch in the map. By default an
     /// engine runs its batches whole (the mapper looks at the flag between
@@ -91,8 +97,12 @@ pub struct BrickCounts {
 /// executor runs the CPU twins, the GPU executor the shaders.
 pub trait Stages {
     /// `rays`: makes the rays of the batch's raw readings, after its
-    /// prepared rays (nothing for a batch without raw readings).
-    fn rays(&mut self) -> Result<RayCounts>;
+    /// prepared rays (nothing for a batch without raw readings). Returns
+    /// the most rays the batch can have: its prepared rays and readings.
+    fn rays(&mut self) -> Result<u64>;
+    /// What `rays` made (known once `bricks` has run: the GPU executor reads
+    /// it back with the brick counters, in the same wait).
+    fn ray_counts(&self) -> RayCounts;
     /// The brick table's capacity now.
     fn capacity(&self) -> Capacity;
     /// The slots in use.
@@ -120,8 +130,11 @@ pub trait Stages {
 /// one batch (`base`: the batch's params). Written here once; the twin and
 /// GPU executors only say how each step runs on them.
 pub fn run_stages<S: Stages>(s: &mut S, base: &Params) -> Result<RayCounts> {
-    let counts = s.rays()?;
-    let grown = s.capacity().for_slots(s.slots());
+    let most_rays = s.rays()?;
+    let mut grown = s.capacity().for_slots(s.slots());
+    if s.slots() == 0 {
+        grown = grown.for_slots(first_bricks(most_rays));
+    }
     if grown != s.capacity() {
         s.grow(grown)?;
     }
@@ -136,6 +149,7 @@ pub fn run_stages<S: Stages>(s: &mut S, base: &Params) -> Result<RayCounts> {
         }
         s.grow(s.capacity().after_overflow())?;
     };
+    params.mark_bits = mark_bits(base);
     let max_group = s.reserve_pool(&params)?;
     for (first, count) in groups(n, max_group) {
         params.group_first = first;
@@ -145,7 +159,47 @@ pub fn run_stages<S: Stages>(s: &mut S, base: &Params) -> Result<RayCounts> {
         s.update(&params)?;
     }
     s.finish()?;
-    Ok(counts)
+    Ok(s.ray_counts())
+}
+
+/// How a batch packs its marks (`Params::mark_bits`): a per-scan batch of
+/// at most 16 scans in the fewest bits per scan that hold them, so a group
+/// holds 2 to 8 times the bricks of two words per cell and fewer groups walk
+/// every ray again; 0 (not packed) otherwise.
+fn mark_bits(base: &Params) -> u32 {
+    match base.n_scans {
+        _ if base.policy != POLICY_PER_SCAN => 0,
+        0..=4 => 4,
+        5..=8 => 8,
+        9..=16 => 16,
+        _ => 0,
+    }
+}
+
+/// Bytes of marks of `bricks` bricks at `params` (packed or not), a whole
+/// number of words.
+pub fn mark_bytes(params: &Params, bricks: u64) -> u64 {
+    let cells = bricks << params.cells_log2();
+    if params.mark_bits == 0 {
+        cells * params.mark_words as u64 * 4
+    } else {
+        (cells * 2 * params.mark_bits as u64).div_ceil(32) * 4
+    }
+}
+
+/// The most bricks whose marks fit `bytes` at `params`.
+pub fn bricks_in(params: &Params, bytes: u64) -> u32 {
+    let per_brick = mark_bytes(params, 1).max(1);
+    (bytes / per_brick).min(u32::MAX as u64) as u32
+}
+
+/// Bricks to size the first brick table for, from the most rays of the
+/// first batch: a depth image or lidar turn meets about one new brick per
+/// 16 to 25 rays, so the table need not overflow (and `bricks` run again)
+/// twice on its way up from [`Capacity::INITIAL`]. At most 2^18, so the slot
+/// arrays stay a few MiB.
+fn first_bricks(most_rays: u64) -> u32 {
+    (most_rays / 16).min(1 << 18) as u32
 }
 
 /// [`Engine::run_raw`] with the rays made by the CPU twin (`stages::rays`).

@@ -29,4 +29,6 @@ pub struct MapperTimes {
     pub engine_seconds: f64,
     /// Of `engine_seconds`, by the engine's own stages, in pipeline order.
     pub stages: Vec<StageTime>,
+    /// Times the host waited for the device (GPU engine only).
+    pub host_waits: Option<u64>,
 }

@@ -4,7 +4,8 @@
 //! of a batch are kept under [`MARK_BUDGET_WORDS`] by running groups.
 
 use super::{
-    check_missing, keys_of_slots, rebuild_table, run_stages, BrickCounts, Capacity, Engine, Stages,
+    bricks_in, check_missing, keys_of_slots, mark_bytes, rebuild_table, run_stages, BrickCounts,
+    Capacity, Engine, Stages,
 };
 use crate::engine::contract::{
     key_words, BatchInput, FixedRay, Params, RawScan, RayCounts, COUNTERS, COUNTER_BATCH_BRICKS,
@@ -162,6 +163,8 @@ struct TwinBatch<'a> {
     rays: Cow<'a, [FixedRay]>,
     raw: &'a [RawScan],
     gauss: &'a [i32],
+    /// What `rays` made of `raw`.
+    counts: RayCounts,
 }
 
 impl TwinBatch<'_> {
@@ -174,11 +177,17 @@ impl TwinBatch<'_> {
 }
 
 impl Stages for TwinBatch<'_> {
-    fn rays(&mut self) -> Result<RayCounts> {
-        if self.raw.is_empty() {
-            return Ok(RayCounts::default());
+    fn rays(&mut self) -> Result<u64> {
+        let readings: u64 = self.raw.iter().map(|s| s.params.n_readings as u64).sum();
+        let most = self.rays.len() as u64 + readings;
+        if !self.raw.is_empty() {
+            self.counts = generate(self.raw, self.rays.to_mut());
         }
-        Ok(generate(self.raw, self.rays.to_mut()))
+        Ok(most)
+    }
+
+    fn ray_counts(&self) -> RayCounts {
+        self.counts
     }
 
     fn capacity(&self) -> Capacity {
@@ -221,14 +230,12 @@ impl Stages for TwinBatch<'_> {
         let cpb = 1usize << params.cells_log2();
         let slots = self.e.slots_in_use() as usize;
         self.e.reserve_pool(slots, cpb, params.counts == 1)?;
-        Ok((self.e.mark_budget / (params.mark_words as usize * cpb)) as u32)
+        Ok(bricks_in(params, self.e.mark_budget as u64 * 4))
     }
 
     fn clear_marks(&mut self, params: &Params) -> Result<()> {
         let marks = &mut self.e.marks;
-        let len = params.group_bricks as usize
-            * (1usize << params.cells_log2())
-            * params.mark_words as usize;
+        let len = (mark_bytes(params, params.group_bricks as u64) / 4) as usize;
         if marks.len() < len {
             marks
                 .try_reserve(len - marks.len())
@@ -284,6 +291,7 @@ impl TwinEngine {
             rays: Cow::Borrowed(batch.rays),
             raw,
             gauss: batch.gauss,
+            counts: RayCounts::default(),
         };
         run_stages(&mut b, &batch.params)
     }

@@ -4,14 +4,14 @@
 //! `bricks` and `traverse`); rays the `rays` stage made stay on the device.
 
 use super::device_map::DeviceMap;
-use super::raygen::RayGen;
+use super::raygen::{ray_counts, RayGen};
 use super::timer::Stage;
 use crate::engine::contract::{
-    FixedRay, Params, RawScan, RayCounts, COUNTER_BATCH_BRICKS, COUNTER_MISSING, COUNTER_OVERFLOW,
-    COUNTER_SLOTS,
+    FixedRay, Params, RawScan, RayCounts, COUNTERS, COUNTER_BATCH_BRICKS, COUNTER_MISSING,
+    COUNTER_OVERFLOW, COUNTER_SLOTS,
 };
 use crate::engine::stages::rays::generate;
-use crate::engine::{check_missing, BrickCounts, Capacity, Stages};
+use crate::engine::{bricks_in, check_missing, mark_bytes, BrickCounts, Capacity, Stages};
 use crate::error::Result;
 use std::borrow::Cow;
 
@@ -26,8 +26,20 @@ pub(super) struct GpuBatch<'a> {
     pub(super) raygen: &'a mut RayGen,
     pub(super) rays: Cow<'a, [FixedRay]>,
     pub(super) resident: Option<u32>,
+    pub(super) pending: Option<Pending>,
     pub(super) raw: &'a [RawScan],
     pub(super) gauss: &'a [i32],
+    /// What `rays` made (known after `bricks`).
+    pub(super) counts: RayCounts,
+}
+
+/// A `rays` stage's count still on the device: until `bricks` reads it,
+/// [`GpuBatch::resident`] holds the most rays there can be, which the
+/// dispatches are sized for.
+pub(super) struct Pending {
+    most: u64,
+    readings: u64,
+    fixed: usize,
 }
 
 /// The batch's rays in chunks of `per_chunk` each: `(rays to upload,
@@ -45,15 +57,15 @@ fn ray_chunks(rays: &[FixedRay], resident: Option<u32>, per_chunk: usize) -> Vec
 }
 
 impl Stages for GpuBatch<'_> {
-    fn rays(&mut self) -> Result<RayCounts> {
+    fn rays(&mut self) -> Result<u64> {
         let raw = self.raw;
-        if raw.is_empty() {
-            return Ok(RayCounts::default());
-        }
-        let e = &mut *self.e;
         let readings: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
         let fixed = self.rays.len();
         let most = fixed as u64 + readings;
+        if raw.is_empty() {
+            return Ok(most);
+        }
+        let e = &mut *self.e;
         let max = e.max_binding();
         let dirs_fit = raw
             .iter()
@@ -63,15 +75,21 @@ impl Stages for GpuBatch<'_> {
         // several (or a sensor table or readings past one) gets its rays from
         // the CPU twin instead, which makes the same rays.
         if most > e.chunk_rays() as u64 || !dirs_fit || words > max {
-            return Ok(generate(raw, self.rays.to_mut()));
+            self.counts = generate(raw, self.rays.to_mut());
+            return Ok(most);
         }
-        let (n, cell_updates) = self.raygen.generate(e, &self.rays, raw, most)?;
-        self.resident = Some(n);
-        Ok(RayCounts {
-            rays: (n as usize - fixed) as u64,
+        self.raygen.generate(e, &self.rays, raw, most)?;
+        self.resident = Some(most as u32);
+        self.pending = Some(Pending {
+            most,
             readings,
-            cell_updates,
-        })
+            fixed,
+        });
+        Ok(most)
+    }
+
+    fn ray_counts(&self) -> RayCounts {
+        self.counts
     }
 
     fn capacity(&self) -> Capacity {
@@ -103,6 +121,9 @@ impl Stages for GpuBatch<'_> {
                 n_rays: n,
                 ..*params
             });
+            if self.pending.is_some() {
+                e.n_rays_from(self.raygen.counters(), &p);
+            }
             let bind = e.bind(
                 &ctx.bricks,
                 &[
@@ -118,7 +139,17 @@ impl Stages for GpuBatch<'_> {
             );
             e.submit(Stage::Bricks, &ctx.bricks, &bind, n)?;
         }
-        let c = e.read_counters()?;
+        let pending = self.pending.as_ref();
+        let c = e.read_counters(pending.map(|_| self.raygen.counters()))?;
+        if let Some(p) = self.pending.take() {
+            let (n, cell_updates) = ray_counts(&c[COUNTERS..], p.most)?;
+            self.resident = Some(n);
+            self.counts = RayCounts {
+                rays: (n as usize - p.fixed) as u64,
+                readings: p.readings,
+                cell_updates,
+            };
+        }
         check_missing(c[COUNTER_MISSING])?;
         e.slots = c[COUNTER_SLOTS].min(e.capacity.slots);
         Ok(BrickCounts {
@@ -131,19 +162,18 @@ impl Stages for GpuBatch<'_> {
         let e = &mut *self.e;
         let ctx = e.ctx.clone();
         e.reserve_pool(params.counts == 1)?;
-        let (max, cpb) = (e.max_binding(), 1u64 << e.cells_log2);
+        let max = e.max_binding();
         let gauss_bytes = std::mem::size_of_val(self.gauss) as u64;
         e.gauss.reserve(&ctx, gauss_bytes, max, false)?;
         ctx.queue
             .write_buffer(&e.gauss.buffer, 0, bytemuck::cast_slice(self.gauss));
-        Ok((max / (params.mark_words as u64 * cpb * 4)) as u32)
+        Ok(bricks_in(params, max))
     }
 
     fn clear_marks(&mut self, params: &Params) -> Result<()> {
         let e = &mut *self.e;
         let ctx = e.ctx.clone();
-        let cpb = 1u64 << e.cells_log2;
-        let mark_bytes = params.group_bricks as u64 * cpb * params.mark_words as u64 * 4;
+        let mark_bytes = mark_bytes(params, params.group_bricks as u64);
         e.marks.reserve(&ctx, mark_bytes, e.max_binding(), false)?;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&e.marks.buffer, 0, Some(mark_bytes));
@@ -161,8 +191,9 @@ impl Stages for GpuBatch<'_> {
                 e.upload_rays(chunk)?;
             }
             let p = e.params_buffer(&Params { n_rays, ..*params });
+            let traverse = ctx.traverse(params.policy);
             let bind = e.bind(
-                &ctx.traverse,
+                traverse,
                 &[
                     &p,
                     &e.rays.buffer,
@@ -173,7 +204,7 @@ impl Stages for GpuBatch<'_> {
                     &e.gauss.buffer,
                 ],
             );
-            e.submit(Stage::Traverse, &ctx.traverse, &bind, n_rays)?;
+            e.submit(Stage::Traverse, traverse, &bind, n_rays)?;
         }
         Ok(())
     }

@@ -137,7 +137,8 @@ pub struct GpuContext {
     /// The limits the device was opened with.
     pub limits: wgpu::Limits,
     pub(crate) bricks: wgpu::ComputePipeline,
-    pub(crate) traverse: wgpu::ComputePipeline,
+    /// `traverse` per policy ([`GpuContext::traverse`]).
+    traverse: [wgpu::ComputePipeline; 2],
     pub(crate) update: wgpu::ComputePipeline,
     /// The `rays` stage's three entry points, one layout.
     pub(crate) rays: RaysPipelines,
@@ -232,25 +233,32 @@ impl GpuContext {
                 );
             }
         });
-        let pipeline = |name: &str, src: String| {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        let module = |name: &str, src: String| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(name),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
-            });
+            })
+        };
+        let pipeline = |name: &str, module: &wgpu::ShaderModule, constants: &[(&str, f64)]| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(name),
                 layout: None,
-                module: &module,
+                module,
                 entry_point: Some("main"),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    ..Default::default()
+                },
                 cache: None,
             })
         };
         let [(rn, rs), (bn, bs), (tn, ts), (un, us)] = contract::stages();
         let rays = RaysPipelines::new(&device, rn, rs);
-        let bricks = pipeline(bn, bs);
-        let traverse = pipeline(tn, ts);
-        let update = pipeline(un, us);
+        let bricks = pipeline(bn, &module(bn, bs), &[]);
+        let t = module(tn, ts);
+        let traverse = [contract::POLICY_PER_SCAN, contract::POLICY_PER_RAY]
+            .map(|p| pipeline(tn, &t, &[("POLICY", p as f64)]));
+        let update = pipeline(un, &module(un, us), &[]);
         let ctx = GpuContext {
             device,
             queue,
@@ -289,6 +297,11 @@ impl GpuContext {
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(&src, 0, &dst, 0, 3);
         self.queue.submit([enc.finish()]);
+    }
+
+    /// The `traverse` pipeline of `policy` (POLICY_PER_SCAN or POLICY_PER_RAY).
+    pub(crate) fn traverse(&self, policy: u32) -> &wgpu::ComputePipeline {
+        &self.traverse[(policy == contract::POLICY_PER_RAY) as usize]
     }
 
     /// "llvmpipe (LLVM 15.0.6, 256 bits), Vulkan, Cpu"

@@ -9,7 +9,9 @@
 use super::buffers::{bind_group, dispatch_size, Grow, Page};
 use super::timer::{Stage, Timer};
 use super::GpuContext;
-use crate::engine::contract::{key_words, FixedRay, Params, COUNTERS, COUNTER_MISSING};
+use crate::engine::contract::{
+    key_words, FixedRay, Params, COUNTERS, COUNTER_MISSING, RAY_COUNTERS, RAY_COUNTER_RAYS,
+};
 use crate::engine::fixed::UNKNOWN;
 use crate::engine::key::BrickKey;
 use crate::engine::{check_missing, keys_of_slots, rebuild_table, Capacity};
@@ -46,6 +48,8 @@ pub(super) struct DeviceMap {
     pub(super) binding_cap: Option<u64>,
     /// GPU time per stage, where the device has timestamp queries.
     pub(super) timer: Option<Timer>,
+    /// Times the host waited for the device (read-backs), for benchmarks.
+    pub(super) host_waits: std::cell::Cell<u64>,
 }
 
 impl DeviceMap {
@@ -81,6 +85,7 @@ impl DeviceMap {
             dispatches: 0,
             binding_cap: None,
             timer: Timer::new(&c.device, &c.queue),
+            host_waits: Default::default(),
             ctx: ctx.clone(),
         };
         e.reserve_slot_arrays(Capacity::INITIAL)?;
@@ -142,9 +147,22 @@ impl DeviceMap {
         self.params[i].clone()
     }
 
-    pub(super) fn read_counters(&self) -> Result<[u32; COUNTERS]> {
-        let v: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read(&self.counters, 16)?);
-        Ok([v[0], v[1], v[2], v[3]])
+    /// The counters, and the `rays` stage's after them when `rays` is given,
+    /// in one wait.
+    pub(super) fn read_counters(&self, rays: Option<&wgpu::Buffer>) -> Result<Vec<u32>> {
+        let mut srcs = vec![(&self.counters, (COUNTERS * 4) as u64)];
+        srcs.extend(rays.map(|r| (r, (RAY_COUNTERS * 4) as u64)));
+        Ok(bytemuck::pod_collect_to_vec(&self.read_many(&srcs)?))
+    }
+
+    /// Copies the `rays` stage's ray count (the first word of `count`) into
+    /// the `n_rays` of a dispatch's uniform block, on the device: the host
+    /// sizes that dispatch for the most rays there can be and need not wait
+    /// for the count.
+    pub(super) fn n_rays_from(&self, count: &wgpu::Buffer, params: &wgpu::Buffer) {
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(count, (RAY_COUNTER_RAYS * 4) as u64, params, 0, 4);
+        self.ctx.queue.submit([enc.finish()]);
     }
 
     /// Sets the first three counters. The missing count is left alone: the
@@ -246,6 +264,7 @@ impl DeviceMap {
         let ctx = self.ctx.clone();
         if let Some(t) = self.timer.as_mut().filter(|t| !t.has_room()) {
             t.read_back(&ctx.device, &ctx.queue)?;
+            self.host_waits.set(self.host_waits.get() + 1);
         }
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         {
@@ -264,9 +283,17 @@ impl DeviceMap {
 
     /// Reads a buffer back to the host (waits for the work before it).
     pub(super) fn read(&self, src: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
+        self.read_many(&[(src, bytes)])
+    }
+
+    /// Reads the first bytes of several buffers back to the host, one after
+    /// another in one vector, in one wait for the device.
+    pub(super) fn read_many(&self, srcs: &[(&wgpu::Buffer, u64)]) -> Result<Vec<u8>> {
+        let bytes: u64 = srcs.iter().map(|s| s.1).sum();
         if bytes == 0 {
             return Ok(Vec::new());
         }
+        self.host_waits.set(self.host_waits.get() + 1);
         let ctx = &self.ctx;
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
@@ -275,7 +302,11 @@ impl DeviceMap {
             mapped_at_creation: false,
         });
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, bytes);
+        let mut at = 0;
+        for &(src, n) in srcs {
+            enc.copy_buffer_to_buffer(src, 0, &staging, at, n);
+            at += n;
+        }
         ctx.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -299,7 +330,7 @@ impl DeviceMap {
 
     /// The brick of each slot and the slot-major layers, read back.
     pub(super) fn snapshot(&mut self, counts: bool) -> Result<(Vec<BrickKey>, MapLayers)> {
-        let c = self.read_counters()?;
+        let c = self.read_counters(None)?;
         check_missing(c[COUNTER_MISSING])?;
         let n = self.slots as usize;
         let words: Vec<u32> =

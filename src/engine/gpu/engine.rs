@@ -1,17 +1,18 @@
 //! The GPU executor: runs the WGSL stages with the map on the device for the
 //! whole run ([`DeviceMap`]). Per batch the host uploads rays and reads back
-//! four counters; for lidar turns and depth images it uploads the raw
-//! readings instead, the `rays` stage ([`RayGen`]) makes the rays on the
-//! device and the host reads back their count. A batch whose rays would not
+//! four counters (one wait); for lidar turns and depth images it uploads
+//! the raw readings instead, the `rays` stage ([`RayGen`]) makes the rays on
+//! the device and their count stays there: `bricks` takes it from the
+//! device, and the host reads it with the brick counters, in the same wait. A batch whose rays would not
 //! fit one binding gets them from the CPU twin (the same rays) and uploads
 //! them in chunks as any other batch. `batch.rs` says how each step of the
 //! stage list runs on the device.
 
 use super::batch::GpuBatch;
 use super::device_map::DeviceMap;
-use super::raygen::RayGen;
+use super::raygen::{ray_counts, RayGen};
 use super::GpuContext;
-use crate::engine::contract::{BatchInput, FixedRay, Params, RawScan, RayCounts};
+use crate::engine::contract::{BatchInput, FixedRay, Params, RawScan, RayCounts, RAY_COUNTERS};
 use crate::engine::key::BrickKey;
 use crate::engine::timing::StageTime;
 use crate::engine::{run_stages, Engine};
@@ -56,7 +57,11 @@ impl GpuEngine {
     /// (what `run_raw` maps, for tests and tools), with the cell updates.
     pub fn generate_rays(&mut self, raw: &[RawScan]) -> Result<(Vec<FixedRay>, u64)> {
         let most: u64 = raw.iter().map(|s| s.params.n_readings as u64).sum();
-        let (n, cells) = self.raygen.generate(&mut self.map, &[], raw, most)?;
+        self.raygen.generate(&mut self.map, &[], raw, most)?;
+        let c = self
+            .map
+            .read_many(&[(self.raygen.counters(), (RAY_COUNTERS * 4) as u64)])?;
+        let (n, cells) = ray_counts(&bytemuck::pod_collect_to_vec(&c), most)?;
         let bytes = n as u64 * std::mem::size_of::<FixedRay>() as u64;
         let rays = bytemuck::pod_collect_to_vec(&self.map.read(&self.map.rays.buffer, bytes)?);
         Ok((rays, cells))
@@ -70,8 +75,10 @@ impl GpuEngine {
             raygen: &mut self.raygen,
             rays: Cow::Borrowed(batch.rays),
             resident: None,
+            pending: None,
             raw,
             gauss: batch.gauss,
+            counts: RayCounts::default(),
         };
         run_stages(&mut b, &batch.params)
     }
@@ -96,6 +103,10 @@ impl Engine for GpuEngine {
 
     fn load(&mut self, params: &Params, keys: &[BrickKey], layers: MapLayers) -> Result<()> {
         self.map.load(params, keys, layers)
+    }
+
+    fn host_waits(&self) -> Option<u64> {
+        Some(self.map.host_waits.get())
     }
 
     fn stage_seconds(&mut self) -> Result<Vec<StageTime>> {

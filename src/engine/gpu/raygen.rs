@@ -81,15 +81,15 @@ impl RayGen {
 
     /// The `rays` stage: writes `fixed`, then the rays of every part of
     /// `raw` (in order, compacted), into `map`'s ray buffer, which holds
-    /// `most` rays. Returns the rays written and the cell updates of those
-    /// made.
+    /// `most` rays. The count of rays written and the cell updates of those
+    /// made stay in [`RayGen::counters`]: nothing here waits for the device.
     pub(super) fn generate(
         &mut self,
         map: &mut DeviceMap,
         fixed: &[FixedRay],
         raw: &[RawScan],
         most: u64,
-    ) -> Result<(u32, u64)> {
+    ) -> Result<()> {
         let (ctx, max) = (map.ctx.clone(), map.max_binding());
         let ray_bytes = most * std::mem::size_of::<FixedRay>() as u64;
         map.rays.reserve(&ctx, ray_bytes.max(32), max, false)?;
@@ -150,15 +150,25 @@ impl RayGen {
             }
         }
         ctx.queue.submit([enc.finish()]);
-        let c: Vec<u32> =
-            bytemuck::pod_collect_to_vec(&map.read(&self.counters, (RAY_COUNTERS * 4) as u64)?);
-        let n = c[RAY_COUNTER_RAYS];
-        if n as u64 > most {
-            return Err(Error::Internal(format!(
-                "the rays stage wrote {n} rays, more than the {most} readings and rays it had"
-            )));
-        }
-        let cells = c[RAY_COUNTER_CELLS_LO] as u64 | (c[RAY_COUNTER_CELLS_HI] as u64) << 32;
-        Ok((n, cells))
+        Ok(())
     }
+
+    /// The stage's counters on the device (the ray count first), which the
+    /// host reads with the brick counters.
+    pub(super) fn counters(&self) -> &wgpu::Buffer {
+        &self.counters
+    }
+}
+
+/// The rays written and the cell updates of those made, from the stage's
+/// counters as read back, checked against `most`, the rays there could be.
+pub(super) fn ray_counts(c: &[u32], most: u64) -> Result<(u32, u64)> {
+    let n = c[RAY_COUNTER_RAYS];
+    if n as u64 > most {
+        return Err(Error::Internal(format!(
+            "the rays stage wrote {n} rays, more than the {most} readings and rays it had"
+        )));
+    }
+    let cells = c[RAY_COUNTER_CELLS_LO] as u64 | (c[RAY_COUNTER_CELLS_HI] as u64) << 32;
+    Ok((n, cells))
 }

@@ -202,3 +202,18 @@ pub fn lookup(table: &[AtomicU32], mask: u32, w: [u32; 3]) -> u32 {
     }
     EMPTY
 }
+
+/// Packed per-scan marks (`mark_bits` 4, 8 or 16): the word of group cell
+/// `c`, 16 / `mark_bits` cells to a word.
+#[inline]
+pub fn packed_word(mark_bits: u32, c: u32) -> u32 {
+    c >> (4 - mark_bits.trailing_zeros())
+}
+
+/// The shift of group cell `c`'s hit bits in its packed word (its free bits
+/// follow, `mark_bits` on).
+#[inline]
+pub fn packed_shift(mark_bits: u32, c: u32) -> u32 {
+    let lane = c & ((1 << (4 - mark_bits.trailing_zeros())) - 1);
+    lane << (mark_bits.trailing_zeros() + 1)
+}

@@ -2,7 +2,7 @@
 //! what the batch saw in them, for the cells of the current group of batch
 //! bricks. Functions are named and shaped as in the shader.
 
-use super::common::{lookup, Walk};
+use super::common::{lookup, packed_shift, packed_word, Walk};
 use crate::engine::contract::FixedRay;
 use crate::engine::contract::{
     key_words, Params, COUNTER_MISSING, EMPTY, FAN_SHIFT, MODEL_GAUSSIAN, POLICY_PER_RAY,
@@ -81,13 +81,27 @@ pub fn increment(params: &Params, gauss: &[i32], ray: &FixedRay, k: u32, kind: K
     (((base * ray.weight as i32) >> WEIGHT_SHIFT) * density) >> WEIGHT_SHIFT
 }
 
-/// Records one cell's evidence in its marks (word index `w`).
+/// Records the evidence of cell `c` of the group in its marks.
 #[inline]
-fn mark(params: &Params, marks: &[AtomicU32], w: usize, ray: &FixedRay, kind: Kind, inc: i32) {
+fn mark(params: &Params, marks: &[AtomicU32], c: u32, ray: &FixedRay, kind: Kind, inc: i32) {
+    let w = (params.mark_words * c) as usize;
     let hit_word = if kind == Kind::Hit { 0 } else { 1 };
     if params.policy == POLICY_PER_SCAN {
-        let m = &marks[w + hit_word];
-        let bit = 1u32 << ray.scan;
+        let (word, bit) = if params.mark_bits != 0 {
+            let free = if kind == Kind::Hit {
+                0
+            } else {
+                params.mark_bits
+            };
+            let shift = packed_shift(params.mark_bits, c) + free;
+            (
+                packed_word(params.mark_bits, c) as usize,
+                1u32 << (ray.scan + shift),
+            )
+        } else {
+            (w + hit_word, 1u32 << ray.scan)
+        };
+        let m = &marks[word];
         // Rays of one scan share the cells near the sensor: a plain load
         // skips most read-modify-writes. Same result, fewer atomics.
         if m.load(Relaxed) & bit == 0 {
@@ -109,59 +123,65 @@ pub fn traverse(params: &Params, rays: &[FixedRay], b: &TraverseBuffers) {
         .for_each(|ray| traverse_ray(params, ray, b));
 }
 
-/// `main`: one ray.
+/// The group index of brick `bk` (EMPTY outside the group), or EMPTY and a
+/// missing brick counted when it is not in the table.
+#[inline]
+fn group_index_of(params: &Params, b: &TraverseBuffers, bk: [i32; 3]) -> u32 {
+    let slot = lookup(b.table, params.table_mask, key_words(bk));
+    if slot == EMPTY {
+        b.counters[COUNTER_MISSING].fetch_add(1, Relaxed);
+        return EMPTY;
+    }
+    // Wrapping: a brick before the group lands past its end.
+    let g = b.slot_local[slot as usize]
+        .load(Relaxed)
+        .wrapping_sub(params.group_first);
+    if g < params.group_bricks {
+        g
+    } else {
+        EMPTY
+    }
+}
+
+/// `main`: one ray, its bricks in the outer loop and their cells inside.
 fn traverse_ray(params: &Params, ray: &FixedRay, b: &TraverseBuffers) {
     let shape = params.shape();
     let cells_log2 = params.cells_log2();
     let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
-    let mut brick = [0i32; 3];
-    // The current brick's index in the group; EMPTY outside the group.
-    let mut group_index = EMPTY;
-    let mut first = true;
     let mut k = 0u32;
     loop {
-        let last = w.done();
-        let kind = kind_at(ray, k);
-        // A miss ray does not update its end cell.
-        let mut skip = last && !ray.is_hit();
-        let mut inc = 0;
-        if !skip && params.policy == POLICY_PER_RAY {
-            inc = increment(params, b.gauss, ray, k, kind);
-            // A zero increment carries no evidence: the cell stays as it is.
-            skip = inc == 0;
-        }
-        if !skip {
-            let c = w.cell();
-            let bk = shape.brick_of(c);
-            if first || bk != brick {
-                first = false;
-                brick = bk;
-                let slot = lookup(b.table, params.table_mask, key_words(bk));
-                group_index = if slot == EMPTY {
-                    b.counters[COUNTER_MISSING].fetch_add(1, Relaxed);
-                    EMPTY
-                } else {
-                    // Wrapping: a brick before the group lands past its end.
-                    let g = b.slot_local[slot as usize]
-                        .load(Relaxed)
-                        .wrapping_sub(params.group_first);
-                    if g < params.group_bricks {
-                        g
-                    } else {
-                        EMPTY
-                    }
-                };
+        let bk = shape.brick_of(w.cell());
+        let group_index = group_index_of(params, b, bk);
+        loop {
+            let last = w.done();
+            let kind = kind_at(ray, k);
+            // A miss ray does not update its end cell.
+            let mut skip = last && !ray.is_hit();
+            let mut inc = 0;
+            if !skip && params.policy == POLICY_PER_RAY {
+                inc = increment(params, b.gauss, ray, k, kind);
+                // A zero increment carries no evidence: the cell stays as it is.
+                skip = inc == 0;
             }
-            if group_index != EMPTY {
-                let cell = shape.index_in_brick(c) as u32;
-                let word = params.mark_words * ((group_index << cells_log2) | cell);
-                mark(params, b.marks, word as usize, ray, kind, inc);
+            if !skip && group_index != EMPTY {
+                let cell = shape.index_in_brick(w.cell()) as u32;
+                mark(
+                    params,
+                    b.marks,
+                    (group_index << cells_log2) | cell,
+                    ray,
+                    kind,
+                    inc,
+                );
+            }
+            if last {
+                return;
+            }
+            k += 1;
+            w.step();
+            if shape.brick_of(w.cell()) != bk {
+                break;
             }
         }
-        if last {
-            return;
-        }
-        k += 1;
-        w.step();
     }
 }

@@ -1,6 +1,7 @@
 //! CPU twin of `shaders/update.wgsl`: applies the group's marks to its
 //! bricks' cells. The CPU's pool is one page holding every slot.
 
+use super::common::{packed_shift, packed_word};
 use crate::engine::contract::{Params, POLICY_PER_RAY, POLICY_PER_SCAN};
 use crate::engine::fixed::UNKNOWN;
 use rayon::prelude::*;
@@ -48,6 +49,26 @@ pub fn update_cell(params: &Params, marks: &[u32], mut l: i32) -> Option<(i32, u
     }
 }
 
+/// The marks of group cell `c`: its words, or its hit and free bits when
+/// packed (`mark_bits`).
+#[inline]
+fn marks_of(params: &Params, marks: &[AtomicU32], c: usize) -> [u32; 3] {
+    let mut m = [0u32; 3];
+    if params.mark_bits != 0 {
+        let word = marks[packed_word(params.mark_bits, c as u32) as usize].load(Relaxed);
+        let bits = word >> packed_shift(params.mark_bits, c as u32);
+        let one = (1 << params.mark_bits) - 1;
+        m[0] = bits & one;
+        m[1] = (bits >> params.mark_bits) & one;
+    } else {
+        let words = params.mark_words as usize;
+        for (w, v) in m.iter_mut().enumerate().take(words) {
+            *v = marks[c * words + w].load(Relaxed);
+        }
+    }
+    m
+}
+
 /// The cell storage the stage writes (bindings 3 to 5): slot-major
 /// log-odds and, when the map keeps them, hit and miss counts (else empty).
 pub struct Layers<'a> {
@@ -78,7 +99,6 @@ fn chunks_of<'a, T>(mut layer: &'a mut [T], sorted: &[u32], cpb: usize) -> Vec<&
 /// The stage: updates every touched cell of the group's bricks.
 pub fn update(params: &Params, marks: &[AtomicU32], batch_slots: &[AtomicU32], layers: Layers) {
     let cpb = 1usize << params.cells_log2();
-    let words = params.mark_words as usize;
     let counts = params.counts == 1;
     let first = params.group_first as usize;
     // (slot, index in the group), by slot: each brick's cells are its own.
@@ -99,12 +119,8 @@ pub fn update(params: &Params, marks: &[AtomicU32], batch_slots: &[AtomicU32], l
         .collect();
     work.into_par_iter()
         .for_each(|(g, cells, mut hits, mut misses)| {
-            let base = g * cpb * words;
-            let mut m = [0u32; 3];
             for c in 0..cpb {
-                for (w, v) in m.iter_mut().enumerate().take(words) {
-                    *v = marks[base + c * words + w].load(Relaxed);
-                }
+                let m = marks_of(params, marks, g * cpb + c);
                 if let Some((l, dh, dm)) = update_cell(params, &m, cells[c]) {
                     cells[c] = l;
                     if counts {
