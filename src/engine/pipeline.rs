@@ -194,12 +194,13 @@ pub fn bricks_in(params: &Params, bytes: u64) -> u32 {
 }
 
 /// Bricks to size the first brick table for, from the most rays of the
-/// first batch: a depth image or lidar turn meets about one new brick per
-/// 16 to 25 rays, so the table need not overflow (and `bricks` run again)
-/// twice on its way up from [`Capacity::INITIAL`]. At most 2^18, so the slot
-/// arrays stay a few MiB.
+/// first batch, so that it need not overflow (and `bricks` run again) on its
+/// way up from [`Capacity::INITIAL`]: the RGB-D frames meet a brick per 23
+/// rays at 2 cm (every second pixel), one per 92 with every pixel, one per
+/// 3 at 1 cm. A table much larger than the bricks costs cache misses on
+/// every lookup, so it is sized for one brick per 64 rays, at most 2^16.
 fn first_bricks(most_rays: u64) -> u32 {
-    (most_rays / 16).min(1 << 18) as u32
+    (most_rays / 64).min(1 << 16) as u32
 }
 
 /// [`Engine::run_raw`] with the rays made by the CPU twin (`stages::rays`).
