@@ -30,8 +30,9 @@
 //! `.bt` keeps only max-likelihood states, so cells read back as the clamping
 //! bounds (occupied = `l_max`, free = `l_min`), as OctoMap's reader does.
 
+use super::octree::node::{Children, Node, TreeFormat};
 use super::octree::read::{self, Walk};
-use super::octree::write::{Children, Node, Tree, TreeFormat};
+use super::octree::write::Tree;
 use super::octree::{bricks_of, fill_leaf};
 pub use super::octree::{Leaf, KEY_OFFSET, TREE_DEPTH};
 use crate::config::MapConfig;

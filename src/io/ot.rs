@@ -20,8 +20,9 @@
 //! keys are occmap cells plus 32768, as in `.bt`. An inner node's value is
 //! the largest of its children's (OctoMap's `updateOccupancyChildren`).
 
+use super::octree::node::{Children, Node, TreeFormat};
 use super::octree::read::{self, Walk};
-use super::octree::write::{Children, Node, Tree, TreeFormat};
+use super::octree::write::Tree;
 use super::octree::{bricks_of, fill_leaf, Leaf, TREE_DEPTH};
 use crate::engine::fixed;
 use crate::error::{Error, Result};

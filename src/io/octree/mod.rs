@@ -12,6 +12,7 @@
 //! fixed-point values; nothing above `io`.
 
 mod morton;
+pub(crate) mod node;
 pub(crate) mod read;
 pub(crate) mod write;
 

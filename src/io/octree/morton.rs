@@ -5,7 +5,7 @@
 //! summarised level by level over flat runs of eight, and written depth
 //! first, with no index arithmetic per node.
 
-use super::write::{merge, Node, Scratch, Summary, TreeFormat};
+use super::node::{merge, Node, Scratch, Summary, TreeFormat};
 
 /// The brick's cells in Morton order: `order[m]` is the place in the brick
 /// (x fastest) of the cell with Morton index `m`.

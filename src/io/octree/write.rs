@@ -15,6 +15,7 @@
 //! written, since its record names them.
 
 use super::morton::MortonBrick;
+use super::node::{merge, Node, Scratch, Summary, TreeFormat};
 use super::{KEY_OFFSET, TREE_DEPTH};
 use crate::engine::fixed::UNKNOWN;
 use crate::engine::key::CellKey;
@@ -24,42 +25,6 @@ use crate::progress::Delayed;
 use rayon::prelude::*;
 use std::io::Write;
 use std::path::Path;
-
-/// What a tree file stores per node; `.bt` and `.ot` differ only here.
-pub(crate) trait TreeFormat: Sync {
-    /// A leaf's content: eight sibling leaves that are equal merge into one.
-    type Leaf: Copy + PartialEq + Send + Sync;
-    /// Bytes in an inner node's record.
-    const INNER_LEN: usize;
-    /// The leaf of a known cell with raw log-odds `value`.
-    fn leaf(&self, value: i32) -> Self::Leaf;
-    /// What an inner node carries, from its children.
-    fn inner(&self, children: &Children<Self::Leaf>) -> Self::Leaf;
-    /// The record of an inner node, before its children's.
-    fn write_inner(
-        &self,
-        own: Self::Leaf,
-        children: &Children<Self::Leaf>,
-        out: &mut dyn Write,
-    ) -> std::io::Result<()>;
-    /// The record of a leaf (none in `.bt`, where the parent's record holds it).
-    fn write_leaf(&self, leaf: Self::Leaf, out: &mut dyn Write) -> std::io::Result<()>;
-}
-
-/// A node of the pruned tree.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum Node<L> {
-    /// No children: covers its whole cube with one value.
-    Leaf(L),
-    /// Has children; carries what the format keeps for inner nodes.
-    Inner(L),
-}
-
-/// The eight children of a node (`None`: nothing known there).
-pub(crate) type Children<L> = [Option<Node<L>>; 8];
-
-/// A subtree's root and how many nodes the subtree holds.
-pub(super) type Summary<L> = (Option<Node<L>>, u64);
 
 /// One brick inside its cube: its slot and the key of its min corner
 /// relative to the cube's.
@@ -470,43 +435,6 @@ impl<'a, F: TreeFormat> Tree<'a, F> {
             let v = self.map.cells()[p.slot as usize * cpb + i];
             (v != UNKNOWN).then_some(v)
         })
-    }
-}
-
-/// Eight children's summaries into their parent's: a leaf when all eight
-/// are equal leaves (OctoMap's `prune`), otherwise an inner node.
-pub(super) fn merge<F: TreeFormat>(
-    format: &F,
-    children: [Summary<F::Leaf>; 8],
-) -> Summary<F::Leaf> {
-    let nodes: u64 = children.iter().map(|c| c.1).sum();
-    if nodes == 0 {
-        return (None, 0);
-    }
-    let roots = children.map(|c| c.0);
-    if let Some(Node::Leaf(first)) = roots[0] {
-        if roots.iter().all(|c| *c == Some(Node::Leaf(first))) {
-            return (Some(Node::Leaf(first)), 1);
-        }
-    }
-    (Some(Node::Inner(format.inner(&roots))), nodes + 1)
-}
-
-/// Buffers reused from cube to cube: one cube's records, the node
-/// summaries of a one-brick cube by level, and a cubic brick's leaves.
-pub(super) struct Scratch<L> {
-    pub(super) records: Vec<u8>,
-    pub(super) levels: Vec<Vec<Summary<L>>>,
-    pub(super) leaves: Vec<Option<L>>,
-}
-
-impl<L> Default for Scratch<L> {
-    fn default() -> Self {
-        Scratch {
-            records: Vec::new(),
-            levels: Vec::new(),
-            leaves: Vec::new(),
-        }
     }
 }
 
