@@ -17,6 +17,7 @@ the CPU, then times, in the same run
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -47,12 +48,33 @@ def peak_added(f):
     return out, seconds, (rss_kib("VmHWM") - start) / 1024
 
 
+def grid_rows(path):
+    """`to_numpy` and the `.npy` round trip of the map at `path`."""
+    room = occmap.load(path)
+    (grid, _, _), secs, added = peak_added(lambda: room.to_numpy())
+    mib = grid.nbytes / 2**20
+    print(f"  to_numpy()                      {secs:.3f} s, grid {grid.shape} {mib:.0f} MiB, "
+          f"peak memory +{added:.0f} MiB")
+    del grid
+    with tempfile.TemporaryDirectory() as tmp:
+        def npy_round_trip():
+            room.save(Path(tmp) / "g.npy")
+            return np.load(Path(tmp) / "g.npy")
+
+        _, secs, added = peak_added(npy_round_trip)
+        print(f"  .npy save + numpy.load          {secs:.3f} s, peak memory +{added:.0f} MiB")
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--grid", help=argparse.SUPPRESS)
     ap.add_argument("--rays", type=int, default=1_000_000)
     ap.add_argument("--resolution", type=float, default=0.02)
     ap.add_argument("--runs", type=int, default=3)
     a = ap.parse_args()
+    if a.grid:
+        return grid_rows(a.grid)
 
     t = time.perf_counter()
     config = occmap.MapConfig(resolution=a.resolution, max_range=8.0)
@@ -89,18 +111,13 @@ def main():
     loop = n_loop / (time.perf_counter() - t)
     print(f"  cast_ray, one ray a call        {loop / 1e6:.3f} M rays/s")
 
-    (grid, _, _), secs, added = peak_added(lambda: room.to_numpy())
-    mib = grid.nbytes / 2**20
-    print(f"  to_numpy()                      {secs:.3f} s, grid {grid.shape} {mib:.0f} MiB, "
-          f"peak memory +{added:.0f} MiB")
-    del grid
+    # The grid rows run in a fresh process with a fixed mmap threshold:
+    # here the casts' freed buffers would be reused and hide the peak.
     with tempfile.TemporaryDirectory() as tmp:
-        def npy_round_trip():
-            room.save(Path(tmp) / "g.npy")
-            return np.load(Path(tmp) / "g.npy")
-
-        grid, secs, added = peak_added(npy_round_trip)
-        print(f"  .npy save + numpy.load          {secs:.3f} s, peak memory +{added:.0f} MiB")
+        room.save(Path(tmp) / "room.occ")
+        env = dict(os.environ, MALLOC_MMAP_THRESHOLD_="131072")
+        subprocess.run([sys.executable, __file__, "--grid", str(Path(tmp) / "room.occ")],
+                       env=env, check=True)
     return 0
 
 

@@ -16,6 +16,7 @@
 
 use crate::engine::fixed::FRAC_BITS;
 use crate::engine::key::{BrickShape, CellKey};
+use crate::engine::stages::common::error_steps;
 use crate::map::ray_cells::{Entry, RayCells, Stops};
 use crate::map::BrickIndex;
 
@@ -104,16 +105,7 @@ impl Segment {
         let e = e.map(i64::from);
         let step = [0, 1, 2].map(|a| (e[a] - o[a]).signum());
         let ad = [0, 1, 2].map(|a| (e[a] - o[a]).abs());
-        let inc = |u: [i64; 3]| {
-            [
-                u[0] * ad[1],
-                u[0] * ad[2],
-                u[1] * ad[0],
-                u[1] * ad[2],
-                u[2] * ad[0],
-                u[2] * ad[1],
-            ]
-        };
+        let inc = |u: [i64; 3]| error_steps(u, ad);
         Segment {
             o,
             end: e.map(|v| v >> FRAC_BITS),

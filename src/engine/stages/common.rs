@@ -145,20 +145,27 @@ impl Walk {
     /// unit_z * ad_x, unit_z * ad_y]`.
     #[inline]
     pub fn parts(&self) -> ([i64; 3], [i64; 3], [i64; 6]) {
-        let (u, ad) = (self.unit, self.ad);
         (
             self.n,
             [self.exy, self.exz, self.eyz],
-            [
-                u[0] * ad[1],
-                u[0] * ad[2],
-                u[1] * ad[0],
-                u[1] * ad[2],
-                u[2] * ad[0],
-                u[2] * ad[1],
-            ],
+            error_steps(self.unit, self.ad),
         )
     }
+}
+
+/// What one step of `unit` along x, y, z adds to the error terms of a walk
+/// whose extents are `ad`: `[u_x * ad_y, u_x * ad_z, u_y * ad_x, u_y * ad_z,
+/// u_z * ad_x, u_z * ad_y]` (a cell step, or a brick step of the same walk).
+#[inline]
+pub fn error_steps(u: [i64; 3], ad: [i64; 3]) -> [i64; 6] {
+    [
+        u[0] * ad[1],
+        u[0] * ad[2],
+        u[1] * ad[0],
+        u[1] * ad[2],
+        u[2] * ad[0],
+        u[2] * ad[1],
+    ]
 }
 
 /// Visits every cell of the segment `o -> e` (fixed point), in order:
