@@ -78,20 +78,21 @@ fn several_inputs_read_beside_the_mapping_give_the_map_of_reading_them_first() {
     );
 }
 
+/// The error a CPU run of `paths` ends with.
+fn run_error(paths: &[PathBuf]) -> String {
+    let mapper = Mapper::new(config(), Backend::Cpu).unwrap();
+    job::map_inputs(mapper, paths, &opts(), &mut |_, _| {})
+        .unwrap_err()
+        .to_string()
+}
+
 /// A scan the map cannot take ends the run with its error, even when the
 /// reader has gone on to an input that fails to read.
 #[test]
 fn the_mappings_error_wins_over_a_later_read_error() {
     let far = wall_graph("far", 30, |i| if i == 20 { 1e9 } else { 0.0 });
     let paths = vec![far.clone(), data("tests/data/no-such-input.graph")];
-    let e = job::map_inputs(
-        Mapper::new(config(), Backend::Cpu).unwrap(),
-        &paths,
-        &opts(),
-        &mut |_, _| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let e = run_error(&paths);
     std::fs::remove_file(&far).ok();
     assert!(e.contains("scan 20") && e.contains("pose"), "{e}");
     assert!(!e.contains("no-such-input"), "{e}");
@@ -105,14 +106,7 @@ fn a_read_error_after_good_scans_is_the_runs_error() {
     let bytes = std::fs::read(&g).unwrap();
     std::fs::write(&g, &bytes[..bytes.len() * 2 / 3]).unwrap();
     let paths = vec![data("tests/data/3d/rgbd_studyroom"), g.clone()];
-    let e = job::map_inputs(
-        Mapper::new(config(), Backend::Cpu).unwrap(),
-        &paths,
-        &opts(),
-        &mut |_, _| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let e = run_error(&paths);
     let mut direct = None;
     let _ =
         input::stream_input(&g, &opts(), &mut |_| Ok(())).map_err(|e| direct = Some(e.to_string()));
