@@ -151,25 +151,29 @@ fn walk_done(w: Walk) -> bool {
     return all(w.n == vec3<i32>(0));
 }
 
-// Crosses the next face (corner ties: x, then y, then z). `u`: a cell's (or
-// brick's) edge in fixed units on each axis, 1 << the walk's shift; a
-// parameter rather than a field, so the cell walk's stays a constant.
-fn walk_step(w: ptr<function, Walk>, u: vec3<i32>) {
+// Crosses the next face (corner ties: x, then y, then z) and returns its
+// axis (0, 1, 2). `u`: a cell's (or brick's) edge in fixed units on each
+// axis, 1 << the walk's shift; a parameter rather than a field, so the cell
+// walk's stays a constant.
+fn walk_step(w: ptr<function, Walk>, u: vec3<i32>) -> u32 {
     let n = (*w).n;
     if (n.x > 0 && (n.y == 0 || (*w).exy <= 0) && (n.z == 0 || (*w).exz <= 0)) {
         (*w).c.x += (*w).step.x;
         (*w).n.x -= 1;
         (*w).exy += u.x * (*w).ad.y;
         (*w).exz += u.x * (*w).ad.z;
+        return 0u;
     } else if (n.y > 0 && (n.z == 0 || (*w).eyz <= 0)) {
         (*w).c.y += (*w).step.y;
         (*w).n.y -= 1;
         (*w).exy -= u.y * (*w).ad.x;
         (*w).eyz += u.y * (*w).ad.z;
+        return 1u;
     } else {
         (*w).c.z += (*w).step.z;
         (*w).n.z -= 1;
         (*w).exz -= u.z * (*w).ad.x;
         (*w).eyz -= u.z * (*w).ad.y;
+        return 2u;
     }
 }

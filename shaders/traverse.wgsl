@@ -10,7 +10,8 @@
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> rays: array<Ray>;
-@group(0) @binding(2) var<storage, read> table: array<u32>;
+// One entry a vector: a probe is one load (three key words, then the slot).
+@group(0) @binding(2) var<storage, read> table: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read> slot_local: array<u32>;
 // mark_words words per cell of the group's bricks.
 @group(0) @binding(4) var<storage, read_write> marks: array<atomic<u32>>;
@@ -28,13 +29,12 @@ override POLICY: u32 = POLICY_PER_SCAN;
 fn lookup(w: vec3<u32>) -> u32 {
     var h = brick_hash(w) & params.table_mask;
     for (var probe = 0u; probe <= params.table_mask; probe++) {
-        let e = h * ENTRY_WORDS;
-        let k0 = table[e];
-        if (k0 == EMPTY) {
+        let e = table[h];
+        if (e.x == EMPTY) {
             return EMPTY;
         }
-        if (k0 == w.x && table[e + 1u] == w.y && table[e + 2u] == w.z) {
-            return table[e + 3u];
+        if (all(e.xyz == w)) {
+            return e.w;
         }
         h = (h + 1u) & params.table_mask;
     }
@@ -86,27 +86,14 @@ fn increment(ray: Ray, k: u32, kind: u32) -> i32 {
     return (((base * i32(ray.weight)) >> WEIGHT_SHIFT) * density) >> WEIGHT_SHIFT;
 }
 
-// Records the evidence of cell `c` of the group in its marks.
-fn mark(c: u32, ray: Ray, kind: u32, inc: i32) {
+// Records the per-ray evidence of cell `c` of the group in its marks (the
+// per-scan marks are set in `main`).
+fn mark(c: u32, kind: u32, inc: i32) {
     let w = params.mark_words * c;
-    if (POLICY == POLICY_PER_SCAN) {
-        var word = w + select(1u, 0u, kind == KIND_HIT);
-        var bit = 1u << ray.scan;
-        if (params.mark_bits != 0u) {
-            word = packed_word(c);
-            bit = bit << (packed_shift(c) + select(params.mark_bits, 0u, kind == KIND_HIT));
-        }
-        // Rays of one scan share the cells near the sensor: a load skips
-        // most read-modify-writes (same result).
-        if ((atomicLoad(&marks[word]) & bit) == 0u) {
-            atomicOr(&marks[word], bit);
-        }
-    } else {
-        if (kind != KIND_TAIL) {
-            atomicAdd(&marks[w + select(1u, 0u, kind == KIND_HIT)], 1u);
-        }
-        atomicAdd(&marks[w + 2u], bitcast<u32>(inc));
+    if (kind != KIND_TAIL) {
+        atomicAdd(&marks[w + select(1u, 0u, kind == KIND_HIT)], 1u);
     }
+    atomicAdd(&marks[w + 2u], bitcast<u32>(inc));
 }
 
 // The group index of brick `b` (EMPTY outside the group). `bricks` has put
@@ -125,7 +112,9 @@ fn group_index_of(b: vec3<i32>) -> u32 {
 
 // Two loops, bricks outside and their cells inside, so the lookup runs once
 // per brick and not on every step: a SIMD device (lavapipe) executes the
-// whole loop body, lanes masked, on each step.
+// whole loop body, lanes masked, on each step; what does not change along
+// the ray is worked out before the loops. A walk crosses one face a step,
+// n.x + n.y + n.z in all (walk_start), so its last cell is at step `steps`.
 @compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = linear_index(gid, nwg);
@@ -135,35 +124,69 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ray = rays[i];
     let is_hit = (ray.flags & FLAG_HIT) != 0u;
     let shape = brick_shape();
+    let cl2 = cells_log2();
     var w = walk_start(ray.origin, ray.end, vec3<u32>(FRAC_BITS));
+    let steps = u32(w.n.x + w.n.y + w.n.z);
+    // The change of a cell's index in its brick on a step along each axis.
+    let delta = w.step * vec3<i32>(1i, 1i << shape.x, 1i << (shape.x + shape.y));
+    // Per-scan marks: the step of the hit cell (none on a miss ray), and
+    // the packing (common.wgsl's packed_word and packed_shift).
+    let hit_k = select(EMPTY, ray.hit_step, is_hit);
+    let scan_bit = 1u << ray.scan;
+    let packed = params.mark_bits != 0u;
+    let lanes_log2 = 4u - firstTrailingBit(params.mark_bits);
+    let lane_mask = (1u << lanes_log2) - 1u;
+    let lane_shift = firstTrailingBit(params.mark_bits) + 1u;
+    let free_shift = params.mark_bits;
+    let mark_words = params.mark_words;
     var k = 0u;
     loop {
         let b = w.c >> shape;
         let group_index = group_index_of(b);
+        let first = group_index << cl2;
+        var cell = index_in_brick(w.c, b);
         var last = false;
         loop {
-            last = walk_done(w);
-            let kind = kind_at(ray, k);
+            last = k == steps;
             // A miss ray does not update its end cell.
-            var skip = last && !is_hit;
-            var inc = 0i;
-            if (!skip && POLICY == POLICY_PER_RAY) {
-                inc = increment(ray, k, kind);
-                // A zero increment carries no evidence: the cell stays as it is.
-                skip = inc == 0i;
-            }
-            if (!skip && group_index != EMPTY) {
-                let cell = index_in_brick(w.c, b);
-                mark((group_index << cells_log2()) | cell, ray, kind, inc);
+            var skip = (last && !is_hit) || group_index == EMPTY;
+            if (POLICY == POLICY_PER_SCAN) {
+                if (!skip) {
+                    let c = first | cell;
+                    let hit = k == hit_k;
+                    var word = mark_words * c + select(1u, 0u, hit);
+                    var bit = scan_bit;
+                    if (packed) {
+                        word = c >> lanes_log2;
+                        bit = scan_bit << (((c & lane_mask) << lane_shift) + select(free_shift, 0u, hit));
+                    }
+                    // Rays of one scan share the cells near the sensor: a
+                    // load skips most read-modify-writes (same result).
+                    if ((atomicLoad(&marks[word]) & bit) == 0u) {
+                        atomicOr(&marks[word], bit);
+                    }
+                }
+            } else {
+                let kind = kind_at(ray, k);
+                var inc = 0i;
+                if (!skip) {
+                    inc = increment(ray, k, kind);
+                    // A zero increment carries no evidence: the cell stays as it is.
+                    skip = inc == 0i;
+                }
+                if (!skip) {
+                    mark(first | cell, kind, inc);
+                }
             }
             if (last) {
                 break;
             }
             k += 1u;
-            walk_step(&w, vec3<i32>(1i << FRAC_BITS));
+            let axis = walk_step(&w, vec3<i32>(1i << FRAC_BITS));
             if (any((w.c >> shape) != b)) {
                 break;
             }
+            cell += bitcast<u32>(select(select(delta.z, delta.y, axis == 1u), delta.x, axis == 0u));
         }
         if (last) {
             break;

@@ -26,11 +26,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (i >= params.group_bricks << cells_log2()) {
         return;
     }
-    // Unsigned: a slot before the page wraps past its end.
-    let page_slot = batch_slots[params.group_first + (i >> cells_log2())] - params.page_first;
-    if (page_slot >= params.page_slots) {
-        return;
-    }
     let m = params.mark_words * i;
     var hit_mark = 0u;
     var free_mark = 0u;
@@ -48,7 +43,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (params.policy == POLICY_PER_RAY) {
         touched = touched || marks[m + 2u] != 0u;
     }
+    // Most cells of a batch's bricks saw nothing: their marks are read
+    // first, and only touched cells look up their slot.
     if (!touched) {
+        return;
+    }
+    // Unsigned: a slot before the page wraps past its end.
+    let page_slot = batch_slots[params.group_first + (i >> cells_log2())] - params.page_first;
+    if (page_slot >= params.page_slots) {
         return;
     }
     let j = (page_slot << cells_log2()) | (i & ((1u << cells_log2()) - 1u));

@@ -148,12 +148,14 @@ fn traverse_ray(params: &Params, ray: &FixedRay, b: &TraverseBuffers) {
     let shape = params.shape();
     let cells_log2 = params.cells_log2();
     let mut w = Walk::start(ray.origin, ray.end, [FRAC_BITS; 3]);
+    // One face a step: the last cell is at step `steps` (as the shader ends).
+    let steps = w.steps_left();
     let mut k = 0u32;
     loop {
         let bk = shape.brick_of(w.cell());
         let group_index = group_index_of(params, b, bk);
         loop {
-            let last = w.done();
+            let last = k as u64 == steps;
             let kind = kind_at(ray, k);
             // A miss ray does not update its end cell.
             let mut skip = last && !ray.is_hit();
