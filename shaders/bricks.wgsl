@@ -51,10 +51,6 @@ fn claim(i: u32, v: u32) -> u32 {
 // slot arrays are full or MAX_PROBES entries are taken (the overflow counter
 // is set).
 fn insert(w: vec3<u32>) -> u32 {
-    // Once full, stop claiming entries: the batch runs again on a grown table.
-    if (atomicLoad(&counters[COUNTER_OVERFLOW]) != 0u) {
-        return EMPTY;
-    }
     var h = brick_hash(w) & params.table_mask;
     for (var probe = 0u; probe < min(MAX_PROBES, params.table_mask + 1u); probe++) {
         let e = h * ENTRY_WORDS;
@@ -112,6 +108,13 @@ fn walks_bricks(ray: Ray, shift: vec3<u32>) -> bool {
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = linear_index(gid, nwg);
     if (i >= params.n_rays) {
+        return;
+    }
+    // Once the table is full, rays stop claiming entries: the batch runs
+    // again on a grown table. (Checked once a ray, not on every brick: a
+    // ray that goes on after an overflow claims entries the grown table
+    // rebuilds from its slots, or none.)
+    if (atomicLoad(&counters[COUNTER_OVERFLOW]) != 0u) {
         return;
     }
     let ray = rays[i];

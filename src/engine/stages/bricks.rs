@@ -46,10 +46,6 @@ fn claim(table: &[AtomicU32], i: usize, v: u32) -> u32 {
 /// thread is giving it a slot right now, or the slot arrays are full or
 /// MAX_PROBES entries are taken (overflow set).
 pub fn insert(params: &Params, b: &BrickBuffers, w: [u32; 3]) -> u32 {
-    // Once full, stop claiming entries: the batch runs again on a grown table.
-    if b.counters[COUNTER_OVERFLOW].load(Relaxed) != 0 {
-        return EMPTY;
-    }
     let mask = params.table_mask;
     let mut h = brick_hash(w) & mask;
     for _ in 0..MAX_PROBES.min(mask + 1) {
@@ -100,6 +96,12 @@ pub fn bricks(params: &Params, rays: &[FixedRay], b: &BrickBuffers) {
         .par_iter()
         .with_min_len(256)
         .for_each(|ray| {
+            // Once the table is full, rays stop claiming entries (checked
+            // once a ray, as the shader does): the batch runs again on a
+            // grown table.
+            if b.counters[COUNTER_OVERFLOW].load(Relaxed) != 0 {
+                return;
+            }
             let mut w = Walk::start(ray.origin, ray.end, shift);
             loop {
                 let slot = insert(params, b, key_words(w.cell()));
