@@ -10,21 +10,17 @@ use crate::engine::contract::{gauss_table, BatchInput, Params, RawScan, SensorRa
 use crate::engine::fixed::{MAX_RAYS_PER_RAY_BATCH, MAX_SCANS_PER_BATCH};
 use crate::engine::gpu::{GpuContext, GpuEngine};
 use crate::engine::raw::{sensor_rays, SensorKey};
-use crate::engine::ray::{prepare_run, Ray, RayKind, Scan, PREPARE_RUN};
+use crate::engine::ray::source::{prepare_chunk, RaySource, TOO_SHORT};
+use crate::engine::ray::{Ray, RayKind, Scan};
 use crate::engine::stats::{MapperStats, MapperTimes};
 use crate::engine::Engine;
 use crate::error::{Error, Result};
 use crate::map::{BrickIndex, Map};
 use crate::sensor::{DepthImage, LidarScan, PointCloud};
 use bytemuck::Zeroable;
-use glam::DVec3;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-
-/// The scan number a prepared ray shorter than min_range is left with, to be
-/// dropped.
-const TOO_SHORT: u32 = u32::MAX;
 
 /// Sensor direction tables a mapper keeps.
 const SENSOR_TABLES: usize = 8;
@@ -299,7 +295,7 @@ impl Mapper {
     /// Adds the rays of one scan (or one part of a large per-ray scan) as
     /// the open batch's next scan.
     fn insert_rays(&mut self, rays: &[Ray]) -> Result<()> {
-        self.insert_each(rays.len(), |i| Some(rays[i]))
+        self.insert_each(rays.len(), rays)
     }
 
     /// Adds one point cloud as a scan: [`PointCloud::to_scan`]'s rays,
@@ -316,16 +312,11 @@ impl Mapper {
         }
         let rays = cloud.rays()?;
         self.stats.scans += 1;
-        self.insert_each(rays.len(), |i| rays.ray(i))
+        self.insert_each(rays.len(), &rays)
     }
 
-    /// Adds `n` rays as the open batch's next scan: `ray_at(i)` for each,
-    /// None for a reading that is dropped.
-    fn insert_each(
-        &mut self,
-        n: usize,
-        ray_at: impl Fn(usize) -> Option<Ray> + Sync,
-    ) -> Result<()> {
+    /// Adds `source`'s `n` rays as the open batch's next scan.
+    fn insert_each(&mut self, n: usize, source: &(impl RaySource + ?Sized)) -> Result<()> {
         let t = std::time::Instant::now();
         let scan = self.scans;
         let config = &self.config;
@@ -334,41 +325,16 @@ impl Mapper {
         let start = self.rays.len();
         self.rays.resize(start + n, FixedRay::zeroed());
         // Chunks of rays, each counted in registers (a fold per ray through
-        // its Result cost as much as preparing the ray), prepared a run at a
-        // time (`prepare_run`).
+        // its Result cost as much as preparing the ray).
         const CHUNK: usize = 1024;
         let counted = self.rays[start..]
             .par_chunks_mut(CHUNK)
             .enumerate()
             .map(|(c, out)| {
-                let (mut kept, mut cells) = (0u64, 0u64);
-                let mut rays = [Ray::hit(DVec3::ZERO, DVec3::ZERO); PREPARE_RUN];
-                let mut at = [0usize; PREPARE_RUN];
-                let mut prepared = [None; PREPARE_RUN];
                 if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                     return Err(Error::Cancelled("while its rays were prepared".into()));
                 }
-                for (r, out) in out.chunks_mut(PREPARE_RUN).enumerate() {
-                    // The run's rays that were not dropped, and where they go.
-                    let first = c * CHUNK + r * PREPARE_RUN;
-                    let mut m = 0;
-                    for (j, slot) in out.iter_mut().enumerate() {
-                        slot.scan = TOO_SHORT;
-                        if let Some(ray) = ray_at(first + j) {
-                            (rays[m], at[m]) = (ray, j);
-                            m += 1;
-                        }
-                    }
-                    prepare_run(&rays[..m], config, scan, &mut prepared[..m])?;
-                    for (&j, p) in at[..m].iter().zip(&prepared[..m]) {
-                        if let Some(ray) = p {
-                            out[j] = *ray;
-                            kept += 1;
-                            cells += ray.cell_count() - (!ray.is_hit()) as u64;
-                        }
-                    }
-                }
-                Ok((kept, cells))
+                prepare_chunk(source, c * CHUNK, config, scan, out)
             })
             .try_reduce(|| (0u64, 0u64), |a, b| Ok((a.0 + b.0, a.1 + b.1)));
         let (kept, cells) = match counted {

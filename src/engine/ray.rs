@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use glam::DVec3;
 
 mod lanes;
+pub mod source;
 
 /// What the end of a ray saw.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -142,6 +143,28 @@ pub fn prepare_run(
         return Ok(());
     }
     prepare_up_to::<PREPARE_RUN>(rays, config, scan, out)
+}
+
+/// [`prepare_run`] for a point cloud's run of up to [`PREPARE_RUN`] points
+/// (sensor frame): the rays `Ray::hit(origin, rotation * p + translation)`
+/// prepared into `out`, or false (`out` to be overwritten) where the run
+/// needs the general path (a dropped point, a ray not ordinary).
+pub fn prepare_cloud_run(
+    points: &[DVec3],
+    rotation: glam::DQuat,
+    translation: DVec3,
+    origin: DVec3,
+    config: &MapConfig,
+    scan: u32,
+    out: &mut [Option<FixedRay>],
+) -> bool {
+    let run = lanes::CloudRun {
+        points,
+        rotation,
+        translation,
+        origin,
+    };
+    lanes::try_cloud(&run, config, scan, out)
 }
 
 /// [`prepare_run`] for runs of up to `N` rays.

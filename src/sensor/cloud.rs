@@ -1,6 +1,9 @@
 //! A 3D point cloud measured from a sensor origin at a 6-DoF pose.
 
-use crate::engine::ray::{Ray, Scan};
+use crate::config::MapConfig;
+use crate::engine::contract::FixedRay;
+use crate::engine::ray::source::RaySource;
+use crate::engine::ray::{prepare_cloud_run, Ray, Scan};
 use crate::error::{Error, Result};
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
@@ -89,5 +92,94 @@ impl CloudRays<'_> {
     /// Whether the cloud has no points.
     pub fn is_empty(&self) -> bool {
         self.cloud.points.is_empty()
+    }
+}
+
+impl RaySource for CloudRays<'_> {
+    #[inline]
+    fn ray(&self, i: usize) -> Option<Ray> {
+        CloudRays::ray(self, i)
+    }
+
+    /// Turning points into the map frame is as much work as preparing
+    /// their rays, so the two go together, a run at a time in vector lanes.
+    fn prepare_fast(
+        &self,
+        first: usize,
+        config: &MapConfig,
+        scan: u32,
+        out: &mut [Option<FixedRay>],
+    ) -> bool {
+        let points = &self.cloud.points[first..first + out.len()];
+        prepare_cloud_run(
+            points,
+            self.rotation,
+            self.cloud.translation,
+            self.origin,
+            config,
+            scan,
+            out,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Dims;
+    use crate::engine::ray::{prepare_run, PREPARE_RUN};
+
+    /// A cloud's runs prepared the fast way are its rays prepared one run
+    /// at a time, bit for bit; a run with a dropped point goes the general
+    /// way.
+    #[test]
+    fn fast_runs_are_the_rays_prepared() {
+        let mut x: u64 = 0x2545f4914f6cdd1d;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut fast = 0;
+        for i in 0..60 {
+            let config = MapConfig {
+                dims: [Dims::Three, Dims::Two][i % 2],
+                min_range: [0.0, 0.5][i % 2],
+                max_range: [6.0, 30.0, 100.0][i % 3],
+                resolution: [0.05, 0.1, 0.2][i % 3],
+                ..MapConfig::default()
+            };
+            let mut points: Vec<DVec3> = (0..PREPARE_RUN)
+                .map(|_| DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 40.0)
+                .collect();
+            if i % 5 == 4 {
+                points[7].y = f64::NAN;
+            }
+            let cloud = PointCloud {
+                points,
+                sensor_origin: DVec3::new(0.01, -0.02, 0.1) * (i % 3) as f64,
+                translation: DVec3::new(next() * 20.0, next() * 20.0, next()),
+                rotation: DQuat::from_euler(glam::EulerRot::ZYX, next() * 6.3, next(), next())
+                    * (1.0 + next() * 0.01),
+            };
+            let rays = cloud.rays().unwrap();
+            let n = rays.len();
+            let mut got = vec![None; n];
+            if !rays.prepare_fast(0, &config, 3, &mut got) {
+                assert_eq!(
+                    i % 5,
+                    4,
+                    "run {i}: only a dropped point goes the general way"
+                );
+                continue;
+            }
+            fast += 1;
+            let each: Vec<Ray> = (0..n).map(|j| rays.ray(j).unwrap()).collect();
+            let mut want = vec![None; n];
+            prepare_run(&each, &config, 3, &mut want).unwrap();
+            assert_eq!(got, want, "run {i}");
+        }
+        assert_eq!(fast, 48);
     }
 }

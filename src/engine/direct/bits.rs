@@ -151,6 +151,16 @@ impl Bits {
         [1, d[0], d[0] * d[1]]
     }
 
+    /// Dense bits: the box's first brick and its size in bricks.
+    pub fn dense_box(&self) -> ([i32; 3], [u32; 3]) {
+        (self.window.min, self.window.dims)
+    }
+
+    /// Log2 of the brick's cells along each axis.
+    pub fn log2(&self) -> [u32; 3] {
+        self.log2
+    }
+
     /// Dense bits: the bit idle lanes set, past the box's.
     pub fn trash_bit(&self) -> i32 {
         ((self.free.len() - 1) * 64) as i32

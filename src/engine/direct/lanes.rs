@@ -32,8 +32,11 @@
 //! does not move along has a constant term.
 
 use super::bits::Bits;
+use super::starts::{DenseBox, Feed};
 use crate::engine::contract::FixedRay;
+#[cfg(test)]
 use crate::engine::fixed::FRAC_BITS;
+#[cfg(test)]
 use crate::engine::stages::common::Walk;
 use crate::error::{Error, Result};
 
@@ -43,7 +46,7 @@ const CHUNK: usize = 32;
 const IDLE: u32 = u32::MAX;
 /// The error term against an axis the ray does not move along: that axis
 /// always loses (the term never changes, the other axis's steps add 0).
-const STATIC: i32 = 1 << 30;
+pub const STATIC: i32 = 1 << 30;
 
 /// A walk of rays `which` of a scan's rays into dense [`Bits`], for one
 /// brick shape and lane width.
@@ -106,11 +109,11 @@ mod x86 {
 /// A lane's walk as it starts (see [`Lanes`]): what depends on the ray.
 /// What depends only on its octant of directions is in [`Octants`].
 pub struct LaneStart {
-    e: [i32; 3],
-    inc: [i32; 6],
-    idx: i32,
-    octant: usize,
-    steps: u32,
+    pub e: [i32; 3],
+    pub inc: [i32; 6],
+    pub idx: i32,
+    pub octant: usize,
+    pub steps: u32,
 }
 
 /// Per axis, for one octant of directions: what a step adds to the bit
@@ -150,6 +153,11 @@ impl Octants {
             }
             Some(s)
         }))
+    }
+
+    /// Bit `o` set where octant `o` has a lane walk.
+    pub fn walkable(&self) -> u32 {
+        (0..8).fold(0, |m, o| m | (self.0[o].is_some() as u32) << o)
     }
 }
 
@@ -228,7 +236,8 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
     let mut lanes = Lanes::<L>::new();
     let mut words = [[0u32; L]; CHUNK];
     let mut bits_of = [[0u64; L]; CHUNK];
-    let mut next = which.iter();
+    let dense = DenseBox::of(bits, &octants);
+    let mut next = Feed::new(which);
     loop {
         // Lanes whose rays ended: the end cell, then the next ray.
         for l in 0..L {
@@ -239,15 +248,14 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
                 bits.end_ray(&rays[lanes.ray[l] as usize], lanes.idx[l] as usize);
             }
             lanes.park(l, trash);
-            for &i in next.by_ref() {
-                let r = &rays[i as usize];
-                match bits.lane_start(r, &octants) {
+            while let Some((i, k)) = next.next(&dense, rays) {
+                match next.starts.get(k) {
                     Some(s) => {
-                        let o = octants.0[s.octant].as_ref().expect("lane_start checks it");
+                        let o = octants.0[s.octant].as_ref().expect("the starts check it");
                         lanes.set(l, &s, o, i);
                         break;
                     }
-                    None => bits.walk_exact(r),
+                    None => bits.walk_exact(&rays[i as usize]),
                 }
             }
         }
@@ -317,7 +325,9 @@ impl Bits {
     /// The lane walk of ray `r`, or None when it must be walked with
     /// counts (one cell, or a tie at t = 1 that a used-up axis would win:
     /// see the module doc).
-    #[inline]
+    /// The reference the run-at-a-time starts (`starts`) are tested
+    /// against.
+    #[cfg(test)]
     pub fn lane_start(&self, r: &FixedRay, octants: &Octants) -> Option<LaneStart> {
         let w = Walk::start(r.origin, r.end, [FRAC_BITS; 3]);
         let steps = w.steps_left();

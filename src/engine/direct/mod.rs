@@ -20,6 +20,7 @@ mod lanes;
 pub mod per_ray;
 pub mod per_scan;
 mod pool;
+mod starts;
 mod walkers;
 mod window;
 

@@ -35,7 +35,7 @@
 use super::bits::Bits;
 use super::pool::{Pool, PoolView};
 use super::walkers::{walkers_for, Walkers};
-use super::window::brick_box;
+use super::window::PointBox;
 use super::{atomic_u32, grow, out_of_memory, step_times, PARALLEL_RAYS};
 use crate::engine::contract::FixedRay;
 use crate::engine::contract::Params;
@@ -369,11 +369,13 @@ fn plan(rays: &[FixedRay], tasks: &mut Vec<Task>) -> usize {
     for t in tasks.iter_mut() {
         t.rays.clear();
         t.cells = 0;
+        t.bound = PointBox::default();
     }
     if !one_origin {
         for (k, t) in tasks.iter_mut().enumerate() {
             let end = ((k + 1) * run).min(rays.len());
             t.rays.extend((k * run) as u32..end as u32);
+            rays[k * run..end].iter().for_each(|r| t.bound.add(r));
         }
         return n;
     }
@@ -399,6 +401,11 @@ fn plan(rays: &[FixedRay], tasks: &mut Vec<Task>) -> usize {
         let t = &mut tasks[q * SPLIT + run[q]];
         t.rays.push(i as u32);
         t.cells += r.cell_count();
+        // The origins all lie in one cell, so one of them is enough (below).
+        t.bound.add_point(r.end);
+    }
+    for t in tasks.iter_mut().filter(|t| !t.rays.is_empty()) {
+        t.bound.add_point(rays[t.rays[0] as usize].origin);
     }
     // Largest first, so the last task to start is a short one; the empty
     // ones go last and are left out.
@@ -413,6 +420,8 @@ struct Task {
     rays: Vec<u32>,
     /// Cells its rays cross.
     cells: u64,
+    /// Its rays' box.
+    bound: PointBox,
     bits: Bits,
     slots: Vec<u32>,
     shared: Vec<bool>,
@@ -427,7 +436,7 @@ impl Task {
         walks: &Walkers,
         stop: &dyn Fn() -> bool,
     ) {
-        let (lo, hi) = brick_box(shape, self.rays.iter().map(|&i| &rays[i as usize]));
+        let (lo, hi) = self.bound.bricks(shape);
         self.bits.reset(shape, lo, hi);
         walks.walk_rays(&mut self.bits, rays, &self.rays, stop);
     }

@@ -108,3 +108,47 @@ pub fn brick_box<'a>(
     }
     (lo, hi)
 }
+
+/// The box of rays' origins and end points in fixed point, grown ray by
+/// ray where the rays are gone through anyway (`brick_box` without a pass
+/// of its own): shifts keep order, so its bricks are `brick_box`'s.
+#[derive(Clone, Copy, Debug)]
+pub struct PointBox {
+    lo: [i32; 3],
+    hi: [i32; 3],
+}
+
+impl Default for PointBox {
+    fn default() -> Self {
+        PointBox {
+            lo: [i32::MAX; 3],
+            hi: [i32::MIN; 3],
+        }
+    }
+}
+
+impl PointBox {
+    #[inline(always)]
+    pub fn add(&mut self, r: &FixedRay) {
+        self.add_point(r.origin);
+        self.add_point(r.end);
+    }
+
+    #[inline(always)]
+    pub fn add_point(&mut self, p: [i32; 3]) {
+        for a in 0..3 {
+            self.lo[a] = self.lo[a].min(p[a]);
+            self.hi[a] = self.hi[a].max(p[a]);
+        }
+    }
+
+    /// The bricks of the box, as `brick_box` gives them for the same rays
+    /// (of none: an empty box).
+    pub fn bricks(&self, shape: &BrickShape) -> ([i32; 3], [i32; 3]) {
+        if self.lo[0] > self.hi[0] {
+            return ([i32::MAX; 3], [i32::MIN; 3]);
+        }
+        let brick = |p: [i32; 3]| shape.brick_of(p.map(|v| v >> FRAC_BITS));
+        (brick(self.lo), brick(self.hi))
+    }
+}

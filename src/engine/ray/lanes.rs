@@ -14,6 +14,7 @@ use super::{Ray, RayKind, PREPARE_RUN};
 use crate::config::{Dims, MapConfig, SensorModel};
 use crate::engine::contract::{FixedRay, FLAG_HIT, MAX_FAN, WEIGHT_ONE};
 use crate::engine::fixed::{FRAC_BITS, MAX_COORD_CELLS};
+use glam::{DQuat, DVec3};
 
 const N: usize = PREPARE_RUN;
 
@@ -49,6 +50,26 @@ mod x86 {
         run(rays, config, scan, out)
     }
 
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,bmi2")]
+    pub unsafe fn cloud_avx512(
+        run: &CloudRun,
+        config: &MapConfig,
+        scan: u32,
+        out: &mut [Option<FixedRay>],
+    ) -> bool {
+        cloud(run, config, scan, out)
+    }
+
+    #[target_feature(enable = "avx2,bmi2")]
+    pub unsafe fn cloud_avx2(
+        run: &CloudRun,
+        config: &MapConfig,
+        scan: u32,
+        out: &mut [Option<FixedRay>],
+    ) -> bool {
+        cloud(run, config, scan, out)
+    }
+
     #[target_feature(enable = "avx2,bmi2")]
     pub unsafe fn run_avx2(
         rays: &[Ray],
@@ -79,24 +100,116 @@ fn round(v: f64) -> f64 {
     t + (f >= 0.5) as i64 as f64 - (f <= -0.5) as i64 as f64
 }
 
+impl Fields {
+    fn zeros() -> Self {
+        Fields {
+            p: [[0.0; N]; 6],
+            weight: [0.0; N],
+            fan: [0.0; N],
+            hit: [false; N],
+        }
+    }
+}
+
 #[inline(always)]
 fn run(rays: &[Ray], config: &MapConfig, scan: u32, out: &mut [Option<FixedRay>]) -> bool {
     let n = rays.len();
     if n > N || out.len() != n || config.model == SensorModel::Gaussian {
         return false;
     }
-    let mut f = Fields {
-        p: [[0.0; N]; 6],
-        weight: [0.0; N],
-        fan: [0.0; N],
-        hit: [false; N],
-    };
+    let mut f = Fields::zeros();
     for (k, r) in rays.iter().enumerate() {
         let [ox, oy, oz, ex, ey, ez] = &mut f.p;
         (ox[k], oy[k], oz[k]) = (r.origin.x, r.origin.y, r.origin.z);
         (ex[k], ey[k], ez[k]) = (r.end.x, r.end.y, r.end.z);
         (f.weight[k], f.fan[k], f.hit[k]) = (r.weight, r.fan, r.kind == RayKind::Hit);
     }
+    run_fields(f, config, scan, out)
+}
+
+/// A point cloud's run: `points` (sensor frame) taken into the map frame
+/// by `rotation` (normalized) and `translation`, each a hit of weight 1
+/// from `origin` (map frame), as `Ray::hit(origin, rotation * p +
+/// translation)`.
+pub struct CloudRun<'a> {
+    pub points: &'a [DVec3],
+    pub rotation: DQuat,
+    pub translation: DVec3,
+    pub origin: DVec3,
+}
+
+/// Prepares a cloud's run into `out` as [`super::prepare_run`] prepares its
+/// rays, or returns false (leaving `out` to be overwritten) when a point is
+/// dropped or a ray is not ordinary.
+pub fn try_cloud(
+    run: &CloudRun,
+    config: &MapConfig,
+    scan: u32,
+    out: &mut [Option<FixedRay>],
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::engine::direct::has_avx512() {
+            // SAFETY: the CPU has the features (checked above).
+            return unsafe { x86::cloud_avx512(run, config, scan, out) };
+        }
+        if crate::engine::direct::has_avx2() {
+            // SAFETY: the CPU has the features (checked above).
+            return unsafe { x86::cloud_avx2(run, config, scan, out) };
+        }
+    }
+    cloud(run, config, scan, out)
+}
+
+/// The points in the map frame, glam's `DQuat * DVec3` (`mul_vec3`)
+/// operation for operation, then the translation: the same bits.
+#[inline(always)]
+fn cloud(c: &CloudRun, config: &MapConfig, scan: u32, out: &mut [Option<FixedRay>]) -> bool {
+    let n = c.points.len();
+    if n > N || out.len() != n || config.model == SensorModel::Gaussian {
+        return false;
+    }
+    let mut f = Fields::zeros();
+    let q = c.rotation;
+    let (w, b) = (q.w, [q.x, q.y, q.z]);
+    let b2 = (b[0] * b[0]) + (b[1] * b[1]) + (b[2] * b[2]);
+    let (s, w2) = (w * w - b2, w * 2.0);
+    let t = [c.translation.x, c.translation.y, c.translation.z];
+    let mut p = [[0.0; N]; 3];
+    for (k, v) in c.points.iter().enumerate() {
+        (p[0][k], p[1][k], p[2][k]) = (v.x, v.y, v.z);
+    }
+    let mut finite = true;
+    for k in 0..N {
+        let [x, y, z] = [p[0][k], p[1][k], p[2][k]];
+        let dot2 = ((x * b[0]) + (y * b[1]) + (z * b[2])) * 2.0;
+        let cross = [
+            b[1] * z - y * b[2],
+            b[2] * x - z * b[0],
+            b[0] * y - x * b[1],
+        ];
+        for (a, v) in [x, y, z].into_iter().enumerate() {
+            let e = v * s + b[a] * dot2 + cross[a] * w2 + t[a];
+            f.p[3 + a][k] = e;
+            finite &= v.is_finite() & e.is_finite();
+        }
+    }
+    if !finite {
+        return false;
+    }
+    let o = [c.origin.x, c.origin.y, c.origin.z];
+    for a in 0..3 {
+        f.p[a] = [o[a]; N];
+    }
+    f.weight = [1.0; N];
+    f.hit = [true; N];
+    run_fields(f, config, scan, out)
+}
+
+/// The lanes' steps for a run held field by field (its first `out.len()`
+/// rays; zeros past them).
+#[inline(always)]
+fn run_fields(mut f: Fields, config: &MapConfig, scan: u32, out: &mut [Option<FixedRay>]) -> bool {
     // `check`: finite points, weight in [0, 1], fan in [0, 0.5].
     let mut bad = false;
     for k in 0..N {
