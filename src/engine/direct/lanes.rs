@@ -240,10 +240,12 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
     let mut next = Feed::new(which);
     loop {
         // Lanes whose rays ended: the end cell, then the next ray.
-        for l in 0..L {
-            if lanes.left[l] != 0 {
-                continue;
-            }
+        // One vector compare, then only the ended lanes (a test and branch
+        // per lane cost as much as a step of every lane).
+        let mut ended = (0..L).fold(0u64, |e, l| e | ((lanes.left[l] == 0) as u64) << l);
+        while ended != 0 {
+            let l = ended.trailing_zeros() as usize;
+            ended &= ended - 1;
             if lanes.ray[l] != IDLE {
                 bits.end_ray(&rays[lanes.ray[l] as usize], lanes.idx[l] as usize);
             }
@@ -267,9 +269,8 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
         steps(&mut lanes, &mut words[..m], &mut bits_of[..m], mask);
         bits.set_free(&words[..m], &bits_of[..m]);
         for l in 0..L {
-            if lanes.ray[l] != IDLE {
-                lanes.left[l] -= m as u32;
-            }
+            let busy = (lanes.ray[l] != IDLE) as u32;
+            lanes.left[l] -= m as u32 & busy.wrapping_neg();
         }
     }
 }

@@ -150,8 +150,8 @@ impl Starts {
         }
         // `error_steps`: [u ad_y, u ad_z, u ad_x, u ad_z, u ad_x, u ad_y].
         for (j, a) in [1, 2, 0, 2, 0, 1].into_iter().enumerate() {
-            for k in 0..RUN {
-                self.inc[j][k] = ad[a][k].wrapping_mul(unit);
+            for (inc, ad) in self.inc[j].iter_mut().zip(ad[a]) {
+                *inc = ad.wrapping_mul(unit);
             }
         }
         self.ok = ok;
@@ -162,6 +162,7 @@ impl Starts {
 
     /// Entry `k` as [`Bits::lane_start`] gives it (None: walked with
     /// counts).
+    #[inline(always)]
     pub fn get(&self, k: usize) -> Option<LaneStart> {
         self.ok[k].then(|| LaneStart {
             e: [0, 1, 2].map(|t| self.e[t][k]),

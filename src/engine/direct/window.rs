@@ -136,9 +136,9 @@ impl PointBox {
 
     #[inline(always)]
     pub fn add_point(&mut self, p: [i32; 3]) {
-        for a in 0..3 {
-            self.lo[a] = self.lo[a].min(p[a]);
-            self.hi[a] = self.hi[a].max(p[a]);
+        for (a, v) in p.into_iter().enumerate() {
+            self.lo[a] = self.lo[a].min(v);
+            self.hi[a] = self.hi[a].max(v);
         }
     }
 

@@ -180,8 +180,8 @@ fn cloud(c: &CloudRun, config: &MapConfig, scan: u32, out: &mut [Option<FixedRay
         (p[0][k], p[1][k], p[2][k]) = (v.x, v.y, v.z);
     }
     let mut finite = true;
-    for k in 0..N {
-        let [x, y, z] = [p[0][k], p[1][k], p[2][k]];
+    let [px, py, pz] = &p;
+    for (k, ((&x, &y), &z)) in px.iter().zip(py).zip(pz).enumerate() {
         let dot2 = ((x * b[0]) + (y * b[1]) + (z * b[2])) * 2.0;
         let cross = [
             b[1] * z - y * b[2],
@@ -198,8 +198,8 @@ fn cloud(c: &CloudRun, config: &MapConfig, scan: u32, out: &mut [Option<FixedRay
         return false;
     }
     let o = [c.origin.x, c.origin.y, c.origin.z];
-    for a in 0..3 {
-        f.p[a] = [o[a]; N];
+    for (p, o) in f.p.iter_mut().zip(o) {
+        *p = [o; N];
     }
     f.weight = [1.0; N];
     f.hit = [true; N];
