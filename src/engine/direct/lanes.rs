@@ -32,7 +32,9 @@
 //! does not move along has a constant term.
 
 use super::bits::Bits;
-use super::starts::{DenseBox, Feed};
+#[cfg(test)]
+use super::starts::STATIC;
+use super::starts::{DenseBox, Feed, LaneStart};
 use crate::engine::contract::FixedRay;
 #[cfg(test)]
 use crate::engine::fixed::FRAC_BITS;
@@ -44,9 +46,6 @@ use crate::error::{Error, Result};
 const CHUNK: usize = 32;
 /// `Lanes::ray` of a lane with no ray.
 const IDLE: u32 = u32::MAX;
-/// The error term against an axis the ray does not move along: that axis
-/// always loses (the term never changes, the other axis's steps add 0).
-pub const STATIC: i32 = 1 << 30;
 
 /// A walk of rays `which` of a scan's rays into dense [`Bits`], for one
 /// brick shape and lane width.
@@ -104,16 +103,6 @@ mod x86 {
     ) {
         walk_lanes::<LX, LY, LZ, 8>(bits, rays, which)
     }
-}
-
-/// A lane's walk as it starts (see [`Lanes`]): what depends on the ray.
-/// What depends only on its octant of directions is in [`Octants`].
-pub struct LaneStart {
-    pub e: [i32; 3],
-    pub inc: [i32; 6],
-    pub idx: i32,
-    pub octant: usize,
-    pub steps: u32,
 }
 
 /// Per axis, for one octant of directions: what a step adds to the bit
@@ -236,7 +225,7 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
     let mut lanes = Lanes::<L>::new();
     let mut words = [[0u32; L]; CHUNK];
     let mut bits_of = [[0u64; L]; CHUNK];
-    let dense = DenseBox::of(bits, &octants);
+    let dense = DenseBox::of(bits, octants.walkable());
     let mut next = Feed::new(which);
     loop {
         // Lanes whose rays ended: the end cell, then the next ray.

@@ -1,4 +1,4 @@
-//! The lanes' ray starts ([`Bits::lane_start`]) for a run of rays at once,
+//! The lanes' ray starts (`Bits::lane_start`) for a run of rays at once,
 //! field by field: each step of starting a walk is one loop over the run,
 //! with no branch, so that the compiler turns it into vector instructions.
 //! One ray at a time, starting a lane cost a fifth of walking it at coarse
@@ -10,9 +10,22 @@
 //! (tested against `lane_start`, ray by ray).
 
 use super::bits::Bits;
-use super::lanes::{LaneStart, Octants, STATIC};
 use crate::engine::contract::FixedRay;
 use crate::engine::fixed::FRAC_BITS;
+
+/// The error term against an axis the ray does not move along: that axis
+/// always loses (the term never changes, the other axis's steps add 0).
+pub const STATIC: i32 = 1 << 30;
+
+/// A lane's walk as it starts (see `lanes`): what depends on the ray.
+/// What depends only on its octant of directions is in `lanes::Octants`.
+pub struct LaneStart {
+    pub e: [i32; 3],
+    pub inc: [i32; 6],
+    pub idx: i32,
+    pub octant: usize,
+    pub steps: u32,
+}
 
 /// Rays started at once.
 pub const RUN: usize = 64;
@@ -39,13 +52,14 @@ pub struct DenseBox {
 }
 
 impl DenseBox {
-    pub fn of(bits: &Bits, octants: &Octants) -> DenseBox {
+    /// The box of `bits`, whose lanes walk the octants of `walkable`.
+    pub fn of(bits: &Bits, walkable: u32) -> DenseBox {
         let (min, dims) = bits.dense_box();
         DenseBox {
             min,
             dims,
             log2: bits.log2(),
-            octants: octants.walkable(),
+            octants: walkable,
         }
     }
 }
@@ -160,7 +174,7 @@ impl Starts {
         }
     }
 
-    /// Entry `k` as [`Bits::lane_start`] gives it (None: walked with
+    /// Entry `k` as `Bits::lane_start` gives it (None: walked with
     /// counts).
     #[inline(always)]
     pub fn get(&self, k: usize) -> Option<LaneStart> {
@@ -217,6 +231,7 @@ impl<'a> Feed<'a> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::lanes::Octants;
     use super::*;
     use crate::engine::key::BrickShape;
     use bytemuck::Zeroable;
@@ -260,7 +275,7 @@ mod tests {
             bits.reset(&shape, lo, hi);
             assert!(bits.is_dense());
             let octants = Octants::of(&bits, log2);
-            let dense = DenseBox::of(&bits, &octants);
+            let dense = DenseBox::of(&bits, octants.walkable());
             let which: Vec<u32> = (0..rays.len() as u32).rev().collect();
             let mut feed = Feed::new(&which);
             let (mut n, mut laned) = (0, 0);
