@@ -1089,6 +1089,110 @@ fn ordered_cast_equals_the_full_cast() {
     assert!(hits > 10_000, "{hits}");
 }
 
+/// Every ray the simulator casts in the shipped lidar scenes (every third
+/// scan) meets what casting against every solid meets, to the bit: the
+/// azimuth sectors drop no solid a ray could hit first, so the simulated
+/// ranges (the same casts, the same noise draws) are the brute-force ones.
+#[test]
+fn every_simulated_ray_equals_the_full_cast() {
+    for name in [
+        "warehouse.toml",
+        "building-lidar-10.toml",
+        "room-lidar.toml",
+    ] {
+        let w = load(name);
+        let Sensor3d::Lidar(l) = &w.sensor else {
+            panic!("{name} has a lidar")
+        };
+        let range_max = l.lidar.range_max();
+        let mut hits = 0;
+        for pose in w.trajectory.poses().iter().step_by(3) {
+            let from = w.solids.from_origin(pose.translation);
+            for i in 0..l.lidar.rays_per_scan() {
+                let d = pose.rotation * l.lidar.direction(i);
+                let want = w.solids.cast(pose.translation, d, range_max);
+                assert_eq!(from.cast(d, range_max), want, "{name} {pose:?} ray {i}");
+                hits += want.is_some() as usize;
+            }
+        }
+        assert!(hits > 1000, "{name}: {hits}");
+    }
+}
+
+/// The sectored cast on the rays most likely to fall between sectors: to
+/// every corner of every box and to both tangents of every cylinder (and a
+/// hair either side), along the axes (the pseudo-angle's wrap at -x),
+/// straight up and down, from origins inside, on and beside solids.
+#[test]
+fn sectored_cast_equals_the_full_cast_at_edges_and_tangents() {
+    let w = load("warehouse.toml");
+    let s = &w.solids;
+    let mut origins = vec![
+        DVec3::new(30.0, 20.0, 2.0),
+        DVec3::new(8.0, 4.0, 1.0),         // a box's corner
+        DVec3::new(10.0, 7.0, 2.5),        // a box's face
+        DVec3::new(10.3, 16.0, 2.0),       // a pillar's side
+        DVec3::new(10.0, 16.0, 2.0),       // a pillar's axis
+        DVec3::new(9.0, 4.5, 2.0),         // inside a rack
+        DVec3::new(59.8, 20.0, 5.0),       // inside the wall over the door
+        DVec3::new(18.5 + 1e-9, 5.2, 2.0), // a hair off an edge
+    ];
+    origins.extend(
+        w.trajectory
+            .poses()
+            .iter()
+            .step_by(17)
+            .map(|p| p.translation),
+    );
+    let mut corners = Vec::new();
+    for b in &s.boxes {
+        for x in [b.min.x, b.max.x] {
+            for y in [b.min.y, b.max.y] {
+                corners.push(DVec3::new(x, y, 0.5 * (b.min.z + b.max.z)));
+            }
+        }
+    }
+    let mut checked = 0;
+    for &o in &origins {
+        let from = s.from_origin(o);
+        let mut dirs: Vec<DVec3> = vec![
+            DVec3::X,
+            -DVec3::X,
+            DVec3::Y,
+            -DVec3::Y,
+            DVec3::Z,
+            -DVec3::Z,
+            DVec3::new(-1.0, -0.0, 0.1),
+            DVec3::new(-1.0, 1e-300, 0.0),
+            DVec3::new(1e-300, 0.0, -1.0),
+        ];
+        let mut targets = corners.clone();
+        for c in &s.cylinders {
+            let v = DVec3::new(c.center[0] - o.x, c.center[1] - o.y, 0.0);
+            let d = v.length();
+            if d > c.radius {
+                let half = (c.radius / d).asin();
+                for a in [-half, half] {
+                    let t = DQuat::from_rotation_z(a) * v;
+                    targets.push(o + t + DVec3::new(0.0, 0.0, 0.3));
+                }
+            }
+        }
+        for t in &targets {
+            let v = *t - o;
+            for turn in [-1e-12, 0.0, 1e-12] {
+                dirs.push(DQuat::from_rotation_z(turn) * v);
+            }
+        }
+        for d in dirs.into_iter().filter(|d| *d != DVec3::ZERO) {
+            let d = d.normalize();
+            assert_eq!(from.cast(d, 90.0), s.cast(o, d, 90.0), "from {o} along {d}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 2000, "{checked}");
+}
+
 /// A bad 3D scene on the command line: exit status 2, the file, line and field.
 #[test]
 fn bad_3d_scene_on_the_command_line() {

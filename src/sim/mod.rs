@@ -8,6 +8,7 @@ pub(crate) mod beam;
 pub(crate) mod raycast;
 pub(crate) mod scene;
 pub(crate) mod scene3d;
+mod sectors;
 pub(crate) mod simulate;
 mod simulate3d;
 pub(crate) mod solid;

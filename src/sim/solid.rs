@@ -7,6 +7,7 @@
 //! it enters, from inside where it leaves (a sensor inside still reads the
 //! surface). Planes are two-sided.
 
+use super::sectors::Sectors;
 use glam::DVec3;
 
 /// A solid box with faces on the axes.
@@ -193,21 +194,23 @@ fn keep(best: &mut Option<f64>, t: Option<f64>, max_range: f64) {
 
 /// A solid of [`Solids`] other than a plane.
 #[derive(Clone, Copy, Debug)]
-enum Shape<'a> {
+pub(super) enum Shape<'a> {
     Box(&'a Cuboid),
     Cylinder(&'a Cylinder),
 }
 
 /// The solids seen from one origin, nearest first, for the many casts of
-/// one scan: a cast stops at the first solid farther away than the nearest
-/// hit so far (a ray meets a solid no nearer than the solid is). Gives what
-/// [`Solids::cast`] gives.
+/// one scan: a cast tests only the solids of its azimuth sector
+/// ([`Sectors`]), and stops at the first solid farther away than the
+/// nearest hit so far (a ray meets a solid no nearer than the solid is).
+/// Gives what [`Solids::cast`] gives.
 #[derive(Clone, Debug)]
 pub struct SolidsFrom<'a> {
     origin: DVec3,
     planes: &'a [Plane],
     /// (distance from the origin, solid), ascending.
     order: Vec<(f64, Shape<'a>)>,
+    sectors: Sectors,
 }
 
 /// Relative slack on the early stop, so that rounding in a distance never
@@ -230,20 +233,41 @@ impl Solids {
         SolidsFrom {
             origin,
             planes: &self.planes,
+            sectors: Sectors::new(origin, &order),
             order,
         }
     }
 }
 
-impl SolidsFrom<'_> {
+impl<'a> SolidsFrom<'a> {
     /// As [`Solids::cast`] from this origin.
     pub fn cast(&self, dir: DVec3, max_range: f64) -> Option<f64> {
-        let o = self.origin;
         let mut best: Option<f64> = None;
         for p in self.planes {
-            keep(&mut best, ray_plane(o, dir, p), max_range);
+            keep(&mut best, ray_plane(self.origin, dir, p), max_range);
         }
-        for &(d, shape) in &self.order {
+        match self.sectors.along(dir) {
+            Some(sector) => {
+                let solids = sector.iter().map(|&i| &self.order[i as usize]);
+                self.nearest(solids, dir, max_range, best)
+            }
+            None => self.nearest(self.order.iter(), dir, max_range, best),
+        }
+    }
+
+    /// `best` or a nearer hit among `solids` (nearest first).
+    fn nearest<'s>(
+        &self,
+        solids: impl Iterator<Item = &'s (f64, Shape<'a>)>,
+        dir: DVec3,
+        max_range: f64,
+        mut best: Option<f64>,
+    ) -> Option<f64>
+    where
+        'a: 's,
+    {
+        let o = self.origin;
+        for &(d, shape) in solids {
             let limit = best.unwrap_or(max_range);
             if d > limit * (1.0 + STOP_SLACK) + STOP_SLACK {
                 break;
