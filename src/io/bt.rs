@@ -298,11 +298,11 @@ impl TreeFormat for BtFormat {
         INNER_CODE
     }
 
-    fn write_inner(
+    fn write_inner<W: Write + ?Sized>(
         &self,
         _: u8,
         children: &Children<u8>,
-        out: &mut dyn Write,
+        out: &mut W,
     ) -> std::io::Result<()> {
         let mut bytes = [0u8; 2];
         for (i, c) in children.iter().enumerate() {
@@ -316,7 +316,7 @@ impl TreeFormat for BtFormat {
         out.write_all(&bytes)
     }
 
-    fn write_leaf(&self, _: u8, _: &mut dyn Write) -> std::io::Result<()> {
+    fn write_leaf<W: Write + ?Sized>(&self, _: u8, _: &mut W) -> std::io::Result<()> {
         Ok(())
     }
 }

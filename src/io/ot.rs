@@ -199,11 +199,11 @@ impl TreeFormat for OtFormat {
             .fold(f32::NEG_INFINITY, f32::max)
     }
 
-    fn write_inner(
+    fn write_inner<W: Write + ?Sized>(
         &self,
         own: f32,
         children: &Children<f32>,
-        out: &mut dyn Write,
+        out: &mut W,
     ) -> std::io::Result<()> {
         let mask = (0..8)
             .filter(|&i| children[i].is_some())
@@ -212,7 +212,7 @@ impl TreeFormat for OtFormat {
         out.write_all(&[v[0], v[1], v[2], v[3], mask])
     }
 
-    fn write_leaf(&self, value: f32, out: &mut dyn Write) -> std::io::Result<()> {
+    fn write_leaf<W: Write + ?Sized>(&self, value: f32, out: &mut W) -> std::io::Result<()> {
         let v = value.to_le_bytes();
         out.write_all(&[v[0], v[1], v[2], v[3], 0])
     }

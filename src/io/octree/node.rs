@@ -15,15 +15,17 @@ pub(crate) trait TreeFormat: Sync {
     fn leaf(&self, value: i32) -> Self::Leaf;
     /// What an inner node carries, from its children.
     fn inner(&self, children: &Children<Self::Leaf>) -> Self::Leaf;
-    /// The record of an inner node, before its children's.
-    fn write_inner(
+    /// The record of an inner node, before its children's. (Generic over
+    /// the writer: a cube's records go to a `Vec`, a few bytes per node,
+    /// and a call through `dyn Write` per node cost a fifth of the writing.)
+    fn write_inner<W: Write + ?Sized>(
         &self,
         own: Self::Leaf,
         children: &Children<Self::Leaf>,
-        out: &mut dyn Write,
+        out: &mut W,
     ) -> std::io::Result<()>;
     /// The record of a leaf (none in `.bt`, where the parent's record holds it).
-    fn write_leaf(&self, leaf: Self::Leaf, out: &mut dyn Write) -> std::io::Result<()>;
+    fn write_leaf<W: Write + ?Sized>(&self, leaf: Self::Leaf, out: &mut W) -> std::io::Result<()>;
 }
 
 /// A node of the pruned tree.
