@@ -199,6 +199,7 @@ impl TreeFormat for OtFormat {
             .fold(f32::NEG_INFINITY, f32::max)
     }
 
+    #[inline]
     fn write_inner<W: Write + ?Sized>(
         &self,
         own: f32,
@@ -212,6 +213,7 @@ impl TreeFormat for OtFormat {
         out.write_all(&[v[0], v[1], v[2], v[3], mask])
     }
 
+    #[inline]
     fn write_leaf<W: Write + ?Sized>(&self, value: f32, out: &mut W) -> std::io::Result<()> {
         let v = value.to_le_bytes();
         out.write_all(&[v[0], v[1], v[2], v[3], 0])

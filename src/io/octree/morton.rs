@@ -81,16 +81,16 @@ impl MortonBrick {
 
 /// [`merge`] of eight cells: a leaf when all are known and equal.
 fn merge_leaves<F: TreeFormat>(format: &F, c: &[Option<F::Leaf>]) -> Summary<F::Leaf> {
-    if let Some(first) = c[0] {
-        if c.iter().all(|l| *l == Some(first)) {
-            return (Some(Node::Leaf(first)), 1);
-        }
+    let c: &[Option<F::Leaf>; 8] = c.try_into().expect("cells come in eights");
+    let first = c[0];
+    if c.iter().all(|l| *l == first) {
+        return match first {
+            Some(l) => (Some(Node::Leaf(l)), 1),
+            None => (None, 0),
+        };
     }
     let known = c.iter().filter(|l| l.is_some()).count() as u64;
-    if known == 0 {
-        return (None, 0);
-    }
-    let roots: [_; 8] = std::array::from_fn(|t| c[t].map(Node::Leaf));
+    let roots = c.map(|l| l.map(Node::Leaf));
     (Some(Node::Inner(format.inner(&roots))), known + 1)
 }
 
