@@ -6,7 +6,6 @@
 //! and a cast tests only its own sector's list: the same solids it could
 //! hit, so the same nearest distance, bit for bit.
 
-use super::solid::Shape;
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
 
@@ -22,6 +21,15 @@ const ANGLE_PAD: f64 = 1e-7;
 /// its angles are ill-conditioned there.
 const NEAR: f64 = 1e-6;
 
+/// A solid seen from above: a box's rectangle or an upright cylinder's disc.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Footprint {
+    /// Min and max corners (x, y).
+    Rect([f64; 2], [f64; 2]),
+    /// Centre (x, y) and radius.
+    Disc([f64; 2], f64),
+}
+
 /// The solids of each sector, as indices into the origin's solids ordered
 /// nearest first, ascending (compressed rows).
 #[derive(Clone, Debug)]
@@ -32,10 +40,10 @@ pub(super) struct Sectors {
 }
 
 impl Sectors {
-    /// Sectors around `origin` of `order` (solids with their distance from
-    /// the origin, ascending).
-    pub(super) fn new(origin: DVec3, order: &[(f64, Shape)]) -> Self {
-        let spans: Vec<_> = order.iter().map(|(_, s)| span(origin, s)).collect();
+    /// Sectors around `origin` of the solids of `footprints` (ordered
+    /// nearest first).
+    pub(super) fn new(origin: DVec3, footprints: impl Iterator<Item = Footprint>) -> Self {
+        let spans: Vec<_> = footprints.map(|f| span(origin, f)).collect();
         let mut counts = vec![0u32; SECTORS + 1];
         for &(first, last) in &spans {
             for s in first..=last {
@@ -95,12 +103,12 @@ fn sector_of(s: i64) -> usize {
 
 /// The sectors (unwrapped, first..=last) that a solid's footprint covers
 /// from `origin`: every sector when the origin is on or near it.
-fn span(origin: DVec3, shape: &Shape) -> (i64, i64) {
+fn span(origin: DVec3, footprint: Footprint) -> (i64, i64) {
     const ALL: (i64, i64) = (0, SECTORS as i64 - 1);
-    let (lo, hi) = match *shape {
-        Shape::Box(b) => {
-            let (x0, y0) = (b.min.x - origin.x, b.min.y - origin.y);
-            let (x1, y1) = (b.max.x - origin.x, b.max.y - origin.y);
+    let (lo, hi) = match footprint {
+        Footprint::Rect(min, max) => {
+            let (x0, y0) = (min[0] - origin.x, min[1] - origin.y);
+            let (x1, y1) = (max[0] - origin.x, max[1] - origin.y);
             if x0 <= NEAR && x1 >= -NEAR && y0 <= NEAR && y1 >= -NEAR {
                 return ALL;
             }
@@ -115,14 +123,14 @@ fn span(origin: DVec3, shape: &Shape) -> (i64, i64) {
             }
             (centre + lo, centre + hi)
         }
-        Shape::Cylinder(c) => {
-            let (x, y) = (c.center[0] - origin.x, c.center[1] - origin.y);
+        Footprint::Disc(center, radius) => {
+            let (x, y) = (center[0] - origin.x, center[1] - origin.y);
             let d = x.hypot(y);
-            if d <= c.radius + NEAR {
+            if d <= radius + NEAR {
                 return ALL;
             }
             // Rounding in a grazing hit grows with distance over radius.
-            let half = (c.radius / d).asin() + 1e-13 * d / c.radius;
+            let half = (radius / d).asin() + 1e-13 * d / radius;
             let centre = y.atan2(x);
             (centre - half, centre + half)
         }

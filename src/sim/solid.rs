@@ -7,7 +7,7 @@
 //! it enters, from inside where it leaves (a sensor inside still reads the
 //! surface). Planes are two-sided.
 
-use super::sectors::Sectors;
+use super::sectors::{Footprint, Sectors};
 use glam::DVec3;
 
 /// A solid box with faces on the axes.
@@ -194,9 +194,18 @@ fn keep(best: &mut Option<f64>, t: Option<f64>, max_range: f64) {
 
 /// A solid of [`Solids`] other than a plane.
 #[derive(Clone, Copy, Debug)]
-pub(super) enum Shape<'a> {
+enum Shape<'a> {
     Box(&'a Cuboid),
     Cylinder(&'a Cylinder),
+}
+
+impl Shape<'_> {
+    fn footprint(&self) -> Footprint {
+        match self {
+            Shape::Box(b) => Footprint::Rect([b.min.x, b.min.y], [b.max.x, b.max.y]),
+            Shape::Cylinder(c) => Footprint::Disc(c.center, c.radius),
+        }
+    }
 }
 
 /// The solids seen from one origin, nearest first, for the many casts of
@@ -233,7 +242,7 @@ impl Solids {
         SolidsFrom {
             origin,
             planes: &self.planes,
-            sectors: Sectors::new(origin, &order),
+            sectors: Sectors::new(origin, order.iter().map(|(_, s)| s.footprint())),
             order,
         }
     }

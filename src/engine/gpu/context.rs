@@ -115,6 +115,20 @@ pub fn adapters() -> Vec<AdapterReport> {
         .collect()
 }
 
+/// Whether this machine may have a hardware GPU. On Linux every GPU driver
+/// (Mesa's, NVIDIA's, WSL's) opens a device node, so without one `auto`
+/// need not start Vulkan, which loads every driver (lavapipe's LLVM
+/// included) and held the first batch back by a tenth of a second.
+fn may_have_hardware_gpu() -> bool {
+    if !cfg!(target_os = "linux") {
+        return true;
+    }
+    let dri = std::fs::read_dir("/dev/dri").is_ok_and(|mut d| d.next().is_some());
+    dri || ["/dev/nvidiactl", "/dev/nvidia0", "/dev/dxg"]
+        .iter()
+        .any(|p| std::path::Path::new(p).exists())
+}
+
 /// Preference order: discrete, integrated, virtual, other, CPU (software).
 fn rank(t: wgpu::DeviceType) -> u8 {
     match t {
@@ -167,6 +181,9 @@ impl GpuContext {
 
     fn open(hardware_only: bool) -> Result<Option<Self>> {
         let fault = fault()?;
+        if hardware_only && fault.is_none() && !may_have_hardware_gpu() {
+            return Ok(None);
+        }
         let inst = instance();
         let mut list = pollster::block_on(inst.enumerate_adapters(backends()));
         if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {

@@ -159,16 +159,27 @@ pub fn make_ray(g: &RayParams, dirs: &[[i32; 4]], k: u32, r: u32, hit: bool) -> 
 /// The rays of one part, kept readings in reading order, and the cell
 /// updates they make (each ray's cells, the end cell of a miss excluded).
 pub fn rays(g: &RayParams, words: &[u32], dirs: &[[i32; 4]]) -> (Vec<FixedRay>, u64) {
-    let rays: Vec<FixedRay> = (g.first..g.first + g.n_readings)
-        .into_par_iter()
-        .with_min_len(1024)
-        .filter_map(|k| classify(g, words, dirs, k).map(|(r, hit)| make_ray(g, dirs, k, r, hit)))
-        .collect();
-    let cells = rays
+    let mut rays = Vec::new();
+    let cells = rays_into(g, words, dirs, &mut rays);
+    (rays, cells)
+}
+
+/// [`rays`], appended to `out` (one copy fewer than collecting first: a
+/// batch's rays are tens of megabytes).
+fn rays_into(g: &RayParams, words: &[u32], dirs: &[[i32; 4]], out: &mut Vec<FixedRay>) -> u64 {
+    let start = out.len();
+    out.par_extend(
+        (g.first..g.first + g.n_readings)
+            .into_par_iter()
+            .with_min_len(1024)
+            .filter_map(|k| {
+                classify(g, words, dirs, k).map(|(r, hit)| make_ray(g, dirs, k, r, hit))
+            }),
+    );
+    out[start..]
         .iter()
         .map(|r| r.cell_count() - (!r.is_hit()) as u64)
-        .sum();
-    (rays, cells)
+        .sum()
 }
 
 /// The rays of a batch's raw scans, appended to `out` in scan order.
@@ -179,11 +190,10 @@ pub fn generate(raw: &[RawScan], out: &mut Vec<FixedRay>) -> RayCounts {
             word_offset: 0,
             ..s.params
         };
-        let (rays, cells) = rays(&g, &s.words, &s.sensor.dirs);
-        counts.rays += rays.len() as u64;
+        let before = out.len();
+        counts.cell_updates += rays_into(&g, &s.words, &s.sensor.dirs, out);
+        counts.rays += (out.len() - before) as u64;
         counts.readings += g.n_readings as u64;
-        counts.cell_updates += cells;
-        out.extend(rays);
     }
     counts
 }
