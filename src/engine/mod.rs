@@ -29,6 +29,7 @@ pub mod fixed;
 // smaller binding cap or mark budget, one stage run alone) serve only the
 // tests: without the feature nothing calls them.
 pub(crate) mod backend;
+pub(crate) mod brick_estimate;
 #[cfg_attr(not(feature = "testing"), allow(dead_code))]
 #[cfg_attr(feature = "testing", allow(missing_docs))]
 pub(crate) mod contract;

@@ -27,8 +27,9 @@
 //! backend, builds that same map without marks (one walk per ray, a stamp
 //! per cell; see its module doc). All three implement [`Engine`].
 
+pub use crate::engine::brick_estimate::first_batch_bricks;
 use crate::engine::contract::{
-    brick_hash, key_of_words, BatchInput, Params, RawScan, RayCounts, EMPTY, ENTRY_WORDS,
+    brick_hash, key_of_words, BatchInput, FixedRay, Params, RawScan, RayCounts, EMPTY, ENTRY_WORDS,
     POLICY_PER_SCAN,
 };
 use crate::engine::key::BrickKey;
@@ -103,6 +104,9 @@ pub trait Stages {
     /// What `rays` made (known once `bricks` has run: the GPU executor reads
     /// it back with the brick counters, in the same wait).
     fn ray_counts(&self) -> RayCounts;
+    /// The batch's rays on the host, and its raw scans whose rays `rays`
+    /// made on the device only (to estimate the first table's bricks).
+    fn host_rays(&self) -> (&[FixedRay], &[RawScan]);
     /// The brick table's capacity now.
     fn capacity(&self) -> Capacity;
     /// The slots in use.
@@ -130,10 +134,11 @@ pub trait Stages {
 /// one batch (`base`: the batch's params). Written here once; the twin and
 /// GPU executors only say how each step runs on them.
 pub fn run_stages<S: Stages>(s: &mut S, base: &Params) -> Result<RayCounts> {
-    let most_rays = s.rays()?;
+    s.rays()?;
     let mut grown = s.capacity().for_slots(s.slots());
     if s.slots() == 0 {
-        grown = grown.for_slots(first_bricks(most_rays));
+        let (rays, raw) = s.host_rays();
+        grown = grown.for_slots(first_batch_bricks(rays, raw, base));
     }
     if grown != s.capacity() {
         s.grow(grown)?;
@@ -191,16 +196,6 @@ pub fn mark_bytes(params: &Params, bricks: u64) -> u64 {
 pub fn bricks_in(params: &Params, bytes: u64) -> u32 {
     let per_brick = mark_bytes(params, 1).max(1);
     (bytes / per_brick).min(u32::MAX as u64) as u32
-}
-
-/// Bricks to size the first brick table for, from the most rays of the
-/// first batch, so that it need not overflow (and `bricks` run again) on its
-/// way up from [`Capacity::INITIAL`]: the RGB-D frames meet a brick per 23
-/// rays at 2 cm (every second pixel), one per 92 with every pixel, one per
-/// 3 at 1 cm. A table much larger than the bricks costs cache misses on
-/// every lookup, so it is sized for one brick per 64 rays, at most 2^16.
-fn first_bricks(most_rays: u64) -> u32 {
-    (most_rays / 64).min(1 << 16) as u32
 }
 
 /// [`Engine::run_raw`] with the rays made by the CPU twin (`stages::rays`).

@@ -190,6 +190,10 @@ impl Stages for TwinBatch<'_> {
         self.counts
     }
 
+    fn host_rays(&self) -> (&[FixedRay], &[RawScan]) {
+        (&self.rays, &[])
+    }
+
     fn capacity(&self) -> Capacity {
         self.e.capacity
     }

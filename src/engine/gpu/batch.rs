@@ -92,6 +92,15 @@ impl Stages for GpuBatch<'_> {
         self.counts
     }
 
+    fn host_rays(&self) -> (&[FixedRay], &[RawScan]) {
+        let on_device = if self.pending.is_some() {
+            self.raw
+        } else {
+            &[]
+        };
+        (&self.rays, on_device)
+    }
+
     fn capacity(&self) -> Capacity {
         self.e.capacity
     }
