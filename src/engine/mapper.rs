@@ -323,7 +323,10 @@ impl Mapper {
         let cancel = self.cancel.as_deref();
         // Straight into the batch, in parallel; the stats add up on the way.
         let start = self.rays.len();
-        self.rays.resize(start + n, FixedRay::zeroed());
+        // Zeroed in parallel too: a lidar turn's slots are megabytes, and
+        // filling them on one thread was a tenth of preparing them.
+        self.rays
+            .par_extend(rayon::iter::repeat_n(FixedRay::zeroed(), n));
         // Chunks of rays, each counted in registers (a fold per ray through
         // its Result cost as much as preparing the ray).
         const CHUNK: usize = 1024;
