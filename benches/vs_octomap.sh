@@ -4,6 +4,8 @@
 #   benches/vs_octomap.sh                      # the lidar workload, 0.1 m, 20 m
 #   RES=0.2 MAX_RANGE=30 benches/vs_octomap.sh
 #   GRAPH=my.graph benches/vs_octomap.sh       # any OctoMap scan graph
+#   BONXAI_DIR=~/Bonxai benches/vs_octomap.sh  # adds Bonxai's row (a Bonxai
+#       checkout; needs Eigen, libeigen3-dev): benches/bonxai_baseline.cpp
 #
 # Installs OctoMap (Debian's liboctomap-dev, octomap-tools) when missing,
 # writes the workload (scenes/building-lidar-10.toml: 10 scans of a 64 x 1024
@@ -50,6 +52,14 @@ rm -f "$work"/octomap.bt "$work"/octomap.bt.ot "$work"/occmap-*.occ
 echo "OctoMap graph2tree, 1 thread ..." >&2
 timed octomap graph2tree -i "$GRAPH" -o "$work/octomap.bt" -res "$RES" -m "$MAX_RANGE" \
     -sensor "$P_MISS" "$P_HIT" -clamping "$CLAMP_MIN" "$CLAMP_MAX"
+rm -f "$work/bonxai.out"
+if [ -n "${BONXAI_DIR:-}" ]; then
+    echo "Bonxai ProbabilisticMap, 1 thread ..." >&2
+    g++ -O3 -march=native -DNDEBUG -std=c++17 -I "$BONXAI_DIR/bonxai_core/include" \
+        -I "$BONXAI_DIR/bonxai_map/include" -I /usr/include/eigen3 benches/bonxai_baseline.cpp \
+        "$BONXAI_DIR/bonxai_map/src/probabilistic_map.cpp" -loctomap -loctomath -o "$work/bonxai_baseline"
+    timed bonxai "$work/bonxai_baseline" "$GRAPH" "$RES" "$MAX_RANGE" "$P_HIT" "$P_MISS" "$CLAMP_MIN" "$CLAMP_MAX"
+fi
 for b in $BACKENDS; do
     backend=${b%%:*}
     threads=""
@@ -82,11 +92,21 @@ print()
 print("| tool | mapping | wall | rays/s | vs OctoMap | peak RSS | bytes/known cell | agreement |")
 print("|---|---|---|---|---|---|---|---|")
 print(f"| OctoMap graph2tree, 1 thread | {om_map:.2f} s | {om_wall:.2f} s | {rays / om_map / 1e6:.3f} M | 1x | {om_rss / 1e6:.0f} MB | | |")
+if os.path.exists(f"{work}/bonxai.out"):
+    bx = re.search(r"bonxai seconds ([0-9.]+) rays \d+ occupied (\d+) free (\d+)", open(f"{work}/bonxai.out").read())
+    bx_map = float(bx.group(1))
+    bx_wall, bx_rss = timing("bonxai")
+    print(f"| Bonxai ProbabilisticMap, 1 thread | {bx_map:.2f} s | {bx_wall:.2f} s | {rays / bx_map / 1e6:.2f} M | "
+          f"{om_map / bx_map:.1f}x | {bx_rss / 1e6:.0f} MB | | ({int(bx.group(2)):,} occupied, {int(bx.group(3)):,} free) |")
 for b, s, wall, rss, c in rows:
     t = s["seconds"]
     print(f"| occmap {s['backend']} | {t:.2f} s | {wall:.2f} s | {rays / t / 1e6:.2f} M | "
           f"{om_map / t:.1f}x | {rss / 1e6:.0f} MB | {s['map']['bytes_per_known_cell']:.2f} | "
           f"{100 * c['agreement']:.2f} % |")
+if os.path.exists(f"{work}/bonxai.out"):
+    print()
+    for b, s, wall, rss, c in rows:
+        print(f"occmap {s['backend']} against Bonxai: {bx_map / s['seconds']:.2f}x (mapping time)")
 for b, s, wall, rss, c in rows:
     print()
     print(f"occmap {s['backend']} (rows) vs OctoMap (columns), cells known in either map:")
