@@ -187,6 +187,100 @@ impl Bits {
         }
     }
 
+    /// [`Bits::set_free`], or with `PACK` (set only where the CPU has
+    /// AVX-512) [`Bits::set_free_packed`] with room `packed`.
+    #[inline(always)]
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+    pub fn set_free_lanes<const L: usize, const PACK: bool>(
+        &mut self,
+        words: &[[u32; L]],
+        bits: &[[u64; L]],
+        packed: (&mut [u32], &mut [u64]),
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if PACK {
+            let (w, b) = (words.as_flattened(), bits.as_flattened());
+            // SAFETY: PACK is only set on CPUs with the features.
+            return unsafe { self.set_free_packed(w, b, packed.0, packed.1) };
+        }
+        self.set_free(words, bits)
+    }
+
+    /// Dense bits: [`Bits::set_free`] of words and bits given flat
+    /// (`words[i]`, `bits[i]`), in vector registers 16 at a time: the
+    /// entries whose bits are 0 (most of those the lanes give, see
+    /// `lanes::steps`) are packed out of a register before it is stored,
+    /// and only the rest cost an `or` into memory.
+    ///
+    /// `pw` and `pb` are room for the packed entries (16 more than
+    /// `words`: each store writes a whole register).
+    ///
+    /// # Safety
+    /// The CPU has the features (`super::has_avx512`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,popcnt")]
+    pub unsafe fn set_free_packed(
+        &mut self,
+        words: &[u32],
+        bits: &[u64],
+        pw: &mut [u32],
+        pb: &mut [u64],
+    ) {
+        use std::arch::x86_64::*;
+        const N: usize = 16;
+        assert!(
+            words.len() == bits.len()
+                && words.len().is_multiple_of(N)
+                && pw.len() >= words.len() + N
+                && pb.len() >= words.len() + N,
+            "the lanes give whole vectors of cells, with room to pack them"
+        );
+        let top = words.iter().fold(0, |m, &w| m.max(w));
+        assert!(
+            (top as usize) < self.free.len(),
+            "the lanes' cells lie in their box"
+        );
+        let mut n = 0;
+        for (w, b) in words.chunks_exact(N).zip(bits.chunks_exact(N)) {
+            // SAFETY: w and b hold N entries; n + N <= words.len() + N (n
+            // counts at most the entries before these).
+            unsafe {
+                let wv = _mm512_loadu_si512(w.as_ptr().cast());
+                let lo = _mm512_loadu_si512(b.as_ptr().cast());
+                let hi = _mm512_loadu_si512(b.as_ptr().add(8).cast());
+                let (ml, mh) = (
+                    _mm512_test_epi64_mask(lo, lo),
+                    _mm512_test_epi64_mask(hi, hi),
+                );
+                let m = ml as u16 | (mh as u16) << 8;
+                let nl = ml.count_ones() as usize;
+                _mm512_storeu_si512(
+                    pw.as_mut_ptr().add(n).cast(),
+                    _mm512_maskz_compress_epi32(m, wv),
+                );
+                _mm512_storeu_si512(
+                    pb.as_mut_ptr().add(n).cast(),
+                    _mm512_maskz_compress_epi64(ml, lo),
+                );
+                _mm512_storeu_si512(
+                    pb.as_mut_ptr().add(n + nl).cast(),
+                    _mm512_maskz_compress_epi64(mh, hi),
+                );
+                n += m.count_ones() as usize;
+            }
+        }
+        for (&w, &b) in pw[..n].iter().zip(&pb[..n]) {
+            // SAFETY: w <= top < len (checked above).
+            unsafe { *self.free.get_unchecked_mut(w as usize) |= b };
+        }
+    }
+
+    /// Dense bits: sets the `free` bits of word `w` (at most the trash
+    /// word) that are set in `b`.
+    pub fn or_free(&mut self, w: u32, b: u64) {
+        self.free[w as usize] |= b;
+    }
+
     /// Dense bits: the end cell of ray `r` (bit `end`), as [`Bits::walk`]
     /// treats it.
     pub fn end_ray(&mut self, r: &FixedRay, end: usize) {

@@ -79,7 +79,7 @@ fn widest<const LX: u32, const LY: u32, const LZ: u32>() -> LaneWalk {
             };
         }
     }
-    |bits, rays, which| walk_lanes::<LX, LY, LZ, 4>(bits, rays, which)
+    |bits, rays, which| walk_lanes::<LX, LY, LZ, 4, false>(bits, rays, which)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -92,7 +92,7 @@ mod x86 {
         rays: &[FixedRay],
         which: &[u32],
     ) {
-        walk_lanes::<LX, LY, LZ, 16>(bits, rays, which)
+        walk_lanes::<LX, LY, LZ, 16, true>(bits, rays, which)
     }
 
     #[target_feature(enable = "avx2,bmi2")]
@@ -101,7 +101,7 @@ mod x86 {
         rays: &[FixedRay],
         which: &[u32],
     ) {
-        walk_lanes::<LX, LY, LZ, 8>(bits, rays, which)
+        walk_lanes::<LX, LY, LZ, 8, false>(bits, rays, which)
     }
 }
 
@@ -166,6 +166,10 @@ struct Lanes<const L: usize> {
     /// Per axis: the local coordinate's bits from which a step leaves the
     /// brick.
     edge: [[i32; L]; 3],
+    /// The word of the lane's last cells, and their bits in it, not yet
+    /// set (see `steps`).
+    word: [u32; L],
+    pending: [u64; L],
     /// Steps left; u32::MAX for a lane with no ray.
     left: [u32; L],
     ray: [u32; L],
@@ -180,6 +184,8 @@ impl<const L: usize> Lanes<L> {
             inner: [[0; L]; 3],
             cross: [[0; L]; 3],
             edge: [[0; L]; 3],
+            word: [0; L],
+            pending: [0; L],
             left: [0; L],
             ray: [IDLE; L],
         }
@@ -201,7 +207,10 @@ impl<const L: usize> Lanes<L> {
     }
 
     /// A lane with no ray: its cell is the trash bit and stays there.
+    /// (Its pending bits are set before.)
     fn park(&mut self, l: usize, trash: i32) {
+        self.word[l] = trash as u32 >> 6;
+        self.pending[l] = 0;
         for a in 0..3 {
             self.inner[a][l] = 0;
             self.cross[a][l] = 0;
@@ -212,9 +221,10 @@ impl<const L: usize> Lanes<L> {
     }
 }
 
-/// Walks rays `which` of `rays` into the dense bits, L at a time.
+/// Walks rays `which` of `rays` into the dense bits, L at a time; `PACK`:
+/// with [`Bits::set_free_packed`] (AVX-512, and L a multiple of 16).
 #[inline(always)]
-fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
+fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize, const PACK: bool>(
     bits: &mut Bits,
     rays: &[FixedRay],
     which: &[u32],
@@ -225,6 +235,8 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
     let mut lanes = Lanes::<L>::new();
     let mut words = [[0u32; L]; CHUNK];
     let mut bits_of = [[0u64; L]; CHUNK];
+    // Room for the packed cells of a chunk (`Bits::set_free_packed`).
+    let mut packed = ([[0u32; L]; CHUNK + 1], [[0u64; L]; CHUNK + 1]);
     let dense = DenseBox::of(bits, octants.walkable());
     let mut next = Feed::new(which);
     loop {
@@ -236,6 +248,7 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
             let l = ended.trailing_zeros() as usize;
             ended &= ended - 1;
             if lanes.ray[l] != IDLE {
+                bits.or_free(lanes.word[l], lanes.pending[l]);
                 bits.end_ray(&rays[lanes.ray[l] as usize], lanes.idx[l] as usize);
             }
             lanes.park(l, trash);
@@ -255,8 +268,9 @@ fn walk_lanes<const LX: u32, const LY: u32, const LZ: u32, const L: usize>(
             return;
         }
         let m = (m as usize).min(CHUNK);
-        steps(&mut lanes, &mut words[..m], &mut bits_of[..m], mask);
-        bits.set_free(&words[..m], &bits_of[..m]);
+        steps::<L, PACK>(&mut lanes, &mut words[..m], &mut bits_of[..m], mask);
+        let room = (packed.0.as_flattened_mut(), packed.1.as_flattened_mut());
+        bits.set_free_lanes::<L, PACK>(&words[..m], &bits_of[..m], room);
         for l in 0..L {
             let busy = (lanes.ray[l] != IDLE) as u32;
             lanes.left[l] -= m as u32 & busy.wrapping_neg();
@@ -270,10 +284,13 @@ fn masks(log2: [u32; 3]) -> [i32; 3] {
     [0, 1, 2].map(|a| ((1i32 << log2[a]) - 1) << shifts[a])
 }
 
-/// `words.len()` steps of every lane; `words[s]` and `bits[s]` get each
-/// lane's cell before step `s` as its bit's word and the bit in it.
+/// `words.len()` steps of every lane. A lane's cells before its steps
+/// gather in its pending bits while they share a word; `words[s]` and
+/// `bits[s]` get, at step `s`, the word and pending bits it leaves (bits 0
+/// where it stays in its word). Without `PACK` (zero bits would cost an
+/// `or` each) a lane leaves each cell's bit at once.
 #[inline(always)]
-fn steps<const L: usize>(
+fn steps<const L: usize, const PACK: bool>(
     lanes: &mut Lanes<L>,
     words: &mut [[u32; L]],
     bits: &mut [[u64; L]],
@@ -282,12 +299,21 @@ fn steps<const L: usize>(
     // Locals, so that they stay in vector registers through the loop.
     let [mut exy, mut exz, mut eyz] = lanes.e;
     let mut idx = lanes.idx;
+    let (mut word, mut pending) = (lanes.word, lanes.pending);
     let [xy_x, xz_x, xy_y, yz_y, xz_z, yz_z] = lanes.inc;
     let (inner, cross, edge) = (lanes.inner, lanes.cross, lanes.edge);
     for (w, b) in words.iter_mut().zip(bits.iter_mut()) {
         for l in 0..L {
-            w[l] = idx[l] as u32 >> 6;
-            b[l] = 1 << (idx[l] & 63);
+            let (now, bit) = (idx[l] as u32 >> 6, 1 << (idx[l] & 63));
+            if PACK {
+                let leaves = -((now != word[l]) as i64) as u64;
+                w[l] = word[l];
+                b[l] = pending[l] & leaves;
+                pending[l] = (pending[l] & !leaves) | bit;
+                word[l] = now;
+            } else {
+                (w[l], b[l]) = (now, bit);
+            }
         }
         for l in 0..L {
             let x = (exy[l] <= 0) & (exz[l] <= 0);
@@ -309,6 +335,7 @@ fn steps<const L: usize>(
     }
     lanes.e = [exy, exz, eyz];
     lanes.idx = idx;
+    (lanes.word, lanes.pending) = (word, pending);
 }
 
 impl Bits {
@@ -442,9 +469,15 @@ mod tests {
     /// this CPU has.
     fn widths<const LX: u32, const LY: u32, const LZ: u32>() -> Vec<(&'static str, LaneWalk)> {
         let mut w: Vec<(&str, LaneWalk)> = vec![
-            ("4 lanes", |b, r, w| walk_lanes::<LX, LY, LZ, 4>(b, r, w)),
-            ("8 lanes", |b, r, w| walk_lanes::<LX, LY, LZ, 8>(b, r, w)),
-            ("16 lanes", |b, r, w| walk_lanes::<LX, LY, LZ, 16>(b, r, w)),
+            ("4 lanes", |b, r, w| {
+                walk_lanes::<LX, LY, LZ, 4, false>(b, r, w)
+            }),
+            ("8 lanes", |b, r, w| {
+                walk_lanes::<LX, LY, LZ, 8, false>(b, r, w)
+            }),
+            ("16 lanes", |b, r, w| {
+                walk_lanes::<LX, LY, LZ, 16, false>(b, r, w)
+            }),
         ];
         #[cfg(target_arch = "x86_64")]
         {
